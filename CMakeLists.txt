@@ -1,0 +1,32 @@
+cmake_minimum_required(VERSION 3.25)
+project(gaze_control VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+option(GAZE_WERROR "Treat warnings as errors (on in CI)" OFF)
+option(GAZE_BUILD_TESTS "Build the tests and benchmarks" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+if(GAZE_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(urdfdom REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 QUIET)
+
+add_subdirectory(common)
+add_subdirectory(services)
+
+if(GAZE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

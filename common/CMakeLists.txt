@@ -1,0 +1,21 @@
+# The pure core: kinematics, estimation, control, simulation. No middleware.
+add_library(gaze_core STATIC
+  src/head_model.cpp
+  src/kinematics.cpp
+  src/target_estimator.cpp
+  src/control_law.cpp
+  src/inverse_kinematics.cpp
+  src/gaze_controller.cpp
+  src/sim_head.cpp
+  src/sim_camera.cpp
+  src/trajectory.cpp
+  src/closed_loop.cpp
+  src/config.cpp
+)
+target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(gaze_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE urdfdom::urdfdom_model yaml-cpp nlohmann_json::nlohmann_json)
+# Eigen's own code trips -Wconversion/-Wshadow; treat its headers as system headers.
+get_target_property(_eigen_inc Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
+target_include_directories(gaze_core SYSTEM PUBLIC ${_eigen_inc})

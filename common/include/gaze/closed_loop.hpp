@@ -1,0 +1,94 @@
+#pragma once
+/// In-process closed-loop simulation of the paper's experiment: simulated
+/// camera (50 ms, noise, latency) -> gaze controller (30 ms) -> simulated head
+/// (1 kHz), on a 1 ms time base, with per-cycle records and the summary
+/// metrics used by the tests and the docs.
+#include "gaze/gaze_controller.hpp"
+#include "gaze/sim_camera.hpp"
+#include "gaze/sim_head.hpp"
+#include "gaze/trajectory.hpp"
+
+#include <string>
+#include <vector>
+
+namespace gaze {
+
+/// The paper's ladder of controllers (Sect. IV).
+enum class Variant : uint8_t {
+  kFeedback,     ///< constant K_p, no feedforward, W = I
+  kFeedforward,  ///< + K_ff = 1
+  kAdaptive,     ///< + adaptive K_p and K_ff
+  kWeighted,     ///< + weighted pseudoinverse
+  kFull,         ///< + self-motion
+};
+const char* to_string(Variant v);
+/// Parses "feedback|feedforward|adaptive|weighted|full"; throws std::invalid_argument.
+Variant parse_variant(const std::string& s);
+/// Switches the stages of `params` to the variant (other parameters untouched).
+void apply_variant(Variant v, GazeControllerParams& params);
+
+struct SimParams {
+  double duration_s = 0.0;  ///< 0: the trajectory's duration
+  double start_s = 0.0;     ///< first control instant [s]
+};
+
+/// One control cycle as recorded.
+struct CycleRecord {
+  double t_s;
+  GazeStatus status;
+  Eigen::Vector3d target_true_m, target_est_m, target_pred_m;
+  Eigen::Vector2d theta_rad, theta_f_rad, dtheta_rad, kp, kff;
+  VecJ q_rad, qd_radps, qd_cmd_radps, w;
+  double k0, h0;
+  double pointing_error_rad;  ///< angle between n(q) and the direction to the true target
+};
+
+struct ErrorStats {
+  double rms = 0.0, p95 = 0.0, max = 0.0;
+};
+
+struct SimSummary {
+  std::string variant, trajectory;
+  long cycles = 0;
+  double duration_s = 0.0;
+  ErrorStats pointing_error_deg;
+  ErrorStats task_error_pan_deg, task_error_tilt_deg;
+  std::vector<double> joint_range_used;  ///< (max q - min q) / (q_max - q_min) per joint
+  std::vector<double> joint_min_rad, joint_max_rad;
+  long joint_limit_violations = 0;     ///< hard stops hit by the simulated head
+  long velocity_limit_violations = 0;  ///< cycles with a command or velocity above its limit
+  double posture_cost_final = 0.0;
+  double posture_cost_at_stop = 0.0;   ///< H0 when the target comes to rest
+  double posture_cost_stop_plus_2s = 0.0;
+  double pointing_error_after_stop_max_deg = 0.0;  ///< from 0.5 s after the stop to the end
+  double reversal_error_deg = 0.0;     ///< mean of the peak pointing errors around the target's direction reversals
+  int reversals = 0;
+  uint64_t observations_fused = 0, observations_rejected = 0;
+};
+
+class ClosedLoopSim {
+ public:
+  ClosedLoopSim(const HeadModel& model, const GazeControllerParams& controller, const SimHeadParams& head,
+                const SimCameraParams& camera, const Trajectory& trajectory, const SimParams& sim);
+  /// Runs to the end; returns the summary. Records every cycle.
+  SimSummary run(const std::string& variant_name);
+  const std::vector<CycleRecord>& records() const { return records_; }
+  /// Writes one CSV row per control cycle.
+  void write_csv(const std::string& path) const;
+
+ private:
+  const HeadModel& model_;
+  GazeControllerParams controller_params_;
+  SimHeadParams head_params_;
+  SimCameraParams camera_params_;
+  const Trajectory& trajectory_;
+  SimParams sim_;
+  std::vector<CycleRecord> records_;
+};
+
+/// Summary as the JSON document of `gaze_sim --summary-json`.
+std::string summary_to_json(const SimSummary& s);
+/// A short human-readable summary.
+std::string summary_to_text(const SimSummary& s);
+
+}  // namespace gaze

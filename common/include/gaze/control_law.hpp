@@ -1,0 +1,65 @@
+#pragma once
+/// Task-space control law of Sect. III-C: proportional feedback on the
+/// pointing-angle error (eq. 12) with the adaptive gain of eq. (13), plus the
+/// feedforward of the predicted target motion (eq. 14) with the adaptive
+/// weight of Fig. 8. theta_dot = theta_dot_fb + theta_dot_ff (eq. 11).
+#include <Eigen/Core>
+
+namespace gaze {
+
+enum class GainMode : uint8_t { kConstant, kAdaptive };
+enum class FeedforwardMode : uint8_t { kOff, kUnit, kAdaptive };
+
+struct ControlParams {
+  double period_s = 0.030;  ///< T [s]
+  GainMode gain_mode = GainMode::kAdaptive;
+  double kp_constant = 5.0;  ///< constant gain K_p [1/s] (paper's baseline)
+  // Eq. (13), with |dtheta| (erratum): K_p = a dtheta^2 + b |dtheta| + c, capped at kp_max.
+  double a_kp = 30.0;   ///< [1/(s rad^2)]
+  double b_kp = 20.0;   ///< [1/(s rad)]
+  double c_kp = 5.0;    ///< gain at zero error [1/s]
+  double kp_max = 12.0; ///< cap [1/s]; keeps K_p T well below the discrete stability bound
+  FeedforwardMode ff_mode = FeedforwardMode::kAdaptive;
+  // Fig. 8 weighting (smoothstep transitions between the given bounds):
+  double ff_slow_speed_lo_radps = 0.05;  ///< below: "low" predicted task speed [rad/s]
+  double ff_slow_speed_hi_radps = 0.15;  ///< above: no longer low [rad/s]
+  double ff_small_err_lo_rad = 0.005;    ///< below: "small" error [rad]
+  double ff_small_err_hi_rad = 0.015;    ///< above: no longer small [rad]
+  double ff_max_speed_lo_radps = 4.0;    ///< above: fading out as inadmissible [rad/s]
+  double ff_max_speed_hi_radps = 6.0;    ///< above: off [rad/s]
+};
+
+struct ControlOutput {
+  Eigen::Vector2d theta_rad = Eigen::Vector2d::Zero();         ///< theta(q) of the camera (eq. 4)
+  Eigen::Vector2d theta_f_rad = Eigen::Vector2d::Zero();       ///< theta^f(k) from p_t^f(k) - p(q)
+  Eigen::Vector2d theta_f_next_rad = Eigen::Vector2d::Zero();  ///< theta^f(k+1) from p_t^f(k+1) - p(q)
+  Eigen::Vector2d dtheta_rad = Eigen::Vector2d::Zero();        ///< theta^f(k) - theta(k), wrapped
+  Eigen::Vector2d kp = Eigen::Vector2d::Zero();                ///< K_p diagonal [1/s]
+  Eigen::Vector2d kff = Eigen::Vector2d::Zero();               ///< K_ff diagonal [-], in [0, 1]
+  Eigen::Vector2d theta_dot_fb_radps = Eigen::Vector2d::Zero();
+  Eigen::Vector2d theta_dot_ff_radps = Eigen::Vector2d::Zero();
+  Eigen::Vector2d theta_dot_radps = Eigen::Vector2d::Zero();   ///< eq. (11)
+};
+
+/// Eq. (13) for one component (|dtheta| [rad]) -> K_p [1/s].
+double adaptive_kp(const ControlParams& p, double dtheta_rad);
+/// Fig. 8 for one component: predicted task speed |theta_dot^f(k+1)| [rad/s]
+/// and |dtheta| [rad] -> K_ff in [0, 1].
+double adaptive_kff(const ControlParams& p, double predicted_speed_radps, double dtheta_rad);
+/// 0 below lo, 1 above hi, C1 cubic in between.
+double smoothstep(double lo, double hi, double x);
+
+class ControlLaw {
+ public:
+  explicit ControlLaw(const ControlParams& params) : params_(params) {}
+  /// One step. theta_rad = f(q), camera position p_cam_m = p(q), estimate
+  /// p_t^f(k) and prediction p_t^f(k+1) of the target, all in frame B.
+  ControlOutput step(const Eigen::Vector2d& theta_rad, const Eigen::Vector3d& p_cam_m, const Eigen::Vector3d& estimate_m,
+                     const Eigen::Vector3d& prediction_m) const;
+  const ControlParams& params() const { return params_; }
+
+ private:
+  ControlParams params_;
+};
+
+}  // namespace gaze

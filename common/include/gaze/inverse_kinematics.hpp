@@ -1,0 +1,91 @@
+#pragma once
+/// Inverse differential kinematics of Sect. III-D: the damped SVD
+/// pseudoinverse (eq. 15), the weighted pseudoinverse J_W^+ = W^-1/2 (J W^-1/2)^+
+/// (eqs. 16-17) with the joint-limit, velocity-limit and priority weights of
+/// eqs. (18)-(22), the null-space self-motion toward the range centres
+/// (eqs. 23-25), and a final limiter that keeps every command within the
+/// joint velocity limits (scaling the whole vector) and position limits.
+#include "gaze/head_model.hpp"
+
+namespace gaze {
+
+struct IkParams {
+  double period_s = 0.030;        ///< T [s]
+  double damping = 0.1;           ///< lambda: largest damping of the SVD [-] (paper: 0.1)
+  double singular_region = 0.1;   ///< singular values below this get damped [-]
+  bool weighted = true;           ///< W from eqs. (18)-(22); false: W = I (eq. 15)
+  VecJ priority;                  ///< f_i^W >= 1 (paper: 4 4 4 3 1 1); empty = all 1
+  double limit_margin_rad = 0.01; ///< position margin kept from each limit [rad]
+  double velocity_margin = 0.98;  ///< |qd| used in U(qd) is clamped below this fraction of qd_max
+  bool self_motion = true;        ///< eq. (24) on
+  // Eq. (25) as k0 = a v^3 + b v^2 + c v + d for v = ||qd_W|| < k0_zero_speed, 0 above,
+  // with a = 2 d / v0^3, b = -3 d / v0^2, c = 0: k0(0) = d, k0(v0) = 0, flat at both ends.
+  double k0_at_rest = 10.0;           ///< d: k0 when the head is still [rad^2/s]
+  double k0_zero_speed_radps = 0.3;   ///< v0: ||qd_W|| above which there is no self-motion [rad/s]
+  VecJ accel_max;                 ///< per-joint deceleration used for the stopping distance [rad/s^2]; empty = none
+};
+
+/// Everything one step computed (published in the controller status).
+struct IkOutput {
+  VecJ qd_radps;     ///< final, limited joint velocity command
+  VecJ qd_w_radps;   ///< J_W^+ theta_dot (eq. 16)
+  VecJ qd_0_radps;   ///< -k0 (I - J_W^+ J) grad H0 (the self-motion term of eq. 24)
+  VecJ w;            ///< diagonal of W (eq. 22)
+  VecJ w_pos;        ///< eq. (19)
+  VecJ w_vel;        ///< eq. (21)
+  double k0 = 0.0;   ///< eq. (25)
+  double h0 = 0.0;   ///< eq. (23) at q
+  double limit_scale = 1.0;  ///< factor applied by the velocity limiter (1 = not limiting)
+  int position_clamped = 0;  ///< joints whose command was cut by a position limit
+  double sigma_min = 0.0;    ///< smallest singular value of J W^-1/2
+};
+
+/// Eq. (18) term and its derivative for one joint.
+double joint_limit_cost(const Joint& j, double q_rad);
+double joint_limit_cost_gradient(const Joint& j, double q_rad);
+/// Eq. (20) term derivative dU_i/dqd_i for one joint.
+double velocity_cost_gradient(double qd_radps, double qd_max_radps);
+/// Eq. (23) and its gradient.
+double posture_cost(const HeadModel& model, const VecJ& q_rad);
+void posture_cost_gradient(const HeadModel& model, const VecJ& q_rad, VecJ& grad);
+/// Eq. (25).
+double self_motion_gain(const IkParams& p, double qd_w_norm_radps);
+
+/// Damped SVD pseudoinverse of a 2 x n matrix (one 2 x 2 symmetric eigen
+/// decomposition of A A^T, i.e. the SVD of A): singular values below
+/// `singular_region` get damping lambda^2 (1 - (sigma/region)^2), so the result
+/// is the exact pseudoinverse away from singularities and bounded at them.
+/// Returns the smallest singular value.
+double damped_pinv(const TaskJacobian& a, double damping, double singular_region, TaskJacobianPinv& a_pinv);
+
+class InverseKinematics {
+ public:
+  InverseKinematics(const HeadModel& model, const IkParams& params);
+  /// One step: joint positions q [rad], task Jacobian at q, desired task
+  /// velocity theta_dot [rad/s]. Uses and updates the two previous commands
+  /// (eqs. 19, 21). No allocation.
+  const IkOutput& step(const VecJ& q_rad, const TaskJacobian& J, const Eigen::Vector2d& theta_dot_radps);
+  /// Weights of eq. (22) for the given state (exposed for tests).
+  void weights(const VecJ& q_rad, const VecJ& qd_prev1, const VecJ& qd_prev2, IkOutput& out) const;
+  /// Forget the previous commands (after a stop).
+  void reset();
+  const IkParams& params() const { return params_; }
+  const IkOutput& last() const { return out_; }
+  /// Null-space projector of the last step, I - J_W^+ J.
+  const MatJ& null_projector() const { return N_; }
+  const TaskJacobianPinv& last_pinv() const { return Jw_pinv_; }
+
+ private:
+  void limit(const VecJ& q_rad, IkOutput& out) const;
+
+  const HeadModel& model_;
+  IkParams params_;
+  VecJ qd_prev1_, qd_prev2_;
+  VecJ grad_h0_;
+  TaskJacobian Jw_;
+  TaskJacobianPinv Jw_pinv_, pinv_;
+  MatJ N_;
+  IkOutput out_;
+};
+
+}  // namespace gaze

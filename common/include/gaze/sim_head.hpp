@@ -1,0 +1,41 @@
+#pragma once
+/// Simulated head for the 1 kHz servo loop: each joint follows its commanded
+/// velocity through a first-order lag with an acceleration limit, saturates at
+/// its velocity limit and stops hard at its position limits.
+#include "gaze/head_model.hpp"
+
+namespace gaze {
+
+struct SimHeadParams {
+  double servo_period_s = 0.001;  ///< servo loop period [s] (1 kHz)
+  double time_constant_s = 0.010; ///< first-order velocity lag [s]
+  VecJ accel_max_radps2;          ///< per-joint acceleration limit [rad/s^2]
+  VecJ q_initial_rad;             ///< start posture [rad]; empty = range centres
+};
+
+class SimHead {
+ public:
+  SimHead(const HeadModel& model, const SimHeadParams& params);
+  /// Sets the velocity command [rad/s], held until the next call. Non-finite
+  /// or wrongly sized commands are refused (counted) and treated as zero.
+  bool command(const VecJ& qd_cmd_radps);
+  /// Advances by one servo period.
+  void step();
+  const VecJ& q_rad() const { return q_; }
+  const VecJ& qd_radps() const { return qd_; }
+  const VecJ& qd_cmd_radps() const { return cmd_; }
+  /// Times a joint ran into a position limit (hard stop).
+  long limit_hits() const { return limit_hits_; }
+  long refused_commands() const { return refused_; }
+  const SimHeadParams& params() const { return params_; }
+  void reset(const VecJ& q_rad);
+
+ private:
+  const HeadModel& model_;
+  SimHeadParams params_;
+  VecJ q_, qd_, cmd_;
+  long limit_hits_ = 0;
+  long refused_ = 0;
+};
+
+}  // namespace gaze

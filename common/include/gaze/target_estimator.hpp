@@ -1,0 +1,120 @@
+#pragma once
+/// Adaptive Kalman filter of Sect. III-B: a 9-state constant-acceleration
+/// model of the target (eqs. 7-9, state (x, vx, ax, y, vy, ay, z, vz, az) in
+/// frame B), the continuous white-jerk process noise Q(dt) of the paper, and
+/// the adaptive sigma_Q law of eq. (10).
+///
+/// Beyond the paper: measurements carry their capture time and are fused at
+/// that time. The filter keeps the state at the last fusion; an arriving
+/// measurement is predicted to from there, fused, and the state at the control
+/// instant t_k is predicted forward from it. Because A(dt) and Q(dt) of the
+/// constant-acceleration / white-jerk model compose exactly, this equals
+/// running the filter on a fine time grid. `fuse_at_capture = false` fuses at
+/// the arrival (control) instant instead, as the paper does.
+#include <Eigen/Core>
+
+#include <cstdint>
+
+namespace gaze {
+
+struct EstimatorParams {
+  double period_s = 0.030;  ///< control period T [s] (prediction horizon p(k+1))
+  Eigen::Vector3d sigma_r_m{0.0156, 0.0088, 0.0050};  ///< measurement noise std-dev per axis [m]
+  bool adaptive = true;         ///< eq. (10) on; off: sigma_Q = b_sigma_q
+  double a_sigma_q = 400.0;     ///< eq. (10) slope [1/s^2.5]
+  double b_sigma_q = 8.0;       ///< eq. (10) offset [m/s^2.5]
+  double sigma_q_max = 40.0;    ///< upper bound on sigma_Q [m/s^2.5] (beyond the paper: one outlier cannot blow Q up)
+  bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
+  double max_age_s = 0.5;       ///< measurements older than this at arrival are rejected [s]
+  double max_future_s = 0.005;  ///< capture times later than now + this are rejected [s]
+  double init_sigma_v_mps = 1.0;    ///< initial velocity std-dev [m/s]
+  double init_sigma_a_mps2 = 5.0;   ///< initial acceleration std-dev [m/s^2]
+};
+
+/// One target observation: where the stereo camera saw the target and when.
+struct Measurement {
+  double capture_time_s = 0.0;  ///< capture instant, on the controller's clock [s]
+  uint64_t seq = 0;             ///< sequence number from the source
+  Eigen::Vector3d p_m = Eigen::Vector3d::Zero();  ///< position in frame B [m]
+};
+
+enum class MeasurementVerdict : uint8_t {
+  kFused = 0,
+  kRejectedNotFinite,
+  kRejectedDuplicate,   ///< same sequence number or capture time as the last fused one
+  kRejectedOutOfOrder,  ///< captured before the last fused measurement
+  kRejectedTooOld,      ///< older than max_age_s at arrival
+  kRejectedFuture,      ///< captured after now + max_future_s
+};
+const char* to_string(MeasurementVerdict v);
+
+/// Counters of everything the filter saw (for status and monitoring).
+struct EstimatorCounters {
+  uint64_t fused = 0;
+  uint64_t rejected_not_finite = 0;
+  uint64_t rejected_duplicate = 0;
+  uint64_t rejected_out_of_order = 0;
+  uint64_t rejected_too_old = 0;
+  uint64_t rejected_future = 0;
+  uint64_t rejected() const {
+    return rejected_not_finite + rejected_duplicate + rejected_out_of_order + rejected_too_old + rejected_future;
+  }
+};
+
+class TargetEstimator {
+ public:
+  using State = Eigen::Matrix<double, 9, 1>;
+  using Cov = Eigen::Matrix<double, 9, 9>;
+
+  explicit TargetEstimator(const EstimatorParams& params);
+
+  /// Offers a measurement that arrived at now_s (controller clock). Fuses it or
+  /// rejects it (counted). Never throws, never allocates.
+  MeasurementVerdict add_measurement(const Measurement& m, double now_s);
+  /// Advances to the control instant t_k_s: estimate p(k) at t_k and prediction p(k+1) at t_k + T.
+  void predict_to(double t_k_s);
+
+  bool initialised() const { return initialised_; }
+  /// p_t^f(k) [m, frame B], valid after predict_to.
+  Eigen::Vector3d estimate_m() const { return pos(x_k_); }
+  Eigen::Vector3d velocity_mps() const { return {x_k_[1], x_k_[4], x_k_[7]}; }
+  /// p_t^f(k+1) [m, frame B], valid after predict_to.
+  Eigen::Vector3d prediction_m() const { return pos(x_k1_); }
+  const State& state() const { return x_k_; }
+  const Cov& covariance() const { return P_k_; }
+  Eigen::Vector3d sigma_q() const { return sigma_q_; }
+  /// Time of the last fused measurement (at its capture or arrival time) [s].
+  double last_fusion_time_s() const { return t_f_; }
+  /// Normalised innovation squared of the last fused measurement (consistency check).
+  double last_nis() const { return last_nis_; }
+  const EstimatorCounters& counters() const { return counters_; }
+  const EstimatorParams& params() const { return params_; }
+  void reset();
+
+  /// Transition A(dt) (block diagonal, eq. 8) and process noise Q(dt) (paper's Q_i) for one axis.
+  static Eigen::Matrix3d transition(double dt_s);
+  static Eigen::Matrix3d process_noise(double dt_s, double sigma_q);
+  /// Eq. (10): sigma_Q,i = a |dp_i| + b, clamped to [b, sigma_q_max].
+  Eigen::Vector3d adapt_sigma_q(const Eigen::Vector3d& dp_m) const;
+
+ private:
+  static Eigen::Vector3d pos(const State& x) { return {x[0], x[3], x[6]}; }
+  void predict(const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const;
+  void fuse(const Measurement& m, double t_fuse_s);
+
+  EstimatorParams params_;
+  bool initialised_ = false;
+  // State at the last fusion (t_f_) and at the current control instant.
+  State x_f_ = State::Zero();
+  Cov P_f_ = Cov::Zero();
+  double t_f_ = 0.0;
+  uint64_t last_seq_ = 0;
+  double last_capture_s_ = 0.0;
+  State x_k_ = State::Zero(), x_k1_ = State::Zero();
+  Cov P_k_ = Cov::Zero();
+  Eigen::Vector3d sigma_q_;
+  double last_nis_ = 0.0;
+  EstimatorCounters counters_;
+};
+
+}  // namespace gaze

@@ -1,0 +1,270 @@
+#include "gaze/closed_loop.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+
+namespace gaze {
+namespace {
+
+constexpr double kDeg = 180.0 / std::numbers::pi;
+
+ErrorStats stats(std::vector<double> v) {
+  ErrorStats s;
+  if (v.empty()) return s;
+  double sq = 0.0;
+  for (double x : v) sq += x * x;
+  s.rms = std::sqrt(sq / static_cast<double>(v.size()));
+  std::sort(v.begin(), v.end());
+  s.max = v.back();
+  s.p95 = v[static_cast<size_t>(std::floor(0.95 * static_cast<double>(v.size() - 1)))];
+  return s;
+}
+
+}  // namespace
+
+const char* to_string(Variant v) {
+  switch (v) {
+    case Variant::kFeedback: return "feedback";
+    case Variant::kFeedforward: return "feedforward";
+    case Variant::kAdaptive: return "adaptive";
+    case Variant::kWeighted: return "weighted";
+    case Variant::kFull: return "full";
+  }
+  return "unknown";
+}
+
+Variant parse_variant(const std::string& s) {
+  for (Variant v : {Variant::kFeedback, Variant::kFeedforward, Variant::kAdaptive, Variant::kWeighted, Variant::kFull}) {
+    if (s == to_string(v)) return v;
+  }
+  throw std::invalid_argument("unknown variant '" + s + "', expected feedback|feedforward|adaptive|weighted|full");
+}
+
+void apply_variant(Variant v, GazeControllerParams& p) {
+  const int rung = static_cast<int>(v);
+  p.control.gain_mode = rung >= static_cast<int>(Variant::kAdaptive) ? GainMode::kAdaptive : GainMode::kConstant;
+  p.control.ff_mode = rung == static_cast<int>(Variant::kFeedback)      ? FeedforwardMode::kOff
+                      : rung == static_cast<int>(Variant::kFeedforward) ? FeedforwardMode::kUnit
+                                                                        : FeedforwardMode::kAdaptive;
+  p.ik.weighted = rung >= static_cast<int>(Variant::kWeighted);
+  p.ik.self_motion = rung >= static_cast<int>(Variant::kFull);
+}
+
+ClosedLoopSim::ClosedLoopSim(const HeadModel& model, const GazeControllerParams& controller, const SimHeadParams& head,
+                             const SimCameraParams& camera, const Trajectory& trajectory, const SimParams& sim)
+    : model_(model),
+      controller_params_(controller),
+      head_params_(head),
+      camera_params_(camera),
+      trajectory_(trajectory),
+      sim_(sim) {}
+
+SimSummary ClosedLoopSim::run(const std::string& variant_name) {
+  GazeController controller(model_, controller_params_);
+  SimHead head(model_, head_params_);
+  SimCamera camera(trajectory_, camera_params_);
+  const double dt = head_params_.servo_period_s;
+  const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : trajectory_.duration_s();
+  const long control_ticks = std::max(1L, std::lround(controller_params_.control.period_s / dt));
+  const long start_tick = std::lround(sim_.start_s / dt);
+  const long n_ticks = std::lround(duration / dt);
+  const int n = model_.dof();
+
+  records_.clear();
+  records_.reserve(static_cast<size_t>(n_ticks / control_ticks + 2));
+  KinematicsData kin;
+  CycleInput in;
+  long vel_violations = 0;
+  for (long tick = 0; tick <= n_ticks; ++tick) {
+    const double t = static_cast<double>(tick) * dt;
+    camera.capture_until(t);
+    if (tick >= start_tick && (tick - start_tick) % control_ticks == 0) {
+      Measurement m;
+      while (camera.deliver(t, m)) controller.add_measurement(m, t);
+      in.t_s = t;
+      in.q_rad = head.q_rad();
+      const CycleOutput& out = controller.step(in);
+      head.command(out.qd_cmd_radps);
+
+      CycleRecord r;
+      r.t_s = t;
+      r.status = out.status;
+      r.target_true_m = trajectory_.position_m(t);
+      r.target_est_m = out.estimate_m;
+      r.target_pred_m = out.prediction_m;
+      r.theta_rad = out.control.theta_rad;
+      r.theta_f_rad = out.control.theta_f_rad;
+      r.dtheta_rad = out.control.dtheta_rad;
+      r.kp = out.control.kp;
+      r.kff = out.control.kff;
+      r.q_rad = head.q_rad();
+      r.qd_radps = head.qd_radps();
+      r.qd_cmd_radps = out.qd_cmd_radps;
+      r.w = out.ik.w;
+      r.k0 = out.ik.k0;
+      r.h0 = posture_cost(model_, head.q_rad());
+      forward_kinematics(model_, head.q_rad(), kin);
+      const Eigen::Vector3d g = r.target_true_m - kin.p_m;
+      r.pointing_error_rad = std::atan2(kin.n.cross(g).norm(), kin.n.dot(g));
+      bool over = false;
+      for (int i = 0; i < n; ++i) {
+        const double lim = model_.joint(i).qd_max_radps * (1.0 + 1e-9);
+        over = over || std::abs(r.qd_cmd_radps[i]) > lim || std::abs(r.qd_radps[i]) > lim;
+      }
+      vel_violations += over ? 1 : 0;
+      records_.push_back(r);
+    }
+    head.step();
+  }
+
+  SimSummary s;
+  s.variant = variant_name;
+  s.trajectory = trajectory_.name();
+  s.cycles = static_cast<long>(records_.size());
+  s.duration_s = duration;
+  std::vector<double> pe, pan, tilt;
+  for (const CycleRecord& r : records_) {
+    if (r.status == GazeStatus::kWaitingForTarget) continue;  // nothing to point at yet
+    pe.push_back(r.pointing_error_rad * kDeg);
+    pan.push_back(std::abs(r.dtheta_rad[0]) * kDeg);
+    tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
+  }
+  s.pointing_error_deg = stats(pe);
+  s.task_error_pan_deg = stats(pan);
+  s.task_error_tilt_deg = stats(tilt);
+  s.joint_min_rad.assign(static_cast<size_t>(n), 1e300);
+  s.joint_max_rad.assign(static_cast<size_t>(n), -1e300);
+  for (const CycleRecord& r : records_) {
+    for (int i = 0; i < n; ++i) {
+      s.joint_min_rad[static_cast<size_t>(i)] = std::min(s.joint_min_rad[static_cast<size_t>(i)], r.q_rad[i]);
+      s.joint_max_rad[static_cast<size_t>(i)] = std::max(s.joint_max_rad[static_cast<size_t>(i)], r.q_rad[i]);
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    const auto k = static_cast<size_t>(i);
+    s.joint_range_used.push_back((s.joint_max_rad[k] - s.joint_min_rad[k]) / model_.joint(i).range_rad());
+  }
+  s.joint_limit_violations = head.limit_hits();
+  s.velocity_limit_violations = vel_violations;
+  s.posture_cost_final = records_.empty() ? 0.0 : records_.back().h0;
+
+  // When the target comes to rest for good, and the reversals of its motion.
+  const double T = controller_params_.control.period_s;
+  std::vector<double> speed(records_.size(), 0.0);
+  for (size_t k = 1; k < records_.size(); ++k) {
+    speed[k] = (records_[k].target_true_m - records_[k - 1].target_true_m).norm() / T;
+  }
+  double t_stop = -1.0;
+  for (size_t k = records_.size(); k-- > 1;) {
+    if (speed[k] > 1e-3) {
+      t_stop = records_[k].t_s;
+      break;
+    }
+  }
+  if (t_stop >= 0.0) {
+    double h_stop = 0.0, h_2s = 0.0, err_after = 0.0;
+    for (const CycleRecord& r : records_) {
+      if (r.t_s <= t_stop) h_stop = r.h0;
+      if (r.t_s <= t_stop + 2.0) h_2s = r.h0;
+      if (r.t_s >= t_stop + 0.5) err_after = std::max(err_after, r.pointing_error_rad * kDeg);
+    }
+    s.posture_cost_at_stop = h_stop;
+    s.posture_cost_stop_plus_2s = h_2s;
+    s.pointing_error_after_stop_max_deg = err_after;
+  }
+  // A reversal: the target's velocity turns by more than 120 degrees within
+  // 0.3 s while it is moving before and after (the direction changes of Fig. 11).
+  const size_t w = static_cast<size_t>(std::lround(0.15 / T));
+  double sum_peaks = 0.0;
+  for (size_t k = w + 1; k + w < records_.size(); ++k) {
+    if (!(speed[k] <= speed[k - 1] && speed[k] < speed[k + 1] && speed[k] < 0.3)) continue;
+    const Eigen::Vector3d v_before = records_[k - w].target_true_m - records_[k - w - 1].target_true_m;
+    const Eigen::Vector3d v_after = records_[k + w].target_true_m - records_[k + w - 1].target_true_m;
+    if (v_before.norm() < 1e-4 || v_after.norm() < 1e-4) continue;
+    if (v_before.normalized().dot(v_after.normalized()) > -0.5) continue;
+    double peak = 0.0;
+    for (size_t j = k > 2 * w ? k - 2 * w : 0; j < std::min(records_.size(), k + 4 * w); ++j) {
+      peak = std::max(peak, records_[j].pointing_error_rad * kDeg);
+    }
+    sum_peaks += peak;
+    ++s.reversals;
+  }
+  s.reversal_error_deg = s.reversals > 0 ? sum_peaks / s.reversals : 0.0;
+  s.observations_fused = controller.estimator().counters().fused;
+  s.observations_rejected = controller.estimator().counters().rejected();
+  return s;
+}
+
+void ClosedLoopSim::write_csv(const std::string& path) const {
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error("cannot write '" + path + "'");
+  const int n = model_.dof();
+  out << "t_s,status,target_x_m,target_y_m,target_z_m,est_x_m,est_y_m,est_z_m,theta_pan_rad,theta_tilt_rad,"
+         "theta_f_pan_rad,theta_f_tilt_rad,dtheta_pan_rad,dtheta_tilt_rad,kp_pan,kp_tilt,kff_pan,kff_tilt,k0,h0,"
+         "pointing_error_deg";
+  for (const char* name : {"q", "qd", "qd_cmd", "w"}) {
+    for (int i = 0; i < n; ++i) out << ',' << name << i + 1;
+  }
+  out << '\n' << std::setprecision(9);
+  for (const CycleRecord& r : records_) {
+    out << r.t_s << ',' << to_string(r.status);
+    for (const auto* v : {&r.target_true_m, &r.target_est_m}) out << ',' << (*v)[0] << ',' << (*v)[1] << ',' << (*v)[2];
+    for (const auto* v : {&r.theta_rad, &r.theta_f_rad, &r.dtheta_rad, &r.kp, &r.kff}) out << ',' << (*v)[0] << ',' << (*v)[1];
+    out << ',' << r.k0 << ',' << r.h0 << ',' << r.pointing_error_rad * kDeg;
+    for (const VecJ* v : {&r.q_rad, &r.qd_radps, &r.qd_cmd_radps, &r.w}) {
+      for (int i = 0; i < n; ++i) out << ',' << (*v)[i];
+    }
+    out << '\n';
+  }
+}
+
+std::string summary_to_json(const SimSummary& s) {
+  auto st = [](const ErrorStats& e) { return nlohmann::json{{"rms", e.rms}, {"p95", e.p95}, {"max", e.max}}; };
+  nlohmann::json j;
+  j["variant"] = s.variant;
+  j["trajectory"] = s.trajectory;
+  j["cycles"] = s.cycles;
+  j["duration_s"] = s.duration_s;
+  j["pointing_error_deg"] = st(s.pointing_error_deg);
+  j["task_error_deg"] = {{"pan", {{"rms", s.task_error_pan_deg.rms}, {"max", s.task_error_pan_deg.max}}},
+                         {"tilt", {{"rms", s.task_error_tilt_deg.rms}, {"max", s.task_error_tilt_deg.max}}}};
+  j["joint_range_used"] = s.joint_range_used;
+  j["joint_limit_violations"] = s.joint_limit_violations;
+  j["velocity_limit_violations"] = s.velocity_limit_violations;
+  j["posture_cost_final"] = s.posture_cost_final;
+  j["posture_cost_at_stop"] = s.posture_cost_at_stop;
+  j["posture_cost_stop_plus_2s"] = s.posture_cost_stop_plus_2s;
+  j["pointing_error_after_stop_max_deg"] = s.pointing_error_after_stop_max_deg;
+  j["reversal_error_deg"] = s.reversal_error_deg;
+  j["reversals"] = s.reversals;
+  j["observations"] = {{"fused", s.observations_fused}, {"rejected", s.observations_rejected}};
+  return j.dump(2);
+}
+
+std::string summary_to_text(const SimSummary& s) {
+  std::ostringstream o;
+  o << std::fixed << std::setprecision(2);
+  o << "variant " << s.variant << " on trajectory " << s.trajectory << ": " << s.cycles << " cycles, " << s.duration_s
+    << " s\n";
+  o << "  pointing error (true target) [deg]: rms " << s.pointing_error_deg.rms << ", p95 " << s.pointing_error_deg.p95
+    << ", max " << s.pointing_error_deg.max << "\n";
+  o << "  task error pan/tilt (estimate) [deg]: rms " << s.task_error_pan_deg.rms << " / " << s.task_error_tilt_deg.rms
+    << ", max " << s.task_error_pan_deg.max << " / " << s.task_error_tilt_deg.max << "\n";
+  o << "  mean peak error at " << s.reversals << " direction reversals [deg]: " << s.reversal_error_deg << "\n";
+  o << "  joint range used [%]:";
+  for (double r : s.joint_range_used) o << ' ' << std::setprecision(0) << 100.0 * r;
+  o << std::setprecision(4) << "\n  posture cost H0: at stop " << s.posture_cost_at_stop << ", 2 s later "
+    << s.posture_cost_stop_plus_2s << ", final " << s.posture_cost_final << "\n";
+  o << "  limit violations: position " << s.joint_limit_violations << ", velocity " << s.velocity_limit_violations
+    << "; observations fused " << s.observations_fused << ", rejected " << s.observations_rejected << "\n";
+  return o.str();
+}
+
+}  // namespace gaze

@@ -1,0 +1,303 @@
+#include "gaze/config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace gaze {
+namespace {
+
+std::string fmt_range(double lo, double hi) {
+  std::ostringstream o;
+  o << '[' << lo << ", " << hi << ']';
+  return o.str();
+}
+
+std::string shown(const YAML::Node& n) {
+  if (n.IsScalar()) return "'" + n.Scalar() + "'";
+  if (n.IsSequence()) return "a list";
+  if (n.IsMap()) return "a map";
+  return "nothing";
+}
+
+// One YAML map, read key by key; remembers what was read so that unknown keys
+// (typos) are reported instead of silently ignored.
+class Section {
+ public:
+  Section(YAML::Node node, std::string path, const std::string& file)
+      : node_(std::move(node)), path_(std::move(path)), file_(file) {
+    if (node_ && !node_.IsNull() && !node_.IsMap()) fail_key("", "expected a map of keys, got " + shown(node_));
+  }
+
+  [[noreturn]] void fail_key(const std::string& key, const std::string& what) const {
+    throw ConfigError(file_ + ": " + full(key) + ": " + what);
+  }
+
+  double number(const std::string& key, double def, double lo, double hi, const char* unit) {
+    const YAML::Node v = get(key);
+    if (!v) return def;
+    double x = 0.0;
+    if (!v.IsScalar() || !YAML::convert<double>::decode(v, x) || !std::isfinite(x) || x < lo || x > hi) {
+      fail_key(key, "expected a number in " + fmt_range(lo, hi) + " " + unit + ", got " + shown(v));
+    }
+    return x;
+  }
+
+  int integer(const std::string& key, int def, int lo, int hi) {
+    const double x = number(key, def, lo, hi, "(integer)");
+    if (x != std::floor(x)) fail_key(key, "expected an integer in " + fmt_range(lo, hi) + ", got " + std::to_string(x));
+    return static_cast<int>(x);
+  }
+
+  bool boolean(const std::string& key, bool def) {
+    const YAML::Node v = get(key);
+    if (!v) return def;
+    bool b = false;
+    if (!v.IsScalar() || !YAML::convert<bool>::decode(v, b)) fail_key(key, "expected true or false, got " + shown(v));
+    return b;
+  }
+
+  std::string text(const std::string& key, const std::string& def, const std::vector<std::string>& allowed = {}) {
+    const YAML::Node v = get(key);
+    if (!v) return def;
+    if (!v.IsScalar()) fail_key(key, "expected a string, got " + shown(v));
+    const std::string s = v.Scalar();
+    if (!allowed.empty()) {
+      bool ok = false;
+      std::string list;
+      for (const std::string& a : allowed) {
+        ok = ok || a == s;
+        list += (list.empty() ? "" : "|") + a;
+      }
+      if (!ok) fail_key(key, "expected one of " + list + ", got '" + s + "'");
+    }
+    return s;
+  }
+
+  /// A list of numbers in [lo, hi]; size must be `size` if size > 0.
+  std::vector<double> numbers(const std::string& key, const std::vector<double>& def, double lo, double hi,
+                              const char* unit, int size = 0) {
+    const YAML::Node v = get(key);
+    if (!v) return def;
+    if (!v.IsSequence()) fail_key(key, "expected a list of numbers in " + fmt_range(lo, hi) + " " + unit + ", got " + shown(v));
+    if (size > 0 && static_cast<int>(v.size()) != size) {
+      fail_key(key, "expected " + std::to_string(size) + " values, got " + std::to_string(v.size()));
+    }
+    std::vector<double> out;
+    for (size_t i = 0; i < v.size(); ++i) {
+      double x = 0.0;
+      if (!v[i].IsScalar() || !YAML::convert<double>::decode(v[i], x) || !std::isfinite(x) || x < lo || x > hi) {
+        fail_key(key, "element " + std::to_string(i) + ": expected a number in " + fmt_range(lo, hi) + " " + unit +
+                          ", got " + shown(v[i]));
+      }
+      out.push_back(x);
+    }
+    return out;
+  }
+
+  Section child(const std::string& key) { return Section(get(key), full(key), file_); }
+
+  /// Reports the first key that was never read.
+  void finish() const {
+    if (!node_ || !node_.IsMap()) return;
+    for (const auto& kv : node_) {
+      const std::string k = kv.first.as<std::string>();
+      if (!used_.count(k)) fail_key(k, "unknown key (check the spelling; see config/gaze.yaml for the keys)");
+    }
+  }
+
+ private:
+  YAML::Node get(const std::string& key) {
+    used_.insert(key);
+    if (!node_ || !node_.IsMap()) return YAML::Node(YAML::NodeType::Undefined);
+    YAML::Node v = node_[key];
+    if (v && v.IsNull()) return YAML::Node(YAML::NodeType::Undefined);
+    return v;
+  }
+  std::string full(const std::string& key) const {
+    if (key.empty()) return path_.empty() ? "(top level)" : path_;
+    return path_.empty() ? key : path_ + "." + key;
+  }
+
+  YAML::Node node_;
+  std::string path_;
+  const std::string& file_;
+  std::set<std::string> used_;
+};
+
+Eigen::Vector3d vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
+
+VecJ vecj(const std::vector<double>& v) {
+  VecJ out(static_cast<Eigen::Index>(v.size()));
+  for (size_t i = 0; i < v.size(); ++i) out[static_cast<Eigen::Index>(i)] = v[i];
+  return out;
+}
+
+std::vector<double> to_vector(const Eigen::Vector3d& v) { return {v[0], v[1], v[2]}; }
+
+}  // namespace
+
+GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(source + ": invalid YAML at line " + std::to_string(e.mark.line + 1) + ", column " +
+                      std::to_string(e.mark.column + 1) + ": " + e.msg);
+  }
+  GazeConfig c;
+  c.source = source;
+  Section top(root, "", source);
+
+  Section timing = top.child("timing");
+  const double T = timing.number("control_period_s", 0.030, 0.001, 1.0, "s");
+  timing.finish();
+
+  Section model = top.child("model");
+  const std::string urdf = model.text("urdf", "armar3_head_6dof.urdf");
+  c.model.urdf_path = std::filesystem::path(urdf).is_absolute() ? urdf : (std::filesystem::path(base_dir) / urdf).string();
+  c.model.base_link = model.text("base_link", c.model.base_link);
+  c.model.camera_link = model.text("camera_link", c.model.camera_link);
+  // Load the URDF now: the per-joint lists below must have its joint count.
+  c.head = std::make_shared<const HeadModel>(HeadModel::from_urdf_file(c.model.urdf_path, c.model.base_link, c.model.camera_link));
+  const int n = c.head->dof();
+  const std::vector<double> priority = model.numbers("priority", std::vector<double>(static_cast<size_t>(n), 1.0), 1.0, 1000.0, "(-)", n);
+  const std::vector<double> accel = model.numbers("accel_max_radps2", std::vector<double>(static_cast<size_t>(n), 10.0), 0.1, 1000.0, "rad/s^2", n);
+  const std::vector<double> q0 = model.numbers("q_initial_rad", {}, -3.2, 3.2, "rad", n);
+  model.finish();
+
+  auto& e = c.controller.estimator;
+  Section est = top.child("estimator");
+  e.period_s = T;
+  e.sigma_r_m = vec3(est.numbers("sigma_r_m", to_vector(e.sigma_r_m), 1e-5, 1.0, "m", 3));
+  e.adaptive = est.boolean("adaptive", e.adaptive);
+  e.a_sigma_q = est.number("a_sigma_q", e.a_sigma_q, 0.0, 1e6, "1/s^2.5");
+  e.b_sigma_q = est.number("b_sigma_q", e.b_sigma_q, 1e-3, 1e4, "m/s^2.5");
+  e.sigma_q_max = est.number("sigma_q_max", e.sigma_q_max, 1e-3, 1e5, "m/s^2.5");
+  e.fuse_at_capture = est.boolean("fuse_at_capture", e.fuse_at_capture);
+  e.max_age_s = est.number("max_age_s", e.max_age_s, 0.01, 10.0, "s");
+  e.max_future_s = est.number("max_future_s", e.max_future_s, 0.0, 1.0, "s");
+  e.init_sigma_v_mps = est.number("init_sigma_v_mps", e.init_sigma_v_mps, 1e-3, 100.0, "m/s");
+  e.init_sigma_a_mps2 = est.number("init_sigma_a_mps2", e.init_sigma_a_mps2, 1e-3, 1000.0, "m/s^2");
+  est.finish();
+  if (e.sigma_q_max < e.b_sigma_q) {
+    throw ConfigError(source + ": estimator.sigma_q_max: expected >= estimator.b_sigma_q (" + std::to_string(e.b_sigma_q) + ")");
+  }
+
+  auto& k = c.controller.control;
+  Section ctl = top.child("control");
+  k.period_s = T;
+  k.gain_mode = ctl.text("gain_mode", "adaptive", {"constant", "adaptive"}) == "constant" ? GainMode::kConstant : GainMode::kAdaptive;
+  k.kp_constant = ctl.number("kp_constant", k.kp_constant, 0.01, 100.0, "1/s");
+  k.a_kp = ctl.number("a_kp", k.a_kp, 0.0, 1e4, "1/(s rad^2)");
+  k.b_kp = ctl.number("b_kp", k.b_kp, 0.0, 1e4, "1/(s rad)");
+  k.c_kp = ctl.number("c_kp", k.c_kp, 0.01, 100.0, "1/s");
+  k.kp_max = ctl.number("kp_max", k.kp_max, 0.01, 0.9 / T, "1/s (below 0.9/T for a stable discrete loop)");
+  const std::string ff = ctl.text("ff_mode", "adaptive", {"off", "unit", "adaptive"});
+  k.ff_mode = ff == "off" ? FeedforwardMode::kOff : ff == "unit" ? FeedforwardMode::kUnit : FeedforwardMode::kAdaptive;
+  k.ff_slow_speed_lo_radps = ctl.number("ff_slow_speed_lo_radps", k.ff_slow_speed_lo_radps, 0.0, 10.0, "rad/s");
+  k.ff_slow_speed_hi_radps = ctl.number("ff_slow_speed_hi_radps", k.ff_slow_speed_hi_radps, 0.0, 10.0, "rad/s");
+  k.ff_small_err_lo_rad = ctl.number("ff_small_err_lo_rad", k.ff_small_err_lo_rad, 0.0, 1.0, "rad");
+  k.ff_small_err_hi_rad = ctl.number("ff_small_err_hi_rad", k.ff_small_err_hi_rad, 0.0, 1.0, "rad");
+  k.ff_max_speed_lo_radps = ctl.number("ff_max_speed_lo_radps", k.ff_max_speed_lo_radps, 0.0, 100.0, "rad/s");
+  k.ff_max_speed_hi_radps = ctl.number("ff_max_speed_hi_radps", k.ff_max_speed_hi_radps, 0.0, 100.0, "rad/s");
+  ctl.finish();
+  auto ordered = [&](const char* lo_key, double lo, const char* hi_key, double hi) {
+    if (!(lo <= hi)) {
+      throw ConfigError(source + ": control." + hi_key + ": expected >= control." + lo_key + " (" + std::to_string(lo) +
+                        "), got " + std::to_string(hi));
+    }
+  };
+  ordered("ff_slow_speed_lo_radps", k.ff_slow_speed_lo_radps, "ff_slow_speed_hi_radps", k.ff_slow_speed_hi_radps);
+  ordered("ff_small_err_lo_rad", k.ff_small_err_lo_rad, "ff_small_err_hi_rad", k.ff_small_err_hi_rad);
+  ordered("ff_slow_speed_hi_radps", k.ff_slow_speed_hi_radps, "ff_max_speed_lo_radps", k.ff_max_speed_lo_radps);
+  ordered("ff_max_speed_lo_radps", k.ff_max_speed_lo_radps, "ff_max_speed_hi_radps", k.ff_max_speed_hi_radps);
+
+  auto& ik = c.controller.ik;
+  Section iks = top.child("ik");
+  ik.period_s = T;
+  ik.damping = iks.number("damping", ik.damping, 0.0, 10.0, "(-)");
+  ik.singular_region = iks.number("singular_region", ik.singular_region, 0.0, 10.0, "(-)");
+  ik.weighted = iks.boolean("weighted", ik.weighted);
+  ik.limit_margin_rad = iks.number("limit_margin_rad", ik.limit_margin_rad, 0.0, 0.5, "rad");
+  ik.velocity_margin = iks.number("velocity_margin", ik.velocity_margin, 0.5, 0.999, "(-)");
+  ik.self_motion = iks.boolean("self_motion", ik.self_motion);
+  ik.k0_at_rest = iks.number("k0_at_rest", ik.k0_at_rest, 0.0, 1000.0, "rad^2/s");
+  ik.k0_zero_speed_radps = iks.number("k0_zero_speed_radps", ik.k0_zero_speed_radps, 1e-3, 100.0, "rad/s");
+  iks.finish();
+  ik.priority = vecj(priority);
+  ik.accel_max = vecj(accel);
+
+  auto& sup = c.controller.supervisor;
+  Section sups = top.child("supervisor");
+  sup.stale_after_s = sups.number("stale_after_s", sup.stale_after_s, 0.0, 10.0, "s");
+  sup.coast_s = sups.number("coast_s", sup.coast_s, 0.0, 10.0, "s");
+  sups.finish();
+  if (sup.coast_s < sup.stale_after_s) {
+    throw ConfigError(source + ": supervisor.coast_s: expected >= supervisor.stale_after_s (" + std::to_string(sup.stale_after_s) + ")");
+  }
+
+  Section head = top.child("sim_head");
+  c.sim_head.servo_period_s = head.number("servo_period_s", c.sim_head.servo_period_s, 1e-4, 0.01, "s");
+  c.sim_head.time_constant_s = head.number("time_constant_s", c.sim_head.time_constant_s, 0.0, 1.0, "s");
+  head.finish();
+  c.sim_head.accel_max_radps2 = vecj(accel);
+  c.sim_head.q_initial_rad = q0.empty() ? c.head->centre() : vecj(q0);
+
+  Section cam = top.child("camera");
+  c.camera.period_s = cam.number("period_s", c.camera.period_s, 0.001, 1.0, "s");
+  c.camera.phase_s = cam.number("phase_s", c.camera.phase_s, 0.0, 1.0, "s");
+  c.camera.latency_s = cam.number("latency_s", c.camera.latency_s, 0.0, 0.4, "s");
+  c.camera.sigma_m = vec3(cam.numbers("sigma_m", to_vector(e.sigma_r_m), 0.0, 1.0, "m", 3));
+  c.camera.dropout_probability = cam.number("dropout_probability", c.camera.dropout_probability, 0.0, 0.99, "(-)");
+  c.camera.seed = static_cast<uint64_t>(cam.integer("seed", 1, 0, 2000000000));
+  cam.finish();
+
+  auto& pt = c.paper_trajectory;
+  Section tr = top.child("paper_trajectory");
+  pt.plane_x_m = tr.number("plane_x_m", pt.plane_x_m, 0.3, 5.0, "m");
+  pt.centre_y_m = tr.number("centre_y_m", pt.centre_y_m, -2.0, 2.0, "m");
+  pt.centre_z_m = tr.number("centre_z_m", pt.centre_z_m, -2.0, 2.0, "m");
+  pt.ellipse_a_m = tr.number("ellipse_a_m", pt.ellipse_a_m, 0.01, 2.0, "m");
+  pt.ellipse_b_m = tr.number("ellipse_b_m", pt.ellipse_b_m, 0.01, 2.0, "m");
+  pt.ellipse_turns = tr.integer("ellipse_turns", pt.ellipse_turns, 0, 20);
+  pt.segment_length_m = tr.number("segment_length_m", pt.segment_length_m, 0.0, 4.0, "m");
+  pt.segment_angle_rad = tr.number("segment_angle_rad", pt.segment_angle_rad, -3.2, 3.2, "rad");
+  pt.segment_passes = tr.integer("segment_passes", pt.segment_passes, 0, 40);
+  pt.peak_speed_mps = tr.number("peak_speed_mps", pt.peak_speed_mps, 0.01, 10.0, "m/s");
+  pt.rest_s = tr.number("rest_s", pt.rest_s, 0.0, 60.0, "s");
+  tr.finish();
+
+  Section sim = top.child("sim");
+  c.sim.start_s = sim.number("start_s", c.sim.start_s, 0.0, 10.0, "s");
+  sim.finish();
+
+  top.finish();
+  // Constructing the stages validates the per-joint sizes once more.
+  InverseKinematics check(*c.head, ik);
+  (void)check;
+  return c;
+}
+
+GazeConfig load_config(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path + ": cannot open the configuration file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return load_config_string(ss.str(), path, std::filesystem::path(path).parent_path().string());
+}
+
+std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeConfig& config) {
+  const PaperTrajectoryParams& p = config.paper_trajectory;
+  const Eigen::Vector3d centre(p.plane_x_m, p.centre_y_m, p.centre_z_m);
+  if (spec == "paper") return make_paper_trajectory(p);
+  if (spec == "static") return make_static_trajectory(centre + Eigen::Vector3d(0.0, 0.2, 0.1));
+  if (spec == "step") return make_step_trajectory(centre, centre + Eigen::Vector3d(0.0, 0.35, -0.15), 1.0, 5.0);
+  return load_csv_trajectory(spec);
+}
+
+}  // namespace gaze

@@ -1,0 +1,197 @@
+#include "gaze/inverse_kinematics.hpp"
+
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+
+namespace gaze {
+namespace {
+
+// Position strictly inside the range, so that eq. (18) stays finite.
+double inside(const Joint& j, double q_rad) {
+  const double eps = 1e-6 * j.range_rad();
+  return std::clamp(q_rad, j.q_min_rad + eps, j.q_max_rad - eps);
+}
+
+}  // namespace
+
+double joint_limit_cost(const Joint& j, double q_rad) {
+  const double q = inside(j, q_rad);
+  const double r = j.range_rad();
+  return r * r / (4.0 * (j.q_max_rad - q) * (q - j.q_min_rad));
+}
+
+double joint_limit_cost_gradient(const Joint& j, double q_rad) {
+  const double q = inside(j, q_rad);
+  const double r = j.range_rad();
+  const double up = j.q_max_rad - q, lo = q - j.q_min_rad;
+  return r * r * (2.0 * q - j.q_max_rad - j.q_min_rad) / (4.0 * up * up * lo * lo);
+}
+
+double velocity_cost_gradient(double qd_radps, double qd_max_radps) {
+  const double m2 = qd_max_radps * qd_max_radps;
+  const double den = m2 - qd_radps * qd_radps;
+  return 2.0 * m2 * qd_radps / (den * den);
+}
+
+double posture_cost(const HeadModel& model, const VecJ& q_rad) {
+  double h = 0.0;
+  for (int i = 0; i < model.dof(); ++i) {
+    const double e = (q_rad[i] - model.joint(i).centre_rad()) / model.joint(i).range_rad();
+    h += e * e;
+  }
+  return h / (2.0 * model.dof());  // 1/12 for the paper's six joints
+}
+
+void posture_cost_gradient(const HeadModel& model, const VecJ& q_rad, VecJ& grad) {
+  grad.resize(model.dof());
+  for (int i = 0; i < model.dof(); ++i) {
+    const double r = model.joint(i).range_rad();
+    grad[i] = (q_rad[i] - model.joint(i).centre_rad()) / (model.dof() * r * r);
+  }
+}
+
+double self_motion_gain(const IkParams& p, double v) {
+  const double v0 = p.k0_zero_speed_radps, d = p.k0_at_rest;
+  if (v >= v0 || v0 <= 0.0) return 0.0;
+  const double a = 2.0 * d / (v0 * v0 * v0), b = -3.0 * d / (v0 * v0);
+  return std::max(0.0, a * v * v * v + b * v * v + d);
+}
+
+double damped_pinv(const TaskJacobian& a, double damping, double region, TaskJacobianPinv& a_pinv) {
+  const Eigen::Matrix2d m = a * a.transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig;
+  eig.computeDirect(m);
+  const Eigen::Vector2d s2 = eig.eigenvalues().cwiseMax(0.0);  // sigma^2, ascending
+  const Eigen::Matrix2d& u = eig.eigenvectors();
+  Eigen::Matrix2d inner = Eigen::Matrix2d::Zero();
+  for (int i = 0; i < 2; ++i) {
+    const double sigma = std::sqrt(s2[i]);
+    double lambda2 = 0.0;
+    if (sigma < region) {
+      const double r = sigma / region;
+      lambda2 = damping * damping * (1.0 - r * r);
+    }
+    const double den = s2[i] + lambda2;
+    if (sigma < 1e-12 || den <= 0.0) continue;  // rank loss without damping: drop the direction
+    inner += u.col(i) * u.col(i).transpose() / den;
+  }
+  a_pinv.noalias() = a.transpose() * inner;
+  return std::sqrt(s2[0]);
+}
+
+InverseKinematics::InverseKinematics(const HeadModel& model, const IkParams& params) : model_(model), params_(params) {
+  const int n = model.dof();
+  if (params_.priority.size() == 0) params_.priority = VecJ::Ones(n);
+  if (params_.priority.size() != n) {
+    throw std::invalid_argument("ik priority: expected " + std::to_string(n) + " factors, got " +
+                                std::to_string(params_.priority.size()));
+  }
+  if (params_.accel_max.size() != 0 && params_.accel_max.size() != n) {
+    throw std::invalid_argument("ik accel_max: expected " + std::to_string(n) + " values, got " +
+                                std::to_string(params_.accel_max.size()));
+  }
+  out_.qd_radps = VecJ::Zero(n);
+  out_.qd_w_radps = VecJ::Zero(n);
+  out_.qd_0_radps = VecJ::Zero(n);
+  out_.w = VecJ::Ones(n);
+  out_.w_pos = VecJ::Ones(n);
+  out_.w_vel = VecJ::Zero(n);
+  N_ = MatJ::Identity(n, n);
+  reset();
+}
+
+void InverseKinematics::reset() {
+  qd_prev1_ = VecJ::Zero(model_.dof());
+  qd_prev2_ = VecJ::Zero(model_.dof());
+}
+
+void InverseKinematics::weights(const VecJ& q, const VecJ& qd1, const VecJ& qd2, IkOutput& out) const {
+  const int n = model_.dof();
+  out.w_pos.resize(n);
+  out.w_vel.resize(n);
+  out.w.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const Joint& j = model_.joint(i);
+    if (!params_.weighted) {
+      out.w_pos[i] = 1.0;
+      out.w_vel[i] = 0.0;
+      out.w[i] = 1.0;
+      continue;
+    }
+    // Eq. (19): penalise only motion toward the nearer limit.
+    out.w_pos[i] = qd1[i] * (q[i] - j.centre_rad()) >= 0.0 ? 1.0 + std::abs(joint_limit_cost_gradient(j, q[i])) : 1.0;
+    // Eq. (21): penalise speed only while the joint keeps its direction.
+    const double vmax = j.qd_max_radps;
+    const double v = std::clamp(qd1[i], -params_.velocity_margin * vmax, params_.velocity_margin * vmax);
+    out.w_vel[i] = qd1[i] * qd2[i] >= 0.0 ? std::abs(velocity_cost_gradient(v, vmax)) : 0.0;
+    out.w[i] = params_.priority[i] * (out.w_pos[i] + out.w_vel[i]);  // eq. (22)
+  }
+}
+
+const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J, const Eigen::Vector2d& theta_dot) {
+  const int n = model_.dof();
+  weights(q, qd_prev1_, qd_prev2_, out_);
+  // J_W^+ = W^-1/2 (J W^-1/2)^+ (eq. 17 via one small SVD).
+  Jw_.resize(2, n);
+  for (int i = 0; i < n; ++i) Jw_.col(i) = J.col(i) / std::sqrt(out_.w[i]);
+  out_.sigma_min = damped_pinv(Jw_, params_.damping, params_.singular_region, pinv_);
+  Jw_pinv_.resize(n, 2);
+  for (int i = 0; i < n; ++i) Jw_pinv_.row(i) = pinv_.row(i) / std::sqrt(out_.w[i]);
+  out_.qd_w_radps.noalias() = Jw_pinv_ * theta_dot;  // eq. (16)
+
+  out_.h0 = posture_cost(model_, q);
+  N_.setIdentity(n, n);
+  N_.noalias() -= Jw_pinv_ * J;
+  if (params_.self_motion) {
+    posture_cost_gradient(model_, q, grad_h0_);
+    out_.k0 = self_motion_gain(params_, out_.qd_w_radps.norm());
+    out_.qd_0_radps.noalias() = -out_.k0 * (N_ * grad_h0_);  // eq. (24)
+  } else {
+    out_.k0 = 0.0;
+    out_.qd_0_radps.setZero(n);
+  }
+  out_.qd_radps = out_.qd_w_radps + out_.qd_0_radps;
+  limit(q, out_);
+  qd_prev2_ = qd_prev1_;
+  qd_prev1_ = out_.qd_radps;
+  return out_;
+}
+
+void InverseKinematics::limit(const VecJ& q, IkOutput& out) const {
+  const int n = model_.dof();
+  // Velocity limits: scale the whole vector, which keeps the direction of the
+  // gaze motion (a per-joint clip would turn it).
+  double scale = 1.0;
+  for (int i = 0; i < n; ++i) {
+    const double v = std::abs(out.qd_radps[i]);
+    if (!std::isfinite(v)) {
+      out.qd_radps.setZero(n);  // never command a non-finite value
+      scale = 0.0;
+      break;
+    }
+    if (v > model_.joint(i).qd_max_radps) scale = std::min(scale, model_.joint(i).qd_max_radps / v);
+  }
+  out.qd_radps *= scale;
+  out.limit_scale = scale;
+  // Position limits: a joint may move toward a limit only as fast as lets it
+  // stop at the margin within one period (and within its deceleration).
+  out.position_clamped = 0;
+  const double T = params_.period_s;
+  for (int i = 0; i < n; ++i) {
+    const Joint& j = model_.joint(i);
+    double& v = out.qd_radps[i];
+    const double room = v > 0.0 ? (j.q_max_rad - params_.limit_margin_rad) - q[i]
+                                : q[i] - (j.q_min_rad + params_.limit_margin_rad);
+    if (v == 0.0) continue;
+    double allowed = std::max(0.0, room) / T;
+    if (params_.accel_max.size() == n) allowed = std::min(allowed, std::sqrt(2.0 * params_.accel_max[i] * std::max(0.0, room)));
+    if (std::abs(v) > allowed) {
+      v = std::copysign(allowed, v);
+      ++out.position_clamped;
+    }
+  }
+}
+
+}  // namespace gaze

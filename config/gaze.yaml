@@ -1,0 +1,109 @@
+# Gaze controller configuration (read once at start-up; see docs/CONFIG.md).
+# Every key is optional: a missing key takes the default shown here. A key
+# with the wrong type or out of its [range] fails start-up with the file,
+# key and range; an unknown key fails too (catches typos).
+
+timing:
+  control_period_s: 0.030        # T [s], [0.001, 1]; paper: 30 ms
+
+model:
+  urdf: armar3_head_6dof.urdf    # path, relative to this file
+  base_link: head_base           # frame B of the paper
+  camera_link: camera            # frame E; its x axis is the pointing direction n
+  # f_i^W of eq. (22) [-], [1, 1000], one per joint in chain order.
+  # Paper Sect. IV (with the f3 -> f4 erratum): neck 4, 4, 4, upper pitch 3, eyes 1, 1.
+  priority: [4, 4, 4, 3, 1, 1]
+  # Acceleration limits [rad/s^2], [0.1, 1000], one per joint: used by the
+  # simulated head (and the servo gateway) and by the stopping-distance guard.
+  # Simox gives 10 rad/s^2 for every joint; the eyes are light: 40 rad/s^2.
+  accel_max_radps2: [10, 10, 10, 15, 40, 40]
+  # q_initial_rad: [0, 0, 0, 0, 0, 0]   # simulated start posture [rad]; default: range centres
+
+estimator:                       # adaptive Kalman filter, Sect. III-B
+  sigma_r_m: [0.0156, 0.0088, 0.0050]  # sigma_R per axis x, y, z [m], [1e-5, 1]; paper values
+  adaptive: true                 # eq. (10) on; false: sigma_Q = b_sigma_q
+  # Eq. (10): sigma_Q,i = a |dp_i| + b (dp: new estimate minus its prediction),
+  # clamped to [b, sigma_q_max]. Fig. 6 shows an affine rise from a floor.
+  # b = 8 m/s^2.5 is the white-jerk density that fits a hand moving at 1-2 m/s
+  # with direction changes every ~0.5 s (the tuning sweep in docs/TUNING.md);
+  # a = 400 1/s^2.5 doubles sigma_Q for a 2 cm correction, i.e. when the target
+  # leaves the constant-acceleration model (a reversal), so the filter follows it.
+  a_sigma_q: 400.0               # [1/s^2.5], [0, 1e6]
+  b_sigma_q: 8.0                 # [m/s^2.5], [1e-3, 1e4]
+  sigma_q_max: 40.0              # [m/s^2.5], [1e-3, 1e5], >= b_sigma_q (beyond the paper: bounds one outlier's effect)
+  fuse_at_capture: true          # fuse at the capture time (true) or at arrival (false, the paper)
+  max_age_s: 0.5                 # older observations are rejected [s], [0.01, 10]
+  max_future_s: 0.005            # capture times later than now + this are rejected [s], [0, 1]
+  init_sigma_v_mps: 1.0          # initial velocity std-dev [m/s], [1e-3, 100]
+  init_sigma_a_mps2: 5.0         # initial acceleration std-dev [m/s^2], [1e-3, 1000]
+
+control:                         # control law, Sect. III-C
+  gain_mode: adaptive            # constant | adaptive (eq. 13)
+  kp_constant: 5.0               # K_p in constant mode [1/s], [0.01, 100]; paper baseline 5
+  # Eq. (13) with |dtheta| (erratum): K_p = a dtheta^2 + b |dtheta| + c, capped at kp_max.
+  # Fig. 7: a gain that rises with the error. c = 5 keeps the paper's gain when
+  # on the target (noise is not amplified); at 10 deg error K_p = 9.4, so a
+  # large error is caught up faster; the cap keeps K_p T = 0.36, far below 2.
+  a_kp: 30.0                     # [1/(s rad^2)], [0, 1e4]
+  b_kp: 20.0                     # [1/(s rad)], [0, 1e4]
+  c_kp: 5.0                      # [1/s], [0.01, 100]
+  kp_max: 12.0                   # [1/s], [0.01, 0.9/T]
+  ff_mode: adaptive              # off | unit (K_ff = 1) | adaptive (Fig. 8)
+  # Fig. 8 weighting, per pan/tilt component, smooth (C1) transitions:
+  # K_ff = max(S(v; slow_lo, slow_hi), S(|dtheta|; err_lo, err_hi)) * (1 - S(v; max_lo, max_hi))
+  # with v = |theta_dot^f(k+1)| the predicted task speed. Off when slow AND on
+  # target (the feedback suffices; feedforward would only add noise); off when
+  # v is above what the head can follow (4-6 rad/s: a target at 1.1 m moving
+  # at 2 m/s gives 1.8 rad/s, so faster predictions are estimation errors).
+  ff_slow_speed_lo_radps: 0.05   # [rad/s], [0, 10]
+  ff_slow_speed_hi_radps: 0.15   # [rad/s], [0, 10]
+  ff_small_err_lo_rad: 0.005     # [rad], [0, 1] (0.3 deg)
+  ff_small_err_hi_rad: 0.015     # [rad], [0, 1] (0.9 deg)
+  ff_max_speed_lo_radps: 4.0     # [rad/s], [0, 100]
+  ff_max_speed_hi_radps: 6.0     # [rad/s], [0, 100]
+
+ik:                              # inverse differential kinematics, Sect. III-D
+  damping: 0.1                   # lambda of the damped SVD [-], [0, 10]; paper 0.1
+  singular_region: 0.1           # singular values below this are damped [-], [0, 10]
+  weighted: true                 # weighted pseudoinverse eqs. (17)-(22); false: W = I
+  limit_margin_rad: 0.01         # kept from each position limit [rad], [0, 0.5]
+  velocity_margin: 0.98          # eq. (20) evaluated at most at this fraction of qd_max [-], [0.5, 0.999]
+  self_motion: true              # eq. (24) on
+  # Eq. (25): k0 = a v^3 + b v^2 + c v + d for v = ||qd_W|| < v0, else 0, with
+  # d = k0_at_rest, a = 2d/v0^3, b = -3d/v0^2, c = 0 (Fig. 9: large at rest,
+  # falling smoothly to zero when the head moves fast). d = 10 gives a posture
+  # time constant of ~1.5 s (H0 halves within 2 s after the target stops).
+  k0_at_rest: 10.0               # [rad^2/s], [0, 1000]
+  k0_zero_speed_radps: 0.3       # v0 [rad/s], [1e-3, 100]
+
+supervisor:
+  stale_after_s: 0.12            # observation age beyond which the status is COASTING [s], [0, 10]
+  coast_s: 0.30                  # ... beyond which the target is lost and the gaze held [s], [0, 10], >= stale_after_s
+
+sim_head:                        # simulated head (1 kHz servo loop)
+  servo_period_s: 0.001          # [s], [1e-4, 0.01]
+  time_constant_s: 0.010         # first-order velocity lag of the servos [s], [0, 1]
+
+camera:                          # simulated stereo camera
+  period_s: 0.050                # [s], [0.001, 1]; paper: 50 ms
+  phase_s: 0.007                 # first capture [s], [0, 1]: not locked to the 30 ms control
+  latency_s: 0.040               # capture -> delivery [s], [0, 0.4]
+  sigma_m: [0.0156, 0.0088, 0.0050]  # noise per axis [m], [0, 1]
+  dropout_probability: 0.0       # chance of a lost frame [-], [0, 0.99]
+  seed: 1                        # noise seed, [0, 2e9]
+
+paper_trajectory:                # the experiment of Sect. IV (Fig. 10)
+  plane_x_m: 1.10                # distance of the motion plane [m], [0.3, 5]
+  centre_y_m: 0.0                # [m], [-2, 2]
+  centre_z_m: 0.15               # [m], [-2, 2] (about the camera height)
+  ellipse_a_m: 0.40              # major half-axis, along y [m], [0.01, 2]
+  ellipse_b_m: 0.25              # minor half-axis, along z [m], [0.01, 2]
+  ellipse_turns: 3               # [0, 20]
+  segment_length_m: 1.15         # [m], [0, 4]
+  segment_angle_rad: 0.35        # inclination of the segment in the (y, z) plane [rad], [-3.2, 3.2]
+  segment_passes: 4              # single passes, [0, 40]
+  peak_speed_mps: 2.0            # [m/s], [0.01, 10]
+  rest_s: 5.0                    # at rest at the end [s], [0, 60]
+
+sim:
+  start_s: 0.0                   # first control instant [s], [0, 10]

@@ -1,0 +1,1 @@
+add_subdirectory(gaze_sim)

@@ -1,0 +1,5 @@
+add_executable(gaze_sim main.cpp)
+target_link_libraries(gaze_sim PRIVATE gaze_core)
+find_package(CLI11 REQUIRED)
+target_link_libraries(gaze_sim PRIVATE CLI11::CLI11)
+target_compile_definitions(gaze_sim PRIVATE GAZE_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/config/gaze.yaml")

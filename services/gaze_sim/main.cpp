@@ -1,0 +1,76 @@
+// gaze_sim: the closed-loop simulation of the paper's experiment, in one
+// process: simulated stereo camera (50 ms, noise, latency) -> adaptive Kalman
+// filter + control law + weighted pseudoinverse (30 ms) -> simulated head
+// (1 kHz). Prints a summary; optionally writes per-cycle CSV and summary JSON.
+#include "gaze/closed_loop.hpp"
+#include "gaze/config.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <fstream>
+#include <iostream>
+
+namespace {
+
+std::string default_config() {
+#ifdef GAZE_DEFAULT_CONFIG
+  return GAZE_DEFAULT_CONFIG;
+#else
+  return "config/gaze.yaml";
+#endif
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"gaze_sim: closed-loop simulation of adaptive predictive gaze control (camera, controller, head in one process)"};
+  std::string config_path = default_config();
+  std::string trajectory = "paper";
+  std::string variant = "full";
+  double duration_s = 0.0;
+  int64_t seed = -1;
+  double latency_s = -1.0;
+  std::string fusion;
+  std::string csv_path, json_path;
+  bool quiet = false;
+  app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  app.add_option("--trajectory", trajectory, "target trajectory: paper | static | step | FILE.csv (header t,x,y,z)")
+      ->capture_default_str();
+  app.add_option("--variant", variant,
+                 "controller: feedback (K_p = 5, W = I) | feedforward (+K_ff = 1) | adaptive (+adaptive K_p, K_ff) | "
+                 "weighted (+weighted pseudoinverse) | full (+self-motion)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"feedback", "feedforward", "adaptive", "weighted", "full"}));
+  app.add_option("--duration", duration_s, "simulated time [s]; 0 = the whole trajectory")->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--seed", seed, "camera noise seed (overrides camera.seed)")->check(CLI::Range(int64_t{0}, int64_t{2000000000}));
+  app.add_option("--latency", latency_s, "vision latency [s] (overrides camera.latency_s)")->check(CLI::Range(0.0, 0.4));
+  app.add_option("--fusion", fusion, "fuse observations at their capture time or arrival time (overrides estimator.fuse_at_capture)")
+      ->check(CLI::IsMember({"capture", "arrival"}));
+  app.add_option("--csv", csv_path, "write one row per control cycle to this CSV file");
+  app.add_option("--summary-json", json_path, "write the summary to this JSON file");
+  app.add_flag("--quiet", quiet, "do not print the summary");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    gaze::GazeConfig config = gaze::load_config(config_path);
+    if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);
+    if (latency_s >= 0.0) config.camera.latency_s = latency_s;
+    if (!fusion.empty()) config.controller.estimator.fuse_at_capture = fusion == "capture";
+    config.sim.duration_s = duration_s;
+    gaze::apply_variant(gaze::parse_variant(variant), config.controller);
+    const auto traj = gaze::make_trajectory(trajectory, config);
+    gaze::ClosedLoopSim sim(*config.head, config.controller, config.sim_head, config.camera, *traj, config.sim);
+    const gaze::SimSummary summary = sim.run(variant);
+    if (!quiet) std::cout << gaze::summary_to_text(summary);
+    if (!csv_path.empty()) sim.write_csv(csv_path);
+    if (!json_path.empty()) {
+      std::ofstream out(json_path);
+      if (!out) throw std::runtime_error("cannot write '" + json_path + "'");
+      out << gaze::summary_to_json(summary) << '\n';
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "gaze_sim: error: " << e.what() << '\n';
+    return 1;
+  }
+  return 0;
+}
