@@ -30,6 +30,7 @@ estimator:                       # adaptive Kalman filter, Sect. III-B
   # leaves the constant-acceleration model (a reversal), so the filter follows it.
   a_sigma_q: 400.0               # [1/s^2.5], [0, 1e6]
   b_sigma_q: 8.0                 # [m/s^2.5], [1e-3, 1e4]
+  deadband_m: 0.0                # corrections below this do not raise sigma_Q [m], [0, 1] (beyond the paper; 0 = paper)
   sigma_q_max: 40.0              # [m/s^2.5], [1e-3, 1e5], >= b_sigma_q (beyond the paper: bounds one outlier's effect)
   fuse_at_capture: true          # fuse at the capture time (true) or at arrival (false, the paper)
   max_age_s: 0.5                 # older observations are rejected [s], [0.01, 10]
@@ -69,12 +70,16 @@ ik:                              # inverse differential kinematics, Sect. III-D
   limit_margin_rad: 0.01         # kept from each position limit [rad], [0, 0.5]
   velocity_margin: 0.98          # eq. (20) evaluated at most at this fraction of qd_max [-], [0.5, 0.999]
   self_motion: true              # eq. (24) on
+  # Beyond the paper: project W^-1 grad H0 (a descent direction of H0 in the
+  # metric W) instead of grad H0; eq. (24) as printed lets the weighted
+  # projector cancel the eyes' recentring (docs/PAPER_RESULTS.md has both).
+  self_motion_metric_w: true     # true: W^-1 grad H0 (beyond the paper); false: eq. (24) as printed
   # Eq. (25): k0 = a v^3 + b v^2 + c v + d for v = ||qd_W|| < v0, else 0, with
   # d = k0_at_rest, a = 2d/v0^3, b = -3d/v0^2, c = 0 (Fig. 9: large at rest,
   # falling smoothly to zero when the head moves fast). d = 10 gives a posture
   # time constant of ~1.5 s (H0 halves within 2 s after the target stops).
-  k0_at_rest: 10.0               # [rad^2/s], [0, 1000]
-  k0_zero_speed_radps: 0.3       # v0 [rad/s], [1e-3, 100]
+  k0_at_rest: 30.0               # [rad^2/s], [0, 1000]
+  k0_zero_speed_radps: 1.0       # v0 [rad/s], [1e-3, 100]
 
 supervisor:
   stale_after_s: 0.12            # observation age beyond which the status is COASTING [s], [0, 10]
@@ -107,3 +112,4 @@ paper_trajectory:                # the experiment of Sect. IV (Fig. 10)
 
 sim:
   start_s: 0.0                   # first control instant [s], [0, 10]
+  settle_s: 1.5                  # target held at its start for this long first; errors counted after it [s], [0, 60]

@@ -1,1 +1,19 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+# Unit tests of the core (one executable per file). GAZE_SOURCE_DIR lets the
+# tests find config/ whatever the working directory.
+foreach(_gaze_test
+    head_model_test
+    kinematics_test
+    inverse_kinematics_test
+    target_estimator_test
+    control_law_test
+    gaze_controller_test
+    trajectory_test
+    alloc_test)
+  add_executable(${_gaze_test} ${_gaze_test}.cpp)
+  target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
+  target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+endforeach()

@@ -27,6 +27,19 @@ ErrorStats stats(std::vector<double> v) {
   return s;
 }
 
+// The trajectory delayed by the lead-in.
+class Delayed : public Trajectory {
+ public:
+  Delayed(const Trajectory& inner, double delay_s) : inner_(inner), delay_s_(delay_s) {}
+  Eigen::Vector3d position_m(double t_s) const override { return inner_.position_m(std::max(0.0, t_s - delay_s_)); }
+  double duration_s() const override { return inner_.duration_s() + delay_s_; }
+  std::string name() const override { return inner_.name(); }
+
+ private:
+  const Trajectory& inner_;
+  double delay_s_;
+};
+
 }  // namespace
 
 const char* to_string(Variant v) {
@@ -69,9 +82,10 @@ ClosedLoopSim::ClosedLoopSim(const HeadModel& model, const GazeControllerParams&
 SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   GazeController controller(model_, controller_params_);
   SimHead head(model_, head_params_);
-  SimCamera camera(trajectory_, camera_params_);
+  const Delayed target(trajectory_, sim_.settle_s);
+  SimCamera camera(target, camera_params_);
   const double dt = head_params_.servo_period_s;
-  const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : trajectory_.duration_s();
+  const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : target.duration_s();
   const long control_ticks = std::max(1L, std::lround(controller_params_.control.period_s / dt));
   const long start_tick = std::lround(sim_.start_s / dt);
   const long n_ticks = std::lround(duration / dt);
@@ -95,8 +109,9 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
 
       CycleRecord r;
       r.t_s = t;
+      r.traj_t_s = std::max(0.0, t - sim_.settle_s);
       r.status = out.status;
-      r.target_true_m = trajectory_.position_m(t);
+      r.target_true_m = target.position_m(t);
       r.target_est_m = out.estimate_m;
       r.target_pred_m = out.prediction_m;
       r.theta_rad = out.control.theta_rad;
@@ -131,7 +146,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   s.duration_s = duration;
   std::vector<double> pe, pan, tilt;
   for (const CycleRecord& r : records_) {
-    if (r.status == GazeStatus::kWaitingForTarget) continue;  // nothing to point at yet
+    if (r.t_s < sim_.settle_s) continue;  // acquisition of the start position is not tracking
     pe.push_back(r.pointing_error_rad * kDeg);
     pan.push_back(std::abs(r.dtheta_rad[0]) * kDeg);
     tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
@@ -169,32 +184,45 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     }
   }
   if (t_stop >= 0.0) {
-    double h_stop = 0.0, h_2s = 0.0, err_after = 0.0;
+    double h_stop = 0.0, h_2s = 0.0, err_after = 0.0, sq_after = 0.0;
+    long n_after = 0;
     for (const CycleRecord& r : records_) {
       if (r.t_s <= t_stop) h_stop = r.h0;
       if (r.t_s <= t_stop + 2.0) h_2s = r.h0;
-      if (r.t_s >= t_stop + 0.5) err_after = std::max(err_after, r.pointing_error_rad * kDeg);
+      if (r.t_s >= t_stop + 0.5) {
+        err_after = std::max(err_after, r.pointing_error_rad * kDeg);
+        sq_after += std::pow(r.pointing_error_rad * kDeg, 2);
+        ++n_after;
+      }
     }
     s.posture_cost_at_stop = h_stop;
     s.posture_cost_stop_plus_2s = h_2s;
     s.pointing_error_after_stop_max_deg = err_after;
+    s.pointing_error_after_stop_rms_deg = n_after > 0 ? std::sqrt(sq_after / static_cast<double>(n_after)) : 0.0;
   }
-  // A reversal: the target's velocity turns by more than 120 degrees within
-  // 0.3 s while it is moving before and after (the direction changes of Fig. 11).
-  const size_t w = static_cast<size_t>(std::lround(0.15 / T));
+  // A reversal: the target starts moving (faster than 0.2 m/s) in a direction
+  // opposite (more than 120 degrees) to the one it had when it last moved,
+  // less than 1.5 s before: the motion direction changes of Fig. 11. The
+  // peak pointing error from the slow-down to 0.6 s after the new onset is taken.
+  Eigen::Vector3d last_dir = Eigen::Vector3d::Zero();
+  size_t last_moving = 0;
   double sum_peaks = 0.0;
-  for (size_t k = w + 1; k + w < records_.size(); ++k) {
-    if (!(speed[k] <= speed[k - 1] && speed[k] < speed[k + 1] && speed[k] < 0.3)) continue;
-    const Eigen::Vector3d v_before = records_[k - w].target_true_m - records_[k - w - 1].target_true_m;
-    const Eigen::Vector3d v_after = records_[k + w].target_true_m - records_[k + w - 1].target_true_m;
-    if (v_before.norm() < 1e-4 || v_after.norm() < 1e-4) continue;
-    if (v_before.normalized().dot(v_after.normalized()) > -0.5) continue;
-    double peak = 0.0;
-    for (size_t j = k > 2 * w ? k - 2 * w : 0; j < std::min(records_.size(), k + 4 * w); ++j) {
-      peak = std::max(peak, records_[j].pointing_error_rad * kDeg);
+  for (size_t k = 1; k < records_.size(); ++k) {
+    if (speed[k] < 0.2) continue;
+    const Eigen::Vector3d dir = (records_[k].target_true_m - records_[k - 1].target_true_m).normalized();
+    const bool reversed = last_dir.squaredNorm() > 0.0 && k > last_moving + 1 && dir.dot(last_dir) < -0.5 &&
+                          records_[k].t_s - records_[last_moving].t_s < 1.5;
+    if (reversed) {
+      double peak = 0.0;
+      const double t_from = records_[last_moving].t_s - 0.3, t_to = records_[k].t_s + 0.6;
+      for (const CycleRecord& r : records_) {
+        if (r.t_s >= t_from && r.t_s <= t_to) peak = std::max(peak, r.pointing_error_rad * kDeg);
+      }
+      sum_peaks += peak;
+      ++s.reversals;
     }
-    sum_peaks += peak;
-    ++s.reversals;
+    last_dir = dir;
+    last_moving = k;
   }
   s.reversal_error_deg = s.reversals > 0 ? sum_peaks / s.reversals : 0.0;
   s.observations_fused = controller.estimator().counters().fused;
@@ -241,7 +269,7 @@ std::string summary_to_json(const SimSummary& s) {
   j["posture_cost_final"] = s.posture_cost_final;
   j["posture_cost_at_stop"] = s.posture_cost_at_stop;
   j["posture_cost_stop_plus_2s"] = s.posture_cost_stop_plus_2s;
-  j["pointing_error_after_stop_max_deg"] = s.pointing_error_after_stop_max_deg;
+  j["pointing_error_after_stop_deg"] = {{"rms", s.pointing_error_after_stop_rms_deg}, {"max", s.pointing_error_after_stop_max_deg}};
   j["reversal_error_deg"] = s.reversal_error_deg;
   j["reversals"] = s.reversals;
   j["observations"] = {{"fused", s.observations_fused}, {"rejected", s.observations_rejected}};

@@ -177,6 +177,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   e.adaptive = est.boolean("adaptive", e.adaptive);
   e.a_sigma_q = est.number("a_sigma_q", e.a_sigma_q, 0.0, 1e6, "1/s^2.5");
   e.b_sigma_q = est.number("b_sigma_q", e.b_sigma_q, 1e-3, 1e4, "m/s^2.5");
+  e.deadband_m = est.number("deadband_m", e.deadband_m, 0.0, 1.0, "m");
   e.sigma_q_max = est.number("sigma_q_max", e.sigma_q_max, 1e-3, 1e5, "m/s^2.5");
   e.fuse_at_capture = est.boolean("fuse_at_capture", e.fuse_at_capture);
   e.max_age_s = est.number("max_age_s", e.max_age_s, 0.01, 10.0, "s");
@@ -226,6 +227,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   ik.limit_margin_rad = iks.number("limit_margin_rad", ik.limit_margin_rad, 0.0, 0.5, "rad");
   ik.velocity_margin = iks.number("velocity_margin", ik.velocity_margin, 0.5, 0.999, "(-)");
   ik.self_motion = iks.boolean("self_motion", ik.self_motion);
+  ik.self_motion_metric_w = iks.boolean("self_motion_metric_w", ik.self_motion_metric_w);
   ik.k0_at_rest = iks.number("k0_at_rest", ik.k0_at_rest, 0.0, 1000.0, "rad^2/s");
   ik.k0_zero_speed_radps = iks.number("k0_zero_speed_radps", ik.k0_zero_speed_radps, 1e-3, 100.0, "rad/s");
   iks.finish();
@@ -274,6 +276,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
 
   Section sim = top.child("sim");
   c.sim.start_s = sim.number("start_s", c.sim.start_s, 0.0, 10.0, "s");
+  c.sim.settle_s = sim.number("settle_s", c.sim.settle_s, 0.0, 60.0, "s");
   sim.finish();
 
   top.finish();

@@ -146,6 +146,7 @@ const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J, co
   N_.noalias() -= Jw_pinv_ * J;
   if (params_.self_motion) {
     posture_cost_gradient(model_, q, grad_h0_);
+    if (params_.self_motion_metric_w) grad_h0_.array() /= out_.w.array();
     out_.k0 = self_motion_gain(params_, out_.qd_w_radps.norm());
     out_.qd_0_radps.noalias() = -out_.k0 * (N_ * grad_h0_);  // eq. (24)
   } else {

@@ -49,7 +49,7 @@ Eigen::Matrix3d TargetEstimator::process_noise(double dt, double sigma_q) {
 Eigen::Vector3d TargetEstimator::adapt_sigma_q(const Eigen::Vector3d& dp_m) const {
   Eigen::Vector3d s;
   for (int i = 0; i < 3; ++i) {
-    const double raw = params_.adaptive ? params_.a_sigma_q * std::abs(dp_m[i]) + params_.b_sigma_q : params_.b_sigma_q;
+    const double raw = params_.adaptive ? params_.a_sigma_q * std::max(0.0, std::abs(dp_m[i]) - params_.deadband_m) + params_.b_sigma_q : params_.b_sigma_q;
     s[i] = std::clamp(raw, params_.b_sigma_q, std::max(params_.b_sigma_q, params_.sigma_q_max));
   }
   return s;

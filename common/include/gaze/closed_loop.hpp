@@ -30,11 +30,17 @@ void apply_variant(Variant v, GazeControllerParams& params);
 struct SimParams {
   double duration_s = 0.0;  ///< 0: the trajectory's duration
   double start_s = 0.0;     ///< first control instant [s]
+  /// The target is held at its start position for this long before the
+  /// trajectory runs, so the head has acquired it (as in the paper's runs,
+  /// where the robot looks at the cup before it moves). Errors are counted
+  /// from the end of this lead-in [s].
+  double settle_s = 1.5;
 };
 
 /// One control cycle as recorded.
 struct CycleRecord {
   double t_s;
+  double traj_t_s;  ///< time on the trajectory (t_s - settle_s, >= 0)
   GazeStatus status;
   Eigen::Vector3d target_true_m, target_est_m, target_pred_m;
   Eigen::Vector2d theta_rad, theta_f_rad, dtheta_rad, kp, kff;
@@ -61,6 +67,7 @@ struct SimSummary {
   double posture_cost_at_stop = 0.0;   ///< H0 when the target comes to rest
   double posture_cost_stop_plus_2s = 0.0;
   double pointing_error_after_stop_max_deg = 0.0;  ///< from 0.5 s after the stop to the end
+  double pointing_error_after_stop_rms_deg = 0.0;  ///< same span, rms
   double reversal_error_deg = 0.0;     ///< mean of the peak pointing errors around the target's direction reversals
   int reversals = 0;
   uint64_t observations_fused = 0, observations_rejected = 0;

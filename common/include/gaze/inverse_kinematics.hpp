@@ -18,10 +18,16 @@ struct IkParams {
   double limit_margin_rad = 0.01; ///< position margin kept from each limit [rad]
   double velocity_margin = 0.98;  ///< |qd| used in U(qd) is clamped below this fraction of qd_max
   bool self_motion = true;        ///< eq. (24) on
+  /// Beyond the paper: project W^-1 grad H0 instead of grad H0. With the
+  /// W-weighted projector, eq. (24) as printed pushes the compensating motion
+  /// into the cheap joints (the eyes), which cancels the eyes' own recentring;
+  /// with W^-1 the term is a descent direction of H0 in the metric W
+  /// (grad^T N W^-1 grad >= 0), so the posture really improves.
+  bool self_motion_metric_w = true;
   // Eq. (25) as k0 = a v^3 + b v^2 + c v + d for v = ||qd_W|| < k0_zero_speed, 0 above,
   // with a = 2 d / v0^3, b = -3 d / v0^2, c = 0: k0(0) = d, k0(v0) = 0, flat at both ends.
-  double k0_at_rest = 10.0;           ///< d: k0 when the head is still [rad^2/s]
-  double k0_zero_speed_radps = 0.3;   ///< v0: ||qd_W|| above which there is no self-motion [rad/s]
+  double k0_at_rest = 30.0;           ///< d: k0 when the head is still [rad^2/s]
+  double k0_zero_speed_radps = 1.0;   ///< v0: ||qd_W|| above which there is no self-motion [rad/s]
   VecJ accel_max;                 ///< per-joint deceleration used for the stopping distance [rad/s^2]; empty = none
 };
 

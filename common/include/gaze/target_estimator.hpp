@@ -23,6 +23,9 @@ struct EstimatorParams {
   bool adaptive = true;         ///< eq. (10) on; off: sigma_Q = b_sigma_q
   double a_sigma_q = 400.0;     ///< eq. (10) slope [1/s^2.5]
   double b_sigma_q = 8.0;       ///< eq. (10) offset [m/s^2.5]
+  /// Corrections smaller than this do not raise sigma_Q [m] (beyond the paper:
+  /// measurement noise alone must not open the filter up; 0 = the paper's law).
+  double deadband_m = 0.0;
   double sigma_q_max = 40.0;    ///< upper bound on sigma_Q [m/s^2.5] (beyond the paper: one outlier cannot blow Q up)
   bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
   double max_age_s = 0.5;       ///< measurements older than this at arrival are rejected [s]
@@ -94,7 +97,7 @@ class TargetEstimator {
   /// Transition A(dt) (block diagonal, eq. 8) and process noise Q(dt) (paper's Q_i) for one axis.
   static Eigen::Matrix3d transition(double dt_s);
   static Eigen::Matrix3d process_noise(double dt_s, double sigma_q);
-  /// Eq. (10): sigma_Q,i = a |dp_i| + b, clamped to [b, sigma_q_max].
+  /// Eq. (10): sigma_Q,i = a max(0, |dp_i| - deadband) + b, clamped to [b, sigma_q_max].
   Eigen::Vector3d adapt_sigma_q(const Eigen::Vector3d& dp_m) const;
 
  private:
