@@ -17,3 +17,11 @@ foreach(_gaze_test
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
 endforeach()
+
+# The paper's experiment and the configuration checks.
+foreach(_gaze_test paper_experiment_test config_test)
+  add_executable(${_gaze_test} ${_gaze_test}.cpp)
+  target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
+  target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+endforeach()

@@ -1,0 +1,129 @@
+// Configuration validation: every bad file fails start-up with a message that
+// names the file, the key and what was expected.
+#include "gaze/config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace {
+
+const std::string kConfigDir = std::string(GAZE_SOURCE_DIR) + "/config";
+
+std::string error_of(const std::string& yaml) {
+  try {
+    gaze::load_config_string(yaml, "test.yaml", kConfigDir);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, ShippedFileLoadsWithThePaperValues) {
+  const gaze::GazeConfig c = gaze::load_config(kConfigDir + "/gaze.yaml");
+  ASSERT_EQ(c.head->dof(), 6);
+  EXPECT_DOUBLE_EQ(c.controller.control.period_s, 0.030);
+  EXPECT_DOUBLE_EQ(c.controller.control.kp_constant, 5.0);
+  EXPECT_DOUBLE_EQ(c.controller.ik.damping, 0.1);
+  EXPECT_DOUBLE_EQ(c.controller.estimator.sigma_r_m[0], 0.0156);
+  EXPECT_DOUBLE_EQ(c.controller.estimator.sigma_r_m[1], 0.0088);
+  EXPECT_DOUBLE_EQ(c.controller.estimator.sigma_r_m[2], 0.0050);
+  const double f[] = {4, 4, 4, 3, 1, 1};
+  for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(c.controller.ik.priority[i], f[i]);
+  EXPECT_DOUBLE_EQ(c.camera.period_s, 0.050);
+}
+
+TEST(Config, EmptyFileGivesDefaults) {
+  EXPECT_EQ(error_of(""), "");
+  EXPECT_EQ(error_of("{}"), "");
+}
+
+TEST(Config, MissingFile) {
+  try {
+    gaze::load_config("/nonexistent/gaze.yaml");
+    FAIL() << "expected an error";
+  } catch (const gaze::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/gaze.yaml"), std::string::npos);
+  }
+}
+
+TEST(Config, InvalidYamlNamesTheLine) {
+  const std::string e = error_of("control:\n  kp_constant: [1, 2\n");
+  EXPECT_NE(e.find("test.yaml"), std::string::npos) << e;
+  EXPECT_NE(e.find("invalid YAML at line"), std::string::npos) << e;
+}
+
+TEST(Config, UnknownKey) {
+  const std::string e = error_of("control:\n  kp_constnat: 5\n");
+  EXPECT_NE(e.find("test.yaml: control.kp_constnat: unknown key"), std::string::npos) << e;
+  EXPECT_NE(error_of("controll:\n  kp_constant: 5\n").find("controll: unknown key"), std::string::npos);
+}
+
+TEST(Config, WrongType) {
+  const std::string e = error_of("control:\n  kp_constant: fast\n");
+  EXPECT_NE(e.find("control.kp_constant: expected a number in [0.01, 100] 1/s, got 'fast'"), std::string::npos) << e;
+  EXPECT_NE(error_of("ik:\n  weighted: maybe\n").find("ik.weighted: expected true or false"), std::string::npos);
+  EXPECT_NE(error_of("control: 3\n").find("control: expected a map"), std::string::npos);
+  EXPECT_NE(error_of("control:\n  gain_mode: turbo\n").find("expected one of constant|adaptive, got 'turbo'"),
+            std::string::npos);
+}
+
+TEST(Config, OutOfRange) {
+  EXPECT_NE(error_of("ik:\n  damping: -1\n").find("ik.damping: expected a number in [0, 10]"), std::string::npos);
+  EXPECT_NE(error_of("timing:\n  control_period_s: 0\n").find("timing.control_period_s"), std::string::npos);
+  EXPECT_NE(error_of("estimator:\n  sigma_r_m: [0.01, .nan, 0.01]\n").find("estimator.sigma_r_m: element 1"),
+            std::string::npos);
+  EXPECT_NE(error_of("model:\n  priority: [4, 4, 4]\n").find("model.priority: expected 6 values, got 3"),
+            std::string::npos);
+  EXPECT_NE(error_of("model:\n  priority: [4, 4, 4, 3, 1, 0.5]\n").find("model.priority: element 5"), std::string::npos);
+  EXPECT_NE(error_of("supervisor:\n  stale_after_s: 1\n  coast_s: 0.5\n").find("supervisor.coast_s"), std::string::npos);
+  EXPECT_NE(error_of("control:\n  kp_max: 40\n").find("control.kp_max"), std::string::npos);
+  EXPECT_NE(error_of("camera:\n  seed: 1.5\n").find("camera.seed: expected an integer"), std::string::npos);
+}
+
+TEST(Config, UrdfProblemsAreReportedWithTheFileAndElement) {
+  const auto dir = std::filesystem::temp_directory_path() / "gaze_config_test";
+  std::filesystem::create_directories(dir);
+  {
+    std::ifstream in(kConfigDir + "/armar3_head_6dof.urdf");
+    std::string urdf((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string lim = "<limit lower=\"-0.5235987756\" upper=\"0.5235987756\" velocity=\"4.0\" effort=\"10\"/>";
+    const auto pos = urdf.rfind(lim);
+    ASSERT_NE(pos, std::string::npos);
+    urdf.erase(pos, lim.size());  // the eye pan loses its limits
+    std::ofstream(dir / "nolimit.urdf") << urdf;
+  }
+  try {
+    gaze::load_config_string("model:\n  urdf: nolimit.urdf\n", "test.yaml", dir.string());
+    FAIL() << "expected an error";
+  } catch (const gaze::ModelError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("nolimit.urdf"), std::string::npos) << m;
+    EXPECT_NE(m.find("eye_pan"), std::string::npos) << m;
+  }
+  try {
+    gaze::load_config_string("model:\n  camera_link: nose\n", "test.yaml", kConfigDir);
+    FAIL() << "expected an error";
+  } catch (const gaze::ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("camera link 'nose' not found"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Config, SevenJointModelLoads) {
+  const gaze::GazeConfig c = gaze::load_config_string(
+      "model:\n  urdf: armar3_head_7dof.urdf\n  camera_link: eye_left_camera\n", "test.yaml", kConfigDir);
+  EXPECT_EQ(c.head->dof(), 6);
+  EXPECT_EQ(c.head->joint(5).name, "eye_left_pan");
+}
+
+TEST(Config, TrajectorySpecs) {
+  const gaze::GazeConfig c = gaze::load_config(kConfigDir + "/gaze.yaml");
+  EXPECT_EQ(gaze::make_trajectory("paper", c)->name(), "paper");
+  EXPECT_EQ(gaze::make_trajectory("static", c)->name(), "static");
+  EXPECT_EQ(gaze::make_trajectory("step", c)->name(), "step");
+  EXPECT_THROW(gaze::make_trajectory("/nonexistent.csv", c), gaze::TrajectoryError);
+}
+
+}  // namespace
