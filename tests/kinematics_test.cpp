@@ -108,7 +108,7 @@ TEST(WrapAngle, WrapsIntoHalfOpenInterval) {
   EXPECT_NEAR(gaze::wrap_angle(-2 * kPi - 0.1), -0.1, 1e-14);
   EXPECT_NEAR(gaze::wrap_angle(kPi + 0.1), -kPi + 0.1, 1e-14);
   EXPECT_NEAR(gaze::wrap_angle(-kPi - 0.1), kPi - 0.1, 1e-14);
-  EXPECT_NEAR(gaze::wrap_angle(100.0), 100.0 - 16 * kPi, 1e-12);
+  EXPECT_NEAR(gaze::wrap_angle(100.0), 100.0 - 32 * kPi, 1e-12);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-50.0, 50.0);
   for (int k = 0; k < 10000; ++k) {
