@@ -1,0 +1,103 @@
+// gaze_sim as a user runs it: the summary JSON has the documented keys, the
+// CSV has one row per cycle, and bad input ends with a clear message and a
+// non-zero exit status.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sys/wait.h>
+
+namespace {
+
+struct Result {
+  int status;
+  std::string output;
+};
+
+Result run(const std::string& args) {
+  const std::string cmd = std::string(GAZE_SIM) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
+  const int st = p ? pclose(p) : -1;
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+class GazeSimCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() / ("gaze_sim_cli_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::filesystem::path dir_;
+};
+
+TEST_F(GazeSimCli, HelpListsTheOptions) {
+  const Result r = run("--help");
+  EXPECT_EQ(r.status, 0);
+  for (const char* opt : {"--trajectory", "--variant", "--duration", "--seed", "--config", "--csv", "--summary-json"}) {
+    EXPECT_NE(r.output.find(opt), std::string::npos) << opt;
+  }
+}
+
+TEST_F(GazeSimCli, SummaryJsonHasTheDocumentedKeys) {
+  const auto json_path = dir_ / "s.json";
+  const auto csv_path = dir_ / "c.csv";
+  const Result r = run("--trajectory paper --variant full --duration 6 --seed 3 --csv " + csv_path.string() +
+                       " --summary-json " + json_path.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("pointing error"), std::string::npos);
+  std::ifstream in(json_path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["variant"], "full");
+  EXPECT_EQ(j["cycles"].get<int>(), 201);  // 6 s / 30 ms + the cycle at t = 0
+  EXPECT_DOUBLE_EQ(j["duration_s"].get<double>(), 6.0);
+  for (const char* k : {"rms", "p95", "max"}) EXPECT_TRUE(j["pointing_error_deg"][k].is_number()) << k;
+  for (const char* axis : {"pan", "tilt"}) {
+    EXPECT_TRUE(j["task_error_deg"][axis]["rms"].is_number());
+    EXPECT_TRUE(j["task_error_deg"][axis]["max"].is_number());
+  }
+  EXPECT_EQ(j["joint_range_used"].size(), 6u);
+  EXPECT_EQ(j["joint_limit_violations"].get<int>(), 0);
+  EXPECT_EQ(j["velocity_limit_violations"].get<int>(), 0);
+  EXPECT_TRUE(j["posture_cost_final"].is_number());
+  std::ifstream csv(csv_path);
+  std::string line;
+  int lines = 0;
+  while (std::getline(csv, line)) ++lines;
+  EXPECT_EQ(lines, 202);  // header + one row per cycle
+}
+
+TEST_F(GazeSimCli, CsvTrajectoryIsFollowed) {
+  const auto traj = dir_ / "t.csv";
+  std::ofstream(traj) << "t,x,y,z\n0,1.1,0.0,0.15\n1,1.1,0.2,0.15\n2,1.1,0.2,0.3\n";
+  const auto json_path = dir_ / "s.json";
+  const Result r = run("--trajectory " + traj.string() + " --duration 6 --summary-json " + json_path.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream in(json_path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_LT(j["pointing_error_deg"]["rms"].get<double>(), 3.0);
+}
+
+TEST_F(GazeSimCli, MalformedCsvIsRejectedWithItsLineNumber) {
+  const auto traj = dir_ / "bad.csv";
+  std::ofstream(traj) << "t,x,y,z\n0,1.1,0.0,0.15\n0.5,1.1,abc,0.15\n";
+  const Result r = run("--trajectory " + traj.string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("bad.csv:3"), std::string::npos) << r.output;
+}
+
+TEST_F(GazeSimCli, BadArgumentsAndConfigFail) {
+  EXPECT_NE(run("--variant turbo").status, 0);
+  EXPECT_NE(run("--duration -1").status, 0);
+  const Result r = run("--config /nonexistent.yaml");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("/nonexistent.yaml"), std::string::npos);
+}
+
+}  // namespace
