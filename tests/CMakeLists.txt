@@ -32,3 +32,19 @@ target_link_libraries(gaze_sim_cli_test PRIVATE GTest::gtest_main nlohmann_json:
 target_compile_definitions(gaze_sim_cli_test PRIVATE GAZE_SIM="$<TARGET_FILE:gaze_sim>")
 add_dependencies(gaze_sim_cli_test gaze_sim)
 gtest_discover_tests(gaze_sim_cli_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+
+# Cross-check against Orocos KDL (a test) and the control-cycle benchmark
+# (not a CTest test: run build/bin/bench_control_cycle by hand, see
+# docs/BENCHMARKS.md). scripts/install-deps.sh installs both packages.
+find_package(benchmark REQUIRED)
+find_package(orocos_kdl REQUIRED)
+add_executable(kdl_crosscheck_test kdl_crosscheck_test.cpp)
+target_include_directories(kdl_crosscheck_test SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
+target_link_libraries(kdl_crosscheck_test PRIVATE gaze_core GTest::gtest_main ${orocos_kdl_LIBRARIES})
+target_compile_definitions(kdl_crosscheck_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(kdl_crosscheck_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+
+add_executable(bench_control_cycle bench_control_cycle.cpp)
+target_include_directories(bench_control_cycle SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
+target_link_libraries(bench_control_cycle PRIVATE gaze_core benchmark::benchmark ${orocos_kdl_LIBRARIES})
+target_compile_definitions(bench_control_cycle PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,1 +1,256 @@
-// placeholder
+// The real-time loops must not touch the heap: GazeController::step (Fig. 3:
+// estimator -> control law -> IK) with add_measurement, the simulated head's
+// servo step and the simulated camera. Every global operator new / delete is
+// replaced by a counting version; counting is switched on only around the
+// loops under test (gtest itself allocates freely outside).
+#include "gaze/gaze_controller.hpp"
+#include "gaze/sim_camera.hpp"
+#include "gaze/sim_head.hpp"
+#include "gaze/trajectory.hpp"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <atomic>
+#include <cstdlib>
+#include <new>
+#include <string>
+
+namespace {
+
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_news{0};
+std::atomic<long> g_deletes{0};
+
+void* counted_alloc(std::size_t size) {
+  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+  void* p = std::malloc(size == 0 ? 1 : size);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+
+void* counted_alloc_nothrow(std::size_t size) noexcept {
+  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(size == 0 ? 1 : size);
+}
+
+void* counted_aligned_alloc_nothrow(std::size_t size, std::align_val_t al) noexcept {
+  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+  const auto a = static_cast<std::size_t>(al);
+  const std::size_t rounded = ((size == 0 ? 1 : size) + a - 1) / a * a;  // aligned_alloc needs a multiple
+  return std::aligned_alloc(a, rounded);
+}
+
+void* counted_aligned_alloc(std::size_t size, std::align_val_t al) {
+  void* p = counted_aligned_alloc_nothrow(size, al);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+
+void counted_free(void* p) noexcept {
+  if (p == nullptr) return;
+  if (g_counting.load(std::memory_order_relaxed)) g_deletes.fetch_add(1, std::memory_order_relaxed);
+  std::free(p);
+}
+
+}  // namespace
+
+// Replacements of every replaceable global allocation function.
+void* operator new(std::size_t size) { return counted_alloc(size); }
+void* operator new[](std::size_t size) { return counted_alloc(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept { return counted_alloc_nothrow(size); }
+void* operator new[](std::size_t size, const std::nothrow_t&) noexcept { return counted_alloc_nothrow(size); }
+void* operator new(std::size_t size, std::align_val_t al) { return counted_aligned_alloc(size, al); }
+void* operator new[](std::size_t size, std::align_val_t al) { return counted_aligned_alloc(size, al); }
+void* operator new(std::size_t size, std::align_val_t al, const std::nothrow_t&) noexcept {
+  return counted_aligned_alloc_nothrow(size, al);
+}
+void* operator new[](std::size_t size, std::align_val_t al, const std::nothrow_t&) noexcept {
+  return counted_aligned_alloc_nothrow(size, al);
+}
+void operator delete(void* p) noexcept { counted_free(p); }
+void operator delete[](void* p) noexcept { counted_free(p); }
+void operator delete(void* p, std::size_t) noexcept { counted_free(p); }
+void operator delete[](void* p, std::size_t) noexcept { counted_free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { counted_free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { counted_free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { counted_free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { counted_free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { counted_free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { counted_free(p); }
+void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { counted_free(p); }
+void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { counted_free(p); }
+
+namespace {
+
+using gaze::VecJ;
+
+/// Counts heap operations between construction and stop().
+class AllocationCounter {
+ public:
+  AllocationCounter() {
+    g_news = 0;
+    g_deletes = 0;
+    g_counting = true;
+  }
+  ~AllocationCounter() { g_counting = false; }
+  AllocationCounter(const AllocationCounter&) = delete;
+  AllocationCounter& operator=(const AllocationCounter&) = delete;
+  void stop() { g_counting = false; }
+  long news() const { return g_news; }
+  long deletes() const { return g_deletes; }
+};
+
+std::string config_path(const std::string& file) { return std::string(GAZE_SOURCE_DIR) + "/config/" + file; }
+
+gaze::HeadModel head() {
+  return gaze::HeadModel::from_urdf_file(config_path("armar3_head_6dof.urdf"), "head_base", "camera");
+}
+
+TEST(Allocation, TheCounterSeesEveryVariant) {
+  // Guards the test itself: the replacements are in effect and count.
+  AllocationCounter counter;
+  int* a = new int(1);
+  delete a;
+  int* b = new int[4];
+  delete[] b;
+  int* c = new (std::nothrow) int(2);
+  delete c;
+  struct alignas(64) Wide {
+    double d[8];
+  };
+  Wide* w = new Wide;
+  delete w;
+  Wide* wa = new Wide[2];
+  delete[] wa;
+  Wide* wn = new (std::nothrow) Wide;
+  delete wn;
+  std::string s(100, 'x');  // through std::allocator
+  counter.stop();
+  EXPECT_EQ(counter.news(), 7);
+  EXPECT_EQ(counter.deletes(), 6);  // s is still alive
+}
+
+TEST(Allocation, TheCounterSeesLibraryAllocations) {
+  // Loading a URDF does allocate: the counter sees allocations inside gaze_core.
+  AllocationCounter counter;
+  const gaze::HeadModel model = head();
+  counter.stop();
+  EXPECT_EQ(model.dof(), 6);
+  EXPECT_GT(counter.news(), 10);
+}
+
+TEST(Allocation, GazeControllerStepAllocatesNothing) {
+  const gaze::HeadModel model = head();
+  gaze::GazeControllerParams params;
+  params.ik.priority = VecJ(6);
+  params.ik.priority << 4, 4, 4, 3, 1, 1;  // Sect. IV (f4 erratum)
+  params.ik.accel_max = VecJ::Constant(6, 8.0);
+  gaze::GazeController controller(model, params);
+  const auto trajectory = gaze::make_paper_trajectory();
+
+  const double T = params.control.period_s;
+  VecJ q = VecJ::Zero(6);
+  gaze::CycleInput in;
+  in.q_rad = q;
+  uint64_t seq = 0;
+  double next_capture = 0.007;
+  std::array<int, 5> status_counts{};
+  std::array<int, 6> verdict_counts{};
+
+  auto cycle = [&](int k) {
+    const double t = k * T;
+    // A gap in the observations between 15 and 16 s: COASTING, TARGET_LOST, re-acquisition.
+    while (next_capture + 0.040 <= t) {
+      gaze::Measurement m;
+      m.capture_time_s = next_capture;
+      m.seq = ++seq;
+      m.p_m = trajectory->position_m(next_capture);
+      if (!(next_capture > 15.0 && next_capture < 16.0)) {
+        ++verdict_counts[static_cast<size_t>(controller.add_measurement(m, t))];
+      }
+      next_capture += 0.050;
+    }
+    // Every 100th cycle: no joint state.
+    in.t_s = t;
+    in.q_rad = q;
+    in.joint_state_valid = (k % 100) != 50;
+    const gaze::CycleOutput& out = controller.step(in);
+    ++status_counts[static_cast<size_t>(out.status)];
+    q += out.qd_cmd_radps * T;
+  };
+
+  cycle(0);  // warm-up
+  AllocationCounter counter;
+  for (int k = 1; k <= 1000; ++k) cycle(k);
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(counter.deletes(), 0);
+  // The loop went through every status and fused observations.
+  EXPECT_GT(status_counts[static_cast<size_t>(gaze::GazeStatus::kTracking)], 500);
+  EXPECT_GT(status_counts[static_cast<size_t>(gaze::GazeStatus::kCoasting)], 0);
+  EXPECT_GT(status_counts[static_cast<size_t>(gaze::GazeStatus::kTargetLost)], 0);
+  EXPECT_GT(status_counts[static_cast<size_t>(gaze::GazeStatus::kNoJointState)], 0);
+  EXPECT_GT(verdict_counts[static_cast<size_t>(gaze::MeasurementVerdict::kFused)], 500);
+  EXPECT_TRUE(q.allFinite());
+}
+
+TEST(Allocation, RejectedMeasurementsAllocateNothing) {
+  const gaze::HeadModel model = head();
+  gaze::GazeController controller(model, gaze::GazeControllerParams{});
+  gaze::Measurement m;
+  m.capture_time_s = 0.0;
+  m.seq = 1;
+  m.p_m = Eigen::Vector3d(1.0, 0.0, 0.2);
+  controller.add_measurement(m, 0.0);  // warm-up and initialise
+  AllocationCounter counter;
+  for (int k = 0; k < 1000; ++k) {
+    gaze::Measurement bad = m;  // duplicate, NaN, future, too old in turn
+    switch (k % 4) {
+      case 0: break;
+      case 1: bad.p_m.x() = std::nan(""); break;
+      case 2: bad.capture_time_s = 10.0; bad.seq = 2; break;
+      case 3: bad.capture_time_s = -5.0; bad.seq = 3; break;
+    }
+    controller.add_measurement(bad, 0.01);
+  }
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(controller.estimator().counters().rejected(), 1000u);
+}
+
+TEST(Allocation, SimHeadAndSimCameraAllocateNothing) {
+  const gaze::HeadModel model = head();
+  gaze::SimHeadParams hp;
+  hp.accel_max_radps2 = VecJ::Constant(6, 20.0);
+  gaze::SimHead sim_head(model, hp);
+  const auto trajectory = gaze::make_paper_trajectory();
+  gaze::SimCameraParams cp;
+  cp.dropout_probability = 0.1;
+  gaze::SimCamera camera(*trajectory, cp);
+
+  VecJ cmd = VecJ::Zero(6);
+  gaze::Measurement m;
+  int delivered = 0;
+  auto cycle = [&](int k) {
+    // 30 ms control period, 1 kHz servo loop.
+    const double t = k * 0.030;
+    camera.capture_until(t);
+    while (camera.deliver(t, m)) ++delivered;
+    for (int i = 0; i < 6; ++i) cmd[i] = 0.5 * std::sin(0.7 * t + i);
+    sim_head.command(cmd);
+    for (int s = 0; s < 30; ++s) sim_head.step();
+  };
+  cycle(0);  // warm-up
+  AllocationCounter counter;
+  for (int k = 1; k <= 1000; ++k) cycle(k);
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(counter.deletes(), 0);
+  EXPECT_GT(delivered, 400);   // ~600 frames in 30 s, 10 % dropped
+  EXPECT_GT(camera.dropped(), 0u);
+  EXPECT_TRUE(sim_head.q_rad().allFinite());
+  EXPECT_GT((sim_head.q_rad() - model.centre()).norm(), 0.0);  // it moved
+}
+
+}  // namespace

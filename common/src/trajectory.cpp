@@ -17,6 +17,16 @@
 namespace gaze {
 namespace {
 
+// "'FIELD' WHAT (column COL)", built by appending: GCC 12 gives a false
+// -Wrestrict on chained operator+ of temporaries at -O3.
+std::string quoted_field(std::string_view field, const char* what, const char* column) {
+  std::string m;
+  m.reserve(field.size() + 48);
+  m.append("'").append(field).append("' ").append(what).append(" (column ").append(column).append(")");
+  return m;
+}
+
+
 constexpr double kPi = std::numbers::pi;
 
 // ---------------------------------------------------------------------------
@@ -414,10 +424,10 @@ std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path) {
       if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') text.remove_prefix(1);
       const auto [ptr, err] = std::from_chars(text.data(), text.data() + text.size(), values[i]);
       if (text.empty() || err == std::errc::invalid_argument || ptr != text.data() + text.size()) {
-        fail("'" + std::string(fields[i]) + "' is not a number (column " + kColumns[i] + ")");
+        fail(quoted_field(fields[i], "is not a number", kColumns[i]));
       }
       if (err == std::errc::result_out_of_range) {
-        fail("'" + std::string(fields[i]) + "' is out of range (column " + kColumns[i] + ")");
+        fail(quoted_field(fields[i], "is out of range", kColumns[i]));
       }
       if (!std::isfinite(values[i])) {
         fail(std::string("non-finite value in column ") + kColumns[i]);
