@@ -206,9 +206,7 @@ TEST(GazeController, CoastsThenLosesThenReacquiresTheTarget) {
     const double t = k * T;
     const CycleOutput& out = c.step(input(t, q));
     const double age = t - last_capture;
-    if (!saw_lost) {
-      EXPECT_NEAR(out.observation_age_s, age, 1e-12);  // (frozen once lost: see ObservationAgeKeepsGrowingWhenLost)
-    }
+    EXPECT_NEAR(out.observation_age_s, age, 1e-12);
     if (age <= p.supervisor.stale_after_s) {
       EXPECT_EQ(out.status, GazeStatus::kTracking) << "age = " << age;
     } else if (age <= p.supervisor.coast_s && !saw_lost) {
@@ -235,14 +233,8 @@ TEST(GazeController, CoastsThenLosesThenReacquiresTheTarget) {
 }
 
 TEST(GazeController, ObservationAgeKeepsGrowingWhenLost) {
-  // LIBRARY BUG (reported, not fixed here): CycleOutput::observation_age_s is
-  // documented as "t_k minus the capture time of the newest fused
-  // observation", but once the target is lost GazeController::step() resets
-  // the estimator and returns early on the following cycles (the
-  // `!estimator_.initialised()` branch) without updating it, so the published
-  // age freezes at its value on the first TARGET_LOST cycle (~coast_s)
-  // instead of growing. Same for NO_JOINT_STATE cycles.
-  GTEST_SKIP() << "library bug: observation_age_s frozen while TARGET_LOST (gaze_controller.cpp, step())";
+  // observation_age_s is "t_k minus the capture time of the newest fused
+  // observation" in every status, also after the filter was reset.
   GazeController c(head(), params());
   const VecJ q = VecJ::Zero(6);
   ASSERT_EQ(c.add_measurement(meas(0.0, 1), 0.04), gaze::MeasurementVerdict::kFused);
@@ -250,7 +242,7 @@ TEST(GazeController, ObservationAgeKeepsGrowingWhenLost) {
   EXPECT_EQ(c.step(input(0.50, q)).status, GazeStatus::kTargetLost);
   EXPECT_NEAR(c.last().observation_age_s, 0.50, 1e-12);
   EXPECT_EQ(c.step(input(2.00, q)).status, GazeStatus::kTargetLost);
-  EXPECT_NEAR(c.last().observation_age_s, 2.00, 1e-12);  // fails: still 0.50
+  EXPECT_NEAR(c.last().observation_age_s, 2.00, 1e-12);
 }
 
 TEST(GazeController, StatusNamesAndDescriptions) {

@@ -52,6 +52,7 @@ void GazeController::no_motion(GazeStatus s) {
 
 const CycleOutput& GazeController::step(const CycleInput& in) {
   const int n = model_.dof();
+  out_.observation_age_s = in.t_s - last_capture_s_;  // reported in every status
   if (!in.joint_state_valid || in.q_rad.size() != n || !in.q_rad.allFinite()) {
     no_motion(GazeStatus::kNoJointState);
     return out_;
@@ -62,7 +63,6 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
     no_motion(lost_ ? GazeStatus::kTargetLost : GazeStatus::kWaitingForTarget);
     return out_;
   }
-  out_.observation_age_s = in.t_s - last_capture_s_;
   if (out_.observation_age_s > params_.supervisor.coast_s) {
     // Lost: hold the gaze, and start a fresh track when the target returns so
     // that a stale velocity estimate cannot make the head jump.
