@@ -76,8 +76,9 @@ ik:                              # inverse differential kinematics, Sect. III-D
   self_motion_metric_w: true     # true: W^-1 grad H0 (beyond the paper); false: eq. (24) as printed
   # Eq. (25): k0 = a v^3 + b v^2 + c v + d for v = ||qd_W|| < v0, else 0, with
   # d = k0_at_rest, a = 2d/v0^3, b = -3d/v0^2, c = 0 (Fig. 9: large at rest,
-  # falling smoothly to zero when the head moves fast). d = 10 gives a posture
-  # time constant of ~1.5 s (H0 halves within 2 s after the target stops).
+  # falling smoothly to zero when the head moves fast). d = 30 with v0 = 1 rad/s:
+  # the sweep in docs/PAPER_RESULTS.md (10: -34 %, 30: -42 %, 100: -34 % of H0
+  # within 2 s of the stop; larger values disturb tracking).
   k0_at_rest: 30.0               # [rad^2/s], [0, 1000]
   k0_zero_speed_radps: 1.0       # v0 [rad/s], [1e-3, 100]
 
