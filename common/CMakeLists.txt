@@ -19,3 +19,5 @@ target_link_libraries(gaze_core
 # Eigen's own code trips -Wconversion/-Wshadow; treat its headers as system headers.
 get_target_property(_eigen_inc Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
 target_include_directories(gaze_core SYSTEM PUBLIC ${_eigen_inc})
+
+add_subdirectory(dds)

@@ -114,3 +114,46 @@ paper_trajectory:                # the experiment of Sect. IV (Fig. 10)
 sim:
   start_s: 0.0                   # first control instant [s], [0, 10]
   settle_s: 1.5                  # target held at its start for this long first; errors counted after it [s], [0, 60]
+
+# ---- The distributed system (docs/TOPICS.md, docs/DEPLOY.md) ----
+dds:
+  domain_id: 0                   # [0, 230]; the environment variable GAZE_DDS_DOMAIN overrides it
+  # Deadline of every periodic topic = deadline_margin x its period (30 ms
+  # command/joint state, 50 ms observations). 1.0 gives false alarms on a
+  # loaded machine (NOTES: 13 in 100); 1.5 gave none.
+  deadline_margin: 1.5           # [-], [1.05, 10]
+  liveliness_lease_s: 0.100      # command and joint-state writers, MANUAL_BY_TOPIC [s], [0.01, 10]
+  command_lifespan_s: 0.045      # a command older than this is never delivered [s], [1.05 T, 1]
+  joint_state_period_s: 0.005    # servo_gateway joint-state period [s], [0.001, T]
+  truth_period_s: 0.010          # simulated source: true-target period for the monitor [s], [0.001, 1]
+  require_config_uri: true       # refuse to start without CYCLONEDDS_URI (never the default multicast)
+
+vision_gateway:
+  source: sim                    # sim | udp | replay
+  udp_address: 127.0.0.1         # udp source: bind address (docs/WIRE_FORMATS.md)
+  udp_port: 47100                # [1, 65535]
+  replay_file: ""                # replay source: CSV of observations (docs/WIRE_FORMATS.md)
+  max_range_m: 5.0               # observations farther from B are rejected [m], [0.1, 100]
+  max_clock_skew_s: 0.5          # capture time this far from now is rejected [s], [0.001, 60]
+  wait_for_readers_s: 10.0       # sim/replay: wait for the controller before starting [s], [0, 600]
+
+controller_service:
+  controller_id: 1               # [1, 1e6]; in every command and status
+  ownership_strength: 100        # exclusive ownership of gaze/joint_command [0, 1e6]; standby: lower
+  sched_fifo_priority: 80        # [0, 99]; 0: stay SCHED_OTHER
+  lock_memory: true              # mlockall
+  joint_state_max_age_s: 0.045   # older joint state: no motion [s], [0.001, 1]
+
+servo_gateway:
+  backend: sim                   # sim (the core's simulated head) | udp (servo boards, docs/WIRE_FORMATS.md)
+  board_address: 127.0.0.1       # udp backend: the servo board
+  board_port: 47200              # [1, 65535]
+  local_port: 47201              # udp backend: joint state from the board arrives here [1, 65535]
+  command_max_age_s: 0.060       # own age check, second layer after the lifespan QoS [s], [0.001, 1]
+  sched_fifo_priority: 90        # [0, 99]
+  lock_memory: true
+
+monitor:
+  prometheus_address: 127.0.0.1:9464  # "" = no exporter
+  batch_cycles: 33               # cycles per SQLite transaction (~1 s) [1, 1e5]
+  status_period_s: 1.0           # live status line [s], [0.1, 60]

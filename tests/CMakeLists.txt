@@ -48,3 +48,9 @@ add_executable(bench_control_cycle bench_control_cycle.cpp)
 target_include_directories(bench_control_cycle SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(bench_control_cycle PRIVATE gaze_core benchmark::benchmark ${orocos_kdl_LIBRARIES})
 target_compile_definitions(bench_control_cycle PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Tests of the distributed system (multi-process on the loopback Cyclone
+# configuration), one CMake fragment per area.
+foreach(_frag dds_tests vision_tests monitor_tests system_tests)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/${_frag}.cmake OPTIONAL)
+endforeach()

@@ -79,74 +79,14 @@ ClosedLoopSim::ClosedLoopSim(const HeadModel& model, const GazeControllerParams&
       trajectory_(trajectory),
       sim_(sim) {}
 
-SimSummary ClosedLoopSim::run(const std::string& variant_name) {
-  GazeController controller(model_, controller_params_);
-  SimHead head(model_, head_params_);
-  const Delayed target(trajectory_, sim_.settle_s);
-  SimCamera camera(target, camera_params_);
-  const double dt = head_params_.servo_period_s;
-  const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : target.duration_s();
-  const long control_ticks = std::max(1L, std::lround(controller_params_.control.period_s / dt));
-  const long start_tick = std::lround(sim_.start_s / dt);
-  const long n_ticks = std::lround(duration / dt);
+SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRecord>& records_, double settle_s,
+                             double T) {
   const int n = model_.dof();
-
-  records_.clear();
-  records_.reserve(static_cast<size_t>(n_ticks / control_ticks + 2));
-  KinematicsData kin;
-  CycleInput in;
-  long vel_violations = 0;
-  for (long tick = 0; tick <= n_ticks; ++tick) {
-    const double t = static_cast<double>(tick) * dt;
-    camera.capture_until(t);
-    if (tick >= start_tick && (tick - start_tick) % control_ticks == 0) {
-      Measurement m;
-      while (camera.deliver(t, m)) controller.add_measurement(m, t);
-      in.t_s = t;
-      in.q_rad = head.q_rad();
-      const CycleOutput& out = controller.step(in);
-      head.command(out.qd_cmd_radps);
-
-      CycleRecord r;
-      r.t_s = t;
-      r.traj_t_s = std::max(0.0, t - sim_.settle_s);
-      r.status = out.status;
-      r.target_true_m = target.position_m(t);
-      r.target_est_m = out.estimate_m;
-      r.target_pred_m = out.prediction_m;
-      r.theta_rad = out.control.theta_rad;
-      r.theta_f_rad = out.control.theta_f_rad;
-      r.dtheta_rad = out.control.dtheta_rad;
-      r.kp = out.control.kp;
-      r.kff = out.control.kff;
-      r.q_rad = head.q_rad();
-      r.qd_radps = head.qd_radps();
-      r.qd_cmd_radps = out.qd_cmd_radps;
-      r.w = out.ik.w;
-      r.k0 = out.ik.k0;
-      r.h0 = posture_cost(model_, head.q_rad());
-      forward_kinematics(model_, head.q_rad(), kin);
-      const Eigen::Vector3d g = r.target_true_m - kin.p_m;
-      r.pointing_error_rad = std::atan2(kin.n.cross(g).norm(), kin.n.dot(g));
-      bool over = false;
-      for (int i = 0; i < n; ++i) {
-        const double lim = model_.joint(i).qd_max_radps * (1.0 + 1e-9);
-        over = over || std::abs(r.qd_cmd_radps[i]) > lim || std::abs(r.qd_radps[i]) > lim;
-      }
-      vel_violations += over ? 1 : 0;
-      records_.push_back(r);
-    }
-    head.step();
-  }
-
   SimSummary s;
-  s.variant = variant_name;
-  s.trajectory = trajectory_.name();
   s.cycles = static_cast<long>(records_.size());
-  s.duration_s = duration;
   std::vector<double> pe, pan, tilt;
   for (const CycleRecord& r : records_) {
-    if (r.t_s < sim_.settle_s) continue;  // acquisition of the start position is not tracking
+    if (r.t_s < settle_s) continue;  // acquisition of the start position is not tracking
     pe.push_back(r.pointing_error_rad * kDeg);
     pan.push_back(std::abs(r.dtheta_rad[0]) * kDeg);
     tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
@@ -166,12 +106,19 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     const auto k = static_cast<size_t>(i);
     s.joint_range_used.push_back((s.joint_max_rad[k] - s.joint_min_rad[k]) / model_.joint(i).range_rad());
   }
-  s.joint_limit_violations = head.limit_hits();
+  long vel_violations = 0;
+  for (const CycleRecord& r : records_) {
+    bool over = false;
+    for (int i = 0; i < n && i < static_cast<int>(r.qd_cmd_radps.size()); ++i) {
+      const double lim = model_.joint(i).qd_max_radps * (1.0 + 1e-9);
+      over = over || std::abs(r.qd_cmd_radps[i]) > lim || std::abs(r.qd_radps[i]) > lim;
+    }
+    vel_violations += over ? 1 : 0;
+  }
   s.velocity_limit_violations = vel_violations;
   s.posture_cost_final = records_.empty() ? 0.0 : records_.back().h0;
 
   // When the target comes to rest for good, and the reversals of its motion.
-  const double T = controller_params_.control.period_s;
   std::vector<double> speed(records_.size(), 0.0);
   for (size_t k = 1; k < records_.size(); ++k) {
     speed[k] = (records_[k].target_true_m - records_[k - 1].target_true_m).norm() / T;
@@ -225,6 +172,66 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     last_moving = k;
   }
   s.reversal_error_deg = s.reversals > 0 ? sum_peaks / s.reversals : 0.0;
+  return s;
+}
+
+SimSummary ClosedLoopSim::run(const std::string& variant_name) {
+  GazeController controller(model_, controller_params_);
+  SimHead head(model_, head_params_);
+  const Delayed target(trajectory_, sim_.settle_s);
+  SimCamera camera(target, camera_params_);
+  const double dt = head_params_.servo_period_s;
+  const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : target.duration_s();
+  const long control_ticks = std::max(1L, std::lround(controller_params_.control.period_s / dt));
+  const long start_tick = std::lround(sim_.start_s / dt);
+  const long n_ticks = std::lround(duration / dt);
+
+  records_.clear();
+  records_.reserve(static_cast<size_t>(n_ticks / control_ticks + 2));
+  KinematicsData kin;
+  CycleInput in;
+  for (long tick = 0; tick <= n_ticks; ++tick) {
+    const double t = static_cast<double>(tick) * dt;
+    camera.capture_until(t);
+    if (tick >= start_tick && (tick - start_tick) % control_ticks == 0) {
+      Measurement m;
+      while (camera.deliver(t, m)) controller.add_measurement(m, t);
+      in.t_s = t;
+      in.q_rad = head.q_rad();
+      const CycleOutput& out = controller.step(in);
+      head.command(out.qd_cmd_radps);
+
+      CycleRecord r;
+      r.t_s = t;
+      r.traj_t_s = std::max(0.0, t - sim_.settle_s);
+      r.status = out.status;
+      r.target_true_m = target.position_m(t);
+      r.target_est_m = out.estimate_m;
+      r.target_pred_m = out.prediction_m;
+      r.theta_rad = out.control.theta_rad;
+      r.theta_f_rad = out.control.theta_f_rad;
+      r.dtheta_rad = out.control.dtheta_rad;
+      r.kp = out.control.kp;
+      r.kff = out.control.kff;
+      r.q_rad = head.q_rad();
+      r.qd_radps = head.qd_radps();
+      r.qd_cmd_radps = out.qd_cmd_radps;
+      r.w = out.ik.w;
+      r.k0 = out.ik.k0;
+      r.h0 = posture_cost(model_, head.q_rad());
+      forward_kinematics(model_, head.q_rad(), kin);
+      const Eigen::Vector3d g = r.target_true_m - kin.p_m;
+      r.pointing_error_rad = std::atan2(kin.n.cross(g).norm(), kin.n.dot(g));
+      records_.push_back(r);
+    }
+    head.step();
+  }
+
+  SimSummary s = summarize_records(model_, records_, sim_.settle_s, controller_params_.control.period_s);
+  s.variant = variant_name;
+  s.trajectory = trajectory_.name();
+  s.duration_s = duration;
+  s.joint_limit_violations = head.limit_hits();
   s.observations_fused = controller.estimator().counters().fused;
   s.observations_rejected = controller.estimator().counters().rejected();
   return s;

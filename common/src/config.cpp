@@ -156,6 +156,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   Section timing = top.child("timing");
   const double T = timing.number("control_period_s", 0.030, 0.001, 1.0, "s");
   timing.finish();
+  c.control_period_s = T;
 
   Section model = top.child("model");
   const std::string urdf = model.text("urdf", "armar3_head_6dof.urdf");
@@ -278,6 +279,51 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   c.sim.start_s = sim.number("start_s", c.sim.start_s, 0.0, 10.0, "s");
   c.sim.settle_s = sim.number("settle_s", c.sim.settle_s, 0.0, 60.0, "s");
   sim.finish();
+
+  ServicesConfig& sv = c.services;
+  Section dds = top.child("dds");
+  sv.dds.domain_id = dds.integer("domain_id", sv.dds.domain_id, 0, 230);
+  sv.dds.deadline_margin = dds.number("deadline_margin", sv.dds.deadline_margin, 1.05, 10.0, "(x period)");
+  sv.dds.liveliness_lease_s = dds.number("liveliness_lease_s", sv.dds.liveliness_lease_s, 0.01, 10.0, "s");
+  sv.dds.command_lifespan_s = dds.number("command_lifespan_s", sv.dds.command_lifespan_s, T * 1.05, 1.0, "s");
+  sv.dds.joint_state_period_s = dds.number("joint_state_period_s", sv.dds.joint_state_period_s, 0.001, T, "s");
+  sv.dds.truth_period_s = dds.number("truth_period_s", sv.dds.truth_period_s, 0.001, 1.0, "s");
+  sv.dds.require_config_uri = dds.boolean("require_config_uri", sv.dds.require_config_uri);
+  dds.finish();
+
+  Section vg = top.child("vision_gateway");
+  sv.vision.source = vg.text("source", sv.vision.source, {"sim", "udp", "replay"});
+  sv.vision.udp_address = vg.text("udp_address", sv.vision.udp_address);
+  sv.vision.udp_port = vg.integer("udp_port", sv.vision.udp_port, 1, 65535);
+  sv.vision.replay_file = vg.text("replay_file", sv.vision.replay_file);
+  sv.vision.max_range_m = vg.number("max_range_m", sv.vision.max_range_m, 0.1, 100.0, "m");
+  sv.vision.max_clock_skew_s = vg.number("max_clock_skew_s", sv.vision.max_clock_skew_s, 0.001, 60.0, "s");
+  sv.vision.wait_for_readers_s = vg.number("wait_for_readers_s", sv.vision.wait_for_readers_s, 0.0, 600.0, "s");
+  vg.finish();
+
+  Section cs = top.child("controller_service");
+  sv.controller.controller_id = cs.integer("controller_id", sv.controller.controller_id, 1, 1000000);
+  sv.controller.ownership_strength = cs.integer("ownership_strength", sv.controller.ownership_strength, 0, 1000000);
+  sv.controller.sched_fifo_priority = cs.integer("sched_fifo_priority", sv.controller.sched_fifo_priority, 0, 99);
+  sv.controller.lock_memory = cs.boolean("lock_memory", sv.controller.lock_memory);
+  sv.controller.joint_state_max_age_s = cs.number("joint_state_max_age_s", sv.controller.joint_state_max_age_s, 0.001, 1.0, "s");
+  cs.finish();
+
+  Section sg = top.child("servo_gateway");
+  sv.servo.backend = sg.text("backend", sv.servo.backend, {"sim", "udp"});
+  sv.servo.board_address = sg.text("board_address", sv.servo.board_address);
+  sv.servo.board_port = sg.integer("board_port", sv.servo.board_port, 1, 65535);
+  sv.servo.local_port = sg.integer("local_port", sv.servo.local_port, 1, 65535);
+  sv.servo.command_max_age_s = sg.number("command_max_age_s", sv.servo.command_max_age_s, 0.001, 1.0, "s");
+  sv.servo.sched_fifo_priority = sg.integer("sched_fifo_priority", sv.servo.sched_fifo_priority, 0, 99);
+  sv.servo.lock_memory = sg.boolean("lock_memory", sv.servo.lock_memory);
+  sg.finish();
+
+  Section mo = top.child("monitor");
+  sv.monitor.prometheus_address = mo.text("prometheus_address", sv.monitor.prometheus_address);
+  sv.monitor.batch_cycles = mo.integer("batch_cycles", sv.monitor.batch_cycles, 1, 100000);
+  sv.monitor.status_period_s = mo.number("status_period_s", sv.monitor.status_period_s, 0.1, 60.0, "s");
+  mo.finish();
 
   top.finish();
   // Constructing the stages validates the per-joint sizes once more.

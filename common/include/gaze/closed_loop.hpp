@@ -93,6 +93,14 @@ class ClosedLoopSim {
   std::vector<CycleRecord> records_;
 };
 
+/// The summary metrics of a run from its per-cycle records (used by the
+/// simulator and by gaze_monitor on a recording, so both report the same
+/// numbers). settle_s: records before it are not counted as tracking;
+/// period_s: the control period. Fills everything but variant, trajectory,
+/// duration_s, joint_limit_violations and the observation counters.
+SimSummary summarize_records(const HeadModel& model, const std::vector<CycleRecord>& records, double settle_s,
+                             double period_s);
+
 /// Summary as the JSON document of `gaze_sim --summary-json`.
 std::string summary_to_json(const SimSummary& s);
 /// A short human-readable summary.

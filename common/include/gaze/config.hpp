@@ -29,6 +29,59 @@ struct ModelConfig {
   std::string camera_link = "camera";
 };
 
+/// DDS timing and QoS of the distributed system (docs/TOPICS.md).
+struct DdsConfig {
+  int domain_id = 0;                   ///< DDS domain; the environment variable GAZE_DDS_DOMAIN overrides it
+  double deadline_margin = 1.5;        ///< deadline = margin x period [-]; 1.0 gives false alarms (NOTES)
+  double liveliness_lease_s = 0.100;   ///< lease of the command and joint-state writers [s]
+  double command_lifespan_s = 0.045;   ///< a command older than this is never delivered [s]
+  double joint_state_period_s = 0.005; ///< servo_gateway publishes joint state this often [s]
+  double truth_period_s = 0.010;       ///< simulated source publishes the true target this often [s]
+  bool require_config_uri = true;      ///< refuse to start without CYCLONEDDS_URI (never the default multicast)
+};
+
+struct VisionGatewayConfig {
+  std::string source = "sim";          ///< sim | udp | replay
+  std::string udp_address = "127.0.0.1";
+  int udp_port = 47100;
+  std::string replay_file;             ///< for source replay (CSV: capture_time_s,seq,x,y,z)
+  double max_range_m = 5.0;            ///< observations farther than this from B are implausible [m]
+  double max_clock_skew_s = 0.5;       ///< capture time vs. now, either way [s]
+  double wait_for_readers_s = 10.0;    ///< sim/replay wait this long for the controller before starting [s]
+};
+
+struct ControllerServiceConfig {
+  int controller_id = 1;               ///< written in every command and status
+  int ownership_strength = 100;        ///< exclusive ownership of the command topic (hot standby: lower)
+  int sched_fifo_priority = 80;        ///< 0: do not try SCHED_FIFO
+  bool lock_memory = true;             ///< mlockall
+  double joint_state_max_age_s = 0.045;///< older joint state is not used (no motion) [s]
+};
+
+struct ServoGatewayConfig {
+  std::string backend = "sim";         ///< sim | udp
+  std::string board_address = "127.0.0.1";  ///< udp backend: the servo board
+  int board_port = 47200;
+  int local_port = 47201;              ///< udp backend: where the board's joint state arrives
+  double command_max_age_s = 0.060;    ///< own age check of a command, second layer after lifespan [s]
+  int sched_fifo_priority = 90;
+  bool lock_memory = true;
+};
+
+struct MonitorConfig {
+  std::string prometheus_address = "127.0.0.1:9464";  ///< empty: no exporter
+  int batch_cycles = 33;               ///< cycles per SQLite transaction (~1 s)
+  double status_period_s = 1.0;        ///< live status line period [s]
+};
+
+struct ServicesConfig {
+  DdsConfig dds;
+  VisionGatewayConfig vision;
+  ControllerServiceConfig controller;
+  ServoGatewayConfig servo;
+  MonitorConfig monitor;
+};
+
 struct GazeConfig {
   std::string source;  ///< the file it came from
   ModelConfig model;
@@ -38,6 +91,8 @@ struct GazeConfig {
   SimCameraParams camera;
   PaperTrajectoryParams paper_trajectory;
   SimParams sim;
+  double control_period_s = 0.030;  ///< T (timing.control_period_s) [s]
+  ServicesConfig services;          ///< the distributed system's sections
 };
 
 /// Loads and validates the file, then loads the URDF it names. Throws ConfigError

@@ -1,0 +1,208 @@
+#pragma once
+/// Thin C++ layer over the Cyclone DDS 0.10 C API: participant, typed writers
+/// and readers with the project's QoS, listeners installed at creation that
+/// count (and log) every deadline, liveliness, sample-lost and
+/// incompatible-QoS event, and a SIGINT/SIGTERM handler that wakes waitsets.
+/// Services poll the counters; nothing here allocates after construction.
+#include "gaze_msgs.h"
+
+#include <dds/dds.h>
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace gaze::dds {
+
+class DdsError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+/// Throws DdsError "what: <dds_strretcode>" when rc < 0; returns rc.
+dds_return_t check(dds_return_t rc, const char* what);
+
+/// CLOCK_REALTIME in nanoseconds (the stamps on every topic).
+inline int64_t now_ns() { return dds_time(); }
+inline int64_t seconds_to_ns(double s) { return static_cast<int64_t>(s * 1e9); }
+
+/// Refuses to run without a project Cyclone configuration: the default one
+/// multicasts on the main interface. Throws with the reason.
+void require_cyclone_config(bool required);
+
+/// Counters of one reader or writer, filled by its listener (DDS threads) and
+/// read by the service and the monitor. Cumulative since creation.
+struct EntityCounters {
+  std::string topic;
+  bool reader = true;
+  std::atomic<uint64_t> deadline_missed{0};
+  std::atomic<uint64_t> liveliness_lost{0};     ///< reader: alive writers that became not alive; writer: lease lost
+  std::atomic<uint64_t> liveliness_gained{0};
+  std::atomic<uint64_t> sample_lost{0};
+  std::atomic<uint64_t> sample_rejected{0};     ///< by DDS (resource limits)
+  std::atomic<uint64_t> incompatible_qos{0};
+  std::atomic<uint64_t> rejected{0};            ///< by the service's validation
+  std::atomic<uint64_t> samples{0};             ///< taken or written
+  std::atomic<int32_t> alive_writers{0};        ///< reader: writers currently alive
+  std::atomic<int32_t> matched{0};              ///< publications/subscriptions matched now
+  std::atomic<int64_t> last_liveliness_change_ns{0};
+  std::atomic<int64_t> last_log_ns{0};          ///< rate limit of the log lines
+  void fill(gaze_msgs_TopicHealth& h) const;
+};
+
+/// The QoS kinds of the system (docs/TOPICS.md has the table and the reasons).
+struct QosSpec {
+  bool reliable = false;
+  int history_depth = 1;          ///< keep last N
+  bool transient_local = false;
+  double deadline_s = 0.0;        ///< 0: none
+  double liveliness_lease_s = 0.0;///< 0: automatic with infinite lease; else MANUAL_BY_TOPIC
+  double lifespan_s = 0.0;        ///< 0: infinite
+  bool exclusive_ownership = false;
+  int ownership_strength = 0;     ///< writer side
+  double latency_budget_s = 0.0;
+};
+dds_qos_t* make_qos(const QosSpec& s);  ///< caller dds_delete_qos()
+
+class Participant {
+ public:
+  /// Joins `domain_id`, or GAZE_DDS_DOMAIN when set (tests use their own domain).
+  Participant(const std::string& service_name, int domain_id);
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+  dds_entity_t id() const { return id_; }
+  const std::string& service() const { return service_; }
+  /// Topic of the given type; the same name is created once per participant.
+  dds_entity_t topic(const dds_topic_descriptor_t* desc, const char* name);
+
+ private:
+  dds_entity_t id_;
+  std::string service_;
+  std::vector<std::pair<std::string, dds_entity_t>> topics_;
+};
+
+/// Untyped base: creation with listener, counters.
+class Endpoint {
+ public:
+  Endpoint(const Endpoint&) = delete;
+  Endpoint& operator=(const Endpoint&) = delete;
+  ~Endpoint();
+  dds_entity_t id() const { return id_; }
+  EntityCounters& counters() { return *counters_; }
+  const EntityCounters& counters() const { return *counters_; }
+  const std::string& topic_name() const { return counters_->topic; }
+
+ protected:
+  Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const char* topic, const QosSpec& qos, bool reader);
+  dds_entity_t id_ = 0;
+  std::unique_ptr<EntityCounters> counters_;
+  Participant& participant_;
+};
+
+template <class T>
+struct Type;  // Type<T>::desc = &module_T_desc; specialised in gaze/dds/topics.hpp
+
+template <class T>
+class Writer : public Endpoint {
+ public:
+  Writer(Participant& p, const char* topic, const QosSpec& qos)
+      : Endpoint(p, Type<T>::desc, topic, qos, false) {}
+  /// Writes with the current time as source timestamp. Returns false (and
+  /// counts nothing as written) on failure.
+  bool write(const T& sample) {
+    const dds_return_t rc = dds_write(id_, &sample);
+    if (rc < 0) return false;
+    counters_->samples.fetch_add(1, std::memory_order_relaxed);
+    return true;
+  }
+  /// Readers matched right now.
+  int32_t matched() const { return counters_->matched.load(); }
+};
+
+template <class T>
+class Reader : public Endpoint {
+ public:
+  Reader(Participant& p, const char* topic, const QosSpec& qos)
+      : Endpoint(p, Type<T>::desc, topic, qos, true) {}
+  /// Takes up to max valid samples into out[]; infos[i] aligned. Returns the
+  /// count (invalid samples, i.e. pure state changes, are skipped).
+  int take(T* out, dds_sample_info_t* infos, int max) {
+    void* ptrs[64];
+    if (max > 64) max = 64;
+    for (int i = 0; i < max; ++i) ptrs[i] = &out[i];
+    const dds_return_t n = dds_take(id_, ptrs, infos, static_cast<size_t>(max), static_cast<uint32_t>(max));
+    if (n <= 0) return 0;
+    int k = 0;
+    for (int i = 0; i < n; ++i) {
+      if (!infos[i].valid_data) continue;
+      if (k != i) {
+        out[k] = out[i];
+        infos[k] = infos[i];
+      }
+      ++k;
+    }
+    counters_->samples.fetch_add(static_cast<uint64_t>(k), std::memory_order_relaxed);
+    return k;
+  }
+  /// Takes everything available and keeps only the newest valid sample.
+  bool take_newest(T& out, dds_sample_info_t* info = nullptr) {
+    T buf[8];
+    dds_sample_info_t inf[8];
+    bool got = false;
+    for (;;) {
+      const int n = take(buf, inf, 8);
+      if (n <= 0) break;
+      out = buf[n - 1];
+      if (info) *info = inf[n - 1];
+      got = true;
+      if (n < 8) break;
+    }
+    return got;
+  }
+  /// A read condition on any sample not yet read (for waitsets).
+  dds_entity_t read_condition() {
+    if (!rc_) rc_ = check(dds_create_readcondition(id_, DDS_ANY_STATE), "dds_create_readcondition");
+    return rc_;
+  }
+
+ private:
+  dds_entity_t rc_ = 0;
+};
+
+/// Blocks SIGINT/SIGTERM in the calling thread (call first in main, before
+/// any thread exists) and waits for them in a thread of its own; on a signal
+/// it sets requested() and triggers a guard condition attached to waitsets.
+class ShutdownSignal {
+ public:
+  explicit ShutdownSignal(Participant& p);
+  ~ShutdownSignal();
+  static void block_signals();  ///< call at the very start of main
+  bool requested() const { return requested_.load(); }
+  void request();
+  int signal_number() const { return signo_.load(); }
+  dds_entity_t guard() const { return guard_; }
+
+ private:
+  std::atomic<bool> requested_{false};
+  std::atomic<int> signo_{0};
+  dds_entity_t guard_;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The health sample of a service from its endpoints' counters.
+void fill_health(gaze_msgs_ServiceHealth& h, const char* service, uint32_t instance, const char* state,
+                 const std::vector<const EntityCounters*>& endpoints);
+
+/// Copies a C string into a fixed char array, always terminated.
+template <size_t N>
+void copy_text(char (&dst)[N], const char* src) {
+  size_t i = 0;
+  for (; src && src[i] && i + 1 < N; ++i) dst[i] = src[i];
+  dst[i] = '\0';
+}
+
+}  // namespace gaze::dds

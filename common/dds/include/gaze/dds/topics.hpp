@@ -1,0 +1,39 @@
+#pragma once
+/// Topic names and the QoS of each topic of the system, in one place, so that
+/// every service (and every test) agrees. docs/TOPICS.md explains each choice.
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+
+namespace gaze::dds {
+
+template <> struct Type<gaze_msgs_TargetObservation> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_TargetObservation_desc; };
+template <> struct Type<gaze_msgs_TargetTruth> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_TargetTruth_desc; };
+template <> struct Type<gaze_msgs_JointState> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_JointState_desc; };
+template <> struct Type<gaze_msgs_JointCommand> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_JointCommand_desc; };
+template <> struct Type<gaze_msgs_ControllerStatus> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ControllerStatus_desc; };
+template <> struct Type<gaze_msgs_ServoApply> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ServoApply_desc; };
+template <> struct Type<gaze_msgs_ServiceHealth> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ServiceHealth_desc; };
+
+namespace topic {
+inline constexpr const char* kObservation = "gaze/target_observation";
+inline constexpr const char* kTruth = "gaze/target_truth";
+inline constexpr const char* kJointState = "gaze/joint_state";
+inline constexpr const char* kJointCommand = "gaze/joint_command";
+inline constexpr const char* kStatus = "gaze/controller_status";
+inline constexpr const char* kServoApply = "gaze/servo_apply";
+inline constexpr const char* kHealth = "gaze/health";
+}  // namespace topic
+
+/// The QoS of each topic, from the configuration (periods and margins).
+struct SystemQos {
+  QosSpec observation;  ///< best effort, keep last 4, deadline margin x camera period
+  QosSpec truth;        ///< reliable, keep last 64 (monitor only)
+  QosSpec joint_state;  ///< best effort, keep last 1, deadline margin x T, liveliness lease
+  QosSpec command;      ///< best effort, keep last 1, deadline, lease, lifespan, exclusive ownership
+  QosSpec status;       ///< reliable, keep last 256: the monitor's records must not be lost
+  QosSpec servo_apply;  ///< reliable, keep last 256
+  QosSpec health;       ///< reliable, transient local, keep last 1 per service
+};
+SystemQos system_qos(const GazeConfig& c);
+
+}  // namespace gaze::dds

@@ -1,0 +1,276 @@
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/topics.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <cstdlib>
+#include <cstring>
+#include <pthread.h>
+#include <thread>
+
+namespace gaze::dds {
+
+dds_return_t check(dds_return_t rc, const char* what) {
+  if (rc < 0) throw DdsError(std::string(what) + ": " + dds_strretcode(rc));
+  return rc;
+}
+
+void require_cyclone_config(bool required) {
+  const char* uri = std::getenv("CYCLONEDDS_URI");
+  if (uri && *uri) return;
+  if (required) {
+    throw DdsError(
+        "CYCLONEDDS_URI is not set: Cyclone's default configuration multicasts on the main network interface. "
+        "Set it to the project's configuration, e.g. CYCLONEDDS_URI=file://$PWD/deploy/cyclonedds-loopback.xml "
+        "(or dds.require_config_uri: false in the configuration to accept the default)");
+  }
+  spdlog::warn("CYCLONEDDS_URI is not set: using Cyclone's default configuration (multicast on the main interface)");
+}
+
+void EntityCounters::fill(gaze_msgs_TopicHealth& h) const {
+  copy_text(h.topic, topic.c_str());
+  h.deadline_missed = deadline_missed.load();
+  h.liveliness_lost = liveliness_lost.load();
+  h.sample_lost = sample_lost.load();
+  h.incompatible_qos = incompatible_qos.load();
+  h.rejected = rejected.load();
+  h.samples = samples.load();
+  h.alive_writers = alive_writers.load();
+}
+
+dds_qos_t* make_qos(const QosSpec& s) {
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_reliability(q, s.reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT, DDS_MSECS(100));
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, s.history_depth);
+  dds_qset_durability(q, s.transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL : DDS_DURABILITY_VOLATILE);
+  if (s.deadline_s > 0) dds_qset_deadline(q, seconds_to_ns(s.deadline_s));
+  if (s.liveliness_lease_s > 0) {
+    dds_qset_liveliness(q, DDS_LIVELINESS_MANUAL_BY_TOPIC, seconds_to_ns(s.liveliness_lease_s));
+  }
+  if (s.lifespan_s > 0) dds_qset_lifespan(q, seconds_to_ns(s.lifespan_s));
+  if (s.exclusive_ownership) {
+    dds_qset_ownership(q, DDS_OWNERSHIP_EXCLUSIVE);
+    dds_qset_ownership_strength(q, s.ownership_strength);
+  }
+  if (s.latency_budget_s > 0) dds_qset_latency_budget(q, seconds_to_ns(s.latency_budget_s));
+  return q;
+}
+
+Participant::Participant(const std::string& service_name, int domain_id) : service_(service_name) {
+  if (const char* env = std::getenv("GAZE_DDS_DOMAIN"); env && *env) {
+    char* end = nullptr;
+    const long d = std::strtol(env, &end, 10);
+    if (*end != '\0' || d < 0 || d > 230) throw DdsError(std::string("GAZE_DDS_DOMAIN: expected an integer in [0, 230], got '") + env + "'");
+    domain_id = static_cast<int>(d);
+  }
+  id_ = check(dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr), "dds_create_participant");
+}
+
+Participant::~Participant() { dds_delete(id_); }
+
+dds_entity_t Participant::topic(const dds_topic_descriptor_t* desc, const char* name) {
+  for (const auto& [n, t] : topics_) {
+    if (n == name) return t;
+  }
+  const dds_entity_t t = check(dds_create_topic(id_, desc, name, nullptr, nullptr), "dds_create_topic");
+  topics_.emplace_back(name, t);
+  return t;
+}
+
+namespace {
+
+// Logs at most one line per second per endpoint (events can fire every period).
+bool log_allowed(EntityCounters& c) {
+  const int64_t now = dds_time();
+  int64_t last = c.last_log_ns.load();
+  if (now - last < DDS_SECS(1)) return false;
+  return c.last_log_ns.compare_exchange_strong(last, now);
+}
+
+void on_requested_deadline_missed(dds_entity_t, const dds_requested_deadline_missed_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.deadline_missed.fetch_add(st.total_count_change);
+  if (log_allowed(c)) spdlog::warn("{}: requested deadline missed (total {})", c.topic, st.total_count);
+}
+void on_offered_deadline_missed(dds_entity_t, const dds_offered_deadline_missed_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.deadline_missed.fetch_add(st.total_count_change);
+  if (log_allowed(c)) spdlog::warn("{}: offered deadline missed (total {})", c.topic, st.total_count);
+}
+void on_liveliness_changed(dds_entity_t, const dds_liveliness_changed_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.alive_writers.store(static_cast<int32_t>(st.alive_count));
+  c.last_liveliness_change_ns.store(dds_time());
+  // not_alive_count_change > 0: writers that lost their lease (or were deleted).
+  if (st.not_alive_count_change > 0) {
+    c.liveliness_lost.fetch_add(static_cast<uint64_t>(st.not_alive_count_change));
+    spdlog::warn("{}: writer liveliness lost ({} alive, {} not alive)", c.topic, st.alive_count, st.not_alive_count);
+  } else if (st.alive_count_change > 0) {
+    c.liveliness_gained.fetch_add(static_cast<uint64_t>(st.alive_count_change));
+    spdlog::info("{}: writer alive ({} alive)", c.topic, st.alive_count);
+  } else if (st.alive_count_change < 0) {
+    spdlog::info("{}: writer gone ({} alive)", c.topic, st.alive_count);
+  }
+}
+void on_liveliness_lost(dds_entity_t, const dds_liveliness_lost_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.liveliness_lost.fetch_add(st.total_count_change);
+  spdlog::warn("{}: this writer lost its liveliness (total {})", c.topic, st.total_count);
+}
+void on_sample_lost(dds_entity_t, const dds_sample_lost_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.sample_lost.fetch_add(st.total_count_change);
+  if (log_allowed(c)) spdlog::warn("{}: samples lost (total {})", c.topic, st.total_count);
+}
+void on_sample_rejected(dds_entity_t, const dds_sample_rejected_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.sample_rejected.fetch_add(st.total_count_change);
+  if (log_allowed(c)) spdlog::warn("{}: samples rejected by DDS (total {})", c.topic, st.total_count);
+}
+void on_requested_incompatible_qos(dds_entity_t, const dds_requested_incompatible_qos_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.incompatible_qos.fetch_add(st.total_count_change);
+  spdlog::error("{}: a writer offers incompatible QoS (policy id {}, total {})", c.topic, st.last_policy_id, st.total_count);
+}
+void on_offered_incompatible_qos(dds_entity_t, const dds_offered_incompatible_qos_status_t st, void* arg) {
+  auto& c = *static_cast<EntityCounters*>(arg);
+  c.incompatible_qos.fetch_add(st.total_count_change);
+  spdlog::error("{}: a reader requests incompatible QoS (policy id {}, total {})", c.topic, st.last_policy_id, st.total_count);
+}
+void on_subscription_matched(dds_entity_t, const dds_subscription_matched_status_t st, void* arg) {
+  static_cast<EntityCounters*>(arg)->matched.store(static_cast<int32_t>(st.current_count));
+}
+void on_publication_matched(dds_entity_t, const dds_publication_matched_status_t st, void* arg) {
+  static_cast<EntityCounters*>(arg)->matched.store(static_cast<int32_t>(st.current_count));
+}
+
+}  // namespace
+
+Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const char* topic, const QosSpec& qs, bool reader)
+    : counters_(std::make_unique<EntityCounters>()), participant_(p) {
+  counters_->topic = topic;
+  counters_->reader = reader;
+  const dds_entity_t t = p.topic(desc, topic);
+  dds_qos_t* qos = make_qos(qs);
+  dds_listener_t* l = dds_create_listener(counters_.get());
+  if (reader) {
+    dds_lset_requested_deadline_missed(l, on_requested_deadline_missed);
+    dds_lset_liveliness_changed(l, on_liveliness_changed);
+    dds_lset_sample_lost(l, on_sample_lost);
+    dds_lset_sample_rejected(l, on_sample_rejected);
+    dds_lset_requested_incompatible_qos(l, on_requested_incompatible_qos);
+    dds_lset_subscription_matched(l, on_subscription_matched);
+    id_ = dds_create_reader(p.id(), t, qos, l);
+  } else {
+    dds_lset_offered_deadline_missed(l, on_offered_deadline_missed);
+    dds_lset_liveliness_lost(l, on_liveliness_lost);
+    dds_lset_offered_incompatible_qos(l, on_offered_incompatible_qos);
+    dds_lset_publication_matched(l, on_publication_matched);
+    id_ = dds_create_writer(p.id(), t, qos, l);
+  }
+  dds_delete_listener(l);
+  dds_delete_qos(qos);
+  check(id_, reader ? "dds_create_reader" : "dds_create_writer");
+}
+
+Endpoint::~Endpoint() {
+  // Deleting the entity first guarantees no listener runs on freed counters.
+  if (id_ > 0) dds_delete(id_);
+}
+
+struct ShutdownSignal::Impl {
+  std::thread waiter;
+};
+
+void ShutdownSignal::block_signals() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+}
+
+ShutdownSignal::ShutdownSignal(Participant& p) : impl_(std::make_unique<Impl>()) {
+  guard_ = check(dds_create_guardcondition(p.id()), "dds_create_guardcondition");
+  impl_->waiter = std::thread([this] {
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGUSR2);  // internal: wakes the thread at destruction
+    int sig = 0;
+    sigwait(&set, &sig);
+    if (sig != SIGUSR2) {
+      signo_.store(sig);
+      spdlog::info("{} received: shutting down", strsignal(sig));
+    }
+    request();
+  });
+}
+
+void ShutdownSignal::request() {
+  requested_.store(true);
+  dds_set_guardcondition(guard_, true);
+}
+
+ShutdownSignal::~ShutdownSignal() {
+  if (impl_->waiter.joinable()) {
+    pthread_kill(impl_->waiter.native_handle(), SIGUSR2);
+    impl_->waiter.join();
+  }
+}
+
+void fill_health(gaze_msgs_ServiceHealth& h, const char* service, uint32_t instance, const char* state,
+                 const std::vector<const EntityCounters*>& endpoints) {
+  std::memset(&h, 0, sizeof h);
+  h.stamp_ns = now_ns();
+  copy_text(h.service, service);
+  h.instance_id = instance;
+  copy_text(h.state, state);
+  uint32_t n = 0;
+  for (const EntityCounters* c : endpoints) {
+    if (n >= gaze_msgs_MAX_HEALTH_TOPICS) break;
+    c->fill(h.topics[n++]);
+  }
+  h.n_topics = n;
+}
+
+SystemQos system_qos(const GazeConfig& c) {
+  const DdsConfig& d = c.services.dds;
+  const double T = c.control_period_s;
+  SystemQos q;
+  q.observation.reliable = false;
+  q.observation.history_depth = 4;
+  q.observation.deadline_s = d.deadline_margin * c.camera.period_s;
+
+  q.truth.reliable = true;
+  q.truth.history_depth = 64;
+
+  q.joint_state.reliable = false;
+  q.joint_state.history_depth = 1;
+  q.joint_state.deadline_s = d.deadline_margin * T;
+  q.joint_state.liveliness_lease_s = d.liveliness_lease_s;
+
+  q.command.reliable = false;
+  q.command.history_depth = 1;
+  q.command.deadline_s = d.deadline_margin * T;
+  q.command.liveliness_lease_s = d.liveliness_lease_s;
+  q.command.lifespan_s = d.command_lifespan_s;
+  q.command.exclusive_ownership = true;
+  q.command.ownership_strength = c.services.controller.ownership_strength;
+
+  q.status.reliable = true;
+  q.status.history_depth = 256;
+  q.status.deadline_s = d.deadline_margin * T;
+
+  q.servo_apply.reliable = true;
+  q.servo_apply.history_depth = 256;
+
+  q.health.reliable = true;
+  q.health.history_depth = 32;
+  q.health.transient_local = true;
+  return q;
+}
+
+}  // namespace gaze::dds
