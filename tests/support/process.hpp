@@ -1,0 +1,133 @@
+#pragma once
+// Multi-process test support: starts the real executables as child processes
+// (posix_spawn) with the project's loopback Cyclone configuration and a test
+// domain of their own, and cleans every one of them up by PID (SIGTERM, then
+// SIGKILL after a bound) when the test ends, whatever happens.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace gaze::testing {
+
+#ifndef GAZE_SOURCE_DIR
+#error "GAZE_SOURCE_DIR must be defined"
+#endif
+
+inline std::string source_dir() { return GAZE_SOURCE_DIR; }
+inline std::string loopback_uri() { return "file://" + source_dir() + "/deploy/cyclonedds-loopback.xml"; }
+
+/// Sets CYCLONEDDS_URI (loopback) and GAZE_DDS_DOMAIN for this process and its children.
+inline void use_loopback_domain(int domain) {
+  setenv("CYCLONEDDS_URI", loopback_uri().c_str(), 1);
+  setenv("GAZE_DDS_DOMAIN", std::to_string(domain).c_str(), 1);
+}
+
+struct Child {
+  pid_t pid = -1;
+  std::string name;
+  std::string log_path;
+  int exit_status = -1;  ///< from waitpid, once reaped
+  bool reaped = false;
+};
+
+class ProcessGroup {
+ public:
+  ProcessGroup() = default;
+  ProcessGroup(const ProcessGroup&) = delete;
+  ProcessGroup& operator=(const ProcessGroup&) = delete;
+  ~ProcessGroup() { stop_all(std::chrono::milliseconds(3000)); }
+
+  /// Starts argv[0] with argv; stdout and stderr go to log_path. Returns the index.
+  size_t start(const std::string& name, const std::vector<std::string>& argv, const std::string& log_path) {
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    Child c;
+    c.name = name;
+    c.log_path = log_path;
+    const int rc = posix_spawn(&c.pid, args[0], &fa, nullptr, args.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (rc != 0) c.pid = -1;
+    children_.push_back(c);
+    return children_.size() - 1;
+  }
+
+  Child& child(size_t i) { return children_[i]; }
+
+  bool alive(size_t i) {
+    Child& c = children_[i];
+    if (c.pid <= 0 || c.reaped) return false;
+    int st = 0;
+    const pid_t r = waitpid(c.pid, &st, WNOHANG);
+    if (r == c.pid) {
+      c.reaped = true;
+      c.exit_status = st;
+      return false;
+    }
+    return true;
+  }
+
+  void signal(size_t i, int sig) {
+    if (alive(i)) ::kill(children_[i].pid, sig);
+  }
+
+  /// Waits up to `timeout` for the child to exit; returns its wait status or -1.
+  int wait(size_t i, std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      if (!alive(i)) return children_[i].exit_status;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return alive(i) ? -1 : children_[i].exit_status;
+  }
+
+  /// SIGTERM, wait up to `grace`, then SIGKILL; reaps the child.
+  int stop(size_t i, std::chrono::milliseconds grace) {
+    if (!alive(i)) return children_[i].exit_status;
+    ::kill(children_[i].pid, SIGTERM);
+    const int st = wait(i, grace);
+    if (st != -1) return st;
+    ::kill(children_[i].pid, SIGKILL);
+    return wait(i, std::chrono::milliseconds(2000));
+  }
+
+  void stop_all(std::chrono::milliseconds grace) {
+    for (size_t i = children_.size(); i-- > 0;) stop(i, grace);
+  }
+
+  static std::string read_file(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+
+ private:
+  std::vector<Child> children_;
+};
+
+/// A fresh, empty folder under the build tree for one test's files.
+inline std::string test_dir(const std::string& name) {
+  const std::string d = std::string(GAZE_BINARY_DIR) + "/test-output/" + name;
+  std::string cmd = "rm -rf '" + d + "' && mkdir -p '" + d + "'";
+  if (std::system(cmd.c_str()) != 0) return "/tmp";
+  return d;
+}
+
+}  // namespace gaze::testing
