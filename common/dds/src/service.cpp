@@ -73,6 +73,7 @@ int64_t PeriodicTimer::wait() {
   const int64_t tick = next_ns_;
   const int64_t now = monotonic_ns();
   lateness_ns_ = now - tick;
+  if (lateness_ns_ > max_lateness_ns_) max_lateness_ns_ = lateness_ns_;
   next_ns_ += period_ns_;
   // A cycle that overran by whole periods skips those ticks instead of bursting.
   while (next_ns_ <= now) {

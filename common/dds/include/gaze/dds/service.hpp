@@ -35,12 +35,14 @@ class PeriodicTimer {
   /// Lateness of the last wake-up vs. its tick [ns].
   int64_t last_lateness_ns() const { return lateness_ns_; }
   uint64_t skipped_ticks() const { return skipped_; }
+  int64_t max_lateness_ns() const { return max_lateness_ns_; }
   int64_t period_ns() const { return period_ns_; }
 
  private:
   int64_t period_ns_;
   int64_t next_ns_;
   int64_t lateness_ns_ = 0;
+  int64_t max_lateness_ns_ = 0;
   uint64_t skipped_ = 0;
 };
 

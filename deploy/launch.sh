@@ -1,0 +1,173 @@
+#!/usr/bin/env bash
+# Starts the whole distributed gaze controller on this machine, on the
+# loopback Cyclone configuration (nothing leaves 127.0.0.1): servo_gateway
+# (simulated head), gaze_controller, gaze_monitor and vision_gateway
+# (simulated stereo camera on the chosen trajectory). Prints the monitor's
+# live status, stops everything it started by PID at the end, on Ctrl-C and
+# as soon as one service dies, then prints the summary and where the
+# recording and the plots are.
+#
+#   deploy/launch.sh [--duration S] [--trajectory paper|static|step|FILE.csv]
+#                    [--out DIR] [--config FILE] [--seed N] [--domain N]
+#                    [--bin DIR] [--no-realtime] [--standby]
+#
+#   --duration S    run time in seconds (default: the trajectory's own length,
+#                   lead-in and rest included: 26.7 s for the paper's)
+#   --trajectory T  the target's motion (default: paper)
+#   --out DIR       recording.sqlite, summary.json, plots, logs (default: out/system)
+#   --config FILE   configuration (default: config/gaze.yaml)
+#   --seed N        camera noise seed (default: camera.seed of the configuration)
+#   --domain N      DDS domain (default: $GAZE_DDS_DOMAIN or dds.domain_id)
+#   --bin DIR       the executables (default: build/bin)
+#   --no-realtime   run the loops SCHED_OTHER without mlockall
+#   --standby       also start a hot-standby controller (id 2, lower ownership strength)
+# Exit status: 0 when every service ran to the end; 1 when one died early.
+set -uo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+repo=$(cd "$here/.." && pwd)
+duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
+domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0
+usage() { sed -n '2,25p' "$0" | sed 's/^# \{0,1\}//'; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --duration) duration=$2; shift 2 ;;
+    --trajectory) trajectory=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    --config) config=$2; shift 2 ;;
+    --seed) seed=$2; shift 2 ;;
+    --domain) domain=$2; shift 2 ;;
+    --bin) bin=$2; shift 2 ;;
+    --no-realtime) rt=(--no-realtime); shift ;;
+    --standby) standby=1; shift ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "launch.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; do
+  [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
+done
+[ -f "$config" ] || { echo "launch.sh: configuration $config not found" >&2; exit 2; }
+mkdir -p "$out/logs"
+out=$(cd "$out" && pwd)
+
+# Never Cyclone's default (multicast on the main interface): loopback only.
+export CYCLONEDDS_URI="file://$here/cyclonedds-loopback.xml"
+[ -n "$domain" ] && export GAZE_DDS_DOMAIN="$domain"
+
+# The in-process simulator on the same trajectory and seed: the reference
+# the distributed run is compared with (and the default duration).
+seed_arg=()
+[ -n "$seed" ] && seed_arg=(--seed "$seed")
+"$bin/gaze_sim" --config "$config" --trajectory "$trajectory" --variant full "${seed_arg[@]}" --quiet \
+  --summary-json "$out/sim_summary.json" || { echo "launch.sh: gaze_sim failed on this trajectory" >&2; exit 2; }
+if [ -z "$duration" ]; then
+  duration=$(python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['duration_s'] + 0.5, 1))" "$out/sim_summary.json")
+fi
+
+pids=() names=()
+start() {  # start NAME ARGS...: in the background, log to $out/logs/NAME.log
+  local name=$1; shift
+  "$@" >"$out/logs/$name.log" 2>&1 &
+  pids+=($!); names+=("$name")
+  echo "started $name (pid $!): $*" | sed "s#$repo/##g"
+}
+stopping=0
+stop_all() {
+  [ $stopping = 1 ] && return; stopping=1
+  # Producers first, the monitor last so it records the end; SIGTERM, then SIGKILL after 5 s.
+  local i
+  for ((i = ${#pids[@]} - 1; i >= 0; i--)); do
+    [ "${names[$i]}" = gaze_monitor ] && continue
+    kill -TERM "${pids[$i]}" 2>/dev/null
+  done
+  for ((i = 0; i < ${#pids[@]}; i++)); do
+    [ "${names[$i]}" = gaze_monitor ] && continue
+    for _ in $(seq 50); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "${pids[$i]}" 2>/dev/null
+  done
+  for ((i = 0; i < ${#pids[@]}; i++)); do
+    [ "${names[$i]}" = gaze_monitor ] || continue
+    sleep 0.3  # the last status and applies reach it
+    kill -TERM "${pids[$i]}" 2>/dev/null
+    for _ in $(seq 300); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "${pids[$i]}" 2>/dev/null
+  done
+  wait 2>/dev/null
+}
+trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit 130' INT TERM
+
+echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, trajectory $trajectory, ${duration} s, out $out"
+start servo_gateway "$bin/servo_gateway" --config "$config" "${rt[@]}"
+start gaze_controller "$bin/gaze_controller" --config "$config" "${rt[@]}"
+if [ $standby = 1 ]; then
+  start gaze_controller_standby "$bin/gaze_controller" --config "$config" --controller-id 2 --ownership-strength 50 "${rt[@]}"
+fi
+# The monitor's live status goes to the terminal (and to its log).
+"$bin/gaze_monitor" --config "$config" --out "$out" 2> "$out/logs/gaze_monitor.log" | tee "$out/logs/gaze_monitor.status" &
+pids+=($!); names+=(gaze_monitor)
+echo "started gaze_monitor (pid $!)"
+min_readers=2
+start vision_gateway "$bin/vision_gateway" --config "$config" --source sim --trajectory "$trajectory" \
+  "${seed_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
+vision_pid=${pids[-1]}
+
+# Wait for the end of the run (the vision gateway's duration) or for any death.
+status=0
+while :; do
+  sleep 0.2
+  if ! kill -0 "$vision_pid" 2>/dev/null; then
+    wait "$vision_pid"; rc=$?
+    if [ $rc -ne 0 ]; then echo "launch.sh: vision_gateway exited with status $rc (see $out/logs/vision_gateway.log)"; status=1; fi
+    break
+  fi
+  for ((i = 0; i < ${#pids[@]}; i++)); do
+    if ! kill -0 "${pids[$i]}" 2>/dev/null; then
+      echo "launch.sh: ${names[$i]} (pid ${pids[$i]}) died: stopping the others (log: $out/logs/${names[$i]}.log)"
+      tail -n 5 "$out/logs/${names[$i]}.log" | sed 's/^/    /'
+      status=1
+      break 2
+    fi
+  done
+done
+sleep 0.5  # the last commands and status reach the monitor
+stop_all
+
+echo
+if [ -f "$out/summary.json" ]; then
+  python3 - "$out/summary.json" "$out/sim_summary.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1])); s = json.load(open(sys.argv[2]))
+def g(x, *k):
+    for kk in k:
+        x = x.get(kk, {}) if isinstance(x, dict) else {}
+    return x if not isinstance(x, dict) else float('nan')
+print("== Summary (distributed system vs. the in-process simulator, same trajectory and seed)")
+rows = [("pointing error rms [deg]", ("pointing_error_deg", "rms")),
+        ("pointing error p95 [deg]", ("pointing_error_deg", "p95")),
+        ("pointing error max [deg]", ("pointing_error_deg", "max")),
+        ("error at reversals [deg]", ("reversal_error_deg",)),
+        ("rms at rest after the stop [deg]", ("pointing_error_after_stop_deg", "rms")),
+        ("H0 at stop", ("posture_cost_at_stop",)), ("H0 final", ("posture_cost_final",)),
+        ("joint limit violations", ("joint_limit_violations",)),
+        ("velocity limit violations", ("velocity_limit_violations",)),
+        ("cycles", ("cycles",))]
+for name, k in rows:
+    a, b = g(d, *k), g(s, *k)
+    print(f"  {name:34s} {a:10.4g}   (in-process {b:.4g})")
+lat = d.get("latency_ms", {})
+for k in ("capture_to_command", "command_to_servo"):
+    v = lat.get(k, {})
+    print(f"  latency {k:26s} p50 {v.get('p50', float('nan')):.3f} ms, p99 {v.get('p99', float('nan')):.3f} ms, max {v.get('max', float('nan')):.3f} ms")
+dm = d.get("deadline_misses", {})
+print("  deadline misses: " + (", ".join(f"{k} {v}" for k, v in sorted(dm.items())) or "none"))
+ll = d.get("liveliness_losses", {})
+print("  liveliness losses: " + (", ".join(f"{k} {v}" for k, v in sorted(ll.items())) or "none"))
+PY
+  echo
+  echo "recording: $out/recording.sqlite; summary: $out/summary.json; plots: $(ls "$out"/*.png 2>/dev/null | tr '\n' ' ')"
+  echo "logs: $out/logs/"
+else
+  echo "launch.sh: no summary.json was written (see $out/logs/gaze_monitor.log)"
+  status=1
+fi
+exit $status

@@ -1,0 +1,279 @@
+// gaze_controller: the estimation-and-control service (the paper's Fig. 3).
+//
+// Every control period T (30 ms, timing.control_period_s) on absolute-time
+// sleeps (clock_nanosleep TIMER_ABSTIME, SCHED_FIFO + mlockall when allowed):
+// takes every new target observation and the newest joint state, runs one
+// step of the core gaze::GazeController (adaptive Kalman filter fused at the
+// capture time, feedback + feedforward control law, weighted damped
+// pseudoinverse with self-motion), publishes the joint velocity command and
+// the cycle's full status, and measures its own compute time.
+//
+// Topics (QoS: gaze::dds::system_qos, docs/TOPICS.md):
+//   reads  gaze/target_observation  TargetObservation  50 ms   best effort, deadline 1.5 x 50 ms
+//   reads  gaze/joint_state         JointState         5 ms    best effort, deadline 1.5 x T, liveliness 100 ms
+//   writes gaze/joint_command       JointCommand       T       best effort, deadline, liveliness 100 ms (manual by
+//                                                              topic, asserted by every write), lifespan 45 ms,
+//                                                              exclusive ownership (strength: hot standby)
+//   writes gaze/controller_status   ControllerStatus   T       reliable, keep last 256 (the monitor's records)
+//   writes gaze/health              ServiceHealth      1 s     reliable, transient local
+// Failure reactions:
+//   no joint state (none yet, not alive, older than joint_state_max_age_s, wrong
+//     size, not finite)            -> status NO_JOINT_STATE, zero velocity command
+//   observations missing            -> COASTING on the prediction for supervisor.coast_s,
+//                                      then TARGET_LOST: zero command, gaze held
+//   bad observation (not finite, out of order, duplicate, too old, future)
+//                                   -> rejected and counted, never fused
+//   overrun                         -> missed ticks skipped (counted), never a burst
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/service.hpp"
+#include "gaze/dds/topics.hpp"
+#include "gaze/gaze_controller.hpp"
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <cstring>
+
+namespace {
+
+using gaze::dds::now_ns;
+
+bool finite_vec(const double* v, uint32_t n) {
+  for (uint32_t i = 0; i < n; ++i) {
+    if (!std::isfinite(v[i])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  gaze::dds::ShutdownSignal::block_signals();
+  CLI::App app{"gaze_controller: the estimation-and-control service of the distributed gaze controller (30 ms loop)"};
+  std::string config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
+  int controller_id = -1, strength = -1, fifo = -1;
+  double duration_s = 0.0;
+  std::string log_level = "info";
+  bool no_realtime = false;
+  app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  app.add_option("--controller-id", controller_id, "instance id in commands and status (default: controller_service.controller_id)")
+      ->check(CLI::Range(1, 1000000));
+  app.add_option("--ownership-strength", strength,
+                 "exclusive-ownership strength of the command writer (default: controller_service.ownership_strength; "
+                 "a hot standby uses a lower one)")
+      ->check(CLI::Range(0, 1000000));
+  app.add_option("--sched-fifo-priority", fifo, "SCHED_FIFO priority, 0 = SCHED_OTHER (default: from the configuration)")
+      ->check(CLI::Range(0, 99));
+  app.add_flag("--no-realtime", no_realtime, "neither SCHED_FIFO nor mlockall");
+  app.add_option("--duration", duration_s, "stop after this many seconds (0: run until SIGINT/SIGTERM)")
+      ->check(CLI::Range(0.0, 1e7));
+  app.add_option("--log-level", log_level, "trace|debug|info|warn|error")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  gaze::service::setup_logging("gaze_controller", log_level);
+  gaze::GazeConfig cfg = gaze::service::load_or_exit(config_path);
+  auto& svc = cfg.services.controller;
+  if (controller_id > 0) svc.controller_id = controller_id;
+  if (strength >= 0) svc.ownership_strength = strength;
+  if (fifo >= 0) svc.sched_fifo_priority = fifo;
+  const gaze::HeadModel& model = *cfg.head;
+  const int n = model.dof();
+  const double T = cfg.control_period_s;
+  const auto id = static_cast<uint32_t>(svc.controller_id);
+
+  try {
+    gaze::dds::Participant participant("gaze_controller", cfg.services.dds.domain_id);
+    const gaze::dds::SystemQos qos = gaze::dds::system_qos(cfg);
+    gaze::dds::QosSpec command_qos = qos.command;
+    command_qos.ownership_strength = svc.ownership_strength;
+    namespace topic = gaze::dds::topic;
+    gaze::dds::Reader<gaze_msgs_TargetObservation> obs_reader(participant, topic::kObservation, qos.observation);
+    gaze::dds::Reader<gaze_msgs_JointState> js_reader(participant, topic::kJointState, qos.joint_state);
+    gaze::dds::Writer<gaze_msgs_JointCommand> cmd_writer(participant, topic::kJointCommand, command_qos);
+    gaze::dds::Writer<gaze_msgs_ControllerStatus> status_writer(participant, topic::kStatus, qos.status);
+    gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
+    gaze::dds::ShutdownSignal shutdown(participant);
+
+    gaze::GazeController controller(model, cfg.controller);
+    spdlog::info("controller {} (ownership strength {}), {} joints, T = {} ms, model {}", id, svc.ownership_strength, n,
+                 T * 1e3, cfg.model.urdf_path);
+    const std::string rt = no_realtime ? std::string("SCHED_OTHER, memory not locked (--no-realtime)")
+                                       : gaze::service::try_realtime(svc.sched_fifo_priority, svc.lock_memory);
+    spdlog::info("scheduling: {}", rt);
+
+    // The core's clock: seconds since this epoch on CLOCK_REALTIME, the clock
+    // of every stamp on the wire.
+    const int64_t epoch_ns = now_ns();
+    auto to_s = [epoch_ns](int64_t t_ns) { return static_cast<double>(t_ns - epoch_ns) * 1e-9; };
+
+    gaze_msgs_TargetObservation obs[16];
+    dds_sample_info_t obs_info[16];
+    gaze_msgs_JointState js{};
+    gaze_msgs_JointState latest_js{};
+    bool have_js = false;
+    gaze_msgs_JointCommand cmd{};
+    gaze_msgs_ControllerStatus st{};
+    gaze_msgs_ServiceHealth health{};
+    gaze::CycleInput in;
+    in.q_rad = gaze::VecJ::Zero(n);
+    uint64_t cycle = 0, obs_accepted = 0, obs_rejected = 0, js_rejected = 0;
+    // The newest fused observation's latency chain.
+    uint64_t last_obs_seq = 0;
+    int64_t last_obs_capture = 0, last_obs_publish = 0, last_obs_receive = 0;
+    gaze::GazeStatus last_status = gaze::GazeStatus::kWaitingForTarget;
+    const std::vector<const gaze::dds::EntityCounters*> endpoints = {&obs_reader.counters(), &js_reader.counters(),
+                                                                     &cmd_writer.counters(), &status_writer.counters()};
+    int64_t next_health_ns = 0;
+    const int64_t end_ns = duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(duration_s) : INT64_MAX;
+    const int64_t js_max_age_ns = gaze::dds::seconds_to_ns(svc.joint_state_max_age_s);
+
+    gaze::service::PeriodicTimer timer(T);
+    while (!shutdown.requested()) {
+      const int64_t tick_mono = timer.wait();
+      const int64_t wake_mono = gaze::service::monotonic_ns();
+      const int64_t wake_rt = now_ns();
+      const int64_t cycle_rt = wake_rt - (wake_mono - tick_mono);  // the scheduled tick on the realtime clock
+      if (wake_rt >= end_ns) break;
+      const double t_s = to_s(wake_rt);
+
+      // Observations: every new one, validated by the filter (counts rejections).
+      bool new_obs = false;
+      for (;;) {
+        const int k = obs_reader.take(obs, obs_info, 16);
+        const int64_t rx = now_ns();
+        for (int i = 0; i < k; ++i) {
+          gaze::Measurement m;
+          m.capture_time_s = to_s(obs[i].capture_time_ns);
+          m.seq = obs[i].seq;
+          m.p_m = Eigen::Vector3d(obs[i].position_m[0], obs[i].position_m[1], obs[i].position_m[2]);
+          const bool frame_ok = obs[i].frame_id == 0;
+          const gaze::MeasurementVerdict v =
+              frame_ok ? controller.add_measurement(m, t_s) : gaze::MeasurementVerdict::kRejectedNotFinite;
+          if (v == gaze::MeasurementVerdict::kFused) {
+            ++obs_accepted;
+            new_obs = true;
+            last_obs_seq = obs[i].seq;
+            last_obs_capture = obs[i].capture_time_ns;
+            last_obs_publish = obs[i].publish_time_ns;
+            last_obs_receive = rx;
+          } else {
+            ++obs_rejected;
+            obs_reader.counters().rejected.fetch_add(1);
+            spdlog::warn("observation seq {} rejected: {}", obs[i].seq,
+                         frame_ok ? gaze::to_string(v) : "unknown frame_id (expected 0, head base)");
+          }
+        }
+        if (k < 16) break;
+      }
+
+      // Joint state: the newest, validated.
+      if (js_reader.take_newest(js)) {
+        if (js.n_joints != static_cast<uint32_t>(n) || !finite_vec(js.position_rad, static_cast<uint32_t>(n)) ||
+            !finite_vec(js.velocity_rad_s, static_cast<uint32_t>(n))) {
+          ++js_rejected;
+          js_reader.counters().rejected.fetch_add(1);
+          spdlog::warn("joint state seq {} rejected: {} joints (expected {}) or not finite", js.seq, js.n_joints, n);
+        } else {
+          latest_js = js;
+          have_js = true;
+        }
+      }
+      const bool js_fresh = have_js && wake_rt - latest_js.stamp_ns <= js_max_age_ns &&
+                            latest_js.stamp_ns <= wake_rt + js_max_age_ns &&
+                            js_reader.counters().alive_writers.load() > 0;
+      in.t_s = t_s;
+      in.joint_state_valid = js_fresh;
+      if (have_js) {
+        for (int i = 0; i < n; ++i) in.q_rad[i] = latest_js.position_rad[i];
+      }
+      const gaze::CycleOutput& out = controller.step(in);
+      const int64_t compute_end = now_ns();
+
+      ++cycle;
+      std::memset(&cmd, 0, sizeof cmd);
+      cmd.seq = cycle;
+      cmd.controller_id = id;
+      cmd.n_joints = static_cast<uint32_t>(n);
+      for (int i = 0; i < n; ++i) cmd.velocity_rad_s[i] = out.qd_cmd_radps[i];
+      cmd.observation_seq = last_obs_seq;
+      cmd.observation_capture_time_ns = last_obs_capture;
+      cmd.status = static_cast<uint32_t>(out.status);
+      cmd.stamp_ns = now_ns();
+      cmd_writer.write(cmd);
+      const int64_t cmd_pub = cmd.stamp_ns;
+
+      std::memset(&st, 0, sizeof st);
+      st.cycle_time_ns = cycle_rt;
+      st.wake_time_ns = wake_rt;
+      st.command_publish_time_ns = cmd_pub;
+      st.cycle = cycle;
+      st.controller_id = id;
+      st.status = static_cast<uint32_t>(out.status);
+      gaze::dds::copy_text(st.status_text, gaze::to_string(out.status));
+      st.compute_time_us = static_cast<double>(compute_end - wake_rt) * 1e-3;
+      st.observation_is_new = new_obs;
+      st.observation_seq = last_obs_seq;
+      st.observation_capture_time_ns = last_obs_capture;
+      st.observation_publish_time_ns = last_obs_publish;
+      st.observation_receive_time_ns = last_obs_receive;
+      st.observation_age_s = out.observation_age_s;
+      for (int a = 0; a < 3; ++a) {
+        st.estimate_m[a] = out.estimate_m[a];
+        st.prediction_m[a] = out.prediction_m[a];
+      }
+      for (int a = 0; a < 2; ++a) {
+        st.theta_rad[a] = out.control.theta_rad[a];
+        st.theta_f_rad[a] = out.control.theta_f_rad[a];
+        st.dtheta_rad[a] = out.control.dtheta_rad[a];
+        st.kp_per_s[a] = out.control.kp[a];
+        st.kff[a] = out.control.kff[a];
+      }
+      st.k0 = out.ik.k0;
+      st.h0 = out.ik.h0;
+      st.n_joints = static_cast<uint32_t>(n);
+      for (int i = 0; i < n; ++i) {
+        st.w[i] = i < out.ik.w.size() ? out.ik.w[i] : 1.0;
+        st.q_rad[i] = in.q_rad[i];
+        st.qd_cmd_rad_s[i] = out.qd_cmd_radps[i];
+      }
+      st.joint_state_stamp_ns = have_js ? latest_js.stamp_ns : 0;
+      st.observations_accepted = obs_accepted;
+      st.observations_rejected = obs_rejected;
+      st.joint_states_rejected = js_rejected;
+      status_writer.write(st);
+
+      if (out.status != last_status) {
+        spdlog::info("status {} -> {}: {}", gaze::to_string(last_status), gaze::to_string(out.status),
+                     gaze::describe(out.status));
+        last_status = out.status;
+      }
+      if (wake_rt >= next_health_ns) {
+        char state[64];
+        std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu", gaze::to_string(out.status),
+                      static_cast<unsigned long long>(cycle), static_cast<unsigned long long>(timer.skipped_ticks()));
+        gaze::dds::fill_health(health, "gaze_controller", id, state, endpoints);
+        health_writer.write(health);
+        next_health_ns = wake_rt + 1000000000LL;
+      }
+    }
+    // Last word: a zero command, so that the servos stop at once (they would
+    // also stop on the lease/lifespan), and the final health.
+    std::memset(&cmd, 0, sizeof cmd);
+    cmd.seq = ++cycle;
+    cmd.controller_id = id;
+    cmd.n_joints = static_cast<uint32_t>(n);
+    cmd.status = static_cast<uint32_t>(gaze::GazeStatus::kTargetLost);
+    cmd.stamp_ns = now_ns();
+    cmd_writer.write(cmd);
+    gaze::dds::fill_health(health, "gaze_controller", id, "stopped", endpoints);
+    health_writer.write(health);
+    spdlog::info("stopped after {} cycles ({} skipped ticks); observations fused {}, rejected {}; joint states rejected {}",
+                 cycle - 1, timer.skipped_ticks(), obs_accepted, obs_rejected, js_rejected);
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 1;
+  }
+  return 0;
+}
