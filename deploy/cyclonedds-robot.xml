@@ -1,0 +1,38 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- Cyclone DDS 0.10 configuration for the robot network: one interface,
+     unicast discovery to the robot's computers (no multicast needed, none
+     sent), sized for 1 kHz joint-state traffic. Parameters come from the
+     environment (deploy/gaze.env, read by the systemd units):
+       GAZE_NET_IFACE     the robot-network interface of this computer (e.g. eth1)
+       GAZE_PEER_VISION   address of the vision computer
+       GAZE_PEER_CONTROL  address of the control computer
+       GAZE_PEER_SERVO    address of the servo computer
+     Example for three computers on 192.168.10.0/24 in deploy/gaze.env. -->
+<CycloneDDS xmlns="https://cdds.io/config">
+  <Domain id="any">
+    <General>
+      <Interfaces>
+        <NetworkInterface name="${GAZE_NET_IFACE}"/>
+      </Interfaces>
+      <AllowMulticast>false</AllowMulticast>
+      <MaxMessageSize>1400B</MaxMessageSize>
+    </General>
+    <Discovery>
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>20</MaxAutoParticipantIndex>
+      <Peers>
+        <Peer address="${GAZE_PEER_VISION}"/>
+        <Peer address="${GAZE_PEER_CONTROL}"/>
+        <Peer address="${GAZE_PEER_SERVO}"/>
+      </Peers>
+    </Discovery>
+    <Internal>
+      <!-- small control samples: send at once, no batching delay -->
+      <LateAckMode>false</LateAckMode>
+    </Internal>
+    <Tracing>
+      <Verbosity>warning</Verbosity>
+      <OutputFile>stderr</OutputFile>
+    </Tracing>
+  </Domain>
+</CycloneDDS>
