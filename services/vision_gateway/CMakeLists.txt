@@ -1,0 +1,20 @@
+# vision_gateway: target observations from UDP, the simulated camera or a
+# recorded log onto gaze/target_observation (and gaze/target_truth in sim).
+find_package(spdlog REQUIRED)
+
+# The two file formats (UDP datagram v1, replay CSV log): pure code, no DDS,
+# no logging, so that a fuzz harness can link it alone.
+add_library(vision_wire STATIC wire.cpp replay_log.cpp)
+target_include_directories(vision_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+# The sources (UDP socket, sim camera, replay) without DDS.
+add_library(vision_sources STATIC sources.cpp)
+target_link_libraries(vision_sources PUBLIC vision_wire gaze_core spdlog::spdlog)
+
+add_executable(vision_gateway main.cpp gateway.cpp)
+target_link_libraries(vision_gateway PRIVATE vision_sources gaze_dds CLI11::CLI11)
+target_compile_definitions(vision_gateway PRIVATE GAZE_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/config/gaze.yaml")
+
+# Stand-in for the image-processing computer (manual tests, docs/WIRE_FORMATS.md).
+add_executable(vision_udp_send udp_send.cpp)
+target_link_libraries(vision_udp_send PRIVATE vision_wire CLI11::CLI11)

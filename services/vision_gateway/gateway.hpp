@@ -1,0 +1,58 @@
+#pragma once
+/// The DDS side of vision_gateway: the writers (observation, truth, health),
+/// the optional record log, and the two run loops (event-driven for UDP,
+/// clocked for sim and replay). main.cpp lists topics, QoS, rates and failure
+/// reactions.
+#include "sources.hpp"
+
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/topics.hpp"
+
+#include <memory>
+#include <string>
+
+namespace gaze::vision {
+
+struct GatewayOptions {
+  double duration_s = 0.0;          ///< 0: until SIGINT/SIGTERM
+  int min_readers = 1;              ///< sim/replay: matched observation readers to wait for
+  double wait_for_readers_s = 10.0; ///< ... for at most this long, then start anyway
+  std::string record_path;          ///< "": no record
+  double health_period_s = 1.0;
+};
+
+class Gateway {
+ public:
+  static constexpr const char* kService = "vision_gateway";
+  /// Joins the DDS domain and creates the writers (truth only if with_truth).
+  /// Throws dds::DdsError, or ReplayLogError if the record file cannot be created.
+  Gateway(const GazeConfig& config, const GatewayOptions& options, bool with_truth);
+  /// Receives and publishes datagrams until shutdown or the duration. Returns the exit status.
+  int run_udp(UdpReceiver& rx, const WireLimits& limits);
+  /// Waits for readers, starts the clock and publishes what `src` delivers
+  /// (and the truth, when the source has it). `label` names the source in the health state.
+  int run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const std::string& label);
+
+ private:
+  void publish(const gaze_msgs_TargetObservation& o);
+  void record(const gaze_msgs_TargetObservation& o);
+  void publish_health(const std::string& state);
+  /// false if a shutdown was requested while waiting.
+  bool wait_for_readers();
+
+  const GazeConfig& config_;
+  GatewayOptions options_;
+  uint32_t instance_id_;
+  dds::Participant participant_;
+  dds::ShutdownSignal shutdown_;
+  dds::SystemQos qos_;
+  dds::Writer<gaze_msgs_TargetObservation> observation_;
+  std::unique_ptr<dds::Writer<gaze_msgs_TargetTruth>> truth_;
+  dds::Writer<gaze_msgs_ServiceHealth> health_;
+  std::unique_ptr<ReplayLogWriter> record_;
+  bool record_origin_set_ = false;
+  int64_t record_origin_ns_ = 0;
+};
+
+}  // namespace gaze::vision

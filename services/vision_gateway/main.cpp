@@ -1,0 +1,183 @@
+// vision_gateway: the target observations of the distributed gaze controller.
+//
+// Publishes
+//   gaze/target_observation  TargetObservation, best effort, keep last 4,
+//                            deadline dds.deadline_margin x camera.period_s
+//                            (1.5 x 50 ms); one sample per camera frame (20 Hz),
+//                            written as soon as it is received (udp) or due
+//                            (sim, replay: capture + camera.latency_s).
+//   gaze/target_truth        TargetTruth, reliable, keep last 64; sim only,
+//                            every dds.truth_period_s (10 ms), stamped on the
+//                            gateway's epoch + the trajectory time.
+//   gaze/health              ServiceHealth, reliable, transient local; once per
+//                            second and at exit. Writer counters; `rejected` of
+//                            the observation writer = refused UDP datagrams; the
+//                            state string has the per-reason counts.
+// Subscribes to nothing.
+//
+// Sources (vision_gateway.source, --source):
+//   udp     datagrams of the stereo image-processing computer (wire format v1,
+//           docs/WIRE_FORMATS.md) on vision_gateway.udp_address:udp_port;
+//           publish_time = receipt, capture time from the sender's clock
+//           (clocks synchronised with PTP/chrony).
+//   sim     the core's SimCamera (camera: section: noise, latency, dropouts) on
+//           --trajectory, held still for sim.settle_s first; clock started once
+//           --min-readers readers are matched (at most wait_for_readers_s).
+//   replay  a recorded CSV log (--replay or vision_gateway.replay_file) with
+//           its original timing relative to a new epoch, same start rule.
+//
+// Failure reactions
+//   bad datagram (size, magic, version, flags, frame, NaN, range, behind the
+//     head, clock skew, sequence or time going back): dropped, counted per
+//     reason, logged at most once per second per reason; never published.
+//   sender silent: nothing is published (readers see the deadline missed);
+//     the health state says "silent"; a sender that restarts is resynchronised
+//     by its RESTART flag or after 1 s of silence.
+//   bad configuration or option, missing/malformed replay log, UDP port in
+//     use: exit status 2 (1 for DDS errors) with a message naming the cause.
+//   too few readers after wait_for_readers_s: warns and starts anyway.
+//   SIGINT/SIGTERM: stops within ~50 ms, final health sample, exit 0.
+#include "gateway.hpp"
+#include "sources.hpp"
+
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/service.hpp"
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <filesystem>
+#include <pthread.h>
+#include <iostream>
+
+namespace {
+
+std::string default_config() {
+#ifdef GAZE_DEFAULT_CONFIG
+  return GAZE_DEFAULT_CONFIG;
+#else
+  return "config/gaze.yaml";
+#endif
+}
+
+[[noreturn]] void fail_start(const std::string& what) {
+  spdlog::critical("{}", what);
+  std::exit(2);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  gaze::dds::ShutdownSignal::block_signals();
+  {
+    // ShutdownSignal wakes its waiter thread with SIGUSR2 at destruction; unless
+    // blocked in every thread that signal terminates the process (exit 140).
+    sigset_t usr2;
+    sigemptyset(&usr2);
+    sigaddset(&usr2, SIGUSR2);
+    pthread_sigmask(SIG_BLOCK, &usr2, nullptr);
+  }
+
+  CLI::App app{
+      "vision_gateway: publishes the target observations (gaze/target_observation) from the vision computer's UDP "
+      "datagrams, the simulated camera or a recorded log; the true target (gaze/target_truth) in simulation."};
+  std::string config_path = default_config();
+  std::string source;
+  int udp_port = 0;
+  std::string trajectory = "paper";
+  int64_t seed = -1;
+  std::string replay_path, record_path;
+  int min_readers = 1;
+  double duration_s = 0.0;
+  std::string log_level = "info";
+  app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  app.add_option("--source", source, "observation source (default: vision_gateway.source)")
+      ->check(CLI::IsMember({"sim", "udp", "replay"}));
+  app.add_option("--udp-port", udp_port, "udp: port to receive on (default: vision_gateway.udp_port)")
+      ->check(CLI::Range(1, 65535));
+  app.add_option("--trajectory", trajectory, "sim: target trajectory: paper | static | step | FILE.csv (header t,x,y,z)")
+      ->capture_default_str();
+  app.add_option("--seed", seed, "sim: camera noise seed (overrides camera.seed)")
+      ->check(CLI::Range(int64_t{0}, int64_t{2000000000}));
+  app.add_option("--replay", replay_path,
+                 "replay: observation log (CSV capture_time_s,seq,x_m,y_m,z_m; overrides vision_gateway.replay_file, "
+                 "which is relative to the configuration file)");
+  app.add_option("--record", record_path, "write the published observations to this log (same CSV format), any source");
+  app.add_option("--min-readers", min_readers,
+                 "sim/replay: start the clock once this many readers of gaze/target_observation are matched "
+                 "(at most vision_gateway.wait_for_readers_s); 0: start at once")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 64));
+  app.add_option("--duration", duration_s, "run for this long [s], then exit; 0: until SIGINT/SIGTERM")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 86400.0));
+  app.add_option("--log-level", log_level, "trace | debug | info | warn | error")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
+  CLI11_PARSE(app, argc, argv);
+
+  gaze::service::setup_logging(gaze::vision::Gateway::kService, log_level);
+  gaze::GazeConfig config = gaze::service::load_or_exit(config_path);
+  const gaze::VisionGatewayConfig& vg = config.services.vision;
+  if (source.empty()) source = vg.source;
+  if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);
+  auto given = [&](const char* opt) { return app.count(opt) > 0; };
+  if (source != "sim" && (given("--trajectory") || given("--seed"))) spdlog::warn("--trajectory/--seed apply to --source sim only");
+  if (source != "udp" && given("--udp-port")) spdlog::warn("--udp-port applies to --source udp only");
+  if (source != "replay" && given("--replay")) spdlog::warn("--replay applies to --source replay only");
+
+  gaze::vision::GatewayOptions opt;
+  opt.duration_s = duration_s;
+  opt.min_readers = min_readers;
+  opt.wait_for_readers_s = vg.wait_for_readers_s;
+  opt.record_path = record_path;
+
+  // The source first: a bad log, trajectory or port fails before DDS starts.
+  std::unique_ptr<gaze::vision::UdpReceiver> udp;
+  std::unique_ptr<gaze::vision::TimedSource> timed;
+  std::string label;
+  try {
+    if (source == "udp") {
+      udp = std::make_unique<gaze::vision::UdpReceiver>(vg.udp_address, udp_port > 0 ? udp_port : vg.udp_port);
+    } else if (source == "sim") {
+      auto traj = gaze::make_trajectory(trajectory, config);
+      label = "sim " + traj->name();
+      spdlog::info("sim: trajectory {} ({:.1f} s after a {:.1f} s lead-in), camera {:.0f} ms, latency {:.0f} ms, seed {}",
+                   traj->name(), traj->duration_s(), config.sim.settle_s, config.camera.period_s * 1e3,
+                   config.camera.latency_s * 1e3, config.camera.seed);
+      timed = std::make_unique<gaze::vision::SimSource>(std::move(traj), config.sim.settle_s, config.camera);
+    } else {
+      std::string path = replay_path;
+      if (path.empty() && !vg.replay_file.empty()) {
+        const std::filesystem::path p(vg.replay_file);
+        path = p.is_absolute() ? p.string() : (std::filesystem::path(config_path).parent_path() / p).string();
+      }
+      if (path.empty()) fail_start("--source replay needs a log: give --replay FILE or vision_gateway.replay_file");
+      auto rows = gaze::vision::load_replay_log(path);
+      spdlog::info("replay: {} observations from {} ({:.3f} s), delivered {:.0f} ms after capture", rows.size(), path,
+                   static_cast<double>(rows.back().capture_offset_ns) * 1e-9, config.camera.latency_s * 1e3);
+      label = "replay";
+      timed = std::make_unique<gaze::vision::ReplaySource>(std::move(rows), config.camera.latency_s);
+    }
+  } catch (const std::exception& e) {
+    fail_start(e.what());
+  }
+
+  try {
+    gaze::vision::Gateway gw(config, opt, source == "sim");
+    if (udp) {
+      gaze::vision::WireLimits limits;
+      limits.max_range_m = vg.max_range_m;
+      limits.max_clock_skew_s = vg.max_clock_skew_s;
+      return gw.run_udp(*udp, limits);
+    }
+    return gw.run_timed(*timed, source == "sim" ? gaze_msgs_SOURCE_SIM : gaze_msgs_SOURCE_REPLAY, label);
+  } catch (const gaze::vision::ReplayLogError& e) {
+    fail_start(e.what());
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,145 @@
+#include "sources.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <arpa/inet.h>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <netinet/in.h>
+#include <poll.h>
+#include <stdexcept>
+#include <sys/socket.h>
+#include <unistd.h>
+
+namespace gaze::vision {
+
+DelayedTrajectory::DelayedTrajectory(std::unique_ptr<Trajectory> inner, double delay_s)
+    : inner_(std::move(inner)), delay_s_(delay_s) {}
+Eigen::Vector3d DelayedTrajectory::position_m(double t_s) const { return inner_->position_m(std::max(0.0, t_s - delay_s_)); }
+double DelayedTrajectory::duration_s() const { return inner_->duration_s() + delay_s_; }
+std::string DelayedTrajectory::name() const { return inner_->name(); }
+
+SimSource::SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera)
+    : target_(std::move(trajectory), settle_s), camera_(target_, camera) {}
+
+bool SimSource::deliver(int64_t t_ns, TimedObservation& out) {
+  const double t_s = static_cast<double>(t_ns) * 1e-9;
+  camera_.capture_until(t_s);
+  Measurement m;
+  if (!camera_.deliver(t_s, m)) return false;
+  out.capture_offset_ns = std::llround(m.capture_time_s * 1e9);
+  out.seq = m.seq;
+  for (int i = 0; i < 3; ++i) out.position_m[static_cast<size_t>(i)] = m.p_m[i];
+  ++delivered_;
+  return true;
+}
+
+bool SimSource::truth(int64_t t_ns, std::array<double, 3>& p_m) const {
+  const Eigen::Vector3d p = target_.position_m(static_cast<double>(t_ns) * 1e-9);
+  for (int i = 0; i < 3; ++i) p_m[static_cast<size_t>(i)] = p[i];
+  return true;
+}
+
+ReplaySource::ReplaySource(std::vector<ReplayRow> rows, double latency_s)
+    : rows_(std::move(rows)), latency_ns_(std::llround(latency_s * 1e9)) {}
+
+bool ReplaySource::deliver(int64_t t_ns, TimedObservation& out) {
+  if (next_ >= rows_.size()) return false;
+  const ReplayRow& r = rows_[next_];
+  if (r.capture_offset_ns + latency_ns_ > t_ns) return false;
+  out.capture_offset_ns = r.capture_offset_ns;
+  out.seq = r.seq;
+  out.position_m = r.position_m;
+  ++next_;
+  return true;
+}
+
+void RejectionLog::record(const ParseResult& r, const char* from, int64_t mono_ns) {
+  counters_.count(r);
+  if (r.accepted()) {
+    if (r.resynced) spdlog::info("UDP sender {} resynchronised at seq {}", from, r.obs.seq);
+    return;
+  }
+  const auto i = static_cast<size_t>(r.reason);
+  if (i >= kRejectReasonCount) return;
+  if (last_log_ns_[i] != 0 && mono_ns - last_log_ns_[i] < 1000000000LL) {
+    ++suppressed_[i];
+    return;
+  }
+  last_log_ns_[i] = mono_ns;
+  const uint64_t skipped = suppressed_[i];
+  suppressed_[i] = 0;
+  spdlog::warn("UDP datagram from {} rejected: {}: {} [{}: {} so far{}; {} rejected, {} accepted in all]", from,
+               to_string(r.reason), r.detail, short_name(r.reason), counters_.rejected[i],
+               skipped > 0 ? fmt::format(", {} not logged in the last second", skipped) : std::string(),
+               counters_.rejected_total(), counters_.accepted);
+}
+
+std::string RejectionLog::summary() const {
+  std::vector<size_t> idx;
+  for (size_t i = 1; i < kRejectReasonCount; ++i) {
+    if (counters_.rejected[i] > 0) idx.push_back(i);
+  }
+  std::stable_sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return counters_.rejected[a] > counters_.rejected[b]; });
+  std::string s = std::to_string(counters_.rejected_total()) + " rejected";
+  if (idx.empty()) return s;
+  s += " (";
+  for (size_t k = 0; k < idx.size(); ++k) {
+    if (k > 0) s += ", ";
+    s += std::string(short_name(static_cast<RejectReason>(idx[k]))) + " " + std::to_string(counters_.rejected[idx[k]]);
+  }
+  return s + ")";
+}
+
+std::string RejectionLog::full_summary() const {
+  std::string s;
+  for (size_t i = 1; i < kRejectReasonCount; ++i) {
+    if (i > 1) s += ", ";
+    s += std::string(short_name(static_cast<RejectReason>(i))) + " " + std::to_string(counters_.rejected[i]);
+  }
+  return s;
+}
+
+UdpReceiver::UdpReceiver(const std::string& address, int port) : port_(port) {
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  sa.sin_port = htons(static_cast<uint16_t>(port));
+  if (port < 1 || port > 65535 || inet_pton(AF_INET, address.c_str(), &sa.sin_addr) != 1) {
+    throw std::runtime_error("UDP bind address: expected an IPv4 address and a port in [1, 65535], got '" + address +
+                             ":" + std::to_string(port) + "'");
+  }
+  fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  if (fd_ < 0) throw std::runtime_error(std::string("UDP socket: ") + std::strerror(errno));
+  if (::bind(fd_, reinterpret_cast<const sockaddr*>(&sa), sizeof sa) != 0) {
+    const int e = errno;
+    ::close(fd_);
+    fd_ = -1;
+    throw std::runtime_error("cannot bind UDP " + address + ":" + std::to_string(port) + ": " + std::strerror(e));
+  }
+}
+
+UdpReceiver::~UdpReceiver() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+bool UdpReceiver::wait(int timeout_ms) const {
+  pollfd p{fd_, POLLIN, 0};
+  const int n = ::poll(&p, 1, timeout_ms);
+  return n > 0 && (p.revents & POLLIN) != 0;
+}
+
+long UdpReceiver::receive(uint8_t* buf, size_t cap, std::string& from) const {
+  sockaddr_in sa{};
+  socklen_t sl = sizeof sa;
+  // MSG_TRUNC: the real length of an oversized datagram, so that it is refused as such.
+  const ssize_t n = ::recvfrom(fd_, buf, cap, MSG_DONTWAIT | MSG_TRUNC, reinterpret_cast<sockaddr*>(&sa), &sl);
+  if (n < 0) return -1;
+  char ip[INET_ADDRSTRLEN] = "?";
+  inet_ntop(AF_INET, &sa.sin_addr, ip, sizeof ip);
+  from = std::string(ip) + ":" + std::to_string(ntohs(sa.sin_port));
+  return static_cast<long>(n);
+}
+
+}  // namespace gaze::vision

@@ -1,0 +1,128 @@
+#pragma once
+/// The three observation sources of vision_gateway, without DDS: the UDP
+/// receiver of the vision computer's datagrams, the simulated camera on a
+/// trajectory, and the replay of a recorded log. The gateway (gateway.hpp)
+/// turns what they deliver into DDS samples.
+#include "replay_log.hpp"
+#include "wire.hpp"
+
+#include "gaze/sim_camera.hpp"
+#include "gaze/trajectory.hpp"
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace gaze::vision {
+
+/// An observation of a clocked source (sim, replay): times relative to the
+/// gateway's epoch (the instant its clock started).
+struct TimedObservation {
+  int64_t capture_offset_ns = 0;       ///< capture instant after the epoch [ns]
+  uint64_t seq = 0;
+  std::array<double, 3> position_m{};  ///< frame B [m]
+};
+
+/// A source that runs on the gateway's clock (sim and replay).
+class TimedSource {
+ public:
+  virtual ~TimedSource() = default;
+  /// Pops the next observation due for publication at t_ns (time since the
+  /// epoch); false if none is due yet.
+  virtual bool deliver(int64_t t_ns, TimedObservation& out) = 0;
+  /// Nothing more will ever be delivered.
+  virtual bool exhausted() const = 0;
+  /// The true target at t_ns, if the source knows it (sim only).
+  virtual bool truth(int64_t t_ns, std::array<double, 3>& p_m) const = 0;
+  /// Observations delivered so far.
+  virtual uint64_t delivered() const = 0;
+};
+
+/// The trajectory held at its start for `delay_s`, then run (as closed_loop.cpp
+/// does for the lead-in): the trajectory time of the gateway is t - delay_s.
+class DelayedTrajectory : public Trajectory {
+ public:
+  DelayedTrajectory(std::unique_ptr<Trajectory> inner, double delay_s);
+  Eigen::Vector3d position_m(double t_s) const override;
+  double duration_s() const override;
+  std::string name() const override;
+
+ private:
+  std::unique_ptr<Trajectory> inner_;
+  double delay_s_;
+};
+
+/// The core's SimCamera (period, phase, noise, latency, dropouts) on a trajectory.
+class SimSource : public TimedSource {
+ public:
+  SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera);
+  bool deliver(int64_t t_ns, TimedObservation& out) override;
+  bool exhausted() const override { return false; }  // the target holds its last position
+  bool truth(int64_t t_ns, std::array<double, 3>& p_m) const override;
+  uint64_t delivered() const override { return delivered_; }
+  const Trajectory& target() const { return target_; }
+  uint64_t dropped() const { return camera_.dropped(); }
+
+ private:
+  DelayedTrajectory target_;
+  SimCamera camera_;
+  uint64_t delivered_ = 0;
+};
+
+/// A recorded log, each row published latency_s after its capture offset.
+class ReplaySource : public TimedSource {
+ public:
+  ReplaySource(std::vector<ReplayRow> rows, double latency_s);
+  bool deliver(int64_t t_ns, TimedObservation& out) override;
+  bool exhausted() const override { return next_ >= rows_.size(); }
+  bool truth(int64_t, std::array<double, 3>&) const override { return false; }
+  uint64_t delivered() const override { return next_; }
+  size_t size() const { return rows_.size(); }
+
+ private:
+  std::vector<ReplayRow> rows_;
+  int64_t latency_ns_;
+  size_t next_ = 0;
+};
+
+/// Rejection counters of the UDP path with a rate-limited log: at most one
+/// line per second per reason, each with the counts so far.
+class RejectionLog {
+ public:
+  /// Counts the result; logs a rejection (rate limited) at warn level.
+  void record(const ParseResult& r, const char* from, int64_t mono_ns);
+  const WireCounters& counters() const { return counters_; }
+  /// "12 rejected (seq 5, size 3, ...)": nonzero reasons, most frequent first.
+  std::string summary() const;
+  /// Every reason with its count ("wrong size 3, bad magic 0, ...").
+  std::string full_summary() const;
+
+ private:
+  WireCounters counters_;
+  std::array<int64_t, kRejectReasonCount> last_log_ns_{};
+  std::array<uint64_t, kRejectReasonCount> suppressed_{};
+};
+
+/// A UDP socket bound to address:port, non-blocking, with poll() waits.
+class UdpReceiver {
+ public:
+  /// Throws std::runtime_error naming the address and the system error.
+  UdpReceiver(const std::string& address, int port);
+  ~UdpReceiver();
+  UdpReceiver(const UdpReceiver&) = delete;
+  UdpReceiver& operator=(const UdpReceiver&) = delete;
+  /// Waits up to timeout_ms for a datagram; true if one is readable.
+  bool wait(int timeout_ms) const;
+  /// Receives one datagram without blocking: its length (the real one, also
+  /// when larger than the buffer), or -1 if none is pending. `from` gets "ip:port".
+  long receive(uint8_t* buf, size_t cap, std::string& from) const;
+  int port() const { return port_; }
+
+ private:
+  int fd_ = -1;
+  int port_ = 0;
+};
+
+}  // namespace gaze::vision
