@@ -1,0 +1,12 @@
+# Multi-process tests of gaze_controller and servo_gateway: the real
+# executables, driven and observed over DDS by the test process on the
+# loopback configuration, each test in a DDS domain of its own.
+foreach(_t servo_gateway_test gaze_controller_service_test)
+  add_executable(${_t} ${_t}.cpp)
+  target_link_libraries(${_t} PRIVATE gaze_dds GTest::gtest_main)
+  target_compile_definitions(${_t} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    SERVO_GATEWAY="$<TARGET_FILE:servo_gateway>" GAZE_CONTROLLER="$<TARGET_FILE:gaze_controller>")
+  target_include_directories(${_t} PRIVATE ${PROJECT_SOURCE_DIR}/services/servo_gateway)
+  add_dependencies(${_t} servo_gateway gaze_controller)
+  gtest_discover_tests(${_t} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+endforeach()

@@ -1,0 +1,202 @@
+// gaze_controller as a process: the test plays the servo gateway (joint
+// state at 5 ms) and the vision gateway (observations at 50 ms) over DDS and
+// reads the controller's commands and status through each supervision state:
+// no joint state, waiting, tracking, coasting, target lost, bad input.
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/topics.hpp"
+#include "gaze/gaze_controller.hpp"
+#include "support/process.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+namespace gaze {
+namespace {
+
+using namespace std::chrono_literals;
+using dds::now_ns;
+
+class ControllerRig {
+ public:
+  explicit ControllerRig(int domain) {
+    testing::use_loopback_domain(domain);
+    cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+    const dds::SystemQos q = dds::system_qos(cfg);
+    p = std::make_unique<dds::Participant>("test", domain);
+    js = std::make_unique<dds::Writer<gaze_msgs_JointState>>(*p, dds::topic::kJointState, q.joint_state);
+    obs = std::make_unique<dds::Writer<gaze_msgs_TargetObservation>>(*p, dds::topic::kObservation, q.observation);
+    cmd = std::make_unique<dds::Reader<gaze_msgs_JointCommand>>(*p, dds::topic::kJointCommand, q.command);
+    status = std::make_unique<dds::Reader<gaze_msgs_ControllerStatus>>(*p, dds::topic::kStatus, q.status);
+    n = cfg.head->dof();
+  }
+  ~ControllerRig() { stop_joint_state(); }
+
+  void start_joint_state() {
+    run_js = true;
+    js_thread = std::thread([this] {
+      uint64_t seq = 0;
+      while (run_js) {
+        gaze_msgs_JointState s{};
+        s.stamp_ns = now_ns();
+        s.seq = ++seq;
+        s.n_joints = static_cast<uint32_t>(n);
+        for (int i = 0; i < n; ++i) s.position_rad[i] = cfg.head->joint(i).centre_rad();
+        js->write(s);
+        std::this_thread::sleep_for(5ms);
+      }
+    });
+  }
+  void stop_joint_state() {
+    run_js = false;
+    if (js_thread.joinable()) js_thread.join();
+  }
+  void send_obs(double y_m, int64_t capture_offset_ns = -40000000, double x_m = 1.1, uint64_t force_seq = 0) {
+    gaze_msgs_TargetObservation o{};
+    o.seq = force_seq ? force_seq : ++obs_seq;
+    o.capture_time_ns = now_ns() + capture_offset_ns;
+    o.publish_time_ns = now_ns();
+    o.position_m[0] = x_m;
+    o.position_m[1] = y_m;
+    o.position_m[2] = 0.15;
+    o.source = gaze_msgs_SOURCE_SIM;
+    obs->write(o);
+  }
+  /// The newest status after draining for `for_ms`.
+  gaze_msgs_ControllerStatus newest_status(std::chrono::milliseconds d) {
+    gaze_msgs_ControllerStatus s{}, last{};
+    const auto end = std::chrono::steady_clock::now() + d;
+    while (std::chrono::steady_clock::now() < end) {
+      while (status->take_newest(s)) last = s;
+      std::this_thread::sleep_for(5ms);
+    }
+    return last;
+  }
+  bool wait_status(uint32_t code, std::chrono::milliseconds timeout, gaze_msgs_ControllerStatus& out,
+                   const std::function<void()>& each = {}) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      if (each) each();
+      while (status->take_newest(out)) {
+        if (out.status == code) return true;
+      }
+      std::this_thread::sleep_for(10ms);
+    }
+    return false;
+  }
+
+  GazeConfig cfg;
+  std::unique_ptr<dds::Participant> p;
+  std::unique_ptr<dds::Writer<gaze_msgs_JointState>> js;
+  std::unique_ptr<dds::Writer<gaze_msgs_TargetObservation>> obs;
+  std::unique_ptr<dds::Reader<gaze_msgs_JointCommand>> cmd;
+  std::unique_ptr<dds::Reader<gaze_msgs_ControllerStatus>> status;
+  int n = 0;
+  uint64_t obs_seq = 0;
+  std::atomic<bool> run_js{false};
+  std::thread js_thread;
+};
+
+double max_abs(const double* v, int n) {
+  double m = 0;
+  for (int i = 0; i < n; ++i) m = std::max(m, std::abs(v[i]));
+  return m;
+}
+
+TEST(GazeControllerService, GoesThroughEverySupervisionState) {
+  ControllerRig rig(54);
+  testing::ProcessGroup procs;
+  const std::string dir = testing::test_dir("controller_states");
+  procs.start("gaze_controller", {GAZE_CONTROLLER, "--no-realtime"}, dir + "/controller.log");
+  gaze_msgs_ControllerStatus st{};
+  const auto no_js = static_cast<uint32_t>(GazeStatus::kNoJointState);
+  ASSERT_TRUE(rig.wait_status(no_js, 10s, st)) << testing::ProcessGroup::read_file(dir + "/controller.log");
+  gaze_msgs_JointCommand c{};
+  ASSERT_TRUE(rig.cmd->take_newest(c) || rig.wait_status(no_js, 1s, st));
+  EXPECT_EQ(max_abs(c.velocity_rad_s, rig.n), 0.0) << "no joint state: no motion";
+
+  rig.start_joint_state();
+  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kWaitingForTarget), 3s, st));
+  while (rig.cmd->take_newest(c)) {
+  }
+  EXPECT_EQ(max_abs(c.velocity_rad_s, rig.n), 0.0) << "no target yet: no motion";
+
+  // A static target 0.3 m to the left: tracking, the head turns left (pan up).
+  int64_t next = 0;
+  auto feed = [&] {
+    if (now_ns() > next) {
+      rig.send_obs(0.3);
+      next = now_ns() + 50000000;
+    }
+  };
+  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kTracking), 3s, st, feed));
+  for (int i = 0; i < 20; ++i) {
+    feed();
+    std::this_thread::sleep_for(10ms);
+  }
+  while (rig.status->take_newest(st)) {
+  }
+  EXPECT_EQ(st.status, static_cast<uint32_t>(GazeStatus::kTracking));
+  EXPECT_GT(st.dtheta_rad[0], 0.05) << "target on the left: positive pan error";
+  EXPECT_GT(max_abs(st.qd_cmd_rad_s, rig.n), 0.01) << "tracking: the head moves";
+  EXPECT_NEAR(st.estimate_m[1], 0.3, 0.05);
+  EXPECT_GT(st.observations_accepted, 3u);
+  EXPECT_GT(st.compute_time_us, 0.0);
+  EXPECT_NE(st.observation_receive_time_ns, 0);
+  EXPECT_GE(st.observation_receive_time_ns, st.observation_publish_time_ns);
+  EXPECT_GE(st.command_publish_time_ns, st.wake_time_ns);
+
+  // Bad observations: rejected and counted, never fused.
+  const uint64_t rejected_before = st.observations_rejected;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  rig.send_obs(0.3, -40000000, 1.1, rig.obs_seq);          // repeated sequence number
+  rig.send_obs(nan);
+  rig.send_obs(0.3, 5000000000LL);                          // 5 s in the future
+  rig.send_obs(0.3, -5000000000LL);                         // 5 s old
+  st = rig.newest_status(200ms);
+  EXPECT_EQ(st.observations_rejected, rejected_before + 4);
+  EXPECT_NEAR(st.estimate_m[1], 0.3, 0.05) << "bad observations leave the estimate alone";
+
+  // Observations stop: coasting, then target lost with a zero command.
+  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kCoasting), 1s, st));
+  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kTargetLost), 1s, st));
+  EXPECT_EQ(max_abs(st.qd_cmd_rad_s, rig.n), 0.0) << "target lost: gaze held";
+  EXPECT_GT(st.observation_age_s, rig.cfg.controller.supervisor.coast_s);
+
+  // Joint state stops: no motion within the joint-state max age (plus a cycle).
+  feed();
+  rig.stop_joint_state();
+  const int64_t t_stop = now_ns();
+  ASSERT_TRUE(rig.wait_status(no_js, 1s, st, feed));
+  EXPECT_LT(static_cast<double>(st.wake_time_ns - t_stop) * 1e-9,
+            rig.cfg.services.controller.joint_state_max_age_s + 2 * rig.cfg.control_period_s + 0.02);
+  EXPECT_EQ(max_abs(st.qd_cmd_rad_s, rig.n), 0.0);
+
+  // Clean shutdown: SIGTERM, exit status 0, and a last zero command.
+  const int ws = procs.stop(0, 5s);
+  EXPECT_TRUE(WIFEXITED(ws) && WEXITSTATUS(ws) == 0) << testing::ProcessGroup::read_file(dir + "/controller.log");
+  const std::string log = testing::ProcessGroup::read_file(dir + "/controller.log");
+  EXPECT_NE(log.find("rejected"), std::string::npos);
+  EXPECT_NE(log.find("stopped after"), std::string::npos);
+}
+
+TEST(GazeControllerService, BadConfigurationIsAClearErrorAtStartUp) {
+  const std::string dir = testing::test_dir("controller_badcfg");
+  testing::use_loopback_domain(55);
+  std::ofstream(dir + "/bad.yaml") << "model:\n  urdf: " << testing::source_dir()
+                                   << "/config/armar3_head_6dof.urdf\ncontroller_service:\n  ownership_strength: -5\n";
+  testing::ProcessGroup procs;
+  procs.start("gaze_controller", {GAZE_CONTROLLER, "--config", dir + "/bad.yaml"}, dir + "/controller.log");
+  const int ws = procs.wait(0, 10s);
+  ASSERT_NE(ws, -1);
+  EXPECT_TRUE(WIFEXITED(ws) && WEXITSTATUS(ws) == 2);
+  const std::string log = testing::ProcessGroup::read_file(dir + "/controller.log");
+  EXPECT_NE(log.find("controller_service.ownership_strength"), std::string::npos) << log;
+  EXPECT_NE(log.find("bad.yaml"), std::string::npos) << log;
+}
+
+}  // namespace
+}  // namespace gaze
