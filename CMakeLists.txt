@@ -31,3 +31,9 @@ if(GAZE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# `cmake --install build --prefix /opt/gaze`: executables in bin/, the
+# configuration, model and deployment files in share/gaze/ (docs/DEPLOY.md).
+install(DIRECTORY config/ DESTINATION share/gaze/config)
+install(DIRECTORY deploy/ DESTINATION share/gaze/deploy USE_SOURCE_PERMISSIONS)
+install(FILES scripts/plot_recording.py DESTINATION share/gaze/scripts OPTIONAL)
