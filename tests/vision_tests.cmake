@@ -1,0 +1,18 @@
+# vision_gateway: the wire formats (unit and property tests, no DDS) and the
+# service as a process (UDP, sim, replay, start-up errors) on DDS domain 42.
+add_executable(vision_wire_test vision_wire_test.cpp)
+target_link_libraries(vision_wire_test PRIVATE vision_wire GTest::gtest_main)
+gtest_discover_tests(vision_wire_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 30)
+
+add_executable(vision_gateway_test vision_gateway_test.cpp)
+target_link_libraries(vision_gateway_test PRIVATE vision_wire gaze_dds GTest::gtest_main)
+target_compile_definitions(vision_gateway_test PRIVATE
+  GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  VISION_GATEWAY="$<TARGET_FILE:vision_gateway>"
+  VISION_UDP_SEND="$<TARGET_FILE:vision_udp_send>")
+add_dependencies(vision_gateway_test vision_gateway vision_udp_send)
+# Every case publishes on gaze/target_observation in domain 42: never two at once.
+gtest_discover_tests(vision_gateway_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 60 RESOURCE_LOCK gaze_dds_domain_42)
