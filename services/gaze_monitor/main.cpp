@@ -1,0 +1,272 @@
+// gaze_monitor: records, exports and summarises what the distributed gaze
+// controller does. It only reads: it has no DDS writer, so a dead, slow or
+// absent monitor never affects control (every reader below is either best
+// effort or reliable keep-last, whose writers never wait for a reader).
+//
+// Topics read (QoS from gaze::dds::system_qos(config), docs/TOPICS.md):
+//   gaze/controller_status   reliable, keep last 256, deadline 1.5 T     one per 30 ms cycle per controller
+//   gaze/servo_apply         reliable, keep last 256                    one per command reaching the servo loop
+//   gaze/target_truth        reliable, keep last 64                     10 ms, simulated source only
+//   gaze/target_observation  best effort, keep last 4, deadline 1.5x50 ms  every camera frame
+//   gaze/joint_state         best effort, keep last 1, deadline, lease  200 Hz
+//   gaze/joint_command       best effort, exclusive ownership, lease    30 ms; only for its liveliness and deadline counters
+//   gaze/health              reliable, transient local, keep last 32    1 Hz per service and on every QoS event
+// The monitor's own reader counters (deadline missed, liveliness lost,
+// samples lost, incompatible QoS, rejected) are recorded like a service's,
+// as service "gaze_monitor", every second.
+//
+// Per control cycle: the status is held in a bounded ring (256) until its
+// ServoApply (controller_id, command_seq == cycle) arrives, then written;
+// after 200 ms without it the cycle is written with an incomplete latency
+// chain. The true target is interpolated at the status's joint-state stamp.
+//
+// Outputs: DIR/recording.sqlite (WAL, one transaction per monitor.batch_cycles
+// cycles; schema in docs/RECORDING.md), Prometheus metrics on
+// monitor.prometheus_address (127.0.0.1 only by default), a live status line
+// every monitor.status_period_s, and on exit DIR/summary.json plus PNG plots
+// (scripts/plot_recording.py). `gaze_monitor report` rebuilds those from a recording.
+//
+// Failure reactions: a malformed sample (n_joints > MAX_JOINTS or different
+// from the head model, NaN or infinite values) is counted as rejected and
+// dropped; a missing ServoApply marks the cycle incomplete; no truth stream
+// leaves the true pointing error NULL; SIGKILL loses at most the batch being
+// written; a bad configuration, output folder or Prometheus address ends
+// start-up with status 2 and a message; missing python3/matplotlib only skips
+// the plots (warning).
+#include "metrics.hpp"
+#include "monitor.hpp"
+#include "recorder.hpp"
+#include "report.hpp"
+
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/service.hpp"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <pthread.h>
+#include <unistd.h>
+
+namespace {
+
+namespace fs = std::filesystem;
+using gaze::monitor::PlotOptions;
+
+std::string default_config() { return GAZE_SOURCE_DIR "/config/gaze.yaml"; }
+std::string default_plot_script() { return GAZE_SOURCE_DIR "/scripts/plot_recording.py"; }
+// Debian's python3-matplotlib belongs to /usr/bin/python3 (another python3 may come first on the PATH).
+std::string default_python() { return access("/usr/bin/python3", X_OK) == 0 ? "/usr/bin/python3" : "python3"; }
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string utc_iso(int64_t ns) {
+  const auto t = static_cast<time_t>(ns / 1000000000LL);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string number(double v) {
+  std::ostringstream o;
+  o.precision(17);
+  o << v;
+  return o.str();
+}
+
+void write_start_meta(gaze::monitor::Recorder& rec, const gaze::GazeConfig& c, const std::string& config_path,
+                      const std::string& trajectory, int domain) {
+  const int64_t now = gaze::dds::now_ns();
+  rec.meta("config_path", fs::absolute(config_path).string());
+  rec.meta("config_yaml", read_text(config_path));
+  rec.meta("urdf_path", c.model.urdf_path);
+  rec.meta("start_time_ns", std::to_string(now));
+  rec.meta("start_time_utc", utc_iso(now));
+  rec.meta("pid", std::to_string(getpid()));
+  rec.meta("dds_domain", std::to_string(domain));
+  rec.meta("control_period_s", number(c.control_period_s));
+  rec.meta("settle_s", number(c.sim.settle_s));
+  rec.meta("truth_period_s", number(c.services.dds.truth_period_s));
+  rec.meta("batch_cycles", std::to_string(c.services.monitor.batch_cycles));
+  rec.meta("trajectory", trajectory);
+  const gaze::PaperTrajectoryParams& p = c.paper_trajectory;
+  rec.meta("paper_trajectory",
+           nlohmann::json{{"plane_x_m", p.plane_x_m}, {"centre_y_m", p.centre_y_m}, {"centre_z_m", p.centre_z_m},
+                          {"ellipse_a_m", p.ellipse_a_m}, {"ellipse_b_m", p.ellipse_b_m},
+                          {"ellipse_turns", p.ellipse_turns}, {"segment_length_m", p.segment_length_m},
+                          {"segment_angle_rad", p.segment_angle_rad}, {"segment_passes", p.segment_passes},
+                          {"peak_speed_mps", p.peak_speed_mps}, {"rest_s", p.rest_s}}
+               .dump());
+  nlohmann::json joints = nlohmann::json::array();
+  for (const gaze::Joint& j : c.head->joints()) {
+    joints.push_back({{"name", j.name}, {"q_min_rad", j.q_min_rad}, {"q_max_rad", j.q_max_rad}, {"qd_max_rad_s", j.qd_max_radps}});
+  }
+  rec.meta("joints", joints.dump());
+}
+
+int record(const std::string& config_path, const std::string& out_dir, double duration_s, const std::string* prometheus,
+           bool quiet, bool overwrite, const std::string& trajectory, const PlotOptions& plot) {
+  const gaze::GazeConfig config = gaze::service::load_or_exit(config_path);
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec || !fs::is_directory(out_dir)) {
+    spdlog::critical("--out {}: cannot create the output folder ({})", out_dir, ec ? ec.message() : "not a folder");
+    return 2;
+  }
+  const std::string db_path = (fs::path(out_dir) / gaze::monitor::kRecordingFile).string();
+  std::unique_ptr<gaze::monitor::Recorder> recorder;
+  std::unique_ptr<gaze::monitor::Metrics> metrics;
+  try {
+    gaze::monitor::Recorder::Options ro;
+    ro.path = db_path;
+    ro.overwrite = overwrite;
+    ro.batch_cycles = config.services.monitor.batch_cycles;
+    ro.max_batch_age_s = std::max(1.0, 2.0 * config.services.monitor.batch_cycles * config.control_period_s);
+    recorder = std::make_unique<gaze::monitor::Recorder>(ro);
+    metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 2;
+  }
+  std::string reason;
+  try {
+    gaze::monitor::MonitorOptions mo;
+    mo.duration_s = duration_s;
+    mo.quiet = quiet;
+    gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
+    write_start_meta(*recorder, config, config_path, trajectory, monitor.effective_domain());
+    recorder->commit();
+    spdlog::info("recording to {} (batches of {} cycles); Prometheus {}; DDS domain {}", db_path,
+                 config.services.monitor.batch_cycles, metrics->endpoint().empty() ? "off" : metrics->endpoint(),
+                 monitor.effective_domain());
+    reason = monitor.run();
+    recorder->meta("end_time_ns", std::to_string(gaze::dds::now_ns()));
+    recorder->meta("end_reason", reason);
+    recorder->meta("truth_trajectory_time_first_s", number(monitor.truth_first_trajectory_time_s()));
+    recorder->meta("truth_trajectory_time_last_s", number(monitor.truth_last_trajectory_time_s()));
+    recorder->meta("samples_rejected", std::to_string(monitor.rejected()));
+    recorder->commit();
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 1;
+  }
+  recorder.reset();  // closes the file (checkpoints the WAL)
+  try {
+    gaze::monitor::write_report(db_path, out_dir, config, plot);
+  } catch (const std::exception& e) {
+    spdlog::error("report: {}", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+int report(const std::string& db_path, const std::string& out_dir, std::string config_path, const PlotOptions& plot) {
+  if (!fs::exists(db_path)) {
+    spdlog::critical("--db {}: no such recording", db_path);
+    return 2;
+  }
+  try {
+    if (config_path.empty()) {
+      const auto meta = gaze::monitor::read_meta(db_path);
+      const auto it = meta.find("config_path");
+      if (it == meta.end()) throw std::runtime_error(db_path + ": the recording names no configuration; pass --config");
+      config_path = it->second;
+      if (!fs::exists(config_path)) {
+        throw std::runtime_error(db_path + ": its configuration " + config_path + " no longer exists; pass --config");
+      }
+    }
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 2;
+  }
+  gaze::GazeConfig config;
+  try {
+    config = gaze::load_config(config_path);
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 2;
+  }
+  try {
+    gaze::monitor::write_report(db_path, out_dir, config, plot);
+  } catch (const std::exception& e) {
+    spdlog::critical("report: {}", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  gaze::dds::ShutdownSignal::block_signals();  // before any thread exists
+  {
+    // ShutdownSignal's destructor wakes its sigwait() thread with SIGUSR2, which
+    // block_signals() leaves unblocked: without this, a run that ends by
+    // --duration (no SIGINT/SIGTERM received) dies of SIGUSR2 at exit.
+    sigset_t usr2;
+    sigemptyset(&usr2);
+    sigaddset(&usr2, SIGUSR2);
+    pthread_sigmask(SIG_BLOCK, &usr2, nullptr);
+  }
+
+  CLI::App app{
+      "gaze_monitor: records every topic of the distributed gaze controller (SQLite), exports Prometheus metrics, "
+      "prints a live status line and writes summary.json and plots on exit. Read-only on DDS."};
+  std::string config_path = default_config();
+  std::string out_dir;
+  double duration_s = 0.0;
+  std::string prometheus;
+  bool quiet = false, overwrite = false;
+  std::string log_level = "info";
+  std::string trajectory;
+  PlotOptions plot{default_plot_script(), default_python()};
+  app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  app.add_option("--out", out_dir, "output folder: recording.sqlite, summary.json, plots (required to record)");
+  app.add_option("--duration", duration_s, "stop after this many seconds [s]; 0 = until SIGINT/SIGTERM")
+      ->check(CLI::Range(0.0, 1e7))
+      ->capture_default_str();
+  CLI::Option* prom = app.add_option("--prometheus", prometheus,
+                                     "Prometheus exporter address host:port (overrides monitor.prometheus_address; "
+                                     "\"\" disables it; port 0 picks a free one)");
+  app.add_option("--trajectory", trajectory, "name of the target trajectory, stored in the recording and the summary");
+  app.add_flag("--overwrite", overwrite, "replace an existing recording in --out");
+  app.add_flag("--quiet", quiet, "no live status line on stdout");
+  app.add_option("--log-level", log_level, "trace|debug|info|warn|error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}))
+      ->capture_default_str();
+  app.add_option("--plot-script", plot.script, "plot script run on exit (\"\" = no plots)")->capture_default_str();
+  app.add_option("--python", plot.python, "python interpreter for the plot script")->capture_default_str();
+
+  CLI::App* rep = app.add_subcommand("report", "rebuild summary.json and the plots from a recording");
+  std::string db_path, report_out, report_config;
+  rep->add_option("--db", db_path, "the recording (recording.sqlite)")->required();
+  rep->add_option("--out", report_out, "output folder for summary.json and the plots")->required();
+  rep->add_option("--config", report_config, "configuration (default: the one named in the recording)");
+  rep->add_option("--plot-script", plot.script, "plot script (\"\" = no plots)")->capture_default_str();
+  rep->add_option("--python", plot.python, "python interpreter for the plot script")->capture_default_str();
+  rep->add_option("--log-level", log_level, "trace|debug|info|warn|error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
+  CLI11_PARSE(app, argc, argv);
+
+  gaze::service::setup_logging("gaze_monitor", log_level);
+  if (rep->parsed()) return report(db_path, report_out, report_config, plot);
+  if (out_dir.empty()) {
+    spdlog::critical("--out DIR is required to record (see --help)");
+    return 2;
+  }
+  return record(config_path, out_dir, duration_s, prom->count() ? &prometheus : nullptr, quiet, overwrite, trajectory,
+                plot);
+}

@@ -1,0 +1,382 @@
+#include "monitor.hpp"
+
+#include "gaze/dds/service.hpp"
+#include "gaze/gaze_controller.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <numbers>
+
+namespace gaze::monitor {
+namespace {
+
+constexpr double kDeg = 180.0 / std::numbers::pi;
+constexpr int64_t kMs = 1'000'000;
+
+int domain_of(const GazeConfig& c) {
+  if (const char* env = std::getenv("GAZE_DDS_DOMAIN"); env && *env) return std::atoi(env);
+  return c.services.dds.domain_id;
+}
+
+template <class... Ts>
+bool all_finite(const Ts&... xs) {
+  return (std::isfinite(xs) && ...);
+}
+template <size_t N>
+bool finite_array(const double (&a)[N], size_t n = N) {
+  for (size_t i = 0; i < n && i < N; ++i) {
+    if (!std::isfinite(a[i])) return false;
+  }
+  return true;
+}
+
+// The reason a status cannot be recorded, or nullptr.
+const char* invalid_status(const gaze_msgs_ControllerStatus& s, int dof) {
+  if (s.n_joints > gaze_msgs_MAX_JOINTS) return "n_joints above MAX_JOINTS";
+  if (static_cast<int>(s.n_joints) != dof) return "n_joints differs from the head model";
+  if (!finite_array(s.q_rad, s.n_joints) || !finite_array(s.qd_cmd_rad_s, s.n_joints) || !finite_array(s.w, s.n_joints)) {
+    return "non-finite joint values";
+  }
+  if (!finite_array(s.estimate_m) || !finite_array(s.prediction_m) || !finite_array(s.theta_rad) ||
+      !finite_array(s.theta_f_rad) || !finite_array(s.dtheta_rad) || !finite_array(s.kp_per_s) || !finite_array(s.kff) ||
+      !all_finite(s.k0, s.h0, s.compute_time_us, s.observation_age_s)) {
+    return "non-finite values";
+  }
+  return nullptr;
+}
+
+std::string counter_key(const char* service, uint32_t instance, const char* topic) {
+  std::string k(service);
+  k += '\0';
+  k += std::to_string(instance);
+  k += '\0';
+  k += topic;
+  return k;
+}
+
+const char* status_name(uint32_t code) {
+  return code <= static_cast<uint32_t>(GazeStatus::kNoJointState) ? to_string(static_cast<GazeStatus>(code)) : "UNKNOWN";
+}
+
+}  // namespace
+
+Monitor::Monitor(const GazeConfig& config, const MonitorOptions& options, Recorder& recorder, Metrics& metrics)
+    : config_(config),
+      options_(options),
+      recorder_(recorder),
+      metrics_(metrics),
+      domain_(domain_of(config)),
+      participant_("gaze_monitor", config.services.dds.domain_id),
+      qos_(dds::system_qos(config)),
+      status_reader_(participant_, dds::topic::kStatus, qos_.status),
+      apply_reader_(participant_, dds::topic::kServoApply, qos_.servo_apply),
+      truth_reader_(participant_, dds::topic::kTruth, qos_.truth),
+      observation_reader_(participant_, dds::topic::kObservation, qos_.observation),
+      joint_state_reader_(participant_, dds::topic::kJointState, qos_.joint_state),
+      command_reader_(participant_, dds::topic::kJointCommand, qos_.command),
+      health_reader_(participant_, dds::topic::kHealth, qos_.health),
+      shutdown_(participant_) {
+  waitset_ = dds::check(dds_create_waitset(participant_.id()), "dds_create_waitset");
+  for (dds_entity_t cond : {status_reader_.read_condition(), apply_reader_.read_condition(), truth_reader_.read_condition(),
+                            observation_reader_.read_condition(), joint_state_reader_.read_condition(),
+                            command_reader_.read_condition(), health_reader_.read_condition(), shutdown_.guard()}) {
+    dds::check(dds_waitset_attach(waitset_, cond, cond), "dds_waitset_attach");
+  }
+}
+
+Monitor::~Monitor() {
+  if (waitset_ > 0) dds_delete(waitset_);
+}
+
+std::string Monitor::run() {
+  const int64_t start_mono = service::monotonic_ns();
+  const auto duration_ns = static_cast<int64_t>(options_.duration_s * 1e9);
+  last_status_line_mono_ns_ = start_mono;
+  last_self_health_mono_ns_ = start_mono;
+  std::string reason = "signal";
+  while (!shutdown_.requested()) {
+    dds_attach_t triggered[8];
+    const dds_return_t n = dds_waitset_wait(waitset_, triggered, 8, DDS_MSECS(20));
+    if (n < 0) spdlog::error("dds_waitset_wait: {}", dds_strretcode(n));
+    drain();
+    const int64_t now_mono = service::monotonic_ns();
+    finalize_ready(now_mono, false);
+    pending_.expire_orphans(now_mono, 1000 * kMs);
+    if (now_mono - last_self_health_mono_ns_ >= static_cast<int64_t>(options_.self_health_period_s * 1e9)) {
+      last_self_health_mono_ns_ = now_mono;
+      self_health(dds::now_ns());
+    }
+    recorder_.maybe_commit(now_mono);
+    if (now_mono - last_status_line_mono_ns_ >= static_cast<int64_t>(config_.services.monitor.status_period_s * 1e9)) {
+      last_status_line_mono_ns_ = now_mono;
+      print_status(now_mono);
+    }
+    if (duration_ns > 0 && now_mono - start_mono >= duration_ns) {
+      reason = "duration";
+      break;
+    }
+  }
+  // What is still in the readers, then every pending cycle (without its apply: incomplete).
+  drain();
+  finalize_ready(service::monotonic_ns(), true);
+  self_health(dds::now_ns());
+  recorder_.commit();
+  spdlog::info("stopped ({}): {} cycles recorded, {} incomplete, {} samples rejected", reason, cycles_, cycles_incomplete_,
+               rejected_);
+  return reason;
+}
+
+void Monitor::drain() {
+  const int64_t now_ns = dds::now_ns();
+  const int64_t now_mono = service::monotonic_ns();
+  int n = 0;
+  // Health and the streams the join needs first, statuses before applies.
+  while ((n = health_reader_.take(health_buf_.data(), infos_.data(), static_cast<int>(health_buf_.size()))) > 0) {
+    for (int i = 0; i < n; ++i) on_health(health_buf_[static_cast<size_t>(i)], now_ns);
+  }
+  while ((n = truth_reader_.take(truth_buf_.data(), infos_.data(), kBatch)) > 0) {
+    for (int i = 0; i < n; ++i) on_truth(truth_buf_[static_cast<size_t>(i)], now_mono);
+  }
+  while ((n = joint_state_reader_.take(joint_state_buf_.data(), infos_.data(), kBatch)) > 0) {
+    for (int i = 0; i < n; ++i) on_joint_state(joint_state_buf_[static_cast<size_t>(i)]);
+  }
+  while ((n = observation_reader_.take(observation_buf_.data(), infos_.data(), kBatch)) > 0) {
+    for (int i = 0; i < n; ++i) on_observation(observation_buf_[static_cast<size_t>(i)], now_ns);
+  }
+  // Commands: only for the reader's counters (deadline, liveliness of the controllers).
+  while (command_reader_.take(command_buf_.data(), infos_.data(), kBatch) == kBatch) {
+  }
+  while ((n = status_reader_.take(status_buf_.data(), infos_.data(), kBatch)) > 0) {
+    for (int i = 0; i < n; ++i) on_status(status_buf_[static_cast<size_t>(i)], now_ns, now_mono);
+  }
+  while ((n = apply_reader_.take(apply_buf_.data(), infos_.data(), kBatch)) > 0) {
+    for (int i = 0; i < n; ++i) on_apply(apply_buf_[static_cast<size_t>(i)], now_ns, now_mono);
+  }
+}
+
+void Monitor::reject(dds::EntityCounters& c, const char* why) {
+  c.rejected.fetch_add(1, std::memory_order_relaxed);
+  ++rejected_;
+  // One log line per second per topic.
+  const size_t slot = std::hash<std::string>{}(c.topic) % last_reject_log_mono_ns_.size();
+  const int64_t now = service::monotonic_ns();
+  if (now - last_reject_log_mono_ns_[slot] >= 1000 * kMs) {
+    last_reject_log_mono_ns_[slot] = now;
+    spdlog::warn("{}: sample rejected ({}); {} rejected on this topic so far", c.topic, why, c.rejected.load());
+  }
+}
+
+void Monitor::on_status(const gaze_msgs_ControllerStatus& st, int64_t now_ns, int64_t now_mono) {
+  if (const char* why = invalid_status(st, config_.head->dof())) {
+    reject(status_reader_.counters(), why);
+    return;
+  }
+  if (first_controller_id_ == 0) first_controller_id_ = st.controller_id;
+  // Alive controllers: a status within the last 0.25 s.
+  AliveController* slot = nullptr;
+  for (AliveController& a : alive_) {
+    if (a.id == st.controller_id) {
+      slot = &a;
+      break;
+    }
+    if (!slot && (a.id == 0 || now_mono - a.last_mono_ns > 250 * kMs)) slot = &a;
+  }
+  if (slot) {
+    slot->id = st.controller_id;
+    slot->last_mono_ns = now_mono;
+  }
+  PendingCycle* c = pending_.add(st, now_mono, now_ns);
+  if (!c) {
+    // Every slot waits for an apply: the oldest is written now (incomplete).
+    PendingCycle* old = pending_.oldest();
+    if (old) finalize(*old);
+    c = pending_.add(st, now_mono, now_ns);
+  }
+  (void)c;
+}
+
+void Monitor::on_apply(const gaze_msgs_ServoApply& ap, int64_t now_ns, int64_t now_mono) {
+  if (static_cast<uint32_t>(ap.result) > static_cast<uint32_t>(gaze_msgs_APPLY_REFUSED_INVALID)) {
+    reject(apply_reader_.counters(), "unknown apply result");
+    return;
+  }
+  recorder_.servo_apply(ap, now_ns);
+  if (ap.result == gaze_msgs_APPLY_OK || ap.result == gaze_msgs_APPLY_CLAMPED) owner_id_ = ap.controller_id;
+  pending_.attach(ap, now_mono);
+}
+
+void Monitor::on_truth(const gaze_msgs_TargetTruth& t, int64_t now_mono) {
+  if (!all_finite(t.trajectory_time_s) || !finite_array(t.position_m)) {
+    reject(truth_reader_.counters(), "non-finite values");
+    return;
+  }
+  recorder_.truth(t);
+  TruthBuffer::Sample s;
+  s.stamp_ns = t.stamp_ns;
+  s.trajectory_time_s = t.trajectory_time_s;
+  s.position_m = Eigen::Vector3d(t.position_m[0], t.position_m[1], t.position_m[2]);
+  truth_.add(s);
+  truth_last_mono_ns_ = now_mono;
+  if (std::isnan(truth_first_s_)) truth_first_s_ = t.trajectory_time_s;
+  truth_last_s_ = t.trajectory_time_s;
+}
+
+void Monitor::on_observation(const gaze_msgs_TargetObservation& o, int64_t now_ns) {
+  if (!finite_array(o.position_m)) {
+    reject(observation_reader_.counters(), "non-finite position");
+    return;
+  }
+  recorder_.observation(o, now_ns);
+}
+
+void Monitor::on_joint_state(const gaze_msgs_JointState& js) {
+  if (js.n_joints > gaze_msgs_MAX_JOINTS || !finite_array(js.position_rad, js.n_joints) ||
+      !finite_array(js.velocity_rad_s, js.n_joints)) {
+    reject(joint_state_reader_.counters(), js.n_joints > gaze_msgs_MAX_JOINTS ? "n_joints above MAX_JOINTS" : "non-finite values");
+    return;
+  }
+  recorder_.joint_state(js);
+  joint_states_.add(js);
+  if (js.applied_controller_id != 0) owner_id_ = js.applied_controller_id;
+}
+
+void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
+  if (h.n_topics > gaze_msgs_MAX_HEALTH_TOPICS) {
+    reject(health_reader_.counters(), "n_topics above MAX_HEALTH_TOPICS");
+    return;
+  }
+  recorder_.health(++snapshot_id_, h, now_ns);
+  const std::string service(h.service, strnlen(h.service, sizeof h.service));
+  for (uint32_t i = 0; i < h.n_topics; ++i) {
+    const gaze_msgs_TopicHealth& t = h.topics[i];
+    const std::string topic(t.topic, strnlen(t.topic, sizeof t.topic));
+    const std::string key = counter_key(service.c_str(), h.instance_id, topic.c_str());
+    auto it = counters_.find(key);
+    const bool first = it == counters_.end();
+    if (first) it = counters_.emplace(key, TopicCounters{}).first;
+    TopicCounters& old = it->second;
+    const std::pair<const char*, std::pair<uint64_t*, uint64_t>> fields[] = {
+        {"deadline_missed", {&old.deadline_missed, t.deadline_missed}},
+        {"liveliness_lost", {&old.liveliness_lost, t.liveliness_lost}},
+        {"sample_lost", {&old.sample_lost, t.sample_lost}},
+        {"incompatible_qos", {&old.incompatible_qos, t.incompatible_qos}},
+        {"rejected", {&old.rejected, t.rejected}},
+    };
+    for (const auto& [name, values] : fields) {
+      uint64_t& before = *values.first;
+      const uint64_t now_value = values.second;
+      if (now_value == before) continue;  // (a first sighting at zero is no event either)
+      recorder_.qos_event(h.stamp_ns, service.c_str(), h.instance_id, topic.c_str(), name,
+                          first ? -1 : static_cast<int64_t>(before), static_cast<int64_t>(now_value));
+      // A counter that went down: the service restarted and counts from zero again.
+      metrics_.counter_increase(service, topic, name, now_value >= before ? now_value - before : now_value);
+      if (std::strcmp(name, "deadline_missed") == 0 || std::strcmp(name, "liveliness_lost") == 0) {
+        spdlog::info("QoS event: {} {} {}: {} -> {}", service, topic, name, first ? std::string("(first seen)") : std::to_string(before),
+                     now_value);
+      }
+      before = now_value;
+    }
+  }
+}
+
+void Monitor::self_health(int64_t now_ns) {
+  gaze_msgs_ServiceHealth h;
+  dds::fill_health(h, "gaze_monitor", 0, "recording",
+                   {&status_reader_.counters(), &apply_reader_.counters(), &truth_reader_.counters(),
+                    &observation_reader_.counters(), &joint_state_reader_.counters(), &command_reader_.counters(),
+                    &health_reader_.counters()});
+  h.stamp_ns = now_ns;
+  on_health(h, now_ns);
+}
+
+uint32_t Monitor::owner_id() const { return owner_id_ != 0 ? owner_id_ : first_controller_id_; }
+
+bool Monitor::truth_ready(const PendingCycle& c, int64_t now_mono) const {
+  // No truth stream (real camera): nothing to wait for.
+  if (truth_last_mono_ns_ == 0 || now_mono - truth_last_mono_ns_ > 1000 * kMs) return true;
+  return truth_.newest_stamp_ns() >= c.status.joint_state_stamp_ns;
+}
+
+void Monitor::finalize_ready(int64_t now_mono, bool all) {
+  const auto timeout_ns = static_cast<int64_t>(options_.apply_timeout_s * 1e9);
+  // Oldest first, so that rows go into the recording in arrival order.
+  for (;;) {
+    PendingCycle* next = nullptr;
+    for (PendingCycle& c : pending_.slots()) {
+      if (!c.used) continue;
+      const bool ready = all || (c.has_apply && truth_ready(c, now_mono)) || now_mono - c.received_mono_ns > timeout_ns;
+      if (ready && (!next || c.received_mono_ns < next->received_mono_ns)) next = &c;
+    }
+    if (!next) break;
+    finalize(*next);
+  }
+}
+
+void Monitor::finalize(PendingCycle& c) {
+  const gaze_msgs_ControllerStatus& st = c.status;
+  CycleRow row;
+  row.status = &st;
+  row.monitor_receive_ns = c.monitor_receive_ns;
+  row.apply = c.has_apply ? &c.apply : nullptr;
+  row.owner = st.controller_id == owner_id();
+  row.joint_state = joint_states_.nearest(st.joint_state_stamp_ns, 20 * kMs);
+  const auto hold_ns = static_cast<int64_t>(2.0 * config_.services.dds.truth_period_s * 1e9);
+  row.has_truth = truth_.at(st.joint_state_stamp_ns, hold_ns, row.truth);
+  if (row.has_truth) {
+    // As in ClosedLoopSim: angle between the camera axis n(q) and the
+    // direction from the camera centre p(q) to the true target.
+    VecJ q(static_cast<Eigen::Index>(st.n_joints));
+    for (uint32_t i = 0; i < st.n_joints; ++i) q[i] = st.q_rad[i];
+    forward_kinematics(*config_.head, q, kin_);
+    const Eigen::Vector3d g = row.truth.position_m - kin_.p_m;
+    row.pointing_error_rad = std::atan2(kin_.n.cross(g).norm(), kin_.n.dot(g));
+  }
+  recorder_.cycle(row);
+
+  const CycleLatencies l = latencies(st, row.apply);
+  metrics_.cycle(st.controller_id, row.owner, row.apply != nullptr, st.status, st.observation_is_new, l, st.compute_time_us);
+  ++cycles_;
+  if (row.owner) {
+    cycles_incomplete_ += row.apply ? 0 : 1;
+    if (st.observation_is_new) capture_to_command_ms_.add(l.capture_to_command_ms);
+    command_to_servo_ms_.add(l.command_to_servo_ms);
+    last_status_ = st.status;
+    have_status_ = true;
+    error_now_deg_ = row.has_truth ? row.pointing_error_rad * kDeg : std::nan("");
+    if (row.has_truth && row.truth.trajectory_time_s >= config_.sim.settle_s) {
+      error_sq_sum_deg2_ += error_now_deg_ * error_now_deg_;
+      ++error_count_;
+    }
+    metrics_.tracking(error_now_deg_, std::abs(st.dtheta_rad[0]) * kDeg, std::abs(st.dtheta_rad[1]) * kDeg);
+  }
+  pending_.release(c);
+}
+
+void Monitor::print_status(int64_t now_mono) {
+  int alive = 0;
+  for (const AliveController& a : alive_) alive += a.id != 0 && now_mono - a.last_mono_ns <= 250 * kMs ? 1 : 0;
+  metrics_.alive_controllers(alive);
+  if (options_.quiet) return;
+  uint64_t deadline = 0, liveliness = 0;
+  for (const auto& [key, c] : counters_) {
+    deadline += c.deadline_missed;
+    liveliness += c.liveliness_lost;
+  }
+  const double rms = error_count_ ? std::sqrt(error_sq_sum_deg2_ / static_cast<double>(error_count_)) : std::nan("");
+  auto num = [](double v, int decimals) { return std::isfinite(v) ? fmt::format("{:.{}f}", v, decimals) : std::string("-"); };
+  const std::string line = fmt::format(
+      "cycles {} (incomplete {}) | {} | error {} deg (rms {}) | capture->command p50 {} ms | command->servo p50 {} ms | "
+      "deadline misses {} | liveliness lost {} | controllers alive {} (command writers {})\n",
+      cycles_, cycles_incomplete_, have_status_ ? status_name(last_status_) : "NO_STATUS", num(error_now_deg_, 2),
+      num(rms, 2), num(capture_to_command_ms_.quantile(0.5), 1), num(command_to_servo_ms_.quantile(0.5), 2), deadline,
+      liveliness, alive, command_reader_.counters().alive_writers.load());
+  std::fputs(line.c_str(), stdout);
+  std::fflush(stdout);
+}
+
+}  // namespace gaze::monitor

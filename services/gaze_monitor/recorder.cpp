@@ -1,0 +1,339 @@
+#include "recorder.hpp"
+
+#include "gaze/dds/service.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <numbers>
+#include <stdexcept>
+
+namespace gaze::monitor {
+namespace {
+
+constexpr double kDeg = 180.0 / std::numbers::pi;
+
+// Per-joint columns: prefix1suffix .. prefix8suffix.
+std::vector<Column> joint_columns(const char* prefix, const char* suffix) {
+  static std::deque<std::string> names;  // owns the strings the Columns point to (stable addresses)
+  std::vector<Column> cols;
+  for (int i = 1; i <= gaze_msgs_MAX_JOINTS; ++i) {
+    names.push_back(std::string(prefix) + std::to_string(i) + suffix);
+    cols.push_back({names.back().c_str(), "REAL"});
+  }
+  return cols;
+}
+
+std::vector<Column> concat(std::initializer_list<std::vector<Column>> parts) {
+  std::vector<Column> out;
+  for (const auto& p : parts) out.insert(out.end(), p.begin(), p.end());
+  return out;
+}
+
+const std::vector<Column>& cycle_columns() {
+  static const std::vector<Column> cols = [] {
+    auto q = joint_columns("q", "_rad");
+    auto qd = joint_columns("qd", "_rad_s");
+    auto qd_cmd = joint_columns("qd_cmd", "_rad_s");
+    auto w = joint_columns("w", "");
+    return concat({
+        {{"controller_id", "INTEGER"}, {"cycle", "INTEGER"}, {"owner", "INTEGER"}, {"chain_complete", "INTEGER"},
+         {"status", "INTEGER"}, {"status_name", "TEXT"},
+         {"cycle_time_ns", "INTEGER"}, {"wake_time_ns", "INTEGER"}, {"command_publish_time_ns", "INTEGER"},
+         {"monitor_receive_time_ns", "INTEGER"}, {"wake_lateness_us", "REAL"}, {"compute_time_us", "REAL"},
+         {"observation_is_new", "INTEGER"}, {"observation_seq", "INTEGER"}, {"observation_capture_time_ns", "INTEGER"},
+         {"observation_publish_time_ns", "INTEGER"}, {"observation_receive_time_ns", "INTEGER"},
+         {"observation_age_s", "REAL"},
+         {"servo_receive_time_ns", "INTEGER"}, {"servo_apply_time_ns", "INTEGER"}, {"apply_result", "INTEGER"},
+         {"apply_result_name", "TEXT"},
+         {"capture_to_publish_ms", "REAL"}, {"publish_to_receive_ms", "REAL"}, {"receive_to_command_ms", "REAL"},
+         {"capture_to_command_ms", "REAL"}, {"command_to_servo_receive_ms", "REAL"}, {"command_to_servo_ms", "REAL"},
+         {"estimate_x_m", "REAL"}, {"estimate_y_m", "REAL"}, {"estimate_z_m", "REAL"},
+         {"prediction_x_m", "REAL"}, {"prediction_y_m", "REAL"}, {"prediction_z_m", "REAL"},
+         {"theta_pan_rad", "REAL"}, {"theta_tilt_rad", "REAL"}, {"theta_f_pan_rad", "REAL"}, {"theta_f_tilt_rad", "REAL"},
+         {"dtheta_pan_rad", "REAL"}, {"dtheta_tilt_rad", "REAL"}, {"kp_pan_per_s", "REAL"}, {"kp_tilt_per_s", "REAL"},
+         {"kff_pan", "REAL"}, {"kff_tilt", "REAL"}, {"k0", "REAL"}, {"h0", "REAL"},
+         {"n_joints", "INTEGER"}, {"joint_state_stamp_ns", "INTEGER"}},
+        q, qd, qd_cmd, w,
+        {{"joint_state_qd_stamp_ns", "INTEGER"}, {"trajectory_time_s", "REAL"}, {"truth_x_m", "REAL"},
+         {"truth_y_m", "REAL"}, {"truth_z_m", "REAL"}, {"pointing_error_rad", "REAL"}, {"pointing_error_deg", "REAL"},
+         {"observations_accepted", "INTEGER"}, {"observations_rejected", "INTEGER"}, {"joint_states_rejected", "INTEGER"}},
+    });
+  }();
+  return cols;
+}
+
+const std::vector<Column>& observation_columns() {
+  static const std::vector<Column> cols = {
+      {"seq", "INTEGER"}, {"frame_id", "INTEGER"}, {"source", "INTEGER"}, {"capture_time_ns", "INTEGER"},
+      {"publish_time_ns", "INTEGER"}, {"monitor_receive_time_ns", "INTEGER"}, {"x_m", "REAL"}, {"y_m", "REAL"},
+      {"z_m", "REAL"}, {"capture_to_publish_ms", "REAL"}, {"publish_to_monitor_ms", "REAL"}};
+  return cols;
+}
+
+const std::vector<Column>& truth_columns() {
+  static const std::vector<Column> cols = {
+      {"stamp_ns", "INTEGER"}, {"trajectory_time_s", "REAL"}, {"x_m", "REAL"}, {"y_m", "REAL"}, {"z_m", "REAL"}};
+  return cols;
+}
+
+const std::vector<Column>& joint_state_columns() {
+  static const std::vector<Column> cols = concat({
+      {{"stamp_ns", "INTEGER"}, {"seq", "INTEGER"}, {"mode", "INTEGER"}, {"applied_command_seq", "INTEGER"},
+       {"applied_controller_id", "INTEGER"}, {"n_joints", "INTEGER"}},
+      joint_columns("q", "_rad"),
+      joint_columns("qd", "_rad_s"),
+  });
+  return cols;
+}
+
+const std::vector<Column>& apply_columns() {
+  static const std::vector<Column> cols = {
+      {"command_seq", "INTEGER"}, {"controller_id", "INTEGER"}, {"command_stamp_ns", "INTEGER"},
+      {"receive_time_ns", "INTEGER"}, {"apply_time_ns", "INTEGER"}, {"monitor_receive_time_ns", "INTEGER"},
+      {"result", "INTEGER"}, {"result_name", "TEXT"}, {"command_to_receive_ms", "REAL"}, {"command_to_apply_ms", "REAL"}};
+  return cols;
+}
+
+const std::vector<Column>& health_columns() {
+  static const std::vector<Column> cols = {
+      {"snapshot_id", "INTEGER"}, {"stamp_ns", "INTEGER"}, {"monitor_receive_time_ns", "INTEGER"},
+      {"service", "TEXT"}, {"instance_id", "INTEGER"}, {"state", "TEXT"}, {"topic", "TEXT"},
+      {"deadline_missed", "INTEGER"}, {"liveliness_lost", "INTEGER"}, {"sample_lost", "INTEGER"},
+      {"incompatible_qos", "INTEGER"}, {"rejected", "INTEGER"}, {"samples", "INTEGER"}, {"alive_writers", "INTEGER"}};
+  return cols;
+}
+
+const std::vector<Column>& qos_event_columns() {
+  static const std::vector<Column> cols = {
+      {"time_ns", "INTEGER"}, {"service", "TEXT"}, {"instance_id", "INTEGER"}, {"topic", "TEXT"},
+      {"counter", "TEXT"}, {"old_value", "INTEGER"}, {"new_value", "INTEGER"}};
+  return cols;
+}
+
+double ms_between(int64_t from_ns, int64_t to_ns) {
+  if (from_ns <= 0 || to_ns <= 0) return std::nan("");
+  return static_cast<double>(to_ns - from_ns) * 1e-6;
+}
+
+std::string prepare_path(const Recorder::Options& o) {
+  namespace fs = std::filesystem;
+  if (fs::exists(o.path)) {
+    if (!o.overwrite) {
+      throw std::runtime_error(o.path + ": a recording exists already; choose another --out folder or pass --overwrite");
+    }
+    for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(o.path + suffix);
+  }
+  return o.path;
+}
+
+// Text fields of IDL samples are fixed arrays: never trust their terminator.
+template <size_t N>
+std::string_view bounded(const char (&s)[N]) {
+  return std::string_view(s, strnlen(s, N));
+}
+
+bool create_schema(Database& db) {
+  db.exec("PRAGMA journal_mode=WAL");
+  db.exec("PRAGMA synchronous=NORMAL");
+  db.exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)");
+  db.exec(create_table_sql("cycles", cycle_columns()));
+  db.exec(create_table_sql("observations", observation_columns()));
+  db.exec(create_table_sql("truth", truth_columns()));
+  db.exec(create_table_sql("joint_states", joint_state_columns()));
+  db.exec(create_table_sql("servo_applies", apply_columns()));
+  db.exec(create_table_sql("health", health_columns()));
+  db.exec(create_table_sql("qos_events", qos_event_columns()));
+  db.exec("CREATE INDEX IF NOT EXISTS cycles_by_controller ON cycles (controller_id, cycle)");
+  db.exec("CREATE INDEX IF NOT EXISTS cycles_by_time ON cycles (cycle_time_ns)");
+  db.exec("CREATE INDEX IF NOT EXISTS health_by_service ON health (service, instance_id, snapshot_id)");
+  return true;
+}
+
+}  // namespace
+
+const char* apply_result_name(uint32_t result) {
+  switch (result) {
+    case gaze_msgs_APPLY_OK: return "OK";
+    case gaze_msgs_APPLY_CLAMPED: return "CLAMPED";
+    case gaze_msgs_APPLY_REFUSED_STALE: return "REFUSED_STALE";
+    case gaze_msgs_APPLY_REFUSED_INVALID: return "REFUSED_INVALID";
+    default: return "UNKNOWN";
+  }
+}
+
+CycleLatencies latencies(const gaze_msgs_ControllerStatus& st, const gaze_msgs_ServoApply* apply) {
+  CycleLatencies l{};
+  const bool obs = st.observation_seq != 0;
+  const double none = std::nan("");
+  l.capture_to_publish_ms = obs ? ms_between(st.observation_capture_time_ns, st.observation_publish_time_ns) : none;
+  l.publish_to_receive_ms = obs ? ms_between(st.observation_publish_time_ns, st.observation_receive_time_ns) : none;
+  l.receive_to_command_ms = obs ? ms_between(st.observation_receive_time_ns, st.command_publish_time_ns) : none;
+  l.capture_to_command_ms = obs ? ms_between(st.observation_capture_time_ns, st.command_publish_time_ns) : none;
+  const bool applied = apply && (apply->result == gaze_msgs_APPLY_OK || apply->result == gaze_msgs_APPLY_CLAMPED);
+  l.command_to_servo_receive_ms = apply ? ms_between(st.command_publish_time_ns, apply->receive_time_ns) : none;
+  l.command_to_servo_ms = applied ? ms_between(st.command_publish_time_ns, apply->apply_time_ns) : none;
+  l.wake_lateness_us = st.wake_time_ns > 0 && st.cycle_time_ns > 0
+                           ? static_cast<double>(st.wake_time_ns - st.cycle_time_ns) * 1e-3
+                           : none;
+  return l;
+}
+
+Recorder::Recorder(const Options& options)
+    : options_(options),
+      db_(prepare_path(options), Database::Mode::kCreate),
+      schema_ready_(create_schema(db_)),
+      meta_(db_.prepare("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)")),
+      cycle_(db_.prepare(insert_sql("cycles", cycle_columns()))),
+      observation_(db_.prepare(insert_sql("observations", observation_columns()))),
+      truth_(db_.prepare(insert_sql("truth", truth_columns()))),
+      joint_state_(db_.prepare(insert_sql("joint_states", joint_state_columns()))),
+      apply_(db_.prepare(insert_sql("servo_applies", apply_columns()))),
+      health_(db_.prepare(insert_sql("health", health_columns()))),
+      qos_event_(db_.prepare(insert_sql("qos_events", qos_event_columns()))) {
+  meta("schema_version", std::to_string(kSchemaVersion));
+}
+
+Recorder::~Recorder() {
+  try {
+    commit();
+  } catch (const std::exception& e) {
+    spdlog::error("recording: last commit failed: {}", e.what());
+  }
+}
+
+void Recorder::begin() {
+  if (in_transaction_) return;
+  db_.exec("BEGIN");
+  in_transaction_ = true;
+  batch_start_mono_ns_ = service::monotonic_ns();
+}
+
+void Recorder::commit() {
+  if (!in_transaction_) return;
+  db_.exec("COMMIT");
+  in_transaction_ = false;
+  cycles_committed_ = cycles_written_;
+  batch_cycles_now_ = 0;
+  batch_rows_ = 0;
+}
+
+void Recorder::maybe_commit(int64_t now_mono_ns) {
+  if (!in_transaction_) return;
+  if (batch_cycles_now_ >= options_.batch_cycles ||
+      static_cast<double>(now_mono_ns - batch_start_mono_ns_) * 1e-9 >= options_.max_batch_age_s) {
+    commit();
+  }
+}
+
+void Recorder::meta(const std::string& key, const std::string& value) {
+  begin();
+  meta_.text(key).text(value).execute();
+}
+
+void Recorder::cycle(const CycleRow& r) {
+  begin();
+  const gaze_msgs_ControllerStatus& s = *r.status;
+  const gaze_msgs_ServoApply* a = r.apply;
+  const CycleLatencies l = latencies(s, a);
+  const uint32_t n = s.n_joints;
+  Statement& st = cycle_;
+  st.i64(s.controller_id).i64(static_cast<int64_t>(s.cycle)).i64(r.owner ? 1 : 0).i64(a ? 1 : 0);
+  st.i64(s.status).text(bounded(s.status_text));
+  st.i64(s.cycle_time_ns).i64(s.wake_time_ns).i64(s.command_publish_time_ns).i64(r.monitor_receive_ns);
+  st.f64(l.wake_lateness_us).f64(s.compute_time_us);
+  const bool obs = s.observation_seq != 0;
+  st.i64(s.observation_is_new ? 1 : 0).i64(static_cast<int64_t>(s.observation_seq));
+  st.i64_if(obs, s.observation_capture_time_ns).i64_if(obs, s.observation_publish_time_ns);
+  st.i64_if(obs, s.observation_receive_time_ns).f64_if(obs, s.observation_age_s);
+  st.i64_if(a, a ? a->receive_time_ns : 0).i64_if(a && a->apply_time_ns > 0, a ? a->apply_time_ns : 0);
+  st.i64_if(a, a ? a->result : 0);
+  if (a) st.text(apply_result_name(a->result));
+  else st.null();
+  st.f64(l.capture_to_publish_ms).f64(l.publish_to_receive_ms).f64(l.receive_to_command_ms).f64(l.capture_to_command_ms);
+  st.f64(l.command_to_servo_receive_ms).f64(l.command_to_servo_ms);
+  for (double v : s.estimate_m) st.f64(v);
+  for (double v : s.prediction_m) st.f64(v);
+  st.f64(s.theta_rad[0]).f64(s.theta_rad[1]).f64(s.theta_f_rad[0]).f64(s.theta_f_rad[1]);
+  st.f64(s.dtheta_rad[0]).f64(s.dtheta_rad[1]).f64(s.kp_per_s[0]).f64(s.kp_per_s[1]);
+  st.f64(s.kff[0]).f64(s.kff[1]).f64(s.k0).f64(s.h0);
+  st.i64(n).i64(s.joint_state_stamp_ns);
+  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.q_rad[i]);
+  const JointStateBuffer::Sample* js = r.joint_state;
+  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(js && i < js->n_joints && i < n, js ? js->velocity_rad_s[i] : 0.0);
+  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.qd_cmd_rad_s[i]);
+  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.w[i]);
+  st.i64_if(js, js ? js->stamp_ns : 0);
+  st.f64_if(r.has_truth, r.truth.trajectory_time_s);
+  for (int i = 0; i < 3; ++i) st.f64_if(r.has_truth, r.truth.position_m[i]);
+  st.f64_if(r.has_truth, r.pointing_error_rad).f64_if(r.has_truth, r.pointing_error_rad * kDeg);
+  st.i64(static_cast<int64_t>(s.observations_accepted)).i64(static_cast<int64_t>(s.observations_rejected));
+  st.i64(static_cast<int64_t>(s.joint_states_rejected));
+  st.execute();
+  ++cycles_written_;
+  ++batch_cycles_now_;
+}
+
+void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor_receive_ns) {
+  begin();
+  observation_.i64(static_cast<int64_t>(o.seq)).i64(o.frame_id).i64(o.source).i64(o.capture_time_ns);
+  observation_.i64(o.publish_time_ns).i64(monitor_receive_ns);
+  observation_.f64(o.position_m[0]).f64(o.position_m[1]).f64(o.position_m[2]);
+  observation_.f64(ms_between(o.capture_time_ns, o.publish_time_ns)).f64(ms_between(o.publish_time_ns, monitor_receive_ns));
+  observation_.execute();
+  ++batch_rows_;
+}
+
+void Recorder::truth(const gaze_msgs_TargetTruth& t) {
+  begin();
+  truth_.i64(t.stamp_ns).f64(t.trajectory_time_s).f64(t.position_m[0]).f64(t.position_m[1]).f64(t.position_m[2]);
+  truth_.execute();
+  ++batch_rows_;
+}
+
+void Recorder::joint_state(const gaze_msgs_JointState& js) {
+  begin();
+  Statement& st = joint_state_;
+  st.i64(js.stamp_ns).i64(static_cast<int64_t>(js.seq)).i64(js.mode).i64(static_cast<int64_t>(js.applied_command_seq));
+  st.i64(js.applied_controller_id).i64(js.n_joints);
+  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.position_rad[i]);
+  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.velocity_rad_s[i]);
+  st.execute();
+  ++batch_rows_;
+}
+
+void Recorder::servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receive_ns) {
+  begin();
+  apply_.i64(static_cast<int64_t>(a.command_seq)).i64(a.controller_id).i64(a.command_stamp_ns).i64(a.receive_time_ns);
+  apply_.i64_if(a.apply_time_ns > 0, a.apply_time_ns).i64(monitor_receive_ns).i64(a.result).text(apply_result_name(a.result));
+  apply_.f64(ms_between(a.command_stamp_ns, a.receive_time_ns)).f64(ms_between(a.command_stamp_ns, a.apply_time_ns));
+  apply_.execute();
+  ++batch_rows_;
+}
+
+void Recorder::health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int64_t monitor_receive_ns) {
+  begin();
+  for (uint32_t i = 0; i < h.n_topics && i < gaze_msgs_MAX_HEALTH_TOPICS; ++i) {
+    const gaze_msgs_TopicHealth& t = h.topics[i];
+    health_.i64(snapshot_id).i64(h.stamp_ns).i64(monitor_receive_ns).text(bounded(h.service)).i64(h.instance_id);
+    health_.text(bounded(h.state)).text(bounded(t.topic));
+    health_.i64(static_cast<int64_t>(t.deadline_missed)).i64(static_cast<int64_t>(t.liveliness_lost));
+    health_.i64(static_cast<int64_t>(t.sample_lost)).i64(static_cast<int64_t>(t.incompatible_qos));
+    health_.i64(static_cast<int64_t>(t.rejected)).i64(static_cast<int64_t>(t.samples)).i64(t.alive_writers);
+    health_.execute();
+    ++batch_rows_;
+  }
+}
+
+void Recorder::qos_event(int64_t time_ns, const char* service, uint32_t instance_id, const char* topic,
+                         const char* counter, int64_t old_value, int64_t new_value) {
+  begin();
+  qos_event_.i64(time_ns).text(service).i64(instance_id).text(topic).text(counter);
+  qos_event_.i64_if(old_value >= 0, old_value).i64(new_value).execute();
+  ++batch_rows_;
+}
+
+}  // namespace gaze::monitor

@@ -1,0 +1,275 @@
+#include "report.hpp"
+
+#include "recorder.hpp"
+#include "sqlite.hpp"
+
+#include "gaze/closed_loop.hpp"
+#include "gaze/inverse_kinematics.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace gaze::monitor {
+namespace {
+
+// Nearest-rank percentile on sorted values, the convention of summarize_records (index floor(p (n - 1))).
+nlohmann::json percentiles(std::vector<double> v) {
+  nlohmann::json j = {{"p50", nullptr}, {"p99", nullptr}, {"max", nullptr}};
+  if (v.empty()) return j;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double p) { return v[static_cast<size_t>(std::floor(p * static_cast<double>(v.size() - 1)))]; };
+  j["p50"] = at(0.50);
+  j["p99"] = at(0.99);
+  j["max"] = v.back();
+  return j;
+}
+
+std::string joint_list(const char* prefix, const char* suffix) {
+  std::string s;
+  for (int i = 1; i <= gaze_msgs_MAX_JOINTS; ++i) s += std::string(", ") + prefix + std::to_string(i) + suffix;
+  return s;
+}
+
+struct RecordedCycle {
+  CycleRecord record;
+  int64_t cycle_time_ns = 0;
+  bool has_truth = false;
+  bool observation_is_new = false;
+  bool chain_complete = false;
+  double capture_to_command_ms = 0, command_to_servo_ms = 0, compute_time_us = 0, wake_lateness_us = 0;
+  uint64_t observations_accepted = 0, observations_rejected = 0;
+};
+
+std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& model) {
+  const std::string sql =
+      "SELECT cycle_time_ns, trajectory_time_s, truth_x_m, truth_y_m, truth_z_m, "
+      "estimate_x_m, estimate_y_m, estimate_z_m, prediction_x_m, prediction_y_m, prediction_z_m, "
+      "theta_pan_rad, theta_tilt_rad, theta_f_pan_rad, theta_f_tilt_rad, dtheta_pan_rad, dtheta_tilt_rad, "
+      "kp_pan_per_s, kp_tilt_per_s, kff_pan, kff_tilt, k0, h0, pointing_error_rad, status, n_joints, "
+      "observation_is_new, chain_complete, capture_to_command_ms, command_to_servo_ms, compute_time_us, "
+      "wake_lateness_us, observations_accepted, observations_rejected" +
+      joint_list("q", "_rad") + joint_list("qd", "_rad_s") + joint_list("qd_cmd", "_rad_s") + joint_list("w", "") +
+      " FROM cycles WHERE owner = 1 ORDER BY cycle_time_ns, id";
+  Statement st = db.prepare(sql);
+  std::vector<RecordedCycle> out;
+  const int n = model.dof();
+  constexpr int kJoints0 = 34;  // first per-joint column
+  auto zero_if_null = [](double v) { return std::isnan(v) ? 0.0 : v; };
+  while (st.step()) {
+    RecordedCycle c;
+    CycleRecord& r = c.record;
+    c.cycle_time_ns = st.column_i64(0);
+    c.has_truth = !st.is_null(1);
+    r.traj_t_s = c.has_truth ? st.column_f64(1) : 0.0;
+    r.target_true_m = c.has_truth ? Eigen::Vector3d(st.column_f64(2), st.column_f64(3), st.column_f64(4))
+                                  : Eigen::Vector3d::Zero();
+    r.target_est_m = {st.column_f64(5), st.column_f64(6), st.column_f64(7)};
+    r.target_pred_m = {st.column_f64(8), st.column_f64(9), st.column_f64(10)};
+    r.theta_rad = {st.column_f64(11), st.column_f64(12)};
+    r.theta_f_rad = {st.column_f64(13), st.column_f64(14)};
+    r.dtheta_rad = {st.column_f64(15), st.column_f64(16)};
+    r.kp = {st.column_f64(17), st.column_f64(18)};
+    r.kff = {st.column_f64(19), st.column_f64(20)};
+    r.k0 = st.column_f64(21);
+    r.h0 = st.column_f64(22);
+    r.pointing_error_rad = c.has_truth ? zero_if_null(st.column_f64(23)) : 0.0;
+    r.status = static_cast<GazeStatus>(st.column_i64(24));
+    const int64_t nj = st.column_i64(25);
+    if (nj != n) {
+      throw std::runtime_error(db.path() + ": the recording has cycles with " + std::to_string(nj) +
+                               " joints, the head model of the configuration has " + std::to_string(n) +
+                               " (pass the configuration of the recording with --config)");
+    }
+    c.observation_is_new = st.column_i64(26) != 0;
+    c.chain_complete = st.column_i64(27) != 0;
+    c.capture_to_command_ms = st.column_f64(28);
+    c.command_to_servo_ms = st.column_f64(29);
+    c.compute_time_us = st.column_f64(30);
+    c.wake_lateness_us = st.column_f64(31);
+    c.observations_accepted = static_cast<uint64_t>(st.column_i64(32));
+    c.observations_rejected = static_cast<uint64_t>(st.column_i64(33));
+    r.q_rad.resize(n);
+    r.qd_radps.resize(n);
+    r.qd_cmd_radps.resize(n);
+    r.w.resize(n);
+    for (int i = 0; i < n; ++i) {
+      r.q_rad[i] = st.column_f64(kJoints0 + i);
+      r.qd_radps[i] = zero_if_null(st.column_f64(kJoints0 + gaze_msgs_MAX_JOINTS + i));
+      r.qd_cmd_radps[i] = st.column_f64(kJoints0 + 2 * gaze_msgs_MAX_JOINTS + i);
+      r.w[i] = st.column_f64(kJoints0 + 3 * gaze_msgs_MAX_JOINTS + i);
+    }
+    out.push_back(c);
+  }
+  return out;
+}
+
+// Per topic, the sum over every service (and the monitor itself) of a
+// counter in the last health snapshot of each (service, instance).
+nlohmann::json counters_by_topic(Database& db, const char* counter) {
+  Statement st = db.prepare(std::string("SELECT topic, SUM(") + counter +
+                            ") FROM health h WHERE snapshot_id = (SELECT MAX(snapshot_id) FROM health g "
+                            "WHERE g.service = h.service AND g.instance_id = h.instance_id) GROUP BY topic ORDER BY topic");
+  nlohmann::json j = nlohmann::json::object();
+  while (st.step()) j[st.column_text(0)] = st.column_i64(1);
+  return j;
+}
+
+}  // namespace
+
+std::map<std::string, std::string> read_meta(const std::string& db_path) {
+  Database db(db_path, Database::Mode::kRead);
+  Statement st = db.prepare("SELECT key, value FROM meta");
+  std::map<std::string, std::string> m;
+  while (st.step()) m[st.column_text(0)] = st.column_text(1);
+  return m;
+}
+
+nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig& config) {
+  if (!std::filesystem::exists(db_path)) throw SqliteError(db_path + ": no such recording");
+  Database db(db_path, Database::Mode::kRead);
+  const HeadModel& model = *config.head;
+  const double period_s = config.control_period_s;
+  const double settle_s = config.sim.settle_s;
+  const std::vector<RecordedCycle> owner = read_owner_cycles(db, model);
+  const bool has_truth = std::any_of(owner.begin(), owner.end(), [](const RecordedCycle& c) { return c.has_truth; });
+
+  // Tracking metrics: the owner's cycles, on the trajectory's time when the
+  // truth is known (its lead-in is settle_s), else on the recording's time.
+  std::vector<CycleRecord> records;
+  records.reserve(owner.size());
+  int64_t first_ns = 0, last_ns = 0;
+  long limit_violations = 0;
+  for (const RecordedCycle& c : owner) {
+    if (has_truth && !c.has_truth) continue;
+    CycleRecord r = c.record;
+    if (records.empty()) first_ns = c.cycle_time_ns;
+    last_ns = c.cycle_time_ns;
+    r.t_s = has_truth ? r.traj_t_s : static_cast<double>(c.cycle_time_ns - first_ns) * 1e-9;
+    r.traj_t_s = std::max(0.0, r.t_s - settle_s);
+    bool beyond = false;
+    for (int i = 0; i < model.dof(); ++i) {
+      beyond = beyond || r.q_rad[i] < model.joint(i).q_min_rad - 1e-6 || r.q_rad[i] > model.joint(i).q_max_rad + 1e-6;
+    }
+    limit_violations += beyond ? 1 : 0;
+    records.push_back(r);
+  }
+  SimSummary s = summarize_records(model, records, settle_s, period_s);
+  const auto meta = read_meta(db_path);
+  s.variant = "distributed";
+  s.trajectory = meta.count("trajectory") ? meta.at("trajectory") : "";
+  s.duration_s = static_cast<double>(last_ns - first_ns) * 1e-9;
+  s.joint_limit_violations = limit_violations;
+  if (!owner.empty()) {
+    s.observations_fused = owner.back().observations_accepted;
+    s.observations_rejected = owner.back().observations_rejected;
+  }
+  nlohmann::json j = nlohmann::json::parse(summary_to_json(s));
+  if (records.empty()) j["joint_range_used"] = std::vector<std::nullptr_t>(static_cast<size_t>(model.dof()), nullptr);
+  if (!has_truth) {
+    // Without gaze/target_truth nothing about the true target is known.
+    for (const char* k : {"rms", "p95", "max"}) j["pointing_error_deg"][k] = nullptr;
+    for (const char* k : {"rms", "max"}) j["pointing_error_after_stop_deg"][k] = nullptr;
+    for (const char* k : {"reversal_error_deg", "reversals", "posture_cost_at_stop", "posture_cost_stop_plus_2s"}) {
+      j[k] = nullptr;
+    }
+  }
+
+  std::vector<double> cap_cmd, cmd_servo, compute, lateness;
+  long incomplete = 0;
+  for (const RecordedCycle& c : owner) {
+    if (c.observation_is_new && std::isfinite(c.capture_to_command_ms)) cap_cmd.push_back(c.capture_to_command_ms);
+    if (std::isfinite(c.command_to_servo_ms)) cmd_servo.push_back(c.command_to_servo_ms);
+    if (std::isfinite(c.compute_time_us)) compute.push_back(c.compute_time_us);
+    if (std::isfinite(c.wake_lateness_us)) lateness.push_back(c.wake_lateness_us);
+    incomplete += c.chain_complete ? 0 : 1;
+  }
+  j["cycles"] = static_cast<long>(owner.size());
+  j["cycles_incomplete"] = incomplete;
+  j["latency_ms"] = {{"capture_to_command", percentiles(cap_cmd)}, {"command_to_servo", percentiles(cmd_servo)}};
+  j["compute_time_us"] = percentiles(compute);
+  j["wake_lateness_us"] = percentiles(lateness);
+  j["deadline_misses"] = counters_by_topic(db, "deadline_missed");
+  j["liveliness_losses"] = counters_by_topic(db, "liveliness_lost");
+  return j;
+}
+
+bool make_plots(const PlotOptions& plot, const std::string& db_path, const std::string& out_dir) {
+  if (plot.script.empty()) return false;
+  if (!std::filesystem::exists(plot.script)) {
+    spdlog::warn("plots skipped: the plot script '{}' does not exist (--plot-script)", plot.script);
+    return false;
+  }
+  std::vector<std::string> argv_s = {plot.python, plot.script, "--db", db_path, "--out", out_dir};
+  std::vector<char*> argv;
+  for (std::string& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  // The child must not inherit the SIGINT/SIGTERM mask of the monitor's threads.
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  sigset_t none;
+  sigemptyset(&none);
+  posix_spawnattr_setsigmask(&attr, &none);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK);
+  pid_t pid = -1;
+  const int rc = posix_spawnp(&pid, plot.python.c_str(), nullptr, &attr, argv.data(), environ);
+  posix_spawnattr_destroy(&attr);
+  if (rc != 0) {
+    spdlog::warn("plots skipped: cannot run '{}' ({})", plot.python, std::strerror(rc));
+    return false;
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(plot.timeout_s);
+  int status = 0;
+  for (;;) {
+    const pid_t r = waitpid(pid, &status, WNOHANG);
+    if (r == pid) break;
+    if (r < 0 && errno != EINTR) return false;
+    if (std::chrono::steady_clock::now() > deadline) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      spdlog::warn("plots skipped: {} took longer than {} s", plot.script, plot.timeout_s);
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  const int code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  if (code == 0) return true;
+  if (code == 3) {
+    spdlog::warn("plots skipped: matplotlib is not available to '{}' (Debian: apt install python3-matplotlib; or --python)",
+                 plot.python);
+  } else if (code == 127) {
+    spdlog::warn("plots skipped: '{}' was not found (--python)", plot.python);
+  } else {
+    spdlog::warn("plots failed: {} exited with status {}", plot.script, code);
+  }
+  return false;
+}
+
+nlohmann::json write_report(const std::string& db_path, const std::string& out_dir, const GazeConfig& config,
+                            const PlotOptions& plot) {
+  std::filesystem::create_directories(out_dir);
+  const nlohmann::json summary = summarize_recording(db_path, config);
+  const std::string path = (std::filesystem::path(out_dir) / "summary.json").string();
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error(path + ": cannot write the summary");
+  out << summary.dump(2) << '\n';
+  out.close();
+  spdlog::info("summary written to {}", path);
+  if (make_plots(plot, db_path, out_dir)) spdlog::info("plots written to {}", out_dir);
+  return summary;
+}
+
+}  // namespace gaze::monitor
