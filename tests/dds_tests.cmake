@@ -10,3 +10,8 @@ foreach(_t servo_gateway_test gaze_controller_service_test)
   add_dependencies(${_t} servo_gateway gaze_controller)
   gtest_discover_tests(${_t} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 endforeach()
+
+# Benchmark (not a test): scripts/bench-dds.sh runs it against ddsperf.
+add_executable(bench_dds_hop bench_dds_hop.cpp)
+target_link_libraries(bench_dds_hop PRIVATE gaze_dds CLI11::CLI11)
+target_compile_definitions(bench_dds_hop PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -147,8 +147,14 @@ void on_publication_matched(dds_entity_t, const dds_publication_matched_status_t
 
 }  // namespace
 
-Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const char* topic, const QosSpec& qs, bool reader)
-    : counters_(std::make_unique<EntityCounters>()), participant_(p) {
+void Endpoint::on_data_available(dds_entity_t reader, void* arg) {
+  auto* self = static_cast<Endpoint*>(arg);
+  self->on_data_(reader, self->on_data_arg_);
+}
+
+Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const char* topic, const QosSpec& qs, bool reader,
+                   DataCallback on_data, void* on_data_arg)
+    : on_data_(on_data), on_data_arg_(on_data_arg), counters_(std::make_unique<EntityCounters>()), participant_(p) {
   counters_->topic = topic;
   counters_->reader = reader;
   const dds_entity_t t = p.topic(desc, topic);
@@ -161,6 +167,7 @@ Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const cha
     dds_lset_sample_rejected(l, on_sample_rejected);
     dds_lset_requested_incompatible_qos(l, on_requested_incompatible_qos);
     dds_lset_subscription_matched(l, on_subscription_matched);
+    if (on_data_) dds_lset_data_available_arg(l, on_data_available, this, false);
     id_ = dds_create_reader(p.id(), t, qos, l);
   } else {
     dds_lset_offered_deadline_missed(l, on_offered_deadline_missed);

@@ -96,7 +96,14 @@ class Endpoint {
   const std::string& topic_name() const { return counters_->topic; }
 
  protected:
-  Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const char* topic, const QosSpec& qos, bool reader);
+  /// on_data (readers only, optional): called in Cyclone's receive thread when
+  /// data arrives (no thread hand-off), with on_data_arg.
+  using DataCallback = void (*)(dds_entity_t reader, void* arg);
+  Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const char* topic, const QosSpec& qos, bool reader,
+           DataCallback on_data = nullptr, void* on_data_arg = nullptr);
+  static void on_data_available(dds_entity_t reader, void* arg);
+  DataCallback on_data_ = nullptr;
+  void* on_data_arg_ = nullptr;
   dds_entity_t id_ = 0;
   std::unique_ptr<EntityCounters> counters_;
   Participant& participant_;
@@ -125,8 +132,9 @@ class Writer : public Endpoint {
 template <class T>
 class Reader : public Endpoint {
  public:
-  Reader(Participant& p, const char* topic, const QosSpec& qos)
-      : Endpoint(p, Type<T>::desc, topic, qos, true) {}
+  Reader(Participant& p, const char* topic, const QosSpec& qos, DataCallback on_data = nullptr,
+         void* on_data_arg = nullptr)
+      : Endpoint(p, Type<T>::desc, topic, qos, true, on_data, on_data_arg) {}
   /// Takes up to max valid samples into out[]; infos[i] aligned. Returns the
   /// count (invalid samples, i.e. pure state changes, are skipped).
   int take(T* out, dds_sample_info_t* infos, int max) {
