@@ -1,8 +1,9 @@
-# vision_gateway: the wire formats (unit and property tests, no DDS) and the
+# vision_gateway (test names prefixed vision_wire. / vision_gateway., so that
+# `ctest -R vision` selects them): the wire formats (unit and property tests, no DDS) and the
 # service as a process (UDP, sim, replay, start-up errors) on DDS domain 42.
 add_executable(vision_wire_test vision_wire_test.cpp)
 target_link_libraries(vision_wire_test PRIVATE vision_wire GTest::gtest_main)
-gtest_discover_tests(vision_wire_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+gtest_discover_tests(vision_wire_test TEST_PREFIX "vision_wire." WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 30)
 
 add_executable(vision_gateway_test vision_gateway_test.cpp)
@@ -14,5 +15,5 @@ target_compile_definitions(vision_gateway_test PRIVATE
   VISION_UDP_SEND="$<TARGET_FILE:vision_udp_send>")
 add_dependencies(vision_gateway_test vision_gateway vision_udp_send)
 # Every case publishes on gaze/target_observation in domain 42: never two at once.
-gtest_discover_tests(vision_gateway_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+gtest_discover_tests(vision_gateway_test TEST_PREFIX "vision_gateway." WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 60 RESOURCE_LOCK gaze_dds_domain_42)
