@@ -275,10 +275,11 @@ void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
                           first ? -1 : static_cast<int64_t>(before), static_cast<int64_t>(now_value));
       // A counter that went down: the service restarted and counts from zero again.
       metrics_.counter_increase(service, topic, name, now_value >= before ? now_value - before : now_value);
-      if (std::strcmp(name, "deadline_missed") == 0 || std::strcmp(name, "liveliness_lost") == 0) {
-        spdlog::info("QoS event: {} {} {}: {} -> {}", service, topic, name, first ? std::string("(first seen)") : std::to_string(before),
-                     now_value);
-      }
+      // The monitor's own readers are logged by the DDS layer already (and an
+      // idle system misses the status deadline every period).
+      const auto level = service == "gaze_monitor" ? spdlog::level::debug : spdlog::level::info;
+      spdlog::log(level, "QoS event: {} {} {}: {} -> {}", service, topic, name,
+                  first ? std::string("(first seen)") : std::to_string(before), now_value);
       before = now_value;
     }
   }

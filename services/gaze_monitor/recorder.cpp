@@ -223,10 +223,8 @@ void Recorder::commit() {
 
 void Recorder::maybe_commit(int64_t now_mono_ns) {
   if (!in_transaction_) return;
-  if (batch_cycles_now_ >= options_.batch_cycles ||
-      static_cast<double>(now_mono_ns - batch_start_mono_ns_) * 1e-9 >= options_.max_batch_age_s) {
-    commit();
-  }
+  // Full batches commit in cycle(); this bounds the age of a batch when cycles stop.
+  if (static_cast<double>(now_mono_ns - batch_start_mono_ns_) * 1e-9 >= options_.max_batch_age_s) commit();
 }
 
 void Recorder::meta(const std::string& key, const std::string& value) {
@@ -274,7 +272,7 @@ void Recorder::cycle(const CycleRow& r) {
   st.i64(static_cast<int64_t>(s.joint_states_rejected));
   st.execute();
   ++cycles_written_;
-  ++batch_cycles_now_;
+  if (++batch_cycles_now_ >= options_.batch_cycles) commit();
 }
 
 void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor_receive_ns) {

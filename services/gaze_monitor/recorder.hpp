@@ -66,7 +66,7 @@ class Recorder {
   void qos_event(int64_t time_ns, const char* service, uint32_t instance_id, const char* topic, const char* counter,
                  int64_t old_value, int64_t new_value);
 
-  /// Commits when the batch is full or old enough.
+  /// Commits a batch older than max_batch_age_s (a full batch commits when its last cycle is written).
   void maybe_commit(int64_t now_mono_ns);
   void commit();
   uint64_t cycles_written() const { return cycles_written_; }

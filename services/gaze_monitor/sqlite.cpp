@@ -4,9 +4,16 @@
 
 namespace gaze::monitor {
 
+namespace {
+std::string file_of(sqlite3* db) {
+  const char* f = sqlite3_db_filename(db, "main");
+  return f && *f ? f : "(memory)";
+}
+}  // namespace
+
 Statement::Statement(sqlite3* db, const std::string& sql) : db_(db), sql_(sql) {
   if (sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt_, nullptr) != SQLITE_OK) {
-    throw SqliteError("preparing '" + sql + "': " + sqlite3_errmsg(db));
+    throw SqliteError(file_of(db) + ": " + sqlite3_errmsg(db) + " (preparing '" + sql + "')");
   }
 }
 
@@ -19,7 +26,7 @@ Statement::Statement(Statement&& o) noexcept : db_(o.db_), stmt_(o.stmt_), next_
 }
 
 void Statement::check_bind(int rc) {
-  if (rc != SQLITE_OK) throw SqliteError("binding parameter " + std::to_string(next_) + " of '" + sql_ + "': " + sqlite3_errmsg(db_));
+  if (rc != SQLITE_OK) throw SqliteError(file_of(db_) + ": binding parameter " + std::to_string(next_) + " of '" + sql_ + "': " + sqlite3_errmsg(db_));
   ++next_;
 }
 
@@ -53,14 +60,14 @@ void Statement::execute() {
   }
   const int rc = sqlite3_step(stmt_);
   reset();
-  if (rc != SQLITE_DONE) throw SqliteError("executing '" + sql_ + "': " + sqlite3_errmsg(db_));
+  if (rc != SQLITE_DONE) throw SqliteError(file_of(db_) + ": " + sqlite3_errmsg(db_) + " (executing '" + sql_ + "')");
 }
 
 bool Statement::step() {
   const int rc = sqlite3_step(stmt_);
   if (rc == SQLITE_ROW) return true;
   if (rc == SQLITE_DONE) return false;
-  throw SqliteError("query '" + sql_ + "': " + sqlite3_errmsg(db_));
+  throw SqliteError(file_of(db_) + ": " + sqlite3_errmsg(db_) + " (query '" + sql_ + "')");
 }
 
 bool Statement::is_null(int col) const { return sqlite3_column_type(stmt_, col) == SQLITE_NULL; }

@@ -1,0 +1,15 @@
+# gaze_monitor as a process: synthetic samples published by the test, the
+# real monitor recording them on DDS domain 41 (never two cases at once).
+if(TARGET gaze_monitor)
+  find_package(SQLite3 REQUIRED)
+  add_executable(gaze_monitor_test gaze_monitor_test.cpp)
+  target_link_libraries(gaze_monitor_test PRIVATE gaze_dds GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
+  target_compile_definitions(gaze_monitor_test PRIVATE
+    GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    GAZE_MONITOR="$<TARGET_FILE:gaze_monitor>")
+  add_dependencies(gaze_monitor_test gaze_monitor)
+  gtest_discover_tests(gaze_monitor_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "gaze_monitor."
+                       PROPERTIES TIMEOUT 30 RESOURCE_LOCK gaze_dds_domain_41)
+endif()
