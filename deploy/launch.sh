@@ -103,7 +103,9 @@ if [ $standby = 1 ]; then
   start gaze_controller_standby "$bin/gaze_controller" --config "$config" --controller-id 2 --ownership-strength 50 "${rt[@]}"
 fi
 # The monitor's live status goes to the terminal (and to its log).
-"$bin/gaze_monitor" --config "$config" --out "$out" 2> "$out/logs/gaze_monitor.log" | tee "$out/logs/gaze_monitor.status" &
+# (process substitution, so that $! is the monitor itself, not tee)
+"$bin/gaze_monitor" --config "$config" --out "$out" --trajectory "$trajectory" --overwrite \
+  2> "$out/logs/gaze_monitor.log" > >(tee "$out/logs/gaze_monitor.status") &
 pids+=($!); names+=(gaze_monitor)
 echo "started gaze_monitor (pid $!)"
 min_readers=2

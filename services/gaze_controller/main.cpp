@@ -267,6 +267,7 @@ int main(int argc, char** argv) {
     cmd.status = static_cast<uint32_t>(gaze::GazeStatus::kTargetLost);
     cmd.stamp_ns = now_ns();
     cmd_writer.write(cmd);
+    cmd_writer.close();  // gone, not a lost lease, for the servo gateway and a standby's ownership
     gaze::dds::fill_health(health, "gaze_controller", id, "stopped", endpoints);
     health_writer.write(health);
     spdlog::info("stopped after {} cycles ({} skipped ticks); observations fused {}, rejected {}; joint states rejected {}",

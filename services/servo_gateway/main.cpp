@@ -270,14 +270,27 @@ int main(int argc, char** argv) {
         next_health_ns = now + 1000000000LL;
       }
     }
-    // Shutting down: ramp the head to rest before leaving (bounded by 2 s).
+    // Shutting down: ramp the head to rest before leaving (bounded by 2 s),
+    // publishing joint state all along, then leave the topic gracefully.
     const int64_t give_up = now_ns() + 2000000000LL;
     while (!limiter.stopped() && now_ns() < give_up) {
       timer.wait();
       backend->state(q, qd, state_stamp);
       backend->command(limiter.stop(q));
       backend->tick();
+      if (++tick % js_every == 0) {
+        js.stamp_ns = now_ns();
+        js.seq = ++js_seq;
+        for (int j = 0; j < n; ++j) {
+          js.position_rad[j] = q[j];
+          js.velocity_rad_s[j] = qd[j];
+        }
+        js.mode = gaze_msgs_SERVO_STOPPING;
+        js_writer.write(js);
+      }
     }
+    js_writer.close();
+    cmd_reader.close();
     gaze::dds::fill_health(health, "servo_gateway", 0, "stopped", endpoints);
     health_writer.write(health);
     const auto& lc = limiter.counters();

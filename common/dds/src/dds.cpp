@@ -181,9 +181,12 @@ Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const cha
   check(id_, reader ? "dds_create_reader" : "dds_create_writer");
 }
 
-Endpoint::~Endpoint() {
+Endpoint::~Endpoint() { close(); }
+
+void Endpoint::close() {
   // Deleting the entity first guarantees no listener runs on freed counters.
   if (id_ > 0) dds_delete(id_);
+  id_ = 0;
 }
 
 struct ShutdownSignal::Impl {
@@ -195,6 +198,7 @@ void ShutdownSignal::block_signals() {
   sigemptyset(&set);
   sigaddset(&set, SIGINT);
   sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGUSR2);  // only ever taken by sigwait in the waiter thread
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
 }
 

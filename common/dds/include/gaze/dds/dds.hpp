@@ -90,6 +90,10 @@ class Endpoint {
   Endpoint(const Endpoint&) = delete;
   Endpoint& operator=(const Endpoint&) = delete;
   ~Endpoint();
+  /// Deletes the reader/writer now (a writer unregisters gracefully: its
+  /// readers see it gone, not a lost lease). Call on the control streams at
+  /// shutdown before anything that may linger (reliable writers waiting for acks).
+  void close();
   dds_entity_t id() const { return id_; }
   EntityCounters& counters() { return *counters_; }
   const EntityCounters& counters() const { return *counters_; }
