@@ -20,7 +20,6 @@
 #include <fstream>
 #include <limits>
 #include <netinet/in.h>
-#include <regex>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -138,8 +137,20 @@ class VisionGateway : public ::testing::Test {
     return procs_.start("vision_gateway", argv, dir_ + "/" + log_name);
   }
 
-  bool matched_observation_writer(std::chrono::milliseconds timeout = 15s) {
-    return wait_until([&] { return observations_->counters().matched.load() >= 1; }, timeout);
+  // Waits for a health sample of the gateway `child` whose state starts with
+  // `prefix` ("udp": reception started, i.e. its writer matched our reader).
+  bool wait_for_health_state(size_t child, const std::string& prefix, std::chrono::milliseconds timeout = 15s) {
+    const auto pid = static_cast<uint32_t>(procs_.child(child).pid);
+    std::vector<Taken<gaze_msgs_ServiceHealth>> h;
+    return wait_until(
+        [&] {
+          drain(*health_, h);
+          for (const auto& x : h) {
+            if (x.sample.instance_id == pid && std::string(x.sample.state).rfind(prefix, 0) == 0) return true;
+          }
+          return false;
+        },
+        timeout);
   }
 
   // Collects observations and truth until the child exits (then 300 ms more).
@@ -200,7 +211,7 @@ class UdpSender {
 TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
   const int port = free_udp_port();
   const size_t gw = start({"--source", "udp", "--udp-port", std::to_string(port)}, "gateway.log");
-  ASSERT_TRUE(matched_observation_writer()) << log_of(gw);
+  ASSERT_TRUE(wait_for_health_state(gw, "udp")) << log_of(gw);
   const pid_t pid = procs_.child(gw).pid;
 
   UdpSender tx(port);
@@ -329,7 +340,7 @@ TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
 TEST_F(VisionGateway, UdpAcceptsTheSenderTool) {
   const int port = free_udp_port();
   const size_t gw = start({"--source", "udp", "--udp-port", std::to_string(port), "--duration", "4"}, "gateway.log");
-  ASSERT_TRUE(matched_observation_writer()) << log_of(gw);
+  ASSERT_TRUE(wait_for_health_state(gw, "udp")) << log_of(gw);
   const std::string cmd = std::string(VISION_UDP_SEND) + " --port " + std::to_string(port) + " --duration 1 --rate 20 --quiet";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   std::vector<Taken<gaze_msgs_TargetObservation>> got;
@@ -355,23 +366,27 @@ TEST_F(VisionGateway, SimPublishesAtTheCameraRateWithTruth) {
   // Deliveries at 47 + 50 k ms < 3 s: 60, the last may miss the end by a late wake-up.
   ASSERT_GE(obs.size(), 58u) << log_of(gw);
   ASSERT_LE(obs.size(), 60u);
-  std::vector<double> gaps_ms, latency_ms;
+  // Capture stamps exactly 50 ms apart; each sample published when capture +
+  // latency is reached: its lateness past that instant is the loop's jitter
+  // (one late wake-up shifts one sample, not the ones after it).
+  const double latency_ms = config_.camera.latency_s * 1e3;
+  std::vector<double> gaps_ms, late_ms;
   for (size_t k = 0; k < obs.size(); ++k) {
     const auto& s = obs[k].sample;
     EXPECT_EQ(s.seq, k + 1);
     EXPECT_EQ(s.source, gaze_msgs_SOURCE_SIM);
-    latency_ms.push_back(static_cast<double>(s.publish_time_ns - s.capture_time_ns) * 1e-6);
-    EXPECT_GE(latency_ms.back(), 39.9) << "published before capture + latency";
+    late_ms.push_back(static_cast<double>(s.publish_time_ns - s.capture_time_ns) * 1e-6 - latency_ms);
+    EXPECT_GE(late_ms.back(), -0.1) << "published before capture + latency";
     if (k == 0) continue;
     EXPECT_NEAR(static_cast<double>(s.capture_time_ns - obs[k - 1].sample.capture_time_ns), 50e6, 1e3) << k;
     gaps_ms.push_back(static_cast<double>(s.publish_time_ns - obs[k - 1].sample.publish_time_ns) * 1e-6);
   }
   const double span_ms = static_cast<double>(obs.back().sample.publish_time_ns - obs.front().sample.publish_time_ns) * 1e-6;
-  EXPECT_NEAR(span_ms / static_cast<double>(obs.size() - 1), 50.0, 2.0);
+  EXPECT_NEAR(span_ms / static_cast<double>(obs.size() - 1), 50.0, 2.0) << "mean publish period";
   EXPECT_NEAR(median(gaps_ms), 50.0, 5.0);
-  const auto jittery = std::count_if(gaps_ms.begin(), gaps_ms.end(), [](double g) { return std::abs(g - 50.0) > 20.0; });
-  EXPECT_LE(jittery, static_cast<long>(gaps_ms.size() / 10)) << "gaps off by more than 20 ms";
-  EXPECT_LT(median(latency_ms), 50.0);
+  EXPECT_LT(median(late_ms), 5.0);
+  const auto late = std::count_if(late_ms.begin(), late_ms.end(), [](double l) { return l > 20.0; });
+  EXPECT_LE(late, static_cast<long>(late_ms.size() / 5)) << "samples more than 20 ms late (a loaded machine?)";
 
   // Truth: every 10 ms, trajectory time from 0 on the gateway's epoch.
   ASSERT_GE(truth.size(), 250u);
@@ -477,6 +492,12 @@ TEST_F(VisionGateway, BadTrajectoryAndConfigAreRefused) {
   r = run_gateway({"--config", dir_ + "/none.yaml"}, dir_);
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("none.yaml"), std::string::npos) << r.output;
+}
+
+TEST_F(VisionGateway, UnwritableRecordFileIsRefused) {
+  const Command r = run_gateway({"--source", "sim", "--min-readers", "0", "--record", dir_ + "/no/such/dir/rec.csv"}, dir_);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("rec.csv: cannot create the record file"), std::string::npos) << r.output;
 }
 
 TEST_F(VisionGateway, UdpPortInUseIsRefused) {

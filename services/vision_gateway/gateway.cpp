@@ -43,7 +43,7 @@ Gateway::Gateway(const GazeConfig& config, const GatewayOptions& options, bool w
 
 void Gateway::publish(const gaze_msgs_TargetObservation& o) {
   if (!observation_.write(o)) {
-    // A failed write is counted nowhere else; the health state shows samples.
+    // Not counted as a sample: the health sample then shows fewer samples than observations.
     spdlog::error("{}: write of seq {} failed", dds::topic::kObservation, o.seq);
   }
   record(o);
@@ -175,12 +175,22 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
 }
 
 int Gateway::run_udp(UdpReceiver& rx, const WireLimits& limits) {
+  std::vector<uint8_t> buf(65536);  // larger than any UDP payload: an oversized datagram is measured, not cut
+  std::string from;
+  // A best-effort sample written before the writer knows its readers is lost:
+  // wait for them as sim and replay do. Datagrams that arrived meanwhile are
+  // stale (they would only fail the clock check): dropped, with a count.
+  if (!wait_for_readers()) {
+    publish_health("stopped before start");
+    return 0;
+  }
+  uint64_t stale = 0;
+  while (rx.receive(buf.data(), buf.size(), from) >= 0) ++stale;
+  if (stale > 0) spdlog::info("dropped {} datagram(s) that arrived while waiting for readers", stale);
   spdlog::info("receiving observation datagrams (wire format v{}, {} bytes) on UDP port {}", unsigned{kWireVersion},
                kDatagramSize, rx.port());
-  std::vector<uint8_t> buf(65536);  // larger than any UDP payload: an oversized datagram is measured, not cut
   WireState wire;
   RejectionLog rejections;
-  std::string from;
   gaze_msgs_TargetObservation o{};
   const int64_t start = service::monotonic_ns();
   const int64_t duration_ns = static_cast<int64_t>(options_.duration_s * 1e9);

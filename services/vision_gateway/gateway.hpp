@@ -16,7 +16,7 @@ namespace gaze::vision {
 
 struct GatewayOptions {
   double duration_s = 0.0;          ///< 0: until SIGINT/SIGTERM
-  int min_readers = 1;              ///< sim/replay: matched observation readers to wait for
+  int min_readers = 1;              ///< matched observation readers to wait for before publishing
   double wait_for_readers_s = 10.0; ///< ... for at most this long, then start anyway
   std::string record_path;          ///< "": no record
   double health_period_s = 1.0;
@@ -28,7 +28,8 @@ class Gateway {
   /// Joins the DDS domain and creates the writers (truth only if with_truth).
   /// Throws dds::DdsError, or ReplayLogError if the record file cannot be created.
   Gateway(const GazeConfig& config, const GatewayOptions& options, bool with_truth);
-  /// Receives and publishes datagrams until shutdown or the duration. Returns the exit status.
+  /// Waits for readers, then receives and publishes datagrams until shutdown
+  /// or the duration. Returns the exit status.
   int run_udp(UdpReceiver& rx, const WireLimits& limits);
   /// Waits for readers, starts the clock and publishes what `src` delivers
   /// (and the truth, when the source has it). `label` names the source in the health state.

@@ -19,7 +19,9 @@
 //   udp     datagrams of the stereo image-processing computer (wire format v1,
 //           docs/WIRE_FORMATS.md) on vision_gateway.udp_address:udp_port;
 //           publish_time = receipt, capture time from the sender's clock
-//           (clocks synchronised with PTP/chrony).
+//           (clocks synchronised with PTP/chrony). Reception starts once
+//           --min-readers readers are matched (datagrams queued meanwhile are
+//           dropped), at most wait_for_readers_s.
 //   sim     the core's SimCamera (camera: section: noise, latency, dropouts) on
 //           --trajectory, held still for sim.settle_s first; clock started once
 //           --min-readers readers are matched (at most wait_for_readers_s).
@@ -106,8 +108,8 @@ int main(int argc, char** argv) {
                  "which is relative to the configuration file)");
   app.add_option("--record", record_path, "write the published observations to this log (same CSV format), any source");
   app.add_option("--min-readers", min_readers,
-                 "sim/replay: start the clock once this many readers of gaze/target_observation are matched "
-                 "(at most vision_gateway.wait_for_readers_s); 0: start at once")
+                 "start (sim/replay: the clock; udp: reception) once this many readers of gaze/target_observation "
+                 "are matched, waiting at most vision_gateway.wait_for_readers_s; 0: start at once")
       ->capture_default_str()
       ->check(CLI::Range(0, 64));
   app.add_option("--duration", duration_s, "run for this long [s], then exit; 0: until SIGINT/SIGTERM")
