@@ -49,9 +49,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
-#include <csignal>
 #include <filesystem>
-#include <pthread.h>
 #include <iostream>
 
 namespace {
@@ -72,15 +70,7 @@ std::string default_config() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  gaze::dds::ShutdownSignal::block_signals();
-  {
-    // ShutdownSignal wakes its waiter thread with SIGUSR2 at destruction; unless
-    // blocked in every thread that signal terminates the process (exit 140).
-    sigset_t usr2;
-    sigemptyset(&usr2);
-    sigaddset(&usr2, SIGUSR2);
-    pthread_sigmask(SIG_BLOCK, &usr2, nullptr);
-  }
+  gaze::dds::ShutdownSignal::block_signals();  // before any thread exists
 
   CLI::App app{
       "vision_gateway: publishes the target observations (gaze/target_observation) from the vision computer's UDP "
