@@ -80,8 +80,17 @@ class ControllerRig {
     const auto end = std::chrono::steady_clock::now() + timeout;
     while (std::chrono::steady_clock::now() < end) {
       if (each) each();
-      while (status->take_newest(out)) {
-        if (out.status == code) return true;
+      // Every status sample, not only the newest: a short state (coasting
+      // lasts six cycles) must not be skipped when this process is slow.
+      gaze_msgs_ControllerStatus buf[16];
+      dds_sample_info_t info[16];
+      for (int k; (k = status->take(buf, info, 16)) > 0;) {
+        for (int i = 0; i < k; ++i) {
+          if (buf[i].status == code) {
+            out = buf[i];
+            return true;
+          }
+        }
       }
       std::this_thread::sleep_for(10ms);
     }
@@ -149,20 +158,21 @@ TEST(GazeControllerService, GoesThroughEverySupervisionState) {
   EXPECT_GE(st.observation_receive_time_ns, st.observation_publish_time_ns);
   EXPECT_GE(st.command_publish_time_ns, st.wake_time_ns);
 
-  // Bad observations: rejected and counted, never fused.
-  const uint64_t rejected_before = st.observations_rejected;
+  // Bad observations: rejected and counted, never fused. (The last valid one
+  // is fused first, so that the repeated sequence number is a duplicate.)
+  std::this_thread::sleep_for(100ms);
+  const uint64_t rejected_before = rig.newest_status(40ms).observations_rejected;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   rig.send_obs(0.3, -40000000, 1.1, rig.obs_seq);          // repeated sequence number
   rig.send_obs(nan);
   rig.send_obs(0.3, 5000000000LL);                          // 5 s in the future
   rig.send_obs(0.3, -5000000000LL);                         // 5 s old
-  st = rig.newest_status(200ms);
-  EXPECT_EQ(st.observations_rejected, rejected_before + 4);
-  EXPECT_NEAR(st.estimate_m[1], 0.3, 0.05) << "bad observations leave the estimate alone";
 
-  // Observations stop: coasting, then target lost with a zero command.
+  // Observations stop: coasting on the prediction, then target lost with a zero command.
   ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kCoasting), 1s, st));
+  EXPECT_NEAR(st.estimate_m[1], 0.3, 0.05) << "bad observations leave the estimate alone";
   ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kTargetLost), 1s, st));
+  EXPECT_EQ(st.observations_rejected, rejected_before + 4);
   EXPECT_EQ(max_abs(st.qd_cmd_rad_s, rig.n), 0.0) << "target lost: gaze held";
   EXPECT_GT(st.observation_age_s, rig.cfg.controller.supervisor.coast_s);
 
