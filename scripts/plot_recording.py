@@ -19,6 +19,7 @@ import argparse
 import json
 import math
 import os
+import pathlib
 import sqlite3
 import sys
 
@@ -27,8 +28,13 @@ STATUS_COLOURS = {0: "#dddddd", 1: None, 2: "#ffe08a", 3: "#f4a3a3", 4: "#b0c4ff
 
 
 def load(db_path):
-    uri = "file:" + db_path + "?mode=ro"
-    con = sqlite3.connect(uri, uri=True)
+    # Read-write (never creating): the last connection to close then removes
+    # the -wal/-shm files; a read-only one would leave them behind.
+    uri = pathlib.Path(db_path).resolve().as_uri()
+    try:
+        con = sqlite3.connect(uri + "?mode=rw", uri=True)
+    except sqlite3.OperationalError:
+        con = sqlite3.connect(uri + "?mode=ro", uri=True)
     meta = dict(con.execute("SELECT key, value FROM meta"))
     joints = json.loads(meta.get("joints", "[]"))
     n = len(joints) if joints else 8
@@ -58,7 +64,8 @@ def status_bands(ax, t, status):
         if k == len(t) or status[k] != status[start]:
             colour = STATUS_COLOURS.get(status[start], "#cccccc")
             if colour:
-                ax.axvspan(t[start], t[k - 1], color=colour, alpha=0.6, lw=0,
+                # to the next cycle, so that a single cycle shows too
+                ax.axvspan(t[start], t[k] if k < len(t) else t[k - 1], color=colour, alpha=0.6, lw=0,
                            label=STATUS_NAMES.get(status[start], str(status[start])))
             start = k
     handles, labels = ax.get_legend_handles_labels()

@@ -493,7 +493,14 @@ TEST_F(GazeMonitor, SigkillLeavesAReadableRecordingLosingAtMostTheLastBatch) {
     std::this_thread::sleep_for(2ms);
   }
   pub.wait_acks();
-  std::this_thread::sleep_for(150ms);
+  // Kill as soon as the full batches are committed (what a reader sees), in the middle of the last one.
+  const std::string db_path = dir + "/out/recording.sqlite";
+  ASSERT_TRUE(wait_until(
+      [&] {
+        Sql live(db_path);
+        return live.integer("SELECT COUNT(*) FROM cycles") >= kSent - kSent % kBatch;
+      },
+      10000ms));
   g.signal(mon, SIGKILL);
   const int st = g.wait(mon, 5000ms);
   ASSERT_TRUE(WIFSIGNALED(st) && WTERMSIG(st) == SIGKILL);
@@ -535,13 +542,21 @@ TEST_F(GazeMonitor, ExportsPrometheusMetricsAndPrintsTheLiveStatus) {
   }
   ASSERT_TRUE(pub.health.write(make_health("servo_gateway", 0, "gaze/joint_command", 4, 2)));
   pub.wait_acks();
-  std::this_thread::sleep_for(500ms);
 
   const std::string start_log = ProcessGroup::read_file(dir + "/monitor.log");
   std::smatch m;
   std::regex_search(start_log, m, std::regex("Prometheus http://127\\.0\\.0\\.1:([0-9]+)/metrics"));
   ASSERT_EQ(m.size(), 2u) << start_log;
-  const std::string body = http_get(std::stoi(m[1].str()), "/metrics");
+  const int port = std::stoi(m[1].str());
+  std::string body;
+  EXPECT_TRUE(wait_until(
+      [&] {
+        body = http_get(port, "/metrics");
+        return body.find("gaze_cycles_total{chain=\"complete\",controller_id=\"1\"} 6") != std::string::npos &&
+               body.find("gaze_deadline_missed_total{service=\"servo_gateway\"") != std::string::npos;
+      },
+      10000ms))
+      << body;
   for (const char* name : {"gaze_capture_to_command_latency_ms_bucket{controller_id=\"1\"",
                            "gaze_command_to_servo_latency_ms_count{controller_id=\"1\"} 6",
                            "gaze_compute_time_us_sum", "gaze_cycles_total{chain=\"complete\",controller_id=\"1\"} 6",
@@ -551,6 +566,8 @@ TEST_F(GazeMonitor, ExportsPrometheusMetricsAndPrintsTheLiveStatus) {
                            "gaze_status_code{controller_id=\"1\"} 1", "gaze_alive_controllers"}) {
     EXPECT_NE(body.find(name), std::string::npos) << name << "\n" << body;
   }
+  EXPECT_TRUE(wait_until([&] { return ProcessGroup::read_file(dir + "/monitor.log").find("cycles 6 (") != std::string::npos; },
+                         5000ms));
   ASSERT_EQ(g.stop(mon, 20000ms), 0);
   const std::string log = ProcessGroup::read_file(dir + "/monitor.log");
   EXPECT_TRUE(std::regex_search(log, std::regex("cycles 6 \\(incomplete 0\\) \\| TRACKING \\| error - deg .*"
