@@ -46,12 +46,10 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include <csignal>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <pthread.h>
 #include <unistd.h>
 
 namespace {
@@ -212,15 +210,6 @@ int report(const std::string& db_path, const std::string& out_dir, std::string c
 
 int main(int argc, char** argv) {
   gaze::dds::ShutdownSignal::block_signals();  // before any thread exists
-  {
-    // ShutdownSignal's destructor wakes its sigwait() thread with SIGUSR2, which
-    // block_signals() leaves unblocked: without this, a run that ends by
-    // --duration (no SIGINT/SIGTERM received) dies of SIGUSR2 at exit.
-    sigset_t usr2;
-    sigemptyset(&usr2);
-    sigaddset(&usr2, SIGUSR2);
-    pthread_sigmask(SIG_BLOCK, &usr2, nullptr);
-  }
 
   CLI::App app{
       "gaze_monitor: records every topic of the distributed gaze controller (SQLite), exports Prometheus metrics, "
