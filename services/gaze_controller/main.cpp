@@ -24,6 +24,8 @@
 //   bad observation (not finite, out of order, duplicate, too old, future)
 //                                   -> rejected and counted, never fused
 //   overrun                         -> missed ticks skipped (counted), never a burst
+// The joint state (5 ms period) is extrapolated to the cycle instant with its
+// measured velocity (at most 10 ms); the status carries it as measured.
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
@@ -33,6 +35,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -186,7 +189,11 @@ int main(int argc, char** argv) {
       in.t_s = t_s;
       in.joint_state_valid = js_fresh;
       if (have_js) {
-        for (int i = 0; i < n; ++i) in.q_rad[i] = latest_js.position_rad[i];
+        // The joint state is up to one joint-state period old (5 ms): carry it
+        // to this instant with its measured velocity (at most 10 ms ahead), so
+        // that the control law sees where the head is now, as in-process.
+        const double age_s = std::clamp(static_cast<double>(wake_rt - latest_js.stamp_ns) * 1e-9, 0.0, 0.010);
+        for (int i = 0; i < n; ++i) in.q_rad[i] = latest_js.position_rad[i] + latest_js.velocity_rad_s[i] * age_s;
       }
       const gaze::CycleOutput& out = controller.step(in);
       const int64_t compute_end = now_ns();
@@ -235,7 +242,7 @@ int main(int argc, char** argv) {
       st.n_joints = static_cast<uint32_t>(n);
       for (int i = 0; i < n; ++i) {
         st.w[i] = i < out.ik.w.size() ? out.ik.w[i] : 1.0;
-        st.q_rad[i] = in.q_rad[i];
+        st.q_rad[i] = have_js ? latest_js.position_rad[i] : 0.0;  // as measured, at joint_state_stamp_ns
         st.qd_cmd_rad_s[i] = out.qd_cmd_radps[i];
       }
       st.joint_state_stamp_ns = have_js ? latest_js.stamp_ns : 0;

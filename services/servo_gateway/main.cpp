@@ -25,6 +25,8 @@
 //                                    -> clamped by the safety layer, counted
 //   backend without state (udp)      -> no joint state published (the controller
 //                                       sees the deadline and sends no motion)
+//   this loop stalled (late wake-up)  -> skipped ticks counted; the simulated head
+//                                       integrates them (a real head keeps moving)
 #include "backend.hpp"
 
 #include "gaze/config.hpp"
@@ -148,6 +150,7 @@ int main(int argc, char** argv) {
     uint64_t refused_stale = 0, refused_invalid = 0, accepted = 0, stops = 0, js_seq = 0;
     int64_t stop_began_ns = 0;
     long tick = 0;
+    uint64_t skipped_seen = 0;
     int64_t next_health_ns = 0;
     const std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
                                                                      &apply_writer.counters()};
@@ -158,6 +161,10 @@ int main(int argc, char** argv) {
       timer.wait();
       const int64_t now = now_ns();
       if (now >= end_ns) break;
+      // Ticks this loop did not run (this computer stalled): the real head kept
+      // moving meanwhile, so the simulated one catches up on them below.
+      const uint64_t missed_ticks = timer.skipped_ticks() - skipped_seen;
+      skipped_seen = timer.skipped_ticks();
       have_state = backend->state(q, qd, state_stamp);
 
       // Commands: validate each; the newest valid one becomes active.
@@ -233,6 +240,13 @@ int main(int argc, char** argv) {
       }
       backend->command(limiter.output());
       backend->tick();
+      for (uint64_t k = 0; k < missed_ticks && k < 1000; ++k) {
+        // The ticks that were skipped: the same request through the limiter
+        // (ramps and limit guards stay per tick), the head integrates them.
+        backend->state(q, qd, state_stamp);
+        backend->command(stale ? limiter.stop(q) : limiter.step(request, q));
+        backend->tick();
+      }
       if (pending_apply) {
         std::memset(&apply, 0, sizeof apply);
         apply.command_seq = active.seq;
