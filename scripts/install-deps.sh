@@ -12,7 +12,7 @@ PACKAGES=(
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev liborocos-kdl-dev
   # distributed system (Cyclone DDS C API and idlc, monitoring)
-  cyclonedds-dev cyclonedds-tools libsqlite3-dev prometheus-cpp-dev
+  cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
   # plots
   python3 python3-matplotlib
 )

@@ -133,9 +133,11 @@ int main(int argc, char** argv) {
     const int64_t js_max_age_ns = gaze::dds::seconds_to_ns(svc.joint_state_max_age_s);
 
     gaze::service::PeriodicTimer timer(T);
+    gaze::service::LatencyHistogram lateness;
     while (!shutdown.requested()) {
       const int64_t tick_mono = timer.wait();
       const int64_t wake_mono = gaze::service::monotonic_ns();
+      lateness.add(wake_mono - tick_mono);
       const int64_t wake_rt = now_ns();
       const int64_t cycle_rt = wake_rt - (wake_mono - tick_mono);  // the scheduled tick on the realtime clock
       if (wake_rt >= end_ns) break;
@@ -279,6 +281,12 @@ int main(int argc, char** argv) {
     health_writer.write(health);
     spdlog::info("stopped after {} cycles ({} skipped ticks); observations fused {}, rejected {}; joint states rejected {}",
                  cycle - 1, timer.skipped_ticks(), obs_accepted, obs_rejected, js_rejected);
+    spdlog::info("period jitter (wake-up lateness) over {} cycles: p50 {:.0f} us, p99 {:.0f} us, max {:.0f} us; "
+                 "later than the deadline margin ({:.0f} ms): {}; offered deadline misses on commands: {}",
+                 lateness.count(), lateness.percentile_us(0.5), lateness.percentile_us(0.99), lateness.max_us(),
+                 (cfg.services.dds.deadline_margin - 1.0) * T * 1e3,
+                 lateness.above(static_cast<int64_t>((cfg.services.dds.deadline_margin - 1.0) * T * 1e9)),
+                 cmd_writer.counters().deadline_missed.load());
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;

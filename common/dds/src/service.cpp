@@ -5,7 +5,9 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <sched.h>
@@ -59,6 +61,39 @@ int64_t monotonic_ns() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+namespace {
+int bin_of(int64_t ns) {
+  const double us = static_cast<double>(ns) * 1e-3;
+  if (us <= 1.0) return 0;
+  const int b = static_cast<int>(std::log(us) / std::log(1.02)) + 1;
+  return std::min(b, 819);
+}
+double bin_upper_us(int b) { return b == 0 ? 1.0 : std::pow(1.02, b); }
+}  // namespace
+
+void LatencyHistogram::add(int64_t ns) {
+  ++bins_[bin_of(ns)];
+  ++count_;
+  if (ns > max_ns_) max_ns_ = ns;
+}
+
+double LatencyHistogram::percentile_us(double p) const {
+  if (count_ == 0) return 0.0;
+  const auto target = static_cast<uint64_t>(p * static_cast<double>(count_ - 1));
+  uint64_t acc = 0;
+  for (int b = 0; b < kBins; ++b) {
+    acc += bins_[b];
+    if (acc > target) return std::min(bin_upper_us(b), max_us());
+  }
+  return max_us();
+}
+
+uint64_t LatencyHistogram::above(int64_t ns) const {
+  uint64_t n = 0;
+  for (int b = bin_of(ns) + 1; b < kBins; ++b) n += bins_[b];
+  return n;
 }
 
 PeriodicTimer::PeriodicTimer(double period_s)

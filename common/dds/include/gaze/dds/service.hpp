@@ -27,6 +27,23 @@ int64_t monotonic_ns();
 
 /// A periodic loop on clock_nanosleep(TIMER_ABSTIME): no drift, and a late
 /// cycle does not shift the following ones (missed ticks are skipped and counted).
+/// Fixed log-spaced histogram of durations (1 us .. 10 s, 2 % bins), for a
+/// loop's wake-up lateness: no allocation, percentiles within 2 %.
+class LatencyHistogram {
+ public:
+  void add(int64_t ns);
+  uint64_t count() const { return count_; }
+  double percentile_us(double p) const;  ///< p in [0, 1]
+  double max_us() const { return static_cast<double>(max_ns_) * 1e-3; }
+  uint64_t above(int64_t ns) const;      ///< samples longer than ns (bin resolution)
+
+ private:
+  static constexpr int kBins = 820;  // 1.02^820 ~ 1e7 (us)
+  uint64_t bins_[kBins] = {};
+  uint64_t count_ = 0;
+  int64_t max_ns_ = 0;
+};
+
 class PeriodicTimer {
  public:
   explicit PeriodicTimer(double period_s);
