@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# The main job: the closed-loop simulation of the paper's experiment (simulated
-# stereo camera, the adaptive predictive gaze controller, simulated ARMAR-III
-# head) on the paper's trajectory. Prints the paper's ladder of five
-# controllers, then the full controller's summary; writes per-cycle CSV and
-# summary JSON to out/ (or $1).
+# The main job: the whole distributed system on localhost (loopback Cyclone
+# configuration) with the simulated stereo camera and the simulated ARMAR-III
+# head, on the paper's trajectory: vision_gateway, gaze_controller,
+# servo_gateway and gaze_monitor as separate processes (deploy/launch.sh).
+# Prints the live status, the summary next to the in-process simulator's,
+# and where the recording and plots are; then the paper's five-controller
+# table from the in-process simulator. Output in out/ (or $1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/install-deps.sh
@@ -11,11 +13,10 @@ cd "$(dirname "$0")/.."
 out=${1:-out}
 mkdir -p "$out"
 echo
-echo "== The paper's experiment (Sect. IV): five controllers on the paper's trajectory, seed 1 =="
-./scripts/paper-table.sh "$out"
+echo "== The distributed system on localhost: the paper's trajectory (Sect. IV), simulated camera and head =="
+status=0
+./deploy/launch.sh --trajectory paper --out "$out/system" || status=$?
 echo
-echo "== Full controller (adaptive Kalman + adaptive K_p/K_ff + weighted pseudoinverse + self-motion) =="
-./build/bin/gaze_sim --trajectory paper --variant full --seed 1 \
-  --csv "$out/gaze_sim_full.csv" --summary-json "$out/summary.json"
-echo
-echo "per-cycle record: $out/gaze_sim_full.csv; summary: $out/summary.json"
+echo "== The paper's ladder of five controllers (in-process simulator, seed 1) =="
+./scripts/paper-table.sh "$out/paper-table" | tee "$out/paper-table.md"
+exit $status
