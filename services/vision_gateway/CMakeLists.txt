@@ -18,3 +18,4 @@ target_compile_definitions(vision_gateway PRIVATE GAZE_DEFAULT_CONFIG="${PROJECT
 # Stand-in for the image-processing computer (manual tests, docs/WIRE_FORMATS.md).
 add_executable(vision_udp_send udp_send.cpp)
 target_link_libraries(vision_udp_send PRIVATE vision_wire CLI11::CLI11)
+install(TARGETS vision_gateway vision_udp_send RUNTIME DESTINATION bin)
