@@ -17,6 +17,15 @@ if(GAZE_WERROR)
   add_compile_options(-Werror)
 endif()
 
+# Sanitizer and fuzz builds: a second tree, never the normal one
+# (scripts/run-fuzz.sh: clang++, build-sanitize/; docs/FUZZING.md).
+option(GAZE_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(GAZE_FUZZ "Build the libFuzzer harness and the UDP flood test of tests/fuzz/ (clang)" OFF)
+if(GAZE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(urdfdom REQUIRED)
 find_package(yaml-cpp REQUIRED)
@@ -30,6 +39,9 @@ add_subdirectory(services)
 if(GAZE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(GAZE_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # `cmake --install build --prefix /opt/gaze`: executables in bin/, the

@@ -15,6 +15,8 @@ PACKAGES=(
   cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
   # plots
   python3 python3-matplotlib
+  # fuzzing and sanitizers (scripts/run-fuzz.sh: libFuzzer, ASan, UBSan)
+  clang-14 libclang-rt-14-dev
 )
 
 missing=()
