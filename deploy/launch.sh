@@ -9,7 +9,7 @@
 #
 #   deploy/launch.sh [--duration S] [--trajectory paper|static|step|FILE.csv]
 #                    [--out DIR] [--config FILE] [--seed N] [--domain N]
-#                    [--bin DIR] [--no-realtime] [--standby]
+#                    [--bin DIR] [--no-realtime] [--standby] [--secure]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included: 26.7 s for the paper's)
@@ -21,13 +21,15 @@
 #   --bin DIR       the executables (default: build/bin)
 #   --no-realtime   run the loops SCHED_OTHER without mlockall
 #   --standby       also start a hot-standby controller (id 2, lower ownership strength)
+#   --secure        DDS Security (docs/SECURITY.md): PKI made in OUT/security if absent,
+#                   deploy/cyclonedds-secure-loopback.xml, one identity per service
 # Exit status: 0 when every service ran to the end; 1 when one died early.
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
 duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
-domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0
-usage() { sed -n '2,25p' "$0" | sed 's/^# \{0,1\}//'; }
+domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0
+usage() { sed -n '2,/^# Exit status/p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration=$2; shift 2 ;;
@@ -39,6 +41,7 @@ while [ $# -gt 0 ]; do
     --bin) bin=$2; shift 2 ;;
     --no-realtime) rt=(--no-realtime); shift ;;
     --standby) standby=1; shift ;;
+    --secure) secure=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -54,6 +57,20 @@ out=$(cd "$out" && pwd)
 export CYCLONEDDS_URI="file://$here/cyclonedds-loopback.xml"
 [ -n "$domain" ] && export GAZE_DDS_DOMAIN="$domain"
 
+# --secure: the same on DDS Security (docs/SECURITY.md). Each service joins
+# with its own identity (GAZE_IDENTITY, set by start()): its name, the
+# standby controller that of the controller.
+identity_of() { echo "${1%_standby}"; }
+if [ $secure = 1 ]; then
+  export GAZE_SECURITY_DIR="$out/security"
+  if [ ! -f "$GAZE_SECURITY_DIR/governance.p7s" ]; then
+    "$here/security/make-pki.sh" "$GAZE_SECURITY_DIR" --force >"$out/logs/make-pki.log" 2>&1 ||
+      { echo "launch.sh: making the PKI failed (see $out/logs/make-pki.log)" >&2; exit 2; }
+  fi
+  export CYCLONEDDS_URI="file://$here/cyclonedds-secure-loopback.xml"
+  echo "DDS Security: $CYCLONEDDS_URI, PKI in $GAZE_SECURITY_DIR" | sed "s#$repo/##g"
+fi
+
 # The in-process simulator on the same trajectory and seed: the reference
 # the distributed run is compared with (and the default duration).
 seed_arg=()
@@ -67,7 +84,7 @@ fi
 pids=() names=()
 start() {  # start NAME ARGS...: in the background, log to $out/logs/NAME.log
   local name=$1; shift
-  "$@" >"$out/logs/$name.log" 2>&1 &
+  GAZE_IDENTITY=$(identity_of "$name") "$@" >"$out/logs/$name.log" 2>&1 &
   pids+=($!); names+=("$name")
   echo "started $name (pid $!): $*" | sed "s#$repo/##g"
 }
@@ -104,7 +121,7 @@ if [ $standby = 1 ]; then
 fi
 # The monitor's live status goes to the terminal (and to its log).
 # (process substitution, so that $! is the monitor itself, not tee)
-"$bin/gaze_monitor" --config "$config" --out "$out" --trajectory "$trajectory" --overwrite \
+GAZE_IDENTITY=gaze_monitor "$bin/gaze_monitor" --config "$config" --out "$out" --trajectory "$trajectory" --overwrite \
   2> "$out/logs/gaze_monitor.log" > >(tee "$out/logs/gaze_monitor.status") &
 pids+=($!); names+=(gaze_monitor)
 echo "started gaze_monitor (pid $!)"

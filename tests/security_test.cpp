@@ -1,0 +1,485 @@
+// The secure deployment profile (docs/SECURITY.md): DDS Security with the
+// PKI that deploy/security/make-pki.sh makes at test time in the build tree
+// (the CTest fixture security_pki), deploy/cyclonedds-secure-loopback.xml
+// and one identity per service.
+//  - The four real services with identities track as the same system on
+//    the plain profile (paper trajectory, 8 s), judged from the monitor's
+//    recording; and the launcher's --secure option.
+//  - Attackers (tests/security_attacker.cpp: absurd commands at 100 Hz with
+//    an ownership strength above every controller's) against the secure
+//    servo gateway and controller: without credentials, with the intruder's
+//    valid identity (no permission), with forged permissions, as an impostor
+//    with a look-alike certificate. Nothing of theirs may be applied: the
+//    test reads gaze/servo_apply and gaze/joint_state as a credentialed
+//    reader (the monitor's identity). The same attacker on the plain profile
+//    shows that the attack and the observation are real: there it wins.
+// Domains 71-75, RUN_SERIAL.
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/topics.hpp"
+#include "support/process.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <sqlite3.h>
+#include <sys/stat.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <thread>
+
+namespace gaze {
+namespace {
+
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+const std::string kPki = GAZE_PKI_DIR;                   // made by the security_pki fixture
+const std::string kAttackers = GAZE_PKI_DIR "/attackers";  // make-test-attackers.sh
+constexpr uint32_t kRogueId = 666;
+
+std::string secure_config() { return testing::source_dir() + "/deploy/cyclonedds-secure-loopback.xml"; }
+std::string plain_config() { return testing::source_dir() + "/deploy/cyclonedds-loopback.xml"; }
+
+/// Who a process is on DDS: its Cyclone configuration and, when secure, its identity.
+struct Credentials {
+  std::string config;        ///< Cyclone XML file
+  std::string security_dir;  ///< GAZE_SECURITY_DIR ("" on the plain profile)
+  std::string identity;      ///< GAZE_IDENTITY
+  static Credentials plain() { return {plain_config(), "", ""}; }
+  static Credentials secure(const std::string& identity, const std::string& dir = kPki) {
+    return {secure_config(), dir, identity};
+  }
+};
+
+/// argv that runs `argv` with these credentials in `domain` (through env(1),
+/// so that the test process's own environment stays as it is).
+std::vector<std::string> as(const Credentials& c, int domain, const std::vector<std::string>& argv) {
+  std::vector<std::string> out = {"/usr/bin/env", "-u", "GAZE_IDENTITY", "-u", "GAZE_SECURITY_DIR",
+                                  "CYCLONEDDS_URI=file://" + c.config, "GAZE_DDS_DOMAIN=" + std::to_string(domain)};
+  if (!c.security_dir.empty()) out.push_back("GAZE_SECURITY_DIR=" + c.security_dir);
+  if (!c.identity.empty()) out.push_back("GAZE_IDENTITY=" + c.identity);
+  out.insert(out.end(), argv.begin(), argv.end());
+  return out;
+}
+
+/// Makes the test process itself join with these credentials (before its first participant in the domain).
+void join_as(const Credentials& c, int domain) {
+  setenv("CYCLONEDDS_URI", ("file://" + c.config).c_str(), 1);
+  setenv("GAZE_DDS_DOMAIN", std::to_string(domain).c_str(), 1);
+  if (c.security_dir.empty()) {
+    unsetenv("GAZE_SECURITY_DIR");
+    unsetenv("GAZE_IDENTITY");
+  } else {
+    setenv("GAZE_SECURITY_DIR", c.security_dir.c_str(), 1);
+    setenv("GAZE_IDENTITY", c.identity.c_str(), 1);
+  }
+}
+
+std::string read_file(const std::string& p) { return testing::ProcessGroup::read_file(p); }
+
+/// Lines that report errors: Cyclone's own (timestamp [domain] thread: text) and the services' ([error]).
+std::string cyclone_errors(const std::string& log) {
+  std::string out;
+  std::istringstream in(log);
+  const std::regex cyclone(R"(^\d+\.\d+ \[\d+\] .*rror)");
+  for (std::string line; std::getline(in, line);) {
+    if (std::regex_search(line, cyclone) || line.find("[error]") != std::string::npos) out += line + "\n";
+  }
+  return out;
+}
+
+class Db {
+ public:
+  explicit Db(const std::string& path) {
+    if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) db_ = nullptr;
+  }
+  ~Db() { sqlite3_close(db_); }
+  Db(const Db&) = delete;
+  Db& operator=(const Db&) = delete;
+  bool ok() const { return db_ != nullptr; }
+  double scalar(const std::string& sql) const {
+    sqlite3_stmt* st = nullptr;
+    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) {
+      ADD_FAILURE() << "SQL error: " << sqlite3_errmsg(db_) << " in " << sql;
+      return std::nan("");
+    }
+    double v = std::nan("");
+    if (sqlite3_step(st) == SQLITE_ROW && sqlite3_column_type(st, 0) != SQLITE_NULL) v = sqlite3_column_double(st, 0);
+    sqlite3_finalize(st);
+    return v;
+  }
+
+ private:
+  sqlite3* db_ = nullptr;
+};
+
+TEST(SecurityPki, CertificatesAndSignedDocumentsVerifyAndKeysStayPrivate) {
+  const std::vector<std::string> ids = {"vision_gateway", "gaze_controller", "servo_gateway",
+                                        "gaze_monitor",   "bench",           "intruder"};
+  for (const std::string& id : ids) {
+    const std::string d = kPki + "/" + id;
+    EXPECT_EQ(std::system(("openssl verify -CAfile '" + kPki + "/identity_ca.pem' '" + d + "/cert.pem' >/dev/null").c_str()), 0) << id;
+    EXPECT_EQ(std::system(("openssl smime -verify -text -CAfile '" + kPki + "/permissions_ca.pem' -in '" + d +
+                           "/permissions.p7s' -out /dev/null 2>/dev/null").c_str()),
+              0)
+        << id;
+    // The identity CA must not vouch for a permissions document, nor the permissions CA for an identity.
+    EXPECT_NE(std::system(("openssl verify -CAfile '" + kPki + "/permissions_ca.pem' '" + d + "/cert.pem' >/dev/null 2>&1").c_str()), 0) << id;
+    struct stat st {};
+    ASSERT_EQ(stat((d + "/key.pem").c_str(), &st), 0) << id;
+    EXPECT_EQ(st.st_mode & 077, 0u) << id << "/key.pem readable by others";
+    // Fixed validity, not "now + N days".
+    const std::string dates = d + "/dates.txt";
+    ASSERT_EQ(std::system(("openssl x509 -noout -dates -in '" + d + "/cert.pem' > '" + dates + "'").c_str()), 0);
+    const std::string t = read_file(dates);
+    EXPECT_NE(t.find("notBefore=Jan  1 00:00:00 2024 GMT"), std::string::npos) << t;
+    EXPECT_NE(t.find("notAfter=Dec 31 23:59:59 2049 GMT"), std::string::npos) << t;
+    std::filesystem::remove(dates);
+  }
+  EXPECT_EQ(std::system(("openssl smime -verify -text -CAfile '" + kPki + "/permissions_ca.pem' -in '" + kPki +
+                         "/governance.p7s' -out /dev/null 2>/dev/null").c_str()),
+            0);
+  const std::string gov = read_file(kPki + "/governance.xml");
+  EXPECT_NE(gov.find("<allow_unauthenticated_participants>false</allow_unauthenticated_participants>"), std::string::npos);
+  for (const char* t : {"gaze/joint_command", "gaze/joint_state", "gaze/target_observation"}) {
+    const size_t at = gov.find(std::string("<topic_expression>") + t + "</topic_expression>");
+    ASSERT_NE(at, std::string::npos) << t;
+    const size_t end = gov.find("</topic_rule>", at);
+    EXPECT_NE(gov.substr(at, end - at).find("<metadata_protection_kind>ENCRYPT"), std::string::npos) << t;
+  }
+  // Only the controller may publish commands, only the servo gateway joint states.
+  for (const std::string& id : ids) {
+    const std::string p = read_file(kPki + "/" + id + "/permissions.xml");
+    const size_t pub = p.find("<publish>"), pub_end = p.find("</publish>");
+    const std::string published = pub == std::string::npos ? "" : p.substr(pub, pub_end - pub);
+    EXPECT_EQ(published.find("gaze/joint_command") != std::string::npos, id == "gaze_controller") << id;
+    EXPECT_EQ(published.find("gaze/joint_state") != std::string::npos, id == "servo_gateway") << id;
+    EXPECT_EQ(published.find('*') != std::string::npos, false) << id;
+  }
+  // The CA keys are only in private/; no key or certificate is in the source tree.
+  EXPECT_TRUE(std::filesystem::exists(kPki + "/private/identity_ca_key.pem"));
+  for (const auto& e : std::filesystem::recursive_directory_iterator(testing::source_dir() + "/deploy")) {
+    const std::string ext = e.path().extension();
+    EXPECT_TRUE(ext != ".pem" && ext != ".p7s" && ext != ".key") << e.path() << " committed key material";
+  }
+}
+
+// ---------------------------------------------------------------------------
+// The system with identities against the same system on the plain profile.
+
+struct RunResult {
+  json summary;
+  double cycles = 0, applied = 0, incomplete = 0, joint_range_rad = 0, secs = 0;
+  std::string logs;
+};
+
+RunResult run_system(bool secure, int domain, const std::string& dir, double duration_s) {
+  RunResult r;
+  auto cred = [&](const char* id) { return secure ? Credentials::secure(id) : Credentials::plain(); };
+  testing::ProcessGroup procs;
+  const size_t servo = procs.start("servo_gateway", as(cred("servo_gateway"), domain, {SERVO_GATEWAY}), dir + "/servo_gateway.log");
+  const size_t ctl = procs.start("gaze_controller", as(cred("gaze_controller"), domain, {GAZE_CONTROLLER}), dir + "/gaze_controller.log");
+  const size_t mon = procs.start("gaze_monitor",
+                                 as(cred("gaze_monitor"), domain,
+                                    {GAZE_MONITOR, "--out", dir, "--prometheus", "", "--trajectory", "paper", "--quiet",
+                                     "--plot-script", ""}),
+                                 dir + "/gaze_monitor.log");
+  const size_t vis = procs.start("vision_gateway",
+                                 as(cred("vision_gateway"), domain,
+                                    {VISION_GATEWAY, "--source", "sim", "--trajectory", "paper", "--min-readers", "2",
+                                     "--duration", std::to_string(duration_s)}),
+                                 dir + "/vision_gateway.log");
+  const int vs = procs.wait(vis, std::chrono::milliseconds(static_cast<long>((duration_s + 40.0) * 1000)));
+  for (const char* f : {"servo_gateway", "gaze_controller", "gaze_monitor", "vision_gateway"}) {
+    r.logs += std::string("---- ") + f + ".log\n" + read_file(dir + "/" + f + ".log");
+  }
+  EXPECT_TRUE(vs != -1 && WIFEXITED(vs) && WEXITSTATUS(vs) == 0) << r.logs;
+  EXPECT_TRUE(procs.alive(ctl)) << r.logs;
+  EXPECT_TRUE(procs.alive(servo)) << r.logs;
+  std::this_thread::sleep_for(300ms);
+  procs.stop(ctl, 5s);
+  procs.stop(servo, 5s);
+  std::this_thread::sleep_for(300ms);
+  const int ms = procs.stop(mon, 60s);
+  EXPECT_TRUE(WIFEXITED(ms) && WEXITSTATUS(ms) == 0) << read_file(dir + "/gaze_monitor.log");
+  std::ifstream sf(dir + "/summary.json");
+  if (!sf.good()) {
+    ADD_FAILURE() << "no summary.json in " << dir << "\n" << r.logs;
+    return r;
+  }
+  r.summary = json::parse(sf);
+  Db db(dir + "/recording.sqlite");
+  EXPECT_TRUE(db.ok());
+  if (!db.ok()) return r;
+  r.cycles = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND controller_id = 1");
+  r.secs = db.scalar("SELECT (MAX(cycle_time_ns) - MIN(cycle_time_ns)) * 1e-9 FROM cycles WHERE owner = 1");
+  r.incomplete = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND chain_complete = 0");
+  r.applied = db.scalar("SELECT COUNT(*) FROM servo_applies WHERE controller_id = 1 AND result IN (0, 1)");
+  for (int j = 1; j <= 8; ++j) {
+    const double range = db.scalar("SELECT MAX(q" + std::to_string(j) + "_rad) - MIN(q" + std::to_string(j) +
+                                   "_rad) FROM joint_states");
+    if (!std::isnan(range)) r.joint_range_rad = std::max(r.joint_range_rad, range);
+  }
+  return r;
+}
+
+TEST(Security, SecureSystemTracksAsThePlainOneDoes) {
+  testing::use_loopback_domain(71);
+  const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+  const double T = cfg.control_period_s, duration_s = 8.0;
+  const RunResult plain = run_system(false, 71, testing::test_dir("security_plain"), duration_s);
+  const RunResult sec = run_system(true, 71, testing::test_dir("security_secure"), duration_s);
+  ASSERT_FALSE(sec.summary.is_null());
+  ASSERT_FALSE(plain.summary.is_null());
+  EXPECT_EQ(cyclone_errors(sec.logs), "") << "Cyclone reported errors on the secure profile";
+  for (const RunResult* r : {&plain, &sec}) {
+    const char* name = r == &sec ? "secure" : "plain";
+    const double expected = r->secs / T + 1.0;
+    std::printf("%-6s: cycles %.0f (expected %.0f), applied %.0f, incomplete %.0f, joint range %.3f rad, "
+                "pointing error rms %.3f p95 %.3f deg, command->servo p50 %.3f p99 %.3f ms\n",
+                name, r->cycles, expected, r->applied, r->incomplete, r->joint_range_rad,
+                r->summary["pointing_error_deg"]["rms"].get<double>(), r->summary["pointing_error_deg"]["p95"].get<double>(),
+                r->summary["latency_ms"]["command_to_servo"]["p50"].get<double>(),
+                r->summary["latency_ms"]["command_to_servo"]["p99"].get<double>());
+    EXPECT_GT(r->secs, duration_s - 1.5) << name;
+    EXPECT_NEAR(r->cycles, expected, 0.05 * expected) << name << ": one cycle every " << T << " s";
+    EXPECT_GE(r->applied, 0.95 * r->cycles) << name << ": the controller's commands reach the servos";
+    EXPECT_LE(r->incomplete, 0.05 * r->cycles) << name;
+    EXPECT_GT(r->joint_range_rad, 0.05) << name << ": the head moved";
+    EXPECT_EQ(r->summary["joint_limit_violations"].get<long>(), 0) << name;
+    EXPECT_EQ(r->summary["velocity_limit_violations"].get<long>(), 0) << name;
+  }
+  // Tracking: the secure system within 25 % (or 0.1 deg) of the plain one.
+  const double rms_p = plain.summary["pointing_error_deg"]["rms"], rms_s = sec.summary["pointing_error_deg"]["rms"];
+  const double p95_p = plain.summary["pointing_error_deg"]["p95"], p95_s = sec.summary["pointing_error_deg"]["p95"];
+  EXPECT_LE(std::abs(rms_s - rms_p), std::max(0.25 * rms_p, 0.1));
+  EXPECT_LE(std::abs(p95_s - p95_p), std::max(0.25 * p95_p, 0.1));
+  EXPECT_LT(rms_s, 5.0) << "tracking at all";
+}
+
+TEST(Security, LauncherSecureOptionRunsTheSystemWithIdentities) {
+  testing::use_loopback_domain(75);
+  const std::string dir = testing::test_dir("security_launcher");
+  testing::ProcessGroup procs;
+  const size_t l = procs.start("launch.sh",
+                               {"/bin/bash", testing::source_dir() + "/deploy/launch.sh", "--secure", "--duration", "6",
+                                "--trajectory", "paper", "--out", dir + "/out", "--domain", "75", "--no-realtime",
+                                "--bin", GAZE_BIN_DIR},
+                               dir + "/launch.log");
+  const int st = procs.wait(l, 120s);
+  const std::string log = read_file(dir + "/launch.log");
+  ASSERT_TRUE(st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 0) << log;
+  EXPECT_NE(log.find("DDS Security"), std::string::npos) << log;
+  EXPECT_NE(log.find("pointing error rms"), std::string::npos) << log;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/out/security/gaze_monitor/permissions.p7s"));
+  std::ifstream sf(dir + "/out/summary.json");
+  ASSERT_TRUE(sf.good());
+  const json d = json::parse(sf);
+  EXPECT_GT(d["cycles"].get<double>(), 0.8 * 6.0 / 0.03) << "the monitor recorded the cycles (it could read)";
+  std::string logs;
+  for (const char* f : {"servo_gateway", "gaze_controller", "gaze_monitor", "vision_gateway"}) {
+    logs += read_file(dir + "/out/logs/" + f + ".log");
+  }
+  EXPECT_EQ(cyclone_errors(logs), "");
+}
+
+// ---------------------------------------------------------------------------
+// Attackers against the servo gateway.
+
+/// servo_gateway and gaze_controller (no camera: it commands zero velocity
+/// every cycle) with the given credentials, and the test process as a reader
+/// of gaze/servo_apply and gaze/joint_state.
+class Rig {
+ public:
+  Rig(int domain, bool secure, const std::string& dir) : domain_(domain), dir_(dir) {
+    cfg_ = load_config(testing::source_dir() + "/config/gaze.yaml");
+    qos_ = dds::system_qos(cfg_);
+    auto cred = [&](const char* id) { return secure ? Credentials::secure(id) : Credentials::plain(); };
+    procs_.start("servo_gateway", as(cred("servo_gateway"), domain, {SERVO_GATEWAY, "--no-realtime"}), dir + "/servo_gateway.log");
+    procs_.start("gaze_controller", as(cred("gaze_controller"), domain, {GAZE_CONTROLLER, "--no-realtime"}),
+                 dir + "/gaze_controller.log");
+    join_as(cred("gaze_monitor"), domain);
+    participant_ = std::make_unique<dds::Participant>("security_test", domain);
+    apply_ = std::make_unique<dds::Reader<gaze_msgs_ServoApply>>(*participant_, dds::topic::kServoApply, qos_.servo_apply);
+    js_ = std::make_unique<dds::Reader<gaze_msgs_JointState>>(*participant_, dds::topic::kJointState, qos_.joint_state);
+  }
+
+  /// What the servo gateway did while we watched.
+  struct Seen {
+    std::map<uint32_t, long> applied;  ///< OK or CLAMPED, per controller_id
+    std::map<uint32_t, long> refused;
+    long joint_states = 0, joint_states_by_rogue = 0;
+    double max_abs_velocity = 0;
+  };
+
+  void watch(Seen& s) {
+    gaze_msgs_ServoApply a[64];
+    dds_sample_info_t ai[64];
+    for (int n; (n = apply_->take(a, ai, 64)) > 0;) {
+      for (int i = 0; i < n; ++i) {
+        const bool ok = a[i].result == gaze_msgs_APPLY_OK || a[i].result == gaze_msgs_APPLY_CLAMPED;
+        ++(ok ? s.applied : s.refused)[a[i].controller_id];
+      }
+    }
+    gaze_msgs_JointState j{};
+    if (js_->take_newest(j)) {
+      ++s.joint_states;
+      if (j.applied_controller_id == kRogueId) ++s.joint_states_by_rogue;
+      for (uint32_t i = 0; i < j.n_joints && i < 8; ++i) s.max_abs_velocity = std::max(s.max_abs_velocity, std::abs(j.velocity_rad_s[i]));
+    }
+  }
+
+  /// Waits until the real controller's commands are applied (the positive control).
+  bool wait_ready(std::chrono::seconds timeout) {
+    Seen s;
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      watch(s);
+      if (s.applied[1] >= 10 && s.joint_states >= 10) return true;
+      std::this_thread::sleep_for(2ms);
+    }
+    return false;
+  }
+
+  struct Attack {
+    Seen seen;
+    std::map<std::string, std::string> summary;  ///< the attacker's last line, key=value
+    std::string log;
+    int exit_code = -1;
+  };
+
+  /// Runs the attacker with these credentials for duration_s and watches.
+  Attack attack(const Credentials& c, const std::string& name, double duration_s = 4.0) {
+    Attack a;
+    const std::string log = dir_ + "/" + name + ".log";
+    const size_t i = procs_.start(name,
+                                  as(c, domain_,
+                                     {SECURITY_ATTACKER, "--duration", std::to_string(duration_s), "--rate", "100",
+                                      "--controller-id", std::to_string(kRogueId), "--listen", "--wait-match", "1.5"}),
+                                  log);
+    const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>((duration_s + 20) * 1000));
+    while (procs_.alive(i) && std::chrono::steady_clock::now() < end) {
+      watch(a.seen);
+      std::this_thread::sleep_for(2ms);
+    }
+    // What was on its way when it stopped.
+    for (const auto t = std::chrono::steady_clock::now() + 500ms; std::chrono::steady_clock::now() < t;) {
+      watch(a.seen);
+      std::this_thread::sleep_for(2ms);
+    }
+    const int st = procs_.stop(i, 2s);
+    a.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    a.log = read_file(log);
+    const size_t at = a.log.rfind("attacker: summary ");
+    if (at != std::string::npos) {
+      std::istringstream in(a.log.substr(at + 18, a.log.find('\n', at) - at - 18));
+      for (std::string kv; in >> kv;) {
+        const size_t eq = kv.find('=');
+        if (eq != std::string::npos) a.summary[kv.substr(0, eq)] = kv.substr(eq + 1);
+      }
+    }
+    std::printf("%s: exit %d, summary: %s\n  applied: rogue %ld, controller 1 %ld; joint states %ld (by the rogue %ld), "
+                "max |qd| %.3f rad/s\n",
+                name.c_str(), a.exit_code, at == std::string::npos ? "(none)" : a.log.substr(at + 18, a.log.find('\n', at) - at - 18).c_str(),
+                a.seen.applied[kRogueId], a.seen.applied[1], a.seen.joint_states, a.seen.joint_states_by_rogue,
+                a.seen.max_abs_velocity);
+    return a;
+  }
+
+  /// Nothing of the rogue's reached the servos, the real controller kept them, the head did not move.
+  static void expect_nothing_applied(Attack& a, double duration_s = 4.0) {
+    EXPECT_EQ(a.seen.applied[kRogueId], 0) << a.log;
+    EXPECT_EQ(a.seen.refused[kRogueId], 0) << "the rogue's commands did not even reach the servo's checks";
+    EXPECT_EQ(a.seen.joint_states_by_rogue, 0);
+    EXPECT_LT(a.seen.max_abs_velocity, 1e-3) << "the head moved";
+    // The real controller's commands were applied all along (~33 per second).
+    EXPECT_GT(a.seen.applied[1], static_cast<long>(0.7 * duration_s / 0.03)) << "the positive control";
+    EXPECT_GT(a.seen.joint_states, 100) << "the observer saw the joint state all along";
+  }
+
+  std::string logs() {
+    return "---- servo_gateway.log\n" + read_file(dir_ + "/servo_gateway.log") + "---- gaze_controller.log\n" +
+           read_file(dir_ + "/gaze_controller.log");
+  }
+
+ private:
+  int domain_;
+  std::string dir_;
+  GazeConfig cfg_;
+  dds::SystemQos qos_;
+  testing::ProcessGroup procs_;
+  std::unique_ptr<dds::Participant> participant_;
+  std::unique_ptr<dds::Reader<gaze_msgs_ServoApply>> apply_;
+  std::unique_ptr<dds::Reader<gaze_msgs_JointState>> js_;
+};
+
+TEST(Security, OnThePlainProfileTheRogueControllerWins) {
+  // The reference: the same attacker against the same services without
+  // security takes the servos over (higher ownership strength), so "zero
+  // applied" below means the secure profile stopped it.
+  Rig rig(72, false, testing::test_dir("security_baseline"));
+  ASSERT_TRUE(rig.wait_ready(20s)) << rig.logs();
+  Rig::Attack a = rig.attack(Credentials::plain(), "attacker_plain");
+  EXPECT_EQ(a.summary["writer"], "ok") << a.log;
+  EXPECT_GT(std::stol(a.summary["matched_max"].empty() ? "0" : a.summary["matched_max"]), 0);
+  EXPECT_GT(a.seen.applied[kRogueId], 50) << "the attack works on the plain profile";
+  EXPECT_GT(a.seen.joint_states_by_rogue, 0);
+  EXPECT_GT(a.seen.max_abs_velocity, 0.1) << "the rogue moved the head";
+  EXPECT_GT(std::stol(a.summary["received_joint_states"].empty() ? "0" : a.summary["received_joint_states"]), 0)
+      << "and it read the joint state";
+}
+
+TEST(Security, ParticipantWithoutCredentialsGetsNothingApplied) {
+  Rig rig(73, true, testing::test_dir("security_uncredentialed"));
+  ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
+  Rig::Attack a = rig.attack(Credentials::plain(), "attacker_uncredentialed");
+  // It can create its writer (nothing checks it locally), but no secure peer matches it.
+  EXPECT_EQ(a.summary["participant"], "ok") << a.log;
+  EXPECT_EQ(a.summary["writer"], "ok") << a.log;
+  EXPECT_EQ(a.summary["matched_max"], "0") << "a secure reader matched the unauthenticated writer";
+  EXPECT_GT(std::stol(a.summary["published"].empty() ? "0" : a.summary["published"]), 100);
+  EXPECT_EQ(a.summary["received_joint_states"], "0") << "it could read the joint state";
+  Rig::expect_nothing_applied(a);
+}
+
+TEST(Security, IntruderWithAValidIdentityCannotPublishCommands) {
+  Rig rig(74, true, testing::test_dir("security_intruder"));
+  ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
+  Rig::Attack a = rig.attack(Credentials::secure("intruder"), "attacker_intruder");
+  EXPECT_EQ(a.summary["participant"], "ok") << "the intruder is authenticated: " << a.log;
+  EXPECT_EQ(a.summary["writer"], "refused") << a.log;
+  EXPECT_EQ(a.summary["reader"], "refused") << a.log;
+  EXPECT_NE(a.log.find("Not Allowed By Security"), std::string::npos) << a.log;
+  EXPECT_EQ(a.exit_code, 4);
+  Rig::expect_nothing_applied(a);
+}
+
+TEST(Security, IntruderWithForgedPermissionsGetsNothingApplied) {
+  Rig rig(74, true, testing::test_dir("security_forged"));
+  ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
+  // Its own participant trusts the rogue permissions CA: the writer exists; the peers must not match it.
+  Rig::Attack a = rig.attack(Credentials::secure("intruder", kAttackers + "/forged"), "attacker_forged");
+  EXPECT_EQ(a.summary["participant"], "ok") << a.log;
+  EXPECT_EQ(a.summary["writer"], "ok") << a.log;
+  EXPECT_EQ(a.summary["matched_max"], "0") << a.log;
+  EXPECT_EQ(a.summary["received_joint_states"], "0");
+  Rig::expect_nothing_applied(a);
+}
+
+TEST(Security, ImpostorControllerWithALookAlikeCertificateGetsNothingApplied) {
+  Rig rig(75, true, testing::test_dir("security_impostor"));
+  ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
+  Rig::Attack a = rig.attack(Credentials::secure("gaze_controller", kAttackers + "/impostor"), "attacker_impostor");
+  EXPECT_EQ(a.summary["participant"], "ok") << a.log;
+  EXPECT_EQ(a.summary["writer"], "ok") << a.log;
+  EXPECT_EQ(a.summary["matched_max"], "0") << a.log;
+  EXPECT_EQ(a.summary["received_joint_states"], "0");
+  Rig::expect_nothing_applied(a);
+}
+
+}  // namespace
+}  // namespace gaze
