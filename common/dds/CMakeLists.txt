@@ -11,4 +11,4 @@ set_target_properties(gaze_msgs PROPERTIES LINKER_LANGUAGE C)
 
 add_library(gaze_dds STATIC src/dds.cpp src/service.cpp)
 target_include_directories(gaze_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(gaze_dds PUBLIC gaze_msgs gaze_core spdlog::spdlog Threads::Threads)
+target_link_libraries(gaze_dds PUBLIC gaze_msgs gaze_core spdlog::spdlog Threads::Threads CLI11::CLI11)

@@ -55,32 +55,23 @@ bool finite_vec(const double* v, uint32_t n) {
 int main(int argc, char** argv) {
   gaze::dds::ShutdownSignal::block_signals();
   CLI::App app{"gaze_controller: the estimation-and-control service of the distributed gaze controller (30 ms loop)"};
-  std::string config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
-  int controller_id = -1, strength = -1, fifo = -1;
-  double duration_s = 0.0;
-  std::string log_level = "info";
-  bool no_realtime = false;
-  app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  gaze::service::LoopOptions opt;
+  opt.config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
+  int controller_id = -1, strength = -1;
   app.add_option("--controller-id", controller_id, "instance id in commands and status (default: controller_service.controller_id)")
       ->check(CLI::Range(1, 1000000));
   app.add_option("--ownership-strength", strength,
                  "exclusive-ownership strength of the command writer (default: controller_service.ownership_strength; "
                  "a hot standby uses a lower one)")
       ->check(CLI::Range(0, 1000000));
-  app.add_option("--sched-fifo-priority", fifo, "SCHED_FIFO priority, 0 = SCHED_OTHER (default: from the configuration)")
-      ->check(CLI::Range(0, 99));
-  app.add_flag("--no-realtime", no_realtime, "neither SCHED_FIFO nor mlockall");
-  app.add_option("--duration", duration_s, "stop after this many seconds (0: run until SIGINT/SIGTERM)")
-      ->check(CLI::Range(0.0, 1e7));
-  app.add_option("--log-level", log_level, "trace|debug|info|warn|error")->capture_default_str();
+  gaze::service::add_loop_options(app, opt);
   CLI11_PARSE(app, argc, argv);
 
-  gaze::service::setup_logging("gaze_controller", log_level);
-  gaze::GazeConfig cfg = gaze::service::load_or_exit(config_path);
+  gaze::service::setup_logging("gaze_controller", opt.log_level);
+  gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path);
   auto& svc = cfg.services.controller;
   if (controller_id > 0) svc.controller_id = controller_id;
   if (strength >= 0) svc.ownership_strength = strength;
-  if (fifo >= 0) svc.sched_fifo_priority = fifo;
   const gaze::HeadModel& model = *cfg.head;
   const int n = model.dof();
   const double T = cfg.control_period_s;
@@ -102,8 +93,7 @@ int main(int argc, char** argv) {
     gaze::GazeController controller(model, cfg.controller);
     spdlog::info("controller {} (ownership strength {}), {} joints, T = {} ms, model {}", id, svc.ownership_strength, n,
                  T * 1e3, cfg.model.urdf_path);
-    const std::string rt = no_realtime ? std::string("SCHED_OTHER, memory not locked (--no-realtime)")
-                                       : gaze::service::try_realtime(svc.sched_fifo_priority, svc.lock_memory);
+    const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
     spdlog::info("scheduling: {}", rt);
 
     // The core's clock: seconds since this epoch on CLOCK_REALTIME, the clock
@@ -129,7 +119,7 @@ int main(int argc, char** argv) {
     const std::vector<const gaze::dds::EntityCounters*> endpoints = {&obs_reader.counters(), &js_reader.counters(),
                                                                      &cmd_writer.counters(), &status_writer.counters()};
     int64_t next_health_ns = 0;
-    const int64_t end_ns = duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(duration_s) : INT64_MAX;
+    const int64_t end_ns = opt.duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
     const int64_t js_max_age_ns = gaze::dds::seconds_to_ns(svc.joint_state_max_age_s);
 
     gaze::service::PeriodicTimer timer(T);

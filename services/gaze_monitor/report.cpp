@@ -119,10 +119,17 @@ std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& mode
 
 // Per topic, the sum over every service (and the monitor itself) of a
 // counter in the last health snapshot of each (service, instance).
+// The counters as the run ended: for each service, its last health snapshot
+// stamped before the last control cycle (+ one health period), so that what
+// the orderly shutdown itself causes (readers of a stopped writer missing
+// deadlines) is not counted; without cycles, the last snapshot.
 nlohmann::json counters_by_topic(Database& db, const char* counter) {
-  Statement st = db.prepare(std::string("SELECT topic, SUM(") + counter +
-                            ") FROM health h WHERE snapshot_id = (SELECT MAX(snapshot_id) FROM health g "
-                            "WHERE g.service = h.service AND g.instance_id = h.instance_id) GROUP BY topic ORDER BY topic");
+  Statement st = db.prepare(
+      std::string("SELECT topic, SUM(") + counter +
+      ") FROM health h WHERE snapshot_id = (SELECT MAX(snapshot_id) FROM health g "
+      "WHERE g.service = h.service AND g.instance_id = h.instance_id AND "
+      "g.stamp_ns <= COALESCE((SELECT MAX(command_publish_time_ns) FROM cycles) + 100000000, g.stamp_ns)) "
+      "GROUP BY topic ORDER BY topic");
   nlohmann::json j = nlohmann::json::object();
   while (st.step()) j[st.column_text(0)] = st.column_i64(1);
   return j;

@@ -82,27 +82,18 @@ struct SeqBook {
 int main(int argc, char** argv) {
   gaze::dds::ShutdownSignal::block_signals();
   CLI::App app{"servo_gateway: the 1 kHz servo loop of the distributed gaze controller, with its own safety layer"};
-  std::string config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
-  std::string backend_name, log_level = "info";
-  double duration_s = 0.0;
-  int fifo = -1;
-  bool no_realtime = false;
-  app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  gaze::service::LoopOptions opt;
+  opt.config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
+  std::string backend_name;
   app.add_option("--backend", backend_name, "sim|udp (default: servo_gateway.backend)")
       ->check(CLI::IsMember({"sim", "udp"}));
-  app.add_option("--sched-fifo-priority", fifo, "SCHED_FIFO priority, 0 = SCHED_OTHER (default: from the configuration)")
-      ->check(CLI::Range(0, 99));
-  app.add_flag("--no-realtime", no_realtime, "neither SCHED_FIFO nor mlockall");
-  app.add_option("--duration", duration_s, "stop after this many seconds (0: run until SIGINT/SIGTERM)")
-      ->check(CLI::Range(0.0, 1e7));
-  app.add_option("--log-level", log_level, "trace|debug|info|warn|error")->capture_default_str();
+  gaze::service::add_loop_options(app, opt);
   CLI11_PARSE(app, argc, argv);
 
-  gaze::service::setup_logging("servo_gateway", log_level);
-  gaze::GazeConfig cfg = gaze::service::load_or_exit(config_path);
+  gaze::service::setup_logging("servo_gateway", opt.log_level);
+  gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path);
   auto& svc = cfg.services.servo;
   if (!backend_name.empty()) svc.backend = backend_name;
-  if (fifo >= 0) svc.sched_fifo_priority = fifo;
   const gaze::HeadModel& model = *cfg.head;
   const int n = model.dof();
   const double dt = cfg.sim_head.servo_period_s;
@@ -126,8 +117,7 @@ int main(int argc, char** argv) {
     spdlog::info("backend {}, {} joints, servo period {} ms, joint state every {} ms, command max age {} ms",
                  backend->name(), n, dt * 1e3, cfg.services.dds.joint_state_period_s * 1e3,
                  svc.command_max_age_s * 1e3);
-    const std::string rt = no_realtime ? std::string("SCHED_OTHER, memory not locked (--no-realtime)")
-                                       : gaze::service::try_realtime(svc.sched_fifo_priority, svc.lock_memory);
+    const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
     spdlog::info("scheduling: {}", rt);
 
     const int64_t max_age_ns = gaze::dds::seconds_to_ns(svc.command_max_age_s);
@@ -154,7 +144,7 @@ int main(int argc, char** argv) {
     int64_t next_health_ns = 0;
     const std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
                                                                      &apply_writer.counters()};
-    const int64_t end_ns = duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(duration_s) : INT64_MAX;
+    const int64_t end_ns = opt.duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
 
     gaze::service::PeriodicTimer timer(dt);
     while (!shutdown.requested()) {

@@ -2,6 +2,8 @@
 
 #include "gaze/dds/dds.hpp"
 
+#include <CLI/CLI.hpp>
+
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
@@ -32,6 +34,24 @@ GazeConfig load_or_exit(const std::string& path) {
     spdlog::critical("{}", e.what());
     std::exit(2);
   }
+}
+
+void add_loop_options(CLI::App& app, LoopOptions& o) {
+  app.add_option("--config", o.config_path, "configuration file (YAML)")->capture_default_str();
+  app.add_option("--sched-fifo-priority", o.sched_fifo_priority,
+                 "SCHED_FIFO priority, 0 = SCHED_OTHER (default: from the configuration)")
+      ->check(CLI::Range(0, 99));
+  app.add_flag("--no-realtime", o.no_realtime, "neither SCHED_FIFO nor mlockall");
+  app.add_option("--duration", o.duration_s, "stop after this many seconds (0: run until SIGINT/SIGTERM)")
+      ->check(CLI::Range(0.0, 1e7));
+  app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}))
+      ->capture_default_str();
+}
+
+std::string apply_realtime(const LoopOptions& o, int configured_priority, bool lock_memory) {
+  if (o.no_realtime) return "SCHED_OTHER, memory not locked (--no-realtime)";
+  return try_realtime(o.sched_fifo_priority >= 0 ? o.sched_fifo_priority : configured_priority, lock_memory);
 }
 
 std::string try_realtime(int priority, bool lock_memory) {

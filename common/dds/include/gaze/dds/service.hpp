@@ -8,6 +8,10 @@
 #include <ctime>
 #include <string>
 
+namespace CLI {
+class App;
+}
+
 namespace gaze::service {
 
 /// spdlog default logger named after the service: "[time] [service] [level] text".
@@ -17,6 +21,20 @@ void setup_logging(const std::string& service, const std::string& level);
 /// Loads the configuration and checks CYCLONEDDS_URI. On error logs it and
 /// exits with status 2 (a clear message naming the file and key).
 GazeConfig load_or_exit(const std::string& path);
+
+/// The options every periodic service shares (--config, --log-level,
+/// --duration, --sched-fifo-priority, --no-realtime).
+struct LoopOptions {
+  std::string config_path;      ///< default: config/gaze.yaml of the source tree
+  std::string log_level = "info";
+  double duration_s = 0.0;      ///< 0: until SIGINT/SIGTERM
+  int sched_fifo_priority = -1; ///< -1: from the configuration
+  bool no_realtime = false;
+};
+/// Registers those options on a CLI11 app (declared in <CLI/CLI.hpp>).
+void add_loop_options(CLI::App& app, LoopOptions& o);
+/// SCHED_FIFO/mlockall as the options and the configuration say; returns the sentence to log.
+std::string apply_realtime(const LoopOptions& o, int configured_priority, bool lock_memory);
 
 /// Tries SCHED_FIFO at `priority` (0: skip) and mlockall; returns a sentence
 /// for the log ("SCHED_FIFO 80, memory locked" or why not).

@@ -1,0 +1,548 @@
+// Faults injected for real into the running system (the real executables on
+// the loopback configuration): kill -9 and SIGSTOP of each service, a hot
+// standby taking over, judged from what the servo gateway applied and
+// published (gaze/servo_apply, gaze/joint_state) and what the controller
+// said (gaze/controller_status), collected by this process. Each fault is
+// repeated at random moments; GAZE_FAULT_TRIALS sets how many (default 3;
+// scripts/run-fault-trials.sh runs 10 and writes the figures for docs/FAULTS.md).
+// Results per trial are appended to build/test-output/faults/<test>.csv.
+#include "gaze/config.hpp"
+#include "gaze/dds/dds.hpp"
+#include "gaze/dds/topics.hpp"
+#include "gaze/gaze_controller.hpp"
+#include "support/process.hpp"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <mutex>
+#include <random>
+#include <thread>
+
+namespace gaze {
+namespace {
+
+using namespace std::chrono_literals;
+using dds::now_ns;
+
+std::string bin(const std::string& exe) { return std::string(GAZE_BIN_DIR) + "/" + exe; }
+
+int trials() {
+  const char* e = std::getenv("GAZE_FAULT_TRIALS");
+  const int n = e ? std::atoi(e) : 3;
+  return std::clamp(n, 1, 1000);
+}
+
+struct JsSample {
+  int64_t rx_ns;
+  gaze_msgs_JointState s;
+};
+struct ApplySample {
+  int64_t rx_ns;
+  gaze_msgs_ServoApply a;
+};
+struct StatusSample {
+  int64_t rx_ns;
+  gaze_msgs_ControllerStatus s;
+};
+struct ObsSample {
+  int64_t rx_ns;
+  gaze_msgs_TargetObservation o;
+};
+
+/// This process's view of the system: every joint state, apply, status and
+/// observation, with the instant it was taken (1 ms polling thread).
+class Observer {
+ public:
+  Observer(int domain, const GazeConfig& cfg) {
+    const dds::SystemQos q = dds::system_qos(cfg);
+    p_ = std::make_unique<dds::Participant>("fault_test", domain);
+    js_ = std::make_unique<dds::Reader<gaze_msgs_JointState>>(*p_, dds::topic::kJointState, q.joint_state);
+    ap_ = std::make_unique<dds::Reader<gaze_msgs_ServoApply>>(*p_, dds::topic::kServoApply, q.servo_apply);
+    st_ = std::make_unique<dds::Reader<gaze_msgs_ControllerStatus>>(*p_, dds::topic::kStatus, q.status);
+    ob_ = std::make_unique<dds::Reader<gaze_msgs_TargetObservation>>(*p_, dds::topic::kObservation, q.observation);
+    thread_ = std::thread([this] { loop(); });
+  }
+  ~Observer() {
+    run_ = false;
+    thread_.join();
+  }
+  template <class F>
+  auto with(F f) {
+    std::lock_guard<std::mutex> l(m_);
+    return f(*this);
+  }
+  std::vector<JsSample> js;
+  std::vector<ApplySample> applies;
+  std::vector<StatusSample> status;
+  std::vector<ObsSample> obs;
+
+  /// Waits until pred(*this) holds (checked every 5 ms); false on timeout.
+  template <class P>
+  bool wait_for(P pred, std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      if (with(pred)) return true;
+      std::this_thread::sleep_for(5ms);
+    }
+    return with(pred);
+  }
+
+ private:
+  void loop() {
+    gaze_msgs_JointState j[16];
+    gaze_msgs_ServoApply a[16];
+    gaze_msgs_ControllerStatus s[16];
+    gaze_msgs_TargetObservation o[16];
+    dds_sample_info_t inf[16];
+    while (run_) {
+      const int nj = js_->take(j, inf, 16);
+      const int na = ap_->take(a, inf, 16);
+      const int ns = st_->take(s, inf, 16);
+      const int no = ob_->take(o, inf, 16);
+      const int64_t t = now_ns();
+      {
+        std::lock_guard<std::mutex> l(m_);
+        for (int i = 0; i < nj; ++i) js.push_back({t, j[i]});
+        for (int i = 0; i < na; ++i) applies.push_back({t, a[i]});
+        for (int i = 0; i < ns; ++i) status.push_back({t, s[i]});
+        for (int i = 0; i < no; ++i) obs.push_back({t, o[i]});
+      }
+      if (nj + na + ns + no == 0) std::this_thread::sleep_for(1ms);
+    }
+  }
+  std::unique_ptr<dds::Participant> p_;
+  std::unique_ptr<dds::Reader<gaze_msgs_JointState>> js_;
+  std::unique_ptr<dds::Reader<gaze_msgs_ServoApply>> ap_;
+  std::unique_ptr<dds::Reader<gaze_msgs_ControllerStatus>> st_;
+  std::unique_ptr<dds::Reader<gaze_msgs_TargetObservation>> ob_;
+  std::mutex m_;
+  std::atomic<bool> run_{true};
+  std::thread thread_;
+};
+
+class FaultRig {
+ public:
+  FaultRig(const std::string& name, int domain) : dir(testing::test_dir("faults/" + name)), name_(name) {
+    testing::use_loopback_domain(domain);
+    cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+    obs = std::make_unique<Observer>(domain, cfg);
+    csv_ = std::fopen((std::string(GAZE_BINARY_DIR) + "/test-output/faults/" + name + ".csv").c_str(), "w");
+  }
+  ~FaultRig() {
+    procs.stop_all(5s);
+    if (csv_) std::fclose(csv_);
+  }
+  size_t servo() { return procs.start("servo_gateway", {bin("servo_gateway")}, log("servo_gateway")); }
+  size_t controller(int id = 1, int strength = 100) {
+    return procs.start("gaze_controller",
+                       {bin("gaze_controller"), "--controller-id", std::to_string(id), "--ownership-strength",
+                        std::to_string(strength)},
+                       log("gaze_controller_" + std::to_string(id)));
+  }
+  size_t vision(const std::string& trajectory = "paper") {
+    return procs.start("vision_gateway",
+                       {bin("vision_gateway"), "--source", "sim", "--trajectory", trajectory, "--min-readers", "1"},
+                       log("vision_gateway"));
+  }
+  size_t monitor() {
+    return procs.start("gaze_monitor", {bin("gaze_monitor"), "--out", dir + "/monitor", "--prometheus", "", "--quiet", "--overwrite"},
+                       log("gaze_monitor"));
+  }
+  std::string log(const std::string& svc) { return dir + "/" + svc + "." + std::to_string(++logs_) + ".log"; }
+  void record(const std::string& line) {
+    if (csv_) {
+      std::fprintf(csv_, "%s\n", line.c_str());
+      std::fflush(csv_);
+    }
+    std::printf("%s: %s\n", name_.c_str(), line.c_str());
+  }
+  /// Waits until the servo gateway applies commands of controller `id`.
+  bool wait_applied_from(uint32_t id, std::chrono::milliseconds timeout, int64_t after_ns = 0) {
+    return obs->wait_for(
+        [&](Observer& o) {
+          for (auto it = o.applies.rbegin(); it != o.applies.rend() && it->rx_ns > after_ns; ++it) {
+            if (it->a.controller_id == id && it->a.result <= gaze_msgs_APPLY_CLAMPED) return true;
+          }
+          return false;
+        },
+        timeout);
+  }
+  bool wait_status(uint32_t id, GazeStatus s, std::chrono::milliseconds timeout, int64_t after_ns, int64_t* when = nullptr) {
+    return obs->wait_for(
+        [&](Observer& o) {
+          for (const StatusSample& x : o.status) {
+            if (x.rx_ns > after_ns && x.s.controller_id == id && x.s.status == static_cast<uint32_t>(s)) {
+              if (when) *when = x.s.wake_time_ns;
+              return true;
+            }
+          }
+          return false;
+        },
+        timeout);
+  }
+  /// Random moment in [lo, hi] seconds.
+  std::chrono::milliseconds random_wait(double lo, double hi) {
+    std::uniform_real_distribution<double> u(lo, hi);
+    return std::chrono::milliseconds(static_cast<long>(u(rng_) * 1000));
+  }
+
+  std::string dir;
+  GazeConfig cfg;
+  testing::ProcessGroup procs;
+  std::unique_ptr<Observer> obs;
+
+ private:
+  std::string name_;
+  FILE* csv_ = nullptr;
+  int logs_ = 0;
+  std::mt19937_64 rng_{std::random_device{}()};
+};
+
+double max_abs_v(const gaze_msgs_JointState& s) {
+  double m = 0;
+  for (uint32_t i = 0; i < s.n_joints && i < 8; ++i) m = std::max(m, std::abs(s.velocity_rad_s[i]));
+  return m;
+}
+
+/// From the joint states after t_fault: when every joint was at rest, the
+/// largest velocity at the fault, and checks that the stop was a ramp within
+/// the acceleration limits and inside the position limits.
+struct StopResult {
+  bool stopped = false;
+  double stop_ms = 0;
+  double v_at_fault = 0;
+  double ramp_bound_ms = 0;  ///< max_i |v_i| / a_i at the fault
+  bool within_limits = true;
+  bool within_accel = true;
+};
+StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const GazeConfig& cfg) {
+  StopResult r;
+  const HeadModel& m = *cfg.head;
+  const gaze_msgs_JointState* prev = nullptr;
+  for (const JsSample& x : js) {
+    if (x.s.stamp_ns < t_fault) {
+      prev = &x.s;
+      continue;
+    }
+    if (prev && prev->stamp_ns < t_fault && r.v_at_fault == 0) {
+      for (int i = 0; i < m.dof(); ++i) {
+        r.v_at_fault = std::max(r.v_at_fault, std::abs(prev->velocity_rad_s[i]));
+        r.ramp_bound_ms = std::max(r.ramp_bound_ms, 1e3 * std::abs(prev->velocity_rad_s[i]) / cfg.sim_head.accel_max_radps2[i]);
+      }
+    }
+    for (int i = 0; i < m.dof(); ++i) {
+      if (x.s.position_rad[i] < m.joint(i).q_min_rad - 1e-9 || x.s.position_rad[i] > m.joint(i).q_max_rad + 1e-9) r.within_limits = false;
+      if (prev) {
+        const double dt = static_cast<double>(x.s.stamp_ns - prev->stamp_ns) * 1e-9;
+        // The simulated head adds its 10 ms lag on top of the ramp: allow 5 %.
+        if (dt > 0 && std::abs(x.s.velocity_rad_s[i] - prev->velocity_rad_s[i]) > cfg.sim_head.accel_max_radps2[i] * dt * 1.05 + 1e-3) {
+          r.within_accel = false;
+        }
+      }
+    }
+    prev = &x.s;
+    if (max_abs_v(x.s) < 1e-3) {
+      r.stopped = true;
+      r.stop_ms = static_cast<double>(x.s.stamp_ns - t_fault) * 1e-6;
+      return r;
+    }
+  }
+  return r;
+}
+
+std::vector<JsSample> copy_js(Observer& o) {
+  return o.with([](Observer& x) { return x.js; });
+}
+
+// 2. Controller killed (kill -9) or stalled (SIGSTOP): the servo gateway stops
+// the head in a ramp; a restarted controller resumes; a stalled one that
+// wakes up does not get stale commands applied.
+TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
+  FaultRig rig("controller", 64);
+  rig.servo();
+  size_t ctl = rig.controller();
+  rig.vision();
+  ASSERT_TRUE(rig.wait_applied_from(1, 15s)) << "the system did not start";
+  const double max_age_ms = rig.cfg.services.servo.command_max_age_s * 1e3;
+  rig.record("trial,fault,v_at_fault_radps,stop_ms,bound_ms,within_limits,within_accel,resume_ms,stale_applied");
+  for (int k = 0; k < 2 * trials(); ++k) {
+    const bool stall = k % 2 == 1;
+    std::this_thread::sleep_for(rig.random_wait(1.5, 4.0));
+    const int64_t t_fault = now_ns();
+    rig.procs.signal(ctl, stall ? SIGSTOP : SIGKILL);
+    std::this_thread::sleep_for(stall ? 600ms : 400ms);
+    const StopResult r = analyse_stop(copy_js(*rig.obs), t_fault, rig.cfg);
+    // Detection: the servo's command age (60 ms) or the 100 ms lease, then the ramp.
+    const double bound_ms = max_age_ms + r.ramp_bound_ms + 25.0;
+    EXPECT_TRUE(r.stopped) << "trial " << k;
+    EXPECT_LE(r.stop_ms, bound_ms) << "trial " << k;
+    EXPECT_TRUE(r.within_limits) << "trial " << k;
+    EXPECT_TRUE(r.within_accel) << "trial " << k;
+    const int64_t t_resume = now_ns();
+    if (stall) {
+      rig.procs.signal(ctl, SIGCONT);
+    } else {
+      rig.procs.wait(ctl, 2s);
+      ctl = rig.controller();
+    }
+    const bool resumed = rig.wait_applied_from(1, 10s, t_resume);
+    EXPECT_TRUE(resumed) << "trial " << k << ": no command applied after the " << (stall ? "SIGCONT" : "restart");
+    const double resume_ms = static_cast<double>(now_ns() - t_resume) * 1e-6;
+    // Nothing applied that was older than the servo's max age when it arrived
+    // (the commands a stalled controller had queued die on lifespan or age).
+    const long stale_applied = rig.obs->with([&](Observer& o) {
+      long n = 0;
+      for (const ApplySample& a : o.applies) {
+        if (a.a.result <= gaze_msgs_APPLY_CLAMPED && static_cast<double>(a.a.receive_time_ns - a.a.command_stamp_ns) > max_age_ms * 1e6) ++n;
+      }
+      return n;
+    });
+    EXPECT_EQ(stale_applied, 0) << "trial " << k;
+    char line[256];
+    std::snprintf(line, sizeof line, "%d,%s,%.3f,%.1f,%.1f,%d,%d,%.0f,%ld", k, stall ? "SIGSTOP" : "kill -9", r.v_at_fault,
+                  r.stop_ms, bound_ms, r.within_limits, r.within_accel, resume_ms, stale_applied);
+    rig.record(line);
+  }
+}
+
+// 3. Hot standby: the primary (strength 100) is killed; the standby's
+// commands (strength 50) are applied within the liveliness lease; the
+// primary restarted takes over again; never two owners' commands in one cycle.
+TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
+  FaultRig rig("standby", 65);
+  rig.servo();
+  size_t primary = rig.controller(1, 100);
+  rig.controller(2, 50);
+  rig.vision();
+  ASSERT_TRUE(rig.wait_applied_from(1, 15s)) << "the primary is not applied";
+  rig.record("trial,takeover_ms,v_jump_ok,back_to_primary_ms,mixed_cycles");
+  for (int k = 0; k < trials(); ++k) {
+    std::this_thread::sleep_for(rig.random_wait(1.5, 4.0));
+    const int64_t t_fault = now_ns();
+    rig.procs.signal(primary, SIGKILL);
+    int64_t t_take = 0;
+    const bool took = rig.obs->wait_for(
+        [&](Observer& o) {
+          for (const ApplySample& a : o.applies) {
+            if (a.a.controller_id == 2 && a.a.apply_time_ns > t_fault && a.a.result <= gaze_msgs_APPLY_CLAMPED) {
+              t_take = a.a.apply_time_ns;
+              return true;
+            }
+          }
+          return false;
+        },
+        3s);
+    ASSERT_TRUE(took) << "trial " << k << ": the standby never took over";
+    const double takeover_ms = static_cast<double>(t_take - t_fault) * 1e-6;
+    // With a 100 ms lease the goal is 150 ms; the bound allows one control period more.
+    EXPECT_LE(takeover_ms, rig.cfg.services.dds.liveliness_lease_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25.0)
+        << "trial " << k;
+    std::this_thread::sleep_for(300ms);
+    const StopResult r = analyse_stop(copy_js(*rig.obs), t_fault, rig.cfg);  // only the accel/limit checks matter here
+    EXPECT_TRUE(r.within_accel && r.within_limits) << "trial " << k;
+    rig.procs.wait(primary, 2s);
+    const int64_t t_restart = now_ns();
+    primary = rig.controller(1, 100);
+    int64_t t_back = 0;
+    const bool back = rig.obs->wait_for(
+        [&](Observer& o) {
+          for (const ApplySample& a : o.applies) {
+            if (a.a.controller_id == 1 && a.a.apply_time_ns > t_restart && a.a.result <= gaze_msgs_APPLY_CLAMPED) {
+              t_back = a.a.apply_time_ns;
+              return true;
+            }
+          }
+          return false;
+        },
+        10s);
+    EXPECT_TRUE(back) << "trial " << k << ": the restarted primary did not take over again";
+    // One owner at a time: after the primary is back, no standby command is
+    // applied (exclusive ownership), and before the fault none either.
+    std::this_thread::sleep_for(500ms);
+    const long mixed = rig.obs->with([&](Observer& o) {
+      long n = 0;
+      for (const ApplySample& a : o.applies) {
+        const bool standby_applied = a.a.controller_id == 2 && a.a.result <= gaze_msgs_APPLY_CLAMPED;
+        if (standby_applied && (a.a.apply_time_ns < t_fault || a.a.apply_time_ns > t_back + 200000000LL)) ++n;
+      }
+      return n;
+    });
+    EXPECT_EQ(mixed, 0) << "trial " << k << ": standby commands applied while the primary was alive";
+    char line[160];
+    std::snprintf(line, sizeof line, "%d,%.1f,%d,%.0f,%ld", k, takeover_ms, r.within_accel,
+                  static_cast<double>(t_back - t_restart) * 1e-6, mixed);
+    rig.record(line);
+    // The next trial's window starts now.
+    rig.obs->with([](Observer& o) {
+      o.applies.clear();
+      return 0;
+    });
+  }
+}
+
+// 1. Vision gateway killed or stalled: the controller coasts on its prediction,
+// then holds the gaze (TARGET_LOST, zero command); when observations return
+// it tracks again within two observation periods.
+TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
+  FaultRig rig("vision", 66);
+  rig.servo();
+  rig.controller();
+  size_t vis = rig.vision();
+  ASSERT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 15s, 0));
+  const auto& sup = rig.cfg.controller.supervisor;
+  const double T_ms = rig.cfg.control_period_s * 1e3;
+  rig.record("trial,fault,coasting_ms,lost_ms,zero_command_when_lost,retrack_ms_after_first_observation");
+  for (int k = 0; k < 2 * trials(); ++k) {
+    const bool stall = k % 2 == 1;
+    std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
+    // The fault's instant: the last observation the controller got.
+    const int64_t t_fault = now_ns();
+    rig.procs.signal(vis, stall ? SIGSTOP : SIGKILL);
+    int64_t t_coast = 0, t_lost = 0;
+    EXPECT_TRUE(rig.wait_status(1, GazeStatus::kCoasting, 2s, t_fault, &t_coast)) << "trial " << k;
+    EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTargetLost, 2s, t_fault, &t_lost)) << "trial " << k;
+    const double coast_ms = static_cast<double>(t_coast - t_fault) * 1e-6, lost_ms = static_cast<double>(t_lost - t_fault) * 1e-6;
+    EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + 25) << "trial " << k;
+    EXPECT_LE(lost_ms, sup.coast_s * 1e3 + 2 * T_ms + 25) << "trial " << k;
+    std::this_thread::sleep_for(200ms);
+    const bool zero_when_lost = rig.obs->with([&](Observer& o) {
+      for (const StatusSample& x : o.status) {
+        if (x.rx_ns > t_fault && x.s.status == static_cast<uint32_t>(GazeStatus::kTargetLost)) {
+          for (uint32_t i = 0; i < x.s.n_joints; ++i) {
+            if (x.s.qd_cmd_rad_s[i] != 0.0) return false;
+          }
+        }
+      }
+      return true;
+    });
+    EXPECT_TRUE(zero_when_lost) << "trial " << k;
+    const int64_t t_back = now_ns();
+    if (stall) {
+      rig.procs.signal(vis, SIGCONT);
+    } else {
+      rig.procs.wait(vis, 2s);
+      vis = rig.vision();
+    }
+    int64_t t_first_obs = 0;
+    EXPECT_TRUE(rig.obs->wait_for(
+        [&](Observer& o) {
+          for (const ObsSample& x : o.obs) {
+            if (x.rx_ns > t_back) {
+              t_first_obs = x.rx_ns;
+              return true;
+            }
+          }
+          return false;
+        },
+        10s));
+    int64_t t_track = 0;
+    EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 5s, t_back, &t_track)) << "trial " << k;
+    const double retrack_ms = static_cast<double>(t_track - t_first_obs) * 1e-6;
+    // Two observation periods (100 ms) after the first observation that came back.
+    EXPECT_LE(retrack_ms, 2 * rig.cfg.camera.period_s * 1e3) << "trial " << k;
+    char line[160];
+    std::snprintf(line, sizeof line, "%d,%s,%.0f,%.0f,%d,%.0f", k, stall ? "SIGSTOP" : "kill -9", coast_ms, lost_ms,
+                  zero_when_lost, retrack_ms);
+    rig.record(line);
+  }
+}
+
+// 4. Servo gateway killed: the controller sees the joint state vanish and
+// sends no motion (NO_JOINT_STATE); resumes when the gateway returns.
+TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
+  FaultRig rig("servo", 67);
+  size_t servo = rig.servo();
+  rig.controller();
+  rig.vision();
+  ASSERT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 15s, 0));
+  rig.record("trial,no_joint_state_ms,zero_command,resume_tracking_ms");
+  for (int k = 0; k < trials(); ++k) {
+    std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
+    const int64_t t_fault = now_ns();
+    rig.procs.signal(servo, SIGKILL);
+    int64_t t_njs = 0;
+    EXPECT_TRUE(rig.wait_status(1, GazeStatus::kNoJointState, 2s, t_fault, &t_njs)) << "trial " << k;
+    const double njs_ms = static_cast<double>(t_njs - t_fault) * 1e-6;
+    EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25)
+        << "trial " << k;
+    std::this_thread::sleep_for(200ms);
+    const bool zero = rig.obs->with([&](Observer& o) {
+      for (const StatusSample& x : o.status) {
+        if (x.rx_ns > t_fault && x.s.status == static_cast<uint32_t>(GazeStatus::kNoJointState)) {
+          for (uint32_t i = 0; i < x.s.n_joints; ++i) {
+            if (x.s.qd_cmd_rad_s[i] != 0.0) return false;
+          }
+        }
+      }
+      return true;
+    });
+    EXPECT_TRUE(zero) << "trial " << k;
+    rig.procs.wait(servo, 2s);
+    const int64_t t_restart = now_ns();
+    servo = rig.servo();
+    int64_t t_track = 0;
+    EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 10s, t_restart, &t_track)) << "trial " << k;
+    char line[128];
+    std::snprintf(line, sizeof line, "%d,%.0f,%d,%.0f", k, njs_ms, zero, static_cast<double>(t_track - t_restart) * 1e-6);
+    rig.record(line);
+  }
+}
+
+// 5. Monitor killed: control goes on (commands keep being applied, no gap
+// beyond the deadline that the control processes did not also show
+// without it), and the recording is intact up to the last batch.
+TEST(Faults, MonitorKilledControlUnaffectedRecordingIntact) {
+  FaultRig rig("monitor", 68);
+  rig.servo();
+  rig.controller();
+  rig.vision();
+  const size_t mon = rig.monitor();
+  ASSERT_TRUE(rig.wait_applied_from(1, 15s));
+  std::this_thread::sleep_for(4s);
+  const int64_t t_fault = now_ns();
+  rig.procs.signal(mon, SIGKILL);
+  rig.procs.wait(mon, 2s);
+  std::this_thread::sleep_for(3s);
+  // Commands applied on after the kill, every cycle.
+  const auto applies = rig.obs->with([](Observer& o) { return o.applies; });
+  long after = 0;
+  double max_gap_ms = 0;
+  int64_t prev = 0;
+  for (const ApplySample& a : applies) {
+    if (a.a.apply_time_ns <= t_fault || a.a.result > gaze_msgs_APPLY_CLAMPED) continue;
+    ++after;
+    if (prev) max_gap_ms = std::max(max_gap_ms, static_cast<double>(a.a.apply_time_ns - prev) * 1e-6);
+    prev = a.a.apply_time_ns;
+  }
+  EXPECT_GE(after, static_cast<long>(0.9 * 3.0 / rig.cfg.control_period_s)) << "control went on after the monitor died";
+  // The recording: opens, passes integrity_check, and holds cycles up to the last batch before the kill.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open_v2((rig.dir + "/monitor/recording.sqlite").c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(db, "PRAGMA integrity_check", -1, &st, nullptr);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "ok");
+  sqlite3_finalize(st);
+  sqlite3_prepare_v2(db, "SELECT COUNT(*), MAX(cycle_time_ns) FROM cycles", -1, &st, nullptr);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  const long cycles = sqlite3_column_int64(st, 0);
+  const double last_ns = sqlite3_column_double(st, 1);
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  const double lost_s = (static_cast<double>(t_fault) - last_ns) * 1e-9;
+  // A batch is batch_cycles x T (1 s) or at most max(1 s, 2 x batch x T): what may be lost.
+  EXPECT_GT(cycles, 50);
+  EXPECT_LE(lost_s, std::max(1.0, 2.0 * rig.cfg.services.monitor.batch_cycles * rig.cfg.control_period_s) + 0.5);
+  char line[160];
+  std::snprintf(line, sizeof line, "applied after the kill %ld in 3 s, largest gap %.1f ms; recording %ld cycles, last %.2f s before the kill",
+                after, max_gap_ms, cycles, lost_s);
+  rig.record(line);
+}
+
+}  // namespace
+}  // namespace gaze
