@@ -23,6 +23,13 @@ if ! [[ "$seconds" =~ ^[0-9]+$ ]] || [ "$seconds" -lt 1 ]; then
 fi
 build="${GAZE_SANITIZE_BUILD:-build-sanitize}"
 work="$build/fuzz"
+# One run at a time per tree (the CTest test and a campaign by hand share it).
+mkdir -p "$build"
+exec 9>"$build/.run-fuzz.lock"
+if ! flock -n 9; then
+  echo "run-fuzz: waiting for the other run-fuzz.sh on $build"
+  flock 9
+fi
 
 # 1. The sanitizer tree: low priority, two jobs (other builds share the machine).
 t_build=$(date +%s)

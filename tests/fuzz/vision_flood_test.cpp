@@ -5,7 +5,8 @@
 // takes them. Asserts: the gateway stays alive, counts every bad datagram as
 // rejected (per reason, in its exit log line and its health sample), publishes
 // every valid one (read here from gaze/target_observation), drops nothing in
-// the kernel, exits 0 on SIGTERM and logs no sanitizer report.
+// the kernel, exits 0 on SIGTERM and logs no sanitizer report. A second case
+// sends SIGTERM in the middle of an unpaced flood.
 //
 // The sender paces itself on the gateway's socket queue (/proc/net/udp), so
 // that the kernel never drops a datagram and the counts must match exactly.
@@ -31,6 +32,7 @@
 #include <algorithm>
 #include <arpa/inet.h>
 #include <array>
+#include <atomic>
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
@@ -43,6 +45,7 @@
 #include <sstream>
 #include <sys/socket.h>
 #include <sys/wait.h>
+#include <thread>
 #include <unistd.h>
 
 namespace gv = gaze::vision;
@@ -522,4 +525,56 @@ TEST(VisionFlood, GatewaySurvivesAndCountsEveryBadDatagram) {
               "kernel drops %" PRIu64 "; exit status %d after SIGTERM in %.2f s; %zu sanitizer reports\n",
               c.rejected, per_reason.c_str(), c.accepted, c.resyncs, got.size(), q.drops,
               WIFEXITED(st) ? WEXITSTATUS(st) : -1, stop_s, reports.size());
+}
+
+// SIGTERM in the middle of an unpaced flood of junk (the kernel drops what
+// does not fit; nothing is counted here): the gateway stops promptly, exits 0,
+// logs its counts and no sanitizer report.
+TEST(VisionFlood, SigtermDuringAFloodExitsCleanly) {
+  gaze::testing::use_loopback_domain(static_cast<int>(env_u64("GAZE_FLOOD_DOMAIN", 76)));
+  setenv("ASAN_OPTIONS", "detect_leaks=1:halt_on_error=1:abort_on_error=0:print_summary=1", 0);
+  setenv("UBSAN_OPTIONS", "halt_on_error=1:print_stacktrace=1:print_summary=1", 0);
+  const std::string dir = gaze::testing::test_dir("vision_flood_test_sigterm");
+  const std::string log_path = dir + "/gateway.log";
+  const int port = free_udp_port();
+  ProcessGroup procs;
+  const size_t gw = procs.start(
+      "vision_gateway", {VISION_GATEWAY, "--source", "udp", "--udp-port", std::to_string(port), "--min-readers", "0"}, log_path);
+  ASSERT_TRUE(wait_until([&] { return ProcessGroup::read_file(log_path).find("receiving observation datagrams") != std::string::npos; },
+                         30s))
+      << ProcessGroup::read_file(log_path);
+
+  std::atomic<bool> stop{false};
+  std::atomic<uint64_t> sent{0};
+  std::thread junk([&] {
+    Sender tx(port);
+    std::mt19937_64 rng(env_u64("GAZE_FLOOD_SEED", 1) + 1);
+    std::vector<uint8_t> b;
+    while (!stop.load()) {
+      b.resize(rng() % 2 == 0 ? gv::kDatagramSize : rng() % 200);
+      for (auto& x : b) x = static_cast<uint8_t>(rng());
+      if (tx.send(b.data(), b.size())) sent.fetch_add(1);
+    }
+  });
+  std::this_thread::sleep_for(1000ms);
+  const auto t0 = std::chrono::steady_clock::now();
+  procs.signal(gw, SIGTERM);
+  const int st = procs.wait(gw, 5000ms);
+  const double stop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  stop.store(true);
+  junk.join();
+  const std::string text = ProcessGroup::read_file(log_path);
+  ASSERT_NE(st, -1) << "no exit 5 s after SIGTERM under a flood";
+  ASSERT_TRUE(WIFEXITED(st)) << "wait status " << st << "\n" << text.substr(text.size() > 8000 ? text.size() - 8000 : 0);
+  EXPECT_EQ(WEXITSTATUS(st), 0);
+  EXPECT_LT(stop_s, 1.0) << "slow shutdown under a flood";
+  const std::vector<std::string> reports = sanitizer_reports(text);
+  EXPECT_TRUE(reports.empty()) << reports.size() << " sanitizer line(s), the first: " << reports.front();
+  const ExitCounts c = exit_counts(text);
+  ASSERT_TRUE(c.found) << text;
+  EXPECT_GT(c.rejected, 0u);
+  EXPECT_LE(c.accepted + c.rejected, sent.load());
+  std::printf("flood: SIGTERM during an unpaced flood (%" PRIu64 " datagrams sent in %.1f s, %" PRIu64
+              " taken by the gateway): exit %d in %.2f s, %zu sanitizer reports\n",
+              sent.load(), 1.0 + stop_s, c.accepted + c.rejected, WIFEXITED(st) ? WEXITSTATUS(st) : -1, stop_s, reports.size());
 }

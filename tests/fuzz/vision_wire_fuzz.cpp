@@ -85,13 +85,15 @@ Reference reference(const uint8_t* d, size_t len, const gv::WireLimits& lim, con
   }
   const long double norm = std::sqrt(static_cast<long double>(p[0]) * p[0] + static_cast<long double>(p[1]) * p[1] +
                                      static_cast<long double>(p[2]) * p[2]);
-  switch (compare_le(norm, lim.max_range_m, 1e-12L * lim.max_range_m)) {
+  // The parser's double sum and sqrt are within a few ulps (~3e-16 relative) of this.
+  switch (compare_le(norm, lim.max_range_m, 1e-15L * lim.max_range_m)) {
     case Check::kPass: break;
     case Check::kFail: return fail(gv::RejectReason::kOutOfRange);
     case Check::kUnsure: ref.sure = false; return ref;
   }
   if (!(p[0] > 0.0)) return fail(gv::RejectReason::kBehindHead);
-  // Two int64 values as doubles lose up to 2^-53 of their size each: 1 us is ample.
+  // Near the limit capture and now are both ~1.7e18 ns, where an int64 as a
+  // double is off by <= 128 ns: 1 us is ample.
   const auto skew_ns = static_cast<__int128>(capture) - now_ns;
   const long double abs_skew = static_cast<long double>(skew_ns < 0 ? -skew_ns : skew_ns);
   switch (compare_le(abs_skew, static_cast<long double>(lim.max_clock_skew_s) * 1e9L, 1000.0L)) {
@@ -165,7 +167,7 @@ void parse_and_check(const char* where, const uint8_t* data, size_t len, const g
       FUZZ_CHECK(std::isfinite(v));
       n2 += static_cast<long double>(v) * v;
     }
-    FUZZ_CHECK(std::sqrt(n2) <= static_cast<long double>(limits.max_range_m) * (1.0L + 1e-12L));
+    FUZZ_CHECK(std::sqrt(n2) <= static_cast<long double>(limits.max_range_m) * (1.0L + 1e-15L));
     FUZZ_CHECK(r.obs.position_m[0] > 0.0);
     const __int128 skew_ns = static_cast<__int128>(r.obs.capture_time_ns) - now_ns;
     FUZZ_CHECK(static_cast<long double>(skew_ns < 0 ? -skew_ns : skew_ns) <=
