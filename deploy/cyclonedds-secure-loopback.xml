@@ -8,7 +8,7 @@
                           (default /etc/gaze/security)
        GAZE_IDENTITY      the identity folder in it: vision_gateway,
                           gaze_controller, servo_gateway, gaze_monitor, ...
-     deploy/launch.sh --secure sets both; docs/SECURITY.md explains the profile.
+     deploy/launch.sh sets both with its option "secure"; docs/SECURITY.md explains the profile.
      The plugins are those of Debian's libddsc0debian (not on the library
      path, hence the absolute paths). -->
 <CycloneDDS xmlns="https://cdds.io/config">

@@ -168,6 +168,33 @@ TEST(SecurityPki, CertificatesAndSignedDocumentsVerifyAndKeysStayPrivate) {
   }
 }
 
+/// The <CycloneDDS> element of a configuration file, and its <Security> section cut out of it.
+std::pair<std::string, std::string> body_and_security(const std::string& path) {
+  const std::string s = read_file(path);
+  const size_t b = s.find("<CycloneDDS"), sec = s.find("    <Security>"), sec_end = s.find("    </Security>\n");
+  if (b == std::string::npos) return {"", ""};
+  if (sec == std::string::npos || sec_end == std::string::npos) return {s.substr(b), ""};
+  const size_t e = sec_end + std::string("    </Security>\n").size();
+  return {s.substr(b, sec - b) + s.substr(e), s.substr(sec, e - sec)};
+}
+
+TEST(SecurityPki, SecureConfigurationsAreThePlainOnesPlusOneSecuritySection) {
+  const std::string d = testing::source_dir() + "/deploy/";
+  const auto loop = body_and_security(d + "cyclonedds-loopback.xml");
+  const auto robot = body_and_security(d + "cyclonedds-robot.xml");
+  const auto sloop = body_and_security(d + "cyclonedds-secure-loopback.xml");
+  const auto srobot = body_and_security(d + "cyclonedds-secure-robot.xml");
+  EXPECT_EQ(loop.second, "");
+  EXPECT_NE(sloop.second, "");
+  EXPECT_EQ(sloop.first, loop.first) << "cyclonedds-secure-loopback.xml drifted from cyclonedds-loopback.xml";
+  EXPECT_EQ(srobot.first, robot.first) << "cyclonedds-secure-robot.xml drifted from cyclonedds-robot.xml";
+  EXPECT_EQ(srobot.second, sloop.second) << "the two secure configurations differ in their <Security> section";
+  for (const char* lib : {"libdds_security_auth.so", "libdds_security_ac.so", "libdds_security_crypto.so"}) {
+    EXPECT_NE(sloop.second.find(std::string("/usr/lib/x86_64-linux-gnu/libddsc0debian/") + lib), std::string::npos) << lib;
+    EXPECT_TRUE(std::filesystem::exists(std::string("/usr/lib/x86_64-linux-gnu/libddsc0debian/") + lib)) << lib;
+  }
+}
+
 // ---------------------------------------------------------------------------
 // The system with identities against the same system on the plain profile.
 
