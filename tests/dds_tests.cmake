@@ -15,3 +15,6 @@ endforeach()
 add_executable(bench_dds_hop bench_dds_hop.cpp)
 target_link_libraries(bench_dds_hop PRIVATE gaze_dds CLI11::CLI11)
 target_compile_definitions(bench_dds_hop PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The machine's scheduling stalls, without any of our code (a benchmark, not a test).
+add_executable(bench_stall_probe bench_stall_probe.cpp)

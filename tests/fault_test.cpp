@@ -277,8 +277,13 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
     rig.procs.signal(ctl, stall ? SIGSTOP : SIGKILL);
     std::this_thread::sleep_for(stall ? 600ms : 400ms);
     const StopResult r = analyse_stop(copy_js(*rig.obs), t_fault, rig.cfg);
-    // Detection: the servo's command age (60 ms) or the 100 ms lease, then the ramp.
-    const double bound_ms = max_age_ms + r.ramp_bound_ms + 25.0;
+    // Detection: the servo's command age (60 ms after the last command, which
+    // came at most one period before the fault) or the 100 ms lease; then the
+    // ramp (v / a); then the simulated servos' first-order lag settling below
+    // the 1e-3 rad/s threshold (tau ln(v / 1e-3)); plus one joint-state period.
+    const double tau_ms = rig.cfg.sim_head.time_constant_s * 1e3;
+    const double bound_ms = max_age_ms + r.ramp_bound_ms + tau_ms * std::log(std::max(r.v_at_fault, 1e-3) / 1e-3) +
+                            rig.cfg.services.dds.joint_state_period_s * 1e3 + 10.0;
     EXPECT_TRUE(r.stopped) << "trial " << k;
     EXPECT_LE(r.stop_ms, bound_ms) << "trial " << k;
     EXPECT_TRUE(r.within_limits) << "trial " << k;

@@ -21,21 +21,32 @@ int64_t realtime_ns() {
   return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
 
+// The simulated head's clock is its own tick count (t0 + ticks x period), so
+// that its joint-state stamps stay consistent with its physics when the
+// servo loop catches up on ticks it missed (the loop keeps it on real time).
 class SimBackend final : public Backend {
  public:
-  SimBackend(const HeadModel& model, const SimHeadParams& p) : head_(model, p) {}
+  SimBackend(const HeadModel& model, const SimHeadParams& p)
+      : head_(model, p), period_ns_(static_cast<int64_t>(p.servo_period_s * 1e9)), t0_ns_(realtime_ns()) {}
   std::string name() const override { return "sim (simulated ARMAR-III head, 1 kHz)"; }
   void command(const VecJ& qd) override { head_.command(qd); }
-  void tick() override { head_.step(); }
+  void tick() override {
+    if (ticks_ == 0) t0_ns_ = realtime_ns();  // the clock starts with the servo loop
+    head_.step();
+    ++ticks_;
+  }
   bool state(VecJ& q, VecJ& qd, int64_t& stamp) override {
     q = head_.q_rad();
     qd = head_.qd_radps();
-    stamp = realtime_ns();
+    stamp = t0_ns_ + ticks_ * period_ns_;
     return true;
   }
 
  private:
   SimHead head_;
+  int64_t period_ns_;
+  int64_t t0_ns_;
+  int64_t ticks_ = 0;
 };
 
 class UdpBackend final : public Backend {

@@ -56,23 +56,26 @@ const char* mode_name(gaze_msgs_ServoMode m) {
   return "?";
 }
 
-// The last sequence number seen from each controller instance (hot standby: a few).
+// The last sequence number seen from each command writer (a DDS publication:
+// a controller process). Keyed by the writer, not the controller id, so that
+// a restarted controller (a new writer, counting from 1 again) is accepted at
+// once while a writer's own sequence must increase.
 struct SeqBook {
-  std::array<uint32_t, 8> id{};
+  std::array<dds_instance_handle_t, 8> writer{};
   std::array<uint64_t, 8> seq{};
   size_t next = 0;
-  /// True if seq is newer than the last one of this controller; records it.
-  bool accept(uint32_t controller, uint64_t s) {
-    for (size_t i = 0; i < id.size(); ++i) {
-      if (id[i] == controller && controller != 0) {
+  /// True if seq is newer than this writer's last one; records it.
+  bool accept(dds_instance_handle_t w, uint64_t s) {
+    for (size_t i = 0; i < writer.size(); ++i) {
+      if (writer[i] == w && w != 0) {
         if (s <= seq[i]) return false;
         seq[i] = s;
         return true;
       }
     }
-    id[next] = controller;
+    writer[next] = w;
     seq[next] = s;
-    next = (next + 1) % id.size();
+    next = (next + 1) % writer.size();
     return true;
   }
 };
@@ -169,7 +172,7 @@ int main(int argc, char** argv) {
           apply.receive_time_ns = now;
           bool ok = c.n_joints == static_cast<uint32_t>(n);
           for (int j = 0; ok && j < n; ++j) ok = std::isfinite(c.velocity_rad_s[j]);
-          ok = ok && seqs.accept(c.controller_id, c.seq);
+          ok = ok && seqs.accept(infos[i].publication_handle, c.seq);
           const bool fresh = now - c.stamp_ns <= max_age_ns && c.stamp_ns <= now + max_future_ns;
           if (!ok) {
             ++refused_invalid;
