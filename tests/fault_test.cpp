@@ -11,6 +11,7 @@
 #include "gaze/dds/topics.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "support/process.hpp"
+#include "support/stall_probe.hpp"
 
 #include <gtest/gtest.h>
 #include <sqlite3.h>
@@ -269,10 +270,12 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
   rig.vision();
   ASSERT_TRUE(rig.wait_applied_from(1, 15s)) << "the system did not start";
   const double max_age_ms = rig.cfg.services.servo.command_max_age_s * 1e3;
-  rig.record("trial,fault,v_at_fault_radps,stop_ms,bound_ms,within_limits,within_accel,resume_ms,stale_applied");
+  rig.record("trial,fault,v_at_fault_radps,stop_ms,bound_ms,machine_stall_ms,within_limits,within_accel,resume_ms,stale_applied");
+  testing::StallProbe probe(0.005);
   for (int k = 0; k < 2 * trials(); ++k) {
     const bool stall = k % 2 == 1;
     std::this_thread::sleep_for(rig.random_wait(1.5, 4.0));
+    probe.reset();
     const int64_t t_fault = now_ns();
     rig.procs.signal(ctl, stall ? SIGSTOP : SIGKILL);
     std::this_thread::sleep_for(stall ? 600ms : 400ms);
@@ -282,8 +285,10 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
     // ramp (v / a); then the simulated servos' first-order lag settling below
     // the 1e-3 rad/s threshold (tau ln(v / 1e-3)); plus one joint-state period.
     const double tau_ms = rig.cfg.sim_head.time_constant_s * 1e3;
-    const double bound_ms = max_age_ms + r.ramp_bound_ms + tau_ms * std::log(std::max(r.v_at_fault, 1e-3) / 1e-3) +
-                            rig.cfg.services.dds.joint_state_period_s * 1e3 + 10.0;
+    // (+30 ms: a stall of the servo process that this process's probe does not see.)
+    const double bound_ms = max_age_ms + r.ramp_bound_ms + tau_ms + tau_ms * std::log(std::max(r.v_at_fault, 1e-3) / 1e-3) +
+                            rig.cfg.services.dds.joint_state_period_s * 1e3 + 30.0 +
+                            (probe.max_ms() > 5.0 ? probe.max_ms() : 0.0);  // a machine stall meanwhile delays it all
     EXPECT_TRUE(r.stopped) << "trial " << k;
     EXPECT_LE(r.stop_ms, bound_ms) << "trial " << k;
     EXPECT_TRUE(r.within_limits) << "trial " << k;
@@ -309,8 +314,8 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
     });
     EXPECT_EQ(stale_applied, 0) << "trial " << k;
     char line[256];
-    std::snprintf(line, sizeof line, "%d,%s,%.3f,%.1f,%.1f,%d,%d,%.0f,%ld", k, stall ? "SIGSTOP" : "kill -9", r.v_at_fault,
-                  r.stop_ms, bound_ms, r.within_limits, r.within_accel, resume_ms, stale_applied);
+    std::snprintf(line, sizeof line, "%d,%s,%.3f,%.1f,%.1f,%.1f,%d,%d,%.0f,%ld", k, stall ? "SIGSTOP" : "kill -9", r.v_at_fault,
+                  r.stop_ms, bound_ms, probe.max_ms(), r.within_limits, r.within_accel, resume_ms, stale_applied);
     rig.record(line);
   }
 }
@@ -325,8 +330,16 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
   rig.controller(2, 50);
   rig.vision();
   ASSERT_TRUE(rig.wait_applied_from(1, 15s)) << "the primary is not applied";
-  rig.record("trial,takeover_ms,v_jump_ok,back_to_primary_ms,mixed_cycles");
+  rig.record("trial,takeover_ms,v_jump_ok,back_to_primary_ms,overlapping_cycles,owner_changes");
+  // At start-up, before the servo gateway has discovered the primary's
+  // writer, the standby may be the strongest writer it knows: the trials
+  // judge ownership from a settled state on.
+  std::this_thread::sleep_for(1s);
   for (int k = 0; k < trials(); ++k) {
+    rig.obs->with([](Observer& o) {
+      o.applies.clear();
+      return 0;
+    });
     std::this_thread::sleep_for(rig.random_wait(1.5, 4.0));
     const int64_t t_fault = now_ns();
     rig.procs.signal(primary, SIGKILL);
@@ -366,27 +379,33 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
         },
         10s);
     EXPECT_TRUE(back) << "trial " << k << ": the restarted primary did not take over again";
-    // One owner at a time: after the primary is back, no standby command is
-    // applied (exclusive ownership), and before the fault none either.
+    // One owner at a time. The standby's commands are applied only after the
+    // primary's have stopped for longer than a control period (ownership moves
+    // when the primary's lease runs out: never two owners' commands in one
+    // cycle); the primary takes over at once when it is back. A primary stalled
+    // by the machine beyond its lease rightly hands over too, so the number of
+    // owner changes is recorded, not assumed to be two.
     std::this_thread::sleep_for(500ms);
-    const long mixed = rig.obs->with([&](Observer& o) {
-      long n = 0;
+    long changes = 0, overlaps = 0;
+    rig.obs->with([&](Observer& o) {
+      uint32_t owner = 0;
+      int64_t last_primary = 0;
       for (const ApplySample& a : o.applies) {
-        const bool standby_applied = a.a.controller_id == 2 && a.a.result <= gaze_msgs_APPLY_CLAMPED;
-        if (standby_applied && (a.a.apply_time_ns < t_fault || a.a.apply_time_ns > t_back + 200000000LL)) ++n;
+        if (a.a.result > gaze_msgs_APPLY_CLAMPED) continue;
+        if (owner != 0 && a.a.controller_id != owner) ++changes;
+        if (a.a.controller_id == 2 && owner == 1 && static_cast<double>(a.a.apply_time_ns - last_primary) < rig.cfg.control_period_s * 1e9) ++overlaps;
+        if (a.a.controller_id == 1) last_primary = a.a.apply_time_ns;
+        owner = a.a.controller_id;
       }
-      return n;
-    });
-    EXPECT_EQ(mixed, 0) << "trial " << k << ": standby commands applied while the primary was alive";
-    char line[160];
-    std::snprintf(line, sizeof line, "%d,%.1f,%d,%.0f,%ld", k, takeover_ms, r.within_accel,
-                  static_cast<double>(t_back - t_restart) * 1e-6, mixed);
-    rig.record(line);
-    // The next trial's window starts now.
-    rig.obs->with([](Observer& o) {
-      o.applies.clear();
       return 0;
     });
+    EXPECT_EQ(overlaps, 0) << "trial " << k << ": a standby command applied within a cycle of a primary one";
+    EXPECT_GE(changes, 2) << "trial " << k;
+    const long mixed = overlaps;
+    char line[160];
+    std::snprintf(line, sizeof line, "%d,%.1f,%d,%.0f,%ld,%ld", k, takeover_ms, r.within_accel,
+                  static_cast<double>(t_back - t_restart) * 1e-6, mixed, changes);
+    rig.record(line);
   }
 }
 

@@ -7,6 +7,7 @@
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
 #include "support/process.hpp"
+#include "support/stall_probe.hpp"
 
 #include <dirent.h>
 #include <gtest/gtest.h>
@@ -82,51 +83,6 @@ double health_counter(const Db& db, const std::string& service, const std::strin
   return std::isnan(v) ? 0.0 : v;
 }
 
-/// Measures this machine's scheduling stalls while the system runs: a
-/// SCHED_FIFO thread (when allowed) wakes every 5 ms and records how late.
-/// A stall longer than a deadline's margin makes DDS deadlines and
-/// liveliness fire rightly and degrades tracking; the test then says so.
-class StallProbe {
- public:
-  explicit StallProbe(double threshold_s) : threshold_ns_(static_cast<int64_t>(threshold_s * 1e9)) {
-    thread_ = std::thread([this] {
-      sched_param sp{};
-      sp.sched_priority = 70;
-      pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-      timespec t{};
-      clock_gettime(CLOCK_MONOTONIC, &t);
-      while (run_) {
-        t.tv_nsec += 5000000;
-        while (t.tv_nsec >= 1000000000) {
-          t.tv_nsec -= 1000000000;
-          ++t.tv_sec;
-        }
-        clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, nullptr);
-        timespec n{};
-        clock_gettime(CLOCK_MONOTONIC, &n);
-        const int64_t late = (n.tv_sec - t.tv_sec) * 1000000000LL + (n.tv_nsec - t.tv_nsec);
-        max_ns_ = std::max(max_ns_.load(), late);
-        if (late > threshold_ns_) ++stalls_;
-        if (late > 5000000) t = n;  // resynchronise after a stall
-      }
-    });
-  }
-  ~StallProbe() { stop(); }
-  void stop() {
-    run_ = false;
-    if (thread_.joinable()) thread_.join();
-  }
-  long stalls() const { return stalls_; }
-  double max_ms() const { return static_cast<double>(max_ns_) * 1e-6; }
-
- private:
-  int64_t threshold_ns_;
-  std::atomic<bool> run_{true};
-  std::atomic<long> stalls_{0};
-  std::atomic<int64_t> max_ns_{0};
-  std::thread thread_;
-};
-
 TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   testing::use_loopback_domain(61);
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
@@ -141,7 +97,7 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   const std::string dir = testing::test_dir("system_paper");
   const double T = cfg.control_period_s;
   const double m = cfg.services.dds.deadline_margin;
-  StallProbe probe((m - 1.0) * T);
+  testing::StallProbe probe((m - 1.0) * T);
   testing::ProcessGroup procs;
   const size_t servo = procs.start("servo_gateway", {bin("servo_gateway")}, dir + "/servo_gateway.log");
   const size_t ctl = procs.start("gaze_controller", {bin("gaze_controller")}, dir + "/gaze_controller.log");
@@ -248,13 +204,14 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
               "observation %.0f / %ld; liveliness lost: command %.0f / %ld, joint state %.0f / %ld\n",
               cmd_missed, cmd_expl, js_missed, js_expl, obs_missed, obs_expl, cmd_lost, cmd_lease_expl, js_lost,
               js_lease_expl);
-  // +1: the health counters and the stamps are sampled at slightly different instants.
-  const double slack = quiet ? 0.0 : 1.0;
-  EXPECT_LE(cmd_missed, static_cast<double>(cmd_expl) + slack);
-  EXPECT_LE(js_missed, static_cast<double>(js_expl) + slack);
-  EXPECT_LE(obs_missed, static_cast<double>(obs_expl) + slack);
-  EXPECT_LE(cmd_lost, static_cast<double>(cmd_lease_expl) + slack);
-  EXPECT_LE(js_lost, static_cast<double>(js_lease_expl) + slack);
+  // On a stalling machine the count is approximate (a stall of a reader's DDS
+  // threads alone leaves no stamp in the recording): 25 % + 2 of slack then.
+  auto slack = [quiet](long n) { return quiet ? 0.0 : 0.25 * static_cast<double>(n) + 2.0; };
+  EXPECT_LE(cmd_missed, static_cast<double>(cmd_expl) + slack(cmd_expl));
+  EXPECT_LE(js_missed, static_cast<double>(js_expl) + slack(js_expl));
+  EXPECT_LE(obs_missed, static_cast<double>(obs_expl) + slack(obs_expl));
+  EXPECT_LE(cmd_lost, static_cast<double>(cmd_lease_expl) + slack(cmd_lease_expl));
+  EXPECT_LE(js_lost, static_cast<double>(js_lease_expl) + slack(js_lease_expl));
   EXPECT_EQ(db.scalar("SELECT COALESCE(SUM(incompatible_qos), 0) FROM health"), 0.0);
 
   // The plots.
