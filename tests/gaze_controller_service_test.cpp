@@ -210,3 +210,58 @@ TEST(GazeControllerService, BadConfigurationIsAClearErrorAtStartUp) {
 
 }  // namespace
 }  // namespace gaze
+
+namespace gaze {
+namespace {
+
+// Hostile joint state: every bad sample is rejected and counted, and the
+// joint state in use stays the last good one.
+TEST(GazeControllerService, RejectsBadJointStates) {
+  ControllerRig rig(56);
+  testing::ProcessGroup procs;
+  const std::string dir = testing::test_dir("controller_bad_js");
+  procs.start("gaze_controller", {GAZE_CONTROLLER, "--no-realtime"}, dir + "/controller.log");
+  gaze_msgs_ControllerStatus st{};
+  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kNoJointState), 10s, st));
+  rig.start_joint_state();
+  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kWaitingForTarget), 3s, st));
+  rig.stop_joint_state();
+  const uint64_t before = rig.newest_status(60ms).joint_states_rejected;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  auto good = [&](uint64_t seq, int64_t stamp) {
+    gaze_msgs_JointState s{};
+    s.stamp_ns = stamp;
+    s.seq = seq;
+    s.n_joints = static_cast<uint32_t>(rig.n);
+    for (int i = 0; i < rig.n; ++i) s.position_rad[i] = rig.cfg.head->joint(i).centre_rad();
+    return s;
+  };
+  const int64_t now = now_ns();
+  gaze_msgs_JointState ok = good(1000000, now);
+  rig.js->write(ok);
+  std::this_thread::sleep_for(60ms);
+  std::vector<gaze_msgs_JointState> bad;
+  bad.push_back(good(1000001, now_ns()));
+  bad.back().position_rad[2] = nan;                       // not finite
+  bad.push_back(good(1000002, now_ns()));
+  bad.back().velocity_rad_s[0] = std::numeric_limits<double>::infinity();
+  bad.push_back(good(1000003, now_ns()));
+  bad.back().n_joints = 3;                                // wrong joint count
+  bad.push_back(good(1000004, now_ns()));
+  bad.back().n_joints = 200;                              // absurd joint count
+  bad.push_back(good(999999, now_ns()));                  // sequence going back
+  bad.push_back(good(1000005, now - 2000000000LL));       // stamp behind the one in use
+  bad.push_back(good(1000006, now_ns() + 5000000000LL));  // 5 s in the future
+  for (const auto& b : bad) {
+    rig.js->write(b);
+    std::this_thread::sleep_for(40ms);  // one per cycle: the keep-last-1 reader keeps them all
+  }
+  st = rig.newest_status(100ms);
+  EXPECT_EQ(st.joint_states_rejected, before + bad.size());
+  EXPECT_EQ(st.joint_state_stamp_ns, ok.stamp_ns) << "the last good joint state stays in use";
+  for (int i = 0; i < rig.n; ++i) EXPECT_TRUE(std::isfinite(st.q_rad[i]));
+  procs.stop_all(5s);
+}
+
+}  // namespace
+}  // namespace gaze

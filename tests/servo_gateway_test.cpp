@@ -139,6 +139,7 @@ TEST(ServoGateway, RefusesBadCommandsAndClampsAbsurdOnes) {
     if (k % 10 == 3) { rig.send(inf, static_cast<uint32_t>(n)); ++n_bad; }
     if (k % 10 == 5) { rig.send(absurd, 3); ++n_bad; }                             // wrong joint count
     if (k % 10 == 7) { rig.send(absurd, static_cast<uint32_t>(n), 0, 1); ++n_bad; }  // seq going back
+    if (k % 10 == 8) { rig.send(absurd, static_cast<uint32_t>(n), 5000000000LL); ++n_bad; }  // 5 s in the future
     if (k % 10 == 9) { rig.send(absurd, static_cast<uint32_t>(n), -500000000LL); ++n_bad; }  // 500 ms old
     for (int r = 0; r < 6; ++r) {
       std::this_thread::sleep_for(5ms);
@@ -167,12 +168,12 @@ TEST(ServoGateway, RefusesBadCommandsAndClampsAbsurdOnes) {
     if (k == 0 && refused_invalid + refused_stale >= n_bad) break;
   }
   EXPECT_EQ(refused_invalid + refused_stale, n_bad);
-  EXPECT_EQ(refused_stale, 10u);
-  // Absurd commands are applied clamped, never as sent. Half of them are
+  EXPECT_EQ(refused_stale, 20u) << "500 ms old and 5 s in the future";
+  // Absurd commands are applied clamped, never as sent. Six in ten are
   // followed at once by a bad command that replaces them in the keep-last-1
-  // reader (the newest command wins), so about 50 of the 100 are applied.
+  // reader (the newest command wins), so about 40 of the 100 are applied.
   EXPECT_EQ(ok_count, 0u);
-  EXPECT_GE(clamped, 40u);
+  EXPECT_GE(clamped, 30u);
   std::printf("applies: ok %llu,", static_cast<unsigned long long>(ok_count)); std::printf(" clamped %llu, refused invalid %llu, refused stale %llu\n", static_cast<unsigned long long>(clamped),
               static_cast<unsigned long long>(refused_invalid), static_cast<unsigned long long>(refused_stale));
   procs.stop_all(3s);

@@ -17,8 +17,10 @@
 //   writes gaze/controller_status   ControllerStatus   T       reliable, keep last 256 (the monitor's records)
 //   writes gaze/health              ServiceHealth      1 s     reliable, transient local
 // Failure reactions:
-//   no joint state (none yet, not alive, older than joint_state_max_age_s, wrong
-//     size, not finite)            -> status NO_JOINT_STATE, zero velocity command
+//   no valid joint state (none yet, writer not alive, older than
+//     joint_state_max_age_s; samples with a wrong size, non-finite values, a
+//     seq going back, a stamp behind or in the future are rejected, counted)
+//                                   -> status NO_JOINT_STATE, zero velocity command
 //   observations missing            -> COASTING on the prediction for supervisor.coast_s,
 //                                      then TARGET_LOST: zero command, gaze held
 //   bad observation (not finite, out of order, duplicate, too old, future)
@@ -103,7 +105,10 @@ int main(int argc, char** argv) {
 
     gaze_msgs_TargetObservation obs[16];
     dds_sample_info_t obs_info[16];
-    gaze_msgs_JointState js{};
+    gaze_msgs_JointState js_buf[8];
+    dds_sample_info_t js_info[8];
+    dds_instance_handle_t js_writer = 0;  // the writer of the joint state in use
+    constexpr int64_t kMaxFutureNs = 5000000;  // 5 ms: clock offset tolerated between computers
     gaze_msgs_JointState latest_js{};
     bool have_js = false;
     gaze_msgs_JointCommand cmd{};
@@ -164,16 +169,36 @@ int main(int argc, char** argv) {
       }
 
       // Joint state: the newest, validated.
-      if (js_reader.take_newest(js)) {
-        if (js.n_joints != static_cast<uint32_t>(n) || !finite_vec(js.position_rad, static_cast<uint32_t>(n)) ||
-            !finite_vec(js.velocity_rad_s, static_cast<uint32_t>(n))) {
-          ++js_rejected;
-          js_reader.counters().rejected.fetch_add(1);
-          spdlog::warn("joint state seq {} rejected: {} joints (expected {}) or not finite", js.seq, js.n_joints, n);
-        } else {
-          latest_js = js;
+      // Every sample is checked (joint count, finite values, a sequence that
+      // increases per writer, a stamp neither behind the one in use nor in the
+      // future); the newest valid one is used.
+      for (;;) {
+        const int k = js_reader.take(js_buf, js_info, 8);
+        for (int i = 0; i < k; ++i) {
+          const gaze_msgs_JointState& s = js_buf[i];
+          const char* why = nullptr;
+          if (s.n_joints != static_cast<uint32_t>(n)) {
+            why = "wrong joint count";
+          } else if (!finite_vec(s.position_rad, static_cast<uint32_t>(n)) || !finite_vec(s.velocity_rad_s, static_cast<uint32_t>(n))) {
+            why = "not finite";
+          } else if (js_info[i].publication_handle == js_writer && s.seq <= latest_js.seq) {
+            why = "sequence number not increasing";
+          } else if (have_js && s.stamp_ns < latest_js.stamp_ns) {
+            why = "stamp older than the joint state in use";
+          } else if (s.stamp_ns > wake_rt + kMaxFutureNs) {
+            why = "stamp in the future";
+          }
+          if (why) {
+            ++js_rejected;
+            js_reader.counters().rejected.fetch_add(1);
+            spdlog::warn("joint state seq {} rejected: {} ({} joints, expected {})", s.seq, why, s.n_joints, n);
+            continue;
+          }
+          latest_js = s;
+          js_writer = js_info[i].publication_handle;
           have_js = true;
         }
+        if (k < 8) break;
       }
       const bool js_fresh = have_js && wake_rt - latest_js.stamp_ns <= js_max_age_ns &&
                             latest_js.stamp_ns <= wake_rt + js_max_age_ns &&
