@@ -138,12 +138,16 @@ class FaultRig {
     procs.stop_all(5s);
     if (csv_) std::fclose(csv_);
   }
-  size_t servo() { return procs.start("servo_gateway", {bin("servo_gateway")}, log("servo_gateway")); }
-  size_t controller(int id = 1, int strength = 100) {
-    return procs.start("gaze_controller",
-                       {bin("gaze_controller"), "--controller-id", std::to_string(id), "--ownership-strength",
-                        std::to_string(strength)},
-                       log("gaze_controller_" + std::to_string(id)));
+  size_t servo(bool realtime = true) {
+    std::vector<std::string> a = {bin("servo_gateway")};
+    if (!realtime) a.push_back("--no-realtime");
+    return procs.start("servo_gateway", a, log("servo_gateway"));
+  }
+  size_t controller(int id = 1, int strength = 100, bool realtime = true) {
+    std::vector<std::string> a = {bin("gaze_controller"), "--controller-id", std::to_string(id), "--ownership-strength",
+                                  std::to_string(strength)};
+    if (!realtime) a.push_back("--no-realtime");
+    return procs.start("gaze_controller", a, log("gaze_controller_" + std::to_string(id)));
   }
   size_t vision(const std::string& trajectory = "paper") {
     return procs.start("vision_gateway",
@@ -566,6 +570,71 @@ TEST(Faults, MonitorKilledControlUnaffectedRecordingIntact) {
   std::snprintf(line, sizeof line, "applied after the kill %ld in 3 s, largest gap %.1f ms; recording %ld cycles, last %.2f s before the kill",
                 after, max_gap_ms, cycles, lost_s);
   rig.record(line);
+}
+
+// 6. CPU overload: both cores loaded by stress-ng. Deadline misses are
+// counted and reported, the head stays within its limits, tracking degrades
+// gracefully (the task error under load is compared with the error before).
+// Once with SCHED_FIFO (the default) and once without.
+TEST(Faults, CpuOverloadIsCountedAndDegradesGracefully) {
+  if (std::system("command -v stress-ng >/dev/null 2>&1") != 0) GTEST_SKIP() << "stress-ng not installed";
+  for (const bool realtime : {true, false}) {
+    FaultRig rig(realtime ? "overload_fifo" : "overload_other", 69);
+    rig.servo(realtime);
+    rig.controller(1, 100, realtime);
+    rig.vision();
+    ASSERT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 15s, 0));
+    std::this_thread::sleep_for(4s);
+    const int64_t t_load = now_ns();
+    const size_t stress = rig.procs.start("stress-ng", {"/usr/bin/stress-ng", "--cpu", "2", "--timeout", "8s"}, rig.log("stress"));
+    std::this_thread::sleep_for(8s);
+    rig.procs.stop(stress, 3s);
+    const int64_t t_end = now_ns();
+    // |dtheta| rms and deadline-relevant gaps, before and under load.
+    struct Window {
+      double sq = 0;
+      long n = 0;
+      double max_gap_ms = 0;
+      long late = 0;  // cycles woken later than the deadline margin
+    } before, under;
+    rig.obs->with([&](Observer& o) {
+      int64_t prev_wake = 0;
+      for (const StatusSample& x : o.status) {
+        if (x.s.controller_id != 1 || x.s.status != static_cast<uint32_t>(GazeStatus::kTracking)) continue;
+        Window& w = x.s.wake_time_ns < t_load ? before : under;
+        if (x.s.wake_time_ns > t_end) continue;
+        const double e = std::hypot(x.s.dtheta_rad[0], x.s.dtheta_rad[1]) * 180.0 / M_PI;
+        w.sq += e * e;
+        ++w.n;
+        if (x.s.wake_time_ns - x.s.cycle_time_ns > static_cast<int64_t>((rig.cfg.services.dds.deadline_margin - 1.0) * rig.cfg.control_period_s * 1e9)) ++w.late;
+        if (prev_wake) w.max_gap_ms = std::max(w.max_gap_ms, static_cast<double>(x.s.wake_time_ns - prev_wake) * 1e-6);
+        prev_wake = x.s.wake_time_ns;
+      }
+      return 0;
+    });
+    const auto js = copy_js(*rig.obs);
+    bool within = true;
+    for (const JsSample& x : js) {
+      for (int i = 0; i < rig.cfg.head->dof(); ++i) {
+        within = within && x.s.position_rad[i] >= rig.cfg.head->joint(i).q_min_rad - 1e-9 &&
+                 x.s.position_rad[i] <= rig.cfg.head->joint(i).q_max_rad + 1e-9;
+      }
+    }
+    EXPECT_TRUE(within) << "a joint left its limits under load";
+    ASSERT_GT(before.n, 50);
+    ASSERT_GT(under.n, 100) << "the controller kept tracking under load";
+    const double rms_before = std::sqrt(before.sq / static_cast<double>(before.n));
+    const double rms_under = std::sqrt(under.sq / static_cast<double>(under.n));
+    // Graceful: the task error under load stays within a few degrees of the error before.
+    EXPECT_LT(rms_under, rms_before + 3.0);
+    // Reported: the cycles that woke later than the deadline margin (the ones the
+    // DDS deadline listeners count as missed) and the largest gap.
+    char line[200];
+    std::snprintf(line, sizeof line,
+                  "%s: |dtheta| rms before %.2f deg, under load %.2f deg; late wake-ups before %ld, under %ld; largest gap under load %.1f ms",
+                  realtime ? "SCHED_FIFO" : "SCHED_OTHER", rms_before, rms_under, before.late, under.late, under.max_gap_ms);
+    rig.record(line);
+  }
 }
 
 }  // namespace
