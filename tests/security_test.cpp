@@ -117,7 +117,7 @@ class Db {
   sqlite3* db_ = nullptr;
 };
 
-TEST(SecurityPki, CertificatesAndSignedDocumentsVerifyAndKeysStayPrivate) {
+TEST(Pki, CertificatesAndSignedDocumentsVerifyAndKeysStayPrivate) {
   const std::vector<std::string> ids = {"vision_gateway", "gaze_controller", "servo_gateway",
                                         "gaze_monitor",   "bench",           "intruder"};
   for (const std::string& id : ids) {
@@ -178,7 +178,7 @@ std::pair<std::string, std::string> body_and_security(const std::string& path) {
   return {s.substr(b, sec - b) + s.substr(e), s.substr(sec, e - sec)};
 }
 
-TEST(SecurityPki, SecureConfigurationsAreThePlainOnesPlusOneSecuritySection) {
+TEST(Pki, SecureConfigurationsAreThePlainOnesPlusOneSecuritySection) {
   const std::string d = testing::source_dir() + "/deploy/";
   const auto loop = body_and_security(d + "cyclonedds-loopback.xml");
   const auto robot = body_and_security(d + "cyclonedds-robot.xml");
@@ -254,7 +254,7 @@ RunResult run_system(bool secure, int domain, const std::string& dir, double dur
   return r;
 }
 
-TEST(Security, SecureSystemTracksAsThePlainOneDoes) {
+TEST(SecureProfile, SystemTracksAsThePlainOneDoes) {
   testing::use_loopback_domain(71);
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
   const double T = cfg.control_period_s, duration_s = 8.0;
@@ -288,7 +288,7 @@ TEST(Security, SecureSystemTracksAsThePlainOneDoes) {
   EXPECT_LT(rms_s, 5.0) << "tracking at all";
 }
 
-TEST(Security, LauncherSecureOptionRunsTheSystemWithIdentities) {
+TEST(SecureProfile, LauncherSecureOptionRunsTheSystemWithIdentities) {
   testing::use_loopback_domain(75);
   const std::string dir = testing::test_dir("security_launcher");
   testing::ProcessGroup procs;
@@ -444,7 +444,7 @@ class Rig {
   std::unique_ptr<dds::Reader<gaze_msgs_JointState>> js_;
 };
 
-TEST(Security, OnThePlainProfileTheRogueControllerWins) {
+TEST(Attack, OnThePlainProfileTheRogueControllerWins) {
   // The reference: the same attacker against the same services without
   // security takes the servos over (higher ownership strength), so "zero
   // applied" below means the secure profile stopped it.
@@ -460,7 +460,7 @@ TEST(Security, OnThePlainProfileTheRogueControllerWins) {
       << "and it read the joint state";
 }
 
-TEST(Security, ParticipantWithoutCredentialsGetsNothingApplied) {
+TEST(Attack, ParticipantWithoutCredentialsGetsNothingApplied) {
   Rig rig(73, true, testing::test_dir("security_uncredentialed"));
   ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
   Rig::Attack a = rig.attack(Credentials::plain(), "attacker_uncredentialed");
@@ -473,7 +473,7 @@ TEST(Security, ParticipantWithoutCredentialsGetsNothingApplied) {
   Rig::expect_nothing_applied(a);
 }
 
-TEST(Security, IntruderWithAValidIdentityCannotPublishCommands) {
+TEST(Attack, IntruderWithAValidIdentityCannotPublishCommands) {
   Rig rig(74, true, testing::test_dir("security_intruder"));
   ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
   Rig::Attack a = rig.attack(Credentials::secure("intruder"), "attacker_intruder");
@@ -485,7 +485,7 @@ TEST(Security, IntruderWithAValidIdentityCannotPublishCommands) {
   Rig::expect_nothing_applied(a);
 }
 
-TEST(Security, IntruderWithForgedPermissionsGetsNothingApplied) {
+TEST(Attack, IntruderWithForgedPermissionsGetsNothingApplied) {
   Rig rig(74, true, testing::test_dir("security_forged"));
   ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
   // Its own participant trusts the rogue permissions CA: the writer exists; the peers must not match it.
@@ -497,7 +497,7 @@ TEST(Security, IntruderWithForgedPermissionsGetsNothingApplied) {
   Rig::expect_nothing_applied(a);
 }
 
-TEST(Security, ImpostorControllerWithALookAlikeCertificateGetsNothingApplied) {
+TEST(Attack, ImpostorControllerWithALookAlikeCertificateGetsNothingApplied) {
   Rig rig(75, true, testing::test_dir("security_impostor"));
   ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
   Rig::Attack a = rig.attack(Credentials::secure("gaze_controller", kAttackers + "/impostor"), "attacker_impostor");

@@ -48,7 +48,7 @@ PY
   profiles+=("$k")
 done
 
-one() {  # one plain|secure|KIND -> "p50 p99 max lost" [us]
+one() {  # one plain|secure|KIND -> "p50 p99 max lost cpu_ticks ticks_per_s" [us]
   local uri="file://$PWD/deploy/cyclonedds-secure-loopback.xml" dir=$pki
   [ "$1" = plain ] && uri="file://$PWD/deploy/cyclonedds-loopback.xml"
   [ "$1" != plain ] && [ "$1" != secure ] && dir=$tmp/pki-$1
@@ -56,18 +56,23 @@ one() {  # one plain|secure|KIND -> "p50 p99 max lost" [us]
   local pong=$!; pids+=($pong)
   sleep 0.5
   GAZE_SECURITY_DIR=$dir CYCLONEDDS_URI=$uri "$bin/bench_dds_hop" ping --type "$type" --rate 100 --duration "$dur" 2>"$tmp/ping.err" |
-    sed -n 's/.*lost \([0-9]*\) .*p50 \([0-9.]*\) us  p99 \([0-9.]*\) us  max \([0-9.]*\) us.*/\2 \3 \4 \1/p'
+    sed -n 's/.*lost \([0-9]*\) .*p50 \([0-9.]*\) us  p99 \([0-9.]*\) us  max \([0-9.]*\) us.*/\2 \3 \4 \1/p' |
+    tr '\n' ' '
+  # CPU time of the pong over its life (echoing 100 samples/s): utime + stime, clock ticks.
+  local ticks
+  ticks=$(awk '{print $14 + $15}' "/proc/$pong/stat" 2>/dev/null || echo 0)
+  echo "$ticks $(getconf CLK_TCK)"
   kill "$pong" 2>/dev/null || true
   wait "$pong" 2>/dev/null || true
 }
 
-echo "| profile | run | one-way p50 [µs] | p99 [µs] | max [µs] | lost |"
-echo "|---|---|---|---|---|---|"
+echo "| profile | run | one-way p50 [µs] | p99 [µs] | max [µs] | lost | pong CPU [s] (its whole life) |"
+echo "|---|---|---|---|---|---|---|"
 declare -A p50 p99 mx
 for r in $(seq "$reps"); do
   for prof in "${profiles[@]}"; do
-    read -r a b c l <<<"$(one "$prof")"
-    echo "| $prof | $r | $a | $b | $c | $l |"
+    read -r a b c l t hz <<<"$(one "$prof")"
+    echo "| $prof | $r | $a | $b | $c | $l | $(python3 -c "print(f'{$t / $hz:.2f}')") |"
     p50[$prof]+="$a " p99[$prof]+="$b " mx[$prof]+="$c "
   done
 done
