@@ -173,10 +173,14 @@ class Flood {
       case Kind::kResized: resized(now_ns, out); break;
       case Kind::kMutated: mutated(now_ns, out); break;
     }
-    // The gateway parses it at some instant in [now - 2 ms, now + 300 ms].
+    // The gateway parses it at some instant in [now - 2 ms, now + 400 ms]
+    // (the sender waits for an empty queue before it makes the next batch).
+    // The window is narrower than the skew window (1 s): a capture time
+    // refused at both ends is refused in between. With a valid datagram at
+    // most 0.5 s before, the gateway's silence stays under 0.9 s < 1 s.
     gv::WireState s1 = state_, s2 = state_;
     const gv::ParseResult early = gv::parse_observation(out.data(), out.size(), limits_, s1, now_ns - 2 * kMsNs);
-    const gv::ParseResult late = gv::parse_observation(out.data(), out.size(), limits_, s2, now_ns + 300 * kMsNs);
+    const gv::ParseResult late = gv::parse_observation(out.data(), out.size(), limits_, s2, now_ns + 400 * kMsNs);
     if (early.reason != late.reason || early.resynced != late.resynced) return Verdict::kUnsure;
     if (early.accepted()) {
       EXPECT_TRUE(commit(out, now_ns));
