@@ -13,6 +13,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev liborocos-kdl-dev
   # distributed system (Cyclone DDS C API and idlc, monitoring)
   cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
+  # network-namespace tests (tests/netns: iproute2 for ip netns, nftables for loss and partitions)
+  iproute2 nftables
   # plots
   python3 python3-matplotlib
   # fuzzing and sanitizers (scripts/run-fuzz.sh: libFuzzer, ASan, UBSan)
