@@ -1,0 +1,485 @@
+// The distributed system on the robot network, built in network namespaces
+// by tests/netns/robot-net.sh: three computers (gaze-ID-vision, -control,
+// -servo; 10.77.0.11/.12/.13 on a bridge that lives in a fourth namespace),
+// each service run with `ip netns exec` on deploy/cyclonedds-robot.xml
+// (unicast discovery to the three peers, interface gaze0). Faults of the
+// network are injected with nftables inside one namespace: random loss
+// (numgen) and full partitions of one computer, then healing.
+//
+// Judged from two gaze_monitor recordings (docs/RECORDING.md): one on the
+// control computer (cycles: pointing error, latency chain, status) and one
+// on the servo computer (joint_states and servo_applies, which keep arriving
+// there whichever computer is cut off). Results are printed and appended to
+// build/test-output/netns/results.txt; docs/NETWORK.md has the figures.
+//
+// Root only (ip netns, nftables): skipped otherwise. Nothing touches the
+// root namespace's network; every process started is stopped by PID and the
+// namespaces removed when a test ends, whatever happens (and the leftovers
+// of a test process that was killed are removed by the next run).
+#include "gaze/config.hpp"
+#include "support/process.hpp"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <dirent.h>
+#include <optional>
+#include <regex>
+
+namespace gaze {
+namespace {
+
+using namespace std::chrono_literals;
+
+constexpr int kDomain = 85;
+const char* const kNodes[] = {"vision", "control", "servo"};
+
+std::string bin(const std::string& exe) { return std::string(GAZE_BIN_DIR) + "/" + exe; }
+std::string script() { return testing::source_dir() + "/tests/netns/robot-net.sh"; }
+
+int64_t now_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);  // the clock of dds_time(), which stamps every sample
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+int run(const std::string& cmd) {
+  const int st = std::system(cmd.c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+/// Why this test cannot run here, or "" when it can.
+std::string cannot_run() {
+  if (geteuid() != 0) return "not root (network namespaces and nftables need root)";
+  if (run("ip netns list >/dev/null 2>&1") != 0) return "`ip netns` is not available";
+  if (run("command -v nft >/dev/null 2>&1") != 0) return "nft (nftables) is not installed";
+  return "";
+}
+
+/// Removes the networks of earlier test processes that were killed before
+/// they could clean up (namespaces gaze-n<PID>x<K>-* whose PID is gone).
+void remove_leftovers() {
+  FILE* p = popen("ip netns list 2>/dev/null", "r");
+  if (!p) return;
+  char line[256];
+  std::vector<std::string> ids;
+  const std::regex re("^gaze-(n([0-9]+)x[0-9]+)-(vision|control|servo|bridge)\\b");
+  while (std::fgets(line, sizeof line, p)) {
+    std::cmatch m;
+    if (std::regex_search(line, m, re)) {
+      const pid_t pid = static_cast<pid_t>(std::stol(m[2].str()));
+      if (pid != getpid() && kill(pid, 0) != 0 && errno == ESRCH) ids.push_back(m[1].str());
+    }
+  }
+  pclose(p);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  for (const std::string& id : ids) run("GAZE_NETNS_ID=" + id + " '" + script() + "' down >/dev/null 2>&1");
+}
+
+/// One robot network: up in the constructor, down in the destructor.
+class RobotNet {
+ public:
+  RobotNet() {
+    static int k = 0;
+    id = "n" + std::to_string(getpid()) + "x" + std::to_string(++k);
+    remove_leftovers();
+    ok = net("up") == 0;
+  }
+  ~RobotNet() { net("down"); }
+  int net(const std::string& args) const { return run("GAZE_NETNS_ID=" + id + " '" + script() + "' " + args); }
+  std::string ns(const std::string& node) const { return "gaze-" + id + "-" + node; }
+  std::string id;
+  bool ok = false;
+};
+
+/// Read-only view of a monitor's recording, read while the monitor writes (WAL).
+class Db {
+ public:
+  explicit Db(const std::string& path) {
+    if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+      sqlite3_close(db_);
+      db_ = nullptr;
+    } else {
+      sqlite3_busy_timeout(db_, 2000);
+    }
+  }
+  ~Db() {
+    if (db_) sqlite3_close(db_);
+  }
+  bool ok() const { return db_ != nullptr; }
+  /// Rows of doubles (NULL -> NaN); empty on any error.
+  std::vector<std::vector<double>> rows(const std::string& sql) {
+    std::vector<std::vector<double>> out;
+    if (!db_) return out;
+    sqlite3_stmt* st = nullptr;
+    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) return out;
+    while (sqlite3_step(st) == SQLITE_ROW) {
+      std::vector<double> r;
+      for (int i = 0; i < sqlite3_column_count(st); ++i) {
+        r.push_back(sqlite3_column_type(st, i) == SQLITE_NULL ? NAN : sqlite3_column_double(st, i));
+      }
+      out.push_back(std::move(r));
+    }
+    sqlite3_finalize(st);
+    return out;
+  }
+  double scalar(const std::string& sql) {
+    const auto r = rows(sql);
+    return r.empty() || r[0].empty() ? NAN : r[0][0];
+  }
+
+ private:
+  sqlite3* db_ = nullptr;
+};
+
+double percentile(std::vector<double> v, double p) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }), v.end());
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size() - 1) + 0.5))];
+}
+
+/// The owner's cycles of the control computer's monitor in [t0, t1).
+struct Window {
+  long cycles = 0, tracking = 0, applied = 0;
+  double rms_deg = NAN, p95_deg = NAN, max_deg = NAN;
+  double cap_to_cmd_p50 = NAN, cap_to_cmd_p99 = NAN;  // capture -> command (new observations)
+  double pub_to_rx_p50 = NAN, pub_to_rx_p99 = NAN;    // vision publish -> controller receive
+  double cmd_to_servo_p50 = NAN, cmd_to_servo_p99 = NAN;
+  std::string str() const {
+    char b[512];
+    std::snprintf(b, sizeof b,
+                  "cycles %ld (TRACKING %.1f %%, applied %.1f %%); pointing error rms %.3f deg, p95 %.3f, max %.3f; "
+                  "capture->command p50 %.1f ms p99 %.1f; vision->controller p50 %.2f ms p99 %.2f; command->servo apply p50 %.2f ms p99 %.2f",
+                  cycles, 100.0 * static_cast<double>(tracking) / static_cast<double>(std::max(1L, cycles)),
+                  100.0 * static_cast<double>(applied) / static_cast<double>(std::max(1L, cycles)), rms_deg, p95_deg, max_deg, cap_to_cmd_p50,
+                  cap_to_cmd_p99, pub_to_rx_p50, pub_to_rx_p99, cmd_to_servo_p50, cmd_to_servo_p99);
+    return b;
+  }
+};
+
+Window window(Db& db, int64_t t0, int64_t t1) {
+  Window w;
+  const auto r = db.rows("SELECT status, apply_result, pointing_error_deg, observation_is_new, capture_to_command_ms, "
+                         "publish_to_receive_ms, command_to_servo_ms FROM cycles WHERE owner = 1 AND cycle_time_ns >= " +
+                         std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1));
+  std::vector<double> err, c2c, p2r, c2s;
+  double sq = 0;
+  long n_err = 0;
+  for (const auto& x : r) {
+    ++w.cycles;
+    if (x[0] == 1) ++w.tracking;
+    if (x[1] == 0 || x[1] == 1) ++w.applied;
+    if (!std::isnan(x[2])) {
+      err.push_back(x[2]);
+      sq += x[2] * x[2];
+      ++n_err;
+    }
+    if (x[3] == 1) {
+      c2c.push_back(x[4]);
+      p2r.push_back(x[5]);
+    }
+    c2s.push_back(x[6]);
+  }
+  if (n_err > 0) {
+    w.rms_deg = std::sqrt(sq / static_cast<double>(n_err));
+    w.p95_deg = percentile(err, 0.95);
+    w.max_deg = percentile(err, 1.0);
+  }
+  w.cap_to_cmd_p50 = percentile(c2c, 0.5);
+  w.cap_to_cmd_p99 = percentile(c2c, 0.99);
+  w.pub_to_rx_p50 = percentile(p2r, 0.5);
+  w.pub_to_rx_p99 = percentile(p2r, 0.99);
+  w.cmd_to_servo_p50 = percentile(c2s, 0.5);
+  w.cmd_to_servo_p99 = percentile(c2s, 0.99);
+  return w;
+}
+
+/// The four services on the three computers, plus a second monitor on the
+/// servo computer (the observer of the head when a partition cuts it off).
+class NetRig {
+ public:
+  explicit NetRig(const std::string& name) : dir(testing::test_dir("netns/" + name)), name_(name) {
+    cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+  }
+  ~NetRig() {
+    procs.stop_all(5s);  // before the network goes (net_ is destroyed after procs)
+  }
+
+  /// Starts argv on `node` with the robot-network Cyclone configuration.
+  size_t start(const std::string& node, const std::string& name, std::vector<std::string> argv) {
+    std::vector<std::string> a = {"/usr/sbin/ip", "netns", "exec", net_.ns(node), "/usr/bin/env",
+                                  "CYCLONEDDS_URI=file://" + testing::source_dir() + "/deploy/cyclonedds-robot.xml",
+                                  "GAZE_NET_IFACE=gaze0", "GAZE_PEER_VISION=10.77.0.11", "GAZE_PEER_CONTROL=10.77.0.12",
+                                  "GAZE_PEER_SERVO=10.77.0.13", "GAZE_DDS_DOMAIN=" + std::to_string(kDomain)};
+    a.insert(a.end(), argv.begin(), argv.end());
+    return procs.start(name, a, dir + "/" + name + ".log");
+  }
+  std::string ctl_db() const { return dir + "/monitor_control/recording.sqlite"; }
+  std::string servo_db() const { return dir + "/monitor_servo/recording.sqlite"; }
+
+  /// Starts the system; true once the owner's cycles are TRACKING with applies.
+  bool start_system() {
+    if (!net_.ok) return false;
+    servo = start("servo", "servo_gateway", {bin("servo_gateway")});
+    controller = start("control", "gaze_controller", {bin("gaze_controller")});
+    for (const char* node : {"control", "servo"}) {
+      start(node, std::string("gaze_monitor_") + node,
+            {bin("gaze_monitor"), "--out", dir + "/monitor_" + node, "--prometheus", "", "--quiet", "--overwrite",
+             "--plot-script", "", "--trajectory", "paper"});
+    }
+    // Three readers of the observations: the controller and both monitors.
+    vision = start("vision", "vision_gateway", {bin("vision_gateway"), "--source", "sim", "--trajectory", "paper", "--min-readers", "3"});
+    t_start = now_ns();
+    return wait_db(ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1", 30s);
+  }
+
+  /// Polls `sql` (a COUNT) on a recording until it is positive.
+  bool wait_db(const std::string& path, const std::string& sql, std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      for (size_t i : {servo, controller, vision}) {
+        if (!procs.alive(i)) return false;
+      }
+      {
+        Db db(path);
+        if (db.ok() && db.scalar(sql) > 0) return true;
+      }
+      std::this_thread::sleep_for(200ms);
+    }
+    return false;
+  }
+
+  void record(const std::string& line) {
+    std::printf("%s: %s\n", name_.c_str(), line.c_str());
+    if (FILE* f = std::fopen((std::string(GAZE_BINARY_DIR) + "/test-output/netns/results.txt").c_str(), "a")) {
+      std::fprintf(f, "%s: %s\n", name_.c_str(), line.c_str());
+      std::fclose(f);
+    }
+  }
+  int net(const std::string& args) { return net_.net(args); }
+  bool all_alive() { return procs.alive(servo) && procs.alive(controller) && procs.alive(vision); }
+
+  std::string dir;
+  GazeConfig cfg;
+  size_t servo = 0, controller = 0, vision = 0;
+  int64_t t_start = 0;
+
+ private:
+  std::string name_;
+  RobotNet net_;
+
+ public:
+  testing::ProcessGroup procs;  // declared after net_: stopped before the network goes down
+};
+
+#define NETNS_PRECONDITIONS()                                 \
+  do {                                                        \
+    const std::string why = cannot_run();                     \
+    if (!why.empty()) GTEST_SKIP() << why;                    \
+  } while (0)
+
+// 1. Tracking works across the namespaces.
+TEST(RobotNetwork, TracksAcrossTheNamespaces) {
+  NETNS_PRECONDITIONS();
+  NetRig rig("tracking");
+  ASSERT_TRUE(rig.start_system()) << "the system did not start tracking on the robot network (logs in " << rig.dir << ")";
+  const int64_t t0 = now_ns();
+  std::this_thread::sleep_for(10s);
+  const int64_t t1 = now_ns();
+  std::this_thread::sleep_for(1500ms);  // the window's last batch committed
+  Db db(rig.ctl_db());
+  const Window w = window(db, t0, t1);
+  rig.record("no fault (10 s): " + w.str());
+  EXPECT_TRUE(rig.all_alive());
+  EXPECT_GT(w.cycles, static_cast<long>(0.9 * 10.0 / rig.cfg.control_period_s));
+  EXPECT_GE(w.tracking, static_cast<long>(0.98 * static_cast<double>(w.cycles)));
+  EXPECT_GE(w.applied, static_cast<long>(0.98 * static_cast<double>(w.cycles)));
+  // The paper trajectory's error on one machine is 2.2-2.4 deg rms over the
+  // whole run (docs/PAPER_RESULTS.md); a 10 s window varies around it.
+  EXPECT_LT(w.rms_deg, 5.0);
+  EXPECT_LT(w.cmd_to_servo_p50, 5.0);
+}
+
+// 2. Random loss on the control computer's interface, both ways (every hop
+// of the loop crosses it): 5 % must degrade boundedly, 20 % is reported.
+TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
+  NETNS_PRECONDITIONS();
+  NetRig rig("loss");
+  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir;
+  struct Phase {
+    int pct;
+    Window w;
+    int64_t t0, t1;
+  };
+  std::vector<Phase> phases = {{0, {}, 0, 0}, {5, {}, 0, 0}, {20, {}, 0, 0}};
+  for (Phase& p : phases) {
+    ASSERT_EQ(rig.net("loss control " + std::to_string(p.pct)), 0);
+    std::this_thread::sleep_for(500ms);  // the loss's transient (retransmits in flight) left out
+    p.t0 = now_ns();
+    std::this_thread::sleep_for(8s);
+    p.t1 = now_ns();
+  }
+  ASSERT_EQ(rig.net("loss control 0"), 0);
+  std::this_thread::sleep_for(1500ms);
+  Db db(rig.ctl_db());
+  Db sdb(rig.servo_db());
+  for (Phase& p : phases) {
+    p.w = window(db, p.t0, p.t1);
+    const double stops = sdb.scalar("SELECT COUNT(*) FROM joint_states WHERE mode = 2 AND stamp_ns >= " + std::to_string(p.t0) +
+                                    " AND stamp_ns < " + std::to_string(p.t1));
+    const double refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result >= 2 AND apply_time_ns >= " +
+                                      std::to_string(p.t0) + " AND apply_time_ns < " + std::to_string(p.t1));
+    char extra[128];
+    std::snprintf(extra, sizeof extra, "; servo STOPPING joint states %.0f, commands refused %.0f", stops, refused);
+    rig.record(std::to_string(p.pct) + " % loss on control (8 s): " + p.w.str() + extra);
+  }
+  EXPECT_TRUE(rig.all_alive());
+  const Window& base = phases[0].w;
+  const Window& l5 = phases[1].w;
+  ASSERT_GT(base.cycles, 100);
+  // 5 %: still tracking nearly every cycle; the error within 1 degree of no loss.
+  EXPECT_GT(l5.cycles, static_cast<long>(0.9 * 8.0 / rig.cfg.control_period_s));
+  EXPECT_GE(l5.tracking, static_cast<long>(0.95 * static_cast<double>(l5.cycles)));
+  EXPECT_LT(l5.rms_deg, base.rms_deg + 1.0);
+  // 20 %: reported; the controller at least keeps running its cycles.
+  EXPECT_GT(phases[2].w.cycles, static_cast<long>(0.9 * 8.0 / rig.cfg.control_period_s));
+}
+
+/// The head's stop seen on the servo computer: from the joint states after t_fault.
+struct Stop {
+  bool stopped = false;
+  double stop_ms = NAN, v_at_fault = 0, bound_ms = NAN;
+  bool within_limits = true;
+};
+Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg) {
+  Stop s;
+  const int n = cfg.head->dof();
+  std::string cols;
+  for (int i = 1; i <= n; ++i) cols += ", q" + std::to_string(i) + "_rad, qd" + std::to_string(i) + "_rad_s";
+  const auto r = sdb.rows("SELECT stamp_ns" + cols + " FROM joint_states WHERE stamp_ns >= " + std::to_string(t_fault - 100000000) +
+                          " ORDER BY stamp_ns");
+  double ramp_ms = 0;
+  for (const auto& x : r) {
+    const auto stamp = static_cast<int64_t>(x[0]);
+    if (stamp < t_fault) {
+      s.v_at_fault = 0;
+      ramp_ms = 0;
+      for (int i = 0; i < n; ++i) {
+        s.v_at_fault = std::max(s.v_at_fault, std::abs(x[2 + 2 * i]));
+        ramp_ms = std::max(ramp_ms, 1e3 * std::abs(x[2 + 2 * i]) / cfg.sim_head.accel_max_radps2[i]);
+      }
+      continue;
+    }
+    double vmax = 0;
+    for (int i = 0; i < n; ++i) {
+      vmax = std::max(vmax, std::abs(x[2 + 2 * i]));
+      if (x[1 + 2 * i] < cfg.head->joint(i).q_min_rad - 1e-9 || x[1 + 2 * i] > cfg.head->joint(i).q_max_rad + 1e-9) s.within_limits = false;
+    }
+    if (vmax < 1e-3) {
+      s.stopped = true;
+      s.stop_ms = static_cast<double>(stamp - t_fault) * 1e-6;
+      break;
+    }
+  }
+  // The bound of a killed controller (tests/fault_test.cpp): the servo's
+  // command age, the ramp v / a, the simulated servos' lag settling below
+  // 1e-3 rad/s, one joint-state period, 30 ms for a stall of the servo process.
+  const double tau_ms = cfg.sim_head.time_constant_s * 1e3;
+  s.bound_ms = cfg.services.servo.command_max_age_s * 1e3 + ramp_ms + tau_ms +
+               tau_ms * std::log(std::max(s.v_at_fault, 1e-3) / 1e-3) + cfg.services.dds.joint_state_period_s * 1e3 + 30.0;
+  return s;
+}
+
+/// The last "stopped: all joints at rest X ms after the stop began" of the servo's log.
+double servo_log_stop_ms(const std::string& log) {
+  const std::string text = testing::ProcessGroup::read_file(log);
+  const std::regex re("stopped: all joints at rest ([0-9.]+) ms after the stop began");
+  double last = NAN;
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), re); it != std::sregex_iterator(); ++it) last = std::stod((*it)[1].str());
+  return last;
+}
+
+/// A partition of `node` (every packet on its interface dropped), then healing.
+void partition_and_heal(const std::string& node) {
+  NetRig rig("partition_" + node);
+  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir;
+  std::this_thread::sleep_for(3s);  // mid-trajectory, the head moving
+  const int64_t t_fault = now_ns();
+  ASSERT_EQ(rig.net("partition " + node), 0);
+  std::this_thread::sleep_for(3s);
+  const double log_ms = servo_log_stop_ms(rig.dir + "/servo_gateway.log");
+  const int64_t t_heal = now_ns();
+  ASSERT_EQ(rig.net("heal " + node), 0);
+  // Recovery without restarting anything: the servo applies commands of
+  // controller 1 again and the controller's cycles are TRACKING and applied.
+  const bool applies = rig.wait_db(rig.servo_db(),
+                                   "SELECT COUNT(*) FROM servo_applies WHERE controller_id = 1 AND result <= 1 AND apply_time_ns > " +
+                                       std::to_string(t_heal),
+                                   20s);
+  const bool tracking = rig.wait_db(rig.ctl_db(),
+                                    "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
+                                        std::to_string(t_heal),
+                                    20s);
+  std::this_thread::sleep_for(3s);
+  const int64_t t_end = now_ns();
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_TRUE(rig.all_alive()) << "a service exited";
+  EXPECT_TRUE(applies) << "no command applied after healing";
+  EXPECT_TRUE(tracking) << "the controller did not track again after healing";
+
+  Db sdb(rig.servo_db());
+  Db db(rig.ctl_db());
+  const Stop s = analyse_stop(sdb, t_fault, rig.cfg);
+  EXPECT_TRUE(s.stopped) << "the head did not come to rest during the partition";
+  EXPECT_LE(s.stop_ms, s.bound_ms);
+  EXPECT_TRUE(s.within_limits);
+  // Did the servo keep applying anything during the partition? (It must not.)
+  const double applied_during = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result <= 1 AND apply_time_ns > " +
+                                           std::to_string(t_fault + 200000000) + " AND apply_time_ns < " + std::to_string(t_heal));
+  EXPECT_EQ(applied_during, 0);
+  const double first_apply = sdb.scalar("SELECT MIN(apply_time_ns) FROM servo_applies WHERE controller_id = 1 AND result <= 1 AND apply_time_ns > " +
+                                        std::to_string(t_heal));
+  const double first_track = db.scalar("SELECT MIN(cycle_time_ns) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
+                                       std::to_string(t_heal));
+  // What the controller said while cut off.
+  const auto statuses = db.rows("SELECT status, COUNT(*) FROM cycles WHERE cycle_time_ns > " + std::to_string(t_fault + 300000000) +
+                                " AND cycle_time_ns < " + std::to_string(t_heal) + " GROUP BY status ORDER BY status");
+  std::string during;
+  static const char* names[] = {"WAITING", "TRACKING", "COASTING", "TARGET_LOST", "NO_JOINT_STATE"};
+  for (const auto& x : statuses) {
+    const int st = static_cast<int>(x[0]);
+    during += std::string(during.empty() ? "" : ", ") + (st >= 0 && st < 5 ? names[st] : "?") + " " + std::to_string(static_cast<long>(x[1]));
+  }
+  const Window after = std::isnan(first_track) ? Window{} : window(db, static_cast<int64_t>(first_track) + 1000000000, t_end);
+  char line[900];
+  std::snprintf(line, sizeof line,
+                "partition of %s for 3 s: head at rest %.1f ms after the partition (bound %.1f ms, v at fault %.3f rad/s; servo log: %.1f ms "
+                "after the stop began), within limits %d; controller during the partition: %s; after healing: first apply %.0f ms, "
+                "first TRACKING applied cycle %.0f ms; from 1 s after that: %s",
+                node.c_str(), s.stop_ms, s.bound_ms, s.v_at_fault, log_ms, s.within_limits, during.c_str(),
+                (first_apply - static_cast<double>(t_heal)) * 1e-6, (first_track - static_cast<double>(t_heal)) * 1e-6,
+                after.str().c_str());
+  rig.record(line);
+}
+
+// 3. The servo computer cut off: the head stops within the bound of a killed
+// controller; after healing the system tracks again, nothing restarted.
+TEST(RobotNetwork, ServoComputerPartitionStopsTheHeadThenRecovers) {
+  NETNS_PRECONDITIONS();
+  partition_and_heal("servo");
+}
+
+// 4. The same for the control computer.
+TEST(RobotNetwork, ControlComputerPartitionStopsTheHeadThenRecovers) {
+  NETNS_PRECONDITIONS();
+  partition_and_heal("control");
+}
+
+}  // namespace
+}  // namespace gaze
