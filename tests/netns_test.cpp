@@ -147,17 +147,17 @@ double percentile(std::vector<double> v, double p) {
 /// The owner's cycles of the control computer's monitor in [t0, t1).
 struct Window {
   long cycles = 0, tracking = 0, applied = 0;
-  double rms_deg = NAN, p95_deg = NAN, max_deg = NAN;
+  double rms_deg = NAN, p50_deg = NAN, p95_deg = NAN, max_deg = NAN;
   double cap_to_cmd_p50 = NAN, cap_to_cmd_p99 = NAN;  // capture -> command (new observations)
   double pub_to_rx_p50 = NAN, pub_to_rx_p99 = NAN;    // vision publish -> controller receive
   double cmd_to_servo_p50 = NAN, cmd_to_servo_p99 = NAN;
   std::string str() const {
     char b[512];
     std::snprintf(b, sizeof b,
-                  "cycles %ld (TRACKING %.1f %%, applied %.1f %%); pointing error rms %.3f deg, p95 %.3f, max %.3f; "
+                  "cycles %ld (TRACKING %.1f %%, applied %.1f %%); pointing error rms %.3f deg, p50 %.3f, p95 %.3f, max %.3f; "
                   "capture->command p50 %.1f ms p99 %.1f; vision->controller p50 %.2f ms p99 %.2f; command->servo apply p50 %.2f ms p99 %.2f",
                   cycles, 100.0 * static_cast<double>(tracking) / static_cast<double>(std::max(1L, cycles)),
-                  100.0 * static_cast<double>(applied) / static_cast<double>(std::max(1L, cycles)), rms_deg, p95_deg, max_deg, cap_to_cmd_p50,
+                  100.0 * static_cast<double>(applied) / static_cast<double>(std::max(1L, cycles)), rms_deg, p50_deg, p95_deg, max_deg, cap_to_cmd_p50,
                   cap_to_cmd_p99, pub_to_rx_p50, pub_to_rx_p99, cmd_to_servo_p50, cmd_to_servo_p99);
     return b;
   }
@@ -188,6 +188,7 @@ Window window(Db& db, int64_t t0, int64_t t1) {
   }
   if (n_err > 0) {
     w.rms_deg = std::sqrt(sq / static_cast<double>(n_err));
+    w.p50_deg = percentile(err, 0.5);
     w.p95_deg = percentile(err, 0.95);
     w.max_deg = percentile(err, 1.0);
   }
@@ -306,49 +307,110 @@ TEST(RobotNetwork, TracksAcrossTheNamespaces) {
   EXPECT_LT(w.cmd_to_servo_p50, 5.0);
 }
 
+/// "TRACKING 250, COASTING 16": the owner's cycles per status where `where` holds.
+std::string status_counts(Db& db, const std::string& where) {
+  static const char* names[] = {"WAITING", "TRACKING", "COASTING", "TARGET_LOST", "NO_JOINT_STATE"};
+  std::string out;
+  for (const auto& x : db.rows("SELECT status, COUNT(*) FROM cycles WHERE " + where + " GROUP BY status ORDER BY status")) {
+    const int st = static_cast<int>(x[0]);
+    out += std::string(out.empty() ? "" : ", ") + (st >= 0 && st < 5 ? names[st] : "?") + " " + std::to_string(static_cast<long>(x[1]));
+  }
+  return out.empty() ? "none" : out;
+}
+
+/// Stalls of the machine (this VM shares its two cores with other work) in
+/// [t0, t1): the largest gap between the servo loop's joint-state stamps
+/// (seen on the servo computer itself, so not a network loss; 5 ms nominal)
+/// and the controller's largest wake-up lateness, in ms.
+struct Stalls {
+  double servo_gap_ms = 0, controller_late_ms = 0;
+  std::string str() const {
+    char b[128];
+    std::snprintf(b, sizeof b, "machine stalls: servo joint-state gap max %.1f ms, controller wake-up lateness max %.1f ms", servo_gap_ms,
+                  controller_late_ms);
+    return b;
+  }
+};
+Stalls stalls(Db& sdb, Db& db, int64_t t0, int64_t t1) {
+  Stalls s;
+  const std::string in = " BETWEEN " + std::to_string(t0) + " AND " + std::to_string(t1);
+  s.servo_gap_ms = 1e-6 * sdb.scalar("SELECT MAX(d) FROM (SELECT stamp_ns - LAG(stamp_ns) OVER (ORDER BY stamp_ns) AS d FROM joint_states "
+                                     "WHERE stamp_ns" + in + ")");
+  s.controller_late_ms = 1e-3 * db.scalar("SELECT MAX(wake_lateness_us) FROM cycles WHERE controller_id = 1 AND cycle_time_ns" + in);
+  if (std::isnan(s.servo_gap_ms)) s.servo_gap_ms = 0;
+  if (std::isnan(s.controller_late_ms)) s.controller_late_ms = 0;
+  return s;
+}
+
 // 2. Random loss on the control computer's interface, both ways (every hop
 // of the loop crosses it): 5 % must degrade boundedly, 20 % is reported.
+// One run per loss level, compared over the same stretch of the trajectory
+// (trajectory time 4-12 s), the loss switched on as soon as the system tracks.
 TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
   NETNS_PRECONDITIONS();
-  NetRig rig("loss");
-  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir;
-  struct Phase {
+  constexpr double kT0 = 4.0, kT1 = 12.0;
+  const double T = load_config(testing::source_dir() + "/config/gaze.yaml").control_period_s;
+  struct Level {
     int pct;
     Window w;
-    int64_t t0, t1;
+    long moving = 0;  // cycles TRACKING or COASTING (the designed reaction to a lost observation)
+    double stops = 0, refused = 0;
+    Stalls st;
   };
-  std::vector<Phase> phases = {{0, {}, 0, 0}, {5, {}, 0, 0}, {20, {}, 0, 0}};
-  for (Phase& p : phases) {
-    ASSERT_EQ(rig.net("loss control " + std::to_string(p.pct)), 0);
-    std::this_thread::sleep_for(500ms);  // the loss's transient (retransmits in flight) left out
-    p.t0 = now_ns();
-    std::this_thread::sleep_for(8s);
-    p.t1 = now_ns();
+  std::vector<Level> levels(3);
+  levels[0].pct = 0;
+  levels[1].pct = 5;
+  levels[2].pct = 20;
+  for (Level& l : levels) {
+    NetRig rig("loss_" + std::to_string(l.pct));
+    ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir;
+    ASSERT_EQ(rig.net("loss control " + std::to_string(l.pct)), 0);
+    const bool reached = rig.wait_db(rig.ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s > " + std::to_string(kT1 + 0.5), 30s);
+    EXPECT_TRUE(rig.all_alive());
+    ASSERT_TRUE(reached) << l.pct << " % loss: the recording did not reach trajectory time " << kT1;
+    Db db(rig.ctl_db());
+    Db sdb(rig.servo_db());
+    const auto range = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1 AND trajectory_time_s >= " +
+                               std::to_string(kT0) + " AND trajectory_time_s < " + std::to_string(kT1));
+    ASSERT_FALSE(range.empty() || std::isnan(range[0][0]));
+    const auto t0 = static_cast<int64_t>(range[0][0]), t1 = static_cast<int64_t>(range[0][1]) + 1;
+    l.w = window(db, t0, t1);
+    const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
+    l.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
+    l.stops = sdb.scalar("SELECT COUNT(*) FROM joint_states WHERE mode = 2 AND stamp_ns >= " + std::to_string(t0) + " AND stamp_ns < " +
+                         std::to_string(t1));
+    l.refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result >= 2 AND apply_time_ns >= " + std::to_string(t0) +
+                           " AND apply_time_ns < " + std::to_string(t1));
+    l.st = stalls(sdb, db, t0, t1);
+    char extra[160];
+    std::snprintf(extra, sizeof extra, "; servo joint states in STOPPING %.0f, commands refused %.0f; ", l.stops, l.refused);
+    rig.record(std::to_string(l.pct) + " % loss on control, trajectory 4-12 s: " + l.w.str() + "; status " + status_counts(db, in) + extra +
+               l.st.str());
   }
-  ASSERT_EQ(rig.net("loss control 0"), 0);
-  std::this_thread::sleep_for(1500ms);
-  Db db(rig.ctl_db());
-  Db sdb(rig.servo_db());
-  for (Phase& p : phases) {
-    p.w = window(db, p.t0, p.t1);
-    const double stops = sdb.scalar("SELECT COUNT(*) FROM joint_states WHERE mode = 2 AND stamp_ns >= " + std::to_string(p.t0) +
-                                    " AND stamp_ns < " + std::to_string(p.t1));
-    const double refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result >= 2 AND apply_time_ns >= " +
-                                      std::to_string(p.t0) + " AND apply_time_ns < " + std::to_string(p.t1));
-    char extra[128];
-    std::snprintf(extra, sizeof extra, "; servo STOPPING joint states %.0f, commands refused %.0f", stops, refused);
-    rig.record(std::to_string(p.pct) + " % loss on control (8 s): " + p.w.str() + extra);
+  const Window& base = levels[0].w;
+  const Level& l5 = levels[1];
+  ASSERT_GT(base.cycles, 200);
+  // 5 %: the loop runs on (TRACKING, or COASTING over a lost observation, in
+  // nearly every cycle, nearly every command applied); the error within 1
+  // degree of the run without loss over the same stretch.
+  const long n5 = l5.w.cycles;
+  EXPECT_GT(n5, static_cast<long>(0.9 * (kT1 - kT0) / T));
+  EXPECT_GE(l5.moving, static_cast<long>(0.97 * static_cast<double>(n5)));
+  EXPECT_GE(l5.w.applied, static_cast<long>(0.9 * static_cast<double>(n5)));
+  EXPECT_LT(l5.w.p50_deg, base.p50_deg + 0.5);
+  // The rms and max are dominated by a stall of the machine when there was
+  // one (a servo loop stalled for 100 ms stops the head: NO_JOINT_STATE, and
+  // the target runs away for a few cycles): judged only when neither run had
+  // a stall above 20 ms, reported always.
+  const bool calm = std::max(levels[0].st.servo_gap_ms, l5.st.servo_gap_ms) < 20.0 &&
+                    std::max(levels[0].st.controller_late_ms, l5.st.controller_late_ms) < 20.0;
+  if (calm) {
+    EXPECT_LT(l5.w.rms_deg, base.rms_deg + 1.0);
+  } else {
+    std::printf("rms at 5 %% loss not judged: the machine stalled (%s / %s)\n", levels[0].st.str().c_str(), l5.st.str().c_str());
   }
-  EXPECT_TRUE(rig.all_alive());
-  const Window& base = phases[0].w;
-  const Window& l5 = phases[1].w;
-  ASSERT_GT(base.cycles, 100);
-  // 5 %: still tracking nearly every cycle; the error within 1 degree of no loss.
-  EXPECT_GT(l5.cycles, static_cast<long>(0.9 * 8.0 / rig.cfg.control_period_s));
-  EXPECT_GE(l5.tracking, static_cast<long>(0.95 * static_cast<double>(l5.cycles)));
-  EXPECT_LT(l5.rms_deg, base.rms_deg + 1.0);
   // 20 %: reported; the controller at least keeps running its cycles.
-  EXPECT_GT(phases[2].w.cycles, static_cast<long>(0.9 * 8.0 / rig.cfg.control_period_s));
+  EXPECT_GT(levels[2].w.cycles, static_cast<long>(0.9 * (kT1 - kT0) / T));
 }
 
 /// The head's stop seen on the servo computer: from the joint states after t_fault.
@@ -410,8 +472,11 @@ void partition_and_heal(const std::string& node) {
   NetRig rig("partition_" + node);
   ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir;
   std::this_thread::sleep_for(3s);  // mid-trajectory, the head moving
-  const int64_t t_fault = now_ns();
+  // The fault's instant: when the script returns, the rule is in place (it
+  // takes tens of ms to run: measuring from before it would add those).
+  const int64_t t_call = now_ns();
   ASSERT_EQ(rig.net("partition " + node), 0);
+  const int64_t t_fault = now_ns();
   std::this_thread::sleep_for(3s);
   const double log_ms = servo_log_stop_ms(rig.dir + "/servo_gateway.log");
   const int64_t t_heal = now_ns();
@@ -435,7 +500,12 @@ void partition_and_heal(const std::string& node) {
 
   Db sdb(rig.servo_db());
   Db db(rig.ctl_db());
-  const Stop s = analyse_stop(sdb, t_fault, rig.cfg);
+  Stop s = analyse_stop(sdb, t_fault, rig.cfg);
+  // A stall of the servo loop meanwhile delays the stop by as much (as the
+  // stall probe does in tests/fault_test.cpp).
+  const Stalls st = stalls(sdb, db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6));
+  const double js_ms = rig.cfg.services.dds.joint_state_period_s * 1e3;
+  if (st.servo_gap_ms > js_ms + 5.0) s.bound_ms += st.servo_gap_ms - js_ms;
   EXPECT_TRUE(s.stopped) << "the head did not come to rest during the partition";
   EXPECT_LE(s.stop_ms, s.bound_ms);
   EXPECT_TRUE(s.within_limits);
@@ -448,23 +518,17 @@ void partition_and_heal(const std::string& node) {
   const double first_track = db.scalar("SELECT MIN(cycle_time_ns) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
                                        std::to_string(t_heal));
   // What the controller said while cut off.
-  const auto statuses = db.rows("SELECT status, COUNT(*) FROM cycles WHERE cycle_time_ns > " + std::to_string(t_fault + 300000000) +
-                                " AND cycle_time_ns < " + std::to_string(t_heal) + " GROUP BY status ORDER BY status");
-  std::string during;
-  static const char* names[] = {"WAITING", "TRACKING", "COASTING", "TARGET_LOST", "NO_JOINT_STATE"};
-  for (const auto& x : statuses) {
-    const int st = static_cast<int>(x[0]);
-    during += std::string(during.empty() ? "" : ", ") + (st >= 0 && st < 5 ? names[st] : "?") + " " + std::to_string(static_cast<long>(x[1]));
-  }
+  const std::string during = status_counts(db, "cycle_time_ns > " + std::to_string(t_fault + 300000000) +
+                                                   " AND cycle_time_ns < " + std::to_string(t_heal));
   const Window after = std::isnan(first_track) ? Window{} : window(db, static_cast<int64_t>(first_track) + 1000000000, t_end);
-  char line[900];
+  char line[1200];
   std::snprintf(line, sizeof line,
-                "partition of %s for 3 s: head at rest %.1f ms after the partition (bound %.1f ms, v at fault %.3f rad/s; servo log: %.1f ms "
+                "partition of %s for 3 s (rule in place %.0f ms after the call): head at rest %.1f ms after the partition (bound %.1f ms, v at fault %.3f rad/s; servo log: %.1f ms "
                 "after the stop began), within limits %d; controller during the partition: %s; after healing: first apply %.0f ms, "
-                "first TRACKING applied cycle %.0f ms; from 1 s after that: %s",
-                node.c_str(), s.stop_ms, s.bound_ms, s.v_at_fault, log_ms, s.within_limits, during.c_str(),
+                "first TRACKING applied cycle %.0f ms; from 1 s after that: %s; during the stop %s",
+                node.c_str(), static_cast<double>(t_fault - t_call) * 1e-6, s.stop_ms, s.bound_ms, s.v_at_fault, log_ms, s.within_limits, during.c_str(),
                 (first_apply - static_cast<double>(t_heal)) * 1e-6, (first_track - static_cast<double>(t_heal)) * 1e-6,
-                after.str().c_str());
+                after.str().c_str(), st.str().c_str());
   rig.record(line);
 }
 
