@@ -18,3 +18,11 @@ target_compile_definitions(bench_dds_hop PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOUR
 
 # The machine's scheduling stalls, without any of our code (a benchmark, not a test).
 add_executable(bench_stall_probe bench_stall_probe.cpp)
+
+# Every service with a broken configuration or model: exit status 2, a clear message.
+add_executable(config_startup_test config_startup_test.cpp)
+target_link_libraries(config_startup_test PRIVATE GTest::gtest_main)
+target_compile_definitions(config_startup_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(config_startup_test vision_gateway gaze_controller servo_gateway gaze_monitor)
+gtest_discover_tests(config_startup_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
