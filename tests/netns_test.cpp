@@ -505,6 +505,10 @@ void partition_and_heal(const std::string& node) {
   // stall probe does in tests/fault_test.cpp).
   const Stalls st = stalls(sdb, db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6));
   const double js_ms = rig.cfg.services.dds.joint_state_period_s * 1e3;
+  // The servo's own view of the fault: the last command it received.
+  const double last_rx = sdb.scalar("SELECT MAX(receive_time_ns) FROM servo_applies WHERE receive_time_ns < " +
+                                    std::to_string(t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 0.0 : s.stop_ms) * 1e6)));
+  const double stop_after_last_ms = s.stop_ms + (static_cast<double>(t_fault) - last_rx) * 1e-6;
   if (st.servo_gap_ms > js_ms + 5.0) s.bound_ms += st.servo_gap_ms - js_ms;
   EXPECT_TRUE(s.stopped) << "the head did not come to rest during the partition";
   EXPECT_LE(s.stop_ms, s.bound_ms);
@@ -523,10 +527,10 @@ void partition_and_heal(const std::string& node) {
   const Window after = std::isnan(first_track) ? Window{} : window(db, static_cast<int64_t>(first_track) + 1000000000, t_end);
   char line[1200];
   std::snprintf(line, sizeof line,
-                "partition of %s for 3 s (rule in place %.0f ms after the call): head at rest %.1f ms after the partition (bound %.1f ms, v at fault %.3f rad/s; servo log: %.1f ms "
+                "partition of %s for 3 s (rule in place %.0f ms after the call): head at rest %.1f ms after the partition, %.1f ms after the last command received (bound %.1f ms, v at fault %.3f rad/s; servo log: %.1f ms "
                 "after the stop began), within limits %d; controller during the partition: %s; after healing: first apply %.0f ms, "
                 "first TRACKING applied cycle %.0f ms; from 1 s after that: %s; during the stop %s",
-                node.c_str(), static_cast<double>(t_fault - t_call) * 1e-6, s.stop_ms, s.bound_ms, s.v_at_fault, log_ms, s.within_limits, during.c_str(),
+                node.c_str(), static_cast<double>(t_fault - t_call) * 1e-6, s.stop_ms, stop_after_last_ms, s.bound_ms, s.v_at_fault, log_ms, s.within_limits, during.c_str(),
                 (first_apply - static_cast<double>(t_heal)) * 1e-6, (first_track - static_cast<double>(t_heal)) * 1e-6,
                 after.str().c_str(), st.str().c_str());
   rig.record(line);
