@@ -31,6 +31,14 @@ estimator:                       # adaptive Kalman filter, Sect. III-B
   a_sigma_q: 400.0               # [1/s^2.5], [0, 1e6]
   b_sigma_q: 8.0                 # [m/s^2.5], [1e-3, 1e4]
   deadband_m: 0.0                # corrections below this do not raise sigma_Q [m], [0, 1] (beyond the paper; 0 = paper)
+  # Beyond the paper: while the estimated target speed is below rest_speed_mps
+  # the floor of sigma_Q is rest_b_sigma_q instead of b, so that a target at
+  # rest is not followed with the noise a 2 m/s target needs (the a |dp| term
+  # still opens the filter at once when it moves off). Sweep in
+  # docs/PAPER_RESULTS.md: 0.5 / 0.5 m/s takes the rms at rest from 1.38 to
+  # 0.97 deg and the overall rms from 2.17 to 2.08 deg.
+  rest_b_sigma_q: 0.5            # [m/s^2.5], [0, 1e4]; 0 = off (the paper's law)
+  rest_speed_mps: 0.5            # [m/s], [0, 10] (the speed estimate of a resting target is noisy: ~0.1-0.4 m/s)
   sigma_q_max: 40.0              # [m/s^2.5], [1e-3, 1e5], >= b_sigma_q (beyond the paper: bounds one outlier's effect)
   fuse_at_capture: true          # fuse at the capture time (true) or at arrival (false, the paper)
   max_age_s: 0.5                 # older observations are rejected [s], [0.01, 10]

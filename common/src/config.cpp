@@ -179,6 +179,8 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   e.a_sigma_q = est.number("a_sigma_q", e.a_sigma_q, 0.0, 1e6, "1/s^2.5");
   e.b_sigma_q = est.number("b_sigma_q", e.b_sigma_q, 1e-3, 1e4, "m/s^2.5");
   e.deadband_m = est.number("deadband_m", e.deadband_m, 0.0, 1.0, "m");
+  e.rest_b_sigma_q = est.number("rest_b_sigma_q", e.rest_b_sigma_q, 0.0, 1e4, "m/s^2.5");
+  e.rest_speed_mps = est.number("rest_speed_mps", e.rest_speed_mps, 0.0, 10.0, "m/s");
   e.sigma_q_max = est.number("sigma_q_max", e.sigma_q_max, 1e-3, 1e5, "m/s^2.5");
   e.fuse_at_capture = est.boolean("fuse_at_capture", e.fuse_at_capture);
   e.max_age_s = est.number("max_age_s", e.max_age_s, 0.01, 10.0, "s");

@@ -48,9 +48,17 @@ Eigen::Matrix3d TargetEstimator::process_noise(double dt, double sigma_q) {
 
 Eigen::Vector3d TargetEstimator::adapt_sigma_q(const Eigen::Vector3d& dp_m) const {
   Eigen::Vector3d s;
+  // Beyond the paper: a target at rest (estimated speed below rest_speed_mps)
+  // gets the lower floor rest_b_sigma_q, so that the filter stops amplifying
+  // the camera noise into the prediction; a correction of a moving-off target
+  // raises sigma_Q again through the a |dp| term at once.
+  double speed2 = 0.0;
+  for (int i = 0; i < 3; ++i) speed2 += x_f_[3 * i + 1] * x_f_[3 * i + 1];
+  const bool rest = params_.rest_b_sigma_q > 0.0 && speed2 < params_.rest_speed_mps * params_.rest_speed_mps;
+  const double floor = rest ? std::min(params_.rest_b_sigma_q, params_.b_sigma_q) : params_.b_sigma_q;
   for (int i = 0; i < 3; ++i) {
-    const double raw = params_.adaptive ? params_.a_sigma_q * std::max(0.0, std::abs(dp_m[i]) - params_.deadband_m) + params_.b_sigma_q : params_.b_sigma_q;
-    s[i] = std::clamp(raw, params_.b_sigma_q, std::max(params_.b_sigma_q, params_.sigma_q_max));
+    const double raw = params_.adaptive ? params_.a_sigma_q * std::max(0.0, std::abs(dp_m[i]) - params_.deadband_m) + floor : floor;
+    s[i] = std::clamp(raw, floor, std::max(floor, params_.sigma_q_max));
   }
   return s;
 }

@@ -26,6 +26,10 @@ struct EstimatorParams {
   /// Corrections smaller than this do not raise sigma_Q [m] (beyond the paper:
   /// measurement noise alone must not open the filter up; 0 = the paper's law).
   double deadband_m = 0.0;
+  /// Beyond the paper: sigma_Q floor while the estimated target speed is below
+  /// rest_speed_mps [m/s^2.5]; 0 = off (the paper's law).
+  double rest_b_sigma_q = 0.0;
+  double rest_speed_mps = 0.05;  ///< [m/s]
   double sigma_q_max = 40.0;    ///< upper bound on sigma_Q [m/s^2.5] (beyond the paper: one outlier cannot blow Q up)
   bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
   double max_age_s = 0.5;       ///< measurements older than this at arrival are rejected [s]
