@@ -103,7 +103,8 @@ TEST_F(PaperExperiment, SelfMotionBringsAComfortablePostureWhenTheTargetStops) {
   EXPECT_LT(full.posture_cost_final, 0.8 * w.posture_cost_final);
   // ... while the head keeps looking at the target (rms over the rest period;
   // the peaks are the estimator's noise, see docs/PAPER_RESULTS.md).
-  EXPECT_LT(full.pointing_error_after_stop_rms_deg, 1.5);
+  // The rest floor of sigma_Q (estimator.rest_b_sigma_q) keeps the head steady at rest: measured 0.97 deg.
+  EXPECT_LT(full.pointing_error_after_stop_rms_deg, 1.0);
 }
 
 TEST_F(PaperExperiment, NoVariantViolatesALimit) {
