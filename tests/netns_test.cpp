@@ -264,6 +264,17 @@ class NetRig {
     }
   }
   int net(const std::string& args) { return net_.net(args); }
+  /// The last lines of every service's log (for a failure message).
+  std::string log_tails() {
+    std::string out;
+    for (const char* svc : {"servo_gateway", "gaze_controller", "vision_gateway", "gaze_monitor_control", "gaze_monitor_servo"}) {
+      const std::string text = testing::ProcessGroup::read_file(dir + "/" + svc + ".log");
+      size_t pos = text.size();
+      for (int k = 0; k < 4 && pos != std::string::npos && pos > 0; ++k) pos = text.rfind('\n', pos - 1);
+      out += std::string("\n--- ") + svc + ":\n" + (pos == std::string::npos ? text : text.substr(pos + 1));
+    }
+    return out;
+  }
   bool all_alive() { return procs.alive(servo) && procs.alive(controller) && procs.alive(vision); }
 
   std::string dir;
@@ -289,7 +300,7 @@ class NetRig {
 TEST(RobotNetwork, TracksAcrossTheNamespaces) {
   NETNS_PRECONDITIONS();
   NetRig rig("tracking");
-  ASSERT_TRUE(rig.start_system()) << "the system did not start tracking on the robot network (logs in " << rig.dir << ")";
+  ASSERT_TRUE(rig.start_system()) << "the system did not start tracking on the robot network (logs in " << rig.dir << ")" << rig.log_tails();
   const int64_t t0 = now_ns();
   std::this_thread::sleep_for(10s);
   const int64_t t1 = now_ns();
@@ -363,7 +374,7 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
   levels[2].pct = 20;
   for (Level& l : levels) {
     NetRig rig("loss_" + std::to_string(l.pct));
-    ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir;
+    ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
     ASSERT_EQ(rig.net("loss control " + std::to_string(l.pct)), 0);
     const bool reached = rig.wait_db(rig.ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s > " + std::to_string(kT1 + 0.5), 30s);
     EXPECT_TRUE(rig.all_alive());
@@ -470,7 +481,7 @@ double servo_log_stop_ms(const std::string& log) {
 /// A partition of `node` (every packet on its interface dropped), then healing.
 void partition_and_heal(const std::string& node) {
   NetRig rig("partition_" + node);
-  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir;
+  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
   std::this_thread::sleep_for(3s);  // mid-trajectory, the head moving
   // The fault's instant: when the script returns, the rule is in place (it
   // takes tens of ms to run: measuring from before it would add those).
