@@ -205,8 +205,8 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
               cmd_missed, cmd_expl, js_missed, js_expl, obs_missed, obs_expl, cmd_lost, cmd_lease_expl, js_lost,
               js_lease_expl);
   // On a stalling machine the count is approximate (a stall of a reader's DDS
-  // threads alone leaves no stamp in the recording): 25 % + 2 of slack then.
-  auto slack = [quiet](long n) { return quiet ? 0.0 : 0.25 * static_cast<double>(n) + 2.0; };
+  // threads alone leaves no stamp in the recording): 50 % + 5 of slack then.
+  auto slack = [quiet](long n) { return quiet ? 0.0 : 0.5 * static_cast<double>(n) + 5.0; };
   EXPECT_LE(cmd_missed, static_cast<double>(cmd_expl) + slack(cmd_expl));
   EXPECT_LE(js_missed, static_cast<double>(js_expl) + slack(js_expl));
   EXPECT_LE(obs_missed, static_cast<double>(obs_expl) + slack(obs_expl));

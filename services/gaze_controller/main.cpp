@@ -80,6 +80,11 @@ int main(int argc, char** argv) {
   const auto id = static_cast<uint32_t>(svc.controller_id);
 
   try {
+    // Real-time first: Cyclone's receive and event threads, created with the
+    // participant, inherit the policy, so that a reader's deadline and lease
+    // checks are not starved while the loop itself runs SCHED_FIFO.
+    const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
+    spdlog::info("scheduling: {}", rt);
     gaze::dds::Participant participant("gaze_controller", cfg.services.dds.domain_id);
     const gaze::dds::SystemQos qos = gaze::dds::system_qos(cfg);
     gaze::dds::QosSpec command_qos = qos.command;
@@ -95,8 +100,6 @@ int main(int argc, char** argv) {
     gaze::GazeController controller(model, cfg.controller);
     spdlog::info("controller {} (ownership strength {}), {} joints, T = {} ms, model {}", id, svc.ownership_strength, n,
                  T * 1e3, cfg.model.urdf_path);
-    const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
-    spdlog::info("scheduling: {}", rt);
 
     // The core's clock: seconds since this epoch on CLOCK_REALTIME, the clock
     // of every stamp on the wire.

@@ -108,6 +108,11 @@ int main(int argc, char** argv) {
                              : gaze::servo::make_sim_backend(model, cfg.sim_head);
     gaze::ServoLimiter limiter(model, cfg.sim_head.accel_max_radps2, dt);
 
+    // Real-time first: Cyclone's receive and event threads, created with the
+    // participant, inherit the policy, so that a reader's deadline and lease
+    // checks are not starved while the loop itself runs SCHED_FIFO.
+    const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
+    spdlog::info("scheduling: {}", rt);
     gaze::dds::Participant participant("servo_gateway", cfg.services.dds.domain_id);
     const gaze::dds::SystemQos qos = gaze::dds::system_qos(cfg);
     namespace topic = gaze::dds::topic;
@@ -120,8 +125,6 @@ int main(int argc, char** argv) {
     spdlog::info("backend {}, {} joints, servo period {} ms, joint state every {} ms, command max age {} ms",
                  backend->name(), n, dt * 1e3, cfg.services.dds.joint_state_period_s * 1e3,
                  svc.command_max_age_s * 1e3);
-    const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
-    spdlog::info("scheduling: {}", rt);
 
     const int64_t max_age_ns = gaze::dds::seconds_to_ns(svc.command_max_age_s);
     const int64_t max_future_ns = 5000000;  // 5 ms: clock offset tolerated between computers
