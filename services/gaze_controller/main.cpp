@@ -132,6 +132,7 @@ int main(int argc, char** argv) {
 
     gaze::service::PeriodicTimer timer(T);
     gaze::service::LatencyHistogram lateness;
+    gaze::service::LogLimiter obs_log, js_log;  // bad input can come every cycle: one line per second
     while (!shutdown.requested()) {
       const int64_t tick_mono = timer.wait();
       const int64_t wake_mono = gaze::service::monotonic_ns();
@@ -164,8 +165,8 @@ int main(int argc, char** argv) {
           } else {
             ++obs_rejected;
             obs_reader.counters().rejected.fetch_add(1);
-            spdlog::warn("observation seq {} rejected: {}", obs[i].seq,
-                         frame_ok ? gaze::to_string(v) : "unknown frame_id (expected 0, head base)");
+            if (obs_log.allow(rx)) spdlog::warn("observation seq {} rejected: {} ({} more rejected in the last second)", obs[i].seq,
+                         frame_ok ? gaze::to_string(v) : "unknown frame_id (expected 0, head base)", obs_log.suppressed());
           }
         }
         if (k < 16) break;
@@ -194,7 +195,10 @@ int main(int argc, char** argv) {
           if (why) {
             ++js_rejected;
             js_reader.counters().rejected.fetch_add(1);
-            spdlog::warn("joint state seq {} rejected: {} ({} joints, expected {})", s.seq, why, s.n_joints, n);
+            if (js_log.allow(wake_rt)) {
+              spdlog::warn("joint state seq {} rejected: {} ({} joints, expected {}; {} more rejected in the last second)", s.seq,
+                           why, s.n_joints, n, js_log.suppressed());
+            }
             continue;
           }
           latest_js = s;

@@ -139,6 +139,7 @@ int main(int argc, char** argv) {
     gaze_msgs_JointState js{};
     gaze_msgs_ServiceHealth health{};
     SeqBook seqs;
+    gaze::service::LogLimiter refuse_log;  // a rogue publisher can send every millisecond: one line per second
     gaze::VecJ q = gaze::VecJ::Zero(n), qd = gaze::VecJ::Zero(n), request = gaze::VecJ::Zero(n);
     int64_t state_stamp = 0;
     bool have_state = false;
@@ -183,16 +184,19 @@ int main(int argc, char** argv) {
             apply.result = gaze_msgs_APPLY_REFUSED_INVALID;
             apply.apply_time_ns = now;
             apply_writer.write(apply);
-            spdlog::warn("command seq {} from controller {} refused: {} joints (expected {}), not finite, or seq not increasing",
-                         c.seq, c.controller_id, c.n_joints, n);
+            if (refuse_log.allow(now))
+              spdlog::warn("command seq {} from controller {} refused: {} joints (expected {}), not finite, or seq not increasing "
+                           "({} more refused in the last second)",
+                           c.seq, c.controller_id, c.n_joints, n, refuse_log.suppressed());
           } else if (!fresh) {
             ++refused_stale;
             cmd_reader.counters().rejected.fetch_add(1);
             apply.result = gaze_msgs_APPLY_REFUSED_STALE;
             apply.apply_time_ns = now;
             apply_writer.write(apply);
-            spdlog::warn("command seq {} from controller {} refused: stamped {:.1f} ms from now", c.seq, c.controller_id,
-                         static_cast<double>(c.stamp_ns - now) * 1e-6);
+            if (refuse_log.allow(now))
+              spdlog::warn("command seq {} from controller {} refused: stamped {:.1f} ms from now ({} more refused in the last second)",
+                           c.seq, c.controller_id, static_cast<double>(c.stamp_ns - now) * 1e-6, refuse_log.suppressed());
           } else {
             if (have_active && active.controller_id != c.controller_id) {
               spdlog::info("commands now from controller {} (was {})", c.controller_id, active.controller_id);

@@ -62,6 +62,31 @@ class LatencyHistogram {
   int64_t max_ns_ = 0;
 };
 
+/// At most one log line per interval from a loop (bad input can arrive every
+/// cycle): allow() says whether to log now; suppressed() how many were not
+/// logged since the last line (to print with it). No allocation.
+class LogLimiter {
+ public:
+  explicit LogLimiter(double interval_s = 1.0) : interval_ns_(static_cast<int64_t>(interval_s * 1e9)) {}
+  bool allow(int64_t now_ns) {
+    if (now_ns - last_ns_ >= interval_ns_) {
+      last_ns_ = now_ns;
+      reported_ = pending_;
+      pending_ = 0;
+      return true;
+    }
+    ++pending_;
+    return false;
+  }
+  /// The lines suppressed before the one allow() just let through.
+  uint64_t suppressed() const { return reported_; }
+
+ private:
+  int64_t interval_ns_;
+  int64_t last_ns_ = INT64_MIN / 2;
+  uint64_t pending_ = 0, reported_ = 0;
+};
+
 class PeriodicTimer {
  public:
   explicit PeriodicTimer(double period_s);
