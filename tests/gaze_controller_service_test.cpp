@@ -252,9 +252,21 @@ TEST(GazeControllerService, RejectsBadJointStates) {
   bad.push_back(good(999999, now_ns()));                  // sequence going back
   bad.push_back(good(1000005, now - 2000000000LL));       // stamp behind the one in use
   bad.push_back(good(1000006, now_ns() + 5000000000LL));  // 5 s in the future
+  // One at a time, each after the previous one was counted: the joint-state
+  // reader keeps the last sample only, and this machine can stall the
+  // controller for longer than a cycle.
+  uint64_t expected = before;
   for (const auto& b : bad) {
     rig.js->write(b);
-    std::this_thread::sleep_for(40ms);  // one per cycle: the keep-last-1 reader keeps them all
+    ++expected;
+    const auto end = std::chrono::steady_clock::now() + 2s;
+    while (std::chrono::steady_clock::now() < end) {
+      gaze_msgs_ControllerStatus x{};
+      bool done = false;
+      while (rig.status->take_newest(x)) done = done || x.joint_states_rejected >= expected;
+      if (done) break;
+      std::this_thread::sleep_for(5ms);
+    }
   }
   st = rig.newest_status(100ms);
   EXPECT_EQ(st.joint_states_rejected, before + bad.size());
