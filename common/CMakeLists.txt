@@ -12,6 +12,7 @@ add_library(gaze_core STATIC
   src/closed_loop.cpp
   src/config.cpp
   src/servo_limiter.cpp
+  src/posture.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(gaze_core

@@ -4,6 +4,12 @@
 // numbers. docs/PAPER_RESULTS.md has the table these numbers come from.
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
+#include "gaze/inverse_kinematics.hpp"
+#include "gaze/posture.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <numbers>
 
 #include <gtest/gtest.h>
 
@@ -89,22 +95,88 @@ TEST_F(PaperExperiment, WeightedPseudoinverseUsesTheEyesAndKeepsRollOffItsLimit)
 }
 
 TEST_F(PaperExperiment, SelfMotionBringsAComfortablePostureWhenTheTargetStops) {
-  // Paper (Fig. 14). H0 cannot reach 0 while the gaze is held on an
-  // off-centre target: the test asks that, within 2 s of the stop, at least
-  // half of the reduction that self-motion achieves by the end has happened,
-  // that H0 ends 35 % below its value at the stop, and that without
-  // self-motion H0 does not fall like that.
+  // Paper (Fig. 14). While the gaze holds the resting target, H0 cannot go
+  // below the lowest H0 of all postures that look at it (the floor, from
+  // gaze::comfortable_posture_on_target): at the end of the paper's
+  // trajectory, 27 deg to the side, that floor is 0.0058, 44-56 % of H0 at the
+  // stop (seeds 1-8), so "halved" is at the edge of what the geometry allows
+  // there. The test asks for most of the way to the floor within 2 s (measured
+  // 90 %; 87-96 % over seeds 1-8), that without self-motion H0 does not fall
+  // like that, and that the gaze stays on the target. The halving itself is
+  // the next test, where the geometry allows it.
   const auto& full = at(Variant::kFull);
   const auto& w = at(Variant::kWeighted);
-  const double achieved = full.posture_cost_at_stop - full.posture_cost_final;
-  EXPECT_GT(achieved, 0.0);
-  EXPECT_LE(full.posture_cost_stop_plus_2s - full.posture_cost_final, 0.5 * achieved);
+  ASSERT_GT(full.posture_cost_floor, 0.0) << "the floor was not found";
+  EXPECT_LT(full.posture_cost_floor, full.posture_cost_at_stop);
+  EXPECT_GE(full.self_motion_progress_2s, 0.85)
+      << "H0 at stop " << full.posture_cost_at_stop << ", 2 s later " << full.posture_cost_stop_plus_2s
+      << ", floor " << full.posture_cost_floor;
   EXPECT_LT(full.posture_cost_final, 0.65 * full.posture_cost_at_stop);
   EXPECT_LT(full.posture_cost_final, 0.8 * w.posture_cost_final);
+  EXPECT_LT(w.self_motion_progress_2s, 0.5) << "without self-motion the posture should not improve like that";
   // ... while the head keeps looking at the target (rms over the rest period;
   // the peaks are the estimator's noise, see docs/PAPER_RESULTS.md).
-  // The rest floor of sigma_Q (estimator.rest_b_sigma_q) keeps the head steady at rest: measured 0.97 deg.
   EXPECT_LT(full.pointing_error_after_stop_rms_deg, 1.0);
+}
+
+// Fig. 14 in its plain form: the head looks at a resting target in an
+// uncomfortable posture (neck turned one way, eyes the other, as a head is
+// after a fast motion that the eyes took); self-motion at least halves H0
+// within 2 s while the gaze stays on the target.
+TEST_F(PaperExperiment, SelfMotionHalvesThePostureCostOfAnAwkwardGazeWithin2s) {
+  gaze::GazeConfig c = *config_;
+  gaze::apply_variant(Variant::kFull, c.controller);
+  const gaze::HeadModel& m = *c.head;
+  const Eigen::Vector3d target_m{1.10, 0.25, 0.25};
+  // The awkward posture: the closest to "neck yawed 0.45 rad left, eyes
+  // panned and tilted toward their limits" that looks exactly at the target.
+  gaze::VecJ awkward = m.centre();
+  awkward[2] += 0.45;
+  awkward[4] -= 0.25;
+  awkward[5] -= 0.45;
+  const gaze::PostureSolution start = gaze::posture_on_target(m, target_m, awkward, awkward);
+  ASSERT_TRUE(start.converged);
+  const gaze::PostureSolution best = gaze::comfortable_posture_on_target(m, target_m, start.q_rad);
+  ASSERT_TRUE(best.converged);
+  const double h_start = gaze::posture_cost(m, start.q_rad);
+  ASSERT_GT(h_start, 4.0 * best.cost) << "the start posture should be clearly awkward";
+
+  c.sim_head.q_initial_rad = start.q_rad;
+  c.sim.settle_s = 0.0;
+  c.sim.duration_s = 4.0;
+  const auto traj = gaze::make_static_trajectory(target_m);
+  gaze::ClosedLoopSim sim(m, c.controller, c.sim_head, c.camera, *traj, c.sim);
+  sim.run("full");
+  double h_2s = -1.0, sq = 0.0;
+  long n = 0;
+  for (const gaze::CycleRecord& r : sim.records()) {
+    if (r.t_s <= 2.0) h_2s = r.h0;
+    if (r.t_s >= 0.2) {  // from the first fused observations on
+      sq += r.pointing_error_rad * r.pointing_error_rad;
+      ++n;
+    }
+  }
+  const double rms_deg = std::sqrt(sq / static_cast<double>(n)) * 180.0 / std::numbers::pi;
+  std::printf("awkward gaze: H0 %.4f -> %.4f after 2 s (floor %.4f, end %.4f); pointing error rms %.2f deg\n", h_start,
+              h_2s, best.cost, sim.records().back().h0, rms_deg);
+  EXPECT_LT(h_2s, 0.5 * h_start);
+  // Without self-motion the awkward posture stays.
+  gaze::GazeConfig c_off = c;
+  c_off.controller.ik.self_motion = false;
+  gaze::ClosedLoopSim still(m, c_off.controller, c_off.sim_head, c_off.camera, *traj, c_off.sim);
+  still.run("weighted");
+  double sq_still = 0.0;
+  for (const gaze::CycleRecord& r : still.records()) {
+    if (r.t_s >= 0.2) sq_still += r.pointing_error_rad * r.pointing_error_rad;
+  }
+  const double rms_still_deg = std::sqrt(sq_still / static_cast<double>(n)) * 180.0 / std::numbers::pi;
+  std::printf("without self-motion: H0 %.4f at the end; pointing error rms %.2f deg\n", still.records().back().h0,
+              rms_still_deg);
+  EXPECT_GT(still.records().back().h0, 0.7 * h_start);
+  // The self-motion does not cost pointing accuracy: the error is the
+  // estimator's at rest, the same with and without it.
+  EXPECT_LT(rms_deg, rms_still_deg + 0.1);
+  EXPECT_LT(rms_deg, 1.5);
 }
 
 TEST_F(PaperExperiment, NoVariantViolatesALimit) {

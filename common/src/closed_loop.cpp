@@ -1,5 +1,7 @@
 #include "gaze/closed_loop.hpp"
 
+#include "gaze/posture.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -131,21 +133,41 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
     }
   }
   if (t_stop >= 0.0) {
+    // H0 at the stop and 2 s later, each the mean over 5 cycles (0.15 s at
+    // T = 30 ms): one cycle's H0 jitters with the eyes' corrections.
     double h_stop = 0.0, h_2s = 0.0, err_after = 0.0, sq_after = 0.0;
-    long n_after = 0;
+    long n_stop = 0, n_2s = 0, n_after = 0;
+    const double window_s = 5.0 * T - 1e-9;
+    const CycleRecord* at_stop = nullptr;
     for (const CycleRecord& r : records_) {
-      if (r.t_s <= t_stop) h_stop = r.h0;
-      if (r.t_s <= t_stop + 2.0) h_2s = r.h0;
+      if (r.t_s <= t_stop) at_stop = &r;
+      if (r.t_s <= t_stop && r.t_s > t_stop - window_s) {
+        h_stop += r.h0;
+        ++n_stop;
+      }
+      if (r.t_s <= t_stop + 2.0 && r.t_s > t_stop + 2.0 - window_s) {
+        h_2s += r.h0;
+        ++n_2s;
+      }
       if (r.t_s >= t_stop + 0.5) {
         err_after = std::max(err_after, r.pointing_error_rad * kDeg);
         sq_after += std::pow(r.pointing_error_rad * kDeg, 2);
         ++n_after;
       }
     }
-    s.posture_cost_at_stop = h_stop;
-    s.posture_cost_stop_plus_2s = h_2s;
+    s.posture_cost_at_stop = n_stop > 0 ? h_stop / static_cast<double>(n_stop) : 0.0;
+    s.posture_cost_stop_plus_2s = n_2s > 0 ? h_2s / static_cast<double>(n_2s) : s.posture_cost_final;
     s.pointing_error_after_stop_max_deg = err_after;
     s.pointing_error_after_stop_rms_deg = n_after > 0 ? std::sqrt(sq_after / static_cast<double>(n_after)) : 0.0;
+    // The floor: the lowest H0 with the gaze on the resting target.
+    if (at_stop != nullptr) {
+      const PostureSolution best = comfortable_posture_on_target(model_, records_.back().target_true_m, at_stop->q_rad);
+      if (best.converged) {
+        s.posture_cost_floor = best.cost;
+        const double removable = s.posture_cost_at_stop - best.cost;
+        s.self_motion_progress_2s = removable > 1e-9 ? (s.posture_cost_at_stop - s.posture_cost_stop_plus_2s) / removable : 1.0;
+      }
+    }
   }
   // A reversal: the target starts moving (faster than 0.2 m/s) in a direction
   // opposite (more than 120 degrees) to the one it had when it last moved,
@@ -276,6 +298,8 @@ std::string summary_to_json(const SimSummary& s) {
   j["posture_cost_final"] = s.posture_cost_final;
   j["posture_cost_at_stop"] = s.posture_cost_at_stop;
   j["posture_cost_stop_plus_2s"] = s.posture_cost_stop_plus_2s;
+  j["posture_cost_floor"] = s.posture_cost_floor;
+  j["self_motion_progress_2s"] = s.self_motion_progress_2s;
   j["pointing_error_after_stop_deg"] = {{"rms", s.pointing_error_after_stop_rms_deg}, {"max", s.pointing_error_after_stop_max_deg}};
   j["reversal_error_deg"] = s.reversal_error_deg;
   j["reversals"] = s.reversals;
@@ -296,7 +320,9 @@ std::string summary_to_text(const SimSummary& s) {
   o << "  joint range used [%]:";
   for (double r : s.joint_range_used) o << ' ' << std::setprecision(0) << 100.0 * r;
   o << std::setprecision(4) << "\n  posture cost H0: at stop " << s.posture_cost_at_stop << ", 2 s later "
-    << s.posture_cost_stop_plus_2s << ", final " << s.posture_cost_final << "\n";
+    << s.posture_cost_stop_plus_2s << ", final " << s.posture_cost_final << "; floor with the gaze on the target "
+    << s.posture_cost_floor << " (" << std::setprecision(0) << 100.0 * s.self_motion_progress_2s
+    << " % of the way there in 2 s)\n";
   o << "  limit violations: position " << s.joint_limit_violations << ", velocity " << s.velocity_limit_violations
     << "; observations fused " << s.observations_fused << ", rejected " << s.observations_rejected << "\n";
   return o.str();

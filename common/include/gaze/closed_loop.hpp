@@ -64,8 +64,13 @@ struct SimSummary {
   long joint_limit_violations = 0;     ///< hard stops hit by the simulated head
   long velocity_limit_violations = 0;  ///< cycles with a command or velocity above its limit
   double posture_cost_final = 0.0;
-  double posture_cost_at_stop = 0.0;   ///< H0 when the target comes to rest
-  double posture_cost_stop_plus_2s = 0.0;
+  double posture_cost_at_stop = 0.0;   ///< H0 when the target comes to rest (mean of the 5 cycles up to the stop)
+  double posture_cost_stop_plus_2s = 0.0;  ///< same, 2 s later
+  /// The lowest H0 with the gaze on the resting target (posture.hpp): what
+  /// self-motion can reach at best; 0 if the target never stops.
+  double posture_cost_floor = 0.0;
+  /// (H0 at stop - H0 2 s later) / (H0 at stop - floor): 1 = the floor reached.
+  double self_motion_progress_2s = 0.0;
   double pointing_error_after_stop_max_deg = 0.0;  ///< from 0.5 s after the stop to the end
   double pointing_error_after_stop_rms_deg = 0.0;  ///< same span, rms
   double reversal_error_deg = 0.0;     ///< mean of the peak pointing errors around the target's direction reversals
