@@ -40,6 +40,12 @@ estimator:                       # adaptive Kalman filter, Sect. III-B
   rest_b_sigma_q: 0.5            # [m/s^2.5], [0, 1e4]; 0 = off (the paper's law)
   rest_speed_mps: 0.5            # [m/s], [0, 10] (the speed estimate of a resting target is noisy: ~0.1-0.4 m/s)
   sigma_q_max: 40.0              # [m/s^2.5], [1e-3, 1e5], >= b_sigma_q (beyond the paper: bounds one outlier's effect)
+ # Beyond the paper: an IMM filter of a steady model (sigma_Q fixed) and the
+  # paper's adaptive model, mixed at each fusion (docs/PAPER_RESULTS.md).
+  imm: true                      # true: IMM; false: the paper's single adaptive filter
+  imm_steady_sigma_q: 0.005      # random walk of the resting target [m/sqrt(s)], [1e-4, 10]
+  imm_stay_steady: 0.95          # P(steady -> steady) per fusion [-], [0.5, 0.9999]
+  imm_stay_manoeuvre: 0.95       # P(manoeuvring -> manoeuvring) per fusion [-], [0.5, 0.9999]
   fuse_at_capture: true          # fuse at the capture time (true) or at arrival (false, the paper)
   max_age_s: 0.5                 # older observations are rejected [s], [0.01, 10]
   max_future_s: 0.005            # capture times later than now + this are rejected [s], [0, 1]

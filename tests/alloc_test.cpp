@@ -146,6 +146,8 @@ TEST(Allocation, GazeControllerStepAllocatesNothing) {
   params.ik.priority = VecJ(6);
   params.ik.priority << 4, 4, 4, 3, 1, 1;  // Sect. IV (f4 erratum)
   params.ik.accel_max = VecJ::Constant(6, 8.0);
+  params.estimator.imm = true;  // as shipped in config/gaze.yaml
+  params.estimator.rest_b_sigma_q = 0.5;
   gaze::GazeController controller(model, params);
   const auto trajectory = gaze::make_paper_trajectory();
 

@@ -176,7 +176,7 @@ TEST_F(PaperExperiment, SelfMotionHalvesThePostureCostOfAnAwkwardGazeWithin2s) {
   // The self-motion does not cost pointing accuracy: the error is the
   // estimator's at rest, the same with and without it.
   EXPECT_LT(rms_deg, rms_still_deg + 0.1);
-  EXPECT_LT(rms_deg, 1.5);
+  EXPECT_LT(rms_deg, 1.0);
 }
 
 TEST_F(PaperExperiment, NoVariantViolatesALimit) {

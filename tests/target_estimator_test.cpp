@@ -7,7 +7,9 @@
 
 #include <Eigen/Cholesky>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <random>
 #include <vector>
@@ -423,3 +425,149 @@ TEST(TargetEstimatorLatency, FusingAtCaptureRemovesTheLagWithNoisyMeasurements) 
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------
+// IMM (beyond the paper): a static model mixed with the paper's adaptive one
+// ---------------------------------------------------------------------------
+
+EstimatorParams imm_params() {
+  EstimatorParams p;
+  p.imm = true;
+  p.imm_steady_sigma_q = 0.005;
+  p.imm_stay_steady = 0.95;
+  p.imm_stay_manoeuvre = 0.95;
+  p.rest_b_sigma_q = 0.5;
+  p.rest_speed_mps = 0.5;
+  return p;
+}
+
+/// Feeds measurements of truth(t) (50 ms, sigma_R noise scaled by noise,
+/// 40 ms latency) to f on the 30 ms grid up to t_end; calls check(t_k, f)
+/// after each predict_to.
+template <class Truth, class Check>
+void feed(TargetEstimator& f, Truth truth, double t_end, double noise, uint64_t seed, Check check) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const double T = 0.03, latency = 0.040, period = 0.050;
+  double next_capture = 0.011;
+  uint64_t seq = 0;
+  std::vector<Measurement> in_flight;
+  for (int k = 0; k * T <= t_end; ++k) {
+    const double t_k = k * T;
+    while (next_capture <= t_k) {
+      Eigen::Vector3d m = truth(next_capture);
+      for (int i = 0; i < 3; ++i) m[i] += noise * f.params().sigma_r_m[i] * n01(rng);
+      in_flight.push_back(meas(next_capture, ++seq, m));
+      next_capture += period;
+    }
+    for (auto it = in_flight.begin(); it != in_flight.end();) {
+      if (it->capture_time_s + latency <= t_k) {
+        ASSERT_EQ(f.add_measurement(*it, t_k), MeasurementVerdict::kFused);
+        it = in_flight.erase(it);
+      } else {
+        ++it;
+      }
+    }
+    f.predict_to(t_k);
+    if (f.initialised()) check(t_k, f);
+  }
+}
+
+TEST(TargetEstimatorImm, TracksANoiselessConstantAccelerationTargetAsThePaperFilterDoes) {
+  // On a moving target the static model's likelihood vanishes: the estimate
+  // is the manoeuvring model's (the static model's residual weight, >= 1e-6
+  // and renewed by the switching, leaves a bias far below the camera noise).
+  TargetEstimator f(imm_params());
+  const CaTruth truth;
+  int checked = 0;
+  feed(f, [&](double t) { return truth.at(t); }, 4.2, 0.0, 1, [&](double t_k, const TargetEstimator& e) {
+    if (t_k < 3.0) return;
+    ++checked;
+    EXPECT_LT((e.estimate_m() - truth.at(t_k)).norm(), 5e-4) << "t = " << t_k;
+    EXPECT_LT((e.prediction_m() - truth.at(t_k + 0.03)).norm(), 5e-4) << "t = " << t_k;
+    EXPECT_LT(e.steady_probability(), 0.01) << "t = " << t_k;
+  });
+  EXPECT_GT(checked, 30);
+}
+
+TEST(TargetEstimatorImm, SmoothsARestingTargetFarBetterThanThePaperFilter) {
+  // A target at rest with the paper's sigma_R: the IMM settles on the static
+  // model (probability > 0.9) and its error is a fraction of the paper
+  // filter's, whose extrapolated velocity noise moves the estimate.
+  EstimatorParams paper = imm_params();
+  paper.imm = false;
+  const Eigen::Vector3d p(1.1, 0.3, 0.25);
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    TargetEstimator fi(imm_params()), fp(paper);
+    double sq_imm = 0.0, sq_paper = 0.0, min_steady = 1.0;
+    int n = 0;
+    auto at = [&](double) { return p; };
+    feed(fi, at, 6.0, 1.0, seed, [&](double t_k, const TargetEstimator& e) {
+      if (t_k < 2.0) return;
+      sq_imm += (e.estimate_m() - p).squaredNorm();
+      min_steady = std::min(min_steady, e.steady_probability());
+      ++n;
+    });
+    feed(fp, at, 6.0, 1.0, seed, [&](double t_k, const TargetEstimator& e) {
+      if (t_k >= 2.0) sq_paper += (e.estimate_m() - p).squaredNorm();
+    });
+    const double rms_imm = std::sqrt(sq_imm / n), rms_paper = std::sqrt(sq_paper / n);
+    std::printf("seed %llu: resting target, estimate error rms IMM %.1f mm, paper filter %.1f mm\n",
+                static_cast<unsigned long long>(seed), 1e3 * rms_imm, 1e3 * rms_paper);
+    EXPECT_LT(rms_imm, 0.4 * rms_paper) << "seed " << seed;
+    EXPECT_LT(rms_imm, 0.008) << "seed " << seed;  // below one measurement's sigma_R (18.9 mm in 3-D)
+    EXPECT_GT(min_steady, 0.5) << "seed " << seed;
+  }
+}
+
+TEST(TargetEstimatorImm, ATargetThatMovesOffIsFollowedAtOnce) {
+  // At rest for 2 s, then off at 8 m/s^2 along y: within 0.2 s of the start
+  // the manoeuvring model has taken over, and from then on the estimate is
+  // within 15 mm of the paper filter's distance to the truth.
+  EstimatorParams paper = imm_params();
+  paper.imm = false;
+  const Eigen::Vector3d p0(1.1, -0.3, 0.2);
+  auto truth = [&](double t) -> Eigen::Vector3d {
+    const double s = t > 2.0 ? 0.5 * 8.0 * (t - 2.0) * (t - 2.0) : 0.0;
+    return p0 + Eigen::Vector3d(0.0, s, 0.0);
+  };
+  TargetEstimator fi(imm_params()), fp(paper);
+  std::vector<double> err_imm, err_paper, steady;
+  feed(fi, truth, 2.6, 1.0, 5, [&](double t_k, const TargetEstimator& e) {
+    if (t_k >= 2.0) {
+      err_imm.push_back((e.estimate_m() - truth(t_k)).norm());
+      steady.push_back(e.steady_probability());
+    }
+  });
+  feed(fp, truth, 2.6, 1.0, 5, [&](double t_k, const TargetEstimator& e) {
+    if (t_k >= 2.0) err_paper.push_back((e.estimate_m() - truth(t_k)).norm());
+  });
+  ASSERT_EQ(err_imm.size(), err_paper.size());
+  EXPECT_GT(steady.front(), 0.5) << "at rest before the start";
+  const size_t after_200ms = 7;  // cycles of 30 ms
+  for (size_t k = after_200ms; k < steady.size(); ++k) {
+    EXPECT_LT(steady[k], 0.1) << "cycle " << k << " after the start";
+    EXPECT_LT(err_imm[k], err_paper[k] + 0.015) << "cycle " << k << " after the start";
+  }
+}
+
+TEST(TargetEstimatorImm, RejectsBadMeasurementsLikeThePaperFilter) {
+  TargetEstimator f(imm_params());
+  ASSERT_EQ(f.add_measurement(meas(0.00, 1, {1.0, 0.0, 0.2}), 0.04), MeasurementVerdict::kFused);
+  ASSERT_EQ(f.add_measurement(meas(0.05, 2, {1.0, 0.0, 0.2}), 0.09), MeasurementVerdict::kFused);
+  f.predict_to(0.12);
+  const TargetEstimator::State before = f.state();
+  Measurement bad = meas(0.10, 3, {std::numeric_limits<double>::quiet_NaN(), 0.0, 0.2});
+  EXPECT_EQ(f.add_measurement(bad, 0.12), MeasurementVerdict::kRejectedNotFinite);
+  EXPECT_EQ(f.add_measurement(meas(0.05, 3, {1.0, 0.0, 0.2}), 0.12), MeasurementVerdict::kRejectedDuplicate);
+  EXPECT_EQ(f.add_measurement(meas(0.02, 4, {1.0, 0.0, 0.2}), 0.12), MeasurementVerdict::kRejectedOutOfOrder);
+  f.predict_to(0.12);
+  EXPECT_EQ(f.state(), before);
+  // A wild but finite measurement is fused without breaking the filter.
+  EXPECT_EQ(f.add_measurement(meas(0.10, 5, {1e3, -1e3, 1e3}), 0.12), MeasurementVerdict::kFused);
+  f.predict_to(0.15);
+  EXPECT_TRUE(f.state().allFinite());
+  EXPECT_TRUE(f.covariance().allFinite());
+  EXPECT_GE(f.steady_probability(), 0.0);
+  EXPECT_LE(f.steady_probability(), 1.0);
+}

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 namespace gaze {
 
@@ -31,6 +32,9 @@ void TargetEstimator::reset() {
   last_capture_s_ = 0.0;
   sigma_q_.setConstant(params_.b_sigma_q);
   last_nis_ = 0.0;
+  x_m_ = {State::Zero(), State::Zero()};
+  P_m_ = {Cov::Zero(), Cov::Zero()};
+  mu_ = {0.5, 0.5};
 }
 
 Eigen::Matrix3d TargetEstimator::transition(double dt) {
@@ -67,43 +71,156 @@ Eigen::Vector3d TargetEstimator::adapt_sigma_q(const Eigen::Vector3d& dp_m) cons
 // diagonal P (which initialisation gives and predict/update keep) the 9-state
 // filter is exactly three independent 3-state filters; compute it that way.
 void TargetEstimator::predict(const State& x, const Cov& P, double dt, State& x_out, Cov& P_out) const {
+  predict_with(x, P, dt, sigma_q_, x_out, P_out);
+}
+
+void TargetEstimator::predict_static(const State& x, const Cov& P, double dt, State& x_out, Cov& P_out) const {
+  // The target at rest: the position random-walks with density
+  // imm_steady_sigma_q [m/sqrt(s)], velocity and acceleration are zero.
+  P_out.setZero();
+  x_out.setZero();
+  const double walk = params_.imm_steady_sigma_q * params_.imm_steady_sigma_q * std::max(dt, 0.0);
+  for (int i = 0; i < 3; ++i) {
+    const int o = 3 * i;
+    x_out[o] = x[o];
+    P_out(o, o) = P(o, o) + walk;
+    P_out(o + 1, o + 1) = 1e-8;
+    P_out(o + 2, o + 2) = 1e-8;
+  }
+}
+
+void TargetEstimator::predict_with(const State& x, const Cov& P, double dt, const Eigen::Vector3d& sigma_q,
+                                   State& x_out, Cov& P_out) const {
   const Eigen::Matrix3d a = transition(dt);
   P_out.setZero();
   for (int i = 0; i < 3; ++i) {
     const int o = 3 * i;
     x_out.segment<3>(o) = a * x.segment<3>(o);
     if (dt > 0.0) {
-      P_out.block<3, 3>(o, o) = a * P.block<3, 3>(o, o) * a.transpose() + process_noise(dt, sigma_q_[i]);
+      P_out.block<3, 3>(o, o) = a * P.block<3, 3>(o, o) * a.transpose() + process_noise(dt, sigma_q[i]);
     } else {
       P_out.block<3, 3>(o, o) = P.block<3, 3>(o, o);
     }
   }
 }
 
-void TargetEstimator::fuse(const Measurement& m, double t_fuse) {
-  State x_pred;
-  Cov P_pred;
-  predict(x_f_, P_f_, t_fuse - t_f_, x_pred, P_pred);
+Eigen::Vector3d TargetEstimator::update(const Measurement& m, State& x, Cov& P, double& nis,
+                                        double& log_likelihood) const {
   Eigen::Vector3d correction;
-  double nis = 0.0;
   for (int i = 0; i < 3; ++i) {
     const int o = 3 * i;
     const double r = params_.sigma_r_m[i] * params_.sigma_r_m[i];
-    const Eigen::Matrix3d& Pi = P_pred.block<3, 3>(o, o);
+    const Eigen::Matrix3d Pi = P.block<3, 3>(o, o);
     const double s = Pi(0, 0) + r;  // H P H^T + R
-    const double y = m.p_m[i] - x_pred[o];
+    const double y = m.p_m[i] - x[o];
     const Eigen::Vector3d k = Pi.col(0) / s;
-    x_f_.segment<3>(o) = x_pred.segment<3>(o) + k * y;
+    x.segment<3>(o) += k * y;
     // Joseph form keeps P symmetric positive definite.
     Eigen::Matrix3d ikh = Eigen::Matrix3d::Identity();
     ikh.col(0) -= k;
-    P_f_.block<3, 3>(o, o) = ikh * Pi * ikh.transpose() + r * k * k.transpose();
+    P.block<3, 3>(o, o) = ikh * Pi * ikh.transpose() + r * k * k.transpose();
     correction[i] = k[0] * y;
     nis += y * y / s;
+    log_likelihood += -0.5 * (y * y / s + std::log(2.0 * std::numbers::pi * s));
   }
+  return correction;
+}
+
+void TargetEstimator::fuse(const Measurement& m, double t_fuse) {
+  if (params_.imm) {
+    fuse_imm(m, t_fuse);
+    return;
+  }
+  State x_pred;
+  Cov P_pred;
+  predict(x_f_, P_f_, t_fuse - t_f_, x_pred, P_pred);
+  double nis = 0.0, log_l = 0.0;
+  const Eigen::Vector3d correction = update(m, x_pred, P_pred, nis, log_l);
+  x_f_ = x_pred;
+  P_f_ = P_pred;
   // Eq. (10): the new estimate minus the previous prediction of it.
   sigma_q_ = adapt_sigma_q(correction);
   last_nis_ = nis;
+  t_f_ = t_fuse;
+}
+
+// IMM (Blom and Bar-Shalom): mix the two models' states with the switching
+// probabilities, predict and update each with its own sigma_Q, reweight by
+// the likelihoods, and combine. The covariances are kept block diagonal per
+// axis (the cross-axis terms of the mixing spread are dropped), as the rest of
+// the filter assumes.
+void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
+  const double dt = t_fuse - t_f_;
+  Eigen::Matrix2d p_switch;
+  p_switch << params_.imm_stay_steady, 1.0 - params_.imm_stay_steady,  //
+      1.0 - params_.imm_stay_manoeuvre, params_.imm_stay_manoeuvre;
+  const Eigen::Vector2d c = p_switch.transpose() * mu_;  // predicted model probabilities
+  // The static model says nothing about velocity and acceleration: seen from
+  // the manoeuvring model it is the manoeuvring model's own state with the
+  // static model's position (covariance rows scaled to keep the correlations),
+  // so that mixing a resting target into the manoeuvring model does not pin
+  // its velocity to zero with a vanishing variance (which would delay the
+  // start of a motion).
+  std::array<State, 2> x_src = x_m_;
+  std::array<Cov, 2> P_src = P_m_;
+  x_src[0] = x_m_[1];
+  P_src[0] = P_m_[1];
+  for (int a = 0; a < 3; ++a) {
+    const int o = 3 * a;
+    x_src[0][o] = x_m_[0][o];
+    const double scale = std::sqrt(P_m_[0](o, o) / std::max(P_m_[1](o, o), 1e-30));
+    P_src[0].block<1, 3>(o, o) *= scale;
+    P_src[0].block<3, 1>(o, o) *= scale;
+  }
+  std::array<State, 2> x_mixed;
+  std::array<Cov, 2> P_mixed;
+  for (int j = 0; j < 2; ++j) {
+    x_mixed[j].setZero();
+    for (int i = 0; i < 2; ++i) x_mixed[j] += p_switch(i, j) * mu_[i] / c[j] * x_src[i];
+    P_mixed[j].setZero();
+    for (int i = 0; i < 2; ++i) {
+      const double w = p_switch(i, j) * mu_[i] / c[j];
+      const State d = x_src[i] - x_mixed[j];
+      for (int a = 0; a < 3; ++a) {
+        const int o = 3 * a;
+        P_mixed[j].block<3, 3>(o, o) += w * (P_src[i].block<3, 3>(o, o) + d.segment<3>(o) * d.segment<3>(o).transpose());
+      }
+    }
+  }
+  const std::array<Eigen::Vector3d, 2> sigma_q = {Eigen::Vector3d::Zero(), sigma_q_};
+  Eigen::Vector2d log_l = Eigen::Vector2d::Zero();
+  std::array<double, 2> nis = {0.0, 0.0};
+  Eigen::Vector3d correction_manoeuvre = Eigen::Vector3d::Zero();
+  for (int j = 0; j < 2; ++j) {
+    if (j == 0) {
+      predict_static(x_mixed[j], P_mixed[j], dt, x_m_[j], P_m_[j]);
+    } else {
+      predict_with(x_mixed[j], P_mixed[j], dt, sigma_q[j], x_m_[j], P_m_[j]);
+    }
+    const Eigen::Vector3d corr = update(m, x_m_[j], P_m_[j], nis[j], log_l[j]);
+    if (j == 1) correction_manoeuvre = corr;
+  }
+  // mu_j = c_j L_j / sum, computed in logs (likelihoods of far-off
+  // measurements underflow).
+  const double top = log_l.maxCoeff();
+  Eigen::Vector2d w{c[0] * std::exp(log_l[0] - top), c[1] * std::exp(log_l[1] - top)};
+  const double sum = w.sum();
+  mu_ = sum > 0.0 && std::isfinite(sum) ? Eigen::Vector2d(w / sum) : Eigen::Vector2d(0.0, 1.0);
+  // Keep both models alive: a model at probability 0 could never come back.
+  mu_ = mu_.cwiseMax(1e-6);
+  mu_ /= mu_.sum();
+  x_f_ = mu_[0] * x_m_[0] + mu_[1] * x_m_[1];
+  P_f_.setZero();
+  for (int j = 0; j < 2; ++j) {
+    const State d = x_m_[j] - x_f_;
+    for (int a = 0; a < 3; ++a) {
+      const int o = 3 * a;
+      P_f_.block<3, 3>(o, o) += mu_[j] * (P_m_[j].block<3, 3>(o, o) + d.segment<3>(o) * d.segment<3>(o).transpose());
+    }
+  }
+  // Eq. (10) drives the manoeuvring model, from its own correction.
+  sigma_q_ = adapt_sigma_q(correction_manoeuvre);
+  last_nis_ = mu_[0] * nis[0] + mu_[1] * nis[1];
   t_f_ = t_fuse;
 }
 
@@ -142,6 +259,9 @@ MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double
     }
     t_f_ = t_fuse;
     sigma_q_.setConstant(params_.b_sigma_q);
+    x_m_ = {x_f_, x_f_};
+    P_m_ = {P_f_, P_f_};
+    mu_ = {0.5, 0.5};
     initialised_ = true;
   } else {
     t_fuse = std::max(t_fuse, t_f_);  // arrival mode: never fuse before the previous fusion
@@ -155,7 +275,24 @@ MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double
 
 void TargetEstimator::predict_to(double t_k_s) {
   if (!initialised_) return;
-  predict(x_f_, P_f_, t_k_s - t_f_, x_k_, P_k_);
+  if (params_.imm) {
+    // The state prediction is linear, so the combined state predicts as the
+    // mixture does; the covariance with the probability-weighted Q.
+    State xs, xm;
+    Cov Ps, Pm;
+    predict_static(x_m_[0], P_m_[0], t_k_s - t_f_, xs, Ps);
+    predict_with(x_m_[1], P_m_[1], t_k_s - t_f_, sigma_q_, xm, Pm);
+    x_k_ = mu_[0] * xs + mu_[1] * xm;
+    P_k_.setZero();
+    for (int a = 0; a < 3; ++a) {
+      const int o = 3 * a;
+      const Eigen::Vector3d ds = xs.segment<3>(o) - x_k_.segment<3>(o), dm = xm.segment<3>(o) - x_k_.segment<3>(o);
+      P_k_.block<3, 3>(o, o) = mu_[0] * (Ps.block<3, 3>(o, o) + ds * ds.transpose()) +
+                               mu_[1] * (Pm.block<3, 3>(o, o) + dm * dm.transpose());
+    }
+  } else {
+    predict(x_f_, P_f_, t_k_s - t_f_, x_k_, P_k_);
+  }
   const Eigen::Matrix3d a = transition(params_.period_s);
   for (int i = 0; i < 3; ++i) x_k1_.segment<3>(3 * i) = a * x_k_.segment<3>(3 * i);
 }

@@ -13,6 +13,7 @@
 /// the arrival (control) instant instead, as the paper does.
 #include <Eigen/Core>
 
+#include <array>
 #include <cstdint>
 
 namespace gaze {
@@ -31,6 +32,17 @@ struct EstimatorParams {
   double rest_b_sigma_q = 0.0;
   double rest_speed_mps = 0.05;  ///< [m/s]
   double sigma_q_max = 40.0;    ///< upper bound on sigma_Q [m/s^2.5] (beyond the paper: one outlier cannot blow Q up)
+  /// Beyond the paper: an interacting multiple model (IMM) filter of two
+  /// constant-acceleration models, "steady" (sigma_Q = imm_steady_sigma_q: a
+  /// target at rest or moving smoothly) and "manoeuvring" (the paper's
+  /// adaptive sigma_Q of eq. 10), mixed at each fusion with Markov switching
+  /// probabilities and weighted by their likelihoods: a resting target is
+  /// smoothed as a resting target, and a starting or reversing one is followed
+  /// as the paper's filter does. false: the paper's single adaptive filter.
+  bool imm = false;
+  double imm_steady_sigma_q = 0.5;  ///< [m/s^2.5]
+  double imm_stay_steady = 0.95;    ///< P(steady -> steady) per fusion [-]
+  double imm_stay_manoeuvre = 0.95; ///< P(manoeuvring -> manoeuvring) per fusion [-]
   bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
   double max_age_s = 0.5;       ///< measurements older than this at arrival are rejected [s]
   double max_future_s = 0.005;  ///< capture times later than now + this are rejected [s]
@@ -92,6 +104,8 @@ class TargetEstimator {
   Eigen::Vector3d sigma_q() const { return sigma_q_; }
   /// Time of the last fused measurement (at its capture or arrival time) [s].
   double last_fusion_time_s() const { return t_f_; }
+  /// IMM: probability of the steady model after the last fusion (0 without IMM).
+  double steady_probability() const { return params_.imm ? mu_[0] : 0.0; }
   /// Normalised innovation squared of the last fused measurement (consistency check).
   double last_nis() const { return last_nis_; }
   const EstimatorCounters& counters() const { return counters_; }
@@ -108,6 +122,13 @@ class TargetEstimator {
   static Eigen::Vector3d pos(const State& x) { return {x[0], x[3], x[6]}; }
   void predict(const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const;
   void fuse(const Measurement& m, double t_fuse_s);
+  void fuse_imm(const Measurement& m, double t_fuse_s);
+  /// One Kalman update of (x, P) with m, per axis; returns the correction
+  /// (new estimate minus prediction) and adds the log-likelihood of m.
+  Eigen::Vector3d update(const Measurement& m, State& x, Cov& P, double& nis, double& log_likelihood) const;
+  void predict_static(const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const;
+  void predict_with(const State& x, const Cov& P, double dt_s, const Eigen::Vector3d& sigma_q, State& x_out,
+                    Cov& P_out) const;
 
   EstimatorParams params_;
   bool initialised_ = false;
@@ -121,6 +142,10 @@ class TargetEstimator {
   Cov P_k_ = Cov::Zero();
   Eigen::Vector3d sigma_q_;
   double last_nis_ = 0.0;
+  // IMM: per-model state at the last fusion (0 steady, 1 manoeuvring) and probabilities.
+  std::array<State, 2> x_m_{};
+  std::array<Cov, 2> P_m_{};
+  Eigen::Vector2d mu_{0.5, 0.5};
   EstimatorCounters counters_;
 };
 
