@@ -135,8 +135,9 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
   if (t_stop >= 0.0) {
     // H0 at the stop and 2 s later, each the mean over 5 cycles (0.15 s at
     // T = 30 ms): one cycle's H0 jitters with the eyes' corrections.
-    double h_stop = 0.0, h_2s = 0.0, err_after = 0.0, sq_after = 0.0;
-    long n_stop = 0, n_2s = 0, n_after = 0;
+    double h_stop = 0.0, h_2s = 0.0;
+    long n_stop = 0, n_2s = 0;
+    std::vector<double> err_after;
     const double window_s = 5.0 * T - 1e-9;
     const CycleRecord* at_stop = nullptr;
     for (const CycleRecord& r : records_) {
@@ -149,16 +150,14 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
         h_2s += r.h0;
         ++n_2s;
       }
-      if (r.t_s >= t_stop + 0.5) {
-        err_after = std::max(err_after, r.pointing_error_rad * kDeg);
-        sq_after += std::pow(r.pointing_error_rad * kDeg, 2);
-        ++n_after;
-      }
+      if (r.t_s >= t_stop + 0.5) err_after.push_back(r.pointing_error_rad * kDeg);
     }
     s.posture_cost_at_stop = n_stop > 0 ? h_stop / static_cast<double>(n_stop) : 0.0;
     s.posture_cost_stop_plus_2s = n_2s > 0 ? h_2s / static_cast<double>(n_2s) : s.posture_cost_final;
-    s.pointing_error_after_stop_max_deg = err_after;
-    s.pointing_error_after_stop_rms_deg = n_after > 0 ? std::sqrt(sq_after / static_cast<double>(n_after)) : 0.0;
+    const ErrorStats after = stats(std::move(err_after));
+    s.pointing_error_after_stop_max_deg = after.max;
+    s.pointing_error_after_stop_p95_deg = after.p95;
+    s.pointing_error_after_stop_rms_deg = after.rms;
     // The floor: the lowest H0 with the gaze on the resting target.
     if (at_stop != nullptr) {
       const PostureSolution best = comfortable_posture_on_target(model_, records_.back().target_true_m, at_stop->q_rad);
@@ -300,7 +299,9 @@ std::string summary_to_json(const SimSummary& s) {
   j["posture_cost_stop_plus_2s"] = s.posture_cost_stop_plus_2s;
   j["posture_cost_floor"] = s.posture_cost_floor;
   j["self_motion_progress_2s"] = s.self_motion_progress_2s;
-  j["pointing_error_after_stop_deg"] = {{"rms", s.pointing_error_after_stop_rms_deg}, {"max", s.pointing_error_after_stop_max_deg}};
+  j["pointing_error_after_stop_deg"] = {{"rms", s.pointing_error_after_stop_rms_deg},
+                                        {"p95", s.pointing_error_after_stop_p95_deg},
+                                        {"max", s.pointing_error_after_stop_max_deg}};
   j["reversal_error_deg"] = s.reversal_error_deg;
   j["reversals"] = s.reversals;
   j["observations"] = {{"fused", s.observations_fused}, {"rejected", s.observations_rejected}};
@@ -317,6 +318,8 @@ std::string summary_to_text(const SimSummary& s) {
   o << "  task error pan/tilt (estimate) [deg]: rms " << s.task_error_pan_deg.rms << " / " << s.task_error_tilt_deg.rms
     << ", max " << s.task_error_pan_deg.max << " / " << s.task_error_tilt_deg.max << "\n";
   o << "  mean peak error at " << s.reversals << " direction reversals [deg]: " << s.reversal_error_deg << "\n";
+  o << "  pointing error at rest, from 0.5 s after the stop [deg]: rms " << s.pointing_error_after_stop_rms_deg << ", p95 "
+    << s.pointing_error_after_stop_p95_deg << ", max " << s.pointing_error_after_stop_max_deg << "\n";
   o << "  joint range used [%]:";
   for (double r : s.joint_range_used) o << ' ' << std::setprecision(0) << 100.0 * r;
   o << std::setprecision(4) << "\n  posture cost H0: at stop " << s.posture_cost_at_stop << ", 2 s later "

@@ -189,8 +189,9 @@ nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig&
   if (!has_truth) {
     // Without gaze/target_truth nothing about the true target is known.
     for (const char* k : {"rms", "p95", "max"}) j["pointing_error_deg"][k] = nullptr;
-    for (const char* k : {"rms", "max"}) j["pointing_error_after_stop_deg"][k] = nullptr;
-    for (const char* k : {"reversal_error_deg", "reversals", "posture_cost_at_stop", "posture_cost_stop_plus_2s"}) {
+    for (const char* k : {"rms", "p95", "max"}) j["pointing_error_after_stop_deg"][k] = nullptr;
+    for (const char* k : {"reversal_error_deg", "reversals", "posture_cost_at_stop", "posture_cost_stop_plus_2s",
+                          "posture_cost_floor", "self_motion_progress_2s"}) {
       j[k] = nullptr;
     }
   }

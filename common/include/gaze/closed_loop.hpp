@@ -73,6 +73,7 @@ struct SimSummary {
   double self_motion_progress_2s = 0.0;
   double pointing_error_after_stop_max_deg = 0.0;  ///< from 0.5 s after the stop to the end
   double pointing_error_after_stop_rms_deg = 0.0;  ///< same span, rms
+  double pointing_error_after_stop_p95_deg = 0.0;  ///< same span, 95th percentile
   double reversal_error_deg = 0.0;     ///< mean of the peak pointing errors around the target's direction reversals
   int reversals = 0;
   uint64_t observations_fused = 0, observations_rejected = 0;
