@@ -25,7 +25,7 @@ estimator:                       # adaptive Kalman filter, Sect. III-B
   # Eq. (10): sigma_Q,i = a |dp_i| + b (dp: new estimate minus its prediction),
   # clamped to [b, sigma_q_max]. Fig. 6 shows an affine rise from a floor.
   # b = 8 m/s^2.5 is the white-jerk density that fits a hand moving at 1-2 m/s
-  # with direction changes every ~0.5 s (the tuning sweep in docs/TUNING.md);
+  # with direction changes every ~0.5 s (the tuning sweep in docs/PAPER_RESULTS.md);
   # a = 400 1/s^2.5 doubles sigma_Q for a 2 cm correction, i.e. when the target
   # leaves the constant-acceleration model (a reversal), so the filter follows it.
   a_sigma_q: 400.0               # [1/s^2.5], [0, 1e6]
@@ -35,13 +35,17 @@ estimator:                       # adaptive Kalman filter, Sect. III-B
   # the floor of sigma_Q is rest_b_sigma_q instead of b, so that a target at
   # rest is not followed with the noise a 2 m/s target needs (the a |dp| term
   # still opens the filter at once when it moves off). Sweep in
-  # docs/PAPER_RESULTS.md: 0.5 / 0.5 m/s takes the rms at rest from 1.38 to
-  # 0.97 deg and the overall rms from 2.17 to 2.08 deg.
+  # docs/PAPER_RESULTS.md: without the IMM, 0.5 / 0.5 m/s takes the rms at
+  # rest from 1.38 to 0.97 deg; with it, it still helps at reversals.
   rest_b_sigma_q: 0.5            # [m/s^2.5], [0, 1e4]; 0 = off (the paper's law)
   rest_speed_mps: 0.5            # [m/s], [0, 10] (the speed estimate of a resting target is noisy: ~0.1-0.4 m/s)
   sigma_q_max: 40.0              # [m/s^2.5], [1e-3, 1e5], >= b_sigma_q (beyond the paper: bounds one outlier's effect)
- # Beyond the paper: an IMM filter of a steady model (sigma_Q fixed) and the
-  # paper's adaptive model, mixed at each fusion (docs/PAPER_RESULTS.md).
+  # Beyond the paper: an IMM filter of a static model (the target at rest:
+  # position random walk, no velocity) and the paper's adaptive model above,
+  # mixed at each fusion and weighted by their likelihoods (docs/CORE.md).
+  # Measured (docs/PAPER_RESULTS.md, seeds 1-6): pointing error at rest
+  # 0.89 -> 0.21 deg rms, max 2.4 -> 0.75 deg; overall rms 1.98 -> 1.88 deg;
+  # at reversals 3.75 -> 3.79 deg; no overshoot after a step.
   imm: true                      # true: IMM; false: the paper's single adaptive filter
   imm_steady_sigma_q: 0.005      # random walk of the resting target [m/sqrt(s)], [1e-4, 10]
   imm_stay_steady: 0.95          # P(steady -> steady) per fusion [-], [0.5, 0.9999]

@@ -98,12 +98,13 @@ TEST_F(PaperExperiment, SelfMotionBringsAComfortablePostureWhenTheTargetStops) {
   // Paper (Fig. 14). While the gaze holds the resting target, H0 cannot go
   // below the lowest H0 of all postures that look at it (the floor, from
   // gaze::comfortable_posture_on_target): at the end of the paper's
-  // trajectory, 27 deg to the side, that floor is 0.0058, 44-56 % of H0 at the
+  // trajectory, 27 deg to the side, that floor is 0.0058, 37-48 % of H0 at the
   // stop (seeds 1-8), so "halved" is at the edge of what the geometry allows
-  // there. The test asks for most of the way to the floor within 2 s (measured
-  // 90 %; 87-96 % over seeds 1-8), that without self-motion H0 does not fall
-  // like that, and that the gaze stays on the target. The halving itself is
-  // the next test, where the geometry allows it.
+  // there (measured: -54 % in 2 s; -48 to -59 % over seeds 1-8). The test asks
+  // for most of the way to the floor within 2 s (measured 94 %; 91-95 % over
+  // seeds 1-8), that without self-motion H0 does not fall like that, and that
+  // the gaze stays on the target. The plain halving is the next test, where
+  // the geometry always allows it.
   const auto& full = at(Variant::kFull);
   const auto& w = at(Variant::kWeighted);
   ASSERT_GT(full.posture_cost_floor, 0.0) << "the floor was not found";
@@ -114,9 +115,13 @@ TEST_F(PaperExperiment, SelfMotionBringsAComfortablePostureWhenTheTargetStops) {
   EXPECT_LT(full.posture_cost_final, 0.65 * full.posture_cost_at_stop);
   EXPECT_LT(full.posture_cost_final, 0.8 * w.posture_cost_final);
   EXPECT_LT(w.self_motion_progress_2s, 0.5) << "without self-motion the posture should not improve like that";
-  // ... while the head keeps looking at the target (rms over the rest period;
-  // the peaks are the estimator's noise, see docs/PAPER_RESULTS.md).
-  EXPECT_LT(full.pointing_error_after_stop_rms_deg, 1.0);
+  // ... while the head keeps looking at the target, from 0.5 s after the stop
+  // (the IMM filter's static model, estimator.imm: measured rms 0.25 deg,
+  // p95 0.49 deg, one cycle of 150 at 1.03 deg; the paper's filter alone
+  // gave 0.97 deg rms, 2.5 deg max).
+  EXPECT_LT(full.pointing_error_after_stop_rms_deg, 0.5);
+  EXPECT_LT(full.pointing_error_after_stop_p95_deg, 1.0);
+  EXPECT_LT(full.pointing_error_after_stop_max_deg, 1.5);
 }
 
 // Fig. 14 in its plain form: the head looks at a resting target in an

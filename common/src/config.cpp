@@ -183,7 +183,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   e.rest_speed_mps = est.number("rest_speed_mps", e.rest_speed_mps, 0.0, 10.0, "m/s");
   e.sigma_q_max = est.number("sigma_q_max", e.sigma_q_max, 1e-3, 1e5, "m/s^2.5");
   e.imm = est.boolean("imm", e.imm);
-  e.imm_steady_sigma_q = est.number("imm_steady_sigma_q", e.imm_steady_sigma_q, 1e-3, 1e4, "m/s^2.5");
+  e.imm_steady_sigma_q = est.number("imm_steady_sigma_q", e.imm_steady_sigma_q, 1e-4, 10.0, "m/sqrt(s)");
   e.imm_stay_steady = est.number("imm_stay_steady", e.imm_stay_steady, 0.5, 0.9999, "");
   e.imm_stay_manoeuvre = est.number("imm_stay_manoeuvre", e.imm_stay_manoeuvre, 0.5, 0.9999, "");
   e.fuse_at_capture = est.boolean("fuse_at_capture", e.fuse_at_capture);

@@ -32,15 +32,15 @@ struct EstimatorParams {
   double rest_b_sigma_q = 0.0;
   double rest_speed_mps = 0.05;  ///< [m/s]
   double sigma_q_max = 40.0;    ///< upper bound on sigma_Q [m/s^2.5] (beyond the paper: one outlier cannot blow Q up)
-  /// Beyond the paper: an interacting multiple model (IMM) filter of two
-  /// constant-acceleration models, "steady" (sigma_Q = imm_steady_sigma_q: a
-  /// target at rest or moving smoothly) and "manoeuvring" (the paper's
-  /// adaptive sigma_Q of eq. 10), mixed at each fusion with Markov switching
-  /// probabilities and weighted by their likelihoods: a resting target is
-  /// smoothed as a resting target, and a starting or reversing one is followed
-  /// as the paper's filter does. false: the paper's single adaptive filter.
+  /// Beyond the paper: an interacting multiple model (IMM) filter of a
+  /// static model (the target at rest: the position random-walks with density
+  /// imm_steady_sigma_q, velocity and acceleration are zero) and the paper's
+  /// adaptive constant-acceleration model, mixed at each fusion with Markov
+  /// switching probabilities and weighted by their likelihoods: a resting
+  /// target is smoothed as a resting target, a moving one is followed as the
+  /// paper's filter does. false: the paper's single adaptive filter.
   bool imm = false;
-  double imm_steady_sigma_q = 0.5;  ///< [m/s^2.5]
+  double imm_steady_sigma_q = 0.005;  ///< random walk of the resting target [m/sqrt(s)]
   double imm_stay_steady = 0.95;    ///< P(steady -> steady) per fusion [-]
   double imm_stay_manoeuvre = 0.95; ///< P(manoeuvring -> manoeuvring) per fusion [-]
   bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
