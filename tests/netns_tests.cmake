@@ -1,13 +1,15 @@
 # The distributed system on the robot network built in network namespaces
 # (tests/netns/robot-net.sh: three computers and a bridge, each in a
-# namespace of its own), with loss and partitions injected by nftables.
-# Root only (skipped otherwise); docs/NETWORK.md. RUN_SERIAL: timing is
-# part of what is judged.
+# namespace of its own), with loss and partitions injected by nftables and
+# added delay by tap_delay (a user-space forwarder between two TAP devices:
+# this kernel has no netem). Root only (skipped otherwise); docs/NETWORK.md.
+# RUN_SERIAL: timing is part of what is judged.
 find_package(SQLite3 REQUIRED)
+add_executable(tap_delay netns/tap_delay.cpp)
 add_executable(netns_test netns_test.cpp)
 target_link_libraries(netns_test PRIVATE gaze_core GTest::gtest_main SQLite::SQLite3)
 target_compile_definitions(netns_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(netns_test vision_gateway gaze_controller servo_gateway gaze_monitor)
+add_dependencies(netns_test vision_gateway gaze_controller servo_gateway gaze_monitor tap_delay)
 gtest_discover_tests(netns_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
