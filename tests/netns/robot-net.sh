@@ -72,6 +72,13 @@ check_node() {
   }
 }
 has_ns() { ip netns list 2>/dev/null | awk '{print $1}' | grep -qx "$1"; }
+# True when every PORT of a bridge in the bridge namespace is forwarding.
+forwarding() {
+  local p
+  for p in "$@"; do
+    bridge -n "$BR" link show dev "$p" 2>/dev/null | grep -q "state forwarding" || return 1
+  done
+}
 
 up() {
   has_ns "$BR" || ip netns add "$BR"
@@ -99,8 +106,8 @@ up() {
     local ok=1
     for n in "${NODES[@]}"; do
       [ "$(ip netns exec "$(ns "$n")" cat /sys/class/net/$IFACE/operstate 2>/dev/null)" = up ] || ok=0
-      bridge -n "$BR" link show dev "$n" 2>/dev/null | grep -q "state forwarding" || ok=0
     done
+    forwarding "${NODES[@]}" || ok=0
     [ $ok -eq 1 ] && return 0
     sleep 0.1
   done
@@ -180,7 +187,7 @@ undelay() {  # NODE
 }
 
 delay() {  # NODE MS JITTER_MS
-  local n=$1 ms=$2 jit=$3 bin pid ok
+  local n=$1 ms=$2 jit=$3 bin pid
   has_ns "$BR" && has_ns "$(ns "$n")" || {
     echo "robot-net: network $ID is not up" >&2
     exit 1
@@ -213,11 +220,7 @@ delay() {  # NODE MS JITTER_MS
   ip -n "$BR" link set "$n-tb" up
   ip -n "$BR" link set "$n" master "$n-d"  # from here on NODE's frames cross the forwarder
   for _ in $(seq 1 50); do
-    ok=1
-    for p in "$n" "$n-tn" "$n-tb"; do
-      bridge -n "$BR" link show dev "$p" 2>/dev/null | grep -q "state forwarding" || ok=0
-    done
-    [ $ok -eq 1 ] && return 0
+    forwarding "$n" "$n-tn" "$n-tb" && return 0
     sleep 0.1
   done
   echo "robot-net: network $ID: the delay ports of $n did not come up" >&2
