@@ -17,6 +17,7 @@
 //  BM_TaskJacobian_Gaze/<model> forward_kinematics + task_jacobian (what step() uses)
 //  BM_Estimator_PredictUpdate   TargetEstimator::add_measurement + predict_to
 //  BM_Estimator_Predict         TargetEstimator::predict_to alone
+//                               (each /imm: the IMM of config/gaze.yaml; /paper: the paper's single filter)
 //  BM_IK_Step/<model>           InverseKinematics::step alone, on inputs recorded in the closed loop
 //
 // Models: 6dof (config/armar3_head_6dof.urdf), 7dof_left_eye_6joints
@@ -348,8 +349,14 @@ void BM_TaskJacobian_Gaze(benchmark::State& state, const BenchModel* bm) {
 // Estimator and IK alone
 // ---------------------------------------------------------------------------
 
-void BM_Estimator_PredictUpdate(benchmark::State& state) {
-  gaze::TargetEstimator est(config().controller.estimator);
+gaze::EstimatorParams estimator_params(bool imm) {
+  gaze::EstimatorParams p = config().controller.estimator;
+  p.imm = imm;
+  return p;
+}
+
+void BM_Estimator_PredictUpdate(benchmark::State& state, bool imm) {
+  gaze::TargetEstimator est(estimator_params(imm));
   const TargetTable& table = target_table();
   uint64_t j = 0;
   auto offer = [&] {
@@ -376,8 +383,8 @@ void BM_Estimator_PredictUpdate(benchmark::State& state) {
   state.counters["fused"] = static_cast<double>(fused) / static_cast<double>(std::max<uint64_t>(n, 1));
 }
 
-void BM_Estimator_Predict(benchmark::State& state) {
-  gaze::TargetEstimator est(config().controller.estimator);
+void BM_Estimator_Predict(benchmark::State& state, bool imm) {
+  gaze::TargetEstimator est(estimator_params(imm));
   const TargetTable& table = target_table();
   for (uint64_t j = 0; j < 200; ++j) {
     gaze::Measurement m;
@@ -445,8 +452,11 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(("BM_FK_KDL/" + bm.name).c_str(), BM_FK_KDL, &bm);
       benchmark::RegisterBenchmark(("BM_TaskJacobian_Gaze/" + bm.name).c_str(), BM_TaskJacobian_Gaze, &bm);
     }
-    benchmark::RegisterBenchmark("BM_Estimator_PredictUpdate", BM_Estimator_PredictUpdate);
-    benchmark::RegisterBenchmark("BM_Estimator_Predict", BM_Estimator_Predict);
+    for (bool imm : {true, false}) {
+      const std::string which = imm ? "/imm" : "/paper";
+      benchmark::RegisterBenchmark(("BM_Estimator_PredictUpdate" + which).c_str(), BM_Estimator_PredictUpdate, imm);
+      benchmark::RegisterBenchmark(("BM_Estimator_Predict" + which).c_str(), BM_Estimator_Predict, imm);
+    }
     for (const BenchModel& bm : ms) {
       benchmark::RegisterBenchmark(("BM_IK_Step/" + bm.name).c_str(), BM_IK_Step, &bm);
     }
