@@ -4,7 +4,10 @@
 // each service run with `ip netns exec` on deploy/cyclonedds-robot.xml
 // (unicast discovery to the three peers, interface gaze0). Faults of the
 // network are injected with nftables inside one namespace: random loss
-// (numgen) and full partitions of one computer, then healing.
+// (numgen), full and one-way partitions of one computer (one longer than the
+// participant lease), then healing; and added delay with tap_delay, a
+// user-space forwarder between two TAP devices in the bridge namespace
+// (tests/netns/tap_delay.cpp: this kernel has no netem).
 //
 // Judged from two gaze_monitor recordings (docs/RECORDING.md): one on the
 // control computer (cycles: pointing error, latency chain, status) and one
@@ -91,7 +94,26 @@ class RobotNet {
     ok = net("up") == 0;
   }
   ~RobotNet() { net("down"); }
-  int net(const std::string& args) const { return run("GAZE_NETNS_ID=" + id + " '" + script() + "' " + args); }
+  int net(const std::string& args) const { return run(command(args)); }
+  /// Runs the script; its stdout (the forwarder's counters when a delay is
+  /// removed), its exit status in *rc.
+  std::string net_out(const std::string& args, int* rc = nullptr) const {
+    std::string out;
+    int st = -1;
+    if (FILE* p = popen(command(args).c_str(), "r")) {
+      char buf[512];
+      while (std::fgets(buf, sizeof buf, p)) out += buf;
+      st = pclose(p);
+    }
+    if (rc) *rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    // One line: "robot-net: NODE: tap_delay: X" lines joined by "; ".
+    out = std::regex_replace(out, std::regex("robot-net: [a-z]+: tap_delay: "), "");
+    while (!out.empty() && out.back() == '\n') out.pop_back();
+    return std::regex_replace(out, std::regex("\n"), "; ");
+  }
+  std::string command(const std::string& args) const {
+    return "GAZE_TAP_DELAY='" + bin("tap_delay") + "' GAZE_NETNS_ID=" + id + " '" + script() + "' " + args;
+  }
   std::string ns(const std::string& node) const { return "gaze-" + id + "-" + node; }
   std::string id;
   bool ok = false;
@@ -264,6 +286,7 @@ class NetRig {
     }
   }
   int net(const std::string& args) { return net_.net(args); }
+  std::string net_out(const std::string& args, int* rc = nullptr) { return net_.net_out(args, rc); }
   /// The last lines of every service's log (for a failure message).
   std::string log_tails() {
     std::string out;
@@ -434,7 +457,9 @@ struct Stop {
   double stop_ms = NAN, v_at_fault = 0, bound_ms = NAN;
   bool within_limits = true;
 };
-Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg) {
+/// detect_ms: from the fault to the stop's beginning at the latest (the servo's
+/// command age for a silent controller).
+Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg, double detect_ms) {
   Stop s;
   const int n = cfg.head->dof();
   std::string cols;
@@ -465,57 +490,80 @@ Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg) {
     }
   }
   // The bound of a killed controller (tests/fault_test.cpp): the servo's
-  // command age, the ramp v / a, the simulated servos' lag settling below
-  // 1e-3 rad/s, one joint-state period, 30 ms for a stall of the servo process.
+  // command age (detect_ms), the ramp v / a, the simulated servos' lag settling
+  // below 1e-3 rad/s, one joint-state period, 30 ms for a stall of the servo process.
   const double tau_ms = cfg.sim_head.time_constant_s * 1e3;
-  s.bound_ms = cfg.services.servo.command_max_age_s * 1e3 + ramp_ms + tau_ms +
+  s.bound_ms = detect_ms + ramp_ms + tau_ms +
                tau_ms * std::log(std::max(s.v_at_fault, 1e-3) / 1e-3) + cfg.services.dds.joint_state_period_s * 1e3 + 30.0;
   return s;
 }
 
-/// The last "stopped: all joints at rest X ms after the stop began" of the servo's log.
-double servo_log_stop_ms(const std::string& log) {
+/// Every "stopped: all joints at rest X ms after the stop began" of the servo's log.
+std::vector<double> servo_log_stops_ms(const std::string& log) {
   const std::string text = testing::ProcessGroup::read_file(log);
   const std::regex re("stopped: all joints at rest ([0-9.]+) ms after the stop began");
-  double last = NAN;
-  for (auto it = std::sregex_iterator(text.begin(), text.end(), re); it != std::sregex_iterator(); ++it) last = std::stod((*it)[1].str());
-  return last;
+  std::vector<double> out;
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), re); it != std::sregex_iterator(); ++it) out.push_back(std::stod((*it)[1].str()));
+  return out;
 }
 
-/// A partition of `node` (every packet on its interface dropped), then healing.
-void partition_and_heal(const std::string& node) {
-  NetRig rig("partition_" + node);
-  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
-  std::this_thread::sleep_for(3s);  // mid-trajectory, the head moving
+/// A partition of one computer: `dir` "" (both ways), "in" (what it receives
+/// is dropped) or "out" (what it sends).
+struct Cut {
+  std::string node, dir;
+  std::chrono::milliseconds length{3000};
+  std::chrono::seconds recovery_timeout{20};  // healing -> applies and TRACKING again
+  std::chrono::milliseconds after{3000};      // tracking observed after the recovery
+  /// What cuts the loop: the commands (the servo's own age check stops the
+  /// head) or the joint states (the controller goes NO_JOINT_STATE and sends
+  /// zero velocities, which the servo applies).
+  bool commands_cut = true, joint_states_cut = true;
+  std::string label() const { return node + (dir.empty() ? "" : " " + dir); }
+};
+
+/// Partitions c.node on a running rig, heals it, waits for the recovery;
+/// judges and records. Returns the time from healing to the first TRACKING
+/// applied cycle [ms] (NaN if none).
+double cut_and_heal(NetRig& rig, const Cut& c) {
+  const std::string log = rig.dir + "/servo_gateway.log";
+  const size_t stops_before = servo_log_stops_ms(log).size();
   // The fault's instant: when the script returns, the rule is in place (it
   // takes tens of ms to run: measuring from before it would add those).
   const int64_t t_call = now_ns();
-  ASSERT_EQ(rig.net("partition " + node), 0);
+  if (rig.net("partition " + c.node + (c.dir.empty() ? "" : " " + c.dir)) != 0) {
+    ADD_FAILURE() << "robot-net.sh partition " << c.label() << " failed";
+    return NAN;
+  }
   const int64_t t_fault = now_ns();
-  std::this_thread::sleep_for(3s);
-  const double log_ms = servo_log_stop_ms(rig.dir + "/servo_gateway.log");
+  std::this_thread::sleep_for(c.length);
+  const std::vector<double> stops = servo_log_stops_ms(log);
+  const double log_ms = stops.size() > stops_before ? stops.back() : NAN;
   const int64_t t_heal = now_ns();
-  ASSERT_EQ(rig.net("heal " + node), 0);
+  EXPECT_EQ(rig.net("heal " + c.node), 0);
   // Recovery without restarting anything: the servo applies commands of
   // controller 1 again and the controller's cycles are TRACKING and applied.
   const bool applies = rig.wait_db(rig.servo_db(),
                                    "SELECT COUNT(*) FROM servo_applies WHERE controller_id = 1 AND result <= 1 AND apply_time_ns > " +
                                        std::to_string(t_heal),
-                                   20s);
+                                   c.recovery_timeout);
   const bool tracking = rig.wait_db(rig.ctl_db(),
                                     "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
                                         std::to_string(t_heal),
-                                    20s);
-  std::this_thread::sleep_for(3s);
+                                    c.recovery_timeout);
+  std::this_thread::sleep_for(c.after);
   const int64_t t_end = now_ns();
-  std::this_thread::sleep_for(1500ms);
+  std::this_thread::sleep_for(1500ms);  // the last batch committed
   EXPECT_TRUE(rig.all_alive()) << "a service exited";
-  EXPECT_TRUE(applies) << "no command applied after healing";
-  EXPECT_TRUE(tracking) << "the controller did not track again after healing";
+  EXPECT_TRUE(applies) << c.label() << ": no command applied within " << c.recovery_timeout.count() << " s of healing";
+  EXPECT_TRUE(tracking) << c.label() << ": the controller did not track again within " << c.recovery_timeout.count() << " s of healing";
 
   Db sdb(rig.servo_db());
   Db db(rig.ctl_db());
-  Stop s = analyse_stop(sdb, t_fault, rig.cfg);
+  // Commands cut: the servo's age check begins the stop; joint states cut:
+  // the controller's (joint-state age, then its next cycle sends zero).
+  const double detect_ms = c.commands_cut ? rig.cfg.services.servo.command_max_age_s * 1e3
+                                          : (rig.cfg.services.controller.joint_state_max_age_s + rig.cfg.control_period_s) * 1e3;
+  Stop s = analyse_stop(sdb, t_fault, rig.cfg, detect_ms);
   // A stall of the servo loop meanwhile delays the stop by as much (as the
   // stall probe does in tests/fault_test.cpp).
   const Stalls st = stalls(sdb, db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6));
@@ -523,32 +571,87 @@ void partition_and_heal(const std::string& node) {
   // The servo's own view of the fault: the last command it received.
   const double last_rx = sdb.scalar("SELECT MAX(receive_time_ns) FROM servo_applies WHERE receive_time_ns < " +
                                     std::to_string(t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 0.0 : s.stop_ms) * 1e6)));
-  const double stop_after_last_ms = s.stop_ms + (static_cast<double>(t_fault) - last_rx) * 1e-6;
+  // (Only where the commands are cut: otherwise the servo goes on receiving them.)
+  const double stop_after_last_ms = c.commands_cut ? s.stop_ms + (static_cast<double>(t_fault) - last_rx) * 1e-6 : NAN;
   if (st.servo_gap_ms > js_ms + 5.0) s.bound_ms += st.servo_gap_ms - js_ms;
-  EXPECT_TRUE(s.stopped) << "the head did not come to rest during the partition";
-  EXPECT_LE(s.stop_ms, s.bound_ms);
-  EXPECT_TRUE(s.within_limits);
-  // Did the servo keep applying anything during the partition? (It must not.)
+  // Where the controller detects the fault, a late wake-up of its loop delays
+  // the zero command by as much.
+  if (!c.commands_cut) s.bound_ms += st.controller_late_ms;
+  EXPECT_TRUE(s.stopped) << c.label() << ": the head did not come to rest during the partition";
+  EXPECT_LE(s.stop_ms, s.bound_ms) << c.label();
+  EXPECT_TRUE(s.within_limits) << c.label();
+  const std::string during_span = " AND cycle_time_ns > " + std::to_string(t_fault + 300000000) + " AND cycle_time_ns < " + std::to_string(t_heal);
   const double applied_during = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result <= 1 AND apply_time_ns > " +
                                            std::to_string(t_fault + 200000000) + " AND apply_time_ns < " + std::to_string(t_heal));
-  EXPECT_EQ(applied_during, 0);
-  const double first_apply = sdb.scalar("SELECT MIN(apply_time_ns) FROM servo_applies WHERE controller_id = 1 AND result <= 1 AND apply_time_ns > " +
-                                        std::to_string(t_heal));
+  // The head still, the whole partition through (from when it came to rest).
+  const double still_from = static_cast<double>(t_fault) + (std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6;
+  std::string qd_abs;
+  for (int i = 1; i <= rig.cfg.head->dof(); ++i) qd_abs += std::string(i > 1 ? ", " : "") + "ABS(qd" + std::to_string(i) + "_rad_s)";
+  const double v_max_still = sdb.scalar("SELECT MAX(MAX(" + qd_abs + ")) FROM joint_states WHERE stamp_ns > " +
+                                        std::to_string(static_cast<int64_t>(still_from)) + " AND stamp_ns < " + std::to_string(t_heal));
+  EXPECT_LT(v_max_still, 1e-3) << c.label() << ": the head moved again during the partition";
+  double cmd_max = NAN;
+  if (c.commands_cut) {
+    // Nothing the controller sends reaches the servo: nothing applied.
+    EXPECT_EQ(applied_during, 0) << c.label();
+  } else {
+    // The servo still gets the controller's commands: zero velocities.
+    std::string qdc;
+    for (int i = 1; i <= rig.cfg.head->dof(); ++i) qdc += std::string(i > 1 ? ", " : "") + "ABS(qd_cmd" + std::to_string(i) + "_rad_s)";
+    cmd_max = db.scalar("SELECT MAX(MAX(" + qdc + ")) FROM cycles WHERE controller_id = 1" + during_span);
+    EXPECT_EQ(cmd_max, 0.0) << c.label() << ": the controller commanded motion without joint state";
+  }
+  // What the controller said while cut off: without joint state, NO_JOINT_STATE only.
+  const std::string during = status_counts(db, "controller_id = 1" + during_span);
+  if (c.joint_states_cut) {
+    const double others = db.scalar("SELECT COUNT(*) FROM cycles WHERE controller_id = 1 AND status != 4" + during_span);
+    EXPECT_EQ(others, 0) << c.label() << ": controller during the partition: " << during;
+  }
+  // (The first apply after healing only where the commands were cut: else they never stopped.)
+  const double first_apply = c.commands_cut ? sdb.scalar("SELECT MIN(apply_time_ns) FROM servo_applies WHERE controller_id = 1 AND result <= 1 AND apply_time_ns > " +
+                                                         std::to_string(t_heal))
+                                            : NAN;
   const double first_track = db.scalar("SELECT MIN(cycle_time_ns) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
                                        std::to_string(t_heal));
-  // What the controller said while cut off.
-  const std::string during = status_counts(db, "cycle_time_ns > " + std::to_string(t_fault + 300000000) +
-                                                   " AND cycle_time_ns < " + std::to_string(t_heal));
   const Window after = std::isnan(first_track) ? Window{} : window(db, static_cast<int64_t>(first_track) + 1000000000, t_end);
-  char line[1200];
+  char line[1400];
   std::snprintf(line, sizeof line,
-                "partition of %s for 3 s (rule in place %.0f ms after the call): head at rest %.1f ms after the partition, %.1f ms after the last command received (bound %.1f ms, v at fault %.3f rad/s; servo log: %.1f ms "
-                "after the stop began), within limits %d; controller during the partition: %s; after healing: first apply %.0f ms, "
+                "partition of %s for %.1f s (rule in place %.0f ms after the call): head at rest %.1f ms after the partition, %.1f ms after the last command received (bound %.1f ms, v at fault %.3f rad/s; servo log: %.1f ms "
+                "after the stop began), within limits %d; commands applied during it %.0f, largest commanded |qd| %.3g rad/s; controller during the partition: %s; after healing: first apply %.0f ms, "
                 "first TRACKING applied cycle %.0f ms; from 1 s after that: %s; during the stop %s",
-                node.c_str(), static_cast<double>(t_fault - t_call) * 1e-6, s.stop_ms, stop_after_last_ms, s.bound_ms, s.v_at_fault, log_ms, s.within_limits, during.c_str(),
-                (first_apply - static_cast<double>(t_heal)) * 1e-6, (first_track - static_cast<double>(t_heal)) * 1e-6,
-                after.str().c_str(), st.str().c_str());
+                c.label().c_str(), static_cast<double>(c.length.count()) * 1e-3, static_cast<double>(t_fault - t_call) * 1e-6, s.stop_ms,
+                stop_after_last_ms, s.bound_ms, s.v_at_fault, log_ms, s.within_limits, applied_during, cmd_max, during.c_str(),
+                (first_apply - static_cast<double>(t_heal)) * 1e-6, (first_track - static_cast<double>(t_heal)) * 1e-6, after.str().c_str(),
+                st.str().c_str());
   rig.record(line);
+  if (!std::isnan(first_track)) {
+    // Tracking again: from 1 s after the recovery the cycles are TRACKING and applied.
+    EXPECT_GE(after.tracking, static_cast<long>(0.8 * static_cast<double>(after.cycles))) << c.label() << ": " << after.str();
+  }
+  return (first_track - static_cast<double>(t_heal)) * 1e-6;
+}
+
+/// Sleeps until the paper trajectory reaches traj_s: from the newest cycle of
+/// the control computer's recording (the trajectory's time at its joint-state
+/// stamp), extrapolated (the recording is committed about once a second).
+void sleep_until_trajectory(NetRig& rig, double traj_s) {
+  Db db(rig.ctl_db());
+  const auto r = db.rows("SELECT joint_state_stamp_ns, trajectory_time_s FROM cycles WHERE owner = 1 AND trajectory_time_s IS NOT NULL "
+                         "ORDER BY cycle_time_ns DESC LIMIT 1");
+  if (r.empty() || std::isnan(r[0][0]) || std::isnan(r[0][1])) return;
+  const auto at = static_cast<int64_t>(r[0][0] + (traj_s - r[0][1]) * 1e9);
+  const int64_t wait = at - now_ns();
+  if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
+}
+
+/// A partition of `node` (every packet on its interface dropped, 3 s), then healing.
+void partition_and_heal(const std::string& node) {
+  NetRig rig("partition_" + node);
+  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
+  std::this_thread::sleep_for(3s);  // mid-trajectory, the head moving
+  Cut c;
+  c.node = node;
+  cut_and_heal(rig, c);
 }
 
 // 3. The servo computer cut off: the head stops within the bound of a killed
@@ -562,6 +665,220 @@ TEST(RobotNetwork, ServoComputerPartitionStopsTheHeadThenRecovers) {
 TEST(RobotNetwork, ControlComputerPartitionStopsTheHeadThenRecovers) {
   NETNS_PRECONDITIONS();
   partition_and_heal("control");
+}
+
+/// p50 of a column of one recording over [t0, t1) of its own time column.
+double p50_of(Db& db, const std::string& expr, const std::string& table, const std::string& time_col, int64_t t0, int64_t t1,
+              const std::string& extra = "") {
+  std::vector<double> v;
+  for (const auto& r : db.rows("SELECT " + expr + " FROM " + table + " WHERE " + time_col + " >= " + std::to_string(t0) + " AND " +
+                               time_col + " < " + std::to_string(t1) + extra)) {
+    v.push_back(r[0]);
+  }
+  return percentile(v, 0.5);
+}
+
+// 5. Added one-way delay (tap_delay in the link; no netem here): on the
+// vision computer's link (20 and 50 ms: the vision latency grows, the
+// controller fuses at the capture time, so tracking degrades mildly) and on
+// the control computer's link (10 ms: every hop of the loop crosses it, below
+// the joint-state age limit 45 ms, the commands' lifespan 45 ms and the
+// servo's command age 60 ms). One run each and one without delay, compared
+// over the same stretch of the trajectory (4-10 s); the added latency is
+// measured in the recordings. After its window the control run is taken
+// beyond every limit (70 ms) for 2 s: the head must be held, then track again.
+TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
+  NETNS_PRECONDITIONS();
+  constexpr double kT0 = 4.0, kT1 = 10.0;
+  const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+  const double T = cfg.control_period_s;
+  struct Run {
+    std::string node;
+    double ms = 0;
+    Window w;
+    long moving = 0;
+    Stalls st;
+    // p50 [ms]: vision publish -> control computer's monitor (the observation's
+    // network path), command publish -> servo receive, joint-state age at the
+    // controller's wake-up.
+    double obs_net = NAN, cmd_rx = NAN, js_age = NAN;
+    std::string label() const { return ms == 0 ? std::string("no delay") : node + " +" + std::to_string(static_cast<int>(ms)) + " ms"; }
+  };
+  std::vector<Run> runs(4);
+  const std::pair<const char*, double> setups[] = {{"", 0}, {"vision", 20}, {"vision", 50}, {"control", 10}};
+  for (size_t k = 0; k < runs.size(); ++k) {
+    runs[k].node = setups[k].first;
+    runs[k].ms = setups[k].second;
+  }
+  for (Run& r : runs) {
+    NetRig rig(r.ms == 0 ? "delay_none" : "delay_" + r.node + "_" + std::to_string(static_cast<int>(r.ms)));
+    ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
+    if (r.ms > 0) {
+      ASSERT_EQ(rig.net("delay " + r.node + " " + std::to_string(static_cast<int>(r.ms))), 0);
+    }
+    const bool reached = rig.wait_db(rig.ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s > " + std::to_string(kT1 + 0.5), 30s);
+    EXPECT_TRUE(rig.all_alive());
+    ASSERT_TRUE(reached) << r.label() << ": the recording did not reach trajectory time " << kT1;
+    int64_t t0 = 0, t1 = 0;
+    {
+      Db db(rig.ctl_db());
+      Db sdb(rig.servo_db());
+      const auto range = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1 AND trajectory_time_s >= " +
+                                 std::to_string(kT0) + " AND trajectory_time_s < " + std::to_string(kT1));
+      ASSERT_FALSE(range.empty() || std::isnan(range[0][0]));
+      t0 = static_cast<int64_t>(range[0][0]);
+      t1 = static_cast<int64_t>(range[0][1]) + 1;
+      r.w = window(db, t0, t1);
+      const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
+      r.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
+      r.st = stalls(sdb, db, t0, t1);
+      r.obs_net = p50_of(db, "publish_to_monitor_ms", "observations", "publish_time_ns", t0, t1);
+      r.cmd_rx = p50_of(db, "command_to_servo_receive_ms", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
+      r.js_age = p50_of(db, "1e-6 * (wake_time_ns - joint_state_stamp_ns)", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
+      char extra[256];
+      std::snprintf(extra, sizeof extra, "; p50 vision publish -> control monitor %.2f ms, command -> servo receive %.2f ms, joint-state age %.2f ms; ",
+                    r.obs_net, r.cmd_rx, r.js_age);
+      rig.record(r.label() + ", trajectory 4-10 s: " + r.w.str() + "; status " + status_counts(db, in) + extra + r.st.str());
+    }
+    if (r.node == "control") {
+      // Beyond every limit: 70 ms on the control computer's link. Joint states
+      // arrive older than joint_state_max_age_s (the controller sends no
+      // motion), commands older than their lifespan and than the servo's
+      // command age (dropped or refused): the head is held until it is removed.
+      const int64_t t_on = now_ns();
+      int rc = -1;
+      rig.record("forwarder: " + rig.net_out("delay control 70", &rc));  // the 10 ms forwarder's counters
+      EXPECT_EQ(rc, 0);
+      const int64_t t_in = now_ns();
+      std::this_thread::sleep_for(2s);
+      const int64_t t_off = now_ns();
+      const std::string counters = rig.net_out("delay control 0", &rc);
+      EXPECT_EQ(rc, 0);
+      const bool again = rig.wait_db(rig.ctl_db(),
+                                     "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
+                                         std::to_string(t_off),
+                                     20s);
+      std::this_thread::sleep_for(1500ms);
+      Db db(rig.ctl_db());
+      Db sdb(rig.servo_db());
+      const std::string span = " > " + std::to_string(t_in + 300000000) + " AND ";
+      const double applied = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result <= 1 AND apply_time_ns" + span + "apply_time_ns < " +
+                                        std::to_string(t_off));
+      const double refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result = 2 AND apply_time_ns" + span + "apply_time_ns < " +
+                                        std::to_string(t_off));
+      std::string qd_abs;
+      for (int i = 1; i <= cfg.head->dof(); ++i) qd_abs += std::string(i > 1 ? ", " : "") + "ABS(qd" + std::to_string(i) + "_rad_s)";
+      const double v_end = sdb.scalar("SELECT MAX(MAX(" + qd_abs + ")) FROM joint_states WHERE stamp_ns > " + std::to_string(t_in + 1000000000) +
+                                      " AND stamp_ns < " + std::to_string(t_off));
+      const std::string during = status_counts(db, "controller_id = 1 AND cycle_time_ns" + span + "cycle_time_ns < " + std::to_string(t_off));
+      const double first_track = db.scalar("SELECT MIN(cycle_time_ns) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
+                                           std::to_string(t_off));
+      char line[900];
+      std::snprintf(line, sizeof line,
+                    "control +70 ms for 2 s (in place %.0f ms after the call): commands applied %.0f, refused stale %.0f; largest joint speed from 1 s on "
+                    "%.2g rad/s; controller: %s; after removing it: first TRACKING applied cycle %.0f ms; forwarder: %s",
+                    static_cast<double>(t_in - t_on) * 1e-6, applied, refused, v_end, during.c_str(), (first_track - static_cast<double>(t_off)) * 1e-6,
+                    counters.c_str());
+      rig.record(line);
+      EXPECT_EQ(applied, 0) << "a command older than its limits was applied";
+      EXPECT_LT(v_end, 1e-3) << "the head was not held while the joint states and commands were too old";
+      EXPECT_TRUE(again) << "no tracking after the 70 ms delay was removed";
+    } else if (r.ms > 0) {
+      int rc = -1;
+      rig.record("forwarder: " + rig.net_out("delay " + r.node + " 0", &rc));
+      EXPECT_EQ(rc, 0);
+    }
+  }
+  const Run& base = runs[0];
+  ASSERT_GT(base.w.cycles, 150);
+  // Allowed degradation against the run without delay: error p50 always; rms
+  // only when neither run had a stall of the machine above 20 ms (as for the
+  // loss, a stall, not the network, makes the largest errors). Measured over
+  // five runs (docs/NETWORK.md): p50 +0.2-0.5 deg at vision +20 ms, +0.9-1.8 at
+  // +50 ms, +0.1-0.8 at control +10 ms; rms +0.7-1.0, +1.8-2.4, +0.8-1.0.
+  const double p50_slack[] = {0, 1.0, 2.5, 1.25}, rms_slack[] = {0, 1.5, 3.0, 1.5};
+  for (size_t k = 1; k < runs.size(); ++k) {
+    const Run& r = runs[k];
+    SCOPED_TRACE(r.label());
+    const auto n = static_cast<double>(r.w.cycles);
+    EXPECT_GT(r.w.cycles, static_cast<long>(0.9 * (kT1 - kT0) / T));
+    // TRACKING, or COASTING where the observation is older than stale_after_s
+    // (120 ms: camera latency 40 ms + delay + frame interval 50 ms exceeds it at 50 ms).
+    EXPECT_GE(r.moving, static_cast<long>(0.97 * n));
+    EXPECT_GE(r.w.applied, static_cast<long>(0.9 * n));
+    EXPECT_LT(r.w.p50_deg, base.w.p50_deg + p50_slack[k]);
+    const bool calm = std::max(base.st.servo_gap_ms, r.st.servo_gap_ms) < 20.0 && std::max(base.st.controller_late_ms, r.st.controller_late_ms) < 20.0;
+    if (calm) {
+      EXPECT_LT(r.w.rms_deg, base.w.rms_deg + rms_slack[k]);
+    } else {
+      std::printf("%s: rms not judged: the machine stalled (%s / %s)\n", r.label().c_str(), base.st.str().c_str(), r.st.str().c_str());
+    }
+    // The delay is where it was put: the observations' network path (vision ->
+    // control crosses both links) gains it; the commands (control -> servo)
+    // and joint states (servo -> control) only when it is on the control link.
+    const double tol = 2.0 + 0.1 * r.ms;
+    EXPECT_NEAR(r.obs_net - base.obs_net, r.ms, tol);
+    const double on_control = r.node == "control" ? r.ms : 0.0;
+    EXPECT_NEAR(r.cmd_rx - base.cmd_rx, on_control, tol);
+    // The joint state is taken at the controller's cycle: 5 ms steps.
+    EXPECT_NEAR(r.js_age - base.js_age, on_control, tol + cfg.services.dds.joint_state_period_s * 1e3);
+  }
+}
+
+// 6. The control computer cut off for longer than the participant lease
+// (Cyclone's default, 10 s: deploy/cyclonedds-robot.xml does not set
+// Discovery/LeaseDuration): the participants on either side forget each
+// other. The head stops as for a short partition; after healing they find
+// each other again through the unicast peer list (SPDP) and the system
+// tracks again, nothing restarted, within a bounded time.
+TEST(RobotNetwork, LongPartitionBeyondTheLeaseRecovers) {
+  NETNS_PRECONDITIONS();
+  NetRig rig("long_partition_control");
+  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
+  std::this_thread::sleep_for(3s);  // mid-trajectory, the head moving
+  Cut c;
+  c.node = "control";
+  c.length = 13s;  // the lease (10 s) plus a margin for its expiry to be noticed
+  c.recovery_timeout = 40s;
+  c.after = 2500ms;
+  const double recovery_ms = cut_and_heal(rig, c);
+  // Rediscovery waits for the next SPDP message of a participant (Cyclone
+  // sends them to the peer list every SPDPInterval, 30 s by default, sooner
+  // when the lease is shorter: lease - 2 s = 8 s here) and then for the
+  // endpoint matching.
+  char line[160];
+  std::snprintf(line, sizeof line, "after a %.0f s partition (lease 10 s): tracking again %.0f ms after healing", 13.0, recovery_ms);
+  rig.record(line);
+  EXPECT_LT(recovery_ms, 15000.0);
+}
+
+// 7. One-way partitions. The control computer's outgoing packets dropped:
+// its commands no longer arrive (it still receives the joint states and
+// observations), the servo's age check stops the head. Then the servo
+// computer's outgoing packets: the controller gets no joint state, goes
+// NO_JOINT_STATE and commands zero velocities, which the servo (still
+// receiving them) applies: the head stops. Each healed and recovered.
+TEST(RobotNetwork, OneWayPartitionStopsTheHead) {
+  NETNS_PRECONDITIONS();
+  NetRig rig("one_way");
+  ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
+  // Each cut while the target moves fast (trajectory 4.5-6.5 s: 1-1.5 m/s;
+  // 13.4 s: a stroke at 1.2 m/s), so that the stop is a real one.
+  sleep_until_trajectory(rig, 4.5);
+  Cut ctl;
+  ctl.node = "control";
+  ctl.dir = "out";
+  ctl.length = 2s;
+  ctl.after = 2500ms;
+  ctl.commands_cut = true;
+  ctl.joint_states_cut = false;
+  cut_and_heal(rig, ctl);
+  Cut servo = ctl;
+  servo.node = "servo";
+  servo.commands_cut = false;
+  servo.joint_states_cut = true;
+  sleep_until_trajectory(rig, 13.4);
+  cut_and_heal(rig, servo);
 }
 
 }  // namespace
