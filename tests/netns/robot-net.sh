@@ -230,6 +230,7 @@ delay() {  # NODE MS JITTER_MS
 down() {
   for n in "${NODES[@]}"; do undelay "$n"; done
   rm -rf "$RUNDIR"
+  rmdir "$(dirname "$RUNDIR")" 2>/dev/null || true  # the parent too, once no other network uses it
   for n in "${NODES[@]}"; do kill_in "$(ns "$n")"; done
   for n in "${NODES[@]}"; do
     local N
