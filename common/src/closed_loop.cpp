@@ -29,18 +29,6 @@ ErrorStats stats(std::vector<double> v) {
   return s;
 }
 
-// The trajectory delayed by the lead-in.
-class Delayed : public Trajectory {
- public:
-  Delayed(const Trajectory& inner, double delay_s) : inner_(inner), delay_s_(delay_s) {}
-  Eigen::Vector3d position_m(double t_s) const override { return inner_.position_m(std::max(0.0, t_s - delay_s_)); }
-  double duration_s() const override { return inner_.duration_s() + delay_s_; }
-  std::string name() const override { return inner_.name(); }
-
- private:
-  const Trajectory& inner_;
-  double delay_s_;
-};
 
 }  // namespace
 
@@ -199,7 +187,7 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
 SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   GazeController controller(model_, controller_params_);
   SimHead head(model_, head_params_);
-  const Delayed target(trajectory_, sim_.settle_s);
+  const DelayedTrajectory target(trajectory_, sim_.settle_s);
   SimCamera camera(target, camera_params_);
   const double dt = head_params_.servo_period_s;
   const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : target.duration_s();

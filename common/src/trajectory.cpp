@@ -15,6 +15,10 @@
 #include <vector>
 
 namespace gaze {
+
+Eigen::Vector3d DelayedTrajectory::position_m(double t_s) const {
+  return inner_.position_m(std::max(0.0, t_s - delay_s_));
+}
 namespace {
 
 // "'FIELD' WHAT (column COL)", built by appending: GCC 12 gives a false

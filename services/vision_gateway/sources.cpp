@@ -15,14 +15,8 @@
 
 namespace gaze::vision {
 
-DelayedTrajectory::DelayedTrajectory(std::unique_ptr<Trajectory> inner, double delay_s)
-    : inner_(std::move(inner)), delay_s_(delay_s) {}
-Eigen::Vector3d DelayedTrajectory::position_m(double t_s) const { return inner_->position_m(std::max(0.0, t_s - delay_s_)); }
-double DelayedTrajectory::duration_s() const { return inner_->duration_s() + delay_s_; }
-std::string DelayedTrajectory::name() const { return inner_->name(); }
-
 SimSource::SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera)
-    : target_(std::move(trajectory), settle_s), camera_(target_, camera) {}
+    : trajectory_(std::move(trajectory)), target_(*trajectory_, settle_s), camera_(target_, camera) {}
 
 bool SimSource::deliver(int64_t t_ns, TimedObservation& out) {
   const double t_s = static_cast<double>(t_ns) * 1e-9;

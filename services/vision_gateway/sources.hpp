@@ -40,20 +40,6 @@ class TimedSource {
   virtual uint64_t delivered() const = 0;
 };
 
-/// The trajectory held at its start for `delay_s`, then run (as closed_loop.cpp
-/// does for the lead-in): the trajectory time of the gateway is t - delay_s.
-class DelayedTrajectory : public Trajectory {
- public:
-  DelayedTrajectory(std::unique_ptr<Trajectory> inner, double delay_s);
-  Eigen::Vector3d position_m(double t_s) const override;
-  double duration_s() const override;
-  std::string name() const override;
-
- private:
-  std::unique_ptr<Trajectory> inner_;
-  double delay_s_;
-};
-
 /// The core's SimCamera (period, phase, noise, latency, dropouts) on a trajectory.
 class SimSource : public TimedSource {
  public:
@@ -66,7 +52,8 @@ class SimSource : public TimedSource {
   uint64_t dropped() const { return camera_.dropped(); }
 
  private:
-  DelayedTrajectory target_;
+  std::unique_ptr<Trajectory> trajectory_;
+  DelayedTrajectory target_;  ///< trajectory_ after the lead-in settle_s
   SimCamera camera_;
   uint64_t delivered_ = 0;
 };

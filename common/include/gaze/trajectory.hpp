@@ -23,6 +23,22 @@ class Trajectory {
   virtual std::string name() const = 0;
 };
 
+/// `inner` held at its start position for delay_s, then run: position_m(t) =
+/// inner.position_m(max(0, t - delay_s)). The lead-in of the simulator and of
+/// the vision gateway's simulated camera (the head acquires the target before
+/// it moves). Does not own `inner`, which must outlive it.
+class DelayedTrajectory : public Trajectory {
+ public:
+  DelayedTrajectory(const Trajectory& inner, double delay_s) : inner_(inner), delay_s_(delay_s) {}
+  Eigen::Vector3d position_m(double t_s) const override;
+  double duration_s() const override { return inner_.duration_s() + delay_s_; }
+  std::string name() const override { return inner_.name(); }
+
+ private:
+  const Trajectory& inner_;
+  double delay_s_;
+};
+
 /// Raised for a malformed trajectory file: the message names the file and line.
 class TrajectoryError : public std::runtime_error {
  public:
