@@ -148,24 +148,25 @@ struct CaTruth {
   Eigen::Vector3d at(double t) const { return p0 + v0 * t + 0.5 * a * t * t; }
 };
 
-TEST(TargetEstimatorTracking, ConvergesOnANoiselessConstantAccelerationTarget) {
-  EstimatorParams p;
-  p.adaptive = false;
-  TargetEstimator f(p);
-  const CaTruth truth;
-  const double T = p.period_s;  // 30 ms control grid
-  const double camera_period = 0.050, phase = 0.007, latency = 0.040;  // captures off the 30 ms grid
-  double next_capture = phase;
+/// Feeds measurements of truth(t) (50 ms, sigma_R noise scaled by noise,
+/// 40 ms latency) to f on the 30 ms grid up to t_end; calls check(t_k, f)
+/// after each predict_to.
+template <class Truth, class Check>
+void feed(TargetEstimator& f, Truth truth, double t_end, double noise, uint64_t seed, Check check) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const double T = 0.03, latency = 0.040, period = 0.050;
+  double next_capture = 0.011;
   uint64_t seq = 0;
   std::vector<Measurement> in_flight;
-  int checked = 0;
-  for (int k = 0; k <= 140; ++k) {  // 0 .. 4.2 s
+  for (int k = 0; k * T <= t_end; ++k) {
     const double t_k = k * T;
     while (next_capture <= t_k) {
-      in_flight.push_back(meas(next_capture, ++seq, truth.at(next_capture)));
-      next_capture += camera_period;
+      Eigen::Vector3d m = truth(next_capture);
+      for (int i = 0; i < 3; ++i) m[i] += noise * f.params().sigma_r_m[i] * n01(rng);
+      in_flight.push_back(meas(next_capture, ++seq, m));
+      next_capture += period;
     }
-    // Deliver what has arrived by t_k.
     for (auto it = in_flight.begin(); it != in_flight.end();) {
       if (it->capture_time_s + latency <= t_k) {
         ASSERT_EQ(f.add_measurement(*it, t_k), MeasurementVerdict::kFused);
@@ -175,13 +176,24 @@ TEST(TargetEstimatorTracking, ConvergesOnANoiselessConstantAccelerationTarget) {
       }
     }
     f.predict_to(t_k);
-    if (t_k >= 3.0 && f.initialised()) {
-      ++checked;
-      EXPECT_LT((f.estimate_m() - truth.at(t_k)).norm(), 1e-4) << "t = " << t_k;       // p_t^f(k)
-      EXPECT_LT((f.prediction_m() - truth.at(t_k + T)).norm(), 1e-4) << "t = " << t_k;  // p_t^f(k+1)
-      EXPECT_LT((f.velocity_mps() - (truth.v0 + truth.a * t_k)).norm(), 1e-2) << "t = " << t_k;
-    }
+    if (f.initialised()) check(t_k, f);
   }
+}
+
+TEST(TargetEstimatorTracking, ConvergesOnANoiselessConstantAccelerationTarget) {
+  EstimatorParams p;
+  p.adaptive = false;
+  TargetEstimator f(p);
+  const CaTruth truth;
+  const double T = p.period_s;  // 30 ms control grid; captures at 50 ms off that grid, 40 ms latency
+  int checked = 0;
+  feed(f, [&](double t) { return truth.at(t); }, 4.2, 0.0, 1, [&](double t_k, const TargetEstimator& e) {
+    if (t_k < 3.0) return;
+    ++checked;
+    EXPECT_LT((e.estimate_m() - truth.at(t_k)).norm(), 1e-4) << "t = " << t_k;       // p_t^f(k)
+    EXPECT_LT((e.prediction_m() - truth.at(t_k + T)).norm(), 1e-4) << "t = " << t_k;  // p_t^f(k+1)
+    EXPECT_LT((e.velocity_mps() - (truth.v0 + truth.a * t_k)).norm(), 1e-2) << "t = " << t_k;
+  });
   EXPECT_GT(checked, 30);
   EXPECT_EQ(f.counters().rejected(), 0u);
 }
@@ -439,38 +451,6 @@ EstimatorParams imm_params() {
   p.rest_b_sigma_q = 0.5;
   p.rest_speed_mps = 0.5;
   return p;
-}
-
-/// Feeds measurements of truth(t) (50 ms, sigma_R noise scaled by noise,
-/// 40 ms latency) to f on the 30 ms grid up to t_end; calls check(t_k, f)
-/// after each predict_to.
-template <class Truth, class Check>
-void feed(TargetEstimator& f, Truth truth, double t_end, double noise, uint64_t seed, Check check) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> n01(0.0, 1.0);
-  const double T = 0.03, latency = 0.040, period = 0.050;
-  double next_capture = 0.011;
-  uint64_t seq = 0;
-  std::vector<Measurement> in_flight;
-  for (int k = 0; k * T <= t_end; ++k) {
-    const double t_k = k * T;
-    while (next_capture <= t_k) {
-      Eigen::Vector3d m = truth(next_capture);
-      for (int i = 0; i < 3; ++i) m[i] += noise * f.params().sigma_r_m[i] * n01(rng);
-      in_flight.push_back(meas(next_capture, ++seq, m));
-      next_capture += period;
-    }
-    for (auto it = in_flight.begin(); it != in_flight.end();) {
-      if (it->capture_time_s + latency <= t_k) {
-        ASSERT_EQ(f.add_measurement(*it, t_k), MeasurementVerdict::kFused);
-        it = in_flight.erase(it);
-      } else {
-        ++it;
-      }
-    }
-    f.predict_to(t_k);
-    if (f.initialised()) check(t_k, f);
-  }
 }
 
 TEST(TargetEstimatorImm, TracksANoiselessConstantAccelerationTargetAsThePaperFilterDoes) {
