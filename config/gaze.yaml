@@ -61,12 +61,15 @@ control:                         # control law, Sect. III-C
   kp_constant: 5.0               # K_p in constant mode [1/s], [0.01, 100]; paper baseline 5
   # Eq. (13) with |dtheta| (erratum): K_p = a dtheta^2 + b |dtheta| + c, capped at kp_max.
   # Fig. 7: a gain that rises with the error. c = 5 keeps the paper's gain when
-  # on the target (noise is not amplified); at 10 deg error K_p = 9.4, so a
-  # large error is caught up faster; the cap keeps K_p T = 0.36, far below 2.
-  a_kp: 30.0                     # [1/(s rad^2)], [0, 1e4]
-  b_kp: 20.0                     # [1/(s rad)], [0, 1e4]
+  # on the target (noise is not amplified); at 2 deg K_p = 8.5, at 5 deg 14,
+  # from 7.6 deg the cap of 20 (K_p T = 0.6: below 1, the bound for a loop
+  # with one cycle of delay), so a large error is caught up fast. Sweep in
+  # docs/PAPER_RESULTS.md (a, b, cap = 30, 20, 12 gave 0.25 deg more rms and
+  # 0.75 deg more peak error).
+  a_kp: 100.0                    # [1/(s rad^2)], [0, 1e4]
+  b_kp: 100.0                    # [1/(s rad)], [0, 1e4]
   c_kp: 5.0                      # [1/s], [0.01, 100]
-  kp_max: 12.0                   # [1/s], [0.01, 0.9/T]
+  kp_max: 20.0                   # [1/s], [0.01, 0.9/T]
   ff_mode: adaptive              # off | unit (K_ff = 1) | adaptive (Fig. 8)
   # Fig. 8 weighting, per pan/tilt component, smooth (C1) transitions:
   # K_ff = max(S(v; slow_lo, slow_hi), S(|dtheta|; err_lo, err_hi)) * (1 - S(v; max_lo, max_hi))
@@ -87,6 +90,11 @@ ik:                              # inverse differential kinematics, Sect. III-D
   weighted: true                 # weighted pseudoinverse eqs. (17)-(22); false: W = I
   limit_margin_rad: 0.01         # kept from each position limit [rad], [0, 0.5]
   velocity_margin: 0.98          # eq. (20) evaluated at most at this fraction of qd_max [-], [0.5, 0.999]
+  # Beyond the paper: eq. (21) low-pass filtered, W_vel += s (eq. 21 - W_vel)
+  # per cycle. As printed (s = 1) a joint at its velocity limit is nearly
+  # stopped by its weight in the next cycle and released in the one after: a
+  # two-cycle chatter of the joint velocities in fast motions.
+  velocity_weight_smoothing: 0.3 # s [-], [0.01, 1]; 1 = eq. (21) as printed
   self_motion: true              # eq. (24) on
   # Beyond the paper: project W^-1 grad H0 (a descent direction of H0 in the
   # metric W) instead of grad H0; eq. (24) as printed lets the weighted

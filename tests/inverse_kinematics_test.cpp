@@ -441,6 +441,41 @@ TEST(Weights, VelocityWeightOnlyWhileKeepingDirection) {
   EXPECT_TRUE(std::isfinite(out.w_vel[5]));
 }
 
+TEST(Weights, SmoothedVelocityWeightIsAFirstOrderLowPassOfEq21) {
+  // Beyond the paper: W_vel(k) = W_vel(k-1) + s (eq. 21 at k - W_vel(k-1)),
+  // starting from 0 after reset; W = f (W_pos + W_vel) with the smoothed value.
+  IkParams p;
+  p.self_motion = false;
+  p.velocity_weight_smoothing = 0.3;
+  p.priority = VecJ::Ones(6);
+  InverseKinematics ik(head(), p);
+  InverseKinematics raw(head(), [&] {
+    IkParams r = p;
+    r.velocity_weight_smoothing = 1.0;
+    return r;
+  }());
+  KinematicsData d;
+  VecJ q = VecJ::Zero(6);
+  gaze::kinematics(head(), q, d);
+  VecJ smooth = VecJ::Zero(6), qd1 = VecJ::Zero(6), qd2 = VecJ::Zero(6);
+  const Eigen::Vector2d fast(3.0, -1.5);  // saturates joints: large velocity weights
+  for (int k = 0; k < 6; ++k) {
+    IkOutput expected;
+    raw.weights(q, qd1, qd2, expected);  // eq. (21) from the commands ik has sent
+    const IkOutput& out = ik.step(q, d.J, fast);
+    for (int i = 0; i < 6; ++i) {
+      smooth[i] += 0.3 * (expected.w_vel[i] - smooth[i]);
+      EXPECT_NEAR(out.w_vel[i], smooth[i], 1e-9 * (1.0 + smooth[i])) << "step " << k << " joint " << i;
+      EXPECT_NEAR(out.w[i], out.w_pos[i] + out.w_vel[i], 1e-9 * (1.0 + out.w[i]));
+    }
+    qd2 = qd1;
+    qd1 = out.qd_radps;
+  }
+  ik.reset();
+  const IkOutput& after_reset = ik.step(q, d.J, fast);
+  EXPECT_EQ(after_reset.w_vel, VecJ::Zero(6));
+}
+
 TEST(Weights, PriorityMultipliesTheSum) {
   IkParams p;
   p.priority = paper_priority();

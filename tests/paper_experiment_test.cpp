@@ -184,6 +184,24 @@ TEST_F(PaperExperiment, SelfMotionHalvesThePostureCostOfAnAwkwardGazeWithin2s) {
   EXPECT_LT(rms_deg, 1.0);
 }
 
+// Beyond the paper: eq. (21) reacts to the previous command, so a joint at its
+// velocity limit is nearly stopped in the next cycle and released in the one
+// after. The low-pass filtered weight (ik.velocity_weight_smoothing) takes
+// that chatter down without costing tracking.
+TEST_F(PaperExperiment, SmoothedVelocityWeightsChatterLessAtEqualTracking) {
+  gaze::GazeConfig as_printed = *config_;
+  as_printed.controller.ik.velocity_weight_smoothing = 1.0;
+  ASSERT_LT(config_->controller.ik.velocity_weight_smoothing, 1.0) << "config/gaze.yaml should smooth";
+  const gaze::SimSummary printed = run(Variant::kFull, as_printed);
+  const gaze::SimSummary& smoothed = at(Variant::kFull);
+  std::printf("joint velocity chatter: eq. (21) as printed %ld, smoothed %ld; rms %.3f vs %.3f deg\n",
+              printed.joint_velocity_chatter, smoothed.joint_velocity_chatter, printed.pointing_error_deg.rms,
+              smoothed.pointing_error_deg.rms);
+  EXPECT_LT(static_cast<double>(smoothed.joint_velocity_chatter), 0.85 * static_cast<double>(printed.joint_velocity_chatter));
+  EXPECT_LT(smoothed.pointing_error_deg.rms, 1.03 * printed.pointing_error_deg.rms);
+  EXPECT_LT(smoothed.pointing_error_deg.max, 1.05 * printed.pointing_error_deg.max);
+}
+
 TEST_F(PaperExperiment, NoVariantViolatesALimit) {
   for (const auto& [v, s] : *runs_) {
     EXPECT_EQ(s.joint_limit_violations, 0) << gaze::to_string(v);

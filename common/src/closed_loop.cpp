@@ -106,6 +106,17 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
     vel_violations += over ? 1 : 0;
   }
   s.velocity_limit_violations = vel_violations;
+  // Chatter: a joint's measured velocity changing by more than 0.1 rad/s in
+  // one cycle and back by more than 0.1 rad/s in the next.
+  long chatter = 0;
+  for (size_t k = 2; k < records_.size(); ++k) {
+    for (int i = 0; i < n && i < static_cast<int>(records_[k].qd_radps.size()); ++i) {
+      const double d1 = records_[k - 1].qd_radps[i] - records_[k - 2].qd_radps[i];
+      const double d2 = records_[k].qd_radps[i] - records_[k - 1].qd_radps[i];
+      chatter += d1 * d2 < 0.0 && std::abs(d1) > 0.1 && std::abs(d2) > 0.1 ? 1 : 0;
+    }
+  }
+  s.joint_velocity_chatter = chatter;
   s.posture_cost_final = records_.empty() ? 0.0 : records_.back().h0;
 
   // When the target comes to rest for good, and the reversals of its motion.
@@ -282,6 +293,7 @@ std::string summary_to_json(const SimSummary& s) {
   j["joint_range_used"] = s.joint_range_used;
   j["joint_limit_violations"] = s.joint_limit_violations;
   j["velocity_limit_violations"] = s.velocity_limit_violations;
+  j["joint_velocity_chatter"] = s.joint_velocity_chatter;
   j["posture_cost_final"] = s.posture_cost_final;
   j["posture_cost_at_stop"] = s.posture_cost_at_stop;
   j["posture_cost_stop_plus_2s"] = s.posture_cost_stop_plus_2s;
@@ -306,6 +318,8 @@ std::string summary_to_text(const SimSummary& s) {
   o << "  task error pan/tilt (estimate) [deg]: rms " << s.task_error_pan_deg.rms << " / " << s.task_error_tilt_deg.rms
     << ", max " << s.task_error_pan_deg.max << " / " << s.task_error_tilt_deg.max << "\n";
   o << "  mean peak error at " << s.reversals << " direction reversals [deg]: " << s.reversal_error_deg << "\n";
+  o << "  joint velocity chatter (a change > 0.1 rad/s and back in the next cycle): " << s.joint_velocity_chatter
+    << " times\n";
   o << "  pointing error at rest, from 0.5 s after the stop [deg]: rms " << s.pointing_error_after_stop_rms_deg << ", p95 "
     << s.pointing_error_after_stop_p95_deg << ", max " << s.pointing_error_after_stop_max_deg << "\n";
   o << "  joint range used [%]:";

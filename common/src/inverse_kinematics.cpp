@@ -105,6 +105,7 @@ InverseKinematics::InverseKinematics(const HeadModel& model, const IkParams& par
 void InverseKinematics::reset() {
   qd_prev1_ = VecJ::Zero(model_.dof());
   qd_prev2_ = VecJ::Zero(model_.dof());
+  w_vel_smooth_ = VecJ::Zero(model_.dof());
 }
 
 void InverseKinematics::weights(const VecJ& q, const VecJ& qd1, const VecJ& qd2, IkOutput& out) const {
@@ -133,6 +134,13 @@ void InverseKinematics::weights(const VecJ& q, const VecJ& qd1, const VecJ& qd2,
 const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J, const Eigen::Vector2d& theta_dot) {
   const int n = model_.dof();
   weights(q, qd_prev1_, qd_prev2_, out_);
+  if (params_.weighted && params_.velocity_weight_smoothing < 1.0) {
+    for (int i = 0; i < n; ++i) {
+      w_vel_smooth_[i] += params_.velocity_weight_smoothing * (out_.w_vel[i] - w_vel_smooth_[i]);
+      out_.w_vel[i] = w_vel_smooth_[i];
+      out_.w[i] = params_.priority[i] * (out_.w_pos[i] + out_.w_vel[i]);
+    }
+  }
   // J_W^+ = W^-1/2 (J W^-1/2)^+ (eq. 17 via one small SVD).
   Jw_.resize(2, n);
   for (int i = 0; i < n; ++i) Jw_.col(i) = J.col(i) / std::sqrt(out_.w[i]);

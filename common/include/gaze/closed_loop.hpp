@@ -63,6 +63,9 @@ struct SimSummary {
   std::vector<double> joint_min_rad, joint_max_rad;
   long joint_limit_violations = 0;     ///< hard stops hit by the simulated head
   long velocity_limit_violations = 0;  ///< cycles with a command or velocity above its limit
+  /// (cycle, joint) pairs where the measured velocity changed by > 0.1 rad/s
+  /// and back by > 0.1 rad/s in the next cycle: two-cycle chatter.
+  long joint_velocity_chatter = 0;
   double posture_cost_final = 0.0;
   double posture_cost_at_stop = 0.0;   ///< H0 when the target comes to rest (mean of the 5 cycles up to the stop)
   double posture_cost_stop_plus_2s = 0.0;  ///< same, 2 s later

@@ -17,6 +17,13 @@ struct IkParams {
   VecJ priority;                  ///< f_i^W >= 1 (paper: 4 4 4 3 1 1); empty = all 1
   double limit_margin_rad = 0.01; ///< position margin kept from each limit [rad]
   double velocity_margin = 0.98;  ///< |qd| used in U(qd) is clamped below this fraction of qd_max
+  /// Beyond the paper: eq. (21) reacts to the previous command, so a joint
+  /// that reached its velocity limit is nearly stopped by its weight in the
+  /// next cycle, released in the one after, and so on (a two-cycle chatter of
+  /// the joint velocities during fast motions). The velocity weight is
+  /// low-pass filtered: W_vel(k) = W_vel(k-1) + s (eq. 21 - W_vel(k-1)) [-],
+  /// s in (0, 1]; 1 = eq. (21) as printed.
+  double velocity_weight_smoothing = 1.0;
   bool self_motion = true;        ///< eq. (24) on
   /// Beyond the paper: project W^-1 grad H0 instead of grad H0. With the
   /// W-weighted projector, eq. (24) as printed pushes the compensating motion
@@ -87,6 +94,7 @@ class InverseKinematics {
   const HeadModel& model_;
   IkParams params_;
   VecJ qd_prev1_, qd_prev2_;
+  VecJ w_vel_smooth_;  ///< low-passed eq. (21) weights
   VecJ grad_h0_;
   TaskJacobian Jw_;
   TaskJacobianPinv Jw_pinv_, pinv_;
