@@ -89,6 +89,10 @@ ik:                              # inverse differential kinematics, Sect. III-D
   singular_region: 0.1           # singular values below this are damped [-], [0, 10]
   weighted: true                 # weighted pseudoinverse eqs. (17)-(22); false: W = I
   limit_margin_rad: 0.01         # kept from each position limit [rad], [0, 0.5]
+  # Toward a limit a joint may run only as fast as lets it hold that speed for
+  # one period plus stop_lag_s and then brake (model.accel_max_radps2) to a stop
+  # at the margin. stop_lag_s: the servos' velocity lag (sim_head.time_constant_s).
+  stop_lag_s: 0.010              # [s], [0, 0.2]
   velocity_margin: 0.98          # eq. (20) evaluated at most at this fraction of qd_max [-], [0.5, 0.999]
   # Beyond the paper: eq. (21) low-pass filtered, W_vel += s (eq. 21 - W_vel)
   # per cycle. As printed (s = 1) a joint at its velocity limit is nearly

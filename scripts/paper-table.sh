@@ -14,15 +14,15 @@ label, path = sys.argv[1], sys.argv[2]
 d = json.load(open(path))
 p, t = d["pointing_error_deg"], d["task_error_deg"]
 rng = " ".join("%.0f" % (100 * r) for r in d["joint_range_used"])
-print("| %-22s | %5.2f | %5.2f | %5.2f | %5.2f | %5.2f / %5.2f | %s | %.4f -> %.4f -> %.4f | %.4f | %3.0f %% | %d / %d |" % (
+print("| %-22s | %5.2f | %5.2f | %5.2f | %5.2f | %5.2f / %5.2f | %s | %.4f -> %.4f -> %.4f | %.4f | %3.0f %% | %d / %d | %d |" % (
     label, p["rms"], p["p95"], p["max"], d["reversal_error_deg"], t["pan"]["max"], t["tilt"]["max"], rng,
     d["posture_cost_at_stop"], d["posture_cost_stop_plus_2s"], d["posture_cost_final"],
     d["posture_cost_floor"], 100 * d["self_motion_progress_2s"],
-    d["joint_limit_violations"], d["velocity_limit_violations"]))
+    d["joint_limit_violations"], d["velocity_limit_violations"], d["joint_velocity_chatter"]))
 PY
 }
-echo "| variant                | rms   | p95   | max   | at reversals | task max pan / tilt | joint range used q1..q6 [%] | H0 stop -> +2 s -> end | H0 floor | to floor in 2 s | limit viol. pos / vel |"
-echo "|------------------------|-------|-------|-------|--------------|---------------------|-----------------------------|------------------------|----------|-----------------|-----------------------|"
+echo "| variant                | rms   | p95   | max   | at reversals | task max pan / tilt | joint range used q1..q6 [%] | H0 stop -> +2 s -> end | H0 floor | to floor in 2 s | limit viol. pos / vel | chatter |"
+echo "|------------------------|-------|-------|-------|--------------|---------------------|-----------------------------|------------------------|----------|-----------------|-----------------------|---------|"
 for v in feedback feedforward adaptive weighted full; do
   "$sim" --variant "$v" --seed 1 --quiet --summary-json "$out/$v.json"
   row "$v" "$out/$v.json"
@@ -34,4 +34,5 @@ for lat in 0.04 0.08; do
   done
 done
 echo "(pointing errors in degrees against the true target; 'at reversals' = mean peak error at the motion direction changes;"
-echo " H0 floor = the lowest H0 with the gaze on the resting target; 'to floor in 2 s' = (H0 stop - H0 +2 s) / (H0 stop - floor))"
+echo " H0 floor = the lowest H0 with the gaze on the resting target; 'to floor in 2 s' = (H0 stop - H0 +2 s) / (H0 stop - floor);"
+echo " chatter = (cycle, joint) pairs whose measured velocity changed by > 0.1 rad/s and back in the next cycle)"

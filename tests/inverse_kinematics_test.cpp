@@ -3,6 +3,7 @@
 // eqs. (18)-(22), the self-motion of eqs. (23)-(25) and the final limiter.
 #include "gaze/inverse_kinematics.hpp"
 #include "gaze/kinematics.hpp"
+#include "gaze/sim_head.hpp"
 
 #include <gtest/gtest.h>
 
@@ -737,12 +738,53 @@ TEST(Limiter, NeverCommandsPastAPositionLimit) {
         ASSERT_GE(next, j.q_min_rad - 1e-12) << "sample " << k << " joint " << i;
         ASSERT_LE(std::abs(out.qd_radps[i]), j.qd_max_radps * (1 + 1e-12));
         if (with_accel) {
-          // Toward a limit no faster than lets it stop at the margin: v^2 <= 2 a room.
+          // Toward a limit no faster than lets it hold the speed for T + lag and
+          // then stop at the margin: v (T + lag) + v^2 / (2 a) <= room.
           const double room = out.qd_radps[i] > 0 ? (j.q_max_rad - p.limit_margin_rad) - q[i]
                                                    : q[i] - (j.q_min_rad + p.limit_margin_rad);
-          ASSERT_LE(out.qd_radps[i] * out.qd_radps[i], 2.0 * 8.0 * std::max(0.0, room) + 1e-12);
+          const double v = std::abs(out.qd_radps[i]);
+          ASSERT_LE(v * (T + p.stop_lag_s) + v * v / (2.0 * 8.0), std::max(0.0, room) + 1e-12)
+              << "sample " << k << " joint " << i;
         }
       }
+    }
+  }
+}
+
+TEST(Limiter, ALaggingAccelerationLimitedHeadNeverHitsAStop) {
+  // Closed loop with the simulated servos (1 kHz, 10 ms first-order lag,
+  // acceleration limits): the task asks again and again for the fastest pan
+  // toward one side, so the eyes and the neck run into their limits at full
+  // speed. The limiter must brake every joint in time.
+  gaze::SimHeadParams hp;
+  hp.accel_max_radps2 = VecJ(6);
+  hp.accel_max_radps2 << 10, 10, 10, 15, 40, 40;
+  hp.time_constant_s = 0.010;
+  for (const bool weighted : {false, true}) {
+    for (const double sign : {1.0, -1.0}) {
+      IkParams p;
+      p.priority = paper_priority();
+      p.weighted = weighted;
+      p.self_motion = false;
+      p.accel_max = hp.accel_max_radps2;
+      p.stop_lag_s = hp.time_constant_s;
+      InverseKinematics ik(head(), p);
+      gaze::SimHead sim(head(), hp);
+      KinematicsData d;
+      for (int k = 0; k < 100; ++k) {  // 3 s
+        gaze::kinematics(head(), sim.q_rad(), d);
+        // Pan as fast as possible toward one side, tilt held level.
+        const IkOutput& out = ik.step(sim.q_rad(), d.J, Eigen::Vector2d(sign * 6.0, -5.0 * d.theta_rad[1]));
+        sim.command(out.qd_radps);
+        for (int s_ms = 0; s_ms < 30; ++s_ms) sim.step();
+      }
+      EXPECT_EQ(sim.limit_hits(), 0) << "weighted " << weighted << " sign " << sign;
+      int near_limit = 0;  // the test must drive joints to their limits
+      for (int i = 0; i < 6; ++i) {
+        const auto& j = head().joint(i);
+        near_limit += std::min(sim.q_rad()[i] - j.q_min_rad, j.q_max_rad - sim.q_rad()[i]) < 0.05 ? 1 : 0;
+      }
+      EXPECT_GE(near_limit, 2) << "weighted " << weighted << " sign " << sign << " q " << sim.q_rad().transpose();
     }
   }
 }

@@ -222,6 +222,10 @@ TEST_F(PaperExperiment, FusingAtCaptureTimeBeatsFusingAtArrival) {
     const auto arrival = run(Variant::kFull, c);
     EXPECT_LT(capture.reversal_error_deg, arrival.reversal_error_deg) << "latency " << latency;
     EXPECT_LT(capture.pointing_error_deg.p95, arrival.pointing_error_deg.p95) << "latency " << latency;
+    for (const auto* r : {&capture, &arrival}) {
+      EXPECT_EQ(r->joint_limit_violations, 0) << "latency " << latency;
+      EXPECT_EQ(r->velocity_limit_violations, 0) << "latency " << latency;
+    }
   }
 }
 

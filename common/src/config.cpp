@@ -233,6 +233,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   ik.weighted = iks.boolean("weighted", ik.weighted);
   ik.limit_margin_rad = iks.number("limit_margin_rad", ik.limit_margin_rad, 0.0, 0.5, "rad");
   ik.velocity_margin = iks.number("velocity_margin", ik.velocity_margin, 0.5, 0.999, "(-)");
+  ik.stop_lag_s = iks.number("stop_lag_s", ik.stop_lag_s, 0.0, 0.2, "s");
   ik.velocity_weight_smoothing = iks.number("velocity_weight_smoothing", ik.velocity_weight_smoothing, 0.01, 1.0, "(-)");
   ik.self_motion = iks.boolean("self_motion", ik.self_motion);
   ik.self_motion_metric_w = iks.boolean("self_motion_metric_w", ik.self_motion_metric_w);

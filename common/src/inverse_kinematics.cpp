@@ -185,7 +185,11 @@ void InverseKinematics::limit(const VecJ& q, IkOutput& out) const {
   out.qd_radps *= scale;
   out.limit_scale = scale;
   // Position limits: a joint may move toward a limit only as fast as lets it
-  // stop at the margin within one period (and within its deceleration).
+  // stop at the margin: within one period, and, with a deceleration a, at a
+  // speed v that it can hold for one period plus the servo's lag T' and then
+  // still brake from: v T' + v^2 / (2 a) <= room, i.e.
+  // v = a (sqrt(T'^2 + 2 room / a) - T'). Along that curve v - a T is always
+  // allowed in the next cycle, so braking stays within the deceleration.
   out.position_clamped = 0;
   const double T = params_.period_s;
   for (int i = 0; i < n; ++i) {
@@ -195,7 +199,10 @@ void InverseKinematics::limit(const VecJ& q, IkOutput& out) const {
                                 : q[i] - (j.q_min_rad + params_.limit_margin_rad);
     if (v == 0.0) continue;
     double allowed = std::max(0.0, room) / T;
-    if (params_.accel_max.size() == n) allowed = std::min(allowed, std::sqrt(2.0 * params_.accel_max[i] * std::max(0.0, room)));
+    if (params_.accel_max.size() == n && params_.accel_max[i] > 0.0) {
+      const double a = params_.accel_max[i], tl = T + params_.stop_lag_s;
+      allowed = std::min(allowed, a * (std::sqrt(tl * tl + 2.0 * std::max(0.0, room) / a) - tl));
+    }
     if (std::abs(v) > allowed) {
       v = std::copysign(allowed, v);
       ++out.position_clamped;

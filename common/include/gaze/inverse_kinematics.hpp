@@ -36,6 +36,9 @@ struct IkParams {
   double k0_at_rest = 30.0;           ///< d: k0 when the head is still [rad^2/s]
   double k0_zero_speed_radps = 1.0;   ///< v0: ||qd_W|| above which there is no self-motion [rad/s]
   VecJ accel_max;                 ///< per-joint deceleration used for the stopping distance [rad/s^2]; empty = none
+  /// Lag of the servos' velocity response, added to the period in the
+  /// stopping-distance check (a joint keeps its speed that much longer) [s].
+  double stop_lag_s = 0.010;
 };
 
 /// Everything one step computed (published in the controller status).
