@@ -8,6 +8,7 @@
 #include "gaze/dds/topics.hpp"
 #include "servo_wire.hpp"
 #include "support/process.hpp"
+#include "support/stall_probe.hpp"
 
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
@@ -88,6 +89,9 @@ TEST(ServoGateway, FollowsCommandsThenStopsInARampWhenTheyStop) {
   EXPECT_NEAR(st.velocity_rad_s[5], 0.5, 0.05) << "the head follows the command";
   EXPECT_EQ(st.mode, gaze_msgs_SERVO_TRACKING);
   // Stop sending: the head must come to rest within max age + ramp, in a ramp.
+  // A stall of this machine (20-145 ms now and then, docs/BENCHMARKS.md)
+  // delays the servo loop by as much: a probe measures it.
+  testing::StallProbe probe(0.010);
   const int64_t t_fault = now_ns();
   int64_t t_zero = 0;
   double prev_v = st.velocity_rad_s[5];
@@ -110,10 +114,13 @@ TEST(ServoGateway, FollowsCommandsThenStopsInARampWhenTheyStop) {
     }
   }
   ASSERT_GT(t_zero, 0) << "the head did not stop";
+  probe.stop();
   const double stop_ms = static_cast<double>(t_zero - t_fault) * 1e-6;
-  // command_max_age_s (60 ms) + 0.5 / 40 rad/s^2 (12.5 ms) + the servo lag.
-  EXPECT_LT(stop_ms, 150.0);
-  std::printf("stop time after the last command: %.1f ms\n", stop_ms);
+  // command_max_age_s (60 ms) + 0.5 / 40 rad/s^2 (12.5 ms) + the servo lag,
+  // plus the longest stall of the machine meanwhile.
+  EXPECT_LT(stop_ms, 150.0 + probe.max_ms()) << probe.stalls() << " stalls, longest " << probe.max_ms() << " ms";
+  std::printf("stop time after the last command: %.1f ms (machine stalls > 10 ms: %ld, longest %.1f ms)\n", stop_ms,
+              probe.stalls(), probe.max_ms());
   procs.stop_all(3s);
 }
 
