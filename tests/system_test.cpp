@@ -122,10 +122,15 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   // the timing: then the timing-dependent figures are judged with the
   // tolerances below, and every DDS event must be explained by a stall.
   const bool quiet = probe.stalls() == 0;
+  // On a stalling machine each stall (up to 160 ms) leaves the head on a
+  // stale command while the target moves on: that adds an absolute error,
+  // measured 0.2-0.45 deg rms and up to 1.1 deg p95 over runs with 40-50
+  // stalls, whatever the controller's gains.
   const double track_tol = quiet ? 0.10 : 0.25, cycle_tol = quiet ? 0.01 : 0.05;
+  const double track_abs_deg = quiet ? 0.0 : 0.5;
   std::printf("machine: %ld scheduling stalls longer than %.0f ms (max %.1f ms) during the run%s\n", probe.stalls(),
               (m - 1.0) * T * 1e3, probe.max_ms(),
-              quiet ? "" : ": NOT a real-time-capable moment; tracking within 25 %, cycles within 5 %");
+              quiet ? "" : ": NOT a real-time-capable moment; tracking within 25 % + 0.5 deg, cycles within 5 %");
   EXPECT_TRUE(WIFEXITED(cs) && WEXITSTATUS(cs) == 0) << "gaze_controller exit status " << cs;
   EXPECT_TRUE(WIFEXITED(ss) && WEXITSTATUS(ss) == 0) << "servo_gateway exit status " << ss;
   ASSERT_TRUE(WIFEXITED(ms) && WEXITSTATUS(ms) == 0) << testing::ProcessGroup::read_file(dir + "/gaze_monitor.log");
@@ -136,13 +141,13 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   Db db(dir + "/recording.sqlite");
   ASSERT_TRUE(db.ok());
 
-  // Tracking: within 10 % of the in-process simulator.
+  // Tracking: within 10 % of the in-process simulator (on a quiet machine).
   const double rms = d["pointing_error_deg"]["rms"], p95 = d["pointing_error_deg"]["p95"];
   std::printf("pointing error rms %.3f (in-process %.3f), p95 %.3f (%.3f), max %.3f (%.3f), at reversals %.3f (%.3f) deg\n",
               rms, ref.pointing_error_deg.rms, p95, ref.pointing_error_deg.p95, d["pointing_error_deg"]["max"].get<double>(),
               ref.pointing_error_deg.max, d["reversal_error_deg"].get<double>(), ref.reversal_error_deg);
-  EXPECT_LE(std::abs(rms - ref.pointing_error_deg.rms), track_tol * ref.pointing_error_deg.rms);
-  EXPECT_LE(std::abs(p95 - ref.pointing_error_deg.p95), track_tol * ref.pointing_error_deg.p95);
+  EXPECT_LE(std::abs(rms - ref.pointing_error_deg.rms), track_tol * ref.pointing_error_deg.rms + track_abs_deg);
+  EXPECT_LE(std::abs(p95 - ref.pointing_error_deg.p95), track_tol * ref.pointing_error_deg.p95 + track_abs_deg);
   EXPECT_EQ(d["joint_limit_violations"].get<long>(), 0);
   EXPECT_EQ(d["velocity_limit_violations"].get<long>(), 0);
 
