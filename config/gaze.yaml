@@ -43,7 +43,7 @@ estimator:                       # adaptive Kalman filter, Sect. III-B
   # Beyond the paper: an IMM filter of a static model (the target at rest:
   # position random walk, no velocity) and the paper's adaptive model above,
   # mixed at each fusion and weighted by their likelihoods (docs/CORE.md).
-  # Measured (docs/PAPER_RESULTS.md, seeds 1-6): pointing error at rest
+  # Measured (docs/PAPER_RESULTS.md, seeds 1-6, first K_p tuning): error at rest
   # 0.89 -> 0.21 deg rms, max 2.4 -> 0.75 deg; overall rms 1.98 -> 1.88 deg;
   # at reversals 3.75 -> 3.79 deg; no overshoot after a step.
   imm: true                      # true: IMM; false: the paper's single adaptive filter
