@@ -43,7 +43,7 @@ estimator:                       # adaptive Kalman filter, Sect. III-B
   # Beyond the paper: an IMM filter of a static model (the target at rest:
   # position random walk, no velocity) and the paper's adaptive model above,
   # mixed at each fusion and weighted by their likelihoods (docs/CORE.md).
-  # Measured (docs/PAPER_RESULTS.md, seeds 1-6, first K_p tuning): error at rest
+  # Measured (docs/PAPER_RESULTS.md, seeds 1-6): pointing error at rest
   # 0.89 -> 0.21 deg rms, max 2.4 -> 0.75 deg; overall rms 1.98 -> 1.88 deg;
   # at reversals 3.75 -> 3.79 deg; no overshoot after a step.
   imm: true                      # true: IMM; false: the paper's single adaptive filter
@@ -61,15 +61,14 @@ control:                         # control law, Sect. III-C
   kp_constant: 5.0               # K_p in constant mode [1/s], [0.01, 100]; paper baseline 5
   # Eq. (13) with |dtheta| (erratum): K_p = a dtheta^2 + b |dtheta| + c, capped at kp_max.
   # Fig. 7: a gain that rises with the error. c = 5 keeps the paper's gain when
-  # on the target (noise is not amplified); at 2 deg K_p = 8.5, at 5 deg 14,
-  # from 7.6 deg the cap of 20 (K_p T = 0.6: below 1, the bound for a loop
-  # with one cycle of delay), so a large error is caught up fast. Sweep in
-  # docs/PAPER_RESULTS.md (a, b, cap = 30, 20, 12 gave 0.25 deg more rms and
-  # 0.75 deg more peak error).
-  a_kp: 100.0                    # [1/(s rad^2)], [0, 1e4]
-  b_kp: 100.0                    # [1/(s rad)], [0, 1e4]
+  # on the target (noise is not amplified); at 10 deg error K_p = 9.4, so a
+  # large error is caught up faster; the cap keeps K_p T = 0.36. Higher gains
+  # (100, 100, cap 20) track better in-process but worse in the distributed
+  # system with network delay and stalls: docs/PAPER_RESULTS.md.
+  a_kp: 30.0                     # [1/(s rad^2)], [0, 1e4]
+  b_kp: 20.0                     # [1/(s rad)], [0, 1e4]
   c_kp: 5.0                      # [1/s], [0.01, 100]
-  kp_max: 20.0                   # [1/s], [0.01, 0.9/T]
+  kp_max: 12.0                   # [1/s], [0.01, 0.9/T]
   ff_mode: adaptive              # off | unit (K_ff = 1) | adaptive (Fig. 8)
   # Fig. 8 weighting, per pan/tilt component, smooth (C1) transitions:
   # K_ff = max(S(v; slow_lo, slow_hi), S(|dtheta|; err_lo, err_hi)) * (1 - S(v; max_lo, max_hi))

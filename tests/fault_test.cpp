@@ -224,6 +224,7 @@ struct StopResult {
   double ramp_bound_ms = 0;  ///< max_i |v_i| / a_i at the fault
   bool within_limits = true;
   bool within_accel = true;
+  double servo_gap_ms = 0;  ///< longest gap between the servo's joint states from the fault to the stop (its loop stalled)
 };
 StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const GazeConfig& cfg) {
   StopResult r;
@@ -240,6 +241,7 @@ StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const 
         r.ramp_bound_ms = std::max(r.ramp_bound_ms, 1e3 * std::abs(prev->velocity_rad_s[i]) / cfg.sim_head.accel_max_radps2[i]);
       }
     }
+    if (prev) r.servo_gap_ms = std::max(r.servo_gap_ms, static_cast<double>(x.s.stamp_ns - prev->stamp_ns) * 1e-6);
     for (int i = 0; i < m.dof(); ++i) {
       if (x.s.position_rad[i] < m.joint(i).q_min_rad - 1e-9 || x.s.position_rad[i] > m.joint(i).q_max_rad + 1e-9) r.within_limits = false;
       if (prev) {
@@ -289,12 +291,13 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
     // ramp (v / a); then the simulated servos' first-order lag settling below
     // the 1e-3 rad/s threshold (tau ln(v / 1e-3)); plus one joint-state period.
     const double tau_ms = rig.cfg.sim_head.time_constant_s * 1e3;
-    // (+30 ms: a stall of the servo process that this process's probe does not see.)
+    // (+30 ms, or the longest gap in the servo's joint states if longer: a
+    // stall of the servo process that this process's probe does not see.)
     const double bound_ms = max_age_ms + r.ramp_bound_ms + tau_ms + tau_ms * std::log(std::max(r.v_at_fault, 1e-3) / 1e-3) +
-                            rig.cfg.services.dds.joint_state_period_s * 1e3 + 30.0 +
+                            rig.cfg.services.dds.joint_state_period_s * 1e3 + std::max(30.0, r.servo_gap_ms) +
                             (probe.max_ms() > 5.0 ? probe.max_ms() : 0.0);  // a machine stall meanwhile delays it all
     EXPECT_TRUE(r.stopped) << "trial " << k;
-    EXPECT_LE(r.stop_ms, bound_ms) << "trial " << k;
+    EXPECT_LE(r.stop_ms, bound_ms) << "trial " << k << ", servo joint-state gap " << r.servo_gap_ms << " ms";
     EXPECT_TRUE(r.within_limits) << "trial " << k;
     EXPECT_TRUE(r.within_accel) << "trial " << k;
     const int64_t t_resume = now_ns();

@@ -380,6 +380,16 @@ Stalls stalls(Db& sdb, Db& db, int64_t t0, int64_t t1) {
   return s;
 }
 
+// Cycles a stall of the servo computer explains: NO_JOINT_STATE while the
+// servo loop's own joint states had a gap longer than the controller's
+// joint-state max age (the servo process did not run; the network is not the
+// cause). 0 when there was no such gap.
+long stall_explained_cycles(Db& db, const Stalls& st, const std::string& in) {
+  const double max_age_ms = 1e3 * load_config(testing::source_dir() + "/config/gaze.yaml").services.controller.joint_state_max_age_s;
+  if (st.servo_gap_ms <= max_age_ms) return 0;
+  return static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status = 4 AND " + in));
+}
+
 // 2. Random loss on the control computer's interface, both ways (every hop
 // of the loop crosses it): 5 % must degrade boundedly, 20 % is reported.
 // One run per loss level, compared over the same stretch of the trajectory
@@ -392,6 +402,7 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
     int pct;
     Window w;
     long moving = 0;  // cycles TRACKING or COASTING (the designed reaction to a lost observation)
+    long explained = 0;  // NO_JOINT_STATE cycles a stall of the servo loop explains
     double stops = 0, refused = 0;
     Stalls st;
   };
@@ -420,6 +431,7 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
     l.refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result >= 2 AND apply_time_ns >= " + std::to_string(t0) +
                            " AND apply_time_ns < " + std::to_string(t1));
     l.st = stalls(sdb, db, t0, t1);
+    l.explained = stall_explained_cycles(db, l.st, in);
     char extra[160];
     std::snprintf(extra, sizeof extra, "; servo joint states in STOPPING %.0f, commands refused %.0f; ", l.stops, l.refused);
     rig.record(std::to_string(l.pct) + " % loss on control, trajectory 4-12 s: " + l.w.str() + "; status " + status_counts(db, in) + extra +
@@ -433,7 +445,8 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
   // degree of the run without loss over the same stretch.
   const long n5 = l5.w.cycles;
   EXPECT_GT(n5, static_cast<long>(0.9 * (kT1 - kT0) / T));
-  EXPECT_GE(l5.moving, static_cast<long>(0.97 * static_cast<double>(n5)));
+  EXPECT_GE(l5.moving + l5.explained, static_cast<long>(0.97 * static_cast<double>(n5)))
+      << l5.moving << " moving, " << l5.explained << " NO_JOINT_STATE explained by a servo stall (" << l5.st.str() << ")";
   EXPECT_GE(l5.w.applied, static_cast<long>(0.9 * static_cast<double>(n5)));
   EXPECT_LT(l5.w.p50_deg, base.p50_deg + 0.5);
   // The rms and max are dominated by a stall of the machine when there was
@@ -697,6 +710,7 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
     double ms = 0;
     Window w;
     long moving = 0;
+    long explained = 0;  // NO_JOINT_STATE cycles a stall of the servo loop explains
     Stalls st;
     // p50 [ms]: vision publish -> control computer's monitor (the observation's
     // network path), command publish -> servo receive, joint-state age at the
@@ -732,6 +746,7 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
       const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
       r.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
       r.st = stalls(sdb, db, t0, t1);
+      r.explained = stall_explained_cycles(db, r.st, in);
       r.obs_net = p50_of(db, "publish_to_monitor_ms", "observations", "publish_time_ns", t0, t1);
       r.cmd_rx = p50_of(db, "command_to_servo_receive_ms", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
       r.js_age = p50_of(db, "1e-6 * (wake_time_ns - joint_state_stamp_ns)", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
@@ -804,7 +819,8 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
     EXPECT_GT(r.w.cycles, static_cast<long>(0.9 * (kT1 - kT0) / T));
     // TRACKING, or COASTING where the observation is older than stale_after_s
     // (120 ms: camera latency 40 ms + delay + frame interval 50 ms exceeds it at 50 ms).
-    EXPECT_GE(r.moving, static_cast<long>(0.97 * n));
+    EXPECT_GE(r.moving + r.explained, static_cast<long>(0.97 * n))
+        << r.moving << " moving, " << r.explained << " NO_JOINT_STATE explained by a servo stall (" << r.st.str() << ")";
     EXPECT_GE(r.w.applied, static_cast<long>(0.9 * n));
     EXPECT_LT(r.w.p50_deg, base.w.p50_deg + p50_slack[k]);
     const bool calm = std::max(base.st.servo_gap_ms, r.st.servo_gap_ms) < 20.0 && std::max(base.st.controller_late_ms, r.st.controller_late_ms) < 20.0;

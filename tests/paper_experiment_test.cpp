@@ -98,10 +98,10 @@ TEST_F(PaperExperiment, SelfMotionBringsAComfortablePostureWhenTheTargetStops) {
   // Paper (Fig. 14). While the gaze holds the resting target, H0 cannot go
   // below the lowest H0 of all postures that look at it (the floor, from
   // gaze::comfortable_posture_on_target): at the end of the paper's
-  // trajectory, 27 deg to the side, that floor is 0.0058, 37-48 % of H0 at the
+  // trajectory, 27 deg to the side, that floor is 0.0058, 39-48 % of H0 at the
   // stop (seeds 1-8), so "halved" is at the edge of what the geometry allows
-  // there (measured: -54 % in 2 s; -48 to -59 % over seeds 1-8). The test asks
-  // for most of the way to the floor within 2 s (measured 94 %; 91-95 % over
+  // there (measured: -54 % in 2 s; -48 to -57 % over seeds 1-8). The test asks
+  // for most of the way to the floor within 2 s (measured 94 %; 92-95 % over
   // seeds 1-8), that without self-motion H0 does not fall like that, and that
   // the gaze stays on the target. The plain halving is the next test, where
   // the geometry always allows it.

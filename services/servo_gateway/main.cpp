@@ -21,6 +21,10 @@
 //                                       never holds a last velocity
 //   bad command (wrong joint count, not finite, seq going back or repeating,
 //     stamp in the future)           -> refused, counted, the previous command ages out
+//   a second controller's command within one control period of the active
+//     controller's last one (exclusive ownership flipped twice, e.g. while
+//     this process stalled)           -> not applied, counted: never two
+//                                       owners' commands in one cycle
 //   absurd command (too fast, toward a limit)
 //                                    -> clamped by the safety layer, counted
 //   backend without state (udp)      -> no joint state published (the controller
@@ -128,6 +132,11 @@ int main(int argc, char** argv) {
 
     const int64_t max_age_ns = gaze::dds::seconds_to_ns(svc.command_max_age_s);
     const int64_t max_future_ns = 5000000;  // 5 ms: clock offset tolerated between computers
+    // A hand-over to another controller only after the active one has been
+    // silent for a control period: DDS exclusive ownership can flip back and
+    // forth around a stall of this process (the owner's lease seems to expire),
+    // and two owners' commands must never be applied in one cycle.
+    const int64_t handover_ns = gaze::dds::seconds_to_ns(cfg.control_period_s);
     const long js_every = std::max(1L, std::lround(cfg.services.dds.joint_state_period_s / dt));
     gaze_msgs_JointCommand cmds[8];
     dds_sample_info_t infos[8];
@@ -144,7 +153,7 @@ int main(int argc, char** argv) {
     int64_t state_stamp = 0;
     bool have_state = false;
     gaze_msgs_ServoMode mode = gaze_msgs_SERVO_IDLE;
-    uint64_t refused_stale = 0, refused_invalid = 0, accepted = 0, stops = 0, js_seq = 0;
+    uint64_t refused_stale = 0, refused_invalid = 0, refused_handover = 0, accepted = 0, stops = 0, js_seq = 0;
     int64_t stop_began_ns = 0;
     long tick = 0;
     uint64_t skipped_seen = 0;
@@ -197,6 +206,13 @@ int main(int argc, char** argv) {
             if (refuse_log.allow(now))
               spdlog::warn("command seq {} from controller {} refused: stamped {:.1f} ms from now ({} more refused in the last second)",
                            c.seq, c.controller_id, static_cast<double>(c.stamp_ns - now) * 1e-6, refuse_log.suppressed());
+          } else if (have_active && active.controller_id != c.controller_id && now - active_rx_ns < handover_ns) {
+            ++refused_handover;
+            if (refuse_log.allow(now))
+              spdlog::warn("command seq {} from controller {} not applied: controller {} commanded {:.1f} ms ago (less than a "
+                           "control period; {} more refused in the last second)",
+                           c.seq, c.controller_id, active.controller_id, static_cast<double>(now - active_rx_ns) * 1e-6,
+                           refuse_log.suppressed());
           } else {
             if (have_active && active.controller_id != c.controller_id) {
               spdlog::info("commands now from controller {} (was {})", c.controller_id, active.controller_id);
@@ -309,9 +325,9 @@ int main(int argc, char** argv) {
     health_writer.write(health);
     const auto& lc = limiter.counters();
     spdlog::info(
-        "stopped: commands accepted {}, refused stale {}, refused invalid {}; controlled stops {}; safety layer: "
+        "stopped: commands accepted {}, refused stale {}, refused invalid {}, held back at a hand-over {}; controlled stops {}; safety layer: "
         "velocity clamped {} ticks, position guarded {} ticks; skipped ticks {}, max wake-up lateness {:.2f} ms",
-        accepted, refused_stale, refused_invalid, stops, lc.velocity_clamped, lc.position_guarded,
+        accepted, refused_stale, refused_invalid, refused_handover, stops, lc.velocity_clamped, lc.position_guarded,
         timer.skipped_ticks(), static_cast<double>(timer.max_lateness_ns()) * 1e-6);
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
