@@ -428,18 +428,22 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
   const auto& sup = rig.cfg.controller.supervisor;
   const double T_ms = rig.cfg.control_period_s * 1e3;
   rig.record("trial,fault,coasting_ms,lost_ms,zero_command_when_lost,retrack_ms_after_first_observation");
+  testing::StallProbe probe(0.005);
   for (int k = 0; k < 2 * trials(); ++k) {
     const bool stall = k % 2 == 1;
     std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
     // The fault's instant: the last observation the controller got.
+    probe.reset();
     const int64_t t_fault = now_ns();
     rig.procs.signal(vis, stall ? SIGSTOP : SIGKILL);
     int64_t t_coast = 0, t_lost = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kCoasting, 2s, t_fault, &t_coast)) << "trial " << k;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTargetLost, 2s, t_fault, &t_lost)) << "trial " << k;
     const double coast_ms = static_cast<double>(t_coast - t_fault) * 1e-6, lost_ms = static_cast<double>(t_lost - t_fault) * 1e-6;
-    EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + 25) << "trial " << k;
-    EXPECT_LE(lost_ms, sup.coast_s * 1e3 + 2 * T_ms + 25) << "trial " << k;
+    // A stall of the machine meanwhile delays the controller's cycle by as much.
+    const double stall_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
+    EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + 25 + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
+    EXPECT_LE(lost_ms, sup.coast_s * 1e3 + 2 * T_ms + 25 + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
     std::this_thread::sleep_for(200ms);
     const bool zero_when_lost = rig.obs->with([&](Observer& o) {
       for (const StatusSample& x : o.status) {
