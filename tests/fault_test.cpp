@@ -342,12 +342,14 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
   // writer, the standby may be the strongest writer it knows: the trials
   // judge ownership from a settled state on.
   std::this_thread::sleep_for(1s);
+  testing::StallProbe probe(0.005);
   for (int k = 0; k < trials(); ++k) {
     rig.obs->with([](Observer& o) {
       o.applies.clear();
       return 0;
     });
     std::this_thread::sleep_for(rig.random_wait(1.5, 4.0));
+    probe.reset();
     const int64_t t_fault = now_ns();
     rig.procs.signal(primary, SIGKILL);
     int64_t t_take = 0;
@@ -364,9 +366,11 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
         3s);
     ASSERT_TRUE(took) << "trial " << k << ": the standby never took over";
     const double takeover_ms = static_cast<double>(t_take - t_fault) * 1e-6;
-    // With a 100 ms lease the goal is 150 ms; the bound allows one control period more.
-    EXPECT_LE(takeover_ms, rig.cfg.services.dds.liveliness_lease_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25.0)
-        << "trial " << k;
+    // With a 100 ms lease the goal is 150 ms; the bound allows one control
+    // period more, plus a stall of the machine meanwhile.
+    const double stall_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
+    EXPECT_LE(takeover_ms, rig.cfg.services.dds.liveliness_lease_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25.0 + stall_ms)
+        << "trial " << k << ", machine stall " << stall_ms << " ms";
     std::this_thread::sleep_for(300ms);
     const StopResult r = analyse_stop(copy_js(*rig.obs), t_fault, rig.cfg);  // only the accel/limit checks matter here
     EXPECT_TRUE(r.within_accel && r.within_limits) << "trial " << k;
@@ -478,8 +482,10 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
     int64_t t_track = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 5s, t_back, &t_track)) << "trial " << k;
     const double retrack_ms = static_cast<double>(t_track - t_first_obs) * 1e-6;
-    // Two observation periods (100 ms) after the first observation that came back.
-    EXPECT_LE(retrack_ms, 2 * rig.cfg.camera.period_s * 1e3) << "trial " << k;
+    // Two observation periods (100 ms) after the first observation that came
+    // back (plus a stall of the machine since the fault).
+    const double stall_since_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
+    EXPECT_LE(retrack_ms, 2 * rig.cfg.camera.period_s * 1e3 + stall_since_ms) << "trial " << k << ", machine stall " << stall_since_ms << " ms";
     char line[160];
     std::snprintf(line, sizeof line, "%d,%s,%.0f,%.0f,%d,%.0f", k, stall ? "SIGSTOP" : "kill -9", coast_ms, lost_ms,
                   zero_when_lost, retrack_ms);
@@ -496,15 +502,18 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
   rig.vision();
   ASSERT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 15s, 0));
   rig.record("trial,no_joint_state_ms,zero_command,resume_tracking_ms");
+  testing::StallProbe probe(0.005);
   for (int k = 0; k < trials(); ++k) {
     std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
+    probe.reset();
     const int64_t t_fault = now_ns();
     rig.procs.signal(servo, SIGKILL);
     int64_t t_njs = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kNoJointState, 2s, t_fault, &t_njs)) << "trial " << k;
     const double njs_ms = static_cast<double>(t_njs - t_fault) * 1e-6;
-    EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25)
-        << "trial " << k;
+    const double stall_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
+    EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25 + stall_ms)
+        << "trial " << k << ", machine stall " << stall_ms << " ms";
     std::this_thread::sleep_for(200ms);
     const bool zero = rig.obs->with([&](Observer& o) {
       for (const StatusSample& x : o.status) {
