@@ -5,6 +5,25 @@
 #include <numbers>
 
 namespace gaze {
+namespace {
+
+using State = TargetEstimator::State;
+using Cov = TargetEstimator::Cov;
+
+// Moment matching of the two-component mixture w0 (x0, P0) + w1 (x1, P1),
+// w0 + w1 = 1, per axis block: the cross-axis terms of the spread are
+// dropped, as the rest of the filter keeps P block diagonal.
+void mix2(double w0, const State& x0, const Cov& P0, double w1, const State& x1, const Cov& P1, State& x, Cov& P) {
+  x = w0 * x0 + w1 * x1;
+  P.setZero();
+  for (int a = 0; a < 3; ++a) {
+    const int o = 3 * a;
+    const Eigen::Vector3d d0 = x0.segment<3>(o) - x.segment<3>(o), d1 = x1.segment<3>(o) - x.segment<3>(o);
+    P.block<3, 3>(o, o) = w0 * (P0.block<3, 3>(o, o) + d0 * d0.transpose()) + w1 * (P1.block<3, 3>(o, o) + d1 * d1.transpose());
+  }
+}
+
+}  // namespace
 
 const char* to_string(MeasurementVerdict v) {
   switch (v) {
@@ -175,31 +194,15 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   std::array<State, 2> x_mixed;
   std::array<Cov, 2> P_mixed;
   for (int j = 0; j < 2; ++j) {
-    x_mixed[j].setZero();
-    for (int i = 0; i < 2; ++i) x_mixed[j] += p_switch(i, j) * mu_[i] / c[j] * x_src[i];
-    P_mixed[j].setZero();
-    for (int i = 0; i < 2; ++i) {
-      const double w = p_switch(i, j) * mu_[i] / c[j];
-      const State d = x_src[i] - x_mixed[j];
-      for (int a = 0; a < 3; ++a) {
-        const int o = 3 * a;
-        P_mixed[j].block<3, 3>(o, o) += w * (P_src[i].block<3, 3>(o, o) + d.segment<3>(o) * d.segment<3>(o).transpose());
-      }
-    }
+    mix2(p_switch(0, j) * mu_[0] / c[j], x_src[0], P_src[0], p_switch(1, j) * mu_[1] / c[j], x_src[1], P_src[1],
+         x_mixed[j], P_mixed[j]);
   }
-  const std::array<Eigen::Vector3d, 2> sigma_q = {Eigen::Vector3d::Zero(), sigma_q_};
+  predict_static(x_mixed[0], P_mixed[0], dt, x_m_[0], P_m_[0]);
+  predict_with(x_mixed[1], P_mixed[1], dt, sigma_q_, x_m_[1], P_m_[1]);
   Eigen::Vector2d log_l = Eigen::Vector2d::Zero();
   std::array<double, 2> nis = {0.0, 0.0};
-  Eigen::Vector3d correction_manoeuvre = Eigen::Vector3d::Zero();
-  for (int j = 0; j < 2; ++j) {
-    if (j == 0) {
-      predict_static(x_mixed[j], P_mixed[j], dt, x_m_[j], P_m_[j]);
-    } else {
-      predict_with(x_mixed[j], P_mixed[j], dt, sigma_q[j], x_m_[j], P_m_[j]);
-    }
-    const Eigen::Vector3d corr = update(m, x_m_[j], P_m_[j], nis[j], log_l[j]);
-    if (j == 1) correction_manoeuvre = corr;
-  }
+  update(m, x_m_[0], P_m_[0], nis[0], log_l[0]);
+  const Eigen::Vector3d correction_manoeuvre = update(m, x_m_[1], P_m_[1], nis[1], log_l[1]);
   // mu_j = c_j L_j / sum, computed in logs (likelihoods of far-off
   // measurements underflow).
   const double top = log_l.maxCoeff();
@@ -209,15 +212,7 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   // Keep both models alive: a model at probability 0 could never come back.
   mu_ = mu_.cwiseMax(1e-6);
   mu_ /= mu_.sum();
-  x_f_ = mu_[0] * x_m_[0] + mu_[1] * x_m_[1];
-  P_f_.setZero();
-  for (int j = 0; j < 2; ++j) {
-    const State d = x_m_[j] - x_f_;
-    for (int a = 0; a < 3; ++a) {
-      const int o = 3 * a;
-      P_f_.block<3, 3>(o, o) += mu_[j] * (P_m_[j].block<3, 3>(o, o) + d.segment<3>(o) * d.segment<3>(o).transpose());
-    }
-  }
+  mix2(mu_[0], x_m_[0], P_m_[0], mu_[1], x_m_[1], P_m_[1], x_f_, P_f_);
   // Eq. (10) drives the manoeuvring model, from its own correction.
   sigma_q_ = adapt_sigma_q(correction_manoeuvre);
   last_nis_ = mu_[0] * nis[0] + mu_[1] * nis[1];
@@ -276,20 +271,13 @@ MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double
 void TargetEstimator::predict_to(double t_k_s) {
   if (!initialised_) return;
   if (params_.imm) {
-    // The state prediction is linear, so the combined state predicts as the
-    // mixture does; the covariance with the probability-weighted Q.
+    // Each model predicts to t_k with its own dynamics; the estimate is their
+    // mixture with the probabilities of the last fusion.
     State xs, xm;
     Cov Ps, Pm;
     predict_static(x_m_[0], P_m_[0], t_k_s - t_f_, xs, Ps);
     predict_with(x_m_[1], P_m_[1], t_k_s - t_f_, sigma_q_, xm, Pm);
-    x_k_ = mu_[0] * xs + mu_[1] * xm;
-    P_k_.setZero();
-    for (int a = 0; a < 3; ++a) {
-      const int o = 3 * a;
-      const Eigen::Vector3d ds = xs.segment<3>(o) - x_k_.segment<3>(o), dm = xm.segment<3>(o) - x_k_.segment<3>(o);
-      P_k_.block<3, 3>(o, o) = mu_[0] * (Ps.block<3, 3>(o, o) + ds * ds.transpose()) +
-                               mu_[1] * (Pm.block<3, 3>(o, o) + dm * dm.transpose());
-    }
+    mix2(mu_[0], xs, Ps, mu_[1], xm, Pm, x_k_, P_k_);
   } else {
     predict(x_f_, P_f_, t_k_s - t_f_, x_k_, P_k_);
   }
