@@ -6,6 +6,7 @@ add_library(gaze_core STATIC
   src/control_law.cpp
   src/inverse_kinematics.cpp
   src/gaze_controller.cpp
+  src/goals.cpp
   src/sim_head.cpp
   src/sim_camera.cpp
   src/trajectory.cpp

@@ -115,6 +115,38 @@ supervisor:
   stale_after_s: 0.12            # observation age beyond which the status is COASTING [s], [0, 10]
   coast_s: 0.30                  # ... beyond which the target is lost and the gaze held [s], [0, 10], >= stale_after_s
 
+goals:                           # application goals, saccades, several targets (docs/GOALS.md)
+  tolerance_rad: 0.01            # default reached tolerance [rad], [1e-4, 0.2] (0.57 deg: a quarter of the paper's rest error budget)
+  dwell_s: 0.15                  # error within tolerance this long -> MOTION_DONE [s], [0, 10] (5 cycles)
+  min_distance_m: 0.15           # goal points closer to the camera are refused [m], [0.01, 10]
+  max_distance_m: 5.0            # ... farther [m], [0.1, 100] (the vision gateway's max range)
+  default_depth_m: 1.0           # fixation depth of angle goals and HOLD without a point [m], [0.05, 100]
+  home_distance_m: 1.5           # HOME looks straight ahead at this distance [m], [0.1, 100]
+  home_gain_per_s: 4.0           # HOME joint-space gain [1/s], [0.1, 30]
+  home_speed_fraction: 0.5       # HOME joint speeds <= this x their limits [-], [0.01, 1]
+  home_joint_tolerance_rad: 0.01 # HOME reached when every unlocked joint is this close [rad], [1e-4, 0.2]
+  onset_error_rad: 0.005         # a goal starting with more error than this sends MOTION_ONSET [rad], [0, 0.2]
+  max_targets: 4                 # estimators, one per recently seen target id, fixed at start-up, [1, 8]
+  target_memory_s: 2.0           # an id unseen this long is forgotten (TRACK_TARGET refused) [s], [0.1, 600]
+  # Saccades (beyond the paper): a goal error above the threshold is closed by a
+  # minimum-jerk movement of the pointing angles at the eyes' speed and
+  # acceleration (eyes: 4 rad/s, 40 rad/s^2; 90 % of each), with the neck made
+  # expensive (saccade_priority) so that the eyes lead; the self-motion
+  # re-centres them afterwards. iCub and human vision use several degrees.
+  saccades: true                 # default for goals that do not say (the default goal, no application: never)
+  saccade_threshold_rad: 0.0873  # 5 deg [rad], [0.005, 1.5]
+  saccade_peak_speed_radps: 3.6  # [rad/s], [0.1, 20]
+  saccade_peak_accel_radps2: 36.0  # [rad/s^2], [0.1, 1000]
+  saccade_inhibition_s: 0.3      # no new saccade this soon after one [s], [0, 10]
+  saccade_gain_per_s: 15.0       # feedback on the planned profile [1/s], [0, 30]
+  saccade_priority: [20, 20, 20, 15, 1, 1]  # f_i^W during a saccade [-], [1, 1000], one per joint
+  # LOOK_AT_PIXEL: the rectified pinhole camera
+  image_width_px: 640            # [px]
+  image_height_px: 480           # [px]
+  focal_length_px: 500           # [px]
+  # principal_u_px / principal_v_px default to the image centre [px]
+  stereo_baseline_m: 0.093       # ARMAR-III eye baseline [m]
+
 sim_head:                        # simulated head (1 kHz servo loop)
   servo_period_s: 0.001          # [s], [1e-4, 0.01]
   time_constant_s: 0.010         # first-order velocity lag of the servos [s], [0, 1]

@@ -252,8 +252,8 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   s.trajectory = trajectory_.name();
   s.duration_s = duration;
   s.joint_limit_violations = head.limit_hits();
-  s.observations_fused = controller.estimator().counters().fused;
-  s.observations_rejected = controller.estimator().counters().rejected();
+  s.observations_fused = controller.counters().fused;
+  s.observations_rejected = controller.counters().rejected();
   return s;
 }
 

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -252,6 +253,39 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
     throw ConfigError(source + ": supervisor.coast_s: expected >= supervisor.stale_after_s (" + std::to_string(sup.stale_after_s) + ")");
   }
 
+  auto& gl = c.controller.goals;
+  Section gs = top.child("goals");
+  gl.tolerance_rad = gs.number("tolerance_rad", gl.tolerance_rad, 1e-4, 0.2, "rad");
+  gl.dwell_s = gs.number("dwell_s", gl.dwell_s, 0.0, 10.0, "s");
+  gl.min_distance_m = gs.number("min_distance_m", gl.min_distance_m, 0.01, 10.0, "m");
+  gl.max_distance_m = gs.number("max_distance_m", gl.max_distance_m, 0.1, 100.0, "m");
+  gl.default_depth_m = gs.number("default_depth_m", gl.default_depth_m, 0.05, 100.0, "m");
+  gl.home_distance_m = gs.number("home_distance_m", gl.home_distance_m, 0.1, 100.0, "m");
+  gl.home_gain_per_s = gs.number("home_gain_per_s", gl.home_gain_per_s, 0.1, 30.0, "1/s");
+  gl.home_speed_fraction = gs.number("home_speed_fraction", gl.home_speed_fraction, 0.01, 1.0, "(-)");
+  gl.home_joint_tolerance_rad = gs.number("home_joint_tolerance_rad", gl.home_joint_tolerance_rad, 1e-4, 0.2, "rad");
+  gl.onset_error_rad = gs.number("onset_error_rad", gl.onset_error_rad, 0.0, 0.2, "rad");
+  gl.max_targets = gs.integer("max_targets", gl.max_targets, 1, 8);
+  gl.target_memory_s = gs.number("target_memory_s", gl.target_memory_s, 0.1, 600.0, "s");
+  gl.saccades = gs.boolean("saccades", gl.saccades);
+  gl.saccade_threshold_rad = gs.number("saccade_threshold_rad", gl.saccade_threshold_rad, 0.005, 1.5, "rad");
+  gl.saccade_peak_speed_radps = gs.number("saccade_peak_speed_radps", gl.saccade_peak_speed_radps, 0.1, 20.0, "rad/s");
+  gl.saccade_peak_accel_radps2 = gs.number("saccade_peak_accel_radps2", gl.saccade_peak_accel_radps2, 0.1, 1000.0, "rad/s^2");
+  gl.saccade_inhibition_s = gs.number("saccade_inhibition_s", gl.saccade_inhibition_s, 0.0, 10.0, "s");
+  gl.saccade_gain_per_s = gs.number("saccade_gain_per_s", gl.saccade_gain_per_s, 0.0, 30.0, "1/s");
+  const std::vector<double> sacc_priority = gs.numbers("saccade_priority", {}, 1.0, 1000.0, "(-)", n);
+  if (!sacc_priority.empty()) gl.saccade_priority = vecj(sacc_priority);
+  gl.image_width_px = gs.number("image_width_px", gl.image_width_px, 1.0, 100000.0, "px");
+  gl.image_height_px = gs.number("image_height_px", gl.image_height_px, 1.0, 100000.0, "px");
+  gl.focal_length_px = gs.number("focal_length_px", gl.focal_length_px, 1.0, 100000.0, "px");
+  gl.principal_u_px = gs.number("principal_u_px", gl.image_width_px / 2.0, 0.0, gl.image_width_px, "px");
+  gl.principal_v_px = gs.number("principal_v_px", gl.image_height_px / 2.0, 0.0, gl.image_height_px, "px");
+  gl.stereo_baseline_m = gs.number("stereo_baseline_m", gl.stereo_baseline_m, 0.001, 10.0, "m");
+  gs.finish();
+  if (gl.max_distance_m <= gl.min_distance_m) {
+    throw ConfigError(source + ": goals.max_distance_m: expected > goals.min_distance_m (" + std::to_string(gl.min_distance_m) + ")");
+  }
+
   Section head = top.child("sim_head");
   c.sim_head.servo_period_s = head.number("servo_period_s", c.sim_head.servo_period_s, 1e-4, 0.01, "s");
   c.sim_head.time_constant_s = head.number("time_constant_s", c.sim_head.time_constant_s, 0.0, 1.0, "s");
@@ -354,6 +388,16 @@ std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeC
   if (spec == "paper") return make_paper_trajectory(p);
   if (spec == "static") return make_static_trajectory(centre + Eigen::Vector3d(0.0, 0.2, 0.1));
   if (spec == "step") return make_step_trajectory(centre, centre + Eigen::Vector3d(0.0, 0.35, -0.15), 1.0, 5.0);
+  if (spec.rfind("point:", 0) == 0) {
+    // point:X,Y,Z  a target at rest at (X, Y, Z) [m, frame B]
+    double xyz[3];
+    char tail = 0;
+    if (std::sscanf(spec.c_str() + 6, "%lf,%lf,%lf%c", &xyz[0], &xyz[1], &xyz[2], &tail) != 3 ||
+        !std::isfinite(xyz[0]) || !std::isfinite(xyz[1]) || !std::isfinite(xyz[2]) || xyz[0] <= 0.0) {
+      throw TrajectoryError("trajectory '" + spec + "': expected point:X,Y,Z in metres with X > 0 (in front of the head)");
+    }
+    return make_static_trajectory(Eigen::Vector3d(xyz[0], xyz[1], xyz[2]));
+  }
   return load_csv_trajectory(spec);
 }
 

@@ -31,10 +31,15 @@ double adaptive_kff(const ControlParams& p, double predicted_speed_radps, double
 
 ControlOutput ControlLaw::step(const Eigen::Vector2d& theta_rad, const Eigen::Vector3d& p_cam_m,
                                const Eigen::Vector3d& estimate_m, const Eigen::Vector3d& prediction_m) const {
+  return step_angles(theta_rad, pointing_angles(estimate_m - p_cam_m), pointing_angles(prediction_m - p_cam_m));
+}
+
+ControlOutput ControlLaw::step_angles(const Eigen::Vector2d& theta_rad, const Eigen::Vector2d& theta_f_rad,
+                                      const Eigen::Vector2d& theta_f_next_rad) const {
   ControlOutput out;
   out.theta_rad = theta_rad;
-  out.theta_f_rad = pointing_angles(estimate_m - p_cam_m);
-  out.theta_f_next_rad = pointing_angles(prediction_m - p_cam_m);
+  out.theta_f_rad = theta_f_rad;
+  out.theta_f_next_rad = theta_f_next_rad;
   const double T = params_.period_s;
   for (int i = 0; i < 2; ++i) {
     const double dtheta = wrap_angle(out.theta_f_rad[i] - theta_rad[i]);

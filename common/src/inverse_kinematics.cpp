@@ -127,18 +127,31 @@ void InverseKinematics::weights(const VecJ& q, const VecJ& qd1, const VecJ& qd2,
     const double vmax = j.qd_max_radps;
     const double v = std::clamp(qd1[i], -params_.velocity_margin * vmax, params_.velocity_margin * vmax);
     out.w_vel[i] = qd1[i] * qd2[i] >= 0.0 ? std::abs(velocity_cost_gradient(v, vmax)) : 0.0;
-    out.w[i] = params_.priority[i] * (out.w_pos[i] + out.w_vel[i]);  // eq. (22)
+    const double f = priority_override_ != nullptr ? (*priority_override_)[i] : params_.priority[i];
+    out.w[i] = f * (out.w_pos[i] + out.w_vel[i]);  // eq. (22)
   }
 }
 
-const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J, const Eigen::Vector2d& theta_dot) {
+const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J_in, const Eigen::Vector2d& theta_dot) {
   const int n = model_.dof();
+  // Locked joints take no part in the task: a zero column in J gives a zero
+  // row in J_W^+, and N = I - J_W^+ J then moves them only through their own
+  // posture gradient, which is zeroed below.
+  const bool locks = lock_mask_ != 0;
+  if (locks) {
+    J_locked_ = J_in;
+    for (int i = 0; i < n; ++i) {
+      if ((lock_mask_ >> i) & 1U) J_locked_.col(i).setZero();
+    }
+  }
+  const TaskJacobian& J = locks ? J_locked_ : J_in;
   weights(q, qd_prev1_, qd_prev2_, out_);
   if (params_.weighted && params_.velocity_weight_smoothing < 1.0) {
     for (int i = 0; i < n; ++i) {
       w_vel_smooth_[i] += params_.velocity_weight_smoothing * (out_.w_vel[i] - w_vel_smooth_[i]);
       out_.w_vel[i] = w_vel_smooth_[i];
-      out_.w[i] = params_.priority[i] * (out_.w_pos[i] + out_.w_vel[i]);
+      const double f = priority_override_ != nullptr ? (*priority_override_)[i] : params_.priority[i];
+      out_.w[i] = f * (out_.w_pos[i] + out_.w_vel[i]);
     }
   }
   // J_W^+ = W^-1/2 (J W^-1/2)^+ (eq. 17 via one small SVD).
@@ -155,6 +168,9 @@ const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J, co
   if (params_.self_motion) {
     posture_cost_gradient(model_, q, grad_h0_);
     if (params_.self_motion_metric_w) grad_h0_.array() /= out_.w.array();
+    for (int i = 0; i < n && locks; ++i) {
+      if ((lock_mask_ >> i) & 1U) grad_h0_[i] = 0.0;
+    }
     out_.k0 = self_motion_gain(params_, out_.qd_w_radps.norm());
     out_.qd_0_radps.noalias() = -out_.k0 * (N_ * grad_h0_);  // eq. (24)
   } else {
@@ -162,6 +178,9 @@ const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J, co
     out_.qd_0_radps.setZero(n);
   }
   out_.qd_radps = out_.qd_w_radps + out_.qd_0_radps;
+  for (int i = 0; i < n && locks; ++i) {
+    if ((lock_mask_ >> i) & 1U) out_.qd_radps[i] = 0.0;  // exactly held, whatever rounding left
+  }
   limit(q, out_);
   qd_prev2_ = qd_prev1_;
   qd_prev1_ = out_.qd_radps;

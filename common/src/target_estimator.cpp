@@ -33,6 +33,7 @@ const char* to_string(MeasurementVerdict v) {
     case MeasurementVerdict::kRejectedOutOfOrder: return "rejected: out of order";
     case MeasurementVerdict::kRejectedTooOld: return "rejected: too old";
     case MeasurementVerdict::kRejectedFuture: return "rejected: capture time in the future";
+    case MeasurementVerdict::kRejectedNoTargetSlot: return "rejected: a new target id and every estimator serves a recently seen target";
   }
   return "unknown";
 }

@@ -16,6 +16,13 @@
 //                                                              exclusive ownership (strength: hot standby)
 //   writes gaze/controller_status   ControllerStatus   T       reliable, keep last 256 (the monitor's records)
 //   writes gaze/health              ServiceHealth      1 s     reliable, transient local
+//   reads  gaze/gaze_goal           GazeGoal           any     reliable, volatile, keep last 16 (at most 16 a cycle)
+//   writes gaze/gaze_event          GazeEvent          events  reliable, transient local, keep last 64
+// Goals (docs/GOALS.md): every received goal is validated by the core at once
+// (against the last joint state) and answered by GOAL_ACCEPTED or
+// GOAL_REJECTED with a reason; the newest accepted one preempts the goal in
+// force from the next cycle. With no goal ever received the controller tracks
+// target 0 as the paper does.
 // Failure reactions:
 //   no valid joint state (none yet, writer not alive, older than
 //     joint_state_max_age_s; samples with a wrong size, non-finite values, a
@@ -30,6 +37,7 @@
 // measured velocity (at most 10 ms); the status carries it as measured.
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
+#include "gaze/dds/goal_convert.hpp"
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
 #include "gaze/gaze_controller.hpp"
@@ -95,6 +103,8 @@ int main(int argc, char** argv) {
     gaze::dds::Writer<gaze_msgs_JointCommand> cmd_writer(participant, topic::kJointCommand, command_qos);
     gaze::dds::Writer<gaze_msgs_ControllerStatus> status_writer(participant, topic::kStatus, qos.status);
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
+    gaze::dds::Reader<gaze_msgs_GazeGoal> goal_reader(participant, topic::kGoal, qos.goal);
+    gaze::dds::Writer<gaze_msgs_GazeEvent> event_writer(participant, topic::kEvent, qos.event);
     gaze::dds::ShutdownSignal shutdown(participant);
 
     gaze::GazeController controller(model, cfg.controller);
@@ -117,6 +127,12 @@ int main(int argc, char** argv) {
     gaze_msgs_JointCommand cmd{};
     gaze_msgs_ControllerStatus st{};
     gaze_msgs_ServiceHealth health{};
+    gaze_msgs_GazeGoal goal_buf[16];
+    dds_sample_info_t goal_info[16];
+    gaze_msgs_GazeEvent event_sample{};
+    gaze::GazeEvent core_event;
+    uint64_t event_seq = 0;
+    gaze::service::LogLimiter goal_log, goal_accept_log, event_log;  // a flood of goals: one line per second
     gaze::CycleInput in;
     in.q_rad = gaze::VecJ::Zero(n);
     uint64_t cycle = 0, obs_accepted = 0, obs_rejected = 0, js_rejected = 0;
@@ -125,7 +141,8 @@ int main(int argc, char** argv) {
     int64_t last_obs_capture = 0, last_obs_publish = 0, last_obs_receive = 0;
     gaze::GazeStatus last_status = gaze::GazeStatus::kWaitingForTarget;
     const std::vector<const gaze::dds::EntityCounters*> endpoints = {&obs_reader.counters(), &js_reader.counters(),
-                                                                     &cmd_writer.counters(), &status_writer.counters()};
+                                                                     &cmd_writer.counters(), &status_writer.counters(),
+                                                                     &goal_reader.counters(), &event_writer.counters()};
     int64_t next_health_ns = 0;
     const int64_t end_ns = opt.duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
     const int64_t js_max_age_ns = gaze::dds::seconds_to_ns(svc.joint_state_max_age_s);
@@ -152,6 +169,7 @@ int main(int argc, char** argv) {
           m.capture_time_s = to_s(obs[i].capture_time_ns);
           m.seq = obs[i].seq;
           m.p_m = Eigen::Vector3d(obs[i].position_m[0], obs[i].position_m[1], obs[i].position_m[2]);
+          m.target_id = obs[i].target_id;
           const bool frame_ok = obs[i].frame_id == 0;
           const gaze::MeasurementVerdict v =
               frame_ok ? controller.add_measurement(m, t_s) : gaze::MeasurementVerdict::kRejectedNotFinite;
@@ -219,6 +237,24 @@ int main(int argc, char** argv) {
         const double age_s = std::clamp(static_cast<double>(wake_rt - latest_js.stamp_ns) * 1e-9, 0.0, 0.010);
         for (int i = 0; i < n; ++i) in.q_rad[i] = latest_js.position_rad[i] + latest_js.velocity_rad_s[i] * age_s;
       }
+      // Goals: at most one history's worth (16) a cycle, each answered by an event.
+      {
+        const int k = goal_reader.take(goal_buf, goal_info, 16);
+        for (int i = 0; i < k; ++i) {
+          const gaze::GazeGoal g = gaze::dds::goal_from_idl(goal_buf[i]);
+          const gaze::GoalRejectReason r = controller.submit_goal(g, t_s);
+          if (r != gaze::GoalRejectReason::kNone) {
+            goal_reader.counters().rejected.fetch_add(1);
+            if (goal_log.allow(wake_rt)) {
+              spdlog::warn("goal {} of client {} rejected: {} ({} more rejected in the last second)", g.goal_seq, g.client_id,
+                           gaze::to_string(r), goal_log.suppressed());
+            }
+          } else if (goal_accept_log.allow(wake_rt)) {
+            spdlog::info("goal {} of client {} accepted: {} ({} more accepted in the last second)", g.goal_seq, g.client_id,
+                         gaze::to_string(g.mode), goal_accept_log.suppressed());
+          }
+        }
+      }
       const gaze::CycleOutput& out = controller.step(in);
       const int64_t compute_end = now_ns();
 
@@ -273,7 +309,28 @@ int main(int argc, char** argv) {
       st.observations_accepted = obs_accepted;
       st.observations_rejected = obs_rejected;
       st.joint_states_rejected = js_rejected;
+      st.goal_client_id = out.goal_client_id;
+      st.goal_seq = out.goal_seq;
+      st.goal_mode = static_cast<gaze_msgs_GoalMode>(out.goal_mode);
+      st.goal_state = static_cast<gaze_msgs_GoalState>(out.goal_state);
+      st.tracked_target_id = out.tracked_target_id;
+      st.saccade_active = out.saccade_active;
+      for (int a = 0; a < 3; ++a) st.fixation_point_m[a] = out.fixation_point_m[a];
+      st.goal_error_rad = out.goal_error_rad;
+      st.goals_accepted = controller.goals_accepted();
+      st.goals_rejected = controller.goals_rejected();
       status_writer.write(st);
+      while (controller.events().pop(core_event)) {
+        gaze::dds::event_to_idl(core_event, epoch_ns + static_cast<int64_t>(core_event.t_s * 1e9), ++event_seq, id,
+                                event_sample);
+        event_writer.write(event_sample);
+        if (core_event.type != gaze::GazeEventType::kGoalAccepted && core_event.type != gaze::GazeEventType::kGoalRejected &&
+            event_log.allow(wake_rt)) {
+          spdlog::info("event {} (goal {} of client {}): {} ({} more events in the last second)",
+                       gaze::to_string(core_event.type), core_event.goal_seq, core_event.client_id, core_event.text.data(),
+                       event_log.suppressed());
+        }
+      }
 
       if (out.status != last_status) {
         spdlog::info("status {} -> {}: {}", gaze::to_string(last_status), gaze::to_string(out.status),

@@ -60,7 +60,7 @@ std::string counter_key(const char* service, uint32_t instance, const char* topi
 }
 
 const char* status_name(uint32_t code) {
-  return code <= static_cast<uint32_t>(GazeStatus::kNoJointState) ? to_string(static_cast<GazeStatus>(code)) : "UNKNOWN";
+  return code < static_cast<uint32_t>(kGazeStatusCount) ? to_string(static_cast<GazeStatus>(code)) : "UNKNOWN";
 }
 
 }  // namespace

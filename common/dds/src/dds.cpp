@@ -44,6 +44,12 @@ dds_qos_t* make_qos(const QosSpec& s) {
   dds_qset_reliability(q, s.reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT, DDS_MSECS(100));
   dds_qset_history(q, DDS_HISTORY_KEEP_LAST, s.history_depth);
   dds_qset_durability(q, s.transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL : DDS_DURABILITY_VOLATILE);
+  if (s.transient_local && s.late_joiner_depth > 1) {
+    // A late joiner's history comes from the durability service QoS, not the
+    // writer's history (NOTES: Cyclone 0.10).
+    dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, s.late_joiner_depth, DDS_LENGTH_UNLIMITED,
+                                DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  }
   if (s.deadline_s > 0) dds_qset_deadline(q, seconds_to_ns(s.deadline_s));
   if (s.liveliness_lease_s > 0) {
     dds_qset_liveliness(q, DDS_LIVELINESS_MANUAL_BY_TOPIC, seconds_to_ns(s.liveliness_lease_s));
@@ -281,6 +287,19 @@ SystemQos system_qos(const GazeConfig& c) {
   q.health.reliable = true;
   q.health.history_depth = 32;
   q.health.transient_local = true;
+
+  // Goals: reliable (a goal must not be lost), volatile (an old goal must not
+  // steer a controller that starts later), keep last 16: a flood overwrites
+  // itself in the reader's history instead of queueing.
+  q.goal.reliable = true;
+  q.goal.history_depth = 16;
+
+  // Events: reliable and transient local, keep last 64, so that a client that
+  // joins late sees the recent ones (its own GOAL_ACCEPTED among them).
+  q.event.reliable = true;
+  q.event.history_depth = 64;
+  q.event.transient_local = true;
+  q.event.late_joiner_depth = 64;
   return q;
 }
 

@@ -56,6 +56,10 @@ class ControlLaw {
   /// p_t^f(k) and prediction p_t^f(k+1) of the target, all in frame B.
   ControlOutput step(const Eigen::Vector2d& theta_rad, const Eigen::Vector3d& p_cam_m, const Eigen::Vector3d& estimate_m,
                      const Eigen::Vector3d& prediction_m) const;
+  /// The same law on desired pointing angles given directly: theta^f(k) and
+  /// theta^f(k+1) [rad] (angle goals, planned movements).
+  ControlOutput step_angles(const Eigen::Vector2d& theta_rad, const Eigen::Vector2d& theta_f_rad,
+                            const Eigen::Vector2d& theta_f_next_rad) const;
   const ControlParams& params() const { return params_; }
 
  private:

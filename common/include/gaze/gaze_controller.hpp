@@ -6,6 +6,7 @@
 /// prediction, then hold the gaze). No threads, no middleware, no allocation
 /// in step().
 #include "gaze/control_law.hpp"
+#include "gaze/goals.hpp"
 #include "gaze/inverse_kinematics.hpp"
 #include "gaze/kinematics.hpp"
 #include "gaze/target_estimator.hpp"
@@ -19,7 +20,10 @@ enum class GazeStatus : uint8_t {
   kCoasting = 2,          ///< observations missing: following the prediction
   kTargetLost = 3,        ///< observations missing for longer than coast_s: gaze held still
   kNoJointState = 4,      ///< joint state missing or invalid: no motion
+  kFixating = 5,          ///< an application goal (point, pixel, angles, hold, home): moving to it or holding it
+  kRelaxed = 6,           ///< an application asked for RELAX: zero command
 };
+inline constexpr int kGazeStatusCount = 7;
 const char* to_string(GazeStatus s);
 /// A sentence for operators.
 const char* describe(GazeStatus s);
@@ -34,6 +38,7 @@ struct GazeControllerParams {
   ControlParams control;
   IkParams ik;
   SupervisorParams supervisor;
+  GoalParams goals;
 };
 
 /// One control cycle's inputs (joint state as read at t_s).
@@ -51,34 +56,120 @@ struct CycleOutput {
   double observation_age_s = 0.0;  ///< t_k minus the capture time of the newest fused observation
   ControlOutput control;
   IkOutput ik;
+  // The goal in force (docs/GOALS.md)
+  uint32_t goal_client_id = 0;  ///< 0: the default goal (track target 0)
+  uint64_t goal_seq = 0;
+  GoalMode goal_mode = GoalMode::kTrackTarget;
+  GoalState goal_state = GoalState::kWaiting;
+  uint32_t tracked_target_id = 0;
+  bool saccade_active = false;
+  /// Where the camera axis meets the goal depth, from the joint state [m, B].
+  Eigen::Vector3d fixation_point_m = Eigen::Vector3d::Zero();
+  double goal_error_rad = 0.0;  ///< camera axis vs the goal direction [rad]
 };
 
+/// The estimation-and-control step with its application goals. With no goal
+/// ever submitted it tracks target 0 exactly as the paper's controller does.
+/// Goals (submit_goal) are validated at once against the last joint state and
+/// take effect in the next step; the newest accepted goal preempts the one in
+/// force. Events (acceptance, rejection, motion onset and done, saccades,
+/// targets acquired and lost, suspension) are queued for the caller to publish.
 class GazeController {
  public:
+  /// Throws std::invalid_argument for parameters that do not fit the model
+  /// (goals.max_targets outside [1, 8], a saccade priority of the wrong size).
+  /// Computes the HOME posture (allocates: start-up only).
   GazeController(const HeadModel& model, const GazeControllerParams& params);
-  /// Offers an observation that arrived at now_s. Returns the filter's verdict.
+  /// Offers an observation of target m.target_id that arrived at now_s.
+  /// Returns the filter's verdict. No allocation.
   MeasurementVerdict add_measurement(const Measurement& m, double now_s);
+  /// Validates and, when valid, accepts a goal received at now_s: it is in
+  /// force from the next step. Pushes GOAL_ACCEPTED (and GOAL_PREEMPTED for
+  /// the goal it replaces) or GOAL_REJECTED. No allocation, never throws.
+  GoalRejectReason submit_goal(const GazeGoal& goal, double now_s);
   /// Runs one cycle. No allocation.
   const CycleOutput& step(const CycleInput& in);
 
   const HeadModel& model() const { return model_; }
-  const TargetEstimator& estimator() const { return estimator_; }
+  /// The estimator of the tracked target (of target 0 before any goal).
+  const TargetEstimator& estimator() const;
+  /// Counts over every target's estimator since start.
+  EstimatorCounters counters() const;
   const KinematicsData& kinematics_data() const { return kin_; }
   const GazeControllerParams& params() const { return params_; }
   const CycleOutput& last() const { return out_; }
+  EventQueue& events() { return events_; }
+  const GazeGoal& goal() const { return goal_; }
+  /// The HOME posture: lowest H0 looking straight ahead [rad].
+  const VecJ& home_posture() const { return q_home_; }
+  uint64_t goals_accepted() const { return goals_accepted_; }
+  uint64_t goals_rejected() const { return goals_rejected_; }
+  /// True if target_id was observed within goals.target_memory_s before now_s.
+  bool target_known(uint32_t target_id, double now_s) const;
 
  private:
+  struct TargetSlot {
+    bool used = false;
+    uint32_t id = 0;
+    TargetEstimator estimator;
+    double last_capture_s = -1e300;
+    double last_arrival_s = -1e300;
+    bool lost = false;
+    explicit TargetSlot(const EstimatorParams& p) : estimator(p) {}
+  };
+  TargetSlot* slot_of(uint32_t id);
+  const TargetSlot* slot_of(uint32_t id) const;
   void no_motion(GazeStatus s);
+  void event(GazeEventType type, double t_s, const GazeGoal& goal, GoalRejectReason reason = GoalRejectReason::kNone,
+             const char* detail = nullptr);
+  GoalRejectReason validate(const GazeGoal& g, double now_s, Eigen::Vector3d& point_m, Eigen::Vector2d& angles_rad,
+                            char* detail, size_t detail_size);
+  /// Can the unlocked joints point the camera at the point (use_point) or the angles, within their limits?
+  bool reachable(bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad, uint32_t lock_mask,
+                 double tolerance_rad);
+  void update_progress(double t_s, double error_rad, bool tracking);
+  const CycleOutput& step_home(const CycleInput& in);
+  double goal_tolerance() const;
+  double goal_dwell() const;
+  bool saccades_enabled() const;
 
   const HeadModel& model_;
   GazeControllerParams params_;
-  TargetEstimator estimator_;
+  std::vector<TargetSlot> slots_;  ///< sized once (goals.max_targets); never resized
   ControlLaw control_;
   InverseKinematics ik_;
-  KinematicsData kin_;
+  KinematicsData kin_, kin_scratch_;
+  TaskJacobian J_scratch_;
+  TaskJacobianPinv pinv_scratch_;
   CycleOutput out_;
-  double last_capture_s_ = -1e300;
-  bool lost_ = false;
+  EventQueue events_;
+  EstimatorCounters evicted_counts_;  ///< counts of estimators whose slot went to a new target
+  uint64_t rejected_no_slot_ = 0;
+  // The goal in force and its resolved aim.
+  GazeGoal goal_;
+  bool goal_started_ = false;  ///< the first step of the goal ran (onset checked)
+  Eigen::Vector3d aim_point_m_ = Eigen::Vector3d::Zero();  ///< point, pixel, hold
+  Eigen::Vector2d aim_angles_rad_ = Eigen::Vector2d::Zero();  ///< angles
+  VecJ q_home_;
+  VecJ q_last_;          ///< joint state of the last step with a valid one
+  bool have_q_ = false;
+  bool suspended_ = false;
+  double within_since_s_ = -1.0;  ///< start of the current stretch within tolerance (-1: outside)
+  bool done_sent_ = false;
+  bool tracking_seen_ = false;  ///< TRACK_TARGET: the target was acquired (TARGET_ACQUIRED sent)
+  // Planned movement (saccade or movement time): theta_ref = theta0 + (theta_goal - theta0) s(tau).
+  bool profile_active_ = false;
+  bool profile_is_saccade_ = false;
+  double profile_t0_s_ = 0.0, profile_duration_s_ = 0.0;
+  Eigen::Vector2d profile_theta0_rad_ = Eigen::Vector2d::Zero();
+  double saccade_end_s_ = -1e300;
+  uint64_t goals_accepted_ = 0, goals_rejected_ = 0;
+  struct ClientBook {
+    uint32_t client_id = 0;
+    uint64_t last_seq = 0;
+    double last_s = -1e300;
+  };
+  std::array<ClientBook, 32> clients_{};
 };
 
 }  // namespace gaze

@@ -85,6 +85,15 @@ class InverseKinematics {
   void weights(const VecJ& q_rad, const VecJ& qd_prev1, const VecJ& qd_prev2, IkOutput& out) const;
   /// Forget the previous commands (after a stop).
   void reset();
+  /// Joints held where they are (bit i: joint i): their Jacobian columns and
+  /// posture gradient are zeroed, so the others resolve the task (and the
+  /// self-motion) alone, and their command is exactly 0. 0: none locked.
+  void set_lock_mask(uint32_t mask) { lock_mask_ = mask; }
+  uint32_t lock_mask() const { return lock_mask_; }
+  /// Priority weights f_i used instead of params().priority (a saccade makes
+  /// the neck expensive so that the eyes lead); nullptr: the normal ones. The
+  /// vector must outlive its use and have dof() entries >= 1.
+  void set_priority_override(const VecJ* priority) { priority_override_ = priority; }
   const IkParams& params() const { return params_; }
   const IkOutput& last() const { return out_; }
   /// Null-space projector of the last step, I - J_W^+ J.
@@ -96,6 +105,9 @@ class InverseKinematics {
 
   const HeadModel& model_;
   IkParams params_;
+  uint32_t lock_mask_ = 0;
+  const VecJ* priority_override_ = nullptr;
+  TaskJacobian J_locked_;
   VecJ qd_prev1_, qd_prev2_;
   VecJ w_vel_smooth_;  ///< low-passed eq. (21) weights
   VecJ grad_h0_;

@@ -55,6 +55,7 @@ struct Measurement {
   double capture_time_s = 0.0;  ///< capture instant, on the controller's clock [s]
   uint64_t seq = 0;             ///< sequence number from the source
   Eigen::Vector3d p_m = Eigen::Vector3d::Zero();  ///< position in frame B [m]
+  uint32_t target_id = 0;  ///< which target (the controller keeps one estimator per recently seen id)
 };
 
 enum class MeasurementVerdict : uint8_t {
@@ -64,6 +65,7 @@ enum class MeasurementVerdict : uint8_t {
   kRejectedOutOfOrder,  ///< captured before the last fused measurement
   kRejectedTooOld,      ///< older than max_age_s at arrival
   kRejectedFuture,      ///< captured after now + max_future_s
+  kRejectedNoTargetSlot,  ///< a new target id while every estimator serves a target seen recently
 };
 const char* to_string(MeasurementVerdict v);
 
@@ -75,8 +77,21 @@ struct EstimatorCounters {
   uint64_t rejected_out_of_order = 0;
   uint64_t rejected_too_old = 0;
   uint64_t rejected_future = 0;
+  uint64_t rejected_no_target_slot = 0;
   uint64_t rejected() const {
-    return rejected_not_finite + rejected_duplicate + rejected_out_of_order + rejected_too_old + rejected_future;
+    return rejected_not_finite + rejected_duplicate + rejected_out_of_order + rejected_too_old + rejected_future +
+           rejected_no_target_slot;
+  }
+  /// Adds another estimator's counts (the controller's total over its targets).
+  EstimatorCounters& operator+=(const EstimatorCounters& o) {
+    fused += o.fused;
+    rejected_not_finite += o.rejected_not_finite;
+    rejected_duplicate += o.rejected_duplicate;
+    rejected_out_of_order += o.rejected_out_of_order;
+    rejected_too_old += o.rejected_too_old;
+    rejected_future += o.rejected_future;
+    rejected_no_target_slot += o.rejected_no_target_slot;
+    return *this;
   }
 };
 

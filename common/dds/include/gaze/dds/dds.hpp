@@ -57,6 +57,7 @@ struct QosSpec {
   bool reliable = false;
   int history_depth = 1;          ///< keep last N
   bool transient_local = false;
+  int late_joiner_depth = 1;      ///< transient local: samples a late-joining reader gets (durability service history)
   double deadline_s = 0.0;        ///< 0: none
   double liveliness_lease_s = 0.0;///< 0: automatic with infinite lease; else MANUAL_BY_TOPIC
   double lifespan_s = 0.0;        ///< 0: infinite

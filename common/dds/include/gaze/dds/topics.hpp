@@ -12,6 +12,8 @@ template <> struct Type<gaze_msgs_JointState> { static constexpr const dds_topic
 template <> struct Type<gaze_msgs_JointCommand> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_JointCommand_desc; };
 template <> struct Type<gaze_msgs_ControllerStatus> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ControllerStatus_desc; };
 template <> struct Type<gaze_msgs_ServoApply> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ServoApply_desc; };
+template <> struct Type<gaze_msgs_GazeGoal> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_GazeGoal_desc; };
+template <> struct Type<gaze_msgs_GazeEvent> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_GazeEvent_desc; };
 template <> struct Type<gaze_msgs_ServiceHealth> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ServiceHealth_desc; };
 
 namespace topic {
@@ -22,6 +24,8 @@ inline constexpr const char* kJointCommand = "gaze/joint_command";
 inline constexpr const char* kStatus = "gaze/controller_status";
 inline constexpr const char* kServoApply = "gaze/servo_apply";
 inline constexpr const char* kHealth = "gaze/health";
+inline constexpr const char* kGoal = "gaze/gaze_goal";
+inline constexpr const char* kEvent = "gaze/gaze_event";
 }  // namespace topic
 
 /// The QoS of each topic, from the configuration (periods and margins).
@@ -33,6 +37,8 @@ struct SystemQos {
   QosSpec status;       ///< reliable, keep last 256: the monitor's records must not be lost
   QosSpec servo_apply;  ///< reliable, keep last 256
   QosSpec health;       ///< reliable, transient local, keep last 1 per service
+  QosSpec goal;         ///< reliable, volatile, keep last 16 (a flood overwrites itself)
+  QosSpec event;        ///< reliable, transient local, keep last 64 (late joiners see recent events)
 };
 SystemQos system_qos(const GazeConfig& c);
 

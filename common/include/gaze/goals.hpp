@@ -1,0 +1,176 @@
+#pragma once
+/// Application goals of the gaze controller (docs/GOALS.md): what an
+/// application asks the head to do (track a target, look at a point, a pixel
+/// or angles, hold, go home, relax), why a goal is refused, and the events the
+/// controller reports about them. Pure value types, mirrored in the IDL
+/// (gaze_msgs::GazeGoal, GazeEvent); no middleware, no allocation.
+#include "gaze/types.hpp"
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+namespace gaze {
+
+enum class GoalMode : uint8_t {
+  kTrackTarget = 0,  ///< follow target_id as vision sees it (the paper's predictive tracking)
+  kLookAtPoint,      ///< fixate point_m (frame B)
+  kLookAtPixel,      ///< fixate what the camera sees at a pixel (mono with depth, or a rectified stereo pair)
+  kLookAtAngles,     ///< point the camera axis at pan/tilt (absolute in B, or relative to the current angles)
+  kHold,             ///< keep the current fixation point
+  kHome,             ///< the lowest-H0 posture looking straight ahead
+  kRelax,            ///< zero command: the head stays where it is
+};
+inline constexpr int kGoalModeCount = 7;
+const char* to_string(GoalMode m);
+
+enum class GoalFrame : uint8_t { kHeadBase = 0, kWorld = 1 };
+enum class SaccadeOption : uint8_t { kDefault = 0, kOn = 1, kOff = 2 };
+
+/// Progress of the goal in force.
+enum class GoalState : uint8_t {
+  kMoving = 0,  ///< on the way to a static goal
+  kReached,     ///< within tolerance for the dwell time (MOTION_DONE was sent)
+  kTracking,    ///< following a target
+  kWaiting,     ///< the target of a TRACK_TARGET goal is not seen (yet, or any more)
+  kRelaxed,     ///< RELAX: zero command
+  kSuspended,   ///< no valid joint state: the head is stopped; the goal resumes when it returns
+};
+const char* to_string(GoalState s);
+
+/// One goal as the application sent it. Zero options mean "the configured default".
+struct GazeGoal {
+  uint32_t client_id = 0;  ///< nonzero
+  uint64_t goal_seq = 0;   ///< > 0, increasing per client
+  GoalMode mode = GoalMode::kTrackTarget;
+  uint32_t target_id = 0;  ///< kTrackTarget
+  GoalFrame frame = GoalFrame::kHeadBase;
+  Eigen::Vector3d point_m = Eigen::Vector3d::Zero();  ///< kLookAtPoint [m]
+  uint32_t camera = 0;     ///< kLookAtPixel: camera index (0: the model's camera)
+  bool stereo = false;     ///< kLookAtPixel: pixel_px = (uL, vL, uR, vR) of a rectified pair
+  std::array<double, 4> pixel_px{};  ///< kLookAtPixel [px]: u to the right, v down
+  double depth_m = 0.0;    ///< kLookAtPixel mono: depth along the optical axis [m]
+  Eigen::Vector2d angles_rad = Eigen::Vector2d::Zero();  ///< kLookAtAngles: pan, tilt [rad]
+  bool relative = false;   ///< kLookAtAngles: relative to the current pointing angles
+  uint32_t lock_mask = 0;  ///< bit i: joint i held where it is
+  double max_speed_radps = 0.0;  ///< gaze speed limit [rad/s] (0: none)
+  double movement_time_s = 0.0;  ///< minimum-jerk movement of this duration [s] (0: feedback gains)
+  double tolerance_rad = 0.0;    ///< reached tolerance [rad] (0: default)
+  double dwell_s = 0.0;          ///< time within tolerance before MOTION_DONE [s] (0: default)
+  SaccadeOption saccades = SaccadeOption::kDefault;
+  /// True for the built-in goal in force before any application goal (client 0).
+  bool is_default() const { return client_id == 0; }
+};
+
+/// Why a goal was refused (GOAL_REJECTED's reason code). Mirrored in docs/GOALS.md.
+enum class GoalRejectReason : uint8_t {
+  kNone = 0,
+  kBadIdentity,         ///< client id 0 or goal seq 0
+  kStaleSequence,       ///< goal seq not above the client's last one (a duplicate or a replay)
+  kUnknownMode,
+  kNotFinite,           ///< a NaN or infinite number
+  kBadOption,           ///< tolerance, dwell, speed limit or movement time out of range
+  kUnknownFrame,        ///< a frame other than the head base (no world frame yet)
+  kBehindHead,          ///< the point is not in front of the camera
+  kOutOfRange,          ///< closer than min_distance_m or farther than max_distance_m
+  kOutOfReach,          ///< no posture of the unlocked joints within their limits looks at it
+  kUnknownTarget,       ///< the target id was not seen within target_memory_s
+  kAllJointsLocked,     ///< every joint locked (nothing could move)
+  kBadLockMask,         ///< a lock bit beyond the model's joints
+  kBadCamera,           ///< a camera index the model does not have
+  kPixelOutsideImage,   ///< a pixel outside the image
+  kBadDisparity,        ///< a stereo pair whose disparity gives no depth in range
+  kNoJointState,        ///< the goal needs the current posture (relative, pixel, hold) and there is none
+};
+inline constexpr int kGoalRejectReasonCount = 17;
+const char* to_string(GoalRejectReason r);
+
+enum class GazeEventType : uint8_t {
+  kGoalAccepted = 0,
+  kGoalRejected,
+  kGoalPreempted,
+  kMotionOnset,
+  kMotionDone,
+  kSaccadeOnset,
+  kSaccadeDone,
+  kTargetAcquired,
+  kTargetLost,
+  kSuspended,
+  kResumed,
+};
+inline constexpr int kGazeEventTypeCount = 11;
+const char* to_string(GazeEventType e);
+
+struct GazeEvent {
+  double t_s = 0.0;  ///< controller clock [s]
+  GazeEventType type = GazeEventType::kGoalAccepted;
+  uint32_t client_id = 0;
+  uint64_t goal_seq = 0;
+  GoalMode mode = GoalMode::kTrackTarget;
+  GoalRejectReason reason = GoalRejectReason::kNone;
+  uint32_t target_id = 0;
+  double error_rad = 0.0;  ///< gaze error at the event [rad]
+  std::array<char, 96> text{};  ///< words for people, terminated
+};
+
+/// A bounded first-in first-out queue of events: the controller pushes, the
+/// service (or the simulator) pops. When full, the oldest is overwritten and
+/// counted. No allocation.
+class EventQueue {
+ public:
+  static constexpr size_t kCapacity = 128;
+  void push(const GazeEvent& e);
+  bool pop(GazeEvent& out);
+  size_t size() const { return count_; }
+  uint64_t overwritten() const { return overwritten_; }
+  uint64_t pushed() const { return pushed_; }
+
+ private:
+  std::array<GazeEvent, kCapacity> ring_{};
+  size_t head_ = 0, count_ = 0;
+  uint64_t overwritten_ = 0, pushed_ = 0;
+};
+
+/// Parameters of goals, saccades and the target bank (config `goals:`).
+struct GoalParams {
+  double tolerance_rad = 0.01;   ///< default reached tolerance [rad]
+  double dwell_s = 0.15;         ///< default dwell [s]
+  double max_tolerance_rad = 0.2;  ///< largest tolerance a goal may ask for [rad]
+  double max_dwell_s = 10.0;     ///< [s]
+  double max_movement_time_s = 10.0;  ///< [s]
+  double min_distance_m = 0.15;  ///< a goal point closer to the camera is refused [m]
+  double max_distance_m = 5.0;   ///< ... farther [m]
+  double default_depth_m = 1.0;  ///< fixation depth of angle goals and of HOLD without a point [m]
+  double home_distance_m = 1.5;  ///< HOME looks straight ahead at this distance [m]
+  double home_gain_per_s = 4.0;  ///< HOME: joint-space proportional gain [1/s]
+  double home_speed_fraction = 0.5;  ///< HOME: joint speeds at most this fraction of their limits [-]
+  double home_joint_tolerance_rad = 0.01;  ///< HOME reached when every joint is this close [rad]
+  double onset_error_rad = 0.005;  ///< MOTION_ONSET when a goal starts with more error than this [rad]
+  // Targets
+  int max_targets = 4;           ///< estimators kept, one per recently seen target id (fixed at start-up)
+  double target_memory_s = 2.0;  ///< a target unseen for this long is forgotten (TRACK_TARGET refused) [s]
+  // Saccades (beyond the paper; docs/GOALS.md)
+  bool saccades = true;          ///< default for goals that do not say
+  double saccade_threshold_rad = 0.0873;  ///< gaze errors above this (5 deg) are closed by a saccade [rad]
+  double saccade_peak_speed_radps = 3.6;  ///< peak gaze speed of the planned movement [rad/s]
+  double saccade_peak_accel_radps2 = 36.0;  ///< peak gaze acceleration [rad/s^2]
+  double saccade_inhibition_s = 0.3;  ///< no new saccade within this time after one ended [s]
+  double saccade_gain_per_s = 20.0;   ///< feedback gain on the planned profile during a saccade [1/s]
+  VecJ saccade_priority;         ///< IK priority weights during a saccade (neck heavy: eyes lead); empty = the normal ones
+  // Pixels: the camera's pinhole model (rectified), for LOOK_AT_PIXEL
+  double image_width_px = 640.0;
+  double image_height_px = 480.0;
+  double focal_length_px = 500.0;
+  double principal_u_px = 320.0;
+  double principal_v_px = 240.0;
+  double stereo_baseline_m = 0.093;  ///< between the rectified cameras of a stereo pixel pair [m]
+};
+
+/// The minimum-jerk profile s(tau) in [0, 1] and its derivative ds/dtau, tau in [0, 1].
+double min_jerk(double tau);
+double min_jerk_rate(double tau);
+/// Duration of a minimum-jerk movement of amplitude a [rad] with the given peak
+/// speed and acceleration: max(1.875 a / v, sqrt(5.7735 a / acc)) [s].
+double min_jerk_duration(double amplitude_rad, double peak_speed_radps, double peak_accel_radps2);
+
+}  // namespace gaze

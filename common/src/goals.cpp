@@ -1,0 +1,110 @@
+#include "gaze/goals.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace gaze {
+
+const char* to_string(GoalMode m) {
+  switch (m) {
+    case GoalMode::kTrackTarget: return "TRACK_TARGET";
+    case GoalMode::kLookAtPoint: return "LOOK_AT_POINT";
+    case GoalMode::kLookAtPixel: return "LOOK_AT_PIXEL";
+    case GoalMode::kLookAtAngles: return "LOOK_AT_ANGLES";
+    case GoalMode::kHold: return "HOLD";
+    case GoalMode::kHome: return "HOME";
+    case GoalMode::kRelax: return "RELAX";
+  }
+  return "UNKNOWN";
+}
+
+const char* to_string(GoalState s) {
+  switch (s) {
+    case GoalState::kMoving: return "MOVING";
+    case GoalState::kReached: return "REACHED";
+    case GoalState::kTracking: return "TRACKING";
+    case GoalState::kWaiting: return "WAITING";
+    case GoalState::kRelaxed: return "RELAXED";
+    case GoalState::kSuspended: return "SUSPENDED";
+  }
+  return "UNKNOWN";
+}
+
+const char* to_string(GoalRejectReason r) {
+  switch (r) {
+    case GoalRejectReason::kNone: return "accepted";
+    case GoalRejectReason::kBadIdentity: return "bad identity";
+    case GoalRejectReason::kStaleSequence: return "goal sequence not increasing";
+    case GoalRejectReason::kUnknownMode: return "unknown mode";
+    case GoalRejectReason::kNotFinite: return "not finite";
+    case GoalRejectReason::kBadOption: return "option out of range";
+    case GoalRejectReason::kUnknownFrame: return "unknown frame";
+    case GoalRejectReason::kBehindHead: return "behind the head";
+    case GoalRejectReason::kOutOfRange: return "distance out of range";
+    case GoalRejectReason::kOutOfReach: return "out of reach";
+    case GoalRejectReason::kUnknownTarget: return "unknown target";
+    case GoalRejectReason::kAllJointsLocked: return "every joint locked";
+    case GoalRejectReason::kBadLockMask: return "lock of a joint the head does not have";
+    case GoalRejectReason::kBadCamera: return "unknown camera";
+    case GoalRejectReason::kPixelOutsideImage: return "pixel outside the image";
+    case GoalRejectReason::kBadDisparity: return "stereo disparity out of range";
+    case GoalRejectReason::kNoJointState: return "no joint state";
+  }
+  return "unknown reason";
+}
+
+const char* to_string(GazeEventType e) {
+  switch (e) {
+    case GazeEventType::kGoalAccepted: return "GOAL_ACCEPTED";
+    case GazeEventType::kGoalRejected: return "GOAL_REJECTED";
+    case GazeEventType::kGoalPreempted: return "GOAL_PREEMPTED";
+    case GazeEventType::kMotionOnset: return "MOTION_ONSET";
+    case GazeEventType::kMotionDone: return "MOTION_DONE";
+    case GazeEventType::kSaccadeOnset: return "SACCADE_ONSET";
+    case GazeEventType::kSaccadeDone: return "SACCADE_DONE";
+    case GazeEventType::kTargetAcquired: return "TARGET_ACQUIRED";
+    case GazeEventType::kTargetLost: return "TARGET_LOST";
+    case GazeEventType::kSuspended: return "SUSPENDED";
+    case GazeEventType::kResumed: return "RESUMED";
+  }
+  return "UNKNOWN";
+}
+
+void EventQueue::push(const GazeEvent& e) {
+  if (count_ == kCapacity) {
+    head_ = (head_ + 1) % kCapacity;  // drop the oldest
+    --count_;
+    ++overwritten_;
+  }
+  ring_[(head_ + count_) % kCapacity] = e;
+  ++count_;
+  ++pushed_;
+}
+
+bool EventQueue::pop(GazeEvent& out) {
+  if (count_ == 0) return false;
+  out = ring_[head_];
+  head_ = (head_ + 1) % kCapacity;
+  --count_;
+  return true;
+}
+
+double min_jerk(double tau) {
+  const double t = std::clamp(tau, 0.0, 1.0);
+  return t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
+}
+
+double min_jerk_rate(double tau) {
+  if (tau <= 0.0 || tau >= 1.0) return 0.0;
+  return 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau);
+}
+
+double min_jerk_duration(double amplitude_rad, double peak_speed_radps, double peak_accel_radps2) {
+  const double a = std::abs(amplitude_rad);
+  // Peak speed 1.875 a / D at tau = 1/2; peak acceleration 10/sqrt(3) a / D^2 at tau = 1/2 -/+ sqrt(3)/6.
+  const double d_speed = peak_speed_radps > 0.0 ? 1.875 * a / peak_speed_radps : 0.0;
+  const double d_accel = peak_accel_radps2 > 0.0 ? std::sqrt(5.773502691896258 * a / peak_accel_radps2) : 0.0;
+  return std::max(d_speed, d_accel);
+}
+
+}  // namespace gaze

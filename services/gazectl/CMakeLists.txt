@@ -1,0 +1,6 @@
+add_executable(gazectl main.cpp)
+target_link_libraries(gazectl PRIVATE gaze_dds)
+find_package(nlohmann_json REQUIRED)
+target_link_libraries(gazectl PRIVATE nlohmann_json::nlohmann_json)
+target_compile_definitions(gazectl PRIVATE GAZE_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/config/gaze.yaml")
+install(TARGETS gazectl RUNTIME DESTINATION bin)
