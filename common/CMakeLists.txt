@@ -7,6 +7,7 @@ add_library(gaze_core STATIC
   src/inverse_kinematics.cpp
   src/gaze_controller.cpp
   src/goals.cpp
+  src/goal_script.cpp
   src/sim_head.cpp
   src/sim_camera.cpp
   src/trajectory.cpp

@@ -138,7 +138,10 @@ goals:                           # application goals, saccades, several targets 
   saccade_peak_speed_radps: 3.6  # [rad/s], [0.1, 20]
   saccade_peak_accel_radps2: 36.0  # [rad/s^2], [0.1, 1000]
   saccade_inhibition_s: 0.3      # no new saccade this soon after one [s], [0, 10]
-  saccade_gain_per_s: 15.0       # feedback on the planned profile [1/s], [0, 30]
+  saccade_gain_per_s: 8.0        # feedback on the planned profile [1/s], [0, 30]
+  saccade_lead_s: 0.04           # feed-forward asks for the profile's speed at t + lead [s], [0, 0.2]: the eyes
+                                 # reach a new speed only at 40 rad/s^2 within the 30 ms period (the sweep in docs/GOALS.md)
+  saccade_settle_s: 0.1          # that feedback goes on this long after the profile's end [s], [0, 2]
   saccade_priority: [20, 20, 20, 15, 1, 1]  # f_i^W during a saccade [-], [1, 1000], one per joint
   # LOOK_AT_PIXEL: the rectified pinhole camera
   image_width_px: 640            # [px]

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
+#include <memory>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
@@ -200,9 +201,18 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   SimHead head(model_, head_params_);
   const DelayedTrajectory target(trajectory_, sim_.settle_s);
   SimCamera camera(target, camera_params_);
+  std::vector<std::unique_ptr<DelayedTrajectory>> extra;
+  std::vector<std::unique_ptr<SimCamera>> extra_cams;
+  for (size_t i = 0; i < extra_targets_.size(); ++i) {
+    extra.push_back(std::make_unique<DelayedTrajectory>(*extra_targets_[i], sim_.settle_s));
+    SimCameraParams p = camera_params_;
+    p.seed = camera_params_.seed + 1000 * (i + 1);
+    extra_cams.push_back(std::make_unique<SimCamera>(*extra.back(), p));
+  }
   const double dt = head_params_.servo_period_s;
+  const double T = controller_params_.control.period_s;
   const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : target.duration_s();
-  const long control_ticks = std::max(1L, std::lround(controller_params_.control.period_s / dt));
+  const long control_ticks = std::max(1L, std::lround(T / dt));
   const long start_tick = std::lround(sim_.start_s / dt);
   const long n_ticks = std::lround(duration / dt);
 
@@ -210,16 +220,129 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   records_.reserve(static_cast<size_t>(n_ticks / control_ticks + 2));
   KinematicsData kin;
   CycleInput in;
+  std::vector<GazeEvent> events;
+  std::vector<GoalResult> results(goals_.size());
+  std::vector<double> goal_errors;  // independent error of the goal in force, per cycle since it started
+  std::vector<Eigen::Vector2d> goal_theta, goal_theta_target;  // pointing angles and the goal's, per cycle (static goals)
+  size_t next_goal = 0;
+  long active = -1;  // index of the scripted goal in force
+  VecJ qd_prev = VecJ::Zero(model_.dof());
+  auto goal_error = [&](const GoalResult& r, const GazeGoal& g, double t, const CycleOutput& out) {
+    // Judged on the simulated head's state and the true geometry where the
+    // goal has an independent truth (point, absolute angles, a target's true
+    // position); the controller's own error otherwise (pixel, hold, home).
+    (void)r;
+    forward_kinematics(model_, head.q_rad(), kin);
+    switch (g.mode) {
+      case GoalMode::kLookAtPoint: {
+        const Eigen::Vector3d d = g.point_m - kin.p_m;
+        return std::atan2(kin.n.cross(d).norm(), kin.n.dot(d));
+      }
+      case GoalMode::kLookAtAngles:
+        if (!g.relative) {
+          const Eigen::Vector3d d = direction_from_angles(g.angles_rad);
+          return std::atan2(kin.n.cross(d).norm(), kin.n.dot(d));
+        }
+        return out.goal_error_rad;
+      case GoalMode::kTrackTarget: {
+        const Trajectory* tr = g.target_id == 0 ? static_cast<const Trajectory*>(&target)
+                               : g.target_id <= extra.size() ? extra[g.target_id - 1].get() : nullptr;
+        if (tr == nullptr) return out.goal_error_rad;
+        const Eigen::Vector3d d = tr->position_m(t) - kin.p_m;
+        return std::atan2(kin.n.cross(d).norm(), kin.n.dot(d));
+      }
+      default: return out.goal_error_rad;
+    }
+  };
+  auto close_goal = [&](long k) {
+    if (k < 0) return;
+    GoalResult& r = results[static_cast<size_t>(k)];
+    if (goal_errors.empty()) return;
+    r.final_error_deg = goal_errors.back() * kDeg;
+    // Time until the error stayed below 1 deg, and the overshoot after it first fell below.
+    long last_above = -1, first_below = -1;
+    for (size_t i = 0; i < goal_errors.size(); ++i) {
+      if (goal_errors[i] * kDeg >= 1.0) last_above = static_cast<long>(i);
+      if (first_below < 0 && goal_errors[i] * kDeg < 1.0) first_below = static_cast<long>(i);
+    }
+    if (last_above + 1 < static_cast<long>(goal_errors.size())) r.time_within_1deg_s = static_cast<double>(last_above + 1) * T;
+    (void)first_below;
+    // Overshoot: how far the gaze went past the goal along the direction of
+    // the movement (static goals with an independent truth: point, absolute angles).
+    if (goal_theta.size() > 1) {
+      const Eigen::Vector2d start = goal_theta.front();
+      for (size_t i = 0; i < goal_theta.size(); ++i) {
+        const Eigen::Vector2d move(wrap_angle(goal_theta_target[i][0] - start[0]), goal_theta_target[i][1] - start[1]);
+        if (move.norm() < 1e-6) continue;
+        const Eigen::Vector2d past(wrap_angle(goal_theta[i][0] - goal_theta_target[i][0]), goal_theta[i][1] - goal_theta_target[i][1]);
+        r.overshoot_deg = std::max(r.overshoot_deg, past.dot(move.normalized()) * kDeg);
+      }
+    }
+    goal_errors.clear();
+    goal_theta.clear();
+    goal_theta_target.clear();
+  };
   for (long tick = 0; tick <= n_ticks; ++tick) {
     const double t = static_cast<double>(tick) * dt;
     camera.capture_until(t);
+    for (auto& c : extra_cams) c->capture_until(t);
     if (tick >= start_tick && (tick - start_tick) % control_ticks == 0) {
       Measurement m;
       while (camera.deliver(t, m)) controller.add_measurement(m, t);
+      for (size_t i = 0; i < extra_cams.size(); ++i) {
+        while (extra_cams[i]->deliver(t, m)) {
+          m.target_id = static_cast<uint32_t>(i + 1);
+          controller.add_measurement(m, t);
+        }
+      }
+      while (next_goal < goals_.size() && goals_[next_goal].t_s <= t + 1e-9) {
+        GoalResult& r = results[next_goal];
+        const GazeGoal& g = goals_[next_goal].goal;
+        r.t_sent_s = t;
+        r.client_id = g.client_id;
+        r.goal_seq = g.goal_seq;
+        r.mode = g.mode;
+        r.reason = controller.submit_goal(g, t);
+        r.accepted = r.reason == GoalRejectReason::kNone;
+        if (r.accepted) {
+          close_goal(active);
+          active = static_cast<long>(next_goal);
+        }
+        ++next_goal;
+      }
       in.t_s = t;
       in.q_rad = head.q_rad();
       const CycleOutput& out = controller.step(in);
       head.command(out.qd_cmd_radps);
+      GazeEvent e;
+      while (controller.events().pop(e)) {
+        events.push_back(e);
+        for (size_t k = 0; k < goals_.size(); ++k) {
+          GoalResult& r = results[k];
+          if (r.client_id != e.client_id || r.goal_seq != e.goal_seq || e.client_id == 0) continue;
+          if (e.type == GazeEventType::kMotionDone && !r.reached) {
+            r.reached = true;
+            r.time_to_reach_s = e.t_s - r.t_sent_s;
+          }
+          if (e.type == GazeEventType::kGoalPreempted) r.preempted = true;
+          if (e.type == GazeEventType::kSaccadeOnset) ++r.saccades;
+        }
+      }
+      if (active >= 0) {
+        GoalResult& r = results[static_cast<size_t>(active)];
+        const GazeGoal& ag = goals_[static_cast<size_t>(active)].goal;
+        goal_errors.push_back(goal_error(r, ag, t, out));
+        if (ag.mode == GoalMode::kLookAtPoint || (ag.mode == GoalMode::kLookAtAngles && !ag.relative)) {
+          forward_kinematics(model_, head.q_rad(), kin);
+          goal_theta.push_back(kin.theta_rad);
+          goal_theta_target.push_back(ag.mode == GoalMode::kLookAtPoint ? pointing_angles(ag.point_m - kin.p_m) : ag.angles_rad);
+        }
+        for (int i = 0; i < model_.dof(); ++i) {
+          r.peak_joint_speed_radps = std::max(r.peak_joint_speed_radps, std::abs(head.qd_radps()[i]));
+          r.peak_joint_accel_radps2 = std::max(r.peak_joint_accel_radps2, std::abs(head.qd_radps()[i] - qd_prev[i]) / T);
+        }
+      }
+      qd_prev = head.qd_radps();
 
       CycleRecord r;
       r.t_s = t;
@@ -246,6 +369,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     }
     head.step();
   }
+  close_goal(active);
 
   SimSummary s = summarize_records(model_, records_, sim_.settle_s, controller_params_.control.period_s);
   s.variant = variant_name;
@@ -254,6 +378,8 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   s.joint_limit_violations = head.limit_hits();
   s.observations_fused = controller.counters().fused;
   s.observations_rejected = controller.counters().rejected();
+  s.goals = std::move(results);
+  s.events = std::move(events);
   return s;
 }
 
@@ -305,6 +431,26 @@ std::string summary_to_json(const SimSummary& s) {
   j["reversal_error_deg"] = s.reversal_error_deg;
   j["reversals"] = s.reversals;
   j["observations"] = {{"fused", s.observations_fused}, {"rejected", s.observations_rejected}};
+  if (!s.goals.empty()) {
+    nlohmann::json goals = nlohmann::json::array();
+    for (const GoalResult& g : s.goals) {
+      goals.push_back({{"t_sent_s", g.t_sent_s}, {"goal_seq", g.goal_seq}, {"mode", to_string(g.mode)},
+                       {"accepted", g.accepted}, {"reason", to_string(g.reason)}, {"reached", g.reached},
+                       {"time_to_reach_s", g.reached ? nlohmann::json(g.time_to_reach_s) : nlohmann::json(nullptr)},
+                       {"time_within_1deg_s", g.time_within_1deg_s >= 0.0 ? nlohmann::json(g.time_within_1deg_s) : nlohmann::json(nullptr)},
+                       {"overshoot_deg", g.overshoot_deg}, {"final_error_deg", g.final_error_deg},
+                       {"preempted", g.preempted}, {"saccades", g.saccades},
+                       {"peak_joint_speed_radps", g.peak_joint_speed_radps},
+                       {"peak_joint_accel_radps2", g.peak_joint_accel_radps2}});
+    }
+    j["goals"] = goals;
+    nlohmann::json ev = nlohmann::json::array();
+    for (const GazeEvent& e : s.events) {
+      ev.push_back({{"t_s", e.t_s}, {"type", to_string(e.type)}, {"goal_seq", e.goal_seq}, {"text", e.text.data()},
+                    {"error_deg", e.error_rad * kDeg}});
+    }
+    j["events"] = ev;
+  }
   return j.dump(2);
 }
 
@@ -330,6 +476,17 @@ std::string summary_to_text(const SimSummary& s) {
     << " % of the way there in 2 s)\n";
   o << "  limit violations: position " << s.joint_limit_violations << ", velocity " << s.velocity_limit_violations
     << "; observations fused " << s.observations_fused << ", rejected " << s.observations_rejected << "\n";
+  for (const GoalResult& g : s.goals) {
+    o << std::setprecision(2) << "  goal " << g.goal_seq << " " << to_string(g.mode) << " at " << g.t_sent_s << " s: ";
+    if (!g.accepted) {
+      o << "rejected (" << to_string(g.reason) << ")\n";
+      continue;
+    }
+    o << (g.reached ? "reached in " + std::to_string(g.time_to_reach_s).substr(0, 5) + " s" : std::string("not reached"))
+      << ", within 1 deg after " << (g.time_within_1deg_s >= 0.0 ? std::to_string(g.time_within_1deg_s).substr(0, 5) + " s" : std::string("never"))
+      << ", final error " << g.final_error_deg << " deg, overshoot " << g.overshoot_deg << " deg, saccades " << g.saccades
+      << (g.preempted ? ", preempted" : "") << "\n";
+  }
   return o.str();
 }
 

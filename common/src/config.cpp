@@ -273,6 +273,8 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   gl.saccade_peak_accel_radps2 = gs.number("saccade_peak_accel_radps2", gl.saccade_peak_accel_radps2, 0.1, 1000.0, "rad/s^2");
   gl.saccade_inhibition_s = gs.number("saccade_inhibition_s", gl.saccade_inhibition_s, 0.0, 10.0, "s");
   gl.saccade_gain_per_s = gs.number("saccade_gain_per_s", gl.saccade_gain_per_s, 0.0, 30.0, "1/s");
+  gl.saccade_lead_s = gs.number("saccade_lead_s", gl.saccade_lead_s, 0.0, 0.2, "s");
+  gl.saccade_settle_s = gs.number("saccade_settle_s", gl.saccade_settle_s, 0.0, 2.0, "s");
   const std::vector<double> sacc_priority = gs.numbers("saccade_priority", {}, 1.0, 1000.0, "(-)", n);
   if (!sacc_priority.empty()) gl.saccade_priority = vecj(sacc_priority);
   gl.image_width_px = gs.number("image_width_px", gl.image_width_px, 1.0, 100000.0, "px");

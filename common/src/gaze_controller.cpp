@@ -581,7 +581,11 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
     profile_theta0_rad_ = kin_.theta_rad;
     event(GazeEventType::kSaccadeOnset, in.t_s, goal_);
   }
-  if (profile_active_ && in.t_s - profile_t0_s_ >= profile_duration_s_) {
+  // The profile runs on past its end by the settle time (the reference then
+  // stays on the goal, with the profile's stiff feedback), so that the servos'
+  // lag is caught up at the profile's gain, not at the slow K_p of small errors.
+  const double settle_s = profile_is_saccade_ ? gp.saccade_settle_s : 0.0;
+  if (profile_active_ && in.t_s - profile_t0_s_ >= profile_duration_s_ + settle_s) {
     profile_active_ = false;
     if (profile_is_saccade_) {
       saccade_end_s_ = in.t_s;
@@ -592,8 +596,11 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   if (profile_active_) {
     // theta_ref(t) = theta0 + (theta_goal(t) - theta0) s(tau): the goal may
     // move (a target, the parallax of a point) and the profile follows it.
-    const double tau = (in.t_s - profile_t0_s_) / profile_duration_s_;
-    const double tau_next = (in.t_s + T - profile_t0_s_) / profile_duration_s_;
+    // The command holds for one period and the servos answer it lag_s late:
+    // the feed-forward is the profile's mean speed over [t + lag, t + T + lag].
+    const double lag_s = params_.ik.stop_lag_s;
+    const double tau = (in.t_s + lag_s - profile_t0_s_) / profile_duration_s_;
+    const double tau_next = (in.t_s + T + lag_s - profile_t0_s_) / profile_duration_s_;
     const Eigen::Vector2d ref = profile_theta0_rad_ + wrapped(th_goal - profile_theta0_rad_) * min_jerk(tau);
     const Eigen::Vector2d ref_next = profile_theta0_rad_ + wrapped(th_goal_next - profile_theta0_rad_) * min_jerk(tau_next);
     ControlOutput& c = out_.control;
@@ -604,7 +611,13 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
     c.kp = Eigen::Vector2d::Constant(gp.saccade_gain_per_s);
     c.kff = Eigen::Vector2d::Ones();
     c.theta_dot_fb_radps = gp.saccade_gain_per_s * c.dtheta_rad;
-    c.theta_dot_ff_radps = wrapped(ref_next - ref) / T;
+    // The servos reach a commanded speed only at their acceleration limit,
+    // within the period: the feed-forward asks for the profile's speed at
+    // t + lead, so that the mean speed over the period is the profile's.
+    const double tau_lead = (in.t_s + gp.saccade_lead_s - profile_t0_s_) / profile_duration_s_;
+    c.theta_dot_ff_radps = gp.saccade_lead_s > 0.0
+                               ? Eigen::Vector2d(wrapped(th_goal - profile_theta0_rad_) * min_jerk_rate(tau_lead) / profile_duration_s_)
+                               : Eigen::Vector2d(wrapped(ref_next - ref) / T);
     c.theta_dot_radps = c.theta_dot_fb_radps + c.theta_dot_ff_radps;
   } else if (tracking) {
     out_.control = control_.step(kin_.theta_rad, kin_.p_m, out_.estimate_m, out_.prediction_m);

@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include <fstream>
+#include <memory>
 #include <iostream>
 
 namespace {
@@ -33,6 +34,7 @@ int main(int argc, char** argv) {
   std::string fusion;
   std::string csv_path, json_path;
   bool quiet = false;
+  std::string goals_path;
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
   app.add_option("--trajectory", trajectory, "target trajectory: paper | static | step | FILE.csv (header t,x,y,z)")
       ->capture_default_str();
@@ -49,6 +51,10 @@ int main(int argc, char** argv) {
   app.add_option("--csv", csv_path, "write one row per control cycle to this CSV file");
   app.add_option("--summary-json", json_path, "write the summary to this JSON file");
   app.add_flag("--quiet", quiet, "do not print the summary");
+  app.add_option("--goals", goals_path,
+                 "timed goal script (YAML, docs/GOALS.md): look at points, track targets 1.., hold, home, ...; the summary "
+                 "reports each goal (reached, time to reach, final error)")
+      ->check(CLI::ExistingFile);
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -60,6 +66,15 @@ int main(int argc, char** argv) {
     gaze::apply_variant(gaze::parse_variant(variant), config.controller);
     const auto traj = gaze::make_trajectory(trajectory, config);
     gaze::ClosedLoopSim sim(*config.head, config.controller, config.sim_head, config.camera, *traj, config.sim);
+    std::vector<std::unique_ptr<gaze::Trajectory>> extra_targets;
+    if (!goals_path.empty()) {
+      gaze::GoalScript script = gaze::load_goal_script(goals_path, *config.head);
+      for (const std::string& spec : script.targets) {
+        extra_targets.push_back(gaze::make_trajectory(spec, config));
+        sim.add_target(*extra_targets.back());
+      }
+      sim.set_goals(std::move(script.goals));
+    }
     const gaze::SimSummary summary = sim.run(variant);
     if (!quiet) std::cout << gaze::summary_to_text(summary);
     if (!csv_path.empty()) sim.write_csv(csv_path);

@@ -49,6 +49,33 @@ struct CycleRecord {
   double pointing_error_rad;  ///< angle between n(q) and the direction to the true target
 };
 
+/// A goal of a timed script (gaze_sim --goals): submitted at t_s.
+struct TimedGoal {
+  double t_s = 0.0;  ///< simulated time of submission [s] (same clock as CycleRecord::t_s)
+  GazeGoal goal;
+};
+
+/// What became of one scripted goal, judged on the simulated head.
+struct GoalResult {
+  double t_sent_s = 0.0;
+  uint32_t client_id = 0;
+  uint64_t goal_seq = 0;
+  GoalMode mode = GoalMode::kTrackTarget;
+  bool accepted = false;
+  GoalRejectReason reason = GoalRejectReason::kNone;
+  bool reached = false;           ///< MOTION_DONE before the goal ended (preempted or end of run)
+  double time_to_reach_s = 0.0;   ///< MOTION_DONE - submission [s]
+  /// Time until the independent error stayed below 1 deg until the goal ended [s] (-1: never).
+  double time_within_1deg_s = -1.0;
+  /// How far the gaze went past the goal along the movement (point and absolute angle goals) [deg].
+  double overshoot_deg = 0.0;
+  double final_error_deg = 0.0;   ///< at the goal's last cycle: point/angles/track judged on the true geometry [deg]
+  bool preempted = false;
+  int saccades = 0;
+  double peak_joint_speed_radps = 0.0;   ///< largest |qd| of any joint during the goal
+  double peak_joint_accel_radps2 = 0.0;  ///< largest |qd(k) - qd(k-1)| / T
+};
+
 struct ErrorStats {
   double rms = 0.0, p95 = 0.0, max = 0.0;
 };
@@ -80,12 +107,19 @@ struct SimSummary {
   double reversal_error_deg = 0.0;     ///< mean of the peak pointing errors around the target's direction reversals
   int reversals = 0;
   uint64_t observations_fused = 0, observations_rejected = 0;
+  std::vector<GoalResult> goals;     ///< one per scripted goal (empty without a script)
+  std::vector<GazeEvent> events;     ///< every event of the run, in order
 };
 
 class ClosedLoopSim {
  public:
   ClosedLoopSim(const HeadModel& model, const GazeControllerParams& controller, const SimHeadParams& head,
                 const SimCameraParams& camera, const Trajectory& trajectory, const SimParams& sim);
+  /// A timed goal script (submitted in order at their times).
+  void set_goals(std::vector<TimedGoal> goals) { goals_ = std::move(goals); }
+  /// More targets, ids 1, 2, ...: each seen by its own simulated camera (same
+  /// parameters, seed + id), after the same lead-in. Not owned.
+  void add_target(const Trajectory& t) { extra_targets_.push_back(&t); }
   /// Runs to the end; returns the summary. Records every cycle.
   SimSummary run(const std::string& variant_name);
   const std::vector<CycleRecord>& records() const { return records_; }
@@ -100,7 +134,20 @@ class ClosedLoopSim {
   const Trajectory& trajectory_;
   SimParams sim_;
   std::vector<CycleRecord> records_;
+  std::vector<TimedGoal> goals_;
+  std::vector<const Trajectory*> extra_targets_;
 };
+
+/// Reads a goal script (YAML, docs/GOALS.md "gaze_sim --goals"): a list
+/// `goals:` of entries with `at_s` and one mode key (track, look_at,
+/// look_at_angles, look_at_pixel, hold, home, relax) plus options, and an
+/// optional list `targets:` of trajectory specs for targets 1, 2, ...
+/// Throws ConfigError-like std::runtime_error naming the file, entry and key.
+struct GoalScript {
+  std::vector<TimedGoal> goals;
+  std::vector<std::string> targets;
+};
+GoalScript load_goal_script(const std::string& path, const HeadModel& model);
 
 /// The summary metrics of a run from its per-cycle records (used by the
 /// simulator and by gaze_monitor on a recording, so both report the same

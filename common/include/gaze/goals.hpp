@@ -155,7 +155,9 @@ struct GoalParams {
   double saccade_peak_speed_radps = 3.6;  ///< peak gaze speed of the planned movement [rad/s]
   double saccade_peak_accel_radps2 = 36.0;  ///< peak gaze acceleration [rad/s^2]
   double saccade_inhibition_s = 0.3;  ///< no new saccade within this time after one ended [s]
-  double saccade_gain_per_s = 20.0;   ///< feedback gain on the planned profile during a saccade [1/s]
+  double saccade_gain_per_s = 8.0;   ///< feedback gain on the planned profile during a saccade [1/s]
+  double saccade_settle_s = 0.1;      ///< the profile's feedback goes on this long after its end [s]
+  double saccade_lead_s = 0.04;       ///< feed-forward: the profile's speed at t + lead (0: its mean over the period) [s]
   VecJ saccade_priority;         ///< IK priority weights during a saccade (neck heavy: eyes lead); empty = the normal ones
   // Pixels: the camera's pinhole model (rectified), for LOOK_AT_PIXEL
   double image_width_px = 640.0;
