@@ -185,11 +185,24 @@ bool GazeController::saccades_enabled() const {
 
 bool GazeController::reachable(bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad,
                                uint32_t lock_mask, double tolerance_rad) {
+  // A local search: from the current posture and, if that fails, from HOME
+  // with the locked joints where they are now.
+  if (reachable_from(have_q_ ? q_last_ : q_home_, use_point, point_m, angles_rad, lock_mask, tolerance_rad)) return true;
+  if (!have_q_) return false;
+  VecJ q = q_home_;
+  for (int i = 0; i < model_.dof(); ++i) {
+    if ((lock_mask >> i) & 1U) q[i] = q_last_[i];
+  }
+  return reachable_from(q, use_point, point_m, angles_rad, lock_mask, tolerance_rad);
+}
+
+bool GazeController::reachable_from(const VecJ& q_start, bool use_point, const Eigen::Vector3d& point_m,
+                                    const Eigen::Vector2d& angles_rad, uint32_t lock_mask, double tolerance_rad) {
   // Gauss-Newton on the pointing angles with the unlocked joints, clamped to
   // their limits (a joint that reaches a limit is held there from then on).
   // Fixed-size workspaces: no allocation.
   const int n = model_.dof();
-  VecJ q = have_q_ ? q_last_ : q_home_;
+  VecJ q = q_start;
   uint32_t blocked = lock_mask;
   const double margin = params_.ik.limit_margin_rad;
   for (int it = 0; it < 100; ++it) {

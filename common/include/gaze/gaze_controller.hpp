@@ -127,6 +127,8 @@ class GazeController {
   /// Can the unlocked joints point the camera at the point (use_point) or the angles, within their limits?
   bool reachable(bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad, uint32_t lock_mask,
                  double tolerance_rad);
+  bool reachable_from(const VecJ& q_start, bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad,
+                      uint32_t lock_mask, double tolerance_rad);
   void update_progress(double t_s, double error_rad, bool tracking);
   const CycleOutput& step_home(const CycleInput& in);
   double goal_tolerance() const;
