@@ -26,3 +26,11 @@ target_compile_definitions(config_startup_test PRIVATE GAZE_SOURCE_DIR="${PROJEC
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(config_startup_test vision_gateway gaze_controller servo_gateway gaze_monitor)
 gtest_discover_tests(config_startup_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
+# Application goals against the running system, with gaze::Client and gazectl (docs/GOALS.md).
+add_executable(goals_system_test goals_system_test.cpp)
+target_link_libraries(goals_system_test PRIVATE gaze_dds GTest::gtest_main)
+target_compile_definitions(goals_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(goals_system_test servo_gateway gaze_controller vision_gateway gazectl)
+gtest_discover_tests(goals_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)

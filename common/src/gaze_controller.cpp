@@ -279,7 +279,7 @@ GoalRejectReason GazeController::validate(const GazeGoal& g, double now_s, Eigen
   const KinematicsData& k = kin_;  // the last step's posture (valid when have_q_)
   auto check_point = [&](const Eigen::Vector3d& pt) {
     if (pt.x() <= 0.0) {
-      std::snprintf(detail, size, "x = %.3f m: expected a point in front of the head (x > 0 in the head base frame)", pt.x());
+      std::snprintf(detail, size, "x = %.3f m, expected x > 0 (in front of the head)", pt.x());
       return GoalRejectReason::kBehindHead;
     }
     const Eigen::Vector3d from = have_q_ ? k.p_m : Eigen::Vector3d::Zero();
@@ -289,8 +289,8 @@ GoalRejectReason GazeController::validate(const GazeGoal& g, double now_s, Eigen
       return GoalRejectReason::kOutOfRange;
     }
     if (!reachable(true, pt, Eigen::Vector2d::Zero(), g.lock_mask, tol)) {
-      std::snprintf(detail, size, "no posture%s within the joint limits looks at (%.3f, %.3f, %.3f) m",
-                    g.lock_mask != 0U ? " of the unlocked joints" : "", pt.x(), pt.y(), pt.z());
+      std::snprintf(detail, size, "no posture%s in the joint limits sees (%.2f, %.2f, %.2f) m",
+                    g.lock_mask != 0U ? " of the free joints" : "", pt.x(), pt.y(), pt.z());
       return GoalRejectReason::kOutOfReach;
     }
     point_m = pt;
@@ -354,9 +354,9 @@ GoalRejectReason GazeController::validate(const GazeGoal& g, double now_s, Eigen
       angles_rad = g.relative ? Eigen::Vector2d(k.theta_rad + g.angles_rad) : g.angles_rad;
       angles_rad[0] = wrap_angle(angles_rad[0]);
       if (std::abs(angles_rad[1]) >= 1.5 || !reachable(false, Eigen::Vector3d::Zero(), angles_rad, g.lock_mask, tol)) {
-        std::snprintf(detail, size, "pan %.1f deg, tilt %.1f deg: no posture%s within the joint limits points there",
+        std::snprintf(detail, size, "pan %.1f, tilt %.1f deg: no posture%s in the joint limits",
                       angles_rad[0] * 57.29577951308232, angles_rad[1] * 57.29577951308232,
-                      g.lock_mask != 0U ? " of the unlocked joints" : "");
+                      g.lock_mask != 0U ? " of the free joints" : "");
         return GoalRejectReason::kOutOfReach;
       }
       return GoalRejectReason::kNone;
