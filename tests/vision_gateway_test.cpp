@@ -1,8 +1,11 @@
 // vision_gateway as the system runs it: the real executable as a child
 // process on the loopback Cyclone configuration, test domain 42, a DDS reader
-// in this process. UDP path (valid and malformed datagrams of every kind),
-// sim path (rates, stamps, truth, noise), record -> replay, and start-up
-// errors. Every child is stopped by PID; every test is bounded.
+// in this process. UDP path (valid and malformed datagrams of every kind, v1
+// and v2, several targets with their own sequences, the table of 8), sim path
+// (rates, stamps, truth, noise, extra targets), record -> replay, and start-up
+// errors. Every child is stopped by PID; every test is bounded. The sim
+// source's targets are also tested in this process, without DDS (SimSource).
+#include "sources.hpp"
 #include "support/process.hpp"
 #include "wire.hpp"
 
@@ -19,6 +22,7 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -195,7 +199,7 @@ class UdpSender {
     std::this_thread::sleep_for(2ms);  // keep the order obvious in the gateway's log
   }
   void send(const gv::WireObservation& o) {
-    const auto b = gv::encode_observation(o);
+    const gv::Datagram b = gv::encode_observation(o);
     send(b.data(), b.size());
   }
 
@@ -232,12 +236,16 @@ TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
   };
   auto raw = [&](const gv::WireObservation& o, size_t len) {
     std::vector<uint8_t> b(len, 0);
-    const auto e = gv::encode_observation(o);
+    const gv::Datagram e = gv::encode_observation(o);
     std::copy(e.begin(), e.begin() + static_cast<long>(std::min(len, e.size())), b.begin());
     tx.send(b.data(), b.size());
   };
 
-  good(obs(1, 40, gv::kFlagRestart));
+  {
+    gv::WireObservation first = obs(1, 40, gv::kFlagRestart);
+    first.version = gv::kWireVersion1;  // v1 and v2 datagrams of target 0 mixed: one sequence
+    good(first);
+  }
   raw(obs(2), 47);  // size x3
   raw(obs(2), 49);
   raw(obs(2), 0);
@@ -246,7 +254,7 @@ TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
     b[0] = 'X';  // magic
     tx.send(b.data(), b.size());
     b = gv::encode_observation(obs(2));
-    b[4] = 2;  // version
+    b[4] = 9;  // version
     tx.send(b.data(), b.size());
   }
   gv::WireObservation o = obs(2);
@@ -272,7 +280,11 @@ TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
   good(obs(2));
   tx.send(obs(2));  // seq x2: repeated, back
   tx.send(obs(1));
-  good(obs(5, 40));  // a gap is fine
+  {
+    gv::WireObservation v1 = obs(5, 40);  // a gap is fine
+    v1.version = gv::kWireVersion1;
+    good(v1);
+  }
   tx.send(obs(6, 200));  // time: older than seq 5's capture
   good(obs(7));
   good(obs(1, 40, gv::kFlagRestart));  // the sender restarted: resync
@@ -290,6 +302,7 @@ TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
     EXPECT_EQ(s.capture_time_ns, expected[k].capture_time_ns) << k;
     for (size_t i = 0; i < 3; ++i) EXPECT_EQ(s.position_m[i], expected[k].position_m[i]) << k;
     EXPECT_EQ(s.frame_id, 0u);
+    EXPECT_EQ(s.target_id, 0u);
     EXPECT_EQ(s.source, gaze_msgs_SOURCE_UDP);
     EXPECT_GE(s.publish_time_ns, s.capture_time_ns);
     EXPECT_LT(s.publish_time_ns - s.capture_time_ns, 500 * kMs);
@@ -324,7 +337,7 @@ TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
   EXPECT_EQ(WEXITSTATUS(st), 0);
   const std::string log = log_of(gw);
   EXPECT_NE(log.find("UDP datagrams: 6 accepted (1 resyncs), 16 rejected (size 3, magic 1, version 1, flags 1, frame 1, "
-                     "nan 2, range 1, behind 1, skew 2, seq 2, time 1)"),
+                     "nan 2, range 1, behind 1, skew 2, targets 0, seq 2, time 1)"),
             std::string::npos)
       << log;
   // Rate limit: one line per reason within the second, with its counts.
@@ -333,23 +346,116 @@ TEST_F(VisionGateway, UdpPublishesExactlyTheValidDatagrams) {
                              "capture time too far from now", "sequence not increasing", "capture time went back"}) {
     EXPECT_EQ(count_of(log, std::string("rejected: ") + reason + ":"), 1u) << reason << "\n" << log;
   }
-  EXPECT_NE(log.find("expected 48 bytes, got 47"), std::string::npos);
+  EXPECT_NE(log.find("expected 48 (v1) or 52 (v2) bytes, got 47"), std::string::npos);
 }
 
-// (a') The stand-in sender's datagrams are all accepted.
+// (a') Several targets over UDP: v1 is target 0, v2 carries the id; each
+// target has its own sequence and capture-time book; a 9th active target is
+// refused (counted as "targets"); sizes must match the version.
+TEST_F(VisionGateway, UdpSeveralTargetsHaveTheirOwnSequences) {
+  const int port = free_udp_port();
+  const size_t gw = start({"--source", "udp", "--udp-port", std::to_string(port)}, "gateway.log");
+  ASSERT_TRUE(wait_for_health_state(gw, "udp")) << log_of(gw);
+  UdpSender tx(port);
+  std::vector<gv::WireObservation> expected;
+  auto obs = [&](uint8_t version, uint32_t target, uint64_t seq, int64_t age_ms = 40) {
+    gv::WireObservation o;
+    o.version = version;
+    o.target_id = target;
+    o.seq = seq;
+    o.capture_time_ns = gd::now_ns() - age_ms * kMs;
+    o.position_m = {1.0 + 0.05 * target, -0.2 + 0.001 * static_cast<double>(seq), 0.15};
+    return o;
+  };
+  auto good = [&](const gv::WireObservation& o) {
+    expected.push_back(o);
+    tx.send(o);
+  };
+  constexpr uint8_t v1 = gv::kWireVersion1, v2 = gv::kWireVersion2;
+  good(obs(v1, 0, 100));
+  good(obs(v2, 1, 3, 200));   // lower seq and older capture than target 0's: its own book
+  tx.send(obs(v2, 1, 3));     // seq: repeated for target 1
+  good(obs(v2, 0, 101));      // target 0 unaffected
+  tx.send(obs(v2, 1, 2));     // seq: back for target 1
+  tx.send(obs(v1, 0, 100));   // seq: back for target 0 (v1)
+  good(obs(v2, 1, 4));        // target 1 unaffected
+  for (uint32_t id = 2; id < 8; ++id) good(obs(v2, id, 1));  // 8 targets active
+  tx.send(obs(v2, 8, 1));     // targets: a 9th
+  good(obs(v2, 7, 2));        // the eight go on
+  {
+    gv::Datagram b = gv::encode_observation(obs(v2, 0, 200));
+    b[4] = v1;  // size: 52 bytes that say version 1
+    tx.send(b.data(), b.size());
+    b = gv::encode_observation(obs(v1, 0, 201));
+    b[4] = v2;  // size: 48 bytes that say version 2
+    tx.send(b.data(), b.size());
+  }
+  good(obs(v1, 0, 102));
+
+  std::vector<Taken<gaze_msgs_TargetObservation>> got;
+  wait_until([&] { drain(*observations_, got); return got.size() >= expected.size(); }, 3000ms);
+  std::this_thread::sleep_for(300ms);
+  drain(*observations_, got);
+  ASSERT_EQ(got.size(), expected.size()) << log_of(gw);
+  for (size_t k = 0; k < expected.size(); ++k) {
+    const gaze_msgs_TargetObservation& o = got[k].sample;
+    EXPECT_EQ(o.target_id, expected[k].target_id) << k;
+    EXPECT_EQ(o.seq, expected[k].seq) << k;
+    EXPECT_EQ(o.capture_time_ns, expected[k].capture_time_ns) << k;
+    for (size_t i = 0; i < 3; ++i) EXPECT_EQ(o.position_m[i], expected[k].position_m[i]) << k;
+  }
+  const int st = procs_.stop(gw, 3000ms);
+  ASSERT_TRUE(WIFEXITED(st));
+  EXPECT_EQ(WEXITSTATUS(st), 0);
+  const std::string log = log_of(gw);
+  EXPECT_NE(log.find("UDP datagrams: 12 accepted (0 resyncs), 6 rejected (size 2, magic 0, version 0, flags 0, frame 0, "
+                     "nan 0, range 0, behind 0, skew 0, targets 1, seq 3, time 0)"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("rejected: too many targets: expected at most 8 targets active within 1 s, got another: target 8"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("expected seq > 3 (target 1), got 3"), std::string::npos) << log;  // the first seq refusal
+  EXPECT_NE(log.find("expected 48 bytes for version 1, got 52"), std::string::npos) << log;
+}
+
+// (a'') The stand-in sender's datagrams are all accepted: v2 (default), v2
+// with a target id, v1; a target id in v1 is refused by the tool.
 TEST_F(VisionGateway, UdpAcceptsTheSenderTool) {
   const int port = free_udp_port();
-  const size_t gw = start({"--source", "udp", "--udp-port", std::to_string(port), "--duration", "4"}, "gateway.log");
+  const size_t gw = start({"--source", "udp", "--udp-port", std::to_string(port), "--duration", "12"}, "gateway.log");
   ASSERT_TRUE(wait_for_health_state(gw, "udp")) << log_of(gw);
-  const std::string cmd = std::string(VISION_UDP_SEND) + " --port " + std::to_string(port) + " --duration 1 --rate 20 --quiet";
-  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string base = std::string(VISION_UDP_SEND) + " --port " + std::to_string(port) + " --duration 1 --rate 20 --quiet";
   std::vector<Taken<gaze_msgs_TargetObservation>> got;
-  wait_until([&] { drain(*observations_, got); return got.size() >= 20; }, 3000ms);
-  ASSERT_EQ(got.size(), 20u) << log_of(gw);
-  for (size_t k = 0; k < got.size(); ++k) EXPECT_EQ(got[k].sample.seq, k + 1);
-  for (size_t k = 1; k < got.size(); ++k) {
-    EXPECT_EQ(got[k].sample.capture_time_ns - got[k - 1].sample.capture_time_ns, 50 * kMs);
+  const std::pair<const char*, uint32_t> runs[] = {{"", 0}, {" --target-id 5", 5}, {" --wire-version 1", 0},
+                                                   {" --wire-version 2 --target-id 4294967295", 4294967295u}};
+  size_t want = 0;
+  for (const auto& [args, id] : runs) {
+    const std::string cmd = base + args;
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    want += 20;
+    wait_until([&] { drain(*observations_, got); return got.size() >= want; }, 3000ms);
+    ASSERT_EQ(got.size(), want) << cmd << "\n" << log_of(gw);
+    for (size_t k = want - 20; k < want; ++k) {
+      EXPECT_EQ(got[k].sample.target_id, id) << cmd;
+      EXPECT_EQ(got[k].sample.seq, k - (want - 20) + 1) << cmd;  // each run restarts at seq 1 (RESTART)
+    }
+    for (size_t k = want - 19; k < want; ++k) {
+      EXPECT_EQ(got[k].sample.capture_time_ns - got[k - 1].sample.capture_time_ns, 50 * kMs);
+    }
   }
+  // The tool refuses what v1 cannot carry, and unknown versions.
+  for (const char* bad : {" --wire-version 1 --target-id 5", " --wire-version 3"}) {
+    const std::string cmd = base + bad + " 2>/dev/null";
+    const int rc = std::system(cmd.c_str());
+    EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) != 0) << cmd;
+  }
+  std::this_thread::sleep_for(200ms);
+  drain(*observations_, got);
+  EXPECT_EQ(got.size(), want) << "nothing sent by the refused runs";
+  const int st = procs_.stop(gw, 3000ms);
+  ASSERT_TRUE(WIFEXITED(st));
+  EXPECT_NE(log_of(gw).find("UDP datagrams: 80 accepted (1 resyncs), 0 rejected"), std::string::npos) << log_of(gw);
 }
 
 // (b) The simulated camera: 20 Hz, 50 ms capture spacing, 40 ms latency,
@@ -422,6 +528,85 @@ TEST_F(VisionGateway, SimPublishesAtTheCameraRateWithTruth) {
   }
 }
 
+// (b') Extra simulated targets: each id published with its own sequence at
+// the camera rate, in order of capture time, with its own noise, and a truth
+// sample per target and stamp.
+TEST_F(VisionGateway, SimExtraTargetsArePublishedWithTheirIdsAndTruth) {
+  const size_t gw = start({"--source", "sim", "--trajectory", "static", "--extra-target", "point:1.2,-0.3,0.2",
+                           "--extra-target", "step", "--duration", "2", "--seed", "7"},
+                          "gateway.log");
+  std::vector<Taken<gaze_msgs_TargetObservation>> obs;
+  std::vector<Taken<gaze_msgs_TargetTruth>> truth;
+  collect_until_exit(gw, 20s, obs, &truth);
+  const int st = procs_.child(gw).exit_status;
+  ASSERT_TRUE(WIFEXITED(st)) << log_of(gw);
+  EXPECT_EQ(WEXITSTATUS(st), 0) << log_of(gw);
+  EXPECT_NE(log_of(gw).find("sim: target 1: trajectory static"), std::string::npos) << log_of(gw);
+  EXPECT_NE(log_of(gw).find("camera seed 9"), std::string::npos) << "target 2: seed 7 + 2\n" << log_of(gw);
+
+  std::map<uint32_t, std::vector<gaze_msgs_TargetObservation>> by_id;
+  for (size_t k = 0; k < obs.size(); ++k) {
+    by_id[obs[k].sample.target_id].push_back(obs[k].sample);
+    if (k > 0) {
+      EXPECT_GE(obs[k].sample.capture_time_ns, obs[k - 1].sample.capture_time_ns) << "in order of capture, " << k;
+    }
+  }
+  ASSERT_EQ(by_id.size(), 3u) << log_of(gw);
+  ASSERT_EQ(by_id.begin()->first, 0u);
+  ASSERT_EQ(by_id.rbegin()->first, 2u);
+  // Deliveries at 47 + 50 k ms < 2 s: 40 per target, the last may miss the end by a late wake-up.
+  for (const auto& [id, v] : by_id) {
+    EXPECT_GE(v.size(), 38u) << id;
+    EXPECT_LE(v.size(), 40u) << id;
+    EXPECT_LE(std::max(v.size(), by_id[0].size()) - std::min(v.size(), by_id[0].size()), 1u) << id;
+    for (size_t k = 0; k < v.size(); ++k) {
+      EXPECT_EQ(v[k].seq, k + 1) << "target " << id << ": its own sequence";
+      EXPECT_EQ(v[k].source, gaze_msgs_SOURCE_SIM);
+      EXPECT_EQ(v[k].frame_id, 0u);
+      if (k < by_id[0].size()) {
+        EXPECT_EQ(v[k].capture_time_ns, by_id[0][k].capture_time_ns) << "same camera timing";
+      }
+    }
+  }
+
+  // Truth: one sample per target and stamp.
+  std::map<uint32_t, std::vector<gaze_msgs_TargetTruth>> truth_of;
+  for (const auto& t : truth) truth_of[t.sample.target_id].push_back(t.sample);
+  ASSERT_EQ(truth_of.size(), 3u);
+  ASSERT_GE(truth_of[0].size(), 150u);
+  for (uint32_t id : {1u, 2u}) {
+    ASSERT_EQ(truth_of[id].size(), truth_of[0].size()) << id;
+    for (size_t k = 0; k < truth_of[0].size(); ++k) {
+      EXPECT_EQ(truth_of[id][k].stamp_ns, truth_of[0][k].stamp_ns) << id << " " << k;
+      EXPECT_EQ(truth_of[id][k].trajectory_time_s, truth_of[0][k].trajectory_time_s);
+    }
+  }
+  for (const auto& t : truth_of[1]) {
+    EXPECT_EQ(t.position_m[0], 1.2);
+    EXPECT_EQ(t.position_m[1], -0.3);
+    EXPECT_EQ(t.position_m[2], 0.2);
+  }
+  EXPECT_NE(truth_of[0][0].position_m[1], truth_of[1][0].position_m[1]);
+
+  // Target 1 seen where it is, with noise of its own (another seed than target 0's).
+  const auto& t0 = truth_of[0].front().position_m;  // static: constant
+  const auto& o0 = by_id[0];
+  const auto& o1 = by_id[1];
+  const size_t n = std::min(o0.size(), o1.size());
+  size_t same_noise = 0;
+  std::array<double, 3> sum{};
+  for (size_t k = 0; k < n; ++k) {
+    const std::array<double, 3> p1{1.2, -0.3, 0.2};
+    for (size_t i = 0; i < 3; ++i) sum[i] += o1[k].position_m[i] - p1[i];
+    if (o1[k].position_m[0] - 1.2 == o0[k].position_m[0] - t0[0]) ++same_noise;
+  }
+  for (size_t i = 0; i < 3; ++i) {
+    const double sigma = config_.camera.sigma_m[static_cast<int>(i)];
+    EXPECT_LT(std::abs(sum[i] / static_cast<double>(n)), 4.0 * sigma / std::sqrt(static_cast<double>(n))) << "axis " << i;
+  }
+  EXPECT_EQ(same_noise, 0u) << "target 1 has the noise of target 0: same seed?";
+}
+
 // (c) A recorded sim run replays with the same sequence, relative capture times and values.
 TEST_F(VisionGateway, RecordedSimRunReplaysIdentically) {
   const std::string rec = dir_ + "/rec.csv";
@@ -455,6 +640,58 @@ TEST_F(VisionGateway, RecordedSimRunReplaysIdentically) {
     EXPECT_GE(b.publish_time_ns - b.capture_time_ns, 40 * kMs - 100000) << k;
   }
   EXPECT_GT(replayed[0].sample.capture_time_ns, live.back().sample.capture_time_ns) << "a new epoch";
+}
+
+// (c') Two targets recorded and replayed: the log has the target_id column,
+// the replay publishes the same ids, sequences, relative times and values in the same order.
+TEST_F(VisionGateway, RecordedTwoTargetRunReplaysIdentically) {
+  const std::string rec = dir_ + "/rec.csv";
+  const size_t sim = start({"--source", "sim", "--trajectory", "paper", "--extra-target", "point:1.2,-0.3,0.2", "--duration",
+                            "1.5", "--seed", "3", "--record", rec},
+                           "sim.log");
+  std::vector<Taken<gaze_msgs_TargetObservation>> live;
+  collect_until_exit(sim, 20s, live);
+  ASSERT_TRUE(WIFEXITED(procs_.child(sim).exit_status)) << log_of(sim);
+  ASSERT_GE(live.size(), 50u) << log_of(sim);
+  std::ifstream in(rec);
+  std::string header;
+  std::getline(in, header);
+  EXPECT_EQ(header, "capture_time_s,seq,x_m,y_m,z_m,target_id");
+
+  const size_t rep = start({"--source", "replay", "--replay", rec, "--duration", "2"}, "replay.log");
+  std::vector<Taken<gaze_msgs_TargetObservation>> replayed;
+  collect_until_exit(rep, 20s, replayed);
+  ASSERT_TRUE(WIFEXITED(procs_.child(rep).exit_status)) << log_of(rep);
+  ASSERT_EQ(replayed.size(), live.size()) << log_of(rep);
+  size_t ones = 0;
+  for (size_t k = 0; k < live.size(); ++k) {
+    const auto& a = live[k].sample;
+    const auto& b = replayed[k].sample;
+    EXPECT_EQ(b.source, gaze_msgs_SOURCE_REPLAY);
+    EXPECT_EQ(b.target_id, a.target_id) << k;
+    EXPECT_EQ(b.seq, a.seq) << k;
+    EXPECT_EQ(b.capture_time_ns - replayed[0].sample.capture_time_ns, a.capture_time_ns - live[0].sample.capture_time_ns) << k;
+    for (size_t i = 0; i < 3; ++i) EXPECT_EQ(b.position_m[i], a.position_m[i]) << k;
+    ones += a.target_id == 1 ? 1 : 0;
+  }
+  EXPECT_GE(ones, live.size() / 2 - 1);
+  EXPECT_LE(ones, live.size() / 2 + 1);
+}
+
+// (c'') A log of the first format (no target_id column) replays as target 0.
+TEST_F(VisionGateway, AnOldReplayLogIsTargetZero) {
+  const std::string old = dir_ + "/old.csv";
+  std::ofstream(old) << "capture_time_s,seq,x_m,y_m,z_m\n0.000,1,1.1,0.1,0.2\n0.050,2,1.1,0.2,0.2\n0.100,3,1.1,0.3,0.2\n";
+  const size_t rep = start({"--source", "replay", "--replay", old, "--duration", "1"}, "replay.log");
+  std::vector<Taken<gaze_msgs_TargetObservation>> got;
+  collect_until_exit(rep, 20s, got);
+  ASSERT_EQ(got.size(), 3u) << log_of(rep);
+  const double y[] = {0.1, 0.2, 0.3};
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ(got[k].sample.target_id, 0u);
+    EXPECT_EQ(got[k].sample.seq, k + 1);
+    EXPECT_EQ(got[k].sample.position_m[1], y[k]);
+  }
 }
 
 // (d) Start-up errors: a clear message and a non-zero exit, before any DDS traffic.
@@ -518,8 +755,128 @@ TEST_F(VisionGateway, UdpPortInUseIsRefused) {
 TEST_F(VisionGateway, HelpListsTheOptions) {
   const Command r = run_gateway({"--help"}, dir_);
   EXPECT_EQ(r.status, 0);
-  for (const char* opt : {"--config", "--source", "--udp-port", "--trajectory", "--seed", "--replay", "--record",
-                          "--min-readers", "--duration", "--log-level"}) {
+  for (const char* opt : {"--config", "--source", "--udp-port", "--trajectory", "--extra-target", "--seed", "--replay",
+                          "--record", "--min-readers", "--duration", "--log-level"}) {
     EXPECT_NE(r.output.find(opt), std::string::npos) << opt;
   }
+}
+
+TEST_F(VisionGateway, BadExtraTargetIsRefused) {
+  Command r = run_gateway({"--source", "sim", "--extra-target", "static", "--extra-target", dir_ + "/none.csv"}, dir_);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("none.csv"), std::string::npos) << r.output;
+  r = run_gateway({"--source", "sim", "--extra-target", "point:-1,0,0"}, dir_);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("point:-1,0,0"), std::string::npos) << r.output;
+}
+
+// ---- The sim source's targets, in this process (no DDS) ----
+
+namespace {
+
+gaze::SimCameraParams test_camera(uint64_t seed) {
+  gaze::SimCameraParams c;
+  c.seed = seed;
+  c.dropout_probability = 0.1;  // dropouts drawn from the seed as well
+  return c;
+}
+
+std::vector<gv::TimedObservation> run_source(gv::SimSource& src, double until_s) {
+  std::vector<gv::TimedObservation> out;
+  gv::TimedObservation o;
+  for (int64_t t = 0; t <= static_cast<int64_t>(until_s * 1e9); t += kMs) {
+    while (src.deliver(t, o)) out.push_back(o);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(SimSource, TargetZeroIsTheSameWithExtraTargets) {
+  const Eigen::Vector3d p0(1.1, 0.2, 0.1);
+  gv::SimSource alone(gaze::make_static_trajectory(p0), 0.5, test_camera(11));
+  gv::SimSource with(gaze::make_static_trajectory(p0), 0.5, test_camera(11));
+  EXPECT_EQ(with.add_target(gaze::make_static_trajectory(Eigen::Vector3d(1.3, -0.2, 0.0))), 1u);
+  EXPECT_EQ(with.add_target(gaze::make_static_trajectory(Eigen::Vector3d(0.9, 0.0, 0.3))), 2u);
+  EXPECT_EQ(with.targets(), 3u);
+  EXPECT_EQ(with.camera(1).seed, 12u);
+  EXPECT_EQ(with.camera(2).seed, 13u);
+  const auto a = run_source(alone, 3.0);
+  const auto b = run_source(with, 3.0);
+  std::vector<gv::TimedObservation> b0;
+  for (const auto& o : b) {
+    if (o.target_id == 0) b0.push_back(o);
+  }
+  ASSERT_GE(a.size(), 40u);
+  ASSERT_EQ(b0.size(), a.size());
+  for (size_t k = 0; k < a.size(); ++k) {  // bit for bit
+    EXPECT_EQ(b0[k].seq, a[k].seq);
+    EXPECT_EQ(b0[k].capture_offset_ns, a[k].capture_offset_ns);
+    for (size_t i = 0; i < 3; ++i) EXPECT_EQ(b0[k].position_m[i], a[k].position_m[i]);
+  }
+  EXPECT_EQ(alone.delivered(), a.size());
+  EXPECT_EQ(with.delivered(), b.size());
+}
+
+TEST(SimSource, ExtraTargetsComeInOrderOfCaptureWithTheirOwnSeedAndTruth) {
+  const Eigen::Vector3d p0(1.1, 0.2, 0.1), p1(1.3, -0.2, 0.0);
+  gv::SimSource src(gaze::make_static_trajectory(p0), 0.5, test_camera(5));
+  src.add_target(gaze::make_static_trajectory(p1));
+  const auto all = run_source(src, 3.0);
+  std::map<uint32_t, std::vector<gv::TimedObservation>> by_id;
+  for (size_t k = 0; k < all.size(); ++k) {
+    by_id[all[k].target_id].push_back(all[k]);
+    if (k > 0) {
+      EXPECT_TRUE(all[k].capture_offset_ns > all[k - 1].capture_offset_ns ||
+                  (all[k].capture_offset_ns == all[k - 1].capture_offset_ns && all[k].target_id > all[k - 1].target_id))
+          << "by capture time, then target id: " << k;
+    }
+  }
+  ASSERT_EQ(by_id.size(), 2u);
+  // 60 frames each in 3 s, about 10 % dropped, each target its own dropouts.
+  for (auto& [id, v] : by_id) {
+    EXPECT_GT(v.size(), 40u) << id;
+    EXPECT_LT(v.size(), 60u) << id;
+    for (size_t k = 1; k < v.size(); ++k) EXPECT_GT(v[k].seq, v[k - 1].seq) << id;
+  }
+  EXPECT_GT(src.dropped(), 0u);
+  bool other_drops = by_id[0].size() != by_id[1].size();
+  for (size_t k = 0; !other_drops && k < by_id[0].size(); ++k) other_drops = by_id[0][k].seq != by_id[1][k].seq;
+  EXPECT_TRUE(other_drops) << "both targets dropped the same frames: the same seed?";
+  // Near its own position; noise of its own.
+  double mean_x1 = 0.0;
+  for (const auto& o : by_id[1]) mean_x1 += o.position_m[0] / static_cast<double>(by_id[1].size());
+  EXPECT_NEAR(mean_x1, p1.x(), 0.02);
+  // Truth: every target, its own id and position.
+  ASSERT_EQ(src.truth_targets(), 2u);
+  std::array<double, 3> p{};
+  EXPECT_EQ(src.truth(1500 * kMs, 0, p), 0u);
+  EXPECT_EQ(p[1], p0.y());
+  EXPECT_EQ(src.truth(1500 * kMs, 1, p), 1u);
+  EXPECT_EQ(p[0], p1.x());
+  EXPECT_EQ(p[1], p1.y());
+  EXPECT_EQ(p[2], p1.z());
+}
+
+TEST(ReplaySourceTest, DeliversInOrderOfCaptureTime) {
+  // Rows of two targets interleaved out of time order in the log: published by capture time.
+  std::vector<gv::ReplayRow> rows = {{100 * kMs, 5, {1, 0, 0}, 0}, {50 * kMs, 1, {1, 0, 0}, 1}, {150 * kMs, 6, {1, 0, 0}, 0},
+                                     {100 * kMs, 2, {1, 0, 0}, 1}};
+  gv::ReplaySource src(rows, 0.040);
+  EXPECT_EQ(src.truth_targets(), 0u);
+  gv::TimedObservation o;
+  EXPECT_FALSE(src.deliver(89 * kMs, o));
+  ASSERT_TRUE(src.deliver(90 * kMs, o));
+  EXPECT_EQ(o.target_id, 1u);
+  EXPECT_EQ(o.seq, 1u);
+  EXPECT_FALSE(src.deliver(139 * kMs, o));
+  ASSERT_TRUE(src.deliver(140 * kMs, o));
+  EXPECT_EQ(o.target_id, 0u);
+  EXPECT_EQ(o.seq, 5u);
+  ASSERT_TRUE(src.deliver(140 * kMs, o));
+  EXPECT_EQ(o.target_id, 1u);
+  EXPECT_EQ(o.seq, 2u);
+  ASSERT_TRUE(src.deliver(190 * kMs, o));
+  EXPECT_EQ(o.seq, 6u);
+  EXPECT_TRUE(src.exhausted());
 }

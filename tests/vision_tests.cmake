@@ -1,13 +1,14 @@
 # vision_gateway (test names prefixed vision_wire. / vision_gateway., so that
-# `ctest -R vision` selects them): the wire formats (unit and property tests, no DDS) and the
-# service as a process (UDP, sim, replay, start-up errors) on DDS domain 42.
+# `ctest -R vision` selects them): the wire formats (unit and property tests, no DDS), the
+# sim and replay sources in-process, and the service as a process (UDP, sim, replay,
+# start-up errors) on DDS domain 42.
 add_executable(vision_wire_test vision_wire_test.cpp)
 target_link_libraries(vision_wire_test PRIVATE vision_wire GTest::gtest_main)
 gtest_discover_tests(vision_wire_test TEST_PREFIX "vision_wire." WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 30)
 
 add_executable(vision_gateway_test vision_gateway_test.cpp)
-target_link_libraries(vision_gateway_test PRIVATE vision_wire gaze_dds GTest::gtest_main)
+target_link_libraries(vision_gateway_test PRIVATE vision_sources gaze_dds GTest::gtest_main)
 target_compile_definitions(vision_gateway_test PRIVATE
   GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"

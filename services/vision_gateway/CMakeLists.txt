@@ -2,7 +2,7 @@
 # recorded log onto gaze/target_observation (and gaze/target_truth in sim).
 find_package(spdlog REQUIRED)
 
-# The two file formats (UDP datagram v1, replay CSV log): pure code, no DDS,
+# The two file formats (UDP datagram v1 and v2, replay CSV log): pure code, no DDS,
 # no logging, so that a fuzz harness can link it alone.
 add_library(vision_wire STATIC wire.cpp replay_log.cpp)
 target_include_directories(vision_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

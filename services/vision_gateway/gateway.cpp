@@ -59,9 +59,11 @@ void Gateway::record(const gaze_msgs_TargetObservation& o) {
   row.capture_offset_ns = o.capture_time_ns - record_origin_ns_;
   row.seq = o.seq;
   for (size_t i = 0; i < 3; ++i) row.position_m[i] = o.position_m[i];
+  row.target_id = o.target_id;
   if (!record_->append(row)) {
-    spdlog::warn("record: seq {} goes back in sequence or time (sender restarted?); the log {} ends here with {} rows",
-                 o.seq, record_->path(), record_->rows());
+    spdlog::warn("record: seq {} of target {} goes back in sequence or time (sender restarted?); the log {} ends here "
+                 "with {} rows",
+                 o.seq, o.target_id, record_->path(), record_->rows());
     record_->flush();
     record_.reset();
   }
@@ -144,16 +146,19 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
       o.frame_id = kFrameHeadBase;
       for (size_t i = 0; i < 3; ++i) o.position_m[i] = t_obs.position_m[i];
       o.source = kind;
+      o.target_id = t_obs.target_id;
       publish(o);
     }
     if (truth_) {
       while (truth_k * truth_period_ns <= t) {
         const int64_t tk = truth_k * truth_period_ns;
-        src.truth(tk, p);
-        truth.stamp_ns = epoch_rt + tk;
-        truth.trajectory_time_s = static_cast<double>(tk) * 1e-9;
-        for (size_t i = 0; i < 3; ++i) truth.position_m[i] = p[i];
-        if (!truth_->write(truth)) spdlog::error("{}: write failed", dds::topic::kTruth);
+        for (size_t k = 0; k < src.truth_targets(); ++k) {  // one sample per target, same stamp
+          truth.target_id = src.truth(tk, k, p);
+          truth.stamp_ns = epoch_rt + tk;
+          truth.trajectory_time_s = static_cast<double>(tk) * 1e-9;
+          for (size_t i = 0; i < 3; ++i) truth.position_m[i] = p[i];
+          if (!truth_->write(truth)) spdlog::error("{}: write failed", dds::topic::kTruth);
+        }
         ++truth_k;
       }
     }
@@ -187,8 +192,10 @@ int Gateway::run_udp(UdpReceiver& rx, const WireLimits& limits) {
   uint64_t stale = 0;
   while (rx.receive(buf.data(), buf.size(), from) >= 0) ++stale;
   if (stale > 0) spdlog::info("dropped {} datagram(s) that arrived while waiting for readers", stale);
-  spdlog::info("receiving observation datagrams (wire format v{}, {} bytes) on UDP port {}", unsigned{kWireVersion},
-               kDatagramSize, rx.port());
+  spdlog::info("receiving observation datagrams (wire formats v{} of {} bytes, target 0, and v{} of {} bytes, up to {} "
+               "targets at once) on UDP port {}",
+               unsigned{kWireVersion1}, kDatagramSizeV1, unsigned{kWireVersion2}, kDatagramSizeV2, kMaxTargetsPerSender,
+               rx.port());
   WireState wire;
   RejectionLog rejections;
   gaze_msgs_TargetObservation o{};
@@ -235,8 +242,12 @@ int Gateway::run_udp(UdpReceiver& rx, const WireLimits& limits) {
       o.frame_id = r.obs.frame_id;
       for (size_t i = 0; i < 3; ++i) o.position_m[i] = r.obs.position_m[i];
       o.source = gaze_msgs_SOURCE_UDP;
+      o.target_id = r.obs.target_id;
       publish(o);
-      if (rejections.counters().accepted == 1) spdlog::info("first valid datagram from {} (seq {})", from, o.seq);
+      if (rejections.counters().accepted == 1) {
+        spdlog::info("first valid datagram from {} (v{}, target {}, seq {})", from, unsigned{r.obs.version}, o.target_id,
+                     o.seq);
+      }
     }
   }
   publish_health(state(service::monotonic_ns()) + ", stopped");

@@ -3,12 +3,16 @@
 // Publishes
 //   gaze/target_observation  TargetObservation, best effort, keep last 4,
 //                            deadline dds.deadline_margin x camera.period_s
-//                            (1.5 x 50 ms); one sample per camera frame (20 Hz),
-//                            written as soon as it is received (udp) or due
-//                            (sim, replay: capture + camera.latency_s).
+//                            (1.5 x 50 ms); one sample per camera frame and
+//                            target (20 Hz per target), written as soon as it is
+//                            received (udp) or due (sim, replay: capture +
+//                            camera.latency_s). target_id: udp from the datagram
+//                            (v1: 0), sim 0, 1, ... (--extra-target), replay
+//                            from the log's target_id column (0 without it).
 //   gaze/target_truth        TargetTruth, reliable, keep last 64; sim only,
-//                            every dds.truth_period_s (10 ms), stamped on the
-//                            gateway's epoch + the trajectory time.
+//                            every dds.truth_period_s (10 ms) one sample per
+//                            target (target_id set), stamped on the gateway's
+//                            epoch + the trajectory time.
 //   gaze/health              ServiceHealth, reliable, transient local; once per
 //                            second and at exit. Writer counters; `rejected` of
 //                            the observation writer = refused UDP datagrams; the
@@ -16,27 +20,34 @@
 // Subscribes to nothing.
 //
 // Sources (vision_gateway.source, --source):
-//   udp     datagrams of the stereo image-processing computer (wire format v1,
-//           docs/WIRE_FORMATS.md) on vision_gateway.udp_address:udp_port;
+//   udp     datagrams of the stereo image-processing computer (wire formats v1,
+//           target 0, and v2, with a target id; docs/WIRE_FORMATS.md) on
+//           vision_gateway.udp_address:udp_port; sequence and capture time
+//           judged per target id, at most 8 targets active at once;
 //           publish_time = receipt, capture time from the sender's clock
 //           (clocks synchronised with PTP/chrony). Reception starts once
 //           --min-readers readers are matched (datagrams queued meanwhile are
 //           dropped), at most wait_for_readers_s.
 //   sim     the core's SimCamera (camera: section: noise, latency, dropouts) on
-//           --trajectory, held still for sim.settle_s first; clock started once
-//           --min-readers readers are matched (at most wait_for_readers_s).
+//           --trajectory (target 0), held still for sim.settle_s first; each
+//           --extra-target SPEC adds target 1, 2, ... on its own trajectory,
+//           seen by its own SimCamera (same parameters, seed camera.seed + id)
+//           in the same loop; clock started once --min-readers readers are
+//           matched (at most wait_for_readers_s).
 //   replay  a recorded CSV log (--replay or vision_gateway.replay_file) with
-//           its original timing relative to a new epoch, same start rule.
+//           its original timing relative to a new epoch (rows in order of
+//           capture time), same start rule.
 //
 // Failure reactions
 //   bad datagram (size, magic, version, flags, frame, NaN, range, behind the
-//     head, clock skew, sequence or time going back): dropped, counted per
-//     reason, logged at most once per second per reason; never published.
+//     head, clock skew, a 9th target while 8 are active, sequence or time
+//     going back for its target): dropped, counted per reason, logged at most
+//     once per second per reason; never published.
 //   sender silent: nothing is published (readers see the deadline missed);
-//     the health state says "silent"; a sender that restarts is resynchronised
-//     by its RESTART flag or after 1 s of silence.
-//   bad configuration or option, missing/malformed replay log, UDP port in
-//     use: exit status 2 (1 for DDS errors) with a message naming the cause.
+//     the health state says "silent"; a target whose sender restarts is
+//     resynchronised by its RESTART flag or after 1 s of silence of that target.
+//   bad configuration or option, bad --trajectory or --extra-target,
+//     missing/malformed replay log, UDP port in use: exit status 2 (1 for DDS errors) with a message naming the cause.
 //   too few readers after wait_for_readers_s: warns and starts anyway.
 //   SIGINT/SIGTERM: stops within ~50 ms, final health sample, exit 0.
 #include "gateway.hpp"
@@ -51,6 +62,8 @@
 
 #include <filesystem>
 #include <iostream>
+#include <string>
+#include <vector>
 
 namespace {
 
@@ -79,6 +92,7 @@ int main(int argc, char** argv) {
   std::string source;
   int udp_port = 0;
   std::string trajectory = "paper";
+  std::vector<std::string> extra_targets;
   int64_t seed = -1;
   std::string replay_path, record_path;
   int min_readers = 1;
@@ -89,14 +103,21 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"sim", "udp", "replay"}));
   app.add_option("--udp-port", udp_port, "udp: port to receive on (default: vision_gateway.udp_port)")
       ->check(CLI::Range(1, 65535));
-  app.add_option("--trajectory", trajectory, "sim: target trajectory: paper | static | step | FILE.csv (header t,x,y,z)")
+  app.add_option("--trajectory", trajectory,
+                 "sim: trajectory of target 0: paper | static | step | point:X,Y,Z | FILE.csv (header t,x,y,z)")
       ->capture_default_str();
+  app.add_option("--extra-target", extra_targets,
+                 "sim: one more simulated target (ids 1, 2, ... in the order given) on this trajectory (same specs as "
+                 "--trajectory), seen by its own camera with seed camera.seed + id; repeatable")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_option("--seed", seed, "sim: camera noise seed (overrides camera.seed)")
       ->check(CLI::Range(int64_t{0}, int64_t{2000000000}));
   app.add_option("--replay", replay_path,
-                 "replay: observation log (CSV capture_time_s,seq,x_m,y_m,z_m; overrides vision_gateway.replay_file, "
-                 "which is relative to the configuration file)");
-  app.add_option("--record", record_path, "write the published observations to this log (same CSV format), any source");
+                 "replay: observation log (CSV capture_time_s,seq,x_m,y_m,z_m[,target_id]; overrides "
+                 "vision_gateway.replay_file, which is relative to the configuration file)");
+  app.add_option("--record", record_path,
+                 "write the published observations to this log (the same CSV, with the target_id column), any source");
   app.add_option("--min-readers", min_readers,
                  "start (sim/replay: the clock; udp: reception) once this many readers of gaze/target_observation "
                  "are matched, waiting at most vision_gateway.wait_for_readers_s; 0: start at once")
@@ -116,7 +137,9 @@ int main(int argc, char** argv) {
   if (source.empty()) source = vg.source;
   if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);
   auto given = [&](const char* opt) { return app.count(opt) > 0; };
-  if (source != "sim" && (given("--trajectory") || given("--seed"))) spdlog::warn("--trajectory/--seed apply to --source sim only");
+  if (source != "sim" && (given("--trajectory") || given("--seed") || given("--extra-target"))) {
+    spdlog::warn("--trajectory/--extra-target/--seed apply to --source sim only");
+  }
   if (source != "udp" && given("--udp-port")) spdlog::warn("--udp-port applies to --source udp only");
   if (source != "replay" && given("--replay")) spdlog::warn("--replay applies to --source replay only");
 
@@ -139,7 +162,17 @@ int main(int argc, char** argv) {
       spdlog::info("sim: trajectory {} ({:.1f} s after a {:.1f} s lead-in), camera {:.0f} ms, latency {:.0f} ms, seed {}",
                    traj->name(), traj->duration_s(), config.sim.settle_s, config.camera.period_s * 1e3,
                    config.camera.latency_s * 1e3, config.camera.seed);
-      timed = std::make_unique<gaze::vision::SimSource>(std::move(traj), config.sim.settle_s, config.camera);
+      auto sim = std::make_unique<gaze::vision::SimSource>(std::move(traj), config.sim.settle_s, config.camera);
+      for (const std::string& spec : extra_targets) {
+        auto extra = gaze::make_trajectory(spec, config);
+        const std::string name = extra->name();
+        const double extra_s = extra->duration_s();
+        const uint32_t id = sim->add_target(std::move(extra));
+        spdlog::info("sim: target {}: trajectory {} ({:.1f} s after the lead-in), camera seed {}", id, name, extra_s,
+                     sim->camera(id).seed);
+      }
+      if (!extra_targets.empty()) label += fmt::format(" + {} target(s)", extra_targets.size());
+      timed = std::move(sim);
     } else {
       std::string path = replay_path;
       if (path.empty() && !vg.replay_file.empty()) {

@@ -1,6 +1,8 @@
 #include "replay_log.hpp"
 
+#include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
@@ -48,13 +50,15 @@ bool parse_u64(const std::string& s, uint64_t& out) {
 
 std::vector<ReplayRow> parse_replay_log(std::istream& in, const std::string& name) {
   std::vector<ReplayRow> rows;
+  std::map<uint32_t, size_t> last_of;  // target id -> index of its last row
   std::string line;
   long n = 0;
   bool header = false;
+  size_t columns = 0;
   auto fail = [&](const std::string& what) -> void {
     throw ReplayLogError(name + ":" + std::to_string(n) + ": " + what);
   };
-  static const char* const kColumns[] = {"capture_time_s", "seq", "x_m", "y_m", "z_m"};
+  static const char* const kColumns[] = {"capture_time_s", "seq", "x_m", "y_m", "z_m", "target_id"};
   while (std::getline(in, line)) {
     ++n;
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -62,14 +66,19 @@ std::vector<ReplayRow> parse_replay_log(std::istream& in, const std::string& nam
     if (t.empty() || t[0] == '#') continue;
     const std::vector<std::string> cells = split(t);
     if (!header) {
-      if (trim(t) != kReplayHeader) {
-        fail(std::string("expected the header '") + kReplayHeader + "', got '" + t + "'");
+      if (t == kReplayHeader) {
+        columns = 6;
+      } else if (t == kReplayHeaderV1) {
+        columns = 5;
+      } else {
+        fail(std::string("expected the header '") + kReplayHeader + "' (or '" + kReplayHeaderV1 + "'), got '" + t + "'");
       }
       header = true;
       continue;
     }
-    if (cells.size() != 5) {
-      fail("expected 5 columns (" + std::string(kReplayHeader) + "), got " + std::to_string(cells.size()));
+    if (cells.size() != columns) {
+      fail("expected " + std::to_string(columns) + " columns (" + (columns == 6 ? kReplayHeader : kReplayHeaderV1) +
+           "), got " + std::to_string(cells.size()));
     }
     ReplayRow r;
     double t_s = 0.0;
@@ -86,15 +95,22 @@ std::vector<ReplayRow> parse_replay_log(std::istream& in, const std::string& nam
         fail(std::string(kColumns[2 + i]) + ": expected a finite number of metres, got '" + c + "'");
       }
     }
-    if (!rows.empty()) {
-      if (r.capture_offset_ns < rows.back().capture_offset_ns) {
-        fail("capture_time_s: expected >= " + std::to_string(static_cast<double>(rows.back().capture_offset_ns) * 1e-9) +
-             " (the previous row), got " + c0);
-      }
-      if (r.seq <= rows.back().seq) {
-        fail("seq: expected > " + std::to_string(rows.back().seq) + " (the previous row), got " + c1);
-      }
+    if (columns == 6) {
+      const std::string c5 = trim(cells[5]);
+      uint64_t id = 0;
+      if (!parse_u64(c5, id) || id > UINT32_MAX) fail("target_id: expected an integer in [0, 4294967295], got '" + c5 + "'");
+      r.target_id = static_cast<uint32_t>(id);
     }
+    const auto last = last_of.find(r.target_id);
+    if (last != last_of.end()) {
+      const ReplayRow& p = rows[last->second];
+      const std::string of = " (the previous row of target " + std::to_string(r.target_id) + "), got ";
+      if (r.capture_offset_ns < p.capture_offset_ns) {
+        fail("capture_time_s: expected >= " + std::to_string(static_cast<double>(p.capture_offset_ns) * 1e-9) + of + c0);
+      }
+      if (r.seq <= p.seq) fail("seq: expected > " + std::to_string(p.seq) + of + c1);
+    }
+    last_of[r.target_id] = rows.size();
     rows.push_back(r);
   }
   if (!header) throw ReplayLogError(name + ": expected the header '" + std::string(kReplayHeader) + "', got an empty file");
@@ -112,9 +128,14 @@ std::string format_replay_row(const ReplayRow& row) {
   char buf[160];
   const int64_t s = row.capture_offset_ns / 1000000000LL;
   const int64_t ns = row.capture_offset_ns % 1000000000LL;
-  std::snprintf(buf, sizeof buf, "%" PRId64 ".%09" PRId64 ",%" PRIu64 ",%.17g,%.17g,%.17g", s, ns, row.seq,
-                row.position_m[0], row.position_m[1], row.position_m[2]);
+  std::snprintf(buf, sizeof buf, "%" PRId64 ".%09" PRId64 ",%" PRIu64 ",%.17g,%.17g,%.17g,%" PRIu32, s, ns, row.seq,
+                row.position_m[0], row.position_m[1], row.position_m[2], row.target_id);
   return buf;
+}
+
+void sort_by_capture_time(std::vector<ReplayRow>& rows) {
+  std::stable_sort(rows.begin(), rows.end(),
+                   [](const ReplayRow& a, const ReplayRow& b) { return a.capture_offset_ns < b.capture_offset_ns; });
 }
 
 ReplayLogWriter::ReplayLogWriter(const std::string& path) : path_(path), out_(path) {
@@ -124,9 +145,12 @@ ReplayLogWriter::ReplayLogWriter(const std::string& path) : path_(path), out_(pa
 
 bool ReplayLogWriter::append(const ReplayRow& row) {
   if (row.capture_offset_ns < 0) return false;
-  if (rows_ > 0 && (row.capture_offset_ns < last_.capture_offset_ns || row.seq <= last_.seq)) return false;
+  const auto last = last_.find(row.target_id);
+  if (last != last_.end() && (row.capture_offset_ns < last->second.capture_offset_ns || row.seq <= last->second.seq)) {
+    return false;
+  }
   out_ << format_replay_row(row) << '\n';
-  last_ = row;
+  last_[row.target_id] = row;
   ++rows_;
   return true;
 }

@@ -15,29 +15,66 @@
 
 namespace gaze::vision {
 
+SimSource::Target::Target(std::unique_ptr<Trajectory> t, double settle_s, const SimCameraParams& params)
+    : trajectory(std::move(t)), delayed(*trajectory, settle_s), camera(delayed, params) {}
+
 SimSource::SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera)
-    : trajectory_(std::move(trajectory)), target_(*trajectory_, settle_s), camera_(target_, camera) {}
+    : settle_s_(settle_s), camera_(camera) {
+  targets_.push_back(std::make_unique<Target>(std::move(trajectory), settle_s_, camera_));
+}
+
+uint32_t SimSource::add_target(std::unique_ptr<Trajectory> trajectory) {
+  const auto id = static_cast<uint32_t>(targets_.size());
+  SimCameraParams params = camera_;
+  params.seed = camera_.seed + id;  // its own noise and dropouts, repeatable
+  targets_.push_back(std::make_unique<Target>(std::move(trajectory), settle_s_, params));
+  return id;
+}
 
 bool SimSource::deliver(int64_t t_ns, TimedObservation& out) {
   const double t_s = static_cast<double>(t_ns) * 1e-9;
-  camera_.capture_until(t_s);
-  Measurement m;
-  if (!camera_.deliver(t_s, m)) return false;
+  // Each camera's next delivered frame waits in `pending`; the earliest
+  // captured goes first (the lowest id among equal capture times).
+  Target* first = nullptr;
+  uint32_t first_id = 0;
+  for (size_t id = 0; id < targets_.size(); ++id) {
+    Target& tg = *targets_[id];
+    if (!tg.has_pending) {
+      tg.camera.capture_until(t_s);
+      tg.has_pending = tg.camera.deliver(t_s, tg.pending);
+    }
+    if (tg.has_pending && (first == nullptr || tg.pending.capture_time_s < first->pending.capture_time_s)) {
+      first = &tg;
+      first_id = static_cast<uint32_t>(id);
+    }
+  }
+  if (first == nullptr) return false;
+  const Measurement& m = first->pending;
   out.capture_offset_ns = std::llround(m.capture_time_s * 1e9);
   out.seq = m.seq;
   for (int i = 0; i < 3; ++i) out.position_m[static_cast<size_t>(i)] = m.p_m[i];
+  out.target_id = first_id;
+  first->has_pending = false;
   ++delivered_;
   return true;
 }
 
-bool SimSource::truth(int64_t t_ns, std::array<double, 3>& p_m) const {
-  const Eigen::Vector3d p = target_.position_m(static_cast<double>(t_ns) * 1e-9);
+uint32_t SimSource::truth(int64_t t_ns, size_t k, std::array<double, 3>& p_m) const {
+  const Eigen::Vector3d p = targets_[k]->delayed.position_m(static_cast<double>(t_ns) * 1e-9);
   for (int i = 0; i < 3; ++i) p_m[static_cast<size_t>(i)] = p[i];
-  return true;
+  return static_cast<uint32_t>(k);
+}
+
+uint64_t SimSource::dropped() const {
+  uint64_t n = 0;
+  for (const auto& tg : targets_) n += tg->camera.dropped();
+  return n;
 }
 
 ReplaySource::ReplaySource(std::vector<ReplayRow> rows, double latency_s)
-    : rows_(std::move(rows)), latency_ns_(std::llround(latency_s * 1e9)) {}
+    : rows_(std::move(rows)), latency_ns_(std::llround(latency_s * 1e9)) {
+  sort_by_capture_time(rows_);
+}
 
 bool ReplaySource::deliver(int64_t t_ns, TimedObservation& out) {
   if (next_ >= rows_.size()) return false;
@@ -46,6 +83,7 @@ bool ReplaySource::deliver(int64_t t_ns, TimedObservation& out) {
   out.capture_offset_ns = r.capture_offset_ns;
   out.seq = r.seq;
   out.position_m = r.position_m;
+  out.target_id = r.target_id;
   ++next_;
   return true;
 }
@@ -53,7 +91,7 @@ bool ReplaySource::deliver(int64_t t_ns, TimedObservation& out) {
 void RejectionLog::record(const ParseResult& r, const char* from, int64_t mono_ns) {
   counters_.count(r);
   if (r.accepted()) {
-    if (r.resynced) spdlog::info("UDP sender {} resynchronised at seq {}", from, r.obs.seq);
+    if (r.resynced) spdlog::info("UDP sender {} resynchronised target {} at seq {}", from, r.obs.target_id, r.obs.seq);
     return;
   }
   const auto i = static_cast<size_t>(r.reason);

@@ -21,8 +21,9 @@ namespace gaze::vision {
 /// gateway's epoch (the instant its clock started).
 struct TimedObservation {
   int64_t capture_offset_ns = 0;       ///< capture instant after the epoch [ns]
-  uint64_t seq = 0;
+  uint64_t seq = 0;                    ///< increasing per target
   std::array<double, 3> position_m{};  ///< frame B [m]
+  uint32_t target_id = 0;
 };
 
 /// A source that runs on the gateway's clock (sim and replay).
@@ -30,41 +31,64 @@ class TimedSource {
  public:
   virtual ~TimedSource() = default;
   /// Pops the next observation due for publication at t_ns (time since the
-  /// epoch); false if none is due yet.
+  /// epoch), the earliest captured first; false if none is due yet.
   virtual bool deliver(int64_t t_ns, TimedObservation& out) = 0;
   /// Nothing more will ever be delivered.
   virtual bool exhausted() const = 0;
-  /// The true target at t_ns, if the source knows it (sim only).
-  virtual bool truth(int64_t t_ns, std::array<double, 3>& p_m) const = 0;
+  /// How many targets the source knows the truth of (sim: all; replay: none).
+  virtual size_t truth_targets() const = 0;
+  /// The k-th of them (k < truth_targets()) at t_ns: its true position in
+  /// frame B [m] in p_m; returns its target id.
+  virtual uint32_t truth(int64_t t_ns, size_t k, std::array<double, 3>& p_m) const = 0;
   /// Observations delivered so far.
   virtual uint64_t delivered() const = 0;
 };
 
-/// The core's SimCamera (period, phase, noise, latency, dropouts) on a trajectory.
+/// The core's SimCamera (period, phase, noise, latency, dropouts) on one
+/// trajectory per target: target 0 from the constructor, targets 1, 2, ...
+/// from add_target, each seen by its own camera with the same parameters and
+/// the seed camera.seed + target id.
 class SimSource : public TimedSource {
  public:
   SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera);
+  /// Adds the next target (after the same lead-in); returns its id (1, 2, ...).
+  uint32_t add_target(std::unique_ptr<Trajectory> trajectory);
   bool deliver(int64_t t_ns, TimedObservation& out) override;
-  bool exhausted() const override { return false; }  // the target holds its last position
-  bool truth(int64_t t_ns, std::array<double, 3>& p_m) const override;
+  bool exhausted() const override { return false; }  // the targets hold their last positions
+  size_t truth_targets() const override { return targets_.size(); }
+  uint32_t truth(int64_t t_ns, size_t k, std::array<double, 3>& p_m) const override;
   uint64_t delivered() const override { return delivered_; }
-  const Trajectory& target() const { return target_; }
-  uint64_t dropped() const { return camera_.dropped(); }
+  size_t targets() const { return targets_.size(); }
+  /// Target `id`'s trajectory, with the lead-in (id < targets()).
+  const Trajectory& target(size_t id = 0) const { return targets_[id]->delayed; }
+  /// The camera parameters of target `id` (its own seed).
+  const SimCameraParams& camera(size_t id = 0) const { return targets_[id]->camera.params(); }
+  uint64_t dropped() const;
 
  private:
-  std::unique_ptr<Trajectory> trajectory_;
-  DelayedTrajectory target_;  ///< trajectory_ after the lead-in settle_s
-  SimCamera camera_;
+  struct Target {
+    Target(std::unique_ptr<Trajectory> t, double settle_s, const SimCameraParams& params);
+    std::unique_ptr<Trajectory> trajectory;
+    DelayedTrajectory delayed;  ///< trajectory after the lead-in settle_s
+    SimCamera camera;
+    bool has_pending = false;   ///< `pending` is delivered but not yet handed out
+    Measurement pending;
+  };
+  double settle_s_;
+  SimCameraParams camera_;      ///< target 0's
+  std::vector<std::unique_ptr<Target>> targets_;  ///< index = target id; stable addresses (camera -> delayed -> trajectory)
   uint64_t delivered_ = 0;
 };
 
-/// A recorded log, each row published latency_s after its capture offset.
+/// A recorded log, each row published latency_s after its capture offset, in
+/// order of capture time (rows of equal times in log order).
 class ReplaySource : public TimedSource {
  public:
   ReplaySource(std::vector<ReplayRow> rows, double latency_s);
   bool deliver(int64_t t_ns, TimedObservation& out) override;
   bool exhausted() const override { return next_ >= rows_.size(); }
-  bool truth(int64_t, std::array<double, 3>&) const override { return false; }
+  size_t truth_targets() const override { return 0; }
+  uint32_t truth(int64_t, size_t, std::array<double, 3>&) const override { return 0; }
   uint64_t delivered() const override { return next_; }
   size_t size() const { return rows_.size(); }
 

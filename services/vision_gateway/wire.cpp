@@ -9,9 +9,11 @@
 namespace gaze::vision {
 namespace {
 
-// Byte offsets of the v1 layout (docs/WIRE_FORMATS.md).
+// Byte offsets of the layout (docs/WIRE_FORMATS.md): v2 is v1 plus the target id at its end.
 constexpr size_t kOffMagic = 0, kOffVersion = 4, kOffFlags = 5, kOffFrame = 6, kOffSeq = 8, kOffCapture = 16,
-                 kOffX = 24;
+                 kOffX = 24, kOffTarget = 48;
+static_assert(kOffTarget == kDatagramSizeV1 && kOffTarget + 4 == kDatagramSizeV2);
+constexpr size_t kNoBook = kMaxTargetsPerSender;
 
 // Explicit little-endian (de)serialisation: independent of the host's byte order.
 void put_u16(uint8_t* p, uint16_t v) {
@@ -57,6 +59,7 @@ const char* to_string(RejectReason r) {
     case RejectReason::kOutOfRange: return "position out of range";
     case RejectReason::kBehindHead: return "position behind the head";
     case RejectReason::kClockSkew: return "capture time too far from now";
+    case RejectReason::kTooManyTargets: return "too many targets";
     case RejectReason::kSequenceNotIncreasing: return "sequence not increasing";
     case RejectReason::kCaptureTimeBackwards: return "capture time went back";
   }
@@ -75,22 +78,39 @@ const char* short_name(RejectReason r) {
     case RejectReason::kOutOfRange: return "range";
     case RejectReason::kBehindHead: return "behind";
     case RejectReason::kClockSkew: return "skew";
+    case RejectReason::kTooManyTargets: return "targets";
     case RejectReason::kSequenceNotIncreasing: return "seq";
     case RejectReason::kCaptureTimeBackwards: return "time";
   }
   return "unknown";
 }
 
-std::array<uint8_t, kDatagramSize> encode_observation(const WireObservation& obs) {
-  std::array<uint8_t, kDatagramSize> b{};
-  put_u32(&b[kOffMagic], kWireMagic);
-  b[kOffVersion] = kWireVersion;
+const TargetBook* WireState::find(uint32_t target_id) const {
+  for (const TargetBook& b : books) {
+    if (b.used && b.target_id == target_id) return &b;
+  }
+  return nullptr;
+}
+
+size_t WireState::used() const {
+  size_t n = 0;
+  for (const TargetBook& b : books) n += b.used ? 1 : 0;
+  return n;
+}
+
+Datagram encode_observation(const WireObservation& obs) {
+  Datagram d;
+  uint8_t* b = d.data();
+  d.length = obs.version == kWireVersion1 ? kDatagramSizeV1 : kDatagramSizeV2;
+  put_u32(b + kOffMagic, kWireMagic);
+  b[kOffVersion] = obs.version;
   b[kOffFlags] = obs.flags;
-  put_u16(&b[kOffFrame], obs.frame_id);
-  put_u64(&b[kOffSeq], obs.seq);
-  put_u64(&b[kOffCapture], static_cast<uint64_t>(obs.capture_time_ns));
-  for (size_t i = 0; i < 3; ++i) put_u64(&b[kOffX + 8 * i], std::bit_cast<uint64_t>(obs.position_m[i]));
-  return b;
+  put_u16(b + kOffFrame, obs.frame_id);
+  put_u64(b + kOffSeq, obs.seq);
+  put_u64(b + kOffCapture, static_cast<uint64_t>(obs.capture_time_ns));
+  for (size_t i = 0; i < 3; ++i) put_u64(b + kOffX + 8 * i, std::bit_cast<uint64_t>(obs.position_m[i]));
+  if (d.length == kDatagramSizeV2) put_u32(b + kOffTarget, obs.target_id);
+  return d;
 }
 
 ParseResult parse_observation(const uint8_t* data, size_t len, const WireLimits& limits, WireState& state,
@@ -98,8 +118,9 @@ ParseResult parse_observation(const uint8_t* data, size_t len, const WireLimits&
   ParseResult r;
   char* d = r.detail;
   const size_t dn = sizeof r.detail;
-  if (len != kDatagramSize || data == nullptr) {
-    std::snprintf(d, dn, "expected %zu bytes, got %zu", kDatagramSize, data ? len : size_t{0});
+  if ((len != kDatagramSizeV1 && len != kDatagramSizeV2) || data == nullptr) {
+    std::snprintf(d, dn, "expected %zu (v1) or %zu (v2) bytes, got %zu", kDatagramSizeV1, kDatagramSizeV2,
+                  data ? len : size_t{0});
     return reject(r, RejectReason::kWrongSize);
   }
   const uint32_t magic = get_u32(data + kOffMagic);
@@ -107,11 +128,18 @@ ParseResult parse_observation(const uint8_t* data, size_t len, const WireLimits&
     std::snprintf(d, dn, "expected 0x%08" PRIx32 " (\"GZOB\"), got 0x%08" PRIx32, kWireMagic, magic);
     return reject(r, RejectReason::kBadMagic);
   }
-  if (data[kOffVersion] != kWireVersion) {
-    std::snprintf(d, dn, "expected version %u, got %u", unsigned{kWireVersion}, unsigned{data[kOffVersion]});
+  WireObservation& o = r.obs;
+  o.version = data[kOffVersion];
+  const size_t want = datagram_size(o.version);
+  if (want == 0) {
+    std::snprintf(d, dn, "expected version %u or %u, got %u", unsigned{kWireVersion1}, unsigned{kWireVersion2},
+                  unsigned{o.version});
     return reject(r, RejectReason::kBadVersion);
   }
-  WireObservation& o = r.obs;
+  if (len != want) {
+    std::snprintf(d, dn, "expected %zu bytes for version %u, got %zu", want, unsigned{o.version}, len);
+    return reject(r, RejectReason::kWrongSize);
+  }
   o.flags = data[kOffFlags];
   if ((o.flags & ~kFlagsKnown) != 0) {
     std::snprintf(d, dn, "expected flags within 0x%02x, got 0x%02x", unsigned{kFlagsKnown}, unsigned{o.flags});
@@ -124,6 +152,7 @@ ParseResult parse_observation(const uint8_t* data, size_t len, const WireLimits&
   }
   o.seq = get_u64(data + kOffSeq);
   o.capture_time_ns = static_cast<int64_t>(get_u64(data + kOffCapture));
+  o.target_id = o.version == kWireVersion2 ? get_u32(data + kOffTarget) : 0;
   double norm2 = 0.0;
   for (size_t i = 0; i < 3; ++i) {
     o.position_m[i] = std::bit_cast<double>(get_u64(data + kOffX + 8 * i));
@@ -148,26 +177,51 @@ ParseResult parse_observation(const uint8_t* data, size_t len, const WireLimits&
                   limits.max_clock_skew_s, skew_s);
     return reject(r, RejectReason::kClockSkew);
   }
-  if (state.have_last) {
+  // The target's book: its own; else a free one; else the one silent longest,
+  // if silent for over resync_after_s (it would resync anyway). Nothing is
+  // written before the datagram is accepted.
+  auto silent = [&](const TargetBook& b) { return seconds_between(now_ns, b.last_accept_ns) > limits.resync_after_s; };
+  size_t slot = kNoBook;
+  for (size_t i = 0; i < state.books.size() && slot == kNoBook; ++i) {
+    if (state.books[i].used && state.books[i].target_id == o.target_id) slot = i;
+  }
+  const bool known = slot != kNoBook;
+  for (size_t i = 0; i < state.books.size() && slot == kNoBook; ++i) {
+    if (!state.books[i].used) slot = i;
+  }
+  if (slot == kNoBook) {  // all in use: the longest silent, the first of equals
+    for (size_t i = 0; i < state.books.size(); ++i) {
+      const TargetBook& b = state.books[i];
+      if (silent(b) && (slot == kNoBook || b.last_accept_ns < state.books[slot].last_accept_ns)) slot = i;
+    }
+  }
+  if (slot == kNoBook) {
+    std::snprintf(d, dn, "expected at most %zu targets active within %g s, got another: target %" PRIu32,
+                  kMaxTargetsPerSender, limits.resync_after_s, o.target_id);
+    return reject(r, RejectReason::kTooManyTargets);
+  }
+  TargetBook& book = state.books[slot];
+  if (known) {
     const bool restart = (o.flags & kFlagRestart) != 0;
-    const bool silence = seconds_between(now_ns, state.last_accept_ns) > limits.resync_after_s;
-    const bool seq_back = o.seq <= state.last_seq;
-    const bool time_back = o.capture_time_ns < state.last_capture_ns;
-    if ((seq_back || time_back) && !(restart || silence)) {
+    const bool seq_back = o.seq <= book.last_seq;
+    const bool time_back = o.capture_time_ns < book.last_capture_ns;
+    if ((seq_back || time_back) && !(restart || silent(book))) {
       if (seq_back) {
-        std::snprintf(d, dn, "expected seq > %" PRIu64 ", got %" PRIu64, state.last_seq, o.seq);
+        std::snprintf(d, dn, "expected seq > %" PRIu64 " (target %" PRIu32 "), got %" PRIu64, book.last_seq,
+                      o.target_id, o.seq);
         return reject(r, RejectReason::kSequenceNotIncreasing);
       }
-      std::snprintf(d, dn, "expected capture time >= the previous one, got %.6f s earlier",
-                    seconds_between(state.last_capture_ns, o.capture_time_ns));
+      std::snprintf(d, dn, "expected capture time >= the previous one (target %" PRIu32 "), got %.6f s earlier",
+                    o.target_id, seconds_between(book.last_capture_ns, o.capture_time_ns));
       return reject(r, RejectReason::kCaptureTimeBackwards);
     }
     r.resynced = seq_back || time_back;
   }
-  state.have_last = true;
-  state.last_seq = o.seq;
-  state.last_capture_ns = o.capture_time_ns;
-  state.last_accept_ns = now_ns;
+  book.used = true;
+  book.target_id = o.target_id;
+  book.last_seq = o.seq;
+  book.last_capture_ns = o.capture_time_ns;
+  book.last_accept_ns = now_ns;
   return r;
 }
 

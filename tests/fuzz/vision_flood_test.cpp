@@ -2,7 +2,9 @@
 // AddressSanitizer and UndefinedBehaviorSanitizer: at least 100,000 bad
 // datagrams (random bytes, truncated and extended valid ones, mutated valid
 // ones) with valid ones interleaved, sent on 127.0.0.1 as fast as the gateway
-// takes them. Asserts: the gateway stays alive, counts every bad datagram as
+// takes them. Wire formats v1 and v2 mixed: the valid stream has 8 targets
+// (target 0 in v1 and v2, the others in v2), which fill the gateway's table of
+// 8, so that a mutant of another target id is refused as "targets". Asserts: the gateway stays alive, counts every bad datagram as
 // rejected (per reason, in its exit log line and its health sample), publishes
 // every valid one (read here from gaze/target_observation), drops nothing in
 // the kernel, exits 0 on SIGTERM and logs no sanitizer report. A second case
@@ -16,8 +18,8 @@
 // same reason, it is a bad one (counted per reason); accepted at both (a
 // mutant that is still valid: -0.0, a jump in seq, a RESTART flag), it is a
 // valid one and must be published bit for bit; otherwise it is not sent.
-// A valid datagram goes out at least every 0.5 s, so that the gateway's
-// silence resync never applies. DDS domain 76 (GAZE_FLOOD_DOMAIN to change).
+// A valid datagram of every target goes out at least every 0.5 s, so that the
+// gateway's silence resync never applies and no target's book is given away. DDS domain 76 (GAZE_FLOOD_DOMAIN to change).
 // GAZE_FLOOD_DATAGRAMS (default 100000) and GAZE_FLOOD_SEED (default 1) set
 // the size and the random sequence.
 #include "support/process.hpp"
@@ -143,24 +145,40 @@ bool wait_until(Pred pred, std::chrono::milliseconds timeout) {
 }
 
 // The datagram generator: the gateway's expected WireState, the valid
-// stream, and the bad datagrams of the three kinds.
+// stream, and the bad datagrams of the three kinds. The valid stream has
+// kTargets.size() = 8 targets (target 0 in v1 and v2 datagrams, the others in
+// v2), each refreshed at least every 0.5 s, so that the gateway's table stays
+// full: a mutant of another target id is refused as "targets".
 class Flood {
  public:
+  static constexpr std::array<uint32_t, 8> kTargets{0, 1, 2, 3, 7, 42, 1000, 0xffffffffu};
+  static_assert(kTargets.size() == gv::kMaxTargetsPerSender);
+
   Flood(uint64_t seed, gv::WireLimits limits) : rng_(seed), limits_(limits) {}
 
-  // The next valid datagram (seq + 1, captured 40 ms ago, not before the last
-  // one; after seq 2^64 - 1 a restart at 1); the expected state advances as
-  // the gateway's will.
-  std::vector<uint8_t> next_valid(int64_t now_ns) {
-    gv::WireObservation o = base(now_ns);
-    o.flags = !state_.have_last || o.seq == 0 ? gv::kFlagRestart : 0;
+  // The next valid datagram of `target` (seq + 1, captured 40 ms ago, not
+  // before its last one; after seq 2^64 - 1 a restart at 1); the expected
+  // state advances as the gateway's will.
+  std::vector<uint8_t> next_valid(int64_t now_ns, uint32_t target) {
+    gv::WireObservation o = base(now_ns, target, version_for(target));
+    o.flags = state_.find(target) == nullptr || o.seq == 0 ? gv::kFlagRestart : 0;
     if (o.seq == 0) o.seq = 1;
-    const auto b = gv::encode_observation(o);
+    const gv::Datagram b = gv::encode_observation(o);
     std::vector<uint8_t> out(b.begin(), b.end());
     EXPECT_TRUE(commit(out, now_ns));
     ++value_;
     return out;
   }
+  // The target whose last valid datagram is the oldest, if older than max_age_ns.
+  bool due(int64_t now_ns, int64_t max_age_ns, uint32_t& target) const {
+    size_t oldest = 0;
+    for (size_t i = 1; i < kTargets.size(); ++i) {
+      if (last_valid_ns_[i] < last_valid_ns_[oldest]) oldest = i;
+    }
+    target = kTargets[oldest];
+    return now_ns - last_valid_ns_[oldest] > max_age_ns;
+  }
+  uint32_t any_target() { return kTargets[uniform(0, kTargets.size() - 1)]; }
 
   enum class Kind { kRandom, kResized, kMutated };
   enum class Verdict { kBad, kValid, kUnsure };
@@ -176,8 +194,9 @@ class Flood {
     // The gateway parses it at some instant in [now - 2 ms, now + 400 ms]
     // (the sender waits for an empty queue before it makes the next batch).
     // The window is narrower than the skew window (1 s): a capture time
-    // refused at both ends is refused in between. With a valid datagram at
-    // most 0.5 s before, the gateway's silence stays under 0.9 s < 1 s.
+    // refused at both ends is refused in between. With a valid datagram of
+    // every target at most 0.5 s before, the gateway's silence of any target
+    // stays under 0.9 s < 1 s: no silence resync, no book given away.
     gv::WireState s1 = state_, s2 = state_;
     const gv::ParseResult early = gv::parse_observation(out.data(), out.size(), limits_, s1, now_ns - 2 * kMsNs);
     const gv::ParseResult late = gv::parse_observation(out.data(), out.size(), limits_, s2, now_ns + 400 * kMsNs);
@@ -193,6 +212,7 @@ class Flood {
   /// What the gateway must publish, in order.
   const std::vector<gv::WireObservation>& valid() const { return valid_; }
   uint64_t resyncs() const { return resyncs_; }
+  uint64_t valid_v1() const { return valid_v1_; }
   std::mt19937_64& rng() { return rng_; }
 
  private:
@@ -201,38 +221,55 @@ class Flood {
     if (!r.accepted()) return false;
     valid_.push_back(r.obs);
     if (r.resynced) ++resyncs_;
+    if (r.obs.version == gv::kWireVersion1) ++valid_v1_;
+    for (size_t i = 0; i < kTargets.size(); ++i) {
+      if (kTargets[i] == r.obs.target_id) last_valid_ns_[i] = now_ns;
+    }
     return true;
   }
 
-  gv::WireObservation base(int64_t now_ns) const {
+  // Target 0 in either version, the others in v2.
+  uint8_t version_for(uint32_t target) {
+    return target == 0 && uniform(0, 1) == 0 ? gv::kWireVersion1 : gv::kWireVersion2;
+  }
+
+  gv::WireObservation base(int64_t now_ns, uint32_t target, uint8_t version) const {
     gv::WireObservation o;
-    o.seq = state_.last_seq + 1;
-    o.capture_time_ns = std::max(now_ns - 40 * kMsNs, state_.last_capture_ns);
+    o.version = version;
+    o.target_id = target;
+    const gv::TargetBook* b = state_.find(target);
+    o.seq = b ? b->last_seq + 1 : 1;
+    o.capture_time_ns = std::max(now_ns - 40 * kMsNs, b ? b->last_capture_ns : 0);
     const double a = 0.01 * static_cast<double>(value_);
     o.position_m = {1.1, 0.3 * std::cos(a), 0.15 + 0.3 * std::sin(a)};
     return o;
+  }
+  gv::WireObservation any_base(int64_t now_ns) {
+    const uint32_t target = any_target();
+    return base(now_ns, target, version_for(target));
   }
   size_t uniform(size_t lo, size_t hi) { return std::uniform_int_distribution<size_t>(lo, hi)(rng_); }
   uint8_t byte() { return static_cast<uint8_t>(uniform(0, 255)); }
 
   void random_bytes(std::vector<uint8_t>& out) {
-    // Half of them of the right size; a third of those behind a valid magic and version.
-    const size_t len = uniform(0, 1) == 0 ? gv::kDatagramSize : uniform(0, 100);
+    // Half of them of a valid size (48 or 52); a third of those behind a valid magic and the version of that size.
+    const size_t pick = uniform(0, 3);
+    const size_t len = pick == 0 ? gv::kDatagramSizeV1 : pick == 1 ? gv::kDatagramSizeV2 : uniform(0, 100);
     out.resize(len);
     for (auto& b : out) b = byte();
-    if (len == gv::kDatagramSize && uniform(0, 2) == 0) {
-      std::memcpy(out.data(), "GZOB\x01", 5);
+    if ((len == gv::kDatagramSizeV1 || len == gv::kDatagramSizeV2) && uniform(0, 2) == 0) {
+      std::memcpy(out.data(), len == gv::kDatagramSizeV1 ? "GZOB\x01" : "GZOB\x02", 5);
     }
   }
 
   void resized(int64_t now_ns, std::vector<uint8_t>& out) {
-    const auto b = gv::encode_observation(base(now_ns));
+    const gv::Datagram b = gv::encode_observation(any_base(now_ns));
     size_t len = 0;
     const size_t pick = uniform(0, 999);
     if (pick < 500) {
-      len = uniform(0, gv::kDatagramSize - 1);  // truncated
+      len = uniform(0, b.size() - 1);  // truncated (a v2 cut to 48 bytes too)
     } else if (pick < 998) {
-      len = uniform(gv::kDatagramSize + 1, 300);  // extended
+      len = uniform(b.size() + 1, 300);  // extended (a v1 grown to 52 bytes too)
     } else {
       len = uniform(1000, 65507);  // up to the largest UDP/IPv4 payload
     }
@@ -242,10 +279,13 @@ class Flood {
   }
 
   void mutated(int64_t now_ns, std::vector<uint8_t>& out) {
-    const auto b = gv::encode_observation(base(now_ns));
+    const gv::WireObservation o = any_base(now_ns);
+    const gv::Datagram b = gv::encode_observation(o);
     out.assign(b.begin(), b.end());
     const size_t n = uniform(1, 4);
-    for (size_t k = 0; k < n; ++k) mutate_once(now_ns, out);
+    const gv::TargetBook* book = state_.find(o.target_id);
+    const gv::TargetBook none;
+    for (size_t k = 0; k < n; ++k) mutate_once(now_ns, book ? *book : none, out);
   }
 
   template <class T>
@@ -253,12 +293,12 @@ class Flood {
     std::memcpy(d.data() + at, &v, sizeof v);  // little-endian host, as the wire
   }
 
-  void mutate_once(int64_t now_ns, std::vector<uint8_t>& d) {
+  void mutate_once(int64_t now_ns, const gv::TargetBook& book, std::vector<uint8_t>& d) {
     static constexpr uint8_t kBytes[] = {0x00, 0x01, 0x02, 0x7f, 0x80, 0xfe, 0xff};
     const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
     const double kDoubles[] = {nan, -nan, inf, -inf, 0.0, -0.0, 1e308, -1e308, std::numeric_limits<double>::denorm_min(),
                                5.0000001, 4.9999999, -1.0, 1e-300, 100.0};
-    switch (uniform(0, 6)) {
+    switch (uniform(0, 7)) {
       case 0: {  // one bit
         const size_t bit = uniform(0, d.size() * 8 - 1);
         d[bit / 8] = static_cast<uint8_t>(d[bit / 8] ^ (1u << (bit % 8)));
@@ -273,13 +313,19 @@ class Flood {
       case 4: {  // the capture time
         const int64_t kTimes[] = {0, std::numeric_limits<int64_t>::min(), std::numeric_limits<int64_t>::max(),
                                   now_ns + 600 * kMsNs, now_ns - 600 * kMsNs, now_ns + 10000 * kMsNs,
-                                  state_.last_capture_ns - 1, -now_ns};
+                                  book.last_capture_ns - 1, -now_ns};
         put(d, 16, kTimes[uniform(0, std::size(kTimes) - 1)]);
         break;
       }
       case 5: {  // the sequence number
-        const uint64_t kSeqs[] = {0, state_.last_seq, state_.last_seq - 1, std::numeric_limits<uint64_t>::max(), rng_()};
+        const uint64_t kSeqs[] = {0, book.last_seq, book.last_seq - 1, std::numeric_limits<uint64_t>::max(), rng_()};
         put(d, 8, kSeqs[uniform(0, std::size(kSeqs) - 1)]);
+        break;
+      }
+      case 6: {  // the target id (v2): another of the eight (its own book), a ninth, an extreme
+        if (d.size() != gv::kDatagramSizeV2) break;
+        const uint32_t kIds[] = {any_target(), any_target(), 4, 0, 0xfffffffeu, static_cast<uint32_t>(rng_())};
+        put(d, 48, kIds[uniform(0, std::size(kIds) - 1)]);
         break;
       }
       default: {  // a header field: magic, version, flags, frame
@@ -293,8 +339,10 @@ class Flood {
   std::mt19937_64 rng_;
   gv::WireLimits limits_;
   gv::WireState state_;
+  std::array<int64_t, kTargets.size()> last_valid_ns_{};  // sender's clock of each target's last valid datagram
   std::vector<gv::WireObservation> valid_;
   uint64_t resyncs_ = 0;
+  uint64_t valid_v1_ = 0;
   uint64_t value_ = 0;
 };
 
@@ -405,7 +453,6 @@ TEST(VisionFlood, GatewaySurvivesAndCountsEveryBadDatagram) {
   };
   std::vector<uint8_t> d;
   size_t in_batch = 0;
-  int64_t last_valid_ns = 0;
   // Small datagrams in batches of 64 (<= 64 x ~1.3 KB of kernel memory), large
   // ones alone. The wait comes before a datagram is made (its time window
   // starts when it is made), except before a large one: only its size counts.
@@ -421,21 +468,24 @@ TEST(VisionFlood, GatewaySurvivesAndCountsEveryBadDatagram) {
     sent_bytes += b.size();
     in_batch = large ? 64 : in_batch + 1;
   };
-  auto send_valid = [&] {
-    const int64_t now = gd::now_ns();
-    send(flood.next_valid(now));
-    last_valid_ns = now;
+  auto send_valid = [&](uint32_t target) {
+    send(flood.next_valid(gd::now_ns(), target));
     ++sent_valid;
   };
 
   const auto t0 = std::chrono::steady_clock::now();
-  send_valid();
+  for (uint32_t target : Flood::kTargets) send_valid(target);  // the table full from the start
   while (sent_bad < n_bad) {
     if (in_batch >= 64) pace();
     if (::testing::Test::HasFatalFailure()) return;
     const int64_t now = gd::now_ns();
-    if (now - last_valid_ns > 500 * kMsNs || flood.rng()() % 10 == 0) {
-      send_valid();
+    uint32_t target = 0;
+    if (flood.due(now, 500 * kMsNs, target)) {  // every target at least every 0.5 s
+      send_valid(target);
+      continue;
+    }
+    if (flood.rng()() % 10 == 0) {
+      send_valid(flood.any_target());
       continue;
     }
     const uint64_t r = flood.rng()() % 100;
@@ -448,7 +498,6 @@ TEST(VisionFlood, GatewaySurvivesAndCountsEveryBadDatagram) {
     }
     send(d);
     if (v == Flood::Verdict::kValid) {
-      last_valid_ns = now;
       ++sent_valid;
       ++mutants_valid;
       continue;
@@ -474,11 +523,13 @@ TEST(VisionFlood, GatewaySurvivesAndCountsEveryBadDatagram) {
     const gaze_msgs_TargetObservation& s = got[k];
     const gv::WireObservation& e = valid[k];
     // Bit for bit (memcmp: -0.0 and denormals too).
-    if (s.seq != e.seq || s.capture_time_ns != e.capture_time_ns || s.frame_id != e.frame_id ||
-        std::memcmp(s.position_m, e.position_m.data(), sizeof s.position_m) != 0 || s.source != gaze_msgs_SOURCE_UDP) {
-      ADD_FAILURE() << "sample " << k << ": expected seq " << e.seq << " captured " << e.capture_time_ns << " at ("
-                    << e.position_m[0] << ", " << e.position_m[1] << ", " << e.position_m[2] << "), got seq " << s.seq
-                    << " captured " << s.capture_time_ns << " at (" << s.position_m[0] << ", " << s.position_m[1] << ", "
+    if (s.target_id != e.target_id || s.seq != e.seq || s.capture_time_ns != e.capture_time_ns ||
+        s.frame_id != e.frame_id || std::memcmp(s.position_m, e.position_m.data(), sizeof s.position_m) != 0 ||
+        s.source != gaze_msgs_SOURCE_UDP) {
+      ADD_FAILURE() << "sample " << k << ": expected target " << e.target_id << " seq " << e.seq << " captured "
+                    << e.capture_time_ns << " at (" << e.position_m[0] << ", " << e.position_m[1] << ", "
+                    << e.position_m[2] << "), got target " << s.target_id << " seq " << s.seq << " captured "
+                    << s.capture_time_ns << " at (" << s.position_m[0] << ", " << s.position_m[1] << ", "
                     << s.position_m[2] << ")";
       break;
     }
@@ -519,11 +570,19 @@ TEST(VisionFlood, GatewaySurvivesAndCountsEveryBadDatagram) {
     EXPECT_EQ(c.per_reason[i], expected.rejected[i]) << name;
     per_reason += std::string(i > 1 ? ", " : "") + name + " " + std::to_string(c.per_reason[i]);
   }
+  // Both versions in the valid stream, and the table-full refusal reached.
+  EXPECT_GT(flood.valid_v1(), 0u);
+  EXPECT_LT(flood.valid_v1(), sent_valid);
+  if (n_bad >= 10000) {
+    EXPECT_GT(expected.rejected[static_cast<size_t>(gv::RejectReason::kTooManyTargets)], 0u);
+  }
 
   std::printf("flood: %" PRIu64 " bad datagrams sent (random %" PRIu64 ", truncated/extended %" PRIu64 ", mutated %" PRIu64
-              "; %" PRIu64 " candidates not sure, not sent) and %" PRIu64 " valid (%" PRIu64 " of them mutants still valid), %.1f MB, in %.2f s (%.0f datagrams/s, "
+              "; %" PRIu64 " candidates not sure, not sent) and %" PRIu64 " valid (%" PRIu64 " of them mutants still valid; %" PRIu64
+              " v1, the rest v2, %zu targets), %.1f MB, in %.2f s (%.0f datagrams/s, "
               "%" PRIu64 " queue waits)\n",
-              sent_bad, by_kind[0], by_kind[1], by_kind[2], not_sent, sent_valid, mutants_valid, static_cast<double>(sent_bytes) * 1e-6,
+              sent_bad, by_kind[0], by_kind[1], by_kind[2], not_sent, sent_valid, mutants_valid, flood.valid_v1(),
+              Flood::kTargets.size(), static_cast<double>(sent_bytes) * 1e-6,
               flood_s, static_cast<double>(sent_bad + sent_valid) / flood_s, waits);
   std::printf("flood: gateway rejected %" PRIu64 " (%s), accepted %" PRIu64 ", %" PRIu64 " resyncs; %zu observations received here; "
               "kernel drops %" PRIu64 "; exit status %d after SIGTERM in %.2f s; %zu sanitizer reports\n",
@@ -555,7 +614,8 @@ TEST(VisionFlood, SigtermDuringAFloodExitsCleanly) {
     std::mt19937_64 rng(env_u64("GAZE_FLOOD_SEED", 1) + 1);
     std::vector<uint8_t> b;
     while (!stop.load()) {
-      b.resize(rng() % 2 == 0 ? gv::kDatagramSize : rng() % 200);
+      const uint64_t pick = rng() % 4;
+      b.resize(pick == 0 ? gv::kDatagramSizeV1 : pick == 1 ? gv::kDatagramSizeV2 : rng() % 200);
       for (auto& x : b) x = static_cast<uint8_t>(rng());
       if (tx.send(b.data(), b.size())) sent.fetch_add(1);
     }
