@@ -256,3 +256,59 @@ TEST(Allocation, SimHeadAndSimCameraAllocateNothing) {
 }
 
 }  // namespace
+
+TEST(Allocation, GoalsSaccadesTargetsAndEventsAllocateNothing) {
+  // Goals of every mode (valid and invalid), saccades, joint locks, several
+  // targets and the event queue, in the loop: nothing touches the heap.
+  const gaze::HeadModel model = head();
+  gaze::GazeControllerParams p;
+  p.ik.priority = gaze::VecJ::Ones(model.dof());
+  p.goals.saccade_priority = gaze::VecJ::Constant(model.dof(), 10.0);
+  gaze::GazeController controller(model, p);
+  gaze::VecJ q = model.centre();
+  gaze::CycleInput in;
+  in.q_rad = q;
+  const double T = p.control.period_s;
+  uint64_t seq = 0;
+  gaze::GazeEvent e;
+  size_t events = 0;
+  auto cycle = [&](int k) {
+    const double t = k * T;
+    gaze::Measurement m;
+    m.capture_time_s = t - 0.04;
+    m.seq = static_cast<uint64_t>(k) + 1;
+    m.target_id = static_cast<uint32_t>(k % 3);  // targets 0, 1, 2
+    m.p_m = Eigen::Vector3d(1.1, 0.2 * (k % 3) - 0.2, 0.15);
+    controller.add_measurement(m, t);
+    if (k % 20 == 0) {
+      gaze::GazeGoal g;
+      g.client_id = 3;
+      g.goal_seq = ++seq;
+      g.mode = static_cast<gaze::GoalMode>((k / 20) % gaze::kGoalModeCount);
+      g.target_id = static_cast<uint32_t>((k / 20) % 4);  // 3 is unknown: rejected
+      g.point_m = Eigen::Vector3d(1.0, (k % 40 == 0) ? 0.4 : -0.4, 0.1);
+      g.angles_rad = Eigen::Vector2d(0.3, 0.0);
+      g.pixel_px = {100.0, 100.0, 0.0, 0.0};
+      g.depth_m = 1.0;
+      g.lock_mask = (k % 60 == 0) ? 0b000111U : 0U;
+      if (k % 100 == 0) g.point_m.x() = std::nan("");
+      controller.submit_goal(g, t);
+    }
+    in.t_s = t;
+    in.q_rad = q;
+    in.joint_state_valid = (k % 97) != 50;
+    const gaze::CycleOutput& out = controller.step(in);
+    q += out.qd_cmd_radps * T;
+    while (controller.events().pop(e)) ++events;
+  };
+  cycle(0);
+  AllocationCounter counter;
+  for (int k = 1; k <= 1000; ++k) cycle(k);
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(counter.deletes(), 0);
+  EXPECT_GT(controller.goals_accepted(), 20u);
+  EXPECT_GT(controller.goals_rejected(), 2u);
+  EXPECT_GT(events, 100u);
+  EXPECT_TRUE(q.allFinite());
+}

@@ -211,6 +211,9 @@ void Monitor::on_apply(const gaze_msgs_ServoApply& ap, int64_t now_ns, int64_t n
 }
 
 void Monitor::on_truth(const gaze_msgs_TargetTruth& t, int64_t now_mono) {
+  // The true pointing error is that of target 0 (the vision target the
+  // default goal tracks); truths of further simulated targets are not mixed in.
+  if (t.target_id != 0) return;
   if (!all_finite(t.trajectory_time_s) || !finite_array(t.position_m)) {
     reject(truth_reader_.counters(), "non-finite values");
     return;
