@@ -251,7 +251,7 @@ gaze_msgs_ServoApply make_apply(const Stamps& s, int k) {
 }
 
 gaze_msgs_TargetTruth make_truth(const Stamps& s, int j) {
-  gaze_msgs_TargetTruth t;
+  gaze_msgs_TargetTruth t{};
   t.stamp_ns = s.t_ref_ns + j * 10 * kMs;
   t.trajectory_time_s = trajectory_time(s, t.stamp_ns);
   const Eigen::Vector3d p = true_target(s, t.stamp_ns);

@@ -50,7 +50,7 @@ done
 command -v openssl >/dev/null || { echo "make-pki.sh: openssl not found (apt-get install openssl)" >&2; exit 2; }
 
 identities=()  # "NAME:ROLE"
-for r in vision_gateway gaze_controller servo_gateway gaze_monitor bench intruder; do identities+=("$r:$r"); done
+for r in vision_gateway gaze_controller servo_gateway gaze_monitor application bench intruder; do identities+=("$r:$r"); done
 for e in "${extra[@]}"; do
   name=${e%%:*} role=${e#*:}
   [[ "$e" == *:* && "$name" =~ ^[A-Za-z0-9_-]+$ ]] || { echo "make-pki.sh: --identity: expected NAME:ROLE, got '$e'" >&2; exit 2; }

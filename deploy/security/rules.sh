@@ -4,7 +4,7 @@
 # docs/SECURITY.md has them as a table; change both together.
 
 # Roles: one per service, plus the bench and the test intruder.
-GAZE_ROLES="vision_gateway gaze_controller servo_gateway gaze_monitor bench intruder"
+GAZE_ROLES="vision_gateway gaze_controller servo_gateway gaze_monitor application bench intruder"
 role_known() { case " $GAZE_ROLES " in *" $1 "*) return 0 ;; *) return 1 ;; esac; }
 
 # Topics a role may publish / subscribe (space-separated; DDS Security
@@ -12,9 +12,10 @@ role_known() { case " $GAZE_ROLES " in *" $1 "*) return 0 ;; *) return 1 ;; esac
 role_publish() {
   case "$1" in
     vision_gateway) echo "gaze/target_observation gaze/target_truth gaze/health" ;;
-    gaze_controller) echo "gaze/joint_command gaze/controller_status gaze/health" ;;
+    gaze_controller) echo "gaze/joint_command gaze/controller_status gaze/health gaze/gaze_event" ;;
     servo_gateway) echo "gaze/joint_state gaze/servo_apply gaze/health" ;;
     gaze_monitor) echo "" ;;  # reads only
+    application) echo "gaze/gaze_goal" ;;  # gaze::Client, gazectl: may steer the gaze (docs/GOALS.md)
     bench) echo "bench/ping bench/pong" ;;
     intruder) echo "test/harmless" ;;
   esac
@@ -22,9 +23,10 @@ role_publish() {
 role_subscribe() {
   case "$1" in
     vision_gateway) echo "" ;;
-    gaze_controller) echo "gaze/target_observation gaze/joint_state" ;;
+    gaze_controller) echo "gaze/target_observation gaze/joint_state gaze/gaze_goal" ;;
     servo_gateway) echo "gaze/joint_command" ;;
     gaze_monitor) echo "gaze/*" ;;
+    application) echo "gaze/gaze_event gaze/controller_status" ;;
     bench) echo "bench/ping bench/pong" ;;
     intruder) echo "test/harmless" ;;
   esac
