@@ -206,7 +206,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   for (size_t i = 0; i < extra_targets_.size(); ++i) {
     extra.push_back(std::make_unique<DelayedTrajectory>(*extra_targets_[i], sim_.settle_s));
     SimCameraParams p = camera_params_;
-    p.seed = camera_params_.seed + 1000 * (i + 1);
+    p.seed = camera_params_.seed + (i + 1);  // target id: as vision_gateway --extra-target
     extra_cams.push_back(std::make_unique<SimCamera>(*extra.back(), p));
   }
   const double dt = head_params_.servo_period_s;
@@ -227,29 +227,19 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   size_t next_goal = 0;
   long active = -1;  // index of the scripted goal in force
   VecJ qd_prev = VecJ::Zero(model_.dof());
-  auto goal_error = [&](const GoalResult& r, const GazeGoal& g, double t, const CycleOutput& out) {
-    // Judged on the simulated head's state and the true geometry where the
-    // goal has an independent truth (point, absolute angles, a target's true
-    // position); the controller's own error otherwise (pixel, hold, home).
-    (void)r;
-    forward_kinematics(model_, head.q_rad(), kin);
+  // The error of the goal in force, judged on the simulated head's state
+  // (kin, this cycle) and the true geometry where the goal has an
+  // independent truth (point, absolute angles, a target's true position);
+  // the controller's own error otherwise (pixel, hold, home).
+  auto goal_error = [&](const GazeGoal& g, double t, const CycleOutput& out) {
     switch (g.mode) {
-      case GoalMode::kLookAtPoint: {
-        const Eigen::Vector3d d = g.point_m - kin.p_m;
-        return std::atan2(kin.n.cross(d).norm(), kin.n.dot(d));
-      }
+      case GoalMode::kLookAtPoint: return angle_between(kin.n, g.point_m - kin.p_m);
       case GoalMode::kLookAtAngles:
-        if (!g.relative) {
-          const Eigen::Vector3d d = direction_from_angles(g.angles_rad);
-          return std::atan2(kin.n.cross(d).norm(), kin.n.dot(d));
-        }
-        return out.goal_error_rad;
+        return g.relative ? out.goal_error_rad : angle_between(kin.n, direction_from_angles(g.angles_rad));
       case GoalMode::kTrackTarget: {
         const Trajectory* tr = g.target_id == 0 ? static_cast<const Trajectory*>(&target)
                                : g.target_id <= extra.size() ? extra[g.target_id - 1].get() : nullptr;
-        if (tr == nullptr) return out.goal_error_rad;
-        const Eigen::Vector3d d = tr->position_m(t) - kin.p_m;
-        return std::atan2(kin.n.cross(d).norm(), kin.n.dot(d));
+        return tr == nullptr ? out.goal_error_rad : angle_between(kin.n, tr->position_m(t) - kin.p_m);
       }
       default: return out.goal_error_rad;
     }
@@ -259,14 +249,12 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     GoalResult& r = results[static_cast<size_t>(k)];
     if (goal_errors.empty()) return;
     r.final_error_deg = goal_errors.back() * kDeg;
-    // Time until the error stayed below 1 deg, and the overshoot after it first fell below.
-    long last_above = -1, first_below = -1;
+    // Time until the error stayed below 1 deg.
+    long last_above = -1;
     for (size_t i = 0; i < goal_errors.size(); ++i) {
       if (goal_errors[i] * kDeg >= 1.0) last_above = static_cast<long>(i);
-      if (first_below < 0 && goal_errors[i] * kDeg < 1.0) first_below = static_cast<long>(i);
     }
     if (last_above + 1 < static_cast<long>(goal_errors.size())) r.time_within_1deg_s = static_cast<double>(last_above + 1) * T;
-    (void)first_below;
     // Overshoot: how far the gaze went past the goal along the direction of
     // the movement (static goals with an independent truth: point, absolute angles).
     if (goal_theta.size() > 1) {
@@ -314,6 +302,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       in.q_rad = head.q_rad();
       const CycleOutput& out = controller.step(in);
       head.command(out.qd_cmd_radps);
+      forward_kinematics(model_, head.q_rad(), kin);  // the head at t: every judgement below uses it
       GazeEvent e;
       while (controller.events().pop(e)) {
         events.push_back(e);
@@ -331,9 +320,8 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       if (active >= 0) {
         GoalResult& r = results[static_cast<size_t>(active)];
         const GazeGoal& ag = goals_[static_cast<size_t>(active)].goal;
-        goal_errors.push_back(goal_error(r, ag, t, out));
+        goal_errors.push_back(goal_error(ag, t, out));
         if (ag.mode == GoalMode::kLookAtPoint || (ag.mode == GoalMode::kLookAtAngles && !ag.relative)) {
-          forward_kinematics(model_, head.q_rad(), kin);
           goal_theta.push_back(kin.theta_rad);
           goal_theta_target.push_back(ag.mode == GoalMode::kLookAtPoint ? pointing_angles(ag.point_m - kin.p_m) : ag.angles_rad);
         }
@@ -362,9 +350,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       r.w = out.ik.w;
       r.k0 = out.ik.k0;
       r.h0 = posture_cost(model_, head.q_rad());
-      forward_kinematics(model_, head.q_rad(), kin);
-      const Eigen::Vector3d g = r.target_true_m - kin.p_m;
-      r.pointing_error_rad = std::atan2(kin.n.cross(g).norm(), kin.n.dot(g));
+      r.pointing_error_rad = angle_between(kin.n, r.target_true_m - kin.p_m);
       records_.push_back(r);
     }
     head.step();

@@ -38,9 +38,6 @@ const char* describe(GazeStatus s) {
 
 namespace {
 
-/// Angle between the camera axis n (unit) and direction g [rad].
-double angle_to(const Eigen::Vector3d& n, const Eigen::Vector3d& g) { return std::atan2(n.cross(g).norm(), n.dot(g)); }
-
 Eigen::Vector2d wrapped(const Eigen::Vector2d& a) { return {wrap_angle(a[0]), wrap_angle(a[1])}; }
 
 bool finite_goal(const GazeGoal& g) {
@@ -75,6 +72,8 @@ GazeController::GazeController(const HeadModel& model, const GazeControllerParam
   kinematics(model, model.centre(), k);
   const Eigen::Vector3d p_home = k.p_m + Eigen::Vector3d(g.home_distance_m, 0.0, 0.0);
   q_home_ = posture_on_target(model, p_home, model.centre(), model.centre()).q_rad;
+  kinematics(model, q_home_, k);
+  n_home_ = k.n;
   goal_ = GazeGoal{};  // the default goal: track target 0
 }
 
@@ -208,7 +207,7 @@ bool GazeController::reachable_from(const VecJ& q_start, bool use_point, const E
   for (int it = 0; it < 100; ++it) {
     kinematics(model_, q, kin_scratch_);
     const Eigen::Vector3d dir = use_point ? Eigen::Vector3d(point_m - kin_scratch_.p_m) : direction_from_angles(angles_rad);
-    if (angle_to(kin_scratch_.n, dir) <= tolerance_rad) return true;
+    if (angle_between(kin_scratch_.n, dir) <= tolerance_rad) return true;
     const Eigen::Vector2d e = wrapped(pointing_angles(dir) - kin_scratch_.theta_rad);
     J_scratch_ = kin_scratch_.J;
     for (int i = 0; i < n; ++i) {
@@ -232,7 +231,7 @@ bool GazeController::reachable_from(const VecJ& q_start, bool use_point, const E
   }
   kinematics(model_, q, kin_scratch_);
   const Eigen::Vector3d dir = use_point ? Eigen::Vector3d(point_m - kin_scratch_.p_m) : direction_from_angles(angles_rad);
-  return angle_to(kin_scratch_.n, dir) <= tolerance_rad;
+  return angle_between(kin_scratch_.n, dir) <= tolerance_rad;
 }
 
 GoalRejectReason GazeController::validate(const GazeGoal& g, double now_s, Eigen::Vector3d& point_m,
@@ -459,9 +458,7 @@ const CycleOutput& GazeController::step_home(const CycleInput& in) {
     const double vmax = g.home_speed_fraction * model_.joint(i).qd_max_radps;
     out_.qd_cmd_radps[i] = std::clamp(g.home_gain_per_s * e, -vmax, vmax);
   }
-  KinematicsData& kh = kin_scratch_;
-  kinematics(model_, q_home_, kh);
-  out_.goal_error_rad = angle_to(kin_.n, kh.n);
+  out_.goal_error_rad = angle_between(kin_.n, n_home_);
   out_.fixation_point_m = kin_.p_m + kin_.n * g.home_distance_m;
   if (!goal_started_) {
     goal_started_ = true;
@@ -558,7 +555,7 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
     th_goal = th_goal_next = pointing_angles(dir);
     depth_m = dir.norm();
   }
-  const double error = angle_to(kin_.n, dir);
+  const double error = angle_between(kin_.n, dir);
   out_.goal_error_rad = error;
   out_.fixation_point_m = kin_.p_m + kin_.n * depth_m;
 

@@ -36,20 +36,13 @@ struct Ctx {
 
 uint32_t locks(const Ctx& c, const YAML::Node& n, const HeadModel& model) {
   if (!n.IsSequence()) c.fail("lock", "expected a list of joints: neck, eyes, joint numbers or names");
-  uint32_t mask = 0;
-  for (const YAML::Node& item : n) {
-    const std::string s = item.Scalar();
-    bool matched = false;
-    for (int i = 0; i < model.dof(); ++i) {
-      const bool eye = model.joint(i).name.find("eye") != std::string::npos;
-      if ((s == "eyes" && eye) || (s == "neck" && !eye) || s == model.joint(i).name || s == std::to_string(i)) {
-        mask |= 1U << i;
-        matched = true;
-      }
-    }
-    if (!matched) c.fail("lock", "'" + s + "' is no joint: expected neck, eyes, 0.." + std::to_string(model.dof() - 1) + " or a joint name");
+  std::vector<std::string> items;
+  for (const YAML::Node& item : n) items.push_back(item.Scalar());
+  try {
+    return lock_mask_from_names(model, items);
+  } catch (const std::invalid_argument& e) {
+    c.fail("lock", e.what());
   }
-  return mask;
 }
 
 }  // namespace

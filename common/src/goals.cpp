@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace gaze {
 
@@ -87,6 +88,28 @@ bool EventQueue::pop(GazeEvent& out) {
   head_ = (head_ + 1) % kCapacity;
   --count_;
   return true;
+}
+
+uint32_t lock_mask_from_names(const HeadModel& model, const std::vector<std::string>& items) {
+  uint32_t mask = 0;
+  for (const std::string& item : items) {
+    bool matched = false;
+    for (int i = 0; i < model.dof(); ++i) {
+      const std::string& name = model.joint(i).name;
+      const bool eye = name.find("eye") != std::string::npos;
+      if ((item == "eyes" && eye) || (item == "neck" && !eye) || item == name || item == std::to_string(i)) {
+        mask |= 1U << i;
+        matched = true;
+      }
+    }
+    if (!matched) {
+      std::string names;
+      for (int i = 0; i < model.dof(); ++i) names += (names.empty() ? "" : ", ") + model.joint(i).name;
+      throw std::invalid_argument("'" + item + "' is no joint: expected neck, eyes, 0.." + std::to_string(model.dof() - 1) +
+                                  " or one of " + names);
+    }
+  }
+  return mask;
 }
 
 double min_jerk(double tau) {

@@ -22,7 +22,7 @@ Eigen::Vector2d gaze_residual(const HeadModel& model, const Eigen::Vector3d& tar
 double gaze_angle(const HeadModel& model, const Eigen::Vector3d& target_m, const VecJ& q, KinematicsData& d) {
   forward_kinematics(model, q, d);
   const Eigen::Vector3d g = (target_m - d.p_m).normalized();
-  return std::atan2(d.n.cross(g).norm(), d.n.dot(g));
+  return angle_between(d.n, g);
 }
 
 }  // namespace

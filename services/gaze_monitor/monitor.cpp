@@ -338,7 +338,7 @@ void Monitor::finalize(PendingCycle& c) {
     for (uint32_t i = 0; i < st.n_joints; ++i) q[i] = st.q_rad[i];
     forward_kinematics(*config_.head, q, kin_);
     const Eigen::Vector3d g = row.truth.position_m - kin_.p_m;
-    row.pointing_error_rad = std::atan2(kin_.n.cross(g).norm(), kin_.n.dot(g));
+    row.pointing_error_rad = angle_between(kin_.n, g);
   }
   recorder_.cycle(row);
 

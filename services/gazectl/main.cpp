@@ -19,11 +19,15 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <pthread.h>
+
+#include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <numbers>
 #include <sstream>
+#include <thread>
 
 namespace {
 
@@ -46,30 +50,14 @@ const char* state_name(uint32_t s) {
                                                                     : "UNKNOWN";
 }
 
-/// "neck", "eyes", or joint numbers / names separated by commas -> lock mask.
-uint32_t parse_locks(const std::string& spec, const gaze::HeadModel& model) {
-  uint32_t mask = 0;
+/// "neck,eyes,3,eye_pan" -> its items.
+std::vector<std::string> split_commas(const std::string& spec) {
+  std::vector<std::string> items;
   std::stringstream ss(spec);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (item.empty()) continue;
-    bool matched = false;
-    for (int i = 0; i < model.dof(); ++i) {
-      const std::string& name = model.joint(i).name;
-      const bool eye = name.find("eye") != std::string::npos;
-      if ((item == "eyes" && eye) || (item == "neck" && !eye) || item == name || item == std::to_string(i)) {
-        mask |= 1U << i;
-        matched = true;
-      }
-    }
-    if (!matched) {
-      std::string names;
-      for (int i = 0; i < model.dof(); ++i) names += (names.empty() ? "" : ", ") + model.joint(i).name;
-      throw CLI::ValidationError("--lock", "'" + item + "' is no joint: expected neck, eyes, 0.." +
-                                               std::to_string(model.dof() - 1) + " or one of " + names);
-    }
+  for (std::string item; std::getline(ss, item, ',');) {
+    if (!item.empty()) items.push_back(item);
   }
-  return mask;
+  return items;
 }
 
 nlohmann::json status_json(const gaze_msgs_ControllerStatus& s) {
@@ -113,12 +101,43 @@ nlohmann::json event_json(const gaze_msgs_GazeEvent& e) {
           {"text", e.text}, {"error_deg", e.error_rad / kDeg}, {"target_id", e.target_id}};
 }
 
-gaze::Client* g_client = nullptr;
-volatile std::sig_atomic_t g_interrupted = 0;
-void on_signal(int) {
-  g_interrupted = 1;
-  if (g_client != nullptr) g_client->interrupt();
+/// SIGINT/SIGTERM: blocked in every thread (call before DDS starts its
+/// threads) and taken by a thread of their own, which ends the client's
+/// blocking waits (not async-signal-safe work, so not in a handler).
+std::atomic<bool> g_interrupted{false};
+void block_stop_signals() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
 }
+/// Owns the signal thread; declared after the client, so that it is joined
+/// (woken by a SIGTERM of its own) while the client still exists.
+class StopSignalThread {
+ public:
+  explicit StopSignalThread(gaze::Client& client)
+      : thread_([&client] {
+          sigset_t set;
+          sigemptyset(&set);
+          sigaddset(&set, SIGINT);
+          sigaddset(&set, SIGTERM);
+          int sig = 0;
+          if (sigwait(&set, &sig) == 0) {
+            g_interrupted = true;
+            client.interrupt();
+          }
+        }) {}
+  ~StopSignalThread() {
+    pthread_kill(thread_.native_handle(), SIGTERM);  // wake it if no signal came
+    thread_.join();
+  }
+  StopSignalThread(const StopSignalThread&) = delete;
+  StopSignalThread& operator=(const StopSignalThread&) = delete;
+
+ private:
+  std::thread thread_;
+};
 
 }  // namespace
 
@@ -215,9 +234,9 @@ int main(int argc, char** argv) {
   }
   gaze::Client::Options opt;
   try {
-    opt.lock_mask = locks.empty() ? 0U : parse_locks(locks, *cfg.head);
-  } catch (const CLI::ValidationError& e) {
-    std::cerr << "gazectl: " << e.what() << "\n";
+    opt.lock_mask = locks.empty() ? 0U : gaze::lock_mask_from_names(*cfg.head, split_commas(locks));
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "gazectl: --lock: " << e.what() << "\n";
     return kExitUsage;
   }
   opt.max_speed_radps = speed_dps * kDeg;
@@ -227,10 +246,9 @@ int main(int argc, char** argv) {
   opt.saccades = saccades == "on" ? gaze::SaccadeOption::kOn : saccades == "off" ? gaze::SaccadeOption::kOff
                                                                                   : gaze::SaccadeOption::kDefault;
   try {
+    block_stop_signals();
     gaze::Client client(cfg);
-    g_client = &client;
-    std::signal(SIGINT, on_signal);
-    std::signal(SIGTERM, on_signal);
+    const StopSignalThread stop_signals(client);
     if (!client.wait_for_controller(connect_timeout_s)) {
       std::cerr << "gazectl: no gaze controller found on DDS domain within " << connect_timeout_s
                 << " s (is the system running, with the same CYCLONEDDS_URI and GAZE_DDS_DOMAIN?)\n";

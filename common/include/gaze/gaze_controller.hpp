@@ -153,6 +153,7 @@ class GazeController {
   Eigen::Vector3d aim_point_m_ = Eigen::Vector3d::Zero();  ///< point, pixel, hold
   Eigen::Vector2d aim_angles_rad_ = Eigen::Vector2d::Zero();  ///< angles
   VecJ q_home_;
+  Eigen::Vector3d n_home_ = Eigen::Vector3d::UnitX();  ///< camera axis in the HOME posture
   VecJ q_last_;          ///< joint state of the last step with a valid one
   bool have_q_ = false;
   bool suspended_ = false;

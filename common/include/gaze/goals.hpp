@@ -4,11 +4,14 @@
 /// or angles, hold, go home, relax), why a goal is refused, and the events the
 /// controller reports about them. Pure value types, mirrored in the IDL
 /// (gaze_msgs::GazeGoal, GazeEvent); no middleware, no allocation.
+#include "gaze/head_model.hpp"
 #include "gaze/types.hpp"
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <string>
+#include <vector>
 
 namespace gaze {
 
@@ -167,6 +170,12 @@ struct GoalParams {
   double principal_v_px = 240.0;
   double stereo_baseline_m = 0.093;  ///< between the rectified cameras of a stereo pixel pair [m]
 };
+
+/// Joints to lock, by name: "neck" (every joint whose name has no "eye"),
+/// "eyes", a joint number or a joint name -> lock mask bits. Throws
+/// std::invalid_argument naming the item and what is allowed. For gazectl and
+/// goal scripts (allocates).
+uint32_t lock_mask_from_names(const HeadModel& model, const std::vector<std::string>& items);
 
 /// The minimum-jerk profile s(tau) in [0, 1] and its derivative ds/dtau, tau in [0, 1].
 double min_jerk(double tau);

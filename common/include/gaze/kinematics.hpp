@@ -5,6 +5,7 @@
 #include "gaze/head_model.hpp"
 
 #include <array>
+#include <cmath>
 
 namespace gaze {
 
@@ -15,6 +16,11 @@ Eigen::Vector2d pointing_angles(const Eigen::Vector3d& g);
 Eigen::Vector3d direction_from_angles(const Eigen::Vector2d& theta_rad);
 /// Wraps an angle to (-pi, pi] [rad].
 double wrap_angle(double a_rad);
+/// Angle between two directions (neither need be unit) [rad], in [0, pi]:
+/// the pointing error of a camera axis n toward a target at offset g.
+inline double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::atan2(a.cross(b).norm(), a.dot(b));
+}
 
 /// Workspace of the kinematics, preallocated per loop.
 struct KinematicsData {

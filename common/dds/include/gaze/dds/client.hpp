@@ -17,7 +17,6 @@
 #include "gaze/goals.hpp"
 
 #include <deque>
-#include <functional>
 #include <memory>
 #include <string>
 
@@ -84,7 +83,6 @@ class Client {
   void pump(double timeout_s);  ///< waits for data up to timeout_s and moves events into the queue
   Result wait_for(uint64_t goal_seq, double timeout_s, bool until_done);
 
-  GazeConfig config_;
   uint32_t client_id_;
   uint64_t last_seq_ = 0;
   std::unique_ptr<dds::Participant> participant_;
