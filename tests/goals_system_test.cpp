@@ -102,7 +102,7 @@ class GoalRig {
 };
 
 TEST(GoalsSystem, LookAtReachesThePointWithTheClientAndWithGazectl) {
-  GoalRig rig(61, "goals_look_at");
+  GoalRig rig(91, "goals_look_at");
   ASSERT_TRUE(rig.client->wait_for_controller(15.0)) << rig.logs();
   const Eigen::Vector3d p(1.0, 0.3, 0.25);
   const uint64_t g = rig.client->look_at(p);
@@ -134,7 +134,7 @@ TEST(GoalsSystem, LookAtReachesThePointWithTheClientAndWithGazectl) {
 }
 
 TEST(GoalsSystem, GazectlWithoutAControllerSaysSo) {
-  testing::use_loopback_domain(69);  // nothing runs there
+  testing::use_loopback_domain(99);  // nothing runs there
   const std::string dir = testing::test_dir("goals_no_controller");
   testing::ProcessGroup procs;
   const size_t i = procs.start("gazectl", {bin("gazectl"), "--connect-timeout", "0.5", "home"}, dir + "/gazectl.log");
@@ -144,7 +144,7 @@ TEST(GoalsSystem, GazectlWithoutAControllerSaysSo) {
 }
 
 TEST(GoalsSystem, NeckBlockedMovesOnlyTheEyesAndPreemptionIsReported) {
-  GoalRig rig(62, "goals_lock");
+  GoalRig rig(92, "goals_lock");
   ASSERT_TRUE(rig.client->wait_for_controller(15.0)) << rig.logs();
   // Relax first: the head comes to rest where it is.
   const uint64_t r = rig.client->relax();
@@ -174,7 +174,7 @@ TEST(GoalsSystem, NeckBlockedMovesOnlyTheEyesAndPreemptionIsReported) {
 }
 
 TEST(GoalsSystem, HoldKeepsTheFixationWhileTheTargetMovesAndTrackSwitchesTargets) {
-  GoalRig rig(63, "goals_hold_track", "paper", {"point:1.2,-0.4,0.3"});
+  GoalRig rig(93, "goals_hold_track", "paper", {"point:1.2,-0.4,0.3"});
   ASSERT_TRUE(rig.client->wait_for_controller(15.0)) << rig.logs();
   std::this_thread::sleep_for(1000ms);  // tracking target 0 at rest (lead-in of the paper's trajectory)
   const uint64_t h = rig.client->hold();
@@ -206,7 +206,7 @@ TEST(GoalsSystem, HoldKeepsTheFixationWhileTheTargetMovesAndTrackSwitchesTargets
 }
 
 TEST(GoalsSystem, HostileGoalsAreRejectedAndNeverMoveTheHead) {
-  GoalRig rig(64, "goals_hostile");
+  GoalRig rig(94, "goals_hostile");
   ASSERT_TRUE(rig.client->wait_for_controller(15.0)) << rig.logs();
   const uint64_t r = rig.client->relax();
   ASSERT_EQ(rig.client->wait_accepted(r, 3.0).outcome, Client::Outcome::kAccepted);

@@ -432,6 +432,30 @@ class Rig {
     return a;
   }
 
+  /// Runs gazectl with these credentials (bounded) and watches the servos meanwhile.
+  Attack gazectl(const Credentials& c, const std::string& name, const std::vector<std::string>& args) {
+    Attack a;
+    const std::string log = dir_ + "/" + name + ".log";
+    std::vector<std::string> argv = {GAZECTL, "--connect-timeout", "5"};
+    argv.insert(argv.end(), args.begin(), args.end());
+    const size_t i = procs_.start(name, as(c, domain_, argv), log);
+    const auto end = std::chrono::steady_clock::now() + 30s;
+    while (procs_.alive(i) && std::chrono::steady_clock::now() < end) {
+      watch(a.seen);
+      std::this_thread::sleep_for(2ms);
+    }
+    for (const auto t = std::chrono::steady_clock::now() + 500ms; std::chrono::steady_clock::now() < t;) {
+      watch(a.seen);
+      std::this_thread::sleep_for(2ms);
+    }
+    const int st = procs_.stop(i, 2s);
+    a.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    a.log = read_file(log);
+    std::printf("%s: exit %d, max |qd| %.3f rad/s; log: %s\n", name.c_str(), a.exit_code, a.seen.max_abs_velocity,
+                a.log.c_str());
+    return a;
+  }
+
   /// Nothing of the rogue's reached the servos, the real controller kept them, the head did not move.
   static void expect_nothing_applied(Attack& a, double duration_s = 4.0) {
     EXPECT_EQ(a.seen.applied[kRogueId], 0) << a.log;
@@ -510,6 +534,36 @@ TEST(Attack, IntruderWithForgedPermissionsGetsNothingApplied) {
   EXPECT_EQ(a.summary["matched_max"], "0") << a.log;
   EXPECT_EQ(a.summary["received_joint_states"], "0");
   Rig::expect_nothing_applied(a);
+}
+
+TEST(Attack, OnlyTheApplicationIdentityMaySteerTheGaze) {
+  // Goals (docs/GOALS.md) are allowed to the application role only. The
+  // positive control: gazectl with the application identity moves the head
+  // onto its point. Then the same command with the intruder's identity (valid
+  // certificate, no permission for gaze/gaze_goal), with the monitor's (may
+  // read every gaze/ topic, publish none) and without credentials: none of
+  // them gets a goal to the controller, and the head does not move.
+  Rig rig(76, true, testing::test_dir("security_goals"));
+  ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
+  const std::vector<std::string> look = {"look-at", "1.0", "0.35", "0.3", "--wait", "--timeout", "10"};
+  Rig::Attack ok = rig.gazectl(Credentials::secure("application"), "gazectl_application", look);
+  EXPECT_EQ(ok.exit_code, 0) << ok.log << rig.logs();
+  EXPECT_NE(ok.log.find("motion done"), std::string::npos) << ok.log;
+  EXPECT_GT(ok.seen.max_abs_velocity, 0.1) << "the application's goal moved the head";
+  // RELAX (allowed): the head comes to rest (no more self-motion), so that
+  // any motion from here on would be an intruder's.
+  Rig::Attack relax = rig.gazectl(Credentials::secure("application"), "gazectl_relax", {"relax"});
+  ASSERT_EQ(relax.exit_code, 0) << relax.log;
+  std::this_thread::sleep_for(500ms);
+  const std::vector<std::string> back = {"look-at", "1.0", "-0.35", "0.0", "--wait", "--timeout", "3"};
+  for (const auto& [cred, name] : {std::pair{Credentials::secure("intruder"), "gazectl_intruder"},
+                                   std::pair{Credentials::secure("gaze_monitor"), "gazectl_monitor"},
+                                   std::pair{Credentials::plain(), "gazectl_uncredentialed"}}) {
+    Rig::Attack a = rig.gazectl(cred, name, back);
+    EXPECT_NE(a.exit_code, 0) << name << ": " << a.log;
+    EXPECT_LT(a.seen.max_abs_velocity, 1e-3) << name << " moved the head";
+    EXPECT_GT(a.seen.applied[1], 10) << name << ": the controller's commands were applied all along";
+  }
 }
 
 TEST(Attack, ImpostorControllerWithALookAlikeCertificateGetsNothingApplied) {

@@ -2,7 +2,7 @@
 # build tree (the fixture security_pki: deploy/security/make-pki.sh and the
 # attackers' credentials), never committed. Then the four services with
 # identities, the launcher's --secure, and attackers that must get nothing
-# applied (tests/security_attacker.cpp). DDS domains 71-75; RUN_SERIAL:
+# applied (tests/security_attacker.cpp), and goals that only the application identity may send. DDS domains 71-76; RUN_SERIAL:
 # timing is part of what is judged.
 find_package(SQLite3 REQUIRED)
 set(GAZE_PKI_DIR ${PROJECT_BINARY_DIR}/security-pki)
@@ -17,8 +17,8 @@ target_compile_definitions(security_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOUR
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" GAZE_PKI_DIR="${GAZE_PKI_DIR}"
   SERVO_GATEWAY="$<TARGET_FILE:servo_gateway>" GAZE_CONTROLLER="$<TARGET_FILE:gaze_controller>"
   VISION_GATEWAY="$<TARGET_FILE:vision_gateway>" GAZE_MONITOR="$<TARGET_FILE:gaze_monitor>"
-  SECURITY_ATTACKER="$<TARGET_FILE:security_attacker>")
-add_dependencies(security_test servo_gateway gaze_controller vision_gateway gaze_monitor gaze_sim security_attacker)
+  SECURITY_ATTACKER="$<TARGET_FILE:security_attacker>" GAZECTL="$<TARGET_FILE:gazectl>")
+add_dependencies(security_test servo_gateway gaze_controller vision_gateway gaze_monitor gaze_sim security_attacker gazectl)
 
 add_test(NAME security_pki
   COMMAND /bin/sh -c "'${PROJECT_SOURCE_DIR}/deploy/security/make-pki.sh' '${GAZE_PKI_DIR}' --force && \
