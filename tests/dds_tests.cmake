@@ -34,3 +34,8 @@ target_compile_definitions(goals_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(goals_system_test servo_gateway gaze_controller vision_gateway gazectl)
 gtest_discover_tests(goals_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
+# Benchmark (not a test): the 30 ms loop without and with a flood of goals (scripts/bench-goal-flood.sh).
+add_executable(bench_goal_flood bench_goal_flood.cpp)
+target_link_libraries(bench_goal_flood PRIVATE gaze_dds CLI11::CLI11)
+target_compile_definitions(bench_goal_flood PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
