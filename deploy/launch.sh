@@ -7,13 +7,15 @@
 # as soon as one service dies, then prints the summary and where the
 # recording and the plots are.
 #
-#   deploy/launch.sh [--duration S] [--trajectory paper|static|step|FILE.csv]
-#                    [--out DIR] [--config FILE] [--seed N] [--domain N]
+#   deploy/launch.sh [--duration S] [--trajectory paper|static|step|point:X,Y,Z|FILE.csv]
+#                    [--extra-target SPEC]... [--out DIR] [--config FILE] [--seed N] [--domain N]
 #                    [--bin DIR] [--no-realtime] [--standby] [--secure]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included: 26.7 s for the paper's)
 #   --trajectory T  the target's motion (default: paper)
+#   --extra-target SPEC  one more simulated target (ids 1, 2, ... in order; same specs
+#                   as --trajectory), for `gazectl track ID` (docs/GOALS.md); repeatable
 #   --out DIR       recording.sqlite, summary.json, plots, logs (default: out/system)
 #   --config FILE   configuration (default: config/gaze.yaml)
 #   --seed N        camera noise seed (default: camera.seed of the configuration)
@@ -28,12 +30,13 @@ set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
 duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
-domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0
+domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0 extra_targets=()
 usage() { sed -n '2,/^# Exit status/p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration=$2; shift 2 ;;
     --trajectory) trajectory=$2; shift 2 ;;
+    --extra-target) extra_targets+=(--extra-target "$2"); shift 2 ;;
     --out) out=$2; shift 2 ;;
     --config) config=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
@@ -127,7 +130,7 @@ pids+=($!); names+=(gaze_monitor)
 echo "started gaze_monitor (pid $!)"
 min_readers=2
 start vision_gateway "$bin/vision_gateway" --config "$config" --source sim --trajectory "$trajectory" \
-  "${seed_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
+  "${extra_targets[@]}" "${seed_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
 vision_pid=${pids[-1]}
 
 # Wait for the end of the run (the vision gateway's duration) or for any death.

@@ -7,6 +7,7 @@
 #include "gaze/config.hpp"
 #include "gaze/dds/client.hpp"
 #include "gaze/dds/topics.hpp"
+#include "gaze/gaze_controller.hpp"
 #include "gaze/kinematics.hpp"
 #include "support/process.hpp"
 
@@ -131,6 +132,12 @@ TEST(GoalsSystem, LookAtReachesThePointWithTheClientAndWithGazectl) {
   EXPECT_EQ(rig.gazectl({"look-at", "1.0", "0.5", "0.4", "--wait", "--timeout", "0.05"}), 3) << rig.last_gazectl;
   EXPECT_EQ(rig.gazectl({"status"}), 0);
   EXPECT_NE(rig.last_gazectl.find("FIXATING"), std::string::npos) << rig.last_gazectl;
+  // HOME: the servo's joints at the lowest-H0 posture looking straight ahead
+  // (the core's, computed here from the same configuration).
+  EXPECT_EQ(rig.gazectl({"home", "--wait", "--timeout", "8"}), 0) << rig.last_gazectl;
+  const GazeController reference(*rig.cfg.head, rig.cfg.controller);
+  EXPECT_LT((rig.q() - reference.home_posture()).cwiseAbs().maxCoeff(),
+            rig.cfg.controller.goals.home_joint_tolerance_rad + 2e-3);
 }
 
 TEST(GoalsSystem, GazectlWithoutAControllerSaysSo) {

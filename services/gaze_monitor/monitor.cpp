@@ -350,6 +350,9 @@ void Monitor::finalize(PendingCycle& c) {
     if (st.observation_is_new) capture_to_command_ms_.add(l.capture_to_command_ms);
     command_to_servo_ms_.add(l.command_to_servo_ms);
     last_status_ = st.status;
+    last_goal_client_ = st.goal_client_id;
+    last_goal_mode_ = static_cast<uint32_t>(st.goal_mode);
+    last_goal_error_deg_ = st.goal_error_rad * 180.0 / std::numbers::pi;
     have_status_ = true;
     error_now_deg_ = row.has_truth ? row.pointing_error_rad * kDeg : std::nan("");
     if (row.has_truth && row.truth.trajectory_time_s >= config_.sim.settle_s) {
@@ -375,10 +378,16 @@ void Monitor::print_status(int64_t now_mono) {
   auto num = [](double v, int decimals) { return std::isfinite(v) ? fmt::format("{:.{}f}", v, decimals) : std::string("-"); };
   const std::string line = fmt::format(
       "cycles {} (incomplete {}) | {} | error {} deg (rms {}) | capture->command p50 {} ms | command->servo p50 {} ms | "
-      "deadline misses {} | liveliness lost {} | controllers alive {} (command writers {})\n",
+      "deadline misses {} | liveliness lost {} | controllers alive {} (command writers {}){}\n",
       cycles_, cycles_incomplete_, have_status_ ? status_name(last_status_) : "NO_STATUS", num(error_now_deg_, 2),
       num(rms, 2), num(capture_to_command_ms_.quantile(0.5), 1), num(command_to_servo_ms_.quantile(0.5), 2), deadline,
-      liveliness, alive, command_reader_.counters().alive_writers.load());
+      liveliness, alive, command_reader_.counters().alive_writers.load(),
+      // An application's goal: the error above is still target 0's; say the goal's too.
+      last_goal_client_ != 0
+          ? fmt::format(" | goal {} of client {}: error {} deg",
+                        last_goal_mode_ < static_cast<uint32_t>(kGoalModeCount) ? to_string(static_cast<GoalMode>(last_goal_mode_)) : "UNKNOWN",
+                        last_goal_client_, num(last_goal_error_deg_, 2))
+          : std::string());
   std::fputs(line.c_str(), stdout);
   std::fflush(stdout);
 }

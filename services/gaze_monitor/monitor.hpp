@@ -110,6 +110,9 @@ class Monitor {
   uint64_t error_count_ = 0;
   double error_now_deg_ = std::nan("");
   uint32_t last_status_ = 0;
+  uint32_t last_goal_client_ = 0;  ///< 0: the default goal (track target 0)
+  uint32_t last_goal_mode_ = 0;
+  double last_goal_error_deg_ = 0.0;
   bool have_status_ = false;
   int64_t last_status_line_mono_ns_ = 0, last_self_health_mono_ns_ = 0;
   std::array<int64_t, 8> last_reject_log_mono_ns_{};
