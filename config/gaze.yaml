@@ -125,6 +125,8 @@ goals:                           # application goals, saccades, several targets 
   home_gain_per_s: 4.0           # HOME joint-space gain [1/s], [0.1, 30]
   home_speed_fraction: 0.5       # HOME joint speeds <= this x their limits [-], [0.01, 1]
   home_joint_tolerance_rad: 0.01 # HOME reached when every unlocked joint is this close [rad], [1e-4, 0.2]
+  route_handover_rad: 0.05       # a goal the gaze law would not reach from here (stuck at a joint limit) goes in
+                                 # joint space to the posture found at validation until this close [rad], [0.001, 0.5]
   onset_error_rad: 0.005         # a goal starting with more error than this sends MOTION_ONSET [rad], [0, 0.2]
   max_targets: 4                 # estimators, one per recently seen target id, fixed at start-up, [1, 8]
   target_memory_s: 2.0           # an id unseen this long is forgotten (TRACK_TARGET refused) [s], [0.1, 600]

@@ -186,6 +186,20 @@ TEST(GazeGoals, NeckLockedMovesOnlyTheEyes) {
   EXPECT_LT((r2.records.back().q_rad - at(r2, 1.5).q_rad).norm(), 1e-9);
 }
 
+TEST(GazeGoals, AGoalReachableOnlyFromAnotherPostureIsReachedThroughJointSpace) {
+  // From far down right, a point far up left: the gaze law alone stops at a
+  // joint limit 50 deg short (measured before the joint-space route); the
+  // validation found a posture from HOME, and the head gets there.
+  const Eigen::Vector3d down_right(0.01, -1.0, -1.0), up_left(0.05, 1.0, 1.0);
+  const SimRun r = run("static", {{0.5, look_at(down_right, 1)}, {4.0, look_at(up_left, 2)}}, 9.0);
+  ASSERT_TRUE(r.summary.goals[0].reached);
+  ASSERT_TRUE(r.summary.goals[1].accepted);
+  EXPECT_TRUE(r.summary.goals[1].reached);
+  EXPECT_LT(error_to(r.records.back().q_rad, up_left), config().controller.goals.tolerance_rad);
+  EXPECT_EQ(r.summary.joint_limit_violations, 0);
+  EXPECT_EQ(r.summary.velocity_limit_violations, 0);
+}
+
 TEST(GazeGoals, TrackSwitchesBetweenTwoTargetsPredictively) {
   GazeGoal t1 = goal(GoalMode::kTrackTarget, 1);
   t1.target_id = 1;

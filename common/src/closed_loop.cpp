@@ -223,7 +223,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   std::vector<GazeEvent> events;
   std::vector<GoalResult> results(goals_.size());
   std::vector<double> goal_errors;  // independent error of the goal in force, per cycle since it started
-  std::vector<Eigen::Vector2d> goal_theta, goal_theta_target;  // pointing angles and the goal's, per cycle (static goals)
+  std::vector<Eigen::Vector3d> goal_dir, goal_dir_target;  // camera axis and the goal's direction, per cycle (static goals)
   size_t next_goal = 0;
   long active = -1;  // index of the scripted goal in force
   VecJ qd_prev = VecJ::Zero(model_.dof());
@@ -255,20 +255,21 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       if (goal_errors[i] * kDeg >= 1.0) last_above = static_cast<long>(i);
     }
     if (last_above + 1 < static_cast<long>(goal_errors.size())) r.time_within_1deg_s = static_cast<double>(last_above + 1) * T;
-    // Overshoot: how far the gaze went past the goal along the direction of
-    // the movement (static goals with an independent truth: point, absolute angles).
-    if (goal_theta.size() > 1) {
-      const Eigen::Vector2d start = goal_theta.front();
-      for (size_t i = 0; i < goal_theta.size(); ++i) {
-        const Eigen::Vector2d move(wrap_angle(goal_theta_target[i][0] - start[0]), goal_theta_target[i][1] - start[1]);
-        if (move.norm() < 1e-6) continue;
-        const Eigen::Vector2d past(wrap_angle(goal_theta[i][0] - goal_theta_target[i][0]), goal_theta[i][1] - goal_theta_target[i][1]);
-        r.overshoot_deg = std::max(r.overshoot_deg, past.dot(move.normalized()) * kDeg);
+    // Overshoot: how far the gaze went past the goal along the movement,
+    // on the sphere of directions (no pan wrap-around): the angle from the
+    // start direction beyond the goal's (static goals with an independent
+    // truth: point, absolute angles).
+    if (goal_dir.size() > 1) {
+      const Eigen::Vector3d start = goal_dir.front();
+      for (size_t i = 0; i < goal_dir.size(); ++i) {
+        const double past = angle_between(start, goal_dir[i]) - angle_between(start, goal_dir_target[i]);
+        // Only near the goal (within 5 deg): a detour far from it is not an overshoot.
+        if (angle_between(goal_dir[i], goal_dir_target[i]) < 5.0 / kDeg) r.overshoot_deg = std::max(r.overshoot_deg, past * kDeg);
       }
     }
     goal_errors.clear();
-    goal_theta.clear();
-    goal_theta_target.clear();
+    goal_dir.clear();
+    goal_dir_target.clear();
   };
   for (long tick = 0; tick <= n_ticks; ++tick) {
     const double t = static_cast<double>(tick) * dt;
@@ -322,8 +323,9 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
         const GazeGoal& ag = goals_[static_cast<size_t>(active)].goal;
         goal_errors.push_back(goal_error(ag, t, out));
         if (ag.mode == GoalMode::kLookAtPoint || (ag.mode == GoalMode::kLookAtAngles && !ag.relative)) {
-          goal_theta.push_back(kin.theta_rad);
-          goal_theta_target.push_back(ag.mode == GoalMode::kLookAtPoint ? pointing_angles(ag.point_m - kin.p_m) : ag.angles_rad);
+          goal_dir.push_back(kin.n);
+          goal_dir_target.push_back(ag.mode == GoalMode::kLookAtPoint ? Eigen::Vector3d((ag.point_m - kin.p_m).normalized())
+                                                                      : direction_from_angles(ag.angles_rad));
         }
         for (int i = 0; i < model_.dof(); ++i) {
           r.peak_joint_speed_radps = std::max(r.peak_joint_speed_radps, std::abs(head.qd_radps()[i]));

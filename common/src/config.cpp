@@ -264,6 +264,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   gl.home_gain_per_s = gs.number("home_gain_per_s", gl.home_gain_per_s, 0.1, 30.0, "1/s");
   gl.home_speed_fraction = gs.number("home_speed_fraction", gl.home_speed_fraction, 0.01, 1.0, "(-)");
   gl.home_joint_tolerance_rad = gs.number("home_joint_tolerance_rad", gl.home_joint_tolerance_rad, 1e-4, 0.2, "rad");
+  gl.route_handover_rad = gs.number("route_handover_rad", gl.route_handover_rad, 0.001, 0.5, "rad");
   gl.onset_error_rad = gs.number("onset_error_rad", gl.onset_error_rad, 0.0, 0.2, "rad");
   gl.max_targets = gs.integer("max_targets", gl.max_targets, 1, 8);
   gl.target_memory_s = gs.number("target_memory_s", gl.target_memory_s, 0.1, 600.0, "s");

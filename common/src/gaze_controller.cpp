@@ -66,6 +66,7 @@ GazeController::GazeController(const HeadModel& model, const GazeControllerParam
   kin_.J.resize(2, n);
   kin_scratch_.J.resize(2, n);
   q_last_ = VecJ::Zero(n);
+  q_route_ = route_candidate_ = VecJ::Zero(n);
   // HOME: the lowest posture cost with the camera looking straight ahead (along
   // x_B, at the camera's height in the centre posture) at home_distance_m.
   KinematicsData k;
@@ -185,23 +186,31 @@ bool GazeController::saccades_enabled() const {
 bool GazeController::reachable(bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad,
                                uint32_t lock_mask, double tolerance_rad) {
   // A local search: from the current posture and, if that fails, from HOME
-  // with the locked joints where they are now.
-  if (reachable_from(have_q_ ? q_last_ : q_home_, use_point, point_m, angles_rad, lock_mask, tolerance_rad)) return true;
+  // with the locked joints where they are now. In the second case the
+  // differential control from here would get stuck at a joint limit too: the
+  // goal is approached in joint space to the posture found (route_candidate_).
+  route_candidate_needed_ = false;
+  if (reachable_from(have_q_ ? q_last_ : q_home_, use_point, point_m, angles_rad, lock_mask, tolerance_rad,
+                     route_candidate_)) {
+    return true;
+  }
   if (!have_q_) return false;
   VecJ q = q_home_;
   for (int i = 0; i < model_.dof(); ++i) {
     if ((lock_mask >> i) & 1U) q[i] = q_last_[i];
   }
-  return reachable_from(q, use_point, point_m, angles_rad, lock_mask, tolerance_rad);
+  route_candidate_needed_ = reachable_from(q, use_point, point_m, angles_rad, lock_mask, tolerance_rad, route_candidate_);
+  return route_candidate_needed_;
 }
 
 bool GazeController::reachable_from(const VecJ& q_start, bool use_point, const Eigen::Vector3d& point_m,
-                                    const Eigen::Vector2d& angles_rad, uint32_t lock_mask, double tolerance_rad) {
+                                    const Eigen::Vector2d& angles_rad, uint32_t lock_mask, double tolerance_rad,
+                                    VecJ& q) {
   // Gauss-Newton on the pointing angles with the unlocked joints, clamped to
   // their limits (a joint that reaches a limit is held there from then on).
   // Fixed-size workspaces: no allocation.
   const int n = model_.dof();
-  VecJ q = q_start;
+  q = q_start;
   uint32_t blocked = lock_mask;
   const double margin = params_.ik.limit_margin_rad;
   for (int it = 0; it < 100; ++it) {
@@ -238,6 +247,7 @@ GoalRejectReason GazeController::validate(const GazeGoal& g, double now_s, Eigen
                                           Eigen::Vector2d& angles_rad, char* detail, size_t size) {
   const GoalParams& p = params_.goals;
   const int n = model_.dof();
+  route_candidate_needed_ = false;
   if (g.client_id == 0 || g.goal_seq == 0) {
     std::snprintf(detail, size, "client id and goal seq must be nonzero, got client %u seq %llu", g.client_id,
                   static_cast<unsigned long long>(g.goal_seq));
@@ -408,6 +418,8 @@ GoalRejectReason GazeController::submit_goal(const GazeGoal& g, double now_s) {
   goal_ = g;
   aim_point_m_ = point;
   aim_angles_rad_ = angles;
+  route_active_ = route_candidate_needed_;
+  if (route_active_) q_route_ = route_candidate_;
   goal_started_ = false;
   within_since_s_ = -1.0;
   done_sent_ = false;
@@ -444,20 +456,28 @@ void GazeController::update_progress(double t_s, double error_rad, bool tracking
   out_.goal_state = tracking ? GoalState::kTracking : (done_sent_ ? GoalState::kReached : GoalState::kMoving);
 }
 
-const CycleOutput& GazeController::step_home(const CycleInput& in) {
-  const int n = model_.dof();
+double GazeController::joint_move(const VecJ& q_rad, const VecJ& q_target_rad) {
   const GoalParams& g = params_.goals;
   double worst = 0.0;
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i < model_.dof(); ++i) {
     if ((goal_.lock_mask >> i) & 1U) {
       out_.qd_cmd_radps[i] = 0.0;
       continue;
     }
-    const double e = q_home_[i] - in.q_rad[i];
+    const double e = q_target_rad[i] - q_rad[i];
     worst = std::max(worst, std::abs(e));
     const double vmax = g.home_speed_fraction * model_.joint(i).qd_max_radps;
     out_.qd_cmd_radps[i] = std::clamp(g.home_gain_per_s * e, -vmax, vmax);
   }
+  out_.ik.qd_radps = out_.qd_cmd_radps;
+  out_.saccade_active = false;
+  out_.status = GazeStatus::kFixating;
+  return worst;
+}
+
+const CycleOutput& GazeController::step_home(const CycleInput& in) {
+  const GoalParams& g = params_.goals;
+  const double worst = joint_move(in.q_rad, q_home_);
   out_.goal_error_rad = angle_between(kin_.n, n_home_);
   out_.fixation_point_m = kin_.p_m + kin_.n * g.home_distance_m;
   if (!goal_started_) {
@@ -467,9 +487,6 @@ const CycleOutput& GazeController::step_home(const CycleInput& in) {
   }
   // Done on the joints (HOME is a posture), not on the gaze angle alone.
   update_progress(in.t_s, worst <= g.home_joint_tolerance_rad ? 0.0 : 1e9, false);
-  out_.status = GazeStatus::kFixating;
-  out_.saccade_active = false;
-  out_.ik.qd_radps = out_.qd_cmd_radps;
   return out_;
 }
 
@@ -574,6 +591,16 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
         profile_theta0_rad_ = kin_.theta_rad;
       }
     }
+  }
+  if (route_active_) {
+    // Joint space to the posture found at validation, then the gaze law.
+    if (joint_move(in.q_rad, q_route_) > gp.route_handover_rad) {
+      ik_.reset();
+      profile_active_ = false;  // a movement time applies to the gaze law's part
+      update_progress(in.t_s, error, false);
+      return out_;
+    }
+    route_active_ = false;
   }
   if (tracking && !tracking_seen_) {
     tracking_seen_ = true;

@@ -127,8 +127,11 @@ class GazeController {
   /// Can the unlocked joints point the camera at the point (use_point) or the angles, within their limits?
   bool reachable(bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad, uint32_t lock_mask,
                  double tolerance_rad);
+  /// The search from q_start; q gets the posture it ended at.
   bool reachable_from(const VecJ& q_start, bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad,
-                      uint32_t lock_mask, double tolerance_rad);
+                      uint32_t lock_mask, double tolerance_rad, VecJ& q);
+  /// Joint-space move toward q_target (HOME, routes): fills the command; returns the largest free joint's distance.
+  double joint_move(const VecJ& q_rad, const VecJ& q_target_rad);
   void update_progress(double t_s, double error_rad, bool tracking);
   const CycleOutput& step_home(const CycleInput& in);
   double goal_tolerance() const;
@@ -153,6 +156,10 @@ class GazeController {
   Eigen::Vector3d aim_point_m_ = Eigen::Vector3d::Zero();  ///< point, pixel, hold
   Eigen::Vector2d aim_angles_rad_ = Eigen::Vector2d::Zero();  ///< angles
   VecJ q_home_;
+  // A goal only reachable from another posture: joint space to q_route_ first.
+  bool route_active_ = false;
+  bool route_candidate_needed_ = false;
+  VecJ q_route_, route_candidate_;
   Eigen::Vector3d n_home_ = Eigen::Vector3d::UnitX();  ///< camera axis in the HOME posture
   VecJ q_last_;          ///< joint state of the last step with a valid one
   bool have_q_ = false;

@@ -148,6 +148,10 @@ struct GoalParams {
   double home_gain_per_s = 4.0;  ///< HOME: joint-space proportional gain [1/s]
   double home_speed_fraction = 0.5;  ///< HOME: joint speeds at most this fraction of their limits [-]
   double home_joint_tolerance_rad = 0.01;  ///< HOME reached when every joint is this close [rad]
+  /// A goal the gaze law cannot reach from the current posture (it would stop
+  /// at a joint limit) goes in joint space to the posture the validation
+  /// found, until every free joint is this close, then by the gaze law [rad].
+  double route_handover_rad = 0.05;
   double onset_error_rad = 0.005;  ///< MOTION_ONSET when a goal starts with more error than this [rad]
   // Targets
   int max_targets = 4;           ///< estimators kept, one per recently seen target id (fixed at start-up)
