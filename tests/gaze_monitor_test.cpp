@@ -543,9 +543,17 @@ TEST_F(GazeMonitor, ExportsPrometheusMetricsAndPrintsTheLiveStatus) {
   ASSERT_TRUE(pub.health.write(make_health("servo_gateway", 0, "gaze/joint_command", 4, 2)));
   pub.wait_acks();
 
-  const std::string start_log = ProcessGroup::read_file(dir + "/monitor.log");
+  // The start line comes after the readers exist (and may come after their
+  // first "writer alive" lines): wait for it rather than read the log once.
+  std::string start_log;
   std::smatch m;
-  std::regex_search(start_log, m, std::regex("Prometheus http://127\\.0\\.0\\.1:([0-9]+)/metrics"));
+  const std::regex endpoint("Prometheus http://127\\.0\\.0\\.1:([0-9]+)/metrics");
+  EXPECT_TRUE(wait_until(
+      [&] {
+        start_log = ProcessGroup::read_file(dir + "/monitor.log");
+        return std::regex_search(start_log, m, endpoint);
+      },
+      10000ms));
   ASSERT_EQ(m.size(), 2u) << start_log;
   const int port = std::stoi(m[1].str());
   std::string body;
