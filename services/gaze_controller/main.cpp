@@ -257,6 +257,11 @@ int main(int argc, char** argv) {
       }
       const gaze::CycleOutput& out = controller.step(in);
       const int64_t compute_end = now_ns();
+#ifdef GAZE_MUTATION_SKIP_TICKS
+      // Mutation check (docs/FAULTS.md): a controller that publishes only every 3rd tick.
+      static uint64_t mutation_tick = 0;
+      if (++mutation_tick % 3 != 0) continue;
+#endif
 
       ++cycle;
       std::memset(&cmd, 0, sizeof cmd);
