@@ -14,6 +14,8 @@ add_library(gaze_core STATIC
   src/closed_loop.cpp
   src/config.cpp
   src/servo_limiter.cpp
+  src/servo_core.cpp
+  src/clock_watch.cpp
   src/posture.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -215,7 +215,10 @@ servo_gateway:
   board_address: 127.0.0.1       # udp backend: the servo board
   board_port: 47200              # [1, 65535]
   local_port: 47201              # udp backend: joint state from the board arrives here [1, 65535]
-  command_max_age_s: 0.060       # own age check, second layer after the lifespan QoS [s], [0.001, 1]
+  command_max_age_s: 0.045       # no newer command for this long (monotonic, from receipt): controlled stop [s], [0.001, 1]
+  handover_after_s: 0.036        # the owner silent this long: a standby's newest command is applied [s], [0.001, 1],
+                                 # below command_max_age_s (the standby takes over before the stop begins)
+  command_max_transit_excess_s: 0.045  # a command arriving this much later than its writer's transit floor is stale [s], [0.001, 1]
   sched_fifo_priority: 90        # [0, 99]
   lock_memory: true
 

@@ -360,6 +360,13 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   sv.servo.board_port = sg.integer("board_port", sv.servo.board_port, 1, 65535);
   sv.servo.local_port = sg.integer("local_port", sv.servo.local_port, 1, 65535);
   sv.servo.command_max_age_s = sg.number("command_max_age_s", sv.servo.command_max_age_s, 0.001, 1.0, "s");
+  sv.servo.handover_after_s = sg.number("handover_after_s", sv.servo.handover_after_s, 0.001, 1.0, "s");
+  if (sv.servo.handover_after_s >= sv.servo.command_max_age_s) {
+    sg.fail_key("handover_after_s", "must be below servo_gateway.command_max_age_s (" + std::to_string(sv.servo.command_max_age_s) +
+                                    " s): a standby must take over before the head is stopped");
+  }
+  sv.servo.command_max_transit_excess_s =
+      sg.number("command_max_transit_excess_s", sv.servo.command_max_transit_excess_s, 0.001, 1.0, "s");
   sv.servo.sched_fifo_priority = sg.integer("sched_fifo_priority", sv.servo.sched_fifo_priority, 0, 99);
   sv.servo.lock_memory = sg.boolean("lock_memory", sv.servo.lock_memory);
   sg.finish();

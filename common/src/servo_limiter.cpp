@@ -20,6 +20,14 @@ ServoLimiter::ServoLimiter(const HeadModel& model, const VecJ& accel_max_radps2,
 
 void ServoLimiter::reset() { out_.setZero(); }
 
+void ServoLimiter::resume_from(const VecJ& qd_radps) {
+  for (int i = 0; i < out_.size(); ++i) {
+    const double m = model_.joint(i).qd_max_radps;
+    const double v = i < qd_radps.size() && std::isfinite(qd_radps[i]) ? qd_radps[i] : 0.0;
+    out_[i] = std::clamp(v, -m, m);
+  }
+}
+
 bool ServoLimiter::stopped() const {
   for (int i = 0; i < out_.size(); ++i) {
     if (out_[i] != 0.0) return false;

@@ -1,5 +1,7 @@
 #include "recorder.hpp"
 
+#include "gaze/servo_core.hpp"
+
 #include "gaze/dds/service.hpp"
 
 #include <spdlog/spdlog.h>
@@ -155,15 +157,7 @@ bool create_schema(Database& db) {
 
 }  // namespace
 
-const char* apply_result_name(uint32_t result) {
-  switch (result) {
-    case gaze_msgs_APPLY_OK: return "OK";
-    case gaze_msgs_APPLY_CLAMPED: return "CLAMPED";
-    case gaze_msgs_APPLY_REFUSED_STALE: return "REFUSED_STALE";
-    case gaze_msgs_APPLY_REFUSED_INVALID: return "REFUSED_INVALID";
-    default: return "UNKNOWN";
-  }
-}
+const char* apply_result_name(uint32_t result) { return gaze::servo::verdict_name(result); }
 
 CycleLatencies latencies(const gaze_msgs_ControllerStatus& st, const gaze_msgs_ServoApply* apply) {
   CycleLatencies l{};

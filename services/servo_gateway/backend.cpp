@@ -15,38 +15,36 @@
 namespace gaze::servo {
 namespace {
 
-int64_t realtime_ns() {
+int64_t clock_ns(clockid_t c) {
   timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
+  clock_gettime(c, &ts);
   return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
+int64_t realtime_ns() { return clock_ns(CLOCK_REALTIME); }
+int64_t monotonic_ns() { return clock_ns(CLOCK_MONOTONIC); }
 
-// The simulated head's clock is its own tick count (t0 + ticks x period), so
-// that its joint-state stamps stay consistent with its physics when the
-// servo loop catches up on ticks it missed (the loop keeps it on real time).
+// The simulated head: its state is sampled now (realtime stamp of this
+// computer); a write after a stall integrates the elapsed periods.
 class SimBackend final : public Backend {
  public:
-  SimBackend(const HeadModel& model, const SimHeadParams& p)
-      : head_(model, p), period_ns_(static_cast<int64_t>(p.servo_period_s * 1e9)), t0_ns_(realtime_ns()) {}
+  SimBackend(const HeadModel& model, const SimHeadParams& p) : head_(model, p) {}
   std::string name() const override { return "sim (simulated ARMAR-III head, 1 kHz)"; }
-  void command(const VecJ& qd) override { head_.command(qd); }
-  void tick() override {
-    if (ticks_ == 0) t0_ns_ = realtime_ns();  // the clock starts with the servo loop
+  void write(const VecJ& qd, uint64_t elapsed_ticks) override {
+    // The ticks of a stall: the head moved on with the command it held
+    // (at most 2 s of them), then this tick's command.
+    for (uint64_t k = 1; k < elapsed_ticks && k < 2000; ++k) head_.step();
+    head_.command(qd);
     head_.step();
-    ++ticks_;
   }
-  bool state(VecJ& q, VecJ& qd, int64_t& stamp) override {
+  BackendStatus read(VecJ& q, VecJ& qd, int64_t& stamp) override {
     q = head_.q_rad();
     qd = head_.qd_radps();
-    stamp = t0_ns_ + ticks_ * period_ns_;
-    return true;
+    stamp = realtime_ns();
+    return BackendStatus::kOk;
   }
 
  private:
   SimHead head_;
-  int64_t period_ns_;
-  int64_t t0_ns_;
-  int64_t ticks_ = 0;
 };
 
 class UdpBackend final : public Backend {
@@ -75,12 +73,24 @@ class UdpBackend final : public Backend {
   }
   ~UdpBackend() override { ::close(fd_); }
   std::string name() const override { return "udp (servo boards, wire format v1)"; }
-  void command(const VecJ& qd) override {
+  void write(const VecJ& qd, uint64_t /*elapsed_ticks: one datagram, never a catch-up burst*/) override {
     uint8_t buf[kServoCommandSize];
     encode_servo_command(buf, ++seq_, realtime_ns(), qd);
     ::sendto(fd_, buf, sizeof buf, 0, reinterpret_cast<const sockaddr*>(&board_), sizeof board_);
   }
-  void tick() override {
+  BackendStatus read(VecJ& q, VecJ& qd, int64_t& stamp) override {
+    receive();
+    if (rx_ == 0) return BackendStatus::kNoStateYet;
+    if (monotonic_ns() - rx_ > max_age_ns_) return BackendStatus::kStateStale;
+    q = q_;
+    qd = qd_;
+    stamp = stamp_;
+    return BackendStatus::kOk;
+  }
+  uint64_t rejected() const override { return rejected_; }
+
+ private:
+  void receive() {
     uint8_t buf[512];
     for (;;) {
       const ssize_t r = ::recv(fd_, buf, sizeof buf, 0);
@@ -94,21 +104,13 @@ class UdpBackend final : public Backend {
           qd_[i] = m.velocity_rad_s[i];
         }
         stamp_ = m.stamp_ns;
-        rx_ = realtime_ns();
+        rx_ = monotonic_ns();
       } else {
         ++rejected_;
       }
     }
   }
-  bool state(VecJ& q, VecJ& qd, int64_t& stamp) override {
-    if (rx_ == 0 || realtime_ns() - rx_ > max_age_ns_) return false;
-    q = q_;
-    qd = qd_;
-    stamp = stamp_;
-    return true;
-  }
 
- private:
   int n_;
   int64_t max_age_ns_;
   int fd_ = -1;
@@ -119,6 +121,25 @@ class UdpBackend final : public Backend {
 };
 
 }  // namespace
+
+const char* to_string(BackendStatus s) {
+  switch (s) {
+    case BackendStatus::kOk: return "ok";
+    case BackendStatus::kNoStateYet: return "no state yet";
+    case BackendStatus::kStateStale: return "state stale";
+    case BackendStatus::kFault: return "fault";
+  }
+  return "unknown";
+}
+
+const char* to_string(Lifecycle l) {
+  switch (l) {
+    case Lifecycle::kInactive: return "inactive";
+    case Lifecycle::kActive: return "active";
+    case Lifecycle::kFinalized: return "finalized";
+  }
+  return "unknown";
+}
 
 std::unique_ptr<Backend> make_sim_backend(const HeadModel& model, const SimHeadParams& params) {
   return std::make_unique<SimBackend>(model, params);

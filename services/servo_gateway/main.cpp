@@ -9,35 +9,40 @@
 //
 // Topics (QoS: gaze::dds::system_qos, docs/TOPICS.md):
 //   reads  gaze/joint_command  JointCommand  30 ms  best effort, keep last 1, deadline 1.5 x T, liveliness
-//                                                   100 ms, lifespan 45 ms, exclusive ownership
+//                                                   100 ms, lifespan 45 ms, shared ownership (arbitrated here
+//                                                   on the writers' discovered strength)
 //   writes gaze/joint_state    JointState    5 ms   best effort, deadline 1.5 x T, liveliness 100 ms
 //   writes gaze/servo_apply    ServoApply    30 ms  reliable (one per command: the latency chain)
 //   writes gaze/health         ServiceHealth 1 s    reliable, transient local
-// Failure reactions:
-//   command stale: no new command for servo_gateway.command_max_age_s, or no
-//     alive command writer (liveliness lease), or older than that on arrival
-//     (lifespan and own check)       -> controlled stop: every joint ramps to
-//                                       zero within its acceleration limit;
-//                                       never holds a last velocity
-//   bad command (wrong joint count, not finite, seq going back or repeating,
-//     stamp in the future)           -> refused, counted, the previous command ages out
-//   a second controller's command within one control period of the active
-//     controller's last one (exclusive ownership flipped twice, e.g. while
-//     this process stalled)           -> not applied, counted: never two
-//                                       owners' commands in one cycle
-//   absurd command (too fast, toward a limit)
-//                                    -> clamped by the safety layer, counted
-//   backend without state (udp)      -> no joint state published (the controller
-//                                       sees the deadline and sends no motion)
-//   this loop stalled (late wake-up)  -> skipped ticks counted; the simulated head
-//                                       integrates them (a real head keeps moving)
+// The policy (validation, freshness, arbitration between controllers, the
+// stop) is gaze::servo::ServoCore (common/include/gaze/servo_core.hpp, unit
+// tested in tests/servo_core_test.cpp); this file is the adapter: DDS in and
+// out, the backend, the clocks, the log.
+// Failure reactions (docs/FAULTS.md):
+//   command stale: none newer than servo_gateway.command_max_age_s (this
+//     process's monotonic clock, from receipt), or no alive command writer
+//     (liveliness lease), or it arrived late     -> controlled stop: every joint
+//                                                 ramps to zero within its
+//                                                 acceleration limit
+//   bad command (wrong joint count, not finite, seq not increasing for its
+//     DDS writer)                               -> refused, counted, recorded
+//   a weaker controller's command while a stronger one commands
+//                                               -> STANDBY (recorded, not applied)
+//   the owner silent for servo_gateway.handover_after_s, a standby commanding
+//                                               -> the standby's newest command at once
+//   absurd command (too fast, toward a limit)   -> clamped by the safety layer, counted
+//   a clock step (this computer's or a sender's) -> detected, logged, counted in
+//                                                 the health; ages never use realtime
+//   backend without state (udp)                 -> controlled stop; no joint state published
+//   this loop stalled (late wake-up)            -> skipped ticks counted; the limiter resumes
+//                                                 from the measured velocity
 #include "backend.hpp"
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
-#include "gaze/servo_limiter.hpp"
+#include "gaze/servo_core.hpp"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -49,39 +54,29 @@
 namespace {
 
 using gaze::dds::now_ns;
+using gaze::service::monotonic_ns;
 
-const char* mode_name(gaze_msgs_ServoMode m) {
-  switch (m) {
-    case gaze_msgs_SERVO_IDLE: return "IDLE";
-    case gaze_msgs_SERVO_TRACKING: return "TRACKING";
-    case gaze_msgs_SERVO_STOPPING: return "STOPPING";
-    case gaze_msgs_SERVO_FAULT: return "FAULT";
-  }
-  return "?";
-}
-
-// The last sequence number seen from each command writer (a DDS publication:
-// a controller process). Keyed by the writer, not the controller id, so that
-// a restarted controller (a new writer, counting from 1 again) is accepted at
-// once while a writer's own sequence must increase.
-struct SeqBook {
-  std::array<dds_instance_handle_t, 8> writer{};
-  std::array<uint64_t, 8> seq{};
-  size_t next = 0;
-  /// True if seq is newer than this writer's last one; records it.
-  bool accept(dds_instance_handle_t w, uint64_t s) {
-    for (size_t i = 0; i < writer.size(); ++i) {
-      if (writer[i] == w && w != 0) {
-        if (s <= seq[i]) return false;
-        seq[i] = s;
-        return true;
-      }
+// The ownership strength of each command writer, looked up once per new
+// writer (the lookup allocates inside Cyclone; a writer appears rarely).
+class StrengthCache {
+ public:
+  explicit StrengthCache(const gaze::dds::Endpoint& reader) : reader_(reader) {}
+  int32_t get(dds_instance_handle_t w) {
+    for (size_t i = 0; i < handle_.size(); ++i) {
+      if (handle_[i] == w) return strength_[i];
     }
-    writer[next] = w;
-    seq[next] = s;
-    next = (next + 1) % writer.size();
-    return true;
+    const int32_t s = reader_.writer_strength(w);
+    handle_[next_] = w;
+    strength_[next_] = s;
+    next_ = (next_ + 1) % handle_.size();
+    return s;
   }
+
+ private:
+  const gaze::dds::Endpoint& reader_;
+  std::array<dds_instance_handle_t, 16> handle_{};
+  std::array<int32_t, 16> strength_{};
+  size_t next_ = 0;
 };
 
 }  // namespace
@@ -110,7 +105,12 @@ int main(int argc, char** argv) {
         svc.backend == "udp" ? gaze::servo::make_udp_backend(model, svc.board_address, svc.board_port, svc.local_port,
                                                              5.0 * dt + 0.005)
                              : gaze::servo::make_sim_backend(model, cfg.sim_head);
-    gaze::ServoLimiter limiter(model, cfg.sim_head.accel_max_radps2, dt);
+    gaze::servo::ServoCoreParams cp;
+    cp.period_s = dt;
+    cp.command_max_age_s = svc.command_max_age_s;
+    cp.handover_after_s = svc.handover_after_s;
+    cp.transit_excess_max_s = svc.command_max_transit_excess_s;
+    gaze::servo::ServoCore core(model, cfg.sim_head.accel_max_radps2, cp);
 
     // Real-time first: Cyclone's receive and event threads, created with the
     // participant, inherit the policy, so that a reader's deadline and lease
@@ -125,176 +125,166 @@ int main(int argc, char** argv) {
     gaze::dds::Writer<gaze_msgs_ServoApply> apply_writer(participant, topic::kServoApply, qos.servo_apply);
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
     gaze::dds::ShutdownSignal shutdown(participant);
+    StrengthCache strengths(cmd_reader);
 
-    spdlog::info("backend {}, {} joints, servo period {} ms, joint state every {} ms, command max age {} ms",
+    spdlog::info("backend {}, {} joints, servo period {} ms, joint state every {} ms, command max age {} ms, hand-over "
+                 "after {} ms",
                  backend->name(), n, dt * 1e3, cfg.services.dds.joint_state_period_s * 1e3,
-                 svc.command_max_age_s * 1e3);
+                 svc.command_max_age_s * 1e3, svc.handover_after_s * 1e3);
 
-    const int64_t max_age_ns = gaze::dds::seconds_to_ns(svc.command_max_age_s);
-    const int64_t max_future_ns = 5000000;  // 5 ms: clock offset tolerated between computers
-    // A hand-over to another controller only after the active one has been
-    // silent for a control period: DDS exclusive ownership can flip back and
-    // forth around a stall of this process (the owner's lease seems to expire),
-    // and two owners' commands must never be applied in one cycle.
-    const int64_t handover_ns = gaze::dds::seconds_to_ns(cfg.control_period_s);
     const long js_every = std::max(1L, std::lround(cfg.services.dds.joint_state_period_s / dt));
     gaze_msgs_JointCommand cmds[8];
     dds_sample_info_t infos[8];
-    gaze_msgs_JointCommand active{};
-    bool have_active = false;
-    int64_t active_rx_ns = 0;
-    bool pending_apply = false;
     gaze_msgs_ServoApply apply{};
     gaze_msgs_JointState js{};
     gaze_msgs_ServiceHealth health{};
-    SeqBook seqs;
-    gaze::service::LogLimiter refuse_log;  // a rogue publisher can send every millisecond: one line per second
-    gaze::VecJ q = gaze::VecJ::Zero(n), qd = gaze::VecJ::Zero(n), request = gaze::VecJ::Zero(n);
+    gaze::service::LogLimiter refuse_log, standby_log;  // a rogue publisher can send every millisecond: one line per second
+    gaze::VecJ q = gaze::VecJ::Zero(n), qd = gaze::VecJ::Zero(n);
     int64_t state_stamp = 0;
-    bool have_state = false;
-    gaze_msgs_ServoMode mode = gaze_msgs_SERVO_IDLE;
-    uint64_t refused_stale = 0, refused_invalid = 0, refused_handover = 0, accepted = 0, stops = 0, js_seq = 0;
-    int64_t stop_began_ns = 0;
+    uint64_t js_seq = 0;
     long tick = 0;
     uint64_t skipped_seen = 0;
+    gaze::servo::BackendStatus last_backend = gaze::servo::BackendStatus::kOk;
     int64_t next_health_ns = 0;
     const std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
                                                                      &apply_writer.counters()};
-    const int64_t end_ns = opt.duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
+    const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
+    auto publish_state = [&](gaze_msgs_ServoMode mode, uint64_t cmd_seq, uint32_t cmd_ctl) {
+      std::memset(&js, 0, sizeof js);
+      js.stamp_ns = state_stamp;
+      js.seq = ++js_seq;
+      js.n_joints = static_cast<uint32_t>(n);
+      const gaze::VecJ& sent = core.output();
+      for (int j = 0; j < n; ++j) {
+        js.position_rad[j] = q[j];
+        js.velocity_rad_s[j] = qd[j];
+        js.command_rad_s[j] = sent[j];
+      }
+      js.mode = mode;
+      js.applied_command_seq = cmd_seq;
+      js.applied_controller_id = cmd_ctl;
+      js_writer.write(js);
+    };
 
+    backend->activate();
     gaze::service::PeriodicTimer timer(dt);
     while (!shutdown.requested()) {
       timer.wait();
-      const int64_t now = now_ns();
-      if (now >= end_ns) break;
-      // Ticks this loop did not run (this computer stalled): the real head kept
-      // moving meanwhile, so the simulated one catches up on them below.
+      const int64_t m0 = monotonic_ns();
+      const int64_t now_rt = now_ns();
+      const int64_t now = monotonic_ns();
+      if (now >= end_mono) break;
+      if (const int64_t step = core.watch_clock(m0, now_rt, now); step != 0) {
+        spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: ages stay on the monotonic clock, the "
+                     "commands' transit floors move with it",
+                     static_cast<double>(step) * 1e-6);
+      }
+      // Ticks this loop did not run (this computer stalled): the head kept
+      // moving meanwhile on what it was sent.
       const uint64_t missed_ticks = timer.skipped_ticks() - skipped_seen;
       skipped_seen = timer.skipped_ticks();
-      have_state = backend->state(q, qd, state_stamp);
+      const gaze::servo::BackendStatus bs = backend->read(q, qd, state_stamp);
+      if (bs != last_backend) {
+        if (bs == gaze::servo::BackendStatus::kOk) {
+          spdlog::info("backend: state {} again", gaze::servo::to_string(bs));
+        } else {
+          spdlog::warn("backend: {}", gaze::servo::to_string(bs));
+        }
+        last_backend = bs;
+      }
 
-      // Commands: validate each; the newest valid one becomes active.
+      // Commands: each one offered to the core, the refused ones recorded.
       for (;;) {
         const int k = cmd_reader.take(cmds, infos, 8);
         for (int i = 0; i < k; ++i) {
           const gaze_msgs_JointCommand& c = cmds[i];
+          gaze::servo::CommandSample cs;
+          cs.writer = infos[i].publication_handle;
+          cs.strength = strengths.get(infos[i].publication_handle);
+          cs.seq = c.seq;
+          cs.controller_id = c.controller_id;
+          cs.n_joints = c.n_joints;
+          cs.velocity_radps = c.velocity_rad_s;
+          cs.stamp_rt_ns = c.stamp_ns;
+          const gaze::servo::OfferResult r = core.offer(cs, now, now_rt);
+          if (r.writer_clock_step) {
+            spdlog::warn("controller {}: its command stamps moved by {:+.3f} ms against this computer's clock, sample "
+                         "after sample: a clock step (theirs or ours); transit floor re-based",
+                         c.controller_id, static_cast<double>(r.step_ns) * 1e-6);
+          }
+          if (r.verdict == gaze::servo::Verdict::kOk) continue;  // recorded when a tick uses it
           std::memset(&apply, 0, sizeof apply);
           apply.command_seq = c.seq;
           apply.controller_id = c.controller_id;
           apply.command_stamp_ns = c.stamp_ns;
-          apply.receive_time_ns = now;
-          bool ok = c.n_joints == static_cast<uint32_t>(n);
-          for (int j = 0; ok && j < n; ++j) ok = std::isfinite(c.velocity_rad_s[j]);
-          ok = ok && seqs.accept(infos[i].publication_handle, c.seq);
-          const bool fresh = now - c.stamp_ns <= max_age_ns && c.stamp_ns <= now + max_future_ns;
-          if (!ok) {
-            ++refused_invalid;
-            cmd_reader.counters().rejected.fetch_add(1);
-            apply.result = gaze_msgs_APPLY_REFUSED_INVALID;
-            apply.apply_time_ns = now;
-            apply_writer.write(apply);
-            if (refuse_log.allow(now))
-              spdlog::warn("command seq {} from controller {} refused: {} joints (expected {}), not finite, or seq not increasing "
-                           "({} more refused in the last second)",
-                           c.seq, c.controller_id, c.n_joints, n, refuse_log.suppressed());
-          } else if (!fresh) {
-            ++refused_stale;
-            cmd_reader.counters().rejected.fetch_add(1);
-            apply.result = gaze_msgs_APPLY_REFUSED_STALE;
-            apply.apply_time_ns = now;
-            apply_writer.write(apply);
-            if (refuse_log.allow(now))
-              spdlog::warn("command seq {} from controller {} refused: stamped {:.1f} ms from now ({} more refused in the last second)",
-                           c.seq, c.controller_id, static_cast<double>(c.stamp_ns - now) * 1e-6, refuse_log.suppressed());
-          } else if (have_active && active.controller_id != c.controller_id && now - active_rx_ns < handover_ns) {
-            ++refused_handover;
-            if (refuse_log.allow(now))
-              spdlog::warn("command seq {} from controller {} not applied: controller {} commanded {:.1f} ms ago (less than a "
-                           "control period; {} more refused in the last second)",
-                           c.seq, c.controller_id, active.controller_id, static_cast<double>(now - active_rx_ns) * 1e-6,
-                           refuse_log.suppressed());
-          } else {
-            if (have_active && active.controller_id != c.controller_id) {
-              spdlog::info("commands now from controller {} (was {})", c.controller_id, active.controller_id);
+          apply.receive_time_ns = now_rt;
+          apply.apply_time_ns = now_rt;
+          apply.result = static_cast<gaze_msgs_ApplyResult>(r.verdict);
+          apply_writer.write(apply);
+          if (r.verdict == gaze::servo::Verdict::kStandby) {
+            if (standby_log.allow(now)) {
+              spdlog::debug("command seq {} of controller {}: standby ({}; {} more in the last second)", c.seq,
+                            c.controller_id, r.why, standby_log.suppressed());
             }
-            active = c;
-            have_active = true;
-            active_rx_ns = now;
-            pending_apply = true;
-            ++accepted;
+            continue;
+          }
+          cmd_reader.counters().rejected.fetch_add(1);
+          if (refuse_log.allow(now)) {
+            spdlog::warn("command seq {} of controller {} refused: {} ({} joints, expected {}; {:.1f} ms above its transit "
+                         "floor; {} more refused in the last second)",
+                         c.seq, c.controller_id, r.why, c.n_joints, n, static_cast<double>(r.excess_ns) * 1e-6,
+                         refuse_log.suppressed());
           }
         }
         if (k < 8) break;
       }
 
-      const bool stale = !have_active || now - active_rx_ns > max_age_ns ||
-                         cmd_reader.counters().alive_writers.load() == 0 || !have_state;
-      const uint64_t clamped_before = limiter.counters().velocity_clamped + limiter.counters().position_guarded;
-      if (stale) {
-        limiter.stop(q);
-        if (mode == gaze_msgs_SERVO_TRACKING) {
-          mode = gaze_msgs_SERVO_STOPPING;
-          stop_began_ns = now;
-          ++stops;
-          spdlog::warn("command stream stale ({}): controlled stop",
-                       !have_state ? "no joint state from the backend"
-                       : cmd_reader.counters().alive_writers.load() == 0
-                           ? "no alive controller (liveliness)"
-                           : "no new command for more than command_max_age_s");
+      gaze::servo::TickInput ti;
+      ti.mono_ns = now;
+      ti.have_state = bs == gaze::servo::BackendStatus::kOk;
+      ti.q_rad = &q;
+      ti.qd_radps = &qd;
+      ti.alive_writers = cmd_reader.counters().alive_writers.load();
+      ti.backend_fault = bs == gaze::servo::BackendStatus::kFault;
+      ti.missed_ticks = missed_ticks;
+      const gaze::servo::TickOutput& o = core.tick(ti);
+      backend->write(*o.velocity_radps, missed_ticks + 1);
+
+      if (o.owner_changed && o.owner_controller_id != 0) {
+        if (o.previous_owner_controller_id != 0) {
+          spdlog::warn("commands now from controller {} (controller {} silent for more than {} ms)", o.owner_controller_id,
+                       o.previous_owner_controller_id, svc.handover_after_s * 1e3);
+        } else {
+          spdlog::info("commands from controller {}", o.owner_controller_id);
         }
-        if (mode == gaze_msgs_SERVO_STOPPING && limiter.stopped()) {
-          mode = gaze_msgs_SERVO_IDLE;
-          spdlog::info("stopped: all joints at rest {:.1f} ms after the stop began",
-                       static_cast<double>(now - stop_began_ns) * 1e-6);
-        }
-        have_active = have_active && now - active_rx_ns <= max_age_ns;
-      } else {
-        for (int j = 0; j < n; ++j) request[j] = active.velocity_rad_s[j];
-        limiter.step(request, q);
-        if (mode != gaze_msgs_SERVO_TRACKING) spdlog::info("tracking commands of controller {}", active.controller_id);
-        mode = gaze_msgs_SERVO_TRACKING;
       }
-      backend->command(limiter.output());
-      backend->tick();
-      for (uint64_t k = 0; k < missed_ticks && k < 1000; ++k) {
-        // The ticks that were skipped: the same request through the limiter
-        // (ramps and limit guards stay per tick), the head integrates them.
-        backend->state(q, qd, state_stamp);
-        backend->command(stale ? limiter.stop(q) : limiter.step(request, q));
-        backend->tick();
+      if (o.stop_began) spdlog::warn("controlled stop: {}", gaze::servo::to_string(o.cause));
+      if (o.came_to_rest) {
+        spdlog::info("stopped: all joints at rest {:.1f} ms after the stop began", static_cast<double>(o.stop_duration_ns) * 1e-6);
       }
-      if (pending_apply) {
+      if (o.applied.valid) {
         std::memset(&apply, 0, sizeof apply);
-        apply.command_seq = active.seq;
-        apply.controller_id = active.controller_id;
-        apply.command_stamp_ns = active.stamp_ns;
-        apply.receive_time_ns = active_rx_ns;
+        apply.command_seq = o.applied.seq;
+        apply.controller_id = o.applied.controller_id;
+        apply.command_stamp_ns = o.applied.stamp_rt_ns;
+        apply.receive_time_ns = o.applied.rx_rt_ns;
         apply.apply_time_ns = now_ns();
-        const uint64_t clamped_after = limiter.counters().velocity_clamped + limiter.counters().position_guarded;
-        apply.result = clamped_after != clamped_before ? gaze_msgs_APPLY_CLAMPED : gaze_msgs_APPLY_OK;
+        apply.result = static_cast<gaze_msgs_ApplyResult>(o.applied.result);
         apply_writer.write(apply);
-        pending_apply = false;
       }
 
-      if (++tick % js_every == 0 && have_state) {
-        std::memset(&js, 0, sizeof js);
-        js.stamp_ns = state_stamp;
-        js.seq = ++js_seq;
-        js.n_joints = static_cast<uint32_t>(n);
-        for (int j = 0; j < n; ++j) {
-          js.position_rad[j] = q[j];
-          js.velocity_rad_s[j] = qd[j];
-        }
-        js.mode = mode;
-        js.applied_command_seq = have_active ? active.seq : 0;
-        js.applied_controller_id = have_active ? active.controller_id : 0;
-        js_writer.write(js);
+      if (++tick % js_every == 0 && ti.have_state) {
+        publish_state(static_cast<gaze_msgs_ServoMode>(o.mode), o.owner_active ? o.owner_seq : 0,
+                      o.owner_active ? o.owner_controller_id : 0);
       }
       if (now >= next_health_ns) {
+        const auto& c = core.counters();
         char state[64];
-        std::snprintf(state, sizeof state, "%s acc %llu stale %llu bad %llu stops %llu", mode_name(mode),
-                      static_cast<unsigned long long>(accepted), static_cast<unsigned long long>(refused_stale),
-                      static_cast<unsigned long long>(refused_invalid), static_cast<unsigned long long>(stops));
+        std::snprintf(state, sizeof state, "%s acc %llu stale %llu bad %llu stops %llu steps %llu",
+                      gaze::servo::to_string(o.mode), static_cast<unsigned long long>(c.accepted),
+                      static_cast<unsigned long long>(c.refused_stale), static_cast<unsigned long long>(c.refused_invalid),
+                      static_cast<unsigned long long>(c.stops),
+                      static_cast<unsigned long long>(c.local_clock_steps + c.writer_clock_steps));
         gaze::dds::fill_health(health, "servo_gateway", 0, state, endpoints);
         health_writer.write(health);
         next_health_ns = now + 1000000000LL;
@@ -302,33 +292,27 @@ int main(int argc, char** argv) {
     }
     // Shutting down: ramp the head to rest before leaving (bounded by 2 s),
     // publishing joint state all along, then leave the topic gracefully.
-    const int64_t give_up = now_ns() + 2000000000LL;
-    while (!limiter.stopped() && now_ns() < give_up) {
+    const int64_t give_up = monotonic_ns() + 2000000000LL;
+    while (!core.at_rest() && monotonic_ns() < give_up) {
       timer.wait();
-      backend->state(q, qd, state_stamp);
-      backend->command(limiter.stop(q));
-      backend->tick();
-      if (++tick % js_every == 0) {
-        js.stamp_ns = now_ns();
-        js.seq = ++js_seq;
-        for (int j = 0; j < n; ++j) {
-          js.position_rad[j] = q[j];
-          js.velocity_rad_s[j] = qd[j];
-        }
-        js.mode = gaze_msgs_SERVO_STOPPING;
-        js_writer.write(js);
-      }
+      const bool have = backend->read(q, qd, state_stamp) == gaze::servo::BackendStatus::kOk;
+      backend->write(core.stop_tick(q), 1);
+      if (++tick % js_every == 0 && have) publish_state(gaze_msgs_SERVO_STOPPING, 0, 0);
     }
+    backend->deactivate();
     js_writer.close();
     cmd_reader.close();
     gaze::dds::fill_health(health, "servo_gateway", 0, "stopped", endpoints);
     health_writer.write(health);
-    const auto& lc = limiter.counters();
+    const auto& c = core.counters();
+    const auto& lc = core.limiter_counters();
     spdlog::info(
-        "stopped: commands accepted {}, refused stale {}, refused invalid {}, held back at a hand-over {}; controlled stops {}; safety layer: "
-        "velocity clamped {} ticks, position guarded {} ticks; skipped ticks {}, max wake-up lateness {:.2f} ms",
-        accepted, refused_stale, refused_invalid, refused_handover, stops, lc.velocity_clamped, lc.position_guarded,
-        timer.skipped_ticks(), static_cast<double>(timer.max_lateness_ns()) * 1e-6);
+        "stopped: commands accepted {}, refused stale {}, refused invalid {}, standby {}; hand-overs {}; controlled stops {}; "
+        "clock steps: this computer {}, senders {}; safety layer: velocity clamped {} ticks, position guarded {} ticks; "
+        "skipped ticks {} (resumed from the measured state {} times), max wake-up lateness {:.2f} ms",
+        c.accepted, c.refused_stale, c.refused_invalid, c.standby, c.handovers, c.stops, c.local_clock_steps,
+        c.writer_clock_steps, lc.velocity_clamped, lc.position_guarded, timer.skipped_ticks(), c.stalls_resumed,
+        static_cast<double>(timer.max_lateness_ns()) * 1e-6);
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;

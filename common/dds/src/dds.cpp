@@ -55,10 +55,10 @@ dds_qos_t* make_qos(const QosSpec& s) {
     dds_qset_liveliness(q, DDS_LIVELINESS_MANUAL_BY_TOPIC, seconds_to_ns(s.liveliness_lease_s));
   }
   if (s.lifespan_s > 0) dds_qset_lifespan(q, seconds_to_ns(s.lifespan_s));
-  if (s.exclusive_ownership) {
-    dds_qset_ownership(q, DDS_OWNERSHIP_EXCLUSIVE);
-    dds_qset_ownership_strength(q, s.ownership_strength);
-  }
+  if (s.exclusive_ownership) dds_qset_ownership(q, DDS_OWNERSHIP_EXCLUSIVE);
+  // The strength is set on shared writers too: it is part of the writer's
+  // discovered QoS, and the servo gateway arbitrates on it (docs/TOPICS.md).
+  if (s.ownership_strength != 0) dds_qset_ownership_strength(q, s.ownership_strength);
   if (s.latency_budget_s > 0) dds_qset_latency_budget(q, seconds_to_ns(s.latency_budget_s));
   return q;
 }
@@ -189,6 +189,16 @@ Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const cha
 
 Endpoint::~Endpoint() { close(); }
 
+int32_t Endpoint::writer_strength(dds_instance_handle_t publication) const {
+  if (id_ <= 0 || publication == 0) return 0;
+  dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(id_, publication);
+  if (!ep) return 0;
+  int32_t strength = 0;
+  if (ep->qos && !dds_qget_ownership_strength(ep->qos, &strength)) strength = 0;
+  dds_builtintopic_free_endpoint(ep);
+  return strength;
+}
+
 void Endpoint::close() {
   // Deleting the entity first guarantees no listener runs on freed counters.
   if (id_ > 0) dds_delete(id_);
@@ -274,7 +284,12 @@ SystemQos system_qos(const GazeConfig& c) {
   q.command.deadline_s = d.deadline_margin * T;
   q.command.liveliness_lease_s = d.liveliness_lease_s;
   q.command.lifespan_s = d.command_lifespan_s;
-  q.command.exclusive_ownership = true;
+  // Shared ownership: the servo gateway sees every controller's commands and
+  // arbitrates on the writers' discovered strength (gaze::servo::ServoCore).
+  // DDS exclusive ownership moves only when the owner's liveliness lease
+  // (100 ms) expires, later than the head may coast on a last command, so a
+  // hand-over under it was a stop and a restart.
+  q.command.exclusive_ownership = false;
   q.command.ownership_strength = c.services.controller.ownership_strength;
 
   q.status.reliable = true;

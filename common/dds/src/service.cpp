@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <spdlog/async.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
@@ -18,8 +19,21 @@
 namespace gaze::service {
 
 void setup_logging(const std::string& service, const std::string& level) {
-  auto logger = spdlog::stderr_color_mt(service);
+  // Asynchronous: the 1 kHz and 30 ms loops (SCHED_FIFO) and Cyclone's
+  // listener threads (which inherit it) only queue a line; one SCHED_OTHER
+  // thread, created here before the real-time set-up, writes it. A full
+  // queue drops the oldest line instead of blocking a real-time thread.
+  spdlog::init_thread_pool(4096, 1);
+  auto sink = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+  auto logger = std::make_shared<spdlog::async_logger>(service, sink, spdlog::thread_pool(),
+                                                       spdlog::async_overflow_policy::overrun_oldest);
+  spdlog::register_logger(logger);
   spdlog::set_default_logger(logger);
+  static bool registered = false;
+  if (!registered) {
+    registered = true;
+    std::atexit([] { spdlog::shutdown(); });  // drains the queue before the process ends
+  }
   spdlog::set_pattern("[%H:%M:%S.%e] [%n] [%^%l%$] %v");
   spdlog::set_level(spdlog::level::from_str(level));
   spdlog::flush_on(spdlog::level::info);
@@ -32,6 +46,7 @@ GazeConfig load_or_exit(const std::string& path) {
     return c;
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
+    spdlog::shutdown();
     std::exit(2);
   }
 }

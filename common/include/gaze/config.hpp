@@ -63,7 +63,9 @@ struct ServoGatewayConfig {
   std::string board_address = "127.0.0.1";  ///< udp backend: the servo board
   int board_port = 47200;
   int local_port = 47201;              ///< udp backend: where the board's joint state arrives
-  double command_max_age_s = 0.060;    ///< own age check of a command, second layer after lifespan [s]
+  double command_max_age_s = 0.045;    ///< no newer command for this long (monotonic, from receipt): stop [s]
+  double handover_after_s = 0.036;     ///< owner silent this long: a standby's command is applied [s] (< command_max_age_s)
+  double command_max_transit_excess_s = 0.045;  ///< arrived later than this above its writer's transit floor: stale [s]
   int sched_fifo_priority = 90;
   bool lock_memory = true;
 };

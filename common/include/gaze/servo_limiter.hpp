@@ -28,6 +28,10 @@ class ServoLimiter {
   const VecJ& output() const { return out_; }
   bool stopped() const;  ///< every joint at zero velocity
   void reset();
+  /// The ramp continues from this (measured) velocity, clamped to the
+  /// velocity limits: after a stall of the loop, the head's real velocity is
+  /// the truth, not the last value sent.
+  void resume_from(const VecJ& qd_radps);
   const ServoLimiterCounters& counters() const { return counters_; }
 
  private:

@@ -1,0 +1,357 @@
+// The servo gateway's policy (gaze::servo::ServoCore) and the clock helpers
+// (gaze::ClockStepDetector, gaze::TransitTracker), on simulated time: every
+// rule of docs/FAULTS.md that the process tests can only sample, checked
+// tick by tick here.
+#include "gaze/clock_watch.hpp"
+#include "gaze/config.hpp"
+#include "gaze/servo_core.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace gaze {
+namespace {
+
+constexpr int64_t kMs = 1000000;
+
+TEST(ClockStepDetector, SeesStepsNotSlewNorPreemption) {
+  ClockStepDetector d(1 * kMs);
+  int64_t mono = 1000 * kMs, rt = 1'700'000'000'000 * kMs;
+  EXPECT_EQ(d.check(mono, rt, mono + 1000), 0);
+  // NTP slewing at 500 ppm for 10 s, read every ms: never a step.
+  for (int i = 0; i < 10000; ++i) {
+    mono += kMs;
+    rt += kMs + 500;  // 0.5 us per ms
+    ASSERT_EQ(d.check(mono, rt, mono + 1000), 0) << i;
+  }
+  // A step of +1 s, then -1 s.
+  mono += kMs;
+  rt += kMs + 1000 * kMs;
+  EXPECT_EQ(d.check(mono, rt, mono + 1000), 1000 * kMs);
+  mono += kMs;
+  rt += kMs - 1000 * kMs;
+  EXPECT_EQ(d.check(mono, rt, mono + 1000), -1000 * kMs);
+  EXPECT_EQ(d.steps(), 2u);
+  // A reading preempted between its monotonic reads tells nothing.
+  mono += kMs;
+  rt += kMs + 50 * kMs;
+  EXPECT_EQ(d.check(mono, rt, mono + 5 * kMs), 0);
+}
+
+TEST(TransitTracker, JitterIsOnTimeLateIsRefusedAndStepsAreRebasedAfterTwoSamples) {
+  TransitTracker t{TransitParams{}};
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int64_t> jitter(0, 3 * kMs);
+  int64_t mono = 0;
+  const int64_t offset = 123 * kMs;  // the two clocks disagree by 123 ms: only the floor matters
+  for (int i = 0; i < 1000; ++i) {
+    mono += 30 * kMs;
+    ASSERT_EQ(t.observe(offset + jitter(rng), mono), TransitVerdict::kOnTime) << i;
+  }
+  // A command that sat 100 ms in a queue: late, and the floor does not move.
+  const int64_t floor = t.floor_ns();
+  mono += 30 * kMs;
+  EXPECT_EQ(t.observe(offset + 100 * kMs, mono), TransitVerdict::kLate);
+  EXPECT_NEAR(static_cast<double>(t.floor_ns()), static_cast<double>(floor), 0.1 * kMs);
+  mono += 30 * kMs;
+  EXPECT_EQ(t.observe(offset + 1 * kMs, mono), TransitVerdict::kOnTime);
+  // The sender's clock steps back 1 s: its stamps look 1 s late. One sample
+  // is refused, the second agreeing one re-bases the floor.
+  for (const int64_t step : {1000 * kMs, -1000 * kMs, -1000 * kMs, 1000 * kMs}) {
+    const int64_t base = t.floor_ns() + step;
+    mono += 30 * kMs;
+    EXPECT_EQ(t.observe(base + jitter(rng), mono), step > 0 ? TransitVerdict::kLate : TransitVerdict::kEarly) << step;
+    mono += 30 * kMs;
+    EXPECT_EQ(t.observe(base + jitter(rng), mono), TransitVerdict::kStepRebased) << step;
+    EXPECT_NEAR(static_cast<double>(t.last_step_ns()), static_cast<double>(step), 4.0 * kMs);
+    for (int i = 0; i < 20; ++i) {
+      mono += 30 * kMs;
+      ASSERT_EQ(t.observe(base + jitter(rng), mono), TransitVerdict::kOnTime) << step << " " << i;
+    }
+  }
+  // Late samples of different lateness (a stalled receiver draining) never re-base.
+  const int64_t f2 = t.floor_ns();
+  for (int i = 0; i < 5; ++i) {
+    mono += 1 * kMs;
+    EXPECT_EQ(t.observe(f2 + (60 + 20 * i) * kMs, mono), TransitVerdict::kLate) << i;
+  }
+  // This computer's step, reported by the detector, moves the floor: no refusal.
+  t.shift(500 * kMs);
+  mono += 30 * kMs;
+  EXPECT_EQ(t.observe(f2 + 500 * kMs + kMs, mono), TransitVerdict::kOnTime);
+}
+
+// A simulated servo loop around the core: commands from writers, clocks, the head as the limiter's output.
+class Loop {
+ public:
+  explicit Loop(servo::ServoCoreParams p = {}) : cfg_(load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml")) {
+    p.period_s = cfg_.sim_head.servo_period_s;
+    core_ = std::make_unique<servo::ServoCore>(*cfg_.head, cfg_.sim_head.accel_max_radps2, p);
+    n_ = cfg_.head->dof();
+    q_ = VecJ::Zero(n_);
+    qd_ = VecJ::Zero(n_);
+  }
+  const GazeConfig& cfg() const { return cfg_; }
+  int n() const { return n_; }
+  servo::ServoCore& core() { return *core_; }
+  int64_t mono() const { return mono_; }
+  int64_t rt() const { return mono_ + rt_offset_; }
+  /// This computer's realtime clock steps.
+  void step_clock(int64_t d) { rt_offset_ += d; }
+  servo::OfferResult send(uint64_t writer, int32_t strength, uint64_t seq, const double* v, int64_t sender_rt_offset = 0,
+                          int64_t transit = 200000, uint32_t n = 0) {
+    servo::CommandSample c;
+    c.writer = writer;
+    c.strength = strength;
+    c.seq = seq;
+    c.controller_id = static_cast<uint32_t>(writer);
+    c.n_joints = n ? n : static_cast<uint32_t>(n_);
+    c.velocity_radps = v;
+    // Stamped by a sender whose realtime is this computer's true time + its offset.
+    c.stamp_rt_ns = mono_ + base_rt_ + sender_rt_offset - transit;
+    return core_->offer(c, mono_, rt());
+  }
+  const servo::TickOutput& tick(int32_t alive = 1, bool have_state = true, uint64_t missed = 0) {
+    mono_ += static_cast<int64_t>((1 + missed) * 1000000);
+    core_->watch_clock(mono_, rt(), mono_ + 1000);
+    servo::TickInput in;
+    in.mono_ns = mono_;
+    in.have_state = have_state;
+    in.q_rad = &q_;
+    in.qd_radps = &qd_;
+    in.alive_writers = alive;
+    in.missed_ticks = missed;
+    const servo::TickOutput& o = core_->tick(in);
+    qd_ = *o.velocity_radps;  // an ideal head follows its command
+    q_ += qd_ * cfg_.sim_head.servo_period_s;
+    return o;
+  }
+  /// Advances the clock without a tick (the offers of this tick come at this instant).
+  void set_measured_velocity(const VecJ& v) { qd_ = v; }
+
+ private:
+  GazeConfig cfg_;
+  std::unique_ptr<servo::ServoCore> core_;
+  int n_ = 0;
+  int64_t mono_ = 1000 * kMs;
+  int64_t base_rt_ = 0;     // the network's true realtime = mono + base (0 for simplicity)
+  int64_t rt_offset_ = 0;   // this computer's realtime error
+  VecJ q_, qd_;
+};
+
+double max_abs(const VecJ& v) { return v.cwiseAbs().maxCoeff(); }
+
+TEST(ServoCore, FollowsTheOwnerThenStopsInARampExactlyAtTheCommandTimeout) {
+  Loop l;
+  const double v[8] = {0.3, -0.3, 0.2, 0.2, -0.2, 0.3, 0, 0};  // far from every limit within the 0.6 s
+  int64_t last_cmd = 0;
+  uint64_t seq = 0;
+  for (int t = 0; t < 600; ++t) {
+    if (t % 30 == 0) {
+      ASSERT_EQ(l.send(1, 100, ++seq, v).verdict, servo::Verdict::kOk);
+      last_cmd = l.mono();  // its receipt
+    }
+    const servo::TickOutput& o = l.tick();
+    ASSERT_EQ(o.cause, servo::StopCause::kNone) << t;
+  }
+  for (int j = 0; j < l.n(); ++j) EXPECT_NEAR(l.core().output()[j], v[j], 1e-9) << j;
+  // No more commands: the stop begins at the first tick more than
+  // command_max_age after the last command's receipt, not one tick later.
+  const auto& accel = l.cfg().sim_head.accel_max_radps2;
+  VecJ prev = l.core().output();
+  int64_t began = 0;
+  for (int t = 0; t < 400 && !l.core().at_rest(); ++t) {
+    const servo::TickOutput& o = l.tick();
+    if (o.stop_began) {
+      began = l.mono();
+      EXPECT_EQ(o.cause, servo::StopCause::kCommandTimeout);
+    }
+    for (int j = 0; j < l.n(); ++j) {
+      ASSERT_LE(std::abs((*o.velocity_radps)[j] - prev[j]), accel[j] * 1e-3 + 1e-12) << "ramp within a_max, joint " << j;
+      if (began) {
+        ASSERT_LE(std::abs((*o.velocity_radps)[j]), std::abs(prev[j]) + 1e-12) << "never speeds up while stopping";
+      }
+    }
+    prev = *o.velocity_radps;
+  }
+  ASSERT_GT(began, 0);
+  const double detect_ms = static_cast<double>(began - last_cmd) * 1e-6;
+  EXPECT_GT(detect_ms, l.core().params().command_max_age_s * 1e3);
+  EXPECT_LE(detect_ms, l.core().params().command_max_age_s * 1e3 + 1.0 + 1e-6);
+  EXPECT_TRUE(l.core().at_rest());
+  // The ramp takes max_j |v_j| / a_j (to the tick).
+  double ramp_s = 0;
+  for (int j = 0; j < l.n(); ++j) ramp_s = std::max(ramp_s, std::abs(v[j]) / accel[j]);
+  EXPECT_NEAR(static_cast<double>(l.mono() - began) * 1e-9, ramp_s, 2e-3);
+}
+
+TEST(ServoCore, RefusesInvalidCommandsPerWriterAndAcceptsARestartedWriter) {
+  Loop l;
+  double v[8] = {0.1, 0, 0, 0, 0, 0, 0, 0};
+  EXPECT_EQ(l.send(1, 100, 5, v).verdict, servo::Verdict::kOk);
+  l.tick();  // writer 1 owns the head from here
+  EXPECT_EQ(l.send(1, 100, 5, v).verdict, servo::Verdict::kRefusedInvalid) << "repeated seq";
+  EXPECT_EQ(l.send(1, 100, 4, v).verdict, servo::Verdict::kRefusedInvalid) << "seq going back";
+  EXPECT_EQ(l.send(1, 100, 6, v, 0, 200000, 3).verdict, servo::Verdict::kRefusedInvalid) << "wrong joint count";
+  v[2] = std::nan("");
+  EXPECT_EQ(l.send(1, 100, 7, v).verdict, servo::Verdict::kRefusedInvalid) << "not finite";
+  v[2] = 0;
+  EXPECT_EQ(l.send(2, 100, 1, v).verdict, servo::Verdict::kStandby) << "a restarted controller is a new writer: valid";
+  EXPECT_EQ(l.send(1, 100, 8, v).verdict, servo::Verdict::kOk);
+  // Late on arrival (sat 100 ms in a queue, or this loop was stalled): stale.
+  for (int t = 0; t < 30; ++t) l.tick();
+  EXPECT_EQ(l.send(1, 100, 9, v, 0, 100 * kMs).verdict, servo::Verdict::kRefusedStale);
+  EXPECT_EQ(l.core().counters().refused_invalid, 4u);
+  EXPECT_EQ(l.core().counters().refused_stale, 1u);
+}
+
+// A clock step of this computer (+-1 s) while the controller commands: not
+// one command refused, not one stop: ages are monotonic, floors move.
+TEST(ServoCore, ThisComputersClockStepsChangeNothing) {
+  Loop l;
+  const double v[8] = {0.8, 0.4, 0, 0, 0, 0, 0, 0};
+  uint64_t seq = 0;
+  for (int t = 0; t < 3000; ++t) {
+    if (t == 1000) l.step_clock(1000 * kMs);
+    if (t == 2000) l.step_clock(-2000 * kMs);
+    if (t % 30 == 0) {
+      ASSERT_EQ(l.send(1, 100, ++seq, v).verdict, servo::Verdict::kOk) << t;
+    }
+    ASSERT_EQ(l.tick().cause, servo::StopCause::kNone) << t;
+  }
+  EXPECT_EQ(l.core().counters().local_clock_steps, 2u);
+  EXPECT_EQ(l.core().counters().stops, 0u);
+}
+
+// The sender's clock steps: at most one command is refused, the floor is
+// re-based, and the head never holds a velocity longer than the timeout.
+TEST(ServoCore, ASendersClockStepCostsAtMostOneCommandAndNeverHoldsAVelocity) {
+  for (const int64_t step : {1000 * kMs, -1000 * kMs}) {
+    Loop l;
+    const double v[8] = {0.8, 0.4, 0, 0, 0, 0, 0, 0};
+    uint64_t seq = 0;
+    int64_t offset = 0, last_ok = 0;
+    int refused = 0;
+    for (int t = 0; t < 2000; ++t) {
+      if (t == 900) offset = step;
+      if (t % 30 == 0) {
+        const servo::OfferResult r = l.send(1, 100, ++seq, v, offset);
+        if (r.verdict == servo::Verdict::kOk) {
+          last_ok = l.mono();
+        } else {
+          ++refused;
+        }
+      }
+      const servo::TickOutput& o = l.tick();
+      // Whatever happens, a velocity is held at most command_max_age.
+      if (static_cast<double>(l.mono() - last_ok) * 1e-9 > l.core().params().command_max_age_s + 1e-3 + 1e-9) {
+        ASSERT_NE(o.cause, servo::StopCause::kNone) << step << " " << t;
+      }
+    }
+    EXPECT_LE(refused, 1) << step;
+    EXPECT_EQ(l.core().counters().writer_clock_steps, 1u) << step;
+    EXPECT_NEAR(static_cast<double>(l.core().counters().last_writer_step_ns), static_cast<double>(-step), 1.0 * kMs);
+  }
+}
+
+// Hot standby: the primary (strength 100) and a standby (50) both command,
+// out of phase. The standby is never applied while the primary commands; when
+// the primary falls silent, the standby's newest command is applied
+// handover_after_s after the primary's last one, before the stop timeout:
+// the head does not slow down. The primary back takes over at once.
+TEST(ServoCore, HotStandbyTakesOverBeforeTheStopAndThePrimaryTakesBack) {
+  Loop l;
+  const double vp[8] = {0.05, 0.05, 0, 0, 0, 0, 0, 0};  // slow: far from every limit in 3 s
+  const double vs[8] = {0.05, 0.05, 0, 0, 0, 0, 0, 0};
+  uint64_t sp = 0, ss = 0;
+  int64_t primary_last = 0, handed = 0, back = 0;
+  double handover_ms = 0;
+  bool primary_on = true;
+  double min_speed_after_first = 1e9;
+  for (int t = 0; t < 3000; ++t) {
+    if (t == 1000) primary_on = false;
+    if (t == 2000) primary_on = true;
+    if (primary_on && t % 30 == 0) {
+      EXPECT_EQ(l.send(1, 100, ++sp, vp).verdict, servo::Verdict::kOk);
+      primary_last = l.mono();
+    }
+    if (t % 30 == 13) {
+      const servo::OfferResult r = l.send(2, 50, ++ss, vs);
+      if (t > 60 && t < 1000) {
+        EXPECT_EQ(r.verdict, servo::Verdict::kStandby) << t;
+      }
+    }
+    const servo::TickOutput& o = l.tick();
+    if (t > 100) {
+      ASSERT_EQ(o.cause, servo::StopCause::kNone) << t;
+      min_speed_after_first = std::min(min_speed_after_first, max_abs(*o.velocity_radps));
+    }
+    if (o.owner_changed && o.owner_controller_id == 2 && t > 100) {
+      handed = l.mono();
+      handover_ms = static_cast<double>(handed - primary_last) * 1e-6;
+    }
+    if (o.owner_changed && o.owner_controller_id == 1 && t > 1500) back = l.mono();
+    if (t > 100 && t < 1000) {
+      ASSERT_FALSE(o.applied.valid && o.applied.controller_id == 2) << "standby applied at " << t;
+    }
+  }
+  ASSERT_GT(handed, 0);
+  EXPECT_GT(handover_ms, l.core().params().handover_after_s * 1e3);
+  EXPECT_LE(handover_ms, l.core().params().handover_after_s * 1e3 + 1.0 + 1e-6);
+  EXPECT_GT(min_speed_after_first, 0.05 - 1e-9) << "the head never slowed down";
+  ASSERT_GT(back, 0);
+  EXPECT_EQ(l.core().counters().handovers, 2u);
+  EXPECT_EQ(l.core().counters().stops, 0u);
+}
+
+TEST(ServoCore, NoAliveWriterOrNoStateStopsAndAStalledLoopResumesFromTheMeasuredVelocity) {
+  Loop l;
+  const double v[8] = {1.0, 0, 0, 0, 0, 0, 0, 0};
+  uint64_t seq = 0;
+  for (int t = 0; t < 200; ++t) {
+    if (t % 30 == 0) l.send(1, 100, ++seq, v);
+    l.tick();
+  }
+  l.send(1, 100, ++seq, v);
+  EXPECT_EQ(l.tick(0).cause, servo::StopCause::kNoAliveWriter);
+  Loop l2;
+  for (int t = 0; t < 200; ++t) {
+    if (t % 30 == 0) l2.send(1, 100, t / 30 + 1, v);
+    l2.tick();
+  }
+  l2.send(1, 100, 100, v);
+  EXPECT_EQ(l2.tick(1, false).cause, servo::StopCause::kNoState);
+  // A stall of 50 ms: the head's measured velocity (here 0.2 rad/s, the
+  // board slowed it) is where the ramp continues, not the 1 rad/s last sent.
+  // (The last command was received before the stall: it has timed out, so
+  // the ramp goes down from 0.2.)
+  Loop l3;
+  for (int t = 0; t < 200; ++t) {
+    if (t % 30 == 0) l3.send(1, 100, t / 30 + 1, v);
+    l3.tick();
+  }
+  VecJ measured = VecJ::Zero(l3.n());
+  measured[0] = 0.2;
+  l3.set_measured_velocity(measured);
+  l3.send(1, 100, 1000, v);
+  const servo::TickOutput& o = l3.tick(1, true, 50);
+  EXPECT_TRUE(o.resumed_from_measured);
+  EXPECT_EQ(o.cause, servo::StopCause::kCommandTimeout);
+  EXPECT_NEAR((*o.velocity_radps)[0], 0.2 - l3.cfg().sim_head.accel_max_radps2[0] * 1e-3, 1e-9);
+}
+
+TEST(ServoCore, StatusNamesAreOneTable) {
+  EXPECT_STREQ(servo::verdict_name(4), "STANDBY");
+  EXPECT_STREQ(servo::verdict_name(99), "UNKNOWN");
+  EXPECT_STREQ(servo::mode_name(2), "STOPPING");
+  servo::ServoCoreParams bad;
+  bad.handover_after_s = 0.05;
+  bad.command_max_age_s = 0.045;
+  const GazeConfig cfg = load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml");
+  EXPECT_THROW(servo::ServoCore(*cfg.head, cfg.sim_head.accel_max_radps2, bad), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace gaze
