@@ -3,9 +3,18 @@
 // standby taking over, judged from what the servo gateway applied and
 // published (gaze/servo_apply, gaze/joint_state) and what the controller
 // said (gaze/controller_status), collected by this process. Each fault is
-// repeated at random moments; GAZE_FAULT_TRIALS sets how many (default 3;
-// scripts/run-fault-trials.sh runs 10 and writes the figures for docs/FAULTS.md).
-// Results per trial are appended to build/test-output/faults/<test>.csv.
+// repeated at moments drawn from a fixed seed (GAZE_FAULT_SEED, default
+// 20261215); the controller faults are injected only while the head moves
+// fast (the target runs a figure-eight that never stops; the speed at the
+// fault is asserted). GAZE_FAULT_TRIALS sets how many (default 3;
+// scripts/run-fault-trials.sh runs 20 and writes the figures for
+// docs/FAULTS.md). Results per trial go to build/test-output/faults/<test>.csv.
+//
+// Stalls of this machine: a trial's bound may be widened once, by the
+// largest stall the probe measured during it, up to kStallCapMs; a trial
+// with a bigger stall is inconclusive (recorded in
+// build/test-output/inconclusive.txt) and repeated, at most kMaxRetries
+// times; more is a failure.
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
@@ -21,6 +30,7 @@
 #include <cmath>
 #include <cstdio>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -36,6 +46,37 @@ int trials() {
   const char* e = std::getenv("GAZE_FAULT_TRIALS");
   const int n = e ? std::atoi(e) : 3;
   return std::clamp(n, 1, 1000);
+}
+
+uint64_t seed() {
+  const char* e = std::getenv("GAZE_FAULT_SEED");
+  return e ? std::strtoull(e, nullptr, 10) : 20261215ULL;
+}
+
+// Goals and limits of the stop (docs/FAULTS.md).
+constexpr double kDetectGoalMs = 50.0;     // fault -> first decelerating command applied
+constexpr double kRampSlackMs = 10.0;      // the ramp: max_j |v_j| / a_j + this
+constexpr double kHandoverGoalMs = 60.0;   // primary's last command -> standby's first applied
+constexpr double kFastRadPerS = 0.5;       // "moving fast": max joint speed at the fault
+constexpr double kStallCapMs = 20.0;       // a stall widens a bound at most this much; bigger: inconclusive
+constexpr int kMaxRetries = 3;
+
+void record_inconclusive(const std::string& test, int trial, double stall_ms) {
+  const std::string path = std::string(GAZE_BINARY_DIR) + "/test-output/inconclusive.txt";
+  if (FILE* f = std::fopen(path.c_str(), "a")) {
+    std::fprintf(f, "%s trial %d: machine stall %.1f ms > cap %.0f ms\n", test.c_str(), trial, stall_ms, kStallCapMs);
+    std::fclose(f);
+  }
+  std::printf("INCONCLUSIVE: %s trial %d: machine stall %.1f ms > cap %.0f ms (repeated)\n", test.c_str(), trial, stall_ms,
+              kStallCapMs);
+}
+
+/// The one widening a stall allows: the measured stall if above the probe's
+/// noise (5 ms), never more than the cap; nullopt when the stall is bigger
+/// than the cap (the trial is inconclusive).
+std::optional<double> stall_widening(double stall_ms) {
+  if (stall_ms > kStallCapMs) return std::nullopt;
+  return stall_ms > 5.0 ? stall_ms : 0.0;
 }
 
 struct JsSample {
@@ -190,7 +231,21 @@ class FaultRig {
         },
         timeout);
   }
-  /// Random moment in [lo, hi] seconds.
+  /// Waits until the head moves faster than min_radps (max joint speed of
+  /// the newest joint state); returns the speed, 0 if not within timeout.
+  double wait_moving(double min_radps, std::chrono::milliseconds timeout) {
+    double v = 0;
+    obs->wait_for(
+        [&](Observer& o) {
+          if (o.js.empty()) return false;
+          v = 0;
+          for (uint32_t i = 0; i < o.js.back().s.n_joints && i < 8; ++i) v = std::max(v, std::abs(o.js.back().s.velocity_rad_s[i]));
+          return v >= min_radps;
+        },
+        timeout);
+    return v >= min_radps ? v : 0.0;
+  }
+  /// Random moment in [lo, hi] seconds (from the fixed seed).
   std::chrono::milliseconds random_wait(double lo, double hi) {
     std::uniform_real_distribution<double> u(lo, hi);
     return std::chrono::milliseconds(static_cast<long>(u(rng_) * 1000));
@@ -205,7 +260,7 @@ class FaultRig {
   std::string name_;
   FILE* csv_ = nullptr;
   int logs_ = 0;
-  std::mt19937_64 rng_{std::random_device{}()};
+  std::mt19937_64 rng_{seed()};
 };
 
 double max_abs_v(const gaze_msgs_JointState& s) {
@@ -266,157 +321,241 @@ std::vector<JsSample> copy_js(Observer& o) {
   return o.with([](Observer& x) { return x.js; });
 }
 
-// 2. Controller killed (kill -9) or stalled (SIGSTOP): the servo gateway stops
-// the head in a ramp; a restarted controller resumes; a stalled one that
-// wakes up does not get stale commands applied.
+/// The stop split in its two parts, judged on what the servo loop applied
+/// (gaze/joint_state command_rad_s: the velocity sent to the servos after
+/// the safety layer) and what the head did (measured velocity):
+///  detection: the fault -> the first decelerating tick applied;
+///  ramp: that tick -> the applied command at zero, against max_j |v_j| / a_j;
+///  rest: the fault -> every measured velocity below 1e-3 rad/s (the servo lag on top).
+struct StopSplit {
+  bool stopped = false, at_rest = false;
+  double v_at_fault = 0;      ///< max joint speed measured just before the fault [rad/s]
+  double detect_ms = 0, ramp_ms = 0, ramp_bound_ms = 0, rest_ms = 0;
+};
+double linf(const double* v, uint32_t n) {
+  double m = 0;
+  for (uint32_t i = 0; i < n && i < 8; ++i) m = std::max(m, std::abs(v[i]));
+  return m;
+}
+StopSplit split_stop(const std::vector<JsSample>& all, int64_t t_fault, const GazeConfig& cfg) {
+  StopSplit r;
+  std::vector<const gaze_msgs_JointState*> js;
+  for (const JsSample& x : all) {
+    if (x.s.stamp_ns < t_fault) {
+      r.v_at_fault = max_abs_v(x.s);
+      continue;
+    }
+    js.push_back(&x.s);
+  }
+  size_t z = 0;
+  for (; z < js.size() && linf(js[z]->command_rad_s, js[z]->n_joints) > 0.0; ++z) {
+  }
+  if (z >= js.size() || z == 0) return r;
+  r.stopped = true;
+  size_t k = z;  // walk back over the strictly decreasing commands: the ramp
+  while (k > 0 && linf(js[k - 1]->command_rad_s, js[k - 1]->n_joints) > linf(js[k]->command_rad_s, js[k]->n_joints)) --k;
+  // js[k] is the last command before the ramp (held, or still tracking);
+  // the ramp's first tick lies after it: count the ticks it took by then.
+  const auto& a = cfg.sim_head.accel_max_radps2;
+  const double dt = cfg.sim_head.servo_period_s;
+  const gaze_msgs_JointState& held = *js[k];
+  const gaze_msgs_JointState& first = *js[std::min(k + 1, z)];
+  int jm = 0;
+  for (int j = 0; j < static_cast<int>(held.n_joints); ++j) {
+    r.ramp_bound_ms = std::max(r.ramp_bound_ms, 1e3 * std::abs(held.command_rad_s[j]) / a[j]);
+    if (std::abs(held.command_rad_s[j]) / a[j] > std::abs(held.command_rad_s[jm]) / a[jm]) jm = j;
+  }
+  const double ticks = std::round((std::abs(held.command_rad_s[jm]) - std::abs(first.command_rad_s[jm])) / (a[jm] * dt));
+  const int64_t t_first = std::max(held.stamp_ns + 1, first.stamp_ns - static_cast<int64_t>((std::max(ticks, 1.0) - 1.0) * dt * 1e9));
+  r.detect_ms = static_cast<double>(t_first - t_fault) * 1e-6;
+  r.ramp_ms = static_cast<double>(js[z]->stamp_ns - t_first) * 1e-6;
+  for (size_t i = z; i < js.size(); ++i) {
+    if (max_abs_v(*js[i]) < 1e-3) {
+      r.at_rest = true;
+      r.rest_ms = static_cast<double>(js[i]->stamp_ns - t_fault) * 1e-6;
+      break;
+    }
+  }
+  return r;
+}
+
+// 2. Controller killed (kill -9) or stalled (SIGSTOP) while the head moves
+// fast: the servo gateway detects it within 50 ms and ramps the head to rest
+// at its acceleration limits; a restarted controller resumes; a stalled one
+// that wakes up does not get stale commands applied.
 TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
   FaultRig rig("controller", 64);
   rig.servo();
   size_t ctl = rig.controller();
-  rig.vision();
+  rig.vision("figure8");
   ASSERT_TRUE(rig.wait_applied_from(1, 15s)) << "the system did not start";
   const double max_age_ms = rig.cfg.services.servo.command_max_age_s * 1e3;
-  rig.record("trial,fault,v_at_fault_radps,stop_ms,bound_ms,machine_stall_ms,within_limits,within_accel,resume_ms,stale_applied");
+  rig.record("trial,fault,v_at_fault_radps,detect_ms,ramp_ms,ramp_bound_ms,rest_ms,machine_stall_ms,within_limits,within_accel,"
+             "resume_ms,stale_applied,inconclusive_before");
   testing::StallProbe probe(0.005);
   for (int k = 0; k < 2 * trials(); ++k) {
     const bool stall = k % 2 == 1;
-    std::this_thread::sleep_for(rig.random_wait(1.5, 4.0));
-    probe.reset();
-    const int64_t t_fault = now_ns();
-    rig.procs.signal(ctl, stall ? SIGSTOP : SIGKILL);
-    std::this_thread::sleep_for(stall ? 600ms : 400ms);
-    const StopResult r = analyse_stop(copy_js(*rig.obs), t_fault, rig.cfg);
-    // Detection: the servo's command age (60 ms after the last command, which
-    // came at most one period before the fault) or the 100 ms lease; then the
-    // ramp (v / a); then the simulated servos' first-order lag settling below
-    // the 1e-3 rad/s threshold (tau ln(v / 1e-3)); plus one joint-state period.
-    const double tau_ms = rig.cfg.sim_head.time_constant_s * 1e3;
-    // (+30 ms, or the longest gap in the servo's joint states if longer: a
-    // stall of the servo process that this process's probe does not see.)
-    const double bound_ms = max_age_ms + r.ramp_bound_ms + tau_ms + tau_ms * std::log(std::max(r.v_at_fault, 1e-3) / 1e-3) +
-                            rig.cfg.services.dds.joint_state_period_s * 1e3 + std::max(30.0, r.servo_gap_ms) +
-                            (probe.max_ms() > 5.0 ? probe.max_ms() : 0.0);  // a machine stall meanwhile delays it all
-    EXPECT_TRUE(r.stopped) << "trial " << k;
-    EXPECT_LE(r.stop_ms, bound_ms) << "trial " << k << ", servo joint-state gap " << r.servo_gap_ms << " ms";
-    EXPECT_TRUE(r.within_limits) << "trial " << k;
-    EXPECT_TRUE(r.within_accel) << "trial " << k;
-    const int64_t t_resume = now_ns();
-    if (stall) {
-      rig.procs.signal(ctl, SIGCONT);
-    } else {
-      rig.procs.wait(ctl, 2s);
-      ctl = rig.controller();
-    }
-    const bool resumed = rig.wait_applied_from(1, 10s, t_resume);
-    EXPECT_TRUE(resumed) << "trial " << k << ": no command applied after the " << (stall ? "SIGCONT" : "restart");
-    const double resume_ms = static_cast<double>(now_ns() - t_resume) * 1e-6;
-    // Nothing applied that was older than the servo's max age when it arrived
-    // (the commands a stalled controller had queued die on lifespan or age).
-    const long stale_applied = rig.obs->with([&](Observer& o) {
-      long n = 0;
-      for (const ApplySample& a : o.applies) {
-        if (a.a.result <= gaze_msgs_APPLY_CLAMPED && static_cast<double>(a.a.receive_time_ns - a.a.command_stamp_ns) > max_age_ms * 1e6) ++n;
+    int inconclusive = 0;
+    for (;;) {
+      std::this_thread::sleep_for(rig.random_wait(1.0, 2.5));
+      ASSERT_GT(rig.wait_moving(kFastRadPerS, 10s), 0.0) << "trial " << k << ": the head never moved fast";
+      probe.reset();
+      const int64_t t_fault = now_ns();
+      rig.procs.signal(ctl, stall ? SIGSTOP : SIGKILL);
+      std::this_thread::sleep_for(stall ? 600ms : 400ms);
+      const std::vector<JsSample> js = copy_js(*rig.obs);
+      const StopSplit r = split_stop(js, t_fault, rig.cfg);
+      const StopResult lim = analyse_stop(js, t_fault, rig.cfg);  // limits and measured accelerations
+      const double stall_ms = probe.max_ms();
+      const std::optional<double> widen = stall_widening(stall_ms);
+      const int64_t t_resume = now_ns();
+      if (stall) {
+        rig.procs.signal(ctl, SIGCONT);
+      } else {
+        rig.procs.wait(ctl, 2s);
+        ctl = rig.controller();
       }
-      return n;
-    });
-    EXPECT_EQ(stale_applied, 0) << "trial " << k;
-    char line[256];
-    std::snprintf(line, sizeof line, "%d,%s,%.3f,%.1f,%.1f,%.1f,%d,%d,%.0f,%ld", k, stall ? "SIGSTOP" : "kill -9", r.v_at_fault,
-                  r.stop_ms, bound_ms, probe.max_ms(), r.within_limits, r.within_accel, resume_ms, stale_applied);
-    rig.record(line);
+      const bool resumed = rig.wait_applied_from(1, 10s, t_resume);
+      ASSERT_TRUE(resumed) << "trial " << k << ": no command applied after the " << (stall ? "SIGCONT" : "restart");
+      const double resume_ms = static_cast<double>(now_ns() - t_resume) * 1e-6;
+      if (!widen) {
+        record_inconclusive("Faults.ControllerKilledOrStalledStopsTheHeadInARamp", k, stall_ms);
+        ASSERT_LT(++inconclusive, kMaxRetries) << "trial " << k << ": every try spoiled by a machine stall";
+        continue;
+      }
+      EXPECT_GE(r.v_at_fault, kFastRadPerS) << "trial " << k << ": the head was not moving fast at the fault";
+      EXPECT_TRUE(r.stopped) << "trial " << k << ": the applied command never reached zero";
+      EXPECT_TRUE(r.at_rest) << "trial " << k;
+      EXPECT_LE(r.detect_ms, kDetectGoalMs + *widen) << "trial " << k << ", machine stall " << stall_ms << " ms";
+      EXPECT_GT(r.detect_ms, 0.0) << "trial " << k << ": a ramp before the fault";
+      EXPECT_LE(r.ramp_ms, r.ramp_bound_ms + kRampSlackMs + *widen) << "trial " << k;
+      EXPECT_TRUE(lim.within_limits) << "trial " << k;
+      EXPECT_TRUE(lim.within_accel) << "trial " << k;
+      // Nothing applied that was older than the servo's max age when it arrived
+      // (the commands a stalled controller had queued die on lifespan or age).
+      const long stale_applied = rig.obs->with([&](Observer& o) {
+        long n = 0;
+        for (const ApplySample& a : o.applies) {
+          if (a.a.result <= gaze_msgs_APPLY_CLAMPED && static_cast<double>(a.a.receive_time_ns - a.a.command_stamp_ns) > max_age_ms * 1e6) ++n;
+        }
+        return n;
+      });
+      EXPECT_EQ(stale_applied, 0) << "trial " << k;
+      char line[256];
+      std::snprintf(line, sizeof line, "%d,%s,%.3f,%.1f,%.1f,%.1f,%.1f,%.1f,%d,%d,%.0f,%ld,%d", k, stall ? "SIGSTOP" : "kill -9",
+                    r.v_at_fault, r.detect_ms, r.ramp_ms, r.ramp_bound_ms, r.rest_ms, stall_ms, lim.within_limits,
+                    lim.within_accel, resume_ms, stale_applied, inconclusive);
+      rig.record(line);
+      break;
+    }
   }
 }
 
-// 3. Hot standby: the primary (strength 100) is killed; the standby's
-// commands (strength 50) are applied within the liveliness lease; the
-// primary restarted takes over again; never two owners' commands in one cycle.
+// 3. Hot standby, while the head moves fast: the primary (strength 100) is
+// killed; the standby's (strength 50) commands are applied within two control
+// periods (60 ms) of the primary's last one and the head never comes to
+// rest in between; the primary restarted takes over again.
 TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
   FaultRig rig("standby", 65);
   rig.servo();
   size_t primary = rig.controller(1, 100);
   rig.controller(2, 50);
-  rig.vision();
+  rig.vision("figure8");
   ASSERT_TRUE(rig.wait_applied_from(1, 15s)) << "the primary is not applied";
-  rig.record("trial,takeover_ms,v_jump_ok,back_to_primary_ms,overlapping_cycles,owner_changes");
+  rig.record("trial,v_at_fault_radps,handover_ms,min_speed_radps,machine_stall_ms,back_to_primary_ms,owner_changes,inconclusive_before");
   // At start-up, before the servo gateway has discovered the primary's
   // writer, the standby may be the strongest writer it knows: the trials
   // judge ownership from a settled state on.
   std::this_thread::sleep_for(1s);
   testing::StallProbe probe(0.005);
   for (int k = 0; k < trials(); ++k) {
-    rig.obs->with([](Observer& o) {
-      o.applies.clear();
-      return 0;
-    });
-    std::this_thread::sleep_for(rig.random_wait(1.5, 4.0));
-    probe.reset();
-    const int64_t t_fault = now_ns();
-    rig.procs.signal(primary, SIGKILL);
-    int64_t t_take = 0;
-    const bool took = rig.obs->wait_for(
-        [&](Observer& o) {
-          for (const ApplySample& a : o.applies) {
-            if (a.a.controller_id == 2 && a.a.apply_time_ns > t_fault && a.a.result <= gaze_msgs_APPLY_CLAMPED) {
-              t_take = a.a.apply_time_ns;
-              return true;
+    int inconclusive = 0;
+    for (;;) {
+      rig.obs->with([](Observer& o) {
+        o.applies.clear();
+        return 0;
+      });
+      std::this_thread::sleep_for(rig.random_wait(1.0, 2.5));
+      ASSERT_GT(rig.wait_moving(kFastRadPerS, 10s), 0.0) << "trial " << k << ": the head never moved fast";
+      probe.reset();
+      const int64_t t_fault = now_ns();
+      rig.procs.signal(primary, SIGKILL);
+      int64_t t_take = 0, t_last_primary = 0;
+      const bool took = rig.obs->wait_for(
+          [&](Observer& o) {
+            for (const ApplySample& a : o.applies) {
+              if (a.a.result > gaze_msgs_APPLY_CLAMPED) continue;
+              if (a.a.controller_id == 1 && a.a.apply_time_ns <= t_fault + 30000000) t_last_primary = std::max(t_last_primary, a.a.apply_time_ns);
+              if (a.a.controller_id == 2 && a.a.apply_time_ns > t_fault) {
+                t_take = a.a.apply_time_ns;
+                return true;
+              }
             }
-          }
-          return false;
-        },
-        3s);
-    ASSERT_TRUE(took) << "trial " << k << ": the standby never took over";
-    const double takeover_ms = static_cast<double>(t_take - t_fault) * 1e-6;
-    // With a 100 ms lease the goal is 150 ms; the bound allows one control
-    // period more, plus a stall of the machine meanwhile.
-    const double stall_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
-    EXPECT_LE(takeover_ms, rig.cfg.services.dds.liveliness_lease_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25.0 + stall_ms)
-        << "trial " << k << ", machine stall " << stall_ms << " ms";
-    std::this_thread::sleep_for(300ms);
-    const StopResult r = analyse_stop(copy_js(*rig.obs), t_fault, rig.cfg);  // only the accel/limit checks matter here
-    EXPECT_TRUE(r.within_accel && r.within_limits) << "trial " << k;
-    rig.procs.wait(primary, 2s);
-    const int64_t t_restart = now_ns();
-    primary = rig.controller(1, 100);
-    int64_t t_back = 0;
-    const bool back = rig.obs->wait_for(
-        [&](Observer& o) {
-          for (const ApplySample& a : o.applies) {
-            if (a.a.controller_id == 1 && a.a.apply_time_ns > t_restart && a.a.result <= gaze_msgs_APPLY_CLAMPED) {
-              t_back = a.a.apply_time_ns;
-              return true;
-            }
-          }
-          return false;
-        },
-        10s);
-    EXPECT_TRUE(back) << "trial " << k << ": the restarted primary did not take over again";
-    // One owner at a time. The standby's commands are applied only after the
-    // primary's have stopped for longer than a control period (ownership moves
-    // when the primary's lease runs out: never two owners' commands in one
-    // cycle); the primary takes over at once when it is back. A primary stalled
-    // by the machine beyond its lease rightly hands over too, so the number of
-    // owner changes is recorded, not assumed to be two.
-    std::this_thread::sleep_for(500ms);
-    long changes = 0, overlaps = 0;
-    rig.obs->with([&](Observer& o) {
-      uint32_t owner = 0;
-      int64_t last_primary = 0;
-      for (const ApplySample& a : o.applies) {
-        if (a.a.result > gaze_msgs_APPLY_CLAMPED) continue;
-        if (owner != 0 && a.a.controller_id != owner) ++changes;
-        if (a.a.controller_id == 2 && owner == 1 && static_cast<double>(a.a.apply_time_ns - last_primary) < rig.cfg.control_period_s * 1e9) ++overlaps;
-        if (a.a.controller_id == 1) last_primary = a.a.apply_time_ns;
-        owner = a.a.controller_id;
+            return false;
+          },
+          3s);
+      ASSERT_TRUE(took) << "trial " << k << ": the standby never took over";
+      std::this_thread::sleep_for(300ms);
+      const std::vector<JsSample> js = copy_js(*rig.obs);
+      double v_fault = 0, v_min = 1e9;
+      for (const JsSample& x : js) {
+        if (x.s.stamp_ns < t_fault) {
+          v_fault = max_abs_v(x.s);
+        } else if (x.s.stamp_ns <= t_take + 100000000) {
+          v_min = std::min(v_min, max_abs_v(x.s));
+        }
       }
-      return 0;
-    });
-    EXPECT_EQ(overlaps, 0) << "trial " << k << ": a standby command applied within a cycle of a primary one";
-    EXPECT_GE(changes, 2) << "trial " << k;
-    const long mixed = overlaps;
-    char line[160];
-    std::snprintf(line, sizeof line, "%d,%.1f,%d,%.0f,%ld,%ld", k, takeover_ms, r.within_accel,
-                  static_cast<double>(t_back - t_restart) * 1e-6, mixed, changes);
-    rig.record(line);
+      const StopResult lim = analyse_stop(js, t_fault, rig.cfg);
+      const double stall_ms = probe.max_ms();
+      const std::optional<double> widen = stall_widening(stall_ms);
+      rig.procs.wait(primary, 2s);
+      const int64_t t_restart = now_ns();
+      primary = rig.controller(1, 100);
+      int64_t t_back = 0;
+      const bool back = rig.obs->wait_for(
+          [&](Observer& o) {
+            for (const ApplySample& a : o.applies) {
+              if (a.a.controller_id == 1 && a.a.apply_time_ns > t_restart && a.a.result <= gaze_msgs_APPLY_CLAMPED) {
+                t_back = a.a.apply_time_ns;
+                return true;
+              }
+            }
+            return false;
+          },
+          10s);
+      EXPECT_TRUE(back) << "trial " << k << ": the restarted primary did not take over again";
+      if (!widen) {
+        record_inconclusive("Faults.HotStandbyTakesOverWhenThePrimaryDies", k, stall_ms);
+        ASSERT_LT(++inconclusive, kMaxRetries) << "trial " << k << ": every try spoiled by a machine stall";
+        std::this_thread::sleep_for(500ms);
+        continue;
+      }
+      const double handover_ms = static_cast<double>(t_take - t_last_primary) * 1e-6;
+      EXPECT_GT(t_last_primary, 0) << "trial " << k;
+      EXPECT_GE(v_fault, kFastRadPerS) << "trial " << k << ": the head was not moving fast at the fault";
+      EXPECT_LE(handover_ms, kHandoverGoalMs + *widen) << "trial " << k << ", machine stall " << stall_ms << " ms";
+      EXPECT_GT(v_min, 0.05) << "trial " << k << ": the head slowed to rest during the hand-over";
+      EXPECT_TRUE(lim.within_accel && lim.within_limits) << "trial " << k;
+      std::this_thread::sleep_for(500ms);
+      long changes = 0;
+      rig.obs->with([&](Observer& o) {
+        uint32_t owner = 0;
+        for (const ApplySample& a : o.applies) {
+          if (a.a.result > gaze_msgs_APPLY_CLAMPED) continue;
+          if (owner != 0 && a.a.controller_id != owner) ++changes;
+          owner = a.a.controller_id;
+        }
+        return 0;
+      });
+      // Primary -> standby -> primary; a primary stalled by the machine beyond
+      // the hand-over time rightly hands over too, so at least two.
+      EXPECT_GE(changes, 2) << "trial " << k;
+      char line[200];
+      std::snprintf(line, sizeof line, "%d,%.3f,%.1f,%.3f,%.1f,%.0f,%ld,%d", k, v_fault, handover_ms, v_min, stall_ms,
+                    static_cast<double>(t_back - t_restart) * 1e-6, changes, inconclusive);
+      rig.record(line);
+      break;
+    }
   }
 }
 

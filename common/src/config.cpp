@@ -398,6 +398,9 @@ std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeC
   if (spec == "paper") return make_paper_trajectory(p);
   if (spec == "static") return make_static_trajectory(centre + Eigen::Vector3d(0.0, 0.2, 0.1));
   if (spec == "step") return make_step_trajectory(centre, centre + Eigen::Vector3d(0.0, 0.35, -0.15), 1.0, 5.0);
+  // A figure-eight 0.9 m wide at the paper's distance, 2.5 s a lap, for 10 min:
+  // the head never stops (joints 0.3-2.5 rad/s), for fault trials during fast motion.
+  if (spec == "figure8") return make_figure_eight_trajectory(centre, 0.45, 0.20, 2.5, 600.0);
   if (spec.rfind("point:", 0) == 0) {
     // point:X,Y,Z  a target at rest at (X, Y, Z) [m, frame B]
     double xyz[3];

@@ -375,6 +375,35 @@ std::unique_ptr<Trajectory> make_static_trajectory(const Eigen::Vector3d& p_m) {
   return std::make_unique<StaticTrajectory>(p_m);
 }
 
+namespace {
+class FigureEightTrajectory final : public Trajectory {
+ public:
+  FigureEightTrajectory(const Eigen::Vector3d& c, double a, double b, double period, double duration)
+      : c_(c), a_(a), b_(b), w_(2.0 * M_PI / period), period_(period), duration_(duration) {}
+  Eigen::Vector3d position_m(double t) const override {
+    t = std::clamp(t, 0.0, duration_);
+    // Fade-in: the amplitude rises as s^2 (3 - 2 s) over the first period.
+    const double s = std::min(1.0, t / period_);
+    const double g = s * s * (3.0 - 2.0 * s);
+    return c_ + Eigen::Vector3d(0.0, g * a_ * std::sin(w_ * t), g * b_ * std::sin(2.0 * w_ * t));
+  }
+  double duration_s() const override { return duration_; }
+  std::string name() const override { return "figure8"; }
+
+ private:
+  Eigen::Vector3d c_;
+  double a_, b_, w_, period_, duration_;
+};
+}  // namespace
+
+std::unique_ptr<Trajectory> make_figure_eight_trajectory(const Eigen::Vector3d& centre_m, double a_m, double b_m,
+                                                         double period_s, double duration_s) {
+  if (!(a_m > 0.0) || !(b_m > 0.0) || !(period_s > 0.0) || !(duration_s > 0.0) || !centre_m.allFinite()) {
+    throw std::invalid_argument("figure-eight trajectory: needs positive sizes, period and duration, a finite centre");
+  }
+  return std::make_unique<FigureEightTrajectory>(centre_m, a_m, b_m, period_s, duration_s);
+}
+
 std::unique_ptr<Trajectory> make_step_trajectory(const Eigen::Vector3d& p0_m, const Eigen::Vector3d& p1_m,
                                                  double t_step_s, double duration_s) {
   if (!std::isfinite(t_step_s) || !std::isfinite(duration_s) || duration_s < t_step_s) {

@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
   bool quiet = false;
   std::string goals_path;
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
-  app.add_option("--trajectory", trajectory, "target trajectory: paper | static | step | FILE.csv (header t,x,y,z)")
+  app.add_option("--trajectory", trajectory, "target trajectory: paper | static | step | figure8 | point:X,Y,Z | FILE.csv (header t,x,y,z)")
       ->capture_default_str();
   app.add_option("--variant", variant,
                  "controller: feedback (K_p = 5, W = I) | feedforward (+K_ff = 1) | adaptive (+adaptive K_p, K_ff) | "

@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
   app.add_option("--udp-port", udp_port, "udp: port to receive on (default: vision_gateway.udp_port)")
       ->check(CLI::Range(1, 65535));
   app.add_option("--trajectory", trajectory,
-                 "sim: trajectory of target 0: paper | static | step | point:X,Y,Z | FILE.csv (header t,x,y,z)")
+                 "sim: trajectory of target 0: paper | static | step | figure8 | point:X,Y,Z | FILE.csv (header t,x,y,z)")
       ->capture_default_str();
   app.add_option("--extra-target", extra_targets,
                  "sim: one more simulated target (ids 1, 2, ... in the order given) on this trajectory (same specs as "

@@ -73,6 +73,13 @@ std::unique_ptr<Trajectory> make_static_trajectory(const Eigen::Vector3d& p_m);
 /// Throws std::invalid_argument unless t_step_s <= duration_s, both finite.
 std::unique_ptr<Trajectory> make_step_trajectory(const Eigen::Vector3d& p0_m, const Eigen::Vector3d& p1_m,
                                                  double t_step_s, double duration_s);
+/// A figure-eight in the plane x = centre.x: y = c.y + a sin(w t), z = c.z +
+/// b sin(2 w t), w = 2 pi / period_s, for duration_s, then at rest where it
+/// is. The amplitude fades in over the first period (C1 from rest), so the
+/// target never stops moving after that: the fault trials' "head moving fast".
+/// Throws std::invalid_argument for non-positive sizes or times.
+std::unique_ptr<Trajectory> make_figure_eight_trajectory(const Eigen::Vector3d& centre_m, double a_m, double b_m,
+                                                         double period_s, double duration_s);
 /// CSV with header `t,x,y,z` (seconds ascending, metres in frame B), linear
 /// interpolation. Throws TrajectoryError naming the file and the line for a
 /// missing file, a bad header, a missing column, a non-numeric or non-finite
