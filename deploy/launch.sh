@@ -5,7 +5,9 @@
 # (simulated stereo camera on the chosen trajectory). Prints the monitor's
 # live status, stops everything it started by PID at the end, on Ctrl-C and
 # as soon as one service dies, then prints the summary and where the
-# recording and the plots are.
+# recording and the plots are. With --standby, a controller that dies
+# while the other one runs does not stop the system: the servo gateway hands
+# the head over, and the launcher says so and goes on.
 #
 #   deploy/launch.sh [--duration S] [--trajectory paper|static|step|point:X,Y,Z|FILE.csv]
 #                    [--extra-target SPEC]... [--out DIR] [--config FILE] [--seed N] [--domain N]
@@ -25,7 +27,9 @@
 #   --standby       also start a hot-standby controller (id 2, lower ownership strength)
 #   --secure        DDS Security (docs/SECURITY.md): PKI made in OUT/security if absent,
 #                   deploy/cyclonedds-secure-loopback.xml, one identity per service
-# Exit status: 0 when every service ran to the end; 1 when one died early.
+# Exit status: 0 when every service ran to the end; 1 when one died early
+# (everything is stopped then); 3 when a controller died but another
+# (--standby) kept the head going to the end (the run went on, degraded).
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
@@ -134,7 +138,16 @@ start vision_gateway "$bin/vision_gateway" --config "$config" --source sim --tra
 vision_pid=${pids[-1]}
 
 # Wait for the end of the run (the vision gateway's duration) or for any death.
-status=0
+status=0 degraded=0
+declare -a gone=()
+controllers_alive_except() {
+  local j
+  for ((j = 0; j < ${#pids[@]}; j++)); do
+    [ "$j" = "$1" ] && continue
+    [[ "${names[$j]}" == gaze_controller* ]] && kill -0 "${pids[$j]}" 2>/dev/null && return 0
+  done
+  return 1
+}
 while :; do
   sleep 0.2
   if ! kill -0 "$vision_pid" 2>/dev/null; then
@@ -143,7 +156,19 @@ while :; do
     break
   fi
   for ((i = 0; i < ${#pids[@]}; i++)); do
+    [ -n "${gone[$i]:-}" ] && continue
     if ! kill -0 "${pids[$i]}" 2>/dev/null; then
+      # A controller that dies while another one runs: the servo gateway has
+      # handed the head to the survivor (docs/FAULTS.md, hot standby); keep
+      # everything running and say so. Any other death stops the system.
+      if [[ "${names[$i]}" == gaze_controller* ]] && controllers_alive_except "$i"; then
+        echo "launch.sh: WARNING: ${names[$i]} (pid ${pids[$i]}) died; the other controller keeps the head going" \
+             "(no redundancy left; log: $out/logs/${names[$i]}.log)"
+        tail -n 3 "$out/logs/${names[$i]}.log" | sed 's/^/    /'
+        gone[$i]=1
+        degraded=1
+        continue
+      fi
       echo "launch.sh: ${names[$i]} (pid ${pids[$i]}) died: stopping the others (log: $out/logs/${names[$i]}.log)"
       tail -n 5 "$out/logs/${names[$i]}.log" | sed 's/^/    /'
       status=1
@@ -151,6 +176,7 @@ while :; do
     fi
   done
 done
+[ $status = 0 ] && [ $degraded = 1 ] && status=3
 sleep 0.5  # the last commands and status reach the monitor
 stop_all
 

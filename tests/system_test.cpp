@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <pthread.h>
@@ -318,6 +319,52 @@ TEST(System, LauncherStopsEverythingOnCtrlCAndWhenAServiceDies) {
     EXPECT_NE(log.find("died"), std::string::npos) << log;
     EXPECT_TRUE(wait_none_left(63, 3s).empty()) << "processes left after a service died";
   }
+}
+
+// With a hot standby the launcher keeps the system running when the primary
+// controller dies: the standby's commands are applied to the end, the
+// launcher says so and exits 3 (degraded), and nothing is left running.
+// (Caught when the launcher stops everything on the primary's death: exit 1,
+// and no standby command applied after the kill.)
+TEST(System, LauncherKeepsTheStandbyGoingWhenThePrimaryDies) {
+  testing::use_loopback_domain(63);
+  const std::string dir = testing::test_dir("launcher_standby");
+  testing::ProcessGroup procs;
+  const double duration_s = 10.0;
+  const size_t l = procs.start("launch.sh", {"/bin/bash", launcher(), "--duration", std::to_string(duration_s), "--trajectory",
+                                             "figure8", "--out", dir + "/run", "--domain", "63", "--no-realtime", "--standby"},
+                               dir + "/launch.log");
+  std::this_thread::sleep_for(5s);
+  int primary = 0;
+  for (int pid : processes_in_domain(63)) {
+    std::ifstream cmd("/proc/" + std::to_string(pid) + "/cmdline");
+    std::string c((std::istreambuf_iterator<char>(cmd)), std::istreambuf_iterator<char>());
+    std::replace(c.begin(), c.end(), '\0', ' ');
+    if (c.find("gaze_controller") != std::string::npos && c.find("--controller-id 2") == std::string::npos &&
+        c.find("launch.sh") == std::string::npos) {
+      primary = pid;
+    }
+  }
+  ASSERT_GT(primary, 0) << "the primary controller was not found";
+  const int64_t t_kill = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                             std::chrono::system_clock::now().time_since_epoch()).count();  // the services' realtime stamps
+  ::kill(primary, SIGKILL);
+  const int st = procs.wait(l, 60s);
+  ASSERT_NE(st, -1) << "the launcher did not finish";
+  const std::string log = testing::ProcessGroup::read_file(dir + "/launch.log");
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 3) << "exit status " << st << "\n" << log;
+  EXPECT_NE(log.find("the other controller keeps the head going"), std::string::npos) << log;
+  EXPECT_TRUE(wait_none_left(63, 3s).empty()) << "processes left";
+  Db db(dir + "/run/recording.sqlite");
+  ASSERT_TRUE(db.ok());
+  const auto r = db.rows("SELECT COUNT(*), MAX(apply_time_ns) FROM servo_applies WHERE controller_id = 2 AND result IN (0, 1) "
+                         "AND apply_time_ns > " + std::to_string(t_kill));
+  ASSERT_FALSE(r.empty());
+  const double T = load_config(testing::source_dir() + "/config/gaze.yaml").control_period_s;
+  const double after_s = (r[0][1] - static_cast<double>(t_kill)) * 1e-9;
+  std::printf("standby commands applied after the kill: %.0f over %.2f s\n", r[0][0], after_s);
+  EXPECT_GT(after_s, 3.0) << "the standby ran on to the end";
+  EXPECT_GE(r[0][0], 0.9 * after_s / T) << "the standby's commands were applied every cycle";
 }
 
 }  // namespace
