@@ -16,6 +16,7 @@ add_library(gaze_core STATIC
   src/servo_limiter.cpp
   src/servo_core.cpp
   src/clock_watch.cpp
+  src/joint_state_gate.cpp
   src/posture.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

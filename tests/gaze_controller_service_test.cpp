@@ -250,8 +250,9 @@ TEST(GazeControllerService, RejectsBadJointStates) {
   bad.push_back(good(1000004, now_ns()));
   bad.back().n_joints = 200;                              // absurd joint count
   bad.push_back(good(999999, now_ns()));                  // sequence going back
-  bad.push_back(good(1000005, now - 2000000000LL));       // stamp behind the one in use
-  bad.push_back(good(1000006, now_ns() + 5000000000LL));  // 5 s in the future
+  // (A stamp behind or ahead of this computer's clock is not refused: the
+  // stamp is the servo computer's realtime, and freshness is judged on this
+  // process's monotonic clock from the arrival: gaze::JointStateGate.)
   // One at a time, each after the previous one was counted: the joint-state
   // reader keeps the last sample only, and this machine can stall the
   // controller for longer than a cycle.

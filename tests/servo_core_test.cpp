@@ -4,6 +4,7 @@
 // tick by tick here.
 #include "gaze/clock_watch.hpp"
 #include "gaze/config.hpp"
+#include "gaze/joint_state_gate.hpp"
 #include "gaze/servo_core.hpp"
 
 #include <gtest/gtest.h>
@@ -351,6 +352,41 @@ TEST(ServoCore, StatusNamesAreOneTable) {
   bad.command_max_age_s = 0.045;
   const GazeConfig cfg = load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml");
   EXPECT_THROW(servo::ServoCore(*cfg.head, cfg.sim_head.accel_max_radps2, bad), std::invalid_argument);
+}
+
+// The controller's joint-state intake: validation per writer, freshness by
+// arrival on the monotonic clock whatever the stamps say, carry-over.
+TEST(JointStateGate, FreshByArrivalNotByStampAndValidatedPerWriter) {
+  JointStateGate g(6, 0.045);
+  double q[6] = {0.1, 0, 0, 0, 0, 0}, qd[6] = {1.0, 0, 0, 0, 0, 0};
+  const int64_t rt0 = 1'700'000'000'000 * kMs;
+  int64_t mono = 10 * kMs;
+  EXPECT_FALSE(g.fresh(mono, 1)) << "nothing yet";
+  EXPECT_EQ(g.offer(1, 10, 6, q, qd, rt0, mono, rt0 + kMs), JointStateVerdict::kAccepted);
+  EXPECT_TRUE(g.fresh(mono + 45 * kMs, 1));
+  EXPECT_FALSE(g.fresh(mono + 46 * kMs, 1)) << "older than max age since its arrival";
+  EXPECT_FALSE(g.fresh(mono, 0)) << "no alive writer";
+  EXPECT_EQ(g.offer(1, 10, 6, q, qd, rt0, mono, rt0), JointStateVerdict::kSeqNotIncreasing);
+  EXPECT_EQ(g.offer(1, 11, 3, q, qd, rt0, mono, rt0), JointStateVerdict::kWrongJointCount);
+  q[3] = std::nan("");
+  EXPECT_EQ(g.offer(1, 11, 6, q, qd, rt0, mono, rt0), JointStateVerdict::kNotFinite);
+  q[3] = 0;
+  EXPECT_EQ(g.offer(2, 1, 6, q, qd, rt0, mono, rt0), JointStateVerdict::kAccepted) << "a restarted servo gateway";
+  // Stamps 5 s ahead or 2 s behind (the servo computer's clock is wrong):
+  // accepted, and fresh as long as they keep arriving.
+  for (int i = 0; i < 100; ++i) {
+    mono += 5 * kMs;
+    const int64_t wrong = i < 50 ? 5000 * kMs : -2000 * kMs;
+    ASSERT_EQ(g.offer(2, 2 + static_cast<uint64_t>(i), 6, q, qd, rt0 + mono + wrong, mono, rt0 + mono), JointStateVerdict::kAccepted);
+    ASSERT_TRUE(g.fresh(mono + 1 * kMs, 1)) << i;
+  }
+  EXPECT_EQ(g.writer_clock_steps(), 2u) << "both steps (to +5 s, then to -2 s) are seen and reported";
+  // Carried to the cycle instant with its velocity, at most 10 ms.
+  VecJ at = VecJ::Zero(6);
+  g.position_at(mono + 4 * kMs, at);
+  EXPECT_NEAR(at[0], 0.1 + 0.004, 1e-12);
+  g.position_at(mono + 40 * kMs, at);
+  EXPECT_NEAR(at[0], 0.1 + 0.010, 1e-12);
 }
 
 }  // namespace

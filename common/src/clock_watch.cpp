@@ -52,6 +52,7 @@ TransitVerdict TransitTracker::observe(int64_t transit_ns, int64_t mono_ns) {
   }
   if (late_run_ >= p_.confirm) {
     last_step_ns_ = excess_ns_;
+    stepped_ns_ += excess_ns_;
     ++steps_;
     floor_ns_ = transit_ns;
     excess_ns_ = 0;

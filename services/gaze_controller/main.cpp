@@ -35,29 +35,52 @@
 //   overrun                         -> missed ticks skipped (counted), never a burst
 // The joint state (5 ms period) is extrapolated to the cycle instant with its
 // measured velocity (at most 10 ms); the status carries it as measured.
+// Time: the core runs on this process's CLOCK_MONOTONIC; every age and
+// timeout is measured on it (joint states from their arrival,
+// gaze::JointStateGate). An observation's capture instant is its arrival
+// minus its age: the vision computer's own capture -> publish time plus the
+// network transit seen when the clocks agreed (gaze::TransitTracker). A clock
+// step of this computer or of another is detected and logged, never taken
+// for motion or for staleness.
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/goal_convert.hpp"
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
+#include "gaze/clock_watch.hpp"
 #include "gaze/gaze_controller.hpp"
+#include "gaze/joint_state_gate.hpp"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 
 namespace {
 
 using gaze::dds::now_ns;
+using gaze::service::monotonic_ns;
 
-bool finite_vec(const double* v, uint32_t n) {
-  for (uint32_t i = 0; i < n; ++i) {
-    if (!std::isfinite(v[i])) return false;
-  }
-  return true;
+// The arrival of the newest joint state on this process's monotonic clock,
+// stamped in Cyclone's receive thread (no hand-off).
+std::atomic<int64_t> g_js_arrival_mono{0}, g_js_arrival_rt{0};
+void on_joint_state(dds_entity_t, void*) {
+  g_js_arrival_mono.store(monotonic_ns(), std::memory_order_relaxed);
+  g_js_arrival_rt.store(now_ns(), std::memory_order_relaxed);
+}
+
+// Observations are taken once a cycle (up to 30 ms after they arrived): their
+// apparent transit varies by that much, so the floor's tolerances are wider
+// than the servo gateway's (which takes every millisecond).
+gaze::TransitParams observation_transit() {
+  gaze::TransitParams p;
+  p.excess_max_ns = 100000000;  // later than 100 ms above the floor: off the floor
+  p.step_min_ns = 60000000;     // below it by less than 60 ms: a new floor, not a step
+  p.agree_ns = 40000000;        // two off-floor samples within 40 ms of each other: a step
+  return p;
 }
 
 }  // namespace
@@ -99,7 +122,7 @@ int main(int argc, char** argv) {
     command_qos.ownership_strength = svc.ownership_strength;
     namespace topic = gaze::dds::topic;
     gaze::dds::Reader<gaze_msgs_TargetObservation> obs_reader(participant, topic::kObservation, qos.observation);
-    gaze::dds::Reader<gaze_msgs_JointState> js_reader(participant, topic::kJointState, qos.joint_state);
+    gaze::dds::Reader<gaze_msgs_JointState> js_reader(participant, topic::kJointState, qos.joint_state, on_joint_state, nullptr);
     gaze::dds::Writer<gaze_msgs_JointCommand> cmd_writer(participant, topic::kJointCommand, command_qos);
     gaze::dds::Writer<gaze_msgs_ControllerStatus> status_writer(participant, topic::kStatus, qos.status);
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
@@ -111,19 +134,19 @@ int main(int argc, char** argv) {
     spdlog::info("controller {} (ownership strength {}), {} joints, T = {} ms, model {}", id, svc.ownership_strength, n,
                  T * 1e3, cfg.model.urdf_path);
 
-    // The core's clock: seconds since this epoch on CLOCK_REALTIME, the clock
-    // of every stamp on the wire.
-    const int64_t epoch_ns = now_ns();
-    auto to_s = [epoch_ns](int64_t t_ns) { return static_cast<double>(t_ns - epoch_ns) * 1e-9; };
+    // The core's clock: seconds since this epoch on CLOCK_MONOTONIC.
+    const int64_t epoch_mono = monotonic_ns();
+    auto to_s = [epoch_mono](int64_t mono_ns) { return static_cast<double>(mono_ns - epoch_mono) * 1e-9; };
+    gaze::ClockStepDetector clock_watch;
+    gaze::TransitTracker obs_transit{observation_transit()};
+    uint64_t obs_transit_writer = 0, obs_clock_steps = 0;
+    constexpr int64_t kMaxTransitNs = 100000000;  // network transit counted at most 100 ms (unsynchronised clocks)
 
     gaze_msgs_TargetObservation obs[16];
     dds_sample_info_t obs_info[16];
     gaze_msgs_JointState js_buf[8];
     dds_sample_info_t js_info[8];
-    dds_instance_handle_t js_writer = 0;  // the writer of the joint state in use
-    constexpr int64_t kMaxFutureNs = 5000000;  // 5 ms: clock offset tolerated between computers
-    gaze_msgs_JointState latest_js{};
-    bool have_js = false;
+    gaze::JointStateGate js_gate(n, svc.joint_state_max_age_s);
     gaze_msgs_JointCommand cmd{};
     gaze_msgs_ControllerStatus st{};
     gaze_msgs_ServiceHealth health{};
@@ -144,35 +167,61 @@ int main(int argc, char** argv) {
                                                                      &cmd_writer.counters(), &status_writer.counters(),
                                                                      &goal_reader.counters(), &event_writer.counters()};
     int64_t next_health_ns = 0;
-    const int64_t end_ns = opt.duration_s > 0 ? now_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
-    const int64_t js_max_age_ns = gaze::dds::seconds_to_ns(svc.joint_state_max_age_s);
+    const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
 
     gaze::service::PeriodicTimer timer(T);
     gaze::service::LatencyHistogram lateness;
     gaze::service::LogLimiter obs_log, js_log;  // bad input can come every cycle: one line per second
     while (!shutdown.requested()) {
       const int64_t tick_mono = timer.wait();
-      const int64_t wake_mono = gaze::service::monotonic_ns();
+      const int64_t wake_mono = monotonic_ns();
       lateness.add(wake_mono - tick_mono);
       const int64_t wake_rt = now_ns();
+      const int64_t wake_mono2 = monotonic_ns();
       const int64_t cycle_rt = wake_rt - (wake_mono - tick_mono);  // the scheduled tick on the realtime clock
-      if (wake_rt >= end_ns) break;
-      const double t_s = to_s(wake_rt);
+      if (wake_mono >= end_mono) break;
+      const double t_s = to_s(wake_mono);
+      if (const int64_t step = clock_watch.check(wake_mono, wake_rt, wake_mono2); step != 0) {
+        js_gate.local_clock_step(step);
+        obs_transit.shift(step);
+        spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: the control loop runs on the monotonic clock; "
+                     "observation ages and joint-state freshness are unaffected",
+                     static_cast<double>(step) * 1e-6);
+      }
 
       // Observations: every new one, validated by the filter (counts rejections).
       bool new_obs = false;
       for (;;) {
         const int k = obs_reader.take(obs, obs_info, 16);
         const int64_t rx = now_ns();
+        const int64_t rx_mono = monotonic_ns();
         for (int i = 0; i < k; ++i) {
           gaze::Measurement m;
-          m.capture_time_s = to_s(obs[i].capture_time_ns);
+          // Its age at arrival: capture -> publish on the vision computer's
+          // own clock, plus the transit as it was before any clock step.
+          const int64_t on_camera_ns = obs[i].publish_time_ns - obs[i].capture_time_ns;
+          if (obs_info[i].publication_handle != obs_transit_writer) {
+            obs_transit = gaze::TransitTracker(observation_transit());
+            obs_transit_writer = obs_info[i].publication_handle;
+          }
+          const int64_t transit_ns = rx - obs[i].publish_time_ns;
+          const gaze::TransitVerdict tv = obs_transit.observe(transit_ns, rx_mono);
+          if (tv == gaze::TransitVerdict::kStepRebased) {
+            ++obs_clock_steps;
+            spdlog::warn("observation stamps moved by {:+.3f} ms against this computer's clock, sample after sample: a clock "
+                         "step (the vision computer's or ours); transit floor re-based",
+                         static_cast<double>(obs_transit.last_step_ns()) * 1e-6);
+          }
+          const int64_t net_ns = std::clamp(transit_ns - obs_transit.stepped_ns(), int64_t{0}, kMaxTransitNs);
+          m.capture_time_s = to_s(rx_mono - on_camera_ns - net_ns);
           m.seq = obs[i].seq;
           m.p_m = Eigen::Vector3d(obs[i].position_m[0], obs[i].position_m[1], obs[i].position_m[2]);
           m.target_id = obs[i].target_id;
           const bool frame_ok = obs[i].frame_id == 0;
-          const gaze::MeasurementVerdict v =
-              frame_ok ? controller.add_measurement(m, t_s) : gaze::MeasurementVerdict::kRejectedNotFinite;
+          const bool stamps_ok = on_camera_ns >= 0 && on_camera_ns <= 1000000000LL &&
+                                 (tv == gaze::TransitVerdict::kOnTime || tv == gaze::TransitVerdict::kStepRebased);
+          const gaze::MeasurementVerdict v = frame_ok && stamps_ok ? controller.add_measurement(m, t_s)
+                                                                   : gaze::MeasurementVerdict::kRejectedNotFinite;
           if (v == gaze::MeasurementVerdict::kFused) {
             ++obs_accepted;
             new_obs = true;
@@ -183,60 +232,50 @@ int main(int argc, char** argv) {
           } else {
             ++obs_rejected;
             obs_reader.counters().rejected.fetch_add(1);
-            if (obs_log.allow(rx)) spdlog::warn("observation seq {} rejected: {} ({} more rejected in the last second)", obs[i].seq,
-                         frame_ok ? gaze::to_string(v) : "unknown frame_id (expected 0, head base)", obs_log.suppressed());
+            if (obs_log.allow(rx_mono)) {
+              spdlog::warn("observation seq {} rejected: {} ({} more rejected in the last second)", obs[i].seq,
+                           !frame_ok    ? "unknown frame_id (expected 0, head base)"
+                           : !stamps_ok ? (on_camera_ns < 0 || on_camera_ns > 1000000000LL
+                                               ? "capture -> publish time not in [0, 1] s"
+                                               : "arrived off its transit floor (late, or a clock step not yet confirmed)")
+                                        : gaze::to_string(v),
+                           obs_log.suppressed());
+            }
           }
         }
         if (k < 16) break;
       }
 
-      // Joint state: the newest, validated.
-      // Every sample is checked (joint count, finite values, a sequence that
-      // increases per writer, a stamp neither behind the one in use nor in the
-      // future); the newest valid one is used.
+      // Joint state: every sample checked (gaze::JointStateGate: joint count,
+      // finite values, a sequence that increases per writer); the newest
+      // valid one is used, fresh by its arrival on the monotonic clock.
+      const int64_t js_arrival = g_js_arrival_mono.load(std::memory_order_relaxed);
+      const int64_t js_arrival_rt = g_js_arrival_rt.load(std::memory_order_relaxed);
       for (;;) {
         const int k = js_reader.take(js_buf, js_info, 8);
         for (int i = 0; i < k; ++i) {
           const gaze_msgs_JointState& s = js_buf[i];
-          const char* why = nullptr;
-          if (s.n_joints != static_cast<uint32_t>(n)) {
-            why = "wrong joint count";
-          } else if (!finite_vec(s.position_rad, static_cast<uint32_t>(n)) || !finite_vec(s.velocity_rad_s, static_cast<uint32_t>(n))) {
-            why = "not finite";
-          } else if (js_info[i].publication_handle == js_writer && s.seq <= latest_js.seq) {
-            why = "sequence number not increasing";
-          } else if (have_js && s.stamp_ns < latest_js.stamp_ns) {
-            why = "stamp older than the joint state in use";
-          } else if (s.stamp_ns > wake_rt + kMaxFutureNs) {
-            why = "stamp in the future";
-          }
-          if (why) {
+          const gaze::JointStateVerdict v = js_gate.offer(js_info[i].publication_handle, s.seq, s.n_joints, s.position_rad,
+                                                          s.velocity_rad_s, s.stamp_ns, js_arrival, js_arrival_rt);
+          if (v != gaze::JointStateVerdict::kAccepted) {
             ++js_rejected;
             js_reader.counters().rejected.fetch_add(1);
-            if (js_log.allow(wake_rt)) {
+            if (js_log.allow(wake_mono)) {
               spdlog::warn("joint state seq {} rejected: {} ({} joints, expected {}; {} more rejected in the last second)", s.seq,
-                           why, s.n_joints, n, js_log.suppressed());
+                           gaze::to_string(v), s.n_joints, n, js_log.suppressed());
             }
-            continue;
           }
-          latest_js = s;
-          js_writer = js_info[i].publication_handle;
-          have_js = true;
         }
         if (k < 8) break;
       }
-      const bool js_fresh = have_js && wake_rt - latest_js.stamp_ns <= js_max_age_ns &&
-                            latest_js.stamp_ns <= wake_rt + js_max_age_ns &&
-                            js_reader.counters().alive_writers.load() > 0;
+      const bool have_js = js_gate.have();
+      const bool js_fresh = js_gate.fresh(wake_mono, js_reader.counters().alive_writers.load());
       in.t_s = t_s;
       in.joint_state_valid = js_fresh;
-      if (have_js) {
-        // The joint state is up to one joint-state period old (5 ms): carry it
-        // to this instant with its measured velocity (at most 10 ms ahead), so
-        // that the control law sees where the head is now, as in-process.
-        const double age_s = std::clamp(static_cast<double>(wake_rt - latest_js.stamp_ns) * 1e-9, 0.0, 0.010);
-        for (int i = 0; i < n; ++i) in.q_rad[i] = latest_js.position_rad[i] + latest_js.velocity_rad_s[i] * age_s;
-      }
+      // The joint state is up to one joint-state period old (5 ms): carried to
+      // this instant with its measured velocity (at most 10 ms ahead), so that
+      // the control law sees where the head is now, as in-process.
+      if (have_js) js_gate.position_at(wake_mono, in.q_rad);
       // Goals: at most one history's worth (16) a cycle, each answered by an event.
       {
         const int k = goal_reader.take(goal_buf, goal_info, 16);
@@ -245,11 +284,11 @@ int main(int argc, char** argv) {
           const gaze::GoalRejectReason r = controller.submit_goal(g, t_s);
           if (r != gaze::GoalRejectReason::kNone) {
             goal_reader.counters().rejected.fetch_add(1);
-            if (goal_log.allow(wake_rt)) {
+            if (goal_log.allow(wake_mono)) {
               spdlog::warn("goal {} of client {} rejected: {} ({} more rejected in the last second)", g.goal_seq, g.client_id,
                            gaze::to_string(r), goal_log.suppressed());
             }
-          } else if (goal_accept_log.allow(wake_rt)) {
+          } else if (goal_accept_log.allow(wake_mono)) {
             spdlog::info("goal {} of client {} accepted: {} ({} more accepted in the last second)", g.goal_seq, g.client_id,
                          gaze::to_string(g.mode), goal_accept_log.suppressed());
           }
@@ -307,10 +346,10 @@ int main(int argc, char** argv) {
       st.n_joints = static_cast<uint32_t>(n);
       for (int i = 0; i < n; ++i) {
         st.w[i] = i < out.ik.w.size() ? out.ik.w[i] : 1.0;
-        st.q_rad[i] = have_js ? latest_js.position_rad[i] : 0.0;  // as measured, at joint_state_stamp_ns
+        st.q_rad[i] = have_js ? js_gate.q_rad()[i] : 0.0;  // as measured, at joint_state_stamp_ns
         st.qd_cmd_rad_s[i] = out.qd_cmd_radps[i];
       }
-      st.joint_state_stamp_ns = have_js ? latest_js.stamp_ns : 0;
+      st.joint_state_stamp_ns = have_js ? js_gate.stamp_rt_ns() : 0;
       st.observations_accepted = obs_accepted;
       st.observations_rejected = obs_rejected;
       st.joint_states_rejected = js_rejected;
@@ -326,11 +365,12 @@ int main(int argc, char** argv) {
       st.goals_rejected = controller.goals_rejected();
       status_writer.write(st);
       while (controller.events().pop(core_event)) {
-        gaze::dds::event_to_idl(core_event, epoch_ns + static_cast<int64_t>(core_event.t_s * 1e9), ++event_seq, id,
+        // On the wire in realtime: this instant minus how long ago it happened.
+        gaze::dds::event_to_idl(core_event, wake_rt - static_cast<int64_t>((t_s - core_event.t_s) * 1e9), ++event_seq, id,
                                 event_sample);
         event_writer.write(event_sample);
         if (core_event.type != gaze::GazeEventType::kGoalAccepted && core_event.type != gaze::GazeEventType::kGoalRejected &&
-            event_log.allow(wake_rt)) {
+            event_log.allow(wake_mono)) {
           spdlog::info("event {} (goal {} of client {}): {} ({} more events in the last second)",
                        gaze::to_string(core_event.type), core_event.goal_seq, core_event.client_id, core_event.text.data(),
                        event_log.suppressed());
@@ -342,13 +382,14 @@ int main(int argc, char** argv) {
                      gaze::describe(out.status));
         last_status = out.status;
       }
-      if (wake_rt >= next_health_ns) {
+      if (wake_mono >= next_health_ns) {
         char state[64];
-        std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu", gaze::to_string(out.status),
-                      static_cast<unsigned long long>(cycle), static_cast<unsigned long long>(timer.skipped_ticks()));
+        std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu steps %llu", gaze::to_string(out.status),
+                      static_cast<unsigned long long>(cycle), static_cast<unsigned long long>(timer.skipped_ticks()),
+                      static_cast<unsigned long long>(clock_watch.steps() + obs_clock_steps + js_gate.writer_clock_steps()));
         gaze::dds::fill_health(health, "gaze_controller", id, state, endpoints);
         health_writer.write(health);
-        next_health_ns = wake_rt + 1000000000LL;
+        next_health_ns = wake_mono + 1000000000LL;
       }
     }
     // Last word: a zero command, so that the servos stop at once (they would

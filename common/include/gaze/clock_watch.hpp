@@ -70,7 +70,12 @@ class TransitTracker {
   /// later transit moves by as much, so does the floor.
   void shift(int64_t step_ns) {
     if (have_) floor_ns_ += step_ns;
+    stepped_ns_ += step_ns;
   }
+  /// The sum of every step so far (recognised or shifted) [ns]: transit -
+  /// stepped_ns() is the transit as it was before any step, i.e. the network
+  /// delay when the clocks agreed at the start.
+  int64_t stepped_ns() const { return stepped_ns_; }
   /// The last step recognised [ns] (transit moved by this much) and how many.
   int64_t last_step_ns() const { return last_step_ns_; }
   uint64_t steps() const { return steps_; }
@@ -85,6 +90,7 @@ class TransitTracker {
   int late_run_ = 0;
   int64_t late_first_ns_ = 0;
   int64_t last_step_ns_ = 0;
+  int64_t stepped_ns_ = 0;
   uint64_t steps_ = 0;
 };
 
