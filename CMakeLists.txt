@@ -29,11 +29,11 @@ endif()
 # Mutation builds (docs/FAULTS.md, "Mutation checks"): a deliberately broken
 # product in a tree of its own (scripts/mutation-checks.sh), to show that the
 # fault and timing tests catch it. Never set in a normal build.
-set(GAZE_MUTATION "" CACHE STRING "Deliberate defect to build in (empty: none): SKIP_TICKS | LATE_STALE | NO_HANDOVER | HOLD_VELOCITY")
-set_property(CACHE GAZE_MUTATION PROPERTY STRINGS "" SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY)
+set(GAZE_MUTATION "" CACHE STRING "Deliberate defect to build in (empty: none): SKIP_TICKS | LATE_STALE | NO_HANDOVER | HOLD_VELOCITY | REALTIME_AGES")
+set_property(CACHE GAZE_MUTATION PROPERTY STRINGS "" SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES)
 if(GAZE_MUTATION)
-  if(NOT GAZE_MUTATION MATCHES "^(SKIP_TICKS|LATE_STALE|NO_HANDOVER|HOLD_VELOCITY)$")
-    message(FATAL_ERROR "GAZE_MUTATION=${GAZE_MUTATION}: expected SKIP_TICKS, LATE_STALE, NO_HANDOVER or HOLD_VELOCITY")
+  if(NOT GAZE_MUTATION MATCHES "^(SKIP_TICKS|LATE_STALE|NO_HANDOVER|HOLD_VELOCITY|REALTIME_AGES)$")
+    message(FATAL_ERROR "GAZE_MUTATION=${GAZE_MUTATION}: expected SKIP_TICKS, LATE_STALE, NO_HANDOVER, HOLD_VELOCITY or REALTIME_AGES")
   endif()
   message(WARNING "Mutation build: GAZE_MUTATION_${GAZE_MUTATION} (a deliberately broken product, for the mutation checks)")
   add_compile_definitions(GAZE_MUTATION_${GAZE_MUTATION}=1)

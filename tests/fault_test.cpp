@@ -22,10 +22,14 @@
 #include "support/process.hpp"
 #include "support/stall_probe.hpp"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <sys/mman.h>
+#include <unistd.h>
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -95,6 +99,10 @@ struct ObsSample {
   int64_t rx_ns;
   gaze_msgs_TargetObservation o;
 };
+struct CmdSample {
+  int64_t rx_ns;
+  gaze_msgs_JointCommand c;
+};
 
 /// This process's view of the system: every joint state, apply, status and
 /// observation, with the instant it was taken (1 ms polling thread).
@@ -107,6 +115,7 @@ class Observer {
     ap_ = std::make_unique<dds::Reader<gaze_msgs_ServoApply>>(*p_, dds::topic::kServoApply, q.servo_apply);
     st_ = std::make_unique<dds::Reader<gaze_msgs_ControllerStatus>>(*p_, dds::topic::kStatus, q.status);
     ob_ = std::make_unique<dds::Reader<gaze_msgs_TargetObservation>>(*p_, dds::topic::kObservation, q.observation);
+    cm_ = std::make_unique<dds::Reader<gaze_msgs_JointCommand>>(*p_, dds::topic::kJointCommand, q.command);
     thread_ = std::thread([this] { loop(); });
   }
   ~Observer() {
@@ -122,6 +131,7 @@ class Observer {
   std::vector<ApplySample> applies;
   std::vector<StatusSample> status;
   std::vector<ObsSample> obs;
+  std::vector<CmdSample> cmds;  ///< every controller's commands as this process received them
 
   /// Waits until pred(*this) holds (checked every 5 ms); false on timeout.
   template <class P>
@@ -140,12 +150,14 @@ class Observer {
     gaze_msgs_ServoApply a[16];
     gaze_msgs_ControllerStatus s[16];
     gaze_msgs_TargetObservation o[16];
+    gaze_msgs_JointCommand c[16];
     dds_sample_info_t inf[16];
     while (run_) {
       const int nj = js_->take(j, inf, 16);
       const int na = ap_->take(a, inf, 16);
       const int ns = st_->take(s, inf, 16);
       const int no = ob_->take(o, inf, 16);
+      const int nc = cm_->take(c, inf, 16);
       const int64_t t = now_ns();
       {
         std::lock_guard<std::mutex> l(m_);
@@ -153,8 +165,9 @@ class Observer {
         for (int i = 0; i < na; ++i) applies.push_back({t, a[i]});
         for (int i = 0; i < ns; ++i) status.push_back({t, s[i]});
         for (int i = 0; i < no; ++i) obs.push_back({t, o[i]});
+        for (int i = 0; i < nc; ++i) cmds.push_back({t, c[i]});
       }
-      if (nj + na + ns + no == 0) std::this_thread::sleep_for(1ms);
+      if (nj + na + ns + no + nc == 0) std::this_thread::sleep_for(1ms);
     }
   }
   std::unique_ptr<dds::Participant> p_;
@@ -162,6 +175,7 @@ class Observer {
   std::unique_ptr<dds::Reader<gaze_msgs_ServoApply>> ap_;
   std::unique_ptr<dds::Reader<gaze_msgs_ControllerStatus>> st_;
   std::unique_ptr<dds::Reader<gaze_msgs_TargetObservation>> ob_;
+  std::unique_ptr<dds::Reader<gaze_msgs_JointCommand>> cm_;
   std::mutex m_;
   std::atomic<bool> run_{true};
   std::thread thread_;
@@ -179,14 +193,21 @@ class FaultRig {
     procs.stop_all(5s);
     if (csv_) std::fclose(csv_);
   }
+  /// Prepended to the servo gateway's and the controllers' command lines
+  /// (e.g. /usr/bin/env LD_PRELOAD=... for the clock-step test).
+  std::vector<std::string> servo_prefix, controller_prefix;
   size_t servo(bool realtime = true) {
-    std::vector<std::string> a = {bin("servo_gateway")};
+    std::vector<std::string> a = servo_prefix;
+    a.push_back(bin("servo_gateway"));
     if (!realtime) a.push_back("--no-realtime");
     return procs.start("servo_gateway", a, log("servo_gateway"));
   }
   size_t controller(int id = 1, int strength = 100, bool realtime = true) {
-    std::vector<std::string> a = {bin("gaze_controller"), "--controller-id", std::to_string(id), "--ownership-strength",
-                                  std::to_string(strength)};
+    std::vector<std::string> a = controller_prefix;
+    for (const std::string& x : {bin("gaze_controller"), std::string("--controller-id"), std::to_string(id),
+                                 std::string("--ownership-strength"), std::to_string(strength)}) {
+      a.push_back(x);
+    }
     if (!realtime) a.push_back("--no-realtime");
     return procs.start("gaze_controller", a, log("gaze_controller_" + std::to_string(id)));
   }
@@ -557,6 +578,120 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
       break;
     }
   }
+}
+
+// 7. Clock steps: the servo computer's and the controller's realtime clocks
+// are stepped by +1 s and -1 s (and back) while the head tracks a fast
+// target (an LD_PRELOAD shim offsets every CLOCK_REALTIME reading of that
+// process; CLOCK_MONOTONIC is untouched, as on a computer stepped by NTP).
+// The head must keep tracking or stop safely, and never hold a stale
+// velocity: every nonzero command the servo applies is one that this process
+// saw the controller publish less than command_max_age (+15 ms) before.
+// (Caught with -DGAZE_MUTATION=REALTIME_AGES, the servo judging command
+// ages on realtime stamps as it did before: the controller's clock 1 s
+// behind makes every command look 1 s old, the head stops and never tracks
+// again.)
+class ShiftFile {
+ public:
+  explicit ShiftFile(const std::string& path) : path_(path) {
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_TRUNC, 0644);
+    const int64_t zero = 0;
+    if (fd >= 0 && ::write(fd, &zero, sizeof zero) == static_cast<ssize_t>(sizeof zero)) {
+      void* p = ::mmap(nullptr, sizeof(int64_t), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+      if (p != MAP_FAILED) shift_ = static_cast<int64_t*>(p);
+    }
+    if (fd >= 0) ::close(fd);
+  }
+  ~ShiftFile() {
+    if (shift_) ::munmap(shift_, sizeof(int64_t));
+  }
+  bool ok() const { return shift_ != nullptr; }
+  void set(int64_t ns) { __atomic_store_n(shift_, ns, __ATOMIC_RELAXED); }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  int64_t* shift_ = nullptr;
+};
+
+TEST(Faults, ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity) {
+  FaultRig rig("clock_steps", 88);
+  ShiftFile servo_clock(rig.dir + "/servo.shift"), controller_clock(rig.dir + "/controller.shift");
+  ASSERT_TRUE(servo_clock.ok() && controller_clock.ok());
+  const std::string preload = std::string("LD_PRELOAD=") + GAZE_CLOCK_SHIFT_LIB;
+  rig.servo_prefix = {"/usr/bin/env", preload, "GAZE_CLOCK_SHIFT_FILE=" + servo_clock.path()};
+  rig.controller_prefix = {"/usr/bin/env", preload, "GAZE_CLOCK_SHIFT_FILE=" + controller_clock.path()};
+  const size_t servo = rig.servo();
+  const size_t ctl = rig.controller();
+  rig.vision("figure8");
+  ASSERT_TRUE(rig.wait_applied_from(1, 15s)) << "the system did not start";
+  std::this_thread::sleep_for(1s);
+  const double max_age_ms = rig.cfg.services.servo.command_max_age_s * 1e3;
+  rig.record("step,computer,clock_ms,stops_begun,refused_stale,held_too_long,longest_gap_between_applied_ms,tracking_after");
+  struct Step {
+    ShiftFile* file;
+    const char* computer;
+    int64_t to_ns;
+  };
+  const Step steps[] = {{&servo_clock, "servo", 1000000000LL},       {&servo_clock, "servo", 0},
+                        {&servo_clock, "servo", -1000000000LL},      {&servo_clock, "servo", 0},
+                        {&controller_clock, "controller", 1000000000LL}, {&controller_clock, "controller", 0},
+                        {&controller_clock, "controller", -1000000000LL}, {&controller_clock, "controller", 0}};
+  int k = 0;
+  for (const Step& st : steps) {
+    ASSERT_GT(rig.wait_moving(kFastRadPerS, 10s), 0.0) << "step " << k << ": the head is not moving fast";
+    const int64_t t0 = now_ns();
+    st.file->set(st.to_ns);
+    std::this_thread::sleep_for(2s);
+    const int64_t t1 = now_ns();
+    long stops = 0, stale = 0, held = 0, tracking = 0;
+    double gap_ms = 0;
+    rig.obs->with([&](Observer& o) {
+      // When this process received each of controller 1's commands.
+      std::vector<std::pair<uint64_t, int64_t>> rx;
+      for (const CmdSample& c : o.cmds) {
+        if (c.c.controller_id == 1) rx.emplace_back(c.c.seq, c.rx_ns);
+      }
+      std::sort(rx.begin(), rx.end());
+      uint32_t prev_mode = gaze_msgs_SERVO_TRACKING;
+      for (const JsSample& x : o.js) {
+        if (x.rx_ns < t0 || x.rx_ns > t1) continue;
+        if (x.s.mode == gaze_msgs_SERVO_STOPPING && prev_mode == gaze_msgs_SERVO_TRACKING) ++stops;
+        prev_mode = x.s.mode;
+        if (x.s.applied_command_seq == 0 || linf(x.s.command_rad_s, x.s.n_joints) == 0.0) continue;
+        const auto it = std::lower_bound(rx.begin(), rx.end(), std::make_pair(x.s.applied_command_seq, int64_t{0}));
+        if (it == rx.end() || it->first != x.s.applied_command_seq) continue;  // a command this process missed (best effort)
+        if (static_cast<double>(x.rx_ns - it->second) * 1e-6 > max_age_ms + 15.0) ++held;
+      }
+      int64_t prev = 0;
+      for (const ApplySample& a : o.applies) {
+        if (a.rx_ns < t0 - 100000000 || a.rx_ns > t1) continue;  // from before the step: the gap it causes
+        if (a.a.result == gaze_msgs_APPLY_REFUSED_STALE) ++stale;
+        if (a.a.controller_id != 1 || a.a.result > gaze_msgs_APPLY_CLAMPED) continue;
+        if (prev) gap_ms = std::max(gap_ms, static_cast<double>(a.rx_ns - prev) * 1e-6);
+        prev = a.rx_ns;
+        if (a.rx_ns > t0 + 1000000000LL) ++tracking;
+      }
+      return 0;
+    });
+    EXPECT_EQ(held, 0) << "step " << k << " (" << st.computer << " clock to " << static_cast<double>(st.to_ns) * 1e-6 << " ms): a stale velocity held";
+    EXPECT_GT(tracking, 20) << "step " << k << ": the head does not track again within 1 s";
+    EXPECT_LE(stale, 2) << "step " << k << ": a clock step costs at most a command or two";
+    char line[200];
+    std::snprintf(line, sizeof line, "%d,%s,%.0f,%ld,%ld,%ld,%.1f,%ld", k, st.computer, static_cast<double>(st.to_ns) * 1e-6,
+                  stops, stale, held, gap_ms, tracking);
+    rig.record(line);
+    ++k;
+  }
+  // Every step was seen and said.
+  rig.procs.stop(ctl, 5s);
+  rig.procs.stop(servo, 5s);
+  std::string logs;
+  for (const auto& e : std::filesystem::directory_iterator(rig.dir)) {
+    if (e.path().extension() == ".log") logs += testing::ProcessGroup::read_file(e.path().string());
+  }
+  EXPECT_NE(logs.find("this computer's realtime clock stepped by +1000"), std::string::npos) << "the servo's own step logged";
+  EXPECT_NE(logs.find("a clock step"), std::string::npos) << "the controller's step seen by the servo gateway";
 }
 
 // 1. Vision gateway killed or stalled: the controller coasts on its prediction,

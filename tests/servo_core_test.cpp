@@ -119,6 +119,7 @@ class Loop {
     core_->watch_clock(mono_, rt(), mono_ + 1000);
     servo::TickInput in;
     in.mono_ns = mono_;
+    in.rt_ns = rt();
     in.have_state = have_state;
     in.q_rad = &q_;
     in.qd_radps = &qd_;

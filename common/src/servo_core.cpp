@@ -224,6 +224,12 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   } else if (age_ns(*owner_, now) > max_age_ns_) {
     cause = StopCause::kCommandTimeout;
   }
+#ifdef GAZE_MUTATION_REALTIME_AGES
+  // Mutation check (docs/FAULTS.md): the age judged on the sender's realtime stamp, as before.
+  if (cause == StopCause::kCommandTimeout || cause == StopCause::kNone) {
+    cause = owner_ && in.rt_ns - owner_->stamp_rt_ns > max_age_ns_ ? StopCause::kCommandTimeout : StopCause::kNone;
+  }
+#endif
   o.cause = cause;
   o.owner_active = owner_ && cause == StopCause::kNone;
   o.owner_seq = owner_ ? owner_->seq : 0;

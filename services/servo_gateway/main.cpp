@@ -241,6 +241,7 @@ int main(int argc, char** argv) {
 
       gaze::servo::TickInput ti;
       ti.mono_ns = now;
+      ti.rt_ns = now_rt;
       ti.have_state = bs == gaze::servo::BackendStatus::kOk;
       ti.q_rad = &q;
       ti.qd_radps = &qd;

@@ -85,6 +85,7 @@ struct OfferResult {
 
 struct TickInput {
   int64_t mono_ns = 0;
+  int64_t rt_ns = 0;                ///< this computer's realtime now (for the records only)
   bool have_state = false;          ///< the backend returned a fresh state
   const VecJ* q_rad = nullptr;      ///< measured, when have_state
   const VecJ* qd_radps = nullptr;
