@@ -707,6 +707,7 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
   const double T_ms = rig.cfg.control_period_s * 1e3;
   rig.record("trial,fault,coasting_ms,lost_ms,zero_command_when_lost,retrack_ms_after_first_observation");
   testing::StallProbe probe(0.005);
+  int inconclusive = 0;
   for (int k = 0; k < 2 * trials(); ++k) {
     const bool stall = k % 2 == 1;
     std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
@@ -718,22 +719,30 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kCoasting, 2s, t_fault, &t_coast)) << "trial " << k;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTargetLost, 2s, t_fault, &t_lost)) << "trial " << k;
     const double coast_ms = static_cast<double>(t_coast - t_fault) * 1e-6, lost_ms = static_cast<double>(t_lost - t_fault) * 1e-6;
-    // A stall of the machine meanwhile delays the controller's cycle by as much.
-    const double stall_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
-    EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + 25 + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
-    EXPECT_LE(lost_ms, sup.coast_s * 1e3 + 2 * T_ms + 25 + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
+    // A stall of the machine meanwhile delays the controller's cycle by as
+    // much: one capped widening (beyond the cap the trial is repeated below).
+    const std::optional<double> widen = stall_widening(probe.max_ms());
+    const double stall_ms = widen.value_or(0.0);
+    if (widen) {
+      EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
+      EXPECT_LE(lost_ms, sup.coast_s * 1e3 + 2 * T_ms + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
+    }
     std::this_thread::sleep_for(200ms);
+    // Judged on what the servo loop applied (not on the controller's own
+    // status): from one ramp time after TARGET_LOST, every applied command is
+    // zero. The ramp from the paper trajectory's speeds takes < 100 ms.
+    const int64_t t_lost_rx = t_fault + static_cast<int64_t>(lost_ms * 1e6);
+    long applied_after = 0;
     const bool zero_when_lost = rig.obs->with([&](Observer& o) {
-      for (const StatusSample& x : o.status) {
-        if (x.rx_ns > t_fault && x.s.status == static_cast<uint32_t>(GazeStatus::kTargetLost)) {
-          for (uint32_t i = 0; i < x.s.n_joints; ++i) {
-            if (x.s.qd_cmd_rad_s[i] != 0.0) return false;
-          }
-        }
+      for (const JsSample& x : o.js) {
+        if (x.rx_ns < t_lost_rx + 100000000) continue;
+        ++applied_after;
+        if (linf(x.s.command_rad_s, x.s.n_joints) != 0.0) return false;
       }
       return true;
     });
-    EXPECT_TRUE(zero_when_lost) << "trial " << k;
+    EXPECT_GT(applied_after, 10) << "trial " << k << ": joint states after TARGET_LOST";
+    EXPECT_TRUE(zero_when_lost) << "trial " << k << ": the servo still applied motion after TARGET_LOST";
     const int64_t t_back = now_ns();
     if (stall) {
       rig.procs.signal(vis, SIGCONT);
@@ -757,9 +766,15 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 5s, t_back, &t_track)) << "trial " << k;
     const double retrack_ms = static_cast<double>(t_track - t_first_obs) * 1e-6;
     // Two observation periods (100 ms) after the first observation that came
-    // back (plus a stall of the machine since the fault).
-    const double stall_since_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
-    EXPECT_LE(retrack_ms, 2 * rig.cfg.camera.period_s * 1e3 + stall_since_ms) << "trial " << k << ", machine stall " << stall_since_ms << " ms";
+    // back (plus a stall of the machine since the fault, capped).
+    const std::optional<double> widen_since = stall_widening(probe.max_ms());
+    if (!widen || !widen_since) {
+      record_inconclusive("Faults.VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain", k, probe.max_ms());
+      ASSERT_LT(++inconclusive, kMaxRetries * trials()) << "too many trials spoiled by machine stalls";
+      --k;  // the same fault again
+      continue;
+    }
+    EXPECT_LE(retrack_ms, 2 * rig.cfg.camera.period_s * 1e3 + *widen_since) << "trial " << k << ", machine stall " << *widen_since << " ms";
     char line[160];
     std::snprintf(line, sizeof line, "%d,%s,%.0f,%.0f,%d,%.0f", k, stall ? "SIGSTOP" : "kill -9", coast_ms, lost_ms,
                   zero_when_lost, retrack_ms);
@@ -777,6 +792,7 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
   ASSERT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 15s, 0));
   rig.record("trial,no_joint_state_ms,zero_command,resume_tracking_ms");
   testing::StallProbe probe(0.005);
+  int inconclusive = 0;
   for (int k = 0; k < trials(); ++k) {
     std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
     probe.reset();
@@ -785,26 +801,37 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
     int64_t t_njs = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kNoJointState, 2s, t_fault, &t_njs)) << "trial " << k;
     const double njs_ms = static_cast<double>(t_njs - t_fault) * 1e-6;
-    const double stall_ms = probe.max_ms() > 5.0 ? probe.max_ms() : 0.0;
-    EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + 25 + stall_ms)
-        << "trial " << k << ", machine stall " << stall_ms << " ms";
+    const std::optional<double> widen = stall_widening(probe.max_ms());
+    if (widen) {
+      EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + *widen)
+          << "trial " << k << ", machine stall " << *widen << " ms";
+    }
     std::this_thread::sleep_for(200ms);
+    // Judged on the commands the controller published (this process's own
+    // reader of gaze/joint_command), not on its status: from the cycle after
+    // NO_JOINT_STATE on, every command is zero.
+    long cmds_after = 0;
     const bool zero = rig.obs->with([&](Observer& o) {
-      for (const StatusSample& x : o.status) {
-        if (x.rx_ns > t_fault && x.s.status == static_cast<uint32_t>(GazeStatus::kNoJointState)) {
-          for (uint32_t i = 0; i < x.s.n_joints; ++i) {
-            if (x.s.qd_cmd_rad_s[i] != 0.0) return false;
-          }
-        }
+      for (const CmdSample& c : o.cmds) {
+        if (c.rx_ns < t_fault + static_cast<int64_t>(njs_ms * 1e6) + 35000000) continue;
+        ++cmds_after;
+        if (linf(c.c.velocity_rad_s, c.c.n_joints) != 0.0) return false;
       }
       return true;
     });
-    EXPECT_TRUE(zero) << "trial " << k;
+    EXPECT_GT(cmds_after, 3) << "trial " << k << ": the controller kept commanding (zero) without joint state";
+    EXPECT_TRUE(zero) << "trial " << k << ": motion commanded without joint state";
     rig.procs.wait(servo, 2s);
     const int64_t t_restart = now_ns();
     servo = rig.servo();
     int64_t t_track = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 10s, t_restart, &t_track)) << "trial " << k;
+    if (!widen) {
+      record_inconclusive("Faults.ServoGatewayKilledControllerSendsNoMotion", k, probe.max_ms());
+      ASSERT_LT(++inconclusive, kMaxRetries * trials()) << "too many trials spoiled by machine stalls";
+      --k;  // the same fault again
+      continue;
+    }
     char line[128];
     std::snprintf(line, sizeof line, "%d,%.0f,%d,%.0f", k, njs_ms, zero, static_cast<double>(t_track - t_restart) * 1e-6);
     rig.record(line);
@@ -872,6 +899,7 @@ TEST(Faults, CpuOverloadIsCountedAndDegradesGracefully) {
     FaultRig rig(realtime ? "overload_fifo" : "overload_other", 69);
     rig.servo(realtime);
     rig.controller(1, 100, realtime);
+    rig.controller(2, 50, realtime);  // a hot standby: false hand-overs under load are counted
     rig.vision();
     ASSERT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 15s, 0));
     std::this_thread::sleep_for(4s);
@@ -902,6 +930,18 @@ TEST(Faults, CpuOverloadIsCountedAndDegradesGracefully) {
       }
       return 0;
     });
+    // Hand-overs (owner changes in the applied commands) before and under
+    // load: the price of a 36 ms hand-over time on a loaded machine.
+    long handovers_before = 0, handovers_under = 0;
+    rig.obs->with([&](Observer& o) {
+      uint32_t owner = 0;
+      for (const ApplySample& a : o.applies) {
+        if (a.a.result > gaze_msgs_APPLY_CLAMPED || a.a.apply_time_ns > t_end) continue;
+        if (owner != 0 && a.a.controller_id != owner) ++(a.a.apply_time_ns < t_load ? handovers_before : handovers_under);
+        owner = a.a.controller_id;
+      }
+      return 0;
+    });
     const auto js = copy_js(*rig.obs);
     bool within = true;
     for (const JsSample& x : js) {
@@ -919,10 +959,12 @@ TEST(Faults, CpuOverloadIsCountedAndDegradesGracefully) {
     EXPECT_LT(rms_under, rms_before + 3.0);
     // Reported: the cycles that woke later than the deadline margin (the ones the
     // DDS deadline listeners count as missed) and the largest gap.
-    char line[200];
+    char line[260];
     std::snprintf(line, sizeof line,
-                  "%s: |dtheta| rms before %.2f deg, under load %.2f deg; late wake-ups before %ld, under %ld; largest gap under load %.1f ms",
-                  realtime ? "SCHED_FIFO" : "SCHED_OTHER", rms_before, rms_under, before.late, under.late, under.max_gap_ms);
+                  "%s: |dtheta| rms before %.2f deg, under load %.2f deg; late wake-ups before %ld, under %ld; largest gap under load "
+                  "%.1f ms; hand-overs to the standby and back: before %ld, under load %ld",
+                  realtime ? "SCHED_FIFO" : "SCHED_OTHER", rms_before, rms_under, before.late, under.late, under.max_gap_ms,
+                  handovers_before, handovers_under);
     rig.record(line);
   }
 }
