@@ -205,7 +205,7 @@ vision_gateway:
 
 controller_service:
   controller_id: 1               # [1, 1e6]; in every command and status
-  ownership_strength: 100        # exclusive ownership of gaze/joint_command [0, 1e6]; standby: lower
+  ownership_strength: 100        # strength of the gaze/joint_command writer [0, 1e6]; standby: lower (the servo gateway lets the strongest own the head)
   sched_fifo_priority: 80        # [0, 99]; 0: stay SCHED_OTHER
   lock_memory: true              # mlockall
   joint_state_max_age_s: 0.045   # older joint state: no motion [s], [0.001, 1]

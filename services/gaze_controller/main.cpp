@@ -13,7 +13,8 @@
 //   reads  gaze/joint_state         JointState         5 ms    best effort, deadline 1.5 x T, liveliness 100 ms
 //   writes gaze/joint_command       JointCommand       T       best effort, deadline, liveliness 100 ms (manual by
 //                                                              topic, asserted by every write), lifespan 45 ms,
-//                                                              exclusive ownership (strength: hot standby)
+//                                                              ownership strength (hot standby: lower; the servo
+//                                                              gateway arbitrates, docs/TOPICS.md)
 //   writes gaze/controller_status   ControllerStatus   T       reliable, keep last 256 (the monitor's records)
 //   writes gaze/health              ServiceHealth      1 s     reliable, transient local
 //   reads  gaze/gaze_goal           GazeGoal           any     reliable, volatile, keep last 16 (at most 16 a cycle)
@@ -94,7 +95,7 @@ int main(int argc, char** argv) {
   app.add_option("--controller-id", controller_id, "instance id in commands and status (default: controller_service.controller_id)")
       ->check(CLI::Range(1, 1000000));
   app.add_option("--ownership-strength", strength,
-                 "exclusive-ownership strength of the command writer (default: controller_service.ownership_strength; "
+                 "ownership strength of the command writer, arbitrated by the servo gateway (default: controller_service.ownership_strength; "
                  "a hot standby uses a lower one)")
       ->check(CLI::Range(0, 1000000));
   gaze::service::add_loop_options(app, opt);

@@ -9,7 +9,7 @@
 //   gaze/target_truth        reliable, keep last 64                     10 ms, simulated source only
 //   gaze/target_observation  best effort, keep last 4, deadline 1.5x50 ms  every camera frame
 //   gaze/joint_state         best effort, keep last 1, deadline, lease  200 Hz
-//   gaze/joint_command       best effort, exclusive ownership, lease    30 ms; only for its liveliness and deadline counters
+//   gaze/joint_command       best effort, shared ownership, lease       30 ms; only for its liveliness and deadline counters
 //   gaze/health              reliable, transient local, keep last 32    1 Hz per service and on every QoS event
 // The monitor's own reader counters (deadline missed, liveliness lost,
 // samples lost, incompatible QoS, rejected) are recorded like a service's,

@@ -52,7 +52,7 @@ struct VisionGatewayConfig {
 
 struct ControllerServiceConfig {
   int controller_id = 1;               ///< written in every command and status
-  int ownership_strength = 100;        ///< exclusive ownership of the command topic (hot standby: lower)
+  int ownership_strength = 100;        ///< ownership strength of the command writer (hot standby: lower; the servo gateway arbitrates)
   int sched_fifo_priority = 80;        ///< 0: do not try SCHED_FIFO
   bool lock_memory = true;             ///< mlockall
   double joint_state_max_age_s = 0.045;///< older joint state is not used (no motion) [s]
