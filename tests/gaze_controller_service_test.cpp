@@ -96,6 +96,25 @@ class ControllerRig {
     }
     return false;
   }
+  /// Waits for a command sample the controller published with status `code`
+  /// (each sample carries the cycle's status); false on timeout, `out` untouched.
+  bool wait_command(uint32_t code, std::chrono::milliseconds timeout, gaze_msgs_JointCommand& out) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      gaze_msgs_JointCommand buf[16];
+      dds_sample_info_t info[16];
+      for (int k; (k = cmd->take(buf, info, 16)) > 0;) {
+        for (int i = 0; i < k; ++i) {
+          if (buf[i].status == code && buf[i].seq > 0) {
+            out = buf[i];
+            return true;
+          }
+        }
+      }
+      std::this_thread::sleep_for(5ms);
+    }
+    return false;
+  }
 
   GazeConfig cfg;
   std::unique_ptr<dds::Participant> p;
@@ -123,14 +142,20 @@ TEST(GazeControllerService, GoesThroughEverySupervisionState) {
   gaze_msgs_ControllerStatus st{};
   const auto no_js = static_cast<uint32_t>(GazeStatus::kNoJointState);
   ASSERT_TRUE(rig.wait_status(no_js, 10s, st)) << testing::ProcessGroup::read_file(dir + "/controller.log");
+  // A command the controller really published in that state (not a
+  // zero-initialised sample: its n_joints and seq are the controller's).
   gaze_msgs_JointCommand c{};
-  ASSERT_TRUE(rig.cmd->take_newest(c) || rig.wait_status(no_js, 1s, st));
+  ASSERT_TRUE(rig.wait_command(no_js, 1s, c)) << "no command published with NO_JOINT_STATE";
+  EXPECT_EQ(c.n_joints, static_cast<uint32_t>(rig.n));
   EXPECT_EQ(max_abs(c.velocity_rad_s, rig.n), 0.0) << "no joint state: no motion";
 
   rig.start_joint_state();
-  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kWaitingForTarget), 3s, st));
-  while (rig.cmd->take_newest(c)) {
-  }
+  const auto waiting = static_cast<uint32_t>(GazeStatus::kWaitingForTarget);
+  ASSERT_TRUE(rig.wait_status(waiting, 3s, st));
+  const uint64_t seq_no_js = c.seq;
+  ASSERT_TRUE(rig.wait_command(waiting, 1s, c)) << "no command published with WAITING_FOR_TARGET";
+  EXPECT_GT(c.seq, seq_no_js);
+  EXPECT_EQ(c.n_joints, static_cast<uint32_t>(rig.n));
   EXPECT_EQ(max_abs(c.velocity_rad_s, rig.n), 0.0) << "no target yet: no motion";
 
   // A static target 0.3 m to the left: tracking, the head turns left (pan up).
