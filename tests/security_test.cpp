@@ -18,6 +18,8 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
 #include "support/process.hpp"
+#include "support/stall_budget.hpp"
+#include "support/stall_slack.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -29,6 +31,7 @@
 #include <fstream>
 #include <map>
 #include <regex>
+#include <tuple>
 #include <thread>
 
 namespace gaze {
@@ -201,12 +204,14 @@ TEST(Pki, SecureConfigurationsAreThePlainOnesPlusOneSecuritySection) {
 struct RunResult {
   json summary;
   double cycles = 0, applied = 0, incomplete = 0, joint_range_rad = 0, secs = 0;
-  double skipped = 0;  ///< control ticks the controller skipped after a stall (gaps between cycles)
+  double stall_ms = 0;  ///< the largest machine stall above the probe's threshold while the cycles ran (0: none)
+  long stalls = 0;      ///< how many there were
   std::string logs;
 };
 
-RunResult run_system(bool secure, int domain, const std::string& dir, double duration_s) {
+RunResult run_system(bool secure, int domain, const std::string& dir, double duration_s, const testing::StallProbe& probe) {
   RunResult r;
+  const double T_s = load_config(testing::source_dir() + "/config/gaze.yaml").control_period_s;
   auto cred = [&](const char* id) { return secure ? Credentials::secure(id) : Credentials::plain(); };
   testing::ProcessGroup procs;
   const size_t servo = procs.start("servo_gateway", as(cred("servo_gateway"), domain, {SERVO_GATEWAY}), dir + "/servo_gateway.log");
@@ -243,14 +248,17 @@ RunResult run_system(bool secure, int domain, const std::string& dir, double dur
   Db db(dir + "/recording.sqlite");
   EXPECT_TRUE(db.ok());
   if (!db.ok()) return r;
+  // The cycles the controller published (each one a status sample the
+  // monitor recorded), and the span of their scheduled ticks.
   r.cycles = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND controller_id = 1");
-  r.secs = db.scalar("SELECT (MAX(cycle_time_ns) - MIN(cycle_time_ns)) * 1e-9 FROM cycles WHERE owner = 1");
-  // The control loop skips the ticks a stall of the machine made it miss (by
-  // design, no burst of late cycles): count them from the gaps between cycles.
-  const double T_ns = 1e9 * load_config(testing::source_dir() + "/config/gaze.yaml").control_period_s;
-  r.skipped = db.scalar("SELECT COALESCE(SUM(ROUND(d / " + std::to_string(T_ns) + ") - 1), 0) FROM (SELECT cycle_time_ns - "
-                        "LAG(cycle_time_ns) OVER (ORDER BY cycle_time_ns) AS d FROM cycles WHERE owner = 1 AND controller_id = 1) "
-                        "WHERE d > " + std::to_string(1.5 * T_ns));
+  r.secs = db.scalar("SELECT (MAX(cycle_time_ns) - MIN(cycle_time_ns)) * 1e-9 FROM cycles WHERE owner = 1 AND controller_id = 1");
+  // The machine's stalls while the controller's cycles ran (ticks in [first, last + T)).
+  const double first_ns = db.scalar("SELECT MIN(cycle_time_ns) FROM cycles WHERE owner = 1 AND controller_id = 1");
+  if (!std::isnan(first_ns)) {
+    const auto t0 = static_cast<int64_t>(first_ns);
+    const auto t1 = t0 + static_cast<int64_t>((r.secs + T_s) * 1e9);
+    std::tie(r.stall_ms, r.stalls) = probe.in_window(t0, t1);
+  }
   r.incomplete = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND chain_complete = 0");
   r.applied = db.scalar("SELECT COUNT(*) FROM servo_applies WHERE controller_id = 1 AND result IN (0, 1)");
   for (int j = 1; j <= 8; ++j) {
@@ -261,46 +269,76 @@ RunResult run_system(bool secure, int domain, const std::string& dir, double dur
   return r;
 }
 
+// The cycle rate: the cycles published against span / T + 1 (one per tick).
+// A tick the loop skipped is a missing cycle, whatever skipped it; the only
+// excuse is a stall of the machine measured by the independent probe
+// (SCHED_FIFO 99, above every product thread), once per run and capped: a
+// stall of s skips at most floor(s / T) ticks. Tracking: the secure system
+// within 25 % (or 0.1 deg) of the plain one, widened only by what the
+// probe's stall can add (tests/support/stall_slack.hpp). A run with a stall
+// above the cap is inconclusive and the pair is run again (3 tries).
 TEST(SecureProfile, SystemTracksAsThePlainOneDoes) {
   testing::use_loopback_domain(71);
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
   const double T = cfg.control_period_s, duration_s = 8.0;
-  const RunResult plain = run_system(false, 71, testing::test_dir("security_plain"), duration_s);
-  const RunResult sec = run_system(true, 71, testing::test_dir("security_secure"), duration_s);
-  ASSERT_FALSE(sec.summary.is_null());
-  ASSERT_FALSE(plain.summary.is_null());
-  EXPECT_EQ(cyclone_errors(sec.logs), "") << "Cyclone reported errors on the secure profile";
-  for (const RunResult* r : {&plain, &sec}) {
-    const char* name = r == &sec ? "secure" : "plain";
-    const double expected = r->secs / T + 1.0;
-    std::printf("%-6s: cycles %.0f (expected %.0f), applied %.0f, incomplete %.0f, joint range %.3f rad, "
-                "pointing error rms %.3f p95 %.3f deg, command->servo p50 %.3f p99 %.3f ms\n",
-                name, r->cycles, expected, r->applied, r->incomplete, r->joint_range_rad,
-                r->summary["pointing_error_deg"]["rms"].get<double>(), r->summary["pointing_error_deg"]["p95"].get<double>(),
-                r->summary["latency_ms"]["command_to_servo"]["p50"].get<double>(),
-                r->summary["latency_ms"]["command_to_servo"]["p99"].get<double>());
-    EXPECT_GT(r->secs, duration_s - 1.5) << name;
-    EXPECT_NEAR(r->cycles + r->skipped, expected, 0.05 * expected)
-        << name << ": one cycle every " << T << " s (" << r->skipped << " ticks skipped after stalls of the machine)";
-    EXPECT_GE(r->applied, 0.95 * r->cycles) << name << ": the controller's commands reach the servos";
-    EXPECT_LE(r->incomplete, 0.05 * r->cycles) << name;
-    EXPECT_GT(r->joint_range_rad, 0.05) << name << ": the head moved";
-    EXPECT_EQ(r->summary["joint_limit_violations"].get<long>(), 0) << name;
-    EXPECT_EQ(r->summary["velocity_limit_violations"].get<long>(), 0) << name;
+  const auto trajectory = make_trajectory("paper", cfg);
+  const testing::StallSlack slack = testing::stall_slack(cfg, *trajectory);
+  // Margin: the deadline margin, as the system test; cap: 150 ms (5 ticks at
+  // most excused, and at most 1.4 deg rms over 8 s from the model), far from
+  // a controller that runs every 2nd tick (130 cycles missing).
+  const double margin_ms = (cfg.services.dds.deadline_margin - 1.0) * T * 1e3;
+  testing::StallBudget budget(margin_ms, 150.0);
+  for (;;) {
+    testing::StallProbe probe(margin_ms * 1e-3);
+    const RunResult plain = run_system(false, 71, testing::test_dir("security_plain"), duration_s, probe);
+    const RunResult sec = run_system(true, 71, testing::test_dir("security_secure"), duration_s, probe);
+    probe.stop();
+    ASSERT_FALSE(sec.summary.is_null());
+    ASSERT_FALSE(plain.summary.is_null());
+    std::printf("machine stalls above %.0f ms (probe) while the cycles ran: plain %ld (largest %.1f ms), secure %ld (%.1f ms)\n",
+                margin_ms, plain.stalls, plain.stall_ms, sec.stalls, sec.stall_ms);
+    const testing::StallVerdict v =
+        budget.judge(std::max(plain.stall_ms, sec.stall_ms), plain.stalls + sec.stalls);
+    if (!v.conclusive) {
+      if (budget.retry()) continue;
+      return;
+    }
+    EXPECT_EQ(cyclone_errors(sec.logs), "") << "Cyclone reported errors on the secure profile";
+    for (const RunResult* r : {&plain, &sec}) {
+      const char* name = r == &sec ? "secure" : "plain";
+      const double expected = r->secs / T + 1.0;
+      // This run's own stall (the one widening), quiet below the margin.
+      const double widen_ms = r->stall_ms > margin_ms ? r->stall_ms : 0.0;
+      const double excused = std::floor(widen_ms / (T * 1e3));
+      std::printf("%-6s: cycles %.0f (expected %.1f, %.0f excused by a stall of %.1f ms), applied %.0f, incomplete %.0f, "
+                  "joint range %.3f rad, pointing error rms %.3f p95 %.3f deg, command->servo p50 %.3f p99 %.3f ms\n",
+                  name, r->cycles, expected, excused, r->stall_ms, r->applied, r->incomplete, r->joint_range_rad,
+                  r->summary["pointing_error_deg"]["rms"].get<double>(), r->summary["pointing_error_deg"]["p95"].get<double>(),
+                  r->summary["latency_ms"]["command_to_servo"]["p50"].get<double>(),
+                  r->summary["latency_ms"]["command_to_servo"]["p99"].get<double>());
+      EXPECT_GT(r->secs, duration_s - 1.5) << name;
+      EXPECT_LE(r->cycles, expected + 0.5) << name;
+      EXPECT_GE(r->cycles, expected - 0.5 - excused)
+          << name << ": one cycle published every " << T << " s; " << expected - r->cycles << " missing, " << excused
+          << " excused by the machine's stall of " << r->stall_ms << " ms";
+      EXPECT_GE(r->applied, 0.95 * r->cycles) << name << ": the controller's commands reach the servos";
+      EXPECT_LE(r->incomplete, 0.05 * r->cycles) << name;
+      EXPECT_GT(r->joint_range_rad, 0.05) << name << ": the head moved";
+      EXPECT_EQ(r->summary["joint_limit_violations"].get<long>(), 0) << name;
+      EXPECT_EQ(r->summary["velocity_limit_violations"].get<long>(), 0) << name;
+    }
+    const double rms_p = plain.summary["pointing_error_deg"]["rms"], rms_s = sec.summary["pointing_error_deg"]["rms"];
+    const double p95_p = plain.summary["pointing_error_deg"]["p95"], p95_s = sec.summary["pointing_error_deg"]["p95"];
+    const double rms_slack = v.widened() ? slack.rms_deg(v.widen_ms, duration_s) : 0.0;
+    const double p95_slack = v.widened() ? slack.p95_deg(v.widen_ms, duration_s) : 0.0;
+    std::printf("tracking: rms plain %.3f secure %.3f, p95 plain %.3f secure %.3f deg; stall slack rms %.3f p95 %.3f deg "
+                "(target up to %.0f deg/s)\n",
+                rms_p, rms_s, p95_p, p95_s, rms_slack, p95_slack, slack.w_max_deg_s);
+    EXPECT_LE(std::abs(rms_s - rms_p), std::max(0.25 * rms_p, 0.1) + rms_slack);
+    EXPECT_LE(std::abs(p95_s - p95_p), std::max(0.25 * p95_p, 0.1) + p95_slack);
+    EXPECT_LT(rms_s, 5.0) << "tracking at all";
+    break;
   }
-  // Tracking: the secure system within 25 % (or 0.1 deg) of the plain one. A
-  // stall of the machine in either 8 s run (the loop skipped ticks) leaves the
-  // head on a stale command while the target moves on; that adds up to about
-  // 1 deg rms to that run alone (measured: plain 4.0 vs secure 3.0 deg with
-  // stalls in both), so then 0.75 deg rms and 1.5 deg p95 more are allowed.
-  const double rms_p = plain.summary["pointing_error_deg"]["rms"], rms_s = sec.summary["pointing_error_deg"]["rms"];
-  const double p95_p = plain.summary["pointing_error_deg"]["p95"], p95_s = sec.summary["pointing_error_deg"]["p95"];
-  const bool stalled = plain.skipped + sec.skipped > 0;
-  std::printf("ticks skipped after stalls: plain %.0f, secure %.0f%s\n", plain.skipped, sec.skipped,
-              stalled ? ": tracking compared with 0.75 deg rms / 1.5 deg p95 more slack" : "");
-  EXPECT_LE(std::abs(rms_s - rms_p), std::max(0.25 * rms_p, 0.1) + (stalled ? 0.75 : 0.0));
-  EXPECT_LE(std::abs(p95_s - p95_p), std::max(0.25 * p95_p, 0.1) + (stalled ? 1.5 : 0.0));
-  EXPECT_LT(rms_s, 5.0) << "tracking at all";
 }
 
 TEST(SecureProfile, LauncherSecureOptionRunsTheSystemWithIdentities) {

@@ -25,4 +25,4 @@ add_test(NAME security_pki
 '${PROJECT_SOURCE_DIR}/deploy/security/make-test-attackers.sh' '${GAZE_PKI_DIR}' '${GAZE_PKI_DIR}/attackers'")
 set_tests_properties(security_pki PROPERTIES FIXTURES_SETUP gaze_security_pki TIMEOUT 60)
 gtest_discover_tests(security_test TEST_PREFIX "security." WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
-  PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE FIXTURES_REQUIRED gaze_security_pki)
+  PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE FIXTURES_REQUIRED gaze_security_pki)  # three tries (stall_budget.hpp)
