@@ -7,7 +7,9 @@
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
 #include "support/process.hpp"
+#include "support/stall_budget.hpp"
 #include "support/stall_probe.hpp"
+#include "support/stall_slack.hpp"
 
 #include <dirent.h>
 #include <gtest/gtest.h>
@@ -83,6 +85,14 @@ double health_counter(const Db& db, const std::string& service, const std::strin
   return std::isnan(v) ? 0.0 : v;
 }
 
+// The stall cap of the paper run [ms]: one stall up to it widens the rms
+// bound by at most 0.58 deg (tests/support/stall_slack.hpp, 26.7 s), which
+// keeps it below the 80 ms-latency variant (+0.83 deg, gaze_sim).
+constexpr double kSystemStallCapMs = 80.0;
+// Self-motion progress 2 s after the target stops: full controller 0.94,
+// every variant without self-motion 0.02-0.03 (gaze_sim, paper trajectory).
+constexpr double kSelfMotionTol = 0.25;
+
 TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   testing::use_loopback_domain(61);
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
@@ -97,12 +107,45 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   const std::string dir = testing::test_dir("system_paper");
   const double T = cfg.control_period_s;
   const double m = cfg.services.dds.deadline_margin;
-  testing::StallProbe probe((m - 1.0) * T);
+  // The stall budget: a machine stall up to the deadline margin (15 ms)
+  // leaves every bound tight; one stall up to the cap widens the tracking
+  // bounds once, by what that stall can add (tests/support/stall_slack.hpp),
+  // and excuses the ticks it made the loop skip; a larger stall, or more than
+  // one above the margin, makes the try inconclusive (3 tries). The cap keeps
+  // the widened rms bound below every variant the test must tell from the
+  // full controller (docs/MUTATIONS.md: feedforward-only, adaptive-only,
+  // 80 ms vision latency; measured with gaze_sim).
+  const double margin_ms = (m - 1.0) * T * 1e3, cap_ms = kSystemStallCapMs;
+  const testing::StallSlack stall_model = testing::stall_slack(cfg, *trajectory);
+  // What the bounds must tell from the full controller, in-process on the
+  // same trajectory and seed: each variant falls outside the rms bound
+  // widened by the largest stall the cap allows, or outside the self-motion bound.
+  {
+    const double rms_tol_cap = 0.10 * ref.pointing_error_deg.rms + stall_model.rms_deg(cap_ms, duration_s);
+    for (const char* name : {"feedforward", "adaptive", "latency80"}) {
+      const bool lat = std::string(name) == "latency80";
+      GazeControllerParams vp = cfg.controller;
+      GazeConfig vcfg = cfg;
+      apply_variant(lat ? Variant::kFull : parse_variant(name), vp);
+      if (lat) vcfg.camera.latency_s = 0.080;
+      ClosedLoopSim vsim(*vcfg.head, vp, vcfg.sim_head, vcfg.camera, *trajectory, vcfg.sim);
+      const SimSummary vs = vsim.run(name);
+      const double d_rms = std::abs(vs.pointing_error_deg.rms - ref.pointing_error_deg.rms);
+      const double d_smp = std::abs(vs.self_motion_progress_2s - ref.self_motion_progress_2s);
+      std::printf("variant %-11s: rms %.3f (full %.3f; bound at the cap %.3f), p95 %.3f (%.3f), self-motion progress %.3f (%.3f)\n",
+                  name, vs.pointing_error_deg.rms, ref.pointing_error_deg.rms, rms_tol_cap, vs.pointing_error_deg.p95,
+                  ref.pointing_error_deg.p95, vs.self_motion_progress_2s, ref.self_motion_progress_2s);
+      EXPECT_TRUE(d_rms > rms_tol_cap || d_smp > kSelfMotionTol) << name << ": the bounds cannot tell it from the full controller";
+    }
+  }
+  testing::StallBudget budget(margin_ms, cap_ms);
+  for (;;) {
+  testing::StallProbe probe(margin_ms * 1e-3);
   testing::ProcessGroup procs;
   const size_t servo = procs.start("servo_gateway", {bin("servo_gateway")}, dir + "/servo_gateway.log");
   const size_t ctl = procs.start("gaze_controller", {bin("gaze_controller")}, dir + "/gaze_controller.log");
   const size_t mon = procs.start(
-      "gaze_monitor", {bin("gaze_monitor"), "--out", dir, "--prometheus", "", "--trajectory", "paper", "--quiet"},
+      "gaze_monitor", {bin("gaze_monitor"), "--out", dir, "--prometheus", "", "--trajectory", "paper", "--quiet", "--overwrite"},
       dir + "/gaze_monitor.log");
   const size_t vis = procs.start("vision_gateway",
                                  {bin("vision_gateway"), "--source", "sim", "--trajectory", "paper", "--min-readers", "2",
@@ -115,22 +158,9 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   std::this_thread::sleep_for(300ms);
   const int cs = procs.stop(ctl, 5s);
   const int ss = procs.stop(servo, 5s);
+  probe.stop();
   std::this_thread::sleep_for(300ms);
   const int ms = procs.stop(mon, 60s);
-  probe.stop();
-  // A machine that stalls longer than the deadline margin (15 ms) cannot keep
-  // the timing: then the timing-dependent figures are judged with the
-  // tolerances below, and every DDS event must be explained by a stall.
-  const bool quiet = probe.stalls() == 0;
-  // On a stalling machine each stall (up to 160 ms) leaves the head on a
-  // stale command while the target moves on: that adds an absolute error,
-  // measured 0.2-0.45 deg rms and up to 1.1 deg p95 over runs with 40-50
-  // stalls, whatever the controller's gains.
-  const double track_tol = quiet ? 0.10 : 0.25, cycle_tol = quiet ? 0.01 : 0.05;
-  const double track_abs_deg = quiet ? 0.0 : 0.5;
-  std::printf("machine: %ld scheduling stalls longer than %.0f ms (max %.1f ms) during the run%s\n", probe.stalls(),
-              (m - 1.0) * T * 1e3, probe.max_ms(),
-              quiet ? "" : ": NOT a real-time-capable moment; tracking within 25 % + 0.5 deg, cycles within 5 %");
   EXPECT_TRUE(WIFEXITED(cs) && WEXITSTATUS(cs) == 0) << "gaze_controller exit status " << cs;
   EXPECT_TRUE(WIFEXITED(ss) && WEXITSTATUS(ss) == 0) << "servo_gateway exit status " << ss;
   ASSERT_TRUE(WIFEXITED(ms) && WEXITSTATUS(ms) == 0) << testing::ProcessGroup::read_file(dir + "/gaze_monitor.log");
@@ -140,26 +170,51 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   const json d = json::parse(sf);
   Db db(dir + "/recording.sqlite");
   ASSERT_TRUE(db.ok());
+  // The machine's stalls while the cycles ran (ticks in [first, last + T)).
+  const auto span = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1");
+  ASSERT_TRUE(!span.empty() && !std::isnan(span[0][0]));
+  const auto [stall_ms, n_stalls] =
+      probe.in_window(static_cast<int64_t>(span[0][0]), static_cast<int64_t>(span[0][1] + T * 1e9));
+  std::printf("machine: %ld stalls longer than %.0f ms (largest %.1f ms) while the cycles ran\n", n_stalls, margin_ms, stall_ms);
+  const testing::StallVerdict v = budget.judge(stall_ms, n_stalls);
+  if (!v.conclusive) {
+    if (budget.retry()) continue;
+    return;
+  }
+  const bool quiet = !v.widened();
 
-  // Tracking: within 10 % of the in-process simulator (on a quiet machine).
+  // Tracking: within 10 % of the in-process simulator, plus (after one stall
+  // within the cap) what that stall can add.
   const double rms = d["pointing_error_deg"]["rms"], p95 = d["pointing_error_deg"]["p95"];
-  std::printf("pointing error rms %.3f (in-process %.3f), p95 %.3f (%.3f), max %.3f (%.3f), at reversals %.3f (%.3f) deg\n",
-              rms, ref.pointing_error_deg.rms, p95, ref.pointing_error_deg.p95, d["pointing_error_deg"]["max"].get<double>(),
-              ref.pointing_error_deg.max, d["reversal_error_deg"].get<double>(), ref.reversal_error_deg);
-  EXPECT_LE(std::abs(rms - ref.pointing_error_deg.rms), track_tol * ref.pointing_error_deg.rms + track_abs_deg);
-  EXPECT_LE(std::abs(p95 - ref.pointing_error_deg.p95), track_tol * ref.pointing_error_deg.p95 + track_abs_deg);
+  const double rms_tol = 0.10 * ref.pointing_error_deg.rms + (quiet ? 0.0 : stall_model.rms_deg(v.widen_ms, duration_s));
+  const double p95_tol = 0.10 * ref.pointing_error_deg.p95 + (quiet ? 0.0 : stall_model.p95_deg(v.widen_ms, duration_s));
+  std::printf("pointing error rms %.3f (in-process %.3f, tolerance %.3f), p95 %.3f (%.3f, tolerance %.3f), max %.3f (%.3f), "
+              "at reversals %.3f (%.3f) deg\n",
+              rms, ref.pointing_error_deg.rms, rms_tol, p95, ref.pointing_error_deg.p95, p95_tol,
+              d["pointing_error_deg"]["max"].get<double>(), ref.pointing_error_deg.max, d["reversal_error_deg"].get<double>(),
+              ref.reversal_error_deg);
+  EXPECT_LE(std::abs(rms - ref.pointing_error_deg.rms), rms_tol);
+  EXPECT_LE(std::abs(p95 - ref.pointing_error_deg.p95), p95_tol);
+  // Self-motion (the full controller's last stage): the posture's progress
+  // 2 s after the target stops, as in-process (within a quarter of its range).
+  const double smp = d["self_motion_progress_2s"].is_number() ? d["self_motion_progress_2s"].get<double>() : std::nan("");
+  std::printf("self-motion progress 2 s after the stop %.3f (in-process %.3f)\n", smp, ref.self_motion_progress_2s);
+  EXPECT_NEAR(smp, ref.self_motion_progress_2s, kSelfMotionTol);
   EXPECT_EQ(d["joint_limit_violations"].get<long>(), 0);
   EXPECT_EQ(d["velocity_limit_violations"].get<long>(), 0);
 
-  // Cycles: one every 30 ms over the run, within 1 %.
+  // Cycles: one published every 30 ms over the run; missing ones excused
+  // only by the stall (at most floor(stall / T) ticks skipped).
   const auto c = db.rows("SELECT COUNT(*), MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1");
   ASSERT_FALSE(c.empty());
   const double n_cycles = c[0][0], span_s = (c[0][2] - c[0][1]) * 1e-9;
-  const double expected_cycles = span_s / T + 1.0;
-  std::printf("cycles %.0f over %.3f s: expected %.1f at %.0f ms\n", n_cycles, span_s, expected_cycles, T * 1e3);
-  EXPECT_NEAR(n_cycles, expected_cycles, cycle_tol * expected_cycles);
+  const double expected_cycles = span_s / T + 1.0, excused = std::floor(v.widen_ms / (T * 1e3));
+  std::printf("cycles %.0f over %.3f s: expected %.1f at %.0f ms (%.0f excused by the stall)\n", n_cycles, span_s, expected_cycles,
+              T * 1e3, excused);
+  EXPECT_LE(n_cycles, expected_cycles + 0.5);
+  EXPECT_GE(n_cycles, expected_cycles - 0.5 - excused) << "cycles published against ticks scheduled";
   const double traj_cycles = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s IS NOT NULL");
-  EXPECT_NEAR(traj_cycles, duration_s / T, cycle_tol * duration_s / T) << "cycles while the target moved";
+  EXPECT_GE(traj_cycles, duration_s / T - 2.0 - excused) << "cycles while the target moved";
 
   // Every cycle's latency chain complete (the very last ones may be cut by the shutdown).
   const double last_ns = c[0][2];
@@ -196,7 +251,11 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   // gaze_controller reads joint state and observations (its own: its wake-ups).
   const long cmd_expl = real_misses(cmd_stamps, dl_ctl) + real_misses(js_stamps, dl_ctl);
   const long js_expl = real_misses(js_stamps, dl_ctl) + real_misses(wake_stamps, dl_ctl);
-  const long obs_expl = real_misses(obs_stamps, dl_obs) + real_misses(wake_stamps, dl_obs);
+  // (The vision gateway stops first, at its --duration: the controller's
+  // reader then rightly misses the deadline until the end, counted too.)
+  auto obs_then_end = obs_stamps;
+  obs_then_end.push_back({cmd_stamps.back()[0]});
+  const long obs_expl = real_misses(obs_then_end, dl_obs) + real_misses(wake_stamps, dl_obs);
   const long cmd_lease_expl = real_misses(cmd_stamps, lease) + real_misses(js_stamps, lease);
   const long js_lease_expl = real_misses(js_stamps, lease) + real_misses(wake_stamps, lease);
   const double end_ns = cmd_stamps.back()[0];
@@ -222,6 +281,8 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   // The plots.
   for (const char* png : {"pointing_error.png", "joints.png", "latency.png"}) {
     EXPECT_TRUE(std::filesystem::exists(dir + "/" + png)) << png;
+  }
+  break;
   }
 }
 

@@ -8,4 +8,4 @@ target_compile_definitions(system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
 gtest_discover_tests(system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
-  PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+  PROPERTIES TIMEOUT 480 RUN_SERIAL TRUE)  # three tries of the paper run (tests/support/stall_budget.hpp)
