@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# Mutation checks (docs/MUTATIONS.md): builds a deliberately broken product
+# (-DGAZE_MUTATION=NAME, CMakeLists.txt) in a tree of its own,
+# build-mut-NAME/, runs the tests that must catch that defect, and prints
+# CAUGHT (the test failed) or NOT CAUGHT (it passed) per test. Exit status 0
+# only if every listed test failed on every mutated build asked for; 1 if
+# one was not caught (or could not be run); 2 on a usage error.
+#
+#   scripts/mutation-checks.sh [NAME... | all]      (default: all)
+#   GAZE_MUT_JOBS=1 (build jobs; 1 while others build on this machine)
+#
+# The tests run as they do in CI: on the loopback Cyclone configuration (or
+# the network namespaces they build themselves), each bounded in time.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+src=$(pwd)
+jobs=${GAZE_MUT_JOBS:-1}
+
+# mutation -> ctest regex of the tests that must catch it.
+declare -A MUST_CATCH=(
+  # The controller publishes only every 3rd tick (services/gaze_controller/main.cpp).
+  [SKIP_TICKS]='^security\.SecureProfile\.SystemTracksAsThePlainOneDoes$|^System\.PaperTrajectoryEndToEndMatchesTheInProcessSimulator$'
+  # Servo gateway hooks (being added): staleness detected 100 ms late; never
+  # hands over to a standby; holds the last velocity after the commands stop.
+  [LATE_STALE]='Faults\.'
+  [NO_HANDOVER]='Faults\.'
+  [HOLD_VELOCITY]='Faults\.'
+)
+# mutation -> the test executables to build (their services come as dependencies).
+declare -A TARGETS=(
+  [SKIP_TICKS]='security_test system_test'
+  [LATE_STALE]='fault_test'
+  [NO_HANDOVER]='fault_test'
+  [HOLD_VELOCITY]='fault_test'
+)
+ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY)
+
+usage() { echo "usage: $0 [${ORDER[*]} | all]" >&2; exit 2; }
+names=()
+if [[ $# -eq 0 || $* == all ]]; then
+  names=("${ORDER[@]}")
+else
+  for n in "$@"; do
+    [[ -n ${MUST_CATCH[$n]:-} ]] || { echo "mutation-checks: unknown mutation '$n'" >&2; usage; }
+    names+=("$n")
+  done
+fi
+
+all_caught=1
+summary=()
+for name in "${names[@]}"; do
+  tree=$src/build-mut-$name
+  echo "== $name: configure and build ${TARGETS[$name]} in $tree (-j$jobs)"
+  mkdir -p "$tree"
+  if ! cmake -S "$src" -B "$tree" -G Ninja -DGAZE_MUTATION="$name" -DGAZE_BUILD_TESTS=ON >"$tree/configure.log" 2>&1; then
+    echo "mutation-checks: $name: configure failed ($tree/configure.log)" >&2
+    summary+=("$name: BUILD FAILED"); all_caught=0; continue
+  fi
+  # shellcheck disable=SC2086
+  if ! cmake --build "$tree" -j"$jobs" --target ${TARGETS[$name]} >"$tree/build.log" 2>&1; then
+    echo "mutation-checks: $name: build failed ($tree/build.log)" >&2
+    tail -n 20 "$tree/build.log" >&2
+    summary+=("$name: BUILD FAILED"); all_caught=0; continue
+  fi
+  # (ctest -N also lists the fixtures the matches need: keep the matches only.)
+  mapfile -t tests < <(ctest --test-dir "$tree" -N -R "${MUST_CATCH[$name]}" | sed -n 's/^ *Test *#[0-9]*: \(.*\)$/\1/p' |
+    grep -E "${MUST_CATCH[$name]}")
+  if [[ ${#tests[@]} -eq 0 ]]; then
+    echo "mutation-checks: $name: no test matches '${MUST_CATCH[$name]}'" >&2
+    summary+=("$name: NO TEST"); all_caught=0; continue
+  fi
+  for t in "${tests[@]}"; do
+    re="^$(printf '%s' "$t" | sed 's/[].[^$*+?(){}|\\]/\\&/g')\$"
+    log=$tree/mutation-$t.log
+    echo "-- $name: $t"
+    ctest --test-dir "$tree" -R "$re" --output-on-failure --timeout 900 >"$log" 2>&1
+    line=$(grep -E "Test +#[0-9]+: $(printf '%s' "$t" | sed 's/[].[^$*+?(){}|\\]/\\&/g') " "$log" | tail -n 1)
+    if [[ $line == *Passed* ]]; then
+      verdict="NOT CAUGHT"; all_caught=0
+    elif [[ $line == *Failed* || $line == *Timeout* || $line == *Exception* ]]; then
+      verdict="CAUGHT"
+    else
+      verdict="NOT RUN (see $log)"; all_caught=0
+    fi
+    echo "$name $t: $verdict"
+    if [[ $verdict == CAUGHT ]]; then
+      # The failure lines: what the test saw.
+      grep -E "Failure|Expected|Which is|expected|Value of|Actual|INCONCLUSIVE" "$log" | head -n 12 | sed 's/^/    /'
+    fi
+    summary+=("$name $t: $verdict")
+  done
+done
+echo "== mutation checks"
+printf '%s\n' "${summary[@]}"
+if [[ $all_caught -eq 1 ]]; then
+  echo "every listed test caught its mutation"
+  exit 0
+fi
+echo "NOT every listed test caught its mutation"
+exit 1
