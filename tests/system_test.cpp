@@ -86,8 +86,8 @@ double health_counter(const Db& db, const std::string& service, const std::strin
 }
 
 // The stall cap of the paper run [ms]: one stall up to it widens the rms
-// bound by at most 0.58 deg (tests/support/stall_slack.hpp, 26.7 s), which
-// keeps it below the 80 ms-latency variant (+0.83 deg, gaze_sim).
+// bound by at most 0.53 deg (tests/support/stall_slack.hpp, 27.2 s), which
+// keeps it below the 80 ms-latency variant (+0.83 deg, gaze_sim; asserted below).
 constexpr double kSystemStallCapMs = 80.0;
 // Self-motion progress 2 s after the target stops: full controller 0.94,
 // every variant without self-motion 0.02-0.03 (gaze_sim, paper trajectory).
