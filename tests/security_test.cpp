@@ -283,11 +283,11 @@ TEST(SecureProfile, SystemTracksAsThePlainOneDoes) {
   const double T = cfg.control_period_s, duration_s = 8.0;
   const auto trajectory = make_trajectory("paper", cfg);
   const testing::StallSlack slack = testing::stall_slack(cfg, *trajectory);
-  // Margin: the deadline margin, as the system test; cap: 150 ms (5 ticks at
-  // most excused, and at most 1.4 deg rms over 8 s from the model), far from
-  // a controller that runs every 2nd tick (130 cycles missing).
+  // Margin: the deadline margin, as the system test; cap: 100 ms (3 ticks at
+  // most excused, and at most 1.3 deg rms over 8 s from the model), far from
+  // a controller that runs every 2nd tick (140 cycles missing).
   const double margin_ms = (cfg.services.dds.deadline_margin - 1.0) * T * 1e3;
-  testing::StallBudget budget(margin_ms, 150.0);
+  testing::StallBudget budget(margin_ms, 100.0);
   for (;;) {
     testing::StallProbe probe(margin_ms * 1e-3);
     const RunResult plain = run_system(false, 71, testing::test_dir("security_plain"), duration_s, probe);
