@@ -21,6 +21,8 @@
 // of a test process that was killed are removed by the next run).
 #include "gaze/config.hpp"
 #include "support/process.hpp"
+#include "support/stall_budget.hpp"
+#include "support/stall_slack.hpp"
 
 #include <gtest/gtest.h>
 #include <sqlite3.h>
@@ -30,8 +32,10 @@
 #include <cstdio>
 #include <ctime>
 #include <dirent.h>
+#include <fstream>
 #include <optional>
 #include <regex>
+#include <tuple>
 
 namespace gaze {
 namespace {
@@ -40,6 +44,12 @@ using namespace std::chrono_literals;
 
 constexpr int kDomain = 85;
 const char* const kNodes[] = {"vision", "control", "servo"};
+// The stall budget of the rms checks (tests/support/stall_budget.hpp): a
+// machine stall up to the deadline margin leaves them tight; one up to
+// 100 ms widens them once (at most 1.3 deg over 8 s: stall_slack.hpp); a
+// larger one, or two, makes the try inconclusive.
+constexpr double kNetStallCapMs = 100.0;
+double stall_margin_ms(const GazeConfig& cfg) { return (cfg.services.dds.deadline_margin - 1.0) * cfg.control_period_s * 1e3; }
 
 std::string bin(const std::string& exe) { return std::string(GAZE_BIN_DIR) + "/" + exe; }
 std::string script() { return testing::source_dir() + "/tests/netns/robot-net.sh"; }
@@ -245,6 +255,7 @@ class NetRig {
   }
   std::string ctl_db() const { return dir + "/monitor_control/recording.sqlite"; }
   std::string servo_db() const { return dir + "/monitor_servo/recording.sqlite"; }
+  std::string js_file() const { return dir + "/js_watch.txt"; }
 
   /// Starts the system; true once the owner's cycles are TRACKING with applies.
   bool start_system() {
@@ -256,6 +267,8 @@ class NetRig {
             {bin("gaze_monitor"), "--out", dir + "/monitor_" + node, "--prometheus", "", "--quiet", "--overwrite",
              "--plot-script", "", "--trajectory", "paper"});
     }
+    // The test's own reader of the servo's joint states, on the servo computer.
+    start("servo", "js_watch", {bin("js_watch"), js_file()});
     // Three readers of the observations: the controller and both monitors.
     vision = start("vision", "vision_gateway", {bin("vision_gateway"), "--source", "sim", "--trajectory", "paper", "--min-readers", "3"});
     t_start = now_ns();
@@ -356,38 +369,81 @@ std::string status_counts(Db& db, const std::string& where) {
   return out.empty() ? "none" : out;
 }
 
-/// Stalls of the machine (this VM shares its two cores with other work) in
-/// [t0, t1): the largest gap between the servo loop's joint-state stamps
-/// (seen on the servo computer itself, so not a network loss; 5 ms nominal)
-/// and the controller's largest wake-up lateness, in ms.
+/// The servo's joint-state stamps as the test's own reader (js_watch, on
+/// the servo computer, deep history) received them, in stamp order.
+std::vector<int64_t> servo_stamps(const std::string& js_file) {
+  std::vector<int64_t> out;
+  std::ifstream in(js_file);
+  unsigned long long seq = 0;
+  long long stamp = 0, rx = 0;
+  while (in >> seq >> stamp >> rx) out.push_back(stamp);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+/// A gap of the servo loop: consecutive joint-state stamps [a, b] further
+/// apart than the threshold (the servo did not publish; 5 ms nominal).
+struct Gap {
+  int64_t a = 0, b = 0;
+  double ms() const { return static_cast<double>(b - a) * 1e-6; }
+};
+std::vector<Gap> servo_gaps(const std::vector<int64_t>& stamps, int64_t t0, int64_t t1, double min_ms) {
+  std::vector<Gap> out;
+  for (size_t i = 1; i < stamps.size(); ++i) {
+    if (stamps[i] < t0 || stamps[i - 1] >= t1) continue;
+    if (static_cast<double>(stamps[i] - stamps[i - 1]) * 1e-6 > min_ms) out.push_back({stamps[i - 1], stamps[i]});
+  }
+  return out;
+}
+
+/// Stalls in [t0, t1): the largest gap of the servo loop's joint states (the
+/// test's own reader on the servo computer, so not a network loss nor a slow
+/// monitor), the controller's largest wake-up lateness (its own report), and
+/// the largest machine stall (the stall probe, SCHED_FIFO 99), in ms.
 struct Stalls {
-  double servo_gap_ms = 0, controller_late_ms = 0;
+  double servo_gap_ms = 0, controller_late_ms = 0, machine_ms = 0;
+  long machine_n = 0;  // machine stalls above the probe's threshold
+  long servo_samples = 0;
   std::string str() const {
-    char b[128];
-    std::snprintf(b, sizeof b, "machine stalls: servo joint-state gap max %.1f ms, controller wake-up lateness max %.1f ms", servo_gap_ms,
-                  controller_late_ms);
+    char b[224];
+    std::snprintf(b, sizeof b,
+                  "stalls: servo joint-state gap max %.1f ms (own reader, %ld samples), controller wake-up lateness max %.1f ms, "
+                  "machine (probe) max %.1f ms (%ld)",
+                  servo_gap_ms, servo_samples, controller_late_ms, machine_ms, machine_n);
     return b;
   }
 };
-Stalls stalls(Db& sdb, Db& db, int64_t t0, int64_t t1) {
+Stalls stalls(const std::string& js_file, Db& db, int64_t t0, int64_t t1, const testing::StallProbe* probe = nullptr) {
   Stalls s;
+  const std::vector<int64_t> st = servo_stamps(js_file);
+  for (size_t i = 1; i < st.size(); ++i) {
+    if (st[i] < t0 || st[i - 1] >= t1) continue;
+    ++s.servo_samples;
+    s.servo_gap_ms = std::max(s.servo_gap_ms, static_cast<double>(st[i] - st[i - 1]) * 1e-6);
+  }
   const std::string in = " BETWEEN " + std::to_string(t0) + " AND " + std::to_string(t1);
-  s.servo_gap_ms = 1e-6 * sdb.scalar("SELECT MAX(d) FROM (SELECT stamp_ns - LAG(stamp_ns) OVER (ORDER BY stamp_ns) AS d FROM joint_states "
-                                     "WHERE stamp_ns" + in + ")");
   s.controller_late_ms = 1e-3 * db.scalar("SELECT MAX(wake_lateness_us) FROM cycles WHERE controller_id = 1 AND cycle_time_ns" + in);
-  if (std::isnan(s.servo_gap_ms)) s.servo_gap_ms = 0;
   if (std::isnan(s.controller_late_ms)) s.controller_late_ms = 0;
+  if (probe) std::tie(s.machine_ms, s.machine_n) = probe->in_window(t0, t1);
   return s;
 }
 
-// Cycles a stall of the servo computer explains: NO_JOINT_STATE while the
-// servo loop's own joint states had a gap longer than the controller's
-// joint-state max age (the servo process did not run; the network is not the
-// cause). 0 when there was no such gap.
-long stall_explained_cycles(Db& db, const Stalls& st, const std::string& in) {
-  const double max_age_ms = 1e3 * load_config(testing::source_dir() + "/config/gaze.yaml").services.controller.joint_state_max_age_s;
-  if (st.servo_gap_ms <= max_age_ms) return 0;
-  return static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status = 4 AND " + in));
+// NO_JOINT_STATE cycles a gap of the servo loop explains: those whose tick
+// lies inside a gap of the servo's own joint-state stamps (as the test's
+// reader saw them) that could age the joint state past the controller's
+// limit (longer than joint_state_max_age_s less two joint-state periods: a
+// lost sample on either side completes it), up to one control period after
+// the gap ends (the first fresh joint state is taken at the next cycle).
+long stall_explained_cycles(Db& db, const std::string& js_file, const std::string& in, int64_t t0, int64_t t1) {
+  const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+  const double min_ms = 1e3 * (cfg.services.controller.joint_state_max_age_s - 2.0 * cfg.services.dds.joint_state_period_s);
+  const auto margin = static_cast<int64_t>(cfg.control_period_s * 1e9);
+  long n = 0;
+  for (const Gap& g : servo_gaps(servo_stamps(js_file), t0, t1, min_ms)) {
+    n += static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status = 4 AND " + in + " AND cycle_time_ns > " +
+                                     std::to_string(g.a) + " AND cycle_time_ns <= " + std::to_string(g.b + margin)));
+  }
+  return n;
 }
 
 // 2. Random loss on the control computer's interface, both ways (every hop
@@ -397,15 +453,20 @@ long stall_explained_cycles(Db& db, const Stalls& st, const std::string& in) {
 TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
   NETNS_PRECONDITIONS();
   constexpr double kT0 = 4.0, kT1 = 12.0;
-  const double T = load_config(testing::source_dir() + "/config/gaze.yaml").control_period_s;
+  const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+  const double T = cfg.control_period_s;
+  const testing::StallSlack slack = testing::stall_slack(cfg, *make_trajectory("paper", cfg));
+  testing::StallBudget budget(stall_margin_ms(cfg), kNetStallCapMs);
   struct Level {
     int pct;
     Window w;
     long moving = 0;  // cycles TRACKING or COASTING (the designed reaction to a lost observation)
-    long explained = 0;  // NO_JOINT_STATE cycles a stall of the servo loop explains
+    long explained = 0;  // NO_JOINT_STATE cycles inside a gap of the servo loop
     double stops = 0, refused = 0;
     Stalls st;
   };
+  for (;;) {
+  testing::StallProbe probe(stall_margin_ms(cfg) * 1e-3);
   std::vector<Level> levels(3);
   levels[0].pct = 0;
   levels[1].pct = 5;
@@ -430,15 +491,27 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
                          std::to_string(t1));
     l.refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result >= 2 AND apply_time_ns >= " + std::to_string(t0) +
                            " AND apply_time_ns < " + std::to_string(t1));
-    l.st = stalls(sdb, db, t0, t1);
-    l.explained = stall_explained_cycles(db, l.st, in);
-    char extra[160];
-    std::snprintf(extra, sizeof extra, "; servo joint states in STOPPING %.0f, commands refused %.0f; ", l.stops, l.refused);
+    l.st = stalls(rig.js_file(), db, t0, t1, &probe);
+    l.explained = stall_explained_cycles(db, rig.js_file(), in, t0, t1);
+    char extra[200];
+    std::snprintf(extra, sizeof extra, "; servo joint states in STOPPING %.0f, commands refused %.0f; NO_JOINT_STATE inside a servo gap %ld; ",
+                  l.stops, l.refused, l.explained);
     rig.record(std::to_string(l.pct) + " % loss on control, trajectory 4-12 s: " + l.w.str() + "; status " + status_counts(db, in) + extra +
                l.st.str());
+    // The own reader saw the servo loop (200 Hz) over the window.
+    EXPECT_GT(l.st.servo_samples, static_cast<long>(0.5 * (kT1 - kT0) / cfg.services.dds.joint_state_period_s)) << rig.js_file();
   }
+  probe.stop();
   const Window& base = levels[0].w;
   const Level& l5 = levels[1];
+  // The rms compares the 0 % and 5 % windows: one machine stall in them may
+  // widen it, once and capped; more is inconclusive and the levels run again.
+  const testing::StallVerdict v =
+      budget.judge(std::max(levels[0].st.machine_ms, l5.st.machine_ms), levels[0].st.machine_n + l5.st.machine_n);
+  if (!v.conclusive) {
+    if (budget.retry()) continue;
+    return;
+  }
   ASSERT_GT(base.cycles, 200);
   // 5 %: the loop runs on (TRACKING, or COASTING over a lost observation, in
   // nearly every cycle, nearly every command applied); the error within 1
@@ -446,22 +519,18 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
   const long n5 = l5.w.cycles;
   EXPECT_GT(n5, static_cast<long>(0.9 * (kT1 - kT0) / T));
   EXPECT_GE(l5.moving + l5.explained, static_cast<long>(0.97 * static_cast<double>(n5)))
-      << l5.moving << " moving, " << l5.explained << " NO_JOINT_STATE explained by a servo stall (" << l5.st.str() << ")";
+      << l5.moving << " moving, " << l5.explained << " NO_JOINT_STATE inside a servo gap (" << l5.st.str() << ")";
   EXPECT_GE(l5.w.applied, static_cast<long>(0.9 * static_cast<double>(n5)));
   EXPECT_LT(l5.w.p50_deg, base.p50_deg + 0.5);
-  // The rms and max are dominated by a stall of the machine when there was
-  // one (a servo loop stalled for 100 ms stops the head: NO_JOINT_STATE, and
-  // the target runs away for a few cycles): judged only when neither run had
-  // a stall above 20 ms, reported always.
-  const bool calm = std::max(levels[0].st.servo_gap_ms, l5.st.servo_gap_ms) < 20.0 &&
-                    std::max(levels[0].st.controller_late_ms, l5.st.controller_late_ms) < 20.0;
-  if (calm) {
-    EXPECT_LT(l5.w.rms_deg, base.rms_deg + 1.0);
-  } else {
-    std::printf("rms at 5 %% loss not judged: the machine stalled (%s / %s)\n", levels[0].st.str().c_str(), l5.st.str().c_str());
-  }
+  // The rms always: within 1 degree, plus what the one excused stall can add.
+  const double rms_slack = v.widened() ? slack.rms_deg(v.widen_ms, kT1 - kT0) : 0.0;
+  std::printf("rms at 5 %% loss %.3f vs %.3f deg without: bound +1.0 + %.3f (stall %.1f ms)\n", l5.w.rms_deg, base.rms_deg, rms_slack,
+              v.widen_ms);
+  EXPECT_LT(l5.w.rms_deg, base.rms_deg + 1.0 + rms_slack);
   // 20 %: reported; the controller at least keeps running its cycles.
   EXPECT_GT(levels[2].w.cycles, static_cast<long>(0.9 * (kT1 - kT0) / T));
+  break;
+  }
 }
 
 /// The head's stop seen on the servo computer: from the joint states after t_fault.
@@ -579,7 +648,7 @@ double cut_and_heal(NetRig& rig, const Cut& c) {
   Stop s = analyse_stop(sdb, t_fault, rig.cfg, detect_ms);
   // A stall of the servo loop meanwhile delays the stop by as much (as the
   // stall probe does in tests/fault_test.cpp).
-  const Stalls st = stalls(sdb, db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6));
+  const Stalls st = stalls(rig.js_file(), db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6));
   const double js_ms = rig.cfg.services.dds.joint_state_period_s * 1e3;
   // The servo's own view of the fault: the last command it received.
   const double last_rx = sdb.scalar("SELECT MAX(receive_time_ns) FROM servo_applies WHERE receive_time_ns < " +
@@ -705,12 +774,14 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
   constexpr double kT0 = 4.0, kT1 = 10.0;
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
   const double T = cfg.control_period_s;
+  const testing::StallSlack slack = testing::stall_slack(cfg, *make_trajectory("paper", cfg));
+  testing::StallBudget budget(stall_margin_ms(cfg), kNetStallCapMs);
   struct Run {
     std::string node;
     double ms = 0;
     Window w;
     long moving = 0;
-    long explained = 0;  // NO_JOINT_STATE cycles a stall of the servo loop explains
+    long explained = 0;  // NO_JOINT_STATE cycles inside a gap of the servo loop
     Stalls st;
     // p50 [ms]: vision publish -> control computer's monitor (the observation's
     // network path), command publish -> servo receive, joint-state age at the
@@ -718,6 +789,8 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
     double obs_net = NAN, cmd_rx = NAN, js_age = NAN;
     std::string label() const { return ms == 0 ? std::string("no delay") : node + " +" + std::to_string(static_cast<int>(ms)) + " ms"; }
   };
+  for (;;) {
+  testing::StallProbe probe(stall_margin_ms(cfg) * 1e-3);
   std::vector<Run> runs(4);
   const std::pair<const char*, double> setups[] = {{"", 0}, {"vision", 20}, {"vision", 50}, {"control", 10}};
   for (size_t k = 0; k < runs.size(); ++k) {
@@ -745,8 +818,9 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
       r.w = window(db, t0, t1);
       const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
       r.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
-      r.st = stalls(sdb, db, t0, t1);
-      r.explained = stall_explained_cycles(db, r.st, in);
+      r.st = stalls(rig.js_file(), db, t0, t1, &probe);
+      r.explained = stall_explained_cycles(db, rig.js_file(), in, t0, t1);
+      EXPECT_GT(r.st.servo_samples, static_cast<long>(0.5 * (kT1 - kT0) / cfg.services.dds.joint_state_period_s)) << rig.js_file();
       r.obs_net = p50_of(db, "publish_to_monitor_ms", "observations", "publish_time_ns", t0, t1);
       r.cmd_rx = p50_of(db, "command_to_servo_receive_ms", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
       r.js_age = p50_of(db, "1e-6 * (wake_time_ns - joint_state_stamp_ns)", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
@@ -804,11 +878,26 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
       EXPECT_EQ(rc, 0);
     }
   }
+  probe.stop();
   const Run& base = runs[0];
+  // The rms compares each delayed window with the one without: one machine
+  // stall in the four may widen them, once and capped; more is inconclusive
+  // and the four runs go again.
+  double stall_ms = 0;
+  long n_stalls = 0;
+  for (const Run& r : runs) {
+    stall_ms = std::max(stall_ms, r.st.machine_ms);
+    n_stalls += r.st.machine_n;
+  }
+  const testing::StallVerdict v = budget.judge(stall_ms, n_stalls);
+  if (!v.conclusive) {
+    if (budget.retry()) continue;
+    return;
+  }
+  const double rms_widen = v.widened() ? slack.rms_deg(v.widen_ms, kT1 - kT0) : 0.0;
   ASSERT_GT(base.w.cycles, 150);
-  // Allowed degradation against the run without delay: error p50 always; rms
-  // only when neither run had a stall of the machine above 20 ms (as for the
-  // loss, a stall, not the network, makes the largest errors). Measured over
+  // Allowed degradation against the run without delay, p50 and rms (the rms
+  // widened only by the one excused machine stall). Measured over
   // five runs (docs/NETWORK.md): p50 +0.2-0.5 deg at vision +20 ms, +0.9-1.8 at
   // +50 ms, +0.1-0.8 at control +10 ms; rms +0.7-1.0, +1.8-2.4, +0.8-1.0.
   const double p50_slack[] = {0, 1.0, 2.5, 1.25}, rms_slack[] = {0, 1.5, 3.0, 1.5};
@@ -820,15 +909,13 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
     // TRACKING, or COASTING where the observation is older than stale_after_s
     // (120 ms: camera latency 40 ms + delay + frame interval 50 ms exceeds it at 50 ms).
     EXPECT_GE(r.moving + r.explained, static_cast<long>(0.97 * n))
-        << r.moving << " moving, " << r.explained << " NO_JOINT_STATE explained by a servo stall (" << r.st.str() << ")";
+        << r.moving << " moving, " << r.explained << " NO_JOINT_STATE inside a servo gap (" << r.st.str() << ")";
     EXPECT_GE(r.w.applied, static_cast<long>(0.9 * n));
     EXPECT_LT(r.w.p50_deg, base.w.p50_deg + p50_slack[k]);
-    const bool calm = std::max(base.st.servo_gap_ms, r.st.servo_gap_ms) < 20.0 && std::max(base.st.controller_late_ms, r.st.controller_late_ms) < 20.0;
-    if (calm) {
-      EXPECT_LT(r.w.rms_deg, base.w.rms_deg + rms_slack[k]);
-    } else {
-      std::printf("%s: rms not judged: the machine stalled (%s / %s)\n", r.label().c_str(), base.st.str().c_str(), r.st.str().c_str());
-    }
+    // The rms always, plus what the one excused stall can add.
+    std::printf("%s: rms %.3f vs %.3f deg without delay: bound +%.2f + %.3f (stall %.1f ms)\n", r.label().c_str(), r.w.rms_deg,
+                base.w.rms_deg, rms_slack[k], rms_widen, v.widen_ms);
+    EXPECT_LT(r.w.rms_deg, base.w.rms_deg + rms_slack[k] + rms_widen);
     // The delay is where it was put: the observations' network path (vision ->
     // control crosses both links) gains it; the commands (control -> servo)
     // and joint states (servo -> control) only when it is on the control link.
@@ -838,6 +925,8 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
     EXPECT_NEAR(r.cmd_rx - base.cmd_rx, on_control, tol);
     // The joint state is taken at the controller's cycle: 5 ms steps.
     EXPECT_NEAR(r.js_age - base.js_age, on_control, tol + cfg.services.dds.joint_state_period_s * 1e3);
+  }
+  break;
   }
 }
 

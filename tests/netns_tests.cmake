@@ -6,10 +6,15 @@
 # RUN_SERIAL: timing is part of what is judged.
 find_package(SQLite3 REQUIRED)
 add_executable(tap_delay netns/tap_delay.cpp)
+# The test's own reader of gaze/joint_state on the servo computer (servo loop gaps).
+add_executable(js_watch netns/js_watch.cpp)
+target_link_libraries(js_watch PRIVATE gaze_dds)
+target_compile_definitions(js_watch PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_executable(netns_test netns_test.cpp)
 target_link_libraries(netns_test PRIVATE gaze_core GTest::gtest_main SQLite::SQLite3)
 target_compile_definitions(netns_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(netns_test vision_gateway gaze_controller servo_gateway gaze_monitor tap_delay)
+add_dependencies(netns_test vision_gateway gaze_controller servo_gateway gaze_monitor tap_delay js_watch)
+# TIMEOUT: three tries of the longest test (a try with a stall above its cap is retried).
 gtest_discover_tests(netns_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
-  PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+  PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
