@@ -16,6 +16,12 @@ add_executable(bench_dds_hop bench_dds_hop.cpp)
 target_link_libraries(bench_dds_hop PRIVATE gaze_dds CLI11::CLI11)
 target_compile_definitions(bench_dds_hop PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+# The stall budget of the timing tests (tests/support/stall_budget.hpp), on fixed stalls.
+add_executable(stall_budget_test stall_budget_test.cpp)
+target_link_libraries(stall_budget_test PRIVATE GTest::gtest_main)
+target_compile_definitions(stall_budget_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+gtest_discover_tests(stall_budget_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+
 # The machine's scheduling stalls, without any of our code (a benchmark, not a test).
 add_executable(bench_stall_probe bench_stall_probe.cpp)
 

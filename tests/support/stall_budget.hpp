@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace gaze::testing {
@@ -32,9 +33,10 @@ struct StallVerdict {
 class StallBudget {
  public:
   /// margin_ms: a stall up to this leaves the bound as it is; cap_ms: the
-  /// largest stall a bound may be widened by; max_tries: tries in all.
-  StallBudget(double margin_ms, double cap_ms, int max_tries = 3)
-      : margin_ms_(margin_ms), cap_ms_(cap_ms), max_tries_(max_tries) {}
+  /// largest stall a bound may be widened by; max_tries: tries in all;
+  /// record_file: where inconclusive tries are appended.
+  StallBudget(double margin_ms, double cap_ms, int max_tries = 3, std::string record_file = inconclusive_file())
+      : margin_ms_(margin_ms), cap_ms_(cap_ms), max_tries_(max_tries), file_(std::move(record_file)) {}
 
   /// Judges one try by the largest stall measured on the path that matters
   /// and the number of stalls above the margin. Prints the verdict; an
@@ -91,8 +93,8 @@ class StallBudget {
     std::snprintf(line, sizeof line, "%s try %d/%d INCONCLUSIVE: %s", name.c_str(), tries_, max_tries_, why);
     std::printf("%s\n", line);
     std::error_code ec;
-    std::filesystem::create_directories(std::string(GAZE_BINARY_DIR) + "/test-output", ec);
-    if (FILE* f = std::fopen(inconclusive_file().c_str(), "a")) {
+    std::filesystem::create_directories(std::filesystem::path(file_).parent_path(), ec);
+    if (FILE* f = std::fopen(file_.c_str(), "a")) {
       std::fprintf(f, "%s\n", line);
       std::fclose(f);
     }
@@ -100,6 +102,7 @@ class StallBudget {
 
   double margin_ms_, cap_ms_;
   int max_tries_;
+  std::string file_;
   int tries_ = 0;
   std::vector<double> stalls_;
 };
