@@ -140,149 +140,149 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   }
   testing::StallBudget budget(margin_ms, cap_ms);
   for (;;) {
-  testing::StallProbe probe(margin_ms * 1e-3);
-  testing::ProcessGroup procs;
-  const size_t servo = procs.start("servo_gateway", {bin("servo_gateway")}, dir + "/servo_gateway.log");
-  const size_t ctl = procs.start("gaze_controller", {bin("gaze_controller")}, dir + "/gaze_controller.log");
-  const size_t mon = procs.start(
-      "gaze_monitor", {bin("gaze_monitor"), "--out", dir, "--prometheus", "", "--trajectory", "paper", "--quiet", "--overwrite"},
-      dir + "/gaze_monitor.log");
-  const size_t vis = procs.start("vision_gateway",
-                                 {bin("vision_gateway"), "--source", "sim", "--trajectory", "paper", "--min-readers", "2",
-                                  "--duration", std::to_string(duration_s)},
-                                 dir + "/vision_gateway.log");
-  const int vs = procs.wait(vis, std::chrono::milliseconds(static_cast<long>((duration_s + 40.0) * 1000)));
-  ASSERT_TRUE(vs != -1 && WIFEXITED(vs) && WEXITSTATUS(vs) == 0) << testing::ProcessGroup::read_file(dir + "/vision_gateway.log");
-  ASSERT_TRUE(procs.alive(ctl)) << testing::ProcessGroup::read_file(dir + "/gaze_controller.log");
-  ASSERT_TRUE(procs.alive(servo)) << testing::ProcessGroup::read_file(dir + "/servo_gateway.log");
-  std::this_thread::sleep_for(300ms);
-  const int cs = procs.stop(ctl, 5s);
-  const int ss = procs.stop(servo, 5s);
-  probe.stop();
-  std::this_thread::sleep_for(300ms);
-  const int ms = procs.stop(mon, 60s);
-  EXPECT_TRUE(WIFEXITED(cs) && WEXITSTATUS(cs) == 0) << "gaze_controller exit status " << cs;
-  EXPECT_TRUE(WIFEXITED(ss) && WEXITSTATUS(ss) == 0) << "servo_gateway exit status " << ss;
-  ASSERT_TRUE(WIFEXITED(ms) && WEXITSTATUS(ms) == 0) << testing::ProcessGroup::read_file(dir + "/gaze_monitor.log");
+    testing::StallProbe probe(margin_ms * 1e-3);
+    testing::ProcessGroup procs;
+    const size_t servo = procs.start("servo_gateway", {bin("servo_gateway")}, dir + "/servo_gateway.log");
+    const size_t ctl = procs.start("gaze_controller", {bin("gaze_controller")}, dir + "/gaze_controller.log");
+    const size_t mon = procs.start(
+        "gaze_monitor", {bin("gaze_monitor"), "--out", dir, "--prometheus", "", "--trajectory", "paper", "--quiet", "--overwrite"},
+        dir + "/gaze_monitor.log");
+    const size_t vis = procs.start("vision_gateway",
+                                   {bin("vision_gateway"), "--source", "sim", "--trajectory", "paper", "--min-readers", "2",
+                                    "--duration", std::to_string(duration_s)},
+                                   dir + "/vision_gateway.log");
+    const int vs = procs.wait(vis, std::chrono::milliseconds(static_cast<long>((duration_s + 40.0) * 1000)));
+    ASSERT_TRUE(vs != -1 && WIFEXITED(vs) && WEXITSTATUS(vs) == 0) << testing::ProcessGroup::read_file(dir + "/vision_gateway.log");
+    ASSERT_TRUE(procs.alive(ctl)) << testing::ProcessGroup::read_file(dir + "/gaze_controller.log");
+    ASSERT_TRUE(procs.alive(servo)) << testing::ProcessGroup::read_file(dir + "/servo_gateway.log");
+    std::this_thread::sleep_for(300ms);
+    const int cs = procs.stop(ctl, 5s);
+    const int ss = procs.stop(servo, 5s);
+    probe.stop();
+    std::this_thread::sleep_for(300ms);
+    const int ms = procs.stop(mon, 60s);
+    EXPECT_TRUE(WIFEXITED(cs) && WEXITSTATUS(cs) == 0) << "gaze_controller exit status " << cs;
+    EXPECT_TRUE(WIFEXITED(ss) && WEXITSTATUS(ss) == 0) << "servo_gateway exit status " << ss;
+    ASSERT_TRUE(WIFEXITED(ms) && WEXITSTATUS(ms) == 0) << testing::ProcessGroup::read_file(dir + "/gaze_monitor.log");
 
-  std::ifstream sf(dir + "/summary.json");
-  ASSERT_TRUE(sf.good()) << "no summary.json";
-  const json d = json::parse(sf);
-  Db db(dir + "/recording.sqlite");
-  ASSERT_TRUE(db.ok());
-  // The machine's stalls while the cycles ran (ticks in [first, last + T)).
-  const auto span = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1");
-  ASSERT_TRUE(!span.empty() && !std::isnan(span[0][0]));
-  const auto [stall_ms, n_stalls] =
-      probe.in_window(static_cast<int64_t>(span[0][0]), static_cast<int64_t>(span[0][1] + T * 1e9));
-  std::printf("machine: %ld stalls longer than %.0f ms (largest %.1f ms) while the cycles ran\n", n_stalls, margin_ms, stall_ms);
-  const testing::StallVerdict v = budget.judge(stall_ms, n_stalls);
-  if (!v.conclusive) {
-    if (budget.retry()) continue;
-    return;
-  }
-  const bool quiet = !v.widened();
+    std::ifstream sf(dir + "/summary.json");
+    ASSERT_TRUE(sf.good()) << "no summary.json";
+    const json d = json::parse(sf);
+    Db db(dir + "/recording.sqlite");
+    ASSERT_TRUE(db.ok());
+    // The machine's stalls while the cycles ran (ticks in [first, last + T)).
+    const auto span = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1");
+    ASSERT_TRUE(!span.empty() && !std::isnan(span[0][0]));
+    const auto [stall_ms, n_stalls] =
+        probe.in_window(static_cast<int64_t>(span[0][0]), static_cast<int64_t>(span[0][1] + T * 1e9));
+    std::printf("machine: %ld stalls longer than %.0f ms (largest %.1f ms) while the cycles ran\n", n_stalls, margin_ms, stall_ms);
+    const testing::StallVerdict v = budget.judge(stall_ms, n_stalls);
+    if (!v.conclusive) {
+      if (budget.retry()) continue;
+      return;
+    }
+    const bool quiet = !v.widened();
 
-  // Tracking: within 10 % of the in-process simulator, plus (after one stall
-  // within the cap) what that stall can add.
-  const double rms = d["pointing_error_deg"]["rms"], p95 = d["pointing_error_deg"]["p95"];
-  const double rms_tol = 0.10 * ref.pointing_error_deg.rms + (quiet ? 0.0 : stall_model.rms_deg(v.widen_ms, duration_s));
-  const double p95_tol = 0.10 * ref.pointing_error_deg.p95 + (quiet ? 0.0 : stall_model.p95_deg(v.widen_ms, duration_s));
-  std::printf("pointing error rms %.3f (in-process %.3f, tolerance %.3f), p95 %.3f (%.3f, tolerance %.3f), max %.3f (%.3f), "
-              "at reversals %.3f (%.3f) deg\n",
-              rms, ref.pointing_error_deg.rms, rms_tol, p95, ref.pointing_error_deg.p95, p95_tol,
-              d["pointing_error_deg"]["max"].get<double>(), ref.pointing_error_deg.max, d["reversal_error_deg"].get<double>(),
-              ref.reversal_error_deg);
-  EXPECT_LE(std::abs(rms - ref.pointing_error_deg.rms), rms_tol);
-  EXPECT_LE(std::abs(p95 - ref.pointing_error_deg.p95), p95_tol);
-  // Self-motion (the full controller's last stage): the posture's progress
-  // 2 s after the target stops, as in-process (within a quarter of its range).
-  const double smp = d["self_motion_progress_2s"].is_number() ? d["self_motion_progress_2s"].get<double>() : std::nan("");
-  std::printf("self-motion progress 2 s after the stop %.3f (in-process %.3f)\n", smp, ref.self_motion_progress_2s);
-  EXPECT_NEAR(smp, ref.self_motion_progress_2s, kSelfMotionTol);
-  EXPECT_EQ(d["joint_limit_violations"].get<long>(), 0);
-  EXPECT_EQ(d["velocity_limit_violations"].get<long>(), 0);
+    // Tracking: within 10 % of the in-process simulator, plus (after one stall
+    // within the cap) what that stall can add.
+    const double rms = d["pointing_error_deg"]["rms"], p95 = d["pointing_error_deg"]["p95"];
+    const double rms_tol = 0.10 * ref.pointing_error_deg.rms + (quiet ? 0.0 : stall_model.rms_deg(v.widen_ms, duration_s));
+    const double p95_tol = 0.10 * ref.pointing_error_deg.p95 + (quiet ? 0.0 : stall_model.p95_deg(v.widen_ms, duration_s));
+    std::printf("pointing error rms %.3f (in-process %.3f, tolerance %.3f), p95 %.3f (%.3f, tolerance %.3f), max %.3f (%.3f), "
+                "at reversals %.3f (%.3f) deg\n",
+                rms, ref.pointing_error_deg.rms, rms_tol, p95, ref.pointing_error_deg.p95, p95_tol,
+                d["pointing_error_deg"]["max"].get<double>(), ref.pointing_error_deg.max, d["reversal_error_deg"].get<double>(),
+                ref.reversal_error_deg);
+    EXPECT_LE(std::abs(rms - ref.pointing_error_deg.rms), rms_tol);
+    EXPECT_LE(std::abs(p95 - ref.pointing_error_deg.p95), p95_tol);
+    // Self-motion (the full controller's last stage): the posture's progress
+    // 2 s after the target stops, as in-process (within a quarter of its range).
+    const double smp = d["self_motion_progress_2s"].is_number() ? d["self_motion_progress_2s"].get<double>() : std::nan("");
+    std::printf("self-motion progress 2 s after the stop %.3f (in-process %.3f)\n", smp, ref.self_motion_progress_2s);
+    EXPECT_NEAR(smp, ref.self_motion_progress_2s, kSelfMotionTol);
+    EXPECT_EQ(d["joint_limit_violations"].get<long>(), 0);
+    EXPECT_EQ(d["velocity_limit_violations"].get<long>(), 0);
 
-  // Cycles: one published every 30 ms over the run; missing ones excused
-  // only by the stall (at most floor(stall / T) ticks skipped).
-  const auto c = db.rows("SELECT COUNT(*), MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1");
-  ASSERT_FALSE(c.empty());
-  const double n_cycles = c[0][0], span_s = (c[0][2] - c[0][1]) * 1e-9;
-  const double expected_cycles = span_s / T + 1.0, excused = std::floor(v.widen_ms / (T * 1e3));
-  std::printf("cycles %.0f over %.3f s: expected %.1f at %.0f ms (%.0f excused by the stall)\n", n_cycles, span_s, expected_cycles,
-              T * 1e3, excused);
-  EXPECT_LE(n_cycles, expected_cycles + 0.5);
-  EXPECT_GE(n_cycles, expected_cycles - 0.5 - excused) << "cycles published against ticks scheduled";
-  const double traj_cycles = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s IS NOT NULL");
-  EXPECT_GE(traj_cycles, duration_s / T - 2.0 - excused) << "cycles while the target moved";
+    // Cycles: one published every 30 ms over the run; missing ones excused
+    // only by the stall (at most floor(stall / T) ticks skipped).
+    const auto c = db.rows("SELECT COUNT(*), MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1");
+    ASSERT_FALSE(c.empty());
+    const double n_cycles = c[0][0], span_s = (c[0][2] - c[0][1]) * 1e-9;
+    const double expected_cycles = span_s / T + 1.0, excused = std::floor(v.widen_ms / (T * 1e3));
+    std::printf("cycles %.0f over %.3f s: expected %.1f at %.0f ms (%.0f excused by the stall)\n", n_cycles, span_s, expected_cycles,
+                T * 1e3, excused);
+    EXPECT_LE(n_cycles, expected_cycles + 0.5);
+    EXPECT_GE(n_cycles, expected_cycles - 0.5 - excused) << "cycles published against ticks scheduled";
+    const double traj_cycles = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s IS NOT NULL");
+    EXPECT_GE(traj_cycles, duration_s / T - 2.0 - excused) << "cycles while the target moved";
 
-  // Every cycle's latency chain complete (the very last ones may be cut by the shutdown).
-  const double last_ns = c[0][2];
-  const std::string before_end = " AND cycle_time_ns < " + std::to_string(static_cast<long long>(last_ns - 0.2e9));
-  const double incomplete = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND chain_complete = 0" + before_end);
-  // A command can only miss the servos when a process stalled (keep-last-1
-  // replaced it, or its lifespan ran out): none on a quiet machine.
-  if (quiet) {
-    EXPECT_EQ(incomplete, 0.0);
-  } else {
-    EXPECT_LE(incomplete, 0.05 * n_cycles);
-  }
-  EXPECT_EQ(db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND observation_is_new = 1 AND NOT ("
-                      "observation_capture_time_ns > 0 AND observation_capture_time_ns <= observation_publish_time_ns AND "
-                      "observation_publish_time_ns <= observation_receive_time_ns AND "
-                      "observation_receive_time_ns <= command_publish_time_ns AND "
-                      "command_publish_time_ns <= servo_receive_time_ns AND servo_receive_time_ns <= servo_apply_time_ns)" +
-                      before_end),
-            0.0)
-      << "capture <= gateway publish <= controller receive <= command publish <= servo receive <= servo apply";
-  EXPECT_GT(db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND observation_is_new = 1"), 0.5 * n_cycles);
+    // Every cycle's latency chain complete (the very last ones may be cut by the shutdown).
+    const double last_ns = c[0][2];
+    const std::string before_end = " AND cycle_time_ns < " + std::to_string(static_cast<long long>(last_ns - 0.2e9));
+    const double incomplete = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND chain_complete = 0" + before_end);
+    // A command can only miss the servos when a process stalled (keep-last-1
+    // replaced it, or its lifespan ran out): none on a quiet machine.
+    if (quiet) {
+      EXPECT_EQ(incomplete, 0.0);
+    } else {
+      EXPECT_LE(incomplete, 0.05 * n_cycles);
+    }
+    EXPECT_EQ(db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND observation_is_new = 1 AND NOT ("
+                        "observation_capture_time_ns > 0 AND observation_capture_time_ns <= observation_publish_time_ns AND "
+                        "observation_publish_time_ns <= observation_receive_time_ns AND "
+                        "observation_receive_time_ns <= command_publish_time_ns AND "
+                        "command_publish_time_ns <= servo_receive_time_ns AND servo_receive_time_ns <= servo_apply_time_ns)" +
+                        before_end),
+              0.0)
+        << "capture <= gateway publish <= controller receive <= command publish <= servo receive <= servo apply";
+    EXPECT_GT(db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND observation_is_new = 1"), 0.5 * n_cycles);
 
-  // Deadlines and liveliness: no false alarm. A reader rightly reports a
-  // miss when its writer did not publish in time, or when the reader itself
-  // was not running (a stall of its process): every miss must be one of
-  // those, counted from the recorded publication stamps of both sides. On a
-  // quiet machine there are none, and none may be reported.
-  const auto cmd_stamps = db.rows("SELECT command_publish_time_ns FROM cycles WHERE owner = 1 ORDER BY cycle");
-  const auto js_stamps = db.rows("SELECT stamp_ns FROM joint_states ORDER BY seq");
-  const auto obs_stamps = db.rows("SELECT publish_time_ns FROM observations ORDER BY seq");
-  const auto wake_stamps = db.rows("SELECT wake_time_ns FROM cycles WHERE owner = 1 ORDER BY cycle");
-  const double dl_ctl = m * T, dl_obs = m * cfg.camera.period_s, lease = cfg.services.dds.liveliness_lease_s;
-  // servo_gateway reads commands (its own activity: its joint-state stamps);
-  // gaze_controller reads joint state and observations (its own: its wake-ups).
-  const long cmd_expl = real_misses(cmd_stamps, dl_ctl) + real_misses(js_stamps, dl_ctl);
-  const long js_expl = real_misses(js_stamps, dl_ctl) + real_misses(wake_stamps, dl_ctl);
-  // (The vision gateway stops first, at its --duration: the controller's
-  // reader then rightly misses the deadline until the end, counted too.)
-  auto obs_then_end = obs_stamps;
-  obs_then_end.push_back({cmd_stamps.back()[0]});
-  const long obs_expl = real_misses(obs_then_end, dl_obs) + real_misses(wake_stamps, dl_obs);
-  const long cmd_lease_expl = real_misses(cmd_stamps, lease) + real_misses(js_stamps, lease);
-  const long js_lease_expl = real_misses(js_stamps, lease) + real_misses(wake_stamps, lease);
-  const double end_ns = cmd_stamps.back()[0];
-  const double cmd_missed = health_counter(db, "servo_gateway", "gaze/joint_command", "deadline_missed", end_ns);
-  const double js_missed = health_counter(db, "gaze_controller", "gaze/joint_state", "deadline_missed", end_ns);
-  const double obs_missed = health_counter(db, "gaze_controller", "gaze/target_observation", "deadline_missed", end_ns);
-  const double cmd_lost = health_counter(db, "servo_gateway", "gaze/joint_command", "liveliness_lost", end_ns);
-  const double js_lost = health_counter(db, "gaze_controller", "gaze/joint_state", "liveliness_lost", end_ns);
-  std::printf("deadline misses reported / explained by a gap or a stall: command %.0f / %ld, joint state %.0f / %ld, "
-              "observation %.0f / %ld; liveliness lost: command %.0f / %ld, joint state %.0f / %ld\n",
-              cmd_missed, cmd_expl, js_missed, js_expl, obs_missed, obs_expl, cmd_lost, cmd_lease_expl, js_lost,
-              js_lease_expl);
-  // On a stalling machine the count is approximate (a stall of a reader's DDS
-  // threads alone leaves no stamp in the recording): 50 % + 5 of slack then.
-  auto slack = [quiet](long n) { return quiet ? 0.0 : 0.5 * static_cast<double>(n) + 5.0; };
-  EXPECT_LE(cmd_missed, static_cast<double>(cmd_expl) + slack(cmd_expl));
-  EXPECT_LE(js_missed, static_cast<double>(js_expl) + slack(js_expl));
-  EXPECT_LE(obs_missed, static_cast<double>(obs_expl) + slack(obs_expl));
-  EXPECT_LE(cmd_lost, static_cast<double>(cmd_lease_expl) + slack(cmd_lease_expl));
-  EXPECT_LE(js_lost, static_cast<double>(js_lease_expl) + slack(js_lease_expl));
-  EXPECT_EQ(db.scalar("SELECT COALESCE(SUM(incompatible_qos), 0) FROM health"), 0.0);
+    // Deadlines and liveliness: no false alarm. A reader rightly reports a
+    // miss when its writer did not publish in time, or when the reader itself
+    // was not running (a stall of its process): every miss must be one of
+    // those, counted from the recorded publication stamps of both sides. On a
+    // quiet machine there are none, and none may be reported.
+    const auto cmd_stamps = db.rows("SELECT command_publish_time_ns FROM cycles WHERE owner = 1 ORDER BY cycle");
+    const auto js_stamps = db.rows("SELECT stamp_ns FROM joint_states ORDER BY seq");
+    const auto obs_stamps = db.rows("SELECT publish_time_ns FROM observations ORDER BY seq");
+    const auto wake_stamps = db.rows("SELECT wake_time_ns FROM cycles WHERE owner = 1 ORDER BY cycle");
+    const double dl_ctl = m * T, dl_obs = m * cfg.camera.period_s, lease = cfg.services.dds.liveliness_lease_s;
+    // servo_gateway reads commands (its own activity: its joint-state stamps);
+    // gaze_controller reads joint state and observations (its own: its wake-ups).
+    const long cmd_expl = real_misses(cmd_stamps, dl_ctl) + real_misses(js_stamps, dl_ctl);
+    const long js_expl = real_misses(js_stamps, dl_ctl) + real_misses(wake_stamps, dl_ctl);
+    // (The vision gateway stops first, at its --duration: the controller's
+    // reader then rightly misses the deadline until the end, counted too.)
+    auto obs_then_end = obs_stamps;
+    obs_then_end.push_back({cmd_stamps.back()[0]});
+    const long obs_expl = real_misses(obs_then_end, dl_obs) + real_misses(wake_stamps, dl_obs);
+    const long cmd_lease_expl = real_misses(cmd_stamps, lease) + real_misses(js_stamps, lease);
+    const long js_lease_expl = real_misses(js_stamps, lease) + real_misses(wake_stamps, lease);
+    const double end_ns = cmd_stamps.back()[0];
+    const double cmd_missed = health_counter(db, "servo_gateway", "gaze/joint_command", "deadline_missed", end_ns);
+    const double js_missed = health_counter(db, "gaze_controller", "gaze/joint_state", "deadline_missed", end_ns);
+    const double obs_missed = health_counter(db, "gaze_controller", "gaze/target_observation", "deadline_missed", end_ns);
+    const double cmd_lost = health_counter(db, "servo_gateway", "gaze/joint_command", "liveliness_lost", end_ns);
+    const double js_lost = health_counter(db, "gaze_controller", "gaze/joint_state", "liveliness_lost", end_ns);
+    std::printf("deadline misses reported / explained by a gap or a stall: command %.0f / %ld, joint state %.0f / %ld, "
+                "observation %.0f / %ld; liveliness lost: command %.0f / %ld, joint state %.0f / %ld\n",
+                cmd_missed, cmd_expl, js_missed, js_expl, obs_missed, obs_expl, cmd_lost, cmd_lease_expl, js_lost,
+                js_lease_expl);
+    // On a stalling machine the count is approximate (a stall of a reader's DDS
+    // threads alone leaves no stamp in the recording): 50 % + 5 of slack then.
+    auto slack = [quiet](long n) { return quiet ? 0.0 : 0.5 * static_cast<double>(n) + 5.0; };
+    EXPECT_LE(cmd_missed, static_cast<double>(cmd_expl) + slack(cmd_expl));
+    EXPECT_LE(js_missed, static_cast<double>(js_expl) + slack(js_expl));
+    EXPECT_LE(obs_missed, static_cast<double>(obs_expl) + slack(obs_expl));
+    EXPECT_LE(cmd_lost, static_cast<double>(cmd_lease_expl) + slack(cmd_lease_expl));
+    EXPECT_LE(js_lost, static_cast<double>(js_lease_expl) + slack(js_lease_expl));
+    EXPECT_EQ(db.scalar("SELECT COALESCE(SUM(incompatible_qos), 0) FROM health"), 0.0);
 
-  // The plots.
-  for (const char* png : {"pointing_error.png", "joints.png", "latency.png"}) {
-    EXPECT_TRUE(std::filesystem::exists(dir + "/" + png)) << png;
-  }
-  break;
+    // The plots.
+    for (const char* png : {"pointing_error.png", "joints.png", "latency.png"}) {
+      EXPECT_TRUE(std::filesystem::exists(dir + "/" + png)) << png;
+    }
+    break;
   }
 }
 
