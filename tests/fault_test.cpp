@@ -20,6 +20,7 @@
 #include "gaze/dds/topics.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "support/process.hpp"
+#include "support/stall_budget.hpp"
 #include "support/stall_probe.hpp"
 
 #include <fcntl.h>
@@ -65,22 +66,13 @@ constexpr double kFastRadPerS = 0.5;       // "moving fast": max joint speed at 
 constexpr double kStallCapMs = 20.0;       // a stall widens a bound at most this much; bigger: inconclusive
 constexpr int kMaxRetries = 3;
 
-void record_inconclusive(const std::string& test, int trial, double stall_ms) {
-  const std::string path = std::string(GAZE_BINARY_DIR) + "/test-output/inconclusive.txt";
-  if (FILE* f = std::fopen(path.c_str(), "a")) {
-    std::fprintf(f, "%s trial %d: machine stall %.1f ms > cap %.0f ms\n", test.c_str(), trial, stall_ms, kStallCapMs);
-    std::fclose(f);
-  }
-  std::printf("INCONCLUSIVE: %s trial %d: machine stall %.1f ms > cap %.0f ms (repeated)\n", test.c_str(), trial, stall_ms,
-              kStallCapMs);
-}
-
-/// The one widening a stall allows: the measured stall if above the probe's
-/// noise (5 ms), never more than the cap; nullopt when the stall is bigger
-/// than the cap (the trial is inconclusive).
-std::optional<double> stall_widening(double stall_ms) {
-  if (stall_ms > kStallCapMs) return std::nullopt;
-  return stall_ms > 5.0 ? stall_ms : 0.0;
+/// The one widening a stall allows (tests/support/stall_budget.hpp): the
+/// measured stall if above the probe's threshold, never more than the cap;
+/// nullopt when the try is inconclusive (recorded; the caller repeats it).
+std::optional<double> stall_widening(testing::StallBudget& budget, const testing::StallProbe& probe) {
+  const testing::StallVerdict v = budget.judge(probe);
+  if (!v.conclusive) return std::nullopt;
+  return v.widen_ms;
 }
 
 struct JsSample {
@@ -416,7 +408,7 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
   testing::StallProbe probe(0.005);
   for (int k = 0; k < 2 * trials(); ++k) {
     const bool stall = k % 2 == 1;
-    int inconclusive = 0;
+    testing::StallBudget budget(5.0, kStallCapMs, kMaxRetries);
     for (;;) {
       std::this_thread::sleep_for(rig.random_wait(1.0, 2.5));
       ASSERT_GT(rig.wait_moving(kFastRadPerS, 10s), 0.0) << "trial " << k << ": the head never moved fast";
@@ -428,7 +420,7 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
       const StopSplit r = split_stop(js, t_fault, rig.cfg);
       const StopResult lim = analyse_stop(js, t_fault, rig.cfg);  // limits and measured accelerations
       const double stall_ms = probe.max_ms();
-      const std::optional<double> widen = stall_widening(stall_ms);
+      const std::optional<double> widen = stall_widening(budget, probe);
       const int64_t t_resume = now_ns();
       if (stall) {
         rig.procs.signal(ctl, SIGCONT);
@@ -440,8 +432,7 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
       ASSERT_TRUE(resumed) << "trial " << k << ": no command applied after the " << (stall ? "SIGCONT" : "restart");
       const double resume_ms = static_cast<double>(now_ns() - t_resume) * 1e-6;
       if (!widen) {
-        record_inconclusive("Faults.ControllerKilledOrStalledStopsTheHeadInARamp", k, stall_ms);
-        ASSERT_LT(++inconclusive, kMaxRetries) << "trial " << k << ": every try spoiled by a machine stall";
+        if (!budget.retry()) return;
         continue;
       }
       EXPECT_GE(r.v_at_fault, kFastRadPerS) << "trial " << k << ": the head was not moving fast at the fault";
@@ -465,7 +456,7 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
       char line[256];
       std::snprintf(line, sizeof line, "%d,%s,%.3f,%.1f,%.1f,%.1f,%.1f,%.1f,%d,%d,%.0f,%ld,%d", k, stall ? "SIGSTOP" : "kill -9",
                     r.v_at_fault, r.detect_ms, r.ramp_ms, r.ramp_bound_ms, r.rest_ms, stall_ms, lim.within_limits,
-                    lim.within_accel, resume_ms, stale_applied, inconclusive);
+                    lim.within_accel, resume_ms, stale_applied, budget.tries() - 1);
       rig.record(line);
       break;
     }
@@ -490,7 +481,7 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
   std::this_thread::sleep_for(1s);
   testing::StallProbe probe(0.005);
   for (int k = 0; k < trials(); ++k) {
-    int inconclusive = 0;
+    testing::StallBudget budget(5.0, kStallCapMs, kMaxRetries);
     for (;;) {
       rig.obs->with([](Observer& o) {
         o.applies.clear();
@@ -528,7 +519,7 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
       }
       const StopResult lim = analyse_stop(js, t_fault, rig.cfg);
       const double stall_ms = probe.max_ms();
-      const std::optional<double> widen = stall_widening(stall_ms);
+      const std::optional<double> widen = stall_widening(budget, probe);
       rig.procs.wait(primary, 2s);
       const int64_t t_restart = now_ns();
       primary = rig.controller(1, 100);
@@ -546,8 +537,7 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
           10s);
       EXPECT_TRUE(back) << "trial " << k << ": the restarted primary did not take over again";
       if (!widen) {
-        record_inconclusive("Faults.HotStandbyTakesOverWhenThePrimaryDies", k, stall_ms);
-        ASSERT_LT(++inconclusive, kMaxRetries) << "trial " << k << ": every try spoiled by a machine stall";
+        if (!budget.retry()) return;
         std::this_thread::sleep_for(500ms);
         continue;
       }
@@ -573,7 +563,7 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
       EXPECT_GE(changes, 2) << "trial " << k;
       char line[200];
       std::snprintf(line, sizeof line, "%d,%.3f,%.1f,%.3f,%.1f,%.0f,%ld,%d", k, v_fault, handover_ms, v_min, stall_ms,
-                    static_cast<double>(t_back - t_restart) * 1e-6, changes, inconclusive);
+                    static_cast<double>(t_back - t_restart) * 1e-6, changes, budget.tries() - 1);
       rig.record(line);
       break;
     }
@@ -707,7 +697,7 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
   const double T_ms = rig.cfg.control_period_s * 1e3;
   rig.record("trial,fault,coasting_ms,lost_ms,zero_command_when_lost,retrack_ms_after_first_observation");
   testing::StallProbe probe(0.005);
-  int inconclusive = 0;
+  testing::StallBudget budget(5.0, kStallCapMs, 2 * trials() * kMaxRetries);
   for (int k = 0; k < 2 * trials(); ++k) {
     const bool stall = k % 2 == 1;
     std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
@@ -721,7 +711,9 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
     const double coast_ms = static_cast<double>(t_coast - t_fault) * 1e-6, lost_ms = static_cast<double>(t_lost - t_fault) * 1e-6;
     // A stall of the machine meanwhile delays the controller's cycle by as
     // much: one capped widening (beyond the cap the trial is repeated below).
-    const std::optional<double> widen = stall_widening(probe.max_ms());
+    const double stall_probe_ms = probe.max_ms();
+    const std::optional<double> widen = stall_probe_ms > kStallCapMs ? std::nullopt
+                                                                     : std::optional<double>(stall_probe_ms > 5.0 ? stall_probe_ms : 0.0);
     const double stall_ms = widen.value_or(0.0);
     if (widen) {
       EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
@@ -767,10 +759,10 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
     const double retrack_ms = static_cast<double>(t_track - t_first_obs) * 1e-6;
     // Two observation periods (100 ms) after the first observation that came
     // back (plus a stall of the machine since the fault, capped).
-    const std::optional<double> widen_since = stall_widening(probe.max_ms());
+    // The whole trial judged once by its largest stall.
+    const std::optional<double> widen_since = stall_widening(budget, probe);
     if (!widen || !widen_since) {
-      record_inconclusive("Faults.VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain", k, probe.max_ms());
-      ASSERT_LT(++inconclusive, kMaxRetries * trials()) << "too many trials spoiled by machine stalls";
+      if (!budget.retry()) return;
       --k;  // the same fault again
       continue;
     }
@@ -792,7 +784,7 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
   ASSERT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 15s, 0));
   rig.record("trial,no_joint_state_ms,zero_command,resume_tracking_ms");
   testing::StallProbe probe(0.005);
-  int inconclusive = 0;
+  testing::StallBudget budget(5.0, kStallCapMs, trials() * kMaxRetries);
   for (int k = 0; k < trials(); ++k) {
     std::this_thread::sleep_for(rig.random_wait(1.5, 3.0));
     probe.reset();
@@ -801,7 +793,9 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
     int64_t t_njs = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kNoJointState, 2s, t_fault, &t_njs)) << "trial " << k;
     const double njs_ms = static_cast<double>(t_njs - t_fault) * 1e-6;
-    const std::optional<double> widen = stall_widening(probe.max_ms());
+    const double stall_probe_ms = probe.max_ms();
+    const std::optional<double> widen = stall_probe_ms > kStallCapMs ? std::nullopt
+                                                                     : std::optional<double>(stall_probe_ms > 5.0 ? stall_probe_ms : 0.0);
     if (widen) {
       EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + *widen)
           << "trial " << k << ", machine stall " << *widen << " ms";
@@ -826,9 +820,8 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
     servo = rig.servo();
     int64_t t_track = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 10s, t_restart, &t_track)) << "trial " << k;
-    if (!widen) {
-      record_inconclusive("Faults.ServoGatewayKilledControllerSendsNoMotion", k, probe.max_ms());
-      ASSERT_LT(++inconclusive, kMaxRetries * trials()) << "too many trials spoiled by machine stalls";
+    if (!stall_widening(budget, probe)) {
+      if (!budget.retry()) return;
       --k;  // the same fault again
       continue;
     }
