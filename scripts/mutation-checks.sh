@@ -20,20 +20,24 @@ jobs=${GAZE_MUT_JOBS:-1}
 declare -A MUST_CATCH=(
   # The controller publishes only every 3rd tick (services/gaze_controller/main.cpp).
   [SKIP_TICKS]='^security\.SecureProfile\.SystemTracksAsThePlainOneDoes$|^System\.PaperTrajectoryEndToEndMatchesTheInProcessSimulator$'
-  # Servo gateway hooks (being added): staleness detected 100 ms late; never
-  # hands over to a standby; holds the last velocity after the commands stop.
-  [LATE_STALE]='Faults\.'
-  [NO_HANDOVER]='Faults\.'
-  [HOLD_VELOCITY]='Faults\.'
+  # Servo gateway (common/src/servo_core.cpp): staleness detected 100 ms late.
+  [LATE_STALE]='^ServoCore\.FollowsTheOwnerThenStopsInARampExactlyAtTheCommandTimeout$|^Faults\.ControllerKilledOrStalledStopsTheHeadInARamp$'
+  # Hands over to a standby only after its stop timeout (a stop and a restart, as under DDS exclusive ownership).
+  [NO_HANDOVER]='^ServoCore\.HotStandbyTakesOverBeforeTheStopAndThePrimaryTakesBack$|^Faults\.HotStandbyTakesOverWhenThePrimaryDies$'
+  # Holds the last velocity after the commands stop.
+  [HOLD_VELOCITY]='^ServoCore\.NoAliveWriterOrNoStateStopsAndAStalledLoopResumesFromTheMeasuredVelocity$|^Faults\.ControllerKilledOrStalledStopsTheHeadInARamp$'
+  # Judges command ages on the controller's realtime stamp (the servo gateway before issue 10).
+  [REALTIME_AGES]='^ServoCore\.ThisComputersClockStepsChangeNothing$|^Faults\.ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity$'
 )
 # mutation -> the test executables to build (their services come as dependencies).
 declare -A TARGETS=(
   [SKIP_TICKS]='security_test system_test'
-  [LATE_STALE]='fault_test'
-  [NO_HANDOVER]='fault_test'
-  [HOLD_VELOCITY]='fault_test'
+  [LATE_STALE]='servo_core_test fault_test'
+  [NO_HANDOVER]='servo_core_test fault_test'
+  [HOLD_VELOCITY]='servo_core_test fault_test'
+  [REALTIME_AGES]='servo_core_test fault_test'
 )
-ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY)
+ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES)
 
 usage() { echo "usage: $0 [${ORDER[*]} | all]" >&2; exit 2; }
 names=()
