@@ -666,7 +666,7 @@ TEST(Faults, ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity) {
     });
     EXPECT_EQ(held, 0) << "step " << k << " (" << st.computer << " clock to " << static_cast<double>(st.to_ns) * 1e-6 << " ms): a stale velocity held";
     EXPECT_GT(tracking, 20) << "step " << k << ": the head does not track again within 1 s";
-    EXPECT_LE(stale, 2) << "step " << k << ": a clock step costs at most a command or two";
+    EXPECT_EQ(stale, 0) << "step " << k << ": a clock step (said in the stamps) refuses nothing";
     char line[200];
     std::snprintf(line, sizeof line, "%d,%s,%.0f,%ld,%ld,%ld,%.1f,%ld", k, st.computer, static_cast<double>(st.to_ns) * 1e-6,
                   stops, stale, held, gap_ms, tracking);
@@ -681,7 +681,8 @@ TEST(Faults, ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity) {
     if (e.path().extension() == ".log") logs += testing::ProcessGroup::read_file(e.path().string());
   }
   EXPECT_NE(logs.find("this computer's realtime clock stepped by +1000"), std::string::npos) << "the servo's own step logged";
-  EXPECT_NE(logs.find("a clock step"), std::string::npos) << "the controller's step seen by the servo gateway";
+  EXPECT_NE(logs.find("its computer's realtime clock stepped by -1000"), std::string::npos)
+      << "the controller's step seen by the servo gateway";
 }
 
 // 1. Vision gateway killed or stalled: the controller coasts on its prediction,

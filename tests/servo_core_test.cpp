@@ -84,6 +84,29 @@ TEST(TransitTracker, JitterIsOnTimeLateIsRefusedAndStepsAreRebasedAfterTwoSample
   EXPECT_EQ(t.observe(f2 + 500 * kMs + kMs, mono), TransitVerdict::kOnTime);
 }
 
+TEST(TransitTracker, StepFreeTransitsStayLateUnderALongerDelay) {
+  TransitParams p;
+  p.confirm = 0;
+  TransitTracker t{p};
+  int64_t mono = 0;
+  for (int i = 0; i < 100; ++i) {
+    mono += 30 * kMs;
+    ASSERT_EQ(t.observe(5 * kMs + (i % 3) * kMs, mono), TransitVerdict::kOnTime);
+  }
+  for (int i = 0; i < 100; ++i) {  // 70 ms slower from here: late, sample after sample
+    mono += 30 * kMs;
+    ASSERT_EQ(t.observe(75 * kMs, mono), TransitVerdict::kLate) << i;
+  }
+  mono += 30 * kMs;
+  EXPECT_EQ(t.observe(1 * kMs, mono), TransitVerdict::kOnTime) << "faster: a new floor";
+  EXPECT_EQ(t.floor_ns(), 1 * kMs);
+  // A stamp 5 s ahead (a rogue or wrong stamp, no step said): refused, the floor kept.
+  mono += 30 * kMs;
+  EXPECT_EQ(t.observe(-5000 * kMs, mono), TransitVerdict::kEarly);
+  mono += 30 * kMs;
+  EXPECT_EQ(t.observe(2 * kMs, mono), TransitVerdict::kOnTime);
+}
+
 // A simulated servo loop around the core: commands from writers, clocks, the head as the limiter's output.
 class Loop {
  public:
@@ -102,7 +125,7 @@ class Loop {
   /// This computer's realtime clock steps.
   void step_clock(int64_t d) { rt_offset_ += d; }
   servo::OfferResult send(uint64_t writer, int32_t strength, uint64_t seq, const double* v, int64_t sender_rt_offset = 0,
-                          int64_t transit = 200000, uint32_t n = 0) {
+                          int64_t transit = 200000, uint32_t n = 0, int64_t sender_steps = 0) {
     servo::CommandSample c;
     c.writer = writer;
     c.strength = strength;
@@ -112,6 +135,7 @@ class Loop {
     c.velocity_radps = v;
     // Stamped by a sender whose realtime is this computer's true time + its offset.
     c.stamp_rt_ns = mono_ + base_rt_ + sender_rt_offset - transit;
+    c.sender_clock_steps_ns = sender_steps;
     return core_->offer(c, mono_, rt());
   }
   const servo::TickOutput& tick(int32_t alive = 1, bool have_state = true, uint64_t missed = 0) {
@@ -227,35 +251,49 @@ TEST(ServoCore, ThisComputersClockStepsChangeNothing) {
   EXPECT_EQ(l.core().counters().stops, 0u);
 }
 
-// The sender's clock steps: at most one command is refused, the floor is
-// re-based, and the head never holds a velocity longer than the timeout.
-TEST(ServoCore, ASendersClockStepCostsAtMostOneCommandAndNeverHoldsAVelocity) {
+// The sender's clock steps (+-1 s), and it says so in its commands (the
+// sum of its steps): nothing is refused, nothing stops. A network that gets
+// 70 ms slower (nothing said: the transit rises) makes every command late:
+// all refused, the head stops in a ramp and never holds a velocity.
+TEST(ServoCore, ASendersReportedClockStepRefusesNothingASlowerNetworkRefusesAll) {
   for (const int64_t step : {1000 * kMs, -1000 * kMs}) {
     Loop l;
-    const double v[8] = {0.8, 0.4, 0, 0, 0, 0, 0, 0};
+    const double v[8] = {0.2, 0.1, 0, 0, 0, 0, 0, 0};
     uint64_t seq = 0;
-    int64_t offset = 0, last_ok = 0;
-    int refused = 0;
+    int64_t offset = 0;
     for (int t = 0; t < 2000; ++t) {
       if (t == 900) offset = step;
       if (t % 30 == 0) {
-        const servo::OfferResult r = l.send(1, 100, ++seq, v, offset);
-        if (r.verdict == servo::Verdict::kOk) {
-          last_ok = l.mono();
-        } else {
-          ++refused;
-        }
+        ASSERT_EQ(l.send(1, 100, ++seq, v, offset, 200000, 0, offset).verdict, servo::Verdict::kOk) << step << " " << t;
       }
-      const servo::TickOutput& o = l.tick();
-      // Whatever happens, a velocity is held at most command_max_age.
-      if (static_cast<double>(l.mono() - last_ok) * 1e-9 > l.core().params().command_max_age_s + 1e-3 + 1e-9) {
-        ASSERT_NE(o.cause, servo::StopCause::kNone) << step << " " << t;
+      ASSERT_EQ(l.tick().cause, servo::StopCause::kNone) << step << " " << t;
+    }
+    EXPECT_EQ(l.core().counters().writer_clock_steps, 1u) << step;
+    EXPECT_EQ(l.core().counters().last_writer_step_ns, step);
+    EXPECT_EQ(l.core().counters().stops, 0u);
+  }
+  Loop l;
+  const double v[8] = {0.2, 0.1, 0, 0, 0, 0, 0, 0};
+  uint64_t seq = 0;
+  int64_t transit = 200000, last_ok = 0;
+  long refused = 0;
+  for (int t = 0; t < 2000; ++t) {
+    if (t == 900) transit += 70 * kMs;
+    if (t % 30 == 0) {
+      const servo::OfferResult r = l.send(1, 100, ++seq, v, 0, transit);
+      if (r.verdict == servo::Verdict::kOk) {
+        last_ok = l.mono();
+      } else {
+        ++refused;
       }
     }
-    EXPECT_LE(refused, 1) << step;
-    EXPECT_EQ(l.core().counters().writer_clock_steps, 1u) << step;
-    EXPECT_NEAR(static_cast<double>(l.core().counters().last_writer_step_ns), static_cast<double>(-step), 1.0 * kMs);
+    const servo::TickOutput& o = l.tick();
+    if (static_cast<double>(l.mono() - last_ok) * 1e-9 > l.core().params().command_max_age_s + 1e-3 + 1e-9) {
+      ASSERT_NE(o.cause, servo::StopCause::kNone) << t << ": a velocity held";
+    }
   }
+  EXPECT_EQ(refused, (1999 - 900) / 30 + 1) << "every command after the delay rose";
+  EXPECT_TRUE(l.core().at_rest());
 }
 
 // Hot standby: the primary (strength 100) and a standby (50) both command,
@@ -363,22 +401,26 @@ TEST(JointStateGate, FreshByArrivalNotByStampAndValidatedPerWriter) {
   const int64_t rt0 = 1'700'000'000'000 * kMs;
   int64_t mono = 10 * kMs;
   EXPECT_FALSE(g.fresh(mono, 1)) << "nothing yet";
-  EXPECT_EQ(g.offer(1, 10, 6, q, qd, rt0, mono, rt0 + kMs), JointStateVerdict::kAccepted);
+  EXPECT_EQ(g.offer(1, 10, 6, q, qd, rt0, 0, mono, rt0 + kMs), JointStateVerdict::kAccepted);
   EXPECT_TRUE(g.fresh(mono + 45 * kMs, 1));
   EXPECT_FALSE(g.fresh(mono + 46 * kMs, 1)) << "older than max age since its arrival";
   EXPECT_FALSE(g.fresh(mono, 0)) << "no alive writer";
-  EXPECT_EQ(g.offer(1, 10, 6, q, qd, rt0, mono, rt0), JointStateVerdict::kSeqNotIncreasing);
-  EXPECT_EQ(g.offer(1, 11, 3, q, qd, rt0, mono, rt0), JointStateVerdict::kWrongJointCount);
+  EXPECT_EQ(g.offer(1, 10, 6, q, qd, rt0, 0, mono, rt0), JointStateVerdict::kSeqNotIncreasing);
+  EXPECT_EQ(g.offer(1, 11, 3, q, qd, rt0, 0, mono, rt0), JointStateVerdict::kWrongJointCount);
   q[3] = std::nan("");
-  EXPECT_EQ(g.offer(1, 11, 6, q, qd, rt0, mono, rt0), JointStateVerdict::kNotFinite);
+  EXPECT_EQ(g.offer(1, 11, 6, q, qd, rt0, 0, mono, rt0), JointStateVerdict::kNotFinite);
   q[3] = 0;
-  EXPECT_EQ(g.offer(2, 1, 6, q, qd, rt0, mono, rt0), JointStateVerdict::kAccepted) << "a restarted servo gateway";
-  // Stamps 5 s ahead or 2 s behind (the servo computer's clock is wrong):
-  // accepted, and fresh as long as they keep arriving.
+  EXPECT_EQ(g.offer(2, 1, 6, q, qd, rt0, 0, mono, rt0), JointStateVerdict::kAccepted) << "a restarted servo gateway";
+  // The servo computer's clock steps to 5 s ahead, then 2 s behind, and
+  // says so (the sum of its steps in each sample); this computer's clock
+  // steps by 300 ms: accepted, fresh as long as they keep arriving.
   for (int i = 0; i < 100; ++i) {
     mono += 5 * kMs;
     const int64_t wrong = i < 50 ? 5000 * kMs : -2000 * kMs;
-    ASSERT_EQ(g.offer(2, 2 + static_cast<uint64_t>(i), 6, q, qd, rt0 + mono + wrong, mono, rt0 + mono), JointStateVerdict::kAccepted);
+    const int64_t local = i < 70 ? 0 : 300 * kMs;
+    ASSERT_EQ(g.offer(2, 2 + static_cast<uint64_t>(i), 6, q, qd, rt0 + mono + wrong, wrong, mono, rt0 + mono + local, local),
+              JointStateVerdict::kAccepted)
+        << i;
     ASSERT_TRUE(g.fresh(mono + 1 * kMs, 1)) << i;
   }
   EXPECT_EQ(g.writer_clock_steps(), 2u) << "both steps (to +5 s, then to -2 s) are seen and reported";
@@ -388,6 +430,14 @@ TEST(JointStateGate, FreshByArrivalNotByStampAndValidatedPerWriter) {
   EXPECT_NEAR(at[0], 0.1 + 0.004, 1e-12);
   g.position_at(mono + 40 * kMs, at);
   EXPECT_NEAR(at[0], 0.1 + 0.010, 1e-12);
+  // The network 70 ms slower (nothing said): late, every sample.
+  for (int i = 0; i < 10; ++i) {
+    mono += 5 * kMs;
+    ASSERT_EQ(g.offer(2, 200 + static_cast<uint64_t>(i), 6, q, qd, rt0 + mono - 2000 * kMs - 70 * kMs, -2000 * kMs, mono,
+                      rt0 + mono + 300 * kMs, 300 * kMs),
+              JointStateVerdict::kLate)
+        << i;
+  }
 }
 
 }  // namespace

@@ -17,6 +17,7 @@ int64_t ClockStepDetector::check(int64_t mono_before_ns, int64_t rt_ns, int64_t 
   if (std::llabs(d) <= threshold_ns_) return 0;
   ++steps_;
   last_step_ns_ = d;
+  total_ns_ += d;
   return d;
 }
 
@@ -35,6 +36,15 @@ TransitVerdict TransitTracker::observe(int64_t transit_ns, int64_t mono_ns) {
     floor_mono_ns_ = mono_ns;
   }
   excess_ns_ = transit_ns - floor_ns_;
+  if (p_.confirm <= 0) {
+    // Step-free transits: above the floor by more than excess_max is late,
+    // and stays late (a longer delay); below it by up to excess_max is a
+    // faster sample (a new floor); further below is a stamp ahead of any
+    // possible transit (a wrong or rogue stamp): refused, the floor kept.
+    if (excess_ns_ < -p_.excess_max_ns) return TransitVerdict::kEarly;
+    if (excess_ns_ < 0) floor_ns_ = transit_ns;
+    return excess_ns_ <= p_.excess_max_ns ? TransitVerdict::kOnTime : TransitVerdict::kLate;
+  }
   if (excess_ns_ >= -p_.step_min_ns && excess_ns_ <= p_.excess_max_ns) {
     if (excess_ns_ < 0) floor_ns_ = transit_ns;  // a new fastest sample
     late_run_ = 0;

@@ -64,6 +64,8 @@ ServoCore::ServoCore(const HeadModel& model, const VecJ& accel_max_radps2, const
   max_age_ns_ += 100000000;  // mutation check (docs/FAULTS.md): staleness detected 100 ms late
 #endif
   tp_.excess_max_ns = to_ns(p.transit_excess_max_s);
+  tp_.confirm = 0;           // step-free transits: late stays late
+  tp_.forget_per_s = 1e-4;   // only the clocks' frequency drift
   for (Slot& s : slots_) s.transit = TransitTracker(tp_);
   request_ = VecJ::Zero(n_);
   last_q_ = VecJ::Zero(n_);
@@ -76,7 +78,6 @@ int64_t ServoCore::watch_clock(int64_t mono_before_ns, int64_t rt_ns, int64_t mo
   if (step != 0) {
     ++counters_.local_clock_steps;
     counters_.last_local_step_ns = step;
-    for (Slot& s : slots_) s.transit.shift(step);
   }
   return step;
 }
@@ -124,18 +125,22 @@ OfferResult ServoCore::offer(const CommandSample& c, int64_t mono_ns, int64_t rt
     return r;
   }
   Slot* s = slot_for(c.writer);
-  const TransitVerdict tv = s->transit.observe(rt_ns - c.stamp_rt_ns, mono_ns);
-  r.excess_ns = s->transit.excess_ns();
-  if (tv == TransitVerdict::kStepRebased) {
+  if (s->transit.primed() && c.sender_clock_steps_ns != s->sender_steps_ns) {
     r.writer_clock_step = true;
-    r.step_ns = s->transit.last_step_ns();
+    r.step_ns = c.sender_clock_steps_ns - s->sender_steps_ns;
     ++counters_.writer_clock_steps;
     counters_.last_writer_step_ns = r.step_ns;
-  } else if (tv != TransitVerdict::kOnTime) {
+  }
+  s->sender_steps_ns = c.sender_clock_steps_ns;
+  // Step-free transit: both clocks' steps taken out.
+  const int64_t transit = (rt_ns - clock_.total_ns()) - (c.stamp_rt_ns - c.sender_clock_steps_ns);
+  const TransitVerdict tv = s->transit.observe(transit, mono_ns);
+  r.excess_ns = s->transit.excess_ns();
+  if (tv != TransitVerdict::kOnTime) {
     ++counters_.refused_stale;
     r.verdict = Verdict::kRefusedStale;
     r.why = tv == TransitVerdict::kLate ? "arrived late (above its writer's transit floor by more than transit_excess_max_s)"
-                                        : "stamped ahead of its writer's transit floor (a clock step not yet confirmed)";
+                                        : "stamped ahead of any possible transit (more than transit_excess_max_s below its writer's floor)";
     return r;
   }
   s->strength = c.strength;
@@ -234,8 +239,12 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   o.owner_active = owner_ && cause == StopCause::kNone;
   o.owner_seq = owner_ ? owner_->seq : 0;
 
-  if (in.missed_ticks > 0 && in.have_state && in.qd_radps) {
-    // The loop was stalled: what the head does now is the truth.
+  if (in.missed_ticks >= kResumeAfterTicks && in.have_state && in.qd_radps) {
+    // The loop was stalled long enough for the servos to have done something
+    // else than hold the last command (a board's watchdog, a stop): what the
+    // head does now is the truth. (Not after a tick or two: the measured
+    // velocity lags the command by the servos' time constant, and resuming
+    // from it would dip the command at every small wake-up delay.)
     limiter_.resume_from(*in.qd_radps);
     o.resumed_from_measured = true;
     ++counters_.stalls_resumed;

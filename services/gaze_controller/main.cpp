@@ -183,7 +183,6 @@ int main(int argc, char** argv) {
       if (wake_mono >= end_mono) break;
       const double t_s = to_s(wake_mono);
       if (const int64_t step = clock_watch.check(wake_mono, wake_rt, wake_mono2); step != 0) {
-        js_gate.local_clock_step(step);
         obs_transit.shift(step);
         spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: the control loop runs on the monotonic clock; "
                      "observation ages and joint-state freshness are unaffected",
@@ -257,7 +256,8 @@ int main(int argc, char** argv) {
         for (int i = 0; i < k; ++i) {
           const gaze_msgs_JointState& s = js_buf[i];
           const gaze::JointStateVerdict v = js_gate.offer(js_info[i].publication_handle, s.seq, s.n_joints, s.position_rad,
-                                                          s.velocity_rad_s, s.stamp_ns, js_arrival, js_arrival_rt);
+                                                          s.velocity_rad_s, s.stamp_ns, s.clock_steps_ns, js_arrival,
+                                                          js_arrival_rt, clock_watch.total_ns());
           if (v != gaze::JointStateVerdict::kAccepted) {
             ++js_rejected;
             js_reader.counters().rejected.fetch_add(1);
@@ -313,6 +313,7 @@ int main(int argc, char** argv) {
       cmd.observation_capture_time_ns = last_obs_capture;
       cmd.status = static_cast<uint32_t>(out.status);
       cmd.stamp_ns = now_ns();
+      cmd.clock_steps_ns = clock_watch.total_ns();
       cmd_writer.write(cmd);
       const int64_t cmd_pub = cmd.stamp_ns;
 
@@ -401,6 +402,7 @@ int main(int argc, char** argv) {
     cmd.n_joints = static_cast<uint32_t>(n);
     cmd.status = static_cast<uint32_t>(gaze::GazeStatus::kTargetLost);
     cmd.stamp_ns = now_ns();
+    cmd.clock_steps_ns = clock_watch.total_ns();
     cmd_writer.write(cmd);
     cmd_writer.close();  // gone, not a lost lease, for the servo gateway and a standby's ownership
     gaze::dds::fill_health(health, "gaze_controller", id, "stopped", endpoints);

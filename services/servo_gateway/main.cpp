@@ -163,6 +163,7 @@ int main(int argc, char** argv) {
       js.mode = mode;
       js.applied_command_seq = cmd_seq;
       js.applied_controller_id = cmd_ctl;
+      js.clock_steps_ns = core.clock_steps_ns();
       js_writer.write(js);
     };
 
@@ -175,8 +176,8 @@ int main(int argc, char** argv) {
       const int64_t now = monotonic_ns();
       if (now >= end_mono) break;
       if (const int64_t step = core.watch_clock(m0, now_rt, now); step != 0) {
-        spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: ages stay on the monotonic clock, the "
-                     "commands' transit floors move with it",
+        spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: ages stay on the monotonic clock; the "
+                     "step is taken out of the commands' transits and sent with the joint state",
                      static_cast<double>(step) * 1e-6);
       }
       // Ticks this loop did not run (this computer stalled): the head kept
@@ -206,10 +207,11 @@ int main(int argc, char** argv) {
           cs.n_joints = c.n_joints;
           cs.velocity_radps = c.velocity_rad_s;
           cs.stamp_rt_ns = c.stamp_ns;
+          cs.sender_clock_steps_ns = c.clock_steps_ns;
           const gaze::servo::OfferResult r = core.offer(cs, now, now_rt);
           if (r.writer_clock_step) {
-            spdlog::warn("controller {}: its command stamps moved by {:+.3f} ms against this computer's clock, sample "
-                         "after sample: a clock step (theirs or ours); transit floor re-based",
+            spdlog::warn("controller {}: its computer's realtime clock stepped by {:+.3f} ms (it says so in its commands): "
+                         "taken out of its stamps, nothing refused",
                          c.controller_id, static_cast<double>(r.step_ns) * 1e-6);
           }
           if (r.verdict == gaze::servo::Verdict::kOk) continue;  // recorded when a tick uses it

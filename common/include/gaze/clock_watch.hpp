@@ -29,6 +29,10 @@ class ClockStepDetector {
   int64_t check(int64_t mono_before_ns, int64_t rt_ns, int64_t mono_after_ns);
   uint64_t steps() const { return steps_; }
   int64_t last_step_ns() const { return last_step_ns_; }
+  /// The sum of every step so far [ns]: realtime - this is step-free. Sent
+  /// with every stamp (JointCommand, JointState: clock_steps_ns), so that a
+  /// receiver can take a sender's steps out of its stamps.
+  int64_t total_ns() const { return total_ns_; }
   /// realtime - monotonic as last read [ns].
   int64_t offset_ns() const { return offset_ns_; }
 
@@ -38,6 +42,7 @@ class ClockStepDetector {
   int64_t offset_ns_ = 0;
   uint64_t steps_ = 0;
   int64_t last_step_ns_ = 0;
+  int64_t total_ns_ = 0;
 };
 
 enum class TransitVerdict : uint8_t {
@@ -51,8 +56,11 @@ struct TransitParams {
   int64_t excess_max_ns = 45000000;   ///< later than this above the floor: late [ns]
   int64_t step_min_ns = 5000000;      ///< a floor move of at least this is a clock step [ns]
   int64_t agree_ns = 5000000;         ///< consecutive late samples within this of each other: a step [ns]
-  int confirm = 2;                    ///< consecutive agreeing late samples that confirm a step
-  double forget_per_s = 1e-3;         ///< the floor rises this much per second of monotonic time (drift) [s/s]
+  int confirm = 2;                    ///< consecutive agreeing off-floor samples that confirm a step; 0: never
+                                      ///< (the transits are step-free: both ends' steps taken out): a late
+                                      ///< sample is late however many follow (a longer network delay)
+  double forget_per_s = 1e-3;         ///< the floor rises this much per second of monotonic time (drift) [s/s];
+                                      ///< step-free use: 1e-4 (two free-running clocks drift < 100 ppm)
 };
 
 class TransitTracker {

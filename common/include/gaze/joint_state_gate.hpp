@@ -6,10 +6,12 @@
 ///    finite, a sequence number not increasing for its DDS writer (SeqBook:
 ///    a restarted servo gateway is a new writer and is accepted at once).
 ///  - Freshness is measured on this process's CLOCK_MONOTONIC from the
-///    sample's arrival, never from the servo computer's stamp: a clock step
-///    of either computer cannot make a joint state look fresh or stale.
-///    The stamp's transit (this computer's realtime at arrival - the stamp)
-///    is tracked only to report clock steps of the servo computer.
+///    sample's arrival; a sample that arrived more than max_age_s later than
+///    its writer's transit floor (step-free: this computer's realtime at
+///    arrival minus its clock steps, minus the stamp minus the servo
+///    computer's clock steps) is refused as late (a slower network). A clock
+///    step of either computer therefore neither makes a joint state look
+///    fresh nor stale; it is reported.
 /// Pure, no allocation after construction.
 #include "gaze/clock_watch.hpp"
 #include "gaze/seq_book.hpp"
@@ -19,7 +21,7 @@
 
 namespace gaze {
 
-enum class JointStateVerdict : uint8_t { kAccepted, kWrongJointCount, kNotFinite, kSeqNotIncreasing };
+enum class JointStateVerdict : uint8_t { kAccepted, kWrongJointCount, kNotFinite, kSeqNotIncreasing, kLate };
 const char* to_string(JointStateVerdict v);
 
 class JointStateGate {
@@ -29,8 +31,11 @@ class JointStateGate {
   JointStateGate(int n, double max_age_s, double carry_max_s = 0.010);
   /// One sample from `writer`, arrived at rx_mono_ns (this process's
   /// monotonic clock) and rx_rt_ns (its realtime clock).
+  /// sender_steps_ns: the sum of the servo computer's clock steps (in the
+  /// sample); local_steps_ns: this computer's (ClockStepDetector::total_ns).
   JointStateVerdict offer(uint64_t writer, uint64_t seq, uint32_t n_joints, const double* q_rad, const double* qd_radps,
-                          int64_t stamp_rt_ns, int64_t rx_mono_ns, int64_t rx_rt_ns);
+                          int64_t stamp_rt_ns, int64_t sender_steps_ns, int64_t rx_mono_ns, int64_t rx_rt_ns,
+                          int64_t local_steps_ns = 0);
   bool have() const { return have_; }
   /// A sample arrived within max_age_s and its writer is alive.
   bool fresh(int64_t mono_now_ns, int32_t alive_writers) const;
@@ -43,10 +48,10 @@ class JointStateGate {
   uint64_t seq() const { return seq_; }
   /// The servo computer's clock stepped (seen on the stamps' transit): how
   /// many times, the last step [ns].
-  uint64_t writer_clock_steps() const { return transit_.steps(); }
-  int64_t last_writer_step_ns() const { return transit_.last_step_ns(); }
-  /// This computer's clock stepped by step_ns (ClockStepDetector).
-  void local_clock_step(int64_t step_ns) { transit_.shift(step_ns); }
+  uint64_t writer_clock_steps() const { return writer_steps_; }
+  int64_t last_writer_step_ns() const { return last_writer_step_ns_; }
+  /// How far the last sample was above its writer's transit floor [ns].
+  int64_t excess_ns() const { return transit_.excess_ns(); }
 
  private:
   int n_;
@@ -54,6 +59,8 @@ class JointStateGate {
   SeqBook seqs_;
   TransitTracker transit_;
   uint64_t transit_writer_ = 0;
+  int64_t sender_steps_ns_ = 0, last_writer_step_ns_ = 0;
+  uint64_t writer_steps_ = 0;
   bool have_ = false;
   VecJ q_, qd_;
   int64_t stamp_rt_ns_ = 0, rx_mono_ns_ = 0;

@@ -12,9 +12,11 @@
 ///  - A command is refused as invalid (wrong joint count, not finite, a
 ///    sequence number not increasing for its DDS writer) or as stale (it
 ///    arrived later than transit_excess_max_s above its writer's transit
-///    floor: it sat in a queue or this loop was stalled). Clock steps of
-///    either computer are recognised (ClockStepDetector, TransitTracker) and
-///    reported; they never hold a velocity and never refuse every command.
+///    floor: it sat in a queue, the network got slower, or this loop was
+///    stalled). The transit is step-free: each end takes its own clock's
+///    steps out (ClockStepDetector; the sender sends the sum of its steps
+///    with each command), so a clock step of either computer refuses
+///    nothing and holds nothing, and is reported.
 ///  - Ages are measured on this process's CLOCK_MONOTONIC from receipt.
 ///  - Arbitration between controllers (a primary and hot standbys): the
 ///    strongest writer (DDS ownership strength of the writer, as discovered)
@@ -26,8 +28,8 @@
 ///    the backend or a backend fault: a controlled stop, every joint ramping
 ///    to zero within its acceleration limit (ServoLimiter). Never a held
 ///    velocity, never a jump.
-///  - After a stall of this loop, the limiter resumes from the measured
-///    velocity, not from what it last sent.
+///  - After a stall of this loop of kResumeAfterTicks or more, the limiter
+///    resumes from the measured velocity, not from what it last sent.
 /// Pure, no allocation after construction.
 #include "gaze/clock_watch.hpp"
 #include "gaze/head_model.hpp"
@@ -40,6 +42,9 @@
 namespace gaze::servo {
 
 constexpr int kMaxWriters = 8;
+/// A stall of the servo loop of at least this many ticks makes the limiter
+/// resume from the measured velocity.
+constexpr uint64_t kResumeAfterTicks = 10;
 constexpr int kMaxJoints = 8;
 
 /// What the servo loop is doing (the values of the IDL's ServoMode).
@@ -73,6 +78,7 @@ struct CommandSample {
   uint32_t n_joints = 0;
   const double* velocity_radps = nullptr;  ///< n_joints values
   int64_t stamp_rt_ns = 0;    ///< the sender's realtime stamp (latency chain, transit floor)
+  int64_t sender_clock_steps_ns = 0;  ///< the sum of the sender's own clock steps (its ClockStepDetector)
 };
 
 struct OfferResult {
@@ -147,6 +153,8 @@ class ServoCore {
   const VecJ& output() const { return limiter_.output(); }
   Mode mode() const { return mode_; }
   const ServoCoreCounters& counters() const { return counters_; }
+  /// The sum of this computer's clock steps [ns] (sent with the joint state).
+  int64_t clock_steps_ns() const { return clock_.total_ns(); }
   const ServoLimiterCounters& limiter_counters() const { return limiter_.counters(); }
   const ServoCoreParams& params() const { return p_; }
 
@@ -161,6 +169,7 @@ class ServoCore {
     bool has_command = false;
     bool pending = false;  ///< not yet used by a tick
     TransitTracker transit;
+    int64_t sender_steps_ns = 0;
   };
   Slot* slot_for(uint64_t writer);
   int64_t age_ns(const Slot& s, int64_t mono_ns) const { return mono_ns - s.rx_mono_ns; }
