@@ -411,7 +411,7 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
     testing::StallBudget budget(5.0, kStallCapMs, kMaxRetries);
     for (;;) {
       std::this_thread::sleep_for(rig.random_wait(1.0, 2.5));
-      ASSERT_GT(rig.wait_moving(kFastRadPerS, 10s), 0.0) << "trial " << k << ": the head never moved fast";
+      ASSERT_GT(rig.wait_moving(1.2 * kFastRadPerS, 10s), 0.0) << "trial " << k << ": the head never moved fast";
       probe.reset();
       const int64_t t_fault = now_ns();
       rig.procs.signal(ctl, stall ? SIGSTOP : SIGKILL);
@@ -488,7 +488,7 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
         return 0;
       });
       std::this_thread::sleep_for(rig.random_wait(1.0, 2.5));
-      ASSERT_GT(rig.wait_moving(kFastRadPerS, 10s), 0.0) << "trial " << k << ": the head never moved fast";
+      ASSERT_GT(rig.wait_moving(1.2 * kFastRadPerS, 10s), 0.0) << "trial " << k << ": the head never moved fast";
       probe.reset();
       const int64_t t_fault = now_ns();
       rig.procs.signal(primary, SIGKILL);
@@ -629,7 +629,7 @@ TEST(Faults, ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity) {
                         {&controller_clock, "controller", -1000000000LL}, {&controller_clock, "controller", 0}};
   int k = 0;
   for (const Step& st : steps) {
-    ASSERT_GT(rig.wait_moving(kFastRadPerS, 10s), 0.0) << "step " << k << ": the head is not moving fast";
+    ASSERT_GT(rig.wait_moving(1.2 * kFastRadPerS, 10s), 0.0) << "step " << k << ": the head is not moving fast";
     const int64_t t0 = now_ns();
     st.file->set(st.to_ns);
     std::this_thread::sleep_for(2s);
@@ -681,7 +681,7 @@ TEST(Faults, ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity) {
     if (e.path().extension() == ".log") logs += testing::ProcessGroup::read_file(e.path().string());
   }
   EXPECT_NE(logs.find("this computer's realtime clock stepped by +1000"), std::string::npos) << "the servo's own step logged";
-  EXPECT_NE(logs.find("its computer's realtime clock stepped by -1000"), std::string::npos)
+  EXPECT_NE(logs.find("its computer's realtime clock stepped by -999"), std::string::npos)
       << "the controller's step seen by the servo gateway";
 }
 

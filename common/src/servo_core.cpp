@@ -51,7 +51,7 @@ ServoCore::ServoCore(const HeadModel& model, const VecJ& accel_max_radps2, const
       n_(model.dof()),
       max_age_ns_(to_ns(p.command_max_age_s)),
       handover_ns_(to_ns(p.handover_after_s)),
-      limiter_(model, accel_max_radps2, p.period_s),
+      limiter_(model, accel_max_radps2, p.period_s, 0.005, p.servo_lag_s),
       clock_(to_ns(p.clock_step_threshold_s)) {
   if (n_ > kMaxJoints) throw std::invalid_argument("ServoCore: at most 8 joints");
   if (!(p.command_max_age_s > 0.0) || !(p.handover_after_s > 0.0) || !(p.transit_excess_max_s > 0.0)) {

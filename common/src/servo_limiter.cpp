@@ -6,8 +6,9 @@
 
 namespace gaze {
 
-ServoLimiter::ServoLimiter(const HeadModel& model, const VecJ& accel_max_radps2, double period_s, double margin_rad)
-    : model_(model), accel_(accel_max_radps2), dt_(period_s), margin_(margin_rad) {
+ServoLimiter::ServoLimiter(const HeadModel& model, const VecJ& accel_max_radps2, double period_s, double margin_rad,
+                           double lag_s)
+    : model_(model), accel_(accel_max_radps2), dt_(period_s), margin_(margin_rad), lag_(lag_s) {
   const int n = model.dof();
   if (accel_.size() != n) throw std::invalid_argument("ServoLimiter: one acceleration limit per joint is needed");
   for (int i = 0; i < n; ++i) {
@@ -51,8 +52,10 @@ const VecJ& ServoLimiter::step(const VecJ& request_radps, const VecJ& q_rad) {
     // Stopping-distance guard: the speed toward a limit must let the ramp stop
     // before it (one tick of travel and one tick of reaction accounted for).
     const double q = std::isfinite(q_rad[i]) ? q_rad[i] : j.centre_rad();
-    const double d_up = std::max(0.0, j.q_max_rad - margin_ - q);
-    const double d_dn = std::max(0.0, q - (j.q_min_rad + margin_));
+    // (The servos' lag carries the head about |v| * lag further than the command.)
+    const double lag_travel = std::abs(out_[i]) * lag_;
+    const double d_up = std::max(0.0, j.q_max_rad - margin_ - q - (out_[i] > 0.0 ? lag_travel : 0.0));
+    const double d_dn = std::max(0.0, q - (j.q_min_rad + margin_) - (out_[i] < 0.0 ? lag_travel : 0.0));
     const double v_up = std::max(0.0, std::sqrt(2.0 * a * d_up) - a * dt_);
     const double v_dn = std::max(0.0, std::sqrt(2.0 * a * d_dn) - a * dt_);
     if (v > v_up) {

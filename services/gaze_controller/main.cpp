@@ -312,7 +312,18 @@ int main(int argc, char** argv) {
       cmd.observation_seq = last_obs_seq;
       cmd.observation_capture_time_ns = last_obs_capture;
       cmd.status = static_cast<uint32_t>(out.status);
-      cmd.stamp_ns = now_ns();
+      // The stamp is itself a reading of the clock watch, so that a step
+      // between the cycle's start and this instant is in clock_steps_ns.
+      {
+        const int64_t s0 = monotonic_ns();
+        cmd.stamp_ns = now_ns();
+        const int64_t s1 = monotonic_ns();
+        if (const int64_t step = clock_watch.check(s0, cmd.stamp_ns, s1); step != 0) {
+          obs_transit.shift(step);
+          spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms (seen at the command's stamp)",
+                       static_cast<double>(step) * 1e-6);
+        }
+      }
       cmd.clock_steps_ns = clock_watch.total_ns();
       cmd_writer.write(cmd);
       const int64_t cmd_pub = cmd.stamp_ns;

@@ -110,6 +110,7 @@ int main(int argc, char** argv) {
     cp.command_max_age_s = svc.command_max_age_s;
     cp.handover_after_s = svc.handover_after_s;
     cp.transit_excess_max_s = svc.command_max_transit_excess_s;
+    cp.servo_lag_s = cfg.sim_head.time_constant_s;  // the servos' lag (the simulated head's, or the boards' as configured)
     gaze::servo::ServoCore core(model, cfg.sim_head.accel_max_radps2, cp);
 
     // Real-time first: Cyclone's receive and event threads, created with the

@@ -67,6 +67,7 @@ struct ServoCoreParams {
   double handover_after_s = 0.036;      ///< owner silent this long: the next-strongest writer takes over [s]
   double transit_excess_max_s = 0.045;  ///< arrived this much later than its writer's floor: stale [s]
   double clock_step_threshold_s = 0.001;///< a jump of realtime vs monotonic above this is a clock step [s]
+  double servo_lag_s = 0.0;             ///< the servos' velocity lag: extra room kept before each limit [s]
 };
 
 /// One received command, as the adapter took it from DDS.

@@ -18,8 +18,12 @@ struct ServoLimiterCounters {
 
 class ServoLimiter {
  public:
-  /// accel_max_radps2: per joint (the model's chain order); margin_rad kept from each limit.
-  ServoLimiter(const HeadModel& model, const VecJ& accel_max_radps2, double period_s, double margin_rad = 0.005);
+  /// accel_max_radps2: per joint (the model's chain order); margin_rad kept
+  /// from each limit; lag_s: the servos' velocity lag (first-order time
+  /// constant): the head runs on for about v * lag_s after the command
+  /// stops, so the stopping distance guard keeps that much more room.
+  ServoLimiter(const HeadModel& model, const VecJ& accel_max_radps2, double period_s, double margin_rad = 0.005,
+               double lag_s = 0.0);
   /// One tick: from the requested velocity and the measured position, the
   /// velocity to send [rad/s]. request must be finite and sized dof().
   const VecJ& step(const VecJ& request_radps, const VecJ& q_rad);
@@ -39,6 +43,7 @@ class ServoLimiter {
   VecJ accel_;
   double dt_;
   double margin_;
+  double lag_;
   VecJ out_;
   VecJ zero_;
   ServoLimiterCounters counters_;
