@@ -64,6 +64,7 @@ JointStateVerdict JointStateGate::offer(uint64_t writer, uint64_t seq, uint32_t 
   }
   stamp_rt_ns_ = stamp_rt_ns;
   rx_mono_ns_ = rx_mono_ns;
+  transit_ns_ = std::clamp(transit, int64_t{0}, carry_max_ns_);
   seq_ = seq;
   have_ = true;
   return JointStateVerdict::kAccepted;
@@ -78,7 +79,8 @@ void JointStateGate::position_at(int64_t mono_now_ns, VecJ& q_rad) const {
     q_rad.setZero();
     return;
   }
-  const double age_s = static_cast<double>(std::clamp(mono_now_ns - rx_mono_ns_, int64_t{0}, carry_max_ns_)) * 1e-9;
+  const double age_s =
+      static_cast<double>(std::clamp(mono_now_ns - rx_mono_ns_ + transit_ns_, int64_t{0}, carry_max_ns_)) * 1e-9;
   q_rad = q_ + qd_ * age_s;
 }
 

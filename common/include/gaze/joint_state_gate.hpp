@@ -39,8 +39,10 @@ class JointStateGate {
   bool have() const { return have_; }
   /// A sample arrived within max_age_s and its writer is alive.
   bool fresh(int64_t mono_now_ns, int32_t alive_writers) const;
-  /// The sample in use carried to mono_now_ns with its measured velocity
-  /// (at most carry_max_s). Zero when there is none.
+  /// The sample in use carried to mono_now_ns with its measured velocity:
+  /// over the time since its arrival plus its own transit (sampling instant
+  /// -> arrival, step-free, within [0, carry_max_s]), at most carry_max_s in
+  /// all. Zero when there is none.
   void position_at(int64_t mono_now_ns, VecJ& q_rad) const;
   const VecJ& q_rad() const { return q_; }
   const VecJ& qd_radps() const { return qd_; }
@@ -63,7 +65,7 @@ class JointStateGate {
   uint64_t writer_steps_ = 0;
   bool have_ = false;
   VecJ q_, qd_;
-  int64_t stamp_rt_ns_ = 0, rx_mono_ns_ = 0;
+  int64_t stamp_rt_ns_ = 0, rx_mono_ns_ = 0, transit_ns_ = 0;
   uint64_t seq_ = 0;
 };
 
