@@ -46,8 +46,7 @@ int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
 }  // namespace
 
 ServoCore::ServoCore(const HeadModel& model, const VecJ& accel_max_radps2, const ServoCoreParams& p)
-    : model_(model),
-      p_(p),
+    : p_(p),
       n_(model.dof()),
       max_age_ns_(to_ns(p.command_max_age_s)),
       handover_ns_(to_ns(p.handover_after_s)),
@@ -157,12 +156,7 @@ OfferResult ServoCore::offer(const CommandSample& c, int64_t mono_ns, int64_t rt
   // once; a weaker or equal one waits (recorded as standby) unless the
   // owner has been silent for the hand-over time.
   if (s == owner_) return r;
-  const bool owner_silent = !owner_ || age_ns(*owner_, mono_ns) > handover_ns_;
-  bool take = owner_silent || c.strength > owner_->strength;
-#ifdef GAZE_MUTATION_NO_HANDOVER
-  take = !owner_ || c.strength > owner_->strength;  // mutation check: a standby never takes over
-#endif
-  if (!take) {
+  if (!may_take(c.strength, mono_ns)) {
     ++counters_.standby;
     r.verdict = Verdict::kStandby;
     r.why = "a stronger controller owns the head";
@@ -180,6 +174,15 @@ ServoCore::Slot* ServoCore::best_other(const Slot* except, int64_t mono_ns, int6
     if (!best || s.strength > best->strength || (s.strength == best->strength && s.rx_mono_ns > best->rx_mono_ns)) best = &s;
   }
   return best;
+}
+
+bool ServoCore::may_take(int32_t strength, int64_t mono_ns) const {
+  if (!owner_ || strength > owner_->strength) return true;
+#ifdef GAZE_MUTATION_NO_HANDOVER
+  return false;  // mutation check (docs/FAULTS.md): no hand-over before the stop timeout clears the owner
+#else
+  return age_ns(*owner_, mono_ns) > handover_ns_;
+#endif
 }
 
 void ServoCore::take_ownership(Slot* s, TickOutput& o) {
@@ -202,12 +205,7 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   Slot* want = owner_;
   for (Slot& s : slots_) {
     if (&s == owner_ || !s.pending || s.writer == 0) continue;
-    const bool owner_silent = !owner_ || age_ns(*owner_, now) > handover_ns_;
-    bool take = owner_silent || s.strength > owner_->strength;
-#ifdef GAZE_MUTATION_NO_HANDOVER
-    take = !owner_ || s.strength > owner_->strength;
-#endif
-    if (take && (want == owner_ || s.strength > want->strength)) want = &s;
+    if (may_take(s.strength, now) && (want == owner_ || s.strength > want->strength)) want = &s;
   }
 #ifndef GAZE_MUTATION_NO_HANDOVER
   if (want == owner_ && owner_ && age_ns(*owner_, now) > handover_ns_) {

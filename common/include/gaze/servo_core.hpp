@@ -175,9 +175,11 @@ class ServoCore {
   Slot* slot_for(uint64_t writer);
   int64_t age_ns(const Slot& s, int64_t mono_ns) const { return mono_ns - s.rx_mono_ns; }
   Slot* best_other(const Slot* except, int64_t mono_ns, int64_t max_age_ns);
+  /// A writer of this strength may own the head now: none owns it, it is
+  /// stronger than the owner, or the owner is silent for the hand-over time.
+  bool may_take(int32_t strength, int64_t mono_ns) const;
   void take_ownership(Slot* s, TickOutput& o);
 
-  const HeadModel& model_;
   ServoCoreParams p_;
   TransitParams tp_;
   int n_;
