@@ -710,16 +710,6 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kCoasting, 2s, t_fault, &t_coast)) << "trial " << k;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTargetLost, 2s, t_fault, &t_lost)) << "trial " << k;
     const double coast_ms = static_cast<double>(t_coast - t_fault) * 1e-6, lost_ms = static_cast<double>(t_lost - t_fault) * 1e-6;
-    // A stall of the machine meanwhile delays the controller's cycle by as
-    // much: one capped widening (beyond the cap the trial is repeated below).
-    const double stall_probe_ms = probe.max_ms();
-    const std::optional<double> widen = stall_probe_ms > kStallCapMs ? std::nullopt
-                                                                     : std::optional<double>(stall_probe_ms > 5.0 ? stall_probe_ms : 0.0);
-    const double stall_ms = widen.value_or(0.0);
-    if (widen) {
-      EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
-      EXPECT_LE(lost_ms, sup.coast_s * 1e3 + 2 * T_ms + stall_ms) << "trial " << k << ", machine stall " << stall_ms << " ms";
-    }
     std::this_thread::sleep_for(200ms);
     // Judged on what the servo loop applied (not on the controller's own
     // status): from one ramp time after TARGET_LOST, every applied command is
@@ -758,16 +748,19 @@ TEST(Faults, VisionGatewayKilledOrStalledCoastsThenHoldsThenTracksAgain) {
     int64_t t_track = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 5s, t_back, &t_track)) << "trial " << k;
     const double retrack_ms = static_cast<double>(t_track - t_first_obs) * 1e-6;
-    // Two observation periods (100 ms) after the first observation that came
-    // back (plus a stall of the machine since the fault, capped).
-    // The whole trial judged once by its largest stall.
-    const std::optional<double> widen_since = stall_widening(budget, probe);
-    if (!widen || !widen_since) {
+    // The whole trial judged once by its largest stall (a stall delays the
+    // controller's cycle by as much): one capped widening, or the trial is
+    // inconclusive and repeated.
+    const std::optional<double> widen = stall_widening(budget, probe);
+    if (!widen) {
       if (!budget.retry()) return;
       --k;  // the same fault again
       continue;
     }
-    EXPECT_LE(retrack_ms, 2 * rig.cfg.camera.period_s * 1e3 + *widen_since) << "trial " << k << ", machine stall " << *widen_since << " ms";
+    EXPECT_LE(coast_ms, sup.stale_after_s * 1e3 + 2 * T_ms + *widen) << "trial " << k << ", machine stall " << *widen << " ms";
+    EXPECT_LE(lost_ms, sup.coast_s * 1e3 + 2 * T_ms + *widen) << "trial " << k << ", machine stall " << *widen << " ms";
+    // Two observation periods (100 ms) after the first observation that came back.
+    EXPECT_LE(retrack_ms, 2 * rig.cfg.camera.period_s * 1e3 + *widen) << "trial " << k << ", machine stall " << *widen << " ms";
     char line[160];
     std::snprintf(line, sizeof line, "%d,%s,%.0f,%.0f,%d,%.0f", k, stall ? "SIGSTOP" : "kill -9", coast_ms, lost_ms,
                   zero_when_lost, retrack_ms);
@@ -794,13 +787,6 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
     int64_t t_njs = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kNoJointState, 2s, t_fault, &t_njs)) << "trial " << k;
     const double njs_ms = static_cast<double>(t_njs - t_fault) * 1e-6;
-    const double stall_probe_ms = probe.max_ms();
-    const std::optional<double> widen = stall_probe_ms > kStallCapMs ? std::nullopt
-                                                                     : std::optional<double>(stall_probe_ms > 5.0 ? stall_probe_ms : 0.0);
-    if (widen) {
-      EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + *widen)
-          << "trial " << k << ", machine stall " << *widen << " ms";
-    }
     std::this_thread::sleep_for(200ms);
     // Judged on the commands the controller published (this process's own
     // reader of gaze/joint_command), not on its status: from the cycle after
@@ -821,11 +807,14 @@ TEST(Faults, ServoGatewayKilledControllerSendsNoMotion) {
     servo = rig.servo();
     int64_t t_track = 0;
     EXPECT_TRUE(rig.wait_status(1, GazeStatus::kTracking, 10s, t_restart, &t_track)) << "trial " << k;
-    if (!stall_widening(budget, probe)) {
+    const std::optional<double> widen = stall_widening(budget, probe);
+    if (!widen) {
       if (!budget.retry()) return;
       --k;  // the same fault again
       continue;
     }
+    EXPECT_LE(njs_ms, rig.cfg.services.controller.joint_state_max_age_s * 1e3 + 2 * rig.cfg.control_period_s * 1e3 + *widen)
+        << "trial " << k << ", machine stall " << *widen << " ms";
     char line[128];
     std::snprintf(line, sizeof line, "%d,%.0f,%d,%.0f", k, njs_ms, zero, static_cast<double>(t_track - t_restart) * 1e-6);
     rig.record(line);
