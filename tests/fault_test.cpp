@@ -510,12 +510,17 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
       std::this_thread::sleep_for(300ms);
       const std::vector<JsSample> js = copy_js(*rig.obs);
       double v_fault = 0, v_min = 1e9;
+      // Joint states between the primary's last applied command and the
+      // standby's first in which the servo loop was stopping: none (no slack:
+      // a servo that hands over only after its stop timeout shows them).
+      long stopping = 0;
       for (const JsSample& x : js) {
         if (x.s.stamp_ns < t_fault) {
           v_fault = max_abs_v(x.s);
         } else if (x.s.stamp_ns <= t_take + 100000000) {
           v_min = std::min(v_min, max_abs_v(x.s));
         }
+        if (x.s.stamp_ns > t_last_primary && x.s.stamp_ns < t_take && x.s.mode != gaze_msgs_SERVO_TRACKING) ++stopping;
       }
       const StopResult lim = analyse_stop(js, t_fault, rig.cfg);
       const double stall_ms = probe.max_ms();
@@ -546,6 +551,7 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
       EXPECT_GE(v_fault, kFastRadPerS) << "trial " << k << ": the head was not moving fast at the fault";
       EXPECT_LE(handover_ms, kHandoverGoalMs + *widen) << "trial " << k << ", machine stall " << stall_ms << " ms";
       EXPECT_GT(v_min, 0.05) << "trial " << k << ": the head slowed to rest during the hand-over";
+      EXPECT_EQ(stopping, 0) << "trial " << k << ": the servo loop began a stop before the standby took over";
       EXPECT_TRUE(lim.within_accel && lim.within_limits) << "trial " << k;
       std::this_thread::sleep_for(500ms);
       long changes = 0;
