@@ -57,7 +57,11 @@ using gaze::dds::now_ns;
 using gaze::service::monotonic_ns;
 
 // The ownership strength of each command writer, looked up once per new
-// writer (the lookup allocates inside Cyclone; a writer appears rarely).
+// writer (the lookup allocates inside Cyclone; a writer appears rarely). A
+// writer whose sample arrives before its discovery is complete is not yet
+// known: it counts as strength 0 and is looked up again with its next
+// command, never cached as 0 (a primary cached as 0 would lose to its standby
+// for good).
 class StrengthCache {
  public:
   explicit StrengthCache(const gaze::dds::Endpoint& reader) : reader_(reader) {}
@@ -66,6 +70,7 @@ class StrengthCache {
       if (handle_[i] == w) return strength_[i];
     }
     const int32_t s = reader_.writer_strength(w);
+    if (s < 0) return 0;  // not known yet: ask again next time
     handle_[next_] = w;
     strength_[next_] = s;
     next_ = (next_ + 1) % handle_.size();

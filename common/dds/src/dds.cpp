@@ -190,9 +190,9 @@ Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const cha
 Endpoint::~Endpoint() { close(); }
 
 int32_t Endpoint::writer_strength(dds_instance_handle_t publication) const {
-  if (id_ <= 0 || publication == 0) return 0;
+  if (id_ <= 0 || publication == 0) return -1;
   dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(id_, publication);
-  if (!ep) return 0;
+  if (!ep) return -1;
   int32_t strength = 0;
   if (ep->qos && !dds_qget_ownership_strength(ep->qos, &strength)) strength = 0;
   dds_builtintopic_free_endpoint(ep);

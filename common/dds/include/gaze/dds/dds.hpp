@@ -99,8 +99,9 @@ class Endpoint {
   EntityCounters& counters() { return *counters_; }
   const EntityCounters& counters() const { return *counters_; }
   const std::string& topic_name() const { return counters_->topic; }
-  /// Reader: the ownership strength of a matched writer (its discovered QoS),
-  /// 0 if unknown. Allocates inside Cyclone: call once per new writer, not per sample.
+  /// Reader: the ownership strength of a matched writer (its discovered QoS;
+  /// 0 when it sets none), -1 while it is not (yet) known as matched.
+  /// Allocates inside Cyclone: call once per new writer, not per sample.
   int32_t writer_strength(dds_instance_handle_t publication) const;
 
  protected:
