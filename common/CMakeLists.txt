@@ -11,6 +11,7 @@ add_library(gaze_core STATIC
   src/sim_head.cpp
   src/sim_camera.cpp
   src/trajectory.cpp
+  src/trajectory_suite.cpp
   src/closed_loop.cpp
   src/config.cpp
   src/servo_limiter.cpp

@@ -83,6 +83,33 @@ control:                         # control law, Sect. III-C
   ff_max_speed_lo_radps: 4.0     # [rad/s], [0, 100]
   ff_max_speed_hi_radps: 6.0     # [rad/s], [0, 100]
 
+full_controller:                 # beyond the paper, the full controller only (docs/QUALITY.md)
+  # false: the full controller is the paper's (the stages above with self-motion);
+  # the variants feedback ... weighted of gaze_sim are always the paper's.
+  beyond_paper: true
+  # The estimate handed to the control law is extrapolated from the last fusion
+  # over this fraction of the time since it (latency + time since the frame,
+  # 40-90 ms): the constant-acceleration extrapolation of a noisy velocity and
+  # acceleration costs more than the lag it removes; the feedback closes the
+  # rest. Sweep in docs/QUALITY.md (1.0, 0.8, 0.7, 0.6, 0.5). 1 = the paper.
+  extrapolation_fraction: 0.6    # [-], [0.05, 1]
+  # Eq. (13) for the full controller: stronger than control.* above; safe on
+  # a slow network through the delay cap below.
+  a_kp: 100.0                    # [1/(s rad^2)], [0, 1e4]
+  b_kp: 100.0                    # [1/(s rad)], [0, 1e4]
+  c_kp: 10.0                     # [1/s], [0.01, 100]
+  kp_max: 25.0                   # [1/s], [0.01, 0.9/T]
+  # K_p <= margin / (T/2 + ik.stop_lag_s + network delay): the network delay is
+  # twice the joint state's transit above its fastest (measured by the controller). The
+  # phase lag at the gain crossover stays below this [rad]. 0.54 gives K_p 21.6
+  # in process (10 ms servo lag), 12 (the shipped paper gains' cap) with
+  # 10 ms more each way (gaze_sim --command-delay 0.02: docs/QUALITY.md); 0 = off.
+  kp_delay_margin_rad: 0.54      # [rad], [0, 1.5]
+  # K_ff stays on for a slow target on target (Fig. 8 turns it off when slow
+  # AND the error is small): a slow drift is followed without the feedback's
+  # lag (ideal sensing on the drift class: 0.21 -> 0.02 deg rms).
+  feedforward_at_low_speed: true
+
 ik:                              # inverse differential kinematics, Sect. III-D
   damping: 0.1                   # lambda of the damped SVD [-], [0, 10]; paper 0.1
   singular_region: 0.1           # singular values below this are damped [-], [0, 10]
@@ -180,6 +207,7 @@ paper_trajectory:                # the experiment of Sect. IV (Fig. 10)
 sim:
   start_s: 0.0                   # first control instant [s], [0, 10]
   settle_s: 1.5                  # target held at its start for this long first; errors counted after it [s], [0, 60]
+  command_delay_s: 0.0           # commands reach the simulated servos this much later (a network) [s], [0, 0.2]
 
 # ---- The distributed system (docs/TOPICS.md, docs/DEPLOY.md) ----
 dds:

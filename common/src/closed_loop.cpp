@@ -1,10 +1,12 @@
 #include "gaze/closed_loop.hpp"
 
 #include "gaze/posture.hpp"
+#include "gaze/trajectory_suite.hpp"
 
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -33,6 +35,8 @@ ErrorStats stats(std::vector<double> v) {
 
 }  // namespace
 
+const char* to_string(Sensing s) { return s == Sensing::kIdeal ? "ideal" : "camera"; }
+
 const char* to_string(Variant v) {
   switch (v) {
     case Variant::kFeedback: return "feedback";
@@ -59,6 +63,7 @@ void apply_variant(Variant v, GazeControllerParams& p) {
                                                                         : FeedforwardMode::kAdaptive;
   p.ik.weighted = rung >= static_cast<int>(Variant::kWeighted);
   p.ik.self_motion = rung >= static_cast<int>(Variant::kFull);
+  p.full.enabled = v == Variant::kFull && p.full.beyond_paper;
 }
 
 ClosedLoopSim::ClosedLoopSim(const HeadModel& model, const GazeControllerParams& controller, const SimHeadParams& head,
@@ -271,17 +276,39 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     goal_dir.clear();
     goal_dir_target.clear();
   };
+  // Commands on their way to the servos (SimParams::command_delay_s).
+  struct Pending {
+    double due_s;
+    VecJ qd_radps;
+  };
+  std::array<Pending, 16> pending;
+  for (Pending& p : pending) p = {0.0, VecJ::Zero(model_.dof())};
+  size_t pending_head = 0, pending_tail = 0;
   for (long tick = 0; tick <= n_ticks; ++tick) {
     const double t = static_cast<double>(tick) * dt;
+    while (pending_head < pending_tail && pending[pending_head % pending.size()].due_s <= t + 1e-9) {
+      head.command(pending[pending_head % pending.size()].qd_radps);
+      ++pending_head;
+    }
     camera.capture_until(t);
     for (auto& c : extra_cams) c->capture_until(t);
     if (tick >= start_tick && (tick - start_tick) % control_ticks == 0) {
       Measurement m;
-      while (camera.deliver(t, m)) controller.add_measurement(m, t);
+      if (sim_.sensing == Sensing::kIdeal) {
+        const TargetMotion tm = target_motion(target, t);
+        controller.set_target_truth(0, t, tm.p_m, tm.v_mps, tm.a_mps2);
+        for (size_t i = 0; i < extra.size(); ++i) {
+          const TargetMotion te = target_motion(*extra[i], t);
+          controller.set_target_truth(static_cast<uint32_t>(i + 1), t, te.p_m, te.v_mps, te.a_mps2);
+        }
+      }
+      while (camera.deliver(t, m)) {
+        if (sim_.sensing == Sensing::kCamera) controller.add_measurement(m, t);
+      }
       for (size_t i = 0; i < extra_cams.size(); ++i) {
         while (extra_cams[i]->deliver(t, m)) {
           m.target_id = static_cast<uint32_t>(i + 1);
-          controller.add_measurement(m, t);
+          if (sim_.sensing == Sensing::kCamera) controller.add_measurement(m, t);
         }
       }
       while (next_goal < goals_.size() && goals_[next_goal].t_s <= t + 1e-9) {
@@ -301,8 +328,14 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       }
       in.t_s = t;
       in.q_rad = head.q_rad();
+      in.loop_delay_s = sim_.command_delay_s;
       const CycleOutput& out = controller.step(in);
-      head.command(out.qd_cmd_radps);
+      if (sim_.command_delay_s > 0.0) {
+        pending[pending_tail % pending.size()] = {t + sim_.command_delay_s, out.qd_cmd_radps};
+        ++pending_tail;
+      } else {
+        head.command(out.qd_cmd_radps);
+      }
       forward_kinematics(model_, head.q_rad(), kin);  // the head at t: every judgement below uses it
       GazeEvent e;
       while (controller.events().pop(e)) {
@@ -362,6 +395,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   SimSummary s = summarize_records(model_, records_, sim_.settle_s, controller_params_.control.period_s);
   s.variant = variant_name;
   s.trajectory = trajectory_.name();
+  s.sensing = to_string(sim_.sensing);
   s.duration_s = duration;
   s.joint_limit_violations = head.limit_hits();
   s.observations_fused = controller.counters().fused;
@@ -399,6 +433,7 @@ std::string summary_to_json(const SimSummary& s) {
   nlohmann::json j;
   j["variant"] = s.variant;
   j["trajectory"] = s.trajectory;
+  j["sensing"] = s.sensing;
   j["cycles"] = s.cycles;
   j["duration_s"] = s.duration_s;
   j["pointing_error_deg"] = st(s.pointing_error_deg);
@@ -445,7 +480,8 @@ std::string summary_to_json(const SimSummary& s) {
 std::string summary_to_text(const SimSummary& s) {
   std::ostringstream o;
   o << std::fixed << std::setprecision(2);
-  o << "variant " << s.variant << " on trajectory " << s.trajectory << ": " << s.cycles << " cycles, " << s.duration_s
+  o << "variant " << s.variant << " on trajectory " << s.trajectory
+    << (s.sensing == "camera" ? std::string() : " (sensing " + s.sensing + ")") << ": " << s.cycles << " cycles, " << s.duration_s
     << " s\n";
   o << "  pointing error (true target) [deg]: rms " << s.pointing_error_deg.rms << ", p95 " << s.pointing_error_deg.p95
     << ", max " << s.pointing_error_deg.max << "\n";

@@ -1,5 +1,7 @@
 #include "gaze/config.hpp"
 
+#include "gaze/trajectory_suite.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
@@ -226,6 +228,20 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   ordered("ff_slow_speed_hi_radps", k.ff_slow_speed_hi_radps, "ff_max_speed_lo_radps", k.ff_max_speed_lo_radps);
   ordered("ff_max_speed_lo_radps", k.ff_max_speed_lo_radps, "ff_max_speed_hi_radps", k.ff_max_speed_hi_radps);
 
+  auto& fc = c.controller.full;
+  Section fcs = top.child("full_controller");
+  fc.beyond_paper = fcs.boolean("beyond_paper", fc.beyond_paper);
+  fc.extrapolation_fraction = fcs.number("extrapolation_fraction", fc.extrapolation_fraction, 0.05, 1.0, "(-)");
+  fc.a_kp = fcs.number("a_kp", fc.a_kp, 0.0, 1e4, "1/(s rad^2)");
+  fc.b_kp = fcs.number("b_kp", fc.b_kp, 0.0, 1e4, "1/(s rad)");
+  fc.c_kp = fcs.number("c_kp", fc.c_kp, 0.01, 100.0, "1/s");
+  fc.kp_max = fcs.number("kp_max", fc.kp_max, 0.01, 0.9 / T, "1/s (below 0.9/T for a stable discrete loop)");
+  fc.kp_delay_margin_rad = fcs.number("kp_delay_margin_rad", fc.kp_delay_margin_rad, 0.0, 1.5, "rad");
+  fc.feedforward_at_low_speed = fcs.boolean("feedforward_at_low_speed", fc.feedforward_at_low_speed);
+  fcs.finish();
+  // The services run the full controller; gaze_sim --variant picks a rung (apply_variant).
+  fc.enabled = fc.beyond_paper;
+
   auto& ik = c.controller.ik;
   Section iks = top.child("ik");
   ik.period_s = T;
@@ -323,6 +339,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   Section sim = top.child("sim");
   c.sim.start_s = sim.number("start_s", c.sim.start_s, 0.0, 10.0, "s");
   c.sim.settle_s = sim.number("settle_s", c.sim.settle_s, 0.0, 60.0, "s");
+  c.sim.command_delay_s = sim.number("command_delay_s", c.sim.command_delay_s, 0.0, 0.2, "s");
   sim.finish();
 
   ServicesConfig& sv = c.services;
@@ -401,6 +418,24 @@ std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeC
   // A figure-eight 0.9 m wide at the paper's distance, 2.5 s a lap, for 10 min:
   // the head never stops (joints 0.3-2.5 rad/s), for fault trials during fast motion.
   if (spec == "figure8") return make_figure_eight_trajectory(centre, 0.45, 0.20, 2.5, 600.0);
+  {
+    // The trajectory suite (docs/QUALITY.md): CLASS:SEED, or CLASS for seed 1
+    // (figure8 alone is the fault trials' long figure-eight above).
+    const size_t colon = spec.find(':');
+    MotionClass c;
+    if (parse_motion_class(spec.substr(0, colon), c)) {
+      uint64_t seed = 1;
+      if (colon != std::string::npos) {
+        char tail = 0;
+        unsigned long long s = 0;
+        if (std::sscanf(spec.c_str() + colon + 1, "%llu%c", &s, &tail) != 1 || s > 2000000000ULL) {
+          throw TrajectoryError("trajectory '" + spec + "': expected CLASS:SEED with a seed in [0, 2e9]");
+        }
+        seed = s;
+      }
+      return make_suite_trajectory(c, seed);
+    }
+  }
   if (spec.rfind("point:", 0) == 0) {
     // point:X,Y,Z  a target at rest at (X, Y, Z) [m, frame B]
     double xyz[3];

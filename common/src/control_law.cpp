@@ -29,6 +29,11 @@ double adaptive_kff(const ControlParams& p, double predicted_speed_radps, double
   return needed * admissible;
 }
 
+double ControlLaw::kp_cap() const {
+  if (params_.kp_delay_margin_rad <= 0.0) return params_.kp_max;
+  return std::min(params_.kp_max, params_.kp_delay_margin_rad / (0.5 * params_.period_s + loop_delay_s_));
+}
+
 ControlOutput ControlLaw::step(const Eigen::Vector2d& theta_rad, const Eigen::Vector3d& p_cam_m,
                                const Eigen::Vector3d& estimate_m, const Eigen::Vector3d& prediction_m) const {
   return step_angles(theta_rad, pointing_angles(estimate_m - p_cam_m), pointing_angles(prediction_m - p_cam_m));
@@ -41,11 +46,12 @@ ControlOutput ControlLaw::step_angles(const Eigen::Vector2d& theta_rad, const Ei
   out.theta_f_rad = theta_f_rad;
   out.theta_f_next_rad = theta_f_next_rad;
   const double T = params_.period_s;
+  const double cap = kp_cap();
   for (int i = 0; i < 2; ++i) {
     const double dtheta = wrap_angle(out.theta_f_rad[i] - theta_rad[i]);
     const double theta_f_rate = wrap_angle(out.theta_f_next_rad[i] - out.theta_f_rad[i]) / T;
     out.dtheta_rad[i] = dtheta;
-    out.kp[i] = params_.gain_mode == GainMode::kConstant ? params_.kp_constant : adaptive_kp(params_, dtheta);
+    out.kp[i] = params_.gain_mode == GainMode::kConstant ? params_.kp_constant : std::min(adaptive_kp(params_, dtheta), cap);
     switch (params_.ff_mode) {
       case FeedforwardMode::kOff: out.kff[i] = 0.0; break;
       case FeedforwardMode::kUnit: out.kff[i] = 1.0; break;

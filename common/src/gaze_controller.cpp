@@ -48,8 +48,30 @@ bool finite_goal(const GazeGoal& g) {
 
 }  // namespace
 
+GazeControllerParams effective_params(const GazeControllerParams& params) {
+  GazeControllerParams p = params;
+  if (p.full.enabled) {
+    p.estimator.extrapolation_fraction = p.full.extrapolation_fraction;
+    if (p.control.gain_mode == GainMode::kAdaptive) {
+      p.control.a_kp = p.full.a_kp;
+      p.control.b_kp = p.full.b_kp;
+      p.control.c_kp = p.full.c_kp;
+      p.control.kp_max = p.full.kp_max;
+      p.control.kp_delay_margin_rad = p.full.kp_delay_margin_rad;
+    }
+    if (p.full.feedforward_at_low_speed && p.control.ff_mode == FeedforwardMode::kAdaptive) {
+      p.control.ff_slow_speed_lo_radps = p.control.ff_slow_speed_hi_radps = 0.0;
+    }
+  }
+  return p;
+}
+
 GazeController::GazeController(const HeadModel& model, const GazeControllerParams& params)
-    : model_(model), params_(params), control_(params.control), ik_(model, params.ik) {
+    : model_(model),
+      params_(effective_params(params)),
+      control_(params_.control),
+      control_goal_(params.control),
+      ik_(model, params_.ik) {
   const int n = model.dof();
   const GoalParams& g = params.goals;
   if (g.max_targets < 1 || g.max_targets > 8) {
@@ -60,7 +82,7 @@ GazeController::GazeController(const HeadModel& model, const GazeControllerParam
                                 std::to_string(g.saccade_priority.size()));
   }
   slots_.reserve(static_cast<size_t>(g.max_targets));
-  for (int i = 0; i < g.max_targets; ++i) slots_.emplace_back(params.estimator);
+  for (int i = 0; i < g.max_targets; ++i) slots_.emplace_back(params_.estimator);
   out_.qd_cmd_radps = VecJ::Zero(n);
   out_.ik = ik_.last();
   kin_.J.resize(2, n);
@@ -110,8 +132,8 @@ bool GazeController::target_known(uint32_t target_id, double now_s) const {
   return s != nullptr && s->last_arrival_s >= now_s - params_.goals.target_memory_s;
 }
 
-MeasurementVerdict GazeController::add_measurement(const Measurement& m, double now_s) {
-  TargetSlot* s = slot_of(m.target_id);
+GazeController::TargetSlot* GazeController::claim_slot(uint32_t id, double now_s) {
+  TargetSlot* s = slot_of(id);
   if (s == nullptr) {
     // A new target: a free estimator, else the one whose target was seen
     // longest ago, if that is longer than target_memory_s and it is not the
@@ -131,18 +153,38 @@ MeasurementVerdict GazeController::add_measurement(const Measurement& m, double 
     }
     if (s == nullptr) {
       ++rejected_no_slot_;
-      return MeasurementVerdict::kRejectedNoTargetSlot;
+      return nullptr;
     }
     if (s->used) {
       evicted_counts_ += s->estimator.counters();
       s->estimator = TargetEstimator(params_.estimator);
     }
     s->used = true;
-    s->id = m.target_id;
+    s->id = id;
     s->last_capture_s = -1e300;
     s->last_arrival_s = -1e300;
     s->lost = false;
   }
+  return s;
+}
+
+MeasurementVerdict GazeController::set_target_truth(uint32_t target_id, double t_s, const Eigen::Vector3d& p_m,
+                                                    const Eigen::Vector3d& v_mps, const Eigen::Vector3d& a_mps2) {
+  TargetSlot* s = claim_slot(target_id, t_s);
+  if (s == nullptr) return MeasurementVerdict::kRejectedNoTargetSlot;
+  if (!(p_m.allFinite() && v_mps.allFinite() && a_mps2.allFinite() && std::isfinite(t_s))) {
+    return MeasurementVerdict::kRejectedNotFinite;
+  }
+  s->estimator.set_truth(t_s, p_m, v_mps, a_mps2);
+  s->last_capture_s = t_s;
+  s->last_arrival_s = t_s;
+  s->lost = false;
+  return MeasurementVerdict::kFused;
+}
+
+MeasurementVerdict GazeController::add_measurement(const Measurement& m, double now_s) {
+  TargetSlot* s = claim_slot(m.target_id, now_s);
+  if (s == nullptr) return MeasurementVerdict::kRejectedNoTargetSlot;
   const MeasurementVerdict v = s->estimator.add_measurement(m, now_s);
   if (v == MeasurementVerdict::kFused) {
     s->last_capture_s = m.capture_time_s;
@@ -494,6 +536,8 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   const int n = model_.dof();
   const GoalParams& gp = params_.goals;
   const double T = params_.control.period_s;
+  // The loop beyond the period: the servos' velocity lag and the network's measured delay.
+  control_.set_loop_delay(params_.ik.stop_lag_s + (std::isfinite(in.loop_delay_s) ? in.loop_delay_s : 0.0));
   out_.goal_client_id = goal_.client_id;
   out_.goal_seq = goal_.goal_seq;
   out_.goal_mode = goal_.mode;
@@ -659,7 +703,7 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   } else if (tracking) {
     out_.control = control_.step(kin_.theta_rad, kin_.p_m, out_.estimate_m, out_.prediction_m);
   } else {
-    out_.control = control_.step_angles(kin_.theta_rad, th_goal, th_goal_next);
+    out_.control = control_goal_.step_angles(kin_.theta_rad, th_goal, th_goal_next);
   }
   if (goal_.max_speed_radps > 0.0) {
     const double speed = out_.control.theta_dot_radps.norm();

@@ -269,8 +269,35 @@ MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double
   return MeasurementVerdict::kFused;
 }
 
+void TargetEstimator::set_truth(double t_s, const Eigen::Vector3d& p_m, const Eigen::Vector3d& v_mps,
+                                const Eigen::Vector3d& a_mps2) {
+  x_f_.setZero();
+  P_f_.setZero();
+  for (int i = 0; i < 3; ++i) {
+    x_f_[3 * i] = p_m[i];
+    x_f_[3 * i + 1] = v_mps[i];
+    x_f_[3 * i + 2] = a_mps2[i];
+    for (int j = 0; j < 3; ++j) P_f_(3 * i + j, 3 * i + j) = 1e-12;
+  }
+  x_m_ = {x_f_, x_f_};
+  P_m_ = {P_f_, P_f_};
+  mu_ = {1e-6, 1.0 - 1e-6};  // the manoeuvring model: it carries velocity and acceleration
+  t_f_ = t_s;
+  last_capture_s_ = t_s;
+  ++last_seq_;
+  initialised_ = true;
+  ++counters_.fused;
+}
+
 void TargetEstimator::predict_to(double t_k_s) {
   if (!initialised_) return;
+  // Beyond the paper: the state handed to the control law is extrapolated
+  // over only a fraction of the time since the last fusion (the vision
+  // latency plus the time since the frame, 40-90 ms here); the feedback
+  // closes the rest. The constant-acceleration extrapolation of a noisy
+  // velocity and acceleration over that horizon costs more than the lag it
+  // removes (docs/QUALITY.md). 1 = the paper's full prediction.
+  if (t_k_s > t_f_) t_k_s = t_f_ + params_.extrapolation_fraction * (t_k_s - t_f_);
   if (params_.imm) {
     // Each model predicts to t_k with its own dynamics; the estimate is their
     // mixture with the probabilities of the last fusion.

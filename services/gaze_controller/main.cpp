@@ -51,11 +51,13 @@
 #include "gaze/clock_watch.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "gaze/joint_state_gate.hpp"
+#include "gaze/loop_delay.hpp"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstring>
@@ -148,6 +150,7 @@ int main(int argc, char** argv) {
     gaze_msgs_JointState js_buf[8];
     dds_sample_info_t js_info[8];
     gaze::JointStateGate js_gate(n, svc.joint_state_max_age_s);
+    gaze::LoopDelayMeter loop_delay;  // the network's delay above its fastest (full_controller.kp_delay_margin_rad)
     gaze_msgs_JointCommand cmd{};
     gaze_msgs_ControllerStatus st{};
     gaze_msgs_ServiceHealth health{};
@@ -258,6 +261,7 @@ int main(int argc, char** argv) {
           const gaze::JointStateVerdict v = js_gate.offer(js_info[i].publication_handle, s.seq, s.n_joints, s.position_rad,
                                                           s.velocity_rad_s, s.stamp_ns, s.clock_steps_ns, js_arrival,
                                                           js_arrival_rt, clock_watch.total_ns());
+
           if (v != gaze::JointStateVerdict::kAccepted) {
             ++js_rejected;
             js_reader.counters().rejected.fetch_add(1);
@@ -270,9 +274,12 @@ int main(int argc, char** argv) {
         if (k < 8) break;
       }
       const bool have_js = js_gate.have();
+      // The network's delay above its fastest, both ways (LoopDelayMeter).
+      if (have_js) loop_delay.observe(2e-9 * static_cast<double>(js_gate.excess_ns()), static_cast<double>(wake_mono) * 1e-9);
       const bool js_fresh = js_gate.fresh(wake_mono, js_reader.counters().alive_writers.load());
       in.t_s = t_s;
       in.joint_state_valid = js_fresh;
+      in.loop_delay_s = loop_delay.delay_s();  // full_controller.kp_delay_margin_rad
       // The joint state is up to one joint-state period old (5 ms): carried to
       // this instant with its measured velocity (at most 10 ms ahead), so that
       // the control law sees where the head is now, as in-process.
@@ -396,10 +403,11 @@ int main(int argc, char** argv) {
         last_status = out.status;
       }
       if (wake_mono >= next_health_ns) {
-        char state[64];
-        std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu steps %llu", gaze::to_string(out.status),
+        char state[96];
+        std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu steps %llu loop %.0fms kp %.0f", gaze::to_string(out.status),
                       static_cast<unsigned long long>(cycle), static_cast<unsigned long long>(timer.skipped_ticks()),
-                      static_cast<unsigned long long>(clock_watch.steps() + obs_clock_steps + js_gate.writer_clock_steps()));
+                      static_cast<unsigned long long>(clock_watch.steps() + obs_clock_steps + js_gate.writer_clock_steps()),
+                      loop_delay.delay_s() * 1e3, controller.kp_cap());
         gaze::dds::fill_health(health, "gaze_controller", id, state, endpoints);
         health_writer.write(health);
         next_health_ns = wake_mono + 1000000000LL;

@@ -35,8 +35,14 @@ int main(int argc, char** argv) {
   std::string csv_path, json_path;
   bool quiet = false;
   std::string goals_path;
+  std::string sensing = "camera";
+  double dropout = -1.0;
+  double command_delay_s = -1.0;
+  std::string beyond_paper;
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
-  app.add_option("--trajectory", trajectory, "target trajectory: paper | static | step | figure8 | point:X,Y,Z | FILE.csv (header t,x,y,z)")
+  app.add_option("--trajectory", trajectory,
+                 "target trajectory: paper | static | step | figure8 | point:X,Y,Z | FILE.csv (header t,x,y,z) | CLASS[:SEED] "
+                 "of the suite (docs/QUALITY.md): multisine stopgo steps depth elevation figure8 drift walk")
       ->capture_default_str();
   app.add_option("--variant", variant,
                  "controller: feedback (K_p = 5, W = I) | feedforward (+K_ff = 1) | adaptive (+adaptive K_p, K_ff) | "
@@ -48,6 +54,21 @@ int main(int argc, char** argv) {
   app.add_option("--latency", latency_s, "vision latency [s] (overrides camera.latency_s)")->check(CLI::Range(0.0, 0.4));
   app.add_option("--fusion", fusion, "fuse observations at their capture time or arrival time (overrides estimator.fuse_at_capture)")
       ->check(CLI::IsMember({"capture", "arrival"}));
+  app.add_option("--sensing", sensing,
+                 "camera: the simulated camera (noise, sampling, latency); ideal: the controller is given the true "
+                 "target position, velocity and acceleration at each cycle (the floor of what head and law can do)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"camera", "ideal"}));
+  app.add_option("--dropout", dropout, "chance that a camera frame is lost (overrides camera.dropout_probability)")
+      ->check(CLI::Range(0.0, 0.99));
+  app.add_option("--command-delay", command_delay_s,
+                 "commands reach the simulated servos this much later, a network in the loop (overrides "
+                 "sim.command_delay_s) [s]")
+      ->check(CLI::Range(0.0, 0.2));
+  app.add_option("--beyond-paper", beyond_paper,
+                 "on: the full variant with our additions (full_controller.*); off: the paper's full controller "
+                 "(overrides full_controller.beyond_paper)")
+      ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--csv", csv_path, "write one row per control cycle to this CSV file");
   app.add_option("--summary-json", json_path, "write the summary to this JSON file");
   app.add_flag("--quiet", quiet, "do not print the summary");
@@ -62,7 +83,11 @@ int main(int argc, char** argv) {
     if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);
     if (latency_s >= 0.0) config.camera.latency_s = latency_s;
     if (!fusion.empty()) config.controller.estimator.fuse_at_capture = fusion == "capture";
+    if (dropout >= 0.0) config.camera.dropout_probability = dropout;
+    if (command_delay_s >= 0.0) config.sim.command_delay_s = command_delay_s;
+    if (!beyond_paper.empty()) config.controller.full.beyond_paper = beyond_paper == "on";
     config.sim.duration_s = duration_s;
+    config.sim.sensing = sensing == "ideal" ? gaze::Sensing::kIdeal : gaze::Sensing::kCamera;
     gaze::apply_variant(gaze::parse_variant(variant), config.controller);
     const auto traj = gaze::make_trajectory(trajectory, config);
     gaze::ClosedLoopSim sim(*config.head, config.controller, config.sim_head, config.camera, *traj, config.sim);

@@ -27,7 +27,18 @@ Variant parse_variant(const std::string& s);
 /// Switches the stages of `params` to the variant (other parameters untouched).
 void apply_variant(Variant v, GazeControllerParams& params);
 
+/// What the controller is told about the target (gaze_sim --sensing).
+enum class Sensing : uint8_t {
+  kCamera,  ///< the simulated camera: sampled, noisy, late (the real thing)
+  /// The true position, velocity and acceleration at every control instant:
+  /// no latency, noise or sampling. Control law, IK, limits and servos are
+  /// unchanged, so it is the floor of what this head and law can do.
+  kIdeal,
+};
+const char* to_string(Sensing s);
+
 struct SimParams {
+  Sensing sensing = Sensing::kCamera;
   double duration_s = 0.0;  ///< 0: the trajectory's duration
   double start_s = 0.0;     ///< first control instant [s]
   /// The target is held at its start position for this long before the
@@ -35,6 +46,10 @@ struct SimParams {
   /// where the robot looks at the cup before it moves). Errors are counted
   /// from the end of this lead-in [s].
   double settle_s = 1.5;
+  /// Commands reach the simulated servos this much later (a network between
+  /// controller and servo gateway) [s]; the controller is told the delay as
+  /// its measured loop delay (CycleInput::loop_delay_s).
+  double command_delay_s = 0.0;
 };
 
 /// One control cycle as recorded.
@@ -82,6 +97,7 @@ struct ErrorStats {
 
 struct SimSummary {
   std::string variant, trajectory;
+  std::string sensing = "camera";  ///< to_string(Sensing)
   long cycles = 0;
   double duration_s = 0.0;
   ErrorStats pointing_error_deg;

@@ -5,6 +5,8 @@
 /// weight of Fig. 8. theta_dot = theta_dot_fb + theta_dot_ff (eq. 11).
 #include <Eigen/Core>
 
+#include <algorithm>
+
 namespace gaze {
 
 enum class GainMode : uint8_t { kConstant, kAdaptive };
@@ -19,6 +21,13 @@ struct ControlParams {
   double b_kp = 20.0;   ///< [1/(s rad)]
   double c_kp = 5.0;    ///< gain at zero error [1/s]
   double kp_max = 12.0; ///< cap [1/s]; keeps K_p T well below the discrete stability bound
+  /// Beyond the paper: K_p is also capped at kp_delay_margin_rad / (T/2 +
+  /// loop delay), the loop delay being the servos' lag plus the network's
+  /// measured delay above its fastest (ControlLaw::set_loop_delay): a gain crossover of
+  /// K_p with a phase lag K_p (T/2 + delay) of at most this [rad]. A longer
+  /// loop (a slow network) gets a lower gain instead of an oscillation.
+  /// 0 = off (the paper's law).
+  double kp_delay_margin_rad = 0.0;
   FeedforwardMode ff_mode = FeedforwardMode::kAdaptive;
   // Fig. 8 weighting (smoothstep transitions between the given bounds):
   double ff_slow_speed_lo_radps = 0.05;  ///< below: "low" predicted task speed [rad/s]
@@ -61,9 +70,15 @@ class ControlLaw {
   ControlOutput step_angles(const Eigen::Vector2d& theta_rad, const Eigen::Vector2d& theta_f_rad,
                             const Eigen::Vector2d& theta_f_next_rad) const;
   const ControlParams& params() const { return params_; }
+  /// The control loop's delay beyond the period [s] (servo lag + the
+  /// network's delay above its fastest), for kp_delay_margin_rad.
+  void set_loop_delay(double delay_s) { loop_delay_s_ = std::max(0.0, delay_s); }
+  /// The cap on K_p now [1/s]: kp_max, or lower for a long loop delay.
+  double kp_cap() const;
 
  private:
   ControlParams params_;
+  double loop_delay_s_ = 0.0;
 };
 
 }  // namespace gaze

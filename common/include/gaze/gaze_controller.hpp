@@ -33,19 +33,43 @@ struct SupervisorParams {
   double coast_s = 0.30;        ///< observation age beyond which the target is lost and the gaze held [s]
 };
 
+/// Beyond the paper, the full controller only (docs/QUALITY.md): a shorter
+/// extrapolation of the estimate, and for tracking a target stronger eq. (13)
+/// gains with a cap by the measured loop delay (goals to points and angles
+/// keep control.*, so that saccades and movement times mean what docs/GOALS.md says). The variants feedback ... weighted, and the
+/// full controller with beyond_paper false, are the paper's.
+struct FullControllerParams {
+  bool beyond_paper = true;   ///< the switch (config full_controller.beyond_paper)
+  bool enabled = false;       ///< in force (set by apply_variant / the loader: full variant and beyond_paper)
+  double extrapolation_fraction = 0.6;  ///< EstimatorParams::extrapolation_fraction [-]
+  double a_kp = 100.0, b_kp = 100.0, c_kp = 10.0;  ///< eq. (13) [1/(s rad^2)], [1/(s rad)], [1/s]
+  double kp_max = 25.0;             ///< [1/s]
+  double kp_delay_margin_rad = 0.54;  ///< ControlParams::kp_delay_margin_rad [rad]
+  /// K_ff stays on for slow targets on target (Fig. 8's "slow and small
+  /// error: off" dropped): a slow drift is followed without the lag of the
+  /// feedback alone.
+  bool feedforward_at_low_speed = true;
+};
+
 struct GazeControllerParams {
   EstimatorParams estimator;
   ControlParams control;
   IkParams ik;
   SupervisorParams supervisor;
   GoalParams goals;
+  FullControllerParams full;
 };
+/// The parameters in force: params with params.full applied when it is enabled.
+GazeControllerParams effective_params(const GazeControllerParams& params);
 
 /// One control cycle's inputs (joint state as read at t_s).
 struct CycleInput {
   double t_s = 0.0;  ///< control instant t_k on the controller's clock [s]
   VecJ q_rad;        ///< joint positions
   bool joint_state_valid = true;
+  /// Measured delay of the loop beyond the in-process loop: the network's
+  /// delay above its fastest, both ways (LoopDelayMeter) [s]; 0 in process.
+  double loop_delay_s = 0.0;
 };
 
 struct CycleOutput {
@@ -83,6 +107,11 @@ class GazeController {
   /// Offers an observation of target m.target_id that arrived at now_s.
   /// Returns the filter's verdict. No allocation.
   MeasurementVerdict add_measurement(const Measurement& m, double now_s);
+  /// The ideal-sensing reference: target target_id is known exactly at t_s
+  /// (position, velocity, acceleration in frame B), no latency, no noise.
+  /// The rest of the cycle is unchanged. No allocation.
+  MeasurementVerdict set_target_truth(uint32_t target_id, double t_s, const Eigen::Vector3d& p_m,
+                                      const Eigen::Vector3d& v_mps, const Eigen::Vector3d& a_mps2);
   /// Validates and, when valid, accepts a goal received at now_s: it is in
   /// force from the next step. Pushes GOAL_ACCEPTED (and GOAL_PREEMPTED for
   /// the goal it replaces) or GOAL_REJECTED. No allocation, never throws.
@@ -98,6 +127,8 @@ class GazeController {
   const KinematicsData& kinematics_data() const { return kin_; }
   const GazeControllerParams& params() const { return params_; }
   const CycleOutput& last() const { return out_; }
+  /// The cap on K_p in force (kp_max, or lower for the measured loop delay) [1/s].
+  double kp_cap() const { return control_.kp_cap(); }
   EventQueue& events() { return events_; }
   const GazeGoal& goal() const { return goal_; }
   /// The HOME posture: lowest H0 looking straight ahead [rad].
@@ -118,6 +149,8 @@ class GazeController {
     explicit TargetSlot(const EstimatorParams& p) : estimator(p) {}
   };
   TargetSlot* slot_of(uint32_t id);
+  /// The slot of id, or a free or forgotten one taken for it; nullptr (counted) if none.
+  TargetSlot* claim_slot(uint32_t id, double now_s);
   const TargetSlot* slot_of(uint32_t id) const;
   void no_motion(GazeStatus s);
   void event(GazeEventType type, double t_s, const GazeGoal& goal, GoalRejectReason reason = GoalRejectReason::kNone,
@@ -141,7 +174,8 @@ class GazeController {
   const HeadModel& model_;
   GazeControllerParams params_;
   std::vector<TargetSlot> slots_;  ///< sized once (goals.max_targets); never resized
-  ControlLaw control_;
+  ControlLaw control_;       ///< tracking a target (full_controller.* applied when enabled)
+  ControlLaw control_goal_;  ///< points, angles, pixels, hold: the control.* gains (docs/GOALS.md)
   InverseKinematics ik_;
   KinematicsData kin_, kin_scratch_;
   TaskJacobian J_scratch_;

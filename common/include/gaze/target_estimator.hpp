@@ -43,6 +43,10 @@ struct EstimatorParams {
   double imm_steady_sigma_q = 0.005;  ///< random walk of the resting target [m/sqrt(s)]
   double imm_stay_steady = 0.95;    ///< P(steady -> steady) per fusion [-]
   double imm_stay_manoeuvre = 0.95; ///< P(manoeuvring -> manoeuvring) per fusion [-]
+  /// Beyond the paper: the estimate at t_k is the state extrapolated from the
+  /// last fusion over this fraction of (t_k - t_fusion) [-], (0, 1]; 1 = the
+  /// paper's prediction to t_k. Set by the full controller (full_controller.*).
+  double extrapolation_fraction = 1.0;
   bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
   double max_age_s = 0.5;       ///< measurements older than this at arrival are rejected [s]
   double max_future_s = 0.005;  ///< capture times later than now + this are rejected [s]
@@ -105,6 +109,10 @@ class TargetEstimator {
   /// Offers a measurement that arrived at now_s (controller clock). Fuses it or
   /// rejects it (counted). Never throws, never allocates.
   MeasurementVerdict add_measurement(const Measurement& m, double now_s);
+  /// The ideal-sensing reference (gaze_sim --sensing ideal): the state is set
+  /// to the true position, velocity and acceleration at t_s with a vanishing
+  /// covariance, as if perfectly observed then; counted as fused. No allocation.
+  void set_truth(double t_s, const Eigen::Vector3d& p_m, const Eigen::Vector3d& v_mps, const Eigen::Vector3d& a_mps2);
   /// Advances to the control instant t_k_s: estimate p(k) at t_k and prediction p(k+1) at t_k + T.
   void predict_to(double t_k_s);
 
