@@ -419,12 +419,13 @@ TEST(Trajectory, CsvLargeFileLookup) {
   std::string content = "t,x,y,z\n";
   constexpr int kRows = 20000;
   for (int i = 0; i < kRows; ++i) {
-    content += std::to_string(i * 0.001) + "," + std::to_string(i) + ",0,0\n";
+    // x = 1 m + 0.1 mm per row: in front of the head, within max range (check_target_position).
+    content += std::to_string(i * 0.001) + "," + std::to_string(1.0 + i * 1e-4) + ",0,0\n";
   }
   TempCsv file("large", content);
   const auto traj = gaze::load_csv_trajectory(file.path());
   for (int i = 0; i + 1 < kRows; i += 997) {
-    ASSERT_NEAR(traj->position_m((i + 0.25) * 0.001).x(), i + 0.25, 1e-6) << "row " << i;
+    ASSERT_NEAR(traj->position_m((i + 0.25) * 0.001).x(), 1.0 + (i + 0.25) * 1e-4, 1e-9) << "row " << i;
   }
 }
 
@@ -475,6 +476,44 @@ TEST(Trajectory, CsvMissingFile) {
   } catch (const gaze::TrajectoryError& e) {
     EXPECT_EQ(std::string(e.what()), "cannot open '" + path + "': No such file or directory");
   }
+}
+
+}  // namespace
+
+namespace {
+
+// One rule for target positions, used by trajectory files and the vision UDP
+// path alike (issue 13: a file with the target behind the head, or in
+// millimetres, was accepted silently while the UDP path refused both).
+TEST(Trajectory, TargetPositionRule) {
+  using gaze::TargetPositionFault;
+  const double r = gaze::kDefaultMaxTargetRangeM;
+  EXPECT_EQ(gaze::check_target_position({1.1, 0.2, 0.1}, r), TargetPositionFault::kNone);
+  EXPECT_EQ(gaze::check_target_position({r, 0.0, 0.0}, r), TargetPositionFault::kNone);
+  EXPECT_EQ(gaze::check_target_position({r + 1e-9, 0.0, 0.0}, r), TargetPositionFault::kOutOfRange);
+  EXPECT_EQ(gaze::check_target_position({1100.0, 0.0, 150.0}, r), TargetPositionFault::kOutOfRange);  // millimetres
+  EXPECT_EQ(gaze::check_target_position({0.0, 0.5, 0.0}, r), TargetPositionFault::kBehindHead);
+  EXPECT_EQ(gaze::check_target_position({-1.0, 0.0, 0.0}, r), TargetPositionFault::kBehindHead);
+  EXPECT_EQ(gaze::check_target_position({std::nan(""), 0.0, 0.0}, r), TargetPositionFault::kNotFinite);
+  char buf[128];
+  EXPECT_STREQ(gaze::describe_target_position_fault(TargetPositionFault::kBehindHead, {-1.0, 0.0, 0.0}, r, buf, sizeof buf),
+               "expected x > 0 m (in front of the head), got -1 m");
+  const std::string mm = gaze::describe_target_position_fault(TargetPositionFault::kOutOfRange, {1100.0, 0.0, 0.0}, r,
+                                                              buf, sizeof buf);
+  EXPECT_NE(mm.find("expected |p| <= 5 m, got 1100 m"), std::string::npos) << mm;
+}
+
+TEST(Trajectory, CsvRefusesTargetsBehindTheHeadOrInMillimetres) {
+  const std::string behind = csv_error("behind", "t,x,y,z\n0,1.1,0,0.15\n1,-0.5,0,0.15\n");
+  EXPECT_NE(behind.find("_behind.csv:3: target position expected x > 0 m (in front of the head), got -0.5 m"),
+            std::string::npos)
+      << behind;
+  const std::string mm = csv_error("millimetres", "t,x,y,z\n0,1100,0,150\n1,1100,200,150\n");
+  EXPECT_NE(mm.find("_millimetres.csv:2: target position expected |p| <= 5 m, got 1110.18 m (metres, not millimetres?)"), std::string::npos) << mm;
+  // The limit is the caller's (gaze_sim and the launcher pass vision_gateway.max_range_m).
+  TempCsv far("far", "t,x,y,z\n0,7,0,0\n1,7,1,0\n");
+  EXPECT_THROW(gaze::load_csv_trajectory(far.path()), gaze::TrajectoryError);
+  EXPECT_NO_THROW(gaze::load_csv_trajectory(far.path(), 10.0));
 }
 
 }  // namespace

@@ -3,9 +3,11 @@
 find_package(spdlog REQUIRED)
 
 # The two file formats (UDP datagram v1 and v2, replay CSV log): pure code, no DDS,
-# no logging, so that a fuzz harness can link it alone.
+# no logging, so that a fuzz harness can link it alone (with the core, whose
+# gaze::check_target_position is the one rule for target positions).
 add_library(vision_wire STATIC wire.cpp replay_log.cpp)
 target_include_directories(vision_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(vision_wire PUBLIC gaze_core)
 
 # The sources (UDP socket, sim camera, replay) without DDS.
 add_library(vision_sources STATIC sources.cpp)

@@ -1,5 +1,7 @@
 #include "wire.hpp"
 
+#include "gaze/trajectory.hpp"
+
 #include <bit>
 #include <cinttypes>
 #include <cmath>
@@ -153,23 +155,19 @@ ParseResult parse_observation(const uint8_t* data, size_t len, const WireLimits&
   o.seq = get_u64(data + kOffSeq);
   o.capture_time_ns = static_cast<int64_t>(get_u64(data + kOffCapture));
   o.target_id = o.version == kWireVersion2 ? get_u32(data + kOffTarget) : 0;
-  double norm2 = 0.0;
   for (size_t i = 0; i < 3; ++i) {
     o.position_m[i] = std::bit_cast<double>(get_u64(data + kOffX + 8 * i));
     if (!std::isfinite(o.position_m[i])) {
       std::snprintf(d, dn, "expected a finite %c, got %g", "xyz"[i], o.position_m[i]);
       return reject(r, RejectReason::kNotFinite);
     }
-    norm2 += o.position_m[i] * o.position_m[i];
   }
-  const double norm = std::sqrt(norm2);
-  if (norm > limits.max_range_m) {
-    std::snprintf(d, dn, "expected |p| <= %g m, got %g m", limits.max_range_m, norm);
-    return reject(r, RejectReason::kOutOfRange);
-  }
-  if (o.position_m[0] <= 0.0) {
-    std::snprintf(d, dn, "expected x > 0 m (in front of the head), got %g m", o.position_m[0]);
-    return reject(r, RejectReason::kBehindHead);
+  // The core's rule, shared with trajectory files (gaze::check_target_position).
+  const Eigen::Vector3d p_m(o.position_m[0], o.position_m[1], o.position_m[2]);
+  const TargetPositionFault fault = check_target_position(p_m, limits.max_range_m);
+  if (fault != TargetPositionFault::kNone) {
+    describe_target_position_fault(fault, p_m, limits.max_range_m, d, dn);
+    return reject(r, fault == TargetPositionFault::kBehindHead ? RejectReason::kBehindHead : RejectReason::kOutOfRange);
   }
   const double skew_s = seconds_between(o.capture_time_ns, now_ns);
   if (!(std::abs(skew_s) <= limits.max_clock_skew_s)) {

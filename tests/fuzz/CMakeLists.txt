@@ -16,6 +16,7 @@ set(_vision_dir ${PROJECT_SOURCE_DIR}/services/vision_gateway)
 # from GAZE_SANITIZE and are named here too, for a tree without it.
 add_executable(vision_wire_fuzz vision_wire_fuzz.cpp ${_vision_dir}/wire.cpp)
 target_include_directories(vision_wire_fuzz PRIVATE ${_vision_dir})
+target_link_libraries(vision_wire_fuzz PRIVATE gaze_core)
 target_compile_options(vision_wire_fuzz PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)
 target_link_options(vision_wire_fuzz PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)
 

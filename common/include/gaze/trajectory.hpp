@@ -3,6 +3,7 @@
 /// head base frame B (x forward, y left, z up), as a function of time.
 #include <Eigen/Core>
 
+#include <cstddef>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -80,10 +81,32 @@ std::unique_ptr<Trajectory> make_step_trajectory(const Eigen::Vector3d& p0_m, co
 /// Throws std::invalid_argument for non-positive sizes or times.
 std::unique_ptr<Trajectory> make_figure_eight_trajectory(const Eigen::Vector3d& centre_m, double a_m, double b_m,
                                                          double period_s, double duration_s);
+/// Farthest plausible target from B by default [m] (config vision_gateway.max_range_m).
+inline constexpr double kDefaultMaxTargetRangeM = 5.0;
+
+/// Why a target position is not plausible (the first failing check, in this order).
+enum class TargetPositionFault {
+  kNone = 0,    ///< plausible
+  kNotFinite,   ///< a coordinate is NaN or infinite
+  kOutOfRange,  ///< |p| > max_range_m (for example a file in millimetres)
+  kBehindHead,  ///< x <= 0: not in front of the head (frame B, x forward)
+};
+/// The one rule for a target position p_m [m, frame B], used by every input
+/// path (vision UDP datagrams, trajectory files, point:X,Y,Z): finite, |p| <=
+/// max_range_m, x > 0. Does not allocate (usable on the receive path).
+TargetPositionFault check_target_position(const Eigen::Vector3d& p_m, double max_range_m) noexcept;
+/// The fault in words with the numbers, "expected |p| <= 5 m, got 1200 m",
+/// written into buf (always terminated; no allocation). Returns buf.
+const char* describe_target_position_fault(TargetPositionFault fault, const Eigen::Vector3d& p_m, double max_range_m,
+                                           char* buf, std::size_t size) noexcept;
+
 /// CSV with header `t,x,y,z` (seconds ascending, metres in frame B), linear
 /// interpolation. Throws TrajectoryError naming the file and the line for a
 /// missing file, a bad header, a missing column, a non-numeric or non-finite
-/// value, a time that does not increase, or fewer than two rows.
-std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path);
+/// value, a time that does not increase, a position that check_target_position
+/// refuses (behind the head, farther than max_range_m: millimetres?), or fewer
+/// than two rows.
+std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path,
+                                                double max_range_m = kDefaultMaxTargetRangeM);
 
 }  // namespace gaze
