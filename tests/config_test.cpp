@@ -124,6 +124,47 @@ TEST(Config, TrajectorySpecs) {
   EXPECT_EQ(gaze::make_trajectory("static", c)->name(), "static");
   EXPECT_EQ(gaze::make_trajectory("step", c)->name(), "step");
   EXPECT_THROW(gaze::make_trajectory("/nonexistent.csv", c), gaze::TrajectoryError);
+  EXPECT_THROW(gaze::make_trajectory("point:-1,0,0", c), gaze::TrajectoryError);      // behind the head
+  EXPECT_THROW(gaze::make_trajectory("point:1100,0,150", c), gaze::TrajectoryError);  // millimetres
+  try {
+    gaze::make_trajectory("papr", c);
+    ADD_FAILURE() << "no error for an unknown name";
+  } catch (const gaze::TrajectoryError& e) {
+    EXPECT_NE(std::string(e.what()).find("expected one of paper, static, step, figure8, point:X,Y,Z"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Config, PrometheusAddressIsValidated) {
+  for (const char* good : {"\"\"", "off", "127.0.0.1:9464", "127.0.0.1:0", "localhost:65535"}) {
+    EXPECT_EQ(error_of(std::string("monitor:\n  prometheus_address: ") + good + "\n"), "") << good;
+  }
+  for (const char* bad : {"127.0.0.1", "127.0.0.1:70000", ":9464", "127.0.0.1:port"}) {
+    const std::string e = error_of(std::string("monitor:\n  prometheus_address: \"") + bad + "\"\n");
+    EXPECT_NE(e.find("test.yaml: monitor.prometheus_address: expected HOST:PORT"), std::string::npos) << bad << ": " << e;
+  }
+}
+
+// docs/CONFIG.md is the reference: every key of the shipped file is in it.
+TEST(Config, EveryShippedKeyIsDocumented) {
+  std::ifstream doc_in(std::string(GAZE_SOURCE_DIR) + "/docs/CONFIG.md");
+  const std::string doc((std::istreambuf_iterator<char>(doc_in)), std::istreambuf_iterator<char>());
+  std::ifstream yaml(kConfigDir + "/gaze.yaml");
+  std::string line, section;
+  int keys = 0;
+  while (std::getline(yaml, line)) {
+    const size_t colon = line.find(':');
+    if (line.empty() || line[0] == '#' || colon == std::string::npos) continue;
+    if (line[0] != ' ') {
+      section = line.substr(0, colon);
+      EXPECT_NE(doc.find("## `" + section + "`"), std::string::npos) << section;
+    } else if (line.rfind("  ", 0) == 0 && line[2] != ' ' && line[2] != '#') {
+      const std::string key = line.substr(2, colon - 2);
+      EXPECT_NE(doc.find("| `" + key + "` |"), std::string::npos) << section << "." << key;
+      ++keys;
+    }
+  }
+  EXPECT_GT(keys, 100);
 }
 
 }  // namespace

@@ -373,6 +373,16 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
 
   Section mo = top.child("monitor");
   sv.monitor.prometheus_address = mo.text("prometheus_address", sv.monitor.prometheus_address);
+  if (const std::string& a = sv.monitor.prometheus_address; !a.empty() && a != "off") {
+    const size_t colon = a.rfind(':');
+    const std::string port = colon == std::string::npos ? std::string() : a.substr(colon + 1);
+    const bool digits = !port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos;
+    if (colon == 0 || colon == std::string::npos || !digits || std::stol(port) > 65535) {
+      mo.fail_key("prometheus_address",
+                  "expected HOST:PORT with a port in [0, 65535] (0: a free one), \"\" or \"off\" (no exporter), got '" +
+                      a + "'");
+    }
+  }
   sv.monitor.batch_cycles = mo.integer("batch_cycles", sv.monitor.batch_cycles, 1, 100000);
   sv.monitor.status_period_s = mo.number("status_period_s", sv.monitor.status_period_s, 0.1, 60.0, "s");
   mo.finish();
@@ -392,9 +402,12 @@ GazeConfig load_config(const std::string& path) {
   return load_config_string(ss.str(), path, std::filesystem::path(path).parent_path().string());
 }
 
+constexpr const char* kNamedTrajectories = "paper, static, step, figure8, point:X,Y,Z";
+
 std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeConfig& config) {
   const PaperTrajectoryParams& p = config.paper_trajectory;
   const Eigen::Vector3d centre(p.plane_x_m, p.centre_y_m, p.centre_z_m);
+  const double max_range_m = config.services.vision.max_range_m;
   if (spec == "paper") return make_paper_trajectory(p);
   if (spec == "static") return make_static_trajectory(centre + Eigen::Vector3d(0.0, 0.2, 0.1));
   if (spec == "step") return make_step_trajectory(centre, centre + Eigen::Vector3d(0.0, 0.35, -0.15), 1.0, 5.0);
@@ -405,13 +418,22 @@ std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeC
     // point:X,Y,Z  a target at rest at (X, Y, Z) [m, frame B]
     double xyz[3];
     char tail = 0;
-    if (std::sscanf(spec.c_str() + 6, "%lf,%lf,%lf%c", &xyz[0], &xyz[1], &xyz[2], &tail) != 3 ||
-        !std::isfinite(xyz[0]) || !std::isfinite(xyz[1]) || !std::isfinite(xyz[2]) || xyz[0] <= 0.0) {
+    if (std::sscanf(spec.c_str() + 6, "%lf,%lf,%lf%c", &xyz[0], &xyz[1], &xyz[2], &tail) != 3) {
       throw TrajectoryError("trajectory '" + spec + "': expected point:X,Y,Z in metres with X > 0 (in front of the head)");
     }
-    return make_static_trajectory(Eigen::Vector3d(xyz[0], xyz[1], xyz[2]));
+    const Eigen::Vector3d p_m(xyz[0], xyz[1], xyz[2]);
+    if (const TargetPositionFault f = check_target_position(p_m, max_range_m); f != TargetPositionFault::kNone) {
+      char why[128];
+      throw TrajectoryError("trajectory '" + spec + "': " + describe_target_position_fault(f, p_m, max_range_m, why, sizeof why));
+    }
+    return make_static_trajectory(p_m);
   }
-  return load_csv_trajectory(spec);
+  std::error_code ec;
+  if (!std::filesystem::exists(spec, ec) && spec.find('/') == std::string::npos && spec.find('.') == std::string::npos) {
+    throw TrajectoryError("trajectory '" + spec + "': no such trajectory; expected one of " + kNamedTrajectories +
+                          ", or a CSV file (header t,x,y,z)");
+  }
+  return load_csv_trajectory(spec, max_range_m);
 }
 
 }  // namespace gaze

@@ -103,7 +103,9 @@ GazeConfig load_config(const std::string& path);
 /// Same from YAML text; `source` names it in messages, `base_dir` resolves the URDF path.
 GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir);
 
-/// Builds the trajectory named on a command line: "paper", "static", "step" or a CSV path.
+/// Builds the trajectory named on a command line: "paper", "static", "step", "figure8",
+/// "point:X,Y,Z" or a CSV path. Throws TrajectoryError for an unknown name (listing the
+/// named ones) and for a position check_target_position refuses (limit: vision max_range_m).
 std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeConfig& config);
 
 }  // namespace gaze
