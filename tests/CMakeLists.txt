@@ -32,7 +32,7 @@ endforeach()
 # gaze_sim run as a separate process.
 add_executable(gaze_sim_cli_test gaze_sim_cli_test.cpp)
 target_link_libraries(gaze_sim_cli_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
-target_compile_definitions(gaze_sim_cli_test PRIVATE GAZE_SIM="$<TARGET_FILE:gaze_sim>")
+target_compile_definitions(gaze_sim_cli_test PRIVATE GAZE_SIM="$<TARGET_FILE:gaze_sim>" GAZE_VERSION="${PROJECT_VERSION}")
 add_dependencies(gaze_sim_cli_test gaze_sim)
 gtest_discover_tests(gaze_sim_cli_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
 

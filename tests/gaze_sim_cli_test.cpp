@@ -92,6 +92,38 @@ TEST_F(GazeSimCli, MalformedCsvIsRejectedWithItsLineNumber) {
   EXPECT_NE(r.output.find("bad.csv:3"), std::string::npos) << r.output;
 }
 
+// The rule of the vision UDP path (gaze::check_target_position) holds for files too.
+TEST_F(GazeSimCli, CsvBehindTheHeadOrInMillimetresIsRejected) {
+  const auto behind = dir_ / "behind.csv";
+  std::ofstream(behind) << "t,x,y,z\n0,1.1,0.0,0.15\n1,-1.1,0.0,0.15\n";
+  Result r = run("--trajectory " + behind.string());
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("behind.csv:3: target position expected x > 0 m (in front of the head)"), std::string::npos)
+      << r.output;
+  const auto mm = dir_ / "mm.csv";
+  std::ofstream(mm) << "t,x,y,z\n0,1100,0,150\n1,1100,200,150\n";
+  r = run("--trajectory " + mm.string());
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("mm.csv:2: target position expected |p| <= 5 m"), std::string::npos) << r.output;
+  r = run("--trajectory point:-1,0,0");
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("expected x > 0 m"), std::string::npos) << r.output;
+}
+
+TEST_F(GazeSimCli, UnknownTrajectoryNameListsTheNamedOnes) {
+  const Result r = run("--trajectory papr");
+  EXPECT_NE(r.status, 0) << r.output;
+  for (const char* name : {"'papr'", "paper", "static", "step", "figure8", "point:X,Y,Z", "CSV"}) {
+    EXPECT_NE(r.output.find(name), std::string::npos) << name << " in: " << r.output;
+  }
+}
+
+TEST_F(GazeSimCli, VersionIsTheProjectVersion) {
+  const Result r = run("--version");
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("gaze_sim (gaze_control) " GAZE_VERSION), std::string::npos) << r.output;
+}
+
 TEST_F(GazeSimCli, BadArgumentsAndConfigFail) {
   EXPECT_NE(run("--variant turbo").status, 0);
   EXPECT_NE(run("--duration -1").status, 0);

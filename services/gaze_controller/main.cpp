@@ -52,6 +52,8 @@
 #include "gaze/gaze_controller.hpp"
 #include "gaze/joint_state_gate.hpp"
 
+#include "gaze/version.hpp"
+
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
@@ -89,6 +91,7 @@ gaze::TransitParams observation_transit() {
 int main(int argc, char** argv) {
   gaze::dds::ShutdownSignal::block_signals();
   CLI::App app{"gaze_controller: the estimation-and-control service of the distributed gaze controller (30 ms loop)"};
+  app.set_version_flag("--version", gaze::version_line("gaze_controller"));
   gaze::service::LoopOptions opt;
   opt.config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
   int controller_id = -1, strength = -1;

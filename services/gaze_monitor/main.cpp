@@ -42,6 +42,8 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
 
+#include "gaze/version.hpp"
+
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -214,6 +216,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "gaze_monitor: records every topic of the distributed gaze controller (SQLite), exports Prometheus metrics, "
       "prints a live status line and writes summary.json and plots on exit. Read-only on DDS."};
+  app.set_version_flag("--version", gaze::version_line("gaze_monitor"));
   std::string config_path = default_config();
   std::string out_dir;
   double duration_s = 0.0;

@@ -5,6 +5,8 @@
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
 
+#include "gaze/version.hpp"
+
 #include <CLI/CLI.hpp>
 
 #include <fstream>
@@ -25,6 +27,7 @@ std::string default_config() {
 
 int main(int argc, char** argv) {
   CLI::App app{"gaze_sim: closed-loop simulation of adaptive predictive gaze control (camera, controller, head in one process)"};
+  app.set_version_flag("--version", gaze::version_line("gaze_sim"));
   std::string config_path = default_config();
   std::string trajectory = "paper";
   std::string variant = "full";

@@ -15,6 +15,8 @@
 #include "gaze/dds/client.hpp"
 #include "gaze/dds/service.hpp"
 
+#include "gaze/version.hpp"
+
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -145,6 +147,7 @@ int main(int argc, char** argv) {
   CLI::App app{"gazectl: tell the running gaze controller what to look at (docs/GOALS.md).\n"
                "Exit status: 0 reached (--wait) or accepted, 1 rejected or preempted, 2 bad arguments, 3 timed out, "
                "4 no controller found."};
+  app.set_version_flag("--version", gaze::version_line("gazectl"));
   app.require_subcommand(1);
   std::string config_path = default_config(), log_level = "warn";
   double connect_timeout_s = 3.0, timeout_s = 10.0;

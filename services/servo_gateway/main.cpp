@@ -44,6 +44,8 @@
 #include "gaze/dds/topics.hpp"
 #include "gaze/servo_core.hpp"
 
+#include "gaze/version.hpp"
+
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
@@ -89,6 +91,7 @@ class StrengthCache {
 int main(int argc, char** argv) {
   gaze::dds::ShutdownSignal::block_signals();
   CLI::App app{"servo_gateway: the 1 kHz servo loop of the distributed gaze controller, with its own safety layer"};
+  app.set_version_flag("--version", gaze::version_line("servo_gateway"));
   gaze::service::LoopOptions opt;
   opt.config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
   std::string backend_name;

@@ -57,6 +57,8 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
 
+#include "gaze/version.hpp"
+
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
@@ -88,6 +90,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "vision_gateway: publishes the target observations (gaze/target_observation) from the vision computer's UDP "
       "datagrams, the simulated camera or a recorded log; the true target (gaze/target_truth) in simulation."};
+  app.set_version_flag("--version", gaze::version_line("vision_gateway"));
   std::string config_path = default_config();
   std::string source;
   int udp_port = 0;

@@ -11,6 +11,8 @@
 #include "replay_log.hpp"
 #include "wire.hpp"
 
+#include "gaze/version.hpp"
+
 #include <CLI/CLI.hpp>
 
 #include <arpa/inet.h>
@@ -46,6 +48,7 @@ void sleep_until_mono(int64_t t_ns) {
 
 int main(int argc, char** argv) {
   CLI::App app{"vision_udp_send: sends target observations to vision_gateway over UDP (wire format v2 or v1)"};
+  app.set_version_flag("--version", gaze::version_line("vision_udp_send"));
   std::string host = "127.0.0.1";
   int port = 47100;
   std::string csv;
