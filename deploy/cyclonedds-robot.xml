@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Cyclone DDS 0.10 configuration for the robot network: one interface,
      unicast discovery to the robot's computers (no multicast needed, none
-     sent), sized for 1 kHz joint-state traffic. Parameters come from the
+     sent), sized for the joint state every 5 ms (200 Hz,
+     dds.joint_state_period_s; the servo loop itself runs at 1 kHz). Parameters come from the
      environment (deploy/gaze.env, read by the systemd units):
        GAZE_NET_IFACE     the robot-network interface of this computer (e.g. eth1)
        GAZE_PEER_VISION   address of the vision computer
