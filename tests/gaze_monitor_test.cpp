@@ -10,6 +10,7 @@
 #include "gaze/dds/topics.hpp"
 
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 #include <nlohmann/json.hpp>
 #include <sqlite3.h>
 
@@ -26,6 +27,7 @@
 #include <numbers>
 #include <regex>
 #include <set>
+#include <sstream>
 #include <thread>
 
 namespace {
@@ -300,6 +302,81 @@ std::string http_get(int port, const std::string& path) {
 
 bool have_matplotlib() { return std::system("/usr/bin/python3 -c 'import matplotlib' >/dev/null 2>&1") == 0; }
 
+/// The series names of a /metrics body ("name{..} v" or "name v" lines).
+std::set<std::string> exported_series(const std::string& body) {
+  std::set<std::string> out;
+  std::istringstream in(body);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    out.insert(line.substr(0, line.find_first_of("{ ")));
+  }
+  return out;
+}
+
+/// The gaze_* metric names in a PromQL expression.
+std::set<std::string> metric_names(const std::string& expr) {
+  std::set<std::string> out;
+  const std::regex name("gaze_[a-z_]+");
+  for (auto it = std::sregex_iterator(expr.begin(), expr.end(), name); it != std::sregex_iterator(); ++it) {
+    out.insert(it->str());
+  }
+  return out;
+}
+
+void collect_exprs(const nlohmann::json& j, std::vector<std::string>& out) {
+  if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      if (it.key() == "expr" && it->is_string()) out.push_back(it->get<std::string>());
+      collect_exprs(*it, out);
+    }
+  } else if (j.is_array()) {
+    for (const auto& x : j) collect_exprs(x, out);
+  }
+}
+
+/// Every PromQL expression of deploy/grafana/gaze-dashboard.json and
+/// deploy/prometheus/gaze-alerts.yml; checks the shape of both files on the way.
+std::vector<std::string> shipped_expressions() {
+  std::vector<std::string> exprs;
+  const std::string dash_path = gaze::testing::source_dir() + "/deploy/grafana/gaze-dashboard.json";
+  const nlohmann::json dash = read_json(dash_path);
+  EXPECT_TRUE(dash.contains("panels") && dash["panels"].is_array() && !dash["panels"].empty()) << dash_path;
+  collect_exprs(dash, exprs);
+  const size_t dash_exprs = exprs.size();
+  EXPECT_GE(dash_exprs, 8u) << dash_path;
+
+  const std::string rules_path = gaze::testing::source_dir() + "/deploy/prometheus/gaze-alerts.yml";
+  std::set<std::string> alerts;
+  try {
+    const YAML::Node rules = YAML::LoadFile(rules_path);
+    EXPECT_TRUE(rules["groups"].IsSequence()) << rules_path;
+    for (const YAML::Node& group : rules["groups"]) {
+      EXPECT_TRUE(group["name"].IsScalar()) << rules_path;
+      for (const YAML::Node& rule : group["rules"]) {
+        const std::string alert = rule["alert"].as<std::string>("");
+        EXPECT_FALSE(alert.empty()) << rules_path << ": a rule without alert:";
+        EXPECT_TRUE(rule["expr"].IsScalar()) << alert;
+        EXPECT_TRUE(rule["labels"]["severity"].IsScalar()) << alert << ": no labels.severity";
+        EXPECT_TRUE(rule["annotations"]["summary"].IsScalar()) << alert << ": no annotations.summary";
+        if (rule["for"]) {
+          EXPECT_TRUE(std::regex_match(rule["for"].as<std::string>(), std::regex("[0-9]+[smh]"))) << alert;
+        }
+        alerts.insert(alert);
+        exprs.push_back(rule["expr"].as<std::string>(""));
+      }
+    }
+  } catch (const YAML::Exception& e) {
+    ADD_FAILURE() << rules_path << ": " << e.what();
+  }
+  // The alerts issue 13 asks for.
+  for (const char* a : {"GazeDeadlineMissesRising", "GazeLivelinessLost", "GazeControllerNotTracking",
+                        "GazeRejectedInputsRising", "GazePointingErrorHigh"}) {
+    EXPECT_TRUE(alerts.count(a)) << a << " missing from " << rules_path;
+  }
+  return exprs;
+}
+
 class GazeMonitor : public ::testing::Test {
  protected:
   void SetUp() override { gaze::testing::use_loopback_domain(kDomain); }
@@ -435,7 +512,7 @@ TEST_F(GazeMonitor, RecordsCyclesLatencyChainTruthAndQosEvents) {
   const nlohmann::json sim_summary = nlohmann::json::parse(gaze::summary_to_json(gaze::SimSummary{}));
   for (const auto& [k, v] : sim_summary.items()) expected.insert(k);
   for (const char* k : {"latency_ms", "deadline_misses", "liveliness_losses", "cycles", "cycles_incomplete",
-                        "compute_time_us", "wake_lateness_us"}) {
+                        "cycles_tracked", "run_end_ns", "compute_time_us", "wake_lateness_us"}) {
     expected.insert(k);
   }
   EXPECT_EQ(keys, expected);
@@ -541,6 +618,8 @@ TEST_F(GazeMonitor, ExportsPrometheusMetricsAndPrintsTheLiveStatus) {
     ASSERT_TRUE(pub.apply.write(make_apply(s, k)));
   }
   ASSERT_TRUE(pub.health.write(make_health("servo_gateway", 0, "gaze/joint_command", 4, 2)));
+  // An endpoint without any event: its counters are exported at 0 from the start.
+  ASSERT_TRUE(pub.health.write(make_health("vision_gateway", 0, "gaze/target_observation", 0, 0)));
   pub.wait_acks();
 
   // The start line comes after the readers exist (and may come after their
@@ -565,21 +644,41 @@ TEST_F(GazeMonitor, ExportsPrometheusMetricsAndPrintsTheLiveStatus) {
       },
       10000ms))
       << body;
-  for (const char* name : {"gaze_capture_to_command_latency_ms_bucket{controller_id=\"1\"",
-                           "gaze_command_to_servo_latency_ms_count{controller_id=\"1\"} 6",
-                           "gaze_compute_time_us_sum", "gaze_cycles_total{chain=\"complete\",controller_id=\"1\"} 6",
+  // Prometheus conventions: base units (seconds), _total counters at 0 before
+  // the first event, the status as a state set.
+  for (const char* name : {"gaze_capture_to_command_latency_seconds_bucket{controller_id=\"1\",le=\"0.04\"} 0",
+                           "gaze_capture_to_command_latency_seconds_bucket{controller_id=\"1\",le=\"0.05\"} 3",  // 42 ms, odd k
+                           "gaze_command_to_servo_latency_seconds_count{controller_id=\"1\"} 6",
+                           "gaze_compute_time_seconds_sum", "gaze_cycles_total{chain=\"complete\",controller_id=\"1\"} 6",
+                           "gaze_cycles_total{chain=\"incomplete\",controller_id=\"1\"} 0",
                            "gaze_deadline_missed_total{service=\"servo_gateway\",topic=\"gaze/joint_command\"} 4",
                            "gaze_liveliness_lost_total{service=\"servo_gateway\",topic=\"gaze/joint_command\"} 2",
-                           "gaze_pointing_error_deg", "gaze_task_error_abs_deg{axis=\"pan\"}",
-                           "gaze_status_code{controller_id=\"1\"} 1", "gaze_alive_controllers"}) {
+                           "gaze_rejected_samples_total{service=\"servo_gateway\",topic=\"gaze/joint_command\"} 0",
+                           "gaze_deadline_missed_total{service=\"vision_gateway\",topic=\"gaze/target_observation\"} 0",
+                           "gaze_liveliness_lost_total{service=\"vision_gateway\",topic=\"gaze/target_observation\"} 0",
+                           "gaze_rejected_samples_total{service=\"vision_gateway\",topic=\"gaze/target_observation\"} 0",
+                           "gaze_pointing_error_degrees", "gaze_task_error_abs_degrees{axis=\"pan\"}",
+                           "gaze_controller_status{controller_id=\"1\",state=\"TRACKING\"} 1",
+                           "gaze_controller_status{controller_id=\"1\",state=\"NO_JOINT_STATE\"} 0",
+                           "gaze_alive_controllers"}) {
     EXPECT_NE(body.find(name), std::string::npos) << name << "\n" << body;
+  }
+  for (const char* old_name : {"_ms_bucket", "_us_sum", "gaze_status_code", "_deg{", "_deg "}) {
+    EXPECT_EQ(body.find(old_name), std::string::npos) << old_name << " is not a base unit / state set";
+  }
+  // Every metric the shipped Grafana dashboard and alert rules use is exported.
+  const std::set<std::string> exported = exported_series(body);
+  for (const std::string& expr : shipped_expressions()) {
+    for (const std::string& name : metric_names(expr)) {
+      EXPECT_TRUE(exported.count(name)) << name << " (in '" << expr << "') is not exported by gaze_monitor";
+    }
   }
   EXPECT_TRUE(wait_until([&] { return ProcessGroup::read_file(dir + "/monitor.log").find("cycles 6 (") != std::string::npos; },
                          5000ms));
   ASSERT_EQ(g.stop(mon, 20000ms), 0);
   const std::string log = ProcessGroup::read_file(dir + "/monitor.log");
   EXPECT_TRUE(std::regex_search(log, std::regex("cycles 6 \\(incomplete 0\\) \\| TRACKING \\| error - deg .*"
-                                                "capture->command p50 4[12]\\.[0-9] ms .*deadline misses [0-9]+")))
+                                                "capture->command p50 4[12]\\.[0-9] ms .*deadline misses ([0-9]+|none)")))
       << log;
 
   // Every column of every table is in docs/RECORDING.md.
@@ -594,6 +693,52 @@ TEST_F(GazeMonitor, ExportsPrometheusMetricsAndPrintsTheLiveStatus) {
       }
     }
   }
+}
+
+// The end of the run is the vision gateway's last health ("..., stopped"):
+// what the shutdown causes after it (here: the controller's observation
+// reader missing deadlines) is recorded but not counted, and with
+// --stop-at-run-end the monitor stops by itself (deploy/launch.sh).
+TEST_F(GazeMonitor, CountsOnlyTheRunWindowAndStopsAtTheRunEnd) {
+  const std::string dir = gaze::testing::test_dir("gaze_monitor_run_end");
+  const std::string cfg_path = write_config(dir, 5);
+  const gaze::GazeConfig cfg = gaze::load_config(cfg_path);
+  ProcessGroup g;
+  const size_t mon = g.start("gaze_monitor",
+                             {GAZE_MONITOR, "--config", cfg_path, "--out", dir + "/out", "--duration", "20",
+                              "--stop-at-run-end", "--plot-script", ""},
+                             dir + "/monitor.log");
+  Publisher pub(cfg);
+  ASSERT_TRUE(pub.wait_matched(g, mon)) << ProcessGroup::read_file(dir + "/monitor.log");
+  Stamps s{gaze::dds::now_ns()};
+  ASSERT_TRUE(pub.health.write(make_health("gaze_controller", 1, "gaze/target_observation", 0, 0)));
+  for (int k = 1; k <= 6; ++k) {
+    ASSERT_TRUE(pub.status.write(make_status(s, 1, k)));
+    ASSERT_TRUE(pub.apply.write(make_apply(s, k)));
+  }
+  ASSERT_TRUE(pub.health.write(make_health("gaze_controller", 1, "gaze/target_observation", 1, 0)));  // in the run
+  gaze_msgs_ServiceHealth end = make_health("vision_gateway", 0, "gaze/target_observation", 0, 0);
+  gaze::dds::copy_text(end.state, "sim t 5.0 s, 100 obs, stopped");
+  ASSERT_TRUE(pub.health.write(end));
+  std::this_thread::sleep_for(5ms);
+  ASSERT_TRUE(pub.health.write(make_health("gaze_controller", 1, "gaze/target_observation", 9, 0)));  // the shutdown
+  pub.wait_acks();
+  const int st = g.wait(mon, 15000ms);
+  const std::string log = ProcessGroup::read_file(dir + "/monitor.log");
+  ASSERT_NE(st, -1) << "the monitor did not stop at the run end\n" << log;
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << log;
+  EXPECT_NE(log.find("end of the run: vision_gateway stopped"), std::string::npos) << log;
+  EXPECT_NE(log.find("stopped (run end)"), std::string::npos) << log;
+  const nlohmann::json j = read_json(dir + "/out/summary.json");
+  // (The monitor's own status reader misses its deadline once the test stops publishing: counted, on its topic.)
+  EXPECT_EQ(j["deadline_misses"].value("gaze/target_observation", -1), 1) << j["deadline_misses"];
+  EXPECT_EQ(j["liveliness_losses"], nlohmann::json::object()) << "only topics with losses";
+  EXPECT_TRUE(j["run_end_ns"].is_number());
+  // The raw snapshot after the end is in the recording all the same.
+  Sql db(dir + "/out/recording.sqlite");
+  EXPECT_EQ(db.integer("SELECT MAX(deadline_missed) FROM health WHERE service = 'gaze_controller'"), 9);
+  // The live status counts the run only, and says "none" for no event.
+  EXPECT_TRUE(std::regex_search(log, std::regex("deadline misses [0-9]+ \\| liveliness lost none"))) << log;
 }
 
 TEST_F(GazeMonitor, BadArgumentsConfigAndPathsFailClearly) {

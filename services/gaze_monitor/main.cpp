@@ -48,6 +48,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -118,7 +119,7 @@ void write_start_meta(gaze::monitor::Recorder& rec, const gaze::GazeConfig& c, c
 }
 
 int record(const std::string& config_path, const std::string& out_dir, double duration_s, const std::string* prometheus,
-           bool quiet, bool overwrite, const std::string& trajectory, const PlotOptions& plot) {
+           bool quiet, bool overwrite, bool stop_at_run_end, const std::string& trajectory, const PlotOptions& plot) {
   const gaze::GazeConfig config = gaze::service::load_or_exit(config_path);
   std::error_code ec;
   fs::create_directories(out_dir, ec);
@@ -146,12 +147,17 @@ int record(const std::string& config_path, const std::string& out_dir, double du
     gaze::monitor::MonitorOptions mo;
     mo.duration_s = duration_s;
     mo.quiet = quiet;
+    if (stop_at_run_end) mo.stop_after_run_end_s = 0.25;  // > apply_timeout_s: the last cycles get their applies
     gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
     write_start_meta(*recorder, config, config_path, trajectory, monitor.effective_domain());
     recorder->commit();
     spdlog::info("recording to {} (batches of {} cycles); Prometheus {}; DDS domain {}", db_path,
                  config.services.monitor.batch_cycles, metrics->endpoint().empty() ? "off" : metrics->endpoint(),
                  monitor.effective_domain());
+    if (!quiet) {
+      std::printf("metrics: %s\n", metrics->endpoint().empty() ? "off (no Prometheus exporter)" : metrics->endpoint().c_str());
+      std::fflush(stdout);
+    }
     reason = monitor.run();
     recorder->meta("end_time_ns", std::to_string(gaze::dds::now_ns()));
     recorder->meta("end_reason", reason);
@@ -232,9 +238,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   CLI::Option* prom = app.add_option("--prometheus", prometheus,
                                      "Prometheus exporter address host:port (overrides monitor.prometheus_address; "
-                                     "\"\" disables it; port 0 picks a free one)");
+                                     "\"off\" or \"\" disables it; port 0 picks a free one); the URL is printed at start");
   app.add_option("--trajectory", trajectory, "name of the target trajectory, stored in the recording and the summary");
   app.add_flag("--overwrite", overwrite, "replace an existing recording in --out");
+  bool stop_at_run_end = false;
+  app.add_flag("--stop-at-run-end", stop_at_run_end,
+               "stop 0.25 s after the vision gateway's source stops (the end of the run), before the other services "
+               "stop (deploy/launch.sh)");
   app.add_flag("--quiet", quiet, "no live status line on stdout");
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}))
@@ -259,6 +269,6 @@ int main(int argc, char** argv) {
     spdlog::critical("--out DIR is required to record (see --help)");
     return 2;
   }
-  return record(config_path, out_dir, duration_s, prom->count() ? &prometheus : nullptr, quiet, overwrite, trajectory,
-                plot);
+  return record(config_path, out_dir, duration_s, prom->count() ? &prometheus : nullptr, quiet, overwrite,
+                stop_at_run_end, trajectory, plot);
 }

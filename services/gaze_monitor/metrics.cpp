@@ -9,9 +9,13 @@ namespace {
 
 using prometheus::Histogram;
 
-const Histogram::BucketBoundaries kCaptureToCommandMs{10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 120, 150, 200, 300, 500};
-const Histogram::BucketBoundaries kCommandToServoMs{0.1, 0.2, 0.5, 1, 1.5, 2, 3, 5, 10, 20, 50};
-const Histogram::BucketBoundaries kComputeTimeUs{10, 20, 50, 100, 200, 300, 500, 1000, 2000, 5000, 10000};
+// Prometheus base units: seconds (the recording keeps ms and us, docs/RECORDING.md).
+const Histogram::BucketBoundaries kCaptureToCommandS{0.010, 0.020, 0.030, 0.040, 0.050, 0.060, 0.070, 0.080,
+                                                     0.090, 0.100, 0.120, 0.150, 0.200, 0.300, 0.500};
+const Histogram::BucketBoundaries kCommandToServoS{0.0001, 0.0002, 0.0005, 0.001, 0.0015, 0.002,
+                                                   0.003,  0.005,  0.010,  0.020, 0.050};
+const Histogram::BucketBoundaries kComputeTimeS{10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 300e-6,
+                                                500e-6, 1e-3, 2e-3, 5e-3, 10e-3};
 
 }  // namespace
 
@@ -37,24 +41,24 @@ double LogHistogram::quantile(double q) const {
 Metrics::Metrics(const std::string& address)
     : registry_(std::make_shared<prometheus::Registry>()),
       capture_to_command_(prometheus::BuildHistogram()
-                              .Name("gaze_capture_to_command_latency_ms")
-                              .Help("Observation capture to joint command publish, cycles that fused a new observation [ms]")
+                              .Name("gaze_capture_to_command_latency_seconds")
+                              .Help("Observation capture to joint command publish, cycles that fused a new observation")
                               .Register(*registry_)),
       command_to_servo_(prometheus::BuildHistogram()
-                            .Name("gaze_command_to_servo_latency_ms")
-                            .Help("Joint command publish to its first servo tick [ms]")
+                            .Name("gaze_command_to_servo_latency_seconds")
+                            .Help("Joint command publish to its first servo tick")
                             .Register(*registry_)),
       compute_time_(prometheus::BuildHistogram()
-                        .Name("gaze_compute_time_us")
-                        .Help("Controller compute time per cycle (core step and reading inputs) [us]")
+                        .Name("gaze_compute_time_seconds")
+                        .Help("Controller compute time per cycle (core step and reading inputs)")
                         .Register(*registry_)),
       cycles_(prometheus::BuildCounter()
                   .Name("gaze_cycles_total")
                   .Help("Control cycles recorded; chain=complete|incomplete (ServoApply received or not)")
                   .Register(*registry_)),
       status_(prometheus::BuildGauge()
-                  .Name("gaze_status_code")
-                  .Help("Status code of the last cycle: 0 WAITING_FOR_TARGET, 1 TRACKING, 2 COASTING, 3 TARGET_LOST, 4 NO_JOINT_STATE")
+                  .Name("gaze_controller_status")
+                  .Help("Status of the controller's last cycle, a state set: 1 for its state, 0 for the others")
                   .Register(*registry_)),
       deadline_missed_(prometheus::BuildCounter()
                            .Name("gaze_deadline_missed_total")
@@ -69,28 +73,30 @@ Metrics::Metrics(const std::string& address)
                     .Help("Samples refused by a service's validation, per service and topic")
                     .Register(*registry_)),
       task_error_(prometheus::BuildGauge()
-                      .Name("gaze_task_error_abs_deg")
-                      .Help("|dtheta| of the owning controller's last cycle, axis=pan|tilt [deg]")
+                      .Name("gaze_task_error_abs_degrees")
+                      .Help("|dtheta| of the owning controller's last cycle, axis=pan|tilt (degrees: the domain's unit)")
                       .Register(*registry_)),
-      pointing_error_deg_(prometheus::BuildGauge()
-                              .Name("gaze_pointing_error_deg")
-                              .Help("True pointing error of the owning controller's last cycle (needs gaze/target_truth) [deg]")
-                              .Register(*registry_)
-                              .Add({})),
-      dtheta_pan_deg_(task_error_.Add({{"axis", "pan"}})),
-      dtheta_tilt_deg_(task_error_.Add({{"axis", "tilt"}})),
+      pointing_error_degrees_(prometheus::BuildGauge()
+                                  .Name("gaze_pointing_error_degrees")
+                                  .Help("True pointing error of the owning controller's last cycle (needs "
+                                        "gaze/target_truth; NaN without it; degrees: the domain's unit)")
+                                  .Register(*registry_)
+                                  .Add({})),
+      dtheta_pan_degrees_(task_error_.Add({{"axis", "pan"}})),
+      dtheta_tilt_degrees_(task_error_.Add({{"axis", "tilt"}})),
       alive_controllers_(prometheus::BuildGauge()
                              .Name("gaze_alive_controllers")
                              .Help("Controllers that published a status in the last 0.25 s")
                              .Register(*registry_)
                              .Add({})) {
-  pointing_error_deg_.Set(std::nan(""));
-  if (address.empty()) return;
+  pointing_error_degrees_.Set(std::nan(""));
+  if (address.empty() || address == "off") return;
   try {
     exposer_ = std::make_unique<prometheus::Exposer>(address, 1);
   } catch (const std::exception& e) {
     throw std::runtime_error("Prometheus exporter: cannot listen on '" + address + "' (" + e.what() +
-                             "); choose another monitor.prometheus_address or --prometheus \"\" to disable it");
+                             "); choose another monitor.prometheus_address or --prometheus (HOST:PORT, port 0 picks a "
+                             "free one; \"off\" disables it)");
   }
   exposer_->RegisterCollectable(registry_);
   const std::vector<int> ports = exposer_->GetListeningPorts();
@@ -103,12 +109,15 @@ Metrics::PerController& Metrics::controller(uint32_t id) {
   if (it != controllers_.end()) return it->second;
   const prometheus::Labels l{{"controller_id", std::to_string(id)}};
   PerController c{};
-  c.capture_to_command_ms = &capture_to_command_.Add(l, kCaptureToCommandMs);
-  c.command_to_servo_ms = &command_to_servo_.Add(l, kCommandToServoMs);
-  c.compute_time_us = &compute_time_.Add(l, kComputeTimeUs);
+  c.capture_to_command_s = &capture_to_command_.Add(l, kCaptureToCommandS);
+  c.command_to_servo_s = &command_to_servo_.Add(l, kCommandToServoS);
+  c.compute_time_s = &compute_time_.Add(l, kComputeTimeS);
   c.complete = &cycles_.Add({{"controller_id", std::to_string(id)}, {"chain", "complete"}});
   c.incomplete = &cycles_.Add({{"controller_id", std::to_string(id)}, {"chain", "incomplete"}});
-  c.status = &status_.Add(l);
+  for (int k = 0; k < kGazeStatusCount; ++k) {
+    c.state[static_cast<size_t>(k)] =
+        &status_.Add({{"controller_id", std::to_string(id)}, {"state", to_string(static_cast<GazeStatus>(k))}});
+  }
   return controllers_.emplace(id, c).first->second;
 }
 
@@ -116,16 +125,26 @@ void Metrics::cycle(uint32_t controller_id, bool /*owner*/, bool chain_complete,
                     const CycleLatencies& l, double compute_time_us) {
   PerController& c = controller(controller_id);
   (chain_complete ? c.complete : c.incomplete)->Increment();
-  c.status->Set(static_cast<double>(status));
-  if (observation_is_new && std::isfinite(l.capture_to_command_ms)) c.capture_to_command_ms->Observe(l.capture_to_command_ms);
-  if (std::isfinite(l.command_to_servo_ms)) c.command_to_servo_ms->Observe(l.command_to_servo_ms);
-  if (std::isfinite(compute_time_us)) c.compute_time_us->Observe(compute_time_us);
+  if (status != c.status) {
+    for (size_t k = 0; k < c.state.size(); ++k) c.state[k]->Set(k == status ? 1.0 : 0.0);
+    c.status = status;
+  }
+  if (observation_is_new && std::isfinite(l.capture_to_command_ms)) {
+    c.capture_to_command_s->Observe(l.capture_to_command_ms * 1e-3);
+  }
+  if (std::isfinite(l.command_to_servo_ms)) c.command_to_servo_s->Observe(l.command_to_servo_ms * 1e-3);
+  if (std::isfinite(compute_time_us)) c.compute_time_s->Observe(compute_time_us * 1e-6);
 }
 
 void Metrics::tracking(double pointing_error_deg, double dtheta_pan_deg, double dtheta_tilt_deg) {
-  pointing_error_deg_.Set(pointing_error_deg);
-  dtheta_pan_deg_.Set(dtheta_pan_deg);
-  dtheta_tilt_deg_.Set(dtheta_tilt_deg);
+  pointing_error_degrees_.Set(pointing_error_deg);
+  dtheta_pan_degrees_.Set(dtheta_pan_deg);
+  dtheta_tilt_degrees_.Set(dtheta_tilt_deg);
+}
+
+void Metrics::endpoint_seen(const std::string& service, const std::string& topic) {
+  const prometheus::Labels l{{"service", service}, {"topic", topic}};
+  for (prometheus::Family<prometheus::Counter>* f : {&deadline_missed_, &liveliness_lost_, &rejected_}) f->Add(l);
 }
 
 void Metrics::counter_increase(const std::string& service, const std::string& topic, const char* counter,

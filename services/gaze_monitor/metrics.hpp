@@ -5,6 +5,8 @@
 // service/topic pair) allocates once.
 #include "recorder.hpp"
 
+#include "gaze/gaze_controller.hpp"
+
 #include <prometheus/counter.h>
 #include <prometheus/exposer.h>
 #include <prometheus/family.h>
@@ -39,8 +41,8 @@ class LogHistogram {
 
 class Metrics {
  public:
-  /// address "host:port" ("127.0.0.1:0" picks a free port); empty: no exporter.
-  /// Throws std::runtime_error when the address cannot be bound.
+  /// address "host:port" ("127.0.0.1:0" picks a free port); "" or "off": no
+  /// exporter. Throws std::runtime_error when the address cannot be bound.
   explicit Metrics(const std::string& address);
   /// "http://ADDR:PORT/metrics", or "" without an exporter.
   const std::string& endpoint() const { return endpoint_; }
@@ -50,19 +52,25 @@ class Metrics {
              const CycleLatencies& l, double compute_time_us);
   /// Tracking of the owner: pointing error (NaN: no truth) and |dtheta| [deg].
   void tracking(double pointing_error_deg, double dtheta_pan_deg, double dtheta_tilt_deg);
+  /// A service's endpoint seen for the first time: its deadline, liveliness
+  /// and rejected counters are exported at 0 from now on (so that increase()
+  /// and rate() see the first event).
+  void endpoint_seen(const std::string& service, const std::string& topic);
   /// An increase of a cumulative QoS counter of a service's endpoint.
   void counter_increase(const std::string& service, const std::string& topic, const char* counter, uint64_t delta);
   void alive_controllers(int n);
 
  private:
   struct PerController {
-    prometheus::Histogram* capture_to_command_ms;
-    prometheus::Histogram* command_to_servo_ms;
-    prometheus::Histogram* compute_time_us;
+    prometheus::Histogram* capture_to_command_s;
+    prometheus::Histogram* command_to_servo_s;
+    prometheus::Histogram* compute_time_s;
     prometheus::Counter* complete;
     prometheus::Counter* incomplete;
-    prometheus::Gauge* status;
+    std::array<prometheus::Gauge*, kGazeStatusCount> state;  ///< a state set: 1 for the last cycle's status, 0 else
+    uint32_t status = kNoStatus;
   };
+  static constexpr uint32_t kNoStatus = ~0u;
   PerController& controller(uint32_t id);
 
   std::shared_ptr<prometheus::Registry> registry_;
@@ -77,9 +85,9 @@ class Metrics {
   prometheus::Family<prometheus::Counter>& liveliness_lost_;
   prometheus::Family<prometheus::Counter>& rejected_;
   prometheus::Family<prometheus::Gauge>& task_error_;
-  prometheus::Gauge& pointing_error_deg_;
-  prometheus::Gauge& dtheta_pan_deg_;
-  prometheus::Gauge& dtheta_tilt_deg_;
+  prometheus::Gauge& pointing_error_degrees_;
+  prometheus::Gauge& dtheta_pan_degrees_;
+  prometheus::Gauge& dtheta_tilt_degrees_;
   prometheus::Gauge& alive_controllers_;
   std::map<uint32_t, PerController> controllers_;
 };

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <numbers>
+#include <string_view>
 
 namespace gaze::monitor {
 namespace {
@@ -57,6 +58,14 @@ std::string counter_key(const char* service, uint32_t instance, const char* topi
   k += '\0';
   k += topic;
   return k;
+}
+
+// The end of the run: the vision gateway's last health, published as its
+// source stops (state "..., stopped" or "stopped before start", gateway.cpp).
+bool is_run_end(const std::string& service, const gaze_msgs_ServiceHealth& h) {
+  if (service != "vision_gateway") return false;
+  const std::string_view state(h.state, strnlen(h.state, sizeof h.state));
+  return state.ends_with("stopped") || state.starts_with("stopped");
 }
 
 const char* status_name(uint32_t code) {
@@ -118,6 +127,11 @@ std::string Monitor::run() {
     }
     if (duration_ns > 0 && now_mono - start_mono >= duration_ns) {
       reason = "duration";
+      break;
+    }
+    if (options_.stop_after_run_end_s >= 0.0 && run_end_mono_ns_ != 0 &&
+        now_mono - run_end_mono_ns_ >= static_cast<int64_t>(options_.stop_after_run_end_s * 1e9)) {
+      reason = "run end";
       break;
     }
   }
@@ -255,13 +269,28 @@ void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
   }
   recorder_.health(++snapshot_id_, h, now_ns);
   const std::string service(h.service, strnlen(h.service, sizeof h.service));
+  const bool in_run = run_end_ns_ == 0 || h.stamp_ns <= run_end_ns_;
+  if (run_end_ns_ == 0 && is_run_end(service, h)) {
+    run_end_ns_ = h.stamp_ns;
+    run_end_mono_ns_ = service::monotonic_ns();
+    recorder_.meta("run_end_ns", std::to_string(run_end_ns_));
+    spdlog::info("end of the run: {} stopped ({}); what follows is the shutdown, not counted", service,
+                 std::string(h.state, strnlen(h.state, sizeof h.state)));
+  }
   for (uint32_t i = 0; i < h.n_topics; ++i) {
     const gaze_msgs_TopicHealth& t = h.topics[i];
     const std::string topic(t.topic, strnlen(t.topic, sizeof t.topic));
     const std::string key = counter_key(service.c_str(), h.instance_id, topic.c_str());
     auto it = counters_.find(key);
     const bool first = it == counters_.end();
-    if (first) it = counters_.emplace(key, TopicCounters{}).first;
+    if (first) {
+      it = counters_.emplace(key, TopicCounters{}).first;
+      metrics_.endpoint_seen(service, topic);  // its counters exported at 0 from now on
+    }
+    if (in_run) {
+      run_counters_[key] = TopicCounters{t.deadline_missed, t.liveliness_lost, t.sample_lost, t.incompatible_qos,
+                                         t.rejected};
+    }
     TopicCounters& old = it->second;
     const std::pair<const char*, std::pair<uint64_t*, uint64_t>> fields[] = {
         {"deadline_missed", {&old.deadline_missed, t.deadline_missed}},
@@ -277,7 +306,7 @@ void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
       recorder_.qos_event(h.stamp_ns, service.c_str(), h.instance_id, topic.c_str(), name,
                           first ? -1 : static_cast<int64_t>(before), static_cast<int64_t>(now_value));
       // A counter that went down: the service restarted and counts from zero again.
-      metrics_.counter_increase(service, topic, name, now_value >= before ? now_value - before : now_value);
+      if (in_run) metrics_.counter_increase(service, topic, name, now_value >= before ? now_value - before : now_value);
       // The monitor's own readers are logged by the DDS layer already (and an
       // idle system misses the status deadline every period).
       const auto level = service == "gaze_monitor" ? spdlog::level::debug : spdlog::level::info;
@@ -370,18 +399,19 @@ void Monitor::print_status(int64_t now_mono) {
   metrics_.alive_controllers(alive);
   if (options_.quiet) return;
   uint64_t deadline = 0, liveliness = 0;
-  for (const auto& [key, c] : counters_) {
+  for (const auto& [key, c] : run_counters_) {
     deadline += c.deadline_missed;
     liveliness += c.liveliness_lost;
   }
+  auto count = [](uint64_t n) { return n == 0 ? std::string("none") : std::to_string(n); };
   const double rms = error_count_ ? std::sqrt(error_sq_sum_deg2_ / static_cast<double>(error_count_)) : std::nan("");
   auto num = [](double v, int decimals) { return std::isfinite(v) ? fmt::format("{:.{}f}", v, decimals) : std::string("-"); };
   const std::string line = fmt::format(
       "cycles {} (incomplete {}) | {} | error {} deg (rms {}) | capture->command p50 {} ms | command->servo p50 {} ms | "
       "deadline misses {} | liveliness lost {} | controllers alive {} (command writers {}){}\n",
       cycles_, cycles_incomplete_, have_status_ ? status_name(last_status_) : "NO_STATUS", num(error_now_deg_, 2),
-      num(rms, 2), num(capture_to_command_ms_.quantile(0.5), 1), num(command_to_servo_ms_.quantile(0.5), 2), deadline,
-      liveliness, alive, command_reader_.counters().alive_writers.load(),
+      num(rms, 2), num(capture_to_command_ms_.quantile(0.5), 1), num(command_to_servo_ms_.quantile(0.5), 2),
+      count(deadline), count(liveliness), alive, command_reader_.counters().alive_writers.load(),
       // An application's goal: the error above is still target 0's; say the goal's too.
       last_goal_client_ != 0
           ? fmt::format(" | goal {} of client {}: error {} deg",

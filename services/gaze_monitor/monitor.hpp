@@ -24,6 +24,10 @@ struct MonitorOptions {
   bool quiet = false;               ///< no live status line
   double apply_timeout_s = 0.200;   ///< a cycle without its ServoApply after this long is written incomplete [s]
   double self_health_period_s = 1.0;///< the monitor's own reader counters go into `health` this often [s]
+  /// Stop by itself this long after the end of the run (the vision gateway's
+  /// last health, state "..., stopped"), so that the services stopping after it
+  /// are not recorded; < 0: go on until the duration or a signal [s].
+  double stop_after_run_end_s = -1.0;
 };
 
 class Monitor {
@@ -33,9 +37,16 @@ class Monitor {
   Monitor(const Monitor&) = delete;
   Monitor& operator=(const Monitor&) = delete;
 
-  /// Records until a signal or the duration; then writes every pending cycle.
-  /// Returns "signal" or "duration".
+  /// Records until a signal, the duration or (stop_after_run_end_s >= 0) the
+  /// end of the run; then writes every pending cycle. Returns "signal",
+  /// "duration" or "run end".
   std::string run();
+  /// The end of the run: the stamp of the vision gateway's last health (its
+  /// source stopped) [ns, CLOCK_REALTIME]; 0 while it runs. QoS counters of
+  /// health snapshots stamped later are recorded (health, qos_events) but not
+  /// counted in the live status, the metrics or the summary: what the orderly
+  /// shutdown causes (readers of a stopped writer missing deadlines) is no alarm.
+  int64_t run_end_ns() const { return run_end_ns_; }
   int effective_domain() const { return domain_; }
 
  private:
@@ -96,7 +107,9 @@ class Monitor {
     uint64_t deadline_missed = 0, liveliness_lost = 0, sample_lost = 0, incompatible_qos = 0, rejected = 0;
   };
   std::map<std::string, TopicCounters> counters_;
+  std::map<std::string, TopicCounters> run_counters_;  ///< the same, only snapshots up to the end of the run
   int64_t snapshot_id_ = 0;
+  int64_t run_end_ns_ = 0, run_end_mono_ns_ = 0;
 
   // Live statistics (owner cycles).
   struct AliveController {

@@ -118,20 +118,26 @@ std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& mode
 }
 
 // Per topic, the sum over every service (and the monitor itself) of a
-// counter in the last health snapshot of each (service, instance).
+// counter in the last health snapshot of each (service, instance), only the
+// topics where it is not 0 (an empty object: none).
 // The counters as the run ended: for each service, its last health snapshot
-// stamped before the last control cycle (+ one health period), so that what
-// the orderly shutdown itself causes (readers of a stopped writer missing
-// deadlines) is not counted; without cycles, the last snapshot.
-nlohmann::json counters_by_topic(Database& db, const char* counter) {
+// stamped at or before the end of the run (meta run_end_ns: the vision
+// gateway's source stopped; Monitor::run_end_ns), and before the last control
+// cycle (+ 100 ms), so that what the orderly shutdown itself causes (readers
+// of a stopped writer missing deadlines) is not counted; without either, the
+// last snapshot.
+nlohmann::json counters_by_topic(Database& db, const char* counter, int64_t run_end_ns) {
   Statement st = db.prepare(
       std::string("SELECT topic, SUM(") + counter +
       ") FROM health h WHERE snapshot_id = (SELECT MAX(snapshot_id) FROM health g "
       "WHERE g.service = h.service AND g.instance_id = h.instance_id AND "
-      "g.stamp_ns <= COALESCE((SELECT MAX(command_publish_time_ns) FROM cycles) + 100000000, g.stamp_ns)) "
+      "g.stamp_ns <= COALESCE((SELECT MAX(command_publish_time_ns) FROM cycles) + 100000000, g.stamp_ns) AND "
+      "g.stamp_ns <= " + (run_end_ns > 0 ? std::to_string(run_end_ns) : std::string("g.stamp_ns")) + ") "
       "GROUP BY topic ORDER BY topic");
   nlohmann::json j = nlohmann::json::object();
-  while (st.step()) j[st.column_text(0)] = st.column_i64(1);
+  while (st.step()) {
+    if (st.column_i64(1) != 0) j[st.column_text(0)] = st.column_i64(1);
+  }
   return j;
 }
 
@@ -206,12 +212,17 @@ nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig&
     incomplete += c.chain_complete ? 0 : 1;
   }
   j["cycles"] = static_cast<long>(owner.size());
+  // The cycles the tracking figures cover (with the true target, when known):
+  // what compares with the in-process simulator's cycles over the same duration.
+  j["cycles_tracked"] = static_cast<long>(records.size());
   j["cycles_incomplete"] = incomplete;
   j["latency_ms"] = {{"capture_to_command", percentiles(cap_cmd)}, {"command_to_servo", percentiles(cmd_servo)}};
   j["compute_time_us"] = percentiles(compute);
   j["wake_lateness_us"] = percentiles(lateness);
-  j["deadline_misses"] = counters_by_topic(db, "deadline_missed");
-  j["liveliness_losses"] = counters_by_topic(db, "liveliness_lost");
+  const int64_t run_end_ns = meta.count("run_end_ns") ? std::stoll(meta.at("run_end_ns")) : 0;
+  j["run_end_ns"] = run_end_ns > 0 ? nlohmann::json(run_end_ns) : nlohmann::json(nullptr);
+  j["deadline_misses"] = counters_by_topic(db, "deadline_missed", run_end_ns);
+  j["liveliness_losses"] = counters_by_topic(db, "liveliness_lost", run_end_ns);
   return j;
 }
 

@@ -1,0 +1,61 @@
+# Prometheus alert rules over gaze_monitor's metrics (docs/RECORDING.md,
+# "Prometheus metrics"). Load with `rule_files: [gaze-alerts.yml]` in
+# prometheus.yml, scraping gaze_monitor's exporter (monitor.prometheus_address,
+# default 127.0.0.1:9464). Every metric used here is checked against a running
+# gaze_monitor by the test gaze_monitor.GazeMonitor.ExportsPrometheusMetricsAndPrintsTheLiveStatus.
+# Thresholds: a nominal run has no deadline miss and no liveliness loss
+# (docs/DEPLOY.md); the pointing error is about 2 deg rms on the paper's
+# trajectory, 0.25 deg at rest (docs/PAPER_RESULTS.md).
+groups:
+  - name: gaze
+    rules:
+      - alert: GazeDeadlineMissesRising
+        expr: sum by (service, topic) (increase(gaze_deadline_missed_total[1m])) > 3
+        for: 1m
+        labels:
+          severity: warning
+        annotations:
+          summary: "{{ $labels.service }} misses DDS deadlines on {{ $labels.topic }}"
+          description: "{{ $value | printf \"%.0f\" }} deadline misses in the last minute (none in a nominal run): a late or stalled writer, or a loaded machine."
+      - alert: GazeLivelinessLost
+        expr: sum by (service, topic) (increase(gaze_liveliness_lost_total[2m])) > 0
+        labels:
+          severity: critical
+        annotations:
+          summary: "{{ $labels.service }} lost the liveliness of a writer of {{ $labels.topic }}"
+          description: "A writer (controller, servo gateway) died or stalled for longer than its lease (dds.liveliness_lease_s)."
+      - alert: GazeControllerNotTracking
+        # TRACKING (the vision target) or FIXATING (an application goal) is at work; any other state
+        # (WAITING_FOR_TARGET, COASTING, TARGET_LOST, NO_JOINT_STATE, RELAXED) for 10 s is not.
+        expr: max by (controller_id) (gaze_controller_status{state=~"TRACKING|FIXATING"}) == 0
+        for: 10s
+        labels:
+          severity: warning
+        annotations:
+          summary: "gaze controller {{ $labels.controller_id }} is not tracking"
+          description: "Its status has been neither TRACKING nor FIXATING for more than 10 s (see gaze_controller_status)."
+      - alert: GazeRejectedInputsRising
+        expr: sum by (service, topic) (increase(gaze_rejected_samples_total[5m])) > 10
+        for: 1m
+        labels:
+          severity: warning
+        annotations:
+          summary: "{{ $labels.service }} rejects input on {{ $labels.topic }}"
+          description: "{{ $value | printf \"%.0f\" }} samples refused by validation in 5 min: a misconfigured sender (units, frame, clock) or a faulty one."
+      - alert: GazePointingErrorHigh
+        # Needs gaze/target_truth (simulated camera); NaN (no alert) otherwise.
+        expr: gaze_pointing_error_degrees > 5
+        for: 10s
+        labels:
+          severity: warning
+        annotations:
+          summary: "pointing error above 5 deg for 10 s"
+          description: "The gaze is {{ $value | printf \"%.1f\" }} deg off the true target."
+      - alert: GazeNoControllerAlive
+        expr: gaze_alive_controllers == 0
+        for: 5s
+        labels:
+          severity: critical
+        annotations:
+          summary: "no gaze controller publishes its status"
+          description: "gaze_monitor has seen no controller status for more than 5 s."
