@@ -132,6 +132,7 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
       break;
     }
   }
+  s.target_stopped = t_stop >= 0.0;
   if (t_stop >= 0.0) {
     // H0 at the stop and 2 s later, each the mean over 5 cycles (0.15 s at
     // T = 30 ms): one cycle's H0 jitters with the eyes' corrections.
@@ -408,15 +409,18 @@ std::string summary_to_json(const SimSummary& s) {
   j["joint_limit_violations"] = s.joint_limit_violations;
   j["velocity_limit_violations"] = s.velocity_limit_violations;
   j["joint_velocity_chatter"] = s.joint_velocity_chatter;
+  // A figure the run does not have (no stop, no reversal) is null, never 0.
+  auto stop_figure = [&](double v) { return s.target_stopped ? nlohmann::json(v) : nlohmann::json(nullptr); };
   j["posture_cost_final"] = s.posture_cost_final;
-  j["posture_cost_at_stop"] = s.posture_cost_at_stop;
-  j["posture_cost_stop_plus_2s"] = s.posture_cost_stop_plus_2s;
-  j["posture_cost_floor"] = s.posture_cost_floor;
-  j["self_motion_progress_2s"] = s.self_motion_progress_2s;
-  j["pointing_error_after_stop_deg"] = {{"rms", s.pointing_error_after_stop_rms_deg},
-                                        {"p95", s.pointing_error_after_stop_p95_deg},
-                                        {"max", s.pointing_error_after_stop_max_deg}};
-  j["reversal_error_deg"] = s.reversal_error_deg;
+  j["target_stopped"] = s.target_stopped;
+  j["posture_cost_at_stop"] = stop_figure(s.posture_cost_at_stop);
+  j["posture_cost_stop_plus_2s"] = stop_figure(s.posture_cost_stop_plus_2s);
+  j["posture_cost_floor"] = stop_figure(s.posture_cost_floor);
+  j["self_motion_progress_2s"] = stop_figure(s.self_motion_progress_2s);
+  j["pointing_error_after_stop_deg"] = {{"rms", stop_figure(s.pointing_error_after_stop_rms_deg)},
+                                        {"p95", stop_figure(s.pointing_error_after_stop_p95_deg)},
+                                        {"max", stop_figure(s.pointing_error_after_stop_max_deg)}};
+  j["reversal_error_deg"] = s.reversals > 0 ? nlohmann::json(s.reversal_error_deg) : nlohmann::json(nullptr);
   j["reversals"] = s.reversals;
   j["observations"] = {{"fused", s.observations_fused}, {"rejected", s.observations_rejected}};
   if (!s.goals.empty()) {
@@ -451,17 +455,28 @@ std::string summary_to_text(const SimSummary& s) {
     << ", max " << s.pointing_error_deg.max << "\n";
   o << "  task error pan/tilt (estimate) [deg]: rms " << s.task_error_pan_deg.rms << " / " << s.task_error_tilt_deg.rms
     << ", max " << s.task_error_pan_deg.max << " / " << s.task_error_tilt_deg.max << "\n";
-  o << "  mean peak error at " << s.reversals << " direction reversals [deg]: " << s.reversal_error_deg << "\n";
+  o << "  mean peak error at " << s.reversals << " direction reversals [deg]: ";
+  if (s.reversals > 0) o << s.reversal_error_deg << "\n";
+  else o << "n/a\n";
   o << "  joint velocity chatter (a change > 0.1 rad/s and back in the next cycle): " << s.joint_velocity_chatter
     << " times\n";
-  o << "  pointing error at rest, from 0.5 s after the stop [deg]: rms " << s.pointing_error_after_stop_rms_deg << ", p95 "
-    << s.pointing_error_after_stop_p95_deg << ", max " << s.pointing_error_after_stop_max_deg << "\n";
+  if (s.target_stopped) {
+    o << "  pointing error at rest, from 0.5 s after the stop [deg]: rms " << s.pointing_error_after_stop_rms_deg
+      << ", p95 " << s.pointing_error_after_stop_p95_deg << ", max " << s.pointing_error_after_stop_max_deg << "\n";
+  } else {
+    o << "  pointing error at rest after the stop [deg]: n/a (no stop: the target never moved and came to rest)\n";
+  }
   o << "  joint range used [%]:";
   for (double r : s.joint_range_used) o << ' ' << std::setprecision(0) << 100.0 * r;
-  o << std::setprecision(4) << "\n  posture cost H0: at stop " << s.posture_cost_at_stop << ", 2 s later "
-    << s.posture_cost_stop_plus_2s << ", final " << s.posture_cost_final << "; floor with the gaze on the target "
-    << s.posture_cost_floor << " (" << std::setprecision(0) << 100.0 * s.self_motion_progress_2s
-    << " % of the way there in 2 s)\n";
+  if (s.target_stopped) {
+    o << std::setprecision(4) << "\n  posture cost H0: at stop " << s.posture_cost_at_stop << ", 2 s later "
+      << s.posture_cost_stop_plus_2s << ", final " << s.posture_cost_final << "; floor with the gaze on the target "
+      << s.posture_cost_floor << " (" << std::setprecision(0) << 100.0 * s.self_motion_progress_2s
+      << " % of the way there in 2 s)\n";
+  } else {
+    o << std::setprecision(4) << "\n  posture cost H0: final " << s.posture_cost_final
+      << "; at stop, 2 s later, floor: n/a (no stop: the target never moved and came to rest)\n";
+  }
   o << "  limit violations: position " << s.joint_limit_violations << ", velocity " << s.velocity_limit_violations
     << "; observations fused " << s.observations_fused << ", rejected " << s.observations_rejected << "\n";
   for (const GoalResult& g : s.goals) {

@@ -105,7 +105,12 @@ struct SimSummary {
   double pointing_error_after_stop_rms_deg = 0.0;  ///< same span, rms
   double pointing_error_after_stop_p95_deg = 0.0;  ///< same span, 95th percentile
   double reversal_error_deg = 0.0;     ///< mean of the peak pointing errors around the target's direction reversals
-  int reversals = 0;
+  int reversals = 0;                   ///< 0: reversal_error_deg is no figure (null in JSON, "n/a" in text)
+  /// A moving target came to rest for good before the end (false for one that
+  /// never moved, or never stopped). false: the *_stop* figures,
+  /// posture_cost_floor and self_motion_progress_2s are no figures (null in
+  /// JSON, "n/a" in text); posture_cost_final is always one.
+  bool target_stopped = false;
   uint64_t observations_fused = 0, observations_rejected = 0;
   std::vector<GoalResult> goals;     ///< one per scripted goal (empty without a script)
   std::vector<GazeEvent> events;     ///< every event of the run, in order
