@@ -9,32 +9,47 @@
 # while the other one runs does not stop the system: the servo gateway hands
 # the head over, and the launcher says so and goes on.
 #
-#   deploy/launch.sh [--duration S] [--trajectory paper|static|step|point:X,Y,Z|FILE.csv]
-#                    [--extra-target SPEC]... [--out DIR] [--config FILE] [--seed N] [--domain N]
-#                    [--bin DIR] [--no-realtime] [--standby] [--secure]
+#   deploy/launch.sh [--duration S] [--trajectory paper|static|step|figure8|point:X,Y,Z|FILE.csv]
+#                    [--extra-target SPEC]... [--out DIR] [--overwrite] [--config FILE] [--seed N]
+#                    [--domain N] [--prometheus HOST:PORT|off] [--bin DIR] [--no-realtime] [--standby] [--secure]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
-#                   lead-in and rest included: 26.7 s for the paper's)
+#                   lead-in and rest included, + 0.5 s: 27.2 s for the paper's);
+#                   the in-process simulator it is compared with runs as long
 #   --trajectory T  the target's motion (default: paper)
 #   --extra-target SPEC  one more simulated target (ids 1, 2, ... in order; same specs
 #                   as --trajectory), for `gazectl track ID` (docs/GOALS.md); repeatable
-#   --out DIR       recording.sqlite, summary.json, plots, logs (default: out/system)
+#   --out DIR       recording.sqlite, summary.json, plots, logs (default: out/system).
+#                   A DIR that already holds a recording is kept: the run goes to
+#                   the first of DIR.1, DIR.2, ... that does not exist (printed).
+#                   A DIR that cannot be made stops the launcher (status 2).
+#   --overwrite     replace the recording in DIR instead (the old behaviour)
 #   --config FILE   configuration (default: config/gaze.yaml)
 #   --seed N        camera noise seed (default: camera.seed of the configuration)
 #   --domain N      DDS domain (default: $GAZE_DDS_DOMAIN or dds.domain_id)
+#   --prometheus A  the monitor's Prometheus exporter, HOST:PORT (port 0: a free one)
+#                   or off (default: monitor.prometheus_address, 127.0.0.1:9464): a
+#                   second run on this machine needs another port; the URL is printed
 #   --bin DIR       the executables (default: build/bin)
 #   --no-realtime   run the loops SCHED_OTHER without mlockall
 #   --standby       also start a hot-standby controller (id 2, lower ownership strength)
 #   --secure        DDS Security (docs/SECURITY.md): PKI made in OUT/security if absent,
 #                   deploy/cyclonedds-secure-loopback.xml, one identity per service
 # Exit status: 0 when every service ran to the end; 1 when one died early
-# (everything is stopped then); 3 when a controller died but another
-# (--standby) kept the head going to the end (the run went on, degraded).
+# (everything is stopped then); 2 for bad arguments, a missing executable or
+# configuration, or an output folder that cannot be made; 3 when a controller
+# died but another (--standby) kept the head going to the end (the run went
+# on, degraded).
+#
+# The end of the run is the vision gateway's end (--duration): the monitor
+# stops recording then, before the other services stop, so that their
+# shutdown (readers of a stopped writer missing deadlines) is no alarm in the
+# summary; then the launcher stops the controllers and the servo gateway.
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
 duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
-domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0 extra_targets=()
+domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=()
 usage() { sed -n '2,/^# Exit status/p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -42,6 +57,8 @@ while [ $# -gt 0 ]; do
     --trajectory) trajectory=$2; shift 2 ;;
     --extra-target) extra_targets+=(--extra-target "$2"); shift 2 ;;
     --out) out=$2; shift 2 ;;
+    --overwrite) overwrite=1; shift ;;
+    --prometheus) prometheus=(--prometheus "$2"); shift 2 ;;
     --config) config=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
     --domain) domain=$2; shift 2 ;;
@@ -57,8 +74,21 @@ for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; d
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
 [ -f "$config" ] || { echo "launch.sh: configuration $config not found" >&2; exit 2; }
-mkdir -p "$out/logs"
+# The output folder: never a previous recording overwritten without --overwrite.
+holds_recording() { [ -e "$1/recording.sqlite" ] || [ -e "$1/summary.json" ]; }
+if [ $overwrite = 0 ] && holds_recording "$out"; then
+  n=1
+  while [ -e "$out.$n" ]; do n=$((n + 1)); done
+  echo "launch.sh: $out already holds a recording (kept); this run goes to $out.$n (--overwrite replaces it instead)"
+  out="$out.$n"
+fi
+if ! err=$(mkdir -p "$out/logs" 2>&1) || [ ! -w "$out/logs" ]; then
+  echo "launch.sh: --out $out: cannot make the output folder (${err:-not writable}); choose another --out" >&2
+  exit 2
+fi
 out=$(cd "$out" && pwd)
+monitor_overwrite=()
+[ $overwrite = 1 ] && monitor_overwrite=(--overwrite)
 
 # Never Cyclone's default (multicast on the main interface): loopback only.
 export CYCLONEDDS_URI="file://$here/cyclonedds-loopback.xml"
@@ -80,13 +110,21 @@ fi
 
 # The in-process simulator on the same trajectory and seed: the reference
 # the distributed run is compared with (and the default duration).
+# Over the same duration as the distributed run (lead-in included, as the
+# camera's): the default is the trajectory's own length + 0.5 s, from a first
+# simulator run; then the simulator runs for exactly that long.
 seed_arg=()
 [ -n "$seed" ] && seed_arg=(--seed "$seed")
-"$bin/gaze_sim" --config "$config" --trajectory "$trajectory" --variant full "${seed_arg[@]}" --quiet \
-  --summary-json "$out/sim_summary.json" || { echo "launch.sh: gaze_sim failed on this trajectory" >&2; exit 2; }
+sim() {  # sim [--duration S]: the in-process reference into sim_summary.json
+  "$bin/gaze_sim" --config "$config" --trajectory "$trajectory" --variant full "${seed_arg[@]}" "$@" --quiet \
+    --summary-json "$out/sim_summary.json" 2>"$out/logs/gaze_sim.log" ||
+    { echo "launch.sh: gaze_sim failed on this trajectory:" >&2; sed 's/^/    /' "$out/logs/gaze_sim.log" >&2; exit 2; }
+}
 if [ -z "$duration" ]; then
+  sim
   duration=$(python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['duration_s'] + 0.5, 1))" "$out/sim_summary.json")
 fi
+sim --duration "$duration"
 
 pids=() names=()
 start() {  # start NAME ARGS...: in the background, log to $out/logs/NAME.log
@@ -98,8 +136,18 @@ start() {  # start NAME ARGS...: in the background, log to $out/logs/NAME.log
 stopping=0
 stop_all() {
   [ $stopping = 1 ] && return; stopping=1
-  # Producers first, the monitor last so it records the end; SIGTERM, then SIGKILL after 5 s.
+  # The monitor first (it ends by itself 0.25 s after the end of the run, or on
+  # SIGTERM; up to 30 s for the summary and plots), so that the others'
+  # shutdown is not recorded as faults; then the rest, last started first.
+  # SIGTERM, then SIGKILL after 5 s.
   local i
+  for ((i = 0; i < ${#pids[@]}; i++)); do
+    [ "${names[$i]}" = gaze_monitor ] || continue
+    for _ in $(seq 10); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
+    kill -TERM "${pids[$i]}" 2>/dev/null
+    for _ in $(seq 300); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "${pids[$i]}" 2>/dev/null
+  done
   for ((i = ${#pids[@]} - 1; i >= 0; i--)); do
     [ "${names[$i]}" = gaze_monitor ] && continue
     kill -TERM "${pids[$i]}" 2>/dev/null
@@ -109,18 +157,12 @@ stop_all() {
     for _ in $(seq 50); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
     kill -KILL "${pids[$i]}" 2>/dev/null
   done
-  for ((i = 0; i < ${#pids[@]}; i++)); do
-    [ "${names[$i]}" = gaze_monitor ] || continue
-    sleep 0.3  # the last status and applies reach it
-    kill -TERM "${pids[$i]}" 2>/dev/null
-    for _ in $(seq 300); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "${pids[$i]}" 2>/dev/null
-  done
   wait 2>/dev/null
 }
 trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit 130' INT TERM
 
-echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, trajectory $trajectory, ${duration} s, out $out"
+echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, trajectory $trajectory, ${duration} s, out $out," \
+     "Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}"
 start servo_gateway "$bin/servo_gateway" --config "$config" "${rt[@]}"
 start gaze_controller "$bin/gaze_controller" --config "$config" "${rt[@]}"
 if [ $standby = 1 ]; then
@@ -128,10 +170,20 @@ if [ $standby = 1 ]; then
 fi
 # The monitor's live status goes to the terminal (and to its log).
 # (process substitution, so that $! is the monitor itself, not tee)
-GAZE_IDENTITY=gaze_monitor "$bin/gaze_monitor" --config "$config" --out "$out" --trajectory "$trajectory" --overwrite \
+GAZE_IDENTITY=gaze_monitor "$bin/gaze_monitor" --config "$config" --out "$out" --trajectory "$trajectory" \
+  "${monitor_overwrite[@]}" "${prometheus[@]}" --stop-at-run-end \
   2> "$out/logs/gaze_monitor.log" > >(tee "$out/logs/gaze_monitor.status") &
 pids+=($!); names+=(gaze_monitor)
-echo "started gaze_monitor (pid $!)"
+monitor_pid=$!
+echo "started gaze_monitor (pid $monitor_pid)"
+# Its metrics URL (the port chosen when 0), once it listens: up to 5 s.
+for _ in $(seq 50); do
+  grep -q "Prometheus " "$out/logs/gaze_monitor.log" 2>/dev/null && break
+  kill -0 "$monitor_pid" 2>/dev/null || break
+  sleep 0.1
+done
+url=$(grep -o "Prometheus [^;]*" "$out/logs/gaze_monitor.log" 2>/dev/null | head -n 1 | cut -d' ' -f2)
+[ -n "$url" ] && echo "Prometheus metrics: $url"
 min_readers=2
 start vision_gateway "$bin/vision_gateway" --config "$config" --source sim --trajectory "$trajectory" \
   "${extra_targets[@]}" "${seed_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
@@ -158,6 +210,11 @@ while :; do
   for ((i = 0; i < ${#pids[@]}; i++)); do
     [ -n "${gone[$i]:-}" ] && continue
     if ! kill -0 "${pids[$i]}" 2>/dev/null; then
+      # The monitor ends by itself 0.25 s after the vision gateway's source
+      # stopped: the end of the run, even if the gateway is still exiting.
+      if [ "${names[$i]}" = gaze_monitor ] && grep -q "stopped (run end)" "$out/logs/gaze_monitor.log" 2>/dev/null; then
+        break 2
+      fi
       # A controller that dies while another one runs: the servo gateway has
       # handed the head to the survivor (docs/FAULTS.md, hot standby); keep
       # everything running and say so. Any other death stops the system.
@@ -177,7 +234,6 @@ while :; do
   done
 done
 [ $status = 0 ] && [ $degraded = 1 ] && status=3
-sleep 0.5  # the last commands and status reach the monitor
 stop_all
 
 echo
@@ -188,7 +244,9 @@ d = json.load(open(sys.argv[1])); s = json.load(open(sys.argv[2]))
 def g(x, *k):
     for kk in k:
         x = x.get(kk, {}) if isinstance(x, dict) else {}
-    return x if not isinstance(x, dict) else float('nan')
+    return x if isinstance(x, (int, float)) and not isinstance(x, bool) else None
+def f(v, w=""):  # a figure the run does not have (null, NaN) is n/a, never 0
+    return format("n/a" if v is None or v != v else format(v, ".4g"), w)
 print("== Summary (distributed system vs. the in-process simulator, same trajectory and seed)")
 rows = [("pointing error rms [deg]", ("pointing_error_deg", "rms")),
         ("pointing error p95 [deg]", ("pointing_error_deg", "p95")),
@@ -198,17 +256,19 @@ rows = [("pointing error rms [deg]", ("pointing_error_deg", "rms")),
         ("H0 at stop", ("posture_cost_at_stop",)), ("H0 final", ("posture_cost_final",)),
         ("joint limit violations", ("joint_limit_violations",)),
         ("velocity limit violations", ("velocity_limit_violations",)),
-        ("cycles", ("cycles",))]
+        ("duration [s]", ("duration_s",))]
 for name, k in rows:
-    a, b = g(d, *k), g(s, *k)
-    print(f"  {name:34s} {a:10.4g}   (in-process {b:.4g})")
+    print(f"  {name:34s} {f(g(d, *k), '>10')}   (in-process {f(g(s, *k))})")
+# The distributed cycles the figures cover (while the camera ran) against the simulator's.
+print(f"  {'cycles':34s} {f(g(d, 'cycles_tracked'), '>10')}   (in-process {f(g(s, 'cycles'))})")
 lat = d.get("latency_ms", {})
+ms = lambda v: "n/a" if v is None else f"{v:.3f} ms"
 for k in ("capture_to_command", "command_to_servo"):
     v = lat.get(k, {})
-    print(f"  latency {k:26s} p50 {v.get('p50', float('nan')):.3f} ms, p99 {v.get('p99', float('nan')):.3f} ms, max {v.get('max', float('nan')):.3f} ms")
-dm = d.get("deadline_misses", {})
+    print(f"  latency {k:26s} p50 {ms(v.get('p50'))}, p99 {ms(v.get('p99'))}, max {ms(v.get('max'))}")
+dm = {k: v for k, v in d.get("deadline_misses", {}).items() if v}
 print("  deadline misses: " + (", ".join(f"{k} {v}" for k, v in sorted(dm.items())) or "none"))
-ll = d.get("liveliness_losses", {})
+ll = {k: v for k, v in d.get("liveliness_losses", {}).items() if v}
 print("  liveliness losses: " + (", ".join(f"{k} {v}" for k, v in sorted(ll.items())) or "none"))
 PY
   echo

@@ -9,3 +9,13 @@ target_compile_definitions(system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE
 add_dependencies(system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
 gtest_discover_tests(system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 480 RUN_SERIAL TRUE)  # three tries of the paper run (tests/support/stall_budget.hpp)
+
+# The launcher's output folder, Prometheus port and summary (domain 66), and
+# --version of every executable: short runs, bounded, each process checked gone.
+add_executable(launcher_test launcher_test.cpp)
+target_link_libraries(launcher_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_compile_definitions(launcher_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" GAZE_VERSION="${PROJECT_VERSION}")
+add_dependencies(launcher_test vision_gateway vision_udp_send gaze_controller servo_gateway gaze_monitor gaze_sim gazectl)
+gtest_discover_tests(launcher_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+  PROPERTIES TIMEOUT 300 RESOURCE_LOCK gaze_dds_domain_66)

@@ -3,6 +3,7 @@
 // (posix_spawn) with the project's loopback Cyclone configuration and a test
 // domain of their own, and cleans every one of them up by PID (SIGTERM, then
 // SIGKILL after a bound) when the test ends, whatever happens.
+#include <dirent.h>
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
@@ -12,6 +13,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -121,6 +123,41 @@ class ProcessGroup {
  private:
   std::vector<Child> children_;
 };
+
+/// PIDs of processes whose environment has GAZE_DDS_DOMAIN=<domain>.
+inline std::vector<int> processes_in_domain(int domain) {
+  std::vector<int> out;
+  const std::string needle = "GAZE_DDS_DOMAIN=" + std::to_string(domain);
+  DIR* d = opendir("/proc");
+  if (!d) return out;
+  while (dirent* e = readdir(d)) {
+    const int pid = std::atoi(e->d_name);
+    if (pid <= 0 || pid == getpid()) continue;
+    std::ifstream env("/proc/" + std::string(e->d_name) + "/environ", std::ios::binary);
+    std::string s((std::istreambuf_iterator<char>(env)), std::istreambuf_iterator<char>());
+    for (size_t pos = 0; (pos = s.find(needle, pos)) != std::string::npos; pos += needle.size()) {
+      const bool starts = pos == 0 || s[pos - 1] == '\0';
+      const size_t end = pos + needle.size();
+      if (starts && (end == s.size() || s[end] == '\0')) {
+        out.push_back(pid);
+        break;
+      }
+    }
+  }
+  closedir(d);
+  return out;
+}
+
+/// Waits up to `timeout` until no process of `domain` is left; returns those left.
+inline std::vector<int> wait_none_left(int domain, std::chrono::milliseconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  std::vector<int> left = processes_in_domain(domain);
+  while (!left.empty() && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    left = processes_in_domain(domain);
+  }
+  return left;
+}
 
 /// A fresh, empty folder under the build tree for one test's files.
 inline std::string test_dir(const std::string& name) {

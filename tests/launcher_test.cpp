@@ -1,0 +1,148 @@
+// The launcher (deploy/launch.sh) as a user runs it, on the loopback Cyclone
+// configuration and DDS domain 66, each run bounded in time and every process
+// it started checked gone (by the GAZE_DDS_DOMAIN of their environment):
+// a second run into the same --out keeps the first recording (issue 13), an
+// --out that cannot be made stops it with status 2 and a message, the
+// Prometheus port is chosen on the command line and printed, and a clean run
+// reports no deadline miss from its own shutdown. And --version on every
+// executable.
+#include "support/process.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <thread>
+
+namespace {
+
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+using gaze::testing::ProcessGroup;
+
+constexpr int kDomain = 66;
+
+std::string launcher() { return gaze::testing::source_dir() + "/deploy/launch.sh"; }
+
+bool none_left(std::chrono::milliseconds timeout) { return gaze::testing::wait_none_left(kDomain, timeout).empty(); }
+
+struct LaunchResult {
+  int status = -1;  ///< exit status, -1: did not exit in time (then killed)
+  std::string log;
+};
+
+LaunchResult launch(const std::vector<std::string>& args, const std::string& log_path, std::chrono::seconds timeout) {
+  ProcessGroup procs;  // its destructor stops the launcher by PID whatever happens
+  std::vector<std::string> argv = {"/bin/bash", launcher()};
+  argv.insert(argv.end(), args.begin(), args.end());
+  const size_t l = procs.start("launch.sh", argv, log_path);
+  const int st = procs.wait(l, timeout);
+  LaunchResult r;
+  r.status = st != -1 && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  r.log = ProcessGroup::read_file(log_path);
+  return r;
+}
+
+class Launcher : public ::testing::Test {
+ protected:
+  void SetUp() override { gaze::testing::use_loopback_domain(kDomain); }
+  void TearDown() override { EXPECT_TRUE(none_left(5000ms)) << "the launcher left processes behind"; }
+};
+
+TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
+  const std::string dir = gaze::testing::test_dir("launcher_out");
+  const std::string out = dir + "/run";
+  const std::vector<std::string> args = {"--duration", "4", "--trajectory", "static", "--out", out, "--domain",
+                                         std::to_string(kDomain), "--no-realtime", "--prometheus", "127.0.0.1:0"};
+  const LaunchResult first = launch(args, dir + "/first.log", 90s);
+  ASSERT_EQ(first.status, 0) << first.log;
+  ASSERT_TRUE(fs::exists(out + "/recording.sqlite")) << first.log;
+  const auto first_size = fs::file_size(out + "/recording.sqlite");
+  const auto first_mtime = fs::last_write_time(out + "/recording.sqlite");
+
+  const LaunchResult second = launch(args, dir + "/second.log", 90s);
+  ASSERT_EQ(second.status, 0) << second.log;
+  EXPECT_NE(second.log.find(out + " already holds a recording (kept); this run goes to " + out + ".1"), std::string::npos)
+      << second.log;
+  for (const std::string& d : {out, out + ".1"}) {
+    for (const char* f : {"recording.sqlite", "summary.json", "sim_summary.json", "logs/gaze_monitor.log"}) {
+      EXPECT_TRUE(fs::exists(d + "/" + f)) << d << "/" << f;
+    }
+  }
+  EXPECT_EQ(fs::file_size(out + "/recording.sqlite"), first_size) << "the first recording was touched";
+  EXPECT_EQ(fs::last_write_time(out + "/recording.sqlite"), first_mtime) << "the first recording was touched";
+
+  // The Prometheus exporter on the port asked for (0: a free one), its URL printed by the launcher.
+  for (const LaunchResult* r : {&first, &second}) {
+    EXPECT_TRUE(std::regex_search(r->log, std::regex("Prometheus metrics: http://127\\.0\\.0\\.1:[1-9][0-9]*/metrics")))
+        << r->log;
+  }
+  // Honest summaries: the monitor stopped at the end of the run, before the
+  // others (the last status line is not NO_JOINT_STATE), and the in-process
+  // comparison covers the same duration.
+  for (const std::string& d : {out, out + ".1"}) {
+    const std::string mon_log = ProcessGroup::read_file(d + "/logs/gaze_monitor.log");
+    EXPECT_NE(mon_log.find("end of the run: vision_gateway stopped"), std::string::npos) << mon_log;
+    EXPECT_NE(mon_log.find("stopped (run end)"), std::string::npos) << mon_log;
+    const std::string status = ProcessGroup::read_file(d + "/logs/gaze_monitor.status");
+    const std::string last = status.substr(status.rfind("cycles ", status.size() - 2));
+    EXPECT_EQ(last.find("NO_JOINT_STATE"), std::string::npos) << last;
+    std::ifstream sj(d + "/summary.json"), ss(d + "/sim_summary.json");
+    const nlohmann::json j = nlohmann::json::parse(sj), s = nlohmann::json::parse(ss);
+    EXPECT_NEAR(s["duration_s"].get<double>(), 4.0, 0.05) << "gaze_sim ran for --duration";
+    EXPECT_NEAR(j["duration_s"].get<double>(), s["duration_s"].get<double>(), 0.5);
+    EXPECT_NEAR(j["cycles_tracked"].get<double>(), s["cycles"].get<double>(), 0.15 * s["cycles"].get<double>());
+    EXPECT_TRUE(j["reversal_error_deg"].is_null()) << "a static target has no reversal: no figure, not 0";
+  }
+  // A run whose only deadline misses came from its own shutdown reports none.
+  // (One of two: a whole-VM freeze, docs/FAULTS.md, may cause real ones in a run.)
+  const bool none_first = first.log.find("deadline misses: none") != std::string::npos;
+  const bool none_second = second.log.find("deadline misses: none") != std::string::npos;
+  EXPECT_TRUE(none_first || none_second) << first.log << "\n----\n" << second.log;
+  EXPECT_NE(first.log.find("error at reversals [deg]                  n/a"), std::string::npos) << first.log;
+}
+
+TEST_F(Launcher, OverwriteReplacesTheRecordingInPlace) {
+  const std::string dir = gaze::testing::test_dir("launcher_overwrite");
+  const std::string out = dir + "/run";
+  std::vector<std::string> args = {"--duration", "3", "--trajectory", "static", "--out", out, "--domain",
+                                   std::to_string(kDomain), "--no-realtime", "--prometheus", "off"};
+  ASSERT_EQ(launch(args, dir + "/first.log", 90s).status, 0);
+  args.push_back("--overwrite");
+  const LaunchResult r = launch(args, dir + "/second.log", 90s);
+  EXPECT_EQ(r.status, 0) << r.log;
+  EXPECT_FALSE(fs::exists(out + ".1")) << r.log;
+  EXPECT_TRUE(fs::exists(out + "/recording.sqlite"));
+}
+
+TEST_F(Launcher, AnOutThatCannotBeMadeStopsItWithStatus2) {
+  const std::string dir = gaze::testing::test_dir("launcher_bad_out");
+  const LaunchResult r = launch({"--duration", "3", "--trajectory", "static", "--out", "/proc/gaze_cannot_be_here", "--domain",
+                        std::to_string(kDomain), "--no-realtime"},
+                       dir + "/launch.log", 30s);
+  EXPECT_EQ(r.status, 2) << r.log;
+  EXPECT_NE(r.log.find("launch.sh: --out /proc/gaze_cannot_be_here: cannot make the output folder"), std::string::npos)
+      << r.log;
+  EXPECT_EQ(r.log.find("started "), std::string::npos) << "no service may start: " << r.log;
+}
+
+TEST(Executables, PrintTheProjectVersion) {
+  for (const char* exe : {"vision_gateway", "gaze_controller", "servo_gateway", "gaze_monitor", "gaze_sim", "gazectl",
+                          "vision_udp_send"}) {
+    const std::string cmd = std::string(GAZE_BIN_DIR) + "/" + exe + " --version 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    ASSERT_NE(p, nullptr);
+    std::string out;
+    std::array<char, 256> buf{};
+    while (fgets(buf.data(), buf.size(), p)) out += buf.data();
+    const int st = pclose(p);
+    EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << exe << ": " << out;
+    EXPECT_EQ(out, std::string(exe) + " (gaze_control) " GAZE_VERSION "\n") << exe;
+  }
+}
+
+}  // namespace
