@@ -535,8 +535,8 @@ TEST_F(GazeMonitor, RecordsCyclesLatencyChainTruthAndQosEvents) {
   EXPECT_NEAR(j["pointing_error_deg"]["max"].get<double>(), kTrueError_rad * kDeg, 1e-7);
   EXPECT_NEAR(j["task_error_deg"]["pan"]["max"].get<double>(), 0.01 * kCycles * kDeg, 1e-9);
   EXPECT_EQ(j["observations"]["fused"].get<int>(), kCycles);
-  EXPECT_EQ(j["deadline_misses"]["gaze/joint_command"].get<int>(), 3 + 2);  // controller + servo (+ monitor: 0)
-  EXPECT_EQ(j["liveliness_losses"]["gaze/joint_command"].get<int>(), 1);
+  EXPECT_EQ(j["deadline_misses"].value("gaze/joint_command", -1), 3 + 2) << j["deadline_misses"];  // controller + servo (+ monitor: 0)
+  EXPECT_EQ(j["liveliness_losses"].value("gaze/joint_command", -1), 1) << j["liveliness_losses"];
   EXPECT_EQ(j["joint_range_used"].size(), 6u);
   EXPECT_NE(log.find("summary written"), std::string::npos) << log;
   if (have_matplotlib()) {
@@ -739,6 +739,31 @@ TEST_F(GazeMonitor, CountsOnlyTheRunWindowAndStopsAtTheRunEnd) {
   EXPECT_EQ(db.integer("SELECT MAX(deadline_missed) FROM health WHERE service = 'gaze_controller'"), 9);
   // The live status counts the run only, and says "none" for no event.
   EXPECT_TRUE(std::regex_search(log, std::regex("deadline misses [0-9]+ \\| liveliness lost none"))) << log;
+}
+
+// Without --stop-at-run-end (a monitor that runs all day) a stopped camera
+// ends nothing: what follows it is counted (caught when the run window is cut
+// for every monitor: 1 instead of 9).
+TEST_F(GazeMonitor, WithoutARunEndEverySnapshotCounts) {
+  const std::string dir = gaze::testing::test_dir("gaze_monitor_no_run_end");
+  const std::string cfg_path = write_config(dir, 5);
+  const gaze::GazeConfig cfg = gaze::load_config(cfg_path);
+  ProcessGroup g;
+  const size_t mon = g.start("gaze_monitor", {GAZE_MONITOR, "--config", cfg_path, "--out", dir + "/out", "--plot-script", ""},
+                             dir + "/monitor.log");
+  Publisher pub(cfg);
+  ASSERT_TRUE(pub.wait_matched(g, mon)) << ProcessGroup::read_file(dir + "/monitor.log");
+  gaze_msgs_ServiceHealth end = make_health("vision_gateway", 0, "gaze/target_observation", 0, 0);
+  gaze::dds::copy_text(end.state, "sim t 5.0 s, 100 obs, stopped");
+  ASSERT_TRUE(pub.health.write(end));
+  std::this_thread::sleep_for(5ms);
+  ASSERT_TRUE(pub.health.write(make_health("gaze_controller", 1, "gaze/target_observation", 9, 0)));
+  pub.wait_acks();
+  std::this_thread::sleep_for(300ms);
+  ASSERT_EQ(g.stop(mon, 20000ms), 0);
+  const nlohmann::json j = read_json(dir + "/out/summary.json");
+  EXPECT_EQ(j["deadline_misses"].value("gaze/target_observation", -1), 9) << j["deadline_misses"];
+  EXPECT_TRUE(j["run_end_ns"].is_null());
 }
 
 TEST_F(GazeMonitor, BadArgumentsConfigAndPathsFailClearly) {

@@ -270,7 +270,9 @@ void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
   recorder_.health(++snapshot_id_, h, now_ns);
   const std::string service(h.service, strnlen(h.service, sizeof h.service));
   const bool in_run = run_end_ns_ == 0 || h.stamp_ns <= run_end_ns_;
-  if (run_end_ns_ == 0 && is_run_end(service, h)) {
+  // Only for a run with an end (--stop-at-run-end, the launcher): a monitor
+  // that runs all day counts a stopped camera's consequences, they are real.
+  if (options_.stop_after_run_end_s >= 0.0 && run_end_ns_ == 0 && is_run_end(service, h)) {
     run_end_ns_ = h.stamp_ns;
     run_end_mono_ns_ = service::monotonic_ns();
     recorder_.meta("run_end_ns", std::to_string(run_end_ns_));

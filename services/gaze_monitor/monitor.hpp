@@ -41,8 +41,9 @@ class Monitor {
   /// end of the run; then writes every pending cycle. Returns "signal",
   /// "duration" or "run end".
   std::string run();
-  /// The end of the run: the stamp of the vision gateway's last health (its
-  /// source stopped) [ns, CLOCK_REALTIME]; 0 while it runs. QoS counters of
+  /// The end of the run (only with stop_after_run_end_s >= 0): the stamp of
+  /// the vision gateway's last health (its source stopped) [ns,
+  /// CLOCK_REALTIME]; 0 while it runs, and always 0 without. QoS counters of
   /// health snapshots stamped later are recorded (health, qos_events) but not
   /// counted in the live status, the metrics or the summary: what the orderly
   /// shutdown causes (readers of a stopped writer missing deadlines) is no alarm.
