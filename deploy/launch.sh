@@ -41,8 +41,8 @@
 # died but another (--standby) kept the head going to the end (the run went
 # on, degraded).
 #
-# The end of the run is the vision gateway's end (--duration): the monitor
-# stops recording then, before the other services stop, so that their
+# The end of the run is the vision gateway's end (--duration): 0.25 s later the monitor
+# stops recording, before the other services stop, so that their
 # shutdown (readers of a stopped writer missing deadlines) is no alarm in the
 # summary; then the launcher stops the controllers and the servo gateway.
 set -uo pipefail
@@ -50,7 +50,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
 duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
 domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=()
-usage() { sed -n '2,/^# Exit status/p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration=$2; shift 2 ;;
