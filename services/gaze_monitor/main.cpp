@@ -25,6 +25,9 @@
 // monitor.prometheus_address (127.0.0.1 only by default), a live status line
 // every monitor.status_period_s, and on exit DIR/summary.json plus PNG plots
 // (scripts/plot_recording.py). `gaze_monitor report` rebuilds those from a recording.
+// With --stop-at-run-end (the launcher) it ends 0.25 s after the vision
+// gateway's last health (its source stopped): the end of the run, after
+// which QoS counters are recorded but not counted (Monitor::run_end_ns).
 //
 // Failure reactions: a malformed sample (n_joints > MAX_JOINTS or different
 // from the head model, NaN or infinite values) is counted as rejected and
