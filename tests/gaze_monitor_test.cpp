@@ -369,6 +369,20 @@ std::vector<std::string> shipped_expressions() {
   } catch (const YAML::Exception& e) {
     ADD_FAILURE() << rules_path << ": " << e.what();
   }
+  // Without promtool (docs/RECORDING.md), at least balanced brackets in every expression.
+  for (const std::string& e : exprs) {
+    std::string open;
+    bool ok = true;
+    for (char ch : e) {
+      if (ch == '(' || ch == '[' || ch == '{') open += ch;
+      if (ch == ')' || ch == ']' || ch == '}') {
+        const char want = ch == ')' ? '(' : ch == ']' ? '[' : '{';
+        ok = ok && !open.empty() && open.back() == want;
+        if (!open.empty()) open.pop_back();
+      }
+    }
+    EXPECT_TRUE(ok && open.empty()) << "unbalanced brackets in '" << e << "'";
+  }
   // The alerts issue 13 asks for.
   for (const char* a : {"GazeDeadlineMissesRising", "GazeLivelinessLost", "GazeControllerNotTracking",
                         "GazeRejectedInputsRising", "GazePointingErrorHigh"}) {
