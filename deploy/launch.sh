@@ -108,11 +108,10 @@ if [ $secure = 1 ]; then
   echo "DDS Security: $CYCLONEDDS_URI, PKI in $GAZE_SECURITY_DIR" | sed "s#$repo/##g"
 fi
 
-# The in-process simulator on the same trajectory and seed: the reference
-# the distributed run is compared with (and the default duration).
-# Over the same duration as the distributed run (lead-in included, as the
-# camera's): the default is the trajectory's own length + 0.5 s, from a first
-# simulator run; then the simulator runs for exactly that long.
+# The in-process simulator on the same trajectory and seed, for as long as
+# the distributed run (lead-in included, as the camera's): the reference it
+# is compared with. Without --duration, a first simulator run gives the
+# trajectory's own length (+ 0.5 s: the default duration).
 seed_arg=()
 [ -n "$seed" ] && seed_arg=(--seed "$seed")
 sim() {  # sim [--duration S]: the in-process reference into sim_summary.json
