@@ -29,6 +29,8 @@
 #include <set>
 #include <sstream>
 #include <thread>
+#include <utility>
+#include <vector>
 
 namespace {
 
@@ -301,6 +303,16 @@ std::string http_get(int port, const std::string& path) {
 }
 
 bool have_matplotlib() { return std::system("/usr/bin/python3 -c 'import matplotlib' >/dev/null 2>&1") == 0; }
+
+/// The monitor on a test configuration (batches of 5) recording to DIR/out,
+/// without plots, log DIR/monitor.log; `extra` more arguments.
+std::pair<size_t, gaze::GazeConfig> start_monitor(ProcessGroup& g, const std::string& dir,
+                                                  const std::vector<std::string>& extra) {
+  const std::string cfg_path = write_config(dir, 5);
+  std::vector<std::string> argv = {GAZE_MONITOR, "--config", cfg_path, "--out", dir + "/out", "--plot-script", ""};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  return {g.start("gaze_monitor", argv, dir + "/monitor.log"), gaze::load_config(cfg_path)};
+}
 
 /// The series names of a /metrics body ("name{..} v" or "name v" lines).
 std::set<std::string> exported_series(const std::string& body) {
@@ -715,13 +727,8 @@ TEST_F(GazeMonitor, ExportsPrometheusMetricsAndPrintsTheLiveStatus) {
 // --stop-at-run-end the monitor stops by itself (deploy/launch.sh).
 TEST_F(GazeMonitor, CountsOnlyTheRunWindowAndStopsAtTheRunEnd) {
   const std::string dir = gaze::testing::test_dir("gaze_monitor_run_end");
-  const std::string cfg_path = write_config(dir, 5);
-  const gaze::GazeConfig cfg = gaze::load_config(cfg_path);
   ProcessGroup g;
-  const size_t mon = g.start("gaze_monitor",
-                             {GAZE_MONITOR, "--config", cfg_path, "--out", dir + "/out", "--duration", "20",
-                              "--stop-at-run-end", "--plot-script", ""},
-                             dir + "/monitor.log");
+  const auto [mon, cfg] = start_monitor(g, dir, {"--duration", "20", "--stop-at-run-end"});
   Publisher pub(cfg);
   ASSERT_TRUE(pub.wait_matched(g, mon)) << ProcessGroup::read_file(dir + "/monitor.log");
   Stamps s{gaze::dds::now_ns()};
@@ -760,11 +767,8 @@ TEST_F(GazeMonitor, CountsOnlyTheRunWindowAndStopsAtTheRunEnd) {
 // for every monitor: 1 instead of 9).
 TEST_F(GazeMonitor, WithoutARunEndEverySnapshotCounts) {
   const std::string dir = gaze::testing::test_dir("gaze_monitor_no_run_end");
-  const std::string cfg_path = write_config(dir, 5);
-  const gaze::GazeConfig cfg = gaze::load_config(cfg_path);
   ProcessGroup g;
-  const size_t mon = g.start("gaze_monitor", {GAZE_MONITOR, "--config", cfg_path, "--out", dir + "/out", "--plot-script", ""},
-                             dir + "/monitor.log");
+  const auto [mon, cfg] = start_monitor(g, dir, {});
   Publisher pub(cfg);
   ASSERT_TRUE(pub.wait_matched(g, mon)) << ProcessGroup::read_file(dir + "/monitor.log");
   gaze_msgs_ServiceHealth end = make_health("vision_gateway", 0, "gaze/target_observation", 0, 0);
