@@ -182,6 +182,14 @@ sim:
   settle_s: 1.5                  # target held at its start for this long first; errors counted after it [s], [0, 60]
 
 # ---- The distributed system (docs/TOPICS.md, docs/DEPLOY.md) ----
+system:
+  # This robot's head: the DDS partition of every reader and writer of every
+  # service ("gaze.<robot_id>"), so that two robots on one network, or two
+  # runs on one machine, never see each other even on one domain. 1-31 of
+  # [A-Za-z0-9_-]; the environment variable GAZE_ROBOT_ID (deploy/gaze.env,
+  # launch.sh --robot-id) overrides it.
+  robot_id: head0
+
 dds:
   domain_id: 0                   # [0, 230]; the environment variable GAZE_DDS_DOMAIN overrides it
   # Deadline of every periodic topic = deadline_margin x its period (30 ms
@@ -212,8 +220,9 @@ controller_service:
 
 servo_gateway:
   backend: sim                   # sim (the core's simulated head) | udp (servo boards, docs/WIRE_FORMATS.md)
-  board_address: 127.0.0.1       # udp backend: the servo board
+  board_address: 127.0.0.1       # udp backend: the servo board (IPv4); its joint state is taken from board_address:board_port only
   board_port: 47200              # [1, 65535]
+  local_address: auto            # udp backend: the state socket's address: auto (the interface toward board_address) or IPv4
   local_port: 47201              # udp backend: joint state from the board arrives here [1, 65535]
   command_max_age_s: 0.045       # no newer command for this long (monotonic, from receipt): controlled stop [s], [0.001, 1]
   handover_after_s: 0.036        # the owner silent this long: a standby's newest command is applied [s], [0.001, 1],

@@ -82,6 +82,29 @@ TEST(Config, OutOfRange) {
   EXPECT_NE(error_of("camera:\n  seed: 1.5\n").find("camera.seed: expected an integer"), std::string::npos);
 }
 
+TEST(Config, ServoBoardAddressesAreIpv4) {
+  EXPECT_NE(error_of("servo_gateway:\n  board_address: servo-board.local\n")
+                .find("test.yaml: servo_gateway.board_address: expected an IPv4 address a.b.c.d, got 'servo-board.local'"),
+            std::string::npos);
+  EXPECT_NE(error_of("servo_gateway:\n  board_address: 10.0.0.256\n").find("servo_gateway.board_address"),
+            std::string::npos);
+  EXPECT_NE(error_of("servo_gateway:\n  local_address: 0.0.0.0.1\n")
+                .find("servo_gateway.local_address: expected auto (the interface toward board_address) or an IPv4"),
+            std::string::npos);
+  EXPECT_EQ(error_of("servo_gateway:\n  local_address: auto\n  board_address: 192.168.10.13\n"), "");
+  EXPECT_EQ(error_of("servo_gateway:\n  local_address: 127.0.0.1\n"), "");
+}
+
+TEST(Config, RobotIdIsAPlainName) {
+  EXPECT_EQ(gaze::load_config(kConfigDir + "/gaze.yaml").robot_id, gaze::kDefaultRobotId);
+  EXPECT_NE(error_of("system:\n  robot_id: \"*\"\n")
+                .find("test.yaml: system.robot_id: expected 1 to 31 letters, digits, '_' or '-', got '*'"),
+            std::string::npos);
+  EXPECT_NE(error_of("system:\n  robot_id: \"\"\n").find("system.robot_id"), std::string::npos);
+  EXPECT_NE(error_of("system:\n  robot_id: head.1\n").find("system.robot_id"), std::string::npos);
+  EXPECT_EQ(error_of("system:\n  robot_id: armar3-left_2\n"), "");
+}
+
 TEST(Config, UrdfProblemsAreReportedWithTheFileAndElement) {
   const auto dir = std::filesystem::temp_directory_path() / "gaze_config_test";
   std::filesystem::create_directories(dir);

@@ -138,7 +138,7 @@ class Loop {
     c.sender_clock_steps_ns = sender_steps;
     return core_->offer(c, mono_, rt());
   }
-  const servo::TickOutput& tick(int32_t alive = 1, bool have_state = true, uint64_t missed = 0) {
+  const servo::TickOutput& tick(int32_t alive = 1, bool have_state = true, uint64_t missed = 0, bool fault = false) {
     mono_ += static_cast<int64_t>((1 + missed) * 1000000);
     core_->watch_clock(mono_, rt(), mono_ + 1000);
     servo::TickInput in;
@@ -149,6 +149,7 @@ class Loop {
     in.qd_radps = &qd_;
     in.alive_writers = alive;
     in.missed_ticks = missed;
+    in.backend_fault = fault;
     const servo::TickOutput& o = core_->tick(in);
     qd_ = *o.velocity_radps;  // an ideal head follows its command
     q_ += qd_ * cfg_.sim_head.servo_period_s;
@@ -380,6 +381,50 @@ TEST(ServoCore, NoAliveWriterOrNoStateStopsAndAStalledLoopResumesFromTheMeasured
   EXPECT_TRUE(o.resumed_from_measured);
   EXPECT_EQ(o.cause, servo::StopCause::kCommandTimeout);
   EXPECT_NEAR((*o.velocity_radps)[0], 0.2 - l3.cfg().sim_head.accel_max_radps2[0] * 1e-3, 1e-9);
+}
+
+// The board reports a fault or its emergency stop: zero at once (the board
+// stopped the joints; a ramp would be commanding), no owner, and nothing
+// received before the board clears it is ever used.
+TEST(ServoCore, ABackendFaultCommandsZeroAtOnceAndOnlyACommandAfterTheClearResumes) {
+  Loop l;
+  const double v[8] = {0.5, 0, 0, 0, 0, 0.5, 0, 0};
+  uint64_t seq = 0;
+  for (int t = 0; t < 200; ++t) {
+    if (t % 30 == 0) l.send(1, 100, ++seq, v);
+    ASSERT_EQ(l.tick().cause, servo::StopCause::kNone) << t;
+  }
+  ASSERT_NEAR(l.core().output()[0], 0.5, 1e-9);
+  const servo::TickOutput& f = l.tick(1, true, 0, true);
+  EXPECT_TRUE(f.stop_began);
+  EXPECT_EQ(f.cause, servo::StopCause::kBackendFault);
+  EXPECT_EQ(f.mode, servo::Mode::kFault);
+  EXPECT_EQ(max_abs(*f.velocity_radps), 0.0) << "zero at the first fault tick, no ramp";
+  // Commands keep coming during the fault: none is applied.
+  for (int t = 0; t < 300; ++t) {
+    if (t % 30 == 0) {
+      EXPECT_EQ(l.send(1, 100, ++seq, v).verdict, servo::Verdict::kOk);
+    }
+    const servo::TickOutput& o = l.tick(1, true, 0, true);
+    ASSERT_EQ(o.mode, servo::Mode::kFault) << t;
+    ASSERT_FALSE(o.applied.valid) << t;
+    ASSERT_EQ(max_abs(*o.velocity_radps), 0.0) << t;
+  }
+  EXPECT_EQ(l.core().counters().faults, 1u);
+  // Cleared, a command received during the fault (the last, 20 ms ago) is not used.
+  l.send(1, 100, ++seq, v);
+  for (int t = 0; t < 5; ++t) l.tick(1, true, 0, true);
+  const servo::TickOutput& c = l.tick();
+  EXPECT_NE(c.mode, servo::Mode::kFault);
+  EXPECT_NE(c.cause, servo::StopCause::kNone) << "no command since the clear";
+  EXPECT_EQ(max_abs(*c.velocity_radps), 0.0);
+  // The next command starts the head again, in a ramp from zero.
+  l.send(1, 100, ++seq, v);
+  const servo::TickOutput& r = l.tick();
+  EXPECT_EQ(r.cause, servo::StopCause::kNone);
+  EXPECT_EQ(r.mode, servo::Mode::kTracking);
+  EXPECT_TRUE(r.applied.valid);
+  EXPECT_NEAR((*r.velocity_radps)[0], l.cfg().sim_head.accel_max_radps2[0] * 1e-3, 1e-9);
 }
 
 TEST(ServoCore, StatusNamesAreOneTable) {

@@ -17,6 +17,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <thread>
 
 namespace gaze {
@@ -188,44 +189,117 @@ TEST(ServoGateway, RefusesBadCommandsAndClampsAbsurdOnes) {
   EXPECT_NE(log.find("refused"), std::string::npos);
 }
 
-// The UDP backend against a fake servo board run by the test: commands arrive
-// as v1 datagrams, the board's joint state comes back onto DDS.
+// ---- The UDP backend against a fake servo board run by the test ----
+
+// The shipped configuration with the backend pointed at the fake board (the
+// model path made absolute: the file is written into the test's folder).
+std::string udp_config(const std::string& dir, int board_port, int local_port) {
+  std::string y = testing::ProcessGroup::read_file(testing::source_dir() + "/config/gaze.yaml");
+  auto replace = [&y](const std::string& from, const std::string& to) {
+    const auto pos = y.find(from);
+    if (pos != std::string::npos) y.replace(pos, from.size(), to);
+  };
+  replace("urdf: armar3_head_6dof.urdf", "urdf: " + testing::source_dir() + "/config/armar3_head_6dof.urdf");
+  replace("board_port: 47200", "board_port: " + std::to_string(board_port));
+  replace("local_port: 47201", "local_port: " + std::to_string(local_port));
+  const std::string path = dir + "/gaze.yaml";
+  std::ofstream(path) << y;
+  return path;
+}
+
+sockaddr_in loopback(int port, uint32_t host = INADDR_LOOPBACK) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  a.sin_addr.s_addr = htonl(host);
+  return a;
+}
+
+// A servo board on 127.0.0.1:port: takes the gateway's commands, answers with
+// its state (wire format v2) to the gateway's local port.
+struct FakeBoard {
+  FakeBoard(int port, int gateway_port, int n_joints) : gw(loopback(gateway_port)) {
+    fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    const sockaddr_in a = loopback(port);
+    bound = ::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0;
+    timeval tv{0, 1000};
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    state.n_joints = static_cast<uint32_t>(n_joints);
+  }
+  ~FakeBoard() { ::close(fd); }
+  /// One command datagram (waits up to 1 ms): its velocities, false if none came.
+  bool command(double (&v)[8]) {
+    uint8_t buf[512];
+    const ssize_t r = ::recv(fd, buf, sizeof buf, 0);
+    if (r != static_cast<ssize_t>(servo::kServoCommandSize)) return false;
+    std::memcpy(v, buf + 24, sizeof v);
+    ++commands;
+    return true;
+  }
+  /// Sends m (from this board's socket, or from `via`), stamped now.
+  void send(servo::ServoStateMsg m, int via = -1) {
+    uint8_t buf[servo::kServoStateSize];
+    m.stamp_ns = now_ns();
+    servo::encode_servo_state(buf, m);
+    ::sendto(via >= 0 ? via : fd, buf, sizeof buf, 0, reinterpret_cast<const sockaddr*>(&gw), sizeof gw);
+  }
+  /// The board's own state, with the next seq.
+  void answer() {
+    ++state.seq;
+    send(state);
+  }
+  sockaddr_in gw;
+  int fd = -1;
+  bool bound = false;
+  servo::ServoStateMsg state;
+  int commands = 0;
+};
+
+// The servo gateway's newest health sample and its board entry ("board ADDR:PORT").
+struct BoardHealth {
+  std::string state;
+  gaze_msgs_TopicHealth board{};
+  bool has_board = false;
+};
+bool take_servo_health(dds::Reader<gaze_msgs_ServiceHealth>& r, BoardHealth& out) {
+  gaze_msgs_ServiceHealth h[8];
+  dds_sample_info_t info[8];
+  bool got = false;
+  for (int k; (k = r.take(h, info, 8)) > 0;) {
+    for (int i = 0; i < k; ++i) {
+      if (std::string(h[i].service) != "servo_gateway") continue;
+      got = true;
+      out.state = h[i].state;
+      out.has_board = false;
+      for (uint32_t t = 0; t < h[i].n_topics && t < gaze_msgs_MAX_HEALTH_TOPICS; ++t) {
+        if (std::string(h[i].topics[t].topic).rfind("board ", 0) == 0) {
+          out.board = h[i].topics[t];
+          out.has_board = true;
+        }
+      }
+    }
+  }
+  return got;
+}
+
+size_t count(const std::string& text, const std::string& what) {
+  size_t n = 0;
+  for (size_t p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+  return n;
+}
+
+// Commands arrive as v2 datagrams, the board's joint state comes back onto DDS.
 TEST(ServoGateway, UdpBackendTalksToTheServoBoard) {
   Rig rig(53);
   const int n = rig.cfg.head->dof();
-  int board = ::socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(47290);
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ASSERT_EQ(::bind(board, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-  timeval tv{0, 20000};
-  setsockopt(board, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  FakeBoard board(47290, 47291, n);
+  ASSERT_TRUE(board.bound);
   const std::string dir = testing::test_dir("servo_udp");
-  const std::string cfg_path = dir + "/gaze.yaml";
-  {
-    std::string y = testing::ProcessGroup::read_file(testing::source_dir() + "/config/gaze.yaml");
-    y += "";
-    // Point the backend at the fake board; the model path is relative to config/.
-    const auto pos = y.find("urdf: armar3_head_6dof.urdf");
-    y.replace(pos, std::string("urdf: armar3_head_6dof.urdf").size(), "urdf: " + testing::source_dir() + "/config/armar3_head_6dof.urdf");
-    const auto bp = y.find("board_port: 47200");
-    y.replace(bp, std::string("board_port: 47200").size(), "board_port: 47290");
-    const auto lp = y.find("local_port: 47201");
-    y.replace(lp, std::string("local_port: 47201").size(), "local_port: 47291");
-    std::ofstream(cfg_path) << y;
-  }
   testing::ProcessGroup procs;
-  procs.start("servo_gateway", {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", cfg_path}, dir + "/servo.log");
-  sockaddr_in gw{};
-  gw.sin_family = AF_INET;
-  gw.sin_port = htons(47291);
-  gw.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  uint8_t buf[512];
-  servo::ServoStateMsg sm;
-  sm.n_joints = static_cast<uint32_t>(n);
-  sm.position_rad[5] = 0.1;
-  int commands = 0;
+  procs.start("servo_gateway",
+              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47290, 47291)},
+              dir + "/servo.log");
+  board.state.position_rad[5] = 0.1;
   gaze_msgs_JointState st{};
   bool seen = false;
   double last_cmd_v5 = 0;
@@ -233,30 +307,241 @@ TEST(ServoGateway, UdpBackendTalksToTheServoBoard) {
   double v[8] = {0, 0, 0, 0, 0, 0.3, 0, 0};
   int64_t next_cmd = 0;
   while (std::chrono::steady_clock::now() < end) {
-    const ssize_t r = ::recv(board, buf, sizeof buf, 0);
-    if (r == static_cast<ssize_t>(servo::kServoCommandSize)) {
-      ++commands;
-      double v5;
-      std::memcpy(&v5, buf + 24 + 8 * 5, 8);
-      last_cmd_v5 = v5;
-    }
-    // The board answers with its state (every datagram).
-    ++sm.seq;
-    sm.stamp_ns = now_ns();
-    servo::encode_servo_state(buf, sm);
-    ::sendto(board, buf, servo::kServoStateSize, 0, reinterpret_cast<sockaddr*>(&gw), sizeof gw);
+    double c[8];
+    if (board.command(c)) last_cmd_v5 = c[5];
+    board.answer();  // the board answers with its state (every datagram)
     if (rig.js->take_newest(st)) seen = seen || std::abs(st.position_rad[5] - 0.1) < 1e-12;
     if (now_ns() > next_cmd) {
       rig.send(v, static_cast<uint32_t>(n));
       next_cmd = now_ns() + 30000000;
     }
-    if (seen && commands > 500 && std::abs(last_cmd_v5 - 0.3) < 1e-9) break;
+    if (seen && board.commands > 500 && std::abs(last_cmd_v5 - 0.3) < 1e-9) break;
   }
-  ::close(board);
   procs.stop_all(3s);
   EXPECT_TRUE(seen) << "the board's joint state reaches DDS";
-  EXPECT_GT(commands, 500) << "the board gets a command every millisecond";
+  EXPECT_GT(board.commands, 500) << "the board gets a command every millisecond";
   EXPECT_NEAR(last_cmd_v5, 0.3, 1e-9) << "the DDS command reaches the board (after the ramp)";
+}
+
+// Another sender, another protocol version, a wrong joint count or an old
+// seq: never reaches the joint state, each refused, counted by reason (log
+// and health), and the state socket is bound on the loopback only (the
+// interface toward the board), not on every interface.
+TEST(ServoGateway, UdpBackendRefusesStateFromAnotherSenderVersionOrJointCount) {
+  Rig rig(58);
+  dds::Reader<gaze_msgs_ServiceHealth> health(*rig.participant, dds::topic::kHealth, rig.qos.health);
+  const int n = rig.cfg.head->dof();
+  FakeBoard board(47293, 47294, n);
+  ASSERT_TRUE(board.bound);
+  const int intruder = ::socket(AF_INET, SOCK_DGRAM, 0);  // 127.0.0.1, another port
+  const std::string dir = testing::test_dir("servo_udp_refusals");
+  testing::ProcessGroup procs;
+  procs.start("servo_gateway",
+              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47293, 47294)},
+              dir + "/servo.log");
+  board.state.position_rad[5] = 0.1;
+  servo::ServoStateMsg bad = board.state;
+  bad.position_rad[5] = 0.7;  // what no refused datagram may bring into the joint state
+  uint64_t sent_sender = 0, sent_version = 0, sent_joints = 0, sent_order = 0;
+  bool seen_good = false;
+  gaze_msgs_JointState st{};
+  const auto until = std::chrono::steady_clock::now() + 8s;
+  for (int i = 0; std::chrono::steady_clock::now() < until; ++i) {
+    double c[8];
+    board.command(c);
+    board.answer();
+    if (board.commands > 200 && i % 10 == 0 && sent_sender < 50) {
+      bad.seq = board.state.seq + 1000000;  // in order, but from elsewhere
+      board.send(bad, intruder);
+      ++sent_sender;
+      servo::ServoStateMsg v1 = bad;
+      v1.version = 1;
+      board.send(v1);
+      ++sent_version;
+      servo::ServoStateMsg three = bad;
+      three.n_joints = 3;
+      board.send(three);
+      ++sent_joints;
+      servo::ServoStateMsg old = bad;
+      old.seq = board.state.seq - 3;
+      board.send(old);
+      ++sent_order;
+    }
+    while (rig.js->take_newest(st)) {
+      ASSERT_NE(st.position_rad[5], 0.7) << "a refused datagram reached the joint state";
+      seen_good = seen_good || st.position_rad[5] == 0.1;
+    }
+    if (sent_sender >= 50 && std::chrono::steady_clock::now() > until - 6s) break;
+  }
+  ASSERT_EQ(sent_sender, 50u) << "the gateway never commanded the board\n" << testing::ProcessGroup::read_file(dir + "/servo.log");
+  EXPECT_TRUE(seen_good);
+  // Bound on 127.0.0.1 only: another loopback address may take the same port.
+  {
+    const int other = ::socket(AF_INET, SOCK_DGRAM, 0);
+    const sockaddr_in a = loopback(47294, 0x7F000002);  // 127.0.0.2
+    EXPECT_EQ(::bind(other, reinterpret_cast<const sockaddr*>(&a), sizeof a), 0)
+        << "the state socket is bound on every interface: " << std::strerror(errno);
+    ::close(other);
+  }
+  // The health counts every refusal (once a second: keep the board answering).
+  BoardHealth bh;
+  const uint64_t total = sent_sender + sent_version + sent_joints + sent_order;
+  const auto hend = std::chrono::steady_clock::now() + 3s;
+  while (std::chrono::steady_clock::now() < hend && !(bh.has_board && bh.board.rejected == total)) {
+    double c[8];
+    board.command(c);
+    board.answer();
+    take_servo_health(health, bh);
+  }
+  EXPECT_TRUE(bh.has_board) << "the health has the board's entry";
+  EXPECT_EQ(bh.board.rejected, total) << bh.state;
+  EXPECT_EQ(std::string(bh.board.topic), "board 127.0.0.1:47293");
+  EXPECT_EQ(bh.board.alive_writers, 1);
+  ::close(intruder);
+  procs.stop_all(3s);
+  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  EXPECT_NE(log.find("taken on 127.0.0.1:47294 (the interface toward the board) from 127.0.0.1:47293 only"),
+            std::string::npos) << log;
+  EXPECT_NE(log.find("refused: not the board (127.0.0.1:47293)"), std::string::npos) << log;
+  EXPECT_NE(log.find("refused: protocol version (got 1, expected 2)"), std::string::npos) << log;
+  EXPECT_NE(log.find("refused: joint count (got 3, expected 6)"), std::string::npos) << log;
+  EXPECT_NE(log.find("refused: seq not above the last one"), std::string::npos) << log;
+  EXPECT_NE(log.find("refused: wrong sender 50, wrong version 50, wrong joint count 50, out of order 50, malformed 0"),
+            std::string::npos) << log;
+  EXPECT_LE(count(log, "refused: protocol version"), 12u) << "one line per second per reason";
+}
+
+// Nobody answers: the gateway says which board, for how long, once a second,
+// in the log and in the health; it publishes no joint state.
+TEST(ServoGateway, UdpBackendSaysSoWhenNoBoardAnswers) {
+  Rig rig(59);
+  dds::Reader<gaze_msgs_ServiceHealth> health(*rig.participant, dds::topic::kHealth, rig.qos.health);
+  const std::string dir = testing::test_dir("servo_udp_silent");
+  testing::ProcessGroup procs;
+  const auto t0 = std::chrono::steady_clock::now();
+  procs.start("servo_gateway",
+              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47295, 47296)},
+              dir + "/servo.log");
+  BoardHealth bh;
+  bool said = false;
+  gaze_msgs_JointState st{};
+  bool js = false;
+  while (std::chrono::steady_clock::now() < t0 + 6s && !said) {
+    if (take_servo_health(health, bh)) said = bh.state.rfind("NO_BOARD_REPLY", 0) == 0;
+    js = js || rig.js->take_newest(st);
+    std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(said) << bh.state;
+  EXPECT_NE(bh.state.find("127.0.0.1:47295"), std::string::npos) << bh.state;
+  EXPECT_TRUE(bh.has_board);
+  EXPECT_EQ(bh.board.alive_writers, 0);
+  EXPECT_GE(bh.board.liveliness_lost, 1u) << "the silence is counted";
+  std::this_thread::sleep_for(1500ms);
+  js = js || rig.js->take_newest(st);
+  procs.stop_all(3s);
+  const double ran_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_FALSE(js) << "no joint state without a board";
+  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  EXPECT_NE(log.find("no reply from board at 127.0.0.1:47295 for "), std::string::npos) << log;
+  const size_t lines = count(log, "no reply from board at");
+  EXPECT_GE(lines, 2u) << log;
+  EXPECT_LE(static_cast<double>(lines), ran_s + 1.0) << "rate-limited: one line per second\n" << log;
+}
+
+// The board reports its emergency stop: zero velocity at once, FAULT in the
+// joint state and the health, an error in the log; the controller's commands
+// go on and move nothing until the board clears it, then the head starts again.
+TEST(ServoGateway, UdpBackendStopsOnABoardEstopAndWaitsForTheBoardToClearIt) {
+  Rig rig(60);
+  dds::Reader<gaze_msgs_ServiceHealth> health(*rig.participant, dds::topic::kHealth, rig.qos.health);
+  const int n = rig.cfg.head->dof();
+  FakeBoard board(47297, 47298, n);
+  ASSERT_TRUE(board.bound);
+  const std::string dir = testing::test_dir("servo_udp_estop");
+  testing::ProcessGroup procs;
+  procs.start("servo_gateway",
+              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47297, 47298)},
+              dir + "/servo.log");
+  const double v[8] = {0, 0, 0, 0, 0, 0.3, 0, 0};
+  int64_t next_cmd = 0;
+  double c[8] = {};
+  // Runs the board (and the controller's commands) for `d`; calls f on each command datagram.
+  auto run = [&](std::chrono::milliseconds d, auto&& f) {
+    const auto end = std::chrono::steady_clock::now() + d;
+    while (std::chrono::steady_clock::now() < end) {
+      if (board.command(c) && f()) return true;
+      board.answer();
+      if (now_ns() > next_cmd) {
+        rig.send(v, static_cast<uint32_t>(n));
+        next_cmd = now_ns() + 30000000;
+      }
+    }
+    return false;
+  };
+  ASSERT_TRUE(run(8000ms, [&] { return std::abs(c[5] - 0.3) < 1e-9; })) << "the head never moved\n"
+                                                        << testing::ProcessGroup::read_file(dir + "/servo.log");
+  // E-stop.
+  board.state.fault_flags = servo::kBoardEstop;
+  board.state.fault_code = 7;
+  const auto t_estop = std::chrono::steady_clock::now();
+  ASSERT_TRUE(run(500ms, [&] { return c[5] == 0.0; }));
+  const double zero_after_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_estop).count();
+  // From then on, nothing but zero, whatever the controller sends, for 1.5 s.
+  int nonzero = 0, during = 0;
+  bool fault_mode = false;
+  gaze_msgs_JointState st{};
+  BoardHealth bh;
+  run(1500ms, [&] {
+    ++during;
+    for (double x : c) nonzero += x != 0.0;
+    while (rig.js->take_newest(st)) fault_mode = fault_mode || st.mode == gaze_msgs_SERVO_FAULT;
+    take_servo_health(health, bh);
+    return false;
+  });
+  EXPECT_LT(zero_after_ms, 50.0);
+  EXPECT_GT(during, 500);
+  EXPECT_EQ(nonzero, 0) << "commanded while the board reports its emergency stop";
+  EXPECT_TRUE(fault_mode) << "the joint state says FAULT";
+  EXPECT_EQ(bh.state, "FAULT board E-STOP code 7 rej 0");
+  // Cleared: the controller's next command moves the head again (in a ramp).
+  board.state.fault_flags = 0;
+  board.state.fault_code = 0;
+  EXPECT_TRUE(run(2000ms, [&] { return std::abs(c[5] - 0.3) < 1e-9; })) << "the head did not start again after the clear";
+  procs.stop_all(3s);
+  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  EXPECT_NE(log.find("[error] udp backend: the board at 127.0.0.1:47297 reports E-STOP (flags 0x2, code 7)"),
+            std::string::npos) << log;
+  EXPECT_NE(log.find("cleared its E-STOP"), std::string::npos) << log;
+  EXPECT_NE(log.find("faults reported 1"), std::string::npos) << log;
+}
+
+// The decoder names each refusal (the fuzzer and the backend rely on it).
+TEST(ServoWire, DecoderNamesEveryRefusal) {
+  servo::ServoStateMsg m;
+  m.n_joints = 6;
+  m.fault_flags = servo::kBoardFault | servo::kBoardEstop;
+  m.fault_code = 42;
+  uint8_t buf[servo::kServoStateSize];
+  servo::encode_servo_state(buf, m);
+  servo::ServoStateMsg out;
+  ASSERT_EQ(servo::decode_servo_state(buf, sizeof buf, out), servo::StateDecode::kOk);
+  EXPECT_EQ(out.fault_flags, 3u);
+  EXPECT_EQ(out.fault_code, 42u);
+  EXPECT_EQ(servo::decode_servo_state(buf, sizeof buf - 1, out), servo::StateDecode::kWrongSize);
+  m.version = 1;
+  servo::encode_servo_state(buf, m);
+  EXPECT_EQ(servo::decode_servo_state(buf, sizeof buf, out), servo::StateDecode::kWrongVersion);
+  EXPECT_EQ(out.version, 1);
+  m.version = servo::kServoWireVersion;
+  m.n_joints = 9;
+  servo::encode_servo_state(buf, m);
+  EXPECT_EQ(servo::decode_servo_state(buf, sizeof buf, out), servo::StateDecode::kTooManyJoints);
+  m.n_joints = 6;
+  m.velocity_rad_s[2] = std::numeric_limits<double>::infinity();
+  servo::encode_servo_state(buf, m);
+  EXPECT_EQ(servo::decode_servo_state(buf, sizeof buf, out), servo::StateDecode::kNotFinite);
+  buf[0] ^= 0xFF;
+  EXPECT_EQ(servo::decode_servo_state(buf, sizeof buf, out), servo::StateDecode::kWrongMagic);
 }
 
 }  // namespace

@@ -18,6 +18,17 @@ std::string fmt_range(double lo, double hi) {
   return o.str();
 }
 
+// a.b.c.d, each 0..255 (no host names: the servo link must not depend on a resolver).
+bool is_ipv4(const std::string& s) {
+  unsigned a[4];
+  char tail = 0;
+  if (std::sscanf(s.c_str(), "%3u.%3u.%3u.%3u%c", &a[0], &a[1], &a[2], &a[3], &tail) != 4) return false;
+  for (unsigned x : a) {
+    if (x > 255) return false;
+  }
+  return s.find_first_not_of("0123456789.") == std::string::npos;
+}
+
 std::string shown(const YAML::Node& n) {
   if (n.IsScalar()) return "'" + n.Scalar() + "'";
   if (n.IsSequence()) return "a list";
@@ -325,6 +336,13 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   c.sim.settle_s = sim.number("settle_s", c.sim.settle_s, 0.0, 60.0, "s");
   sim.finish();
 
+  Section sys = top.child("system");
+  c.robot_id = sys.text("robot_id", c.robot_id);
+  if (!valid_robot_id(c.robot_id)) {
+    sys.fail_key("robot_id", "expected 1 to 31 letters, digits, '_' or '-', got '" + c.robot_id + "'");
+  }
+  sys.finish();
+
   ServicesConfig& sv = c.services;
   Section dds = top.child("dds");
   sv.dds.domain_id = dds.integer("domain_id", sv.dds.domain_id, 0, 230);
@@ -357,7 +375,15 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   Section sg = top.child("servo_gateway");
   sv.servo.backend = sg.text("backend", sv.servo.backend, {"sim", "udp"});
   sv.servo.board_address = sg.text("board_address", sv.servo.board_address);
+  if (!is_ipv4(sv.servo.board_address)) {
+    sg.fail_key("board_address", "expected an IPv4 address a.b.c.d, got '" + sv.servo.board_address + "'");
+  }
   sv.servo.board_port = sg.integer("board_port", sv.servo.board_port, 1, 65535);
+  sv.servo.local_address = sg.text("local_address", sv.servo.local_address);
+  if (sv.servo.local_address != "auto" && !is_ipv4(sv.servo.local_address)) {
+    sg.fail_key("local_address", "expected auto (the interface toward board_address) or an IPv4 address a.b.c.d, got '" +
+                                     sv.servo.local_address + "'");
+  }
   sv.servo.local_port = sg.integer("local_port", sv.servo.local_port, 1, 65535);
   sv.servo.command_max_age_s = sg.number("command_max_age_s", sv.servo.command_max_age_s, 0.001, 1.0, "s");
   sv.servo.handover_after_s = sg.number("handover_after_s", sv.servo.handover_after_s, 0.001, 1.0, "s");
@@ -382,6 +408,11 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   InverseKinematics check(*c.head, ik);
   (void)check;
   return c;
+}
+
+bool valid_robot_id(const std::string& id) {
+  if (id.empty() || id.size() > 31) return false;
+  return id.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-") == std::string::npos;
 }
 
 GazeConfig load_config(const std::string& path) {

@@ -67,6 +67,7 @@ ServoCore::ServoCore(const HeadModel& model, const VecJ& accel_max_radps2, const
   tp_.forget_per_s = 1e-4;   // only the clocks' frequency drift
   for (Slot& s : slots_) s.transit = TransitTracker(tp_);
   request_ = VecJ::Zero(n_);
+  zero_ = VecJ::Zero(n_);
   last_q_ = VecJ::Zero(n_);
   for (int j = 0; j < n_; ++j) last_q_[j] = model.joint(j).centre_rad();
   out_.velocity_radps = &limiter_.output();
@@ -200,6 +201,32 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   o.velocity_radps = &limiter_.output();
   const int64_t now = in.mono_ns;
 
+  if (in.backend_fault) {
+    // The hardware stopped the joints itself (a fault, an emergency stop):
+    // nothing is commanded (zero at once, not a ramp: the hardware does not
+    // follow it), nobody owns the head, and no command received before the
+    // hardware clears the fault is ever used.
+    limiter_.resume_from(zero_);
+    for (Slot& s : slots_) s.pending = false;
+    if (owner_) {
+      o.owner_changed = true;
+      o.previous_owner_controller_id = owner_->controller_id;
+      owner_ = nullptr;
+    }
+    if (mode_ != Mode::kFault) {
+      o.stop_began = true;
+      ++counters_.stops;
+      ++counters_.faults;
+      stop_began_ns_ = now;
+    }
+    if (in.have_state && in.q_rad) last_q_ = *in.q_rad;
+    mode_ = Mode::kFault;
+    o.cause = StopCause::kBackendFault;
+    o.mode = mode_;
+    return o;
+  }
+  if (mode_ == Mode::kFault) mode_ = Mode::kIdle;  // cleared: a fresh command starts the head again
+
   // Ownership at this tick: the strongest writer with a fresh pending
   // command, or (owner silent for the hand-over time) the strongest other.
   Slot* want = owner_;
@@ -216,9 +243,7 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   if (owner_) o.owner_controller_id = owner_->controller_id;
 
   StopCause cause = StopCause::kNone;
-  if (in.backend_fault) {
-    cause = StopCause::kBackendFault;
-  } else if (!in.have_state || !in.q_rad) {
+  if (!in.have_state || !in.q_rad) {
     cause = StopCause::kNoState;
   } else if (in.alive_writers <= 0) {
     cause = StopCause::kNoAliveWriter;

@@ -33,7 +33,15 @@
 //   absurd command (too fast, toward a limit)   -> clamped by the safety layer, counted
 //   a clock step (this computer's or a sender's) -> detected, logged, counted in
 //                                                 the health; ages never use realtime
-//   backend without state (udp)                 -> controlled stop; no joint state published
+//   backend without state (udp)                 -> controlled stop; no joint state published;
+//                                                 "no reply from board at ADDR:PORT for N ms" (log,
+//                                                 1/s) and NO_BOARD_REPLY in the health
+//   a state datagram refused (wrong sender, version, joint count, order)
+//                                               -> dropped, counted by reason (health: the board's
+//                                                 entry), logged once per second per reason
+//   the board reports a fault or its e-stop    -> mode FAULT: zero velocity at once, no owner,
+//                                                 logged at error, FAULT in the health; only a
+//                                                 command received after the board clears it moves the head
 //   this loop stalled (late wake-up)            -> skipped ticks counted; the limiter resumes
 //                                                 from the measured velocity
 #include "backend.hpp"
@@ -106,10 +114,15 @@ int main(int argc, char** argv) {
   const double dt = cfg.sim_head.servo_period_s;
 
   try {
-    std::unique_ptr<gaze::servo::Backend> backend =
-        svc.backend == "udp" ? gaze::servo::make_udp_backend(model, svc.board_address, svc.board_port, svc.local_port,
-                                                             5.0 * dt + 0.005)
-                             : gaze::servo::make_sim_backend(model, cfg.sim_head);
+    gaze::servo::UdpBackendParams up;
+    up.board_address = svc.board_address;
+    up.board_port = svc.board_port;
+    up.local_address = svc.local_address;
+    up.local_port = svc.local_port;
+    up.max_age_s = 5.0 * dt + 0.005;
+    std::unique_ptr<gaze::servo::Backend> backend = svc.backend == "udp"
+                                                        ? gaze::servo::make_udp_backend(model, up)
+                                                        : gaze::servo::make_sim_backend(model, cfg.sim_head);
     gaze::servo::ServoCoreParams cp;
     cp.period_s = dt;
     cp.command_max_age_s = svc.command_max_age_s;
@@ -152,8 +165,20 @@ int main(int argc, char** argv) {
     uint64_t skipped_seen = 0;
     gaze::servo::BackendStatus last_backend = gaze::servo::BackendStatus::kOk;
     int64_t next_health_ns = 0;
-    const std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
-                                                                     &apply_writer.counters()};
+    // The board link in the health as one more "topic": its states, refusals
+    // (every reason), silences, and 1 alive writer while it answers without a fault.
+    gaze::dds::EntityCounters board_health;
+    board_health.topic = backend->peer();
+    std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
+                                                               &apply_writer.counters()};
+    if (!board_health.topic.empty()) endpoints.push_back(&board_health);
+    auto update_board_health = [&](gaze::servo::BackendStatus bs) {
+      const gaze::servo::BackendCounters& bc = backend->counters();
+      board_health.samples.store(bc.states);
+      board_health.rejected.store(bc.rejected());
+      board_health.liveliness_lost.store(bc.silences);
+      board_health.alive_writers.store(bs == gaze::servo::BackendStatus::kOk ? 1 : 0);
+    };
     const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
     auto publish_state = [&](gaze_msgs_ServoMode mode, uint64_t cmd_seq, uint32_t cmd_ctl) {
       std::memset(&js, 0, sizeof js);
@@ -194,6 +219,9 @@ int main(int argc, char** argv) {
       if (bs != last_backend) {
         if (bs == gaze::servo::BackendStatus::kOk) {
           spdlog::info("backend: state {} again", gaze::servo::to_string(bs));
+        } else if (bs == gaze::servo::BackendStatus::kFault) {
+          spdlog::error("backend: {} ({}): not commanding until it clears", gaze::servo::to_string(bs),
+                        gaze::servo::fault_text(backend->fault_flags()));
         } else {
           spdlog::warn("backend: {}", gaze::servo::to_string(bs));
         }
@@ -250,7 +278,8 @@ int main(int argc, char** argv) {
       gaze::servo::TickInput ti;
       ti.mono_ns = now;
       ti.rt_ns = now_rt;
-      ti.have_state = bs == gaze::servo::BackendStatus::kOk;
+      // In a fault the board's state is fresh (and published, mode FAULT).
+      ti.have_state = bs == gaze::servo::BackendStatus::kOk || bs == gaze::servo::BackendStatus::kFault;
       ti.q_rad = &q;
       ti.qd_radps = &qd;
       ti.alive_writers = cmd_reader.counters().alive_writers.load();
@@ -289,11 +318,21 @@ int main(int argc, char** argv) {
       if (now >= next_health_ns) {
         const auto& c = core.counters();
         char state[64];
-        std::snprintf(state, sizeof state, "%s acc %llu stale %llu bad %llu stops %llu steps %llu",
-                      gaze::servo::to_string(o.mode), static_cast<unsigned long long>(c.accepted),
-                      static_cast<unsigned long long>(c.refused_stale), static_cast<unsigned long long>(c.refused_invalid),
-                      static_cast<unsigned long long>(c.stops),
-                      static_cast<unsigned long long>(c.local_clock_steps + c.writer_clock_steps));
+        const unsigned long long board_rej = backend->counters().rejected();
+        update_board_health(bs);
+        if (bs == gaze::servo::BackendStatus::kFault) {
+          std::snprintf(state, sizeof state, "FAULT board %s code %u rej %llu",
+                        gaze::servo::fault_text(backend->fault_flags()), backend->fault_code(), board_rej);
+        } else if (backend->silent_ns() > 0) {
+          std::snprintf(state, sizeof state, "NO_BOARD_REPLY %.0f ms rej %llu %s",
+                        static_cast<double>(backend->silent_ns()) * 1e-6, board_rej, backend->peer());
+        } else {
+          std::snprintf(state, sizeof state, "%s acc %llu stale %llu bad %llu stops %llu steps %llu",
+                        gaze::servo::to_string(o.mode), static_cast<unsigned long long>(c.accepted),
+                        static_cast<unsigned long long>(c.refused_stale),
+                        static_cast<unsigned long long>(c.refused_invalid), static_cast<unsigned long long>(c.stops),
+                        static_cast<unsigned long long>(c.local_clock_steps + c.writer_clock_steps));
+        }
         gaze::dds::fill_health(health, "servo_gateway", 0, state, endpoints);
         health_writer.write(health);
         next_health_ns = now + 1000000000LL;
@@ -304,13 +343,15 @@ int main(int argc, char** argv) {
     const int64_t give_up = monotonic_ns() + 2000000000LL;
     while (!core.at_rest() && monotonic_ns() < give_up) {
       timer.wait();
-      const bool have = backend->read(q, qd, state_stamp) == gaze::servo::BackendStatus::kOk;
+      const gaze::servo::BackendStatus sbs = backend->read(q, qd, state_stamp);
+      const bool have = sbs == gaze::servo::BackendStatus::kOk || sbs == gaze::servo::BackendStatus::kFault;
       backend->write(core.stop_tick(q), 1);
       if (++tick % js_every == 0 && have) publish_state(gaze_msgs_SERVO_STOPPING, 0, 0);
     }
     backend->deactivate();
     js_writer.close();
     cmd_reader.close();
+    update_board_health(gaze::servo::BackendStatus::kNoStateYet);
     gaze::dds::fill_health(health, "servo_gateway", 0, "stopped", endpoints);
     health_writer.write(health);
     const auto& c = core.counters();
@@ -322,6 +363,13 @@ int main(int argc, char** argv) {
         c.accepted, c.refused_stale, c.refused_invalid, c.standby, c.handovers, c.stops, c.local_clock_steps,
         c.writer_clock_steps, lc.velocity_clamped, lc.position_guarded, timer.skipped_ticks(), c.stalls_resumed,
         static_cast<double>(timer.max_lateness_ns()) * 1e-6);
+    if (!board_health.topic.empty()) {
+      const gaze::servo::BackendCounters& bc = backend->counters();
+      spdlog::info("{}: states taken {}; refused: wrong sender {}, wrong version {}, wrong joint count {}, out of order {}, "
+                   "malformed {}; silences {}; faults reported {}; commands not sent {}",
+                   backend->peer(), bc.states, bc.rejected_sender, bc.rejected_version, bc.rejected_joint_count,
+                   bc.rejected_out_of_order, bc.rejected_malformed, bc.silences, bc.faults, bc.send_errors);
+    }
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;

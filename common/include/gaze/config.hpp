@@ -62,6 +62,7 @@ struct ServoGatewayConfig {
   std::string backend = "sim";         ///< sim | udp
   std::string board_address = "127.0.0.1";  ///< udp backend: the servo board
   int board_port = 47200;
+  std::string local_address = "auto";  ///< udp backend: address the state socket binds (IPv4, or auto: the interface toward the board)
   int local_port = 47201;              ///< udp backend: where the board's joint state arrives
   double command_max_age_s = 0.045;    ///< no newer command for this long (monotonic, from receipt): stop [s]
   double handover_after_s = 0.036;     ///< owner silent this long: a standby's command is applied [s] (< command_max_age_s)
@@ -84,8 +85,18 @@ struct ServicesConfig {
   MonitorConfig monitor;
 };
 
+/// The default robot / head identity (system.robot_id), also used by
+/// participants created without one (tests, tools): the shipped file's value.
+inline constexpr const char* kDefaultRobotId = "head0";
+/// 1 to 31 of [A-Za-z0-9_-]: no DDS partition wildcard (* ? [ ]) can hide in it.
+bool valid_robot_id(const std::string& id);
+
 struct GazeConfig {
   std::string source;  ///< the file it came from
+  /// This robot's head (system.robot_id; GAZE_ROBOT_ID overrides): the DDS
+  /// partition of every reader and writer, so that two robots (or two test
+  /// runs) on one domain never see each other (docs/DEPLOY.md).
+  std::string robot_id = kDefaultRobotId;
   ModelConfig model;
   std::shared_ptr<const HeadModel> head;  ///< loaded from model.urdf_path
   GazeControllerParams controller;

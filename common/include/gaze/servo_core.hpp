@@ -24,10 +24,13 @@
 ///    not applied. When the owner has been silent for handover_after_s, the
 ///    freshest command of the strongest other writer is applied at once: the
 ///    hand-over happens before the stale timeout, so the head does not slow.
-///  - No valid command for command_max_age_s, no alive writer, no state from
-///    the backend or a backend fault: a controlled stop, every joint ramping
-///    to zero within its acceleration limit (ServoLimiter). Never a held
-///    velocity, never a jump.
+///  - No valid command for command_max_age_s, no alive writer or no state
+///    from the backend: a controlled stop, every joint ramping to zero within
+///    its acceleration limit (ServoLimiter). Never a held velocity, never a jump.
+///  - A backend fault (the board reports a fault or its emergency stop): the
+///    hardware has stopped the joints itself; mode FAULT, zero commanded at
+///    once, no owner, and only a command received after the hardware cleared
+///    the fault starts the head again.
 ///  - After a stall of this loop of kResumeAfterTicks or more, the limiter
 ///    resumes from the measured velocity, not from what it last sent.
 /// Pure, no allocation after construction.
@@ -134,6 +137,7 @@ struct ServoCoreCounters {
   uint64_t local_clock_steps = 0, writer_clock_steps = 0;
   int64_t last_local_step_ns = 0, last_writer_step_ns = 0;
   uint64_t stalls_resumed = 0;
+  uint64_t faults = 0;  ///< times the backend reported a fault (each ends only when the hardware clears it)
 };
 
 class ServoCore {
@@ -193,6 +197,7 @@ class ServoCore {
   Mode mode_ = Mode::kIdle;
   int64_t stop_began_ns_ = 0;
   VecJ request_;
+  VecJ zero_;
   VecJ last_q_;  ///< the last measured position (the limiter's guard without a state)
   TickOutput out_;
   ServoCoreCounters counters_;
