@@ -17,6 +17,7 @@ add_library(gaze_core STATIC
   src/servo_core.cpp
   src/clock_watch.cpp
   src/joint_state_gate.cpp
+  src/sole_source.cpp
   src/posture.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -11,7 +11,7 @@
 #
 #   deploy/launch.sh [--duration S] [--trajectory paper|static|step|point:X,Y,Z|FILE.csv]
 #                    [--extra-target SPEC]... [--out DIR] [--config FILE] [--seed N] [--domain N]
-#                    [--bin DIR] [--no-realtime] [--standby] [--secure]
+#                    [--bin DIR] [--no-realtime] [--standby] [--secure] [--robot-id ID]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included: 26.7 s for the paper's)
@@ -22,6 +22,8 @@
 #   --config FILE   configuration (default: config/gaze.yaml)
 #   --seed N        camera noise seed (default: camera.seed of the configuration)
 #   --domain N      DDS domain (default: $GAZE_DDS_DOMAIN or dds.domain_id)
+#   --robot-id ID   this head's identity, the DDS partition of every service (default:
+#                   $GAZE_ROBOT_ID or system.robot_id): two runs with different ids never meet
 #   --bin DIR       the executables (default: build/bin)
 #   --no-realtime   run the loops SCHED_OTHER without mlockall
 #   --standby       also start a hot-standby controller (id 2, lower ownership strength)
@@ -29,12 +31,14 @@
 #                   deploy/cyclonedds-secure-loopback.xml, one identity per service
 # Exit status: 0 when every service ran to the end; 1 when one died early
 # (everything is stopped then); 3 when a controller died but another
-# (--standby) kept the head going to the end (the run went on, degraded).
+# (--standby) kept the head going to the end (the run went on, degraded); 4 when
+# a service found a second servo gateway, controller or vision source for the
+# same head (robot id) and stopped the head (INTRUSION; everything is stopped).
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
 duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
-domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0 extra_targets=()
+domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=()
 usage() { sed -n '2,/^# Exit status/p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -45,6 +49,7 @@ while [ $# -gt 0 ]; do
     --config) config=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
     --domain) domain=$2; shift 2 ;;
+    --robot-id) robot_id=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
     --no-realtime) rt=(--no-realtime); shift ;;
     --standby) standby=1; shift ;;
@@ -63,6 +68,11 @@ out=$(cd "$out" && pwd)
 # Never Cyclone's default (multicast on the main interface): loopback only.
 export CYCLONEDDS_URI="file://$here/cyclonedds-loopback.xml"
 [ -n "$domain" ] && export GAZE_DDS_DOMAIN="$domain"
+if [ -n "$robot_id" ]; then
+  [[ "$robot_id" =~ ^[A-Za-z0-9_-]{1,31}$ ]] ||
+    { echo "launch.sh: --robot-id '$robot_id': expected 1 to 31 letters, digits, '_' or '-'" >&2; exit 2; }
+  export GAZE_ROBOT_ID="$robot_id"
+fi
 
 # --secure: the same on DDS Security (docs/SECURITY.md). Each service joins
 # with its own identity (GAZE_IDENTITY, set by start()): its name, the
@@ -120,7 +130,7 @@ stop_all() {
 }
 trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit 130' INT TERM
 
-echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, trajectory $trajectory, ${duration} s, out $out"
+echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, robot id ${GAZE_ROBOT_ID:-from config}, trajectory $trajectory, ${duration} s, out $out"
 start servo_gateway "$bin/servo_gateway" --config "$config" "${rt[@]}"
 start gaze_controller "$bin/gaze_controller" --config "$config" "${rt[@]}"
 if [ $standby = 1 ]; then
@@ -158,6 +168,14 @@ while :; do
   for ((i = 0; i < ${#pids[@]}; i++)); do
     [ -n "${gone[$i]:-}" ] && continue
     if ! kill -0 "${pids[$i]}" 2>/dev/null; then
+      wait "${pids[$i]}"; rc=$?
+      if [ $rc -eq 4 ]; then  # INTRUSION (see the exit status above)
+        echo "launch.sh: INTRUSION: ${names[$i]} found a second source for this head (robot id" \
+             "${GAZE_ROBOT_ID:-from config}) and stopped it: stopping the others (log: $out/logs/${names[$i]}.log)"
+        grep -m 3 INTRUSION "$out/logs/${names[$i]}.log" | sed 's/^/    /'
+        status=4
+        break 2
+      fi
       # A controller that dies while another one runs: the servo gateway has
       # handed the head to the survivor (docs/FAULTS.md, hot standby); keep
       # everything running and say so. Any other death stops the system.
@@ -216,6 +234,6 @@ PY
   echo "logs: $out/logs/"
 else
   echo "launch.sh: no summary.json was written (see $out/logs/gaze_monitor.log)"
-  status=1
+  [ $status = 0 ] && status=1
 fi
 exit $status

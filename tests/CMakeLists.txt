@@ -13,6 +13,7 @@ foreach(_gaze_test
     trajectory_test
     servo_limiter_test
     servo_core_test
+    sole_source_test
     posture_test
     alloc_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)

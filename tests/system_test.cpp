@@ -287,39 +287,8 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
   }
 }
 
-/// PIDs of processes whose environment has GAZE_DDS_DOMAIN=<domain>.
-std::vector<int> processes_in_domain(int domain) {
-  std::vector<int> out;
-  const std::string needle = "GAZE_DDS_DOMAIN=" + std::to_string(domain);
-  DIR* d = opendir("/proc");
-  if (!d) return out;
-  while (dirent* e = readdir(d)) {
-    const int pid = std::atoi(e->d_name);
-    if (pid <= 0 || pid == getpid()) continue;
-    std::ifstream env("/proc/" + std::string(e->d_name) + "/environ", std::ios::binary);
-    std::string s((std::istreambuf_iterator<char>(env)), std::istreambuf_iterator<char>());
-    for (size_t pos = 0; (pos = s.find(needle, pos)) != std::string::npos; pos += needle.size()) {
-      const bool starts = pos == 0 || s[pos - 1] == '\0';
-      const size_t end = pos + needle.size();
-      if (starts && (end == s.size() || s[end] == '\0')) {
-        out.push_back(pid);
-        break;
-      }
-    }
-  }
-  closedir(d);
-  return out;
-}
-
-std::vector<int> wait_none_left(int domain, std::chrono::milliseconds timeout) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  std::vector<int> left = processes_in_domain(domain);
-  while (!left.empty() && std::chrono::steady_clock::now() < end) {
-    std::this_thread::sleep_for(100ms);
-    left = processes_in_domain(domain);
-  }
-  return left;
-}
+using testing::processes_in_domain;
+using testing::wait_none_left;
 
 std::string launcher() { return testing::source_dir() + "/deploy/launch.sh"; }
 

@@ -9,3 +9,12 @@ target_compile_definitions(system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE
 add_dependencies(system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
 gtest_discover_tests(system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 480 RUN_SERIAL TRUE)  # three tries of the paper run (tests/support/stall_budget.hpp)
+
+# Two launchers on one machine and domain: robot ids keep them apart; the same
+# id is an intrusion, refused, with exit status 4 (docs/DEPLOY.md, several robots).
+add_executable(isolation_test isolation_test.cpp)
+target_link_libraries(isolation_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_compile_definitions(isolation_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+add_dependencies(isolation_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
+gtest_discover_tests(isolation_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+  PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

@@ -111,8 +111,9 @@ write_permissions() {
 XML
   # shellcheck disable=SC2086  # word splitting of the topic lists is intended
   {
-    [ -n "$pub" ] && echo "        <publish>$(topics_xml $pub)</publish>"
-    [ -n "$sub" ] && echo "        <subscribe>$(topics_xml $sub)</subscribe>"
+    # Every endpoint is in its robot's partition gaze.<robot_id> (docs/DEPLOY.md).
+    [ -n "$pub" ] && echo "        <publish>$(topics_xml $pub)<partitions><partition>gaze.*</partition></partitions></publish>"
+    [ -n "$sub" ] && echo "        <subscribe>$(topics_xml $sub)<partitions><partition>gaze.*</partition></partitions></subscribe>"
   }
   cat <<XML
       </allow_rule>

@@ -34,6 +34,13 @@
 //   bad observation (not finite, out of order, duplicate, too old, future)
 //                                   -> rejected and counted, never fused
 //   overrun                         -> missed ticks skipped (counted), never a burst
+//   a second source for this head: joint state from a second live servo gateway, observations
+//     from a second live vision source (gaze::SoleSource: two writers alive within the
+//     liveliness lease / two camera periods)
+//                                   -> INTRUSION: its samples refused (counted); zero command
+//                                      (status NO_JOINT_STATE, text INTRUSION), an error line, a
+//                                      SUSPENDED event, INTRUSION in the health; exits with
+//                                      status 4 after 0.5 s (never resumes by itself)
 // The joint state (5 ms period) is extrapolated to the cycle instant with its
 // measured velocity (at most 10 ms); the status carries it as measured.
 // Time: the core runs on this process's CLOCK_MONOTONIC; every age and
@@ -51,6 +58,7 @@
 #include "gaze/clock_watch.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "gaze/joint_state_gate.hpp"
+#include "gaze/sole_source.hpp"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -117,7 +125,7 @@ int main(int argc, char** argv) {
     // checks are not starved while the loop itself runs SCHED_FIFO.
     const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
     spdlog::info("scheduling: {}", rt);
-    gaze::dds::Participant participant("gaze_controller", cfg.services.dds.domain_id);
+    gaze::dds::Participant participant("gaze_controller", cfg.services.dds.domain_id, cfg.robot_id);
     const gaze::dds::SystemQos qos = gaze::dds::system_qos(cfg);
     gaze::dds::QosSpec command_qos = qos.command;
     command_qos.ownership_strength = svc.ownership_strength;
@@ -148,6 +156,12 @@ int main(int argc, char** argv) {
     gaze_msgs_JointState js_buf[8];
     dds_sample_info_t js_info[8];
     gaze::JointStateGate js_gate(n, svc.joint_state_max_age_s);
+    // One servo gateway and one vision source per head (robot id): a second
+    // live writer is an intrusion (refused, latched, the head stopped).
+    gaze::SoleSource js_source(gaze::dds::seconds_to_ns(cfg.services.dds.liveliness_lease_s));
+    gaze::SoleSource obs_source(gaze::dds::seconds_to_ns(2.0 * cfg.camera.period_s));
+    const char* intrusion_what = nullptr;  // set once: what intruded
+    int64_t intrusion_mono = 0;
     gaze_msgs_JointCommand cmd{};
     gaze_msgs_ControllerStatus st{};
     gaze_msgs_ServiceHealth health{};
@@ -173,6 +187,25 @@ int main(int argc, char** argv) {
     gaze::service::PeriodicTimer timer(T);
     gaze::service::LatencyHistogram lateness;
     gaze::service::LogLimiter obs_log, js_log;  // bad input can come every cycle: one line per second
+    gaze::service::LogLimiter intrusion_log;
+    auto intruded = [&](const char* what, const char* topic_name, const gaze::SoleSource& src, int64_t mono) {
+      if (!intrusion_what) {
+        intrusion_what = what;
+        intrusion_mono = mono;
+        next_health_ns = 0;  // say so now
+        spdlog::error("INTRUSION: a second {} writes {} for this head (robot id {}; writer {:x}, the first {:x}): its "
+                      "samples are refused, the head is stopped (zero command), and this controller exits with status 4",
+                      what, topic_name, participant.robot_id(), src.intruder(), src.incumbent());
+        gaze::GazeEvent e;
+        e.t_s = to_s(mono);
+        e.type = gaze::GazeEventType::kSuspended;
+        std::snprintf(e.text.data(), e.text.size(), "INTRUSION: a second %s on %s; head stopped", what, topic_name);
+        gaze::dds::event_to_idl(e, now_ns(), ++event_seq, id, event_sample);
+        event_writer.write(event_sample);
+      } else if (intrusion_log.allow(mono)) {
+        spdlog::error("INTRUSION: {} samples of the second {} refused so far", src.refused(), what);
+      }
+    };
     while (!shutdown.requested()) {
       const int64_t tick_mono = timer.wait();
       const int64_t wake_mono = monotonic_ns();
@@ -196,6 +229,12 @@ int main(int argc, char** argv) {
         const int64_t rx = now_ns();
         const int64_t rx_mono = monotonic_ns();
         for (int i = 0; i < k; ++i) {
+          if (obs_source.offer(obs_info[i].publication_handle, 0, rx_mono) == gaze::SoleSource::Verdict::kIntruder) {
+            ++obs_rejected;
+            obs_reader.counters().rejected.fetch_add(1);
+            intruded("vision source", topic::kObservation, obs_source, rx_mono);
+            continue;
+          }
           gaze::Measurement m;
           // Its age at arrival: capture -> publish on the vision computer's
           // own clock, plus the transit as it was before any clock step.
@@ -255,6 +294,12 @@ int main(int argc, char** argv) {
         const int k = js_reader.take(js_buf, js_info, 8);
         for (int i = 0; i < k; ++i) {
           const gaze_msgs_JointState& s = js_buf[i];
+          if (js_source.offer(js_info[i].publication_handle, 0, wake_mono) == gaze::SoleSource::Verdict::kIntruder) {
+            ++js_rejected;
+            js_reader.counters().rejected.fetch_add(1);
+            intruded("servo gateway", topic::kJointState, js_source, wake_mono);
+            continue;
+          }
           const gaze::JointStateVerdict v = js_gate.offer(js_info[i].publication_handle, s.seq, s.n_joints, s.position_rad,
                                                           s.velocity_rad_s, s.stamp_ns, s.clock_steps_ns, js_arrival,
                                                           js_arrival_rt, clock_watch.total_ns());
@@ -272,7 +317,7 @@ int main(int argc, char** argv) {
       const bool have_js = js_gate.have();
       const bool js_fresh = js_gate.fresh(wake_mono, js_reader.counters().alive_writers.load());
       in.t_s = t_s;
-      in.joint_state_valid = js_fresh;
+      in.joint_state_valid = js_fresh && !intrusion_what;  // an intrusion: no motion at all
       // The joint state is up to one joint-state period old (5 ms): carried to
       // this instant with its measured velocity (at most 10 ms ahead), so that
       // the control law sees where the head is now, as in-process.
@@ -335,7 +380,7 @@ int main(int argc, char** argv) {
       st.cycle = cycle;
       st.controller_id = id;
       st.status = static_cast<uint32_t>(out.status);
-      gaze::dds::copy_text(st.status_text, gaze::to_string(out.status));
+      gaze::dds::copy_text(st.status_text, intrusion_what ? "INTRUSION" : gaze::to_string(out.status));
       st.compute_time_us = static_cast<double>(compute_end - wake_rt) * 1e-3;
       st.observation_is_new = new_obs;
       st.observation_seq = last_obs_seq;
@@ -397,13 +442,20 @@ int main(int argc, char** argv) {
       }
       if (wake_mono >= next_health_ns) {
         char state[64];
-        std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu steps %llu", gaze::to_string(out.status),
-                      static_cast<unsigned long long>(cycle), static_cast<unsigned long long>(timer.skipped_ticks()),
-                      static_cast<unsigned long long>(clock_watch.steps() + obs_clock_steps + js_gate.writer_clock_steps()));
+        if (intrusion_what) {
+          std::snprintf(state, sizeof state, "INTRUSION second %s, refused %llu", intrusion_what,
+                        static_cast<unsigned long long>(js_source.refused() + obs_source.refused()));
+        } else {
+          std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu steps %llu", gaze::to_string(out.status),
+                        static_cast<unsigned long long>(cycle), static_cast<unsigned long long>(timer.skipped_ticks()),
+                        static_cast<unsigned long long>(clock_watch.steps() + obs_clock_steps + js_gate.writer_clock_steps()));
+        }
         gaze::dds::fill_health(health, "gaze_controller", id, state, endpoints);
         health_writer.write(health);
         next_health_ns = wake_mono + 1000000000LL;
       }
+      // Stopped for an intrusion: leave once the zero commands and the word are out.
+      if (intrusion_what && wake_mono - intrusion_mono > 500000000LL) break;
     }
     // Last word: a zero command, so that the servos stop at once (they would
     // also stop on the lease/lifespan), and the final health.
@@ -416,7 +468,7 @@ int main(int argc, char** argv) {
     cmd.clock_steps_ns = clock_watch.total_ns();
     cmd_writer.write(cmd);
     cmd_writer.close();  // gone, not a lost lease, for the servo gateway and a standby's ownership
-    gaze::dds::fill_health(health, "gaze_controller", id, "stopped", endpoints);
+    gaze::dds::fill_health(health, "gaze_controller", id, intrusion_what ? "stopped: INTRUSION" : "stopped", endpoints);
     health_writer.write(health);
     spdlog::info("stopped after {} cycles ({} skipped ticks); observations fused {}, rejected {}; joint states rejected {}",
                  cycle - 1, timer.skipped_ticks(), obs_accepted, obs_rejected, js_rejected);
@@ -426,6 +478,11 @@ int main(int argc, char** argv) {
                  (cfg.services.dds.deadline_margin - 1.0) * T * 1e3,
                  lateness.above(static_cast<int64_t>((cfg.services.dds.deadline_margin - 1.0) * T * 1e9)),
                  cmd_writer.counters().deadline_missed.load());
+    if (intrusion_what) {
+      spdlog::error("exiting with status 4: INTRUSION (a second {} for robot id {}; {} samples refused)", intrusion_what,
+                    participant.robot_id(), js_source.refused() + obs_source.refused());
+      return 4;
+    }
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;

@@ -71,7 +71,7 @@ Monitor::Monitor(const GazeConfig& config, const MonitorOptions& options, Record
       recorder_(recorder),
       metrics_(metrics),
       domain_(domain_of(config)),
-      participant_("gaze_monitor", config.services.dds.domain_id),
+      participant_("gaze_monitor", config.services.dds.domain_id, config.robot_id),
       qos_(dds::system_qos(config)),
       status_reader_(participant_, dds::topic::kStatus, qos_.status),
       apply_reader_(participant_, dds::topic::kServoApply, qos_.servo_apply),

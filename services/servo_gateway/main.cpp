@@ -42,6 +42,12 @@
 //   the board reports a fault or its e-stop    -> mode FAULT: zero velocity at once, no owner,
 //                                                 logged at error, FAULT in the health; only a
 //                                                 command received after the board clears it moves the head
+//   a second controller that is not a configured hot standby: two live command writers
+//     (within the liveliness lease) with the same ownership strength or the same controller id
+//     (a standby has a lower strength and its own id; gaze::SoleSource)
+//                                               -> INTRUSION: every command refused from then on,
+//                                                 controlled stop, an error line, INTRUSION in
+//                                                 the health; exits with status 4 once at rest
 //   this loop stalled (late wake-up)            -> skipped ticks counted; the limiter resumes
 //                                                 from the measured velocity
 #include "backend.hpp"
@@ -51,6 +57,7 @@
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
 #include "gaze/servo_core.hpp"
+#include "gaze/sole_source.hpp"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -73,12 +80,17 @@ using gaze::service::monotonic_ns;
 class StrengthCache {
  public:
   explicit StrengthCache(const gaze::dds::Endpoint& reader) : reader_(reader) {}
-  int32_t get(dds_instance_handle_t w) {
+  /// known: false while the writer's discovery is not complete (0 returned).
+  int32_t get(dds_instance_handle_t w, bool* known = nullptr) {
+    if (known) *known = true;
     for (size_t i = 0; i < handle_.size(); ++i) {
       if (handle_[i] == w) return strength_[i];
     }
     const int32_t s = reader_.writer_strength(w);
-    if (s < 0) return 0;  // not known yet: ask again next time
+    if (s < 0) {  // not known yet: ask again next time
+      if (known) *known = false;
+      return 0;
+    }
     handle_[next_] = w;
     strength_[next_] = s;
     next_ = (next_ + 1) % handle_.size();
@@ -136,7 +148,7 @@ int main(int argc, char** argv) {
     // checks are not starved while the loop itself runs SCHED_FIFO.
     const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
     spdlog::info("scheduling: {}", rt);
-    gaze::dds::Participant participant("servo_gateway", cfg.services.dds.domain_id);
+    gaze::dds::Participant participant("servo_gateway", cfg.services.dds.domain_id, cfg.robot_id);
     const gaze::dds::SystemQos qos = gaze::dds::system_qos(cfg);
     namespace topic = gaze::dds::topic;
     gaze::dds::Reader<gaze_msgs_JointCommand> cmd_reader(participant, topic::kJointCommand, qos.command);
@@ -145,6 +157,13 @@ int main(int argc, char** argv) {
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
     gaze::dds::ShutdownSignal shutdown(participant);
     StrengthCache strengths(cmd_reader);
+    // Per head one controller per strength and per controller id (the
+    // primary and its hot standbys differ in both): a second one is an intrusion.
+    const int64_t lease_ns = gaze::dds::seconds_to_ns(cfg.services.dds.liveliness_lease_s);
+    gaze::SoleSource by_strength(lease_ns), by_id(lease_ns);
+    const gaze::SoleSource* intrusion = nullptr;
+    const char* intrusion_role = "";
+    int64_t intrusion_mono = 0;
 
     spdlog::info("backend {}, {} joints, servo period {} ms, joint state every {} ms, command max age {} ms, hand-over "
                  "after {} ms",
@@ -235,7 +254,28 @@ int main(int argc, char** argv) {
           const gaze_msgs_JointCommand& c = cmds[i];
           gaze::servo::CommandSample cs;
           cs.writer = infos[i].publication_handle;
-          cs.strength = strengths.get(infos[i].publication_handle);
+          bool strength_known = false;
+          cs.strength = strengths.get(infos[i].publication_handle, &strength_known);
+          // Both judged on every sample (no short cut): each keeps its writers live.
+          const bool same_strength = strength_known && by_strength.offer(cs.writer, static_cast<uint64_t>(cs.strength), now) ==
+                                                           gaze::SoleSource::Verdict::kIntruder;
+          const bool same_id = by_id.offer(cs.writer, c.controller_id, now) == gaze::SoleSource::Verdict::kIntruder;
+          if (!intrusion && (same_strength || same_id)) {
+            intrusion = same_strength ? &by_strength : &by_id;
+            intrusion_role = same_strength ? "ownership strength" : "controller id";
+            intrusion_mono = now;
+            next_health_ns = 0;  // say so now
+            spdlog::error("INTRUSION: a second controller commands this head with the same {} {} (robot id {}; writer "
+                          "{:x}, the first {:x}; a hot standby has a lower strength and its own id): every command "
+                          "refused, controlled stop, then exit with status 4",
+                          intrusion_role, intrusion->intrusion_key(), participant.robot_id(), intrusion->intruder(),
+                          intrusion->incumbent());
+          }
+          if (intrusion) {
+            // No command of either is trusted any more: the stream goes stale and the head stops.
+            cmd_reader.counters().rejected.fetch_add(1);
+            continue;
+          }
           cs.seq = c.seq;
           cs.controller_id = c.controller_id;
           cs.n_joints = c.n_joints;
@@ -320,7 +360,10 @@ int main(int argc, char** argv) {
         char state[64];
         const unsigned long long board_rej = backend->counters().rejected();
         update_board_health(bs);
-        if (bs == gaze::servo::BackendStatus::kFault) {
+        if (intrusion) {
+          std::snprintf(state, sizeof state, "INTRUSION 2 controllers, %s %llu; %s", intrusion_role,
+                        static_cast<unsigned long long>(intrusion->intrusion_key()), gaze::servo::to_string(o.mode));
+        } else if (bs == gaze::servo::BackendStatus::kFault) {
           std::snprintf(state, sizeof state, "FAULT board %s code %u rej %llu",
                         gaze::servo::fault_text(backend->fault_flags()), backend->fault_code(), board_rej);
         } else if (backend->silent_ns() > 0) {
@@ -337,6 +380,8 @@ int main(int argc, char** argv) {
         health_writer.write(health);
         next_health_ns = now + 1000000000LL;
       }
+      // Stopped for an intrusion: leave once at rest and the word is out.
+      if (intrusion && core.at_rest() && now - intrusion_mono > 500000000LL) break;
     }
     // Shutting down: ramp the head to rest before leaving (bounded by 2 s),
     // publishing joint state all along, then leave the topic gracefully.
@@ -352,7 +397,7 @@ int main(int argc, char** argv) {
     js_writer.close();
     cmd_reader.close();
     update_board_health(gaze::servo::BackendStatus::kNoStateYet);
-    gaze::dds::fill_health(health, "servo_gateway", 0, "stopped", endpoints);
+    gaze::dds::fill_health(health, "servo_gateway", 0, intrusion ? "stopped: INTRUSION" : "stopped", endpoints);
     health_writer.write(health);
     const auto& c = core.counters();
     const auto& lc = core.limiter_counters();
@@ -369,6 +414,11 @@ int main(int argc, char** argv) {
                    "malformed {}; silences {}; faults reported {}; commands not sent {}",
                    backend->peer(), bc.states, bc.rejected_sender, bc.rejected_version, bc.rejected_joint_count,
                    bc.rejected_out_of_order, bc.rejected_malformed, bc.silences, bc.faults, bc.send_errors);
+    }
+    if (intrusion) {
+      spdlog::error("exiting with status 4: INTRUSION (two controllers with the same {} for robot id {})", intrusion_role,
+                    participant.robot_id());
+      return 4;
     }
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());

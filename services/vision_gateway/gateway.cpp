@@ -29,7 +29,7 @@ Gateway::Gateway(const GazeConfig& config, const GatewayOptions& options, bool w
     : config_(config),
       options_(options),
       instance_id_(static_cast<uint32_t>(::getpid())),
-      participant_(kService, config.services.dds.domain_id),
+      participant_(kService, config.services.dds.domain_id, config.robot_id),
       shutdown_(participant_),
       qos_(dds::system_qos(config)),
       observation_(participant_, dds::topic::kObservation, qos_.observation),

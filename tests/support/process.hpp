@@ -3,6 +3,7 @@
 // (posix_spawn) with the project's loopback Cyclone configuration and a test
 // domain of their own, and cleans every one of them up by PID (SIGTERM, then
 // SIGKILL after a bound) when the test ends, whatever happens.
+#include <dirent.h>
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
@@ -128,6 +129,42 @@ inline std::string test_dir(const std::string& name) {
   std::string cmd = "rm -rf '" + d + "' && mkdir -p '" + d + "'";
   if (std::system(cmd.c_str()) != 0) return "/tmp";
   return d;
+}
+
+/// PIDs of processes whose environment has GAZE_DDS_DOMAIN=<domain> (what a
+/// launcher started in that domain, whatever their parent).
+inline std::vector<int> processes_in_domain(int domain) {
+  std::vector<int> out;
+  const std::string needle = "GAZE_DDS_DOMAIN=" + std::to_string(domain);
+  DIR* d = opendir("/proc");
+  if (!d) return out;
+  while (dirent* e = readdir(d)) {
+    const int pid = std::atoi(e->d_name);
+    if (pid <= 0 || pid == getpid()) continue;
+    std::ifstream env("/proc/" + std::string(e->d_name) + "/environ", std::ios::binary);
+    std::string s((std::istreambuf_iterator<char>(env)), std::istreambuf_iterator<char>());
+    for (size_t pos = 0; (pos = s.find(needle, pos)) != std::string::npos; pos += needle.size()) {
+      const bool starts = pos == 0 || s[pos - 1] == '\0';
+      const size_t end = pos + needle.size();
+      if (starts && (end == s.size() || s[end] == '\0')) {
+        out.push_back(pid);
+        break;
+      }
+    }
+  }
+  closedir(d);
+  return out;
+}
+
+/// Waits until no process is left in the domain; returns those still there.
+inline std::vector<int> wait_none_left(int domain, std::chrono::milliseconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  std::vector<int> left = processes_in_domain(domain);
+  while (!left.empty() && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    left = processes_in_domain(domain);
+  }
+  return left;
 }
 
 }  // namespace gaze::testing

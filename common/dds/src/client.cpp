@@ -32,7 +32,7 @@ const char* event_name(uint32_t type) {
 
 Client::Client(const GazeConfig& config, uint32_t client_id)
     : client_id_(client_id != 0 ? client_id : default_client_id()) {
-  participant_ = std::make_unique<dds::Participant>("gaze_client", config.services.dds.domain_id);
+  participant_ = std::make_unique<dds::Participant>("gaze_client", config.services.dds.domain_id, config.robot_id);
   const dds::SystemQos qos = dds::system_qos(config);
   goal_writer_ = std::make_unique<dds::Writer<gaze_msgs_GazeGoal>>(*participant_, dds::topic::kGoal, qos.goal);
   event_reader_ = std::make_unique<dds::Reader<gaze_msgs_GazeEvent>>(*participant_, dds::topic::kEvent, qos.event);

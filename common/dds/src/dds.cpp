@@ -63,14 +63,35 @@ dds_qos_t* make_qos(const QosSpec& s) {
   return q;
 }
 
-Participant::Participant(const std::string& service_name, int domain_id) : service_(service_name) {
+std::string robot_partition(const std::string& robot_id) { return "gaze." + robot_id; }
+
+Participant::Participant(const std::string& service_name, int domain_id, const std::string& robot_id)
+    : service_(service_name), robot_id_(robot_id) {
   if (const char* env = std::getenv("GAZE_DDS_DOMAIN"); env && *env) {
     char* end = nullptr;
     const long d = std::strtol(env, &end, 10);
     if (*end != '\0' || d < 0 || d > 230) throw DdsError(std::string("GAZE_DDS_DOMAIN: expected an integer in [0, 230], got '") + env + "'");
     domain_id = static_cast<int>(d);
   }
+  if (const char* env = std::getenv("GAZE_ROBOT_ID"); env && *env) robot_id_ = env;
+  if (!valid_robot_id(robot_id_)) {
+    throw DdsError("robot id (GAZE_ROBOT_ID or system.robot_id): expected 1 to 31 letters, digits, '_' or '-', got '" +
+                   robot_id_ + "'");
+  }
   id_ = check(dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr), "dds_create_participant");
+  // The identity in one place: every endpoint is created on these two.
+  dds_qos_t* q = dds_create_qos();
+  const std::string partition = robot_partition(robot_id_);
+  dds_qset_partition1(q, partition.c_str());
+  publisher_ = dds_create_publisher(id_, q, nullptr);
+  subscriber_ = dds_create_subscriber(id_, q, nullptr);
+  dds_delete_qos(q);
+  if (publisher_ < 0 || subscriber_ < 0) {
+    const dds_return_t rc = publisher_ < 0 ? publisher_ : subscriber_;
+    dds_delete(id_);
+    check(rc, "dds_create_publisher/subscriber");
+  }
+  spdlog::info("DDS domain {}, robot id {} (partition {})", domain_id, robot_id_, partition);
 }
 
 Participant::~Participant() { dds_delete(id_); }
@@ -174,13 +195,13 @@ Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const cha
     dds_lset_requested_incompatible_qos(l, on_requested_incompatible_qos);
     dds_lset_subscription_matched(l, on_subscription_matched);
     if (on_data_) dds_lset_data_available_arg(l, on_data_available, this, false);
-    id_ = dds_create_reader(p.id(), t, qos, l);
+    id_ = dds_create_reader(p.subscriber(), t, qos, l);
   } else {
     dds_lset_offered_deadline_missed(l, on_offered_deadline_missed);
     dds_lset_liveliness_lost(l, on_liveliness_lost);
     dds_lset_offered_incompatible_qos(l, on_offered_incompatible_qos);
     dds_lset_publication_matched(l, on_publication_matched);
-    id_ = dds_create_writer(p.id(), t, qos, l);
+    id_ = dds_create_writer(p.publisher(), t, qos, l);
   }
   dds_delete_listener(l);
   dds_delete_qos(qos);

@@ -4,6 +4,7 @@
 /// count (and log) every deadline, liveliness, sample-lost and
 /// incompatible-QoS event, and a SIGINT/SIGTERM handler that wakes waitsets.
 /// Services poll the counters; nothing here allocates after construction.
+#include "gaze/config.hpp"
 #include "gaze_msgs.h"
 
 #include <dds/dds.h>
@@ -67,21 +68,35 @@ struct QosSpec {
 };
 dds_qos_t* make_qos(const QosSpec& s);  ///< caller dds_delete_qos()
 
+/// The DDS partition of a robot / head identity: every reader and writer of
+/// every service is in it, so that two robots (or two runs) on one domain
+/// never match (docs/DEPLOY.md, "Several robots").
+std::string robot_partition(const std::string& robot_id);
+
 class Participant {
  public:
-  /// Joins `domain_id`, or GAZE_DDS_DOMAIN when set (tests use their own domain).
-  Participant(const std::string& service_name, int domain_id);
+  /// Joins `domain_id` (or GAZE_DDS_DOMAIN when set: tests use their own
+  /// domain) as robot `robot_id` (or GAZE_ROBOT_ID when set; system.robot_id
+  /// of the configuration; tools and tests without one: the shipped default):
+  /// one publisher and one subscriber in its partition, for every endpoint.
+  /// Throws DdsError for a bad GAZE_DDS_DOMAIN or GAZE_ROBOT_ID.
+  Participant(const std::string& service_name, int domain_id, const std::string& robot_id = kDefaultRobotId);
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
   dds_entity_t id() const { return id_; }
+  dds_entity_t publisher() const { return publisher_; }
+  dds_entity_t subscriber() const { return subscriber_; }
   const std::string& service() const { return service_; }
+  const std::string& robot_id() const { return robot_id_; }
   /// Topic of the given type; the same name is created once per participant.
   dds_entity_t topic(const dds_topic_descriptor_t* desc, const char* name);
 
  private:
   dds_entity_t id_;
+  dds_entity_t publisher_ = 0, subscriber_ = 0;
   std::string service_;
+  std::string robot_id_;
   std::vector<std::pair<std::string, dds_entity_t>> topics_;
 };
 
