@@ -46,6 +46,8 @@ TEST_P(ConfigStartup, BrokenConfigurationIsAClearErrorAndExitStatus2) {
       {"wrong_type", "model:\n" + urdf + "dds:\n  liveliness_lease_s: fast\n", {"wrong_type.yaml", "dds.liveliness_lease_s", "expected a number"}},
       {"out_of_range", "model:\n" + urdf + "dds:\n  deadline_margin: 0.5\n", {"out_of_range.yaml", "dds.deadline_margin", "[1.05, 10]"}},
       {"urdf_no_limit", "model:\n  urdf: " + urdf_without_limit(dir) + "\n", {"no_limit.urdf", "limit"}},
+      {"bad_robot_id", "model:\n" + urdf + "system:\n  robot_id: \"head*\"\n",
+       {"bad_robot_id.yaml", "system.robot_id", "expected 1 to 31 letters"}},
   };
   for (const Case& c : cases) {
     const std::string path = dir + "/" + c.name + ".yaml";
@@ -60,6 +62,18 @@ TEST_P(ConfigStartup, BrokenConfigurationIsAClearErrorAndExitStatus2) {
     EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 2) << name << " " << c.name << ": status " << st << "\n" << log;
     for (const std::string& e : c.expect) EXPECT_NE(log.find(e), std::string::npos) << name << " " << c.name << ": no '" << e << "' in\n" << log;
   }
+  // The robot id from the environment (deploy/gaze.env, launch.sh --robot-id) is checked as strictly.
+  setenv("GAZE_ROBOT_ID", "two heads", 1);
+  std::vector<std::string> argv = {exe, "--config", testing::source_dir() + "/config/gaze.yaml"};
+  if (name == "gaze_monitor") argv.insert(argv.end(), {"--out", dir + "/out_env", "--prometheus", ""});
+  testing::ProcessGroup procs;
+  procs.start(name, argv, dir + "/env_robot_id.log");
+  const int st = procs.wait(0, 20s);
+  unsetenv("GAZE_ROBOT_ID");
+  const std::string log = testing::ProcessGroup::read_file(dir + "/env_robot_id.log");
+  EXPECT_TRUE(st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 2) << name << " GAZE_ROBOT_ID: status " << st << "\n" << log;
+  EXPECT_NE(log.find("GAZE_ROBOT_ID: expected 1 to 31 letters, digits, '_' or '-', got 'two heads'"), std::string::npos)
+      << log;
 }
 
 INSTANTIATE_TEST_SUITE_P(Services, ConfigStartup,

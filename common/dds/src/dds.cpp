@@ -65,6 +65,17 @@ dds_qos_t* make_qos(const QosSpec& s) {
 
 std::string robot_partition(const std::string& robot_id) { return "gaze." + robot_id; }
 
+std::string effective_robot_id(const std::string& configured) {
+  const char* env = std::getenv("GAZE_ROBOT_ID");
+  const bool from_env = env && *env;
+  const std::string id = from_env ? env : configured;
+  if (!valid_robot_id(id)) {
+    throw DdsError(std::string(from_env ? "GAZE_ROBOT_ID" : "system.robot_id") +
+                   ": expected 1 to 31 letters, digits, '_' or '-', got '" + id + "'");
+  }
+  return id;
+}
+
 Participant::Participant(const std::string& service_name, int domain_id, const std::string& robot_id)
     : service_(service_name), robot_id_(robot_id) {
   if (const char* env = std::getenv("GAZE_DDS_DOMAIN"); env && *env) {
@@ -73,11 +84,7 @@ Participant::Participant(const std::string& service_name, int domain_id, const s
     if (*end != '\0' || d < 0 || d > 230) throw DdsError(std::string("GAZE_DDS_DOMAIN: expected an integer in [0, 230], got '") + env + "'");
     domain_id = static_cast<int>(d);
   }
-  if (const char* env = std::getenv("GAZE_ROBOT_ID"); env && *env) robot_id_ = env;
-  if (!valid_robot_id(robot_id_)) {
-    throw DdsError("robot id (GAZE_ROBOT_ID or system.robot_id): expected 1 to 31 letters, digits, '_' or '-', got '" +
-                   robot_id_ + "'");
-  }
+  robot_id_ = effective_robot_id(robot_id_);
   id_ = check(dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr), "dds_create_participant");
   // The identity in one place: every endpoint is created on these two.
   dds_qos_t* q = dds_create_qos();

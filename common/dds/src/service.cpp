@@ -43,6 +43,7 @@ GazeConfig load_or_exit(const std::string& path) {
   try {
     GazeConfig c = load_config(path);
     dds::require_cyclone_config(c.services.dds.require_config_uri);
+    c.robot_id = dds::effective_robot_id(c.robot_id);  // a bad GAZE_ROBOT_ID is a configuration error (status 2)
     return c;
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());

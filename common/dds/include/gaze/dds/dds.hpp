@@ -72,6 +72,9 @@ dds_qos_t* make_qos(const QosSpec& s);  ///< caller dds_delete_qos()
 /// every service is in it, so that two robots (or two runs) on one domain
 /// never match (docs/DEPLOY.md, "Several robots").
 std::string robot_partition(const std::string& robot_id);
+/// GAZE_ROBOT_ID when set, else `configured`; throws DdsError naming the
+/// variable (or system.robot_id) when it is not a valid robot id.
+std::string effective_robot_id(const std::string& configured);
 
 class Participant {
  public:
