@@ -68,13 +68,18 @@ TEST(Isolation, TwoRobotIdsOnOneDomainNeverMeet) {
       EXPECT_EQ(s.find("(2 alive)"), std::string::npos) << r << ": " << svc << " saw two writers of one topic\n" << s;
       EXPECT_EQ(s.find("INTRUSION"), std::string::npos) << s;
     }
-    std::ifstream sf(run + "/out/summary.json");
-    ASSERT_TRUE(sf.good()) << r;
-    const nlohmann::json j = nlohmann::json::parse(sf);
+    // Judged against the in-process simulator on the same trajectory and seed (the launcher's sim_summary.json).
+    std::ifstream sf(run + "/out/summary.json"), rf(run + "/out/sim_summary.json");
+    ASSERT_TRUE(sf.good() && rf.good()) << r;
+    const nlohmann::json j = nlohmann::json::parse(sf), ref = nlohmann::json::parse(rf);
     const double max_deg = j["pointing_error_deg"]["max"].get<double>();
     const double rms_deg = j["pointing_error_deg"]["rms"].get<double>();
-    std::printf("run %s: pointing error rms %.2f deg, max %.2f deg\n", r, rms_deg, max_deg);
-    EXPECT_LT(max_deg, 10.0) << r << ": the other system disturbed this one (the mixed run reached 35 deg)";
+    const double ref_max = ref["pointing_error_deg"]["max"].get<double>();
+    const double ref_rms = ref["pointing_error_deg"]["rms"].get<double>();
+    std::printf("run %s: pointing error rms %.2f deg, max %.2f deg (in-process rms %.2f, max %.2f)\n", r, rms_deg,
+                max_deg, ref_rms, ref_max);
+    EXPECT_LT(rms_deg, 1.5 * ref_rms + 0.5) << r << ": the other system disturbed this one";
+    EXPECT_LT(max_deg, ref_max + 4.0) << r << ": the other system disturbed this one (the mixed run reached 35 deg)";
   }
   EXPECT_TRUE(testing::wait_none_left(kDomain, 3s).empty()) << "processes left";
 }
