@@ -12,7 +12,6 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include <filesystem>
 #include <fstream>
 #include <thread>
 
@@ -23,27 +22,13 @@ using namespace std::chrono_literals;
 
 std::string launcher() { return testing::source_dir() + "/deploy/launch.sh"; }
 
-// The shipped configuration with its own Prometheus port (two monitors on one
-// machine) and the model path made absolute.
-std::string config_with_prometheus(const std::string& dir, int port) {
-  std::string y = testing::ProcessGroup::read_file(testing::source_dir() + "/config/gaze.yaml");
-  auto replace = [&y](const std::string& from, const std::string& to) {
-    const auto pos = y.find(from);
-    if (pos != std::string::npos) y.replace(pos, from.size(), to);
-  };
-  replace("urdf: armar3_head_6dof.urdf", "urdf: " + testing::source_dir() + "/config/armar3_head_6dof.urdf");
-  replace("prometheus_address: 127.0.0.1:9464", "prometheus_address: 127.0.0.1:" + std::to_string(port));
-  std::filesystem::create_directories(dir);
-  const std::string path = dir + "/gaze.yaml";
-  std::ofstream(path) << y;
-  return path;
-}
-
 std::vector<std::string> launch_args(const std::string& dir, const std::string& robot_id, int domain, int port,
                                      double duration_s) {
   return {"/bin/bash", launcher(), "--duration", std::to_string(duration_s), "--trajectory", "figure8", "--out",
           dir + "/out", "--domain", std::to_string(domain), "--no-realtime", "--robot-id", robot_id,
-          "--config", config_with_prometheus(dir, port)};
+          "--config",
+          // Two monitors on one machine: a Prometheus port each.
+          testing::config_copy(dir, {{"prometheus_address: 127.0.0.1:9464", "prometheus_address: 127.0.0.1:" + std::to_string(port)}})};
 }
 
 int exit_code(int st) { return st != -1 && WIFEXITED(st) ? WEXITSTATUS(st) : -1; }

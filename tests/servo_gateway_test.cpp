@@ -191,22 +191,6 @@ TEST(ServoGateway, RefusesBadCommandsAndClampsAbsurdOnes) {
 
 // ---- The UDP backend against a fake servo board run by the test ----
 
-// The shipped configuration with the backend pointed at the fake board (the
-// model path made absolute: the file is written into the test's folder).
-std::string udp_config(const std::string& dir, int board_port, int local_port) {
-  std::string y = testing::ProcessGroup::read_file(testing::source_dir() + "/config/gaze.yaml");
-  auto replace = [&y](const std::string& from, const std::string& to) {
-    const auto pos = y.find(from);
-    if (pos != std::string::npos) y.replace(pos, from.size(), to);
-  };
-  replace("urdf: armar3_head_6dof.urdf", "urdf: " + testing::source_dir() + "/config/armar3_head_6dof.urdf");
-  replace("board_port: 47200", "board_port: " + std::to_string(board_port));
-  replace("local_port: 47201", "local_port: " + std::to_string(local_port));
-  const std::string path = dir + "/gaze.yaml";
-  std::ofstream(path) << y;
-  return path;
-}
-
 sockaddr_in loopback(int port, uint32_t host = INADDR_LOOPBACK) {
   sockaddr_in a{};
   a.sin_family = AF_INET;
@@ -288,17 +272,35 @@ size_t count(const std::string& text, const std::string& what) {
   return n;
 }
 
+// The servo gateway on the udp backend, pointed at a fake board on
+// 127.0.0.1:board_port that answers only when the test says so.
+struct UdpRig {
+  UdpRig(int domain, const std::string& name, int board_port, int local_port)
+      : rig(domain),
+        n(rig.cfg.head->dof()),
+        board(board_port, local_port, n),
+        dir(testing::test_dir(name)),
+        health(*rig.participant, dds::topic::kHealth, rig.qos.health) {
+    const std::string cfg = testing::config_copy(dir, {{"board_port: 47200", "board_port: " + std::to_string(board_port)},
+                                                       {"local_port: 47201", "local_port: " + std::to_string(local_port)}});
+    procs.start("servo_gateway", {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", cfg}, dir + "/servo.log");
+  }
+  std::string log() const { return testing::ProcessGroup::read_file(dir + "/servo.log"); }
+  Rig rig;
+  int n;
+  FakeBoard board;
+  std::string dir;
+  dds::Reader<gaze_msgs_ServiceHealth> health;
+  testing::ProcessGroup procs;  // last: the gateway stops first
+};
+
 // Commands arrive as v2 datagrams, the board's joint state comes back onto DDS.
 TEST(ServoGateway, UdpBackendTalksToTheServoBoard) {
-  Rig rig(53);
-  const int n = rig.cfg.head->dof();
-  FakeBoard board(47290, 47291, n);
+  UdpRig u(53, "servo_udp", 47290, 47291);
+  Rig& rig = u.rig;
+  FakeBoard& board = u.board;
+  const int n = u.n;
   ASSERT_TRUE(board.bound);
-  const std::string dir = testing::test_dir("servo_udp");
-  testing::ProcessGroup procs;
-  procs.start("servo_gateway",
-              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47290, 47291)},
-              dir + "/servo.log");
   board.state.position_rad[5] = 0.1;
   gaze_msgs_JointState st{};
   bool seen = false;
@@ -317,7 +319,7 @@ TEST(ServoGateway, UdpBackendTalksToTheServoBoard) {
     }
     if (seen && board.commands > 500 && std::abs(last_cmd_v5 - 0.3) < 1e-9) break;
   }
-  procs.stop_all(3s);
+  u.procs.stop_all(3s);
   EXPECT_TRUE(seen) << "the board's joint state reaches DDS";
   EXPECT_GT(board.commands, 500) << "the board gets a command every millisecond";
   EXPECT_NEAR(last_cmd_v5, 0.3, 1e-9) << "the DDS command reaches the board (after the ramp)";
@@ -328,17 +330,11 @@ TEST(ServoGateway, UdpBackendTalksToTheServoBoard) {
 // and health), and the state socket is bound on the loopback only (the
 // interface toward the board), not on every interface.
 TEST(ServoGateway, UdpBackendRefusesStateFromAnotherSenderVersionOrJointCount) {
-  Rig rig(58);
-  dds::Reader<gaze_msgs_ServiceHealth> health(*rig.participant, dds::topic::kHealth, rig.qos.health);
-  const int n = rig.cfg.head->dof();
-  FakeBoard board(47293, 47294, n);
+  UdpRig u(58, "servo_udp_refusals", 47293, 47294);
+  Rig& rig = u.rig;
+  FakeBoard& board = u.board;
   ASSERT_TRUE(board.bound);
   const int intruder = ::socket(AF_INET, SOCK_DGRAM, 0);  // 127.0.0.1, another port
-  const std::string dir = testing::test_dir("servo_udp_refusals");
-  testing::ProcessGroup procs;
-  procs.start("servo_gateway",
-              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47293, 47294)},
-              dir + "/servo.log");
   board.state.position_rad[5] = 0.1;
   servo::ServoStateMsg bad = board.state;
   bad.position_rad[5] = 0.7;  // what no refused datagram may bring into the joint state
@@ -373,7 +369,7 @@ TEST(ServoGateway, UdpBackendRefusesStateFromAnotherSenderVersionOrJointCount) {
     }
     if (sent_sender >= 50 && std::chrono::steady_clock::now() > until - 6s) break;
   }
-  ASSERT_EQ(sent_sender, 50u) << "the gateway never commanded the board\n" << testing::ProcessGroup::read_file(dir + "/servo.log");
+  ASSERT_EQ(sent_sender, 50u) << "the gateway never commanded the board\n" << u.log();
   EXPECT_TRUE(seen_good);
   // Bound on 127.0.0.1 only: another loopback address may take the same port.
   {
@@ -391,15 +387,15 @@ TEST(ServoGateway, UdpBackendRefusesStateFromAnotherSenderVersionOrJointCount) {
     double c[8];
     board.command(c);
     board.answer();
-    take_servo_health(health, bh);
+    take_servo_health(u.health, bh);
   }
   EXPECT_TRUE(bh.has_board) << "the health has the board's entry";
   EXPECT_EQ(bh.board.rejected, total) << bh.state;
   EXPECT_EQ(std::string(bh.board.topic), "board 127.0.0.1:47293");
   EXPECT_EQ(bh.board.alive_writers, 1);
   ::close(intruder);
-  procs.stop_all(3s);
-  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  u.procs.stop_all(3s);
+  const std::string log = u.log();
   EXPECT_NE(log.find("taken on 127.0.0.1:47294 (the interface toward the board) from 127.0.0.1:47293 only"),
             std::string::npos) << log;
   EXPECT_NE(log.find("refused: not the board (127.0.0.1:47293)"), std::string::npos) << log;
@@ -414,21 +410,15 @@ TEST(ServoGateway, UdpBackendRefusesStateFromAnotherSenderVersionOrJointCount) {
 // Nobody answers: the gateway says which board, for how long, once a second,
 // in the log and in the health; it publishes no joint state.
 TEST(ServoGateway, UdpBackendSaysSoWhenNoBoardAnswers) {
-  Rig rig(59);
-  dds::Reader<gaze_msgs_ServiceHealth> health(*rig.participant, dds::topic::kHealth, rig.qos.health);
-  const std::string dir = testing::test_dir("servo_udp_silent");
-  testing::ProcessGroup procs;
   const auto t0 = std::chrono::steady_clock::now();
-  procs.start("servo_gateway",
-              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47295, 47296)},
-              dir + "/servo.log");
+  UdpRig u(59, "servo_udp_silent", 47295, 47296);  // its board never answers
   BoardHealth bh;
   bool said = false;
   gaze_msgs_JointState st{};
   bool js = false;
   while (std::chrono::steady_clock::now() < t0 + 6s && !said) {
-    if (take_servo_health(health, bh)) said = bh.state.rfind("NO_BOARD_REPLY", 0) == 0;
-    js = js || rig.js->take_newest(st);
+    if (take_servo_health(u.health, bh)) said = bh.state.rfind("NO_BOARD_REPLY", 0) == 0;
+    js = js || u.rig.js->take_newest(st);
     std::this_thread::sleep_for(10ms);
   }
   EXPECT_TRUE(said) << bh.state;
@@ -437,11 +427,11 @@ TEST(ServoGateway, UdpBackendSaysSoWhenNoBoardAnswers) {
   EXPECT_EQ(bh.board.alive_writers, 0);
   EXPECT_GE(bh.board.liveliness_lost, 1u) << "the silence is counted";
   std::this_thread::sleep_for(1500ms);
-  js = js || rig.js->take_newest(st);
-  procs.stop_all(3s);
+  js = js || u.rig.js->take_newest(st);
+  u.procs.stop_all(3s);
   const double ran_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_FALSE(js) << "no joint state without a board";
-  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  const std::string log = u.log();
   EXPECT_NE(log.find("no reply from board at 127.0.0.1:47295 for "), std::string::npos) << log;
   const size_t lines = count(log, "no reply from board at");
   EXPECT_GE(lines, 2u) << log;
@@ -452,16 +442,11 @@ TEST(ServoGateway, UdpBackendSaysSoWhenNoBoardAnswers) {
 // joint state and the health, an error in the log; the controller's commands
 // go on and move nothing until the board clears it, then the head starts again.
 TEST(ServoGateway, UdpBackendStopsOnABoardEstopAndWaitsForTheBoardToClearIt) {
-  Rig rig(60);
-  dds::Reader<gaze_msgs_ServiceHealth> health(*rig.participant, dds::topic::kHealth, rig.qos.health);
-  const int n = rig.cfg.head->dof();
-  FakeBoard board(47297, 47298, n);
+  UdpRig u(60, "servo_udp_estop", 47297, 47298);
+  Rig& rig = u.rig;
+  FakeBoard& board = u.board;
+  const int n = u.n;
   ASSERT_TRUE(board.bound);
-  const std::string dir = testing::test_dir("servo_udp_estop");
-  testing::ProcessGroup procs;
-  procs.start("servo_gateway",
-              {SERVO_GATEWAY, "--no-realtime", "--backend", "udp", "--config", udp_config(dir, 47297, 47298)},
-              dir + "/servo.log");
   const double v[8] = {0, 0, 0, 0, 0, 0.3, 0, 0};
   int64_t next_cmd = 0;
   double c[8] = {};
@@ -478,8 +463,7 @@ TEST(ServoGateway, UdpBackendStopsOnABoardEstopAndWaitsForTheBoardToClearIt) {
     }
     return false;
   };
-  ASSERT_TRUE(run(8000ms, [&] { return std::abs(c[5] - 0.3) < 1e-9; })) << "the head never moved\n"
-                                                        << testing::ProcessGroup::read_file(dir + "/servo.log");
+  ASSERT_TRUE(run(8000ms, [&] { return std::abs(c[5] - 0.3) < 1e-9; })) << "the head never moved\n" << u.log();
   // E-stop.
   board.state.fault_flags = servo::kBoardEstop;
   board.state.fault_code = 7;
@@ -495,7 +479,7 @@ TEST(ServoGateway, UdpBackendStopsOnABoardEstopAndWaitsForTheBoardToClearIt) {
     ++during;
     for (double x : c) nonzero += x != 0.0;
     while (rig.js->take_newest(st)) fault_mode = fault_mode || st.mode == gaze_msgs_SERVO_FAULT;
-    take_servo_health(health, bh);
+    take_servo_health(u.health, bh);
     return false;
   });
   EXPECT_LT(zero_after_ms, 50.0);
@@ -507,8 +491,8 @@ TEST(ServoGateway, UdpBackendStopsOnABoardEstopAndWaitsForTheBoardToClearIt) {
   board.state.fault_flags = 0;
   board.state.fault_code = 0;
   EXPECT_TRUE(run(2000ms, [&] { return std::abs(c[5] - 0.3) < 1e-9; })) << "the head did not start again after the clear";
-  procs.stop_all(3s);
-  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  u.procs.stop_all(3s);
+  const std::string log = u.log();
   EXPECT_NE(log.find("[error] udp backend: the board at 127.0.0.1:47297 reports E-STOP (flags 0x2, code 7)"),
             std::string::npos) << log;
   EXPECT_NE(log.find("cleared its E-STOP"), std::string::npos) << log;

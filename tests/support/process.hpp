@@ -12,10 +12,12 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 extern char** environ;
@@ -129,6 +131,23 @@ inline std::string test_dir(const std::string& name) {
   std::string cmd = "rm -rf '" + d + "' && mkdir -p '" + d + "'";
   if (std::system(cmd.c_str()) != 0) return "/tmp";
   return d;
+}
+
+/// The shipped config/gaze.yaml written to <dir>/gaze.yaml with the model path
+/// made absolute (the copy is not next to the URDFs) and each (from, to) text
+/// replaced; returns its path.
+inline std::string config_copy(const std::string& dir, const std::vector<std::pair<std::string, std::string>>& edits) {
+  std::string y = ProcessGroup::read_file(source_dir() + "/config/gaze.yaml");
+  auto replace = [&y](const std::string& from, const std::string& to) {
+    const auto pos = y.find(from);
+    if (pos != std::string::npos) y.replace(pos, from.size(), to);
+  };
+  replace("urdf: armar3_head_6dof.urdf", "urdf: " + source_dir() + "/config/armar3_head_6dof.urdf");
+  for (const auto& [from, to] : edits) replace(from, to);
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/gaze.yaml";
+  std::ofstream(path) << y;
+  return path;
 }
 
 /// PIDs of processes whose environment has GAZE_DDS_DOMAIN=<domain> (what a
