@@ -301,5 +301,72 @@ TEST(GazeControllerService, RejectsBadJointStates) {
   procs.stop_all(5s);
 }
 
+
+// A second servo gateway for the same head (a second joint-state writer while
+// the first one is live): refused from its first sample, the head stopped
+// (zero command, status text INTRUSION), a SUSPENDED event, an error line,
+// and the controller exits by itself with status 4.
+TEST(GazeControllerService, ASecondServoGatewayIsAnIntrusion) {
+  ControllerRig rig(86);
+  dds::Reader<gaze_msgs_GazeEvent> events(*rig.p, dds::topic::kEvent, dds::system_qos(rig.cfg).event);
+  testing::ProcessGroup procs;
+  const std::string dir = testing::test_dir("controller_intrusion");
+  procs.start("gaze_controller", {GAZE_CONTROLLER, "--no-realtime"}, dir + "/controller.log");
+  rig.start_joint_state();
+  int64_t next = 0;
+  auto feed = [&] {
+    if (now_ns() > next) {
+      rig.send_obs(0.3);
+      next = now_ns() + 50000000;
+    }
+  };
+  gaze_msgs_ControllerStatus st{};
+  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kTracking), 10s, st, feed))
+      << testing::ProcessGroup::read_file(dir + "/controller.log");
+  // The intruder, in a participant of its own, says the head is elsewhere.
+  dds::Participant other("intruder", 86);
+  dds::Writer<gaze_msgs_JointState> js2(other, dds::topic::kJointState, dds::system_qos(rig.cfg).joint_state);
+  bool seen_intruder = false, intrusion_status = false, moved_after = false;
+  const auto end = std::chrono::steady_clock::now() + 5s;
+  uint64_t seq = 0;
+  while (std::chrono::steady_clock::now() < end && procs.alive(0)) {
+    feed();
+    gaze_msgs_JointState s{};
+    s.stamp_ns = now_ns();
+    s.seq = ++seq;
+    s.n_joints = static_cast<uint32_t>(rig.n);
+    s.position_rad[0] = 0.3;  // not the centre the first writer sends
+    js2.write(s);
+    gaze_msgs_ControllerStatus buf[16];
+    dds_sample_info_t info[16];
+    for (int k; (k = rig.status->take(buf, info, 16)) > 0;) {
+      for (int i = 0; i < k; ++i) {
+        seen_intruder = seen_intruder || std::abs(buf[i].q_rad[0] - 0.3) < 1e-9;
+        if (std::string(buf[i].status_text) == "INTRUSION") {
+          intrusion_status = true;
+          moved_after = moved_after || max_abs(buf[i].qd_cmd_rad_s, rig.n) > 0.0;
+        }
+      }
+    }
+    std::this_thread::sleep_for(5ms);
+  }
+  const int ws = procs.wait(0, 3s);
+  const std::string log = testing::ProcessGroup::read_file(dir + "/controller.log");
+  EXPECT_TRUE(ws != -1 && WIFEXITED(ws) && WEXITSTATUS(ws) == 4) << "status " << ws << "\n" << log;
+  EXPECT_FALSE(seen_intruder) << "the second writer's joint state was used";
+  EXPECT_TRUE(intrusion_status) << "no status said INTRUSION";
+  EXPECT_FALSE(moved_after) << "a command with motion after the intrusion";
+  EXPECT_NE(log.find("[error] INTRUSION: a second servo gateway writes gaze/joint_state"), std::string::npos) << log;
+  bool event = false;
+  gaze_msgs_GazeEvent ev[16];
+  dds_sample_info_t ei[16];
+  for (int k; (k = events.take(ev, ei, 16)) > 0;) {
+    for (int i = 0; i < k; ++i) {
+      event = event || (ev[i].type == gaze_msgs_EVENT_SUSPENDED && std::string(ev[i].text).find("INTRUSION") == 0);
+    }
+  }
+  EXPECT_TRUE(event) << "no SUSPENDED event";
+}
+
 }  // namespace
 }  // namespace gaze

@@ -189,6 +189,74 @@ TEST(ServoGateway, RefusesBadCommandsAndClampsAbsurdOnes) {
   EXPECT_NE(log.find("refused"), std::string::npos);
 }
 
+// A configured hot standby (lower strength, its own controller id) is not an
+// intrusion; a second controller with the same strength is: every command
+// refused, the head stopped in a ramp, and the gateway exits with status 4.
+TEST(ServoGateway, ASecondControllerWithTheSameStrengthIsAnIntrusionAStandbyIsNot) {
+  Rig rig(87);
+  testing::ProcessGroup procs;
+  const std::string dir = testing::test_dir("servo_intrusion");
+  procs.start("servo_gateway", {SERVO_GATEWAY, "--no-realtime"}, dir + "/servo.log");
+  gaze_msgs_JointState st{};
+  ASSERT_TRUE(rig.wait_joint_state(st, 10s)) << testing::ProcessGroup::read_file(dir + "/servo.log");
+  const int n = rig.cfg.head->dof();
+  // Each controller in a participant of its own, as in the field.
+  auto controller = [&](const char* name, int strength) {
+    auto p = std::make_unique<dds::Participant>(name, 87);
+    dds::QosSpec q = rig.qos.command;
+    q.ownership_strength = strength;
+    auto w = std::make_unique<dds::Writer<gaze_msgs_JointCommand>>(*p, dds::topic::kJointCommand, q);
+    return std::make_pair(std::move(p), std::move(w));
+  };
+  auto standby = controller("standby", 50);
+  auto rogue = controller("second_primary", rig.cfg.services.controller.ownership_strength);
+  uint64_t seq2 = 0, seq3 = 0;
+  auto send = [&](dds::Writer<gaze_msgs_JointCommand>& w, uint32_t id, uint64_t& seq, double v5) {
+    gaze_msgs_JointCommand c{};
+    c.seq = ++seq;
+    c.controller_id = id;
+    c.n_joints = static_cast<uint32_t>(n);
+    c.velocity_rad_s[5] = v5;
+    c.stamp_ns = now_ns();
+    w.write(c);
+  };
+  double v[8] = {0, 0, 0, 0, 0, 0.2, 0, 0};  // 0.3 rad in 1.5 s: within the eye's range
+  for (int i = 0; i < 500 && (rig.cmd->matched() < 1 || standby.second->matched() < 1); ++i) std::this_thread::sleep_for(10ms);
+  // 1.5 s of the primary (id 7) and its standby (id 8): the primary's 0.2 rad/s is followed.
+  // (Each a few ms apart: the topic is keyless with keep last 1, so a command
+  // arriving in the same servo tick as another one replaces it unread.)
+  for (int k = 0; k < 50; ++k) {
+    rig.send(v, static_cast<uint32_t>(n));
+    std::this_thread::sleep_for(8ms);
+    send(*standby.second, 8, seq2, -0.1);
+    std::this_thread::sleep_for(22ms);
+  }
+  ASSERT_TRUE(rig.wait_joint_state(st, 1s));
+  EXPECT_NEAR(st.velocity_rad_s[5], 0.2, 0.05) << "the primary owns the head, the standby waits";
+  ASSERT_TRUE(procs.alive(0)) << "a hot standby taken for an intrusion\n" << testing::ProcessGroup::read_file(dir + "/servo.log");
+  // A second primary (strength 100, id 9): intrusion.
+  bool rest = false;
+  const auto end = std::chrono::steady_clock::now() + 4s;
+  while (std::chrono::steady_clock::now() < end && procs.alive(0)) {
+    rig.send(v, static_cast<uint32_t>(n));
+    std::this_thread::sleep_for(8ms);
+    send(*standby.second, 8, seq2, -0.1);
+    std::this_thread::sleep_for(8ms);
+    send(*rogue.second, 9, seq3, -0.2);
+    for (int r = 0; r < 3; ++r) {
+      std::this_thread::sleep_for(5ms);
+      while (rig.js->take_newest(st)) rest = rest || max_abs(st.velocity_rad_s, n) < 1e-3;
+    }
+  }
+  const int ws = procs.wait(0, 3s);
+  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  EXPECT_TRUE(ws != -1 && WIFEXITED(ws) && WEXITSTATUS(ws) == 4) << "status " << ws << "\n" << log;
+  EXPECT_TRUE(rest) << "the head was not brought to rest";
+  EXPECT_NE(log.find("[error] INTRUSION: a second controller commands this head with the same ownership strength 100"),
+            std::string::npos) << log;
+  EXPECT_EQ(log.find("INTRUSION: a second controller commands this head with the same controller id 8"), std::string::npos);
+}
+
 // ---- The UDP backend against a fake servo board run by the test ----
 
 sockaddr_in loopback(int port, uint32_t host = INADDR_LOOPBACK) {

@@ -91,6 +91,7 @@ class StrengthCache {
       if (known) *known = false;
       return 0;
     }
+    spdlog::info("command writer {:x}: ownership strength {}", w, s);
     handle_[next_] = w;
     strength_[next_] = s;
     next_ = (next_ + 1) % handle_.size();
