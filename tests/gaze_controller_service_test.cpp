@@ -302,6 +302,31 @@ TEST(GazeControllerService, RejectsBadJointStates) {
 }
 
 
+// The controller started and tracking a static target (joint state and
+// observations from the rig), for the intrusion tests. feed() keeps the
+// observations coming (every 50 ms when called often).
+struct Tracking {
+  Tracking(ControllerRig& r, const std::string& name) : rig(r), dir(testing::test_dir(name)) {
+    procs.start("gaze_controller", {GAZE_CONTROLLER, "--no-realtime"}, dir + "/controller.log");
+    rig.start_joint_state();
+  }
+  void feed() {
+    if (now_ns() > next) {
+      rig.send_obs(0.3);
+      next = now_ns() + 50000000;
+    }
+  }
+  bool start() {
+    gaze_msgs_ControllerStatus st{};
+    return rig.wait_status(static_cast<uint32_t>(GazeStatus::kTracking), 10s, st, [this] { feed(); });
+  }
+  std::string log() const { return testing::ProcessGroup::read_file(dir + "/controller.log"); }
+  ControllerRig& rig;
+  std::string dir;
+  testing::ProcessGroup procs;
+  int64_t next = 0;
+};
+
 // A second servo gateway for the same head (a second joint-state writer while
 // the first one is live): refused from its first sample, the head stopped
 // (zero command, status text INTRUSION), a SUSPENDED event, an error line,
@@ -309,20 +334,10 @@ TEST(GazeControllerService, RejectsBadJointStates) {
 TEST(GazeControllerService, ASecondServoGatewayIsAnIntrusion) {
   ControllerRig rig(86);
   dds::Reader<gaze_msgs_GazeEvent> events(*rig.p, dds::topic::kEvent, dds::system_qos(rig.cfg).event);
-  testing::ProcessGroup procs;
-  const std::string dir = testing::test_dir("controller_intrusion");
-  procs.start("gaze_controller", {GAZE_CONTROLLER, "--no-realtime"}, dir + "/controller.log");
-  rig.start_joint_state();
-  int64_t next = 0;
-  auto feed = [&] {
-    if (now_ns() > next) {
-      rig.send_obs(0.3);
-      next = now_ns() + 50000000;
-    }
-  };
-  gaze_msgs_ControllerStatus st{};
-  ASSERT_TRUE(rig.wait_status(static_cast<uint32_t>(GazeStatus::kTracking), 10s, st, feed))
-      << testing::ProcessGroup::read_file(dir + "/controller.log");
+  Tracking t(rig, "controller_intrusion");
+  ASSERT_TRUE(t.start()) << t.log();
+  testing::ProcessGroup& procs = t.procs;
+  auto feed = [&t] { t.feed(); };
   // The intruder, in a participant of its own, says the head is elsewhere.
   dds::Participant other("intruder", 86);
   dds::Writer<gaze_msgs_JointState> js2(other, dds::topic::kJointState, dds::system_qos(rig.cfg).joint_state);
@@ -351,7 +366,7 @@ TEST(GazeControllerService, ASecondServoGatewayIsAnIntrusion) {
     std::this_thread::sleep_for(5ms);
   }
   const int ws = procs.wait(0, 3s);
-  const std::string log = testing::ProcessGroup::read_file(dir + "/controller.log");
+  const std::string log = t.log();
   EXPECT_TRUE(ws != -1 && WIFEXITED(ws) && WEXITSTATUS(ws) == 4) << "status " << ws << "\n" << log;
   EXPECT_FALSE(seen_intruder) << "the second writer's joint state was used";
   EXPECT_TRUE(intrusion_status) << "no status said INTRUSION";
@@ -366,6 +381,49 @@ TEST(GazeControllerService, ASecondServoGatewayIsAnIntrusion) {
     }
   }
   EXPECT_TRUE(event) << "no SUSPENDED event";
+}
+
+
+// A second vision source for the same head: its observations refused from the
+// first one, the head stopped, and the controller exits with status 4.
+TEST(GazeControllerService, ASecondVisionSourceIsAnIntrusion) {
+  ControllerRig rig(84);
+  Tracking t(rig, "controller_vision_intrusion");
+  ASSERT_TRUE(t.start()) << t.log();
+  testing::ProcessGroup& procs = t.procs;
+  auto feed = [&t] { t.feed(); };
+  dds::Participant other("second_camera", 84);
+  dds::Writer<gaze_msgs_TargetObservation> obs2(other, dds::topic::kObservation, dds::system_qos(rig.cfg).observation);
+  const auto end = std::chrono::steady_clock::now() + 5s;
+  uint64_t seq = 0;
+  bool moved_after = false, fused_other = false;
+  while (std::chrono::steady_clock::now() < end && procs.alive(0)) {
+    feed();
+    gaze_msgs_TargetObservation o{};
+    o.seq = ++seq;
+    o.capture_time_ns = now_ns() - 40000000;
+    o.publish_time_ns = now_ns();
+    o.position_m[0] = 1.1;
+    o.position_m[1] = -0.4;  // another target, on the right
+    o.position_m[2] = 0.15;
+    o.source = gaze_msgs_SOURCE_SIM;
+    obs2.write(o);
+    gaze_msgs_ControllerStatus buf[16];
+    dds_sample_info_t info[16];
+    for (int k; (k = rig.status->take(buf, info, 16)) > 0;) {
+      for (int i = 0; i < k; ++i) {
+        fused_other = fused_other || buf[i].estimate_m[1] < 0.0;
+        if (std::string(buf[i].status_text) == "INTRUSION") moved_after = moved_after || max_abs(buf[i].qd_cmd_rad_s, rig.n) > 0.0;
+      }
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  const int ws = procs.wait(0, 3s);
+  const std::string log = t.log();
+  EXPECT_TRUE(ws != -1 && WIFEXITED(ws) && WEXITSTATUS(ws) == 4) << "status " << ws << "\n" << log;
+  EXPECT_FALSE(fused_other) << "the second source's target was fused";
+  EXPECT_FALSE(moved_after);
+  EXPECT_NE(log.find("[error] INTRUSION: a second vision source writes gaze/target_observation"), std::string::npos) << log;
 }
 
 }  // namespace
