@@ -5,7 +5,9 @@
 // loops under test (gtest itself allocates freely outside).
 #include "gaze/gaze_controller.hpp"
 #include "gaze/sim_camera.hpp"
+#include "gaze/servo_core.hpp"
 #include "gaze/sim_head.hpp"
+#include "gaze/sole_source.hpp"
 #include "gaze/trajectory.hpp"
 
 #include <gtest/gtest.h>
@@ -253,6 +255,54 @@ TEST(Allocation, SimHeadAndSimCameraAllocateNothing) {
   EXPECT_GT(camera.dropped(), 0u);
   EXPECT_TRUE(sim_head.q_rad().allFinite());
   EXPECT_GT((sim_head.q_rad() - model.centre()).norm(), 0.0);  // it moved
+}
+
+
+// The servo loop's policy through commands, a board fault and its clearing,
+// and the intrusion checks on every command: nothing on the heap.
+TEST(Allocation, ServoCoreWithFaultsAndSoleSourceAllocateNothing) {
+  const gaze::HeadModel model = head();
+  gaze::servo::ServoCoreParams p;
+  gaze::servo::ServoCore core(model, VecJ::Constant(6, 20.0), p);
+  gaze::SoleSource by_strength(100000000), by_id(100000000);
+  VecJ q = model.centre(), qd = VecJ::Zero(6);
+  const double v[8] = {0.2, 0, 0, 0, 0, 0.2, 0, 0};
+  int64_t mono = 1000000000;
+  uint64_t seq = 0;
+  auto tick = [&](int k) {
+    mono += 1000000;
+    if (k % 30 == 0) {
+      gaze::servo::CommandSample c;
+      c.writer = 11;
+      c.strength = 100;
+      c.seq = ++seq;
+      c.controller_id = 1;
+      c.n_joints = 6;
+      c.velocity_radps = v;
+      c.stamp_rt_ns = mono - 200000;
+      by_strength.offer(c.writer, 100, mono);
+      by_id.offer(c.writer, 1, mono);
+      by_strength.offer(12, 100, mono);  // an intruder, refused
+      core.offer(c, mono, mono);
+    }
+    gaze::servo::TickInput in;
+    in.mono_ns = mono;
+    in.rt_ns = mono;
+    in.have_state = true;
+    in.q_rad = &q;
+    in.qd_radps = &qd;
+    in.alive_writers = 1;
+    in.backend_fault = (k / 500) % 2 == 1;  // a fault every other half second
+    qd = *core.tick(in).velocity_radps;
+  };
+  tick(0);
+  AllocationCounter counter;
+  for (int k = 1; k <= 3000; ++k) tick(k);
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(counter.deletes(), 0);
+  EXPECT_EQ(core.counters().faults, 3u);
+  EXPECT_TRUE(by_strength.intrusion());
 }
 
 }  // namespace
