@@ -12,6 +12,7 @@
 #   deploy/launch.sh [--duration S] [--trajectory paper|static|step|figure8|point:X,Y,Z|FILE.csv]
 #                    [--extra-target SPEC]... [--out DIR] [--overwrite] [--config FILE] [--seed N]
 #                    [--domain N] [--prometheus HOST:PORT|off] [--bin DIR] [--no-realtime] [--standby] [--secure]
+#                    [--robot-id ID]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included, + 0.5 s: 27.2 s for the paper's);
@@ -30,6 +31,8 @@
 #   --prometheus A  the monitor's Prometheus exporter, HOST:PORT (port 0: a free one)
 #                   or off (default: monitor.prometheus_address, 127.0.0.1:9464): a
 #                   second run on this machine needs another port; the URL is printed
+#   --robot-id ID   this head's identity, the DDS partition of every service (default:
+#                   $GAZE_ROBOT_ID or system.robot_id): two runs with different ids never meet
 #   --bin DIR       the executables (default: build/bin)
 #   --no-realtime   run the loops SCHED_OTHER without mlockall
 #   --standby       also start a hot-standby controller (id 2, lower ownership strength)
@@ -39,7 +42,9 @@
 # (everything is stopped then); 2 for bad arguments, a missing executable or
 # configuration, or an output folder that cannot be made; 3 when a controller
 # died but another (--standby) kept the head going to the end (the run went
-# on, degraded).
+# on, degraded); 4 when a service found a second servo gateway, controller or
+# vision source for the same head (robot id) and stopped the head (INTRUSION;
+# everything is stopped).
 #
 # The end of the run is the vision gateway's end (--duration): 0.25 s later the monitor
 # stops recording, before the other services stop, so that their
@@ -49,7 +54,7 @@ set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
 duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
-domain="${GAZE_DDS_DOMAIN:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=()
+domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=()
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -62,6 +67,7 @@ while [ $# -gt 0 ]; do
     --config) config=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
     --domain) domain=$2; shift 2 ;;
+    --robot-id) robot_id=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
     --no-realtime) rt=(--no-realtime); shift ;;
     --standby) standby=1; shift ;;
@@ -93,6 +99,11 @@ monitor_overwrite=()
 # Never Cyclone's default (multicast on the main interface): loopback only.
 export CYCLONEDDS_URI="file://$here/cyclonedds-loopback.xml"
 [ -n "$domain" ] && export GAZE_DDS_DOMAIN="$domain"
+if [ -n "$robot_id" ]; then
+  [[ "$robot_id" =~ ^[A-Za-z0-9_-]{1,31}$ ]] ||
+    { echo "launch.sh: --robot-id '$robot_id': expected 1 to 31 letters, digits, '_' or '-'" >&2; exit 2; }
+  export GAZE_ROBOT_ID="$robot_id"
+fi
 
 # --secure: the same on DDS Security (docs/SECURITY.md). Each service joins
 # with its own identity (GAZE_IDENTITY, set by start()): its name, the
@@ -160,8 +171,8 @@ stop_all() {
 }
 trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit 130' INT TERM
 
-echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, trajectory $trajectory, ${duration} s, out $out," \
-     "Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}"
+echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, robot id ${GAZE_ROBOT_ID:-from config}," \
+     "trajectory $trajectory, ${duration} s, out $out, Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}"
 start servo_gateway "$bin/servo_gateway" --config "$config" "${rt[@]}"
 start gaze_controller "$bin/gaze_controller" --config "$config" "${rt[@]}"
 if [ $standby = 1 ]; then
@@ -212,6 +223,14 @@ while :; do
       # The monitor ends by itself 0.25 s after the vision gateway's source
       # stopped: the end of the run, even if the gateway is still exiting.
       if [ "${names[$i]}" = gaze_monitor ] && grep -q "stopped (run end)" "$out/logs/gaze_monitor.log" 2>/dev/null; then
+        break 2
+      fi
+      wait "${pids[$i]}"; rc=$?
+      if [ $rc -eq 4 ]; then  # INTRUSION (see the exit status above)
+        echo "launch.sh: INTRUSION: ${names[$i]} found a second source for this head (robot id" \
+             "${GAZE_ROBOT_ID:-from config}) and stopped it: stopping the others (log: $out/logs/${names[$i]}.log)"
+        grep -m 3 INTRUSION "$out/logs/${names[$i]}.log" | sed 's/^/    /'
+        status=4
         break 2
       fi
       # A controller that dies while another one runs: the servo gateway has
@@ -275,6 +294,6 @@ PY
   echo "logs: $out/logs/"
 else
   echo "launch.sh: no summary.json was written (see $out/logs/gaze_monitor.log)"
-  status=1
+  [ $status = 0 ] && status=1
 fi
 exit $status

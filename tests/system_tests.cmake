@@ -19,3 +19,11 @@ target_compile_definitions(launcher_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOUR
 add_dependencies(launcher_test vision_gateway vision_udp_send gaze_controller servo_gateway gaze_monitor gaze_sim gazectl)
 gtest_discover_tests(launcher_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 300 RESOURCE_LOCK gaze_dds_domain_66)
+# Two launchers on one machine and domain: robot ids keep them apart; the same
+# id is an intrusion, refused, with exit status 4 (docs/DEPLOY.md, several robots).
+add_executable(isolation_test isolation_test.cpp)
+target_link_libraries(isolation_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_compile_definitions(isolation_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+add_dependencies(isolation_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
+gtest_discover_tests(isolation_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+  PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

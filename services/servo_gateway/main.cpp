@@ -33,7 +33,21 @@
 //   absurd command (too fast, toward a limit)   -> clamped by the safety layer, counted
 //   a clock step (this computer's or a sender's) -> detected, logged, counted in
 //                                                 the health; ages never use realtime
-//   backend without state (udp)                 -> controlled stop; no joint state published
+//   backend without state (udp)                 -> controlled stop; no joint state published;
+//                                                 "no reply from board at ADDR:PORT for N ms" (log,
+//                                                 1/s) and NO_BOARD_REPLY in the health
+//   a state datagram refused (wrong sender, version, joint count, order)
+//                                               -> dropped, counted by reason (health: the board's
+//                                                 entry), logged once per second per reason
+//   the board reports a fault or its e-stop    -> mode FAULT: zero velocity at once, no owner,
+//                                                 logged at error, FAULT in the health; only a
+//                                                 command received after the board clears it moves the head
+//   a second controller that is not a configured hot standby: two live command writers
+//     (within the liveliness lease) with the same ownership strength or the same controller id
+//     (a standby has a lower strength and its own id; gaze::SoleSource)
+//                                               -> INTRUSION: every command refused from then on,
+//                                                 controlled stop, an error line, INTRUSION in
+//                                                 the health; exits with status 4 once at rest
 //   this loop stalled (late wake-up)            -> skipped ticks counted; the limiter resumes
 //                                                 from the measured velocity
 #include "backend.hpp"
@@ -43,6 +57,7 @@
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
 #include "gaze/servo_core.hpp"
+#include "gaze/sole_source.hpp"
 
 #include "gaze/version.hpp"
 
@@ -67,12 +82,18 @@ using gaze::service::monotonic_ns;
 class StrengthCache {
  public:
   explicit StrengthCache(const gaze::dds::Endpoint& reader) : reader_(reader) {}
-  int32_t get(dds_instance_handle_t w) {
+  /// known: false while the writer's discovery is not complete (0 returned).
+  int32_t get(dds_instance_handle_t w, bool* known = nullptr) {
+    if (known) *known = true;
     for (size_t i = 0; i < handle_.size(); ++i) {
       if (handle_[i] == w) return strength_[i];
     }
     const int32_t s = reader_.writer_strength(w);
-    if (s < 0) return 0;  // not known yet: ask again next time
+    if (s < 0) {  // not known yet: ask again next time
+      if (known) *known = false;
+      return 0;
+    }
+    spdlog::info("command writer {:x}: ownership strength {}", w, s);
     handle_[next_] = w;
     strength_[next_] = s;
     next_ = (next_ + 1) % handle_.size();
@@ -109,10 +130,15 @@ int main(int argc, char** argv) {
   const double dt = cfg.sim_head.servo_period_s;
 
   try {
-    std::unique_ptr<gaze::servo::Backend> backend =
-        svc.backend == "udp" ? gaze::servo::make_udp_backend(model, svc.board_address, svc.board_port, svc.local_port,
-                                                             5.0 * dt + 0.005)
-                             : gaze::servo::make_sim_backend(model, cfg.sim_head);
+    gaze::servo::UdpBackendParams up;
+    up.board_address = svc.board_address;
+    up.board_port = svc.board_port;
+    up.local_address = svc.local_address;
+    up.local_port = svc.local_port;
+    up.max_age_s = 5.0 * dt + 0.005;
+    std::unique_ptr<gaze::servo::Backend> backend = svc.backend == "udp"
+                                                        ? gaze::servo::make_udp_backend(model, up)
+                                                        : gaze::servo::make_sim_backend(model, cfg.sim_head);
     gaze::servo::ServoCoreParams cp;
     cp.period_s = dt;
     cp.command_max_age_s = svc.command_max_age_s;
@@ -126,7 +152,7 @@ int main(int argc, char** argv) {
     // checks are not starved while the loop itself runs SCHED_FIFO.
     const std::string rt = gaze::service::apply_realtime(opt, svc.sched_fifo_priority, svc.lock_memory);
     spdlog::info("scheduling: {}", rt);
-    gaze::dds::Participant participant("servo_gateway", cfg.services.dds.domain_id);
+    gaze::dds::Participant participant("servo_gateway", cfg.services.dds.domain_id, cfg.robot_id);
     const gaze::dds::SystemQos qos = gaze::dds::system_qos(cfg);
     namespace topic = gaze::dds::topic;
     gaze::dds::Reader<gaze_msgs_JointCommand> cmd_reader(participant, topic::kJointCommand, qos.command);
@@ -135,6 +161,13 @@ int main(int argc, char** argv) {
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
     gaze::dds::ShutdownSignal shutdown(participant);
     StrengthCache strengths(cmd_reader);
+    // Per head one controller per strength and per controller id (the
+    // primary and its hot standbys differ in both): a second one is an intrusion.
+    const int64_t lease_ns = gaze::dds::seconds_to_ns(cfg.services.dds.liveliness_lease_s);
+    gaze::SoleSource by_strength(lease_ns), by_id(lease_ns);
+    const gaze::SoleSource* intrusion = nullptr;
+    const char* intrusion_role = "";
+    int64_t intrusion_mono = 0;
 
     spdlog::info("backend {}, {} joints, servo period {} ms, joint state every {} ms, command max age {} ms, hand-over "
                  "after {} ms",
@@ -155,8 +188,20 @@ int main(int argc, char** argv) {
     uint64_t skipped_seen = 0;
     gaze::servo::BackendStatus last_backend = gaze::servo::BackendStatus::kOk;
     int64_t next_health_ns = 0;
-    const std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
-                                                                     &apply_writer.counters()};
+    // The board link in the health as one more "topic": its states, refusals
+    // (every reason), silences, and 1 alive writer while it answers without a fault.
+    gaze::dds::EntityCounters board_health;
+    board_health.topic = backend->peer();
+    std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
+                                                               &apply_writer.counters()};
+    if (!board_health.topic.empty()) endpoints.push_back(&board_health);
+    auto update_board_health = [&](gaze::servo::BackendStatus bs) {
+      const gaze::servo::BackendCounters& bc = backend->counters();
+      board_health.samples.store(bc.states);
+      board_health.rejected.store(bc.rejected());
+      board_health.liveliness_lost.store(bc.silences);
+      board_health.alive_writers.store(bs == gaze::servo::BackendStatus::kOk ? 1 : 0);
+    };
     const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
     auto publish_state = [&](gaze_msgs_ServoMode mode, uint64_t cmd_seq, uint32_t cmd_ctl) {
       std::memset(&js, 0, sizeof js);
@@ -197,6 +242,9 @@ int main(int argc, char** argv) {
       if (bs != last_backend) {
         if (bs == gaze::servo::BackendStatus::kOk) {
           spdlog::info("backend: state {} again", gaze::servo::to_string(bs));
+        } else if (bs == gaze::servo::BackendStatus::kFault) {
+          spdlog::error("backend: {} ({}): not commanding until it clears", gaze::servo::to_string(bs),
+                        gaze::servo::fault_text(backend->fault_flags()));
         } else {
           spdlog::warn("backend: {}", gaze::servo::to_string(bs));
         }
@@ -210,7 +258,28 @@ int main(int argc, char** argv) {
           const gaze_msgs_JointCommand& c = cmds[i];
           gaze::servo::CommandSample cs;
           cs.writer = infos[i].publication_handle;
-          cs.strength = strengths.get(infos[i].publication_handle);
+          bool strength_known = false;
+          cs.strength = strengths.get(infos[i].publication_handle, &strength_known);
+          // Both judged on every sample (no short cut): each keeps its writers live.
+          const bool same_strength = strength_known && by_strength.offer(cs.writer, static_cast<uint64_t>(cs.strength), now) ==
+                                                           gaze::SoleSource::Verdict::kIntruder;
+          const bool same_id = by_id.offer(cs.writer, c.controller_id, now) == gaze::SoleSource::Verdict::kIntruder;
+          if (!intrusion && (same_strength || same_id)) {
+            intrusion = same_strength ? &by_strength : &by_id;
+            intrusion_role = same_strength ? "ownership strength" : "controller id";
+            intrusion_mono = now;
+            next_health_ns = 0;  // say so now
+            spdlog::error("INTRUSION: a second controller commands this head with the same {} {} (robot id {}; writer "
+                          "{:x}, the first {:x}; a hot standby has a lower strength and its own id): every command "
+                          "refused, controlled stop, then exit with status 4",
+                          intrusion_role, intrusion->intrusion_key(), participant.robot_id(), intrusion->intruder(),
+                          intrusion->incumbent());
+          }
+          if (intrusion) {
+            // No command of either is trusted any more: the stream goes stale and the head stops.
+            cmd_reader.counters().rejected.fetch_add(1);
+            continue;
+          }
           cs.seq = c.seq;
           cs.controller_id = c.controller_id;
           cs.n_joints = c.n_joints;
@@ -253,7 +322,8 @@ int main(int argc, char** argv) {
       gaze::servo::TickInput ti;
       ti.mono_ns = now;
       ti.rt_ns = now_rt;
-      ti.have_state = bs == gaze::servo::BackendStatus::kOk;
+      // In a fault the board's state is fresh (and published, mode FAULT).
+      ti.have_state = bs == gaze::servo::BackendStatus::kOk || bs == gaze::servo::BackendStatus::kFault;
       ti.q_rad = &q;
       ti.qd_radps = &qd;
       ti.alive_writers = cmd_reader.counters().alive_writers.load();
@@ -292,29 +362,46 @@ int main(int argc, char** argv) {
       if (now >= next_health_ns) {
         const auto& c = core.counters();
         char state[64];
-        std::snprintf(state, sizeof state, "%s acc %llu stale %llu bad %llu stops %llu steps %llu",
-                      gaze::servo::to_string(o.mode), static_cast<unsigned long long>(c.accepted),
-                      static_cast<unsigned long long>(c.refused_stale), static_cast<unsigned long long>(c.refused_invalid),
-                      static_cast<unsigned long long>(c.stops),
-                      static_cast<unsigned long long>(c.local_clock_steps + c.writer_clock_steps));
+        const unsigned long long board_rej = backend->counters().rejected();
+        update_board_health(bs);
+        if (intrusion) {
+          std::snprintf(state, sizeof state, "INTRUSION 2 controllers, %s %llu; %s", intrusion_role,
+                        static_cast<unsigned long long>(intrusion->intrusion_key()), gaze::servo::to_string(o.mode));
+        } else if (bs == gaze::servo::BackendStatus::kFault) {
+          std::snprintf(state, sizeof state, "FAULT board %s code %u rej %llu",
+                        gaze::servo::fault_text(backend->fault_flags()), backend->fault_code(), board_rej);
+        } else if (backend->silent_ns() > 0) {
+          std::snprintf(state, sizeof state, "NO_BOARD_REPLY %.0f ms rej %llu %s",
+                        static_cast<double>(backend->silent_ns()) * 1e-6, board_rej, backend->peer());
+        } else {
+          std::snprintf(state, sizeof state, "%s acc %llu stale %llu bad %llu stops %llu steps %llu",
+                        gaze::servo::to_string(o.mode), static_cast<unsigned long long>(c.accepted),
+                        static_cast<unsigned long long>(c.refused_stale),
+                        static_cast<unsigned long long>(c.refused_invalid), static_cast<unsigned long long>(c.stops),
+                        static_cast<unsigned long long>(c.local_clock_steps + c.writer_clock_steps));
+        }
         gaze::dds::fill_health(health, "servo_gateway", 0, state, endpoints);
         health_writer.write(health);
         next_health_ns = now + 1000000000LL;
       }
+      // Stopped for an intrusion: leave once at rest and the word is out.
+      if (intrusion && core.at_rest() && now - intrusion_mono > 500000000LL) break;
     }
     // Shutting down: ramp the head to rest before leaving (bounded by 2 s),
     // publishing joint state all along, then leave the topic gracefully.
     const int64_t give_up = monotonic_ns() + 2000000000LL;
     while (!core.at_rest() && monotonic_ns() < give_up) {
       timer.wait();
-      const bool have = backend->read(q, qd, state_stamp) == gaze::servo::BackendStatus::kOk;
+      const gaze::servo::BackendStatus sbs = backend->read(q, qd, state_stamp);
+      const bool have = sbs == gaze::servo::BackendStatus::kOk || sbs == gaze::servo::BackendStatus::kFault;
       backend->write(core.stop_tick(q), 1);
       if (++tick % js_every == 0 && have) publish_state(gaze_msgs_SERVO_STOPPING, 0, 0);
     }
     backend->deactivate();
     js_writer.close();
     cmd_reader.close();
-    gaze::dds::fill_health(health, "servo_gateway", 0, "stopped", endpoints);
+    update_board_health(gaze::servo::BackendStatus::kNoStateYet);
+    gaze::dds::fill_health(health, "servo_gateway", 0, intrusion ? "stopped: INTRUSION" : "stopped", endpoints);
     health_writer.write(health);
     const auto& c = core.counters();
     const auto& lc = core.limiter_counters();
@@ -325,6 +412,18 @@ int main(int argc, char** argv) {
         c.accepted, c.refused_stale, c.refused_invalid, c.standby, c.handovers, c.stops, c.local_clock_steps,
         c.writer_clock_steps, lc.velocity_clamped, lc.position_guarded, timer.skipped_ticks(), c.stalls_resumed,
         static_cast<double>(timer.max_lateness_ns()) * 1e-6);
+    if (!board_health.topic.empty()) {
+      const gaze::servo::BackendCounters& bc = backend->counters();
+      spdlog::info("{}: states taken {}; refused: wrong sender {}, wrong version {}, wrong joint count {}, out of order {}, "
+                   "malformed {}; silences {}; faults reported {}; commands not sent {}",
+                   backend->peer(), bc.states, bc.rejected_sender, bc.rejected_version, bc.rejected_joint_count,
+                   bc.rejected_out_of_order, bc.rejected_malformed, bc.silences, bc.faults, bc.send_errors);
+    }
+    if (intrusion) {
+      spdlog::error("exiting with status 4: INTRUSION (two controllers with the same {} for robot id {})", intrusion_role,
+                    participant.robot_id());
+      return 4;
+    }
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;
