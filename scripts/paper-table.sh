@@ -27,6 +27,9 @@ for v in feedback feedforward adaptive weighted full; do
   "$sim" --variant "$v" --seed 1 --quiet --summary-json "$out/$v.json"
   row "$v" "$out/$v.json"
 done
+# The full controller as the paper describes it (full_controller.beyond_paper off).
+"$sim" --variant full --beyond-paper off --seed 1 --quiet --summary-json "$out/full_paper.json"
+row "full, as the paper" "$out/full_paper.json"
 for lat in 0.04 0.08; do
   for f in capture arrival; do
     "$sim" --variant full --seed 1 --latency "$lat" --fusion "$f" --quiet --summary-json "$out/full_${f}_${lat}.json"

@@ -4,6 +4,7 @@
 // (eq. 11).
 #include "gaze/control_law.hpp"
 #include "gaze/kinematics.hpp"
+#include "gaze/loop_delay.hpp"
 
 #include <gtest/gtest.h>
 
@@ -276,3 +277,52 @@ TEST(ControlLawStep, FeedforwardEq14InEachMode) {
 }
 
 }  // namespace
+
+// The gain cap by the loop delay (full_controller.kp_delay_margin_rad):
+// K_p <= margin / (T/2 + delay), never above kp_max, off at 0.
+TEST(ControlLawDelayCap, CapFallsWithTheLoopDelay) {
+  gaze::ControlParams p;
+  p.period_s = 0.03;
+  p.a_kp = 100.0;
+  p.b_kp = 100.0;
+  p.c_kp = 10.0;
+  p.kp_max = 25.0;
+  p.kp_delay_margin_rad = 0.54;
+  gaze::ControlLaw law(p);
+  law.set_loop_delay(0.010);
+  EXPECT_NEAR(law.kp_cap(), 0.54 / 0.025, 1e-12);
+  law.set_loop_delay(0.030);
+  EXPECT_NEAR(law.kp_cap(), 12.0, 1e-12);
+  law.set_loop_delay(0.0);
+  EXPECT_DOUBLE_EQ(law.kp_cap(), 25.0);  // 0.54 / 0.015 = 36: kp_max caps
+  law.set_loop_delay(-1.0);  // a nonsense delay is no delay
+  EXPECT_DOUBLE_EQ(law.kp_cap(), 25.0);
+  // The gain in force obeys the cap at a large error.
+  law.set_loop_delay(0.030);
+  const gaze::ControlOutput o = law.step_angles(Eigen::Vector2d::Zero(), Eigen::Vector2d(0.3, -0.3), Eigen::Vector2d(0.3, -0.3));
+  EXPECT_NEAR(o.kp[0], 12.0, 1e-12);
+  EXPECT_NEAR(o.kp[1], 12.0, 1e-12);
+  // Off: the paper's cap only.
+  p.kp_delay_margin_rad = 0.0;
+  gaze::ControlLaw paper(p);
+  paper.set_loop_delay(0.1);
+  EXPECT_DOUBLE_EQ(paper.kp_cap(), 25.0);
+}
+
+TEST(LoopDelayMeter, RisesAtOnceFallsSlowlyAndIgnoresNonsense) {
+  gaze::LoopDelayMeter m(2.0, 0.1);
+  EXPECT_EQ(m.delay_s(), 0.0);
+  m.observe(0.002, 0.0);
+  EXPECT_DOUBLE_EQ(m.delay_s(), 0.002);
+  m.observe(0.020, 0.03);  // a slow sample: at once
+  EXPECT_DOUBLE_EQ(m.delay_s(), 0.020);
+  m.observe(0.0, 0.06);  // fast again: a 30 ms step of a 2 s release
+  EXPECT_NEAR(m.delay_s(), 0.020 * (1.0 - 0.03 / 2.0), 1e-12);
+  for (int i = 0; i < 300; ++i) m.observe(0.0, 0.06 + 0.03 * (i + 1));  // 9 s fast
+  EXPECT_LT(m.delay_s(), 0.0005);
+  m.observe(std::nan(""), 10.0);
+  m.observe(-1.0, 10.03);
+  EXPECT_LT(m.delay_s(), 0.0005);
+  m.observe(5.0, 10.06);  // a lost sample counts as the maximum, not as 5 s
+  EXPECT_DOUBLE_EQ(m.delay_s(), 0.1);
+}

@@ -450,7 +450,9 @@ GazeConfig load_config(const std::string& path) {
   return load_config_string(ss.str(), path, std::filesystem::path(path).parent_path().string());
 }
 
-constexpr const char* kNamedTrajectories = "paper, static, step, figure8, point:X,Y,Z";
+constexpr const char* kNamedTrajectories =
+    "paper, static, step, figure8, point:X,Y,Z, the suite's CLASS[:SEED] (multisine, stopgo, steps, depth, elevation, "
+    "figure8, drift, walk)";
 
 std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeConfig& config) {
   const PaperTrajectoryParams& p = config.paper_trajectory;

@@ -111,9 +111,12 @@ write_permissions() {
 XML
   # shellcheck disable=SC2086  # word splitting of the topic lists is intended
   {
-    # Every endpoint is in its robot's partition gaze.<robot_id> (docs/DEPLOY.md).
-    [ -n "$pub" ] && echo "        <publish>$(topics_xml $pub)<partitions><partition>gaze.*</partition></partitions></publish>"
-    [ -n "$sub" ] && echo "        <subscribe>$(topics_xml $sub)<partitions><partition>gaze.*</partition></partitions></subscribe>"
+    # Every endpoint is in its robot's partition gaze.<robot_id> (docs/DEPLOY.md):
+    # an identity is granted its own robot's partition only (GAZE_ROBOT_ID when
+    # the PKI is made, default head0), no wildcard.
+    local part="gaze.${GAZE_ROBOT_ID:-head0}"
+    [ -n "$pub" ] && echo "        <publish>$(topics_xml $pub)<partitions><partition>$part</partition></partitions></publish>"
+    [ -n "$sub" ] && echo "        <subscribe>$(topics_xml $sub)<partitions><partition>$part</partition></partitions></subscribe>"
   }
   cat <<XML
       </allow_rule>

@@ -1,0 +1,215 @@
+// Tracking quality on every motion class of the trajectory suite (docs/QUALITY.md),
+// seeds 1-3, in process: the full controller against plain feedback, against
+// the ideal-sensing floor (gaze_sim --sensing ideal), and the paper's goals.
+// Judged on the true target (SimSummary::pointing_error_deg), never on the
+// controller's own error. The bounds per class are the measured worst seed
+// plus about 10 %: a change that makes any class worse fails here.
+#include "gaze/closed_loop.hpp"
+#include "gaze/config.hpp"
+#include "gaze/trajectory_suite.hpp"
+
+#include <gtest/gtest.h>
+
+#include <ostream>
+#include <string>
+
+namespace {
+
+using gaze::Variant;
+
+gaze::GazeConfig base_config() { return gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml"); }
+
+gaze::SimSummary run(const std::string& spec, uint64_t seed, Variant v, gaze::Sensing sensing, gaze::GazeConfig c) {
+  c.camera.seed = seed;
+  c.sim.sensing = sensing;
+  gaze::apply_variant(v, c.controller);
+  const auto traj = gaze::make_trajectory(spec, c);
+  gaze::ClosedLoopSim sim(*c.head, c.controller, c.sim_head, c.camera, *traj, c.sim);
+  return sim.run(gaze::to_string(v));
+}
+
+struct ClassBound {
+  const char* cls;
+  double max_rms_deg;       ///< full controller, any seed
+  double max_floor_ratio;   ///< full rms / ideal-sensing rms, any seed
+  double max_vs_feedback;   ///< full rms / feedback rms, any seed (1 = never worse)
+};
+
+// Measured (scripts/quality-table.sh, docs/QUALITY.md): worst seed of rms,
+// full / floor, full / feedback; bound = measured + ~10 %.
+constexpr ClassBound kBounds[] = {
+    {"paper", 1.5, 7.4, 0.25},       // 1.36, 6.72, 0.22; the goal: rms <= 1.5
+    {"multisine", 4.8, 10.3, 0.55},  // 4.37, 9.38, 0.50
+    {"stopgo", 2.6, 13.9, 0.64},     // 2.34, 12.61, 0.58
+    {"steps", 9.2, 1.41, 1.02},      // 8.39, 1.28, 1.01: the one class not yet better than feedback (docs/QUALITY.md)
+    {"depth", 1.45, 21.7, 0.93},     // 1.30, 19.73, 0.84
+    {"elevation", 1.55, 13.1, 0.48}, // 1.40, 11.88, 0.43
+    {"figure8", 1.8, 8.2, 0.27},     // 1.63, 7.40, 0.24
+    {"drift", 0.7, 48.0, 0.87},      // 0.63, 43.71, 0.79
+    {"walk", 4.1, 13.9, 0.76},       // 3.74, 12.63, 0.69
+};
+
+void PrintTo(const ClassBound& b, std::ostream* os) { *os << b.cls; }
+
+class Quality : public ::testing::TestWithParam<ClassBound> {};
+
+TEST_P(Quality, FullControllerAgainstFeedbackAndTheIdealFloor) {
+  const ClassBound b = GetParam();
+  const gaze::GazeConfig c = base_config();
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const std::string spec = std::string(b.cls) == "paper" ? "paper" : std::string(b.cls) + ":" + std::to_string(seed);
+    const gaze::SimSummary full = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, c);
+    const gaze::SimSummary fb = run(spec, seed, Variant::kFeedback, gaze::Sensing::kCamera, c);
+    const gaze::SimSummary floor = run(spec, seed, Variant::kFull, gaze::Sensing::kIdeal, c);
+    const double rms = full.pointing_error_deg.rms;
+    SCOPED_TRACE(spec + " seed " + std::to_string(seed) + ": full " + std::to_string(rms) + ", feedback " +
+                 std::to_string(fb.pointing_error_deg.rms) + ", floor " + std::to_string(floor.pointing_error_deg.rms));
+    EXPECT_LE(rms, b.max_rms_deg);
+    EXPECT_LE(rms, b.max_floor_ratio * floor.pointing_error_deg.rms);
+    EXPECT_LE(rms, b.max_vs_feedback * fb.pointing_error_deg.rms);
+    EXPECT_GT(floor.pointing_error_deg.rms, 0.0);
+    EXPECT_EQ(full.joint_limit_violations, 0);
+    EXPECT_EQ(full.velocity_limit_violations, 0);
+    EXPECT_EQ(floor.joint_limit_violations, 0);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Classes, Quality, ::testing::ValuesIn(kBounds),
+                         [](const ::testing::TestParamInfo<ClassBound>& i) { return std::string(i.param.cls); });
+
+TEST(QualityGoals, PaperTrajectoryRmsMaxAndRest) {
+  // The goals on the paper's trajectory: rms <= 1.5, max <= 6, at rest <= 0.3 deg rms.
+  const gaze::GazeConfig c = base_config();
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const gaze::SimSummary s = run("paper", seed, Variant::kFull, gaze::Sensing::kCamera, c);
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    EXPECT_LE(s.pointing_error_deg.rms, 1.5);
+    EXPECT_LE(s.pointing_error_deg.max, 6.0);
+    EXPECT_LE(s.pointing_error_after_stop_rms_deg, 0.3);
+  }
+}
+
+TEST(QualityGoals, BeyondThePaperIsOneSwitchAwayAndBetter) {
+  // full_controller.beyond_paper false gives the paper's full controller; ours beats it.
+  gaze::GazeConfig paper = base_config();
+  paper.controller.full.beyond_paper = false;
+  const gaze::SimSummary p = run("paper", 1, Variant::kFull, gaze::Sensing::kCamera, paper);
+  const gaze::SimSummary ours = run("paper", 1, Variant::kFull, gaze::Sensing::kCamera, base_config());
+  EXPECT_LT(ours.pointing_error_deg.rms, 0.8 * p.pointing_error_deg.rms);
+  EXPECT_LT(ours.pointing_error_deg.max, p.pointing_error_deg.max - 1.0);
+  // The paper's rungs do not change with it: the weighted variant is the same run.
+  const gaze::SimSummary w1 = run("paper", 1, Variant::kWeighted, gaze::Sensing::kCamera, paper);
+  const gaze::SimSummary w2 = run("paper", 1, Variant::kWeighted, gaze::Sensing::kCamera, base_config());
+  EXPECT_DOUBLE_EQ(w1.pointing_error_deg.rms, w2.pointing_error_deg.rms);
+}
+
+TEST(QualityGoals, NoLimitViolationAtSlowVisionWithDroppedFrames) {
+  // 80 ms vision latency and 10 % dropped frames, every class, seed 1.
+  gaze::GazeConfig c = base_config();
+  c.camera.latency_s = 0.080;
+  c.camera.dropout_probability = 0.10;
+  for (const gaze::MotionClass m : gaze::kMotionClasses) {
+    const std::string spec = std::string(gaze::to_string(m)) + ":1";
+    const gaze::SimSummary s = run(spec, 1, Variant::kFull, gaze::Sensing::kCamera, c);
+    SCOPED_TRACE(spec);
+    EXPECT_EQ(s.joint_limit_violations, 0);
+    EXPECT_EQ(s.velocity_limit_violations, 0);
+    EXPECT_GT(s.observations_fused, 0u);
+  }
+}
+
+TEST(QualityGoals, DelayCapKeepsAStrongGainStableOnASlowNetwork) {
+  // 40 ms between controller and servos: the gain capped by the loop delay
+  // (full_controller.kp_delay_margin_rad) beats the same gains uncapped.
+  gaze::GazeConfig capped = base_config();
+  capped.sim.command_delay_s = 0.040;
+  gaze::GazeConfig uncapped = capped;
+  uncapped.controller.full.kp_delay_margin_rad = 0.0;
+  const gaze::SimSummary a = run("paper", 1, Variant::kFull, gaze::Sensing::kCamera, capped);
+  const gaze::SimSummary b = run("paper", 1, Variant::kFull, gaze::Sensing::kCamera, uncapped);
+  EXPECT_LT(a.pointing_error_deg.rms, 0.8 * b.pointing_error_deg.rms);
+  EXPECT_LT(a.pointing_error_deg.max, 0.8 * b.pointing_error_deg.max);
+}
+
+// Property: with ideal sensing, a slow target is followed with almost no error
+// (the control law, IK and servos add nothing but the servos' lag).
+TEST(IdealSensing, SlowTargetsHaveNearZeroError) {
+  const gaze::GazeConfig c = base_config();
+  for (const char* spec : {"static", "drift:1", "drift:2", "drift:3"}) {
+    const gaze::SimSummary s = run(spec, 1, Variant::kFull, gaze::Sensing::kIdeal, c);
+    SCOPED_TRACE(spec);
+    EXPECT_LT(s.pointing_error_deg.rms, 0.05);
+    EXPECT_LT(s.pointing_error_deg.max, 0.1);
+    EXPECT_EQ(s.sensing, "ideal");
+  }
+}
+
+TEST(IdealSensing, IsTheFloorOfTheCameraRun) {
+  // The ideal run is better than the camera run on every class (seed 1).
+  const gaze::GazeConfig c = base_config();
+  for (const gaze::MotionClass m : gaze::kMotionClasses) {
+    const std::string spec = std::string(gaze::to_string(m)) + ":1";
+    const double ideal = run(spec, 1, Variant::kFull, gaze::Sensing::kIdeal, c).pointing_error_deg.rms;
+    const double camera = run(spec, 1, Variant::kFull, gaze::Sensing::kCamera, c).pointing_error_deg.rms;
+    EXPECT_LT(ideal, camera) << spec;
+  }
+}
+
+TEST(TrajectorySuite, SeededReproducibleInFrontAndAtRestAtTheEnds) {
+  for (const gaze::MotionClass m : gaze::kMotionClasses) {
+    for (uint64_t seed : {1, 2, 3}) {
+      const auto a = gaze::make_suite_trajectory(m, seed);
+      const auto b = gaze::make_suite_trajectory(m, seed);
+      const auto other = gaze::make_suite_trajectory(m, seed + 100);
+      SCOPED_TRACE(a->name());
+      EXPECT_EQ(a->name(), std::string(gaze::to_string(m)) + ":" + std::to_string(seed));
+      const double d = a->duration_s();
+      EXPECT_GT(d, 10.0);
+      EXPECT_LT(d, 60.0);
+      double peak_speed = 0.0, differs = 0.0;
+      for (double t = 0.0; t <= d; t += 0.01) {
+        const Eigen::Vector3d p = a->position_m(t);
+        EXPECT_EQ(p, b->position_m(t));
+        ASSERT_TRUE(p.allFinite());
+        ASSERT_GT(p.x(), 0.3) << t;   // in front of the head
+        ASSERT_LT(p.norm(), 3.0) << t;
+        differs = std::max(differs, (p - other->position_m(t)).norm());
+        if (m != gaze::MotionClass::kSteps) peak_speed = std::max(peak_speed, gaze::target_motion(*a, t).v_mps.norm());
+      }
+      EXPECT_GT(differs, 0.05);  // the seed matters
+      if (m != gaze::MotionClass::kSteps) {
+        // Starts and ends at rest (the 1 ms central difference at t = 0 sees half a millisecond of motion).
+        EXPECT_LT(gaze::target_motion(*a, 0.0).v_mps.norm(), 1e-3);
+        EXPECT_LT(gaze::target_motion(*a, d + 0.01).v_mps.norm(), 1e-6);
+        EXPECT_LT(peak_speed, 3.5);
+        EXPECT_GT(peak_speed, m == gaze::MotionClass::kDrift ? 0.05 : 0.3);
+      }
+      if (m == gaze::MotionClass::kMultiSine) {
+        EXPECT_NEAR(peak_speed, 2.7, 0.05);
+      }
+    }
+  }
+}
+
+TEST(TrajectorySuite, TargetMotionMatchesFiniteDifferencesOfTheKnots) {
+  // target_motion's velocity integrates back to the position (C1 motion).
+  for (const gaze::MotionClass m : {gaze::MotionClass::kStopAndGo, gaze::MotionClass::kRandomWalk, gaze::MotionClass::kDepth}) {
+    const auto t = gaze::make_suite_trajectory(m, 7);
+    Eigen::Vector3d p = t->position_m(0.0);
+    const double dt = 1e-3;
+    for (double s = 0.0; s < t->duration_s(); s += dt) p += dt * gaze::target_motion(*t, s + 0.5 * dt).v_mps;
+    EXPECT_LT((p - t->position_m(t->duration_s())).norm(), 1e-3) << t->name();
+  }
+}
+
+TEST(TrajectorySuite, SpecsParseAndBadSeedsAreClearErrors) {
+  const gaze::GazeConfig c = base_config();
+  EXPECT_EQ(gaze::make_trajectory("walk:5", c)->name(), "walk:5");
+  EXPECT_EQ(gaze::make_trajectory("multisine", c)->name(), "multisine:1");
+  EXPECT_EQ(gaze::make_trajectory("figure8", c)->name(), "figure8");  // the fault trials' 10 min figure-eight
+  EXPECT_THROW(gaze::make_trajectory("walk:x", c), gaze::TrajectoryError);
+  EXPECT_THROW(gaze::make_trajectory("walk:-1", c), gaze::TrajectoryError);
+  EXPECT_THROW(gaze::make_trajectory("walk:3000000000", c), gaze::TrajectoryError);
+}
+
+}  // namespace
