@@ -292,6 +292,7 @@ struct StopResult {
   double ramp_bound_ms = 0;  ///< max_i |v_i| / a_i at the fault
   bool within_limits = true;
   bool within_accel = true;
+  std::string accel_violation;  ///< the first one, in words
   double servo_gap_ms = 0;  ///< longest gap between the servo's joint states from the fault to the stop (its loop stalled)
 };
 StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const GazeConfig& cfg) {
@@ -316,6 +317,13 @@ StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const 
         const double dt = static_cast<double>(x.s.stamp_ns - prev->stamp_ns) * 1e-9;
         // The simulated head adds its 10 ms lag on top of the ramp: allow 5 %.
         if (dt > 0 && std::abs(x.s.velocity_rad_s[i] - prev->velocity_rad_s[i]) > cfg.sim_head.accel_max_radps2[i] * dt * 1.05 + 1e-3) {
+          if (r.within_accel) {  // the first violation, for the failure message
+            char buf[200];
+            std::snprintf(buf, sizeof buf, "joint %d at %+.1f ms from the fault: %.4f -> %.4f rad/s in %.1f ms (limit %.1f rad/s^2), mode %d, command %.4f",
+                          i + 1, static_cast<double>(x.s.stamp_ns - t_fault) * 1e-6, prev->velocity_rad_s[i], x.s.velocity_rad_s[i],
+                          dt * 1e3, cfg.sim_head.accel_max_radps2[i], static_cast<int>(x.s.mode), x.s.command_rad_s[i]);
+            r.accel_violation = buf;
+          }
           r.within_accel = false;
         }
       }
@@ -442,7 +450,7 @@ TEST(Faults, ControllerKilledOrStalledStopsTheHeadInARamp) {
       EXPECT_GT(r.detect_ms, 0.0) << "trial " << k << ": a ramp before the fault";
       EXPECT_LE(r.ramp_ms, r.ramp_bound_ms + kRampSlackMs + *widen) << "trial " << k;
       EXPECT_TRUE(lim.within_limits) << "trial " << k;
-      EXPECT_TRUE(lim.within_accel) << "trial " << k;
+      EXPECT_TRUE(lim.within_accel) << "trial " << k << ": " << lim.accel_violation;
       // Nothing applied that was older than the servo's max age when it arrived
       // (the commands a stalled controller had queued die on lifespan or age).
       const long stale_applied = rig.obs->with([&](Observer& o) {
