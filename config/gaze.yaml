@@ -109,6 +109,12 @@ full_controller:                 # beyond the paper, the full controller only (d
   # AND the error is small): a slow drift is followed without the feedback's
   # lag (ideal sensing on the drift class: 0.21 -> 0.02 deg rms).
   feedforward_at_low_speed: true
+  # An observation whose normalised innovation squared against the prediction
+  # is above this is a jump (a target re-detected elsewhere): the filter starts
+  # afresh there instead of turning it into a huge velocity and overshooting.
+  # Smooth motion stays below 30 (suite maximum 26); the step class's jumps
+  # give 140-3400. 0 = off.
+  jump_reset_nis: 100.0          # [-], [0, 1e6]
 
 ik:                              # inverse differential kinematics, Sect. III-D
   damping: 0.1                   # lambda of the damped SVD [-], [0, 10]; paper 0.1

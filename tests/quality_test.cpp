@@ -41,7 +41,7 @@ constexpr ClassBound kBounds[] = {
     {"paper", 1.5, 7.4, 0.25},       // 1.36, 6.72, 0.22; the goal: rms <= 1.5
     {"multisine", 4.8, 10.3, 0.55},  // 4.37, 9.38, 0.50
     {"stopgo", 2.6, 13.9, 0.64},     // 2.34, 12.61, 0.58
-    {"steps", 9.2, 1.41, 1.02},      // 8.39, 1.28, 1.01: the one class not yet better than feedback (docs/QUALITY.md)
+    {"steps", 9.0, 1.35, 1.0},       // 8.08, 1.24, 0.97 (the jump reset: 1.01 without it)
     {"depth", 1.45, 21.7, 0.93},     // 1.30, 19.73, 0.84
     {"elevation", 1.55, 13.1, 0.48}, // 1.40, 11.88, 0.43
     {"figure8", 1.8, 8.2, 0.27},     // 1.63, 7.40, 0.24

@@ -551,3 +551,62 @@ TEST(TargetEstimatorImm, RejectsBadMeasurementsLikeThePaperFilter) {
   EXPECT_GE(f.steady_probability(), 0.0);
   EXPECT_LE(f.steady_probability(), 1.0);
 }
+
+namespace {
+
+// Beyond the paper (full_controller.jump_reset_nis): a jump restarts the
+// filter at the new point; smooth noisy motion never does.
+TEST(TargetEstimatorJumpReset, AJumpStartsAfreshWithoutOvershootAndSmoothMotionNever) {
+  EstimatorParams p;
+  p.imm = true;
+  p.rest_b_sigma_q = 0.5;
+  p.rest_speed_mps = 0.5;
+  p.jump_reset_nis = 100.0;
+  EstimatorParams off = p;
+  off.jump_reset_nis = 0.0;
+  TargetEstimator e(p), e_off(off);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n(0.0, 1.0);
+  uint64_t seq = 0;
+  auto feed = [&](double t, const Eigen::Vector3d& truth) {
+    Measurement m;
+    m.capture_time_s = t;
+    m.seq = ++seq;
+    m.p_m = truth + Eigen::Vector3d(p.sigma_r_m[0] * n(rng), p.sigma_r_m[1] * n(rng), p.sigma_r_m[2] * n(rng));
+    EXPECT_EQ(e.add_measurement(m, t + 0.04), MeasurementVerdict::kFused);
+    e_off.add_measurement(m, t + 0.04);
+  };
+  const Eigen::Vector3d a(1.1, 0.0, 0.15), b(1.1, 0.3, 0.0);
+  double t = 0.0;
+  for (; t < 2.0; t += 0.05) feed(t, a);
+  EXPECT_EQ(e.counters().jump_resets, 0u);
+  feed(t, b);  // 34 cm: about 30 sigma
+  t += 0.05;
+  EXPECT_EQ(e.counters().jump_resets, 1u);
+  EXPECT_EQ(e.counters().fused, e_off.counters().fused);  // a reset is a fusion, not a rejection
+  // After the jump the estimate (predicted 90 ms on) stays near b; without the reset it overshoots.
+  double worst = 0.0, worst_off = 0.0;
+  for (int k = 0; k < 10; ++k, t += 0.05) {
+    feed(t, b);
+    e.predict_to(t + 0.09);
+    e_off.predict_to(t + 0.09);
+    worst = std::max(worst, (e.estimate_m() - b).norm());
+    worst_off = std::max(worst_off, (e_off.estimate_m() - b).norm());
+  }
+  EXPECT_LT(worst, 0.05);
+  EXPECT_GT(worst_off, 1.5 * worst);
+  EXPECT_EQ(e.counters().jump_resets, 1u);
+  // Fast smooth motion with the camera's noise: a 2 m/s circle, no reset.
+  TargetEstimator s(p);
+  for (double u = 0.0; u < 10.0; u += 0.05) {
+    Measurement m;
+    m.capture_time_s = u;
+    m.seq = static_cast<uint64_t>(u * 20.0) + 1;
+    m.p_m = a + 0.3 * Eigen::Vector3d(0.0, std::cos(6.67 * u), std::sin(6.67 * u)) +
+            Eigen::Vector3d(p.sigma_r_m[0] * n(rng), p.sigma_r_m[1] * n(rng), p.sigma_r_m[2] * n(rng));
+    s.add_measurement(m, u + 0.04);
+  }
+  EXPECT_EQ(s.counters().jump_resets, 0u);
+}
+
+}  // namespace

@@ -249,6 +249,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   fc.kp_max = fcs.number("kp_max", fc.kp_max, 0.01, 0.9 / T, "1/s (below 0.9/T for a stable discrete loop)");
   fc.kp_delay_margin_rad = fcs.number("kp_delay_margin_rad", fc.kp_delay_margin_rad, 0.0, 1.5, "rad");
   fc.feedforward_at_low_speed = fcs.boolean("feedforward_at_low_speed", fc.feedforward_at_low_speed);
+  fc.jump_reset_nis = fcs.number("jump_reset_nis", fc.jump_reset_nis, 0.0, 1e6, "(-)");
   fcs.finish();
   // The services run the full controller; gaze_sim --variant picks a rung (apply_variant).
   fc.enabled = fc.beyond_paper;

@@ -52,6 +52,7 @@ GazeControllerParams effective_params(const GazeControllerParams& params) {
   GazeControllerParams p = params;
   if (p.full.enabled) {
     p.estimator.extrapolation_fraction = p.full.extrapolation_fraction;
+    p.estimator.jump_reset_nis = p.full.jump_reset_nis;
     if (p.control.gain_mode == GainMode::kAdaptive) {
       p.control.a_kp = p.full.a_kp;
       p.control.b_kp = p.full.b_kp;

@@ -244,29 +244,58 @@ MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double
   }
   double t_fuse = params_.fuse_at_capture ? m.capture_time_s : now_s;
   if (!initialised_) {
-    x_f_.setZero();
-    P_f_.setZero();
-    for (int i = 0; i < 3; ++i) {
-      const int o = 3 * i;
-      x_f_[o] = m.p_m[i];
-      P_f_(o, o) = params_.sigma_r_m[i] * params_.sigma_r_m[i];
-      P_f_(o + 1, o + 1) = params_.init_sigma_v_mps * params_.init_sigma_v_mps;
-      P_f_(o + 2, o + 2) = params_.init_sigma_a_mps2 * params_.init_sigma_a_mps2;
-    }
-    t_f_ = t_fuse;
-    sigma_q_.setConstant(params_.b_sigma_q);
-    x_m_ = {x_f_, x_f_};
-    P_m_ = {P_f_, P_f_};
-    mu_ = {0.5, 0.5};
-    initialised_ = true;
+    start_at(m, t_fuse);
   } else {
     t_fuse = std::max(t_fuse, t_f_);  // arrival mode: never fuse before the previous fusion
-    fuse(m, t_fuse);
+    if (params_.jump_reset_nis > 0.0 && innovation_nis(m, t_fuse) > params_.jump_reset_nis) {
+      // A jump (a target re-detected elsewhere, a switch of target): no
+      // motion model explains it, and fusing it would turn it into a huge
+      // velocity that the prediction then overshoots with. Start afresh there.
+      start_at(m, t_fuse);
+      ++counters_.jump_resets;
+    } else {
+      fuse(m, t_fuse);
+    }
   }
   last_seq_ = m.seq;
   last_capture_s_ = m.capture_time_s;
   ++counters_.fused;
   return MeasurementVerdict::kFused;
+}
+
+void TargetEstimator::start_at(const Measurement& m, double t_fuse) {
+  x_f_.setZero();
+  P_f_.setZero();
+  for (int i = 0; i < 3; ++i) {
+    const int o = 3 * i;
+    x_f_[o] = m.p_m[i];
+    P_f_(o, o) = params_.sigma_r_m[i] * params_.sigma_r_m[i];
+    P_f_(o + 1, o + 1) = params_.init_sigma_v_mps * params_.init_sigma_v_mps;
+    P_f_(o + 2, o + 2) = params_.init_sigma_a_mps2 * params_.init_sigma_a_mps2;
+  }
+  t_f_ = t_fuse;
+  sigma_q_.setConstant(params_.b_sigma_q);
+  x_m_ = {x_f_, x_f_};
+  P_m_ = {P_f_, P_f_};
+  mu_ = {0.5, 0.5};
+  initialised_ = true;
+}
+
+double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse) const {
+  // Against the combined estimate predicted to t_fuse (the manoeuvring model's
+  // dynamics: the wider of the two), per axis.
+  State x;
+  Cov P;
+  predict(params_.imm ? x_m_[1] : x_f_, params_.imm ? P_m_[1] : P_f_, t_fuse - t_f_, x, P);
+  if (params_.imm) {
+    for (int i = 0; i < 3; ++i) x[3 * i] = mu_[0] * x_m_[0][3 * i] + mu_[1] * x[3 * i];
+  }
+  double nis = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    const double y = m.p_m[i] - x[3 * i];
+    nis += y * y / (P(3 * i, 3 * i) + params_.sigma_r_m[i] * params_.sigma_r_m[i]);
+  }
+  return nis;
 }
 
 void TargetEstimator::set_truth(double t_s, const Eigen::Vector3d& p_m, const Eigen::Vector3d& v_mps,

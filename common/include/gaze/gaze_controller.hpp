@@ -49,6 +49,7 @@ struct FullControllerParams {
   /// error: off" dropped): a slow drift is followed without the lag of the
   /// feedback alone.
   bool feedforward_at_low_speed = true;
+  double jump_reset_nis = 100.0;  ///< EstimatorParams::jump_reset_nis [-]
 };
 
 struct GazeControllerParams {

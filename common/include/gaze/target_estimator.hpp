@@ -47,6 +47,11 @@ struct EstimatorParams {
   /// last fusion over this fraction of (t_k - t_fusion) [-], (0, 1]; 1 = the
   /// paper's prediction to t_k. Set by the full controller (full_controller.*).
   double extrapolation_fraction = 1.0;
+  /// Beyond the paper: a measurement whose normalised innovation squared
+  /// against the prediction exceeds this is a jump (a target re-detected
+  /// elsewhere): the filter starts afresh at it instead of fusing it (counted
+  /// in jump_resets). Smooth motion stays below ~30 (docs/QUALITY.md); 0 = off.
+  double jump_reset_nis = 0.0;
   bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
   double max_age_s = 0.5;       ///< measurements older than this at arrival are rejected [s]
   double max_future_s = 0.005;  ///< capture times later than now + this are rejected [s]
@@ -82,6 +87,7 @@ struct EstimatorCounters {
   uint64_t rejected_too_old = 0;
   uint64_t rejected_future = 0;
   uint64_t rejected_no_target_slot = 0;
+  uint64_t jump_resets = 0;  ///< fused by starting afresh (jump_reset_nis): not a rejection
   uint64_t rejected() const {
     return rejected_not_finite + rejected_duplicate + rejected_out_of_order + rejected_too_old + rejected_future +
            rejected_no_target_slot;
@@ -95,6 +101,7 @@ struct EstimatorCounters {
     rejected_too_old += o.rejected_too_old;
     rejected_future += o.rejected_future;
     rejected_no_target_slot += o.rejected_no_target_slot;
+    jump_resets += o.jump_resets;
     return *this;
   }
 };
@@ -145,6 +152,10 @@ class TargetEstimator {
   static Eigen::Vector3d pos(const State& x) { return {x[0], x[3], x[6]}; }
   void predict(const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const;
   void fuse(const Measurement& m, double t_fuse_s);
+  /// (Re)starts the filter at m: position measured, velocity and acceleration unknown.
+  void start_at(const Measurement& m, double t_fuse_s);
+  /// NIS of m against the prediction to t_fuse_s (before fusing it).
+  double innovation_nis(const Measurement& m, double t_fuse_s) const;
   void fuse_imm(const Measurement& m, double t_fuse_s);
   /// One Kalman update of (x, P) with m, per axis; returns the correction
   /// (new estimate minus prediction) and adds the log-likelihood of m.
