@@ -55,6 +55,6 @@ target_compile_definitions(bench_control_cycle PRIVATE GAZE_SOURCE_DIR="${PROJEC
 
 # Tests of the distributed system (multi-process on the loopback Cyclone
 # configuration), one CMake fragment per area.
-foreach(_frag dds_tests vision_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests)
+foreach(_frag dds_tests vision_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests deploy_tests)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${_frag}.cmake OPTIONAL)
 endforeach()
