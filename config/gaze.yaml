@@ -94,15 +94,18 @@ full_controller:                 # beyond the paper, the full controller only (d
   # rest. Sweep in docs/QUALITY.md (1.0, 0.8, 0.7, 0.6, 0.5). 1 = the paper.
   extrapolation_fraction: 0.6    # [-], [0.05, 1]
   # Eq. (13) for the full controller: stronger than control.* above; safe on
-  # a slow network through the delay cap below.
-  a_kp: 100.0                    # [1/(s rad^2)], [0, 1e4]
-  b_kp: 100.0                    # [1/(s rad)], [0, 1e4]
-  c_kp: 10.0                     # [1/s], [0.01, 100]
-  kp_max: 25.0                   # [1/s], [0.01, 0.9/T]
+  # a slow network through the delay cap below. (100, 100, 10, 25) tracks the
+  # fast classes better in process (multisine 3.54 against 3.96 deg) but runs
+  # 5-15 % worse in the distributed system than in process (its loop is longer
+  # than the simulator's); these run within 3 % (docs/QUALITY.md).
+  a_kp: 60.0                     # [1/(s rad^2)], [0, 1e4]
+  b_kp: 60.0                     # [1/(s rad)], [0, 1e4]
+  c_kp: 7.5                      # [1/s], [0.01, 100]
+  kp_max: 18.0                   # [1/s], [0.01, 0.9/T]
   # K_p <= margin / (T/2 + ik.stop_lag_s + network delay): the network delay is
-  # twice the joint state's transit above its fastest (measured by the controller). The
-  # phase lag at the gain crossover stays below this [rad]. 0.54 gives K_p 21.6
-  # in process (10 ms servo lag), 12 (the shipped paper gains' cap) with
+  # twice the joint state's transit above its fastest, low-passed over 1 s (measured by the controller). The
+  # phase lag at the gain crossover stays below this [rad]. 0.54 allows K_p 21.6
+  # in process (10 ms servo lag: kp_max binds), 12 (the paper gains' cap) with
   # 10 ms more each way (gaze_sim --command-delay 0.02: docs/QUALITY.md); 0 = off.
   kp_delay_margin_rad: 0.54      # [rad], [0, 1.5]
   # K_ff stays on for a slow target on target (Fig. 8 turns it off when slow
@@ -110,7 +113,8 @@ full_controller:                 # beyond the paper, the full controller only (d
   # lag (ideal sensing on the drift class: 0.21 -> 0.02 deg rms).
   feedforward_at_low_speed: true
   # An observation whose normalised innovation squared against the prediction
-  # is above this is a jump (a target re-detected elsewhere): the filter starts
+  # is above this, and at least 0.15 m from it (a timing glitch of a fast
+  # target is no jump), is a jump (a target re-detected elsewhere): the filter starts
   # afresh there instead of turning it into a huge velocity and overshooting.
   # Smooth motion stays below 30 (suite maximum 26); the step class's jumps
   # give 140-3400. 0 = off.

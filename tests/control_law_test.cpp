@@ -309,20 +309,21 @@ TEST(ControlLawDelayCap, CapFallsWithTheLoopDelay) {
   EXPECT_DOUBLE_EQ(paper.kp_cap(), 25.0);
 }
 
-TEST(LoopDelayMeter, RisesAtOnceFallsSlowlyAndIgnoresNonsense) {
-  gaze::LoopDelayMeter m(2.0, 0.1);
+TEST(LoopDelayMeter, FollowsASlowerNetworkWithinASecondAndIgnoresJitterAndNonsense) {
+  gaze::LoopDelayMeter m(1.0, 0.1);
   EXPECT_EQ(m.delay_s(), 0.0);
-  m.observe(0.002, 0.0);
-  EXPECT_DOUBLE_EQ(m.delay_s(), 0.002);
-  m.observe(0.020, 0.03);  // a slow sample: at once
-  EXPECT_DOUBLE_EQ(m.delay_s(), 0.020);
-  m.observe(0.0, 0.06);  // fast again: a 30 ms step of a 2 s release
-  EXPECT_NEAR(m.delay_s(), 0.020 * (1.0 - 0.03 / 2.0), 1e-12);
-  for (int i = 0; i < 300; ++i) m.observe(0.0, 0.06 + 0.03 * (i + 1));  // 9 s fast
-  EXPECT_LT(m.delay_s(), 0.0005);
-  m.observe(std::nan(""), 10.0);
-  m.observe(-1.0, 10.03);
-  EXPECT_LT(m.delay_s(), 0.0005);
-  m.observe(5.0, 10.06);  // a lost sample counts as the maximum, not as 5 s
-  EXPECT_DOUBLE_EQ(m.delay_s(), 0.1);
+  double t = 0.0;
+  // Loopback: 0.5 ms with a 7 ms spike every 10th cycle (scheduling jitter).
+  for (int i = 0; i < 200; ++i, t += 0.03) m.observe(i % 10 == 0 ? 0.007 : 0.0005, t);
+  EXPECT_LT(m.delay_s(), 0.0025);
+  // The network becomes 20 ms slower (both ways): within 1.5 s the meter says so.
+  for (int i = 0; i < 50; ++i, t += 0.03) m.observe(0.0205, t);
+  EXPECT_GT(m.delay_s(), 0.015);
+  // Nonsense changes nothing; a lost sample counts as the maximum, not 5 s.
+  const double before = m.delay_s();
+  m.observe(std::nan(""), t);
+  m.observe(0.01, std::nan(""));
+  EXPECT_DOUBLE_EQ(m.delay_s(), before);
+  for (int i = 0; i < 300; ++i, t += 0.03) m.observe(5.0, t);
+  EXPECT_NEAR(m.delay_s(), 0.1, 1e-3);
 }

@@ -38,15 +38,15 @@ struct ClassBound {
 // Measured (scripts/quality-table.sh, docs/QUALITY.md): worst seed of rms,
 // full / floor, full / feedback; bound = measured + ~10 %.
 constexpr ClassBound kBounds[] = {
-    {"paper", 1.5, 7.4, 0.25},       // 1.36, 6.72, 0.22; the goal: rms <= 1.5
-    {"multisine", 4.8, 10.3, 0.55},  // 4.37, 9.38, 0.50
-    {"stopgo", 2.6, 13.9, 0.64},     // 2.34, 12.61, 0.58
-    {"steps", 9.0, 1.35, 1.0},       // 8.08, 1.24, 0.97 (the jump reset: 1.01 without it)
-    {"depth", 1.45, 21.7, 0.93},     // 1.30, 19.73, 0.84
-    {"elevation", 1.55, 13.1, 0.48}, // 1.40, 11.88, 0.43
-    {"figure8", 1.8, 8.2, 0.27},     // 1.63, 7.40, 0.24
-    {"drift", 0.7, 48.0, 0.87},      // 0.63, 43.71, 0.79
-    {"walk", 4.1, 13.9, 0.76},       // 3.74, 12.63, 0.69
+    {"paper", 1.5, 5.8, 0.25},  // 1.38, 5.25, 0.22; the goal: rms <= 1.5
+    {"multisine", 5.35, 9.5, 0.62},  // 4.84, 8.63, 0.56
+    {"stopgo", 2.65, 11.7, 0.65},  // 2.37, 10.57, 0.58
+    {"steps", 8.9, 1.36, 1.0},  // 8.05, 1.23, 0.97 (1.01 without the jump reset)
+    {"depth", 1.3, 14.8, 0.84},  // 1.17, 13.39, 0.75
+    {"elevation", 1.5, 9.5, 0.46},  // 1.33, 8.55, 0.41
+    {"figure8", 1.85, 6.1, 0.28},  // 1.67, 5.54, 0.25
+    {"drift", 0.7, 35.7, 0.87},  // 0.63, 32.40, 0.78
+    {"walk", 4.1, 12.2, 0.76},  // 3.69, 11.01, 0.69
 };
 
 void PrintTo(const ClassBound& b, std::ostream* os) { *os << b.cls; }
@@ -123,6 +123,10 @@ TEST(QualityGoals, DelayCapKeepsAStrongGainStableOnASlowNetwork) {
   // (full_controller.kp_delay_margin_rad) beats the same gains uncapped.
   gaze::GazeConfig capped = base_config();
   capped.sim.command_delay_s = 0.040;
+  // The strongest gains of the sweep (docs/QUALITY.md): where the cap matters most.
+  capped.controller.full.a_kp = capped.controller.full.b_kp = 100.0;
+  capped.controller.full.c_kp = 10.0;
+  capped.controller.full.kp_max = 25.0;
   gaze::GazeConfig uncapped = capped;
   uncapped.controller.full.kp_delay_margin_rad = 0.0;
   const gaze::SimSummary a = run("paper", 1, Variant::kFull, gaze::Sensing::kCamera, capped);

@@ -247,7 +247,9 @@ MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double
     start_at(m, t_fuse);
   } else {
     t_fuse = std::max(t_fuse, t_f_);  // arrival mode: never fuse before the previous fusion
-    if (params_.jump_reset_nis > 0.0 && innovation_nis(m, t_fuse) > params_.jump_reset_nis) {
+    double jump_m = 0.0;
+    if (params_.jump_reset_nis > 0.0 && innovation_nis(m, t_fuse, jump_m) > params_.jump_reset_nis &&
+        jump_m >= params_.jump_reset_min_m) {
       // A jump (a target re-detected elsewhere, a switch of target): no
       // motion model explains it, and fusing it would turn it into a huge
       // velocity that the prediction then overshoots with. Start afresh there.
@@ -281,7 +283,7 @@ void TargetEstimator::start_at(const Measurement& m, double t_fuse) {
   initialised_ = true;
 }
 
-double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse) const {
+double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse, double& distance_m) const {
   // Against the combined estimate predicted to t_fuse (the manoeuvring model's
   // dynamics: the wider of the two), per axis.
   State x;
@@ -290,11 +292,13 @@ double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse) cons
   if (params_.imm) {
     for (int i = 0; i < 3; ++i) x[3 * i] = mu_[0] * x_m_[0][3 * i] + mu_[1] * x[3 * i];
   }
-  double nis = 0.0;
+  double nis = 0.0, d2 = 0.0;
   for (int i = 0; i < 3; ++i) {
     const double y = m.p_m[i] - x[3 * i];
     nis += y * y / (P(3 * i, 3 * i) + params_.sigma_r_m[i] * params_.sigma_r_m[i]);
+    d2 += y * y;
   }
+  distance_m = std::sqrt(d2);
   return nis;
 }
 

@@ -161,6 +161,7 @@ int main(int argc, char** argv) {
     gaze_msgs_JointState js_buf[8];
     dds_sample_info_t js_info[8];
     gaze::JointStateGate js_gate(n, svc.joint_state_max_age_s);
+    uint64_t jump_resets_seen = 0;
     gaze::LoopDelayMeter loop_delay;  // the network's delay above its fastest (full_controller.kp_delay_margin_rad)
     // One servo gateway and one vision source per head (robot id): a second
     // live writer is an intrusion (refused, latched, the head stopped).
@@ -268,6 +269,12 @@ int main(int argc, char** argv) {
           const gaze::MeasurementVerdict v = frame_ok && stamps_ok ? controller.add_measurement(m, t_s)
                                                                    : gaze::MeasurementVerdict::kRejectedNotFinite;
           if (v == gaze::MeasurementVerdict::kFused) {
+            if (const uint64_t resets = controller.counters().jump_resets; resets != jump_resets_seen) {
+              jump_resets_seen = resets;
+              spdlog::warn("target {} jumped (observation seq {} far off the prediction): its estimate starts afresh there "
+                           "({} jumps so far; full_controller.jump_reset_nis)",
+                           m.target_id, obs[i].seq, resets);
+            }
             ++obs_accepted;
             new_obs = true;
             last_obs_seq = obs[i].seq;

@@ -42,8 +42,8 @@ struct FullControllerParams {
   bool beyond_paper = true;   ///< the switch (config full_controller.beyond_paper)
   bool enabled = false;       ///< in force (set by apply_variant / the loader: full variant and beyond_paper)
   double extrapolation_fraction = 0.6;  ///< EstimatorParams::extrapolation_fraction [-]
-  double a_kp = 100.0, b_kp = 100.0, c_kp = 10.0;  ///< eq. (13) [1/(s rad^2)], [1/(s rad)], [1/s]
-  double kp_max = 25.0;             ///< [1/s]
+  double a_kp = 60.0, b_kp = 60.0, c_kp = 7.5;  ///< eq. (13) [1/(s rad^2)], [1/(s rad)], [1/s]
+  double kp_max = 18.0;             ///< [1/s]
   double kp_delay_margin_rad = 0.54;  ///< ControlParams::kp_delay_margin_rad [rad]
   /// K_ff stays on for slow targets on target (Fig. 8's "slow and small
   /// error: off" dropped): a slow drift is followed without the lag of the

@@ -52,6 +52,9 @@ struct EstimatorParams {
   /// elsewhere): the filter starts afresh at it instead of fusing it (counted
   /// in jump_resets). Smooth motion stays below ~30 (docs/QUALITY.md); 0 = off.
   double jump_reset_nis = 0.0;
+  /// ... and that is at least this far from the prediction [m]: a timing
+  /// glitch of a fast target (2 m/s x 50 ms = 10 cm) is no jump.
+  double jump_reset_min_m = 0.15;
   bool fuse_at_capture = true;  ///< fuse at the capture time (true) or arrival time (false, paper)
   double max_age_s = 0.5;       ///< measurements older than this at arrival are rejected [s]
   double max_future_s = 0.005;  ///< capture times later than now + this are rejected [s]
@@ -154,8 +157,8 @@ class TargetEstimator {
   void fuse(const Measurement& m, double t_fuse_s);
   /// (Re)starts the filter at m: position measured, velocity and acceleration unknown.
   void start_at(const Measurement& m, double t_fuse_s);
-  /// NIS of m against the prediction to t_fuse_s (before fusing it).
-  double innovation_nis(const Measurement& m, double t_fuse_s) const;
+  /// NIS of m against the prediction to t_fuse_s (before fusing it), and the distance [m].
+  double innovation_nis(const Measurement& m, double t_fuse_s, double& distance_m) const;
   void fuse_imm(const Measurement& m, double t_fuse_s);
   /// One Kalman update of (x, P) with m, per axis; returns the correction
   /// (new estimate minus prediction) and adds the log-likelihood of m.
