@@ -87,9 +87,11 @@ double health_counter(const Db& db, const std::string& service, const std::strin
 }
 
 // The stall cap of the paper run [ms]: one stall up to it widens the rms
-// bound by at most 0.53 deg (tests/support/stall_slack.hpp, 27.2 s), which
-// keeps it below the 80 ms-latency variant (+0.83 deg, gaze_sim; asserted below).
-constexpr double kSystemStallCapMs = 80.0;
+// bound (tests/support/stall_slack.hpp, 27.2 s) by less than the 80 ms-latency
+// variant adds (+0.63 deg with the full controller beyond the paper, gaze_sim;
+// asserted below). It was 80 ms while that variant added 0.83 deg: the better
+// latency handling (docs/QUALITY.md) left the 80 ms bound unable to tell it.
+constexpr double kSystemStallCapMs = 60.0;
 // Self-motion progress 2 s after the target stops: full controller 0.94,
 // every variant without self-motion 0.02-0.03 (gaze_sim, paper trajectory).
 constexpr double kSelfMotionTol = 0.25;

@@ -39,11 +39,11 @@ struct SupervisorParams {
 /// keep control.*, so that saccades and movement times mean what docs/GOALS.md says). The variants feedback ... weighted, and the
 /// full controller with beyond_paper false, are the paper's.
 struct FullControllerParams {
-  bool beyond_paper = true;   ///< the switch (config full_controller.beyond_paper)
+  bool beyond_paper = false;  ///< the switch (config full_controller.beyond_paper; off until docs/QUALITY.md "What ships")
   bool enabled = false;       ///< in force (set by apply_variant / the loader: full variant and beyond_paper)
   double extrapolation_fraction = 0.6;  ///< EstimatorParams::extrapolation_fraction [-]
-  double a_kp = 60.0, b_kp = 60.0, c_kp = 7.5;  ///< eq. (13) [1/(s rad^2)], [1/(s rad)], [1/s]
-  double kp_max = 18.0;             ///< [1/s]
+  double a_kp = 30.0, b_kp = 20.0, c_kp = 5.0;  ///< eq. (13) [1/(s rad^2)], [1/(s rad)], [1/s]
+  double kp_max = 12.0;             ///< [1/s]
   double kp_delay_margin_rad = 0.54;  ///< ControlParams::kp_delay_margin_rad [rad]
   /// K_ff stays on for slow targets on target (Fig. 8's "slow and small
   /// error: off" dropped): a slow drift is followed without the lag of the
