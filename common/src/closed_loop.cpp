@@ -282,8 +282,10 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     double due_s;
     VecJ qd_radps;
   };
-  std::array<Pending, 16> pending;
-  for (Pending& p : pending) p = {0.0, VecJ::Zero(model_.dof())};
+  // Sized here for the commands a delay can hold (one per period, + 2): the
+  // control period may be as short as 1 ms, so no fixed ring is large enough.
+  std::vector<Pending> pending(static_cast<size_t>(std::ceil(sim_.command_delay_s / T)) + 2,
+                               Pending{0.0, VecJ::Zero(model_.dof())});
   size_t pending_head = 0, pending_tail = 0;
   for (long tick = 0; tick <= n_ticks; ++tick) {
     const double t = static_cast<double>(tick) * dt;
