@@ -560,8 +560,30 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
       EXPECT_LE(handover_ms, kHandoverGoalMs + *widen) << "trial " << k << ", machine stall " << stall_ms << " ms";
       EXPECT_GT(v_min, 0.05) << "trial " << k << ": the head slowed to rest during the hand-over";
       EXPECT_EQ(stopping, 0) << "trial " << k << ": the servo loop began a stop before the standby took over";
-      EXPECT_TRUE(lim.within_accel && lim.within_limits) << "trial " << k;
+      EXPECT_TRUE(lim.within_limits) << "trial " << k;
+      EXPECT_TRUE(lim.within_accel) << "trial " << k << ": " << lim.accel_violation;
+      // Once back, the primary keeps the head: in the next 500 ms no command
+      // of the standby's is applied (a primary in phase with its standby lost
+      // its commands to the standby's on a keep-last-1 topic and the standby
+      // drove the head for seconds). A machine stall beyond the hand-over
+      // margin rightly hands over: then this is not judged.
+      probe.reset();
+      const int64_t t_judged = std::max(t_back, now_ns());
       std::this_thread::sleep_for(500ms);
+      const long standby_after_back = rig.obs->with([&](Observer& o) {
+        long nb = 0;
+        for (const ApplySample& a : o.applies) {
+          if (a.a.result <= gaze_msgs_APPLY_CLAMPED && a.a.controller_id == 2 && a.a.apply_time_ns > t_judged) ++nb;
+        }
+        return nb;
+      });
+      const double back_stall_ms = probe.max_ms();
+      if (back_stall_ms < (rig.cfg.services.servo.handover_after_s - rig.cfg.control_period_s) * 1e3) {
+        EXPECT_EQ(standby_after_back, 0) << "trial " << k << ": the standby was applied after the primary took back";
+      } else {
+        std::printf("trial %d: a %.1f ms machine stall after the primary took back: its keeping the head is not judged\n", k,
+                    back_stall_ms);
+      }
       long changes = 0;
       rig.obs->with([&](Observer& o) {
         uint32_t owner = 0;

@@ -330,10 +330,14 @@ TEST(ServoCore, HotStandbyTakesOverBeforeTheStopAndThePrimaryTakesBack) {
       min_speed_after_first = std::min(min_speed_after_first, max_abs(*o.velocity_radps));
     }
     if (o.owner_changed && o.owner_controller_id == 2 && t > 100) {
+      EXPECT_FALSE(o.taken_by_strength) << "the standby took over because the primary fell silent";
       handed = l.mono();
       handover_ms = static_cast<double>(handed - primary_last) * 1e-6;
     }
-    if (o.owner_changed && o.owner_controller_id == 1 && t > 1500) back = l.mono();
+    if (o.owner_changed && o.owner_controller_id == 1 && t > 1500) {
+      EXPECT_TRUE(o.taken_by_strength) << "the primary takes back by its strength";
+      back = l.mono();
+    }
     if (t > 100 && t < 1000) {
       ASSERT_FALSE(o.applied.valid && o.applied.controller_id == 2) << "standby applied at " << t;
     }

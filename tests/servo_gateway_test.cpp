@@ -223,8 +223,6 @@ TEST(ServoGateway, ASecondControllerWithTheSameStrengthIsAnIntrusionAStandbyIsNo
   double v[8] = {0, 0, 0, 0, 0, 0.2, 0, 0};  // 0.3 rad in 1.5 s: within the eye's range
   for (int i = 0; i < 500 && (rig.cmd->matched() < 1 || standby.second->matched() < 1); ++i) std::this_thread::sleep_for(10ms);
   // 1.5 s of the primary (id 7) and its standby (id 8): the primary's 0.2 rad/s is followed.
-  // (Each a few ms apart: the topic is keyless with keep last 1, so a command
-  // arriving in the same servo tick as another one replaces it unread.)
   for (int k = 0; k < 50; ++k) {
     rig.send(v, static_cast<uint32_t>(n));
     std::this_thread::sleep_for(8ms);
@@ -255,6 +253,66 @@ TEST(ServoGateway, ASecondControllerWithTheSameStrengthIsAnIntrusionAStandbyIsNo
   EXPECT_NE(log.find("[error] INTRUSION: a second controller commands this head with the same ownership strength 100"),
             std::string::npos) << log;
   EXPECT_EQ(log.find("INTRUSION: a second controller commands this head with the same controller id 8"), std::string::npos);
+}
+
+// A primary in phase with its standby: both write in the same servo tick
+// (the standby right after the primary, every 30 ms). The topic has no key,
+// so both land in one instance; with keep last 1 the standby's command
+// replaced the primary's before the servo loop read it, and the standby drove
+// the head for as long as the phases stayed together (Faults.HotStandby saw
+// it: a restarted primary not applied for 1.8 s). Every primary command must
+// be applied, none of the standby's.
+TEST(ServoGateway, APrimaryInPhaseWithItsStandbyKeepsTheHead) {
+  Rig rig(88);
+  testing::ProcessGroup procs;
+  const std::string dir = testing::test_dir("servo_in_phase");
+  procs.start("servo_gateway", {SERVO_GATEWAY, "--no-realtime"}, dir + "/servo.log");
+  gaze_msgs_JointState st{};
+  ASSERT_TRUE(rig.wait_joint_state(st, 10s)) << testing::ProcessGroup::read_file(dir + "/servo.log");
+  const int n = rig.cfg.head->dof();
+  auto p = std::make_unique<dds::Participant>("standby", 88);
+  dds::QosSpec q = rig.qos.command;
+  q.ownership_strength = 50;
+  dds::Writer<gaze_msgs_JointCommand> standby(*p, dds::topic::kJointCommand, q);
+  for (int i = 0; i < 500 && (rig.cmd->matched() < 1 || standby.matched() < 1); ++i) std::this_thread::sleep_for(10ms);
+  const double v[8] = {0, 0, 0, 0, 0, 0.2, 0, 0};  // 0.3 rad in 1.5 s: within the eye's range
+  uint64_t seq2 = 0;
+  // The servo gateway must have discovered both writers' strengths first.
+  for (int k = 0; k < 10; ++k) {
+    rig.send(v, static_cast<uint32_t>(n));
+    std::this_thread::sleep_for(30ms);
+  }
+  gaze_msgs_ServoApply a[64];
+  dds_sample_info_t ai[64];
+  while (rig.apply->take(a, ai, 64) > 0) {
+  }
+  const int kCycles = 50;
+  for (int k = 0; k < kCycles; ++k) {
+    rig.send(v, static_cast<uint32_t>(n));
+    gaze_msgs_JointCommand c{};
+    c.seq = ++seq2;
+    c.controller_id = 8;
+    c.n_joints = static_cast<uint32_t>(n);
+    c.velocity_rad_s[5] = -0.1;
+    c.stamp_ns = now_ns();
+    standby.write(c);
+    std::this_thread::sleep_for(30ms);
+    if (k == kCycles - 1) {
+      ASSERT_TRUE(rig.wait_joint_state(st, 1s));  // still commanded
+    }
+  }
+  std::this_thread::sleep_for(100ms);
+  long primary = 0, by_standby = 0;
+  for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
+    for (int i = 0; i < k; ++i) {
+      if (!ai[i].valid_data || a[i].result > gaze_msgs_APPLY_CLAMPED) continue;
+      ++(a[i].controller_id == 7 ? primary : by_standby);
+    }
+  }
+  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  EXPECT_GE(primary, kCycles - 2) << "primary commands lost (of " << kCycles << ")\n" << log;
+  EXPECT_EQ(by_standby, 0) << "the standby drove the head while the primary commanded\n" << log;
+  EXPECT_NEAR(st.velocity_rad_s[5], 0.2, 0.05) << "the primary owns the head";
 }
 
 // ---- The UDP backend against a fake servo board run by the test ----

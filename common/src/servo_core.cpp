@@ -190,6 +190,7 @@ void ServoCore::take_ownership(Slot* s, TickOutput& o) {
   if (s == owner_) return;
   o.owner_changed = owner_ != nullptr || s != nullptr;
   o.previous_owner_controller_id = owner_ ? owner_->controller_id : 0;
+  o.taken_by_strength = owner_ && s && s->strength > owner_->strength;
   if (owner_ && s) ++counters_.handovers;
   owner_ = s;
   if (s) s->pending = true;  // its newest command is used at once

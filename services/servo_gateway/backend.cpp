@@ -27,28 +27,46 @@ int64_t clock_ns(clockid_t c) {
 int64_t realtime_ns() { return clock_ns(CLOCK_REALTIME); }
 int64_t monotonic_ns() { return clock_ns(CLOCK_MONOTONIC); }
 
-// The simulated head: its state is sampled now (realtime stamp of this
-// computer); a write after a stall integrates the elapsed periods.
+// The simulated head: a write steps it by one servo period (after a stall,
+// by every elapsed period). Its state is stamped with the instant it stands
+// for on the simulated timeline (monotonic, mapped to this computer's
+// realtime clock at the read), not with the read: a late wake-up of the loop
+// would otherwise put jitter on the stamps that velocity differences read as
+// acceleration (4.1 ms between stamps of states 5 ms apart).
 class SimBackend final : public Backend {
  public:
-  SimBackend(const HeadModel& model, const SimHeadParams& p) : head_(model, p) {}
+  SimBackend(const HeadModel& model, const SimHeadParams& p)
+      : head_(model, p), period_ns_(static_cast<int64_t>(p.servo_period_s * 1e9 + 0.5)) {}
   std::string name() const override { return "sim (simulated ARMAR-III head, 1 kHz)"; }
+  void activate() override {
+    Backend::activate();
+    state_mono_ns_ = monotonic_ns();
+  }
   void write(const VecJ& qd, uint64_t elapsed_ticks) override {
     // The ticks of a stall: the head moved on with the command it held
     // (at most 2 s of them), then this tick's command.
-    for (uint64_t k = 1; k < elapsed_ticks && k < 2000; ++k) head_.step();
+    for (uint64_t k = 1; k < elapsed_ticks && k < 2000; ++k) step();
     head_.command(qd);
-    head_.step();
+    step();
   }
   BackendStatus read(VecJ& q, VecJ& qd, int64_t& stamp) override {
     q = head_.q_rad();
     qd = head_.qd_radps();
-    stamp = realtime_ns();
+    const int64_t mono = monotonic_ns();
+    // A stall beyond the 2 s the write catches up: the timeline restarts now.
+    if (state_mono_ns_ == 0 || mono - state_mono_ns_ > 2000000000LL) state_mono_ns_ = mono;
+    stamp = realtime_ns() - std::max<int64_t>(0, mono - state_mono_ns_);  // never in the future
     return BackendStatus::kOk;
   }
 
  private:
+  void step() {
+    head_.step();
+    state_mono_ns_ += period_ns_;
+  }
   SimHead head_;
+  int64_t period_ns_;
+  int64_t state_mono_ns_ = 0;  ///< the instant of the head's state [monotonic ns]
 };
 
 std::string address_text(const sockaddr_in& a) {

@@ -8,7 +8,7 @@
 // simulated head by default, or UDP servo boards) and publishes joint state.
 //
 // Topics (QoS: gaze::dds::system_qos, docs/TOPICS.md):
-//   reads  gaze/joint_command  JointCommand  30 ms  best effort, keep last 1, deadline 1.5 x T, liveliness
+//   reads  gaze/joint_command  JointCommand  30 ms  best effort, keep last 8, deadline 1.5 x T, liveliness
 //                                                   100 ms, lifespan 45 ms, shared ownership (arbitrated here
 //                                                   on the writers' discovered strength)
 //   writes gaze/joint_state    JointState    5 ms   best effort, deadline 1.5 x T, liveliness 100 ms
@@ -333,7 +333,10 @@ int main(int argc, char** argv) {
       backend->write(*o.velocity_radps, missed_ticks + 1);
 
       if (o.owner_changed && o.owner_controller_id != 0) {
-        if (o.previous_owner_controller_id != 0) {
+        if (o.previous_owner_controller_id != 0 && o.taken_by_strength) {
+          spdlog::info("commands now from controller {} (stronger than controller {})", o.owner_controller_id,
+                       o.previous_owner_controller_id);
+        } else if (o.previous_owner_controller_id != 0) {
           spdlog::warn("commands now from controller {} (controller {} silent for more than {} ms)", o.owner_controller_id,
                        o.previous_owner_controller_id, svc.handover_after_s * 1e3);
         } else {

@@ -308,7 +308,12 @@ SystemQos system_qos(const GazeConfig& c) {
   q.joint_state.liveliness_lease_s = d.liveliness_lease_s;
 
   q.command.reliable = false;
-  q.command.history_depth = 1;
+  // The topic has no key: every controller writes the one instance, so keep
+  // last 1 let a standby's command replace the primary's when both arrived
+  // within one servo tick (1 ms) -- a primary in phase with its standby lost
+  // its commands for good and the standby drove the head (Faults.HotStandby,
+  // back_to_primary 1.8 s). 8 per reader: more than the writers a head has.
+  q.command.history_depth = 8;
   q.command.deadline_s = d.deadline_margin * T;
   q.command.liveliness_lease_s = d.liveliness_lease_s;
   q.command.lifespan_s = d.command_lifespan_s;

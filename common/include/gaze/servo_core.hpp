@@ -125,6 +125,7 @@ struct TickOutput {
   bool owner_changed = false;  ///< another writer owns the head from this tick
   uint32_t owner_controller_id = 0;
   uint32_t previous_owner_controller_id = 0;
+  bool taken_by_strength = false;  ///< with owner_changed: a stronger writer took the head (else the owner fell silent)
   bool owner_active = false;   ///< a writer owns the head (its command is fresh)
   uint64_t owner_seq = 0;      ///< the command in use (0: none)
   Applied applied;
