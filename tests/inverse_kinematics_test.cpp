@@ -789,6 +789,59 @@ TEST(Limiter, ALaggingAccelerationLimitedHeadNeverHitsAStop) {
   }
 }
 
+TEST(Limiter, ALaggingHeadNeverHitsAStopWhateverTheTaskAsks) {
+  // Closed loop with the simulated servos (10 ms lag, acceleration limits) and
+  // a task that changes its mind: random fast pan/tilt velocities (up to 10
+  // rad/s), each held for 1 to 8 cycles, with all joints free, with the neck
+  // held (the eyes alone) and with only the eye pan free, which drives the
+  // joints into their limits again and again. A joint arriving fast along
+  // the stopping curve still moves at about its previous command: the limiter
+  // must brake from that speed, not from the one it commands now. (Braking
+  // from the commanded speed, as before: 116 hard-stop hits with the neck
+  // held, 83 with the eye pan alone; multisine:2 at 80 ms with 10 % drops hit
+  // one in gaze_sim.)
+  gaze::SimHeadParams hp;
+  hp.accel_max_radps2 = VecJ(6);
+  hp.accel_max_radps2 << 10, 10, 10, 15, 40, 40;
+  hp.time_constant_s = 0.010;
+  for (const uint32_t lock : {0U, 0b001111U, 0b011111U}) {
+    long hits = 0, near = 0;
+    for (int seed = 0; seed < 20; ++seed) {
+      IkParams p;
+      p.priority = paper_priority();
+      p.weighted = seed % 2 == 0;
+      p.accel_max = hp.accel_max_radps2;
+      p.stop_lag_s = hp.time_constant_s;
+      InverseKinematics ik(head(), p);
+      ik.set_lock_mask(lock);
+      gaze::SimHead sim(head(), hp);
+      KinematicsData d;
+      std::mt19937_64 rng(900 + seed);
+      std::uniform_real_distribution<double> td(-10.0, 10.0);
+      std::uniform_int_distribution<int> hold(1, 8);
+      Eigen::Vector2d task(0, 0);
+      int left = 0;
+      for (int k = 0; k < 400; ++k) {  // 12 s
+        if (left-- <= 0) {
+          task = Eigen::Vector2d(td(rng), td(rng));
+          left = hold(rng);
+        }
+        gaze::kinematics(head(), sim.q_rad(), d);
+        const IkOutput& out = ik.step(sim.q_rad(), d.J, task);
+        sim.command(out.qd_radps);
+        for (int s_ms = 0; s_ms < 30; ++s_ms) sim.step();
+        for (int i = 0; i < 6; ++i) {
+          const auto& j = head().joint(i);
+          near += std::min(sim.q_rad()[i] - j.q_min_rad, j.q_max_rad - sim.q_rad()[i]) < 0.02 ? 1 : 0;
+        }
+      }
+      hits += sim.limit_hits();
+    }
+    EXPECT_EQ(hits, 0) << "lock mask " << lock;
+    EXPECT_GT(near, 500) << "lock mask " << lock << ": the task must drive joints close to their limits";
+  }
+}
+
 TEST(Limiter, NonFiniteInputCommandsZero) {
   IkParams p;
   InverseKinematics ik(head(), p);

@@ -114,17 +114,34 @@ TEST(QualityGoals, BeyondThePaperIsOneSwitchAwayAndBetter) {
 }
 
 TEST(QualityGoals, NoLimitViolationAtSlowVisionWithDroppedFrames) {
-  // 80 ms vision latency and 10 % dropped frames, every class, seed 1.
-  gaze::GazeConfig c = base_config();
-  c.camera.latency_s = 0.080;
-  c.camera.dropout_probability = 0.10;
-  for (const gaze::MotionClass m : gaze::kMotionClasses) {
-    const std::string spec = std::string(gaze::to_string(m)) + ":1";
-    const gaze::SimSummary s = run(spec, 1, Variant::kFull, gaze::Sensing::kCamera, c);
-    SCOPED_TRACE(spec);
-    EXPECT_EQ(s.joint_limit_violations, 0);
-    EXPECT_EQ(s.velocity_limit_violations, 0);
-    EXPECT_GT(s.observations_fused, 0u);
+  // 80 ms vision latency and 10 % dropped frames, every class, seeds 1-3,
+  // the shipped controller, the additions, and the additions with stronger
+  // gains. (Before the position limiter braked from the joint's previous
+  // command, multisine:2 hit an eye's hard stop with the shipped controller
+  // and multisine:1 with the additions.)
+  gaze::GazeConfig shipped = base_config();
+  gaze::GazeConfig beyond = beyond_config();
+  gaze::GazeConfig strong = beyond_config();
+  strong.controller.full.a_kp = 60.0;
+  strong.controller.full.b_kp = 60.0;
+  strong.controller.full.c_kp = 7.5;
+  strong.controller.full.kp_max = 18.0;
+  for (gaze::GazeConfig* c : {&shipped, &beyond, &strong}) {
+    c->camera.latency_s = 0.080;
+    c->camera.dropout_probability = 0.10;
+  }
+  const std::pair<const char*, const gaze::GazeConfig*> configs[] = {{"shipped", &shipped}, {"beyond", &beyond}, {"strong", &strong}};
+  for (const auto& [name, c] : configs) {
+    for (const gaze::MotionClass m : gaze::kMotionClasses) {
+      for (uint64_t seed = 1; seed <= 3; ++seed) {
+        const std::string spec = std::string(gaze::to_string(m)) + ":" + std::to_string(seed);
+        const gaze::SimSummary s = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, *c);
+        SCOPED_TRACE(std::string(name) + " " + spec);
+        EXPECT_EQ(s.joint_limit_violations, 0);
+        EXPECT_EQ(s.velocity_limit_violations, 0);
+        EXPECT_GT(s.observations_fused, 0u);
+      }
+    }
   }
 }
 

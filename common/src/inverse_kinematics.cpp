@@ -219,8 +219,23 @@ void InverseKinematics::limit(const VecJ& q, IkOutput& out) const {
     if (v == 0.0) continue;
     double allowed = std::max(0.0, room) / T;
     if (params_.accel_max.size() == n && params_.accel_max[i] > 0.0) {
-      const double a = params_.accel_max[i], tl = T + params_.stop_lag_s;
-      allowed = std::min(allowed, a * (std::sqrt(tl * tl + 2.0 * std::max(0.0, room) / a) - tl));
+      const double a = params_.accel_max[i], tau = params_.stop_lag_s, tl = T + tau;
+      const double r = std::max(0.0, room);
+      allowed = std::min(allowed, a * (std::sqrt(tl * tl + 2.0 * r / a) - tl));
+      // The joint still moves at about its previous command u (the servos
+      // follow it with their lag): slowing from u to v costs, over moving at
+      // v, (u - v) tau for the lag and (u - v)^2 / (2 a) for the deceleration.
+      // The whole stop, v T + u tau + (2 v^2 - 2 u v + u^2) / (2 a) <= room,
+      // bounds v from a quadratic (continuous with the curve above at u = v).
+      // Without it a joint that came fast along the curve overshot the margin
+      // by its lag and hit the hard stop (multisine:2 at 80 ms, 10 % drops).
+      const double u = std::max(0.0, std::copysign(1.0, v) * qd_prev1_[i]);
+      if (u > allowed) {
+        const double b = T - u / a, c = u * tau + u * u / (2.0 * a) - r;
+        const double disc = b * b - 4.0 * c / a;
+        const double v_max = c >= 0.0 || disc < 0.0 ? 0.0 : 0.5 * a * (-b + std::sqrt(disc));
+        allowed = std::clamp(v_max, 0.0, allowed);
+      }
     }
     if (std::abs(v) > allowed) {
       v = std::copysign(allowed, v);
