@@ -19,10 +19,17 @@ using gaze::Variant;
 
 gaze::GazeConfig base_config() { return gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml"); }
 /// The shipped configuration with the full controller's additions on
-/// (full_controller.beyond_paper: not yet the default, docs/QUALITY.md).
+/// (full_controller.beyond_paper: the shipped default; set here so that the
+/// tests of the additions stay tests of them whatever the file says).
 gaze::GazeConfig beyond_config() {
   gaze::GazeConfig c = base_config();
   c.controller.full.beyond_paper = true;
+  return c;
+}
+/// The paper's full controller (full_controller.beyond_paper: false).
+gaze::GazeConfig paper_config() {
+  gaze::GazeConfig c = base_config();
+  c.controller.full.beyond_paper = false;
   return c;
 }
 
@@ -43,18 +50,20 @@ struct ClassBound {
 };
 
 // Measured (scripts/quality-table.sh, docs/QUALITY.md) with the shipped
-// configuration (full_controller.beyond_paper false): worst seed of rms,
-// full / floor, full / feedback; bound = measured + ~10 %.
+// configuration (full_controller.beyond_paper true, gains 60/60/7.5/18):
+// worst seed of rms, full / floor, full / feedback; bound = measured + ~10 %,
+// and full / feedback never above 1 (the full controller never worse than
+// plain feedback).
 constexpr ClassBound kBounds[] = {
-    {"paper", 2.15, 5.40, 0.35},  // 1.95, 4.89, 0.31
-    {"multisine", 8.20, 10.80, 0.95},  // 7.45, 9.77, 0.86
-    {"stopgo", 3.15, 10.40, 0.78},  // 2.84, 9.41, 0.70
-    {"steps", 9.45, 1.44, 1.05},  // 8.57, 1.30, 1.03
-    {"depth", 1.45, 4.40, 0.92},  // 1.29, 3.98, 0.83
-    {"elevation", 1.55, 4.90, 0.48},  // 1.39, 4.37, 0.43
-    {"figure8", 2.65, 5.90, 0.39},  // 2.38, 5.33, 0.35
-    {"drift", 0.80, 1.95, 0.96},  // 0.69, 1.77, 0.86
-    {"walk", 5.45, 13.30, 1.01},  // 4.94, 12.06, 0.92
+    {"paper", 1.52, 5.78, 0.24},  // 1.38, 5.25, 0.22
+    {"multisine", 5.32, 9.49, 0.61},  // 4.84, 8.63, 0.56
+    {"stopgo", 2.61, 11.62, 0.64},  // 2.37, 10.57, 0.58
+    {"steps", 8.86, 1.36, 1.00},  // 8.05, 1.23, 0.97
+    {"depth", 1.29, 14.73, 0.83},  // 1.17, 13.39, 0.75
+    {"elevation", 1.47, 9.41, 0.45},  // 1.33, 8.55, 0.41
+    {"figure8", 1.84, 6.09, 0.27},  // 1.67, 5.54, 0.25
+    {"drift", 0.69, 35.64, 0.86},  // 0.63, 32.40, 0.78
+    {"walk", 4.06, 12.11, 0.75},  // 3.69, 11.01, 0.69
 };
 
 void PrintTo(const ClassBound& b, std::ostream* os) { *os << b.cls; }
@@ -86,14 +95,13 @@ INSTANTIATE_TEST_SUITE_P(Classes, Quality, ::testing::ValuesIn(kBounds),
                          [](const ::testing::TestParamInfo<ClassBound>& i) { return std::string(i.param.cls); });
 
 TEST(QualityGoals, PaperTrajectoryRmsMaxAndRest) {
-  // On the paper's trajectory: max <= 6 and at rest <= 0.3 deg rms (the issue's
-  // goals), rms <= 1.65 (measured 1.47-1.58; the 1.5 needs the stronger
-  // gains that are not shipped yet: docs/QUALITY.md).
+  // On the paper's trajectory, every seed: rms <= 1.5, max <= 6 and at rest
+  // <= 0.3 deg rms (the goals; measured 1.28-1.38 rms, 4.87-5.78 max).
   const gaze::GazeConfig c = beyond_config();
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     const gaze::SimSummary s = run("paper", seed, Variant::kFull, gaze::Sensing::kCamera, c);
     SCOPED_TRACE("seed " + std::to_string(seed));
-    EXPECT_LE(s.pointing_error_deg.rms, 1.65);
+    EXPECT_LE(s.pointing_error_deg.rms, 1.5);
     EXPECT_LE(s.pointing_error_deg.max, 6.0);
     EXPECT_LE(s.pointing_error_after_stop_rms_deg, 0.3);
   }
@@ -101,12 +109,11 @@ TEST(QualityGoals, PaperTrajectoryRmsMaxAndRest) {
 
 TEST(QualityGoals, BeyondThePaperIsOneSwitchAwayAndBetter) {
   // full_controller.beyond_paper false gives the paper's full controller; ours beats it.
-  gaze::GazeConfig paper = base_config();
-  paper.controller.full.beyond_paper = false;
+  const gaze::GazeConfig paper = paper_config();
   const gaze::SimSummary p = run("paper", 1, Variant::kFull, gaze::Sensing::kCamera, paper);
   const gaze::SimSummary ours = run("paper", 1, Variant::kFull, gaze::Sensing::kCamera, beyond_config());
-  EXPECT_LT(ours.pointing_error_deg.rms, 0.85 * p.pointing_error_deg.rms);
-  EXPECT_LT(ours.pointing_error_deg.max, p.pointing_error_deg.max - 1.0);
+  EXPECT_LT(ours.pointing_error_deg.rms, 0.8 * p.pointing_error_deg.rms);
+  EXPECT_LT(ours.pointing_error_deg.max, p.pointing_error_deg.max - 1.5);
   // The paper's rungs do not change with it: the weighted variant is the same run.
   const gaze::SimSummary w1 = run("paper", 1, Variant::kWeighted, gaze::Sensing::kCamera, paper);
   const gaze::SimSummary w2 = run("paper", 1, Variant::kWeighted, gaze::Sensing::kCamera, beyond_config());
@@ -114,23 +121,24 @@ TEST(QualityGoals, BeyondThePaperIsOneSwitchAwayAndBetter) {
 }
 
 TEST(QualityGoals, NoLimitViolationAtSlowVisionWithDroppedFrames) {
-  // 80 ms vision latency and 10 % dropped frames, every class, seeds 1-3,
-  // the shipped controller, the additions, and the additions with stronger
-  // gains. (Before the position limiter braked from the joint's previous
-  // command, multisine:2 hit an eye's hard stop with the shipped controller
-  // and multisine:1 with the additions.)
-  gaze::GazeConfig shipped = base_config();
-  gaze::GazeConfig beyond = beyond_config();
-  gaze::GazeConfig strong = beyond_config();
-  strong.controller.full.a_kp = 60.0;
-  strong.controller.full.b_kp = 60.0;
-  strong.controller.full.c_kp = 7.5;
-  strong.controller.full.kp_max = 18.0;
-  for (gaze::GazeConfig* c : {&shipped, &beyond, &strong}) {
+  // 80 ms vision latency and 10 % dropped frames, every class, seeds 1-3:
+  // the shipped controller, the additions with the paper's gains, and the
+  // paper's full controller. (Before the position limiter braked from the
+  // joint's previous command, multisine:1 hit an eye's hard stop with the
+  // additions, and multisine:2 with the paper's full controller in gaze_sim.)
+  gaze::GazeConfig shipped = beyond_config();
+  gaze::GazeConfig paper_gains = beyond_config();
+  paper_gains.controller.full.a_kp = 30.0;
+  paper_gains.controller.full.b_kp = 20.0;
+  paper_gains.controller.full.c_kp = 5.0;
+  paper_gains.controller.full.kp_max = 12.0;
+  gaze::GazeConfig paper = paper_config();
+  for (gaze::GazeConfig* c : {&shipped, &paper_gains, &paper}) {
     c->camera.latency_s = 0.080;
     c->camera.dropout_probability = 0.10;
   }
-  const std::pair<const char*, const gaze::GazeConfig*> configs[] = {{"shipped", &shipped}, {"beyond", &beyond}, {"strong", &strong}};
+  const std::pair<const char*, const gaze::GazeConfig*> configs[] = {
+      {"shipped", &shipped}, {"additions with the paper's gains", &paper_gains}, {"paper", &paper}};
   for (const auto& [name, c] : configs) {
     for (const gaze::MotionClass m : gaze::kMotionClasses) {
       for (uint64_t seed = 1; seed <= 3; ++seed) {

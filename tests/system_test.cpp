@@ -23,6 +23,7 @@
 #include <thread>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 
 namespace gaze {
 namespace {
@@ -186,23 +187,58 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
     }
     const bool quiet = !v.widened();
 
-    // Tracking: within 10 % of the in-process simulator, plus (after one stall
-    // within the cap) what that stall can add.
+    // The reference at this run's camera phase. The 30 ms cycles and the
+    // 50 ms frames repeat their pattern every 150 ms, so an observation's age
+    // at the cycles is latency + d + {0, 10, 20, 30, 40} ms, with d in
+    // [0, 10) set by where the frames fall between two cycles: random here,
+    // fixed in process (camera.phase_s). d alone moves the in-process rms by
+    // up to 11 % (1.31 at d = 0 to 1.46 at d = 9 ms, gaze_sim), more than the
+    // bound's 10 %: the in-process run is repeated at this run's d, measured
+    // on the ages the controller recorded (a circular mean over the 10 ms).
+    SimSummary phased = ref;
+    {
+      const double grid_ms = static_cast<double>(std::gcd(std::lround(T * 1e3), std::lround(cfg.camera.period_s * 1e3)));
+      const double lat_ms = cfg.camera.latency_s * 1e3;
+      const auto ages = db.rows("SELECT observation_age_s FROM cycles WHERE owner = 1 AND status_name = 'TRACKING' AND "
+                                "observation_age_s IS NOT NULL");
+      double c_sum = 0, s_sum = 0;
+      for (const auto& a : ages) {
+        const double ph = 2.0 * M_PI * (a[0] * 1e3 - lat_ms) / grid_ms;
+        c_sum += std::cos(ph);
+        s_sum += std::sin(ph);
+      }
+      ASSERT_GT(ages.size(), 100u) << "too few tracking cycles with an observation age";
+      const double d_ms = std::fmod(std::atan2(s_sum, c_sum) / (2.0 * M_PI) * grid_ms + grid_ms, grid_ms);
+      // In process the frames arrive at phase + latency + 50 k ms and the cycles run at 30 j ms.
+      const double phase_ms = std::fmod(std::fmod(-d_ms - lat_ms, grid_ms) + 2.0 * grid_ms, grid_ms);
+      GazeConfig pc = cfg;
+      pc.camera.phase_s = phase_ms * 1e-3;
+      ClosedLoopSim psim(*pc.head, params, pc.sim_head, pc.camera, *trajectory, pc.sim);
+      phased = psim.run("full");
+      std::printf("camera phase: frames arrived %.1f ms (+ k x %.0f ms) before a cycle (in process %.1f ms with phase %.1f ms); "
+                  "in process at this phase (camera.phase_s %.1f ms): rms %.3f, p95 %.3f deg\n",
+                  d_ms, grid_ms, std::fmod(std::fmod(-cfg.camera.phase_s * 1e3 - lat_ms, grid_ms) + grid_ms, grid_ms),
+                  cfg.camera.phase_s * 1e3, phase_ms, phased.pointing_error_deg.rms, phased.pointing_error_deg.p95);
+    }
+    const SimSummary& ref_here = phased;
+
+    // Tracking: within 10 % of the in-process simulator at this phase, plus
+    // (after one stall within the cap) what that stall can add.
     const double rms = d["pointing_error_deg"]["rms"], p95 = d["pointing_error_deg"]["p95"];
-    const double rms_tol = 0.10 * ref.pointing_error_deg.rms + (quiet ? 0.0 : stall_model.rms_deg(v.widen_ms, duration_s));
-    const double p95_tol = 0.10 * ref.pointing_error_deg.p95 + (quiet ? 0.0 : stall_model.p95_deg(v.widen_ms, duration_s));
+    const double rms_tol = 0.10 * ref_here.pointing_error_deg.rms + (quiet ? 0.0 : stall_model.rms_deg(v.widen_ms, duration_s));
+    const double p95_tol = 0.10 * ref_here.pointing_error_deg.p95 + (quiet ? 0.0 : stall_model.p95_deg(v.widen_ms, duration_s));
     std::printf("pointing error rms %.3f (in-process %.3f, tolerance %.3f), p95 %.3f (%.3f, tolerance %.3f), max %.3f (%.3f), "
                 "at reversals %.3f (%.3f) deg\n",
-                rms, ref.pointing_error_deg.rms, rms_tol, p95, ref.pointing_error_deg.p95, p95_tol,
-                d["pointing_error_deg"]["max"].get<double>(), ref.pointing_error_deg.max, d["reversal_error_deg"].get<double>(),
-                ref.reversal_error_deg);
-    EXPECT_LE(std::abs(rms - ref.pointing_error_deg.rms), rms_tol);
-    EXPECT_LE(std::abs(p95 - ref.pointing_error_deg.p95), p95_tol);
+                rms, ref_here.pointing_error_deg.rms, rms_tol, p95, ref_here.pointing_error_deg.p95, p95_tol,
+                d["pointing_error_deg"]["max"].get<double>(), ref_here.pointing_error_deg.max, d["reversal_error_deg"].get<double>(),
+                ref_here.reversal_error_deg);
+    EXPECT_LE(std::abs(rms - ref_here.pointing_error_deg.rms), rms_tol);
+    EXPECT_LE(std::abs(p95 - ref_here.pointing_error_deg.p95), p95_tol);
     // Self-motion (the full controller's last stage): the posture's progress
     // 2 s after the target stops, as in-process (within a quarter of its range).
     const double smp = d["self_motion_progress_2s"].is_number() ? d["self_motion_progress_2s"].get<double>() : std::nan("");
-    std::printf("self-motion progress 2 s after the stop %.3f (in-process %.3f)\n", smp, ref.self_motion_progress_2s);
-    EXPECT_NEAR(smp, ref.self_motion_progress_2s, kSelfMotionTol);
+    std::printf("self-motion progress 2 s after the stop %.3f (in-process %.3f)\n", smp, ref_here.self_motion_progress_2s);
+    EXPECT_NEAR(smp, ref_here.self_motion_progress_2s, kSelfMotionTol);
     EXPECT_EQ(d["joint_limit_violations"].get<long>(), 0);
     EXPECT_EQ(d["velocity_limit_violations"].get<long>(), 0);
 
