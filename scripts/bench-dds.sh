@@ -2,7 +2,11 @@
 # One DDS hop, the project's layer against Cyclone's own ddsperf, in the same
 # run on this machine: ping/pong at 100 Hz, best effort (as the control
 # topics), payload of the observation (64 B) and of the joint command
-# (112 B); one-way latency = round trip / 2. Alternates the two tools,
+# (112 B); one-way latency = round trip / 2 (ddsperf prints it so already:
+# its pong handler records (tnow - source_timestamp) / 2; this script once
+# halved it a second time). Both tools carry the send instant in the
+# sample's source timestamp and stamp replies in the receive thread.
+# Alternates the two tools,
 # REPS times each, DURATION seconds per run. Prints a markdown table.
 #   scripts/bench-dds.sh [DURATION_S=20] [REPS=3]
 set -euo pipefail
@@ -22,7 +26,7 @@ ours() {  # ours TYPE -> "p50 p99 max" [us]
     sed -n 's/.*p50 \([0-9.]*\) us  p99 \([0-9.]*\) us  max \([0-9.]*\) us.*/\1 \2 \3/p'
   wait $pong 2>/dev/null || true
 }
-ddsperf_run() {  # ddsperf_run SIZE -> "p50 p99 max" [us], one-way (half the round trip)
+ddsperf_run() {  # ddsperf_run SIZE -> "p50 p99 max" [us], one-way (ddsperf's own half round trip)
   ddsperf -i 92 -u -D $((dur + 3)) pong >/dev/null 2>&1 &
   local pong=$!; pids+=($pong)
   sleep 0.5
@@ -38,7 +42,7 @@ for line in open(sys.argv[1]):
     if m:
         p50.append(float(m.group(1))); p99.append(float(m.group(2))); mx.append(float(m.group(3)))
 if p50:
-    print("%.1f %.1f %.1f" % (statistics.median(p50) / 2, statistics.median(p99) / 2, max(mx) / 2))
+    print("%.1f %.1f %.1f" % (statistics.median(p50), statistics.median(p99), max(mx)))
 PY
 }
 

@@ -1,11 +1,15 @@
 // One DDS hop through the project's own layer (gaze::dds, the system's QoS
-// and types), measured as ping/pong like Cyclone's ddsperf so that the two
-// can be compared in the same run on the same machine (scripts/bench-dds.sh):
+// and types), measured as ping/pong the way Cyclone's ddsperf measures, so
+// that the two can be compared in the same run on the same machine
+// (scripts/bench-dds.sh):
 //   bench_dds_hop pong --type observation|command
 //   bench_dds_hop ping --type observation|command --rate 100 --duration 10
 // The ping side prints the one-way latency (round trip / 2) p50/p99/max [us].
-// Both sides work in Cyclone's receive thread (listener), as ddsperf does by
-// default: the pong echoes at once, the ping stamps the reply's arrival.
+// As ddsperf: the send instant travels as the sample's source timestamp,
+// the pong echoes it in Cyclone's receive thread (listener), and the ping's
+// listener stamps the reply's arrival against it. Nothing waits on a
+// condition variable: an earlier version woke the ping thread from the
+// listener, and that cross-CPU wake-up (not DDS) was 30-60 % of the figure.
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
@@ -14,8 +18,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <condition_variable>
-#include <mutex>
 #include <chrono>
 #include <cstdio>
 #include <thread>
@@ -28,14 +30,13 @@ using gaze::dds::now_ns;
 template <class T>
 struct Side {
   gaze::dds::Writer<T>* writer = nullptr;
-  std::atomic<int64_t> received_ns{0};
-  std::mutex m;
-  std::condition_variable cv;
+  std::vector<double> one_way_us;  ///< preallocated; written by the receive thread only
+  std::atomic<size_t> received{0};
   T buf[8];
   dds_sample_info_t info[8];
 };
 
-// Pong: echo in the receive thread (no hand-off), as ddsperf's listener mode.
+// Pong: echo in the receive thread with the ping's timestamp (ddsperf's listener mode).
 template <class T>
 void echo(dds_entity_t reader, void* arg) {
   auto* side = static_cast<Side<T>*>(arg);
@@ -43,21 +44,25 @@ void echo(dds_entity_t reader, void* arg) {
   for (int i = 0; i < 8; ++i) ptrs[i] = &side->buf[i];
   const dds_return_t n = dds_take(reader, ptrs, side->info, 8, 8);
   for (int i = 0; i < n; ++i) {
-    if (side->info[i].valid_data) side->writer->write(side->buf[i]);
+    if (side->info[i].valid_data) side->writer->write_ts(side->buf[i], side->info[i].source_timestamp);
   }
 }
 
-// Ping: stamp the reply's arrival in the receive thread.
+// Ping: the reply's arrival against the send instant it carries, in the receive thread.
 template <class T>
 void arrive(dds_entity_t reader, void* arg) {
   auto* side = static_cast<Side<T>*>(arg);
   void* ptrs[8];
   for (int i = 0; i < 8; ++i) ptrs[i] = &side->buf[i];
   const dds_return_t n = dds_take(reader, ptrs, side->info, 8, 8);
-  if (n > 0) {
-    side->received_ns.store(now_ns());
-    std::lock_guard<std::mutex> lock(side->m);
-    side->cv.notify_one();
+  const int64_t t1 = dds_time();
+  for (int i = 0; i < n; ++i) {
+    if (!side->info[i].valid_data) continue;
+    const size_t k = side->received.load(std::memory_order_relaxed);
+    if (k < side->one_way_us.size()) {
+      side->one_way_us[k] = static_cast<double>(t1 - side->info[i].source_timestamp) * 1e-3 / 2.0;
+      side->received.store(k + 1, std::memory_order_release);
+    }
   }
 }
 
@@ -70,6 +75,7 @@ int run(bool ping, const gaze::dds::QosSpec& qos_in, double rate_hz, double dura
   qos.liveliness_lease_s = 0;
   qos.exclusive_ownership = false;
   Side<T> side;
+  side.one_way_us.assign(static_cast<size_t>(rate_hz * duration_s) + 16, 0.0);
   gaze::dds::Writer<T> w(p, ping ? "bench/ping" : "bench/pong", qos);
   side.writer = &w;
   gaze::dds::Reader<T> r(p, ping ? "bench/pong" : "bench/ping", qos, ping ? arrive<T> : echo<T>, &side);
@@ -82,31 +88,21 @@ int run(bool ping, const gaze::dds::QosSpec& qos_in, double rate_hz, double dura
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  std::vector<double> one_way_us;
-  one_way_us.reserve(static_cast<size_t>(rate_hz * duration_s) + 16);
   const auto period = std::chrono::nanoseconds(static_cast<int64_t>(1e9 / rate_hz));
   auto next = std::chrono::steady_clock::now();
   const int64_t end = now_ns() + gaze::dds::seconds_to_ns(duration_s);
-  long lost = 0;
+  long sent = 0;
   T s{};
-  while (now_ns() < end) {
+  while (now_ns() < end && static_cast<size_t>(sent) < side.one_way_us.size()) {
     next += period;
     std::this_thread::sleep_until(next);
-    side.received_ns.store(0);
-    const int64_t t0 = now_ns();
-    w.write(s);
-    // The reply is stamped in the receive thread; this thread only collects it.
-    {
-      std::unique_lock<std::mutex> lock(side.m);
-      side.cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return side.received_ns.load() != 0; });
-    }
-    const int64_t t1 = side.received_ns.load();
-    if (t1 != 0) {
-      one_way_us.push_back(static_cast<double>(t1 - t0) * 1e-3 / 2.0);
-    } else {
-      ++lost;
-    }
+    w.write_ts(s, dds_time());
+    ++sent;
   }
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the last replies
+  std::vector<double> one_way_us(side.one_way_us.begin(),
+                                 side.one_way_us.begin() + static_cast<long>(side.received.load(std::memory_order_acquire)));
+  const long lost = sent - static_cast<long>(one_way_us.size());
   std::sort(one_way_us.begin(), one_way_us.end());
   auto pct = [&](double q) {
     if (one_way_us.empty()) return 0.0;

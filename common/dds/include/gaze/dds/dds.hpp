@@ -152,6 +152,14 @@ class Writer : public Endpoint {
     counters_->samples.fetch_add(1, std::memory_order_relaxed);
     return true;
   }
+  /// Writes with the given source timestamp [ns, realtime] (a benchmark
+  /// carries its send instant in it, as ddsperf does).
+  bool write_ts(const T& sample, dds_time_t source_timestamp_ns) {
+    const dds_return_t rc = dds_write_ts(id_, &sample, source_timestamp_ns);
+    if (rc < 0) return false;
+    counters_->samples.fetch_add(1, std::memory_order_relaxed);
+    return true;
+  }
   /// Readers matched right now.
   int32_t matched() const { return counters_->matched.load(); }
 };
