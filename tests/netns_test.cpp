@@ -548,7 +548,7 @@ Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg, double detect
   for (int i = 1; i <= n; ++i) cols += ", q" + std::to_string(i) + "_rad, qd" + std::to_string(i) + "_rad_s";
   const auto r = sdb.rows("SELECT stamp_ns" + cols + " FROM joint_states WHERE stamp_ns >= " + std::to_string(t_fault - 100000000) +
                           " ORDER BY stamp_ns");
-  double ramp_ms = 0;
+  double ramp_ms = 0, v_before_stop = 0;
   for (const auto& x : r) {
     const auto stamp = static_cast<int64_t>(x[0]);
     if (stamp < t_fault) {
@@ -561,10 +561,15 @@ Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg, double detect
       continue;
     }
     double vmax = 0;
+    const bool before_stop = static_cast<double>(stamp - t_fault) * 1e-6 <= detect_ms;
     for (int i = 0; i < n; ++i) {
       vmax = std::max(vmax, std::abs(x[2 + 2 * i]));
       if (x[1 + 2 * i] < cfg.head->joint(i).q_min_rad - 1e-9 || x[1 + 2 * i] > cfg.head->joint(i).q_max_rad + 1e-9) s.within_limits = false;
+      // Until the stop begins (detect_ms) the head follows what it was sent,
+      // and may still speed up: the ramp starts from the fastest it got.
+      if (before_stop) ramp_ms = std::max(ramp_ms, 1e3 * std::abs(x[2 + 2 * i]) / cfg.sim_head.accel_max_radps2[i]);
     }
+    if (before_stop) v_before_stop = std::max(v_before_stop, vmax);
     if (vmax < 1e-3) {
       s.stopped = true;
       s.stop_ms = static_cast<double>(stamp - t_fault) * 1e-6;
@@ -572,11 +577,14 @@ Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg, double detect
     }
   }
   // The bound of a killed controller (tests/fault_test.cpp): the servo's
-  // command age (detect_ms), the ramp v / a, the simulated servos' lag settling
-  // below 1e-3 rad/s, one joint-state period, 30 ms for a stall of the servo process.
+  // command age (detect_ms), the ramp v / a from the fastest the head got
+  // before the stop began, the simulated servos' lag settling below 1e-3
+  // rad/s, and one joint-state period. No slack for stalls here: only a
+  // machine stall the probe measured widens it (cut_and_heal).
   const double tau_ms = cfg.sim_head.time_constant_s * 1e3;
-  s.bound_ms = detect_ms + ramp_ms + tau_ms +
-               tau_ms * std::log(std::max(s.v_at_fault, 1e-3) / 1e-3) + cfg.services.dds.joint_state_period_s * 1e3 + 30.0;
+  const double v_ramp = std::max(s.v_at_fault, v_before_stop);
+  s.bound_ms = detect_ms + ramp_ms + tau_ms + tau_ms * std::log(std::max(v_ramp, 1e-3) / 1e-3) +
+               cfg.services.dds.joint_state_period_s * 1e3;
   return s;
 }
 
@@ -607,6 +615,15 @@ struct Cut {
 /// judges and records. Returns the time from healing to the first TRACKING
 /// applied cycle [ms] (NaN if none).
 double cut_and_heal(NetRig& rig, const Cut& c) {
+  // The stop bound is widened only by a machine stall (the stall probe,
+  // SCHED_FIFO 99) during the stop, once, up to the cap; a try with a larger
+  // stall, or more than one, is inconclusive and the cut is repeated (the
+  // system keeps running; up to 3 tries). The product's own gaps (the servo
+  // loop's joint-state gaps, the controller's wake-up lateness) widen
+  // nothing: they are what is judged.
+  testing::StallBudget budget(stall_margin_ms(rig.cfg), kNetStallCapMs);
+  for (;;) {
+  testing::StallProbe probe(stall_margin_ms(rig.cfg) * 1e-3);
   const std::string log = rig.dir + "/servo_gateway.log";
   const size_t stops_before = servo_log_stops_ms(log).size();
   // The fault's instant: when the script returns, the rule is in place (it
@@ -648,17 +665,23 @@ double cut_and_heal(NetRig& rig, const Cut& c) {
   Stop s = analyse_stop(sdb, t_fault, rig.cfg, detect_ms);
   // A stall of the servo loop meanwhile delays the stop by as much (as the
   // stall probe does in tests/fault_test.cpp).
-  const Stalls st = stalls(rig.js_file(), db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6));
+  const Stalls st = stalls(rig.js_file(), db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6),
+                           &probe);
   const double js_ms = rig.cfg.services.dds.joint_state_period_s * 1e3;
   // The servo's own view of the fault: the last command it received.
   const double last_rx = sdb.scalar("SELECT MAX(receive_time_ns) FROM servo_applies WHERE receive_time_ns < " +
                                     std::to_string(t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 0.0 : s.stop_ms) * 1e6)));
   // (Only where the commands are cut: otherwise the servo goes on receiving them.)
   const double stop_after_last_ms = c.commands_cut ? s.stop_ms + (static_cast<double>(t_fault) - last_rx) * 1e-6 : NAN;
-  if (st.servo_gap_ms > js_ms + 5.0) s.bound_ms += st.servo_gap_ms - js_ms;
-  // Where the controller detects the fault, a late wake-up of its loop delays
-  // the zero command by as much.
-  if (!c.commands_cut) s.bound_ms += st.controller_late_ms;
+  (void)js_ms;
+  const testing::StallVerdict verdict = budget.judge(st.machine_ms, st.machine_n);
+  if (!verdict.conclusive) {
+    rig.record("partition of " + c.label() + ": try inconclusive (" + st.str() + "), repeated");
+    if (!budget.retry()) return NAN;
+    std::this_thread::sleep_for(c.after);
+    continue;
+  }
+  s.bound_ms += verdict.widen_ms;
   EXPECT_TRUE(s.stopped) << c.label() << ": the head did not come to rest during the partition";
   EXPECT_LE(s.stop_ms, s.bound_ms) << c.label();
   EXPECT_TRUE(s.within_limits) << c.label();
@@ -711,6 +734,7 @@ double cut_and_heal(NetRig& rig, const Cut& c) {
     EXPECT_GE(after.tracking, static_cast<long>(0.8 * static_cast<double>(after.cycles))) << c.label() << ": " << after.str();
   }
   return (first_track - static_cast<double>(t_heal)) * 1e-6;
+  }
 }
 
 /// Sleeps until the paper trajectory reaches traj_s: from the newest cycle of
