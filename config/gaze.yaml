@@ -255,6 +255,10 @@ controller_service:
   sched_fifo_priority: 80        # [0, 99]; 0: stay SCHED_OTHER
   lock_memory: true              # mlockall
   joint_state_max_age_s: 0.045   # older joint state: no motion [s], [0.001, 1]
+  # The cycle is steered so that its command waits this long at the servo for
+  # the next 1 ms tick (from the servo's apply records: apply - arrival); a
+  # random phase waits 0.5 ms on average, up to 1 ms. 0 = off. [s], [0, 0.001]
+  servo_phase_target_s: 0.0001
 
 servo_gateway:
   backend: sim                   # sim (the core's simulated head) | udp (servo boards, docs/WIRE_FORMATS.md)

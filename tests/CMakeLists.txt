@@ -14,6 +14,7 @@ foreach(_gaze_test
     servo_limiter_test
     servo_core_test
     sole_source_test
+    servo_phase_test
     posture_test
     alloc_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)

@@ -15,10 +15,12 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <thread>
+#include <vector>
 
 namespace gaze {
 namespace {
@@ -313,6 +315,71 @@ TEST(ServoGateway, APrimaryInPhaseWithItsStandbyKeepsTheHead) {
   EXPECT_GE(primary, kCycles - 2) << "primary commands lost (of " << kCycles << ")\n" << log;
   EXPECT_EQ(by_standby, 0) << "the standby drove the head while the primary commanded\n" << log;
   EXPECT_NEAR(st.velocity_rad_s[5], 0.2, 0.05) << "the primary owns the head";
+}
+
+// The controller steers its cycle so that its commands reach the servo just
+// before a tick (controller_service.servo_phase_target_s, 0.1 ms): judged on
+// the servo's own apply records (tick minus arrival), from a controller
+// started at a random phase. A start that is near the tick already tells
+// nothing: the controller is restarted (up to 6 times) until its first waits
+// are far from the target. (Without the steering the wait stays where the
+// start put it: the check below fails for every start it judges.)
+TEST(ServoGateway, TheControllerSteersItsCommandsToJustBeforeTheServoTick) {
+  Rig rig(89);
+  testing::ProcessGroup procs;
+  const std::string dir = testing::test_dir("servo_phase");
+  // As deployed (SCHED_FIFO): a loop that wakes late applies late, which
+  // the controller cannot undo and the servo's records would put in the wait.
+  procs.start("servo_gateway", {SERVO_GATEWAY}, dir + "/servo.log");
+  gaze_msgs_JointState st{};
+  ASSERT_TRUE(rig.wait_joint_state(st, 10s)) << testing::ProcessGroup::read_file(dir + "/servo.log");
+  const double target_ms = rig.cfg.services.controller.servo_phase_target_s * 1e3;
+  ASSERT_GT(target_ms, 0.0);
+  gaze_msgs_ServoApply a[64];
+  dds_sample_info_t ai[64];
+  auto waits_ms = [&](std::vector<double>& out) {
+    for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
+      for (int i = 0; i < k; ++i) {
+        if (ai[i].valid_data && a[i].controller_id == 1 && a[i].result <= gaze_msgs_APPLY_CLAMPED) {
+          out.push_back(static_cast<double>(a[i].apply_time_ns - a[i].receive_time_ns) * 1e-6);
+        }
+      }
+    }
+  };
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? std::nan("") : v[v.size() / 2];
+  };
+  bool judged = false;
+  for (int attempt = 0; attempt < 6 && !judged; ++attempt) {
+    const size_t ctl = procs.start("gaze_controller", {GAZE_CONTROLLER}, dir + "/controller." + std::to_string(attempt) + ".log");
+    std::vector<double> w;
+    const auto end = std::chrono::steady_clock::now() + 4s;
+    while (std::chrono::steady_clock::now() < end && w.size() < 5) {
+      waits_ms(w);
+      std::this_thread::sleep_for(5ms);
+    }
+    ASSERT_GE(w.size(), 5u) << "no apply records of the controller\n" << testing::ProcessGroup::read_file(dir + "/servo.log");
+    const double first = median(std::vector<double>(w.begin(), w.begin() + 5));
+    std::this_thread::sleep_for(3500ms);  // converging: at most 4 steps of 0.25 ms, 5 commands each (0.6 s)
+    std::vector<double> settled;
+    waits_ms(settled);  // drops what came meanwhile
+    settled.clear();
+    std::this_thread::sleep_for(1500ms);
+    waits_ms(settled);
+    procs.stop(ctl, 5s);
+    std::printf("start %d: first waits' median %.3f ms, after 3.5 s %.3f ms over %zu commands (target %.2f ms)\n", attempt, first,
+                median(settled), settled.size(), target_ms);
+    if (first > target_ms - 0.05 && first < target_ms + 0.25) continue;  // started near the target: tells nothing
+    judged = true;
+    ASSERT_GE(settled.size(), 40u);
+    EXPECT_NEAR(median(settled), target_ms, 0.1) << "first waits' median " << first << " ms";
+    const auto near = std::count_if(settled.begin(), settled.end(), [&](double x) { return x < target_ms + 0.3; });
+    EXPECT_GE(static_cast<double>(near), 0.8 * static_cast<double>(settled.size()));
+    const std::string log = testing::ProcessGroup::read_file(dir + "/controller." + std::to_string(attempt) + ".log");
+    EXPECT_NE(log.find("servo phase: commands wait"), std::string::npos) << log;
+  }
+  EXPECT_TRUE(judged) << "every start was near the target already (6 starts): not judged";
 }
 
 // ---- The UDP backend against a fake servo board run by the test ----

@@ -388,6 +388,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   sv.controller.sched_fifo_priority = cs.integer("sched_fifo_priority", sv.controller.sched_fifo_priority, 0, 99);
   sv.controller.lock_memory = cs.boolean("lock_memory", sv.controller.lock_memory);
   sv.controller.joint_state_max_age_s = cs.number("joint_state_max_age_s", sv.controller.joint_state_max_age_s, 0.001, 1.0, "s");
+  sv.controller.servo_phase_target_s = cs.number("servo_phase_target_s", sv.controller.servo_phase_target_s, 0.0, 0.001, "s");
   cs.finish();
 
   Section sg = top.child("servo_gateway");

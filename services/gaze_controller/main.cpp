@@ -59,6 +59,7 @@
 #include "gaze/gaze_controller.hpp"
 #include "gaze/joint_state_gate.hpp"
 #include "gaze/loop_delay.hpp"
+#include "gaze/servo_phase.hpp"
 #include "gaze/sole_source.hpp"
 
 #include "gaze/version.hpp"
@@ -142,6 +143,17 @@ int main(int argc, char** argv) {
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
     gaze::dds::Reader<gaze_msgs_GazeGoal> goal_reader(participant, topic::kGoal, qos.goal);
     gaze::dds::Writer<gaze_msgs_GazeEvent> event_writer(participant, topic::kEvent, qos.event);
+    // The servo's apply records of this controller's commands: their wait for
+    // the servo tick steers this cycle's phase (controller_service.servo_phase_target_s).
+    gaze::dds::Reader<gaze_msgs_ServoApply> apply_reader(participant, topic::kServoApply, qos.servo_apply);
+    gaze::ServoPhaseParams phase_params;
+    phase_params.target_wait_ns = gaze::dds::seconds_to_ns(svc.servo_phase_target_s);
+    phase_params.servo_period_ns = gaze::dds::seconds_to_ns(cfg.sim_head.servo_period_s);
+    if (phase_params.target_wait_ns >= phase_params.servo_period_ns) phase_params.target_wait_ns = 0;
+    gaze::ServoPhaseAligner servo_phase(phase_params);
+    gaze_msgs_ServoApply applies[16];
+    dds_sample_info_t apply_info[16];
+    bool phase_logged = false;
     gaze::dds::ShutdownSignal shutdown(participant);
 
     gaze::GazeController controller(model, cfg.controller);
@@ -389,6 +401,24 @@ int main(int argc, char** argv) {
       cmd.clock_steps_ns = clock_watch.total_ns();
       cmd_writer.write(cmd);
       const int64_t cmd_pub = cmd.stamp_ns;
+      // Phase to the servo tick: this controller's applied commands' waits
+      // (the servo's tick minus their arrival, both on its clock).
+      for (int k; (k = apply_reader.take(applies, apply_info, 16)) > 0;) {
+        for (int i = 0; i < k; ++i) {
+          const gaze_msgs_ServoApply& a = applies[i];
+          if (a.controller_id != static_cast<uint32_t>(id) || a.result > gaze_msgs_APPLY_CLAMPED || a.receive_time_ns == 0) continue;
+          servo_phase.observe(a.apply_time_ns - a.receive_time_ns);
+        }
+        if (k < 16) break;
+      }
+      if (const int64_t shift = servo_phase.step(); shift != 0) {
+        timer.shift_next_ns(shift);
+      } else if (servo_phase.enabled() && !phase_logged && servo_phase.steps() > 0 && servo_phase.last_median_ns() >= 0) {
+        spdlog::info("servo phase: commands wait {:.2f} ms (median) for the servo tick after shifting this cycle by {:+.2f} ms",
+                     static_cast<double>(servo_phase.last_median_ns()) * 1e-6,
+                     static_cast<double>(servo_phase.total_shift_ns()) * 1e-6);
+        phase_logged = true;
+      }
 
       std::memset(&st, 0, sizeof st);
       st.cycle_time_ns = cycle_rt;

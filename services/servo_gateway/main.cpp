@@ -52,6 +52,8 @@
 //                                                 from the measured velocity
 #include "backend.hpp"
 
+#include <atomic>
+
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
@@ -72,6 +74,13 @@ namespace {
 
 using gaze::dds::now_ns;
 using gaze::service::monotonic_ns;
+
+// The arrival of the newest joint command (this computer's realtime clock),
+// stamped in Cyclone's receive thread: the servo apply record's receive time,
+// so that apply - receive is the command's wait for the tick (what the
+// controller's ServoPhaseAligner steers; docs/TOPICS.md).
+std::atomic<int64_t> g_cmd_arrival_rt{0};
+void on_command(dds_entity_t, void*) { g_cmd_arrival_rt.store(now_ns(), std::memory_order_relaxed); }
 
 // The ownership strength of each command writer, looked up once per new
 // writer (the lookup allocates inside Cyclone; a writer appears rarely). A
@@ -155,7 +164,7 @@ int main(int argc, char** argv) {
     gaze::dds::Participant participant("servo_gateway", cfg.services.dds.domain_id, cfg.robot_id);
     const gaze::dds::SystemQos qos = gaze::dds::system_qos(cfg);
     namespace topic = gaze::dds::topic;
-    gaze::dds::Reader<gaze_msgs_JointCommand> cmd_reader(participant, topic::kJointCommand, qos.command);
+    gaze::dds::Reader<gaze_msgs_JointCommand> cmd_reader(participant, topic::kJointCommand, qos.command, on_command, nullptr);
     gaze::dds::Writer<gaze_msgs_JointState> js_writer(participant, topic::kJointState, qos.joint_state);
     gaze::dds::Writer<gaze_msgs_ServoApply> apply_writer(participant, topic::kServoApply, qos.servo_apply);
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
@@ -186,6 +195,7 @@ int main(int argc, char** argv) {
     uint64_t js_seq = 0;
     long tick = 0;
     uint64_t skipped_seen = 0;
+    int64_t prev_tick_rt = 0;
     gaze::servo::BackendStatus last_backend = gaze::servo::BackendStatus::kOk;
     int64_t next_health_ns = 0;
     // The board link in the health as one more "topic": its states, refusals
@@ -252,6 +262,11 @@ int main(int argc, char** argv) {
       }
 
       // Commands: each one offered to the core, the refused ones recorded.
+      // Their arrival: the newest one's, if it came since the last tick; else
+      // (taken before its listener ran, which follows its insertion) now.
+      const int64_t arrived = g_cmd_arrival_rt.load(std::memory_order_relaxed);
+      const int64_t arrival_rt = arrived >= prev_tick_rt ? std::min(now_rt, arrived) : now_rt;
+      prev_tick_rt = now_rt;
       for (;;) {
         const int k = cmd_reader.take(cmds, infos, 8);
         for (int i = 0; i < k; ++i) {
@@ -352,7 +367,8 @@ int main(int argc, char** argv) {
         apply.command_seq = o.applied.seq;
         apply.controller_id = o.applied.controller_id;
         apply.command_stamp_ns = o.applied.stamp_rt_ns;
-        apply.receive_time_ns = o.applied.rx_rt_ns;
+        // Taken at this tick: its arrival; else (used again at a later tick) its take.
+        apply.receive_time_ns = o.applied.rx_rt_ns == now_rt ? arrival_rt : o.applied.rx_rt_ns;
         apply.apply_time_ns = now_ns();
         apply.result = static_cast<gaze_msgs_ApplyResult>(o.applied.result);
         apply_writer.write(apply);

@@ -56,6 +56,9 @@ struct ControllerServiceConfig {
   int sched_fifo_priority = 80;        ///< 0: do not try SCHED_FIFO
   bool lock_memory = true;             ///< mlockall
   double joint_state_max_age_s = 0.045;///< older joint state is not used (no motion) [s]
+  /// Wanted wait of a command at the servo for its tick: the cycle is steered
+  /// toward it from the servo's apply records (ServoPhaseAligner) [s]; 0 = off.
+  double servo_phase_target_s = 0.0001;
 };
 
 struct ServoGatewayConfig {

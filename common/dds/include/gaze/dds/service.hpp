@@ -97,6 +97,9 @@ class PeriodicTimer {
   uint64_t skipped_ticks() const { return skipped_; }
   int64_t max_lateness_ns() const { return max_lateness_ns_; }
   int64_t period_ns() const { return period_ns_; }
+  /// Moves the next tick (and every later one) by d [ns] (negative: earlier):
+  /// a phase adjustment, not a change of the period.
+  void shift_next_ns(int64_t d) { next_ns_ += d; }
 
  private:
   int64_t period_ns_;
