@@ -20,6 +20,7 @@ add_library(gaze_core STATIC
   src/joint_state_gate.cpp
   src/sole_source.cpp
   src/posture.cpp
+  src/vergence.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The version of every executable's --version, in one place: project(VERSION).

@@ -64,4 +64,25 @@ ControlOutput ControlLaw::step_angles(const Eigen::Vector2d& theta_rad, const Ei
   return out;
 }
 
+RowControl ControlLaw::step_row(double theta_rad, double theta_f_rad, double theta_f_next_rad) const {
+  // The body of step_angles for one component.
+  RowControl r;
+  r.theta_rad = theta_rad;
+  r.theta_f_rad = theta_f_rad;
+  r.theta_f_next_rad = theta_f_next_rad;
+  const double T = params_.period_s;
+  r.dtheta_rad = wrap_angle(theta_f_rad - theta_rad);
+  const double theta_f_rate = wrap_angle(theta_f_next_rad - theta_f_rad) / T;
+  r.kp = params_.gain_mode == GainMode::kConstant ? params_.kp_constant : std::min(adaptive_kp(params_, r.dtheta_rad), kp_cap());
+  switch (params_.ff_mode) {
+    case FeedforwardMode::kOff: r.kff = 0.0; break;
+    case FeedforwardMode::kUnit: r.kff = 1.0; break;
+    case FeedforwardMode::kAdaptive: r.kff = adaptive_kff(params_, theta_f_rate, r.dtheta_rad); break;
+  }
+  r.theta_dot_fb_radps = r.kp * r.dtheta_rad;
+  r.theta_dot_ff_radps = r.kff * theta_f_rate;
+  r.theta_dot_radps = r.theta_dot_fb_radps + r.theta_dot_ff_radps;
+  return r;
+}
+
 }  // namespace gaze

@@ -88,6 +88,7 @@ GazeController::GazeController(const HeadModel& model, const GazeControllerParam
   out_.ik = ik_.last();
   kin_.J.resize(2, n);
   kin_scratch_.J.resize(2, n);
+  J3_.setZero(3, n);
   q_last_ = VecJ::Zero(n);
   q_route_ = route_candidate_ = VecJ::Zero(n);
   // HOME: the lowest posture cost with the camera looking straight ahead (along
@@ -712,7 +713,27 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   }
   const bool saccade = profile_active_ && profile_is_saccade_;
   ik_.set_priority_override(saccade && gp.saccade_priority.size() == n ? &gp.saccade_priority : nullptr);
-  out_.ik = ik_.step(in.q_rad, kin_.J, out_.control.theta_dot_radps);
+  if (model_.two_eyes()) {
+    // Third row: the vergence toward the point the main axis aims at (the
+    // estimate and its prediction, the goal point, or the goal direction at
+    // the default depth), with the same law as the pointing rows.
+    Eigen::Vector3d v_now = aim_point_m_, v_next = aim_point_m_;
+    if (tracking) {
+      v_now = out_.estimate_m;
+      v_next = out_.prediction_m;
+    } else if (goal_.mode == GoalMode::kLookAtAngles) {
+      v_now = v_next = kin_.p_m + dir.normalized() * depth_m;
+    }
+    const ControlLaw& law = tracking ? control_ : control_goal_;
+    out_.vergence = law.step_row(vergence_angle(model_, in.q_rad), vergence_demand(model_, kin_, v_now),
+                                 vergence_demand(model_, kin_, v_next));
+    fixation_jacobian(model_, kin_, J3_);
+    const Eigen::Vector3d task_dot(out_.control.theta_dot_radps[0], out_.control.theta_dot_radps[1],
+                                   out_.vergence.theta_dot_radps);
+    out_.ik = ik_.step(in.q_rad, J3_, task_dot);
+  } else {
+    out_.ik = ik_.step(in.q_rad, kin_.J, out_.control.theta_dot_radps);
+  }
   ik_.set_priority_override(nullptr);
   out_.qd_cmd_radps = out_.ik.qd_radps;
   out_.saccade_active = saccade;

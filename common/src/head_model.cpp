@@ -69,6 +69,91 @@ HeadModel::HeadModel(std::vector<Joint> joints, const Eigen::Isometry3d& tip, st
                      std::to_string(kMaxJoints) + " are supported");
   }
   for (const Joint& j : joints_) validate_joint(j, source_);
+  chain_dof_ = static_cast<int>(joints_.size());
+}
+
+namespace {
+
+// Where the optical axis of a camera (tip, from the pan joint's moving frame)
+// crosses the pan axis: it must cross it, at right angles.
+EyeGeometry measure_eye(const Joint& pan, const Eigen::Isometry3d& tip, const std::string& camera,
+                         const std::string& source) {
+  const Eigen::Vector3d& a = pan.axis;
+  const Eigen::Vector3d d = tip.linear().col(0);
+  const Eigen::Vector3d c = tip.translation();
+  const Eigen::Vector3d c_perp = c - c.dot(a) * a;
+  if (std::abs(a.dot(d)) > 1e-9 || (c_perp - c_perp.dot(d) * d).norm() > 1e-9) {
+    throw ModelError(source + ": joint '" + pan.name + "': the optical axis of '" + camera +
+                     "' must cross the pan axis at right angles (expected |axis . x_camera| and the axes' distance "
+                     "< 1e-9, got " + std::to_string(std::abs(a.dot(d))) + " and " +
+                     std::to_string((c_perp - c_perp.dot(d) * d).norm()) + " m)");
+  }
+  EyeGeometry g;
+  g.o_m = c.dot(a) * a;
+  g.d = d;
+  return g;
+}
+
+}  // namespace
+
+HeadModel HeadModel::from_urdf_file_two_eyes(const std::string& path, const std::string& base_link,
+                                             const std::string& camera_link, const std::string& second_camera_link) {
+  std::ifstream in(path);
+  if (!in) throw ModelError(path + ": cannot open the URDF file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return from_urdf_string_two_eyes(ss.str(), base_link, camera_link, second_camera_link, path);
+}
+
+HeadModel HeadModel::from_urdf_string_two_eyes(const std::string& xml, const std::string& base_link,
+                                               const std::string& camera_link, const std::string& second_camera_link,
+                                               const std::string& source) {
+  HeadModel main = from_urdf_string(xml, base_link, camera_link, source);
+  const HeadModel second = from_urdf_string(xml, base_link, second_camera_link, source);
+  const int n = main.dof();
+  // Both chains must be the same up to their last joint: the eyes' pans.
+  if (second.dof() != n || n < 2) {
+    throw ModelError(source + ": camera links '" + camera_link + "' and '" + second_camera_link +
+                     "': expected chains of equal length (>= 2) that differ in their last joint only, got " +
+                     std::to_string(n) + " and " + std::to_string(second.dof()) + " revolute joints");
+  }
+  for (int i = 0; i + 1 < n; ++i) {
+    if (main.joint(i).name != second.joint(i).name) {
+      throw ModelError(source + ": joint " + std::to_string(i) + " of the chain to '" + second_camera_link + "' is '" +
+                       second.joint(i).name + "', expected '" + main.joint(i).name +
+                       "' (the eyes must share every joint but their pans)");
+    }
+  }
+  const Joint& pan1 = main.joint(n - 1);
+  const Joint& pan2 = second.joint(n - 1);
+  if (pan1.name == pan2.name) {
+    throw ModelError(source + ": '" + camera_link + "' and '" + second_camera_link + "' hang on the same joint '" +
+                     pan1.name + "', expected one pan joint per eye");
+  }
+  const EyeGeometry g1 = measure_eye(pan1, main.tip(), camera_link, source);
+  const EyeGeometry g2 = measure_eye(pan2, second.tip(), second_camera_link, source);
+  // Vergence = q_pan2 - q_pan1 needs parallel pan axes and parallel optical axes at q = 0.
+  const Eigen::Vector3d a1 = pan1.origin.linear() * pan1.axis, a2 = pan2.origin.linear() * pan2.axis;
+  const Eigen::Vector3d d1 = pan1.origin.linear() * g1.d, d2 = pan2.origin.linear() * g2.d;
+  if (a1.dot(a2) < 1.0 - 1e-9 || d1.dot(d2) < 1.0 - 1e-9) {
+    throw ModelError(source + ": joints '" + pan1.name + "' and '" + pan2.name +
+                     "': expected parallel pan axes (same sign) and parallel optical axes at q = 0, got axis cosine " +
+                     std::to_string(a1.dot(a2)) + " and optical-axis cosine " + std::to_string(d1.dot(d2)));
+  }
+  main.joints_.push_back(pan2);
+  main.chain_dof_ = n;
+  main.two_eyes_ = true;
+  main.second_.parent = n - 2;
+  main.second_.pan = pan2;
+  main.second_.tip = second.tip();
+  main.second_.camera_link = second_camera_link;
+  main.eye_geometry_[0] = g1;
+  main.eye_geometry_[1] = g2;
+  if (main.dof() > kMaxJoints) {
+    throw ModelError(source + ": the two-eye head has " + std::to_string(main.dof()) + " joints, at most " +
+                     std::to_string(kMaxJoints) + " are supported");
+  }
+  return main;
 }
 
 HeadModel HeadModel::from_urdf_file(const std::string& path, const std::string& base_link,

@@ -81,6 +81,29 @@ double damped_pinv(const TaskJacobian& a, double damping, double region, TaskJac
   return std::sqrt(s2[0]);
 }
 
+double damped_pinv(const FixationJacobian& a, double damping, double region, FixationJacobianPinv& a_pinv) {
+  // As the 2-row version, with a 3 x 3 A A^T.
+  const Eigen::Matrix3d m = a * a.transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+  eig.computeDirect(m);
+  const Eigen::Vector3d s2 = eig.eigenvalues().cwiseMax(0.0);  // sigma^2, ascending
+  const Eigen::Matrix3d& u = eig.eigenvectors();
+  Eigen::Matrix3d inner = Eigen::Matrix3d::Zero();
+  for (int i = 0; i < 3; ++i) {
+    const double sigma = std::sqrt(s2[i]);
+    double lambda2 = 0.0;
+    if (sigma < region) {
+      const double r = sigma / region;
+      lambda2 = damping * damping * (1.0 - r * r);
+    }
+    const double den = s2[i] + lambda2;
+    if (sigma < 1e-12 || den <= 0.0) continue;
+    inner += u.col(i) * u.col(i).transpose() / den;
+  }
+  a_pinv.noalias() = a.transpose() * inner;
+  return std::sqrt(s2[0]);
+}
+
 InverseKinematics::InverseKinematics(const HeadModel& model, const IkParams& params) : model_(model), params_(params) {
   const int n = model.dof();
   if (params_.priority.size() == 0) params_.priority = VecJ::Ones(n);
@@ -133,18 +156,29 @@ void InverseKinematics::weights(const VecJ& q, const VecJ& qd1, const VecJ& qd2,
 }
 
 const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J_in, const Eigen::Vector2d& theta_dot) {
+  return step_task(q, J_in, theta_dot, J_locked_, Jw_, pinv_, Jw_pinv_);
+}
+
+const IkOutput& InverseKinematics::step(const VecJ& q, const FixationJacobian& J_in, const Eigen::Vector3d& task_dot) {
+  return step_task(q, J_in, task_dot, J_locked3_, Jw3_, pinv3_, Jw_pinv3_);
+}
+
+template <class Jac, class Pinv, class Vec>
+const IkOutput& InverseKinematics::step_task(const VecJ& q, const Jac& J_in, const Vec& theta_dot, Jac& j_locked,
+                                             Jac& jw, Pinv& pinv_s, Pinv& jw_pinv) {
+  constexpr int rows = Jac::RowsAtCompileTime;
   const int n = model_.dof();
   // Locked joints take no part in the task: a zero column in J gives a zero
   // row in J_W^+, and N = I - J_W^+ J then moves them only through their own
   // posture gradient, which is zeroed below.
   const bool locks = lock_mask_ != 0;
   if (locks) {
-    J_locked_ = J_in;
+    j_locked = J_in;
     for (int i = 0; i < n; ++i) {
-      if ((lock_mask_ >> i) & 1U) J_locked_.col(i).setZero();
+      if ((lock_mask_ >> i) & 1U) j_locked.col(i).setZero();
     }
   }
-  const TaskJacobian& J = locks ? J_locked_ : J_in;
+  const Jac& J = locks ? j_locked : J_in;
   weights(q, qd_prev1_, qd_prev2_, out_);
   if (params_.weighted && params_.velocity_weight_smoothing < 1.0) {
     for (int i = 0; i < n; ++i) {
@@ -155,16 +189,16 @@ const IkOutput& InverseKinematics::step(const VecJ& q, const TaskJacobian& J_in,
     }
   }
   // J_W^+ = W^-1/2 (J W^-1/2)^+ (eq. 17 via one small SVD).
-  Jw_.resize(2, n);
-  for (int i = 0; i < n; ++i) Jw_.col(i) = J.col(i) / std::sqrt(out_.w[i]);
-  out_.sigma_min = damped_pinv(Jw_, params_.damping, params_.singular_region, pinv_);
-  Jw_pinv_.resize(n, 2);
-  for (int i = 0; i < n; ++i) Jw_pinv_.row(i) = pinv_.row(i) / std::sqrt(out_.w[i]);
-  out_.qd_w_radps.noalias() = Jw_pinv_ * theta_dot;  // eq. (16)
+  jw.resize(rows, n);
+  for (int i = 0; i < n; ++i) jw.col(i) = J.col(i) / std::sqrt(out_.w[i]);
+  out_.sigma_min = damped_pinv(jw, params_.damping, params_.singular_region, pinv_s);
+  jw_pinv.resize(n, rows);
+  for (int i = 0; i < n; ++i) jw_pinv.row(i) = pinv_s.row(i) / std::sqrt(out_.w[i]);
+  out_.qd_w_radps.noalias() = jw_pinv * theta_dot;  // eq. (16)
 
   out_.h0 = posture_cost(model_, q);
   N_.setIdentity(n, n);
-  N_.noalias() -= Jw_pinv_ * J;
+  N_.noalias() -= jw_pinv * J;
   if (params_.self_motion) {
     posture_cost_gradient(model_, q, grad_h0_);
     if (params_.self_motion_metric_w) grad_h0_.array() /= out_.w.array();

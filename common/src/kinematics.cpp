@@ -26,18 +26,35 @@ double wrap_angle(double a_rad) {
 
 void forward_kinematics(const HeadModel& model, const VecJ& q_rad, KinematicsData& data) {
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  const int n = model.dof();
+  const int n = model.chain_dof();
+  const bool two = model.two_eyes();
+  const int parent = two ? model.second_eye().parent : -1;
+  Eigen::Isometry3d t_parent = Eigen::Isometry3d::Identity();
   for (int i = 0; i < n; ++i) {
     const Joint& j = model.joint(i);
     t = t * j.origin;
     data.axis_base[static_cast<size_t>(i)] = t.linear() * j.axis;
     data.origin_base_m[static_cast<size_t>(i)] = t.translation();
+    if (two && i == n - 1) data.T_base_pan[0] = t;
     t.linear() = t.linear() * Eigen::AngleAxisd(q_rad[i], j.axis).toRotationMatrix();
+    if (i == parent) t_parent = t;
   }
   data.T_base_cam = t * model.tip();
   data.n = data.T_base_cam.linear().col(0);
   data.p_m = data.T_base_cam.translation();
   data.theta_rad = pointing_angles(data.n);
+  if (two) {
+    // The second eye's pan branches off the chain at the common tilt.
+    const SecondEye& e = model.second_eye();
+    Eigen::Isometry3d u = t_parent * e.pan.origin;
+    data.T_base_pan[1] = u;
+    data.axis_base[static_cast<size_t>(n)] = u.linear() * e.pan.axis;
+    data.origin_base_m[static_cast<size_t>(n)] = u.translation();
+    u.linear() = u.linear() * Eigen::AngleAxisd(q_rad[n], e.pan.axis).toRotationMatrix();
+    data.T_base_cam2 = u * e.tip;
+    data.n2 = data.T_base_cam2.linear().col(0);
+    data.p2_m = data.T_base_cam2.translation();
+  }
 }
 
 void task_jacobian(const HeadModel& model, KinematicsData& data, double min_horizontal_norm) {
@@ -52,6 +69,10 @@ void task_jacobian(const HeadModel& model, KinematicsData& data, double min_hori
   const int dof = model.dof();
   data.J.resize(2, dof);
   for (int j = 0; j < dof; ++j) {
+    if (j >= model.chain_dof()) {  // the second eye's pan does not move the main camera
+      data.J.col(j).setZero();
+      continue;
+    }
     const Eigen::Vector3d dn = data.axis_base[static_cast<size_t>(j)].cross(n);  // dn/dq_j
     data.J(0, j) = dpan.dot(dn);
     data.J(1, j) = dtilt.dot(dn);
@@ -62,6 +83,10 @@ Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::ColMajor, 6, kMaxJoints> geometr
     const HeadModel& model, const KinematicsData& data) {
   Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::ColMajor, 6, kMaxJoints> jg(6, model.dof());
   for (int j = 0; j < model.dof(); ++j) {
+    if (j >= model.chain_dof()) {  // outside the chain to the main camera
+      jg.col(j).setZero();
+      continue;
+    }
     const Eigen::Vector3d& w = data.axis_base[static_cast<size_t>(j)];
     jg.col(j).head<3>() = w.cross(data.p_m - data.origin_base_m[static_cast<size_t>(j)]);
     jg.col(j).tail<3>() = w;

@@ -1,6 +1,7 @@
 #include "gaze/posture.hpp"
 
 #include "gaze/kinematics.hpp"
+#include "gaze/vergence.hpp"
 
 #include <Eigen/Dense>
 
@@ -77,6 +78,14 @@ PostureSolution posture_on_target(const HeadModel& model, const Eigen::Vector3d&
     }
   }
   out.q_rad = q;
+  if (model.two_eyes()) {
+    // The second eye's pan is outside the gaze constraint above (its column
+    // is zero): put it on the target too (the vergence of the posture).
+    forward_kinematics(model, out.q_rad, kd);
+    const Joint& j = model.joint(model.second_pan_index());
+    out.q_rad[model.second_pan_index()] = std::clamp(fixation_pan(model, kd, 1, target_m), j.q_min_rad, j.q_max_rad);
+    q = out.q_rad;
+  }
   double cost = 0.0;
   for (int i = 0; i < n; ++i) cost += (q[i] - q_ref_rad[i]) * (q[i] - q_ref_rad[i]) / d_inv[i];
   out.cost = cost / (2.0 * n);

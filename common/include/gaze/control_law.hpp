@@ -50,6 +50,16 @@ struct ControlOutput {
   Eigen::Vector2d theta_dot_radps = Eigen::Vector2d::Zero();   ///< eq. (11)
 };
 
+/// The law on one scalar task coordinate (the vergence of a two-eye head,
+/// docs/CORE.md "Two eyes"): the same K_p (eq. 13), K_ff (Fig. 8) and sum.
+struct RowControl {
+  double theta_rad = 0.0, theta_f_rad = 0.0, theta_f_next_rad = 0.0;  ///< current, desired now and one period ahead [rad]
+  double dtheta_rad = 0.0;  ///< theta^f(k) - theta(k), wrapped [rad]
+  double kp = 0.0;          ///< [1/s]
+  double kff = 0.0;         ///< [-]
+  double theta_dot_fb_radps = 0.0, theta_dot_ff_radps = 0.0, theta_dot_radps = 0.0;
+};
+
 /// Eq. (13) for one component (|dtheta| [rad]) -> K_p [1/s].
 double adaptive_kp(const ControlParams& p, double dtheta_rad);
 /// Fig. 8 for one component: predicted task speed |theta_dot^f(k+1)| [rad/s]
@@ -69,6 +79,8 @@ class ControlLaw {
   /// theta^f(k+1) [rad] (angle goals, planned movements).
   ControlOutput step_angles(const Eigen::Vector2d& theta_rad, const Eigen::Vector2d& theta_f_rad,
                             const Eigen::Vector2d& theta_f_next_rad) const;
+  /// One row of the same law: theta(k), theta^f(k), theta^f(k+1) [rad].
+  RowControl step_row(double theta_rad, double theta_f_rad, double theta_f_next_rad) const;
   const ControlParams& params() const { return params_; }
   /// The control loop's delay beyond the period [s] (servo lag + the
   /// network's delay above its fastest), for kp_delay_margin_rad.

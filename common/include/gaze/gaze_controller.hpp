@@ -10,6 +10,7 @@
 #include "gaze/inverse_kinematics.hpp"
 #include "gaze/kinematics.hpp"
 #include "gaze/target_estimator.hpp"
+#include "gaze/vergence.hpp"
 
 namespace gaze {
 
@@ -91,6 +92,10 @@ struct CycleOutput {
   /// Where the camera axis meets the goal depth, from the joint state [m, B].
   Eigen::Vector3d fixation_point_m = Eigen::Vector3d::Zero();
   double goal_error_rad = 0.0;  ///< camera axis vs the goal direction [rad]
+  /// Two-eye heads: the vergence row of the fixation task (gamma = q_pan2 -
+  /// q_pan1 toward the gamma* of the estimated target or the goal point);
+  /// zero for one eye.
+  RowControl vergence;
 };
 
 /// The estimation-and-control step with its application goals. With no goal
@@ -180,6 +185,7 @@ class GazeController {
   InverseKinematics ik_;
   KinematicsData kin_, kin_scratch_;
   TaskJacobian J_scratch_;
+  FixationJacobian J3_;  ///< two-eye heads: the 3-row fixation Jacobian
   TaskJacobianPinv pinv_scratch_;
   CycleOutput out_;
   EventQueue events_;

@@ -32,6 +32,26 @@ struct Joint {
   double range_rad() const { return q_max_rad - q_min_rad; }
 };
 
+/// The second camera of a two-eye head (ARMAR-III, config/armar3_head_7dof.urdf):
+/// one revolute pan joint that branches off the main chain at the moving
+/// frame of chain joint `parent`, and its camera. The main chain ends with
+/// the main eye's pan joint; the second pan is joint dof() - 1.
+struct SecondEye {
+  int parent = -1;  ///< index of the chain joint whose moving frame carries the pan joint
+  Joint pan;        ///< origin: from joint `parent`'s moving frame
+  Eigen::Isometry3d tip = Eigen::Isometry3d::Identity();  ///< pan joint's moving frame -> second camera frame
+  std::string camera_link;
+};
+
+/// Where an eye's optical axis meets its pan axis, in the pan joint's frame
+/// (before its rotation): the point o on the axis and the optical direction d
+/// at q_pan = 0 (unit, perpendicular to the pan axis). Fixation by pan alone
+/// is exact for targets in the plane through o perpendicular to the axis.
+struct EyeGeometry {
+  Eigen::Vector3d o_m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d d = Eigen::Vector3d::UnitX();
+};
+
 class HeadModel {
  public:
   /// Loads the chain base_link -> camera_link from a URDF file. Throws
@@ -45,7 +65,30 @@ class HeadModel {
   static HeadModel from_urdf_string(const std::string& xml, const std::string& base_link,
                                     const std::string& camera_link, const std::string& source);
 
+  /// Two-eye head: the chain base_link -> camera_link (the main, left eye)
+  /// plus the pan joint of second_camera_link, which must branch off that
+  /// chain just before its last joint (both eyes on a common tilt), with the
+  /// pan axes parallel, both optical axes parallel at q = 0 and each optical
+  /// axis crossing its pan axis at right angles. Joint order: the main chain,
+  /// then the second pan (docs/CORE.md "Two eyes"). Throws ModelError naming
+  /// the file and the joint otherwise.
+  static HeadModel from_urdf_file_two_eyes(const std::string& path, const std::string& base_link,
+                                           const std::string& camera_link, const std::string& second_camera_link);
+  static HeadModel from_urdf_string_two_eyes(const std::string& xml, const std::string& base_link,
+                                             const std::string& camera_link, const std::string& second_camera_link,
+                                             const std::string& source);
+
+  /// All joints, the second eye's pan included (last).
   int dof() const { return static_cast<int>(joints_.size()); }
+  /// Joints of the serial chain base -> main camera (dof() for one eye, dof() - 1 for two).
+  int chain_dof() const { return chain_dof_; }
+  bool two_eyes() const { return two_eyes_; }
+  /// Index of the main eye's pan joint (chain_dof() - 1) and of the second eye's (chain_dof()); two eyes only.
+  int main_pan_index() const { return chain_dof_ - 1; }
+  int second_pan_index() const { return chain_dof_; }
+  const SecondEye& second_eye() const { return second_; }
+  /// Geometry of eye 0 (main) or 1 (second); two eyes only.
+  const EyeGeometry& eye_geometry(int eye) const { return eye_geometry_[eye == 0 ? 0 : 1]; }
   const Joint& joint(int i) const { return joints_[static_cast<size_t>(i)]; }
   const std::vector<Joint>& joints() const { return joints_; }
   /// Transform from the last joint's moving frame to the camera frame E.
@@ -64,6 +107,10 @@ class HeadModel {
 
  private:
   std::vector<Joint> joints_;
+  int chain_dof_ = 0;
+  bool two_eyes_ = false;
+  SecondEye second_;
+  EyeGeometry eye_geometry_[2];
   Eigen::Isometry3d tip_ = Eigen::Isometry3d::Identity();
   std::string base_link_, camera_link_, source_;
 };

@@ -73,6 +73,8 @@ double self_motion_gain(const IkParams& p, double qd_w_norm_radps);
 /// is the exact pseudoinverse away from singularities and bounded at them.
 /// Returns the smallest singular value.
 double damped_pinv(const TaskJacobian& a, double damping, double singular_region, TaskJacobianPinv& a_pinv);
+/// The same for the 3 x n fixation Jacobian of a two-eye head (one 3 x 3 eigen decomposition).
+double damped_pinv(const FixationJacobian& a, double damping, double singular_region, FixationJacobianPinv& a_pinv);
 
 class InverseKinematics {
  public:
@@ -81,6 +83,10 @@ class InverseKinematics {
   /// velocity theta_dot [rad/s]. Uses and updates the two previous commands
   /// (eqs. 19, 21). No allocation.
   const IkOutput& step(const VecJ& q_rad, const TaskJacobian& J, const Eigen::Vector2d& theta_dot_radps);
+  /// The same with the 3-row fixation task of a two-eye head (pan, tilt of
+  /// the main camera and the vergence, docs/CORE.md "Two eyes"): the same
+  /// weights, limits, locks and self-motion. No allocation.
+  const IkOutput& step(const VecJ& q_rad, const FixationJacobian& J, const Eigen::Vector3d& task_dot_radps);
   /// Weights of eq. (22) for the given state (exposed for tests).
   void weights(const VecJ& q_rad, const VecJ& qd_prev1, const VecJ& qd_prev2, IkOutput& out) const;
   /// Forget the previous commands (after a stop).
@@ -99,8 +105,13 @@ class InverseKinematics {
   /// Null-space projector of the last step, I - J_W^+ J.
   const MatJ& null_projector() const { return N_; }
   const TaskJacobianPinv& last_pinv() const { return Jw_pinv_; }
+  /// J_W^+ of the last 3-row step.
+  const FixationJacobianPinv& last_pinv3() const { return Jw_pinv3_; }
 
  private:
+  template <class Jac, class Pinv, class Vec>
+  const IkOutput& step_task(const VecJ& q_rad, const Jac& J, const Vec& task_dot, Jac& J_locked, Jac& Jw, Pinv& pinv,
+                            Pinv& Jw_pinv);
   void limit(const VecJ& q_rad, IkOutput& out) const;
 
   const HeadModel& model_;
@@ -113,6 +124,8 @@ class InverseKinematics {
   VecJ grad_h0_;
   TaskJacobian Jw_;
   TaskJacobianPinv Jw_pinv_, pinv_;
+  FixationJacobian J_locked3_, Jw3_;
+  FixationJacobianPinv Jw_pinv3_, pinv3_;
   MatJ N_;
   IkOutput out_;
 };

@@ -30,10 +30,18 @@ struct KinematicsData {
   std::array<Eigen::Vector3d, kMaxJoints> axis_base{};    ///< joint axes in B (unit)
   std::array<Eigen::Vector3d, kMaxJoints> origin_base_m{};  ///< points on the joint axes in B [m]
   Eigen::Vector2d theta_rad = Eigen::Vector2d::Zero();  ///< f(q) = pointing angles of n (eq. 4)
-  TaskJacobian J;  ///< d theta / d q (eq. 6)
+  TaskJacobian J;  ///< d theta / d q (eq. 6); zero column for the second eye's pan
+  // Two-eye heads only (HeadModel::two_eyes()); untouched otherwise.
+  Eigen::Isometry3d T_base_cam2 = Eigen::Isometry3d::Identity();  ///< B T_E2(q) of the second camera
+  Eigen::Vector3d n2 = Eigen::Vector3d::UnitX();  ///< second camera's pointing direction in B
+  Eigen::Vector3d p2_m = Eigen::Vector3d::Zero();  ///< second camera's origin in B [m]
+  /// Frames of the main (0) and second (1) pan joints before their rotation, in B.
+  std::array<Eigen::Isometry3d, 2> T_base_pan{Eigen::Isometry3d::Identity(), Eigen::Isometry3d::Identity()};
 };
 
-/// Forward kinematics: fills T_base_cam, n, p_m, axis_base, origin_base_m and theta_rad.
+/// Forward kinematics: fills T_base_cam, n, p_m, axis_base, origin_base_m and
+/// theta_rad; for a two-eye head also T_base_cam2, n2, p2_m and T_base_pan
+/// (and the second pan's axis at index chain_dof()).
 void forward_kinematics(const HeadModel& model, const VecJ& q_rad, KinematicsData& data);
 /// Analytic task Jacobian from the data of forward_kinematics (same q).
 /// Column j is d theta/d n * (omega_j x n). Near the tilt singularity

@@ -18,6 +18,12 @@ using TaskJacobian = Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::ColMajor, 2
 /// n x 2 (weighted, damped) pseudoinverse of the task Jacobian.
 using TaskJacobianPinv = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::ColMajor, kMaxJoints, 2>;
 /// n x n joint-space matrix (null-space projector).
+/// 3 x n task Jacobian of the two-eye fixation task d(pan, tilt, vergence)/dq
+/// (docs/CORE.md "Two eyes") [rad/rad].
+using FixationJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxJoints>;
+/// n x 3 (weighted, damped) pseudoinverse of the fixation Jacobian.
+using FixationJacobianPinv = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, kMaxJoints, 3>;
+static_assert(kMaxJoints >= 7, "the two-eye ARMAR-III head has 7 joints");
 using MatJ = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxJoints, kMaxJoints>;
 
 }  // namespace gaze
