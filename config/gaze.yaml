@@ -10,6 +10,7 @@ model:
   urdf: armar3_head_6dof.urdf    # path, relative to this file
   base_link: head_base           # frame B of the paper
   camera_link: camera            # frame E; its x axis is the pointing direction n
+  # second_camera_link: eye_right_camera  # two-eye head only (models.7dof below); default "": one camera
   # f_i^W of eq. (22) [-], [1, 1000], one per joint in chain order.
   # Paper Sect. IV (with the f3 -> f4 erratum): neck 4, 4, 4, upper pitch 3, eyes 1, 1.
   priority: [4, 4, 4, 3, 1, 1]
@@ -274,3 +275,22 @@ monitor:
   prometheus_address: 127.0.0.1:9464  # "" = no exporter
   batch_cycles: 33               # cycles per SQLite transaction (~1 s) [1, 1e5]
   status_period_s: 1.0           # live status line [s], [0.1, 60]
+
+# Model variants (gaze_sim --model NAME): each replaces the keys it names in
+# the sections above. 6dof: the sections as written (the paper's 6-joint
+# chain to one camera). 7dof: the ARMAR-III head with both eyes
+# (docs/CORE.md "Two eyes"): joints 0-3 neck, 4 eye tilt, 5 left pan (the
+# main axis), 6 right pan; the right pan gets the eyes' priority,
+# acceleration and saccade weight. Editing the sections above to the same
+# values selects the two-eye head without --model.
+models:
+  6dof: {}
+  7dof:
+    model:
+      urdf: armar3_head_7dof.urdf
+      camera_link: eye_left_camera
+      second_camera_link: eye_right_camera
+      priority: [4, 4, 4, 3, 1, 1, 1]
+      accel_max_radps2: [10, 10, 10, 15, 40, 40, 40]
+    goals:
+      saccade_priority: [20, 20, 20, 15, 1, 1, 1]

@@ -15,7 +15,8 @@ foreach(_gaze_test
     servo_core_test
     sole_source_test
     posture_test
-    alloc_test)
+    alloc_test
+    vergence_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -23,7 +24,7 @@ foreach(_gaze_test
 endforeach()
 
 # The paper's experiment and the configuration checks.
-foreach(_gaze_test paper_experiment_test config_test gaze_goals_test quality_test)
+foreach(_gaze_test paper_experiment_test config_test gaze_goals_test quality_test vergence_sim_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

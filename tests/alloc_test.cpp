@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -196,6 +197,51 @@ TEST(Allocation, GazeControllerStepAllocatesNothing) {
   EXPECT_GT(status_counts[static_cast<size_t>(gaze::GazeStatus::kTargetLost)], 0);
   EXPECT_GT(status_counts[static_cast<size_t>(gaze::GazeStatus::kNoJointState)], 0);
   EXPECT_GT(verdict_counts[static_cast<size_t>(gaze::MeasurementVerdict::kFused)], 500);
+  EXPECT_TRUE(q.allFinite());
+}
+
+// The two-eye head: the 3-row fixation task (vergence row, 3 x 7 pseudoinverse).
+TEST(Allocation, TwoEyeGazeControllerStepAllocatesNothing) {
+  const gaze::HeadModel model =
+      gaze::HeadModel::from_urdf_file_two_eyes(config_path("armar3_head_7dof.urdf"), "head_base", "eye_left_camera", "eye_right_camera");
+  ASSERT_EQ(model.dof(), 7);
+  gaze::GazeControllerParams params;
+  params.ik.priority = VecJ(7);
+  params.ik.priority << 4, 4, 4, 3, 1, 1, 1;
+  params.ik.accel_max = VecJ::Constant(7, 8.0);
+  params.estimator.imm = true;
+  gaze::GazeController controller(model, params);
+  const auto trajectory = gaze::make_paper_trajectory();
+  const double T = params.control.period_s;
+  VecJ q = model.centre();
+  gaze::CycleInput in;
+  uint64_t seq = 0;
+  double next_capture = 0.007;
+  int tracking = 0;
+  auto cycle = [&](int k) {
+    const double t = k * T;
+    while (next_capture + 0.040 <= t) {
+      gaze::Measurement m;
+      m.capture_time_s = next_capture;
+      m.seq = ++seq;
+      m.p_m = trajectory->position_m(next_capture);
+      controller.add_measurement(m, t);
+      next_capture += 0.050;
+    }
+    in.t_s = t;
+    in.q_rad = q;
+    const gaze::CycleOutput& out = controller.step(in);
+    tracking += out.status == gaze::GazeStatus::kTracking ? 1 : 0;
+    q += out.qd_cmd_radps * T;
+  };
+  cycle(0);
+  AllocationCounter counter;
+  for (int k = 1; k <= 1000; ++k) cycle(k);
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(counter.deletes(), 0);
+  EXPECT_GT(tracking, 900);
+  EXPECT_GT(std::abs(controller.last().vergence.theta_rad), 0.0);  // the vergence row ran
   EXPECT_TRUE(q.allFinite());
 }
 

@@ -141,11 +141,61 @@ TEST(Config, SevenJointModelLoads) {
   EXPECT_EQ(c.head->joint(5).name, "eye_left_pan");
 }
 
+// The two-eye head: from models.7dof of the shipped file, or from the model
+// section itself; bad second cameras, lists of the wrong length and unknown
+// variants fail start-up naming the file and the key.
+TEST(Config, TwoEyeModelFromTheVariantOrTheSection) {
+  const gaze::GazeConfig c7 = gaze::load_config(kConfigDir + "/gaze.yaml", "7dof");
+  ASSERT_TRUE(c7.head->two_eyes());
+  EXPECT_EQ(c7.head->dof(), 7);
+  EXPECT_EQ(c7.head->joint(6).name, "eye_right_pan");
+  EXPECT_EQ(c7.controller.ik.priority.size(), 7);
+  EXPECT_EQ(c7.controller.ik.priority[6], 1.0);
+  EXPECT_EQ(c7.controller.goals.saccade_priority.size(), 7);
+  EXPECT_EQ(c7.sim_head.accel_max_radps2[6], 40.0);
+  EXPECT_EQ(c7.model.variant, "7dof");
+  const gaze::GazeConfig c6 = gaze::load_config(kConfigDir + "/gaze.yaml", "6dof");
+  EXPECT_FALSE(c6.head->two_eyes());
+  EXPECT_EQ(c6.head->dof(), 6);
+
+  const std::string two =
+      "model:\n  urdf: armar3_head_7dof.urdf\n  camera_link: eye_left_camera\n  second_camera_link: eye_right_camera\n";
+  const gaze::GazeConfig s = gaze::load_config_string(two, "test.yaml", kConfigDir);
+  EXPECT_TRUE(s.head->two_eyes());
+  EXPECT_NE(error_of(two + "  priority: [4, 4, 4, 3, 1, 1]\n").find("test.yaml: model.priority: expected 7 values, got 6"),
+            std::string::npos);
+  const std::string bad = error_of("model:\n  urdf: armar3_head_7dof.urdf\n  camera_link: eye_left_camera\n"
+                                   "  second_camera_link: eye_tilt_link\n");
+  EXPECT_NE(bad.find("test.yaml: model.second_camera_link: 'eye_tilt_link': expected a camera whose pan joint"),
+            std::string::npos) << bad;
+  EXPECT_NE(bad.find("armar3_head_7dof.urdf"), std::string::npos) << bad;
+  try {
+    gaze::load_config(kConfigDir + "/gaze.yaml", "9dof");
+    ADD_FAILURE() << "no error for an unknown variant";
+  } catch (const gaze::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("models.9dof: no such model variant (expected one of 6dof|7dof)"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_NE(error_of("models:\n  x: 3\n").find("test.yaml: models.x: expected a map of sections"), std::string::npos);
+  EXPECT_NE(error_of("models:\n  x:\n    model: 3\n").find("test.yaml: models.x.model: expected a map of keys"),
+            std::string::npos);
+  // An overlay key that the section does not know is an unknown key of that section.
+  try {
+    gaze::load_config_string("models:\n  x:\n    model:\n      camra_link: a\n", "test.yaml", kConfigDir, "x");
+    ADD_FAILURE() << "no error for a typo in an overlay";
+  } catch (const gaze::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("test.yaml: model.camra_link: unknown key"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Config, TrajectorySpecs) {
   const gaze::GazeConfig c = gaze::load_config(kConfigDir + "/gaze.yaml");
   EXPECT_EQ(gaze::make_trajectory("paper", c)->name(), "paper");
   EXPECT_EQ(gaze::make_trajectory("static", c)->name(), "static");
   EXPECT_EQ(gaze::make_trajectory("step", c)->name(), "step");
+  EXPECT_EQ(gaze::make_trajectory("depth_near", c)->name(), "depth_near:1");
+  EXPECT_EQ(gaze::make_trajectory("depth_near:4", c)->name(), "depth_near:4");
+  EXPECT_THROW(gaze::make_trajectory("depth_near:x", c), gaze::TrajectoryError);
   EXPECT_THROW(gaze::make_trajectory("/nonexistent.csv", c), gaze::TrajectoryError);
   EXPECT_THROW(gaze::make_trajectory("point:-1,0,0", c), gaze::TrajectoryError);      // behind the head
   EXPECT_THROW(gaze::make_trajectory("point:1100,0,150", c), gaze::TrajectoryError);  // millimetres

@@ -73,6 +73,39 @@ TEST_F(GazeSimCli, SummaryJsonHasTheDocumentedKeys) {
   EXPECT_EQ(lines, 202);  // header + one row per cycle
 }
 
+// --model 7dof: the two-eye head; both eyes' errors and the vergence error
+// appear in JSON, text and CSV; the 6-joint summary has none of them.
+TEST_F(GazeSimCli, SevenDofModelReportsBothEyesAndTheVergence) {
+  const auto json_path = dir_ / "s7.json";
+  const auto csv_path = dir_ / "c7.csv";
+  const Result r = run("--model 7dof --trajectory depth --duration 6 --csv " + csv_path.string() + " --summary-json " +
+                       json_path.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* t : {"left eye error", "right eye error", "vergence"}) EXPECT_NE(r.output.find(t), std::string::npos) << t;
+  std::ifstream in(json_path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* key : {"pointing_error_deg", "left_eye_error_deg", "right_eye_error_deg", "vergence_error_deg"}) {
+    for (const char* k : {"rms", "p95", "max"}) EXPECT_TRUE(j[key][k].is_number()) << key << "." << k;
+  }
+  EXPECT_DOUBLE_EQ(j["pointing_error_deg"]["rms"].get<double>(), j["left_eye_error_deg"]["rms"].get<double>());
+  EXPECT_EQ(j["joint_range_used"].size(), 7u);
+  EXPECT_EQ(j["joint_limit_violations"].get<int>(), 0);
+  std::ifstream csv(csv_path);
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find("pointing_error_deg,left_eye_error_deg,right_eye_error_deg,vergence_error_deg,q1"), std::string::npos);
+  EXPECT_NE(header.find(",q7,"), std::string::npos);
+
+  const auto json6 = dir_ / "s6.json";
+  ASSERT_EQ(run("--model 6dof --trajectory depth --duration 2 --quiet --summary-json " + json6.string()).status, 0);
+  std::ifstream in6(json6);
+  const nlohmann::json j6 = nlohmann::json::parse(in6);
+  EXPECT_FALSE(j6.contains("left_eye_error_deg"));
+  EXPECT_EQ(j6["joint_range_used"].size(), 6u);
+  // An unknown model is refused by the option check.
+  EXPECT_NE(run("--model 8dof --duration 1").status, 0);
+}
+
 TEST_F(GazeSimCli, CsvTrajectoryIsFollowed) {
   const auto traj = dir_ / "t.csv";
   std::ofstream(traj) << "t,x,y,z\n0,1.1,0.0,0.15\n1,1.1,0.2,0.15\n2,1.1,0.2,0.3\n";

@@ -2,6 +2,7 @@
 
 #include "gaze/posture.hpp"
 #include "gaze/trajectory_suite.hpp"
+#include "gaze/vergence.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -88,6 +89,19 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
     tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
   }
   s.pointing_error_deg = stats(pe);
+  if (model_.two_eyes()) {
+    std::vector<double> le, re, ve;
+    for (const CycleRecord& r : records_) {
+      if (r.t_s < settle_s) continue;
+      le.push_back(r.left_eye_error_rad * kDeg);
+      re.push_back(r.right_eye_error_rad * kDeg);
+      ve.push_back(r.vergence_error_rad * kDeg);
+    }
+    s.two_eyes = true;
+    s.left_eye_error_deg = stats(std::move(le));
+    s.right_eye_error_deg = stats(std::move(re));
+    s.vergence_error_deg = stats(std::move(ve));
+  }
   s.task_error_pan_deg = stats(pan);
   s.task_error_tilt_deg = stats(tilt);
   s.joint_min_rad.assign(static_cast<size_t>(n), 1e300);
@@ -389,6 +403,12 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       r.k0 = out.ik.k0;
       r.h0 = posture_cost(model_, head.q_rad());
       r.pointing_error_rad = angle_between(kin.n, r.target_true_m - kin.p_m);
+      if (model_.two_eyes()) {
+        const EyeErrors ee = eye_errors(model_, kin, head.q_rad(), r.target_true_m);
+        r.left_eye_error_rad = ee.main_rad;
+        r.right_eye_error_rad = ee.second_rad;
+        r.vergence_error_rad = std::abs(ee.vergence_rad);
+      }
       records_.push_back(r);
     }
     head.step();
@@ -415,6 +435,7 @@ void ClosedLoopSim::write_csv(const std::string& path) const {
   out << "t_s,status,target_x_m,target_y_m,target_z_m,est_x_m,est_y_m,est_z_m,theta_pan_rad,theta_tilt_rad,"
          "theta_f_pan_rad,theta_f_tilt_rad,dtheta_pan_rad,dtheta_tilt_rad,kp_pan,kp_tilt,kff_pan,kff_tilt,k0,h0,"
          "pointing_error_deg";
+  if (model_.two_eyes()) out << ",left_eye_error_deg,right_eye_error_deg,vergence_error_deg";
   for (const char* name : {"q", "qd", "qd_cmd", "w"}) {
     for (int i = 0; i < n; ++i) out << ',' << name << i + 1;
   }
@@ -424,6 +445,9 @@ void ClosedLoopSim::write_csv(const std::string& path) const {
     for (const auto* v : {&r.target_true_m, &r.target_est_m}) out << ',' << (*v)[0] << ',' << (*v)[1] << ',' << (*v)[2];
     for (const auto* v : {&r.theta_rad, &r.theta_f_rad, &r.dtheta_rad, &r.kp, &r.kff}) out << ',' << (*v)[0] << ',' << (*v)[1];
     out << ',' << r.k0 << ',' << r.h0 << ',' << r.pointing_error_rad * kDeg;
+    if (model_.two_eyes()) {
+      out << ',' << r.left_eye_error_rad * kDeg << ',' << r.right_eye_error_rad * kDeg << ',' << r.vergence_error_rad * kDeg;
+    }
     for (const VecJ* v : {&r.q_rad, &r.qd_radps, &r.qd_cmd_radps, &r.w}) {
       for (int i = 0; i < n; ++i) out << ',' << (*v)[i];
     }
@@ -440,6 +464,11 @@ std::string summary_to_json(const SimSummary& s) {
   j["cycles"] = s.cycles;
   j["duration_s"] = s.duration_s;
   j["pointing_error_deg"] = st(s.pointing_error_deg);
+  if (s.two_eyes) {
+    j["left_eye_error_deg"] = st(s.left_eye_error_deg);
+    j["right_eye_error_deg"] = st(s.right_eye_error_deg);
+    j["vergence_error_deg"] = st(s.vergence_error_deg);
+  }
   j["task_error_deg"] = {{"pan", {{"rms", s.task_error_pan_deg.rms}, {"max", s.task_error_pan_deg.max}}},
                          {"tilt", {{"rms", s.task_error_tilt_deg.rms}, {"max", s.task_error_tilt_deg.max}}}};
   j["joint_range_used"] = s.joint_range_used;
@@ -490,7 +519,14 @@ std::string summary_to_text(const SimSummary& s) {
     << (s.sensing == "camera" ? std::string() : " (sensing " + s.sensing + ")") << ": " << s.cycles << " cycles, " << s.duration_s
     << " s\n";
   o << "  pointing error (true target) [deg]: rms " << s.pointing_error_deg.rms << ", p95 " << s.pointing_error_deg.p95
-    << ", max " << s.pointing_error_deg.max << "\n";
+    << ", max " << s.pointing_error_deg.max << (s.two_eyes ? " (main axis: the left eye)" : "") << "\n";
+  if (s.two_eyes) {
+    for (const auto& [name, e] : {std::pair<const char*, const ErrorStats&>{"left eye", s.left_eye_error_deg},
+                                  {"right eye", s.right_eye_error_deg},
+                                  {"vergence (vs the true target's)", s.vergence_error_deg}}) {
+      o << "  " << name << " error [deg]: rms " << e.rms << ", p95 " << e.p95 << ", max " << e.max << "\n";
+    }
+  }
   o << "  task error pan/tilt (estimate) [deg]: rms " << s.task_error_pan_deg.rms << " / " << s.task_error_tilt_deg.rms
     << ", max " << s.task_error_pan_deg.max << " / " << s.task_error_tilt_deg.max << "\n";
   o << "  mean peak error at " << s.reversals << " direction reversals [deg]: ";

@@ -114,6 +114,8 @@ class Section {
   }
 
   Section child(const std::string& key) { return Section(get(key), full(key), file_); }
+  /// Marks a key as known without reading it (read elsewhere).
+  void skip(const std::string& key) { used_.insert(key); }
 
   /// Reports the first key that was never read.
   void finish() const {
@@ -155,7 +157,8 @@ std::vector<double> to_vector(const Eigen::Vector3d& v) { return {v[0], v[1], v[
 
 }  // namespace
 
-GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir) {
+GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir,
+                              const std::string& model_variant) {
   YAML::Node root;
   try {
     root = YAML::Load(yaml);
@@ -163,9 +166,41 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
     throw ConfigError(source + ": invalid YAML at line " + std::to_string(e.mark.line + 1) + ", column " +
                       std::to_string(e.mark.column + 1) + ": " + e.msg);
   }
+  // models: named overlays (section -> key -> value) over the sections.
+  const YAML::Node models = root.IsMap() ? root["models"] : YAML::Node(YAML::NodeType::Undefined);
+  std::string variants;
+  if (models && !models.IsNull()) {
+    if (!models.IsMap()) throw ConfigError(source + ": models: expected a map of model variants, got " + shown(models));
+    for (const auto& v : models) {
+      const std::string name = v.first.as<std::string>();
+      variants += (variants.empty() ? "" : "|") + name;
+      if (!(v.second.IsMap() || v.second.IsNull())) {
+        throw ConfigError(source + ": models." + name + ": expected a map of sections, got " + shown(v.second));
+      }
+      for (const auto& sec : v.second) {
+        if (!sec.second.IsMap()) {
+          throw ConfigError(source + ": models." + name + "." + sec.first.as<std::string>() +
+                            ": expected a map of keys of that section, got " + shown(sec.second));
+        }
+      }
+    }
+  }
+  if (!model_variant.empty()) {
+    if (!models || !models.IsMap() || !models[model_variant]) {
+      throw ConfigError(source + ": models." + model_variant + ": no such model variant (expected one of " +
+                        (variants.empty() ? std::string("none: the file has no models section") : variants) + ")");
+    }
+    for (const auto& sec : models[model_variant]) {
+      const std::string name = sec.first.as<std::string>();
+      if (name == "models") throw ConfigError(source + ": models." + model_variant + ".models: a variant cannot hold variants");
+      for (const auto& kv : sec.second) root[name][kv.first.as<std::string>()] = kv.second;
+    }
+  }
   GazeConfig c;
   c.source = source;
+  c.model.variant = model_variant;
   Section top(root, "", source);
+  top.skip("models");
 
   Section timing = top.child("timing");
   const double T = timing.number("control_period_s", 0.030, 0.001, 1.0, "s");
@@ -177,8 +212,20 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   c.model.urdf_path = std::filesystem::path(urdf).is_absolute() ? urdf : (std::filesystem::path(base_dir) / urdf).string();
   c.model.base_link = model.text("base_link", c.model.base_link);
   c.model.camera_link = model.text("camera_link", c.model.camera_link);
+  c.model.second_camera_link = model.text("second_camera_link", "");
   // Load the URDF now: the per-joint lists below must have its joint count.
-  c.head = std::make_shared<const HeadModel>(HeadModel::from_urdf_file(c.model.urdf_path, c.model.base_link, c.model.camera_link));
+  if (c.model.second_camera_link.empty()) {
+    c.head = std::make_shared<const HeadModel>(HeadModel::from_urdf_file(c.model.urdf_path, c.model.base_link, c.model.camera_link));
+  } else {
+    try {
+      c.head = std::make_shared<const HeadModel>(HeadModel::from_urdf_file_two_eyes(
+          c.model.urdf_path, c.model.base_link, c.model.camera_link, c.model.second_camera_link));
+    } catch (const ModelError& e) {
+      model.fail_key("second_camera_link", "'" + c.model.second_camera_link +
+                                               "': expected a camera whose pan joint branches off the chain to '" +
+                                               c.model.camera_link + "' (a two-eye head): " + e.what());
+    }
+  }
   const int n = c.head->dof();
   const std::vector<double> priority = model.numbers("priority", std::vector<double>(static_cast<size_t>(n), 1.0), 1.0, 1000.0, "(-)", n);
   const std::vector<double> accel = model.numbers("accel_max_radps2", std::vector<double>(static_cast<size_t>(n), 10.0), 0.1, 1000.0, "rad/s^2", n);
@@ -443,17 +490,17 @@ bool valid_robot_id(const std::string& id) {
   return id.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-") == std::string::npos;
 }
 
-GazeConfig load_config(const std::string& path) {
+GazeConfig load_config(const std::string& path, const std::string& model_variant) {
   std::ifstream in(path);
   if (!in) throw ConfigError(path + ": cannot open the configuration file");
   std::stringstream ss;
   ss << in.rdbuf();
-  return load_config_string(ss.str(), path, std::filesystem::path(path).parent_path().string());
+  return load_config_string(ss.str(), path, std::filesystem::path(path).parent_path().string(), model_variant);
 }
 
 constexpr const char* kNamedTrajectories =
     "paper, static, step, figure8, point:X,Y,Z, the suite's CLASS[:SEED] (multisine, stopgo, steps, depth, elevation, "
-    "figure8, drift, walk)";
+    "figure8, drift, walk), depth_near[:SEED]";
 
 std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeConfig& config) {
   const PaperTrajectoryParams& p = config.paper_trajectory;
@@ -465,6 +512,15 @@ std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeC
   // A figure-eight 0.9 m wide at the paper's distance, 2.5 s a lap, for 10 min:
   // the head never stops (joints 0.3-2.5 rad/s), for fault trials during fast motion.
   if (spec == "figure8") return make_figure_eight_trajectory(centre, 0.45, 0.20, 2.5, 600.0);
+  if (spec == "depth_near" || spec.rfind("depth_near:", 0) == 0) {
+    // The depth class from 2.5 m to 0.3 m (the two-eye head's vergence).
+    unsigned long long s = 1;
+    char tail = 0;
+    if (spec.size() > 10 && (std::sscanf(spec.c_str() + 11, "%llu%c", &s, &tail) != 1 || s > 2000000000ULL)) {
+      throw TrajectoryError("trajectory '" + spec + "': expected depth_near:SEED with a seed in [0, 2e9]");
+    }
+    return make_depth_near_trajectory(s);
+  }
   {
     // The trajectory suite (docs/QUALITY.md): CLASS:SEED, or CLASS for seed 1
     // (figure8 alone is the fault trials' long figure-eight above).

@@ -198,7 +198,7 @@ std::unique_ptr<Trajectory> steps(uint64_t seed, const std::string& name) {
   return std::make_unique<JumpTrajectory>(std::move(times), std::move(points), name);
 }
 
-std::unique_ptr<Trajectory> depth(uint64_t seed, const std::string& name) {
+std::unique_ptr<Trajectory> depth(uint64_t seed, const std::string& name, double near_m = 0.5) {
   Gen g(seed);
   std::vector<Knot> k;
   auto at = [&](double x) { return Eigen::Vector3d(x, g.uniform(-0.2, 0.2), g.uniform(0.0, 0.3)); };
@@ -206,7 +206,7 @@ std::unique_ptr<Trajectory> depth(uint64_t seed, const std::string& name) {
   double t = 0.0;
   k.push_back({t, p, Eigen::Vector3d::Zero()});
   for (int i = 0; i < 2; ++i) {
-    for (double x : {0.5, 2.5}) {
+    for (double x : {near_m, 2.5}) {
       t += g.uniform(0.5, 1.0);
       k.push_back({t, p, Eigen::Vector3d::Zero()});
       const Eigen::Vector3d q = at(x);
@@ -324,6 +324,10 @@ std::unique_ptr<Trajectory> make_suite_trajectory(MotionClass c, uint64_t seed) 
     case MotionClass::kRandomWalk: return random_walk(seed, name);
   }
   throw std::invalid_argument("unknown motion class");
+}
+
+std::unique_ptr<Trajectory> make_depth_near_trajectory(uint64_t seed) {
+  return depth(seed, "depth_near:" + std::to_string(seed), 0.3);
 }
 
 TargetMotion target_motion(const Trajectory& t, double t_s) {

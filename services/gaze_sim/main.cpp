@@ -42,10 +42,12 @@ int main(int argc, char** argv) {
   double dropout = -1.0;
   double command_delay_s = -1.0;
   std::string beyond_paper;
+  std::string model_variant;
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
   app.add_option("--trajectory", trajectory,
                  "target trajectory: paper | static | step | figure8 | point:X,Y,Z | FILE.csv (header t,x,y,z) | CLASS[:SEED] "
-                 "of the suite (docs/QUALITY.md): multisine stopgo steps depth elevation figure8 drift walk")
+                 "of the suite (docs/QUALITY.md): multisine stopgo steps depth elevation figure8 drift walk | depth_near[:SEED] "
+                 "(depth from 2.5 m to 0.3 m)")
       ->capture_default_str();
   app.add_option("--variant", variant,
                  "controller: feedback (K_p = 5, W = I) | feedforward (+K_ff = 1) | adaptive (+adaptive K_p, K_ff) | "
@@ -72,6 +74,11 @@ int main(int argc, char** argv) {
                  "on: the full variant with our additions (full_controller.*); off: the paper's full controller "
                  "(overrides full_controller.beyond_paper)")
       ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--model", model_variant,
+                 "head model: 6dof (the paper's 6-joint chain to one camera) | 7dof (ARMAR-III with both eyes and "
+                 "vergence, docs/CORE.md \"Two eyes\"): applies models.<name> of the config; default: the config's "
+                 "model section as written (6dof in config/gaze.yaml)")
+      ->check(CLI::IsMember({"6dof", "7dof"}));
   app.add_option("--csv", csv_path, "write one row per control cycle to this CSV file");
   app.add_option("--summary-json", json_path, "write the summary to this JSON file");
   app.add_flag("--quiet", quiet, "do not print the summary");
@@ -82,7 +89,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   try {
-    gaze::GazeConfig config = gaze::load_config(config_path);
+    gaze::GazeConfig config = gaze::load_config(config_path, model_variant);
     if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);
     if (latency_s >= 0.0) config.camera.latency_s = latency_s;
     if (!fusion.empty()) config.controller.estimator.fuse_at_capture = fusion == "capture";

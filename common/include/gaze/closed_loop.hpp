@@ -62,6 +62,11 @@ struct CycleRecord {
   VecJ q_rad, qd_radps, qd_cmd_radps, w;
   double k0, h0;
   double pointing_error_rad;  ///< angle between n(q) and the direction to the true target
+  // Two-eye heads (0 for one eye): the true target seen by each eye, and the
+  // vergence against the one that fixates the true target, |gamma* - gamma|.
+  double left_eye_error_rad = 0.0;   ///< main (left) camera = pointing_error_rad
+  double right_eye_error_rad = 0.0;  ///< second (right) camera
+  double vergence_error_rad = 0.0;
 };
 
 /// A goal of a timed script (gaze_sim --goals): submitted at t_s.
@@ -102,6 +107,11 @@ struct SimSummary {
   double duration_s = 0.0;
   ErrorStats pointing_error_deg;
   ErrorStats task_error_pan_deg, task_error_tilt_deg;
+  /// Two-eye heads: each eye's error against the true target and the
+  /// vergence error against the true target's (pointing_error_deg is the
+  /// main, left, eye's); JSON and text have them only when two_eyes.
+  bool two_eyes = false;
+  ErrorStats left_eye_error_deg, right_eye_error_deg, vergence_error_deg;
   std::vector<double> joint_range_used;  ///< (max q - min q) / (q_max - q_min) per joint
   std::vector<double> joint_min_rad, joint_max_rad;
   long joint_limit_violations = 0;     ///< hard stops hit by the simulated head

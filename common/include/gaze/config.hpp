@@ -27,6 +27,11 @@ struct ModelConfig {
   std::string urdf_path;  ///< resolved against the config file's folder
   std::string base_link = "head_base";
   std::string camera_link = "camera";
+  /// Two-eye head: the second camera's link (its pan joint becomes the last
+  /// joint, docs/CORE.md "Two eyes"); empty: one camera, the chain above.
+  std::string second_camera_link;
+  /// The variant of models.<name> applied over the sections (gaze_sim --model); empty: none.
+  std::string variant;
 };
 
 /// DDS timing and QoS of the distributed system (docs/TOPICS.md).
@@ -110,9 +115,14 @@ struct GazeConfig {
 
 /// Loads and validates the file, then loads the URDF it names. Throws ConfigError
 /// (or ModelError for the URDF) with the file, key and expected range.
-GazeConfig load_config(const std::string& path);
+/// model_variant non-empty: the keys of models.<model_variant> (a map of
+/// section -> key -> value) replace those of the sections first (the shipped
+/// file has models.6dof, the sections as written, and models.7dof, the
+/// two-eye head); an unknown variant fails with the ones the file has.
+GazeConfig load_config(const std::string& path, const std::string& model_variant = "");
 /// Same from YAML text; `source` names it in messages, `base_dir` resolves the URDF path.
-GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir);
+GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir,
+                              const std::string& model_variant = "");
 
 /// Builds the trajectory named on a command line: "paper", "static", "step", "figure8",
 /// "point:X,Y,Z" or a CSV path. Throws TrajectoryError for an unknown name (listing the

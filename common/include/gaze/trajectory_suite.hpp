@@ -36,6 +36,11 @@ bool parse_motion_class(const std::string& name, MotionClass& out);
 /// The trajectory of class c generated from seed; its name() is "CLASS:SEED".
 std::unique_ptr<Trajectory> make_suite_trajectory(MotionClass c, uint64_t seed);
 
+/// The depth class with the near end at 0.3 m instead of 0.5 m (the two-eye
+/// head's vergence test, docs/CORE.md "Two eyes"); not in kMotionClasses.
+/// name() is "depth_near:SEED".
+std::unique_ptr<Trajectory> make_depth_near_trajectory(uint64_t seed);
+
 /// The target's position, velocity and acceleration at t_s, by central
 /// differences over 1 ms (exact to ~1e-6 on the suite's smooth motions; at a
 /// step jump the velocity is that of the jump spread over 2 ms).

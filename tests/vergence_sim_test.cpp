@@ -1,0 +1,73 @@
+// The two-eye head in the closed-loop simulator (gaze_sim --model 7dof): both
+// eyes on the target and the vergence against the true target's, on the
+// paper's trajectory and the depth approaches (2.5 -> 0.5 m, 2.5 -> 0.3 m),
+// with the shipped configuration. Bounds: the worst of seeds 1-3 measured
+// when written (docs/CORE.md "Two eyes") + 10 %. At 0.3 m and 0.2 m to the
+// left the right eye reaches its pan limit: the vergence error peaks there.
+#include "gaze/closed_loop.hpp"
+#include "gaze/config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <string>
+
+namespace {
+
+struct Bounds {
+  double left_rms, left_max, right_rms, right_max, vergence_rms, vergence_max;
+};
+
+gaze::SimSummary run(const std::string& trajectory, uint64_t seed, const std::string& model = "7dof") {
+  gaze::GazeConfig c = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml", model);
+  c.camera.seed = seed;
+  gaze::apply_variant(gaze::Variant::kFull, c.controller);
+  const auto traj = gaze::make_trajectory(trajectory, c);
+  gaze::ClosedLoopSim sim(*c.head, c.controller, c.sim_head, c.camera, *traj, c.sim);
+  return sim.run("full");
+}
+
+void check(const std::string& trajectory, const Bounds& b) {
+  for (uint64_t seed : {1, 2, 3}) {
+    const gaze::SimSummary s = run(trajectory, seed);
+    std::printf("%s seed %llu: left %.3f/%.3f/%.3f right %.3f/%.3f/%.3f vergence %.3f/%.3f/%.3f (rms/p95/max deg)\n",
+                trajectory.c_str(), static_cast<unsigned long long>(seed), s.left_eye_error_deg.rms,
+                s.left_eye_error_deg.p95, s.left_eye_error_deg.max, s.right_eye_error_deg.rms, s.right_eye_error_deg.p95,
+                s.right_eye_error_deg.max, s.vergence_error_deg.rms, s.vergence_error_deg.p95, s.vergence_error_deg.max);
+    ASSERT_TRUE(s.two_eyes);
+    EXPECT_EQ(s.joint_range_used.size(), 7u);
+    EXPECT_DOUBLE_EQ(s.left_eye_error_deg.rms, s.pointing_error_deg.rms);  // the main axis is the left eye
+    EXPECT_LE(s.left_eye_error_deg.rms, b.left_rms) << trajectory << " seed " << seed;
+    EXPECT_LE(s.left_eye_error_deg.max, b.left_max) << trajectory << " seed " << seed;
+    EXPECT_LE(s.right_eye_error_deg.rms, b.right_rms) << trajectory << " seed " << seed;
+    EXPECT_LE(s.right_eye_error_deg.max, b.right_max) << trajectory << " seed " << seed;
+    EXPECT_LE(s.vergence_error_deg.rms, b.vergence_rms) << trajectory << " seed " << seed;
+    EXPECT_LE(s.vergence_error_deg.max, b.vergence_max) << trajectory << " seed " << seed;
+    EXPECT_EQ(s.joint_limit_violations, 0) << trajectory << " seed " << seed;
+    EXPECT_EQ(s.velocity_limit_violations, 0) << trajectory << " seed " << seed;
+  }
+}
+
+TEST(VergenceSim, PaperTrajectoryBothEyesOnTheTarget) { check("paper", {2.17, 8.59, 2.18, 8.72, 0.18, 1.39}); }
+
+TEST(VergenceSim, DepthApproachTo05m) { check("depth", {1.41, 7.39, 1.47, 8.07, 0.42, 1.55}); }
+
+TEST(VergenceSim, DepthApproachTo03m) { check("depth_near", {2.15, 11.29, 2.64, 11.01, 1.17, 7.86}); }
+
+// The right eye is used: its pan follows the depth (it would stay near its
+// centre without the vergence row).
+TEST(VergenceSim, RightPanFollowsTheDepth) {
+  const gaze::SimSummary s = run("depth_near", 1);
+  EXPECT_GT(s.joint_max_rad[6] - s.joint_min_rad[6], 0.2);
+}
+
+// --model 6dof is the shipped sections as written: the paper's head.
+TEST(VergenceSim, SixDofVariantIsTheShippedModel) {
+  const gaze::SimSummary a = run("paper", 1, "6dof"), b = run("paper", 1, "");
+  EXPECT_FALSE(a.two_eyes);
+  EXPECT_EQ(a.joint_range_used.size(), 6u);
+  EXPECT_EQ(a.pointing_error_deg.rms, b.pointing_error_deg.rms);
+  EXPECT_EQ(a.pointing_error_deg.max, b.pointing_error_deg.max);
+}
+
+}  // namespace
