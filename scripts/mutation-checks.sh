@@ -28,6 +28,8 @@ declare -A MUST_CATCH=(
   [HOLD_VELOCITY]='^ServoCore\.NoAliveWriterOrNoStateStopsAndAStalledLoopResumesFromTheMeasuredVelocity$|^Faults\.ControllerKilledOrStalledStopsTheHeadInARamp$'
   # Judges command ages on the controller's realtime stamp (the servo gateway before issue 10).
   [REALTIME_AGES]='^ServoCore\.ThisComputersClockStepsChangeNothing$|^Faults\.ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity$'
+  # The two-eye head's right pan is held where it is: no vergence (common/src/gaze_controller.cpp).
+  [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$'
 )
 # mutation -> the test executables to build (their services come as dependencies).
 declare -A TARGETS=(
@@ -36,8 +38,9 @@ declare -A TARGETS=(
   [NO_HANDOVER]='servo_core_test fault_test'
   [HOLD_VELOCITY]='servo_core_test fault_test'
   [REALTIME_AGES]='servo_core_test fault_test'
+  [RIGHT_PAN_HELD]='vergence_sim_test'
 )
-ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES)
+ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD)
 
 usage() { echo "usage: $0 [${ORDER[*]} | all]" >&2; exit 2; }
 names=()
