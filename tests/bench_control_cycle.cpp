@@ -101,6 +101,9 @@ const std::vector<BenchModel>& models() {
     joints.push_back(dup);
     auto synth = std::make_shared<const HeadModel>(joints, config().head->tip(), "synthetic 7-joint chain");
     v.push_back({"synthetic_7joints", synth, params_for(*synth)});
+    // The two-eye head with the vergence row (gaze_sim --model 7dof): the full cycle only.
+    static const gaze::GazeConfig c7 = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml", "7dof");
+    v.push_back({"7dof_two_eyes", c7.head, c7.controller});
     return v;
   }();
   return m;
@@ -443,6 +446,7 @@ int main(int argc, char** argv) {
     }
     for (const BenchModel& bm : ms) {
       if (bm.name == "7dof_left_eye_6joints") continue;  // same joint count as 6dof
+      if (bm.model->two_eyes()) continue;  // KDL and the 2-row task: serial chains only
       benchmark::RegisterBenchmark(("BM_Kinematics_Gaze/" + bm.name).c_str(), BM_Kinematics_Gaze, &bm);
       benchmark::RegisterBenchmark(("BM_Kinematics_KDL/" + bm.name).c_str(), BM_Kinematics_KDL, &bm,
                                    gaze_test::KdlLayout::kUrdf);
@@ -458,6 +462,7 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(("BM_Estimator_Predict" + which).c_str(), BM_Estimator_Predict, imm);
     }
     for (const BenchModel& bm : ms) {
+      if (bm.model->two_eyes()) continue;  // the 2-row step; the 3-row one is in BM_FullCycle/7dof_two_eyes
       benchmark::RegisterBenchmark(("BM_IK_Step/" + bm.name).c_str(), BM_IK_Step, &bm);
     }
   } catch (const std::exception& e) {
