@@ -29,7 +29,7 @@ declare -A MUST_CATCH=(
   # Judges command ages on the controller's realtime stamp (the servo gateway before issue 10).
   [REALTIME_AGES]='^ServoCore\.ThisComputersClockStepsChangeNothing$|^Faults\.ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity$'
   # The two-eye head's right pan is held where it is: no vergence (common/src/gaze_controller.cpp).
-  [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$'
+  [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$|^VergenceSim\.BothEyesSettleOnANearTargetAndOnALookAtPoint$'
 )
 # mutation -> the test executables to build (their services come as dependencies).
 declare -A TARGETS=(

@@ -6,9 +6,11 @@
 // left the right eye reaches its pan limit: the vergence error peaks there.
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
+#include "gaze/vergence.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 
@@ -59,6 +61,58 @@ TEST(VergenceSim, DepthApproachTo03m) { check("depth_near", {2.15, 11.29, 2.64, 
 TEST(VergenceSim, RightPanFollowsTheDepth) {
   const gaze::SimSummary s = run("depth_near", 1);
   EXPECT_GT(s.joint_max_rad[6] - s.joint_min_rad[6], 0.2);
+}
+
+// Both eyes settle on a near target at rest (tracking), and on a near
+// look-at point (a goal: the vergence row aims at the goal point).
+TEST(VergenceSim, BothEyesSettleOnANearTargetAndOnALookAtPoint) {
+  gaze::GazeConfig c = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml", "7dof");
+  gaze::apply_variant(gaze::Variant::kFull, c.controller);
+  c.sim.duration_s = 5.0;
+  const Eigen::Vector3d near(0.45, 0.1, 0.25);
+  {
+    // Ideal sensing: the camera's noise at 0.45 m (about 1 deg) would hide how far the loop converges.
+    gaze::SimParams ideal = c.sim;
+    ideal.sensing = gaze::Sensing::kIdeal;
+    const auto traj = gaze::make_trajectory("point:0.45,0.1,0.25", c);
+    gaze::ClosedLoopSim sim(*c.head, c.controller, c.sim_head, c.camera, *traj, ideal);
+    sim.run("full");
+    double worst_l = 0.0, worst_r = 0.0, worst_v = 0.0;
+    for (const gaze::CycleRecord& r : sim.records()) {
+      if (r.t_s < 4.0) continue;
+      worst_l = std::max(worst_l, r.left_eye_error_rad);
+      worst_r = std::max(worst_r, r.right_eye_error_rad);
+      worst_v = std::max(worst_v, r.vergence_error_rad);
+    }
+    std::printf("near target at rest, 4-5 s: worst left %.3f right %.3f vergence %.3f deg\n", worst_l * 57.3, worst_r * 57.3,
+                worst_v * 57.3);
+    EXPECT_LT(worst_l * 57.3, 0.05);
+    EXPECT_LT(worst_r * 57.3, 0.05);
+    EXPECT_LT(worst_v * 57.3, 0.05);
+  }
+  {
+    const auto traj = gaze::make_trajectory("static", c);  // far, at the paper's distance
+    gaze::ClosedLoopSim sim(*c.head, c.controller, c.sim_head, c.camera, *traj, c.sim);
+    gaze::TimedGoal g;
+    g.t_s = 2.0;
+    g.goal.client_id = 1;
+    g.goal.goal_seq = 1;
+    g.goal.mode = gaze::GoalMode::kLookAtPoint;
+    g.goal.point_m = near;
+    sim.set_goals({g});
+    const gaze::SimSummary s = sim.run("full");
+    ASSERT_EQ(s.goals.size(), 1u);
+    EXPECT_TRUE(s.goals[0].accepted);
+    EXPECT_TRUE(s.goals[0].reached);
+    gaze::KinematicsData d;
+    const gaze::VecJ q = sim.records().back().q_rad;
+    gaze::forward_kinematics(*c.head, q, d);
+    const gaze::EyeErrors e = gaze::eye_errors(*c.head, d, q, near);
+    std::printf("look-at (0.45, 0.1, 0.25) m after 3 s: left %.4f right %.4f vergence %.4f deg\n", e.main_rad * 57.3,
+                e.second_rad * 57.3, e.vergence_rad * 57.3);
+    EXPECT_LT(e.main_rad * 57.3, 0.1);
+    EXPECT_LT(e.second_rad * 57.3, 0.1);
+  }
 }
 
 // --model 6dof is the shipped sections as written: the paper's head.
