@@ -78,7 +78,8 @@ class HeadModel {
                                              const std::string& camera_link, const std::string& second_camera_link,
                                              const std::string& source);
 
-  /// All joints, the second eye's pan included (last).
+  /// All joints, the second eye's pan included (last): joints() of a
+  /// two-eye head is no serial chain (do not rebuild one from it).
   int dof() const { return static_cast<int>(joints_.size()); }
   /// Joints of the serial chain base -> main camera (dof() for one eye, dof() - 1 for two).
   int chain_dof() const { return chain_dof_; }

@@ -53,7 +53,8 @@ inline void kinematics(const HeadModel& model, const VecJ& q_rad, KinematicsData
   task_jacobian(model, data);
 }
 
-/// 6 x n geometric Jacobian of the camera frame (linear velocity of p on top,
+/// 6 x n geometric Jacobian of the (main) camera frame, zero column for a
+/// two-eye head's second pan (linear velocity of p on top,
 /// angular velocity below), in B. Used to cross-check against other libraries.
 Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::ColMajor, 6, kMaxJoints> geometric_jacobian(
     const HeadModel& model, const KinematicsData& data);
