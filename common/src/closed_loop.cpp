@@ -89,10 +89,12 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
     tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
   }
   s.pointing_error_deg = stats(pe);
-  if (model_.two_eyes()) {
+  // Only records that carry both eyes (a recording of a two-eye head without
+  // them must not read as perfect vergence).
+  if (model_.two_eyes() && std::any_of(records_.begin(), records_.end(), [](const CycleRecord& r) { return r.eyes_recorded; })) {
     std::vector<double> le, re, ve;
     for (const CycleRecord& r : records_) {
-      if (r.t_s < settle_s) continue;
+      if (r.t_s < settle_s || !r.eyes_recorded) continue;
       le.push_back(r.left_eye_error_rad * kDeg);
       re.push_back(r.right_eye_error_rad * kDeg);
       ve.push_back(r.vergence_error_rad * kDeg);
@@ -408,6 +410,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
         r.left_eye_error_rad = ee.main_rad;
         r.right_eye_error_rad = ee.second_rad;
         r.vergence_error_rad = std::abs(ee.vergence_rad);
+        r.eyes_recorded = true;
       }
       records_.push_back(r);
     }
@@ -521,11 +524,12 @@ std::string summary_to_text(const SimSummary& s) {
   o << "  pointing error (true target) [deg]: rms " << s.pointing_error_deg.rms << ", p95 " << s.pointing_error_deg.p95
     << ", max " << s.pointing_error_deg.max << (s.two_eyes ? " (main axis: the left eye)" : "") << "\n";
   if (s.two_eyes) {
-    for (const auto& [name, e] : {std::pair<const char*, const ErrorStats&>{"left eye", s.left_eye_error_deg},
-                                  {"right eye", s.right_eye_error_deg},
-                                  {"vergence (vs the true target's)", s.vergence_error_deg}}) {
-      o << "  " << name << " error [deg]: rms " << e.rms << ", p95 " << e.p95 << ", max " << e.max << "\n";
-    }
+    auto line = [&](const char* what, const ErrorStats& e) {
+      o << "  " << what << " [deg]: rms " << e.rms << ", p95 " << e.p95 << ", max " << e.max << "\n";
+    };
+    line("left eye error (true target)", s.left_eye_error_deg);
+    line("right eye error (true target)", s.right_eye_error_deg);
+    line("vergence error (against the true target's)", s.vergence_error_deg);
   }
   o << "  task error pan/tilt (estimate) [deg]: rms " << s.task_error_pan_deg.rms << " / " << s.task_error_tilt_deg.rms
     << ", max " << s.task_error_pan_deg.max << " / " << s.task_error_tilt_deg.max << "\n";

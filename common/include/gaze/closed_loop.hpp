@@ -67,6 +67,7 @@ struct CycleRecord {
   double left_eye_error_rad = 0.0;   ///< main (left) camera = pointing_error_rad
   double right_eye_error_rad = 0.0;  ///< second (right) camera
   double vergence_error_rad = 0.0;
+  bool eyes_recorded = false;  ///< the three above were filled (ClosedLoopSim with a two-eye head)
 };
 
 /// A goal of a timed script (gaze_sim --goals): submitted at t_s.
