@@ -228,6 +228,35 @@ TEST(Vergence, ThreeRowPseudoinverseIsExactAwayFromSingularities) {
   }
 }
 
+// The 3-row IK step: the weighted pseudoinverse solves the task, the
+// self-motion stays in its null space (both eyes keep the target), and a
+// locked right pan is held exactly.
+TEST(Vergence, ThreeRowIkSolvesTheTaskAndSelfMotionKeepsIt) {
+  const gaze::HeadModel m = two_eyes();
+  gaze::IkParams p;
+  p.priority = VecJ(7);
+  p.priority << 4, 4, 4, 3, 1, 1, 1;
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  for (int k = 0; k < 200; ++k) {
+    gaze::InverseKinematics ik(m, p);
+    const VecJ q = random_q(m, rng, 0.6);
+    gaze::KinematicsData d;
+    gaze::kinematics(m, q, d);
+    gaze::FixationJacobian J3;
+    gaze::fixation_jacobian(m, d, J3);
+    const Eigen::Vector3d task_dot(u(rng), u(rng), u(rng));
+    const gaze::IkOutput& out = ik.step(q, J3, task_dot);
+    ASSERT_GT(out.sigma_min, p.singular_region);
+    EXPECT_LT((J3 * out.qd_w_radps - task_dot).norm(), 1e-9);
+    EXPECT_LT((J3 * out.qd_0_radps).norm(), 1e-9);
+    EXPECT_GT(out.qd_0_radps.norm(), 0.0);
+    ik.set_lock_mask(1U << 6);
+    const gaze::IkOutput& locked = ik.step(q, J3, task_dot);
+    EXPECT_EQ(locked.qd_radps[6], 0.0);
+  }
+}
+
 TEST(TwoEyeHead, BadSecondCameraIsRejectedByName) {
   auto message = [](const std::string& cam2) {
     try {
