@@ -50,11 +50,19 @@ void check(const std::string& trajectory, const Bounds& b) {
   }
 }
 
-TEST(VergenceSim, PaperTrajectoryBothEyesOnTheTarget) { check("paper", {2.17, 8.59, 2.18, 8.72, 0.18, 1.39}); }
+// Bounds re-measured with the shipped full controller (full_controller.beyond_paper
+// true, gains 60/60/7.5/18), worst of seeds 1-3 in the comments.
+TEST(VergenceSim, PaperTrajectoryBothEyesOnTheTarget) {
+  check("paper", {1.52, 6.38, 1.53, 6.40, 0.13, 1.41});  // 1.38, 5.80, 1.39, 5.82, 0.12, 1.28
+}
 
-TEST(VergenceSim, DepthApproachTo05m) { check("depth", {1.41, 7.39, 1.47, 8.07, 0.42, 1.55}); }
+TEST(VergenceSim, DepthApproachTo05m) {
+  check("depth", {1.28, 6.46, 1.34, 6.52, 0.32, 1.36});  // 1.16, 5.87, 1.22, 5.93, 0.29, 1.24
+}
 
-TEST(VergenceSim, DepthApproachTo03m) { check("depth_near", {2.15, 11.29, 2.64, 11.01, 1.17, 7.86}); }
+TEST(VergenceSim, DepthApproachTo03m) {
+  check("depth_near", {2.03, 9.11, 2.44, 10.61, 0.98, 9.27});  // 1.85, 8.29, 2.22, 9.64, 0.90, 8.43
+}
 
 // The right eye is used: its pan follows the depth (it would stay near its
 // centre without the vergence row).
