@@ -27,22 +27,40 @@ STATUS_NAMES = {0: "WAITING_FOR_TARGET", 1: "TRACKING", 2: "COASTING", 3: "TARGE
 STATUS_COLOURS = {0: "#dddddd", 1: None, 2: "#ffe08a", 3: "#f4a3a3", 4: "#b0c4ff"}
 
 
-def load(db_path):
+def segments(db_path):
+    """The closed segments of DIR/recording.sqlite (DIR/recording.NNNNNN.sqlite,
+    oldest first, recorder.hpp "Retention"), then the recording itself."""
+    p = pathlib.Path(db_path)
+    closed = []
+    if p.name == "recording.sqlite":
+        closed = sorted(q for q in p.parent.glob("recording.[0-9][0-9][0-9][0-9][0-9][0-9].sqlite"))
+    return closed + [p]
+
+
+def connect(path):
     # Read-write (never creating): the last connection to close then removes
     # the -wal/-shm files; a read-only one would leave them behind.
-    uri = pathlib.Path(db_path).resolve().as_uri()
+    uri = pathlib.Path(path).resolve().as_uri()
     try:
-        con = sqlite3.connect(uri + "?mode=rw", uri=True)
+        return sqlite3.connect(uri + "?mode=rw", uri=True)
     except sqlite3.OperationalError:
-        con = sqlite3.connect(uri + "?mode=ro", uri=True)
+        return sqlite3.connect(uri + "?mode=ro", uri=True)
+
+
+def load(db_path):
+    con = connect(db_path)
     meta = dict(con.execute("SELECT key, value FROM meta"))
+    con.close()
     joints = json.loads(meta.get("joints", "[]"))
     n = len(joints) if joints else 8
     cols = ["cycle_time_ns", "trajectory_time_s", "pointing_error_deg", "dtheta_pan_rad", "dtheta_tilt_rad", "status",
             "observation_is_new", "capture_to_command_ms", "command_to_servo_ms", "compute_time_us", "wake_lateness_us"]
     cols += ["q%d_rad" % (i + 1) for i in range(n)]
-    rows = con.execute("SELECT %s FROM cycles WHERE owner = 1 ORDER BY cycle_time_ns, id" % ", ".join(cols)).fetchall()
-    con.close()
+    rows = []
+    for seg in segments(db_path):
+        con = connect(seg)
+        rows += con.execute("SELECT %s FROM cycles WHERE owner = 1 ORDER BY cycle_time_ns, id" % ", ".join(cols)).fetchall()
+        con.close()
     data = {c: [r[i] for r in rows] for i, c in enumerate(cols)}
     has_truth = any(v is not None for v in data["trajectory_time_s"])
     if has_truth:

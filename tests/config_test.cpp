@@ -168,6 +168,23 @@ TEST(Config, PrometheusAddressIsValidated) {
   }
 }
 
+TEST(Config, RecordingRetentionKeysAreValidated) {
+  EXPECT_EQ(error_of("monitor:\n  recording_max_mb: 0\n  recording_max_age_s: 0\n"), "");
+  EXPECT_EQ(error_of("monitor:\n  recording_max_mb: 50\n  recording_max_age_s: 3600\n  recording_joint_state_every_n: 10\n"), "");
+  EXPECT_NE(error_of("monitor:\n  recording_max_mb: 0.5\n").find(
+                "test.yaml: monitor.recording_max_mb: expected 0 (no size limit) or a number in [1, 1e+07] MB"),
+            std::string::npos);
+  EXPECT_NE(error_of("monitor:\n  recording_max_mb: -1\n").find("test.yaml: monitor.recording_max_mb: expected"),
+            std::string::npos);
+  EXPECT_NE(error_of("monitor:\n  recording_max_age_s: 10\n").find(
+                "test.yaml: monitor.recording_max_age_s: expected 0 (no age limit) or a number in [60, 1e+08] s"),
+            std::string::npos);
+  EXPECT_NE(error_of("monitor:\n  recording_joint_state_every_n: 0\n").find(
+                "test.yaml: monitor.recording_joint_state_every_n: expected a number in [1, 1000]"),
+            std::string::npos)
+      << error_of("monitor:\n  recording_joint_state_every_n: 0\n");
+}
+
 // docs/CONFIG.md is the reference: every key of the shipped file is in it.
 TEST(Config, EveryShippedKeyIsDocumented) {
   std::ifstream doc_in(std::string(GAZE_SOURCE_DIR) + "/docs/CONFIG.md");

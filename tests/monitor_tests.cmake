@@ -13,3 +13,12 @@ if(TARGET gaze_monitor)
                        TEST_PREFIX "gaze_monitor."
                        PROPERTIES TIMEOUT 30 RESOURCE_LOCK gaze_dds_domain_41)
 endif()
+
+# The recording's retention and downsampling, on the Recorder itself (no DDS).
+if(TARGET gaze_monitor_recording)
+  add_executable(gaze_monitor_recorder_test gaze_monitor_recorder_test.cpp)
+  target_link_libraries(gaze_monitor_recorder_test PRIVATE gaze_monitor_recording GTest::gtest_main)
+  target_compile_definitions(gaze_monitor_recorder_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(gaze_monitor_recorder_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "gaze_monitor_recorder." PROPERTIES TIMEOUT 60)
+endif()

@@ -429,6 +429,18 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   }
   sv.monitor.batch_cycles = mo.integer("batch_cycles", sv.monitor.batch_cycles, 1, 100000);
   sv.monitor.status_period_s = mo.number("status_period_s", sv.monitor.status_period_s, 0.1, 60.0, "s");
+  sv.monitor.recording_max_mb = mo.number("recording_max_mb", sv.monitor.recording_max_mb, 0.0, 1e7, "MB");
+  if (sv.monitor.recording_max_mb > 0.0 && sv.monitor.recording_max_mb < 1.0) {
+    mo.fail_key("recording_max_mb", "expected 0 (no size limit) or a number in [1, 1e+07] MB, got " +
+                                        std::to_string(sv.monitor.recording_max_mb));
+  }
+  sv.monitor.recording_max_age_s = mo.number("recording_max_age_s", sv.monitor.recording_max_age_s, 0.0, 1e8, "s");
+  if (sv.monitor.recording_max_age_s > 0.0 && sv.monitor.recording_max_age_s < 60.0) {
+    mo.fail_key("recording_max_age_s", "expected 0 (no age limit) or a number in [60, 1e+08] s, got " +
+                                           std::to_string(sv.monitor.recording_max_age_s));
+  }
+  sv.monitor.recording_joint_state_every_n =
+      mo.integer("recording_joint_state_every_n", sv.monitor.recording_joint_state_every_n, 1, 1000);
   mo.finish();
 
   top.finish();

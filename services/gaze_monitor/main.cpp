@@ -21,7 +21,9 @@
 // chain. The true target is interpolated at the status's joint-state stamp.
 //
 // Outputs: DIR/recording.sqlite (WAL, one transaction per monitor.batch_cycles
-// cycles; schema in docs/RECORDING.md), Prometheus metrics on
+// cycles; schema in docs/RECORDING.md; with monitor.recording_max_mb /
+// recording_max_age_s older segments DIR/recording.NNNNNN.sqlite, the oldest
+// deleted, and the report covers the segments kept), Prometheus metrics on
 // monitor.prometheus_address (127.0.0.1 only by default), a live status line
 // every monitor.status_period_s, and on exit DIR/summary.json plus PNG plots
 // (scripts/plot_recording.py). `gaze_monitor report` rebuilds those from a recording.
@@ -139,6 +141,9 @@ int record(const std::string& config_path, const std::string& out_dir, double du
     ro.overwrite = overwrite;
     ro.batch_cycles = config.services.monitor.batch_cycles;
     ro.max_batch_age_s = std::max(1.0, 2.0 * config.services.monitor.batch_cycles * config.control_period_s);
+    ro.max_bytes = static_cast<uint64_t>(config.services.monitor.recording_max_mb * 1e6);
+    ro.max_age_s = config.services.monitor.recording_max_age_s;
+    ro.joint_state_every_n = config.services.monitor.recording_joint_state_every_n;
     recorder = std::make_unique<gaze::monitor::Recorder>(ro);
     metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
   } catch (const std::exception& e) {
@@ -154,9 +159,11 @@ int record(const std::string& config_path, const std::string& out_dir, double du
     gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
     write_start_meta(*recorder, config, config_path, trajectory, monitor.effective_domain());
     recorder->commit();
-    spdlog::info("recording to {} (batches of {} cycles); Prometheus {}; DDS domain {}", db_path,
-                 config.services.monitor.batch_cycles, metrics->endpoint().empty() ? "off" : metrics->endpoint(),
-                 monitor.effective_domain());
+    spdlog::info("recording to {} (batches of {} cycles; retention: {} MB, {} s, 1 in {} joint states); Prometheus {}; "
+                 "DDS domain {}",
+                 db_path, config.services.monitor.batch_cycles, config.services.monitor.recording_max_mb,
+                 config.services.monitor.recording_max_age_s, config.services.monitor.recording_joint_state_every_n,
+                 metrics->endpoint().empty() ? "off" : metrics->endpoint(), monitor.effective_domain());
     if (!quiet) {
       std::printf("metrics: %s\n", metrics->endpoint().empty() ? "off (no Prometheus exporter)" : metrics->endpoint().c_str());
       std::fflush(stdout);

@@ -6,6 +6,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <deque>
@@ -121,13 +122,54 @@ double ms_between(int64_t from_ns, int64_t to_ns) {
   return static_cast<double>(to_ns - from_ns) * 1e-6;
 }
 
+namespace fs = std::filesystem;
+
+// DIR/recording.NNNNNN.sqlite -> NNNNNN; 0 for any other name.
+uint64_t segment_index_of(const fs::path& p, const fs::path& live) {
+  const std::string name = p.filename().string();
+  const std::string stem = live.stem().string() + ".";  // "recording."
+  const std::string ext = live.extension().string();    // ".sqlite"
+  if (name.size() != stem.size() + 6 + ext.size() || name.rfind(stem, 0) != 0 ||
+      name.compare(name.size() - ext.size(), ext.size(), ext) != 0) {
+    return 0;
+  }
+  const std::string digits = name.substr(stem.size(), 6);
+  if (digits.find_first_not_of("0123456789") != std::string::npos) return 0;
+  return std::stoull(digits);
+}
+
+std::vector<fs::path> closed_segments(const std::string& live_path) {
+  const fs::path live(live_path);
+  std::vector<std::pair<uint64_t, fs::path>> found;
+  std::error_code ec;
+  const fs::path dir = live.has_parent_path() ? live.parent_path() : fs::path(".");
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    if (const uint64_t i = segment_index_of(e.path(), live); i > 0) found.emplace_back(i, e.path());
+  }
+  std::sort(found.begin(), found.end());
+  std::vector<fs::path> out;
+  for (auto& f : found) out.push_back(f.second);
+  return out;
+}
+
+uint64_t size_or_zero(const std::string& path) {
+  std::error_code ec;
+  const auto n = fs::file_size(path, ec);
+  return ec ? 0 : static_cast<uint64_t>(n);
+}
+
+void remove_db(const std::string& path) {
+  for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(path + suffix);
+}
+
 std::string prepare_path(const Recorder::Options& o) {
-  namespace fs = std::filesystem;
-  if (fs::exists(o.path)) {
+  const std::vector<fs::path> old = closed_segments(o.path);
+  if (fs::exists(o.path) || !old.empty()) {
     if (!o.overwrite) {
       throw std::runtime_error(o.path + ": a recording exists already; choose another --out folder or pass --overwrite");
     }
-    for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(o.path + suffix);
+    remove_db(o.path);
+    for (const fs::path& p : old) remove_db(p.string());
   }
   return o.path;
 }
@@ -176,22 +218,117 @@ CycleLatencies latencies(const gaze_msgs_ControllerStatus& st, const gaze_msgs_S
   return l;
 }
 
-Recorder::Recorder(const Options& options)
-    : options_(options),
-      db_(prepare_path(options), Database::Mode::kCreate),
-      schema_ready_(create_schema(db_)),
-      meta_(db_.prepare("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)")),
-      cycle_(db_.prepare(insert_sql("cycles", cycle_columns()))),
-      observation_(db_.prepare(insert_sql("observations", observation_columns()))),
-      truth_(db_.prepare(insert_sql("truth", truth_columns()))),
-      joint_state_(db_.prepare(insert_sql("joint_states", joint_state_columns()))),
-      apply_(db_.prepare(insert_sql("servo_applies", apply_columns()))),
-      health_(db_.prepare(insert_sql("health", health_columns()))),
-      qos_event_(db_.prepare(insert_sql("qos_events", qos_event_columns()))) {
+std::vector<std::string> recording_segments(const std::string& db_path) {
+  std::vector<std::string> out;
+  if (fs::path(db_path).filename() == kRecordingFile) {
+    for (const fs::path& p : closed_segments(db_path)) out.push_back(p.string());
+  }
+  out.push_back(db_path);
+  return out;
+}
+
+struct Recorder::Segment {
+  explicit Segment(const std::string& path)
+      : db(path, Database::Mode::kCreate),
+        schema_ready(create_schema(db)),
+        meta(db.prepare("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)")),
+        cycle(db.prepare(insert_sql("cycles", cycle_columns()))),
+        observation(db.prepare(insert_sql("observations", observation_columns()))),
+        truth(db.prepare(insert_sql("truth", truth_columns()))),
+        joint_state(db.prepare(insert_sql("joint_states", joint_state_columns()))),
+        apply(db.prepare(insert_sql("servo_applies", apply_columns()))),
+        health(db.prepare(insert_sql("health", health_columns()))),
+        qos_event(db.prepare(insert_sql("qos_events", qos_event_columns()))) {}
+  Database db;        // declared first: closed after its statements
+  bool schema_ready;  // the schema exists before the statements are prepared
+  Statement meta, cycle, observation, truth, joint_state, apply, health, qos_event;
+};
+
+Recorder::Recorder(const Options& options) : options_(options) {
+  if (options_.joint_state_every_n < 1) {
+    throw std::invalid_argument("Recorder: joint_state_every_n must be >= 1, got " +
+                                std::to_string(options_.joint_state_every_n));
+  }
+  prepare_path(options_);
+  open_segment();
   meta("schema_version", std::to_string(kSchemaVersion));
+  meta("joint_state_every_n", std::to_string(options_.joint_state_every_n));
+  meta("recording_max_bytes", std::to_string(options_.max_bytes));
+  meta("recording_max_age_s", std::to_string(options_.max_age_s));
+  meta("segment_index", "0");  // replayed, then overwritten, in every new segment
+}
+
+void Recorder::open_segment() {
+  seg_ = std::make_unique<Segment>(options_.path);
+  segment_start_mono_ns_ = service::monotonic_ns();
+  data_in_segment_ = false;
+  if (meta_rows_.empty()) return;
+  begin();
+  for (const auto& [k, v] : meta_rows_) seg_->meta.text(k).text(v).execute();
+  seg_->meta.text("segment_index").text(std::to_string(next_segment_index_ - 1)).execute();
+  seg_->meta.text("segments_deleted").text(std::to_string(segments_deleted_)).execute();
+  commit();
+}
+
+uint64_t Recorder::disk_bytes() const {
+  uint64_t n = size_or_zero(options_.path) + size_or_zero(options_.path + "-wal");
+  for (const Closed& c : closed_) n += c.bytes;
+  return n;
+}
+
+void Recorder::enforce_retention(int64_t now_mono_ns, uint64_t room_bytes) {
+  auto total_closed = [&] {
+    uint64_t n = 0;
+    for (const Closed& c : closed_) n += c.bytes;
+    return n;
+  };
+  while (!closed_.empty()) {
+    const Closed& oldest = closed_.front();
+    const bool too_big = options_.max_bytes > 0 && total_closed() + room_bytes > options_.max_bytes;
+    const bool too_old = options_.max_age_s > 0 &&
+                         static_cast<double>(now_mono_ns - oldest.start_mono_ns) * 1e-9 > options_.max_age_s;
+    if (!too_big && !too_old) break;
+    std::error_code ec;
+    fs::remove(oldest.path, ec);
+    if (ec) spdlog::error("recording: cannot delete the old segment {}: {}", oldest.path, ec.message());
+    else spdlog::info("recording: deleted the oldest segment {} ({})", oldest.path, too_big ? "size limit" : "age limit");
+    ++segments_deleted_;
+    closed_.erase(closed_.begin());
+  }
+}
+
+void Recorder::rotate_if_due(int64_t now_mono_ns) {
+  if (!rotating() || in_transaction_ || closing_) return;
+  const uint64_t segment_bytes = options_.max_bytes / kSegmentsPerLimit;
+  const double segment_s = options_.max_age_s / kSegmentsPerLimit;
+  const uint64_t live = size_or_zero(options_.path) + size_or_zero(options_.path + "-wal");
+  const double age_s = static_cast<double>(now_mono_ns - segment_start_mono_ns_) * 1e-9;
+  const bool full = data_in_segment_ && options_.max_bytes > 0 && live >= segment_bytes;
+  const bool old = data_in_segment_ && options_.max_age_s > 0 && age_s >= segment_s;
+  if (full || old) {
+    seg_.reset();  // closes the file: checkpoints the WAL and removes -wal/-shm
+    char name[32];
+    std::snprintf(name, sizeof name, ".%06llu", static_cast<unsigned long long>(next_segment_index_));
+    const fs::path live_path(options_.path);
+    const fs::path closed_path =
+        live_path.parent_path() / (live_path.stem().string() + name + live_path.extension().string());
+    fs::rename(live_path, closed_path);
+    closed_.push_back({closed_path.string(), size_or_zero(closed_path.string()), segment_start_mono_ns_});
+    ++next_segment_index_;
+    spdlog::info("recording: segment {} closed ({} bytes, {:.0f} s; {})", closed_path.string(), closed_.back().bytes,
+                 age_s, full ? "size" : "age");
+    // Room for a full live segment, so the total stays within max_bytes.
+    enforce_retention(now_mono_ns, segment_bytes);
+    open_segment();
+  } else {
+    const uint64_t deleted = segments_deleted_;
+    enforce_retention(now_mono_ns, options_.max_bytes > 0 ? std::max(live, segment_bytes) : 0);
+    if (segments_deleted_ != deleted) seg_->meta.text("segments_deleted").text(std::to_string(segments_deleted_)).execute();
+  }
 }
 
 Recorder::~Recorder() {
+  closing_ = true;
   try {
     commit();
   } catch (const std::exception& e) {
@@ -201,38 +338,44 @@ Recorder::~Recorder() {
 
 void Recorder::begin() {
   if (in_transaction_) return;
-  db_.exec("BEGIN");
+  seg_->db.exec("BEGIN");
   in_transaction_ = true;
   batch_start_mono_ns_ = service::monotonic_ns();
 }
 
 void Recorder::commit() {
   if (!in_transaction_) return;
-  db_.exec("COMMIT");
+  seg_->db.exec("COMMIT");
   in_transaction_ = false;
   cycles_committed_ = cycles_written_;
   batch_cycles_now_ = 0;
   batch_rows_ = 0;
+  rotate_if_due(service::monotonic_ns());
 }
 
 void Recorder::maybe_commit(int64_t now_mono_ns) {
-  if (!in_transaction_) return;
+  if (!in_transaction_) {
+    rotate_if_due(now_mono_ns);  // the age limit also applies when nothing is written
+    return;
+  }
   // Full batches commit in cycle(); this bounds the age of a batch when cycles stop.
   if (static_cast<double>(now_mono_ns - batch_start_mono_ns_) * 1e-9 >= options_.max_batch_age_s) commit();
 }
 
 void Recorder::meta(const std::string& key, const std::string& value) {
   begin();
-  meta_.text(key).text(value).execute();
+  meta_rows_[key] = value;
+  seg_->meta.text(key).text(value).execute();
 }
 
 void Recorder::cycle(const CycleRow& r) {
   begin();
+  data_in_segment_ = true;
   const gaze_msgs_ControllerStatus& s = *r.status;
   const gaze_msgs_ServoApply* a = r.apply;
   const CycleLatencies l = latencies(s, a);
   const uint32_t n = s.n_joints;
-  Statement& st = cycle_;
+  Statement& st = seg_->cycle;
   st.i64(s.controller_id).i64(static_cast<int64_t>(s.cycle)).i64(r.owner ? 1 : 0).i64(a ? 1 : 0);
   st.i64(s.status).text(bounded(s.status_text));
   st.i64(s.cycle_time_ns).i64(s.wake_time_ns).i64(s.command_publish_time_ns).i64(r.monitor_receive_ns);
@@ -271,24 +414,29 @@ void Recorder::cycle(const CycleRow& r) {
 
 void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor_receive_ns) {
   begin();
-  observation_.i64(static_cast<int64_t>(o.seq)).i64(o.frame_id).i64(o.source).i64(o.capture_time_ns);
-  observation_.i64(o.publish_time_ns).i64(monitor_receive_ns);
-  observation_.f64(o.position_m[0]).f64(o.position_m[1]).f64(o.position_m[2]);
-  observation_.f64(ms_between(o.capture_time_ns, o.publish_time_ns)).f64(ms_between(o.publish_time_ns, monitor_receive_ns));
-  observation_.execute();
+  data_in_segment_ = true;
+  seg_->observation.i64(static_cast<int64_t>(o.seq)).i64(o.frame_id).i64(o.source).i64(o.capture_time_ns);
+  seg_->observation.i64(o.publish_time_ns).i64(monitor_receive_ns);
+  seg_->observation.f64(o.position_m[0]).f64(o.position_m[1]).f64(o.position_m[2]);
+  seg_->observation.f64(ms_between(o.capture_time_ns, o.publish_time_ns)).f64(ms_between(o.publish_time_ns, monitor_receive_ns));
+  seg_->observation.execute();
   ++batch_rows_;
 }
 
 void Recorder::truth(const gaze_msgs_TargetTruth& t) {
   begin();
-  truth_.i64(t.stamp_ns).f64(t.trajectory_time_s).f64(t.position_m[0]).f64(t.position_m[1]).f64(t.position_m[2]);
-  truth_.execute();
+  data_in_segment_ = true;
+  seg_->truth.i64(t.stamp_ns).f64(t.trajectory_time_s).f64(t.position_m[0]).f64(t.position_m[1]).f64(t.position_m[2]);
+  seg_->truth.execute();
   ++batch_rows_;
 }
 
 void Recorder::joint_state(const gaze_msgs_JointState& js) {
+  if (joint_states_seen_++ % static_cast<uint64_t>(options_.joint_state_every_n) != 0) return;
+  ++joint_states_written_;
   begin();
-  Statement& st = joint_state_;
+  data_in_segment_ = true;
+  Statement& st = seg_->joint_state;
   st.i64(js.stamp_ns).i64(static_cast<int64_t>(js.seq)).i64(js.mode).i64(static_cast<int64_t>(js.applied_command_seq));
   st.i64(js.applied_controller_id).i64(js.n_joints);
   for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.position_rad[i]);
@@ -299,23 +447,25 @@ void Recorder::joint_state(const gaze_msgs_JointState& js) {
 
 void Recorder::servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receive_ns) {
   begin();
-  apply_.i64(static_cast<int64_t>(a.command_seq)).i64(a.controller_id).i64(a.command_stamp_ns).i64(a.receive_time_ns);
-  apply_.i64_if(a.apply_time_ns > 0, a.apply_time_ns).i64(monitor_receive_ns).i64(a.result).text(apply_result_name(a.result));
-  apply_.f64(ms_between(a.command_stamp_ns, a.receive_time_ns)).f64(ms_between(a.command_stamp_ns, a.apply_time_ns));
-  apply_.execute();
+  data_in_segment_ = true;
+  seg_->apply.i64(static_cast<int64_t>(a.command_seq)).i64(a.controller_id).i64(a.command_stamp_ns).i64(a.receive_time_ns);
+  seg_->apply.i64_if(a.apply_time_ns > 0, a.apply_time_ns).i64(monitor_receive_ns).i64(a.result).text(apply_result_name(a.result));
+  seg_->apply.f64(ms_between(a.command_stamp_ns, a.receive_time_ns)).f64(ms_between(a.command_stamp_ns, a.apply_time_ns));
+  seg_->apply.execute();
   ++batch_rows_;
 }
 
 void Recorder::health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int64_t monitor_receive_ns) {
   begin();
+  data_in_segment_ = true;
   for (uint32_t i = 0; i < h.n_topics && i < gaze_msgs_MAX_HEALTH_TOPICS; ++i) {
     const gaze_msgs_TopicHealth& t = h.topics[i];
-    health_.i64(snapshot_id).i64(h.stamp_ns).i64(monitor_receive_ns).text(bounded(h.service)).i64(h.instance_id);
-    health_.text(bounded(h.state)).text(bounded(t.topic));
-    health_.i64(static_cast<int64_t>(t.deadline_missed)).i64(static_cast<int64_t>(t.liveliness_lost));
-    health_.i64(static_cast<int64_t>(t.sample_lost)).i64(static_cast<int64_t>(t.incompatible_qos));
-    health_.i64(static_cast<int64_t>(t.rejected)).i64(static_cast<int64_t>(t.samples)).i64(t.alive_writers);
-    health_.execute();
+    seg_->health.i64(snapshot_id).i64(h.stamp_ns).i64(monitor_receive_ns).text(bounded(h.service)).i64(h.instance_id);
+    seg_->health.text(bounded(h.state)).text(bounded(t.topic));
+    seg_->health.i64(static_cast<int64_t>(t.deadline_missed)).i64(static_cast<int64_t>(t.liveliness_lost));
+    seg_->health.i64(static_cast<int64_t>(t.sample_lost)).i64(static_cast<int64_t>(t.incompatible_qos));
+    seg_->health.i64(static_cast<int64_t>(t.rejected)).i64(static_cast<int64_t>(t.samples)).i64(t.alive_writers);
+    seg_->health.execute();
     ++batch_rows_;
   }
 }
@@ -323,8 +473,9 @@ void Recorder::health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int
 void Recorder::qos_event(int64_t time_ns, const char* service, uint32_t instance_id, const char* topic,
                          const char* counter, int64_t old_value, int64_t new_value) {
   begin();
-  qos_event_.i64(time_ns).text(service).i64(instance_id).text(topic).text(counter);
-  qos_event_.i64_if(old_value >= 0, old_value).i64(new_value).execute();
+  data_in_segment_ = true;
+  seg_->qos_event.i64(time_ns).text(service).i64(instance_id).text(topic).text(counter);
+  seg_->qos_event.i64_if(old_value >= 0, old_value).i64(new_value).execute();
   ++batch_rows_;
 }
 

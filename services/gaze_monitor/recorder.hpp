@@ -3,18 +3,38 @@
 // synchronous NORMAL, one transaction per batch of control cycles, one
 // prepared statement per table: a crash (even SIGKILL) loses at most the
 // batch being written.
+//
+// Retention (docs/RECORDING.md "Retention"): with a size limit (max_bytes) or
+// an age limit (max_age_s), the recording is a series of segments, each a
+// whole recording with the schema and every meta row. The live segment is
+// always DIR/recording.sqlite; once it holds limit / kSegmentsPerLimit (bytes
+// of file + WAL, or seconds) it is closed and renamed DIR/recording.NNNNNN.sqlite
+// (NNNNNN counts up from 1) and a new live segment starts. Closed segments are
+// deleted oldest first so that the closed ones plus a full live one stay
+// within max_bytes, and as soon as a segment's start is older than max_age_s.
+// Checked at every commit (about once a second).
 #include "cycle_join.hpp"
 #include "sqlite.hpp"
 
 #include "gaze_msgs.h"
 
 #include <cstdint>
+#include <map>
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace gaze::monitor {
 
 inline constexpr int kSchemaVersion = 1;
 inline constexpr const char* kRecordingFile = "recording.sqlite";
+/// A limit is split into this many segments: deleting the oldest frees a quarter.
+inline constexpr int kSegmentsPerLimit = 4;
+
+/// The closed segments next to a live recording DIR/recording.sqlite
+/// (DIR/recording.NNNNNN.sqlite), oldest first, then db_path itself: the
+/// files a report of the run covers. Any other path: just db_path.
+std::vector<std::string> recording_segments(const std::string& db_path);
 
 /// One finished control cycle: the status, its apply (if it came) and what
 /// the monitor derived from the other streams.
@@ -46,9 +66,14 @@ class Recorder {
     bool overwrite = false;
     int batch_cycles = 33;       ///< cycles per transaction
     double max_batch_age_s = 2;  ///< a transaction is committed after this long whatever its size [s]
+    uint64_t max_bytes = 0;      ///< disk use of all segments [bytes]; 0: no size limit
+    double max_age_s = 0;        ///< oldest data kept [s]; 0: no age limit
+    int joint_state_every_n = 1; ///< record 1 in N joint states (the first, then every Nth)
   };
   /// Creates the file and its schema. Throws SqliteError, or std::runtime_error
   /// when the file exists and overwrite is false.
+  /// With a limit, closed segments DIR/recording.NNNNNN.sqlite are removed
+  /// with it (overwrite) or also count as an existing recording.
   explicit Recorder(const Options& options);
   ~Recorder();
   Recorder(const Recorder&) = delete;
@@ -71,15 +96,37 @@ class Recorder {
   void commit();
   uint64_t cycles_written() const { return cycles_written_; }
   uint64_t cycles_committed() const { return cycles_committed_; }
-  const std::string& path() const { return db_.path(); }
+  uint64_t joint_states_seen() const { return joint_states_seen_; }
+  uint64_t joint_states_written() const { return joint_states_written_; }
+  /// Segments closed (renamed) and deleted so far; the live segment's index (0 first).
+  uint64_t segments_closed() const { return next_segment_index_ - 1; }
+  uint64_t segments_deleted() const { return segments_deleted_; }
+  const std::string& path() const { return options_.path; }
+  /// Bytes on disk of the closed segments plus the live one (file + WAL).
+  uint64_t disk_bytes() const;
+  bool rotating() const { return options_.max_bytes > 0 || options_.max_age_s > 0; }
 
  private:
+  struct Segment;
   void begin();
+  void open_segment();
+  void rotate_if_due(int64_t now_mono_ns);
+  void enforce_retention(int64_t now_mono_ns, uint64_t room_bytes);
   Options options_;
-  Database db_;
-  bool schema_ready_;  // the schema exists before the statements are prepared
-  Statement meta_, cycle_, observation_, truth_, joint_state_, apply_, health_, qos_event_;
+  std::unique_ptr<Segment> seg_;
+  std::map<std::string, std::string> meta_rows_;  // replayed into every new segment
+  struct Closed {
+    std::string path;
+    uint64_t bytes;
+    int64_t start_mono_ns;
+  };
+  std::vector<Closed> closed_;  // oldest first
+  uint64_t next_segment_index_ = 1, segments_deleted_ = 0;
+  int64_t segment_start_mono_ns_ = 0;
+  uint64_t joint_states_seen_ = 0, joint_states_written_ = 0;
   bool in_transaction_ = false;
+  bool data_in_segment_ = false;  // a segment rotates only once it holds more than its meta rows
+  bool closing_ = false;          // the destructor's commit never starts a new segment
   int64_t batch_start_mono_ns_ = 0;
   int batch_cycles_now_ = 0;
   uint64_t cycles_written_ = 0, cycles_committed_ = 0, batch_rows_ = 0;

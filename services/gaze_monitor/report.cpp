@@ -141,6 +141,33 @@ nlohmann::json counters_by_topic(Database& db, const char* counter, int64_t run_
   return j;
 }
 
+// A recording with closed segments (recorder.hpp, "Retention"): the closed
+// ones are attached to the live one's connection and TEMP views named like
+// the tables (found before main's tables) union them, oldest first, so the
+// queries below read the whole retained run. Returns the segments covered.
+int attach_segments(Database& db, const std::string& db_path) {
+  std::vector<std::string> closed = recording_segments(db_path);
+  closed.pop_back();  // the live one is main
+  const int limit = sqlite3_limit(db.handle(), SQLITE_LIMIT_ATTACHED, -1);
+  if (static_cast<int>(closed.size()) > limit) {
+    spdlog::warn("report: {} closed segments, SQLite attaches at most {}: the report covers the newest {} and {}",
+                 closed.size(), limit, limit, db_path);
+    closed.erase(closed.begin(), closed.end() - limit);
+  }
+  if (closed.empty()) return 1;
+  for (size_t i = 0; i < closed.size(); ++i) {
+    Statement at = db.prepare("ATTACH DATABASE ? AS s" + std::to_string(i));
+    at.text(closed[i]).execute();
+  }
+  for (const char* table : {"cycles", "observations", "truth", "joint_states", "servo_applies", "health", "qos_events"}) {
+    std::string sql = std::string("CREATE TEMP VIEW ") + table + " AS ";
+    for (size_t i = 0; i < closed.size(); ++i) sql += "SELECT * FROM s" + std::to_string(i) + "." + table + " UNION ALL ";
+    sql += std::string("SELECT * FROM main.") + table;
+    db.exec(sql);
+  }
+  return static_cast<int>(closed.size()) + 1;
+}
+
 }  // namespace
 
 std::map<std::string, std::string> read_meta(const std::string& db_path) {
@@ -154,6 +181,7 @@ std::map<std::string, std::string> read_meta(const std::string& db_path) {
 nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig& config) {
   if (!std::filesystem::exists(db_path)) throw SqliteError(db_path + ": no such recording");
   Database db(db_path, Database::Mode::kRead);
+  const int segments = attach_segments(db, db_path);
   const HeadModel& model = *config.head;
   const double period_s = config.control_period_s;
   const double settle_s = config.sim.settle_s;
@@ -223,6 +251,9 @@ nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig&
   j["run_end_ns"] = run_end_ns > 0 ? nlohmann::json(run_end_ns) : nlohmann::json(nullptr);
   j["deadline_misses"] = counters_by_topic(db, "deadline_missed", run_end_ns);
   j["liveliness_losses"] = counters_by_topic(db, "liveliness_lost", run_end_ns);
+  // Retention: what the figures above cover (the segments kept on disk).
+  j["recording_segments"] = segments;
+  j["recording_segments_deleted"] = meta.count("segments_deleted") ? std::stoll(meta.at("segments_deleted")) : 0;
   return j;
 }
 

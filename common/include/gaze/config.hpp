@@ -75,6 +75,10 @@ struct MonitorConfig {
   std::string prometheus_address = "127.0.0.1:9464";  ///< empty: no exporter
   int batch_cycles = 33;               ///< cycles per SQLite transaction (~1 s)
   double status_period_s = 1.0;        ///< live status line period [s]
+  /// Retention (docs/RECORDING.md): disk use of the segments of one recording [MB, 1e6 bytes]; 0: no limit.
+  double recording_max_mb = 1000.0;
+  double recording_max_age_s = 0.0;    ///< oldest data kept [s]; 0: no limit
+  int recording_joint_state_every_n = 1;  ///< record 1 in N gaze/joint_state samples (1: all, 200 Hz)
 };
 
 struct ServicesConfig {

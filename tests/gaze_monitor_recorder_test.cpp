@@ -1,0 +1,241 @@
+// The monitor's recording retention (recorder.hpp, "Retention"), without DDS
+// or threads: synthetic samples written straight into a Recorder.
+#include "recorder.hpp"
+#include "report.hpp"
+
+#include "gaze/config.hpp"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <unistd.h>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+using gaze::monitor::Recorder;
+
+class RecorderRetention : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("gaze_recorder_test_" + std::to_string(getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  Recorder::Options options(uint64_t max_bytes, double max_age_s = 0, int every_n = 1) const {
+    Recorder::Options o;
+    o.path = (dir_ / gaze::monitor::kRecordingFile).string();
+    o.max_bytes = max_bytes;
+    o.max_age_s = max_age_s;
+    o.joint_state_every_n = every_n;
+    return o;
+  }
+
+  // What is really on disk in the folder (every file, -wal included).
+  uint64_t disk_bytes() const {
+    uint64_t n = 0;
+    for (const auto& e : fs::directory_iterator(dir_)) n += e.file_size();
+    return n;
+  }
+  std::vector<std::string> files() const {
+    std::vector<std::string> out;
+    for (const auto& e : fs::directory_iterator(dir_)) out.push_back(e.path().filename().string());
+    std::sort(out.begin(), out.end());
+    return out;
+  }
+
+  static gaze_msgs_JointState joint_state(uint64_t seq) {
+    gaze_msgs_JointState js{};
+    js.stamp_ns = static_cast<int64_t>(1'000'000'000 + seq * 5'000'000);
+    js.seq = seq;
+    js.n_joints = 6;
+    for (int i = 0; i < 6; ++i) {
+      js.position_rad[i] = 0.001 * static_cast<double>(seq + i);
+      js.velocity_rad_s[i] = -0.002 * static_cast<double>(seq + i);
+    }
+    return js;
+  }
+
+  // rows in one table of one SQLite file
+  static int64_t count(const std::string& path, const std::string& sql) {
+    sqlite3* db = nullptr;
+    EXPECT_EQ(sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK) << path;
+    sqlite3_stmt* st = nullptr;
+    EXPECT_EQ(sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+    int64_t n = -1;
+    if (sqlite3_step(st) == SQLITE_ROW) n = sqlite3_column_int64(st, 0);
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    return n;
+  }
+
+  fs::path dir_;
+};
+
+constexpr uint64_t kMaxBytes = 2'000'000;
+// One batch of 200 joint states (~30 KB) plus the WAL's frame headers: what
+// the live segment can exceed its share by before the commit that rotates it.
+constexpr uint64_t kSlackBytes = 200'000;
+
+// Fails when rotation is disabled (rotate_if_due returning early, a limit not
+// passed on): then there is one file, far above the limit.
+TEST_F(RecorderRetention, RotatesAtTheSizeLimitDeletesTheOldestAndStaysBounded) {
+  uint64_t peak = 0;
+  {
+    Recorder rec(options(kMaxBytes));
+    for (uint64_t seq = 0; seq < 80'000; ++seq) {
+      rec.joint_state(joint_state(seq));
+      if (seq % 200 == 199) {
+        rec.commit();
+        peak = std::max(peak, disk_bytes());
+        ASSERT_LE(disk_bytes(), kMaxBytes + kSlackBytes) << "after " << seq + 1 << " joint states";
+        ASSERT_LE(rec.disk_bytes(), kMaxBytes + kSlackBytes);
+      }
+    }
+    // ~12 MB written in all: six times the limit.
+    EXPECT_GE(rec.segments_closed(), 15u);
+    EXPECT_GE(rec.segments_deleted(), 11u);
+    EXPECT_EQ(rec.segments_closed() - rec.segments_deleted() + 1, gaze::monitor::recording_segments(rec.path()).size());
+  }
+  // The disk really was used up to the limit (no early, over-eager deletion).
+  EXPECT_GE(peak, kMaxBytes * 6 / 10);
+  // The newest segments are kept, numbered without a gap; the oldest are gone.
+  const std::vector<std::string> segs = gaze::monitor::recording_segments((dir_ / "recording.sqlite").string());
+  ASSERT_GE(segs.size(), 3u);
+  EXPECT_FALSE(fs::exists(dir_ / "recording.000001.sqlite"));
+  EXPECT_EQ(fs::path(segs.back()).filename(), "recording.sqlite");
+  for (size_t i = 0; i + 1 < segs.size(); ++i) {
+    EXPECT_LE(fs::file_size(segs[i]), kMaxBytes / gaze::monitor::kSegmentsPerLimit + kSlackBytes) << segs[i];
+  }
+  // Each segment is a whole recording: its joint states follow the previous segment's.
+  int64_t next_seq = -1;
+  for (const std::string& s : segs) {
+    EXPECT_EQ(count(s, "SELECT COUNT(*) FROM meta WHERE key = 'schema_version'"), 1) << s;
+    if (count(s, "SELECT COUNT(*) FROM joint_states") == 0) continue;  // the live one, just rotated
+    const int64_t first = count(s, "SELECT MIN(seq) FROM joint_states");
+    const int64_t last = count(s, "SELECT MAX(seq) FROM joint_states");
+    if (next_seq >= 0) {
+      EXPECT_EQ(first, next_seq) << s;
+    }
+    next_seq = last + 1;
+  }
+  EXPECT_EQ(next_seq, 80'000);  // nothing lost at the newest end
+  EXPECT_LE(disk_bytes(), kMaxBytes + kSlackBytes);
+}
+
+TEST_F(RecorderRetention, WithoutLimitsItIsOneFileThatGrows) {
+  {
+    Recorder rec(options(0));
+    for (uint64_t seq = 0; seq < 30'000; ++seq) {
+      rec.joint_state(joint_state(seq));
+      if (seq % 200 == 199) rec.commit();
+    }
+    EXPECT_EQ(rec.segments_closed(), 0u);
+  }
+  EXPECT_EQ(files(), std::vector<std::string>{"recording.sqlite"});
+  EXPECT_GT(disk_bytes(), kMaxBytes);
+}
+
+TEST_F(RecorderRetention, DeletesSegmentsOlderThanTheAgeLimit) {
+  const double max_age_s = 0.8;  // segments of 0.2 s
+  Recorder rec(options(0, max_age_s));
+  const auto start = std::chrono::steady_clock::now();
+  uint64_t seq = 0;
+  while (std::chrono::steady_clock::now() - start < std::chrono::milliseconds(3000)) {
+    for (int i = 0; i < 20; ++i) rec.joint_state(joint_state(seq++));
+    rec.commit();
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_GE(rec.segments_closed(), 8u);
+  EXPECT_GE(rec.segments_deleted(), 4u);
+  // Kept: segments started within max_age_s, at most kSegmentsPerLimit + the live one.
+  const auto segs = gaze::monitor::recording_segments(rec.path());
+  EXPECT_LE(segs.size(), static_cast<size_t>(gaze::monitor::kSegmentsPerLimit + 1));
+  EXPECT_FALSE(fs::exists(dir_ / "recording.000001.sqlite"));
+}
+
+TEST_F(RecorderRetention, DownsamplingKeepsOneJointStateInN) {
+  {
+    Recorder rec(options(0, 0, 10));
+    for (uint64_t seq = 0; seq < 1000; ++seq) rec.joint_state(joint_state(seq));
+    EXPECT_EQ(rec.joint_states_seen(), 1000u);
+    EXPECT_EQ(rec.joint_states_written(), 100u);
+  }
+  const std::string db = (dir_ / "recording.sqlite").string();
+  EXPECT_EQ(count(db, "SELECT COUNT(*) FROM joint_states"), 100);
+  EXPECT_EQ(count(db, "SELECT COUNT(*) FROM joint_states WHERE seq % 10 != 0"), 0);
+  EXPECT_EQ(count(db, "SELECT MIN(seq) FROM joint_states"), 0);
+  EXPECT_EQ(count(db, "SELECT MAX(seq) FROM joint_states"), 990);
+  EXPECT_EQ(count(db, "SELECT COUNT(*) FROM meta WHERE key = 'joint_state_every_n' AND value = '10'"), 1);
+}
+
+TEST_F(RecorderRetention, OverwriteRemovesOldSegmentsAndWithoutItRefuses) {
+  {
+    Recorder rec(options(kMaxBytes));
+    for (uint64_t seq = 0; seq < 20'000; ++seq) {
+      rec.joint_state(joint_state(seq));
+      if (seq % 200 == 199) rec.commit();
+    }
+    ASSERT_GE(rec.segments_closed(), 1u);
+  }
+  // Only the closed segments left: still a recording.
+  fs::remove(dir_ / "recording.sqlite");
+  EXPECT_THROW(Recorder rec(options(kMaxBytes)), std::runtime_error);
+  Recorder::Options o = options(kMaxBytes);
+  o.overwrite = true;
+  { Recorder rec(o); }
+  EXPECT_EQ(files(), std::vector<std::string>{"recording.sqlite"});
+}
+
+// The report of a finished run covers every segment kept, oldest first.
+TEST_F(RecorderRetention, TheReportCoversTheSegmentsKept) {
+  const gaze::GazeConfig config = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml");
+  const int dof = config.head->dof();
+  {
+    Recorder rec(options(kMaxBytes));
+    rec.meta("trajectory", "synthetic");
+    gaze_msgs_ControllerStatus st{};
+    st.controller_id = 1;
+    st.n_joints = static_cast<uint32_t>(dof);
+    std::strncpy(st.status_text, "TRACKING", sizeof st.status_text - 1);
+    st.status = 1;
+    for (uint64_t c = 0; c < 12'000; ++c) {
+      st.cycle = c;
+      st.cycle_time_ns = static_cast<int64_t>(2'000'000'000 + c * 30'000'000);
+      st.command_publish_time_ns = st.cycle_time_ns + 100'000;
+      for (int i = 0; i < dof; ++i) st.q_rad[i] = 0.01 * std::sin(0.01 * static_cast<double>(c) + i);
+      gaze::monitor::CycleRow row;
+      row.status = &st;
+      row.owner = true;
+      row.monitor_receive_ns = st.cycle_time_ns;
+      rec.cycle(row);  // commits every batch_cycles
+    }
+    ASSERT_GE(rec.segments_deleted(), 1u);
+  }
+  const std::string db = (dir_ / "recording.sqlite").string();
+  const auto segs = gaze::monitor::recording_segments(db);
+  ASSERT_GE(segs.size(), 2u);
+  int64_t kept = 0;
+  for (const std::string& s : segs) kept += count(s, "SELECT COUNT(*) FROM cycles");
+  const nlohmann::json j = gaze::monitor::summarize_recording(db, config);
+  EXPECT_EQ(j["cycles"].get<int64_t>(), kept);
+  EXPECT_LT(kept, 12'000);
+  EXPECT_EQ(j["recording_segments"].get<int64_t>(), static_cast<int64_t>(segs.size()));
+  EXPECT_GE(j["recording_segments_deleted"].get<int64_t>(), 1);
+  // Its duration runs from the oldest kept cycle to the last one.
+  EXPECT_NEAR(j["duration_s"].get<double>(), static_cast<double>(kept - 1) * 0.030, 1e-6);
+}
+
+}  // namespace
