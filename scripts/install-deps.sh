@@ -13,6 +13,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev liborocos-kdl-dev
   # distributed system (Cyclone DDS C API and idlc, monitoring)
   cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
+  # systemd Type=notify: sd_notify (READY=1, WATCHDOG=1) in every service
+  libsystemd-dev
   # network-namespace tests (tests/netns: iproute2 for ip netns, nftables for loss and partitions)
   iproute2 nftables
   # plots

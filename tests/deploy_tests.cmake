@@ -5,3 +5,21 @@
 add_test(NAME deploy.systemd_units COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-units.sh 4.0
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(deploy.systemd_units PROPERTIES TIMEOUT 60 SKIP_RETURN_CODE 77 LABELS deploy)
+
+# Type=notify and WatchdogSec (deploy/README.md): each service started with
+# NOTIFY_SOCKET on a socket the test owns sends READY=1, then WATCHDOG=1 from
+# its loop, none while SIGSTOPped. Real processes on DDS domain 44.
+if(TARGET servo_gateway AND TARGET gaze_controller AND TARGET vision_gateway AND TARGET gaze_monitor)
+  add_executable(sd_notify_test sd_notify_test.cpp)
+  target_link_libraries(sd_notify_test PRIVATE GTest::gtest_main)
+  target_compile_definitions(sd_notify_test PRIVATE
+    GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    GAZE_SERVO_GATEWAY="$<TARGET_FILE:servo_gateway>"
+    GAZE_CONTROLLER="$<TARGET_FILE:gaze_controller>"
+    GAZE_VISION_GATEWAY="$<TARGET_FILE:vision_gateway>"
+    GAZE_MONITOR="$<TARGET_FILE:gaze_monitor>")
+  add_dependencies(sd_notify_test servo_gateway gaze_controller vision_gateway gaze_monitor)
+  gtest_discover_tests(sd_notify_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "deploy." PROPERTIES TIMEOUT 60 RESOURCE_LOCK gaze_dds_domain_44 LABELS deploy)
+endif()

@@ -53,6 +53,7 @@
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/goal_convert.hpp"
+#include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
 #include "gaze/clock_watch.hpp"
@@ -213,6 +214,8 @@ int main(int argc, char** argv) {
         spdlog::error("INTRUSION: {} samples of the second {} refused so far", src.refused(), what);
       }
     };
+    gaze::service::SystemdNotifier sd;  // Type=notify: READY=1, then WATCHDOG=1 while the loop runs
+    sd.ready(fmt::format("controller {}, control loop {} ms", id, T * 1e3));
     while (!shutdown.requested()) {
       const int64_t tick_mono = timer.wait();
       const int64_t wake_mono = monotonic_ns();
@@ -221,6 +224,7 @@ int main(int argc, char** argv) {
       const int64_t wake_mono2 = monotonic_ns();
       const int64_t cycle_rt = wake_rt - (wake_mono - tick_mono);  // the scheduled tick on the realtime clock
       if (wake_mono >= end_mono) break;
+      sd.alive(wake_mono);
       const double t_s = to_s(wake_mono);
       if (const int64_t step = clock_watch.check(wake_mono, wake_rt, wake_mono2); step != 0) {
         obs_transit.shift(step);
@@ -476,6 +480,7 @@ int main(int argc, char** argv) {
       // Stopped for an intrusion: leave once the zero commands and the word are out.
       if (intrusion_what && wake_mono - intrusion_mono > 500000000LL) break;
     }
+    sd.stopping("stopping");
     // Last word: a zero command, so that the servos stop at once (they would
     // also stop on the lease/lifespan), and the final health.
     std::memset(&cmd, 0, sizeof cmd);

@@ -45,6 +45,7 @@
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
+#include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/service.hpp"
 
 #include "gaze/version.hpp"
@@ -156,6 +157,8 @@ int record(const std::string& config_path, const std::string& out_dir, double du
     mo.duration_s = duration_s;
     mo.quiet = quiet;
     if (stop_at_run_end) mo.stop_after_run_end_s = 0.25;  // > apply_timeout_s: the last cycles get their applies
+    gaze::service::SystemdNotifier sd;  // Type=notify: READY=1, then WATCHDOG=1 from the loop
+    mo.on_iteration = [&sd](int64_t now_mono) { sd.alive(now_mono); };
     gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
     write_start_meta(*recorder, config, config_path, trajectory, monitor.effective_domain());
     recorder->commit();
@@ -168,7 +171,9 @@ int record(const std::string& config_path, const std::string& out_dir, double du
       std::printf("metrics: %s\n", metrics->endpoint().empty() ? "off (no Prometheus exporter)" : metrics->endpoint().c_str());
       std::fflush(stdout);
     }
+    sd.ready("recording to " + db_path);
     reason = monitor.run();
+    sd.stopping("writing the report");
     recorder->meta("end_time_ns", std::to_string(gaze::dds::now_ns()));
     recorder->meta("end_reason", reason);
     recorder->meta("truth_trajectory_time_first_s", number(monitor.truth_first_trajectory_time_s()));

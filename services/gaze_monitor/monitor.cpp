@@ -121,6 +121,7 @@ std::string Monitor::run() {
       self_health(dds::now_ns());
     }
     recorder_.maybe_commit(now_mono);
+    if (options_.on_iteration) options_.on_iteration(now_mono);
     if (now_mono - last_status_line_mono_ns_ >= static_cast<int64_t>(config_.services.monitor.status_period_s * 1e9)) {
       last_status_line_mono_ns_ = now_mono;
       print_status(now_mono);

@@ -14,6 +14,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <string>
 
@@ -28,6 +29,9 @@ struct MonitorOptions {
   /// last health, state "..., stopped"), so that the services stopping after it
   /// are not recorded; < 0: go on until the duration or a signal [s].
   double stop_after_run_end_s = -1.0;
+  /// Called once per loop iteration (at least every 20 ms) with the monotonic
+  /// time: the systemd watchdog's proof that the loop runs. May be empty.
+  std::function<void(int64_t)> on_iteration;
 };
 
 class Monitor {

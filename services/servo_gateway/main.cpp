@@ -54,6 +54,7 @@
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
+#include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
 #include "gaze/servo_core.hpp"
@@ -222,6 +223,8 @@ int main(int argc, char** argv) {
     };
 
     backend->activate();
+    gaze::service::SystemdNotifier sd;  // Type=notify: READY=1, then WATCHDOG=1 while the loop runs
+    sd.ready(fmt::format("servo loop {} ms, backend {}", dt * 1e3, backend->name()));
     gaze::service::PeriodicTimer timer(dt);
     while (!shutdown.requested()) {
       timer.wait();
@@ -229,6 +232,7 @@ int main(int argc, char** argv) {
       const int64_t now_rt = now_ns();
       const int64_t now = monotonic_ns();
       if (now >= end_mono) break;
+      sd.alive(now);
       if (const int64_t step = core.watch_clock(m0, now_rt, now); step != 0) {
         spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: ages stay on the monotonic clock; the "
                      "step is taken out of the commands' transits and sent with the joint state",
@@ -390,6 +394,7 @@ int main(int argc, char** argv) {
       // Stopped for an intrusion: leave once at rest and the word is out.
       if (intrusion && core.at_rest() && now - intrusion_mono > 500000000LL) break;
     }
+    sd.stopping("ramping the head to rest");
     // Shutting down: ramp the head to rest before leaving (bounded by 2 s),
     // publishing joint state all along, then leave the topic gracefully.
     const int64_t give_up = monotonic_ns() + 2000000000LL;

@@ -85,6 +85,7 @@ bool Gateway::wait_for_readers() {
   const int64_t limit = start + static_cast<int64_t>(options_.wait_for_readers_s * 1e9);
   int64_t next_log = start;
   while (!shutdown_.requested()) {
+    sd_.alive(service::monotonic_ns());
     const int have = observation_.matched();
     if (have >= want) {
       spdlog::info("{} reader(s) of {} matched: starting", have, dds::topic::kObservation);
@@ -108,6 +109,7 @@ bool Gateway::wait_for_readers() {
 }
 
 int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const std::string& label) {
+  sd_.ready("source started");
   if (!wait_for_readers()) {
     publish_health("stopped before start");
     return 0;
@@ -138,6 +140,7 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
   while (!shutdown_.requested()) {
     timer.wait();
     t = service::monotonic_ns() - epoch_mono;
+    sd_.alive(epoch_mono + t);
     if (duration_ns > 0 && t >= duration_ns) break;
     while (src.deliver(t, t_obs)) {
       o.capture_time_ns = epoch_rt + t_obs.capture_offset_ns;
@@ -172,6 +175,7 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
       next_health += health_period_ns;
     }
   }
+  sd_.stopping("stopped");
   publish_health(state(t) + ", stopped");
   spdlog::info("{} source stopped after {:.3f} s: {} observations published ({})", label, static_cast<double>(t) * 1e-9,
                observation_.counters().samples.load(), source_name(kind));
@@ -185,6 +189,7 @@ int Gateway::run_udp(UdpReceiver& rx, const WireLimits& limits) {
   // A best-effort sample written before the writer knows its readers is lost:
   // wait for them as sim and replay do. Datagrams that arrived meanwhile are
   // stale (they would only fail the clock check): dropped, with a count.
+  sd_.ready("source started");
   if (!wait_for_readers()) {
     publish_health("stopped before start");
     return 0;
@@ -216,6 +221,7 @@ int Gateway::run_udp(UdpReceiver& rx, const WireLimits& limits) {
   int64_t now = start;
   while (!shutdown_.requested()) {
     now = service::monotonic_ns();
+    sd_.alive(now);
     if (duration_ns > 0 && now - start >= duration_ns) break;
     if (now >= next_health) {
       publish_health(state(now));
@@ -250,6 +256,7 @@ int Gateway::run_udp(UdpReceiver& rx, const WireLimits& limits) {
       }
     }
   }
+  sd_.stopping("stopped");
   publish_health(state(service::monotonic_ns()) + ", stopped");
   const WireCounters& c = rejections.counters();
   spdlog::info("UDP datagrams: {} accepted ({} resyncs), {} rejected ({})", c.accepted, c.resyncs, c.rejected_total(),

@@ -7,6 +7,7 @@
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
+#include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/topics.hpp"
 
 #include <memory>
@@ -47,6 +48,7 @@ class Gateway {
   uint32_t instance_id_;
   dds::Participant participant_;
   dds::ShutdownSignal shutdown_;
+  service::SystemdNotifier sd_;  // READY=1 when a run starts, WATCHDOG=1 from its loop
   dds::SystemQos qos_;
   dds::Writer<gaze_msgs_TargetObservation> observation_;
   std::unique_ptr<dds::Writer<gaze_msgs_TargetTruth>> truth_;
