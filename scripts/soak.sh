@@ -119,8 +119,9 @@ while kill -0 $launcher 2>/dev/null; do
     bytes=0 files=0
     if [ -d "$out/run" ]; then
       for f in "$out"/run/recording*.sqlite*; do
-        [ -f "$f" ] || continue
-        bytes=$((bytes + $(stat -c %s "$f"))); files=$((files + 1))
+        # A segment may be renamed or deleted between the glob and the stat (rotation).
+        n=$(stat -c %s "$f" 2>/dev/null) || continue
+        bytes=$((bytes + n)); files=$((files + 1))
       done
     fi
     echo "$line,$bytes,$files" >>"$csv"
