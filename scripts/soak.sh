@@ -11,6 +11,8 @@
 #             quarter's maximum;
 #   bounded   disk: never above the configured limit (recording_max_mb) + 2 %;
 #   growing   anything else.
+# Only the samples of the run window (t <= duration) count: the monitor's
+# report at the end attaches every segment (more descriptors and memory).
 # Run it alone: a build or a test suite running meanwhile changes the figures.
 #
 #   scripts/soak.sh [--duration S] [--out DIR] [--interval S] [--max-mb MB] [--every-n N]
@@ -134,10 +136,12 @@ launch_rc=$?
 trap - INT TERM
 echo "soak: the launcher exited with status $launch_rc (log: $out/launch.log)"
 
-python3 - "$csv" "$max_mb" "$launch_rc" <<'PY'
+python3 - "$csv" "$max_mb" "$launch_rc" "$duration" <<'PY'
 import csv, statistics, sys
-path, max_mb, launch_rc = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
-rows = list(csv.DictReader(open(path)))
+path, max_mb, launch_rc, duration = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+# The run window only: after it the monitor writes its report (it attaches
+# every segment and reads the cycles: more memory and descriptors, by design).
+rows = [r for r in csv.DictReader(open(path)) if float(r["t_s"]) <= duration]
 services = ["servo_gateway", "gaze_controller", "vision_gateway", "gaze_monitor"]
 ok = launch_rc == 0
 def series(key):
