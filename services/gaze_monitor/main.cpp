@@ -21,7 +21,9 @@
 // chain. The true target is interpolated at the status's joint-state stamp.
 //
 // Outputs: DIR/recording.sqlite (WAL, one transaction per monitor.batch_cycles
-// cycles; schema in docs/RECORDING.md), Prometheus metrics on
+// cycles; schema in docs/RECORDING.md; with monitor.recording_max_mb /
+// recording_max_age_s older segments DIR/recording.NNNNNN.sqlite, the oldest
+// deleted, and the report covers the segments kept), Prometheus metrics on
 // monitor.prometheus_address (127.0.0.1 only by default), a live status line
 // every monitor.status_period_s, and on exit DIR/summary.json plus PNG plots
 // (scripts/plot_recording.py). `gaze_monitor report` rebuilds those from a recording.
@@ -43,6 +45,7 @@
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
+#include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/service.hpp"
 
 #include "gaze/version.hpp"
@@ -139,6 +142,9 @@ int record(const std::string& config_path, const std::string& out_dir, double du
     ro.overwrite = overwrite;
     ro.batch_cycles = config.services.monitor.batch_cycles;
     ro.max_batch_age_s = std::max(1.0, 2.0 * config.services.monitor.batch_cycles * config.control_period_s);
+    ro.max_bytes = static_cast<uint64_t>(config.services.monitor.recording_max_mb * 1e6);
+    ro.max_age_s = config.services.monitor.recording_max_age_s;
+    ro.joint_state_every_n = config.services.monitor.recording_joint_state_every_n;
     recorder = std::make_unique<gaze::monitor::Recorder>(ro);
     metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
   } catch (const std::exception& e) {
@@ -151,17 +157,23 @@ int record(const std::string& config_path, const std::string& out_dir, double du
     mo.duration_s = duration_s;
     mo.quiet = quiet;
     if (stop_at_run_end) mo.stop_after_run_end_s = 0.25;  // > apply_timeout_s: the last cycles get their applies
+    gaze::service::SystemdNotifier sd;  // Type=notify: READY=1, then WATCHDOG=1 from the loop
+    mo.on_iteration = [&sd](int64_t now_mono) { sd.alive(now_mono); };
     gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
     write_start_meta(*recorder, config, config_path, trajectory, monitor.effective_domain());
     recorder->commit();
-    spdlog::info("recording to {} (batches of {} cycles); Prometheus {}; DDS domain {}", db_path,
-                 config.services.monitor.batch_cycles, metrics->endpoint().empty() ? "off" : metrics->endpoint(),
-                 monitor.effective_domain());
+    spdlog::info("recording to {} (batches of {} cycles; retention: {} MB, {} s, 1 in {} joint states); Prometheus {}; "
+                 "DDS domain {}",
+                 db_path, config.services.monitor.batch_cycles, config.services.monitor.recording_max_mb,
+                 config.services.monitor.recording_max_age_s, config.services.monitor.recording_joint_state_every_n,
+                 metrics->endpoint().empty() ? "off" : metrics->endpoint(), monitor.effective_domain());
     if (!quiet) {
       std::printf("metrics: %s\n", metrics->endpoint().empty() ? "off (no Prometheus exporter)" : metrics->endpoint().c_str());
       std::fflush(stdout);
     }
+    sd.ready("recording to " + db_path);
     reason = monitor.run();
+    sd.stopping("writing the report");
     recorder->meta("end_time_ns", std::to_string(gaze::dds::now_ns()));
     recorder->meta("end_reason", reason);
     recorder->meta("truth_trajectory_time_first_s", number(monitor.truth_first_trajectory_time_s()));
