@@ -23,7 +23,7 @@ role_publish() {
 role_subscribe() {
   case "$1" in
     vision_gateway) echo "" ;;
-    gaze_controller) echo "gaze/target_observation gaze/joint_state gaze/gaze_goal" ;;
+    gaze_controller) echo "gaze/target_observation gaze/joint_state gaze/gaze_goal gaze/servo_apply" ;;  # servo_apply: its commands' wait for the servo tick (phase steering)
     servo_gateway) echo "gaze/joint_command" ;;
     gaze_monitor) echo "gaze/*" ;;
     application) echo "gaze/gaze_event gaze/controller_status" ;;
