@@ -220,6 +220,13 @@ while :; do
   for ((i = 0; i < ${#pids[@]}; i++)); do
     [ -n "${gone[$i]:-}" ] && continue
     if ! kill -0 "${pids[$i]}" 2>/dev/null; then
+      # The vision gateway that ended between the check above and this one:
+      # the end of the run as above, not a death (a race seen once in CTest).
+      if [ "${pids[$i]}" = "$vision_pid" ]; then
+        wait "$vision_pid"; rc=$?
+        if [ $rc -ne 0 ]; then echo "launch.sh: vision_gateway exited with status $rc (see $out/logs/vision_gateway.log)"; status=1; fi
+        break 2
+      fi
       # The monitor ends by itself 0.25 s after the vision gateway's source
       # stopped: the end of the run, even if the gateway is still exiting.
       if [ "${names[$i]}" = gaze_monitor ] && grep -q "stopped (run end)" "$out/logs/gaze_monitor.log" 2>/dev/null; then

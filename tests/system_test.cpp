@@ -21,6 +21,7 @@
 #include <cmath>
 #include <pthread.h>
 #include <thread>
+#include <vector>
 #include <filesystem>
 #include <fstream>
 #include <numeric>
@@ -201,24 +202,51 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
       const double lat_ms = cfg.camera.latency_s * 1e3;
       const auto ages = db.rows("SELECT observation_age_s FROM cycles WHERE owner = 1 AND status_name = 'TRACKING' AND "
                                 "observation_age_s IS NOT NULL");
+      ASSERT_GT(ages.size(), 100u) << "too few tracking cycles with an observation age";
+      std::vector<double> d_all;
       double c_sum = 0, s_sum = 0;
       for (const auto& a : ages) {
-        const double ph = 2.0 * M_PI * (a[0] * 1e3 - lat_ms) / grid_ms;
-        c_sum += std::cos(ph);
-        s_sum += std::sin(ph);
+        const double di = std::fmod(std::fmod(a[0] * 1e3 - lat_ms, grid_ms) + grid_ms, grid_ms);
+        d_all.push_back(di);
+        c_sum += std::cos(2.0 * M_PI * di / grid_ms);
+        s_sum += std::sin(2.0 * M_PI * di / grid_ms);
       }
-      ASSERT_GT(ages.size(), 100u) << "too few tracking cycles with an observation age";
       const double d_ms = std::fmod(std::atan2(s_sum, c_sum) / (2.0 * M_PI) * grid_ms + grid_ms, grid_ms);
       // In process the frames arrive at phase + latency + 50 k ms and the cycles run at 30 j ms.
-      const double phase_ms = std::fmod(std::fmod(-d_ms - lat_ms, grid_ms) + 2.0 * grid_ms, grid_ms);
-      GazeConfig pc = cfg;
-      pc.camera.phase_s = phase_ms * 1e-3;
-      ClosedLoopSim psim(*pc.head, params, pc.sim_head, pc.camera, *trajectory, pc.sim);
-      phased = psim.run("full");
+      auto run_at = [&](double at_ms) {
+        GazeConfig pc = cfg;
+        pc.camera.phase_s = std::fmod(std::fmod(-at_ms - lat_ms, grid_ms) + 2.0 * grid_ms, grid_ms) * 1e-3;
+        ClosedLoopSim psim(*pc.head, params, pc.sim_head, pc.camera, *trajectory, pc.sim);
+        return psim.run("full");
+      };
+      phased = run_at(d_ms);
+      // Frames arriving within a millisecond of a cycle race it: some are
+      // taken at that cycle, some one cycle later, which no single phase
+      // in process reproduces. When the ages show both sides of the cycle
+      // (at least 10 % of them within 1.5 ms after it and 10 % within 1.5 ms
+      // before), the reference is the worse of the in-process runs at the two
+      // sides' median phases.
+      std::vector<double> early, late;
+      for (double di : d_all) {
+        if (di < 1.5) early.push_back(di);
+        if (di > grid_ms - 1.5) late.push_back(di);
+      }
+      const double n = static_cast<double>(d_all.size());
+      if (static_cast<double>(early.size()) >= 0.1 * n && static_cast<double>(late.size()) >= 0.1 * n) {
+        std::sort(early.begin(), early.end());
+        std::sort(late.begin(), late.end());
+        const SimSummary a = run_at(early[early.size() / 2]), b = run_at(late[late.size() / 2]);
+        phased = a.pointing_error_deg.rms >= b.pointing_error_deg.rms ? a : b;
+        phased.pointing_error_deg.p95 = std::max(a.pointing_error_deg.p95, b.pointing_error_deg.p95);
+        std::printf("camera phase: the frames race the cycle (%zu of %zu ages within 1.5 ms after a cycle, %zu before): "
+                    "in process at %.1f ms rms %.3f p95 %.3f, at %.1f ms rms %.3f p95 %.3f; the worse is the reference\n",
+                    early.size(), d_all.size(), late.size(), early[early.size() / 2], a.pointing_error_deg.rms,
+                    a.pointing_error_deg.p95, late[late.size() / 2], b.pointing_error_deg.rms, b.pointing_error_deg.p95);
+      }
       std::printf("camera phase: frames arrived %.1f ms (+ k x %.0f ms) before a cycle (in process %.1f ms with phase %.1f ms); "
-                  "in process at this phase (camera.phase_s %.1f ms): rms %.3f, p95 %.3f deg\n",
+                  "the reference: rms %.3f, p95 %.3f deg\n",
                   d_ms, grid_ms, std::fmod(std::fmod(-cfg.camera.phase_s * 1e3 - lat_ms, grid_ms) + grid_ms, grid_ms),
-                  cfg.camera.phase_s * 1e3, phase_ms, phased.pointing_error_deg.rms, phased.pointing_error_deg.p95);
+                  cfg.camera.phase_s * 1e3, phased.pointing_error_deg.rms, phased.pointing_error_deg.p95);
     }
     const SimSummary& ref_here = phased;
 
