@@ -21,7 +21,8 @@ struct Loop {
     std::uniform_int_distribution<int64_t> j(0, jitter_ns);
     const int64_t arrival = publish_offset_ns + transit_ns + j(rng);
     const int64_t period = 1000000;
-    const int64_t next_tick = (arrival / period + 1) * period;  // ticks at k ms; applied at the first after arrival
+    const int64_t k = arrival >= 0 ? arrival / period : -((-arrival + period - 1) / period);  // floor
+    const int64_t next_tick = (k + 1) * period;  // ticks at k ms; applied at the first after arrival
     return next_tick - arrival;
   }
 };
@@ -48,6 +49,7 @@ TEST(ServoPhaseAligner, ConvergesToTheTargetWaitFromAnyPhase) {
     // (40 us) and transit (150 us) are in the model, not known to the aligner.
     EXPECT_NEAR(median(tail), 200000.0, 100000.0);
     EXPECT_LE(*std::max_element(tail.begin(), tail.end()), 400000);  // no command misses its tick
+    EXPECT_LE(std::abs(a.total_shift_ns()), 600000) << "the shifts add up to no more than the nearest phase";
   }
 }
 
@@ -67,11 +69,14 @@ TEST(ServoPhaseAligner, OffIsNoStepAndBadWaitsAreIgnored) {
 
 TEST(ServoPhaseAligner, StepsAreBoundedAndOnlyNewWaitsCount) {
   gaze::ServoPhaseAligner a{gaze::ServoPhaseParams{}};
-  for (int k = 0; k < 4; ++k) a.observe(950000);
+  for (int k = 0; k < 4; ++k) a.observe(500000);
   EXPECT_EQ(a.step(), 0);  // 4 < 5 samples
-  a.observe(950000);
-  EXPECT_EQ(a.step(), 250000);  // 0.75 ms late: the largest step
+  a.observe(500000);
+  EXPECT_EQ(a.step(), 250000);  // 0.4 ms late: the largest step
   EXPECT_EQ(a.step(), 0);       // the old waits are gone
+  for (int k = 0; k < 5; ++k) a.observe(950000);
+  EXPECT_EQ(a.step(), -250000);  // 0.95 ms (target 0.2): 0.25 ms too early for the tick before, not 0.75 ms late
+  EXPECT_EQ(a.total_shift_ns(), 0);
   for (int k = 0; k < 5; ++k) a.observe(220000);
   EXPECT_EQ(a.step(), 0);  // within the deadband
   for (int k = 0; k < 5; ++k) a.observe(100000);

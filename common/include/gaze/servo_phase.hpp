@@ -47,7 +47,14 @@ class ServoPhaseAligner {
     std::nth_element(s.begin(), s.begin() + n_ / 2, s.begin() + n_);
     median_ns_ = s[static_cast<size_t>(n_ / 2)];
     n_ = 0;
-    const int64_t err = median_ns_ - p_.target_wait_ns;  // waiting longer than wanted: publish later
+    // Waiting longer than wanted: publish later. The phase is modulo one
+    // servo period, so the error is taken to the nearest equivalent phase
+    // (within half a period): the shifts stay small and never add up to a
+    // drift of the cycle (a wait of 0.95 ms is 0.15 ms too early for the tick
+    // before, not 0.85 ms too late for this one).
+    int64_t err = median_ns_ - p_.target_wait_ns;
+    if (err > p_.servo_period_ns / 2) err -= p_.servo_period_ns;
+    if (err < -p_.servo_period_ns / 2) err += p_.servo_period_ns;
     if (err > -p_.deadband_ns && err < p_.deadband_ns) return 0;
     const int64_t d = std::clamp(err, -p_.max_step_ns, p_.max_step_ns);
     ++steps_;
