@@ -59,14 +59,20 @@ double self_motion_gain(const IkParams& p, double v) {
   return std::max(0.0, a * v * v * v + b * v * v + d);
 }
 
-double damped_pinv(const TaskJacobian& a, double damping, double region, TaskJacobianPinv& a_pinv) {
-  const Eigen::Matrix2d m = a * a.transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig;
+namespace {
+
+// The damped SVD pseudoinverse of an R x n matrix through the R x R
+// eigen-decomposition of A A^T (R = 2: the pointing task; 3: with vergence).
+template <int R, class Jac, class Pinv>
+double damped_pinv_rows(const Jac& a, double damping, double region, Pinv& a_pinv) {
+  using Sq = Eigen::Matrix<double, R, R>;
+  const Sq m = a * a.transpose();
+  Eigen::SelfAdjointEigenSolver<Sq> eig;
   eig.computeDirect(m);
-  const Eigen::Vector2d s2 = eig.eigenvalues().cwiseMax(0.0);  // sigma^2, ascending
-  const Eigen::Matrix2d& u = eig.eigenvectors();
-  Eigen::Matrix2d inner = Eigen::Matrix2d::Zero();
-  for (int i = 0; i < 2; ++i) {
+  const Eigen::Matrix<double, R, 1> s2 = eig.eigenvalues().cwiseMax(0.0);  // sigma^2, ascending
+  const Sq& u = eig.eigenvectors();
+  Sq inner = Sq::Zero();
+  for (int i = 0; i < R; ++i) {
     const double sigma = std::sqrt(s2[i]);
     double lambda2 = 0.0;
     if (sigma < region) {
@@ -81,27 +87,14 @@ double damped_pinv(const TaskJacobian& a, double damping, double region, TaskJac
   return std::sqrt(s2[0]);
 }
 
+}  // namespace
+
+double damped_pinv(const TaskJacobian& a, double damping, double region, TaskJacobianPinv& a_pinv) {
+  return damped_pinv_rows<2>(a, damping, region, a_pinv);
+}
+
 double damped_pinv(const FixationJacobian& a, double damping, double region, FixationJacobianPinv& a_pinv) {
-  // As the 2-row version, with a 3 x 3 A A^T.
-  const Eigen::Matrix3d m = a * a.transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-  eig.computeDirect(m);
-  const Eigen::Vector3d s2 = eig.eigenvalues().cwiseMax(0.0);  // sigma^2, ascending
-  const Eigen::Matrix3d& u = eig.eigenvectors();
-  Eigen::Matrix3d inner = Eigen::Matrix3d::Zero();
-  for (int i = 0; i < 3; ++i) {
-    const double sigma = std::sqrt(s2[i]);
-    double lambda2 = 0.0;
-    if (sigma < region) {
-      const double r = sigma / region;
-      lambda2 = damping * damping * (1.0 - r * r);
-    }
-    const double den = s2[i] + lambda2;
-    if (sigma < 1e-12 || den <= 0.0) continue;
-    inner += u.col(i) * u.col(i).transpose() / den;
-  }
-  a_pinv.noalias() = a.transpose() * inner;
-  return std::sqrt(s2[0]);
+  return damped_pinv_rows<3>(a, damping, region, a_pinv);
 }
 
 InverseKinematics::InverseKinematics(const HeadModel& model, const IkParams& params) : model_(model), params_(params) {
