@@ -25,6 +25,7 @@ add_library(gaze_core STATIC
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The version of every executable's --version, in one place: project(VERSION).
 configure_file(version/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/gaze/version.hpp @ONLY)
+configure_file(version/install.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/gaze/install.hpp @ONLY)
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(gaze_core
   PUBLIC Eigen3::Eigen

@@ -12,7 +12,7 @@
 #   deploy/launch.sh [--duration S] [--trajectory paper|static|step|figure8|point:X,Y,Z|FILE.csv]
 #                    [--extra-target SPEC]... [--out DIR] [--overwrite] [--config FILE] [--seed N]
 #                    [--domain N] [--prometheus HOST:PORT|off] [--bin DIR] [--no-realtime] [--standby] [--secure]
-#                    [--robot-id ID]
+#                    [--robot-id ID] [--model 6dof|7dof]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included, + 0.5 s: 27.2 s for the paper's);
@@ -20,7 +20,8 @@
 #   --trajectory T  the target's motion (default: paper)
 #   --extra-target SPEC  one more simulated target (ids 1, 2, ... in order; same specs
 #                   as --trajectory), for `gazectl track ID` (docs/GOALS.md); repeatable
-#   --out DIR       recording.sqlite, summary.json, plots, logs (default: out/system).
+#   --out DIR       recording.sqlite, summary.json, plots, logs (default: out/system of the
+#                   source tree; installed, out/system in the current folder).
 #                   A DIR that already holds a recording is kept: the run goes to
 #                   the first of DIR.1, DIR.2, ... that does not exist (printed).
 #                   A DIR that cannot be made stops the launcher (status 2).
@@ -33,7 +34,13 @@
 #                   second run on this machine needs another port; the URL is printed
 #   --robot-id ID   this head's identity, the DDS partition of every service (default:
 #                   $GAZE_ROBOT_ID or system.robot_id): two runs with different ids never meet
-#   --bin DIR       the executables (default: build/bin)
+#   --model NAME    head model variant, models.NAME of the configuration (6dof: the
+#                   paper's chain to one camera; 7dof: ARMAR-III's both eyes with vergence,
+#                   docs/CORE.md "Two eyes"); every service and the in-process
+#                   reference run it (default: $GAZE_MODEL, else the configuration's
+#                   model section as written)
+#   --bin DIR       the executables (default: build/bin of the source tree; installed
+#                   (cmake --install), PREFIX/bin next to this PREFIX/share/gaze/deploy)
 #   --no-realtime   run the loops SCHED_OTHER without mlockall
 #   --standby       also start a hot-standby controller (id 2, lower ownership strength)
 #   --secure        DDS Security (docs/SECURITY.md): PKI made in OUT/security if absent,
@@ -54,6 +61,13 @@ set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/.." && pwd)
 duration="" trajectory=paper out="$repo/out/system" config="$repo/config/gaze.yaml" seed="" bin="$repo/build/bin"
+model="${GAZE_MODEL:-}"
+# Installed (cmake --install): this file is PREFIX/share/gaze/deploy/launch.sh,
+# the executables are in PREFIX/bin, and the recordings go to the current folder.
+if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; then
+  bin=$(cd "$repo/../../bin" && pwd)
+  out="$PWD/out/system"
+fi
 domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=()
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
@@ -69,6 +83,7 @@ while [ $# -gt 0 ]; do
     --domain) domain=$2; shift 2 ;;
     --robot-id) robot_id=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
+    --model) model=$2; shift 2 ;;
     --no-realtime) rt=(--no-realtime); shift ;;
     --standby) standby=1; shift ;;
     --secure) secure=1; shift ;;
@@ -99,6 +114,14 @@ monitor_overwrite=()
 # Never Cyclone's default (multicast on the main interface): loopback only.
 export CYCLONEDDS_URI="file://$here/cyclonedds-loopback.xml"
 [ -n "$domain" ] && export GAZE_DDS_DOMAIN="$domain"
+# Every service reads GAZE_MODEL (their --model); the in-process reference gets --model.
+model_arg=()
+if [ -n "$model" ]; then
+  [[ "$model" =~ ^[A-Za-z0-9_-]{1,31}$ ]] ||
+    { echo "launch.sh: --model '$model': expected a variant name of the configuration's models section (6dof, 7dof)" >&2; exit 2; }
+  export GAZE_MODEL="$model"
+  model_arg=(--model "$model")
+fi
 if [ -n "$robot_id" ]; then
   [[ "$robot_id" =~ ^[A-Za-z0-9_-]{1,31}$ ]] ||
     { echo "launch.sh: --robot-id '$robot_id': expected 1 to 31 letters, digits, '_' or '-'" >&2; exit 2; }
@@ -126,7 +149,7 @@ fi
 seed_arg=()
 [ -n "$seed" ] && seed_arg=(--seed "$seed")
 sim() {  # sim [--duration S]: the in-process reference into sim_summary.json
-  "$bin/gaze_sim" --config "$config" --trajectory "$trajectory" --variant full "${seed_arg[@]}" "$@" --quiet \
+  "$bin/gaze_sim" --config "$config" "${model_arg[@]}" --trajectory "$trajectory" --variant full "${seed_arg[@]}" "$@" --quiet \
     --summary-json "$out/sim_summary.json" 2>"$out/logs/gaze_sim.log" ||
     { echo "launch.sh: gaze_sim failed on this trajectory:" >&2; sed 's/^/    /' "$out/logs/gaze_sim.log" >&2; exit 2; }
 }
@@ -282,6 +305,11 @@ rows = [("pointing error rms [deg]", ("pointing_error_deg", "rms")),
         ("joint limit violations", ("joint_limit_violations",)),
         ("velocity limit violations", ("velocity_limit_violations",)),
         ("duration [s]", ("duration_s",))]
+if "left_eye_error_deg" in d:  # a two-eye head (--model 7dof): both eyes and the vergence
+    rows[3:3] = [("left eye error rms [deg]", ("left_eye_error_deg", "rms")),
+                 ("right eye error rms [deg]", ("right_eye_error_deg", "rms")),
+                 ("right eye error max [deg]", ("right_eye_error_deg", "max")),
+                 ("vergence error rms [deg]", ("vergence_error_deg", "rms"))]
 for name, k in rows:
     print(f"  {name:34s} {f(g(d, *k), '>10')}   (in-process {f(g(s, *k))})")
 # The distributed cycles the figures cover (while the camera ran) against the simulator's.

@@ -6,6 +6,8 @@
 Writes into --out:
   pointing_error.png  true pointing error and |dtheta| pan/tilt over time, status bands
   joints.png          joint positions over time with their limits
+  eyes.png            a two-eye head (--model 7dof): both eyes' true pointing errors and the
+                      vergence error, from eyes.csv that gaze_monitor's report writes beside
   latency.png         histograms: capture->command, command->servo, compute time, wake-up lateness
 
 Only the cycles of the controller whose commands reached the servos (owner = 1)
@@ -158,6 +160,28 @@ def main():
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "joints.png"), dpi=110)
     plt.close(fig)
+
+    # Both eyes (a two-eye head: gaze_monitor's report wrote eyes.csv).
+    eyes = os.path.join(args.out, "eyes.csv")
+    if os.path.exists(eyes):
+        import csv
+        with open(eyes) as f:
+            rows = [r for r in csv.DictReader(f)]
+        te = [float(r["trajectory_time_s"]) for r in rows]
+        fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(10, 5))
+        a1.plot(te, [float(r["left_eye_error_deg"]) for r in rows], lw=0.8, label="left eye")
+        a1.plot(te, [float(r["right_eye_error_deg"]) for r in rows], lw=0.8, ls="--", label="right eye")
+        a1.set_ylabel("true pointing error [deg]")
+        a1.set_title(title + " (both eyes)")
+        a1.legend(fontsize=8)
+        a1.grid(alpha=0.3)
+        a2.plot(te, [float(r["vergence_error_deg"]) for r in rows], "k-", lw=0.8)
+        a2.set_ylabel("vergence error [deg]")
+        a2.set_xlabel("trajectory time [s]")
+        a2.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(os.path.join(args.out, "eyes.png"), dpi=110)
+        plt.close(fig)
 
     # Latency histograms.
     cap = finite([v for v, new in zip(d["capture_to_command_ms"], d["observation_is_new"]) if new])

@@ -23,3 +23,11 @@ if(TARGET servo_gateway AND TARGET gaze_controller AND TARGET vision_gateway AND
   gtest_discover_tests(sd_notify_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                        TEST_PREFIX "deploy." PROPERTIES TIMEOUT 60 RESOURCE_LOCK gaze_dds_domain_44 LABELS deploy)
 endif()
+
+# The installed layout (docs/DEPLOY.md, "Install"): cmake --install into a
+# fresh prefix; the executables default to its configuration, the installed
+# launch.sh runs the system from another folder. DDS domain 45.
+if(TARGET servo_gateway AND TARGET gaze_controller AND TARGET vision_gateway AND TARGET gaze_monitor AND TARGET gaze_sim AND TARGET gazectl)
+  add_test(NAME deploy.installed_layout COMMAND ${PROJECT_SOURCE_DIR}/tests/installed_layout_test.sh ${PROJECT_BINARY_DIR} 45)
+  set_tests_properties(deploy.installed_layout PROPERTIES TIMEOUT 240 RESOURCE_LOCK gaze_dds_domain_45 LABELS deploy)
+endif()

@@ -106,6 +106,55 @@ TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
   EXPECT_NE(first.log.find("error at reversals [deg]                  n/a"), std::string::npos) << first.log;
 }
 
+// The 7-joint head across the services (issue 12): `launch.sh --model 7dof`
+// runs every service and the in-process reference on the two-eye model; the
+// servo gateway drives 7 joints, the monitor's summary has both eyes and the
+// vergence against the true target, and eyes.csv / eyes.png. Judged against
+// the true target (the monitor's gaze/target_truth) and the in-process run.
+// Catches: a service left on the 6-joint model (joint-count refusals, no
+// motion), a right eye that is not driven (GAZE_MUTATION_RIGHT_PAN_HELD: a
+// vergence error of degrees), a summary without the eyes.
+TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
+  const std::string dir = gaze::testing::test_dir("launcher_7dof");
+  const std::string out = dir + "/run";
+  const LaunchResult r = launch({"--model", "7dof", "--duration", "10", "--out", out, "--overwrite", "--domain", std::to_string(kDomain),
+                                 "--no-realtime", "--prometheus", "off"},
+                                dir + "/launch.log", 120s);
+  ASSERT_EQ(r.status, 0) << r.log;
+  std::ifstream sj(out + "/summary.json"), ss(out + "/sim_summary.json");
+  ASSERT_TRUE(sj && ss) << r.log;
+  const nlohmann::json j = nlohmann::json::parse(sj), s = nlohmann::json::parse(ss);
+  for (const char* k : {"left_eye_error_deg", "right_eye_error_deg", "vergence_error_deg"}) {
+    ASSERT_TRUE(j.contains(k) && j[k]["rms"].is_number()) << k << " missing from the distributed summary: " << j.dump(1);
+    ASSERT_TRUE(s.contains(k) && s[k]["rms"].is_number()) << k << " missing from the in-process summary";
+  }
+  ASSERT_EQ(j["joint_range_used"].size(), 7U) << "the monitor did not record 7 joints";
+  // The main axis is the left eye's.
+  EXPECT_NEAR(j["left_eye_error_deg"]["rms"].get<double>(), j["pointing_error_deg"]["rms"].get<double>(), 1e-9);
+  // Both eyes near the in-process figures (1.6-1.8 deg rms over 10 s; the
+  // distributed run 1.8-2.1 on a loaded machine); the vergence within a
+  // fraction of a degree (0.11-0.14 measured; a held right pan: degrees).
+  const double left = j["left_eye_error_deg"]["rms"], right = j["right_eye_error_deg"]["rms"];
+  const double verg = j["vergence_error_deg"]["rms"], verg_max = j["vergence_error_deg"]["max"];
+  std::printf("7 joints, distributed: left %.2f, right %.2f, vergence %.3f (max %.3f) deg rms; in-process %.2f, %.2f, %.3f\n", left, right,
+              verg, verg_max, s["left_eye_error_deg"]["rms"].get<double>(), s["right_eye_error_deg"]["rms"].get<double>(),
+              s["vergence_error_deg"]["rms"].get<double>());
+  EXPECT_LT(left, 1.5 * s["left_eye_error_deg"]["rms"].get<double>() + 0.5);
+  EXPECT_LT(right, 1.5 * s["right_eye_error_deg"]["rms"].get<double>() + 0.5);
+  EXPECT_LT(verg, 0.5);
+  EXPECT_LT(verg_max, 1.5);
+  // The right pan (the 7th joint) moved: the servo drove it.
+  EXPECT_GT(j["joint_range_used"][6].get<double>(), 0.2) << j["joint_range_used"].dump();
+  EXPECT_EQ(j["joint_limit_violations"].get<long>(), 0);
+  // Plots and per-cycle eye errors.
+  EXPECT_TRUE(fs::exists(out + "/eyes.png")) << r.log;
+  std::ifstream csv(out + "/eyes.csv");
+  long rows = -1;
+  for (std::string line; std::getline(csv, line);) ++rows;
+  EXPECT_GT(rows, static_cast<long>(0.8 * j["cycles_tracked"].get<double>())) << "eyes.csv";
+  EXPECT_NE(r.log.find("right eye error rms [deg]"), std::string::npos) << r.log;
+}
+
 TEST_F(Launcher, OverwriteReplacesTheRecordingInPlace) {
   const std::string dir = gaze::testing::test_dir("launcher_overwrite");
   const std::string out = dir + "/run";

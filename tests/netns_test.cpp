@@ -456,62 +456,81 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
   const double T = cfg.control_period_s;
   const testing::StallSlack slack = testing::stall_slack(cfg, *make_trajectory("paper", cfg));
-  testing::StallBudget budget(stall_margin_ms(cfg), kNetStallCapMs);
+  // Up to 4 re-runs of one spoiled level (about 15 s each).
+  testing::StallBudget budget(stall_margin_ms(cfg), kNetStallCapMs, 5);
   struct Level {
-    int pct;
+    int pct = 0;
     Window w;
     long moving = 0;  // cycles TRACKING or COASTING (the designed reaction to a lost observation)
     long explained = 0;  // NO_JOINT_STATE cycles inside a gap of the servo loop
     double stops = 0, refused = 0;
     Stalls st;
   };
+  testing::StallProbe probe(stall_margin_ms(cfg) * 1e-3);
+  std::vector<Level> levels(3);
+  levels[0].pct = 0;
+  levels[1].pct = 5;
+  levels[2].pct = 20;
+  // One level's run: the system on fresh namespaces, the loss switched on,
+  // the window 4-12 s of the trajectory measured.
+  auto run_level = [&](Level& l) {
+    const int pct = l.pct;
+    l = Level{};
+    l.pct = pct;
+    NetRig rig("loss_" + std::to_string(l.pct));
+    ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
+    ASSERT_EQ(rig.net("loss control " + std::to_string(l.pct)), 0);
+    const bool reached = rig.wait_db(rig.ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s > " + std::to_string(kT1 + 0.5), 30s);
+    EXPECT_TRUE(rig.all_alive());
+    ASSERT_TRUE(reached) << l.pct << " % loss: the recording did not reach trajectory time " << kT1;
+    Db db(rig.ctl_db());
+    Db sdb(rig.servo_db());
+    const auto range = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1 AND trajectory_time_s >= " +
+                               std::to_string(kT0) + " AND trajectory_time_s < " + std::to_string(kT1));
+    ASSERT_FALSE(range.empty() || std::isnan(range[0][0]));
+    const auto t0 = static_cast<int64_t>(range[0][0]), t1 = static_cast<int64_t>(range[0][1]) + 1;
+    l.w = window(db, t0, t1);
+    const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
+    l.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
+    l.stops = sdb.scalar("SELECT COUNT(*) FROM joint_states WHERE mode = 2 AND stamp_ns >= " + std::to_string(t0) + " AND stamp_ns < " +
+                         std::to_string(t1));
+    l.refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result >= 2 AND apply_time_ns >= " + std::to_string(t0) +
+                           " AND apply_time_ns < " + std::to_string(t1));
+    l.st = stalls(rig.js_file(), db, t0, t1, &probe);
+    l.explained = stall_explained_cycles(db, rig.js_file(), in, t0, t1);
+    char extra[200];
+    std::snprintf(extra, sizeof extra, "; servo joint states in STOPPING %.0f, commands refused %.0f; NO_JOINT_STATE inside a servo gap %ld; ",
+                  l.stops, l.refused, l.explained);
+    rig.record(std::to_string(l.pct) + " % loss on control, trajectory 4-12 s: " + l.w.str() + "; status " + status_counts(db, in) + extra +
+               l.st.str());
+    // The own reader saw the servo loop (200 Hz) over the window.
+    EXPECT_GT(l.st.servo_samples, static_cast<long>(0.5 * (kT1 - kT0) / cfg.services.dds.joint_state_period_s)) << rig.js_file();
+  };
+  // The rms compares the 0 % and 5 % windows: one machine stall in the two
+  // may widen it, once and capped. A try with more is inconclusive and only
+  // the spoiled level runs again (each level is its own run of the system on
+  // fresh namespaces, so a quiet level's result stands): the level whose
+  // stalls are the worse (the larger count, then the larger stall).
+  for (Level& l : levels) {
+    run_level(l);
+    if (::testing::Test::HasFatalFailure()) return;
+  }
+  testing::StallVerdict v;
   for (;;) {
-    testing::StallProbe probe(stall_margin_ms(cfg) * 1e-3);
-    std::vector<Level> levels(3);
-    levels[0].pct = 0;
-    levels[1].pct = 5;
-    levels[2].pct = 20;
-    for (Level& l : levels) {
-      NetRig rig("loss_" + std::to_string(l.pct));
-      ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
-      ASSERT_EQ(rig.net("loss control " + std::to_string(l.pct)), 0);
-      const bool reached = rig.wait_db(rig.ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s > " + std::to_string(kT1 + 0.5), 30s);
-      EXPECT_TRUE(rig.all_alive());
-      ASSERT_TRUE(reached) << l.pct << " % loss: the recording did not reach trajectory time " << kT1;
-      Db db(rig.ctl_db());
-      Db sdb(rig.servo_db());
-      const auto range = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1 AND trajectory_time_s >= " +
-                                 std::to_string(kT0) + " AND trajectory_time_s < " + std::to_string(kT1));
-      ASSERT_FALSE(range.empty() || std::isnan(range[0][0]));
-      const auto t0 = static_cast<int64_t>(range[0][0]), t1 = static_cast<int64_t>(range[0][1]) + 1;
-      l.w = window(db, t0, t1);
-      const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
-      l.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
-      l.stops = sdb.scalar("SELECT COUNT(*) FROM joint_states WHERE mode = 2 AND stamp_ns >= " + std::to_string(t0) + " AND stamp_ns < " +
-                           std::to_string(t1));
-      l.refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result >= 2 AND apply_time_ns >= " + std::to_string(t0) +
-                             " AND apply_time_ns < " + std::to_string(t1));
-      l.st = stalls(rig.js_file(), db, t0, t1, &probe);
-      l.explained = stall_explained_cycles(db, rig.js_file(), in, t0, t1);
-      char extra[200];
-      std::snprintf(extra, sizeof extra, "; servo joint states in STOPPING %.0f, commands refused %.0f; NO_JOINT_STATE inside a servo gap %ld; ",
-                    l.stops, l.refused, l.explained);
-      rig.record(std::to_string(l.pct) + " % loss on control, trajectory 4-12 s: " + l.w.str() + "; status " + status_counts(db, in) + extra +
-                 l.st.str());
-      // The own reader saw the servo loop (200 Hz) over the window.
-      EXPECT_GT(l.st.servo_samples, static_cast<long>(0.5 * (kT1 - kT0) / cfg.services.dds.joint_state_period_s)) << rig.js_file();
-    }
-    probe.stop();
+    const Level &a = levels[0], &b = levels[1];
+    v = budget.judge(std::max(a.st.machine_ms, b.st.machine_ms), a.st.machine_n + b.st.machine_n);
+    if (v.conclusive) break;
+    if (!budget.retry()) return;
+    Level& again = levels[budget.spoiled({{a.st.machine_ms, a.st.machine_n}, {b.st.machine_ms, b.st.machine_n}})];
+    std::printf("loss test: the %d %% level runs again (machine stalls %ld, largest %.1f ms)\n", again.pct, again.st.machine_n,
+                again.st.machine_ms);
+    run_level(again);
+    if (::testing::Test::HasFatalFailure()) return;
+  }
+  probe.stop();
+  {
     const Window& base = levels[0].w;
     const Level& l5 = levels[1];
-    // The rms compares the 0 % and 5 % windows: one machine stall in them may
-    // widen it, once and capped; more is inconclusive and the levels run again.
-    const testing::StallVerdict v =
-        budget.judge(std::max(levels[0].st.machine_ms, l5.st.machine_ms), levels[0].st.machine_n + l5.st.machine_n);
-    if (!v.conclusive) {
-      if (budget.retry()) continue;
-      return;
-    }
     ASSERT_GT(base.cycles, 200);
     // 5 %: the loop runs on (TRACKING, or COASTING over a lost observation, in
     // nearly every cycle, nearly every command applied); the error within 1
@@ -529,7 +548,6 @@ TEST(RobotNetwork, PacketLossDegradesTrackingBoundedly) {
     EXPECT_LT(l5.w.rms_deg, base.rms_deg + 1.0 + rms_slack);
     // 20 %: reported; the controller at least keeps running its cycles.
     EXPECT_GT(levels[2].w.cycles, static_cast<long>(0.9 * (kT1 - kT0) / T));
-    break;
   }
 }
 
@@ -799,7 +817,8 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
   const double T = cfg.control_period_s;
   const testing::StallSlack slack = testing::stall_slack(cfg, *make_trajectory("paper", cfg));
-  testing::StallBudget budget(stall_margin_ms(cfg), kNetStallCapMs);
+  // Up to 4 re-runs of one spoiled setup (about 15 s each).
+  testing::StallBudget budget(stall_margin_ms(cfg), kNetStallCapMs, 5);
   struct Run {
     std::string node;
     double ms = 0;
@@ -813,111 +832,127 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
     double obs_net = NAN, cmd_rx = NAN, js_age = NAN;
     std::string label() const { return ms == 0 ? std::string("no delay") : node + " +" + std::to_string(static_cast<int>(ms)) + " ms"; }
   };
+  testing::StallProbe probe(stall_margin_ms(cfg) * 1e-3);
+  std::vector<Run> runs(4);
+  const std::pair<const char*, double> setups[] = {{"", 0}, {"vision", 20}, {"vision", 50}, {"control", 10}};
+  for (size_t k = 0; k < runs.size(); ++k) {
+    runs[k].node = setups[k].first;
+    runs[k].ms = setups[k].second;
+  }
+  // One setup's run: the system on fresh namespaces, the delay put in.
+  auto run_one = [&](Run& r) {
+    r.w = Window{};
+    r.moving = r.explained = 0;
+    r.st = Stalls{};
+    NetRig rig(r.ms == 0 ? "delay_none" : "delay_" + r.node + "_" + std::to_string(static_cast<int>(r.ms)));
+    ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
+    if (r.ms > 0) {
+      ASSERT_EQ(rig.net("delay " + r.node + " " + std::to_string(static_cast<int>(r.ms))), 0);
+    }
+    const bool reached = rig.wait_db(rig.ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s > " + std::to_string(kT1 + 0.5), 30s);
+    EXPECT_TRUE(rig.all_alive());
+    ASSERT_TRUE(reached) << r.label() << ": the recording did not reach trajectory time " << kT1;
+    int64_t t0 = 0, t1 = 0;
+    {
+      Db db(rig.ctl_db());
+      Db sdb(rig.servo_db());
+      const auto range = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1 AND trajectory_time_s >= " +
+                                 std::to_string(kT0) + " AND trajectory_time_s < " + std::to_string(kT1));
+      ASSERT_FALSE(range.empty() || std::isnan(range[0][0]));
+      t0 = static_cast<int64_t>(range[0][0]);
+      t1 = static_cast<int64_t>(range[0][1]) + 1;
+      r.w = window(db, t0, t1);
+      const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
+      r.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
+      r.st = stalls(rig.js_file(), db, t0, t1, &probe);
+      r.explained = stall_explained_cycles(db, rig.js_file(), in, t0, t1);
+      EXPECT_GT(r.st.servo_samples, static_cast<long>(0.5 * (kT1 - kT0) / cfg.services.dds.joint_state_period_s)) << rig.js_file();
+      r.obs_net = p50_of(db, "publish_to_monitor_ms", "observations", "publish_time_ns", t0, t1);
+      r.cmd_rx = p50_of(db, "command_to_servo_receive_ms", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
+      r.js_age = p50_of(db, "1e-6 * (wake_time_ns - joint_state_stamp_ns)", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
+      char extra[256];
+      std::snprintf(extra, sizeof extra, "; p50 vision publish -> control monitor %.2f ms, command -> servo receive %.2f ms, joint-state age %.2f ms; ",
+                    r.obs_net, r.cmd_rx, r.js_age);
+      rig.record(r.label() + ", trajectory 4-10 s: " + r.w.str() + "; status " + status_counts(db, in) + extra + r.st.str());
+    }
+    if (r.node == "control") {
+      // Beyond every limit: 70 ms on the control computer's link. Joint states
+      // arrive older than joint_state_max_age_s (the controller sends no
+      // motion), commands older than their lifespan and than the servo's
+      // command age (dropped or refused): the head is held until it is removed.
+      const int64_t t_on = now_ns();
+      int rc = -1;
+      rig.record("forwarder: " + rig.net_out("delay control 70", &rc));  // the 10 ms forwarder's counters
+      EXPECT_EQ(rc, 0);
+      const int64_t t_in = now_ns();
+      std::this_thread::sleep_for(2s);
+      const int64_t t_off = now_ns();
+      const std::string counters = rig.net_out("delay control 0", &rc);
+      EXPECT_EQ(rc, 0);
+      const bool again = rig.wait_db(rig.ctl_db(),
+                                     "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
+                                         std::to_string(t_off),
+                                     20s);
+      std::this_thread::sleep_for(1500ms);
+      Db db(rig.ctl_db());
+      Db sdb(rig.servo_db());
+      const std::string span = " > " + std::to_string(t_in + 300000000) + " AND ";
+      const double applied = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result <= 1 AND apply_time_ns" + span + "apply_time_ns < " +
+                                        std::to_string(t_off));
+      const double refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result = 2 AND apply_time_ns" + span + "apply_time_ns < " +
+                                        std::to_string(t_off));
+      std::string qd_abs;
+      for (int i = 1; i <= cfg.head->dof(); ++i) qd_abs += std::string(i > 1 ? ", " : "") + "ABS(qd" + std::to_string(i) + "_rad_s)";
+      const double v_end = sdb.scalar("SELECT MAX(MAX(" + qd_abs + ")) FROM joint_states WHERE stamp_ns > " + std::to_string(t_in + 1000000000) +
+                                      " AND stamp_ns < " + std::to_string(t_off));
+      const std::string during = status_counts(db, "controller_id = 1 AND cycle_time_ns" + span + "cycle_time_ns < " + std::to_string(t_off));
+      const double first_track = db.scalar("SELECT MIN(cycle_time_ns) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
+                                           std::to_string(t_off));
+      char line[900];
+      std::snprintf(line, sizeof line,
+                    "control +70 ms for 2 s (in place %.0f ms after the call): commands applied %.0f, refused stale %.0f; largest joint speed from 1 s on "
+                    "%.2g rad/s; controller: %s; after removing it: first TRACKING applied cycle %.0f ms; forwarder: %s",
+                    static_cast<double>(t_in - t_on) * 1e-6, applied, refused, v_end, during.c_str(), (first_track - static_cast<double>(t_off)) * 1e-6,
+                    counters.c_str());
+      rig.record(line);
+      EXPECT_EQ(applied, 0) << "a command older than its limits was applied";
+      EXPECT_LT(v_end, 1e-3) << "the head was not held while the joint states and commands were too old";
+      EXPECT_TRUE(again) << "no tracking after the 70 ms delay was removed";
+    } else if (r.ms > 0) {
+      int rc = -1;
+      rig.record("forwarder: " + rig.net_out("delay " + r.node + " 0", &rc));
+      EXPECT_EQ(rc, 0);
+    }
+  };
+  for (Run& r : runs) {
+    run_one(r);
+    if (::testing::Test::HasFatalFailure()) return;
+  }
+  // The rms compares each delayed window with the one without: one machine
+  // stall in the four may widen them, once and capped; more is inconclusive
+  // and only the spoiled run goes again (StallBudget::spoiled).
+  testing::StallVerdict v;
   for (;;) {
-    testing::StallProbe probe(stall_margin_ms(cfg) * 1e-3);
-    std::vector<Run> runs(4);
-    const std::pair<const char*, double> setups[] = {{"", 0}, {"vision", 20}, {"vision", 50}, {"control", 10}};
-    for (size_t k = 0; k < runs.size(); ++k) {
-      runs[k].node = setups[k].first;
-      runs[k].ms = setups[k].second;
-    }
-    for (Run& r : runs) {
-      NetRig rig(r.ms == 0 ? "delay_none" : "delay_" + r.node + "_" + std::to_string(static_cast<int>(r.ms)));
-      ASSERT_TRUE(rig.start_system()) << "logs in " << rig.dir << rig.log_tails();
-      if (r.ms > 0) {
-        ASSERT_EQ(rig.net("delay " + r.node + " " + std::to_string(static_cast<int>(r.ms))), 0);
-      }
-      const bool reached = rig.wait_db(rig.ctl_db(), "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s > " + std::to_string(kT1 + 0.5), 30s);
-      EXPECT_TRUE(rig.all_alive());
-      ASSERT_TRUE(reached) << r.label() << ": the recording did not reach trajectory time " << kT1;
-      int64_t t0 = 0, t1 = 0;
-      {
-        Db db(rig.ctl_db());
-        Db sdb(rig.servo_db());
-        const auto range = db.rows("SELECT MIN(cycle_time_ns), MAX(cycle_time_ns) FROM cycles WHERE owner = 1 AND trajectory_time_s >= " +
-                                   std::to_string(kT0) + " AND trajectory_time_s < " + std::to_string(kT1));
-        ASSERT_FALSE(range.empty() || std::isnan(range[0][0]));
-        t0 = static_cast<int64_t>(range[0][0]);
-        t1 = static_cast<int64_t>(range[0][1]) + 1;
-        r.w = window(db, t0, t1);
-        const std::string in = "owner = 1 AND cycle_time_ns >= " + std::to_string(t0) + " AND cycle_time_ns < " + std::to_string(t1);
-        r.moving = static_cast<long>(db.scalar("SELECT COUNT(*) FROM cycles WHERE status IN (1, 2) AND " + in));
-        r.st = stalls(rig.js_file(), db, t0, t1, &probe);
-        r.explained = stall_explained_cycles(db, rig.js_file(), in, t0, t1);
-        EXPECT_GT(r.st.servo_samples, static_cast<long>(0.5 * (kT1 - kT0) / cfg.services.dds.joint_state_period_s)) << rig.js_file();
-        r.obs_net = p50_of(db, "publish_to_monitor_ms", "observations", "publish_time_ns", t0, t1);
-        r.cmd_rx = p50_of(db, "command_to_servo_receive_ms", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
-        r.js_age = p50_of(db, "1e-6 * (wake_time_ns - joint_state_stamp_ns)", "cycles", "cycle_time_ns", t0, t1, " AND owner = 1");
-        char extra[256];
-        std::snprintf(extra, sizeof extra, "; p50 vision publish -> control monitor %.2f ms, command -> servo receive %.2f ms, joint-state age %.2f ms; ",
-                      r.obs_net, r.cmd_rx, r.js_age);
-        rig.record(r.label() + ", trajectory 4-10 s: " + r.w.str() + "; status " + status_counts(db, in) + extra + r.st.str());
-      }
-      if (r.node == "control") {
-        // Beyond every limit: 70 ms on the control computer's link. Joint states
-        // arrive older than joint_state_max_age_s (the controller sends no
-        // motion), commands older than their lifespan and than the servo's
-        // command age (dropped or refused): the head is held until it is removed.
-        const int64_t t_on = now_ns();
-        int rc = -1;
-        rig.record("forwarder: " + rig.net_out("delay control 70", &rc));  // the 10 ms forwarder's counters
-        EXPECT_EQ(rc, 0);
-        const int64_t t_in = now_ns();
-        std::this_thread::sleep_for(2s);
-        const int64_t t_off = now_ns();
-        const std::string counters = rig.net_out("delay control 0", &rc);
-        EXPECT_EQ(rc, 0);
-        const bool again = rig.wait_db(rig.ctl_db(),
-                                       "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
-                                           std::to_string(t_off),
-                                       20s);
-        std::this_thread::sleep_for(1500ms);
-        Db db(rig.ctl_db());
-        Db sdb(rig.servo_db());
-        const std::string span = " > " + std::to_string(t_in + 300000000) + " AND ";
-        const double applied = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result <= 1 AND apply_time_ns" + span + "apply_time_ns < " +
-                                          std::to_string(t_off));
-        const double refused = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result = 2 AND apply_time_ns" + span + "apply_time_ns < " +
-                                          std::to_string(t_off));
-        std::string qd_abs;
-        for (int i = 1; i <= cfg.head->dof(); ++i) qd_abs += std::string(i > 1 ? ", " : "") + "ABS(qd" + std::to_string(i) + "_rad_s)";
-        const double v_end = sdb.scalar("SELECT MAX(MAX(" + qd_abs + ")) FROM joint_states WHERE stamp_ns > " + std::to_string(t_in + 1000000000) +
-                                        " AND stamp_ns < " + std::to_string(t_off));
-        const std::string during = status_counts(db, "controller_id = 1 AND cycle_time_ns" + span + "cycle_time_ns < " + std::to_string(t_off));
-        const double first_track = db.scalar("SELECT MIN(cycle_time_ns) FROM cycles WHERE owner = 1 AND status = 1 AND apply_result <= 1 AND cycle_time_ns > " +
-                                             std::to_string(t_off));
-        char line[900];
-        std::snprintf(line, sizeof line,
-                      "control +70 ms for 2 s (in place %.0f ms after the call): commands applied %.0f, refused stale %.0f; largest joint speed from 1 s on "
-                      "%.2g rad/s; controller: %s; after removing it: first TRACKING applied cycle %.0f ms; forwarder: %s",
-                      static_cast<double>(t_in - t_on) * 1e-6, applied, refused, v_end, during.c_str(), (first_track - static_cast<double>(t_off)) * 1e-6,
-                      counters.c_str());
-        rig.record(line);
-        EXPECT_EQ(applied, 0) << "a command older than its limits was applied";
-        EXPECT_LT(v_end, 1e-3) << "the head was not held while the joint states and commands were too old";
-        EXPECT_TRUE(again) << "no tracking after the 70 ms delay was removed";
-      } else if (r.ms > 0) {
-        int rc = -1;
-        rig.record("forwarder: " + rig.net_out("delay " + r.node + " 0", &rc));
-        EXPECT_EQ(rc, 0);
-      }
-    }
-    probe.stop();
-    const Run& base = runs[0];
-    // The rms compares each delayed window with the one without: one machine
-    // stall in the four may widen them, once and capped; more is inconclusive
-    // and the four runs go again.
     double stall_ms = 0;
     long n_stalls = 0;
+    std::vector<std::pair<double, long>> each;
     for (const Run& r : runs) {
       stall_ms = std::max(stall_ms, r.st.machine_ms);
       n_stalls += r.st.machine_n;
+      each.emplace_back(r.st.machine_ms, r.st.machine_n);
     }
-    const testing::StallVerdict v = budget.judge(stall_ms, n_stalls);
-    if (!v.conclusive) {
-      if (budget.retry()) continue;
-      return;
-    }
+    v = budget.judge(stall_ms, n_stalls);
+    if (v.conclusive) break;
+    if (!budget.retry()) return;
+    Run& again = runs[budget.spoiled(each)];
+    std::printf("delay test: %s runs again (machine stalls %ld, largest %.1f ms)\n", again.label().c_str(), again.st.machine_n,
+                again.st.machine_ms);
+    run_one(again);
+    if (::testing::Test::HasFatalFailure()) return;
+  }
+  probe.stop();
+  {
+    const Run& base = runs[0];
     const double rms_widen = v.widened() ? slack.rms_deg(v.widen_ms, kT1 - kT0) : 0.0;
     ASSERT_GT(base.w.cycles, 150);
     // Allowed degradation against the run without delay, p50 and rms (the rms
@@ -950,7 +985,6 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
       // The joint state is taken at the controller's cycle: 5 ms steps.
       EXPECT_NEAR(r.js_age - base.js_age, on_control, tol + cfg.services.dds.joint_state_period_s * 1e3);
     }
-    break;
   }
 }
 

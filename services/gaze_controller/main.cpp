@@ -63,6 +63,7 @@
 #include "gaze/servo_phase.hpp"
 #include "gaze/sole_source.hpp"
 
+#include "gaze/install.hpp"
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
@@ -105,7 +106,7 @@ int main(int argc, char** argv) {
   CLI::App app{"gaze_controller: the estimation-and-control service of the distributed gaze controller (30 ms loop)"};
   app.set_version_flag("--version", gaze::version_line("gaze_controller"));
   gaze::service::LoopOptions opt;
-  opt.config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
+  opt.config_path = gaze::default_config_path();
   int controller_id = -1, strength = -1;
   app.add_option("--controller-id", controller_id, "instance id in commands and status (default: controller_service.controller_id)")
       ->check(CLI::Range(1, 1000000));
@@ -117,7 +118,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   gaze::service::setup_logging("gaze_controller", opt.log_level);
-  gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path);
+  gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path, opt.model);
   auto& svc = cfg.services.controller;
   if (controller_id > 0) svc.controller_id = controller_id;
   if (strength >= 0) svc.ownership_strength = strength;

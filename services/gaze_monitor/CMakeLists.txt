@@ -19,5 +19,4 @@ target_link_libraries(gaze_monitor PRIVATE
   prometheus-cpp::pull
   nlohmann_json::nlohmann_json)
 # The repository (default config, plot script) is found through the source dir.
-target_compile_definitions(gaze_monitor PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 install(TARGETS gaze_monitor RUNTIME DESTINATION bin)

@@ -48,6 +48,7 @@
 #include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/service.hpp"
 
+#include "gaze/install.hpp"
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
@@ -66,8 +67,8 @@ namespace {
 namespace fs = std::filesystem;
 using gaze::monitor::PlotOptions;
 
-std::string default_config() { return GAZE_SOURCE_DIR "/config/gaze.yaml"; }
-std::string default_plot_script() { return GAZE_SOURCE_DIR "/scripts/plot_recording.py"; }
+std::string default_config() { return gaze::default_config_path(); }
+std::string default_plot_script() { return gaze::data_dir() + "/scripts/plot_recording.py"; }
 // Debian's python3-matplotlib belongs to /usr/bin/python3 (another python3 may come first on the PATH).
 std::string default_python() { return access("/usr/bin/python3", X_OK) == 0 ? "/usr/bin/python3" : "python3"; }
 
@@ -95,10 +96,11 @@ std::string number(double v) {
 }
 
 void write_start_meta(gaze::monitor::Recorder& rec, const gaze::GazeConfig& c, const std::string& config_path,
-                      const std::string& trajectory, int domain) {
+                      const std::string& model, const std::string& trajectory, int domain) {
   const int64_t now = gaze::dds::now_ns();
   rec.meta("config_path", fs::absolute(config_path).string());
   rec.meta("config_yaml", read_text(config_path));
+  rec.meta("model", gaze::service::effective_model(model));
   rec.meta("urdf_path", c.model.urdf_path);
   rec.meta("start_time_ns", std::to_string(now));
   rec.meta("start_time_utc", utc_iso(now));
@@ -124,9 +126,9 @@ void write_start_meta(gaze::monitor::Recorder& rec, const gaze::GazeConfig& c, c
   rec.meta("joints", joints.dump());
 }
 
-int record(const std::string& config_path, const std::string& out_dir, double duration_s, const std::string* prometheus,
+int record(const std::string& config_path, const std::string& model, const std::string& out_dir, double duration_s, const std::string* prometheus,
            bool quiet, bool overwrite, bool stop_at_run_end, const std::string& trajectory, const PlotOptions& plot) {
-  const gaze::GazeConfig config = gaze::service::load_or_exit(config_path);
+  const gaze::GazeConfig config = gaze::service::load_or_exit(config_path, model);
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   if (ec || !fs::is_directory(out_dir)) {
@@ -160,7 +162,7 @@ int record(const std::string& config_path, const std::string& out_dir, double du
     gaze::service::SystemdNotifier sd;  // Type=notify: READY=1, then WATCHDOG=1 from the loop
     mo.on_iteration = [&sd](int64_t now_mono) { sd.alive(now_mono); };
     gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
-    write_start_meta(*recorder, config, config_path, trajectory, monitor.effective_domain());
+    write_start_meta(*recorder, config, config_path, model, trajectory, monitor.effective_domain());
     recorder->commit();
     spdlog::info("recording to {} (batches of {} cycles; retention: {} MB, {} s, 1 in {} joint states); Prometheus {}; "
                  "DDS domain {}",
@@ -194,14 +196,19 @@ int record(const std::string& config_path, const std::string& out_dir, double du
   return 0;
 }
 
-int report(const std::string& db_path, const std::string& out_dir, std::string config_path, const PlotOptions& plot) {
+int report(const std::string& db_path, const std::string& out_dir, std::string config_path, std::string model,
+           const PlotOptions& plot) {
   if (!fs::exists(db_path)) {
     spdlog::critical("--db {}: no such recording", db_path);
     return 2;
   }
   try {
+    const auto meta = gaze::monitor::read_meta(db_path);
+    if (model.empty()) {
+      const auto m = meta.find("model");
+      if (m != meta.end()) model = m->second;
+    }
     if (config_path.empty()) {
-      const auto meta = gaze::monitor::read_meta(db_path);
       const auto it = meta.find("config_path");
       if (it == meta.end()) throw std::runtime_error(db_path + ": the recording names no configuration; pass --config");
       config_path = it->second;
@@ -215,7 +222,7 @@ int report(const std::string& db_path, const std::string& out_dir, std::string c
   }
   gaze::GazeConfig config;
   try {
-    config = gaze::load_config(config_path);
+    config = gaze::load_config(config_path, model);
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 2;
@@ -247,6 +254,8 @@ int main(int argc, char** argv) {
   std::string trajectory;
   PlotOptions plot{default_plot_script(), default_python()};
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  std::string model, report_model;
+  gaze::service::add_model_option(app, model);
   app.add_option("--out", out_dir, "output folder: recording.sqlite, summary.json, plots (required to record)");
   app.add_option("--duration", duration_s, "stop after this many seconds [s]; 0 = until SIGINT/SIGTERM")
       ->check(CLI::Range(0.0, 1e7))
@@ -272,6 +281,7 @@ int main(int argc, char** argv) {
   rep->add_option("--db", db_path, "the recording (recording.sqlite)")->required();
   rep->add_option("--out", report_out, "output folder for summary.json and the plots")->required();
   rep->add_option("--config", report_config, "configuration (default: the one named in the recording)");
+  rep->add_option("--model", report_model, "head model variant (default: the one named in the recording)");
   rep->add_option("--plot-script", plot.script, "plot script (\"\" = no plots)")->capture_default_str();
   rep->add_option("--python", plot.python, "python interpreter for the plot script")->capture_default_str();
   rep->add_option("--log-level", log_level, "trace|debug|info|warn|error")
@@ -279,11 +289,11 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   gaze::service::setup_logging("gaze_monitor", log_level);
-  if (rep->parsed()) return report(db_path, report_out, report_config, plot);
+  if (rep->parsed()) return report(db_path, report_out, report_config, report_model, plot);
   if (out_dir.empty()) {
     spdlog::critical("--out DIR is required to record (see --help)");
     return 2;
   }
-  return record(config_path, out_dir, duration_s, prom->count() ? &prometheus : nullptr, quiet, overwrite,
+  return record(config_path, model, out_dir, duration_s, prom->count() ? &prometheus : nullptr, quiet, overwrite,
                 stop_at_run_end, trajectory, plot);
 }

@@ -5,6 +5,8 @@
 
 #include "gaze/closed_loop.hpp"
 #include "gaze/inverse_kinematics.hpp"
+#include "gaze/kinematics.hpp"
+#include "gaze/vergence.hpp"
 
 #include <spdlog/spdlog.h>
 
@@ -68,6 +70,7 @@ std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& mode
   std::vector<RecordedCycle> out;
   const int n = model.dof();
   constexpr int kJoints0 = 34;  // first per-joint column
+  KinematicsData kin;
   auto zero_if_null = [](double v) { return std::isnan(v) ? 0.0 : v; };
   while (st.step()) {
     RecordedCycle c;
@@ -111,6 +114,17 @@ std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& mode
       r.qd_radps[i] = zero_if_null(st.column_f64(kJoints0 + gaze_msgs_MAX_JOINTS + i));
       r.qd_cmd_radps[i] = st.column_f64(kJoints0 + 2 * gaze_msgs_MAX_JOINTS + i);
       r.w[i] = st.column_f64(kJoints0 + 3 * gaze_msgs_MAX_JOINTS + i);
+    }
+    // A two-eye head: both eyes' errors and the vergence error against the
+    // true target, from the recorded joint positions (the servo's state at
+    // the cycle), as gaze_sim computes them.
+    if (model.two_eyes() && c.has_truth && r.q_rad.allFinite()) {
+      forward_kinematics(model, r.q_rad, kin);
+      const EyeErrors ee = eye_errors(model, kin, r.q_rad, r.target_true_m);
+      r.left_eye_error_rad = ee.main_rad;
+      r.right_eye_error_rad = ee.second_rad;
+      r.vergence_error_rad = std::abs(ee.vergence_rad);
+      r.eyes_recorded = true;
     }
     out.push_back(c);
   }
@@ -308,6 +322,27 @@ bool make_plots(const PlotOptions& plot, const std::string& db_path, const std::
   return false;
 }
 
+namespace {
+// A two-eye head: eyes.csv in the report's folder, both eyes' errors and the
+// vergence error per owner cycle (against the true target), which
+// plot_recording.py draws as eyes.png.
+void write_eye_errors(const std::string& db_path, const std::string& out_dir, const GazeConfig& config) {
+  Database db(db_path, Database::Mode::kRead);
+  attach_segments(db, db_path);
+  const std::string path = (std::filesystem::path(out_dir) / "eyes.csv").string();
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error(path + ": cannot write the eye errors");
+  out << "trajectory_time_s,left_eye_error_deg,right_eye_error_deg,vergence_error_deg\n";
+  for (const RecordedCycle& c : read_owner_cycles(db, *config.head)) {
+    const CycleRecord& r = c.record;
+    if (!r.eyes_recorded) continue;
+    constexpr double kDeg = 180.0 / 3.14159265358979323846;
+    out << r.traj_t_s << ',' << r.left_eye_error_rad * kDeg << ',' << r.right_eye_error_rad * kDeg << ','
+        << r.vergence_error_rad * kDeg << '\n';
+  }
+}
+}  // namespace
+
 nlohmann::json write_report(const std::string& db_path, const std::string& out_dir, const GazeConfig& config,
                             const PlotOptions& plot) {
   std::filesystem::create_directories(out_dir);
@@ -318,6 +353,7 @@ nlohmann::json write_report(const std::string& db_path, const std::string& out_d
   out << summary.dump(2) << '\n';
   out.close();
   spdlog::info("summary written to {}", path);
+  if (config.head->two_eyes()) write_eye_errors(db_path, out_dir, config);
   if (make_plots(plot, db_path, out_dir)) spdlog::info("plots written to {}", out_dir);
   return summary;
 }

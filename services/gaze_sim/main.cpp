@@ -5,6 +5,7 @@
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
 
+#include "gaze/install.hpp"
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
@@ -16,11 +17,7 @@
 namespace {
 
 std::string default_config() {
-#ifdef GAZE_DEFAULT_CONFIG
-  return GAZE_DEFAULT_CONFIG;
-#else
-  return "config/gaze.yaml";
-#endif
+  return gaze::default_config_path();
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "gaze/dds/client.hpp"
 #include "gaze/dds/service.hpp"
 
+#include "gaze/install.hpp"
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
@@ -37,11 +38,7 @@ constexpr int kExitOk = 0, kExitRejected = 1, kExitUsage = 2, kExitTimeout = 3, 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 std::string default_config() {
-#ifdef GAZE_DEFAULT_CONFIG
-  return GAZE_DEFAULT_CONFIG;
-#else
-  return "config/gaze.yaml";
-#endif
+  return gaze::default_config_path();
 }
 
 const char* mode_name(uint32_t m) {
@@ -155,7 +152,10 @@ int main(int argc, char** argv) {
   std::string locks, saccades = "default";
   double speed_dps = 0.0, movement_time_s = 0.0, tolerance_deg = 0.0, dwell_s = 0.0;
   app.add_option("--config", config_path, "configuration file (DDS domain, QoS, the head model for --lock)")
-      ->check(CLI::ExistingFile);
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  std::string model;
+  gaze::service::add_model_option(app, model);
   app.add_option("--connect-timeout", connect_timeout_s, "seconds to wait for a controller (exit 4 after)")
       ->check(CLI::Range(0.1, 60.0));
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error");
@@ -231,7 +231,7 @@ int main(int argc, char** argv) {
   gaze::service::setup_logging("gazectl", log_level);
   gaze::GazeConfig cfg;
   try {
-    cfg = gaze::load_config(config_path);
+    cfg = gaze::load_config(config_path, gaze::service::effective_model(model));
     gaze::dds::require_cyclone_config(cfg.services.dds.require_config_uri);
   } catch (const std::exception& e) {
     std::cerr << "gazectl: " << e.what() << "\n";

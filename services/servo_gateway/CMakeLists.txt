@@ -1,4 +1,3 @@
 add_executable(servo_gateway main.cpp backend.cpp)
 target_link_libraries(servo_gateway PRIVATE gaze_dds CLI11::CLI11)
-target_compile_definitions(servo_gateway PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 install(TARGETS servo_gateway RUNTIME DESTINATION bin)

@@ -62,6 +62,7 @@
 #include "gaze/servo_core.hpp"
 #include "gaze/sole_source.hpp"
 
+#include "gaze/install.hpp"
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
@@ -124,7 +125,7 @@ int main(int argc, char** argv) {
   CLI::App app{"servo_gateway: the 1 kHz servo loop of the distributed gaze controller, with its own safety layer"};
   app.set_version_flag("--version", gaze::version_line("servo_gateway"));
   gaze::service::LoopOptions opt;
-  opt.config_path = std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml";
+  opt.config_path = gaze::default_config_path();
   std::string backend_name;
   app.add_option("--backend", backend_name, "sim|udp (default: servo_gateway.backend)")
       ->check(CLI::IsMember({"sim", "udp"}));
@@ -132,7 +133,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   gaze::service::setup_logging("servo_gateway", opt.log_level);
-  gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path);
+  gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path, opt.model);
   auto& svc = cfg.services.servo;
   if (!backend_name.empty()) svc.backend = backend_name;
   const gaze::HeadModel& model = *cfg.head;

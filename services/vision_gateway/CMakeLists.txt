@@ -15,7 +15,6 @@ target_link_libraries(vision_sources PUBLIC vision_wire gaze_core spdlog::spdlog
 
 add_executable(vision_gateway main.cpp gateway.cpp)
 target_link_libraries(vision_gateway PRIVATE vision_sources gaze_dds CLI11::CLI11)
-target_compile_definitions(vision_gateway PRIVATE GAZE_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/config/gaze.yaml")
 
 # Stand-in for the image-processing computer (manual tests, docs/WIRE_FORMATS.md).
 add_executable(vision_udp_send udp_send.cpp)

@@ -57,6 +57,7 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
 
+#include "gaze/install.hpp"
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
@@ -70,11 +71,7 @@
 namespace {
 
 std::string default_config() {
-#ifdef GAZE_DEFAULT_CONFIG
-  return GAZE_DEFAULT_CONFIG;
-#else
-  return "config/gaze.yaml";
-#endif
+  return gaze::default_config_path();
 }
 
 [[noreturn]] void fail_start(const std::string& what) {
@@ -102,6 +99,8 @@ int main(int argc, char** argv) {
   double duration_s = 0.0;
   std::string log_level = "info";
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
+  std::string model;
+  gaze::service::add_model_option(app, model);
   app.add_option("--source", source, "observation source (default: vision_gateway.source)")
       ->check(CLI::IsMember({"sim", "udp", "replay"}));
   app.add_option("--udp-port", udp_port, "udp: port to receive on (default: vision_gateway.udp_port)")
@@ -135,7 +134,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   gaze::service::setup_logging(gaze::vision::Gateway::kService, log_level);
-  gaze::GazeConfig config = gaze::service::load_or_exit(config_path);
+  gaze::GazeConfig config = gaze::service::load_or_exit(config_path, model);
   const gaze::VisionGatewayConfig& vg = config.services.vision;
   if (source.empty()) source = vg.source;
   if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);

@@ -79,6 +79,22 @@ class StallBudget {
                   << " ms, cap " << cap_ms_ << " ms): not judged, so not passed";
     return false;
   }
+  /// Where a judgement pools several independent runs (each its own system
+  /// on fresh namespaces or processes, so a quiet run's result stands): the
+  /// index of the run to repeat after an inconclusive try, the one whose
+  /// stalls are the worse (a stall above the cap first, then the larger
+  /// count, then the larger stall). `runs`: (largest stall ms, stalls above
+  /// the margin) of each run.
+  size_t spoiled(const std::vector<std::pair<double, long>>& runs) const {
+    size_t w = 0;
+    for (size_t k = 1; k < runs.size(); ++k) {
+      const auto& x = runs[k];
+      const auto& y = runs[w];
+      const bool x_over = x.first > cap_ms_, y_over = y.first > cap_ms_;
+      if (x_over != y_over ? x_over : x.second != y.second ? x.second > y.second : x.first > y.first) w = k;
+    }
+    return w;
+  }
   int tries() const { return tries_; }
   double margin_ms() const { return margin_ms_; }
   double cap_ms() const { return cap_ms_; }

@@ -39,9 +39,22 @@ void setup_logging(const std::string& service, const std::string& level) {
   spdlog::flush_on(spdlog::level::info);
 }
 
-GazeConfig load_or_exit(const std::string& path) {
+std::string effective_model(const std::string& option) {
+  if (!option.empty()) return option;
+  const char* env = std::getenv("GAZE_MODEL");
+  return env ? env : "";
+}
+
+void add_model_option(CLI::App& app, std::string& model) {
+  app.add_option("--model", model,
+                 "head model variant: models.NAME of the configuration (6dof, 7dof in config/gaze.yaml; 7dof: both "
+                 "eyes with vergence); default $GAZE_MODEL, else the configuration's model section as written. Every "
+                 "service of one head runs the same one");
+}
+
+GazeConfig load_or_exit(const std::string& path, const std::string& model) {
   try {
-    GazeConfig c = load_config(path);
+    GazeConfig c = load_config(path, effective_model(model));
     dds::require_cyclone_config(c.services.dds.require_config_uri);
     c.robot_id = dds::effective_robot_id(c.robot_id);  // a bad GAZE_ROBOT_ID is a configuration error (status 2)
     return c;
@@ -54,6 +67,7 @@ GazeConfig load_or_exit(const std::string& path) {
 
 void add_loop_options(CLI::App& app, LoopOptions& o) {
   app.add_option("--config", o.config_path, "configuration file (YAML)")->capture_default_str();
+  add_model_option(app, o.model);
   app.add_option("--sched-fifo-priority", o.sched_fifo_priority,
                  "SCHED_FIFO priority, 0 = SCHED_OTHER (default: from the configuration)")
       ->check(CLI::Range(0, 99));

@@ -18,9 +18,18 @@ namespace gaze::service {
 /// level: trace|debug|info|warn|error.
 void setup_logging(const std::string& service, const std::string& level);
 
-/// Loads the configuration and checks CYCLONEDDS_URI. On error logs it and
-/// exits with status 2 (a clear message naming the file and key).
-GazeConfig load_or_exit(const std::string& path);
+/// Loads the configuration (with the head model variant `model`, see
+/// effective_model) and checks CYCLONEDDS_URI. On error logs it and exits
+/// with status 2 (a clear message naming the file and key).
+GazeConfig load_or_exit(const std::string& path, const std::string& model = "");
+
+/// The head model variant a service runs: `option` (--model) when given,
+/// else $GAZE_MODEL, else "" (the configuration's model section as written).
+/// Every service of one head must run the same one (deploy/launch.sh --model).
+std::string effective_model(const std::string& option);
+
+/// Registers --model on a CLI11 app.
+void add_model_option(CLI::App& app, std::string& model);
 
 /// The options every periodic service shares (--config, --log-level,
 /// --duration, --sched-fifo-priority, --no-realtime).
@@ -30,6 +39,7 @@ struct LoopOptions {
   double duration_s = 0.0;      ///< 0: until SIGINT/SIGTERM
   int sched_fifo_priority = -1; ///< -1: from the configuration
   bool no_realtime = false;
+  std::string model;            ///< --model: see effective_model
 };
 /// Registers those options on a CLI11 app (declared in <CLI/CLI.hpp>).
 void add_loop_options(CLI::App& app, LoopOptions& o);
