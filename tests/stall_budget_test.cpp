@@ -52,5 +52,15 @@ TEST(StallBudget, EveryTryInconclusiveFails) {
       "all 2 tries inconclusive");
 }
 
+// Pooled runs (the netns loss and delay tests): the run repeated after an
+// inconclusive try is the worst one, so a quiet run's result stands.
+TEST(StallBudget, TheSpoiledRunIsTheWorst) {
+  const testing::StallBudget b(15.0, 80.0, 5, own_file());
+  EXPECT_EQ(b.spoiled({{0.0, 0}, {30.0, 2}, {50.0, 1}}), 1U) << "more stalls first";
+  EXPECT_EQ(b.spoiled({{20.0, 1}, {0.0, 0}, {40.0, 1}}), 2U) << "then the larger stall";
+  EXPECT_EQ(b.spoiled({{30.0, 3}, {90.0, 1}, {0.0, 0}}), 1U) << "a stall above the cap first of all";
+  EXPECT_EQ(b.spoiled({{0.0, 0}}), 0U);
+}
+
 }  // namespace
 }  // namespace gaze
