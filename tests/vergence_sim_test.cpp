@@ -123,6 +123,61 @@ TEST(VergenceSim, BothEyesSettleOnANearTargetAndOnALookAtPoint) {
   }
 }
 
+// Goal validation on the two-eye head: a look-at point is accepted only if a
+// posture in the joint limits puts BOTH optical axes through it. With the
+// neck locked (where tracking a target at 1 m left it, turned 4.5 deg to the
+// right), a point 0.22 m from the eyes and 32 deg to the left, at eye height,
+// is seen by the left eye (pan about 25 deg) but the right eye would need
+// about 45 deg of pan, beyond its 30 deg: out of reach. The same point
+// with the neck free (it turns) and a far point (1.5 m, 20 deg) with the neck
+// locked are accepted and reached by both eyes. Catches a validation of the
+// left eye only (the earlier behaviour: the goal accepted, the right eye at
+// its stop; shown by disabling the two-eye check: the first case accepted).
+TEST(VergenceSim, ALookAtPointBothEyesCannotSeeIsRejected) {
+  gaze::GazeConfig c = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml", "7dof");
+  gaze::apply_variant(gaze::Variant::kFull, c.controller);
+  c.sim.duration_s = 5.0;
+  const double a = 32.0 / 57.29577951308232, b = 20.0 / 57.29577951308232;
+  const Eigen::Vector3d eyes(0.12, 0.0, 0.1745);  // between the two pan axes at home (config/armar3_head_7dof.urdf)
+  const Eigen::Vector3d near_left = eyes + 0.22 * Eigen::Vector3d(std::cos(a), std::sin(a), 0.0);
+  const Eigen::Vector3d far_left = eyes + 1.5 * Eigen::Vector3d(std::cos(b), std::sin(b), 0.0);
+  constexpr uint32_t kNeck = 0b0001111;  // neck pitch, roll, yaw, head tilt
+  struct Case {
+    Eigen::Vector3d p;
+    uint32_t lock;
+    bool accept;
+  } cases[] = {{near_left, kNeck, false}, {near_left, 0U, true}, {far_left, kNeck, true}};
+  for (const Case& k : cases) {
+    SCOPED_TRACE("point (" + std::to_string(k.p.x()) + ", " + std::to_string(k.p.y()) + ") lock " + std::to_string(k.lock));
+    const auto traj = gaze::make_trajectory("static", c);
+    gaze::ClosedLoopSim sim(*c.head, c.controller, c.sim_head, c.camera, *traj, c.sim);
+    gaze::TimedGoal g;
+    g.t_s = 1.0;
+    g.goal.client_id = 1;
+    g.goal.goal_seq = 1;
+    g.goal.mode = gaze::GoalMode::kLookAtPoint;
+    g.goal.point_m = k.p;
+    g.goal.lock_mask = k.lock;
+    sim.set_goals({g});
+    const gaze::SimSummary s = sim.run("full");
+    ASSERT_EQ(s.goals.size(), 1u);
+    EXPECT_EQ(s.goals[0].accepted, k.accept) << gaze::to_string(s.goals[0].reason);
+    if (!k.accept) {
+      EXPECT_EQ(s.goals[0].reason, gaze::GoalRejectReason::kOutOfReach);
+      continue;
+    }
+    EXPECT_TRUE(s.goals[0].reached);
+    gaze::KinematicsData d;
+    const gaze::VecJ q = sim.records().back().q_rad;
+    gaze::forward_kinematics(*c.head, q, d);
+    const gaze::EyeErrors e = gaze::eye_errors(*c.head, d, q, k.p);
+    std::printf("look-at (%.2f, %.2f, %.2f) m, lock 0x%x: left %.3f right %.3f deg\n", k.p.x(), k.p.y(), k.p.z(), k.lock,
+                e.main_rad * 57.3, e.second_rad * 57.3);
+    EXPECT_LT(e.main_rad * 57.3, 0.5);
+    EXPECT_LT(e.second_rad * 57.3, 0.5);
+  }
+}
+
 // --model 6dof is the shipped sections as written: the paper's head.
 TEST(VergenceSim, SixDofVariantIsTheShippedModel) {
   const gaze::SimSummary a = run("paper", 1, "6dof"), b = run("paper", 1, "");

@@ -253,21 +253,40 @@ bool GazeController::reachable_from(const VecJ& q_start, bool use_point, const E
   // Gauss-Newton on the pointing angles with the unlocked joints, clamped to
   // their limits (a joint that reaches a limit is held there from then on).
   // Fixed-size workspaces: no allocation.
+  // A two-eye head and a point: both eyes must see it (the 3-row fixation
+  // task: the main eye's pan and tilt plus the vergence), so a point that
+  // only the left eye can reach (the right pan at its limit) is out of reach.
   const int n = model_.dof();
+  const bool both_eyes = use_point && model_.two_eyes();
   q = q_start;
   uint32_t blocked = lock_mask;
   const double margin = params_.ik.limit_margin_rad;
+  auto seen = [&](const Eigen::Vector3d& dir) {
+    if (angle_between(kin_scratch_.n, dir) > tolerance_rad) return false;
+    return !both_eyes || angle_between(kin_scratch_.n2, point_m - kin_scratch_.p2_m) <= tolerance_rad;
+  };
   for (int it = 0; it < 100; ++it) {
     kinematics(model_, q, kin_scratch_);
     const Eigen::Vector3d dir = use_point ? Eigen::Vector3d(point_m - kin_scratch_.p_m) : direction_from_angles(angles_rad);
-    if (angle_between(kin_scratch_.n, dir) <= tolerance_rad) return true;
+    if (seen(dir)) return true;
     const Eigen::Vector2d e = wrapped(pointing_angles(dir) - kin_scratch_.theta_rad);
-    J_scratch_ = kin_scratch_.J;
-    for (int i = 0; i < n; ++i) {
-      if ((blocked >> i) & 1U) J_scratch_.col(i).setZero();
+    VecJ dq;
+    if (both_eyes) {
+      fixation_jacobian(model_, kin_scratch_, J3_scratch_);
+      for (int i = 0; i < n; ++i) {
+        if ((blocked >> i) & 1U) J3_scratch_.col(i).setZero();
+      }
+      damped_pinv(J3_scratch_, 0.02, 0.05, pinv3_scratch_);
+      const Eigen::Vector3d e3(e[0], e[1], wrap_angle(vergence_demand(model_, kin_scratch_, point_m) - vergence_angle(model_, q)));
+      dq = pinv3_scratch_ * e3;
+    } else {
+      J_scratch_ = kin_scratch_.J;
+      for (int i = 0; i < n; ++i) {
+        if ((blocked >> i) & 1U) J_scratch_.col(i).setZero();
+      }
+      damped_pinv(J_scratch_, 0.02, 0.05, pinv_scratch_);
+      dq = pinv_scratch_ * e;
     }
-    damped_pinv(J_scratch_, 0.02, 0.05, pinv_scratch_);
-    VecJ dq = pinv_scratch_ * e;
     const double step = dq.norm();
     if (step < 1e-10) break;
     if (step > 0.3) dq *= 0.3 / step;
@@ -284,7 +303,7 @@ bool GazeController::reachable_from(const VecJ& q_start, bool use_point, const E
   }
   kinematics(model_, q, kin_scratch_);
   const Eigen::Vector3d dir = use_point ? Eigen::Vector3d(point_m - kin_scratch_.p_m) : direction_from_angles(angles_rad);
-  return angle_between(kin_scratch_.n, dir) <= tolerance_rad;
+  return seen(dir);
 }
 
 GoalRejectReason GazeController::validate(const GazeGoal& g, double now_s, Eigen::Vector3d& point_m,
@@ -342,8 +361,9 @@ GoalRejectReason GazeController::validate(const GazeGoal& g, double now_s, Eigen
       return GoalRejectReason::kOutOfRange;
     }
     if (!reachable(true, pt, Eigen::Vector2d::Zero(), g.lock_mask, tol)) {
-      std::snprintf(detail, size, "no posture%s in the joint limits sees (%.2f, %.2f, %.2f) m",
-                    g.lock_mask != 0U ? " of the free joints" : "", pt.x(), pt.y(), pt.z());
+      std::snprintf(detail, size, "no posture%s in the joint limits sees (%.2f, %.2f, %.2f) m%s",
+                    g.lock_mask != 0U ? " of the free joints" : "", pt.x(), pt.y(), pt.z(),
+                    model_.two_eyes() ? " with both eyes" : "");
       return GoalRejectReason::kOutOfReach;
     }
     point_m = pt;

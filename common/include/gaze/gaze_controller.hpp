@@ -187,6 +187,8 @@ class GazeController {
   TaskJacobian J_scratch_;
   FixationJacobian J3_;  ///< two-eye heads: the 3-row fixation Jacobian
   TaskJacobianPinv pinv_scratch_;
+  FixationJacobian J3_scratch_;  ///< goal validation of a two-eye head (both eyes must see the point)
+  FixationJacobianPinv pinv3_scratch_;
   CycleOutput out_;
   EventQueue events_;
   EstimatorCounters evicted_counts_;  ///< counts of estimators whose slot went to a new target
