@@ -178,6 +178,88 @@ TEST(VergenceSim, ALookAtPointBothEyesCannotSeeIsRejected) {
   }
 }
 
+// A vergence saccade: a look-at point on the same line of sight but nearer
+// (1.5 m -> 0.3 m straight ahead of the eyes: 3.6 -> 17.6 deg of vergence,
+// almost no pointing change) is a movement of the vergence. With saccades on,
+// the vergence follows the saccade's minimum-jerk profile (it fires on the
+// vergence error), so both eyes are on the point much sooner than with the
+// slow law (saccades off), without overshoot; MOTION_DONE comes only when
+// the right eye is there too. Judged on the simulated head's joints against
+// the goal point. Catches: the vergence left on the slow law during a
+// saccade, a saccade that only looks at the pointing error (none fires), a
+// MOTION_DONE on the left eye alone.
+TEST(VergenceSim, ANearerPointOnTheSameLineIsAVergenceSaccade) {
+  gaze::GazeConfig c = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml", "7dof");
+  gaze::apply_variant(gaze::Variant::kFull, c.controller);
+  c.sim.duration_s = 4.0;
+  const Eigen::Vector3d eyes(0.12, 0.0, 0.1745);
+  const Eigen::Vector3d far = eyes + Eigen::Vector3d(1.5, 0, 0), near = eyes + Eigen::Vector3d(0.3, 0, 0);
+  struct Result {
+    double within_s = -1;   // both eyes within 0.5 deg of the near point from then on [s after the goal]
+    double overshoot_deg = 0;  // vergence past the near point's
+    double done_s = -1, right_at_done_deg = 0;
+    int saccades = 0;
+  };
+  auto run = [&](gaze::SaccadeOption opt) {
+    const auto traj = gaze::make_trajectory("static", c);
+    gaze::ClosedLoopSim sim(*c.head, c.controller, c.sim_head, c.camera, *traj, c.sim);
+    std::vector<gaze::TimedGoal> goals(2);
+    for (int k = 0; k < 2; ++k) {
+      goals[k].t_s = k == 0 ? 0.2 : 2.0;
+      goals[k].goal.client_id = 1;
+      goals[k].goal.goal_seq = static_cast<uint64_t>(k + 1);
+      goals[k].goal.mode = gaze::GoalMode::kLookAtPoint;
+      goals[k].goal.point_m = k == 0 ? far : near;
+      goals[k].goal.saccades = k == 0 ? gaze::SaccadeOption::kOff : opt;
+    }
+    sim.set_goals(goals);
+    const gaze::SimSummary s = sim.run("full");
+    Result r;
+    EXPECT_EQ(s.goals.size(), 2u);
+    if (s.goals.size() == 2) r.saccades = s.goals[1].saccades;
+    gaze::KinematicsData d;
+    const gaze::VecJ q_end = sim.records().back().q_rad;
+    gaze::forward_kinematics(*c.head, q_end, d);
+    const double gamma_goal = gaze::vergence_demand(*c.head, d, near);
+    for (const gaze::CycleRecord& rec : sim.records()) {
+      if (rec.t_s < 2.0) continue;
+      gaze::forward_kinematics(*c.head, rec.q_rad, d);
+      const gaze::EyeErrors e = gaze::eye_errors(*c.head, d, rec.q_rad, near);
+      const bool in = std::max(e.main_rad, e.second_rad) * 57.29577951308232 < 0.5;
+      if (in && r.within_s < 0) r.within_s = rec.t_s - 2.0;
+      if (!in) r.within_s = -1;
+      r.overshoot_deg = std::max(r.overshoot_deg, (gaze::vergence_angle(*c.head, rec.q_rad) - gamma_goal) * 57.29577951308232);
+    }
+    for (const gaze::GazeEvent& ev : s.events) {
+      if (ev.type != gaze::GazeEventType::kMotionDone || ev.goal_seq != 2 || r.done_s >= 0) continue;
+      r.done_s = ev.t_s - 2.0;
+      for (const gaze::CycleRecord& rec : sim.records()) {
+        if (rec.t_s < ev.t_s - 1e-9) continue;
+        gaze::forward_kinematics(*c.head, rec.q_rad, d);
+        r.right_at_done_deg = gaze::eye_errors(*c.head, d, rec.q_rad, near).second_rad * 57.29577951308232;
+        break;
+      }
+    }
+    return r;
+  };
+  const Result on = run(gaze::SaccadeOption::kOn), off = run(gaze::SaccadeOption::kOff);
+  std::printf("1.5 -> 0.3 m straight ahead: saccades on: both eyes within 0.5 deg after %.3f s, vergence overshoot %.3f deg, "
+              "MOTION_DONE %.3f s (right eye %.3f deg), saccades %d; off: %.3f s, overshoot %.3f, MOTION_DONE %.3f s (right %.3f)\n",
+              on.within_s, on.overshoot_deg, on.done_s, on.right_at_done_deg, on.saccades, off.within_s, off.overshoot_deg, off.done_s,
+              off.right_at_done_deg);
+  EXPECT_EQ(on.saccades, 1);
+  EXPECT_EQ(off.saccades, 0);
+  ASSERT_GT(on.within_s, 0.0);
+  ASSERT_GT(off.within_s, 0.0);
+  EXPECT_LT(on.within_s, 0.7 * off.within_s);
+  EXPECT_LT(on.overshoot_deg, 0.5);
+  for (const Result* r : {&on, &off}) {
+    EXPECT_GE(r->done_s, 0.0) << "no MOTION_DONE";
+    const double tol_deg = c.controller.goals.tolerance_rad * 57.29577951308232;
+    EXPECT_LT(r->right_at_done_deg, 2.0 * tol_deg) << "MOTION_DONE before the right eye was on the point";
+  }
+}
+
 // --model 6dof is the shipped sections as written: the paper's head.
 TEST(VergenceSim, SixDofVariantIsTheShippedModel) {
   const gaze::SimSummary a = run("paper", 1, "6dof"), b = run("paper", 1, "");

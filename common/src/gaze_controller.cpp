@@ -641,13 +641,33 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   const double error = angle_between(kin_.n, dir);
   out_.goal_error_rad = error;
   out_.fixation_point_m = kin_.p_m + kin_.n * depth_m;
+  // Two-eye heads: the point the vergence row fixates (the estimate and its
+  // prediction, the goal point, or the goal direction at its depth), the
+  // vergence it needs now and one period ahead, and the vergence error.
+  const bool eyes = model_.two_eyes();
+  double gamma_rad = 0.0, gamma_goal_rad = 0.0, gamma_goal_next_rad = 0.0;
+  if (eyes) {
+    Eigen::Vector3d v_now = aim_point_m_, v_next = aim_point_m_;
+    if (tracking) {
+      v_now = out_.estimate_m;
+      v_next = out_.prediction_m;
+    } else if (goal_.mode == GoalMode::kLookAtAngles) {
+      v_now = v_next = kin_.p_m + dir.normalized() * depth_m;
+    }
+    gamma_rad = vergence_angle(model_, in.q_rad);
+    gamma_goal_rad = vergence_demand(model_, kin_, v_now);
+    gamma_goal_next_rad = vergence_demand(model_, kin_, v_next);
+  }
+  // What a movement must cover: the larger of the pointing error and the
+  // vergence error (a look-at point nearer on the same line is all vergence).
+  const double move_rad = eyes ? std::max(error, std::abs(wrap_angle(gamma_goal_rad - gamma_rad))) : error;
 
   // Onset of a goal, and the planned movements: a movement time asked for, or
   // a saccade when the error is large (for targets: when one is acquired).
   bool saccade_candidate = !tracking;
   if (!goal_started_) {
     goal_started_ = true;
-    if (!tracking && error > gp.onset_error_rad) {
+    if (!tracking && move_rad > gp.onset_error_rad) {
       event(GazeEventType::kMotionOnset, in.t_s, goal_);
       if (goal_.movement_time_s > 0.0) {
         profile_active_ = true;
@@ -655,6 +675,7 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
         profile_t0_s_ = in.t_s;
         profile_duration_s_ = goal_.movement_time_s;
         profile_theta0_rad_ = kin_.theta_rad;
+        profile_gamma0_rad_ = gamma_rad;
       }
     }
   }
@@ -674,14 +695,15 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
     event(GazeEventType::kTargetAcquired, in.t_s, goal_);
   }
   if (!profile_active_ && saccade_candidate && saccades_enabled() && goal_.movement_time_s <= 0.0 &&
-      error > gp.saccade_threshold_rad && in.t_s >= saccade_end_s_ + gp.saccade_inhibition_s) {
+      move_rad > gp.saccade_threshold_rad && in.t_s >= saccade_end_s_ + gp.saccade_inhibition_s) {
     double v = gp.saccade_peak_speed_radps;
     if (goal_.max_speed_radps > 0.0) v = std::min(v, goal_.max_speed_radps);
     profile_active_ = true;
     profile_is_saccade_ = true;
     profile_t0_s_ = in.t_s;
-    profile_duration_s_ = std::max(2.0 * T, min_jerk_duration(error, v, gp.saccade_peak_accel_radps2));
+    profile_duration_s_ = std::max(2.0 * T, min_jerk_duration(move_rad, v, gp.saccade_peak_accel_radps2));
     profile_theta0_rad_ = kin_.theta_rad;
+    profile_gamma0_rad_ = gamma_rad;
     event(GazeEventType::kSaccadeOnset, in.t_s, goal_);
   }
   // The profile runs on past its end by the settle time (the reference then
@@ -722,6 +744,22 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
                                ? Eigen::Vector2d(wrapped(th_goal - profile_theta0_rad_) * min_jerk_rate(tau_lead) / profile_duration_s_)
                                : Eigen::Vector2d(wrapped(ref_next - ref) / T);
     c.theta_dot_radps = c.theta_dot_fb_radps + c.theta_dot_ff_radps;
+    if (eyes) {
+      // The vergence on the same profile (iCub's gaze controller moves the
+      // vergence with the saccade too): both eyes arrive together.
+      RowControl& vr = out_.vergence;
+      const double dg = wrap_angle(gamma_goal_rad - profile_gamma0_rad_);
+      vr.theta_rad = gamma_rad;
+      vr.theta_f_rad = profile_gamma0_rad_ + dg * min_jerk(tau);
+      vr.theta_f_next_rad = profile_gamma0_rad_ + wrap_angle(gamma_goal_next_rad - profile_gamma0_rad_) * min_jerk(tau_next);
+      vr.dtheta_rad = wrap_angle(vr.theta_f_rad - gamma_rad);
+      vr.kp = gp.saccade_gain_per_s;
+      vr.kff = 1.0;
+      vr.theta_dot_fb_radps = gp.saccade_gain_per_s * vr.dtheta_rad;
+      vr.theta_dot_ff_radps = gp.saccade_lead_s > 0.0 ? dg * min_jerk_rate(tau_lead) / profile_duration_s_
+                                                      : (vr.theta_f_next_rad - vr.theta_f_rad) / T;
+      vr.theta_dot_radps = vr.theta_dot_fb_radps + vr.theta_dot_ff_radps;
+    }
   } else if (tracking) {
     out_.control = control_.step(kin_.theta_rad, kin_.p_m, out_.estimate_m, out_.prediction_m);
   } else {
@@ -733,20 +771,13 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   }
   const bool saccade = profile_active_ && profile_is_saccade_;
   ik_.set_priority_override(saccade && gp.saccade_priority.size() == n ? &gp.saccade_priority : nullptr);
-  if (model_.two_eyes()) {
-    // Third row: the vergence toward the point the main axis aims at (the
-    // estimate and its prediction, the goal point, or the goal direction at
-    // the default depth), with the same law as the pointing rows.
-    Eigen::Vector3d v_now = aim_point_m_, v_next = aim_point_m_;
-    if (tracking) {
-      v_now = out_.estimate_m;
-      v_next = out_.prediction_m;
-    } else if (goal_.mode == GoalMode::kLookAtAngles) {
-      v_now = v_next = kin_.p_m + dir.normalized() * depth_m;
+  if (eyes) {
+    // Third row: the vergence toward the point the main axis aims at, on the
+    // movement's profile (above), else with the same law as the pointing rows.
+    if (!profile_active_) {
+      const ControlLaw& law = tracking ? control_ : control_goal_;
+      out_.vergence = law.step_row(gamma_rad, gamma_goal_rad, gamma_goal_next_rad);
     }
-    const ControlLaw& law = tracking ? control_ : control_goal_;
-    out_.vergence = law.step_row(vergence_angle(model_, in.q_rad), vergence_demand(model_, kin_, v_now),
-                                 vergence_demand(model_, kin_, v_next));
     fixation_jacobian(model_, kin_, J3_);
     const Eigen::Vector3d task_dot(out_.control.theta_dot_radps[0], out_.control.theta_dot_radps[1],
                                    out_.vergence.theta_dot_radps);
@@ -760,7 +791,8 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   ik_.set_priority_override(nullptr);
   out_.qd_cmd_radps = out_.ik.qd_radps;
   out_.saccade_active = saccade;
-  update_progress(in.t_s, error, tracking);
+  // Reached when both eyes are (the vergence error stands for the second eye's).
+  update_progress(in.t_s, move_rad, tracking);
   if (tracking) {
     // Coasting: measurements are older than one camera period plus latency.
     out_.status =

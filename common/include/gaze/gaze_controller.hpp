@@ -215,6 +215,7 @@ class GazeController {
   bool profile_is_saccade_ = false;
   double profile_t0_s_ = 0.0, profile_duration_s_ = 0.0;
   Eigen::Vector2d profile_theta0_rad_ = Eigen::Vector2d::Zero();
+  double profile_gamma0_rad_ = 0.0;  ///< two-eye heads: the vergence at the profile's start [rad]
   double saccade_end_s_ = -1e300;
   uint64_t goals_accepted_ = 0, goals_rejected_ = 0;
   struct ClientBook {
