@@ -21,6 +21,7 @@ add_library(gaze_core STATIC
   src/sole_source.cpp
   src/posture.cpp
   src/vergence.cpp
+  src/egomotion.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The version of every executable's --version, in one place: project(VERSION).

@@ -220,6 +220,24 @@ sim:
   settle_s: 1.5                  # target held at its start for this long first; errors counted after it [s], [0, 60]
   command_delay_s: 0.0           # commands reach the simulated servos this much later (a network) [s], [0, 0.2]
 
+egomotion:                       # compensation of the head base's own motion (docs/CORE.md "Egomotion compensation")
+  compensation: true             # use base-motion samples when they come; without any, the paper's controller
+  max_age_s: 0.05                # no sample accepted for this long (since its arrival): fall back to no compensation [s], [0.002, 1]
+  max_rate_rad_s: 10.0           # |omega| above this is absurd: sample rejected [rad/s], [0.1, 100]
+  max_speed_mps: 5.0             # |v| of the base above this is absurd: sample rejected [m/s], [0.01, 100]
+  max_future_s: 0.005            # a stamp later than its arrival plus this: rejected [s], [0, 1]
+  orthonormal_tolerance: 1.0e-6  # max |R^T R - I| of an accepted orientation [-], [1e-12, 0.1]
+  lead_loop_delay: true          # the base's feedforward taken T/2 + ik.stop_lag_s + network delay ahead (false: at t_k)
+
+sim_imu:                         # the simulated IMU on the base (gaze_sim --base-motion)
+  period_s: 0.005                # sample period [s], [0.001, 0.1] (200 Hz)
+  delay_s: 0.005                 # sampling -> delivery to the controller [s], [0, 0.5]
+  gyro_noise_radps: 0.0          # white noise on the angular velocity, per axis [rad/s], [0, 1]
+  orientation_noise_rad: 0.0     # white noise on the orientation, per axis [rad], [0, 0.1]
+  velocity_noise_mps: 0.0        # white noise on the base velocity, per axis [m/s], [0, 1]
+  position_noise_m: 0.0          # white noise on the base position, per axis [m], [0, 0.1]
+  seed: 7                        # noise seed, [0, 2e9]
+
 # ---- The distributed system (docs/TOPICS.md, docs/DEPLOY.md) ----
 system:
   # This robot's head: the DDS partition of every reader and writer of every

@@ -395,6 +395,28 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   pt.rest_s = tr.number("rest_s", pt.rest_s, 0.0, 60.0, "s");
   tr.finish();
 
+  auto& eg = c.controller.egomotion;
+  Section egs = top.child("egomotion");
+  eg.compensation = egs.boolean("compensation", eg.compensation);
+  eg.max_age_s = egs.number("max_age_s", eg.max_age_s, 0.002, 1.0, "s");
+  eg.max_rate_rad_s = egs.number("max_rate_rad_s", eg.max_rate_rad_s, 0.1, 100.0, "rad/s");
+  eg.max_speed_mps = egs.number("max_speed_mps", eg.max_speed_mps, 0.01, 100.0, "m/s");
+  eg.max_future_s = egs.number("max_future_s", eg.max_future_s, 0.0, 1.0, "s");
+  eg.orthonormal_tolerance = egs.number("orthonormal_tolerance", eg.orthonormal_tolerance, 1e-12, 0.1, "(-)");
+  eg.lead_loop_delay = egs.boolean("lead_loop_delay", eg.lead_loop_delay);
+  egs.finish();
+
+  auto& imu = c.sim_imu;
+  Section imus = top.child("sim_imu");
+  imu.period_s = imus.number("period_s", imu.period_s, 0.001, 0.1, "s");
+  imu.delay_s = imus.number("delay_s", imu.delay_s, 0.0, 0.5, "s");
+  imu.gyro_noise_radps = imus.number("gyro_noise_radps", imu.gyro_noise_radps, 0.0, 1.0, "rad/s");
+  imu.orientation_noise_rad = imus.number("orientation_noise_rad", imu.orientation_noise_rad, 0.0, 0.1, "rad");
+  imu.velocity_noise_mps = imus.number("velocity_noise_mps", imu.velocity_noise_mps, 0.0, 1.0, "m/s");
+  imu.position_noise_m = imus.number("position_noise_m", imu.position_noise_m, 0.0, 0.1, "m");
+  imu.seed = static_cast<uint64_t>(imus.integer("seed", static_cast<int>(imu.seed), 0, 2000000000));
+  imus.finish();
+
   Section sim = top.child("sim");
   c.sim.start_s = sim.number("start_s", c.sim.start_s, 0.0, 10.0, "s");
   c.sim.settle_s = sim.number("settle_s", c.sim.settle_s, 0.0, 60.0, "s");

@@ -72,7 +72,8 @@ GazeController::GazeController(const HeadModel& model, const GazeControllerParam
       params_(effective_params(params)),
       control_(params_.control),
       control_goal_(params.control),
-      ik_(model, params_.ik) {
+      ik_(model, params_.ik),
+      base_gate_(params_.egomotion) {
   const int n = model.dof();
   const GoalParams& g = params.goals;
   if (g.max_targets < 1 || g.max_targets > 8) {
@@ -177,7 +178,15 @@ MeasurementVerdict GazeController::set_target_truth(uint32_t target_id, double t
   if (!(p_m.allFinite() && v_mps.allFinite() && a_mps2.allFinite() && std::isfinite(t_s))) {
     return MeasurementVerdict::kRejectedNotFinite;
   }
-  s->estimator.set_truth(t_s, p_m, v_mps, a_mps2);
+  update_egomotion(t_s);
+  if (ego_state_ != EgomotionState::kOff) {
+    // The filter runs in W (docs/CORE.md "Egomotion compensation"); the
+    // acceleration is only rotated (the base's own acceleration is not known).
+    const BaseMotion& b = base_at(t_s);
+    s->estimator.set_truth(t_s, to_world(b, p_m), world_velocity(b, p_m, v_mps), b.R_wb * a_mps2);
+  } else {
+    s->estimator.set_truth(t_s, p_m, v_mps, a_mps2);
+  }
   s->last_capture_s = t_s;
   s->last_arrival_s = t_s;
   s->lost = false;
@@ -187,7 +196,16 @@ MeasurementVerdict GazeController::set_target_truth(uint32_t target_id, double t
 MeasurementVerdict GazeController::add_measurement(const Measurement& m, double now_s) {
   TargetSlot* s = claim_slot(m.target_id, now_s);
   if (s == nullptr) return MeasurementVerdict::kRejectedNoTargetSlot;
-  const MeasurementVerdict v = s->estimator.add_measurement(m, now_s);
+  update_egomotion(now_s);
+  MeasurementVerdict v;
+  if (ego_state_ != EgomotionState::kOff && std::isfinite(m.capture_time_s)) {
+    // Into W with the base where it was when the frame was captured.
+    Measurement mw = m;
+    mw.p_m = to_world(base_at(m.capture_time_s), m.p_m);
+    v = s->estimator.add_measurement(mw, now_s);
+  } else {
+    v = s->estimator.add_measurement(m, now_s);
+  }
   if (v == MeasurementVerdict::kFused) {
     s->last_capture_s = m.capture_time_s;
     s->last_arrival_s = now_s;
@@ -474,6 +492,46 @@ GoalRejectReason GazeController::submit_goal(const GazeGoal& g, double now_s) {
   return GoalRejectReason::kNone;
 }
 
+BaseMotionVerdict GazeController::add_base_motion(const BaseMotion& b, double now_s) {
+  if (!params_.egomotion.compensation) return BaseMotionVerdict::kDisabled;
+  return base_gate_.offer(b, now_s);
+}
+
+const BaseMotion& GazeController::base_at(double t_s) {
+  if (ego_state_ != EgomotionState::kCompensating) return base_held_;
+  base_gate_.pose_at(t_s, base_scratch_);
+  return base_scratch_;
+}
+
+void GazeController::update_egomotion(double now_s) {
+  if (!params_.egomotion.compensation || !base_gate_.have()) return;  // OFF: the paper's controller
+  const bool fresh = base_gate_.fresh(now_s);
+  if (fresh && ego_state_ != EgomotionState::kCompensating) {
+    // The filters change frame (B or the held base -> W): they restart at the
+    // next observation rather than carry a state into the wrong frame.
+    for (TargetSlot& s : slots_) {
+      if (s.used) s.estimator.reset();
+    }
+    const char* text = ego_state_ == EgomotionState::kOff ? "base motion received: compensating the base's motion"
+                                                          : "base motion fresh again: compensating, target filters restarted";
+    ego_state_ = EgomotionState::kCompensating;
+    event(GazeEventType::kEgomotionResumed, now_s, goal_, GoalRejectReason::kNone, text);
+  } else if (!fresh && ego_state_ == EgomotionState::kCompensating) {
+    // Stale: the base is held where it was last seen, at rest. The filter's
+    // frame stays continuous, and the base's motion from now on is seen as
+    // target motion: the paper's controller, never an extrapolated base.
+    base_held_ = base_gate_.newest();
+    base_held_.omega_w_radps.setZero();
+    base_held_.v_w_mps.setZero();
+    ego_state_ = EgomotionState::kStale;
+    ++ego_fallbacks_;
+    char text[96];
+    std::snprintf(text, sizeof text, "base motion stale (none accepted for %.0f ms): compensation off",
+                  1e3 * base_gate_.age_s(now_s));
+    event(GazeEventType::kEgomotionLost, now_s, goal_, GoalRejectReason::kNone, text);
+  }
+}
+
 void GazeController::no_motion(GazeStatus s) {
   out_.status = s;
   out_.qd_cmd_radps.setZero(model_.dof());
@@ -546,6 +604,9 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
   out_.tracked_target_id = goal_.mode == GoalMode::kTrackTarget ? goal_.target_id : 0U;
   TargetSlot* slot = goal_.mode == GoalMode::kTrackTarget ? slot_of(goal_.target_id) : nullptr;
   out_.observation_age_s = in.t_s - (slot != nullptr ? slot->last_capture_s : -1e300);  // reported in every status
+  update_egomotion(in.t_s);
+  out_.egomotion = ego_state_;
+  out_.base_motion_age_s = base_gate_.age_s(in.t_s);
   if (!in.joint_state_valid || in.q_rad.size() != n || !in.q_rad.allFinite()) {
     if (have_q_ && !suspended_) {
       suspended_ = true;
@@ -606,6 +667,28 @@ const CycleOutput& GazeController::step(const CycleInput& in) {
     slot->estimator.predict_to(in.t_s);
     out_.estimate_m = slot->estimator.estimate_m();
     out_.prediction_m = slot->estimator.prediction_m();
+    if (ego_state_ != EgomotionState::kOff) {
+      // The filter tracks the target in W. Into B with the base now; the
+      // prediction one period ahead moves by the target's velocity relative
+      // to the moving base (the vestibulo-ocular reflex in the feedforward):
+      // v_rel_B = R^T (v_W - v_base - omega x (p_W - p_base)).
+      const BaseMotion& b = base_at(in.t_s);
+      const double T_e = params_.estimator.period_s;
+      const Eigen::Vector3d p_w = out_.estimate_m;
+      const Eigen::Vector3d v_w = (out_.prediction_m - p_w) / T_e;
+      out_.estimate_m = to_base(b, p_w);
+      // The base's part at t + lead (EgomotionParams::lead_loop_delay).
+      base_lead_ = b;
+      if (ego_state_ == EgomotionState::kCompensating && params_.egomotion.lead_loop_delay) {
+        const double lead_s = 0.5 * T_e + params_.ik.stop_lag_s + (std::isfinite(in.loop_delay_s) ? in.loop_delay_s : 0.0);
+        base_gate_.predict(in.t_s + lead_s, base_lead_);
+      }
+#ifdef GAZE_MUTATION_EGOMOTION_SIGN
+      out_.prediction_m = out_.estimate_m - T_e * relative_velocity_b(base_lead_, p_w, v_w);  // docs/MUTATIONS.md: sign flipped
+#else
+      out_.prediction_m = out_.estimate_m + T_e * relative_velocity_b(base_lead_, p_w, v_w);
+#endif
+    }
     dir = out_.estimate_m - kin_.p_m;
     th_goal = pointing_angles(dir);
     th_goal_next = pointing_angles(out_.prediction_m - kin_.p_m);

@@ -67,6 +67,8 @@ const char* to_string(GazeEventType e) {
     case GazeEventType::kTargetLost: return "TARGET_LOST";
     case GazeEventType::kSuspended: return "SUSPENDED";
     case GazeEventType::kResumed: return "RESUMED";
+    case GazeEventType::kEgomotionLost: return "EGOMOTION_LOST";
+    case GazeEventType::kEgomotionResumed: return "EGOMOTION_RESUMED";
   }
   return "UNKNOWN";
 }

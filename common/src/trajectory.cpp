@@ -1,5 +1,7 @@
 #include "gaze/trajectory.hpp"
 
+#include "csv_text.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cerrno>
@@ -21,14 +23,10 @@ Eigen::Vector3d DelayedTrajectory::position_m(double t_s) const {
 }
 namespace {
 
-// "'FIELD' WHAT (column COL)", built by appending: GCC 12 gives a false
-// -Wrestrict on chained operator+ of temporaries at -O3.
-std::string quoted_field(std::string_view field, const char* what, const char* column) {
-  std::string m;
-  m.reserve(field.size() + 48);
-  m.append("'").append(field).append("' ").append(what).append(" (column ").append(column).append(")");
-  return m;
-}
+using csv_text::format_number;
+using csv_text::quoted_field;
+using csv_text::split_commas;
+using csv_text::trim;
 
 
 constexpr double kPi = std::numbers::pi;
@@ -339,31 +337,6 @@ class CsvTrajectory final : public Trajectory {
   std::vector<double> t_s_;
   std::vector<Eigen::Vector3d> p_m_;
 };
-
-std::string_view trim(std::string_view s) {
-  const auto first = s.find_first_not_of(" \t\r\n\v\f");
-  if (first == std::string_view::npos) return {};
-  const auto last = s.find_last_not_of(" \t\r\n\v\f");
-  return s.substr(first, last - first + 1);
-}
-
-std::vector<std::string_view> split_commas(std::string_view line) {
-  std::vector<std::string_view> fields;
-  std::size_t start = 0;
-  while (true) {
-    const auto comma = line.find(',', start);
-    fields.push_back(trim(line.substr(start, comma == std::string_view::npos ? comma : comma - start)));
-    if (comma == std::string_view::npos) break;
-    start = comma + 1;
-  }
-  return fields;
-}
-
-std::string format_number(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.10g", v);
-  return buf;
-}
 
 }  // namespace
 

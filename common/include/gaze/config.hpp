@@ -116,6 +116,7 @@ struct GazeConfig {
   SimCameraParams camera;
   PaperTrajectoryParams paper_trajectory;
   SimParams sim;
+  SimImuParams sim_imu;             ///< the simulated IMU of gaze_sim --base-motion (section sim_imu)
   double control_period_s = 0.030;  ///< T (timing.control_period_s) [s]
   ServicesConfig services;          ///< the distributed system's sections
 };

@@ -6,6 +6,7 @@
 /// prediction, then hold the gaze). No threads, no middleware, no allocation
 /// in step().
 #include "gaze/control_law.hpp"
+#include "gaze/egomotion.hpp"
 #include "gaze/goals.hpp"
 #include "gaze/inverse_kinematics.hpp"
 #include "gaze/kinematics.hpp"
@@ -60,6 +61,9 @@ struct GazeControllerParams {
   SupervisorParams supervisor;
   GoalParams goals;
   FullControllerParams full;
+  /// Egomotion compensation (docs/CORE.md "Egomotion compensation"): used
+  /// only once base-motion samples arrive (add_base_motion).
+  EgomotionParams egomotion;
 };
 /// The parameters in force: params with params.full applied when it is enabled.
 GazeControllerParams effective_params(const GazeControllerParams& params);
@@ -96,6 +100,10 @@ struct CycleOutput {
   /// q_pan1 toward the gamma* of the estimated target or the goal point);
   /// zero for one eye.
   RowControl vergence;
+  /// Egomotion compensation in force this cycle (OFF: no base motion, the
+  /// paper's controller; STALE: the stream stopped, no compensation).
+  EgomotionState egomotion = EgomotionState::kOff;
+  double base_motion_age_s = 0.0;  ///< since the last accepted base-motion sample arrived [s] (inf: none)
 };
 
 /// The estimation-and-control step with its application goals. With no goal
@@ -118,6 +126,17 @@ class GazeController {
   /// The rest of the cycle is unchanged. No allocation.
   MeasurementVerdict set_target_truth(uint32_t target_id, double t_s, const Eigen::Vector3d& p_m,
                                       const Eigen::Vector3d& v_mps, const Eigen::Vector3d& a_mps2);
+  /// Offers a base-motion sample (IMU or torso state) that arrived at now_s:
+  /// validated (BaseMotionGate) and kept. From the first accepted one, the
+  /// targets are tracked in W and the base's motion is fed forward; when no
+  /// sample is accepted for egomotion.max_age_s, the controller falls back to
+  /// no compensation (EGOMOTION_LOST), and back (EGOMOTION_RESUMED, the
+  /// filters restart) when fresh samples come. No allocation, never throws.
+  BaseMotionVerdict add_base_motion(const BaseMotion& b, double now_s);
+  const BaseMotionCounters& base_motion_counters() const { return base_gate_.counters(); }
+  EgomotionState egomotion_state() const { return ego_state_; }
+  /// Fallbacks to no compensation since start (the stream went stale).
+  uint64_t egomotion_fallbacks() const { return ego_fallbacks_; }
   /// Validates and, when valid, accepts a goal received at now_s: it is in
   /// force from the next step. Pushes GOAL_ACCEPTED (and GOAL_PREEMPTED for
   /// the goal it replaces) or GOAL_REJECTED. No allocation, never throws.
@@ -174,6 +193,11 @@ class GazeController {
   void update_progress(double t_s, double error_rad, bool tracking);
   const CycleOutput& step_home(const CycleInput& in);
   double goal_tolerance() const;
+  /// The egomotion state at now_s (events on a change; restarts the filters
+  /// when compensation starts, since their frame changes).
+  void update_egomotion(double now_s);
+  /// The base pose used for an instant: the gate's (COMPENSATING) or the one held (STALE).
+  const BaseMotion& base_at(double t_s);
   double goal_dwell() const;
   bool saccades_enabled() const;
 
@@ -221,6 +245,11 @@ class GazeController {
     double last_s = -1e300;
   };
   std::array<ClientBook, 32> clients_{};
+  BaseMotionGate base_gate_;
+  EgomotionState ego_state_ = EgomotionState::kOff;
+  BaseMotion base_held_;     ///< STALE: the base as last seen, at rest
+  BaseMotion base_scratch_, base_lead_;
+  uint64_t ego_fallbacks_ = 0;
 };
 
 }  // namespace gaze

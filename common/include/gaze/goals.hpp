@@ -100,8 +100,10 @@ enum class GazeEventType : uint8_t {
   kTargetLost,
   kSuspended,
   kResumed,
+  kEgomotionLost,     ///< base-motion stream stale: compensation off (docs/CORE.md "Egomotion compensation")
+  kEgomotionResumed,  ///< base motion fresh again (or first seen): compensating
 };
-inline constexpr int kGazeEventTypeCount = 11;
+inline constexpr int kGazeEventTypeCount = 13;
 const char* to_string(GazeEventType e);
 
 struct GazeEvent {
