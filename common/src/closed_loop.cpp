@@ -21,6 +21,19 @@ namespace {
 
 constexpr double kDeg = 180.0 / std::numbers::pi;
 
+/// A trajectory of W seen from the moving base: p_B(t) = R(t)^T (p_W(t) - p_base(t)).
+class SeenFromBase final : public Trajectory {
+ public:
+  SeenFromBase(const Trajectory& world, const BaseMotionSource& base) : world_(world), base_(base) {}
+  Eigen::Vector3d position_m(double t_s) const override { return to_base(base_.at(t_s), world_.position_m(t_s)); }
+  double duration_s() const override { return world_.duration_s(); }
+  std::string name() const override { return world_.name(); }
+
+ private:
+  const Trajectory& world_;
+  const BaseMotionSource& base_;
+};
+
 ErrorStats stats(std::vector<double> v) {
   ErrorStats s;
   if (v.empty()) return s;
@@ -142,9 +155,13 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
   s.posture_cost_final = records_.empty() ? 0.0 : records_.back().h0;
 
   // When the target comes to rest for good, and the reversals of its motion.
+  // The target's own motion: in W when the base moves (CycleRecord::target_world_m).
+  auto own = [](const CycleRecord& r) -> const Eigen::Vector3d& {
+    return r.target_world_m.allFinite() ? r.target_world_m : r.target_true_m;
+  };
   std::vector<double> speed(records_.size(), 0.0);
   for (size_t k = 1; k < records_.size(); ++k) {
-    speed[k] = (records_[k].target_true_m - records_[k - 1].target_true_m).norm() / T;
+    speed[k] = (own(records_[k]) - own(records_[k - 1])).norm() / T;
   }
   double t_stop = -1.0;
   for (size_t k = records_.size(); k-- > 1;) {
@@ -199,7 +216,7 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
   double sum_peaks = 0.0;
   for (size_t k = 1; k < records_.size(); ++k) {
     if (speed[k] < 0.2) continue;
-    const Eigen::Vector3d dir = (records_[k].target_true_m - records_[k - 1].target_true_m).normalized();
+    const Eigen::Vector3d dir = (own(records_[k]) - own(records_[k - 1])).normalized();
     const bool reversed = last_dir.squaredNorm() > 0.0 && k > last_moving + 1 && dir.dot(last_dir) < -0.5 &&
                           records_[k].t_s - records_[last_moving].t_s < 1.5;
     if (reversed) {
@@ -221,16 +238,31 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
 SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   GazeController controller(model_, controller_params_);
   SimHead head(model_, head_params_);
-  const DelayedTrajectory target(trajectory_, sim_.settle_s);
+  const DelayedTrajectory target_w(trajectory_, sim_.settle_s);
+  // With a moving base the trajectories are in W; everything below (camera,
+  // truth, errors) sees them from B.
+  std::unique_ptr<SeenFromBase> target_b;
+  if (base_ != nullptr) target_b = std::make_unique<SeenFromBase>(target_w, *base_);
+  const Trajectory& target = base_ != nullptr ? static_cast<const Trajectory&>(*target_b) : target_w;
   SimCamera camera(target, camera_params_);
-  std::vector<std::unique_ptr<DelayedTrajectory>> extra;
+  std::vector<std::unique_ptr<DelayedTrajectory>> extra_w;
+  std::vector<std::unique_ptr<SeenFromBase>> extra_b;
+  std::vector<const Trajectory*> extra;
   std::vector<std::unique_ptr<SimCamera>> extra_cams;
   for (size_t i = 0; i < extra_targets_.size(); ++i) {
-    extra.push_back(std::make_unique<DelayedTrajectory>(*extra_targets_[i], sim_.settle_s));
+    extra_w.push_back(std::make_unique<DelayedTrajectory>(*extra_targets_[i], sim_.settle_s));
+    extra.push_back(extra_w.back().get());
+    if (base_ != nullptr) {
+      extra_b.push_back(std::make_unique<SeenFromBase>(*extra_w.back(), *base_));
+      extra.back() = extra_b.back().get();
+    }
     SimCameraParams p = camera_params_;
     p.seed = camera_params_.seed + (i + 1);  // target id: as vision_gateway --extra-target
     extra_cams.push_back(std::make_unique<SimCamera>(*extra.back(), p));
   }
+  std::unique_ptr<SimImu> imu;
+  if (base_ != nullptr) imu = std::make_unique<SimImu>(*base_, imu_);
+  long cycles_after_settle = 0, cycles_compensating = 0;
   const double dt = head_params_.servo_period_s;
   const double T = controller_params_.control.period_s;
   const double duration = sim_.duration_s > 0.0 ? sim_.duration_s : target.duration_s();
@@ -260,7 +292,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
         return g.relative ? out.goal_error_rad : angle_between(kin.n, direction_from_angles(g.angles_rad));
       case GoalMode::kTrackTarget: {
         const Trajectory* tr = g.target_id == 0 ? static_cast<const Trajectory*>(&target)
-                               : g.target_id <= extra.size() ? extra[g.target_id - 1].get() : nullptr;
+                               : g.target_id <= extra.size() ? extra[g.target_id - 1] : nullptr;
         return tr == nullptr ? out.goal_error_rad : angle_between(kin.n, tr->position_m(t) - kin.p_m);
       }
       default: return out.goal_error_rad;
@@ -311,6 +343,13 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     }
     camera.capture_until(t);
     for (auto& c : extra_cams) c->capture_until(t);
+    if (imu) {
+      imu->capture_until(t);
+      BaseMotion bm;
+      while (imu->deliver(t, bm)) {
+        if (controller_params_.egomotion.compensation) controller.add_base_motion(bm, t);
+      }
+    }
     if (tick >= start_tick && (tick - start_tick) % control_ticks == 0) {
       Measurement m;
       if (sim_.sensing == Sensing::kIdeal) {
@@ -349,6 +388,10 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       in.q_rad = head.q_rad();
       in.loop_delay_s = sim_.command_delay_s;
       const CycleOutput& out = controller.step(in);
+      if (t >= sim_.settle_s) {
+        ++cycles_after_settle;
+        cycles_compensating += out.egomotion == EgomotionState::kCompensating ? 1 : 0;
+      }
       if (sim_.command_delay_s > 0.0) {
         pending[pending_tail % pending.size()] = {t + sim_.command_delay_s, out.qd_cmd_radps};
         ++pending_tail;
@@ -391,6 +434,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       r.traj_t_s = std::max(0.0, t - sim_.settle_s);
       r.status = out.status;
       r.target_true_m = target.position_m(t);
+      if (base_ != nullptr) r.target_world_m = target_w.position_m(t);
       r.target_est_m = out.estimate_m;
       r.target_pred_m = out.prediction_m;
       r.theta_rad = out.control.theta_rad;
@@ -428,6 +472,17 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   s.observations_rejected = controller.counters().rejected();
   s.goals = std::move(results);
   s.events = std::move(events);
+  if (base_ != nullptr) {
+    s.base_moving = true;
+    s.base_motion = base_->name();
+    s.egomotion_compensation = controller_params_.egomotion.compensation;
+    s.imu = imu_;
+    s.base_samples_accepted = controller.base_motion_counters().accepted();
+    s.base_samples_rejected = controller.base_motion_counters().rejected();
+    s.egomotion_fallbacks = controller.egomotion_fallbacks();
+    s.compensating_fraction =
+        cycles_after_settle > 0 ? static_cast<double>(cycles_compensating) / static_cast<double>(cycles_after_settle) : 0.0;
+  }
   return s;
 }
 
@@ -492,6 +547,18 @@ std::string summary_to_json(const SimSummary& s) {
   j["reversal_error_deg"] = s.reversals > 0 ? nlohmann::json(s.reversal_error_deg) : nlohmann::json(nullptr);
   j["reversals"] = s.reversals;
   j["observations"] = {{"fused", s.observations_fused}, {"rejected", s.observations_rejected}};
+  if (s.base_moving) {
+    j["base_motion"] = {{"motion", s.base_motion},
+                        {"compensation", s.egomotion_compensation},
+                        {"imu", {{"period_s", s.imu.period_s}, {"delay_s", s.imu.delay_s},
+                                 {"gyro_noise_radps", s.imu.gyro_noise_radps},
+                                 {"orientation_noise_rad", s.imu.orientation_noise_rad},
+                                 {"velocity_noise_mps", s.imu.velocity_noise_mps},
+                                 {"position_noise_m", s.imu.position_noise_m}}},
+                        {"samples", {{"accepted", s.base_samples_accepted}, {"rejected", s.base_samples_rejected}}},
+                        {"fallbacks", s.egomotion_fallbacks},
+                        {"compensating_fraction", s.compensating_fraction}};
+  }
   if (!s.goals.empty()) {
     nlohmann::json goals = nlohmann::json::array();
     for (const GoalResult& g : s.goals) {
@@ -554,6 +621,14 @@ std::string summary_to_text(const SimSummary& s) {
   } else {
     o << std::setprecision(4) << "\n  posture cost H0: final " << s.posture_cost_final
       << "; at stop, 2 s later, floor: n/a (no stop: the target never moved and came to rest)\n";
+  }
+  if (s.base_moving) {
+    o << "  base motion " << s.base_motion << ", egomotion compensation " << (s.egomotion_compensation ? "on" : "off")
+      << " (IMU every " << std::setprecision(1) << 1e3 * s.imu.period_s << " ms, delay " << 1e3 * s.imu.delay_s
+      << " ms, gyro noise " << std::setprecision(4) << s.imu.gyro_noise_radps << " rad/s); samples accepted "
+      << s.base_samples_accepted << ", rejected " << s.base_samples_rejected << ", fallbacks " << s.egomotion_fallbacks
+      << ", compensating " << std::setprecision(0) << 100.0 * s.compensating_fraction << " % of the cycles\n"
+      << std::setprecision(2);
   }
   o << "  limit violations: position " << s.joint_limit_violations << ", velocity " << s.velocity_limit_violations
     << "; observations fused " << s.observations_fused << ", rejected " << s.observations_rejected << "\n";

@@ -43,6 +43,8 @@ int main(int argc, char** argv) {
   double command_delay_s = -1.0;
   std::string beyond_paper;
   std::string model_variant;
+  std::string base_motion, egomotion_compensation;
+  double imu_delay_s = -1.0, imu_gyro_noise = -1.0, imu_orientation_noise = -1.0;
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
   app.add_option("--trajectory", trajectory,
                  "target trajectory: paper | static | step | figure8 | point:X,Y,Z | FILE.csv (header t,x,y,z) | CLASS[:SEED] "
@@ -79,6 +81,25 @@ int main(int argc, char** argv) {
                  "vergence, docs/CORE.md \"Two eyes\"): applies models.<name> of the config; default: the config's "
                  "model section as written (6dof in config/gaze.yaml)")
       ->check(CLI::IsMember({"6dof", "7dof"}));
+  app.add_option("--base-motion", base_motion,
+                 "a moving head base (docs/CORE.md \"Egomotion compensation\"): torso-yaw (yaw +-20 deg at 0.5 Hz about "
+                 "a vertical axis 0.1 m behind the neck) | walk (4 cm vertical bobbing at 2 Hz, roll +-3 deg at 1 Hz, "
+                 "+-1 cm surge) | FILE.csv (header t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad: the base's pose in the "
+                 "world, R = Rz(yaw) Ry(pitch) Rx(roll)). The trajectory is then in the world frame, the camera sees it "
+                 "from the moving base, a simulated IMU (sim_imu.*) reports the base's motion, and pointing_error_deg "
+                 "stays the error against the true target at each instant; default: a base at rest");
+  app.add_option("--egomotion-compensation", egomotion_compensation,
+                 "on: the controller tracks the target in the world and feeds the base's motion forward; off: it is "
+                 "not told the base's motion (overrides egomotion.compensation, default on)")
+      ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--imu-delay", imu_delay_s, "simulated IMU: sampling -> delivery delay (overrides sim_imu.delay_s) [s]")
+      ->check(CLI::Range(0.0, 0.5));
+  app.add_option("--imu-gyro-noise", imu_gyro_noise,
+                 "simulated IMU: white noise on the angular velocity per axis (overrides sim_imu.gyro_noise_radps) [rad/s]")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--imu-orientation-noise", imu_orientation_noise,
+                 "simulated IMU: white noise on the orientation per axis (overrides sim_imu.orientation_noise_rad) [rad]")
+      ->check(CLI::Range(0.0, 0.1));
   app.add_option("--csv", csv_path, "write one row per control cycle to this CSV file");
   app.add_option("--summary-json", json_path, "write the summary to this JSON file");
   app.add_flag("--quiet", quiet, "do not print the summary");
@@ -96,11 +117,20 @@ int main(int argc, char** argv) {
     if (dropout >= 0.0) config.camera.dropout_probability = dropout;
     if (command_delay_s >= 0.0) config.sim.command_delay_s = command_delay_s;
     if (!beyond_paper.empty()) config.controller.full.beyond_paper = beyond_paper == "on";
+    if (!egomotion_compensation.empty()) config.controller.egomotion.compensation = egomotion_compensation == "on";
+    if (imu_delay_s >= 0.0) config.sim_imu.delay_s = imu_delay_s;
+    if (imu_gyro_noise >= 0.0) config.sim_imu.gyro_noise_radps = imu_gyro_noise;
+    if (imu_orientation_noise >= 0.0) config.sim_imu.orientation_noise_rad = imu_orientation_noise;
     config.sim.duration_s = duration_s;
     config.sim.sensing = sensing == "ideal" ? gaze::Sensing::kIdeal : gaze::Sensing::kCamera;
     gaze::apply_variant(gaze::parse_variant(variant), config.controller);
     const auto traj = gaze::make_trajectory(trajectory, config);
     gaze::ClosedLoopSim sim(*config.head, config.controller, config.sim_head, config.camera, *traj, config.sim);
+    std::unique_ptr<gaze::BaseMotionSource> base;
+    if (!base_motion.empty()) {
+      base = gaze::make_base_motion(base_motion);
+      sim.set_base_motion(*base, config.sim_imu);
+    }
     std::vector<std::unique_ptr<gaze::Trajectory>> extra_targets;
     if (!goals_path.empty()) {
       gaze::GoalScript script = gaze::load_goal_script(goals_path, *config.head);

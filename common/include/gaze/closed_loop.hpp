@@ -3,11 +3,13 @@
 /// camera (50 ms, noise, latency) -> gaze controller (30 ms) -> simulated head
 /// (1 kHz), on a 1 ms time base, with per-cycle records and the summary
 /// metrics used by the tests and the docs.
+#include "gaze/egomotion.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "gaze/sim_camera.hpp"
 #include "gaze/sim_head.hpp"
 #include "gaze/trajectory.hpp"
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -57,7 +59,10 @@ struct CycleRecord {
   double t_s;
   double traj_t_s;  ///< time on the trajectory (t_s - settle_s, >= 0)
   GazeStatus status;
-  Eigen::Vector3d target_true_m, target_est_m, target_pred_m;
+  Eigen::Vector3d target_true_m, target_est_m, target_pred_m;  ///< frame B (the true one: as the head sees it now)
+  /// The true target in W with a moving base (NaN without one: then
+  /// target_true_m); the target's own motion (stops, reversals) is judged on it.
+  Eigen::Vector3d target_world_m = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   Eigen::Vector2d theta_rad, theta_f_rad, dtheta_rad, kp, kff;
   VecJ q_rad, qd_radps, qd_cmd_radps, w;
   double k0, h0;
@@ -139,6 +144,16 @@ struct SimSummary {
   /// JSON, "n/a" in text); posture_cost_final is always one.
   bool target_stopped = false;
   uint64_t observations_fused = 0, observations_rejected = 0;
+  /// A moving base (ClosedLoopSim::set_base_motion; JSON key base_motion,
+  /// absent without one): what it did, whether the controller compensated
+  /// it, the simulated IMU, and the intake's counts.
+  bool base_moving = false;
+  std::string base_motion;              ///< BaseMotionSource::name()
+  bool egomotion_compensation = false;  ///< egomotion.compensation in force
+  SimImuParams imu;
+  uint64_t base_samples_accepted = 0, base_samples_rejected = 0;
+  uint64_t egomotion_fallbacks = 0;     ///< stream went stale: compensation off
+  double compensating_fraction = 0.0;   ///< cycles after the lead-in with egomotion COMPENSATING [-]
   std::vector<GoalResult> goals;     ///< one per scripted goal (empty without a script)
   std::vector<GazeEvent> events;     ///< every event of the run, in order
 };
@@ -152,6 +167,15 @@ class ClosedLoopSim {
   /// More targets, ids 1, 2, ...: each seen by its own simulated camera (same
   /// parameters, seed + id), after the same lead-in. Not owned.
   void add_target(const Trajectory& t) { extra_targets_.push_back(&t); }
+  /// A moving head base (docs/CORE.md "Egomotion compensation"): the
+  /// trajectories are then in the world frame W, the camera sees them from
+  /// the moving B, pointing_error_deg is against the true target in B at each
+  /// instant, and the simulated IMU feeds the controller when
+  /// egomotion.compensation is on. Not owned.
+  void set_base_motion(const BaseMotionSource& base, const SimImuParams& imu) {
+    base_ = &base;
+    imu_ = imu;
+  }
   /// Runs to the end; returns the summary. Records every cycle.
   SimSummary run(const std::string& variant_name);
   const std::vector<CycleRecord>& records() const { return records_; }
@@ -168,6 +192,8 @@ class ClosedLoopSim {
   std::vector<CycleRecord> records_;
   std::vector<TimedGoal> goals_;
   std::vector<const Trajectory*> extra_targets_;
+  const BaseMotionSource* base_ = nullptr;
+  SimImuParams imu_;
 };
 
 /// Reads a goal script (YAML, docs/GOALS.md "gaze_sim --goals"): a list
