@@ -3,6 +3,7 @@
 // servo step and the simulated camera. Every global operator new / delete is
 // replaced by a counting version; counting is switched on only around the
 // loops under test (gtest itself allocates freely outside).
+#include "gaze/egomotion.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "gaze/sim_camera.hpp"
 #include "gaze/servo_core.hpp"
@@ -198,6 +199,61 @@ TEST(Allocation, GazeControllerStepAllocatesNothing) {
   EXPECT_GT(status_counts[static_cast<size_t>(gaze::GazeStatus::kNoJointState)], 0);
   EXPECT_GT(verdict_counts[static_cast<size_t>(gaze::MeasurementVerdict::kFused)], 500);
   EXPECT_TRUE(q.allFinite());
+}
+
+// Egomotion compensation: base-motion samples every 5 ms (some bad, and an
+// outage: STALE, the fallback event, then EGOMOTION_RESUMED and the filters'
+// restart), observations mapped to W, the feedforward with the base's lead.
+TEST(Allocation, EgomotionCompensationAllocatesNothing) {
+  const gaze::HeadModel model = head();
+  gaze::GazeControllerParams params;
+  params.ik.priority = VecJ(6);
+  params.ik.priority << 4, 4, 4, 3, 1, 1;
+  params.ik.accel_max = VecJ::Constant(6, 8.0);
+  params.estimator.imm = true;
+  gaze::GazeController controller(model, params);
+  const auto base = gaze::make_torso_yaw_motion();
+  const Eigen::Vector3d target_w(1.1, 0.2, 0.25);
+  const double T = params.control.period_s;
+  gaze::CycleInput in;
+  in.q_rad = VecJ::Zero(6);
+  uint64_t seq = 0;
+  double next_capture = 0.007, next_imu = 0.0;
+  std::array<int, 3> ego_counts{};
+  auto cycle = [&](int k) {
+    const double t = k * T;
+    while (next_imu <= t) {
+      gaze::BaseMotion b = base->at(next_imu);
+      if (static_cast<long>(next_imu * 200.0) % 97 == 3) b.omega_w_radps.x() = std::nan("");  // refused
+      if (!(next_imu > 12.0 && next_imu < 13.0)) controller.add_base_motion(b, t);
+      next_imu += 0.005;
+    }
+    while (next_capture + 0.040 <= t) {
+      gaze::Measurement m;
+      m.capture_time_s = next_capture;
+      m.seq = ++seq;
+      m.p_m = gaze::to_base(base->at(next_capture), target_w);
+      controller.add_measurement(m, t);
+      next_capture += 0.050;
+    }
+    in.t_s = t;
+    const gaze::CycleOutput& out = controller.step(in);
+    ++ego_counts[static_cast<size_t>(out.egomotion)];
+    in.q_rad += out.qd_cmd_radps * T;
+    gaze::GazeEvent e;
+    while (controller.events().pop(e)) {
+    }
+  };
+  cycle(0);
+  AllocationCounter counter;
+  for (int k = 1; k <= 1000; ++k) cycle(k);
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(counter.deletes(), 0);
+  EXPECT_GT(ego_counts[static_cast<size_t>(gaze::EgomotionState::kCompensating)], 900);
+  EXPECT_GT(ego_counts[static_cast<size_t>(gaze::EgomotionState::kStale)], 20);
+  EXPECT_GT(controller.base_motion_counters().rejected(), 0U);
+  EXPECT_TRUE(in.q_rad.allFinite());
 }
 
 // The two-eye head: the 3-row fixation task (vergence row, 3 x 7 pseudoinverse).
