@@ -30,6 +30,8 @@ declare -A MUST_CATCH=(
   [REALTIME_AGES]='^ServoCore\.ThisComputersClockStepsChangeNothing$|^Faults\.ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity$'
   # The two-eye head's right pan is held where it is: no vergence (common/src/gaze_controller.cpp).
   [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$|^VergenceSim\.BothEyesSettleOnANearTargetAndOnALookAtPoint$'
+  # The relative velocity of the egomotion feedforward with its sign flipped (common/src/gaze_controller.cpp).
+  [EGOMOTION_SIGN]='^EgomotionClosedLoop\.StaticTargetTorsoYawFiveTimesLowerRms$|^EgomotionClosedLoop\.StaticTargetWalkFiveTimesLowerRms$|^EgomotionClosedLoop\.PaperTrajectoryWithBaseMotionOnBeatsOff$'
 )
 # mutation -> the test executables to build (their services come as dependencies).
 declare -A TARGETS=(
@@ -39,8 +41,9 @@ declare -A TARGETS=(
   [HOLD_VELOCITY]='servo_core_test fault_test'
   [REALTIME_AGES]='servo_core_test fault_test'
   [RIGHT_PAN_HELD]='vergence_sim_test'
+  [EGOMOTION_SIGN]='egomotion_test'
 )
-ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD)
+ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN)
 
 usage() { echo "usage: $0 [${ORDER[*]} | all]" >&2; exit 2; }
 names=()
