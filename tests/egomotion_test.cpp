@@ -422,3 +422,37 @@ TEST(EgomotionClosedLoop, ImuNoiseAndDelayKeepMostOfTheGain) {
 }
 
 }  // namespace
+
+namespace {
+
+std::string config_error(const std::string& yaml) {
+  try {
+    gaze::load_config_string(yaml, "test.yaml", std::string(GAZE_SOURCE_DIR) + "/config");
+  } catch (const gaze::ConfigError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no error for:\n" << yaml;
+  return "";
+}
+
+// The keys are validated at start-up in the project's style. Catches a key
+// read without a range, or a typo that is silently ignored.
+TEST(EgomotionConfig, KeysValidatedWithFileKeyAndRange) {
+  EXPECT_NE(config_error("egomotion:\n  max_age_s: 0\n").find("test.yaml: egomotion.max_age_s: expected a number in"),
+            std::string::npos);
+  EXPECT_NE(config_error("egomotion:\n  max_rate_rad_s: -1\n").find("egomotion.max_rate_rad_s: expected a number in"),
+            std::string::npos);
+  EXPECT_NE(config_error("egomotion:\n  compensation: maybe\n").find("egomotion.compensation: expected true or false"),
+            std::string::npos);
+  EXPECT_NE(config_error("egomotion:\n  compensate: true\n").find("egomotion.compensate: unknown key"), std::string::npos);
+  EXPECT_NE(config_error("sim_imu:\n  delay_s: 2\n").find("sim_imu.delay_s: expected a number in"), std::string::npos);
+  const gaze::GazeConfig c = gaze::load_config_string("egomotion:\n  compensation: false\n  max_age_s: 0.1\nsim_imu:\n  gyro_noise_radps: 0.02\n",
+                                                      "test.yaml", std::string(GAZE_SOURCE_DIR) + "/config");
+  EXPECT_FALSE(c.controller.egomotion.compensation);
+  EXPECT_DOUBLE_EQ(c.controller.egomotion.max_age_s, 0.1);
+  EXPECT_DOUBLE_EQ(c.sim_imu.gyro_noise_radps, 0.02);
+  // The shipped file: compensation on by default.
+  EXPECT_TRUE(shipped().controller.egomotion.compensation);
+}
+
+}  // namespace

@@ -166,3 +166,49 @@ TEST_F(GazeSimCli, BadArgumentsAndConfigFail) {
 }
 
 }  // namespace
+
+namespace {
+
+// gaze_sim --base-motion: the options are documented, a CSV of base poses
+// runs and the summary says what the base did; a bad file or name stops with
+// the file, line and column. Catches options that are missing from --help,
+// a summary without the base_motion key, or a bad CSV that runs anyway.
+TEST_F(GazeSimCli, BaseMotionOptionsAndSummary) {
+  const Result help = run("--help");
+  for (const char* opt : {"--base-motion", "--egomotion-compensation", "--imu-delay", "--imu-gyro-noise",
+                          "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad", "torso-yaw", "walk"}) {
+    EXPECT_NE(help.output.find(opt), std::string::npos) << opt;
+  }
+  const auto csv = dir_ / "base.csv";
+  std::ofstream(csv) << "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad\n0,0,0,0,0,0,0\n2,0,0,0.02,0,0,0.2\n4,0,0,0,0,0,0\n";
+  const auto json_path = dir_ / "b.json";
+  const Result r = run("--trajectory static --duration 4 --base-motion " + csv.string() + " --summary-json " + json_path.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("egomotion compensation on"), std::string::npos) << r.output;
+  std::ifstream in(json_path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["base_motion"]["motion"], "csv:" + csv.string());
+  EXPECT_EQ(j["base_motion"]["compensation"], true);
+  EXPECT_GT(j["base_motion"]["samples"]["accepted"].get<int>(), 700);
+  EXPECT_DOUBLE_EQ(j["base_motion"]["imu"]["delay_s"].get<double>(), 0.005);
+  const Result off = run("--trajectory static --duration 2 --base-motion walk --egomotion-compensation off --quiet --summary-json " +
+                         json_path.string());
+  ASSERT_EQ(off.status, 0) << off.output;
+  std::ifstream in2(json_path);
+  EXPECT_EQ(nlohmann::json::parse(in2)["base_motion"]["compensation"], false);
+  // Without --base-motion there is no base_motion key.
+  const Result plain = run("--trajectory static --duration 1 --quiet --summary-json " + json_path.string());
+  ASSERT_EQ(plain.status, 0);
+  std::ifstream in3(json_path);
+  EXPECT_FALSE(nlohmann::json::parse(in3).contains("base_motion"));
+
+  std::ofstream(dir_ / "bad.csv") << "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad\n0,0,0,0,0,0,0\n1,0,0,0,0,x,0\n";
+  const Result bad = run("--trajectory static --duration 1 --base-motion " + (dir_ / "bad.csv").string());
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.output.find("bad.csv:3: 'x' is not a number (column pitch_rad)"), std::string::npos) << bad.output;
+  const Result name = run("--trajectory static --duration 1 --base-motion spin");
+  EXPECT_EQ(name.status, 1);
+  EXPECT_NE(name.output.find("expected torso-yaw | walk | FILE.csv"), std::string::npos) << name.output;
+}
+
+}  // namespace
