@@ -227,8 +227,9 @@ gaze::GazeConfig shipped() { return gaze::load_config(std::string(GAZE_SOURCE_DI
 // A stream that stops: the controller falls back to no compensation (status
 // STALE, an EGOMOTION_LOST event, counted), keeps commanding finite
 // velocities within the limits, and compensates again when the stream comes
-// back (EGOMOTION_RESUMED). Catches a controller that keeps extrapolating a
-// stale base, never falls back, or never comes back.
+// back (EGOMOTION_RESUMED) after a re-acquisition of at most one frame.
+// Catches a controller that keeps extrapolating a stale base, never falls
+// back, never comes back, or does not track again after the resumption.
 TEST(EgomotionController, StoppedStreamFallsBackAndResumes) {
   gaze::GazeConfig c = shipped();
   gaze::apply_variant(gaze::Variant::kFull, c.controller);
@@ -240,7 +241,7 @@ TEST(EgomotionController, StoppedStreamFallsBackAndResumes) {
   const double T = c.controller.control.period_s;
   double next_frame = 0.007, next_imu = 0.0;
   uint64_t seq = 0;
-  int lost = 0, resumed = 0, stale_cycles = 0;
+  int lost = 0, resumed = 0, stale_cycles = 0, waiting_cycles = 0;
   for (int k = 0; k < 400; ++k) {  // 12 s
     const double t = k * T;
     while (next_imu <= t) {
@@ -268,6 +269,14 @@ TEST(EgomotionController, StoppedStreamFallsBackAndResumes) {
     if ((t > 1.0 && t < 3.9) || t > 6.1) {
       EXPECT_EQ(out.egomotion, EgomotionState::kCompensating) << "t " << t;
     }
+    // The fallback does not interrupt the tracking; at the resumption the
+    // filters restart: WAITING (a zero command) for at most one frame plus
+    // its latency.
+    if (t > 0.5 && out.status != gaze::GazeStatus::kTracking) {
+      EXPECT_EQ(out.status, gaze::GazeStatus::kWaitingForTarget) << "t " << t;
+      EXPECT_EQ(out.qd_cmd_radps.norm(), 0.0) << "t " << t;
+      ++waiting_cycles;
+    }
     gaze::GazeEvent e;
     while (ctl.events().pop(e)) {
       lost += e.type == gaze::GazeEventType::kEgomotionLost ? 1 : 0;
@@ -276,6 +285,7 @@ TEST(EgomotionController, StoppedStreamFallsBackAndResumes) {
     in.q_rad += out.qd_cmd_radps * T;
   }
   EXPECT_GT(stale_cycles, 50);
+  EXPECT_LE(waiting_cycles, 3);  // 90 ms at 30 ms
   EXPECT_EQ(lost, 1);
   EXPECT_EQ(resumed, 2);  // first samples, then back after the outage
   EXPECT_EQ(ctl.egomotion_fallbacks(), 1U);

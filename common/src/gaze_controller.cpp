@@ -507,13 +507,16 @@ void GazeController::update_egomotion(double now_s) {
   if (!params_.egomotion.compensation || !base_gate_.have()) return;  // OFF: the paper's controller
   const bool fresh = base_gate_.fresh(now_s);
   if (fresh && ego_state_ != EgomotionState::kCompensating) {
-    // The filters change frame (B or the held base -> W): they restart at the
-    // next observation rather than carry a state into the wrong frame.
+    // The filters restart at the next observation: what they hold was seen
+    // with the base's motion uncompensated (their velocity is the base's as
+    // much as the target's, their position as old as their last fusion, and
+    // the base's motion since then is unknown when the stream was out).
+    // Measured against keeping them: docs/CORE.md "Egomotion compensation".
     for (TargetSlot& s : slots_) {
       if (s.used) s.estimator.reset();
     }
     const char* text = ego_state_ == EgomotionState::kOff ? "base motion received: compensating the base's motion"
-                                                          : "base motion fresh again: compensating, target filters restarted";
+                                                          : "base motion fresh again: compensating";
     ego_state_ = EgomotionState::kCompensating;
     event(GazeEventType::kEgomotionResumed, now_s, goal_, GoalRejectReason::kNone, text);
   } else if (!fresh && ego_state_ == EgomotionState::kCompensating) {
