@@ -276,6 +276,9 @@ servo_gateway:
 
 monitor:
   prometheus_address: 127.0.0.1:9464  # "" = no exporter
+  web_address: 127.0.0.1:9470    # the live web view, HOST:PORT (0: a free port); "" or off = none (docs/RECORDING.md);
+                                 # not 9465: the port docs/DEPLOY.md gives a second launcher's exporter
+  web_history_s: 60              # the web view's charts: the owner's last cycles [s], [5, 600]
   batch_cycles: 33               # cycles per SQLite transaction (~1 s) [1, 1e5]
   status_period_s: 1.0           # live status line [s], [0.1, 60]
   # Retention (docs/RECORDING.md): the recording is split into segments of a

@@ -11,8 +11,8 @@
 #
 #   deploy/launch.sh [--duration S] [--trajectory paper|static|step|figure8|point:X,Y,Z|FILE.csv]
 #                    [--extra-target SPEC]... [--out DIR] [--overwrite] [--config FILE] [--seed N]
-#                    [--domain N] [--prometheus HOST:PORT|off] [--bin DIR] [--no-realtime] [--standby] [--secure]
-#                    [--robot-id ID] [--model 6dof|7dof]
+#                    [--domain N] [--prometheus HOST:PORT|off] [--web HOST:PORT|off] [--bin DIR] [--no-realtime]
+#                    [--standby] [--secure] [--robot-id ID] [--model 6dof|7dof]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included, + 0.5 s: 27.2 s for the paper's);
@@ -32,6 +32,10 @@
 #   --prometheus A  the monitor's Prometheus exporter, HOST:PORT (port 0: a free one)
 #                   or off (default: monitor.prometheus_address, 127.0.0.1:9464): a
 #                   second run on this machine needs another port; the URL is printed
+#   --web A         the monitor's live web view, HOST:PORT (port 0: a free one) or off
+#                   (default: monitor.web_address, 127.0.0.1:9470); the URL is printed
+#                   (docs/RECORDING.md "Live web view"; after the run:
+#                   gaze_monitor --view OUT shows the recording)
 #   --robot-id ID   this head's identity, the DDS partition of every service (default:
 #                   $GAZE_ROBOT_ID or system.robot_id): two runs with different ids never meet
 #   --model NAME    head model variant, models.NAME of the configuration (6dof: the
@@ -68,7 +72,7 @@ if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; 
   bin=$(cd "$repo/../../bin" && pwd)
   out="$PWD/out/system"
 fi
-domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=()
+domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=() web=()
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -78,6 +82,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift 2 ;;
     --overwrite) overwrite=1; shift ;;
     --prometheus) prometheus=(--prometheus "$2"); shift 2 ;;
+    --web) web=(--web "$2"); shift 2 ;;
     --config) config=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
     --domain) domain=$2; shift 2 ;;
@@ -195,7 +200,8 @@ stop_all() {
 trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit 130' INT TERM
 
 echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, robot id ${GAZE_ROBOT_ID:-from config}," \
-     "trajectory $trajectory, ${duration} s, out $out, Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}"
+     "trajectory $trajectory, ${duration} s, out $out, Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}," \
+     "web view ${web[1]:-from config (monitor.web_address)}"
 start servo_gateway "$bin/servo_gateway" --config "$config" "${rt[@]}"
 start gaze_controller "$bin/gaze_controller" --config "$config" "${rt[@]}"
 if [ $standby = 1 ]; then
@@ -204,19 +210,21 @@ fi
 # The monitor's live status goes to the terminal (and to its log).
 # (process substitution, so that $! is the monitor itself, not tee)
 GAZE_IDENTITY=gaze_monitor "$bin/gaze_monitor" --config "$config" --out "$out" --trajectory "$trajectory" \
-  "${monitor_overwrite[@]}" "${prometheus[@]}" --stop-at-run-end \
+  "${monitor_overwrite[@]}" "${prometheus[@]}" "${web[@]}" --stop-at-run-end \
   2> "$out/logs/gaze_monitor.log" > >(tee "$out/logs/gaze_monitor.status") &
 pids+=($!); names+=(gaze_monitor)
 monitor_pid=$!
 echo "started gaze_monitor (pid $monitor_pid)"
-# Its metrics URL (the port chosen when 0), once it listens: up to 5 s.
+# Its metrics and web view URLs (the ports chosen when 0), once it listens: up to 5 s.
 for _ in $(seq 50); do
-  grep -q "Prometheus " "$out/logs/gaze_monitor.log" 2>/dev/null && break
+  grep -q "web view " "$out/logs/gaze_monitor.log" 2>/dev/null && break
   kill -0 "$monitor_pid" 2>/dev/null || break
   sleep 0.1
 done
 url=$(grep -o "Prometheus [^;]*" "$out/logs/gaze_monitor.log" 2>/dev/null | head -n 1 | cut -d' ' -f2)
 [ -n "$url" ] && echo "Prometheus metrics: $url"
+web_url=$(grep -o "web view http[^ ]*" "$out/logs/gaze_monitor.log" 2>/dev/null | head -n 1 | cut -d' ' -f3)
+[ -n "$web_url" ] && echo "Live web view: $web_url"
 min_readers=2
 start vision_gateway "$bin/vision_gateway" --config "$config" --source sim --trajectory "$trajectory" \
   "${extra_targets[@]}" "${seed_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package this project needs. Idempotent: packages
-# already present are skipped, so a second run does no network access.
-# Used by both README commands (scripts/run-demo.sh and scripts/run-tests.sh).
+# Installs every Debian 12 package this project needs, and the npm modules of
+# the monitor's web view (services/gaze_monitor/web: npm ci from its lock file).
+# Idempotent: what is already present is skipped, so a second run does no
+# network access. Used by both README commands (scripts/run-demo.sh and
+# scripts/run-tests.sh).
 set -euo pipefail
 
 PACKAGES=(
@@ -21,6 +23,9 @@ PACKAGES=(
   python3 python3-matplotlib
   # fuzzing and sanitizers (scripts/run-fuzz.sh: libFuzzer, ASan, UBSan)
   clang-14 libclang-rt-14-dev
+  # the monitor's web view: its HTTP server (civetweb, also under prometheus-cpp's exporter) and
+  # the headless browser of its test (tests/web_view_test.cpp, driven by playwright-core from npm)
+  libcivetweb-dev chromium
 )
 
 missing=()
@@ -30,8 +35,29 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
+# node and npm: the web view's charting library (uPlot) and its test driver
+# (playwright-core) come from npm (services/gaze_monitor/web/package-lock.json).
+# A node that is already there (with its npm) is used as it is.
+if ! command -v npm >/dev/null 2>&1; then
+  for p in nodejs npm; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+fi
+
+web_modules() {
+  # npm ci: exactly the locked versions; again only when the lock file changed.
+  local web
+  web="$(cd "$(dirname "$0")/.." && pwd)/services/gaze_monitor/web"
+  if [ ! -f "$web/node_modules/.package-lock.json" ] || ! cmp -s "$web/package-lock.json" "$web/node_modules/.gaze-lock"; then
+    echo "install-deps: npm ci --prefix $web"
+    npm ci --prefix "$web" --no-audit --no-fund --loglevel=error
+    cp "$web/package-lock.json" "$web/node_modules/.gaze-lock"
+  fi
+}
+
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#PACKAGES[@]} packages present"
+  web_modules
   exit 0
 fi
 
@@ -44,3 +70,4 @@ echo "install-deps: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -qq
 apt-get install -y -qq --no-install-recommends "${missing[@]}"
+web_modules

@@ -94,7 +94,7 @@ services=(servo_gateway gaze_controller vision_gateway gaze_monitor)
 
 echo "soak: $duration s of the whole system (trajectory $trajectory, retention ${max_mb} MB), sampled every $interval s into $csv"
 "$repo/deploy/launch.sh" --duration "$duration" --trajectory "$trajectory" --out "$out/run" --config "$out/soak.yaml" \
-  --bin "$bin" --domain "$domain" --robot-id soak --prometheus 127.0.0.1:0 "${rt[@]}" >"$out/launch.log" 2>&1 &
+  --bin "$bin" --domain "$domain" --robot-id soak --prometheus 127.0.0.1:0 --web 127.0.0.1:0 "${rt[@]}" >"$out/launch.log" 2>&1 &
 launcher=$!
 trap 'echo "soak.sh: interrupted: stopping the launcher (pid $launcher)"; kill -INT $launcher 2>/dev/null; wait $launcher; exit 130' INT TERM
 

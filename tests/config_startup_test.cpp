@@ -53,7 +53,7 @@ TEST_P(ConfigStartup, BrokenConfigurationIsAClearErrorAndExitStatus2) {
     const std::string path = dir + "/" + c.name + ".yaml";
     if (!c.yaml.empty()) std::ofstream(path) << c.yaml;
     std::vector<std::string> argv = {exe, "--config", path};
-    if (name == "gaze_monitor") argv.insert(argv.end(), {"--out", dir + "/out_" + c.name, "--prometheus", ""});
+    if (name == "gaze_monitor") argv.insert(argv.end(), {"--out", dir + "/out_" + c.name, "--prometheus", "", "--web", "off"});
     testing::ProcessGroup procs;
     procs.start(name, argv, dir + "/" + c.name + ".log");
     const int st = procs.wait(0, 20s);
@@ -65,7 +65,7 @@ TEST_P(ConfigStartup, BrokenConfigurationIsAClearErrorAndExitStatus2) {
   // The robot id from the environment (deploy/gaze.env, launch.sh --robot-id) is checked as strictly.
   setenv("GAZE_ROBOT_ID", "two heads", 1);
   std::vector<std::string> argv = {exe, "--config", testing::source_dir() + "/config/gaze.yaml"};
-  if (name == "gaze_monitor") argv.insert(argv.end(), {"--out", dir + "/out_env", "--prometheus", ""});
+  if (name == "gaze_monitor") argv.insert(argv.end(), {"--out", dir + "/out_env", "--prometheus", "", "--web", "off"});
   testing::ProcessGroup procs;
   procs.start(name, argv, dir + "/env_robot_id.log");
   const int st = procs.wait(0, 20s);

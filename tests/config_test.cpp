@@ -218,6 +218,22 @@ TEST(Config, PrometheusAddressIsValidated) {
   }
 }
 
+TEST(Config, WebAddressIsValidated) {
+  for (const char* good : {"\"\"", "off", "127.0.0.1:9470", "127.0.0.1:0", "localhost:65535"}) {
+    EXPECT_EQ(error_of(std::string("monitor:\n  web_address: ") + good + "\n"), "") << good;
+  }
+  for (const char* bad : {"127.0.0.1", "127.0.0.1:70000", ":9470", "127.0.0.1:port"}) {
+    const std::string e = error_of(std::string("monitor:\n  web_address: \"") + bad + "\"\n");
+    EXPECT_NE(e.find("test.yaml: monitor.web_address: expected HOST:PORT with a port in [0, 65535] (0: a free one), "
+                     "\"\" or \"off\" (no web view), got '" + std::string(bad) + "'"),
+              std::string::npos)
+        << bad << ": " << e;
+  }
+  EXPECT_NE(error_of("monitor:\n  web_history_s: 1\n").find("test.yaml: monitor.web_history_s: expected a number in [5, 600] s"),
+            std::string::npos)
+      << error_of("monitor:\n  web_history_s: 1\n");
+}
+
 TEST(Config, RecordingRetentionKeysAreValidated) {
   EXPECT_EQ(error_of("monitor:\n  recording_max_mb: 0\n  recording_max_age_s: 0\n"), "");
   EXPECT_EQ(error_of("monitor:\n  recording_max_mb: 50\n  recording_max_age_s: 3600\n  recording_joint_state_every_n: 10\n"), "");

@@ -209,7 +209,7 @@ class FaultRig {
                        log("vision_gateway"));
   }
   size_t monitor() {
-    return procs.start("gaze_monitor", {bin("gaze_monitor"), "--out", dir + "/monitor", "--prometheus", "", "--quiet", "--overwrite"},
+    return procs.start("gaze_monitor", {bin("gaze_monitor"), "--out", dir + "/monitor", "--prometheus", "", "--web", "off", "--quiet", "--overwrite"},
                        log("gaze_monitor"));
   }
   std::string log(const std::string& svc) { return dir + "/" + svc + "." + std::to_string(++logs_) + ".log"; }

@@ -118,7 +118,7 @@ nlohmann::json read_json(const std::string& path) {
 std::string write_config(const std::string& dir, int batch_cycles) {
   const std::string path = dir + "/gaze_test.yaml";
   std::ofstream(path) << "model:\n  urdf: " << gaze::testing::source_dir() << "/config/armar3_head_6dof.urdf\n"
-                      << "monitor:\n  prometheus_address: \"\"\n  batch_cycles: " << batch_cycles
+                      << "monitor:\n  prometheus_address: \"\"\n  web_address: \"off\"\n  batch_cycles: " << batch_cycles
                       << "\n  status_period_s: 0.2\n";
   return path;
 }

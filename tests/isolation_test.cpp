@@ -27,8 +27,9 @@ std::vector<std::string> launch_args(const std::string& dir, const std::string& 
   return {"/bin/bash", launcher(), "--duration", std::to_string(duration_s), "--trajectory", "figure8", "--out",
           dir + "/out", "--domain", std::to_string(domain), "--no-realtime", "--robot-id", robot_id,
           "--config",
-          // Two monitors on one machine: a Prometheus port each.
-          testing::config_copy(dir, {{"prometheus_address: 127.0.0.1:9464", "prometheus_address: 127.0.0.1:" + std::to_string(port)}})};
+          // Two monitors on one machine: a Prometheus port each, and a free port each for the web view.
+          testing::config_copy(dir, {{"prometheus_address: 127.0.0.1:9464", "prometheus_address: 127.0.0.1:" + std::to_string(port)},
+                                     {"web_address: 127.0.0.1:9470", "web_address: 127.0.0.1:0"}})};
 }
 
 int exit_code(int st) { return st != -1 && WIFEXITED(st) ? WEXITSTATUS(st) : -1; }

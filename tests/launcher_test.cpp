@@ -57,7 +57,7 @@ TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
   const std::string dir = gaze::testing::test_dir("launcher_out");
   const std::string out = dir + "/run";
   const std::vector<std::string> args = {"--duration", "4", "--trajectory", "static", "--out", out, "--domain",
-                                         std::to_string(kDomain), "--no-realtime", "--prometheus", "127.0.0.1:0"};
+                                         std::to_string(kDomain), "--no-realtime", "--prometheus", "127.0.0.1:0", "--web", "127.0.0.1:0"};
   const LaunchResult first = launch(args, dir + "/first.log", 90s);
   ASSERT_EQ(first.status, 0) << first.log;
   ASSERT_TRUE(fs::exists(out + "/recording.sqlite")) << first.log;
@@ -159,7 +159,7 @@ TEST_F(Launcher, OverwriteReplacesTheRecordingInPlace) {
   const std::string dir = gaze::testing::test_dir("launcher_overwrite");
   const std::string out = dir + "/run";
   std::vector<std::string> args = {"--duration", "3", "--trajectory", "static", "--out", out, "--domain",
-                                   std::to_string(kDomain), "--no-realtime", "--prometheus", "off"};
+                                   std::to_string(kDomain), "--no-realtime", "--prometheus", "off", "--web", "off"};
   ASSERT_EQ(launch(args, dir + "/first.log", 90s).status, 0);
   args.push_back("--overwrite");
   const LaunchResult r = launch(args, dir + "/second.log", 90s);

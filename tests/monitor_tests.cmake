@@ -22,3 +22,21 @@ if(TARGET gaze_monitor_recording)
   gtest_discover_tests(gaze_monitor_recorder_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                        TEST_PREFIX "gaze_monitor_recorder." PROPERTIES TIMEOUT 60)
 endif()
+
+# The web view in headless Chromium (tests/web_view_test.cpp): the four real
+# services on DDS domain 47, tests/web_view_driver.mjs with playwright-core
+# (services/gaze_monitor/web/node_modules) and /usr/bin/chromium. Skipped,
+# with the reason, only where node, the npm modules or chromium are missing.
+if(TARGET gaze_monitor AND TARGET vision_gateway AND TARGET gaze_controller AND TARGET servo_gateway)
+  add_executable(web_view_test web_view_test.cpp)
+  target_link_libraries(web_view_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(web_view_test PRIVATE
+    GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(web_view_test gaze_monitor vision_gateway gaze_controller servo_gateway)
+  gtest_discover_tests(web_view_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "gaze_monitor."
+                       PROPERTIES TIMEOUT 150 RESOURCE_LOCK gaze_dds_domain_47
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+endif()

@@ -264,7 +264,7 @@ class NetRig {
     controller = start("control", "gaze_controller", {bin("gaze_controller")});
     for (const char* node : {"control", "servo"}) {
       start(node, std::string("gaze_monitor_") + node,
-            {bin("gaze_monitor"), "--out", dir + "/monitor_" + node, "--prometheus", "", "--quiet", "--overwrite",
+            {bin("gaze_monitor"), "--out", dir + "/monitor_" + node, "--prometheus", "", "--web", "off", "--quiet", "--overwrite",
              "--plot-script", "", "--trajectory", "paper"});
     }
     // The test's own reader of the servo's joint states, on the servo computer.

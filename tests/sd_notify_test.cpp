@@ -170,7 +170,7 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(Service{"servo_gateway", {GAZE_SERVO_GATEWAY, "--backend", "sim", "--no-realtime"}},
                       Service{"gaze_controller", {GAZE_CONTROLLER, "--no-realtime"}},
                       Service{"vision_gateway", {GAZE_VISION_GATEWAY, "--source", "sim", "--min-readers", "0"}},
-                      Service{"gaze_monitor", {GAZE_MONITOR, "--out", "@DIR", "--quiet", "--prometheus", "off",
+                      Service{"gaze_monitor", {GAZE_MONITOR, "--out", "@DIR", "--quiet", "--prometheus", "off", "--web", "off",
                                                "--plot-script", ""}}),
     [](const ::testing::TestParamInfo<Service>& p) { return std::string(p.param.name); });
 

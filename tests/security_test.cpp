@@ -218,7 +218,7 @@ RunResult run_system(bool secure, int domain, const std::string& dir, double dur
   const size_t ctl = procs.start("gaze_controller", as(cred("gaze_controller"), domain, {GAZE_CONTROLLER}), dir + "/gaze_controller.log");
   const size_t mon = procs.start("gaze_monitor",
                                  as(cred("gaze_monitor"), domain,
-                                    {GAZE_MONITOR, "--out", dir, "--prometheus", "", "--trajectory", "paper", "--quiet",
+                                    {GAZE_MONITOR, "--out", dir, "--prometheus", "", "--web", "off", "--trajectory", "paper", "--quiet",
                                      "--plot-script", ""}),
                                  dir + "/gaze_monitor.log");
   const size_t vis = procs.start("vision_gateway",
@@ -348,7 +348,7 @@ TEST(SecureProfile, LauncherSecureOptionRunsTheSystemWithIdentities) {
   const size_t l = procs.start("launch.sh",
                                {"/bin/bash", testing::source_dir() + "/deploy/launch.sh", "--secure", "--duration", "6",
                                 "--trajectory", "paper", "--out", dir + "/out", "--domain", "75", "--no-realtime",
-                                "--bin", GAZE_BIN_DIR},
+                                "--bin", GAZE_BIN_DIR, "--prometheus", "127.0.0.1:0", "--web", "127.0.0.1:0"},
                                dir + "/launch.log");
   const int st = procs.wait(l, 120s);
   const std::string log = read_file(dir + "/launch.log");

@@ -150,7 +150,7 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
     const size_t servo = procs.start("servo_gateway", {bin("servo_gateway")}, dir + "/servo_gateway.log");
     const size_t ctl = procs.start("gaze_controller", {bin("gaze_controller")}, dir + "/gaze_controller.log");
     const size_t mon = procs.start(
-        "gaze_monitor", {bin("gaze_monitor"), "--out", dir, "--prometheus", "", "--trajectory", "paper", "--quiet", "--overwrite"},
+        "gaze_monitor", {bin("gaze_monitor"), "--out", dir, "--prometheus", "", "--web", "off", "--trajectory", "paper", "--quiet", "--overwrite"},
         dir + "/gaze_monitor.log");
     const size_t vis = procs.start("vision_gateway",
                                    {bin("vision_gateway"), "--source", "sim", "--trajectory", "paper", "--min-readers", "2",

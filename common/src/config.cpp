@@ -464,17 +464,21 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   sg.finish();
 
   Section mo = top.child("monitor");
-  sv.monitor.prometheus_address = mo.text("prometheus_address", sv.monitor.prometheus_address);
-  if (const std::string& a = sv.monitor.prometheus_address; !a.empty() && a != "off") {
+  // HOST:PORT (port 0: a free one), "" or "off": the Prometheus exporter and the web view alike.
+  auto address_key = [&mo](const char* key, std::string& a, const char* off_means) {
+    a = mo.text(key, a);
+    if (a.empty() || a == "off") return;
     const size_t colon = a.rfind(':');
     const std::string port = colon == std::string::npos ? std::string() : a.substr(colon + 1);
     const bool digits = !port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos;
     if (colon == 0 || colon == std::string::npos || !digits || std::stol(port) > 65535) {
-      mo.fail_key("prometheus_address",
-                  "expected HOST:PORT with a port in [0, 65535] (0: a free one), \"\" or \"off\" (no exporter), got '" +
-                      a + "'");
+      mo.fail_key(key, std::string("expected HOST:PORT with a port in [0, 65535] (0: a free one), \"\" or \"off\" (") +
+                           off_means + "), got '" + a + "'");
     }
-  }
+  };
+  address_key("prometheus_address", sv.monitor.prometheus_address, "no exporter");
+  address_key("web_address", sv.monitor.web_address, "no web view");
+  sv.monitor.web_history_s = mo.number("web_history_s", sv.monitor.web_history_s, 5.0, 600.0, "s");
   sv.monitor.batch_cycles = mo.integer("batch_cycles", sv.monitor.batch_cycles, 1, 100000);
   sv.monitor.status_period_s = mo.number("status_period_s", sv.monitor.status_period_s, 0.1, 60.0, "s");
   sv.monitor.recording_max_mb = mo.number("recording_max_mb", sv.monitor.recording_max_mb, 0.0, 1e7, "MB");

@@ -1,22 +1,60 @@
 # gaze_monitor: recording (SQLite), Prometheus exporter, live status, report.
 find_package(SQLite3 REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
+# The web view's HTTP server: civetweb, the server prometheus-cpp's exporter is built on (libcivetweb-dev).
+find_package(civetweb CONFIG REQUIRED)
 
 # The recording and its report, also linked by tests/gaze_monitor_recorder_test.cpp.
-add_library(gaze_monitor_recording STATIC recorder.cpp report.cpp sqlite.cpp cycle_join.cpp)
+add_library(gaze_monitor_recording STATIC recorder.cpp report.cpp sqlite.cpp cycle_join.cpp live_view.cpp)
 target_include_directories(gaze_monitor_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(gaze_monitor_recording PUBLIC gaze_dds SQLite::SQLite3 nlohmann_json::nlohmann_json)
 
 add_executable(gaze_monitor
   main.cpp
   monitor.cpp
-  metrics.cpp)
+  metrics.cpp
+  web_server.cpp)
 target_link_libraries(gaze_monitor PRIVATE
   gaze_monitor_recording
   gaze_dds
   CLI11::CLI11
   SQLite::SQLite3
   prometheus-cpp::pull
+  civetweb::civetweb
   nlohmann_json::nlohmann_json)
 # The repository (default config, plot script) is found through the source dir.
 install(TARGETS gaze_monitor RUNTIME DESTINATION bin)
+
+# The web view's page and its charting library (uPlot, from npm: the
+# package.json and package-lock.json of web/, installed by
+# scripts/install-deps.sh with `npm ci`), copied into the build tree
+# (build/share/gaze/web, found by the executable beside its bin/) and
+# installed. Nothing is downloaded at build or run time.
+set(GAZE_WEB_SRC ${CMAKE_CURRENT_SOURCE_DIR}/web)
+set(GAZE_WEB_OUT ${PROJECT_BINARY_DIR}/share/gaze/web)
+set(GAZE_UPLOT_DIST ${GAZE_WEB_SRC}/node_modules/uplot/dist)
+if(NOT EXISTS ${GAZE_UPLOT_DIST}/uPlot.iife.min.js)
+  message(WARNING "gaze_monitor web view: ${GAZE_UPLOT_DIST}/uPlot.iife.min.js not found; run "
+                  "scripts/install-deps.sh (npm ci --prefix services/gaze_monitor/web). "
+                  "gaze_monitor starts without it only with --web off.")
+endif()
+set(_gaze_web_outputs)
+foreach(_f index.html app.js)
+  add_custom_command(OUTPUT ${GAZE_WEB_OUT}/${_f}
+                     COMMAND ${CMAKE_COMMAND} -E make_directory ${GAZE_WEB_OUT}
+                     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${GAZE_WEB_SRC}/${_f} ${GAZE_WEB_OUT}/${_f}
+                     DEPENDS ${GAZE_WEB_SRC}/${_f} VERBATIM)
+  list(APPEND _gaze_web_outputs ${GAZE_WEB_OUT}/${_f})
+endforeach()
+foreach(_f uPlot.iife.min.js uPlot.min.css)
+  if(EXISTS ${GAZE_UPLOT_DIST}/${_f})
+    add_custom_command(OUTPUT ${GAZE_WEB_OUT}/${_f}
+                       COMMAND ${CMAKE_COMMAND} -E make_directory ${GAZE_WEB_OUT}
+                       COMMAND ${CMAKE_COMMAND} -E copy_if_different ${GAZE_UPLOT_DIST}/${_f} ${GAZE_WEB_OUT}/${_f}
+                       DEPENDS ${GAZE_UPLOT_DIST}/${_f} VERBATIM)
+    list(APPEND _gaze_web_outputs ${GAZE_WEB_OUT}/${_f})
+  endif()
+endforeach()
+add_custom_target(gaze_monitor_web ALL DEPENDS ${_gaze_web_outputs})
+add_dependencies(gaze_monitor gaze_monitor_web)
+install(DIRECTORY ${GAZE_WEB_OUT}/ DESTINATION share/gaze/web)

@@ -38,10 +38,12 @@
 // written; a bad configuration, output folder or Prometheus address ends
 // start-up with status 2 and a message; missing python3/matplotlib only skips
 // the plots (warning).
+#include "live_view.hpp"
 #include "metrics.hpp"
 #include "monitor.hpp"
 #include "recorder.hpp"
 #include "report.hpp"
+#include "web_server.hpp"
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
@@ -55,9 +57,13 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <numbers>
 #include <filesystem>
+#include <csignal>
 #include <fstream>
 #include <sstream>
 #include <unistd.h>
@@ -126,8 +132,27 @@ void write_start_meta(gaze::monitor::Recorder& rec, const gaze::GazeConfig& c, c
   rec.meta("joints", joints.dump());
 }
 
+bool web_off(const std::string& a) { return a.empty() || a == "off"; }
+
+// The web view's joints: names and limits of the head model [deg].
+std::vector<gaze::monitor::ViewJoint> view_joints(const gaze::GazeConfig& c) {
+  std::vector<gaze::monitor::ViewJoint> out;
+  for (const gaze::Joint& j : c.head->joints()) out.push_back({j.name, j.q_min_rad * 180.0 / std::numbers::pi, j.q_max_rad * 180.0 / std::numbers::pi});
+  return out;
+}
+
+void announce_web(const gaze::monitor::WebServer* web, bool quiet) {
+  const std::string url = web ? web->url() : std::string();
+  spdlog::info("web view {}", url.empty() ? "off" : url);
+  if (!quiet) {
+    std::printf("web view: %s\n", url.empty() ? "off (no web view)" : url.c_str());
+    std::fflush(stdout);
+  }
+}
+
 int record(const std::string& config_path, const std::string& model, const std::string& out_dir, double duration_s, const std::string* prometheus,
-           bool quiet, bool overwrite, bool stop_at_run_end, const std::string& trajectory, const PlotOptions& plot) {
+           const std::string* web_address, const std::string& web_dir, bool quiet, bool overwrite, bool stop_at_run_end,
+           const std::string& trajectory, const PlotOptions& plot) {
   const gaze::GazeConfig config = gaze::service::load_or_exit(config_path, model);
   std::error_code ec;
   fs::create_directories(out_dir, ec);
@@ -138,6 +163,9 @@ int record(const std::string& config_path, const std::string& model, const std::
   const std::string db_path = (fs::path(out_dir) / gaze::monitor::kRecordingFile).string();
   std::unique_ptr<gaze::monitor::Recorder> recorder;
   std::unique_ptr<gaze::monitor::Metrics> metrics;
+  std::unique_ptr<gaze::monitor::LiveView> view;
+  std::unique_ptr<gaze::monitor::WebServer> web;
+  const std::string web_at = web_address ? *web_address : config.services.monitor.web_address;
   try {
     gaze::monitor::Recorder::Options ro;
     ro.path = db_path;
@@ -149,6 +177,12 @@ int record(const std::string& config_path, const std::string& model, const std::
     ro.joint_state_every_n = config.services.monitor.recording_joint_state_every_n;
     recorder = std::make_unique<gaze::monitor::Recorder>(ro);
     metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
+    if (!web_off(web_at)) {
+      // The owner's cycles of the last web_history_s: one ring, allocated here.
+      const auto capacity = static_cast<size_t>(config.services.monitor.web_history_s / config.control_period_s) + 1;
+      view = std::make_unique<gaze::monitor::LiveView>(capacity, view_joints(config), "live");
+      web = std::make_unique<gaze::monitor::WebServer>(web_at, web_dir, *view);
+    }
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 2;
@@ -158,6 +192,7 @@ int record(const std::string& config_path, const std::string& model, const std::
     gaze::monitor::MonitorOptions mo;
     mo.duration_s = duration_s;
     mo.quiet = quiet;
+    mo.view = view.get();
     if (stop_at_run_end) mo.stop_after_run_end_s = 0.25;  // > apply_timeout_s: the last cycles get their applies
     gaze::service::SystemdNotifier sd;  // Type=notify: READY=1, then WATCHDOG=1 from the loop
     mo.on_iteration = [&sd](int64_t now_mono) { sd.alive(now_mono); };
@@ -173,6 +208,7 @@ int record(const std::string& config_path, const std::string& model, const std::
       std::printf("metrics: %s\n", metrics->endpoint().empty() ? "off (no Prometheus exporter)" : metrics->endpoint().c_str());
       std::fflush(stdout);
     }
+    announce_web(web.get(), quiet);
     sd.ready("recording to " + db_path);
     reason = monitor.run();
     sd.stopping("writing the report");
@@ -236,6 +272,50 @@ int report(const std::string& db_path, const std::string& out_dir, std::string c
   return 0;
 }
 
+// A finished recording on the web view, without DDS: until SIGINT/SIGTERM or the duration.
+int view_recording(const std::string& what, const std::string& web_address, const std::string& web_dir, double duration_s) {
+  const std::string db_path =
+      fs::is_directory(what) ? (fs::path(what) / gaze::monitor::kRecordingFile).string() : what;
+  if (!fs::exists(db_path)) {
+    spdlog::critical("--view {}: no recording there (expected DIR/{} or a .sqlite file)", what, gaze::monitor::kRecordingFile);
+    return 2;
+  }
+  if (web_off(web_address)) {
+    spdlog::critical("--view needs a web address (--web HOST:PORT or monitor.web_address), got '{}'", web_address);
+    return 2;
+  }
+  std::unique_ptr<gaze::monitor::LiveView> view;
+  std::unique_ptr<gaze::monitor::WebServer> web;
+  try {
+    view = gaze::monitor::load_recording_view(db_path);
+  } catch (const std::exception& e) {
+    spdlog::critical("--view {}: {}", db_path, e.what());
+    return 2;
+  }
+  try {
+    web = std::make_unique<gaze::monitor::WebServer>(web_address, web_dir, *view);
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 2;
+  }
+  spdlog::info("showing the recording {} ({} cycles kept)", db_path, view->capacity());
+  announce_web(web.get(), false);
+  // The signals are blocked in every thread (main): taken here, synchronously.
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  const auto start = std::chrono::steady_clock::now();
+  for (;;) {
+    timespec ts{0, 200'000'000};
+    const int sig = sigtimedwait(&set, nullptr, &ts);
+    if (sig == SIGINT || sig == SIGTERM) break;
+    if (duration_s > 0 && std::chrono::steady_clock::now() - start >= std::chrono::duration<double>(duration_s)) break;
+  }
+  spdlog::info("stopped the web view of {}", db_path);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -243,7 +323,9 @@ int main(int argc, char** argv) {
 
   CLI::App app{
       "gaze_monitor: records every topic of the distributed gaze controller (SQLite), exports Prometheus metrics, "
-      "prints a live status line and writes summary.json and plots on exit. Read-only on DDS."};
+      "serves a live web view (pointing error, pan/tilt, joints against limits, latency chain, each service's health "
+      "and QoS events), prints a live status line and writes summary.json and plots on exit. Read-only on DDS. "
+      "--view DIR shows a finished recording on the web view."};
   app.set_version_flag("--version", gaze::version_line("gaze_monitor"));
   std::string config_path = default_config();
   std::string out_dir;
@@ -263,6 +345,16 @@ int main(int argc, char** argv) {
   CLI::Option* prom = app.add_option("--prometheus", prometheus,
                                      "Prometheus exporter address host:port (overrides monitor.prometheus_address; "
                                      "\"off\" or \"\" disables it; port 0 picks a free one); the URL is printed at start");
+  std::string web_address, view_dir, web_dir = gaze::monitor::default_web_dir();
+  CLI::Option* web_opt = app.add_option(
+      "--web", web_address,
+      "live web view address host:port (overrides monitor.web_address, default 127.0.0.1:9470; \"off\" or \"\" "
+      "disables it; port 0 picks a free one); the URL is printed at start (\"web view: http://...\")");
+  app.add_option("--view", view_dir,
+                 "show a finished recording on the web view (DIR with recording.sqlite, or the file) without DDS, "
+                 "until SIGINT/SIGTERM or --duration; no --out needed");
+  app.add_option("--web-dir", web_dir, "the page and its charting library (default: share/gaze/web beside bin/)")
+      ->capture_default_str();
   app.add_option("--trajectory", trajectory, "name of the target trajectory, stored in the recording and the summary");
   app.add_flag("--overwrite", overwrite, "replace an existing recording in --out");
   bool stop_at_run_end = false;
@@ -290,10 +382,23 @@ int main(int argc, char** argv) {
 
   gaze::service::setup_logging("gaze_monitor", log_level);
   if (rep->parsed()) return report(db_path, report_out, report_config, report_model, plot);
+  if (!view_dir.empty()) {
+    std::string address = web_address;
+    if (!web_opt->count()) {
+      // The configuration's address (validated) when it can be read; else the default.
+      try {
+        address = gaze::load_config(config_path, model).services.monitor.web_address;
+      } catch (const std::exception& e) {
+        spdlog::critical("{}", e.what());
+        return 2;
+      }
+    }
+    return view_recording(view_dir, address, web_dir, duration_s);
+  }
   if (out_dir.empty()) {
     spdlog::critical("--out DIR is required to record (see --help)");
     return 2;
   }
-  return record(config_path, model, out_dir, duration_s, prom->count() ? &prometheus : nullptr, quiet, overwrite,
-                stop_at_run_end, trajectory, plot);
+  return record(config_path, model, out_dir, duration_s, prom->count() ? &prometheus : nullptr,
+                web_opt->count() ? &web_address : nullptr, web_dir, quiet, overwrite, stop_at_run_end, trajectory, plot);
 }

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -70,6 +71,30 @@ bool is_run_end(const std::string& service, const gaze_msgs_ServiceHealth& h) {
 
 const char* status_name(uint32_t code) {
   return code < static_cast<uint32_t>(kGazeStatusCount) ? to_string(static_cast<GazeStatus>(code)) : "UNKNOWN";
+}
+
+// What the web view plots of an owner's cycle.
+ViewCycle view_cycle(const gaze_msgs_ControllerStatus& st, const CycleLatencies& l, double error_deg) {
+  ViewCycle v;
+  v.time_ns = st.cycle_time_ns;
+  v.cycle = st.cycle;
+  v.controller_id = st.controller_id;
+  v.status = st.status;
+  v.observation_is_new = st.observation_is_new;
+  v.pointing_error_deg = error_deg;
+  for (int k = 0; k < 2; ++k) {
+    v.theta_deg[k] = st.theta_rad[k] * kDeg;
+    v.theta_f_deg[k] = st.theta_f_rad[k] * kDeg;
+    v.dtheta_deg[k] = st.dtheta_rad[k] * kDeg;
+  }
+  v.n_joints = std::min<uint32_t>(st.n_joints, gaze_msgs_MAX_JOINTS);
+  for (uint32_t i = 0; i < v.n_joints; ++i) v.q_deg[i] = st.q_rad[i] * kDeg;
+  v.latency_ms[0] = l.capture_to_publish_ms;
+  v.latency_ms[1] = l.publish_to_receive_ms;
+  v.latency_ms[2] = l.receive_to_command_ms;
+  v.latency_ms[3] = l.command_to_servo_receive_ms;
+  v.latency_ms[4] = l.command_to_servo_ms - l.command_to_servo_receive_ms;
+  return v;
 }
 
 }  // namespace
@@ -269,6 +294,7 @@ void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
     return;
   }
   recorder_.health(++snapshot_id_, h, now_ns);
+  if (options_.view) options_.view->health(h, now_ns, service::monotonic_ns());
   const std::string service(h.service, strnlen(h.service, sizeof h.service));
   const bool in_run = run_end_ns_ == 0 || h.stamp_ns <= run_end_ns_;
   // Only for a run with an end (--stop-at-run-end, the launcher): a monitor
@@ -308,6 +334,10 @@ void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
       if (now_value == before) continue;  // (a first sighting at zero is no event either)
       recorder_.qos_event(h.stamp_ns, service.c_str(), h.instance_id, topic.c_str(), name,
                           first ? -1 : static_cast<int64_t>(before), static_cast<int64_t>(now_value));
+      if (options_.view) {
+        options_.view->qos_event(h.stamp_ns, service, h.instance_id, topic, name,
+                                 first ? -1 : static_cast<int64_t>(before), static_cast<int64_t>(now_value));
+      }
       // A counter that went down: the service restarted and counts from zero again.
       if (in_run) metrics_.counter_increase(service, topic, name, now_value >= before ? now_value - before : now_value);
       // The monitor's own readers are logged by the DDS layer already (and an
@@ -392,6 +422,7 @@ void Monitor::finalize(PendingCycle& c) {
       ++error_count_;
     }
     metrics_.tracking(error_now_deg_, std::abs(st.dtheta_rad[0]) * kDeg, std::abs(st.dtheta_rad[1]) * kDeg);
+    if (options_.view) options_.view->add_cycle(view_cycle(st, l, error_now_deg_));
   }
   pending_.release(c);
 }
@@ -400,12 +431,13 @@ void Monitor::print_status(int64_t now_mono) {
   int alive = 0;
   for (const AliveController& a : alive_) alive += a.id != 0 && now_mono - a.last_mono_ns <= 250 * kMs ? 1 : 0;
   metrics_.alive_controllers(alive);
-  if (options_.quiet) return;
   uint64_t deadline = 0, liveliness = 0;
   for (const auto& [key, c] : run_counters_) {
     deadline += c.deadline_missed;
     liveliness += c.liveliness_lost;
   }
+  if (options_.view) options_.view->totals(cycles_, cycles_incomplete_, deadline, liveliness);
+  if (options_.quiet) return;
   auto count = [](uint64_t n) { return n == 0 ? std::string("none") : std::to_string(n); };
   const double rms = error_count_ ? std::sqrt(error_sq_sum_deg2_ / static_cast<double>(error_count_)) : std::nan("");
   auto num = [](double v, int decimals) { return std::isfinite(v) ? fmt::format("{:.{}f}", v, decimals) : std::string("-"); };

@@ -4,6 +4,7 @@
 // and the live status line. One thread owns all of it (the Prometheus
 // exporter's threads only read its metrics).
 #include "cycle_join.hpp"
+#include "live_view.hpp"
 #include "metrics.hpp"
 #include "recorder.hpp"
 
@@ -32,6 +33,9 @@ struct MonitorOptions {
   /// Called once per loop iteration (at least every 20 ms) with the monotonic
   /// time: the systemd watchdog's proof that the loop runs. May be empty.
   std::function<void(int64_t)> on_iteration;
+  /// The web view's state (monitor.web_address); nullptr: no web view. Fed
+  /// from this loop: the owner's cycles, every health sample and QoS event.
+  LiveView* view = nullptr;
 };
 
 class Monitor {

@@ -159,6 +159,9 @@ nlohmann::json counters_by_topic(Database& db, const char* counter, int64_t run_
 // ones are attached to the live one's connection and TEMP views named like
 // the tables (found before main's tables) union them, oldest first, so the
 // queries below read the whole retained run. Returns the segments covered.
+
+}  // namespace
+
 int attach_segments(Database& db, const std::string& db_path) {
   std::vector<std::string> closed = recording_segments(db_path);
   closed.pop_back();  // the live one is main
@@ -181,8 +184,6 @@ int attach_segments(Database& db, const std::string& db_path) {
   }
   return static_cast<int>(closed.size()) + 1;
 }
-
-}  // namespace
 
 std::map<std::string, std::string> read_meta(const std::string& db_path) {
   Database db(db_path, Database::Mode::kRead);

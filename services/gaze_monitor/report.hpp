@@ -5,6 +5,7 @@
 // the PNG plots of scripts/plot_recording.py. The monitor writes it on exit;
 // `gaze_monitor report` rebuilds it from any recording with the same code.
 #include "gaze/config.hpp"
+#include "sqlite.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -12,6 +13,11 @@
 #include <string>
 
 namespace gaze::monitor {
+
+/// Attaches the closed segments of db_path (recording_segments) to db and
+/// makes temporary views of every table over all of them; returns the
+/// number of segments covered (1: no closed segment).
+int attach_segments(Database& db, const std::string& db_path);
 
 /// The meta table of a recording (key -> value).
 std::map<std::string, std::string> read_meta(const std::string& db_path);

@@ -81,6 +81,8 @@ struct ServoGatewayConfig {
 
 struct MonitorConfig {
   std::string prometheus_address = "127.0.0.1:9464";  ///< empty: no exporter
+  std::string web_address = "127.0.0.1:9470";  ///< the live web view (docs/RECORDING.md); empty or "off": none
+  double web_history_s = 60.0;         ///< cycles the web view keeps and plots [s]
   int batch_cycles = 33;               ///< cycles per SQLite transaction (~1 s)
   double status_period_s = 1.0;        ///< live status line period [s]
   /// Retention (docs/RECORDING.md): disk use of the segments of one recording [MB, 1e6 bytes]; 0: no limit.
