@@ -7,7 +7,7 @@
 // and takes OUT_DIR/second.png. With SERVICE (live): checks it is shown up,
 // writes OUT_DIR/ready-to-kill, waits (up to 30 s) for OUT_DIR/killed (the
 // test's kill -9, its time in ms since the epoch inside), then polls the same
-// page until SERVICE is shown down and takes OUT_DIR/down.png. Prints one
+// page until SERVICE (by name, whatever its instance) is shown down and takes OUT_DIR/down.png. Prints one
 // JSON object on stdout; every wait is bounded; exit 0 unless the browser
 // could not be driven at all (the test judges the JSON).
 import fs from 'node:fs';
@@ -40,7 +40,7 @@ try {
     status: document.getElementById('ctl-status').textContent,
     joints: document.querySelectorAll('.joint').length,
     health: Object.fromEntries([...document.querySelectorAll('#health tr[data-service] td[data-health]')]
-      .map(td => [td.parentElement.dataset.service + '/' + td.parentElement.dataset.instance, td.dataset.health])),
+      .map(td => [td.parentElement.dataset.service, td.dataset.health])),
     canvases: document.querySelectorAll('canvas').length,
   }));
 
@@ -60,18 +60,17 @@ try {
   await page.screenshot({ path: path.join(out, 'second.png'), fullPage: true });
 
   if (service) {
-    const key = service + '/0';
-    result.service_up_before = result.second.health[key] === 'up';
+    result.service_up_before = result.second.health[service] === 'up';
     fs.writeFileSync(path.join(out, 'ready-to-kill'), String(Date.now()));
     const killedFile = path.join(out, 'killed');
     const waitEnd = Date.now() + 30000;
     while (!fs.existsSync(killedFile) && Date.now() < waitEnd) await sleep(20);
     if (fs.existsSync(killedFile)) {
       const killedAt = Number(fs.readFileSync(killedFile, 'utf8'));
-      const ok = await page.waitForFunction(k => {
-        const td = document.querySelector(`#health tr[data-service="${k.split('/')[0]}"][data-instance="${k.split('/')[1]}"] td[data-health]`);
+      const ok = await page.waitForFunction(name => {
+        const td = document.querySelector(`#health tr[data-service="${name}"] td[data-health]`);
         return td && td.dataset.health === 'down';
-      }, key, { timeout: 15000, polling: 50 }).then(() => true).catch(() => false);
+      }, service, { timeout: 15000, polling: 50 }).then(() => true).catch(() => false);
       result.down_after_ms = ok ? Date.now() - killedAt : null;
       result.after_kill = await snapshot();
       await page.screenshot({ path: path.join(out, 'down.png'), fullPage: true });

@@ -189,15 +189,15 @@ TEST_F(WebView, LiveDataUpdatesAndAKilledServiceShowsDown) {
   EXPECT_EQ(j["second"]["joints"].get<int>(), 6);
   EXPECT_GE(j["second"]["canvases"].get<int>(), 4) << "four uPlot charts";
   EXPECT_NE(file_bytes(dir + "/first.png"), file_bytes(dir + "/second.png")) << "the two screenshots are identical";
-  for (const char* s : {"servo_gateway/0", "gaze_controller/1", "vision_gateway/0", "gaze_monitor/0"}) {
+  for (const char* s : {"servo_gateway", "gaze_controller", "vision_gateway", "gaze_monitor"}) {
     EXPECT_EQ(j["second"]["health"].value(s, ""), "up") << s << ": " << j.dump(2);
   }
   // kill -9 of the vision gateway: shown down within the bound, on the same page.
   EXPECT_TRUE(j["service_up_before"].get<bool>()) << j.dump(2);
   ASSERT_FALSE(j["down_after_ms"].is_null()) << "vision_gateway never shown down: " << j.dump(2);
   EXPECT_LE(j["down_after_ms"].get<double>(), (kDownAfterS + 2.0) * 1000.0) << j.dump(2);
-  EXPECT_EQ(j["after_kill"]["health"].value("servo_gateway/0", ""), "up") << j.dump(2);
-  EXPECT_EQ(j["after_kill"]["health"].value("gaze_controller/1", ""), "up") << j.dump(2);
+  EXPECT_EQ(j["after_kill"]["health"].value("servo_gateway", ""), "up") << j.dump(2);
+  EXPECT_EQ(j["after_kill"]["health"].value("gaze_controller", ""), "up") << j.dump(2);
   std::printf("vision_gateway shown down %.0f ms after kill -9\n", j["down_after_ms"].get<double>());
 
   EXPECT_TRUE(g.alive(mon)) << "the monitor must outlive the vision gateway";
@@ -275,8 +275,8 @@ TEST_F(WebView, AFinishedRecordingIsShownWithoutDds) {
   EXPECT_EQ(j["second"]["last_seq"].get<size_t>(), state["cycles"]["t"].size()) << j.dump(2);
   EXPECT_NE(j["second"]["latest_time"], "-") << j.dump(2);
   // The vision gateway ended the run: shown stopped, not up.
-  EXPECT_EQ(j["second"]["health"].value("vision_gateway/0", ""), "stopped") << j.dump(2);
-  EXPECT_TRUE(j["second"]["health"].contains("gaze_controller/1")) << j.dump(2);
+  EXPECT_EQ(j["second"]["health"].value("vision_gateway", ""), "stopped") << j.dump(2);
+  EXPECT_TRUE(j["second"]["health"].contains("gaze_controller")) << j.dump(2);
   EXPECT_EQ(g.stop(view, 5s), 0) << ProcessGroup::read_file(dir + "/view.log");
 }
 

@@ -175,8 +175,8 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
   j["cycles"] = std::move(c);
 
   std::sort(services.begin(), services.end(), [](const Service& a, const Service& b) {
-    const int c = std::strcmp(a.name, b.name);
-    return c != 0 ? c < 0 : a.instance < b.instance;
+    const int order = std::strcmp(a.name, b.name);
+    return order != 0 ? order < 0 : a.instance < b.instance;
   });
   nlohmann::json sv = nlohmann::json::array();
   for (const Service& s : services) {
@@ -279,7 +279,7 @@ std::unique_ptr<LiveView> load_recording_view(const std::string& db_path, size_t
 
   // Every service's last health sample, judged at the end of the recording.
   int64_t end_ns = last_cycle_ns;
-  if (auto it = meta.find("end_time_ns"); it != meta.end()) end_ns = std::max(end_ns, std::stoll(it->second));
+  if (auto it = meta.find("end_time_ns"); it != meta.end()) end_ns = std::max<int64_t>(end_ns, std::stoll(it->second));
   {
     Statement h = db.prepare(
         "SELECT snapshot_id, stamp_ns, monitor_receive_time_ns, service, instance_id, state, topic, deadline_missed, "

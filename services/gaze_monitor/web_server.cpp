@@ -123,6 +123,10 @@ int WebServer::serve(mg_connection* conn) {
          view_.state_json(since, ref ? ref : dds::now_ns(), ref ? ref : service::monotonic_ns()));
     return 200;
   }
+  if (uri == "/favicon.ico") {  // browsers ask for it: no content, no error in the console
+    mg_printf(conn, "HTTP/1.1 204 No Content\r\nContent-Length: 0\r\nConnection: close\r\n\r\n");
+    return 204;
+  }
   const auto it = files_.find(uri);
   if (it == files_.end()) {
     mg_send_http_error(conn, 404, "%s", "not found");
