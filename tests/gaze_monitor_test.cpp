@@ -2,6 +2,7 @@
 // ServoApply, TargetTruth, TargetObservation and ServiceHealth samples with
 // known stamps and values on DDS domain 41, runs the real gaze_monitor, stops
 // it by PID, and checks the SQLite recording, summary.json and `report`.
+#include "support/http.hpp"
 #include "support/process.hpp"
 
 #include "gaze/closed_loop.hpp"
@@ -279,28 +280,7 @@ gaze_msgs_ServiceHealth make_health(const char* service, uint32_t instance, cons
   return h;
 }
 
-std::string http_get(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    close(fd);
-    return "";
-  }
-  const std::string req = "GET " + path + " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n";
-  if (send(fd, req.data(), req.size(), 0) < 0) {
-    close(fd);
-    return "";
-  }
-  std::string out;
-  char buf[4096];
-  ssize_t n = 0;
-  while ((n = recv(fd, buf, sizeof buf, 0)) > 0) out.append(buf, static_cast<size_t>(n));
-  close(fd);
-  return out;
-}
+using gaze::testing::http_get;
 
 bool have_matplotlib() { return std::system("/usr/bin/python3 -c 'import matplotlib' >/dev/null 2>&1") == 0; }
 
@@ -791,7 +771,7 @@ TEST_F(GazeMonitor, BadArgumentsConfigAndPathsFailClearly) {
   const std::string dir = gaze::testing::test_dir("gaze_monitor_bad");
   RunResult r = run("--help");
   EXPECT_EQ(r.status, 0);
-  for (const char* opt : {"--config", "--out", "--duration", "--prometheus", "--quiet", "--log-level", "--plot-script", "report"}) {
+  for (const char* opt : {"--config", "--out", "--duration", "--prometheus", "--web", "--view", "--quiet", "--log-level", "--plot-script", "report"}) {
     EXPECT_NE(r.output.find(opt), std::string::npos) << opt;
   }
   r = run("--config /nonexistent.yaml --out " + dir + "/a");

@@ -14,6 +14,7 @@
 //   - gaze_monitor --view DIR shows that finished recording without DDS.
 // Skipped (with the reason) only where node, the npm modules or chromium are
 // missing: scripts/install-deps.sh installs all three.
+#include "support/http.hpp"
 #include "support/process.hpp"
 
 #include <gtest/gtest.h>
@@ -22,6 +23,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
@@ -68,28 +70,7 @@ std::string wait_url(ProcessGroup& g, size_t i, const std::string& log, std::chr
 
 // GET path from 127.0.0.1:port; the body ("" on failure).
 std::string http_get(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  timeval tv{5, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    close(fd);
-    return "";
-  }
-  const std::string req = "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
-  if (send(fd, req.data(), req.size(), 0) < 0) {
-    close(fd);
-    return "";
-  }
-  std::string resp;
-  char buf[65536];
-  for (ssize_t n; (n = recv(fd, buf, sizeof buf, 0)) > 0;) resp.append(buf, static_cast<size_t>(n));
-  close(fd);
-  const size_t body = resp.find("\r\n\r\n");
-  return body == std::string::npos ? "" : resp.substr(body + 4);
+  return gaze::testing::http_body(gaze::testing::http_get(port, path));
 }
 
 int port_of(const std::string& url) { return std::stoi(url.substr(url.rfind(':') + 1)); }
@@ -137,6 +118,28 @@ std::string file_bytes(const std::string& p) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
+struct System {
+  size_t servo, ctl, mon, vis;
+};
+
+// The four services, the simulated camera on figure8 for duration_s; the
+// monitor with monitor_args after --out DIR/rec.
+System start_system(ProcessGroup& g, const std::string& dir, const std::vector<std::string>& monitor_args,
+                    double duration_s) {
+  System s{};
+  s.servo = g.start("servo_gateway", {bin("servo_gateway"), "--no-realtime"}, dir + "/servo_gateway.log");
+  s.ctl = g.start("gaze_controller", {bin("gaze_controller"), "--no-realtime"}, dir + "/gaze_controller.log");
+  std::vector<std::string> m = {bin("gaze_monitor"), "--out", dir + "/rec", "--prometheus", "off", "--plot-script", "",
+                                "--overwrite"};
+  m.insert(m.end(), monitor_args.begin(), monitor_args.end());
+  s.mon = g.start("gaze_monitor", m, dir + "/gaze_monitor.log");
+  s.vis = g.start("vision_gateway",
+                  {bin("vision_gateway"), "--source", "sim", "--trajectory", "figure8", "--min-readers", "2", "--duration",
+                   std::to_string(duration_s)},
+                  dir + "/vision_gateway.log");
+  return s;
+}
+
 class WebView : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -151,16 +154,8 @@ class WebView : public ::testing::Test {
 TEST_F(WebView, LiveDataUpdatesAndAKilledServiceShowsDown) {
   const std::string dir = gaze::testing::test_dir("web_view_live");
   ProcessGroup g;
-  const size_t servo = g.start("servo_gateway", {bin("servo_gateway"), "--no-realtime"}, dir + "/servo_gateway.log");
-  const size_t ctl = g.start("gaze_controller", {bin("gaze_controller"), "--no-realtime"}, dir + "/gaze_controller.log");
-  const size_t mon = g.start("gaze_monitor",
-                             {bin("gaze_monitor"), "--out", dir + "/rec", "--prometheus", "off", "--web", "127.0.0.1:0",
-                              "--plot-script", "", "--overwrite"},
-                             dir + "/gaze_monitor.log");
-  const size_t vis = g.start("vision_gateway",
-                             {bin("vision_gateway"), "--source", "sim", "--trajectory", "figure8", "--min-readers", "2",
-                              "--duration", "120"},
-                             dir + "/vision_gateway.log");
+  const System sys = start_system(g, dir, {"--web", "127.0.0.1:0"}, 120.0);
+  const size_t servo = sys.servo, ctl = sys.ctl, mon = sys.mon, vis = sys.vis;
   const std::string url = wait_url(g, mon, dir + "/gaze_monitor.log", 10s);
   ASSERT_FALSE(url.empty()) << ProcessGroup::read_file(dir + "/gaze_monitor.log");
 
@@ -235,16 +230,8 @@ TEST_F(WebView, AFinishedRecordingIsShownWithoutDds) {
   const std::string dir = gaze::testing::test_dir("web_view_recording");
   {
     ProcessGroup g;
-    const size_t servo = g.start("servo_gateway", {bin("servo_gateway"), "--no-realtime"}, dir + "/servo_gateway.log");
-    const size_t ctl = g.start("gaze_controller", {bin("gaze_controller"), "--no-realtime"}, dir + "/gaze_controller.log");
-    const size_t mon = g.start("gaze_monitor",
-                               {bin("gaze_monitor"), "--out", dir + "/rec", "--prometheus", "off", "--web", "off",
-                                "--plot-script", "", "--overwrite", "--stop-at-run-end", "--quiet"},
-                               dir + "/gaze_monitor.log");
-    const size_t vis = g.start("vision_gateway",
-                               {bin("vision_gateway"), "--source", "sim", "--trajectory", "figure8", "--min-readers", "2",
-                                "--duration", "4"},
-                               dir + "/vision_gateway.log");
+    const System sys = start_system(g, dir, {"--web", "off", "--stop-at-run-end", "--quiet"}, 4.0);
+    const size_t servo = sys.servo, ctl = sys.ctl, mon = sys.mon, vis = sys.vis;
     EXPECT_NE(g.wait(vis, 60s), -1);
     EXPECT_EQ(g.wait(mon, 30s), 0) << ProcessGroup::read_file(dir + "/gaze_monitor.log");
     g.stop(ctl, 5s);

@@ -38,22 +38,25 @@ if(NOT EXISTS ${GAZE_UPLOT_DIST}/uPlot.iife.min.js)
                   "scripts/install-deps.sh (npm ci --prefix services/gaze_monitor/web). "
                   "gaze_monitor starts without it only with --web off.")
 endif()
+set(_gaze_web_files ${GAZE_WEB_SRC}/index.html ${GAZE_WEB_SRC}/app.js)
+foreach(_f uPlot.iife.min.js uPlot.min.css LICENSE)
+  if(EXISTS ${GAZE_UPLOT_DIST}/${_f})
+    list(APPEND _gaze_web_files ${GAZE_UPLOT_DIST}/${_f})
+  elseif(EXISTS ${GAZE_UPLOT_DIST}/../${_f})
+    list(APPEND _gaze_web_files ${GAZE_UPLOT_DIST}/../${_f})
+  endif()
+endforeach()
 set(_gaze_web_outputs)
-foreach(_f index.html app.js)
+foreach(_src ${_gaze_web_files})
+  get_filename_component(_f ${_src} NAME)
+  if(_f STREQUAL "LICENSE")
+    set(_f uPlot.LICENSE)  # uPlot's MIT licence, installed beside it
+  endif()
   add_custom_command(OUTPUT ${GAZE_WEB_OUT}/${_f}
                      COMMAND ${CMAKE_COMMAND} -E make_directory ${GAZE_WEB_OUT}
-                     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${GAZE_WEB_SRC}/${_f} ${GAZE_WEB_OUT}/${_f}
-                     DEPENDS ${GAZE_WEB_SRC}/${_f} VERBATIM)
+                     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${_src} ${GAZE_WEB_OUT}/${_f}
+                     DEPENDS ${_src} VERBATIM)
   list(APPEND _gaze_web_outputs ${GAZE_WEB_OUT}/${_f})
-endforeach()
-foreach(_f uPlot.iife.min.js uPlot.min.css)
-  if(EXISTS ${GAZE_UPLOT_DIST}/${_f})
-    add_custom_command(OUTPUT ${GAZE_WEB_OUT}/${_f}
-                       COMMAND ${CMAKE_COMMAND} -E make_directory ${GAZE_WEB_OUT}
-                       COMMAND ${CMAKE_COMMAND} -E copy_if_different ${GAZE_UPLOT_DIST}/${_f} ${GAZE_WEB_OUT}/${_f}
-                       DEPENDS ${GAZE_UPLOT_DIST}/${_f} VERBATIM)
-    list(APPEND _gaze_web_outputs ${GAZE_WEB_OUT}/${_f})
-  endif()
 endforeach()
 add_custom_target(gaze_monitor_web ALL DEPENDS ${_gaze_web_outputs})
 add_dependencies(gaze_monitor gaze_monitor_web)

@@ -327,9 +327,13 @@ std::unique_ptr<LiveView> load_recording_view(const std::string& db_path, size_t
     Statement t = db.prepare(
         "SELECT COUNT(*), SUM(CASE WHEN chain_complete = 0 THEN 1 ELSE 0 END) FROM cycles WHERE owner = 1");
     uint64_t dl = 0, ll = 0;
+    // As the live status counts them: up to the end of the run (meta run_end_ns, launcher runs), not the shutdown.
+    const auto end = meta.find("run_end_ns");
     Statement q = db.prepare(
         "SELECT counter, SUM(new_value - COALESCE(old_value, 0)) FROM qos_events WHERE counter IN "
-        "('deadline_missed', 'liveliness_lost') GROUP BY counter");
+        "('deadline_missed', 'liveliness_lost') AND time_ns <= " +
+        (end != meta.end() ? std::to_string(std::stoll(end->second)) : std::string("9223372036854775807")) +
+        " AND (old_value IS NULL OR new_value >= old_value) GROUP BY counter");
     while (q.step()) (q.column_text(0) == "deadline_missed" ? dl : ll) = static_cast<uint64_t>(q.column_i64(1));
     if (t.step()) view->totals(static_cast<uint64_t>(t.column_i64(0)), static_cast<uint64_t>(t.column_i64(1)), dl, ll);
   }

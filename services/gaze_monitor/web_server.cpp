@@ -44,6 +44,14 @@ void send(mg_connection* conn, const char* mime, const std::string& body) {
   mg_write(conn, body.data(), body.size());
 }
 
+// civetweb's own words while it starts (mg_start2 calls this in the starting
+// thread): "cannot bind to 127.0.0.1:9470: 98 (Address already in use)".
+thread_local std::string start_log;
+int log_start_message(const mg_connection*, const char* message) {
+  if (start_log.empty() && message) start_log = message;
+  return 1;  // logged here (and said in the exception), not on stderr
+}
+
 }  // namespace
 
 std::string default_web_dir() {
@@ -69,6 +77,8 @@ WebServer::WebServer(const std::string& address, const std::string& web_dir, con
   const char* options[] = {"listening_ports", address.c_str(), "num_threads", threads.c_str(),
                            "request_timeout_ms", "5000", nullptr};
   mg_callbacks callbacks{};
+  callbacks.log_message = &log_start_message;
+  start_log.clear();
   mg_init_data init{};
   init.callbacks = &callbacks;
   init.user_data = this;
@@ -79,8 +89,9 @@ WebServer::WebServer(const std::string& address, const std::string& web_dir, con
   ctx_ = mg_start2(&init, &error);
   if (!ctx_) {
     mg_exit_library();
-    throw std::runtime_error("web view: cannot listen on " + address + ": " +
-                             (text[0] ? std::string(text.data()) : std::string("unknown error")) +
+    std::string why = text[0] ? std::string(text.data()) : std::string("unknown error");
+    if (!start_log.empty()) why += " (" + start_log + ")";
+    throw std::runtime_error("web view: cannot listen on " + address + ": " + why +
                              " (a port taken by another process? choose another with --web HOST:PORT, 0: a free one)");
   }
   mg_set_request_handler(ctx_, "/", &WebServer::handle, this);

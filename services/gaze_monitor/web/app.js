@@ -103,7 +103,7 @@ function drawHealth(services) {
     topics.forEach((t, i) => {
       const head = i === 0
         ? `<td>${esc(s.service)}</td><td>${s.instance}</td><td class="${s.health}" data-health="${s.health}">${s.health}</td>` +
-          `<td>${fmt(s.last_seen_age_s, 1)} s ago</td><td>${esc(s.state)}</td>`
+          `<td>${fmt(s.last_seen_age_s, 1)} s ${info.mode === 'live' ? 'ago' : 'before the end'}</td><td>${esc(s.state)}</td>`
         : '<td></td><td></td><td></td><td></td><td></td>';
       const nz = v => `<td class="${v ? 'nz' : ''}">${v}</td>`;
       const cells = t ? `<td>${esc(t.topic)}</td>${nz(t.deadline_missed)}${nz(t.liveliness_lost)}${nz(t.sample_lost)}` +
@@ -134,7 +134,8 @@ function draw(state) {
   text('cycles-total', state.cycles_total);
   text('latest-time', last >= 0 ? clock(data.t[last]) : '-');
   text('ctl-status', last >= 0 ? (info.status_names[data.status[last]] || 'UNKNOWN') : '-');
-  text('error-now', last >= 0 ? fmt(data.error[last], 2) + '°' : '-');
+  const err = last >= 0 ? fmt(data.error[last], 2) : '-';
+  text('error-now', err === '-' ? '-' : err + '°');
   text('deadline-missed', state.deadline_missed === 0 ? 'none' : state.deadline_missed);
   text('liveliness-lost', state.liveliness_lost === 0 ? 'none' : state.liveliness_lost);
   document.body.dataset.lastSeq = state.last_seq;
