@@ -40,3 +40,11 @@ if(TARGET gaze_monitor AND TARGET vision_gateway AND TARGET gaze_controller AND 
                        PROPERTIES TIMEOUT 150 RESOURCE_LOCK gaze_dds_domain_47
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endif()
+
+# The web view's state (LiveView) alone: no DDS, no HTTP, no threads.
+if(TARGET gaze_monitor_recording)
+  add_executable(live_view_test live_view_test.cpp)
+  target_link_libraries(live_view_test PRIVATE gaze_monitor_recording GTest::gtest_main nlohmann_json::nlohmann_json)
+  gtest_discover_tests(live_view_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "gaze_monitor." PROPERTIES TIMEOUT 30)
+endif()

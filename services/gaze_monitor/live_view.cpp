@@ -42,22 +42,18 @@ void LiveView::add_cycle(const ViewCycle& c) {
 
 void LiveView::health(const gaze_msgs_ServiceHealth& h, int64_t receive_ns, int64_t receive_mono_ns) {
   std::lock_guard lock(mutex_);
-  Service* slot = nullptr;
-  Service* oldest = &services_[0];
-  for (Service& s : services_) {
-    if (s.used && s.instance == h.instance_id && std::strncmp(s.name, h.service, sizeof s.name) == 0) {
-      slot = &s;
-      break;
-    }
-    if (!slot && !s.used) slot = &s;
-    if (s.receive_mono_ns < oldest->receive_mono_ns) oldest = &s;
-  }
-  if (slot && slot->used && !(slot->instance == h.instance_id && std::strncmp(slot->name, h.service, sizeof slot->name) == 0)) {
-    slot = nullptr;
-  }
+  auto same = [&h](const Service& s) {
+    return s.used && s.instance == h.instance_id && std::strncmp(s.name, h.service, sizeof s.name) == 0;
+  };
+  auto it = std::find_if(services_.begin(), services_.end(), same);
+  if (it == services_.end()) it = std::find_if(services_.begin(), services_.end(), [](const Service& s) { return !s.used; });
   // A new (service, instance) with every slot taken: the one silent longest gives way.
-  if (!slot) slot = oldest;
-  if (!slot->used || slot->instance != h.instance_id || std::strncmp(slot->name, h.service, sizeof slot->name) != 0) {
+  if (it == services_.end()) {
+    it = std::min_element(services_.begin(), services_.end(),
+                          [](const Service& a, const Service& b) { return a.receive_mono_ns < b.receive_mono_ns; });
+  }
+  Service* slot = &*it;
+  if (!same(*slot)) {
     *slot = Service{};
     slot->used = true;
     copy_text(slot->name, h.service, sizeof h.service);
@@ -244,7 +240,7 @@ std::unique_ptr<LiveView> load_recording_view(const std::string& db_path, size_t
 
   std::string sql =
       "SELECT cycle_time_ns, cycle, controller_id, status, observation_is_new, pointing_error_deg, theta_pan_rad, "
-      "theta_tilt_rad, theta_f_pan_rad, theta_f_tilt_rad, dtheta_pan_rad, dtheta_tilt_rad, n_joints, "
+      "theta_tilt_rad, theta_f_pan_rad, theta_f_tilt_rad, n_joints, "
       "capture_to_publish_ms, publish_to_receive_ms, receive_to_command_ms, command_to_servo_receive_ms, "
       "command_to_servo_ms";
   for (int i = 1; i <= gaze_msgs_MAX_JOINTS; ++i) sql += ", q" + std::to_string(i) + "_rad";
@@ -264,16 +260,15 @@ std::unique_ptr<LiveView> load_recording_view(const std::string& db_path, size_t
     for (int k = 0; k < 2; ++k) {
       c.theta_deg[k] = st.column_f64(6 + k) * kDeg;
       c.theta_f_deg[k] = st.column_f64(8 + k) * kDeg;
-      c.dtheta_deg[k] = st.column_f64(10 + k) * kDeg;
     }
-    c.n_joints = static_cast<uint32_t>(std::clamp<int64_t>(st.column_i64(12), 0, gaze_msgs_MAX_JOINTS));
-    const double command_to_servo_receive = st.column_f64(16), command_to_servo = st.column_f64(17);
-    c.latency_ms[0] = st.column_f64(13);
-    c.latency_ms[1] = st.column_f64(14);
-    c.latency_ms[2] = st.column_f64(15);
+    c.n_joints = static_cast<uint32_t>(std::clamp<int64_t>(st.column_i64(10), 0, gaze_msgs_MAX_JOINTS));
+    const double command_to_servo_receive = st.column_f64(14), command_to_servo = st.column_f64(15);
+    c.latency_ms[0] = st.column_f64(11);
+    c.latency_ms[1] = st.column_f64(12);
+    c.latency_ms[2] = st.column_f64(13);
     c.latency_ms[3] = command_to_servo_receive;
     c.latency_ms[4] = command_to_servo - command_to_servo_receive;
-    for (uint32_t i = 0; i < c.n_joints; ++i) c.q_deg[i] = st.column_f64(18 + static_cast<int>(i)) * kDeg;
+    for (uint32_t i = 0; i < c.n_joints; ++i) c.q_deg[i] = st.column_f64(16 + static_cast<int>(i)) * kDeg;
     view->add_cycle(c);
   }
 

@@ -29,7 +29,6 @@ struct ViewCycle {
   double pointing_error_deg = 0.0;  ///< true pointing error (NaN without truth)
   double theta_deg[2] = {0, 0};     ///< camera pan / tilt θ = f(q)
   double theta_f_deg[2] = {0, 0};   ///< the target's pan / tilt θ_f
-  double dtheta_deg[2] = {0, 0};    ///< Δθ
   uint32_t n_joints = 0;
   double q_deg[gaze_msgs_MAX_JOINTS] = {};
   /// capture->publish, publish->controller take, take->command, command->servo receive, servo receive->apply [ms]

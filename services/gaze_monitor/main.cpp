@@ -24,7 +24,9 @@
 // cycles; schema in docs/RECORDING.md; with monitor.recording_max_mb /
 // recording_max_age_s older segments DIR/recording.NNNNNN.sqlite, the oldest
 // deleted, and the report covers the segments kept), Prometheus metrics on
-// monitor.prometheus_address (127.0.0.1 only by default), a live status line
+// monitor.prometheus_address (127.0.0.1 only by default), a live web view on
+// monitor.web_address (127.0.0.1:9470 by default; web_server.hpp; `--view DIR`
+// serves it on a finished recording without DDS), a live status line
 // every monitor.status_period_s, and on exit DIR/summary.json plus PNG plots
 // (scripts/plot_recording.py). `gaze_monitor report` rebuilds those from a recording.
 // With --stop-at-run-end (the launcher) it ends 0.25 s after the vision
@@ -36,7 +38,8 @@
 // dropped; a missing ServoApply marks the cycle incomplete; no truth stream
 // leaves the true pointing error NULL; SIGKILL loses at most the batch being
 // written; a bad configuration, output folder or Prometheus address ends
-// start-up with status 2 and a message; missing python3/matplotlib only skips
+// start-up with status 2 and a message, and so does a web address that cannot
+// be bound (a port taken); missing python3/matplotlib only skips
 // the plots (warning).
 #include "live_view.hpp"
 #include "metrics.hpp"

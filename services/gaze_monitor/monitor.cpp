@@ -85,7 +85,6 @@ ViewCycle view_cycle(const gaze_msgs_ControllerStatus& st, const CycleLatencies&
   for (int k = 0; k < 2; ++k) {
     v.theta_deg[k] = st.theta_rad[k] * kDeg;
     v.theta_f_deg[k] = st.theta_f_rad[k] * kDeg;
-    v.dtheta_deg[k] = st.dtheta_rad[k] * kDeg;
   }
   v.n_joints = std::min<uint32_t>(st.n_joints, gaze_msgs_MAX_JOINTS);
   for (uint32_t i = 0; i < v.n_joints; ++i) v.q_deg[i] = st.q_rad[i] * kDeg;

@@ -2,7 +2,8 @@
 // gaze_monitor's DDS side: the readers of every topic, the waitset loop, the
 // join of statuses with servo applies, validation, QoS-counter bookkeeping
 // and the live status line. One thread owns all of it (the Prometheus
-// exporter's threads only read its metrics).
+// exporter's threads only read its metrics; the web view's threads only copy
+// out of the LiveView it feeds, under the LiveView's mutex).
 #include "cycle_join.hpp"
 #include "live_view.hpp"
 #include "metrics.hpp"
