@@ -35,7 +35,7 @@ set(GAZE_WEB_OUT ${PROJECT_BINARY_DIR}/share/gaze/web)
 set(GAZE_UPLOT_DIST ${GAZE_WEB_SRC}/node_modules/uplot/dist)
 if(NOT EXISTS ${GAZE_UPLOT_DIST}/uPlot.iife.min.js)
   message(WARNING "gaze_monitor web view: ${GAZE_UPLOT_DIST}/uPlot.iife.min.js not found; run "
-                  "scripts/install-deps.sh (npm ci --prefix services/gaze_monitor/web). "
+                  "scripts/install-deps.sh (npm ci --prefix services/gaze_monitor/web), then cmake again. "
                   "gaze_monitor starts without it only with --web off.")
 endif()
 set(_gaze_web_files ${GAZE_WEB_SRC}/index.html ${GAZE_WEB_SRC}/app.js)

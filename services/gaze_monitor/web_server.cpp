@@ -66,7 +66,8 @@ WebServer::WebServer(const std::string& address, const std::string& web_dir, con
     const fs::path p = fs::path(web_dir) / name;
     if (!fs::is_regular_file(p)) {
       throw std::runtime_error("web view: " + p.string() + " is missing (the build copies the page and uPlot there; "
-                               "npm ci --prefix services/gaze_monitor/web, see scripts/install-deps.sh)");
+                               "npm ci --prefix services/gaze_monitor/web, see scripts/install-deps.sh, then cmake again; "
+                               "or --web off)");
     }
     files_[std::string("/") + name] = {mime, read_file(p)};
   }
