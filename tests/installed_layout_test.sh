@@ -5,7 +5,9 @@
 #    PREFIX/share/gaze/config/gaze.yaml (not the source tree's);
 #  - the installed gaze_sim runs on its installed configuration and URDF;
 #  - the installed launch.sh finds PREFIX/bin, runs the whole system for a
-#    few seconds on loopback and writes its recording into ./out/system.
+#    few seconds on loopback and writes its recording into ./out/system;
+#  - the web view's page and uPlot are in PREFIX/share/gaze/web, and the
+#    installed monitor serves them (its URL printed).
 # Catches: executables that default to the build tree's configuration, and a
 # launcher that looks for PREFIX/share/gaze/build/bin (issue 13).
 # usage: installed_layout_test.sh BUILD_DIR DDS_DOMAIN
@@ -44,9 +46,13 @@ PY
 done
 # The installed launcher, from here: PREFIX/bin found, the recording in ./out/system.
 export GAZE_DDS_DOMAIN=$domain
-timeout 120 "$prefix/share/gaze/deploy/launch.sh" --duration 4 --no-realtime --prometheus off >launch.log 2>&1
+for f in index.html app.js uPlot.iife.min.js uPlot.min.css; do
+  [ -f "$prefix/share/gaze/web/$f" ] || fail "the web view's $prefix/share/gaze/web/$f not installed"
+done
+timeout 120 "$prefix/share/gaze/deploy/launch.sh" --duration 4 --no-realtime --prometheus off --web 127.0.0.1:0 >launch.log 2>&1
 rc=$?
 [ $rc = 0 ] || { tail -30 launch.log; fail "installed launch.sh: status $rc"; }
+grep -q "Live web view: http://127.0.0.1:" launch.log || { head -20 launch.log; fail "the installed monitor served no web view"; }
 grep -q "$prefix/bin/servo_gateway" launch.log || { head -20 launch.log; fail "launch.sh did not start PREFIX/bin/servo_gateway"; }
 [ -f out/system/summary.json ] && [ -f out/system/recording.sqlite ] || { ls -R out; fail "no recording in ./out/system"; }
 python3 - out/system/summary.json <<'PY' || fail "the installed run's summary"

@@ -3,7 +3,7 @@
 // it started checked gone (by the GAZE_DDS_DOMAIN of their environment):
 // a second run into the same --out keeps the first recording (issue 13), an
 // --out that cannot be made stops it with status 2 and a message, the
-// Prometheus port is chosen on the command line and printed, and a clean run
+// Prometheus and web view ports are chosen on the command line and printed, and a clean run
 // reports no deadline miss from its own shutdown. And --version on every
 // executable.
 #include "support/process.hpp"
@@ -80,6 +80,8 @@ TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
   for (const LaunchResult* r : {&first, &second}) {
     EXPECT_TRUE(std::regex_search(r->log, std::regex("Prometheus metrics: http://127\\.0\\.0\\.1:[1-9][0-9]*/metrics")))
         << r->log;
+    // And the web view on the port asked for (0: a free one), its URL printed too.
+    EXPECT_TRUE(std::regex_search(r->log, std::regex("Live web view: http://127\\.0\\.0\\.1:[1-9][0-9]*/"))) << r->log;
   }
   // Honest summaries: the monitor stopped at the end of the run, before the
   // others (the last status line is not NO_JOINT_STATE), and the in-process
