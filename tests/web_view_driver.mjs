@@ -43,6 +43,9 @@ try {
     health: Object.fromEntries([...document.querySelectorAll('#health tr[data-service] td[data-health]')]
       .map(td => [td.parentElement.dataset.service, td.dataset.health])),
     canvases: document.querySelectorAll('canvas').length,
+    // app.js's own arrays: the charts' x must be in time order.
+    time_ordered: data.t.every((v, i, a) => i === 0 || a[i - 1] <= v),
+    points: data.t.length,
   }));
 
   await page.goto(url, { waitUntil: 'load', timeout: 15000 });

@@ -183,6 +183,8 @@ TEST_F(WebView, LiveDataUpdatesAndAKilledServiceShowsDown) {
   EXPECT_NE(j["second"]["latest_time"], j["first"]["latest_time"]) << j.dump(2);
   EXPECT_EQ(j["second"]["joints"].get<int>(), 6);
   EXPECT_GE(j["second"]["canvases"].get<int>(), 4) << "four uPlot charts";
+  EXPECT_TRUE(j["second"]["time_ordered"].get<bool>()) << "cycles finished late (no apply) are put in time order";
+  EXPECT_TRUE(j["after_kill"]["time_ordered"].get<bool>());
   EXPECT_NE(file_bytes(dir + "/first.png"), file_bytes(dir + "/second.png")) << "the two screenshots are identical";
   for (const char* s : {"servo_gateway", "gaze_controller", "vision_gateway", "gaze_monitor"}) {
     EXPECT_EQ(j["second"]["health"].value(s, ""), "up") << s << ": " << j.dump(2);

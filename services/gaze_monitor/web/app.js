@@ -64,6 +64,18 @@ function append(c) {
     data.q.forEach((a, i) => a.push(c.q_deg[i] ? c.q_deg[i][k] : null));
     data.lat.forEach((a, s) => a.push(c.latency_ms[s][k]));
   }
+  // A cycle whose servo apply never came is finished up to 200 ms after later
+  // ones (docs/RECORDING.md, how cycles are joined): the stream is in the
+  // order cycles were finished, the charts want time order.
+  let sorted = true;
+  for (let k = Math.max(1, data.t.length - n); k < data.t.length && sorted; ++k) sorted = data.t[k - 1] <= data.t[k];
+  if (!sorted) {
+    const order = data.t.map((_, k) => k).sort((a, b) => data.t[a] - data.t[b]);
+    const permute = a => order.map(k => a[k]);
+    for (const key of ['t', 'error', 'pan', 'tilt', 'tpan', 'ttilt', 'status']) data[key] = permute(data[key]);
+    data.q = data.q.map(permute);
+    data.lat = data.lat.map(permute);
+  }
   // The window: the ring's size, as the server keeps it.
   const extra = data.t.length - info.capacity;
   if (extra > 0) {
