@@ -37,7 +37,8 @@ done
 
 # node and npm: the web view's charting library (uPlot) and its test driver
 # (playwright-core) come from npm (services/gaze_monitor/web/package-lock.json).
-# A node that is already there (with its npm) is used as it is.
+# A node that is already there (with its npm) is used as it is; Debian 12's
+# nodejs 18 is enough (playwright-core 1.61 is the last that runs on node 18).
 if ! command -v npm >/dev/null 2>&1; then
   for p in nodejs npm; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
