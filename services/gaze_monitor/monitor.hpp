@@ -2,8 +2,10 @@
 // gaze_monitor's DDS side: the readers of every topic, the waitset loop, the
 // join of statuses with servo applies, validation, QoS-counter bookkeeping
 // and the live status line. One thread owns all of it (the Prometheus
-// exporter's threads only read its metrics).
+// exporter's threads only read its metrics; the web view's threads only copy
+// out of the LiveView it feeds, under the LiveView's mutex).
 #include "cycle_join.hpp"
+#include "live_view.hpp"
 #include "metrics.hpp"
 #include "recorder.hpp"
 
@@ -32,6 +34,9 @@ struct MonitorOptions {
   /// Called once per loop iteration (at least every 20 ms) with the monotonic
   /// time: the systemd watchdog's proof that the loop runs. May be empty.
   std::function<void(int64_t)> on_iteration;
+  /// The web view's state (monitor.web_address); nullptr: no web view. Fed
+  /// from this loop: the owner's cycles, every health sample and QoS event.
+  LiveView* view = nullptr;
 };
 
 class Monitor {
