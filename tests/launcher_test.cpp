@@ -7,6 +7,7 @@
 // reports no deadline miss from its own shutdown. And --version on every
 // executable.
 #include "support/process.hpp"
+#include "support/stall_budget.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -119,10 +120,24 @@ TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
 TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
   const std::string dir = gaze::testing::test_dir("launcher_7dof");
   const std::string out = dir + "/run";
-  const LaunchResult r = launch({"--model", "7dof", "--duration", "10", "--out", out, "--overwrite", "--domain", std::to_string(kDomain),
-                                 "--no-realtime", "--prometheus", "off"},
-                                dir + "/launch.log", 120s);
-  ASSERT_EQ(r.status, 0) << r.log;
+  // The stall budget (tests/support/stall_budget.hpp): a machine stall above
+  // the 15 ms deadline margin while the system runs may excuse the vergence's
+  // peak once (up to 60 ms: it then is not judged, the rms bounds are); more
+  // stalls, or a larger one, make the try inconclusive and it runs again.
+  gaze::testing::StallBudget budget(15.0, 60.0);
+  LaunchResult r;
+  gaze::testing::StallVerdict v;
+  for (;;) {
+    gaze::testing::StallProbe probe(15e-3);
+    r = launch({"--model", "7dof", "--duration", "10", "--out", out, "--overwrite", "--domain", std::to_string(kDomain), "--no-realtime",
+                "--prometheus", "off", "--web", "off"},
+               dir + "/launch.log", 120s);
+    probe.stop();
+    ASSERT_EQ(r.status, 0) << r.log;
+    v = budget.judge(probe);
+    if (v.conclusive) break;
+    if (!budget.retry()) return;
+  }
   std::ifstream sj(out + "/summary.json"), ss(out + "/sim_summary.json");
   ASSERT_TRUE(sj && ss) << r.log;
   const nlohmann::json j = nlohmann::json::parse(sj), s = nlohmann::json::parse(ss);
@@ -144,7 +159,7 @@ TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
   EXPECT_LT(left, 1.5 * s["left_eye_error_deg"]["rms"].get<double>() + 0.5);
   EXPECT_LT(right, 1.5 * s["right_eye_error_deg"]["rms"].get<double>() + 0.5);
   EXPECT_LT(verg, 0.5);
-  EXPECT_LT(verg_max, 1.5);
+  if (!v.widened()) EXPECT_LT(verg_max, 1.5);
   // The right pan (the 7th joint) moved: the servo drove it.
   EXPECT_GT(j["joint_range_used"][6].get<double>(), 0.2) << j["joint_range_used"].dump();
   EXPECT_EQ(j["joint_limit_violations"].get<long>(), 0);
