@@ -13,7 +13,7 @@ role_publish() {
   case "$1" in
     vision_gateway) echo "gaze/target_observation gaze/target_truth gaze/health" ;;
     gaze_controller) echo "gaze/joint_command gaze/controller_status gaze/health gaze/gaze_event" ;;
-    servo_gateway) echo "gaze/joint_state gaze/servo_apply gaze/health" ;;
+    servo_gateway) echo "gaze/joint_state gaze/servo_apply gaze/health gaze/base_motion" ;;  # base_motion: the simulated head's moving base
     gaze_monitor) echo "" ;;  # reads only
     application) echo "gaze/gaze_goal" ;;  # gaze::Client, gazectl: may steer the gaze (docs/GOALS.md)
     bench) echo "bench/ping bench/pong" ;;
@@ -23,8 +23,8 @@ role_publish() {
 role_subscribe() {
   case "$1" in
     vision_gateway) echo "" ;;
-    gaze_controller) echo "gaze/target_observation gaze/joint_state gaze/gaze_goal gaze/servo_apply" ;;  # servo_apply: its commands' wait for the servo tick (phase steering)
-    servo_gateway) echo "gaze/joint_command" ;;
+    gaze_controller) echo "gaze/target_observation gaze/joint_state gaze/gaze_goal gaze/servo_apply gaze/base_motion" ;;  # servo_apply: its commands' wait for the servo tick (phase steering)
+    servo_gateway) echo "gaze/joint_command gaze/target_truth" ;;  # target_truth: the simulated base's time origin (the camera's epoch)
     gaze_monitor) echo "gaze/*" ;;
     application) echo "gaze/gaze_event gaze/controller_status" ;;
     bench) echo "bench/ping bench/pong" ;;
@@ -71,7 +71,7 @@ write_governance() {
       <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
       <rtps_protection_kind>NONE</rtps_protection_kind>
       <topic_access_rules>
-$(for t in gaze/joint_command gaze/joint_state gaze/target_observation "bench/*"; do
+$(for t in gaze/joint_command gaze/joint_state gaze/target_observation gaze/base_motion "bench/*"; do
     topic_rule "$t" ENCRYPT_WITH_ORIGIN_AUTHENTICATION NONE
   done)
 $(topic_rule "*" SIGN NONE)

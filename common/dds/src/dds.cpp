@@ -307,6 +307,16 @@ SystemQos system_qos(const GazeConfig& c) {
   q.joint_state.deadline_s = d.deadline_margin * T;
   q.joint_state.liveliness_lease_s = d.liveliness_lease_s;
 
+  // Base motion (gaze/base_motion): a control stream like the joint state
+  // (best effort: a retransmitted sample is older than the next fresh one),
+  // but every sample is used (the controller interpolates the base's pose at
+  // each observation's capture instant): keep last 16, more than the 6 that
+  // arrive in one 30 ms cycle at 200 Hz.
+  q.base_motion.reliable = false;
+  q.base_motion.history_depth = 16;
+  q.base_motion.deadline_s = d.deadline_margin * d.base_motion_period_s;
+  q.base_motion.liveliness_lease_s = d.liveliness_lease_s;
+
   q.command.reliable = false;
   // The topic has no key: every controller writes the one instance, so keep
   // last 1 let a standby's command replace the primary's when both arrived

@@ -9,6 +9,7 @@ namespace gaze::dds {
 template <> struct Type<gaze_msgs_TargetObservation> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_TargetObservation_desc; };
 template <> struct Type<gaze_msgs_TargetTruth> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_TargetTruth_desc; };
 template <> struct Type<gaze_msgs_JointState> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_JointState_desc; };
+template <> struct Type<gaze_msgs_BaseMotion> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_BaseMotion_desc; };
 template <> struct Type<gaze_msgs_JointCommand> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_JointCommand_desc; };
 template <> struct Type<gaze_msgs_ControllerStatus> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ControllerStatus_desc; };
 template <> struct Type<gaze_msgs_ServoApply> { static constexpr const dds_topic_descriptor_t* desc = &gaze_msgs_ServoApply_desc; };
@@ -20,6 +21,7 @@ namespace topic {
 inline constexpr const char* kObservation = "gaze/target_observation";
 inline constexpr const char* kTruth = "gaze/target_truth";
 inline constexpr const char* kJointState = "gaze/joint_state";
+inline constexpr const char* kBaseMotion = "gaze/base_motion";
 inline constexpr const char* kJointCommand = "gaze/joint_command";
 inline constexpr const char* kStatus = "gaze/controller_status";
 inline constexpr const char* kServoApply = "gaze/servo_apply";
@@ -33,6 +35,7 @@ struct SystemQos {
   QosSpec observation;  ///< best effort, keep last 4, deadline margin x camera period
   QosSpec truth;        ///< reliable, keep last 64 (monitor only)
   QosSpec joint_state;  ///< best effort, keep last 1, deadline margin x T, liveliness lease
+  QosSpec base_motion;  ///< best effort, keep last 16, deadline margin x dds.base_motion_period_s, liveliness lease
   QosSpec command;      ///< best effort, keep last 1, deadline, lease, lifespan, shared ownership with a strength
   QosSpec status;       ///< reliable, keep last 256: the monitor's records must not be lost
   QosSpec servo_apply;  ///< reliable, keep last 256
