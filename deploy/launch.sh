@@ -13,6 +13,8 @@
 #                    [--extra-target SPEC]... [--out DIR] [--overwrite] [--config FILE] [--seed N]
 #                    [--domain N] [--prometheus HOST:PORT|off] [--bin DIR] [--no-realtime] [--standby] [--secure]
 #                    [--robot-id ID] [--model 6dof|7dof]
+#                    [--base-motion torso-yaw|walk|FILE.csv] [--egomotion-compensation on|off]
+#                    [--base-motion-stop-after S]
 #
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included, + 0.5 s: 27.2 s for the paper's);
@@ -39,6 +41,17 @@
 #                   docs/CORE.md "Two eyes"); every service and the in-process
 #                   reference run it (default: $GAZE_MODEL, else the configuration's
 #                   model section as written)
+#   --base-motion M the head base moves (docs/CORE.md "Egomotion compensation", "In the
+#                   distributed system"): torso-yaw (yaw +-20 deg at 0.5 Hz), walk (bobbing
+#                   and rolling), or FILE.csv (header t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad):
+#                   the simulated head publishes it on gaze/base_motion, the simulated camera
+#                   sees the (world-fixed) trajectory from the moving base, and the in-process
+#                   reference runs the same (default: a still base, no gaze/base_motion)
+#   --egomotion-compensation on|off  the controllers (and the reference) use the base's
+#                   motion, or ignore it (default: egomotion.compensation of the configuration, on)
+#   --base-motion-stop-after S  fault injection: the simulated head stops publishing the
+#                   base's motion after S s of the run (the base keeps moving): the
+#                   controller falls back to no compensation (docs/FAULTS.md)
 #   --bin DIR       the executables (default: build/bin of the source tree; installed
 #                   (cmake --install), PREFIX/bin next to this PREFIX/share/gaze/deploy)
 #   --no-realtime   run the loops SCHED_OTHER without mlockall
@@ -69,6 +82,7 @@ if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; 
   out="$PWD/out/system"
 fi
 domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=()
+base_motion="" egomotion="" base_stop_after=""
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -84,6 +98,9 @@ while [ $# -gt 0 ]; do
     --robot-id) robot_id=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
     --model) model=$2; shift 2 ;;
+    --base-motion) base_motion=$2; shift 2 ;;
+    --egomotion-compensation) egomotion=$2; shift 2 ;;
+    --base-motion-stop-after) base_stop_after=$2; shift 2 ;;
     --no-realtime) rt=(--no-realtime); shift ;;
     --standby) standby=1; shift ;;
     --secure) secure=1; shift ;;
@@ -95,6 +112,28 @@ for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; d
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
 [ -f "$config" ] || { echo "launch.sh: configuration $config not found" >&2; exit 2; }
+# The moving base: the same motion to the simulated head (servo_gateway), the
+# simulated camera (vision_gateway) and the in-process reference; the
+# compensation switch to the controllers and the reference.
+base_arg=() ego_arg=() base_stop_arg=()
+if [ -n "$base_motion" ]; then
+  case "$base_motion" in
+    torso-yaw|walk) ;;
+    *) [ -f "$base_motion" ] || { echo "launch.sh: --base-motion '$base_motion': expected torso-yaw, walk or an existing CSV file" >&2; exit 2; }
+       base_motion=$(cd "$(dirname "$base_motion")" && pwd)/$(basename "$base_motion") ;;
+  esac
+  base_arg=(--base-motion "$base_motion")
+fi
+if [ -n "$egomotion" ]; then
+  case "$egomotion" in on|off) ;; *) echo "launch.sh: --egomotion-compensation '$egomotion': expected on or off" >&2; exit 2 ;; esac
+  ego_arg=(--egomotion-compensation "$egomotion")
+fi
+if [ -n "$base_stop_after" ]; then
+  [ -n "$base_motion" ] || { echo "launch.sh: --base-motion-stop-after needs --base-motion" >&2; exit 2; }
+  [[ "$base_stop_after" =~ ^[0-9]+(\.[0-9]+)?$ ]] ||
+    { echo "launch.sh: --base-motion-stop-after '$base_stop_after': expected seconds (a number >= 0)" >&2; exit 2; }
+  base_stop_arg=(--base-motion-stop-after "$base_stop_after")
+fi
 # The output folder: never a previous recording overwritten without --overwrite.
 holds_recording() { [ -e "$1/recording.sqlite" ] || [ -e "$1/summary.json" ]; }
 if [ $overwrite = 0 ] && holds_recording "$out"; then
@@ -149,7 +188,8 @@ fi
 seed_arg=()
 [ -n "$seed" ] && seed_arg=(--seed "$seed")
 sim() {  # sim [--duration S]: the in-process reference into sim_summary.json
-  "$bin/gaze_sim" --config "$config" "${model_arg[@]}" --trajectory "$trajectory" --variant full "${seed_arg[@]}" "$@" --quiet \
+  "$bin/gaze_sim" --config "$config" "${model_arg[@]}" --trajectory "$trajectory" --variant full "${seed_arg[@]}" \
+    "${base_arg[@]}" "${ego_arg[@]}" "$@" --quiet \
     --summary-json "$out/sim_summary.json" 2>"$out/logs/gaze_sim.log" ||
     { echo "launch.sh: gaze_sim failed on this trajectory:" >&2; sed 's/^/    /' "$out/logs/gaze_sim.log" >&2; exit 2; }
 }
@@ -195,11 +235,12 @@ stop_all() {
 trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit 130' INT TERM
 
 echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, robot id ${GAZE_ROBOT_ID:-from config}," \
-     "trajectory $trajectory, ${duration} s, out $out, Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}"
-start servo_gateway "$bin/servo_gateway" --config "$config" "${rt[@]}"
-start gaze_controller "$bin/gaze_controller" --config "$config" "${rt[@]}"
+     "trajectory $trajectory${base_motion:+, base motion $base_motion (egomotion compensation ${egomotion:-from config})}, ${duration} s, out $out, Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}"
+start servo_gateway "$bin/servo_gateway" --config "$config" "${base_arg[@]}" "${base_stop_arg[@]}" "${rt[@]}"
+start gaze_controller "$bin/gaze_controller" --config "$config" "${ego_arg[@]}" "${rt[@]}"
 if [ $standby = 1 ]; then
-  start gaze_controller_standby "$bin/gaze_controller" --config "$config" --controller-id 2 --ownership-strength 50 "${rt[@]}"
+  start gaze_controller_standby "$bin/gaze_controller" --config "$config" --controller-id 2 --ownership-strength 50 \
+    "${ego_arg[@]}" "${rt[@]}"
 fi
 # The monitor's live status goes to the terminal (and to its log).
 # (process substitution, so that $! is the monitor itself, not tee)
@@ -219,7 +260,7 @@ url=$(grep -o "Prometheus [^;]*" "$out/logs/gaze_monitor.log" 2>/dev/null | head
 [ -n "$url" ] && echo "Prometheus metrics: $url"
 min_readers=2
 start vision_gateway "$bin/vision_gateway" --config "$config" --source sim --trajectory "$trajectory" \
-  "${extra_targets[@]}" "${seed_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
+  "${extra_targets[@]}" "${seed_arg[@]}" "${base_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
 vision_pid=${pids[-1]}
 
 # Wait for the end of the run (the vision gateway's duration) or for any death.

@@ -19,6 +19,20 @@
 //   writes gaze/health              ServiceHealth      1 s     reliable, transient local
 //   reads  gaze/gaze_goal           GazeGoal           any     reliable, volatile, keep last 16 (at most 16 a cycle)
 //   writes gaze/gaze_event          GazeEvent          events  reliable, transient local, keep last 64
+//   reads  gaze/base_motion         BaseMotion         5 ms    best effort, keep last 16, deadline 1.5 x 5 ms, liveliness
+//                                                              100 ms: the head base's motion in a world frame; every
+//                                                              sample offered to the core's gaze::BaseMotionGate
+//                                                              (GazeController::add_base_motion), as in gaze_sim
+// Egomotion (docs/CORE.md "Egomotion compensation", "In the distributed system"):
+//   no base motion ever accepted (or --egomotion-compensation off)
+//                                   -> OFF: the paper's controller, unchanged
+//   bad base-motion sample (NaN, not a rotation, absurd rate or speed, stamp
+//     back, duplicate, in the future)
+//                                   -> rejected, counted (status, health), logged once per second
+//   the stream stops (nothing accepted for egomotion.max_age_s)
+//                                   -> STALE: falls back to no compensation (base held where last
+//                                      seen), EGOMOTION_LOST event, a warning; COMPENSATING again
+//                                      with EGOMOTION_RESUMED when it comes back
 // Goals (docs/GOALS.md): every received goal is validated by the core at once
 // (against the last joint state) and answered by GOAL_ACCEPTED or
 // GOAL_REJECTED with a reason; the newest accepted one preempts the goal in
@@ -114,6 +128,11 @@ int main(int argc, char** argv) {
                  "ownership strength of the command writer, arbitrated by the servo gateway (default: controller_service.ownership_strength; "
                  "a hot standby uses a lower one)")
       ->check(CLI::Range(0, 1000000));
+  std::string egomotion_compensation;
+  app.add_option("--egomotion-compensation", egomotion_compensation,
+                 "on: use gaze/base_motion when it comes (the target tracked in the world frame, the base's motion fed "
+                 "forward); off: ignore it (default: egomotion.compensation)")
+      ->check(CLI::IsMember({"on", "off"}));
   gaze::service::add_loop_options(app, opt);
   CLI11_PARSE(app, argc, argv);
 
@@ -122,6 +141,7 @@ int main(int argc, char** argv) {
   auto& svc = cfg.services.controller;
   if (controller_id > 0) svc.controller_id = controller_id;
   if (strength >= 0) svc.ownership_strength = strength;
+  if (!egomotion_compensation.empty()) cfg.controller.egomotion.compensation = egomotion_compensation == "on";
   const gaze::HeadModel& model = *cfg.head;
   const int n = model.dof();
   const double T = cfg.control_period_s;
@@ -145,6 +165,7 @@ int main(int argc, char** argv) {
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
     gaze::dds::Reader<gaze_msgs_GazeGoal> goal_reader(participant, topic::kGoal, qos.goal);
     gaze::dds::Writer<gaze_msgs_GazeEvent> event_writer(participant, topic::kEvent, qos.event);
+    gaze::dds::Reader<gaze_msgs_BaseMotion> bm_reader(participant, topic::kBaseMotion, qos.base_motion);
     // The servo's apply records of this controller's commands: their wait for
     // the servo tick steers this cycle's phase (controller_service.servo_phase_target_s).
     gaze::dds::Reader<gaze_msgs_ServoApply> apply_reader(participant, topic::kServoApply, qos.servo_apply);
@@ -159,8 +180,9 @@ int main(int argc, char** argv) {
     gaze::dds::ShutdownSignal shutdown(participant);
 
     gaze::GazeController controller(model, cfg.controller);
-    spdlog::info("controller {} (ownership strength {}), {} joints, T = {} ms, model {}", id, svc.ownership_strength, n,
-                 T * 1e3, cfg.model.urdf_path);
+    spdlog::info("controller {} (ownership strength {}), {} joints, T = {} ms, model {}; egomotion compensation {}", id,
+                 svc.ownership_strength, n, T * 1e3, cfg.model.urdf_path,
+                 cfg.controller.egomotion.compensation ? "on (when gaze/base_motion comes)" : "off");
 
     // The core's clock: seconds since this epoch on CLOCK_MONOTONIC.
     const int64_t epoch_mono = monotonic_ns();
@@ -201,7 +223,13 @@ int main(int argc, char** argv) {
     gaze::GazeStatus last_status = gaze::GazeStatus::kWaitingForTarget;
     const std::vector<const gaze::dds::EntityCounters*> endpoints = {&obs_reader.counters(), &js_reader.counters(),
                                                                      &cmd_writer.counters(), &status_writer.counters(),
-                                                                     &goal_reader.counters(), &event_writer.counters()};
+                                                                     &goal_reader.counters(), &event_writer.counters(),
+                                                                     &bm_reader.counters()};
+    gaze_msgs_BaseMotion bm_buf[16];
+    dds_sample_info_t bm_info[16];
+    gaze::BaseMotion bm;
+    gaze::EgomotionState last_ego = gaze::EgomotionState::kOff;
+    gaze::service::LogLimiter bm_log;
     int64_t next_health_ns = 0;
     const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
 
@@ -345,6 +373,34 @@ int main(int argc, char** argv) {
         }
         if (k < 8) break;
       }
+      // Base motion: every new sample offered to the core's gate (validated,
+      // counted, kept in its fixed ring). Its sampling instant on the core's
+      // clock: its arrival minus its age (realtime stamps, clocks synchronised).
+      for (;;) {
+        const int k = bm_reader.take(bm_buf, bm_info, 16);
+        const int64_t rx = now_ns();
+        const int64_t rx_mono = monotonic_ns();
+        for (int i = 0; i < k; ++i) {
+          const gaze_msgs_BaseMotion& b = bm_buf[i];
+          bm.t_s = to_s(rx_mono) - static_cast<double>(rx - b.stamp_ns) * 1e-9;
+          bm.seq = b.seq;
+          for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) bm.R_wb(r, c) = b.orientation_wb[3 * r + c];
+            bm.p_wb_m[r] = b.position_m[r];
+            bm.omega_w_radps[r] = b.angular_velocity_w_rad_s[r];
+            bm.v_w_mps[r] = b.linear_velocity_w_m_s[r];
+          }
+          const gaze::BaseMotionVerdict v = controller.add_base_motion(bm, to_s(rx_mono));
+          if (v != gaze::BaseMotionVerdict::kAccepted && v != gaze::BaseMotionVerdict::kDisabled) {
+            bm_reader.counters().rejected.fetch_add(1);
+            if (bm_log.allow(rx_mono)) {
+              spdlog::warn("base-motion sample seq {} rejected: {} ({} rejected in all; {} more in the last second)", b.seq,
+                           gaze::to_string(v), controller.base_motion_counters().rejected(), bm_log.suppressed());
+            }
+          }
+        }
+        if (k < 16) break;
+      }
       const bool have_js = js_gate.have();
       // The network's delay above its fastest, both ways (LoopDelayMeter).
       if (have_js) loop_delay.observe(2e-9 * static_cast<double>(js_gate.excess_ns()), static_cast<double>(wake_mono) * 1e-9);
@@ -473,7 +529,25 @@ int main(int argc, char** argv) {
       st.goal_error_rad = out.goal_error_rad;
       st.goals_accepted = controller.goals_accepted();
       st.goals_rejected = controller.goals_rejected();
+      st.egomotion_state = static_cast<uint32_t>(out.egomotion);
+      st.base_motion_age_s = std::isfinite(out.base_motion_age_s) ? out.base_motion_age_s : -1.0;
+      st.base_motion_accepted = controller.base_motion_counters().accepted();
+      st.base_motion_rejected = controller.base_motion_counters().rejected();
       status_writer.write(st);
+      if (out.egomotion != last_ego) {
+        if (out.egomotion == gaze::EgomotionState::kStale) {
+          spdlog::warn("egomotion {} -> STALE: no base-motion sample accepted for {:.0f} ms (egomotion.max_age_s {:.0f} "
+                       "ms): falling back to no compensation (base held where last seen; {} fallbacks)",
+                       gaze::to_string(last_ego), out.base_motion_age_s * 1e3, cfg.controller.egomotion.max_age_s * 1e3,
+                       controller.egomotion_fallbacks());
+        } else {
+          spdlog::info("egomotion {} -> {}{}", gaze::to_string(last_ego), gaze::to_string(out.egomotion),
+                       out.egomotion == gaze::EgomotionState::kCompensating
+                           ? ": base motion fresh, the target tracked in the world frame, the base fed forward"
+                           : "");
+        }
+        last_ego = out.egomotion;
+      }
       while (controller.events().pop(core_event)) {
         // On the wire in realtime: this instant minus how long ago it happened.
         gaze::dds::event_to_idl(core_event, wake_rt - static_cast<int64_t>((t_s - core_event.t_s) * 1e9), ++event_seq, id,
@@ -498,11 +572,16 @@ int main(int argc, char** argv) {
           std::snprintf(state, sizeof state, "INTRUSION second %s, refused %llu", intrusion_what,
                         static_cast<unsigned long long>(js_source.refused() + obs_source.refused()));
         } else {
-          std::snprintf(state, sizeof state, "%s cycle %llu skipped %llu steps %llu loop %.0fms kp %.0f",
-                        gaze::to_string(out.status), static_cast<unsigned long long>(cycle),
-                        static_cast<unsigned long long>(timer.skipped_ticks()),
-                        static_cast<unsigned long long>(clock_watch.steps() + obs_clock_steps + js_gate.writer_clock_steps()),
-                        loop_delay.delay_s() * 1e3, controller.kp_cap());
+          const int used = std::snprintf(
+              state, sizeof state, "%s cycle %llu skipped %llu steps %llu loop %.0fms kp %.0f", gaze::to_string(out.status),
+              static_cast<unsigned long long>(cycle), static_cast<unsigned long long>(timer.skipped_ticks()),
+              static_cast<unsigned long long>(clock_watch.steps() + obs_clock_steps + js_gate.writer_clock_steps()),
+              loop_delay.delay_s() * 1e3, controller.kp_cap());
+          // The egomotion state once base motion was ever seen (OFF before: as before).
+          if (controller.base_motion_counters().accepted() + controller.base_motion_counters().rejected() > 0 && used > 0 &&
+              static_cast<size_t>(used) < sizeof state) {
+            std::snprintf(state + used, sizeof state - static_cast<size_t>(used), " ego %s", gaze::to_string(out.egomotion));
+          }
         }
         gaze::dds::fill_health(health, "gaze_controller", id, state, endpoints);
         health_writer.write(health);
@@ -527,6 +606,16 @@ int main(int argc, char** argv) {
     health_writer.write(health);
     spdlog::info("stopped after {} cycles ({} skipped ticks); observations fused {}, rejected {}; joint states rejected {}",
                  cycle - 1, timer.skipped_ticks(), obs_accepted, obs_rejected, js_rejected);
+    {
+      const gaze::BaseMotionCounters& bc = controller.base_motion_counters();
+      spdlog::info("base motion: accepted {}, ignored (compensation off) {}, rejected {} (not finite {}, not a rotation {}, "
+                   "rate {}, speed {}, stamp back {}, duplicate {}, future {}); egomotion fallbacks {}, last state {}",
+                   bc.accepted(), bc.count(gaze::BaseMotionVerdict::kDisabled), bc.rejected(),
+                   bc.count(gaze::BaseMotionVerdict::kNotFinite), bc.count(gaze::BaseMotionVerdict::kNotOrthonormal),
+                   bc.count(gaze::BaseMotionVerdict::kRateTooHigh), bc.count(gaze::BaseMotionVerdict::kSpeedTooHigh),
+                   bc.count(gaze::BaseMotionVerdict::kStampBack), bc.count(gaze::BaseMotionVerdict::kDuplicate),
+                   bc.count(gaze::BaseMotionVerdict::kFuture), controller.egomotion_fallbacks(), gaze::to_string(last_ego));
+    }
     spdlog::info("period jitter (wake-up lateness) over {} cycles: p50 {:.0f} us, p99 {:.0f} us, max {:.0f} us; "
                  "later than the deadline margin ({:.0f} ms): {}; offered deadline misses on commands: {}",
                  lateness.count(), lateness.percentile_us(0.5), lateness.percentile_us(0.99), lateness.max_us(),

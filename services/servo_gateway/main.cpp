@@ -13,6 +13,15 @@
 //                                                   on the writers' discovered strength)
 //   writes gaze/joint_state    JointState    5 ms   best effort, deadline 1.5 x T, liveliness 100 ms
 //   writes gaze/servo_apply    ServoApply    30 ms  reliable (one per command: the latency chain)
+//   writes gaze/base_motion    BaseMotion    5 ms   with --base-motion (simulated head only): the head base's
+//                                                   motion in the world frame, from the core's base motions and
+//                                                   SimImu (sim_imu.*: period, delay, noise) as in gaze_sim;
+//                                                   best effort, deadline 1.5 x dds.base_motion_period_s,
+//                                                   liveliness 100 ms
+//   reads  gaze/target_truth   TargetTruth   10 ms  with --base-motion: the base's time origin is the vision
+//                                                   gateway's epoch (stamp_ns - trajectory_time_s of its truth),
+//                                                   so that the camera and the base agree on the base's pose at
+//                                                   every instant; nothing is published before the first truth
 //   writes gaze/health         ServiceHealth 1 s    reliable, transient local
 // The policy (validation, freshness, arbitration between controllers, the
 // stop) is gaze::servo::ServoCore (common/include/gaze/servo_core.hpp, unit
@@ -55,6 +64,7 @@
 #include <atomic>
 
 #include "gaze/config.hpp"
+#include "gaze/egomotion.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/service.hpp"
@@ -129,6 +139,16 @@ int main(int argc, char** argv) {
   std::string backend_name;
   app.add_option("--backend", backend_name, "sim|udp (default: servo_gateway.backend)")
       ->check(CLI::IsMember({"sim", "udp"}));
+  std::string base_motion;
+  double base_motion_stop_after_s = 0.0;
+  app.add_option("--base-motion", base_motion,
+                 "sim backend: the head base moves, torso-yaw | walk | FILE.csv (header t_s,x_m,y_m,z_m,roll_rad,pitch_rad,"
+                 "yaw_rad), published on gaze/base_motion by the simulated IMU (sim_imu.*), time 0 the vision gateway's "
+                 "epoch (from gaze/target_truth); give the vision gateway the same (docs/CORE.md \"Egomotion compensation\")");
+  app.add_option("--base-motion-stop-after", base_motion_stop_after_s,
+                 "fault injection: base-motion samples taken after this base time are not published (the stream stops; "
+                 "the head keeps moving with the base) [s]; 0: never")
+      ->check(CLI::Range(0.0, 86400.0));
   gaze::service::add_loop_options(app, opt);
   CLI11_PARSE(app, argc, argv);
 
@@ -139,6 +159,19 @@ int main(int argc, char** argv) {
   const gaze::HeadModel& model = *cfg.head;
   const int n = model.dof();
   const double dt = cfg.sim_head.servo_period_s;
+  std::unique_ptr<gaze::BaseMotionSource> base;
+  if (!base_motion.empty()) {
+    if (svc.backend != "sim") {
+      spdlog::critical("--base-motion needs the simulated head (--backend sim), not {}", svc.backend);
+      return 2;
+    }
+    try {
+      base = gaze::make_base_motion(base_motion);
+    } catch (const std::exception& e) {
+      spdlog::critical("--base-motion: {}", e.what());
+      return 2;
+    }
+  }
 
   try {
     gaze::servo::UdpBackendParams up;
@@ -170,6 +203,29 @@ int main(int argc, char** argv) {
     gaze::dds::Writer<gaze_msgs_JointState> js_writer(participant, topic::kJointState, qos.joint_state);
     gaze::dds::Writer<gaze_msgs_ServoApply> apply_writer(participant, topic::kServoApply, qos.servo_apply);
     gaze::dds::Writer<gaze_msgs_ServiceHealth> health_writer(participant, topic::kHealth, qos.health);
+    // The moving base (--base-motion): its writer, and the vision gateway's
+    // truth for the time origin.
+    std::unique_ptr<gaze::dds::Writer<gaze_msgs_BaseMotion>> bm_writer;
+    std::unique_ptr<gaze::dds::Reader<gaze_msgs_TargetTruth>> truth_reader;
+    std::unique_ptr<gaze::SimImu> imu;
+    if (base) {
+      bm_writer = std::make_unique<gaze::dds::Writer<gaze_msgs_BaseMotion>>(participant, topic::kBaseMotion, qos.base_motion);
+      truth_reader = std::make_unique<gaze::dds::Reader<gaze_msgs_TargetTruth>>(participant, topic::kTruth, qos.truth);
+      spdlog::info("moving base {}: published on {} every {} ms, {} ms late (sim_imu), gyro noise {} rad/s; time 0: the "
+                   "vision gateway's epoch (waiting for {}){}",
+                   base->name(), topic::kBaseMotion, cfg.sim_imu.period_s * 1e3, cfg.sim_imu.delay_s * 1e3,
+                   cfg.sim_imu.gyro_noise_radps, topic::kTruth,
+                   base_motion_stop_after_s > 0
+                       ? fmt::format("; fault injection: nothing published after {:.3f} s", base_motion_stop_after_s)
+                       : std::string());
+    }
+    int64_t base_epoch_rt = 0;  // realtime of the base's time 0 (0: not known yet)
+    uint64_t bm_seq = 0, bm_withheld = 0;
+    bool bm_stop_logged = false;
+    gaze_msgs_TargetTruth truths[16];
+    dds_sample_info_t truth_infos[16];
+    gaze_msgs_BaseMotion bm_msg{};
+    gaze::BaseMotion bm_sample;
     gaze::dds::ShutdownSignal shutdown(participant);
     StrengthCache strengths(cmd_reader);
     // Per head one controller per strength and per controller id (the
@@ -206,6 +262,7 @@ int main(int argc, char** argv) {
     board_health.topic = backend->peer();
     std::vector<const gaze::dds::EntityCounters*> endpoints = {&cmd_reader.counters(), &js_writer.counters(),
                                                                &apply_writer.counters()};
+    if (bm_writer) endpoints.push_back(&bm_writer->counters());
     if (!board_health.topic.empty()) endpoints.push_back(&board_health);
     auto update_board_health = [&](gaze::servo::BackendStatus bs) {
       const gaze::servo::BackendCounters& bc = backend->counters();
@@ -231,6 +288,52 @@ int main(int argc, char** argv) {
       js.applied_controller_id = cmd_ctl;
       js.clock_steps_ns = core.clock_steps_ns();
       js_writer.write(js);
+    };
+
+    // The base's motion: the time origin from the vision gateway's truth
+    // (every sample says it: stamp - trajectory time; a new origin, i.e. a
+    // restarted vision gateway, restarts the IMU), then every sample the
+    // simulated IMU delivers by now, stamped at its sampling instant.
+    auto publish_base_motion = [&](int64_t now_rt) {
+      for (;;) {
+        const int k = truth_reader->take(truths, truth_infos, 16);
+        for (int i = 0; i < k; ++i) {
+          const int64_t origin = truths[i].stamp_ns - std::llround(truths[i].trajectory_time_s * 1e9);
+          if (base_epoch_rt != 0 && std::llabs(origin - base_epoch_rt) <= 2000000LL) continue;
+          spdlog::info("moving base {}: time origin {} ns from {} ({}), base time now {:.3f} s", base->name(), origin,
+                       topic::kTruth, base_epoch_rt == 0 ? "the vision gateway's epoch" : "a new epoch: IMU restarted",
+                       static_cast<double>(now_rt - origin) * 1e-9);
+          base_epoch_rt = origin;
+          imu = std::make_unique<gaze::SimImu>(*base, cfg.sim_imu);  // rare: a (re)start of the vision gateway
+        }
+        if (k < 16) break;
+      }
+      if (base_epoch_rt == 0) return;
+      const double t = static_cast<double>(now_rt - base_epoch_rt) * 1e-9;
+      if (t < 0.0) return;
+      imu->capture_until(t);
+      while (imu->deliver(t, bm_sample)) {
+        if (base_motion_stop_after_s > 0 && bm_sample.t_s >= base_motion_stop_after_s) {
+          ++bm_withheld;
+          if (!bm_stop_logged) {
+            spdlog::warn("moving base: fault injection: base-motion samples after {:.3f} s withheld (the stream stops, "
+                         "the base keeps moving)",
+                         base_motion_stop_after_s);
+            bm_stop_logged = true;
+          }
+          continue;
+        }
+        bm_msg.stamp_ns = base_epoch_rt + std::llround(bm_sample.t_s * 1e9);
+        bm_msg.seq = ++bm_seq;
+        for (int r = 0; r < 3; ++r) {
+          for (int c = 0; c < 3; ++c) bm_msg.orientation_wb[3 * r + c] = bm_sample.R_wb(r, c);
+          bm_msg.position_m[r] = bm_sample.p_wb_m[r];
+          bm_msg.angular_velocity_w_rad_s[r] = bm_sample.omega_w_radps[r];
+          bm_msg.linear_velocity_w_m_s[r] = bm_sample.v_w_mps[r];
+        }
+        bm_msg.trajectory_time_s = bm_sample.t_s;
+        bm_writer->write(bm_msg);
+      }
     };
 
     backend->activate();
@@ -383,6 +486,7 @@ int main(int argc, char** argv) {
         publish_state(static_cast<gaze_msgs_ServoMode>(o.mode), o.owner_active ? o.owner_seq : 0,
                       o.owner_active ? o.owner_controller_id : 0);
       }
+      if (base) publish_base_motion(now_rt);
       if (now >= next_health_ns) {
         const auto& c = core.counters();
         char state[64];
@@ -423,6 +527,10 @@ int main(int argc, char** argv) {
       if (++tick % js_every == 0 && have) publish_state(gaze_msgs_SERVO_STOPPING, 0, 0);
     }
     backend->deactivate();
+    if (base) {
+      spdlog::info("moving base {}: {} base-motion samples published{}", base->name(), bm_seq,
+                   bm_withheld > 0 ? fmt::format(", {} withheld (--base-motion-stop-after)", bm_withheld) : std::string());
+    }
     js_writer.close();
     cmd_reader.close();
     update_board_health(gaze::servo::BackendStatus::kNoStateYet);

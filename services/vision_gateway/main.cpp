@@ -33,7 +33,14 @@
 //           --extra-target SPEC adds target 1, 2, ... on its own trajectory,
 //           seen by its own SimCamera (same parameters, seed camera.seed + id)
 //           in the same loop; clock started once --min-readers readers are
-//           matched (at most wait_for_readers_s).
+//           matched (at most wait_for_readers_s). --base-motion torso-yaw|walk|
+//           FILE.csv: the head base moves (docs/CORE.md "Egomotion
+//           compensation"): the trajectories are in the world frame W and
+//           the cameras see them from the moving base B, the base's time 0
+//           being this gateway's epoch (the servo gateway's simulated base
+//           takes the same origin from gaze/target_truth, whose
+//           trajectory_time_s is the time since the epoch); the truth stays
+//           the target in B at its instant.
 //   replay  a recorded CSV log (--replay or vision_gateway.replay_file) with
 //           its original timing relative to a new epoch (rows in order of
 //           capture time), same start rule.
@@ -94,7 +101,7 @@ int main(int argc, char** argv) {
   std::string trajectory = "paper";
   std::vector<std::string> extra_targets;
   int64_t seed = -1;
-  std::string replay_path, record_path;
+  std::string replay_path, record_path, base_motion;
   int min_readers = 1;
   double duration_s = 0.0;
   std::string log_level = "info";
@@ -113,6 +120,10 @@ int main(int argc, char** argv) {
                  "--trajectory), seen by its own camera with seed camera.seed + id; repeatable")
       ->expected(1)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  app.add_option("--base-motion", base_motion,
+                 "sim: a moving head base, torso-yaw | walk | FILE.csv (header t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad): "
+                 "the trajectories are in the world frame and seen from the moving base (the same --base-motion as the "
+                 "servo gateway's; docs/CORE.md \"Egomotion compensation\")");
   app.add_option("--seed", seed, "sim: camera noise seed (overrides camera.seed)")
       ->check(CLI::Range(int64_t{0}, int64_t{2000000000}));
   app.add_option("--replay", replay_path,
@@ -139,8 +150,8 @@ int main(int argc, char** argv) {
   if (source.empty()) source = vg.source;
   if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);
   auto given = [&](const char* opt) { return app.count(opt) > 0; };
-  if (source != "sim" && (given("--trajectory") || given("--seed") || given("--extra-target"))) {
-    spdlog::warn("--trajectory/--extra-target/--seed apply to --source sim only");
+  if (source != "sim" && (given("--trajectory") || given("--seed") || given("--extra-target") || given("--base-motion"))) {
+    spdlog::warn("--trajectory/--extra-target/--seed/--base-motion apply to --source sim only");
   }
   if (source != "udp" && given("--udp-port")) spdlog::warn("--udp-port applies to --source udp only");
   if (source != "replay" && given("--replay")) spdlog::warn("--replay applies to --source replay only");
@@ -153,6 +164,7 @@ int main(int argc, char** argv) {
 
   // The source first: a bad log, trajectory or port fails before DDS starts.
   std::unique_ptr<gaze::vision::UdpReceiver> udp;
+  std::unique_ptr<gaze::BaseMotionSource> base;  // outlives `timed`
   std::unique_ptr<gaze::vision::TimedSource> timed;
   std::string label;
   try {
@@ -164,7 +176,14 @@ int main(int argc, char** argv) {
       spdlog::info("sim: trajectory {} ({:.1f} s after a {:.1f} s lead-in), camera {:.0f} ms, latency {:.0f} ms, seed {}",
                    traj->name(), traj->duration_s(), config.sim.settle_s, config.camera.period_s * 1e3,
                    config.camera.latency_s * 1e3, config.camera.seed);
-      auto sim = std::make_unique<gaze::vision::SimSource>(std::move(traj), config.sim.settle_s, config.camera);
+      if (!base_motion.empty()) {
+        base = gaze::make_base_motion(base_motion);
+        spdlog::info("sim: moving base {}: the trajectories are in the world frame, seen from the moving base (time 0: "
+                     "this gateway's epoch)",
+                     base->name());
+        label += " base " + base->name();
+      }
+      auto sim = std::make_unique<gaze::vision::SimSource>(std::move(traj), config.sim.settle_s, config.camera, base.get());
       for (const std::string& spec : extra_targets) {
         auto extra = gaze::make_trajectory(spec, config);
         const std::string name = extra->name();

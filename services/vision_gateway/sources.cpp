@@ -15,19 +15,21 @@
 
 namespace gaze::vision {
 
-SimSource::Target::Target(std::unique_ptr<Trajectory> t, double settle_s, const SimCameraParams& params)
-    : trajectory(std::move(t)), delayed(*trajectory, settle_s), camera(delayed, params) {}
+SimSource::Target::Target(std::unique_ptr<Trajectory> t, double settle_s, const SimCameraParams& params,
+                          const BaseMotionSource* base)
+    : trajectory(std::move(t)), delayed(*trajectory, settle_s), seen(delayed, base), camera(seen, params) {}
 
-SimSource::SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera)
-    : settle_s_(settle_s), camera_(camera) {
-  targets_.push_back(std::make_unique<Target>(std::move(trajectory), settle_s_, camera_));
+SimSource::SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera,
+                     const BaseMotionSource* base)
+    : settle_s_(settle_s), camera_(camera), base_(base) {
+  targets_.push_back(std::make_unique<Target>(std::move(trajectory), settle_s_, camera_, base_));
 }
 
 uint32_t SimSource::add_target(std::unique_ptr<Trajectory> trajectory) {
   const auto id = static_cast<uint32_t>(targets_.size());
   SimCameraParams params = camera_;
   params.seed = camera_.seed + id;  // its own noise and dropouts, repeatable
-  targets_.push_back(std::make_unique<Target>(std::move(trajectory), settle_s_, params));
+  targets_.push_back(std::make_unique<Target>(std::move(trajectory), settle_s_, params, base_));
   return id;
 }
 
@@ -60,7 +62,7 @@ bool SimSource::deliver(int64_t t_ns, TimedObservation& out) {
 }
 
 uint32_t SimSource::truth(int64_t t_ns, size_t k, std::array<double, 3>& p_m) const {
-  const Eigen::Vector3d p = targets_[k]->delayed.position_m(static_cast<double>(t_ns) * 1e-9);
+  const Eigen::Vector3d p = targets_[k]->seen.position_m(static_cast<double>(t_ns) * 1e-9);
   for (int i = 0; i < 3; ++i) p_m[static_cast<size_t>(i)] = p[i];
   return static_cast<uint32_t>(k);
 }

@@ -6,6 +6,7 @@
 #include "replay_log.hpp"
 #include "wire.hpp"
 
+#include "gaze/egomotion.hpp"
 #include "gaze/sim_camera.hpp"
 #include "gaze/trajectory.hpp"
 
@@ -48,9 +49,18 @@ class TimedSource {
 /// trajectory per target: target 0 from the constructor, targets 1, 2, ...
 /// from add_target, each seen by its own camera with the same parameters and
 /// the seed camera.seed + target id.
+///
+/// With a moving base (`base`, vision_gateway --base-motion; docs/CORE.md
+/// "Egomotion compensation", "In the distributed system") the trajectories
+/// are in the world frame W and each camera sees them from the moving head
+/// base B, as gaze_sim does: p_B(t) = R_wb(t)^T (p_W(t) - p_wb(t)), t the
+/// time since the gateway's epoch (the servo gateway's simulated base uses
+/// the same origin, learnt from gaze/target_truth). The truth is the target
+/// in B at its instant. `base` must outlive the source.
 class SimSource : public TimedSource {
  public:
-  SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera);
+  SimSource(std::unique_ptr<Trajectory> trajectory, double settle_s, const SimCameraParams& camera,
+            const BaseMotionSource* base = nullptr);
   /// Adds the next target (after the same lead-in); returns its id (1, 2, ...).
   uint32_t add_target(std::unique_ptr<Trajectory> trajectory);
   bool deliver(int64_t t_ns, TimedObservation& out) override;
@@ -59,23 +69,39 @@ class SimSource : public TimedSource {
   uint32_t truth(int64_t t_ns, size_t k, std::array<double, 3>& p_m) const override;
   uint64_t delivered() const override { return delivered_; }
   size_t targets() const { return targets_.size(); }
-  /// Target `id`'s trajectory, with the lead-in (id < targets()).
-  const Trajectory& target(size_t id = 0) const { return targets_[id]->delayed; }
+  /// Target `id`'s trajectory, with the lead-in, as seen from B (id < targets()).
+  const Trajectory& target(size_t id = 0) const { return targets_[id]->seen; }
   /// The camera parameters of target `id` (its own seed).
   const SimCameraParams& camera(size_t id = 0) const { return targets_[id]->camera.params(); }
   uint64_t dropped() const;
 
  private:
+  /// A trajectory of W seen from the moving base (the identity without one).
+  class SeenFromBase final : public Trajectory {
+   public:
+    SeenFromBase(const Trajectory& world, const BaseMotionSource* base) : world_(world), base_(base) {}
+    Eigen::Vector3d position_m(double t_s) const override {
+      return base_ != nullptr ? to_base(base_->at(t_s), world_.position_m(t_s)) : world_.position_m(t_s);
+    }
+    double duration_s() const override { return world_.duration_s(); }
+    std::string name() const override { return world_.name(); }
+
+   private:
+    const Trajectory& world_;
+    const BaseMotionSource* base_;
+  };
   struct Target {
-    Target(std::unique_ptr<Trajectory> t, double settle_s, const SimCameraParams& params);
+    Target(std::unique_ptr<Trajectory> t, double settle_s, const SimCameraParams& params, const BaseMotionSource* base);
     std::unique_ptr<Trajectory> trajectory;
-    DelayedTrajectory delayed;  ///< trajectory after the lead-in settle_s
+    DelayedTrajectory delayed;  ///< trajectory after the lead-in settle_s (in W with a moving base)
+    SeenFromBase seen;          ///< `delayed` as seen from B: what the camera samples and the truth
     SimCamera camera;
     bool has_pending = false;   ///< `pending` is delivered but not yet handed out
     Measurement pending;
   };
   double settle_s_;
   SimCameraParams camera_;      ///< target 0's
+  const BaseMotionSource* base_ = nullptr;
   std::vector<std::unique_ptr<Target>> targets_;  ///< index = target id; stable addresses (camera -> delayed -> trajectory)
   uint64_t delivered_ = 0;
 };

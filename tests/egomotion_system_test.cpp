@@ -1,0 +1,131 @@
+// Egomotion compensation across the services (issue 12, part 2; docs/CORE.md
+// "Egomotion compensation", "In the distributed system"): deploy/launch.sh
+// --base-motion runs the simulated head with a moving base that publishes
+// gaze/base_motion, the simulated camera seeing the world-fixed target from
+// that base (same time origin: the vision gateway's epoch), and the
+// controller service feeding the samples to the core's BaseMotionGate. On DDS
+// domain 72, each run bounded in time, every process checked gone.
+//
+// Catches: a controller that ignores gaze/base_motion (no COMPENSATING, the
+// uncompensated error), a base and a camera on different time origins or
+// different motions (the compensated error is not lower), a stopped stream
+// that is not detected (no STALE in the log) or that makes the head unsafe.
+#include "support/process.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace {
+
+using namespace std::chrono_literals;
+using gaze::testing::ProcessGroup;
+
+constexpr int kDomain = 72;
+
+struct LaunchResult {
+  int status = -1;  ///< exit status, -1: did not exit in time (then killed)
+  std::string log;
+};
+
+LaunchResult launch(const std::vector<std::string>& args, const std::string& log_path, std::chrono::seconds timeout) {
+  ProcessGroup procs;  // its destructor stops the launcher by PID whatever happens
+  std::vector<std::string> argv = {"/bin/bash", gaze::testing::source_dir() + "/deploy/launch.sh"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  const size_t l = procs.start("launch.sh", argv, log_path);
+  const int st = procs.wait(l, timeout);
+  LaunchResult r;
+  r.status = st != -1 && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  r.log = ProcessGroup::read_file(log_path);
+  return r;
+}
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) return nlohmann::json();
+  return nlohmann::json::parse(f);
+}
+
+std::vector<std::string> args_for(const std::string& out, const std::string& compensation) {
+  return {"--trajectory", "static", "--base-motion", "torso-yaw", "--egomotion-compensation", compensation, "--duration", "10",
+          "--out", out, "--overwrite", "--domain", std::to_string(kDomain), "--no-realtime", "--prometheus", "off"};
+}
+
+class EgomotionSystem : public ::testing::Test {
+ protected:
+  void SetUp() override { gaze::testing::use_loopback_domain(kDomain); }
+  void TearDown() override {
+    EXPECT_TRUE(gaze::testing::wait_none_left(kDomain, 5000ms).empty()) << "the launcher left processes behind";
+  }
+};
+
+// A static target in the world, the torso yawing +-20 deg at 0.5 Hz under the
+// head: with compensation the pointing error against the true target (in B,
+// the monitor's gaze/target_truth) is at least 3 times lower than without.
+TEST_F(EgomotionSystem, CompensationCutsThePointingErrorOfATorsoYaw) {
+  const std::string dir = gaze::testing::test_dir("egomotion_system");
+  const LaunchResult on = launch(args_for(dir + "/on", "on"), dir + "/on.log", 150s);
+  ASSERT_EQ(on.status, 0) << on.log;
+  const LaunchResult off = launch(args_for(dir + "/off", "off"), dir + "/off.log", 150s);
+  ASSERT_EQ(off.status, 0) << off.log;
+  const nlohmann::json j_on = read_json(dir + "/on/summary.json"), j_off = read_json(dir + "/off/summary.json");
+  const nlohmann::json s_on = read_json(dir + "/on/sim_summary.json"), s_off = read_json(dir + "/off/sim_summary.json");
+  ASSERT_TRUE(j_on["pointing_error_deg"]["rms"].is_number()) << on.log;
+  ASSERT_TRUE(j_off["pointing_error_deg"]["rms"].is_number()) << off.log;
+  const double rms_on = j_on["pointing_error_deg"]["rms"], rms_off = j_off["pointing_error_deg"]["rms"];
+  std::printf("torso-yaw, static target, 10 s, distributed: %.3f deg rms on, %.3f off (%.1fx; max %.2f / %.2f); "
+              "in-process %.3f on, %.3f off\n",
+              rms_on, rms_off, rms_off / rms_on, j_on["pointing_error_deg"]["max"].get<double>(),
+              j_off["pointing_error_deg"]["max"].get<double>(), s_on["pointing_error_deg"]["rms"].get<double>(),
+              s_off["pointing_error_deg"]["rms"].get<double>());
+  EXPECT_GE(rms_off, 3.0 * rms_on) << "compensation on " << rms_on << " deg rms, off " << rms_off;
+  // The in-process reference ran the same base motion and switch.
+  EXPECT_EQ(s_on["base_motion"]["motion"], "torso-yaw");
+  EXPECT_EQ(s_on["base_motion"]["compensation"], true);
+  EXPECT_EQ(s_off["base_motion"]["compensation"], false);
+
+  // The controller used the stream with compensation on, ignored it with it off.
+  const std::string ctl_on = ProcessGroup::read_file(dir + "/on/logs/gaze_controller.log");
+  const std::string ctl_off = ProcessGroup::read_file(dir + "/off/logs/gaze_controller.log");
+  EXPECT_NE(ctl_on.find("egomotion OFF -> COMPENSATING"), std::string::npos) << ctl_on;
+  EXPECT_EQ(ctl_on.find("-> STALE"), std::string::npos) << "the stream went stale in a clean run: " << ctl_on;
+  EXPECT_EQ(ctl_off.find("COMPENSATING"), std::string::npos) << ctl_off;
+  EXPECT_NE(ctl_off.find("egomotion compensation off"), std::string::npos) << ctl_off;
+  const std::string servo_on = ProcessGroup::read_file(dir + "/on/logs/servo_gateway.log");
+  EXPECT_NE(servo_on.find("time origin"), std::string::npos) << servo_on;
+  for (const nlohmann::json* j : {&j_on, &j_off}) {
+    EXPECT_EQ((*j)["joint_limit_violations"], 0);
+    EXPECT_EQ((*j)["velocity_limit_violations"], 0);
+  }
+}
+
+// The base-motion stream stops 5 s into the run (the base keeps moving): the
+// controller detects it (STALE, falling back to no compensation), the head
+// keeps tracking (no target lost, no stop), no limit is violated, the run
+// ends normally.
+TEST_F(EgomotionSystem, AStreamThatStopsFallsBackToNoCompensation) {
+  const std::string dir = gaze::testing::test_dir("egomotion_system_stop");
+  std::vector<std::string> args = args_for(dir + "/run", "on");
+  args.insert(args.end(), {"--base-motion-stop-after", "5"});
+  const LaunchResult r = launch(args, dir + "/launch.log", 150s);
+  ASSERT_EQ(r.status, 0) << r.log;
+  const std::string ctl = ProcessGroup::read_file(dir + "/run/logs/gaze_controller.log");
+  const std::string servo = ProcessGroup::read_file(dir + "/run/logs/servo_gateway.log");
+  EXPECT_NE(servo.find("withheld"), std::string::npos) << servo;
+  EXPECT_NE(ctl.find("egomotion OFF -> COMPENSATING"), std::string::npos) << ctl;
+  EXPECT_NE(ctl.find("egomotion COMPENSATING -> STALE"), std::string::npos) << ctl;
+  EXPECT_NE(ctl.find("falling back to no compensation"), std::string::npos) << ctl;
+  EXPECT_EQ(ctl.find("TARGET_LOST"), std::string::npos) << "the head stopped tracking: " << ctl;
+  EXPECT_EQ(ctl.find("NO_JOINT_STATE"), std::string::npos) << ctl;
+  const nlohmann::json j = read_json(dir + "/run/summary.json");
+  ASSERT_TRUE(j["pointing_error_deg"]["rms"].is_number()) << r.log;
+  EXPECT_EQ(j["joint_limit_violations"], 0);
+  EXPECT_EQ(j["velocity_limit_violations"], 0);
+  std::printf("stream stopped after 5 s of 10: %.3f deg rms, max %.2f\n", j["pointing_error_deg"]["rms"].get<double>(),
+              j["pointing_error_deg"]["max"].get<double>());
+}
+
+}  // namespace
