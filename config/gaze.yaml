@@ -257,7 +257,6 @@ dds:
   command_lifespan_s: 0.045      # a command older than this is never delivered [s], [1.05 T, 1]
   joint_state_period_s: 0.005    # servo_gateway joint-state period [s], [0.001, T]
   truth_period_s: 0.010          # simulated source: true-target period for the monitor [s], [0.001, 1]
-  base_motion_period_s: 0.005    # gaze/base_motion period (the simulated head: sim_imu.period_s); its deadline is deadline_margin x this [s], [0.001, T]
   require_config_uri: true       # refuse to start without CYCLONEDDS_URI (never the default multicast)
 
 vision_gateway:

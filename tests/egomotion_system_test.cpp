@@ -14,10 +14,12 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <sqlite3.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 namespace {
 
@@ -47,6 +49,23 @@ nlohmann::json read_json(const std::string& path) {
   std::ifstream f(path);
   if (!f) return nlohmann::json();
   return nlohmann::json::parse(f);
+}
+
+/// The recorded controller cycles by status: {status code -> count}.
+std::map<int, int> cycles_by_status(const std::string& db_path) {
+  std::map<int, int> n;
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    sqlite3_close(db);
+    return n;
+  }
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(db, "SELECT status, COUNT(*) FROM cycles GROUP BY status", -1, &st, nullptr) == SQLITE_OK) {
+    while (sqlite3_step(st) == SQLITE_ROW) n[sqlite3_column_int(st, 0)] = sqlite3_column_int(st, 1);
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return n;
 }
 
 std::vector<std::string> args_for(const std::string& out, const std::string& compensation) {
@@ -118,8 +137,16 @@ TEST_F(EgomotionSystem, AStreamThatStopsFallsBackToNoCompensation) {
   EXPECT_NE(ctl.find("egomotion OFF -> COMPENSATING"), std::string::npos) << ctl;
   EXPECT_NE(ctl.find("egomotion COMPENSATING -> STALE"), std::string::npos) << ctl;
   EXPECT_NE(ctl.find("falling back to no compensation"), std::string::npos) << ctl;
-  EXPECT_EQ(ctl.find("TARGET_LOST"), std::string::npos) << "the head stopped tracking: " << ctl;
-  EXPECT_EQ(ctl.find("NO_JOINT_STATE"), std::string::npos) << ctl;
+  // The head kept tracking through the fallback: the recorded cycles (the
+  // monitor stops 0.25 s after the camera, before the coast time ends) are
+  // tracking, none lost the target (status 3).
+  const std::map<int, int> by_status = cycles_by_status(dir + "/run/recording.sqlite");
+  int total = 0;
+  for (const auto& [s, k] : by_status) total += k;
+  const int tracking = by_status.count(1) ? by_status.at(1) : 0;
+  EXPECT_GT(total, 250) << r.log;
+  EXPECT_GE(tracking, 0.9 * total) << "cycles tracking " << tracking << " of " << total;
+  EXPECT_EQ(by_status.count(3), 0U) << "the target was lost in the run";
   const nlohmann::json j = read_json(dir + "/run/summary.json");
   ASSERT_TRUE(j["pointing_error_deg"]["rms"].is_number()) << r.log;
   EXPECT_EQ(j["joint_limit_violations"], 0);

@@ -31,7 +31,7 @@ gtest_discover_tests(isolation_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISC
 # 72): compensation on against off on a yawing torso, and a base-motion stream
 # that stops. Two or three 10 s runs, bounded, each process checked gone.
 add_executable(egomotion_system_test egomotion_system_test.cpp)
-target_link_libraries(egomotion_system_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_link_libraries(egomotion_system_test PRIVATE GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
 target_compile_definitions(egomotion_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(egomotion_system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)

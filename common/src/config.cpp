@@ -438,7 +438,6 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   sv.dds.command_lifespan_s = dds.number("command_lifespan_s", sv.dds.command_lifespan_s, T * 1.05, 1.0, "s");
   sv.dds.joint_state_period_s = dds.number("joint_state_period_s", sv.dds.joint_state_period_s, 0.001, T, "s");
   sv.dds.truth_period_s = dds.number("truth_period_s", sv.dds.truth_period_s, 0.001, 1.0, "s");
-  sv.dds.base_motion_period_s = dds.number("base_motion_period_s", sv.dds.base_motion_period_s, 0.001, T, "s");
   sv.dds.require_config_uri = dds.boolean("require_config_uri", sv.dds.require_config_uri);
   dds.finish();
 

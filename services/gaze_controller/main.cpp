@@ -19,8 +19,8 @@
 //   writes gaze/health              ServiceHealth      1 s     reliable, transient local
 //   reads  gaze/gaze_goal           GazeGoal           any     reliable, volatile, keep last 16 (at most 16 a cycle)
 //   writes gaze/gaze_event          GazeEvent          events  reliable, transient local, keep last 64
-//   reads  gaze/base_motion         BaseMotion         5 ms    best effort, keep last 16, deadline 1.5 x 5 ms, liveliness
-//                                                              100 ms: the head base's motion in a world frame; every
+//   reads  gaze/base_motion         BaseMotion         5 ms    best effort, keep last 16, deadline 1.5 x T, automatic
+//                                                              liveliness: the head base's motion in a world frame; every
 //                                                              sample offered to the core's gaze::BaseMotionGate
 //                                                              (GazeController::add_base_motion), as in gaze_sim
 // Egomotion (docs/CORE.md "Egomotion compensation", "In the distributed system"):

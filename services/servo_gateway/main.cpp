@@ -16,8 +16,8 @@
 //   writes gaze/base_motion    BaseMotion    5 ms   with --base-motion (simulated head only): the head base's
 //                                                   motion in the world frame, from the core's base motions and
 //                                                   SimImu (sim_imu.*: period, delay, noise) as in gaze_sim;
-//                                                   best effort, deadline 1.5 x dds.base_motion_period_s,
-//                                                   liveliness 100 ms
+//                                                   best effort, keep last 16, deadline 1.5 x T, automatic
+//                                                   liveliness
 //   reads  gaze/target_truth   TargetTruth   10 ms  with --base-motion: the base's time origin is the vision
 //                                                   gateway's epoch (stamp_ns - trajectory_time_s of its truth),
 //                                                   so that the camera and the base agree on the base's pose at

@@ -311,11 +311,16 @@ SystemQos system_qos(const GazeConfig& c) {
   // (best effort: a retransmitted sample is older than the next fresh one),
   // but every sample is used (the controller interpolates the base's pose at
   // each observation's capture instant): keep last 16, more than the 6 that
-  // arrive in one 30 ms cycle at 200 Hz.
+  // arrive in one 30 ms cycle at 200 Hz. Deadline m x T like the joint state
+  // (the reader takes once a cycle): m x its 5 ms period gave 7-10 false
+  // alarms in a 10 s run with the servo loop SCHED_OTHER. Automatic
+  // liveliness: the source writes nothing until it knows its time origin,
+  // and a manual-by-topic lease then expired at every start; the controller's
+  // own rule (egomotion.max_age_s, 50 ms since the last accepted arrival) is
+  // what falls back, a dead writer is also seen by that.
   q.base_motion.reliable = false;
   q.base_motion.history_depth = 16;
-  q.base_motion.deadline_s = d.deadline_margin * d.base_motion_period_s;
-  q.base_motion.liveliness_lease_s = d.liveliness_lease_s;
+  q.base_motion.deadline_s = d.deadline_margin * T;
 
   q.command.reliable = false;
   // The topic has no key: every controller writes the one instance, so keep

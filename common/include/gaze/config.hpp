@@ -42,7 +42,6 @@ struct DdsConfig {
   double command_lifespan_s = 0.045;   ///< a command older than this is never delivered [s]
   double joint_state_period_s = 0.005; ///< servo_gateway publishes joint state this often [s]
   double truth_period_s = 0.010;       ///< simulated source publishes the true target this often [s]
-  double base_motion_period_s = 0.005; ///< gaze/base_motion arrives this often (its deadline: margin x this) [s]
   bool require_config_uri = true;      ///< refuse to start without CYCLONEDDS_URI (never the default multicast)
 };
 

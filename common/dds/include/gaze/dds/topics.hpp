@@ -35,7 +35,7 @@ struct SystemQos {
   QosSpec observation;  ///< best effort, keep last 4, deadline margin x camera period
   QosSpec truth;        ///< reliable, keep last 64 (monitor only)
   QosSpec joint_state;  ///< best effort, keep last 1, deadline margin x T, liveliness lease
-  QosSpec base_motion;  ///< best effort, keep last 16, deadline margin x dds.base_motion_period_s, liveliness lease
+  QosSpec base_motion;  ///< best effort, keep last 16, deadline margin x T, automatic liveliness
   QosSpec command;      ///< best effort, keep last 1, deadline, lease, lifespan, shared ownership with a strength
   QosSpec status;       ///< reliable, keep last 256: the monitor's records must not be lost
   QosSpec servo_apply;  ///< reliable, keep last 256
