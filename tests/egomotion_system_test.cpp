@@ -70,7 +70,7 @@ std::map<int, int> cycles_by_status(const std::string& db_path) {
 
 std::vector<std::string> args_for(const std::string& out, const std::string& compensation) {
   return {"--trajectory", "static", "--base-motion", "torso-yaw", "--egomotion-compensation", compensation, "--duration", "10",
-          "--out", out, "--overwrite", "--domain", std::to_string(kDomain), "--no-realtime", "--prometheus", "off"};
+          "--out", out, "--overwrite", "--domain", std::to_string(kDomain), "--no-realtime", "--prometheus", "off", "--web", "off"};
 }
 
 class EgomotionSystem : public ::testing::Test {
