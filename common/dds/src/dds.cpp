@@ -307,6 +307,21 @@ SystemQos system_qos(const GazeConfig& c) {
   q.joint_state.deadline_s = d.deadline_margin * T;
   q.joint_state.liveliness_lease_s = d.liveliness_lease_s;
 
+  // Base motion (gaze/base_motion): a control stream like the joint state
+  // (best effort: a retransmitted sample is older than the next fresh one),
+  // but every sample is used (the controller interpolates the base's pose at
+  // each observation's capture instant): keep last 16, more than the 6 that
+  // arrive in one 30 ms cycle at 200 Hz. Deadline m x T like the joint state
+  // (the reader takes once a cycle): m x its 5 ms period gave 7-10 false
+  // alarms in a 10 s run with the servo loop SCHED_OTHER. Automatic
+  // liveliness: the source writes nothing until it knows its time origin,
+  // and a manual-by-topic lease then expired at every start; the controller's
+  // own rule (egomotion.max_age_s, 50 ms since the last accepted arrival) is
+  // what falls back, a dead writer is also seen by that.
+  q.base_motion.reliable = false;
+  q.base_motion.history_depth = 16;
+  q.base_motion.deadline_s = d.deadline_margin * T;
+
   q.command.reliable = false;
   // The topic has no key: every controller writes the one instance, so keep
   // last 1 let a standby's command replace the primary's when both arrived
