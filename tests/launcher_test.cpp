@@ -159,7 +159,9 @@ TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
   EXPECT_LT(left, 1.5 * s["left_eye_error_deg"]["rms"].get<double>() + 0.5);
   EXPECT_LT(right, 1.5 * s["right_eye_error_deg"]["rms"].get<double>() + 0.5);
   EXPECT_LT(verg, 0.5);
-  if (!v.widened()) EXPECT_LT(verg_max, 1.5);
+  if (!v.widened()) {
+    EXPECT_LT(verg_max, 1.5);
+  }
   // The right pan (the 7th joint) moved: the servo drove it.
   EXPECT_GT(j["joint_range_used"][6].get<double>(), 0.2) << j["joint_range_used"].dump();
   EXPECT_EQ(j["joint_limit_violations"].get<long>(), 0);
