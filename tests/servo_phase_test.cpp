@@ -77,10 +77,14 @@ TEST(ServoPhaseAligner, StepsAreBoundedAndOnlyNewWaitsCount) {
   for (int k = 0; k < 5; ++k) a.observe(950000);
   EXPECT_EQ(a.step(), -250000);  // 0.95 ms (target 0.2): 0.25 ms too early for the tick before, not 0.75 ms late
   EXPECT_EQ(a.total_shift_ns(), 0);
+  EXPECT_FALSE(a.settled()) << "no decision found the target yet";
   for (int k = 0; k < 5; ++k) a.observe(220000);
   EXPECT_EQ(a.step(), 0);  // within the deadband
+  EXPECT_TRUE(a.settled());
+  EXPECT_EQ(a.last_median_ns(), 220000);
   for (int k = 0; k < 5; ++k) a.observe(100000);
   EXPECT_EQ(a.step(), -100000);  // too close to the tick: earlier
+  EXPECT_FALSE(a.settled());
 }
 
 }  // namespace

@@ -474,7 +474,8 @@ int main(int argc, char** argv) {
       }
       if (const int64_t shift = servo_phase.step(); shift != 0) {
         timer.shift_next_ns(shift);
-      } else if (servo_phase.enabled() && !phase_logged && servo_phase.steps() > 0 && servo_phase.last_median_ns() >= 0) {
+      } else if (servo_phase.enabled() && !phase_logged && servo_phase.settled()) {
+        // Once, when a decision first finds the wait at the target (its fresh median).
         spdlog::info("servo phase: commands wait {:.2f} ms (median) for the servo tick after shifting this cycle by {:+.2f} ms",
                      static_cast<double>(servo_phase.last_median_ns()) * 1e-6,
                      static_cast<double>(servo_phase.total_shift_ns()) * 1e-6);

@@ -55,13 +55,20 @@ class ServoPhaseAligner {
     int64_t err = median_ns_ - p_.target_wait_ns;
     if (err > p_.servo_period_ns / 2) err -= p_.servo_period_ns;
     if (err < -p_.servo_period_ns / 2) err += p_.servo_period_ns;
-    if (err > -p_.deadband_ns && err < p_.deadband_ns) return 0;
+    if (err > -p_.deadband_ns && err < p_.deadband_ns) {
+      settled_ = true;
+      return 0;
+    }
+    settled_ = false;
     const int64_t d = std::clamp(err, -p_.max_step_ns, p_.max_step_ns);
     ++steps_;
     shifted_ns_ += d;
     return d;
   }
   int64_t last_median_ns() const { return median_ns_; }
+  /// The last decision found the median wait within the dead band of the
+  /// target (last_median_ns() is then that fresh median).
+  bool settled() const { return settled_; }
   uint64_t steps() const { return steps_; }
   uint64_t ignored() const { return ignored_; }
   int64_t total_shift_ns() const { return shifted_ns_; }
@@ -73,6 +80,7 @@ class ServoPhaseAligner {
   int n_ = 0;
   int64_t median_ns_ = -1;
   uint64_t steps_ = 0, ignored_ = 0;
+  bool settled_ = false;
   int64_t shifted_ns_ = 0;
 };
 
