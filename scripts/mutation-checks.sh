@@ -29,7 +29,7 @@ declare -A MUST_CATCH=(
   # Judges command ages on the controller's realtime stamp (the servo gateway before issue 10).
   [REALTIME_AGES]='^ServoCore\.ThisComputersClockStepsChangeNothing$|^Faults\.ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity$'
   # The two-eye head's right pan is held where it is: no vergence (common/src/gaze_controller.cpp).
-  [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$|^VergenceSim\.BothEyesSettleOnANearTargetAndOnALookAtPoint$'
+  [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$|^VergenceSim\.BothEyesSettleOnANearTargetAndOnALookAtPoint$|^Launcher\.SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices$'
   # The relative velocity of the egomotion feedforward with its sign flipped (common/src/gaze_controller.cpp).
   [EGOMOTION_SIGN]='^EgomotionClosedLoop\.StaticTargetTorsoYawFiveTimesLowerRms$|^EgomotionClosedLoop\.StaticTargetWalkFiveTimesLowerRms$|^EgomotionClosedLoop\.PaperTrajectoryWithBaseMotionOnBeatsOff$'
 )
@@ -40,7 +40,7 @@ declare -A TARGETS=(
   [NO_HANDOVER]='servo_core_test fault_test'
   [HOLD_VELOCITY]='servo_core_test fault_test'
   [REALTIME_AGES]='servo_core_test fault_test'
-  [RIGHT_PAN_HELD]='vergence_sim_test'
+  [RIGHT_PAN_HELD]='vergence_sim_test launcher_test'
   [EGOMOTION_SIGN]='egomotion_test'
 )
 ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN)

@@ -129,8 +129,9 @@ TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
   gaze::testing::StallVerdict v;
   for (;;) {
     gaze::testing::StallProbe probe(15e-3);
+    // (--bin: this build tree's executables, so that a mutated tree tests its own.)
     r = launch({"--model", "7dof", "--duration", "10", "--out", out, "--overwrite", "--domain", std::to_string(kDomain), "--no-realtime",
-                "--prometheus", "off", "--web", "off"},
+                "--prometheus", "off", "--web", "off", "--bin", GAZE_BIN_DIR},
                dir + "/launch.log", 120s);
     probe.stop();
     ASSERT_EQ(r.status, 0) << r.log;
