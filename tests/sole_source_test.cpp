@@ -52,5 +52,24 @@ TEST(SoleSource, ARestartedWriterTakesOverAndOtherRolesCoexist) {
   EXPECT_EQ(s2.intruder(), 7u) << "the writer whose current run began later";
 }
 
+// A controller stopped cleanly (its writer deleted: DDS has no alive command
+// writer) and started again at once, within the lease of its last sample: a
+// restart once the servo has forgotten the gone writers (forget_all), an
+// intrusion without (the ServoGateway phase test's restart, 35 ms after the
+// old writer was gone, failed on it once). A latched intrusion stays.
+TEST(SoleSource, ARestartRightAfterAllWritersAreGoneIsNoIntrusion) {
+  SoleSource s(100 * kMs);
+  int64_t t = 0;
+  for (int i = 0; i < 5; ++i, t += 30 * kMs) ASSERT_EQ(s.offer(1, 100, t), SoleSource::Verdict::kAccepted);
+  SoleSource without = s;
+  s.forget_all();
+  t += 40 * kMs;  // the new controller's first command, 70 ms after the old one's last
+  EXPECT_EQ(s.offer(2, 100, t), SoleSource::Verdict::kAccepted);
+  EXPECT_FALSE(s.intrusion());
+  EXPECT_EQ(without.offer(2, 100, t), SoleSource::Verdict::kIntruder) << "without forgetting, the old writer is still live";
+  without.forget_all();
+  EXPECT_TRUE(without.intrusion()) << "a latched intrusion is not forgotten";
+}
+
 }  // namespace
 }  // namespace gaze

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <fstream>
 #include <iomanip>
 #include <memory>
@@ -193,10 +194,14 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
     }
     s.posture_cost_at_stop = n_stop > 0 ? h_stop / static_cast<double>(n_stop) : 0.0;
     s.posture_cost_stop_plus_2s = n_2s > 0 ? h_2s / static_cast<double>(n_2s) : s.posture_cost_final;
+    // No cycle from 0.5 s after the stop (a run that ends at the stop): no
+    // figure (NaN: null in the JSON, n/a in the text), never a perfect 0.
+    const bool any_after = !err_after.empty();
     const ErrorStats after = stats(std::move(err_after));
-    s.pointing_error_after_stop_max_deg = after.max;
-    s.pointing_error_after_stop_p95_deg = after.p95;
-    s.pointing_error_after_stop_rms_deg = after.rms;
+    const double none = std::numeric_limits<double>::quiet_NaN();
+    s.pointing_error_after_stop_max_deg = any_after ? after.max : none;
+    s.pointing_error_after_stop_p95_deg = any_after ? after.p95 : none;
+    s.pointing_error_after_stop_rms_deg = any_after ? after.rms : none;
     // The floor: the lowest H0 with the gaze on the resting target.
     if (at_stop != nullptr) {
       const PostureSolution best = comfortable_posture_on_target(model_, records_.back().target_true_m, at_stop->q_rad);
@@ -534,7 +539,7 @@ std::string summary_to_json(const SimSummary& s) {
   j["velocity_limit_violations"] = s.velocity_limit_violations;
   j["joint_velocity_chatter"] = s.joint_velocity_chatter;
   // A figure the run does not have (no stop, no reversal) is null, never 0.
-  auto stop_figure = [&](double v) { return s.target_stopped ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  auto stop_figure = [&](double v) { return s.target_stopped && std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
   j["posture_cost_final"] = s.posture_cost_final;
   j["target_stopped"] = s.target_stopped;
   j["posture_cost_at_stop"] = stop_figure(s.posture_cost_at_stop);
@@ -605,7 +610,9 @@ std::string summary_to_text(const SimSummary& s) {
   else o << "n/a\n";
   o << "  joint velocity chatter (a change > 0.1 rad/s and back in the next cycle): " << s.joint_velocity_chatter
     << " times\n";
-  if (s.target_stopped) {
+  if (s.target_stopped && !std::isfinite(s.pointing_error_after_stop_rms_deg)) {
+    o << "  pointing error at rest, from 0.5 s after the stop [deg]: n/a (the run ended within 0.5 s of the stop)\n";
+  } else if (s.target_stopped) {
     o << "  pointing error at rest, from 0.5 s after the stop [deg]: rms " << s.pointing_error_after_stop_rms_deg
       << ", p95 " << s.pointing_error_after_stop_p95_deg << ", max " << s.pointing_error_after_stop_max_deg << "\n";
   } else {

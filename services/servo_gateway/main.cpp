@@ -375,6 +375,12 @@ int main(int argc, char** argv) {
       const int64_t arrived = g_cmd_arrival_rt.load(std::memory_order_relaxed);
       const int64_t arrival_rt = arrived >= prev_tick_rt ? std::min(now_rt, arrived) : now_rt;
       prev_tick_rt = now_rt;
+      // No alive command writer (DDS liveliness): the controllers seen so far
+      // are gone; one that starts now is a restart, not an intrusion.
+      if (cmd_reader.counters().alive_writers.load(std::memory_order_relaxed) == 0) {
+        by_strength.forget_all();
+        by_id.forget_all();
+      }
       for (;;) {
         const int k = cmd_reader.take(cmds, infos, 8);
         for (int i = 0; i < k; ++i) {

@@ -27,6 +27,13 @@ class SoleSource {
   /// judged) in role `key` at mono_ns (this process's monotonic clock).
   Verdict offer(uint64_t writer, uint64_t key, int64_t mono_ns);
 
+  /// Every writer of the stream is gone or silent as DDS sees it (no alive
+  /// writer): forgets them, so that a service restarted at once after a
+  /// clean stop (its old writer deleted, its last sample within live_ns) is a
+  /// restart, not a second source. A latched intrusion stays.
+  void forget_all() {
+    for (Entry& x : e_) x = Entry{};
+  }
   bool intrusion() const { return intrusion_; }
   /// The first intrusion: the writer refused, the one it collided with, their role key.
   uint64_t intruder() const { return intruder_; }
