@@ -10,6 +10,7 @@
 // uncompensated error), a base and a camera on different time origins or
 // different motions (the compensated error is not lower), a stopped stream
 // that is not detected (no STALE in the log) or that makes the head unsafe.
+#include "support/launcher.hpp"
 #include "support/process.hpp"
 
 #include <gtest/gtest.h>
@@ -25,25 +26,10 @@ namespace {
 
 using namespace std::chrono_literals;
 using gaze::testing::ProcessGroup;
+using gaze::testing::launch;
+using gaze::testing::LaunchResult;
 
 constexpr int kDomain = 72;
-
-struct LaunchResult {
-  int status = -1;  ///< exit status, -1: did not exit in time (then killed)
-  std::string log;
-};
-
-LaunchResult launch(const std::vector<std::string>& args, const std::string& log_path, std::chrono::seconds timeout) {
-  ProcessGroup procs;  // its destructor stops the launcher by PID whatever happens
-  std::vector<std::string> argv = {"/bin/bash", gaze::testing::source_dir() + "/deploy/launch.sh"};
-  argv.insert(argv.end(), args.begin(), args.end());
-  const size_t l = procs.start("launch.sh", argv, log_path);
-  const int st = procs.wait(l, timeout);
-  LaunchResult r;
-  r.status = st != -1 && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.log = ProcessGroup::read_file(log_path);
-  return r;
-}
 
 nlohmann::json read_json(const std::string& path) {
   std::ifstream f(path);

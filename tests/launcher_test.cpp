@@ -6,6 +6,7 @@
 // Prometheus and web view ports are chosen on the command line and printed, and a clean run
 // reports no deadline miss from its own shutdown. And --version on every
 // executable.
+#include "support/launcher.hpp"
 #include "support/process.hpp"
 #include "support/stall_budget.hpp"
 
@@ -24,29 +25,12 @@ namespace {
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 using gaze::testing::ProcessGroup;
+using gaze::testing::launch;
+using gaze::testing::LaunchResult;
 
 constexpr int kDomain = 66;
 
-std::string launcher() { return gaze::testing::source_dir() + "/deploy/launch.sh"; }
-
 bool none_left(std::chrono::milliseconds timeout) { return gaze::testing::wait_none_left(kDomain, timeout).empty(); }
-
-struct LaunchResult {
-  int status = -1;  ///< exit status, -1: did not exit in time (then killed)
-  std::string log;
-};
-
-LaunchResult launch(const std::vector<std::string>& args, const std::string& log_path, std::chrono::seconds timeout) {
-  ProcessGroup procs;  // its destructor stops the launcher by PID whatever happens
-  std::vector<std::string> argv = {"/bin/bash", launcher()};
-  argv.insert(argv.end(), args.begin(), args.end());
-  const size_t l = procs.start("launch.sh", argv, log_path);
-  const int st = procs.wait(l, timeout);
-  LaunchResult r;
-  r.status = st != -1 && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.log = ProcessGroup::read_file(log_path);
-  return r;
-}
 
 class Launcher : public ::testing::Test {
  protected:
@@ -118,12 +102,15 @@ TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
 // motion), a right eye that is not driven (GAZE_MUTATION_RIGHT_PAN_HELD: a
 // vergence error of degrees), a summary without the eyes.
 TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
+  constexpr double kVergenceMaxDeg = 1.5;
   const std::string dir = gaze::testing::test_dir("launcher_7dof");
   const std::string out = dir + "/run";
-  // The stall budget (tests/support/stall_budget.hpp): a machine stall above
-  // the 15 ms deadline margin while the system runs may excuse the vergence's
-  // peak once (up to 60 ms: it then is not judged, the rms bounds are); more
-  // stalls, or a larger one, make the try inconclusive and it runs again.
+  // The stall budget (tests/support/stall_budget.hpp): a try with no machine
+  // stall above the 15 ms deadline margin judges every bound. A try with one
+  // (up to 60 ms) judges the rms bounds as they are; its vergence peak, which
+  // that stall may have made, is not excused: above the bound, the try is not
+  // judged and runs again (never passed). More stalls, or a larger one: the
+  // try is inconclusive and runs again. Every try spoiled: the test fails.
   gaze::testing::StallBudget budget(15.0, 60.0);
   LaunchResult r;
   gaze::testing::StallVerdict v;
@@ -136,6 +123,17 @@ TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
     probe.stop();
     ASSERT_EQ(r.status, 0) << r.log;
     v = budget.judge(probe);
+    if (v.conclusive && v.widened()) {
+      std::ifstream f(out + "/summary.json");
+      const nlohmann::json peak = f ? nlohmann::json::parse(f, nullptr, false) : nlohmann::json();
+      const double m = peak.is_object() && peak["vergence_error_deg"]["max"].is_number() ? peak["vergence_error_deg"]["max"].get<double>() : 0.0;
+      if (m >= kVergenceMaxDeg) {
+        std::printf("a try with a machine stall of %.1f ms and a vergence peak of %.2f deg (bound %.1f): not judged, again\n",
+                    v.widen_ms, m, kVergenceMaxDeg);
+        if (!budget.retry()) return;
+        continue;
+      }
+    }
     if (v.conclusive) break;
     if (!budget.retry()) return;
   }
@@ -160,9 +158,7 @@ TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
   EXPECT_LT(left, 1.5 * s["left_eye_error_deg"]["rms"].get<double>() + 0.5);
   EXPECT_LT(right, 1.5 * s["right_eye_error_deg"]["rms"].get<double>() + 0.5);
   EXPECT_LT(verg, 0.5);
-  if (!v.widened()) {
-    EXPECT_LT(verg_max, 1.5);
-  }
+  EXPECT_LT(verg_max, kVergenceMaxDeg);
   // The right pan (the 7th joint) moved: the servo drove it.
   EXPECT_GT(j["joint_range_used"][6].get<double>(), 0.2) << j["joint_range_used"].dump();
   EXPECT_EQ(j["joint_limit_violations"].get<long>(), 0);
