@@ -289,6 +289,9 @@ servo_gateway:
   handover_after_s: 0.036        # the owner silent this long: a standby's newest command is applied [s], [0.001, 1],
                                  # below command_max_age_s (the standby takes over before the stop begins)
   command_max_transit_excess_s: 0.045  # a command arriving this much later than its writer's transit floor is stale [s], [0.001, 1]
+  apply_on_arrival: true         # a command that would wait longer than apply_on_arrival_min_wait_s for the next 1 ms tick
+                                 # is applied at its arrival, between two ticks, within the same limits; false: at the tick
+  apply_on_arrival_min_wait_s: 0.00015  # shorter waits are left to the tick [s], [0, 0.0009]
   sched_fifo_priority: 90        # [0, 99]
   lock_memory: true
 

@@ -138,6 +138,24 @@ class Loop {
     c.sender_clock_steps_ns = sender_steps;
     return core_->offer(c, mono_, rt());
   }
+  /// A tick `fraction` of a period after the previous one (a command applied
+  /// on its arrival between two ticks, and the tick after it).
+  const servo::TickOutput& tick_after(double fraction) {
+    mono_ += static_cast<int64_t>(fraction * 1e6);
+    core_->watch_clock(mono_, rt(), mono_ + 1000);
+    servo::TickInput in;
+    in.mono_ns = mono_;
+    in.rt_ns = rt();
+    in.have_state = true;
+    in.q_rad = &q_;
+    in.qd_radps = &qd_;
+    in.alive_writers = 1;
+    in.ramp_fraction = fraction;
+    const servo::TickOutput& o = core_->tick(in);
+    qd_ = *o.velocity_radps;
+    q_ += qd_ * cfg_.sim_head.servo_period_s * fraction;
+    return o;
+  }
   const servo::TickOutput& tick(int32_t alive = 1, bool have_state = true, uint64_t missed = 0, bool fault = false) {
     mono_ += static_cast<int64_t>((1 + missed) * 1000000);
     core_->watch_clock(mono_, rt(), mono_ + 1000);
@@ -212,6 +230,42 @@ TEST(ServoCore, FollowsTheOwnerThenStopsInARampExactlyAtTheCommandTimeout) {
   double ramp_s = 0;
   for (int j = 0; j < l.n(); ++j) ramp_s = std::max(ramp_s, std::abs(v[j]) / accel[j]);
   EXPECT_NEAR(static_cast<double>(l.mono() - began) * 1e-9, ramp_s, 2e-3);
+}
+
+// servo_gateway.apply_on_arrival: a command that arrives 0.3 ms after a tick
+// is applied then (its apply record at that tick), the ramp of that part of
+// the period only; the tick after it ramps the rest. The head reaches the
+// new velocity 0.7 ms sooner than when it waits for the tick.
+TEST(ServoCore, ACommandAppliedBetweenTicksIsUsedAtOnceWithinTheRamp) {
+  Loop l;
+  const auto& accel = l.cfg().sim_head.accel_max_radps2;
+  const double v0[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  ASSERT_EQ(l.send(1, 100, 1, v0).verdict, servo::Verdict::kOk);
+  l.tick();
+  ASSERT_TRUE(l.core().at_rest());
+  // 0.3 ms after the tick: a step of 1 rad/s on the eyes' pan.
+  const double v1[8] = {0, 0, 0, 0, 0, 1.0, 0, 0};
+  const double f = 0.3;
+  l.tick_after(0.0);  // nothing new: no change at all (a wake-up without a command)
+  EXPECT_DOUBLE_EQ(l.core().output()[5], 0.0);
+  // Offered at its arrival, then the tick between.
+  ASSERT_EQ(l.send(1, 100, 2, v1).verdict, servo::Verdict::kOk);
+  const servo::TickOutput* o = &l.tick_after(f);
+  ASSERT_TRUE(o->applied.valid) << "applied at its arrival";
+  EXPECT_EQ(o->applied.seq, 2u);
+  const double between = l.core().output()[5];
+  EXPECT_NEAR(between, accel[5] * 1e-3 * f, 1e-12) << "the ramp of 0.3 of a period";
+  o = &l.tick_after(1.0 - f);  // the regular tick
+  EXPECT_FALSE(o->applied.valid) << "recorded once";
+  EXPECT_NEAR(l.core().output()[5], accel[5] * 1e-3, 1e-12) << "one period's ramp over the whole period";
+  // Waiting for the tick instead: no change before the tick, then the same.
+  Loop w;
+  ASSERT_EQ(w.send(1, 100, 1, v0).verdict, servo::Verdict::kOk);
+  w.tick();
+  ASSERT_EQ(w.send(1, 100, 2, v1).verdict, servo::Verdict::kOk);  // (it arrived 0.3 ms after this tick)
+  o = &w.tick();
+  EXPECT_TRUE(o->applied.valid);
+  EXPECT_NEAR(w.core().output()[5], accel[5] * 1e-3, 1e-12);
 }
 
 TEST(ServoCore, RefusesInvalidCommandsPerWriterAndAcceptsARestartedWriter) {

@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <random>
 #include <thread>
 #include <vector>
 
@@ -340,8 +341,10 @@ TEST(ServoGateway, TheControllerSteersItsCommandsToJustBeforeTheServoTick) {
   auto waits_ms = [&](std::vector<double>& out) {
     for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
       for (int i = 0; i < k; ++i) {
+        // The wait for the next regular tick (what the controller steers; a
+        // command applied on arrival says what it would have waited).
         if (ai[i].valid_data && a[i].controller_id == 1 && a[i].result <= gaze_msgs_APPLY_CLAMPED) {
-          out.push_back(static_cast<double>(a[i].apply_time_ns - a[i].receive_time_ns) * 1e-6);
+          out.push_back(static_cast<double>(a[i].tick_wait_ns) * 1e-6);
         }
       }
     }
@@ -380,6 +383,93 @@ TEST(ServoGateway, TheControllerSteersItsCommandsToJustBeforeTheServoTick) {
     EXPECT_NE(log.find("servo phase: commands wait"), std::string::npos) << log;
   }
   EXPECT_TRUE(judged) << "every start was near the target already (6 starts): not judged";
+}
+
+// servo_gateway.apply_on_arrival: commands that land at every phase of the
+// 1 ms tick (sent 30 ms + a random 0-1 ms apart, not steered) are applied
+// when they arrive, not at the next tick: the wait from arrival to apply is
+// the loop's wake-up, whatever the phase. The same servo with the key off
+// (every command waits for its tick, as before) is the broken build this
+// test catches: its waits spread over the whole millisecond.
+TEST(ServoGateway, ACommandIsAppliedOnItsArrivalNotAtTheNextTick) {
+  Rig rig(97);
+  const std::string dir = testing::test_dir("servo_on_arrival");
+  const std::string off_cfg = testing::config_copy(dir + "/off", {{"apply_on_arrival: true", "apply_on_arrival: false"}});
+  const double min_wait_ms = rig.cfg.services.servo.apply_on_arrival_min_wait_s * 1e3;
+  ASSERT_TRUE(rig.cfg.services.servo.apply_on_arrival) << "shipped on";
+  struct Run {
+    std::vector<double> wait_ms, tick_wait_ms;
+    long on_arrival = 0;
+    std::string log;
+  };
+  auto run = [&](const std::vector<std::string>& argv, const std::string& name) {
+    Run r;
+    testing::ProcessGroup procs;
+    const std::string log = dir + "/" + name + ".log";
+    // As deployed (SCHED_FIFO when allowed): the loop's wake-up is part of the wait.
+    procs.start("servo_gateway", argv, log);
+    gaze_msgs_JointState st{};
+    if (!rig.wait_joint_state(st, 10s)) {
+      ADD_FAILURE() << "no joint state\n" << testing::ProcessGroup::read_file(log);
+      return r;
+    }
+    for (int i = 0; i < 500 && rig.cmd->matched() < 1; ++i) std::this_thread::sleep_for(10ms);
+    const int n = rig.cfg.head->dof();
+    std::mt19937 rng(11);
+    std::uniform_int_distribution<int> phase_us(0, 999);
+    gaze_msgs_ServoApply a[64];
+    dds_sample_info_t ai[64];
+    auto drain = [&] {
+      for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
+        for (int i = 0; i < k; ++i) {
+          if (!ai[i].valid_data || a[i].controller_id != 7 || a[i].result > gaze_msgs_APPLY_CLAMPED) continue;
+          const double w = static_cast<double>(a[i].apply_time_ns - a[i].receive_time_ns) * 1e-6;
+          const double tw = static_cast<double>(a[i].tick_wait_ns) * 1e-6;
+          r.wait_ms.push_back(w);
+          r.tick_wait_ms.push_back(tw);
+          if (w < tw) ++r.on_arrival;
+        }
+      }
+    };
+    for (int k = 0; k < 120; ++k) {
+      const double v[8] = {0, 0, 0, 0, 0, (k / 20) % 2 ? -0.05 : 0.05, 0, 0};
+      rig.send(v, static_cast<uint32_t>(n));
+      std::this_thread::sleep_for(std::chrono::microseconds(30000 + phase_us(rng)));
+      drain();
+    }
+    std::this_thread::sleep_for(50ms);
+    drain();
+    procs.stop_all(5s);
+    r.log = testing::ProcessGroup::read_file(log);
+    return r;
+  };
+  auto quantile = [](std::vector<double> v, double q) {
+    if (v.empty()) return std::nan("");
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1))];
+  };
+  const Run on = run({SERVO_GATEWAY}, "on");
+  const Run off = run({SERVO_GATEWAY, "--config", off_cfg}, "off");
+  std::printf("apply on arrival: %zu commands, arrival -> apply p50 %.3f ms, p90 %.3f ms, max %.3f ms; %ld applied between "
+              "ticks; their wait for the tick would have been p50 %.3f ms\n",
+              on.wait_ms.size(), quantile(on.wait_ms, 0.5), quantile(on.wait_ms, 0.9), quantile(on.wait_ms, 1.0),
+              on.on_arrival, quantile(on.tick_wait_ms, 0.5));
+  std::printf("at the tick only: %zu commands, arrival -> apply p50 %.3f ms, p90 %.3f ms, max %.3f ms\n", off.wait_ms.size(),
+              quantile(off.wait_ms, 0.5), quantile(off.wait_ms, 0.9), quantile(off.wait_ms, 1.0));
+  ASSERT_GE(on.wait_ms.size(), 100u) << on.log;
+  ASSERT_GE(off.wait_ms.size(), 100u) << off.log;
+  // At a random phase, 85 % of the commands are more than 0.15 ms before
+  // their tick: those are applied on arrival.
+  EXPECT_GE(static_cast<double>(on.on_arrival), 0.6 * static_cast<double>(on.wait_ms.size()));
+  EXPECT_LE(quantile(on.wait_ms, 0.5), 0.2);
+  EXPECT_LE(quantile(on.wait_ms, 0.9), min_wait_ms + 0.3);
+  EXPECT_EQ(on.log.find("applied on arrival, between ticks: 0 commands"), std::string::npos) << on.log;
+  // The servo that waits for its tick: the waits spread over the period.
+  EXPECT_EQ(off.on_arrival, 0);
+  EXPECT_GE(quantile(off.wait_ms, 0.5), 0.3);
+  EXPECT_NE(off.log.find("applied on arrival, between ticks: 0 commands"), std::string::npos) << off.log;
+  // The records agree with themselves: the tick wait of one applied at its tick is its wait.
+  for (size_t i = 0; i < off.wait_ms.size(); ++i) EXPECT_LE(off.tick_wait_ms[i], off.wait_ms[i] + 1e-6) << i;
 }
 
 // ---- The UDP backend against a fake servo board run by the test ----

@@ -35,6 +35,46 @@ TEST(ServoLimiter, ClampsVelocityAndRamps) {
   EXPECT_GT(lim.counters().accel_limited, 0u);
 }
 
+// A command applied on its arrival, between two ticks (servo_gateway.apply_on_arrival):
+// the step at the arrival and the tick after it share one period's ramp.
+TEST(ServoLimiter, StepsBetweenTicksShareOnePeriodsRamp) {
+  const GazeConfig c = cfg();
+  const HeadModel& m = *c.head;
+  const double dt = 0.001;
+  const VecJ& a = c.sim_head.accel_max_radps2;
+  ServoLimiter lim(m, a, dt);
+  VecJ q = m.centre();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), frac(0.02, 0.98);
+  VecJ prev_tick = lim.output();
+  for (int k = 0; k < 400; ++k) {
+    VecJ r1(m.dof()), r2(m.dof());
+    for (int i = 0; i < m.dof(); ++i) {
+      r1[i] = 3.0 * u(rng);
+      r2[i] = 3.0 * u(rng);
+    }
+    const double f = frac(rng);
+    const VecJ before = lim.output();
+    const VecJ v1 = lim.step(r1, q, f);  // the arrival, f of a period after the tick
+    const VecJ v2 = lim.step(r2, q, 1.0 - f);  // the next tick
+    for (int i = 0; i < m.dof(); ++i) {
+      ASSERT_LE(std::abs(v1[i] - before[i]), a[i] * dt * f + 1e-12) << "the step between ticks: " << f << " of a period";
+      ASSERT_LE(std::abs(v2[i] - v1[i]), a[i] * dt * (1.0 - f) + 1e-12);
+      ASSERT_LE(std::abs(v2[i] - prev_tick[i]), a[i] * dt + 1e-12) << "over the whole period: one period's change";
+    }
+    prev_tick = v2;
+  }
+  // Fractions out of range: at most one period's change (above 1, a NaN), none at or below 0.
+  const VecJ big = VecJ::Constant(m.dof(), 1e6);
+  const VecJ start = lim.output();
+  const VecJ& z = lim.step(big, q, 0.0);
+  for (int i = 0; i < m.dof(); ++i) EXPECT_DOUBLE_EQ(z[i], start[i]);
+  const VecJ s1 = lim.step(big, q, 5.0);
+  for (int i = 0; i < m.dof(); ++i) EXPECT_LE(std::abs(s1[i] - start[i]), a[i] * dt + 1e-12);
+  const VecJ s2 = lim.step(big, q, std::nan(""));
+  for (int i = 0; i < m.dof(); ++i) EXPECT_LE(std::abs(s2[i] - s1[i]), a[i] * dt + 1e-12);
+}
+
 TEST(ServoLimiter, NonFiniteRequestIsTreatedAsZero) {
   const GazeConfig c = cfg();
   const HeadModel& m = *c.head;

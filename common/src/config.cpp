@@ -481,6 +481,9 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   }
   sv.servo.command_max_transit_excess_s =
       sg.number("command_max_transit_excess_s", sv.servo.command_max_transit_excess_s, 0.001, 1.0, "s");
+  sv.servo.apply_on_arrival = sg.boolean("apply_on_arrival", sv.servo.apply_on_arrival);
+  sv.servo.apply_on_arrival_min_wait_s =
+      sg.number("apply_on_arrival_min_wait_s", sv.servo.apply_on_arrival_min_wait_s, 0.0, 0.0009, "s");
   sv.servo.sched_fifo_priority = sg.integer("sched_fifo_priority", sv.servo.sched_fifo_priority, 0, 99);
   sv.servo.lock_memory = sg.boolean("lock_memory", sv.servo.lock_memory);
   sg.finish();

@@ -281,7 +281,7 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   hold = owner_ != nullptr && in.have_state;  // mutation check: the last velocity is held whatever happens
 #endif
   if (cause != StopCause::kNone && !hold) {
-    limiter_.stop(q);
+    limiter_.stop(q, in.ramp_fraction);
     if (mode_ == Mode::kTracking) {
       mode_ = Mode::kStopping;
       stop_began_ns_ = now;
@@ -299,7 +299,7 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
     }
   } else {
     for (int j = 0; j < n_; ++j) request_[j] = owner_->v[static_cast<size_t>(j)];
-    limiter_.step(request_, q);
+    limiter_.step(request_, q, in.ramp_fraction);
     mode_ = Mode::kTracking;
     if (owner_->pending) {
       owner_->pending = false;

@@ -36,10 +36,12 @@ bool ServoLimiter::stopped() const {
   return true;
 }
 
-const VecJ& ServoLimiter::stop(const VecJ& q_rad) { return step(zero_, q_rad); }
+const VecJ& ServoLimiter::stop(const VecJ& q_rad, double ramp_fraction) { return step(zero_, q_rad, ramp_fraction); }
 
-const VecJ& ServoLimiter::step(const VecJ& request_radps, const VecJ& q_rad) {
+const VecJ& ServoLimiter::step(const VecJ& request_radps, const VecJ& q_rad, double ramp_fraction) {
   const int n = model_.dof();
+  // Clamped to [0, 1]: never more than one period's change per step (a NaN: one period).
+  const double ramp = std::isnan(ramp_fraction) ? 1.0 : std::clamp(ramp_fraction, 0.0, 1.0);
   for (int i = 0; i < n; ++i) {
     const Joint& j = model_.joint(i);
     const double a = accel_[i];
@@ -66,7 +68,7 @@ const VecJ& ServoLimiter::step(const VecJ& request_radps, const VecJ& q_rad) {
       ++counters_.position_guarded;
     }
     // Acceleration ramp.
-    const double dv_max = a * dt_;
+    const double dv_max = a * dt_ * ramp;
     const double dv = v - out_[i];
     if (std::abs(dv) > dv_max) {
       v = out_[i] + std::copysign(dv_max, dv);

@@ -36,8 +36,16 @@ bool SimHead::command(const VecJ& qd_cmd) {
   return true;
 }
 
-void SimHead::step() {
-  const double dt = params_.servo_period_s;
+void SimHead::restore(const State& s) {
+  q_ = s.q_rad;
+  qd_ = s.qd_radps;
+  cmd_ = s.cmd_radps;
+}
+
+void SimHead::step() { step(params_.servo_period_s); }
+
+void SimHead::step(double dt) {
+  if (!(dt > 0.0)) return;
   const double alpha = dt / (params_.time_constant_s + dt);  // exact-ish discrete first-order lag
   for (int i = 0; i < model_.dof(); ++i) {
     const Joint& j = model_.joint(i);

@@ -463,12 +463,13 @@ int main(int argc, char** argv) {
       cmd_writer.write(cmd);
       const int64_t cmd_pub = cmd.stamp_ns;
       // Phase to the servo tick: this controller's applied commands' waits
-      // (the servo's tick minus their arrival, both on its clock).
+      // (the servo's next regular tick minus their arrival, both on its
+      // clock; also for a command it applied on arrival, between ticks).
       for (int k; (k = apply_reader.take(applies, apply_info, 16)) > 0;) {
         for (int i = 0; i < k; ++i) {
           const gaze_msgs_ServoApply& a = applies[i];
           if (a.controller_id != static_cast<uint32_t>(id) || a.result > gaze_msgs_APPLY_CLAMPED || a.receive_time_ns == 0) continue;
-          servo_phase.observe(a.apply_time_ns - a.receive_time_ns);
+          servo_phase.observe(a.tick_wait_ns > 0 ? a.tick_wait_ns : a.apply_time_ns - a.receive_time_ns);
         }
         if (k < 16) break;
       }

@@ -97,7 +97,8 @@ const std::vector<Column>& apply_columns() {
   static const std::vector<Column> cols = {
       {"command_seq", "INTEGER"}, {"controller_id", "INTEGER"}, {"command_stamp_ns", "INTEGER"},
       {"receive_time_ns", "INTEGER"}, {"apply_time_ns", "INTEGER"}, {"monitor_receive_time_ns", "INTEGER"},
-      {"result", "INTEGER"}, {"result_name", "TEXT"}, {"command_to_receive_ms", "REAL"}, {"command_to_apply_ms", "REAL"}};
+      {"result", "INTEGER"}, {"result_name", "TEXT"}, {"command_to_receive_ms", "REAL"}, {"command_to_apply_ms", "REAL"},
+      {"tick_wait_ms", "REAL"}, {"on_arrival", "INTEGER"}};
   return cols;
 }
 
@@ -451,6 +452,10 @@ void Recorder::servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receiv
   seg_->apply.i64(static_cast<int64_t>(a.command_seq)).i64(a.controller_id).i64(a.command_stamp_ns).i64(a.receive_time_ns);
   seg_->apply.i64_if(a.apply_time_ns > 0, a.apply_time_ns).i64(monitor_receive_ns).i64(a.result).text(apply_result_name(a.result));
   seg_->apply.f64(ms_between(a.command_stamp_ns, a.receive_time_ns)).f64(ms_between(a.command_stamp_ns, a.apply_time_ns));
+  // Applied between two ticks (on its arrival): before the tick it would have waited for.
+  const bool known = a.tick_wait_ns > 0 && a.apply_time_ns > 0 && a.receive_time_ns > 0;
+  seg_->apply.f64_if(a.tick_wait_ns > 0, static_cast<double>(a.tick_wait_ns) * 1e-6)
+      .i64_if(known, a.apply_time_ns - a.receive_time_ns < a.tick_wait_ns ? 1 : 0);
   seg_->apply.execute();
   ++batch_rows_;
 }

@@ -36,7 +36,7 @@ int64_t monotonic_ns() { return clock_ns(CLOCK_MONOTONIC); }
 class SimBackend final : public Backend {
  public:
   SimBackend(const HeadModel& model, const SimHeadParams& p)
-      : head_(model, p), period_ns_(static_cast<int64_t>(p.servo_period_s * 1e9 + 0.5)) {}
+      : head_(model, p), period_ns_(static_cast<int64_t>(p.servo_period_s * 1e9 + 0.5)), period_s_(p.servo_period_s) {}
   std::string name() const override { return "sim (simulated ARMAR-III head, 1 kHz)"; }
   void activate() override {
     Backend::activate();
@@ -47,7 +47,24 @@ class SimBackend final : public Backend {
     // (at most 2 s of them), then this tick's command.
     for (uint64_t k = 1; k < elapsed_ticks && k < 2000; ++k) step();
     head_.command(qd);
+    period_start_ = head_.state();  // the head at this tick, on this command
+    start_fraction_ = 0.0;
     step();
+  }
+  void write_between(const VecJ& qd, double f) override {
+    // A write steps the head a whole period ahead: go back to the last point
+    // of this period that stands (its tick, or the previous write between),
+    // run the held command up to this instant, then this one for the rest.
+    if (!(f > start_fraction_) || !(f < 1.0) || period_start_.q_rad.size() == 0) {
+      head_.command(qd);  // out of order (a clock step): from the next tick on, as a tick would
+      return;
+    }
+    head_.restore(period_start_);
+    head_.step((f - start_fraction_) * period_s_);
+    head_.command(qd);
+    period_start_ = head_.state();
+    start_fraction_ = f;
+    head_.step((1.0 - f) * period_s_);
   }
   BackendStatus read(VecJ& q, VecJ& qd, int64_t& stamp) override {
     q = head_.q_rad();
@@ -66,7 +83,10 @@ class SimBackend final : public Backend {
   }
   SimHead head_;
   int64_t period_ns_;
+  double period_s_;
   int64_t state_mono_ns_ = 0;  ///< the instant of the head's state [monotonic ns]
+  SimHead::State period_start_;  ///< the head at the start of what is left of this period (its tick or a write between)
+  double start_fraction_ = 0.0;  ///< where in the period that is [periods]
 };
 
 std::string address_text(const sockaddr_in& a) {
@@ -159,6 +179,8 @@ class UdpBackend final : public Backend {
       }
     }
   }
+  // One more datagram now; the board applies it as it applies every command.
+  void write_between(const VecJ& qd, double /*period_fraction*/) override { write(qd, 1); }
   BackendStatus read(VecJ& q, VecJ& qd, int64_t& stamp) override {
     const int64_t now = monotonic_ns();
     receive(now);

@@ -61,6 +61,12 @@ class Backend {
   /// a burst of catch-up messages); the simulated head integrates the
   /// elapsed periods on the command it was holding, as a real head moves on.
   virtual void write(const VecJ& qd_radps, uint64_t elapsed_ticks) = 0;
+  /// A velocity [rad/s] (already limited) applied now, between two ticks: a
+  /// command applied on its arrival. period_fraction: the part of the current
+  /// servo period already gone since its tick, in (0, 1). Hardware gets one
+  /// more message now; the simulated head moves on the command it held until
+  /// this instant and on this one for the rest of the period.
+  virtual void write_between(const VecJ& qd_radps, double period_fraction) = 0;
   /// The link's counters (udp: the board), for the health topic and the log; zero for the simulated head.
   virtual const BackendCounters& counters() const;
   /// The peer in words ("board 192.168.10.13:47200"); empty for the simulated head.

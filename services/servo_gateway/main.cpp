@@ -1,7 +1,9 @@
 // servo_gateway: the 1 kHz servo loop behind DDS.
 //
 // Every servo period (1 ms, sim_head.servo_period_s) on absolute-time sleeps
-// (SCHED_FIFO + mlockall when allowed): takes the newest joint velocity
+// (SCHED_FIFO + mlockall when allowed), and (servo_gateway.apply_on_arrival)
+// at a command's arrival when the next tick is more than
+// apply_on_arrival_min_wait_s away: takes the newest joint velocity
 // command, checks it, passes it through its own safety layer
 // (gaze::ServoLimiter: velocity clamp, stopping distance to every position
 // limit, acceleration ramp) whatever it is sent, drives the backend (the
@@ -91,8 +93,14 @@ using gaze::service::monotonic_ns;
 // stamped in Cyclone's receive thread: the servo apply record's receive time,
 // so that apply - receive is the command's wait for the tick (what the
 // controller's ServoPhaseAligner steers; docs/TOPICS.md).
+// With servo_gateway.apply_on_arrival the listener also wakes the loop,
+// which applies the command at once when the next tick is not close.
 std::atomic<int64_t> g_cmd_arrival_rt{0};
-void on_command(dds_entity_t, void*) { g_cmd_arrival_rt.store(now_ns(), std::memory_order_relaxed); }
+gaze::service::Wakeup g_cmd_wakeup;
+void on_command(dds_entity_t, void*) {
+  g_cmd_arrival_rt.store(now_ns(), std::memory_order_relaxed);
+  g_cmd_wakeup.post();
+}
 
 // The ownership strength of each command writer, looked up once per new
 // writer (the lookup allocates inside Cyclone; a writer appears rarely). A
@@ -340,47 +348,21 @@ int main(int argc, char** argv) {
     gaze::service::SystemdNotifier sd;  // Type=notify: READY=1, then WATCHDOG=1 while the loop runs
     sd.ready(fmt::format("servo loop {} ms, backend {}", dt * 1e3, backend->name()));
     gaze::service::PeriodicTimer timer(dt);
-    while (!shutdown.requested()) {
-      timer.wait();
-      const int64_t m0 = monotonic_ns();
-      const int64_t now_rt = now_ns();
-      const int64_t now = monotonic_ns();
-      if (now >= end_mono) break;
-      sd.alive(now);
-      if (const int64_t step = core.watch_clock(m0, now_rt, now); step != 0) {
-        spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: ages stay on the monotonic clock; the "
-                     "step is taken out of the commands' transits and sent with the joint state",
-                     static_cast<double>(step) * 1e-6);
-      }
-      // Ticks this loop did not run (this computer stalled): the head kept
-      // moving meanwhile on what it was sent.
-      const uint64_t missed_ticks = timer.skipped_ticks() - skipped_seen;
-      skipped_seen = timer.skipped_ticks();
-      const gaze::servo::BackendStatus bs = backend->read(q, qd, state_stamp);
-      if (bs != last_backend) {
-        if (bs == gaze::servo::BackendStatus::kOk) {
-          spdlog::info("backend: state {} again", gaze::servo::to_string(bs));
-        } else if (bs == gaze::servo::BackendStatus::kFault) {
-          spdlog::error("backend: {} ({}): not commanding until it clears", gaze::servo::to_string(bs),
-                        gaze::servo::fault_text(backend->fault_flags()));
-        } else {
-          spdlog::warn("backend: {}", gaze::servo::to_string(bs));
-        }
-        last_backend = bs;
-      }
+    const int64_t period_ns = timer.period_ns();
+    const int64_t on_arrival_min_wait_ns = gaze::dds::seconds_to_ns(svc.apply_on_arrival_min_wait_s);
+    if (svc.apply_on_arrival) {
+      spdlog::info("commands applied on arrival, between ticks, when the next tick is more than {:.3f} ms away "
+                   "(servo_gateway.apply_on_arrival)",
+                   svc.apply_on_arrival_min_wait_s * 1e3);
+    }
+    int64_t last_step_mono = 0;  // the instant of the core's last tick, regular (scheduled) or between [monotonic ns]
+    bool have_state = false;     // the last regular tick's backend state was usable
+    uint64_t between_ticks = 0;  // commands applied on arrival
 
-      // Commands: each one offered to the core, the refused ones recorded.
-      // Their arrival: the newest one's, if it came since the last tick; else
-      // (taken before its listener ran, which follows its insertion) now.
-      const int64_t arrived = g_cmd_arrival_rt.load(std::memory_order_relaxed);
-      const int64_t arrival_rt = arrived >= prev_tick_rt ? std::min(now_rt, arrived) : now_rt;
-      prev_tick_rt = now_rt;
-      // No alive command writer (DDS liveliness): the controllers seen so far
-      // are gone; one that starts now is a restart, not an intrusion.
-      if (cmd_reader.counters().alive_writers.load(std::memory_order_relaxed) == 0) {
-        by_strength.forget_all();
-        by_id.forget_all();
-      }
+    // Commands: each one offered to the core, the refused ones recorded.
+    // Returns how many were taken (to be applied if their writer owns the head).
+    auto take_commands = [&](int64_t now, int64_t now_rt) {
+      int taken = 0;
       for (;;) {
         const int k = cmd_reader.take(cmds, infos, 8);
         for (int i = 0; i < k; ++i) {
@@ -421,7 +403,10 @@ int main(int argc, char** argv) {
                          "taken out of its stamps, nothing refused",
                          c.controller_id, static_cast<double>(r.step_ns) * 1e-6);
           }
-          if (r.verdict == gaze::servo::Verdict::kOk) continue;  // recorded when a tick uses it
+          if (r.verdict == gaze::servo::Verdict::kOk) {
+            ++taken;
+            continue;  // recorded when a tick uses it
+          }
           std::memset(&apply, 0, sizeof apply);
           apply.command_seq = c.seq;
           apply.controller_id = c.controller_id;
@@ -447,20 +432,13 @@ int main(int argc, char** argv) {
         }
         if (k < 8) break;
       }
+      return taken;
+    };
 
-      gaze::servo::TickInput ti;
-      ti.mono_ns = now;
-      ti.rt_ns = now_rt;
-      // In a fault the board's state is fresh (and published, mode FAULT).
-      ti.have_state = bs == gaze::servo::BackendStatus::kOk || bs == gaze::servo::BackendStatus::kFault;
-      ti.q_rad = &q;
-      ti.qd_radps = &qd;
-      ti.alive_writers = cmd_reader.counters().alive_writers.load();
-      ti.backend_fault = bs == gaze::servo::BackendStatus::kFault;
-      ti.missed_ticks = missed_ticks;
-      const gaze::servo::TickOutput& o = core.tick(ti);
-      backend->write(*o.velocity_radps, missed_ticks + 1);
-
+    // After the core's tick (regular or between): the log, and the apply
+    // record of the command it first used. tick_wait_ns(receive_rt): the
+    // command's wait from its arrival to the next regular tick.
+    auto after_tick = [&](const gaze::servo::TickOutput& o, int64_t now_rt, int64_t arrival_rt, auto tick_wait_ns) {
       if (o.owner_changed && o.owner_controller_id != 0) {
         if (o.previous_owner_controller_id != 0 && o.taken_by_strength) {
           spdlog::info("commands now from controller {} (stronger than controller {})", o.owner_controller_id,
@@ -481,13 +459,124 @@ int main(int argc, char** argv) {
         apply.command_seq = o.applied.seq;
         apply.controller_id = o.applied.controller_id;
         apply.command_stamp_ns = o.applied.stamp_rt_ns;
-        // Taken at this tick: its arrival; else (used again at a later tick) its take.
+        // Taken now: its arrival; else (taken earlier, used again now) its take.
         apply.receive_time_ns = o.applied.rx_rt_ns == now_rt ? arrival_rt : o.applied.rx_rt_ns;
         apply.apply_time_ns = now_ns();
         apply.result = static_cast<gaze_msgs_ApplyResult>(o.applied.result);
+        apply.tick_wait_ns = std::max<int64_t>(1, tick_wait_ns(apply.receive_time_ns));
         apply_writer.write(apply);
       }
+    };
+    // Its arrival: the newest one's, if it came since the last tick; else
+    // (taken before its listener ran, which follows its insertion) now.
+    auto arrival_since_last_tick = [&](int64_t now_rt) {
+      const int64_t arrived = g_cmd_arrival_rt.load(std::memory_order_relaxed);
+      const int64_t a = arrived >= prev_tick_rt ? std::min(now_rt, arrived) : now_rt;
+      prev_tick_rt = now_rt;
+      return a;
+    };
+    auto watch_clock = [&](int64_t m0, int64_t now_rt, int64_t now) {
+      if (const int64_t step = core.watch_clock(m0, now_rt, now); step != 0) {
+        spdlog::warn("this computer's realtime clock stepped by {:+.3f} ms: ages stay on the monotonic clock; the "
+                     "step is taken out of the commands' transits and sent with the joint state",
+                     static_cast<double>(step) * 1e-6);
+      }
+    };
+    // A command that arrived between two ticks and would wait longer than
+    // apply_on_arrival_min_wait_s for the next one: applied now, the core's
+    // ramp and the simulated head's motion on the part of the period gone.
+    auto apply_between_ticks = [&]() {
+      const int64_t m0 = monotonic_ns();
+      const int64_t now_rt = now_ns();
+      const int64_t now = monotonic_ns();
+      watch_clock(m0, now_rt, now);
+      const int64_t arrival_rt = arrival_since_last_tick(now_rt);
+      if (take_commands(now, now_rt) == 0 || last_step_mono == 0) return;  // nothing to apply (refused, standby)
+      const int64_t next_tick = timer.next_tick_ns();
+      const int64_t period_start = next_tick - period_ns;
+      gaze::servo::TickInput ti;
+      ti.mono_ns = now;
+      ti.rt_ns = now_rt;
+      ti.have_state = have_state;
+      ti.q_rad = &q;
+      ti.qd_radps = &qd;
+      ti.alive_writers = cmd_reader.counters().alive_writers.load();
+      ti.backend_fault = last_backend == gaze::servo::BackendStatus::kFault;
+      ti.ramp_fraction = static_cast<double>(now - last_step_mono) / static_cast<double>(period_ns);
+      const gaze::servo::TickOutput& o = core.tick(ti);
+      backend->write_between(*o.velocity_radps, static_cast<double>(now - period_start) / static_cast<double>(period_ns));
+      last_step_mono = now;
+      if (o.applied.valid) ++between_ticks;
+      after_tick(o, now_rt, arrival_rt, [&](int64_t rx_rt) { return (next_tick - now) + (now_rt - rx_rt); });
+    };
 
+    while (!shutdown.requested()) {
+      if (svc.apply_on_arrival) {
+        // Until the next tick; a command arriving meanwhile with more than the
+        // minimum wait left before it is applied at once.
+        bool between = false;
+        while (g_cmd_wakeup.wait_until(timer.next_tick_ns())) {
+          if (timer.next_tick_ns() - monotonic_ns() > on_arrival_min_wait_ns) {
+            between = true;
+            break;
+          }
+        }
+        if (between) {
+          apply_between_ticks();
+          continue;
+        }
+      }
+      const int64_t tick_mono = timer.wait();
+      g_cmd_wakeup.clear();  // what arrived so far is taken at this tick
+      const int64_t m0 = monotonic_ns();
+      const int64_t now_rt = now_ns();
+      const int64_t now = monotonic_ns();
+      if (now >= end_mono) break;
+      sd.alive(now);
+      watch_clock(m0, now_rt, now);
+      // Ticks this loop did not run (this computer stalled): the head kept
+      // moving meanwhile on what it was sent.
+      const uint64_t missed_ticks = timer.skipped_ticks() - skipped_seen;
+      skipped_seen = timer.skipped_ticks();
+      const gaze::servo::BackendStatus bs = backend->read(q, qd, state_stamp);
+      if (bs != last_backend) {
+        if (bs == gaze::servo::BackendStatus::kOk) {
+          spdlog::info("backend: state {} again", gaze::servo::to_string(bs));
+        } else if (bs == gaze::servo::BackendStatus::kFault) {
+          spdlog::error("backend: {} ({}): not commanding until it clears", gaze::servo::to_string(bs),
+                        gaze::servo::fault_text(backend->fault_flags()));
+        } else {
+          spdlog::warn("backend: {}", gaze::servo::to_string(bs));
+        }
+        last_backend = bs;
+      }
+
+      const int64_t arrival_rt = arrival_since_last_tick(now_rt);
+      // No alive command writer (DDS liveliness): the controllers seen so far
+      // are gone; one that starts now is a restart, not an intrusion.
+      if (cmd_reader.counters().alive_writers.load(std::memory_order_relaxed) == 0) {
+        by_strength.forget_all();
+        by_id.forget_all();
+      }
+      take_commands(now, now_rt);
+
+      gaze::servo::TickInput ti;
+      ti.mono_ns = now;
+      ti.rt_ns = now_rt;
+      // In a fault the board's state is fresh (and published, mode FAULT).
+      ti.have_state = bs == gaze::servo::BackendStatus::kOk || bs == gaze::servo::BackendStatus::kFault;
+      have_state = ti.have_state;
+      ti.q_rad = &q;
+      ti.qd_radps = &qd;
+      ti.alive_writers = cmd_reader.counters().alive_writers.load();
+      ti.backend_fault = bs == gaze::servo::BackendStatus::kFault;
+      ti.missed_ticks = missed_ticks;
+      // After a command applied between ticks: the rest of the period.
+      ti.ramp_fraction = last_step_mono == 0 ? 1.0 : static_cast<double>(tick_mono - last_step_mono) / static_cast<double>(period_ns);
+      const gaze::servo::TickOutput& o = core.tick(ti);
+      backend->write(*o.velocity_radps, missed_ticks + 1);
+      last_step_mono = tick_mono;
+      after_tick(o, now_rt, arrival_rt, [&](int64_t rx_rt) { return now_rt - rx_rt; });
       if (++tick % js_every == 0 && ti.have_state) {
         publish_state(static_cast<gaze_msgs_ServoMode>(o.mode), o.owner_active ? o.owner_seq : 0,
                       o.owner_active ? o.owner_controller_id : 0);
@@ -547,10 +636,11 @@ int main(int argc, char** argv) {
     spdlog::info(
         "stopped: commands accepted {}, refused stale {}, refused invalid {}, standby {}; hand-overs {}; controlled stops {}; "
         "clock steps: this computer {}, senders {}; safety layer: velocity clamped {} ticks, position guarded {} ticks; "
-        "skipped ticks {} (resumed from the measured state {} times), max wake-up lateness {:.2f} ms",
+        "skipped ticks {} (resumed from the measured state {} times), max wake-up lateness {:.2f} ms; applied on "
+        "arrival, between ticks: {} commands",
         c.accepted, c.refused_stale, c.refused_invalid, c.standby, c.handovers, c.stops, c.local_clock_steps,
         c.writer_clock_steps, lc.velocity_clamped, lc.position_guarded, timer.skipped_ticks(), c.stalls_resumed,
-        static_cast<double>(timer.max_lateness_ns()) * 1e-6);
+        static_cast<double>(timer.max_lateness_ns()) * 1e-6, between_ticks);
     if (!board_health.topic.empty()) {
       const gaze::servo::BackendCounters& bc = backend->counters();
       spdlog::info("{}: states taken {}; refused: wrong sender {}, wrong version {}, wrong joint count {}, out of order {}, "

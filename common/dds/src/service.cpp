@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <sched.h>
+#include <semaphore.h>
 #include <sys/mman.h>
 
 namespace gaze::service {
@@ -144,6 +145,25 @@ uint64_t LatencyHistogram::above(int64_t ns) const {
   uint64_t n = 0;
   for (int b = bin_of(ns) + 1; b < kBins; ++b) n += bins_[b];
   return n;
+}
+
+static_assert(sizeof(sem_t) <= 64 && alignof(sem_t) <= 64, "Wakeup keeps a sem_t in 64 bytes");
+
+Wakeup::Wakeup() { ::sem_init(reinterpret_cast<sem_t*>(sem_), 0, 0); }
+Wakeup::~Wakeup() { ::sem_destroy(reinterpret_cast<sem_t*>(sem_)); }
+void Wakeup::post() { ::sem_post(reinterpret_cast<sem_t*>(sem_)); }
+bool Wakeup::wait_until(int64_t deadline_mono_ns) {
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(deadline_mono_ns / 1000000000LL);
+  ts.tv_nsec = static_cast<long>(deadline_mono_ns % 1000000000LL);
+  for (;;) {
+    if (::sem_clockwait(reinterpret_cast<sem_t*>(sem_), CLOCK_MONOTONIC, &ts) == 0) return true;
+    if (errno != EINTR) return false;  // ETIMEDOUT
+  }
+}
+void Wakeup::clear() {
+  while (::sem_trywait(reinterpret_cast<sem_t*>(sem_)) == 0) {
+  }
 }
 
 PeriodicTimer::PeriodicTimer(double period_s)

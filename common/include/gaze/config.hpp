@@ -75,6 +75,11 @@ struct ServoGatewayConfig {
   double command_max_age_s = 0.045;    ///< no newer command for this long (monotonic, from receipt): stop [s]
   double handover_after_s = 0.036;     ///< owner silent this long: a standby's command is applied [s] (< command_max_age_s)
   double command_max_transit_excess_s = 0.045;  ///< arrived later than this above its writer's transit floor: stale [s]
+  /// A command that would wait longer than apply_on_arrival_min_wait_s for the
+  /// next servo tick is applied at its arrival, between two ticks (within the
+  /// same limits); false: every command waits for the next tick.
+  bool apply_on_arrival = true;
+  double apply_on_arrival_min_wait_s = 0.00015;  ///< [s]; shorter waits are left to the tick
   int sched_fifo_priority = 90;
   bool lock_memory = true;
 };

@@ -6,7 +6,11 @@
 /// Per servo tick the adapter (1) reads the clocks once (watch_clock),
 /// (2) offers every received command (offer), (3) calls tick with the
 /// backend's state and the number of alive command writers, and sends the
-/// returned velocity to the backend.
+/// returned velocity to the backend. A command may also be applied on its
+/// arrival, between two regular ticks: the adapter then runs (2) and (3) at
+/// that instant with TickInput::ramp_fraction, the part of a period since the
+/// previous tick (and the rest at the next regular tick), so that the
+/// acceleration limit holds over every period whatever the ticks.
 ///
 /// Rules (docs/FAULTS.md, docs/TOPICS.md):
 ///  - A command is refused as invalid (wrong joint count, not finite, a
@@ -102,6 +106,10 @@ struct TickInput {
   int32_t alive_writers = 0;        ///< DDS liveliness: command writers alive now
   bool backend_fault = false;
   uint64_t missed_ticks = 0;        ///< ticks this loop did not run since the last one (it was stalled)
+  /// The time since the previous tick in servo periods, (0, 1]: below 1 for a
+  /// tick between two regular ones (a command applied on its arrival) and for
+  /// the regular tick after it. The limiter's ramp scales with it.
+  double ramp_fraction = 1.0;
 };
 
 /// The command first used at this tick (for its apply record).

@@ -26,9 +26,14 @@ class ServoLimiter {
                double lag_s = 0.0);
   /// One tick: from the requested velocity and the measured position, the
   /// velocity to send [rad/s]. request must be finite and sized dof().
-  const VecJ& step(const VecJ& request_radps, const VecJ& q_rad);
+  /// ramp_fraction: the time since the previous step in servo periods, in
+  /// (0, 1] (less than 1 for a command applied between two ticks): the
+  /// acceleration ramp allows that fraction of one period's change, so that
+  /// the steps of one period together never change a velocity by more than
+  /// a * period. The stopping-distance guard always keeps a whole period.
+  const VecJ& step(const VecJ& request_radps, const VecJ& q_rad, double ramp_fraction = 1.0);
   /// One tick of a controlled stop (request zero).
-  const VecJ& stop(const VecJ& q_rad);
+  const VecJ& stop(const VecJ& q_rad, double ramp_fraction = 1.0);
   const VecJ& output() const { return out_; }
   bool stopped() const;  ///< every joint at zero velocity
   void reset();

@@ -21,6 +21,17 @@ class SimHead {
   bool command(const VecJ& qd_cmd_radps);
   /// Advances by one servo period.
   void step();
+  /// Advances by dt_s [s] (a part of a servo period: a command applied
+  /// between two ticks); dt_s <= 0 does nothing.
+  void step(double dt_s);
+  /// The head's motion state (positions, velocities, the held command), to
+  /// go back to: the servo gateway's simulated backend replays the part of a
+  /// period after a command that arrived between two ticks.
+  struct State {
+    VecJ q_rad, qd_radps, cmd_radps;
+  };
+  State state() const { return {q_, qd_, cmd_}; }
+  void restore(const State& s);
   const VecJ& q_rad() const { return q_; }
   const VecJ& qd_radps() const { return qd_; }
   const VecJ& qd_cmd_radps() const { return cmd_; }

@@ -97,6 +97,25 @@ class LogLimiter {
   uint64_t pending_ = 0, reported_ = 0;
 };
 
+/// A wake-up from another thread (a DDS listener) for a loop that sleeps on
+/// absolute times: post() from any thread (async-signal-safe); the loop's
+/// wait_until() returns true as soon as a post came (each post is one
+/// wake-up), false at the deadline. clear() forgets the posts so far.
+class Wakeup {
+ public:
+  Wakeup();
+  ~Wakeup();
+  Wakeup(const Wakeup&) = delete;
+  Wakeup& operator=(const Wakeup&) = delete;
+  void post();
+  /// Sleeps until a post or the deadline [monotonic ns].
+  bool wait_until(int64_t deadline_mono_ns);
+  void clear();
+
+ private:
+  alignas(64) unsigned char sem_[64];  // a sem_t (kept out of this header)
+};
+
 class PeriodicTimer {
  public:
   explicit PeriodicTimer(double period_s);
@@ -110,6 +129,8 @@ class PeriodicTimer {
   /// Moves the next tick (and every later one) by d [ns] (negative: earlier):
   /// a phase adjustment, not a change of the period.
   void shift_next_ns(int64_t d) { next_ns_ += d; }
+  /// The next tick's scheduled time [monotonic ns].
+  int64_t next_tick_ns() const { return next_ns_; }
 
  private:
   int64_t period_ns_;
