@@ -275,8 +275,9 @@ controller_service:
   lock_memory: true              # mlockall
   joint_state_max_age_s: 0.045   # older joint state: no motion [s], [0.001, 1]
   # The cycle is steered so that its command waits this long at the servo for
-  # the next 1 ms tick (from the servo's apply records: apply - arrival); a
-  # random phase waits 0.5 ms on average, up to 1 ms. 0 = off. [s], [0, 0.001]
+  # the next regular 1 ms tick (from the servo's apply records, tick_wait_ns);
+  # a random phase waits 0.5 ms on average, up to 1 ms, or makes the servo
+  # apply it between ticks (servo_gateway.apply_on_arrival). 0 = off. [s], [0, 0.001]
   servo_phase_target_s: 0.0001
 
 servo_gateway:

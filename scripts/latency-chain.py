@@ -35,7 +35,9 @@ def main():
         ("gateway publish -> controller take (DDS hop + wait for the 30 ms tick)", [ms(r[1], r[2]) for r in rows]),
         ("controller take -> command publish (compute)", [ms(r[2], r[3]) for r in rows]),
         ("command publish -> servo arrival (DDS hop; stamped in the servo's receive thread)", [ms(r[3], r[4]) for r in rows]),
-        ("servo arrival -> apply (wait for the 1 ms tick; the controller steers it to 0.1 ms)", [ms(r[4], r[5]) for r in rows]),
+        ("servo arrival -> apply (at the next 1 ms tick, or at once between ticks: servo_gateway.apply_on_arrival)",
+         [ms(r[4], r[5]) for r in rows]),
+        ("command publish -> servo apply", [ms(r[3], r[5]) for r in rows]),
         ("capture -> command publish", [ms(r[0], r[3]) for r in rows]),
         ("capture -> servo apply (the whole chain)", [ms(r[0], r[5]) for r in rows]),
         ("gateway publish -> servo apply (what this system adds)", [ms(r[1], r[5]) for r in rows]),
@@ -48,6 +50,18 @@ def main():
     added = [ms(r[1], r[5]) for r in rows]
     tick_wait = [ms(r[1], r[2]) for r in rows]
     share = sum(tick_wait) / sum(added) if sum(added) > 0 else float("nan")
+    # Every applied command (not only the cycles with a new observation): at its tick or on arrival.
+    try:
+        ap = db.execute("SELECT apply_time_ns - receive_time_ns, tick_wait_ms, on_arrival FROM servo_applies "
+                        "WHERE result IN (0, 1) AND tick_wait_ms IS NOT NULL").fetchall()
+    except sqlite3.OperationalError:  # a recording from before the tick_wait_ms column
+        ap = []
+    if ap:
+        waits = [a[0] * 1e-6 for a in ap]
+        between = sum(1 for a in ap if a[2] == 1)
+        print(f"\nAll {len(ap)} applied commands: arrival -> apply p50 {pct(waits, 0.5):.3f} ms, p99 {pct(waits, 0.99):.3f} ms, "
+              f"max {max(waits):.3f} ms; {between} ({100 * between / len(ap):.1f} %) applied on arrival, between ticks; "
+              f"the wait for the regular tick p50 {pct([a[1] for a in ap], 0.5):.3f} ms.")
     print(f"\nWaiting for the next 30 ms tick is {100 * share:.0f} % of the time the system adds after the gateway "
           f"(mean {sum(tick_wait) / len(tick_wait):.2f} ms of {sum(added) / len(added):.2f} ms; a uniform wait would be 15 ms).")
     return 0
