@@ -88,7 +88,7 @@ csv="$out/soak.csv"
 services=(servo_gateway gaze_controller vision_gateway gaze_monitor)
 {
   printf 't_s'
-  for s in "${services[@]}"; do printf ',%s_pid,%s_rss_kb,%s_fds' "$s" "$s" "$s"; done
+  for s in "${services[@]}"; do printf ',%s_pid,%s_rss_kb,%s_fds,%s_anon_kb,%s_file_kb,%s_shmem_kb' "$s" "$s" "$s" "$s" "$s" "$s"; done
   printf ',recording_bytes,recording_files\n'
 } >"$csv"
 
@@ -111,11 +111,13 @@ while kill -0 $launcher 2>/dev/null; do
     for s in "${services[@]}"; do
       p=$(pid_of "$s")
       if [ -n "$p" ] && [ -r "/proc/$p/status" ]; then
-        rss=$(awk '/^VmRSS:/ { print $2 }' "/proc/$p/status")
+        # VmRSS and its parts: anonymous (heap, stacks), file-backed (code, mapped files), shared memory.
+        read -r rss anon file shm < <(awk '/^VmRSS:/ {r=$2} /^RssAnon:/ {a=$2} /^RssFile:/ {f=$2} /^RssShmem:/ {s=$2}
+                                         END { print r, a, f, s }' "/proc/$p/status")
         fds=$(ls "/proc/$p/fd" 2>/dev/null | wc -l)
-        line+=",$p,${rss:-},$fds"
+        line+=",$p,${rss:-},$fds,${anon:-},${file:-},${shm:-}"
       else
-        line+=",,,"
+        line+=",,,,,,"
       fi
     done
     bytes=0 files=0
@@ -149,6 +151,16 @@ def series(key):
 def quarters(v):
     n = len(v)
     return v[n // 4: n // 2], v[3 * n // 4:]
+def trend_mb_per_h(key):
+    # Least-squares slope after the first quarter (warm-up), MB per hour.
+    pts = series(key)
+    pts = pts[len(pts) // 4:]
+    if len(pts) < 3:
+        return float("nan")
+    mt = statistics.mean(t for t, _ in pts)
+    mv = statistics.mean(v for _, v in pts)
+    den = sum((t - mt) ** 2 for t, _ in pts)
+    return sum((t - mt) * (v - mv) for t, v in pts) / den * 3600 / 1024 if den > 0 else float("nan")
 print(f"== Soak verdict ({len(rows)} samples over {float(rows[-1]['t_s']) if rows else 0:.0f} s)")
 if len(rows) < 8:
     print("  too few samples for a verdict (at least 8)")
@@ -168,6 +180,10 @@ for s in services:
           f"last {m4 / 1024:.1f}, max {max(rss) / 1024:.1f}): {'flat' if rss_flat else 'GROWING'}; "
           f"fds {int(fds[0])} -> {int(fds[-1])} (max {int(max(fds))}): {'flat' if fds_flat else 'GROWING'}"
           + ("" if len(pids) == 1 else f"; {len(pids)} PIDs (restarted)"))
+    if series(s + "_anon_kb"):
+        parts = ", ".join(f"{k} {series(s + '_' + k + '_kb')[0][1] / 1024:.1f} -> {series(s + '_' + k + '_kb')[-1][1] / 1024:.1f} MB "
+                          f"({trend_mb_per_h(s + '_' + k + '_kb'):+.2f} MB/h)" for k in ("anon", "file", "shmem"))
+        print(f"  {'':16s} trend after the first quarter: RSS {trend_mb_per_h(s + '_rss_kb'):+.2f} MB/h; {parts}")
 disk = [v for _, v in series("recording_bytes")]
 files = [v for _, v in series("recording_files")]
 limit = max_mb * 1e6
