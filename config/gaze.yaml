@@ -308,7 +308,7 @@ monitor:
   # About 0.25 GB per hour with every joint state (an estimated 0.1 GB with 1 in 10).
   recording_max_mb: 1000         # disk use of one recording [MB]; 0 = no limit, else [1, 1e7]
   recording_max_age_s: 0         # oldest data kept [s]; 0 = no limit, else [60, 1e8]
-  recording_joint_state_every_n: 1  # record 1 in N joint states (200 Hz / N) [1, 1000]
+  recording_joint_state_every_n: 1  # record 1 in N joint states and base motions (200 Hz / N) [1, 1000]
 
 # Model variants (gaze_sim --model NAME): each replaces the keys it names in
 # the sections above. 6dof: the sections as written (the paper's 6-joint

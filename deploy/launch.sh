@@ -345,6 +345,10 @@ def g(x, *k):
 def f(v, w=""):  # a figure the run does not have (null, NaN) is n/a, never 0
     return format("n/a" if v is None or v != v else format(v, ".4g"), w)
 print("== Summary (distributed system vs. the in-process simulator, same trajectory and seed)")
+deleted = g(d, "recording_segments_deleted") or 0
+if deleted > 0:  # retention (monitor.recording_max_mb / _age_s): the figures cannot cover what was deleted
+    print(f"  (retention deleted {deleted:.0f} recording segments: the distributed figures cover the {g(d, 'recording_segments') or 0:.0f} "
+          f"kept, the last {f(g(d, 'duration_s'))} s; the in-process ones the whole {f(g(s, 'duration_s'))} s)")
 rows = [("pointing error rms [deg]", ("pointing_error_deg", "rms")),
         ("pointing error p95 [deg]", ("pointing_error_deg", "p95")),
         ("pointing error max [deg]", ("pointing_error_deg", "max")),

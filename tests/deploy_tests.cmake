@@ -31,3 +31,14 @@ if(TARGET servo_gateway AND TARGET gaze_controller AND TARGET vision_gateway AND
   add_test(NAME deploy.installed_layout COMMAND ${PROJECT_SOURCE_DIR}/tests/installed_layout_test.sh ${PROJECT_BINARY_DIR} 45)
   set_tests_properties(deploy.installed_layout PROPERTIES TIMEOUT 240 RESOURCE_LOCK gaze_dds_domain_45 LABELS deploy)
 endif()
+
+# The shipped units under a real systemd, PID 1 of a container the test makes
+# (own PID, mount, UTS, IPC and network namespaces): Type=notify, the user
+# gaze without capabilities, the StateDirectory recording, the watchdog
+# restart of a frozen servo gateway, no restart after exit 2. Needs root and
+# /lib/systemd/systemd (skipped otherwise). DDS domain 46 (inside its own
+# network namespace anyway).
+if(TARGET servo_gateway AND TARGET gaze_controller AND TARGET vision_gateway AND TARGET gaze_monitor)
+  add_test(NAME deploy.systemd_units_running COMMAND ${PROJECT_SOURCE_DIR}/tests/systemd_units_test.sh ${PROJECT_BINARY_DIR} 46)
+  set_tests_properties(deploy.systemd_units_running PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77 RESOURCE_LOCK gaze_dds_domain_46 LABELS deploy)
+endif()

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <sqlite3.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -52,6 +53,39 @@ std::map<int, int> cycles_by_status(const std::string& db_path) {
   sqlite3_finalize(st);
   sqlite3_close(db);
   return n;
+}
+
+/// The recorded gaze/base_motion: rows, max |yaw| [rad], last trajectory time [s], stamps not increasing.
+struct BaseMotionRecord {
+  long rows = 0, not_increasing = -1;
+  double max_abs_yaw_rad = 0, last_t_s = 0;
+};
+BaseMotionRecord recorded_base_motion(const std::string& db_path) {
+  BaseMotionRecord r;
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    sqlite3_close(db);
+    return r;
+  }
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(db, "SELECT COUNT(*), MAX(ABS(yaw_rad)), MAX(trajectory_time_s) FROM base_motion", -1, &st, nullptr) ==
+          SQLITE_OK &&
+      sqlite3_step(st) == SQLITE_ROW) {
+    r.rows = sqlite3_column_int(st, 0);
+    r.max_abs_yaw_rad = sqlite3_column_double(st, 1);
+    r.last_t_s = sqlite3_column_double(st, 2);
+  }
+  sqlite3_finalize(st);
+  if (sqlite3_prepare_v2(db,
+                         "SELECT COUNT(*) FROM base_motion a JOIN base_motion b ON b.rowid = a.rowid + 1 "
+                         "WHERE b.stamp_ns <= a.stamp_ns OR b.seq <= a.seq",
+                         -1, &st, nullptr) == SQLITE_OK &&
+      sqlite3_step(st) == SQLITE_ROW) {
+    r.not_increasing = sqlite3_column_int(st, 0);
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return r;
 }
 
 std::vector<std::string> args_for(const std::string& out, const std::string& compensation) {
@@ -101,6 +135,14 @@ TEST_F(EgomotionSystem, CompensationCutsThePointingErrorOfATorsoYaw) {
   EXPECT_NE(ctl_off.find("egomotion compensation off"), std::string::npos) << ctl_off;
   const std::string servo_on = ProcessGroup::read_file(dir + "/on/logs/servo_gateway.log");
   EXPECT_NE(servo_on.find("time origin"), std::string::npos) << servo_on;
+  // The monitor recorded the base's motion (200 Hz for 10 s): the torso-yaw's
+  // +-20 deg (TorsoYawParams), in order.
+  const BaseMotionRecord bm = recorded_base_motion(dir + "/on/recording.sqlite");
+  std::printf("recorded base motion: %ld samples, max |yaw| %.2f deg, last at %.2f s\n", bm.rows, bm.max_abs_yaw_rad * 180 / M_PI,
+              bm.last_t_s);
+  EXPECT_GE(bm.rows, 1500);
+  EXPECT_NEAR(bm.max_abs_yaw_rad * 180.0 / M_PI, 20.0, 0.5);
+  EXPECT_EQ(bm.not_increasing, 0);
   for (const nlohmann::json* j : {&j_on, &j_off}) {
     EXPECT_EQ((*j)["joint_limit_violations"], 0);
     EXPECT_EQ((*j)["velocity_limit_violations"], 0);
@@ -133,6 +175,11 @@ TEST_F(EgomotionSystem, AStreamThatStopsFallsBackToNoCompensation) {
   EXPECT_GT(total, 250) << r.log;
   EXPECT_GE(tracking, 0.9 * total) << "cycles tracking " << tracking << " of " << total;
   EXPECT_EQ(by_status.count(3), 0U) << "the target was lost in the run";
+  // The recording shows the stream's end: nothing after 5 s of base time.
+  const BaseMotionRecord bm = recorded_base_motion(dir + "/run/recording.sqlite");
+  EXPECT_GE(bm.rows, 700);
+  EXPECT_LT(bm.last_t_s, 5.0);
+  EXPECT_GT(bm.last_t_s, 4.9);
   const nlohmann::json j = read_json(dir + "/run/summary.json");
   ASSERT_TRUE(j["pointing_error_deg"]["rms"].is_number()) << r.log;
   EXPECT_EQ(j["joint_limit_violations"], 0);

@@ -141,23 +141,18 @@ class Loop {
   /// A tick `fraction` of a period after the previous one (a command applied
   /// on its arrival between two ticks, and the tick after it).
   const servo::TickOutput& tick_after(double fraction) {
-    mono_ += static_cast<int64_t>(fraction * 1e6);
-    core_->watch_clock(mono_, rt(), mono_ + 1000);
-    servo::TickInput in;
-    in.mono_ns = mono_;
-    in.rt_ns = rt();
-    in.have_state = true;
-    in.q_rad = &q_;
-    in.qd_radps = &qd_;
-    in.alive_writers = 1;
-    in.ramp_fraction = fraction;
-    const servo::TickOutput& o = core_->tick(in);
-    qd_ = *o.velocity_radps;
-    q_ += qd_ * cfg_.sim_head.servo_period_s * fraction;
-    return o;
+    return run(static_cast<int64_t>(fraction * 1e6), 1, true, 0, false, fraction);
   }
   const servo::TickOutput& tick(int32_t alive = 1, bool have_state = true, uint64_t missed = 0, bool fault = false) {
-    mono_ += static_cast<int64_t>((1 + missed) * 1000000);
+    return run(static_cast<int64_t>((1 + missed) * 1000000), alive, have_state, missed, fault, 1.0);
+  }
+  /// Advances the clock without a tick (the offers of this tick come at this instant).
+  void set_measured_velocity(const VecJ& v) { qd_ = v; }
+
+ private:
+  const servo::TickOutput& run(int64_t advance_ns, int32_t alive, bool have_state, uint64_t missed, bool fault,
+                               double fraction) {
+    mono_ += advance_ns;
     core_->watch_clock(mono_, rt(), mono_ + 1000);
     servo::TickInput in;
     in.mono_ns = mono_;
@@ -168,15 +163,12 @@ class Loop {
     in.alive_writers = alive;
     in.missed_ticks = missed;
     in.backend_fault = fault;
+    in.ramp_fraction = fraction;
     const servo::TickOutput& o = core_->tick(in);
     qd_ = *o.velocity_radps;  // an ideal head follows its command
-    q_ += qd_ * cfg_.sim_head.servo_period_s;
+    q_ += qd_ * cfg_.sim_head.servo_period_s * fraction;
     return o;
   }
-  /// Advances the clock without a tick (the offers of this tick come at this instant).
-  void set_measured_velocity(const VecJ& v) { qd_ = v; }
-
- private:
   GazeConfig cfg_;
   std::unique_ptr<servo::ServoCore> core_;
   int n_ = 0;

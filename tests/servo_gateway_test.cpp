@@ -472,6 +472,59 @@ TEST(ServoGateway, ACommandIsAppliedOnItsArrivalNotAtTheNextTick) {
   for (size_t i = 0; i < off.wait_ms.size(); ++i) EXPECT_LE(off.tick_wait_ms[i], off.wait_ms[i] + 1e-6) << i;
 }
 
+// A controller gone wild (a command every 0.2 ms) gets at most one tick
+// between two regular ones: the loop does not spin on the flood and a board
+// gets at most two datagrams per millisecond.
+TEST(ServoGateway, AFloodOfCommandsGetsAtMostOneTickBetweenTwoRegularOnes) {
+  Rig rig(97);
+  const std::string dir = testing::test_dir("servo_on_arrival_flood");
+  testing::ProcessGroup procs;
+  procs.start("servo_gateway", {SERVO_GATEWAY}, dir + "/servo.log");
+  gaze_msgs_JointState st{};
+  ASSERT_TRUE(rig.wait_joint_state(st, 10s)) << testing::ProcessGroup::read_file(dir + "/servo.log");
+  for (int i = 0; i < 500 && rig.cmd->matched() < 1; ++i) std::this_thread::sleep_for(10ms);
+  const int n = rig.cfg.head->dof();
+  gaze_msgs_ServoApply a[64];
+  dds_sample_info_t ai[64];
+  std::vector<int64_t> next_tick_of_between;  // the regular tick each command applied between ticks preceded [ns]
+  long applied = 0;
+  auto drain = [&] {
+    for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
+      for (int i = 0; i < k; ++i) {
+        if (!ai[i].valid_data || a[i].controller_id != 7 || a[i].result > gaze_msgs_APPLY_CLAMPED) continue;
+        ++applied;
+        if (a[i].apply_time_ns - a[i].receive_time_ns < a[i].tick_wait_ns) {
+          next_tick_of_between.push_back(a[i].receive_time_ns + a[i].tick_wait_ns);
+        }
+      }
+    }
+  };
+  const double v[8] = {0, 0, 0, 0, 0, 0.05, 0, 0};
+  const auto end = std::chrono::steady_clock::now() + 1s;
+  long sent = 0;
+  while (std::chrono::steady_clock::now() < end) {
+    rig.send(v, static_cast<uint32_t>(n));
+    ++sent;
+    std::this_thread::sleep_for(200us);
+    if (sent % 50 == 0) drain();
+  }
+  std::this_thread::sleep_for(50ms);
+  drain();
+  procs.stop_all(5s);
+  // Ticks are 1 ms apart: next-tick instants within 0.3 ms of each other are the same tick.
+  std::sort(next_tick_of_between.begin(), next_tick_of_between.end());
+  int worst = 0, run = 0;
+  for (size_t i = 0; i < next_tick_of_between.size(); ++i) {
+    run = i > 0 && next_tick_of_between[i] - next_tick_of_between[i - 1] < 300000 ? run + 1 : 1;
+    worst = std::max(worst, run);
+  }
+  std::printf("flood: %ld commands sent in 1 s, %ld applied, %zu applied between ticks, at most %d before one regular tick\n",
+              sent, applied, next_tick_of_between.size(), worst);
+  ASSERT_GT(applied, 300) << "the flood was not applied";
+  EXPECT_GT(next_tick_of_between.size(), 0u) << "no command applied between ticks at all";
+  EXPECT_LE(worst, 1) << "more than one tick between two regular ones";
+}
+
 // ---- The UDP backend against a fake servo board run by the test ----
 
 sockaddr_in loopback(int port, uint32_t host = INADDR_LOOPBACK) {

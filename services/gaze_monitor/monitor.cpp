@@ -113,11 +113,13 @@ Monitor::Monitor(const GazeConfig& config, const MonitorOptions& options, Record
       joint_state_reader_(participant_, dds::topic::kJointState, qos_.joint_state),
       command_reader_(participant_, dds::topic::kJointCommand, qos_.command),
       health_reader_(participant_, dds::topic::kHealth, qos_.health),
+      base_motion_reader_(participant_, dds::topic::kBaseMotion, qos_.base_motion),
       shutdown_(participant_) {
   waitset_ = dds::check(dds_create_waitset(participant_.id()), "dds_create_waitset");
   for (dds_entity_t cond : {status_reader_.read_condition(), apply_reader_.read_condition(), truth_reader_.read_condition(),
                             observation_reader_.read_condition(), joint_state_reader_.read_condition(),
-                            command_reader_.read_condition(), health_reader_.read_condition(), shutdown_.guard()}) {
+                            command_reader_.read_condition(), health_reader_.read_condition(),
+                            base_motion_reader_.read_condition(), shutdown_.guard()}) {
     dds::check(dds_waitset_attach(waitset_, cond, cond), "dds_waitset_attach");
   }
 }
@@ -186,6 +188,9 @@ void Monitor::drain() {
   }
   while ((n = observation_reader_.take(observation_buf_.data(), infos_.data(), kBatch)) > 0) {
     for (int i = 0; i < n; ++i) on_observation(observation_buf_[static_cast<size_t>(i)], now_ns);
+  }
+  while ((n = base_motion_reader_.take(base_motion_buf_.data(), infos_.data(), kBatch)) > 0) {
+    for (int i = 0; i < n; ++i) on_base_motion(base_motion_buf_[static_cast<size_t>(i)], now_ns);
   }
   // Commands: only for the reader's counters (deadline, liveliness of the controllers).
   while (command_reader_.take(command_buf_.data(), infos_.data(), kBatch) == kBatch) {
@@ -287,6 +292,15 @@ void Monitor::on_joint_state(const gaze_msgs_JointState& js) {
   if (js.applied_controller_id != 0) owner_id_ = js.applied_controller_id;
 }
 
+void Monitor::on_base_motion(const gaze_msgs_BaseMotion& b, int64_t now_ns) {
+  if (!finite_array(b.orientation_wb) || !finite_array(b.position_m) || !finite_array(b.angular_velocity_w_rad_s) ||
+      !finite_array(b.linear_velocity_w_m_s) || !all_finite(b.trajectory_time_s)) {
+    reject(base_motion_reader_.counters(), "non-finite values");
+    return;
+  }
+  recorder_.base_motion(b, now_ns);
+}
+
 void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
   if (h.n_topics > gaze_msgs_MAX_HEALTH_TOPICS) {
     reject(health_reader_.counters(), "n_topics above MAX_HEALTH_TOPICS");
@@ -354,7 +368,7 @@ void Monitor::self_health(int64_t now_ns) {
   dds::fill_health(h, "gaze_monitor", 0, "recording",
                    {&status_reader_.counters(), &apply_reader_.counters(), &truth_reader_.counters(),
                     &observation_reader_.counters(), &joint_state_reader_.counters(), &command_reader_.counters(),
-                    &health_reader_.counters()});
+                    &health_reader_.counters(), &base_motion_reader_.counters()});
   h.stamp_ns = now_ns;
   on_health(h, now_ns);
 }

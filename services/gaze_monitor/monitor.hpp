@@ -67,6 +67,7 @@ class Monitor {
   void on_truth(const gaze_msgs_TargetTruth& t, int64_t now_mono);
   void on_observation(const gaze_msgs_TargetObservation& o, int64_t now_ns);
   void on_joint_state(const gaze_msgs_JointState& js);
+  void on_base_motion(const gaze_msgs_BaseMotion& b, int64_t now_ns);
   void on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns);
   void finalize_ready(int64_t now_mono, bool all);
   void finalize(PendingCycle& c);
@@ -91,6 +92,7 @@ class Monitor {
   dds::Reader<gaze_msgs_JointState> joint_state_reader_;
   dds::Reader<gaze_msgs_JointCommand> command_reader_;
   dds::Reader<gaze_msgs_ServiceHealth> health_reader_;
+  dds::Reader<gaze_msgs_BaseMotion> base_motion_reader_;  ///< a moving base's motion (egomotion), when one is published
   dds::ShutdownSignal shutdown_;
   dds_entity_t waitset_ = 0;
 
@@ -102,6 +104,7 @@ class Monitor {
   std::array<gaze_msgs_JointState, kBatch> joint_state_buf_{};
   std::array<gaze_msgs_JointCommand, kBatch> command_buf_{};
   std::array<gaze_msgs_ServiceHealth, 8> health_buf_{};
+  std::array<gaze_msgs_BaseMotion, kBatch> base_motion_buf_{};
   std::array<dds_sample_info_t, kBatch> infos_{};
 
   PendingCycles pending_;

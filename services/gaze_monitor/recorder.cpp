@@ -83,6 +83,17 @@ const std::vector<Column>& truth_columns() {
   return cols;
 }
 
+const std::vector<Column>& base_motion_columns() {
+  static const std::vector<Column> cols = {
+      {"stamp_ns", "INTEGER"},      {"seq", "INTEGER"},         {"trajectory_time_s", "REAL"},
+      {"x_m", "REAL"},              {"y_m", "REAL"},            {"z_m", "REAL"},
+      {"roll_rad", "REAL"},         {"pitch_rad", "REAL"},      {"yaw_rad", "REAL"},
+      {"wx_rad_s", "REAL"},         {"wy_rad_s", "REAL"},       {"wz_rad_s", "REAL"},
+      {"vx_m_s", "REAL"},           {"vy_m_s", "REAL"},         {"vz_m_s", "REAL"},
+      {"monitor_receive_time_ns", "INTEGER"}};
+  return cols;
+}
+
 const std::vector<Column>& joint_state_columns() {
   static const std::vector<Column> cols = concat({
       {{"stamp_ns", "INTEGER"}, {"seq", "INTEGER"}, {"mode", "INTEGER"}, {"applied_command_seq", "INTEGER"},
@@ -189,6 +200,7 @@ bool create_schema(Database& db) {
   db.exec(create_table_sql("observations", observation_columns()));
   db.exec(create_table_sql("truth", truth_columns()));
   db.exec(create_table_sql("joint_states", joint_state_columns()));
+  db.exec(create_table_sql("base_motion", base_motion_columns()));
   db.exec(create_table_sql("servo_applies", apply_columns()));
   db.exec(create_table_sql("health", health_columns()));
   db.exec(create_table_sql("qos_events", qos_event_columns()));
@@ -237,12 +249,13 @@ struct Recorder::Segment {
         observation(db.prepare(insert_sql("observations", observation_columns()))),
         truth(db.prepare(insert_sql("truth", truth_columns()))),
         joint_state(db.prepare(insert_sql("joint_states", joint_state_columns()))),
+        base_motion(db.prepare(insert_sql("base_motion", base_motion_columns()))),
         apply(db.prepare(insert_sql("servo_applies", apply_columns()))),
         health(db.prepare(insert_sql("health", health_columns()))),
         qos_event(db.prepare(insert_sql("qos_events", qos_event_columns()))) {}
   Database db;        // declared first: closed after its statements
   bool schema_ready;  // the schema exists before the statements are prepared
-  Statement meta, cycle, observation, truth, joint_state, apply, health, qos_event;
+  Statement meta, cycle, observation, truth, joint_state, base_motion, apply, health, qos_event;
 };
 
 Recorder::Recorder(const Options& options) : options_(options) {
@@ -429,6 +442,25 @@ void Recorder::truth(const gaze_msgs_TargetTruth& t) {
   data_in_segment_ = true;
   seg_->truth.i64(t.stamp_ns).f64(t.trajectory_time_s).f64(t.position_m[0]).f64(t.position_m[1]).f64(t.position_m[2]);
   seg_->truth.execute();
+  ++batch_rows_;
+}
+
+void Recorder::base_motion(const gaze_msgs_BaseMotion& b, int64_t monitor_receive_ns) {
+  if (base_motions_seen_++ % static_cast<uint64_t>(options_.joint_state_every_n) != 0) return;
+  ++base_motions_written_;
+  begin();
+  data_in_segment_ = true;
+  // R_wb row-major; Z-Y-X (yaw, pitch, roll) angles of B in W.
+  const double* R = b.orientation_wb;
+  const double yaw = std::atan2(R[3], R[0]);
+  const double pitch = std::asin(std::clamp(-R[6], -1.0, 1.0));
+  const double roll = std::atan2(R[7], R[8]);
+  Statement& st = seg_->base_motion;
+  st.i64(b.stamp_ns).i64(static_cast<int64_t>(b.seq)).f64(b.trajectory_time_s);
+  st.f64(b.position_m[0]).f64(b.position_m[1]).f64(b.position_m[2]).f64(roll).f64(pitch).f64(yaw);
+  st.f64(b.angular_velocity_w_rad_s[0]).f64(b.angular_velocity_w_rad_s[1]).f64(b.angular_velocity_w_rad_s[2]);
+  st.f64(b.linear_velocity_w_m_s[0]).f64(b.linear_velocity_w_m_s[1]).f64(b.linear_velocity_w_m_s[2]).i64(monitor_receive_ns);
+  st.execute();
   ++batch_rows_;
 }
 

@@ -68,7 +68,7 @@ class Recorder {
     double max_batch_age_s = 2;  ///< a transaction is committed after this long whatever its size [s]
     uint64_t max_bytes = 0;      ///< disk use of all segments [bytes]; 0: no size limit
     double max_age_s = 0;        ///< oldest data kept [s]; 0: no age limit
-    int joint_state_every_n = 1; ///< record 1 in N joint states (the first, then every Nth)
+    int joint_state_every_n = 1; ///< record 1 in N joint states and 1 in N base motions (the first, then every Nth)
   };
   /// Creates the file and its schema. Throws SqliteError, or std::runtime_error
   /// when the file exists and overwrite is false.
@@ -84,6 +84,8 @@ class Recorder {
   void observation(const gaze_msgs_TargetObservation& o, int64_t monitor_receive_ns);
   void truth(const gaze_msgs_TargetTruth& t);
   void joint_state(const gaze_msgs_JointState& js);
+  /// gaze/base_motion (a moving base), 1 in joint_state_every_n.
+  void base_motion(const gaze_msgs_BaseMotion& b, int64_t monitor_receive_ns);
   void servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receive_ns);
   /// One row per topic of the sample (n_topics must be <= MAX_HEALTH_TOPICS).
   void health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int64_t monitor_receive_ns);
@@ -98,6 +100,7 @@ class Recorder {
   uint64_t cycles_committed() const { return cycles_committed_; }
   uint64_t joint_states_seen() const { return joint_states_seen_; }
   uint64_t joint_states_written() const { return joint_states_written_; }
+  uint64_t base_motions_written() const { return base_motions_written_; }
   /// Segments closed (renamed) and deleted so far; the live segment's index (0 first).
   uint64_t segments_closed() const { return next_segment_index_ - 1; }
   uint64_t segments_deleted() const { return segments_deleted_; }
@@ -124,6 +127,7 @@ class Recorder {
   uint64_t next_segment_index_ = 1, segments_deleted_ = 0;
   int64_t segment_start_mono_ns_ = 0;
   uint64_t joint_states_seen_ = 0, joint_states_written_ = 0;
+  uint64_t base_motions_seen_ = 0, base_motions_written_ = 0;
   bool in_transaction_ = false;
   bool data_in_segment_ = false;  // a segment rotates only once it holds more than its meta rows
   bool closing_ = false;          // the destructor's commit never starts a new segment

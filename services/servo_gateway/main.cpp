@@ -356,6 +356,9 @@ int main(int argc, char** argv) {
                    svc.apply_on_arrival_min_wait_s * 1e3);
     }
     int64_t last_step_mono = 0;  // the instant of the core's last tick, regular (scheduled) or between [monotonic ns]
+    // At most one tick between two regular ones (a flood of commands cannot
+    // make the loop spin nor flood a board): the regular tick it preceded.
+    int64_t between_before_tick = 0;
     bool have_state = false;     // the last regular tick's backend state was usable
     uint64_t between_ticks = 0;  // commands applied on arrival
 
@@ -493,6 +496,7 @@ int main(int argc, char** argv) {
       const int64_t arrival_rt = arrival_since_last_tick(now_rt);
       if (take_commands(now, now_rt) == 0 || last_step_mono == 0) return;  // nothing to apply (refused, standby)
       const int64_t next_tick = timer.next_tick_ns();
+      between_before_tick = next_tick;
       const int64_t period_start = next_tick - period_ns;
       gaze::servo::TickInput ti;
       ti.mono_ns = now;
@@ -516,7 +520,7 @@ int main(int argc, char** argv) {
         // minimum wait left before it is applied at once.
         bool between = false;
         while (g_cmd_wakeup.wait_until(timer.next_tick_ns())) {
-          if (timer.next_tick_ns() - monotonic_ns() > on_arrival_min_wait_ns) {
+          if (between_before_tick != timer.next_tick_ns() && timer.next_tick_ns() - monotonic_ns() > on_arrival_min_wait_ns) {
             between = true;
             break;
           }
