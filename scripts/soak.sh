@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Soak benchmark (not in CI; figures in docs/BENCHMARKS.md, "Soak"): runs the
 # whole system (deploy/launch.sh, loopback only) for a given duration and,
-# every INTERVAL seconds, samples each service's resident memory (VmRSS) and
+# every INTERVAL seconds, samples each service's resident memory (VmRSS, and
+# its anonymous, file-backed and shared parts) and
 # open file descriptors and the recording's disk use into OUT/soak.csv; at the
 # end prints per series the first and last values and a verdict:
 #   flat      RSS: the median of the last quarter within max(5 %, 2 MB) of the

@@ -476,7 +476,7 @@ TEST(ServoGateway, ACommandIsAppliedOnItsArrivalNotAtTheNextTick) {
 // between two regular ones: the loop does not spin on the flood and a board
 // gets at most two datagrams per millisecond.
 TEST(ServoGateway, AFloodOfCommandsGetsAtMostOneTickBetweenTwoRegularOnes) {
-  Rig rig(97);
+  Rig rig(98);
   const std::string dir = testing::test_dir("servo_on_arrival_flood");
   testing::ProcessGroup procs;
   procs.start("servo_gateway", {SERVO_GATEWAY}, dir + "/servo.log");
