@@ -44,12 +44,17 @@ dump() {
   echo "---- journal (inside, last 60 lines) ----" >&2
   inside journalctl --no-pager -n 60 2>&1 >&2
 }
+cgroups() { find /sys/fs/cgroup -mindepth 1 -maxdepth 6 -type d 2>/dev/null | sort; }
 cleanup() {
   if [ -n "$init_pid" ]; then inside systemctl poweroff >/dev/null 2>&1; fi
   if [ -n "$unshare_pid" ]; then
     for _ in $(seq 50); do kill -0 "$unshare_pid" 2>/dev/null || break; sleep 0.1; done
     kill -9 "$unshare_pid" 2>/dev/null
     [ -n "$init_pid" ] && kill -9 "$init_pid" 2>/dev/null
+    sleep 0.2
+    # The container's systemd made its cgroups in the host's hierarchies: remove
+    # the ones it left (empty ones only: rmdir refuses the others), deepest first.
+    [ -f "$work/cgroups.before" ] && cgroups | comm -13 "$work/cgroups.before" - | sort -r | xargs -r rmdir 2>/dev/null
   fi
   return 0
 }
@@ -123,6 +128,7 @@ ip link set lo up 2>/dev/null || true  # (systemd also brings up lo)
 exec env -i container=gaze-units-test PATH=/usr/sbin:/usr/bin:/sbin:/bin /lib/systemd/systemd --unit=gaze-test.target --log-target=journal
 EOF
 chmod +x "$work/boot.sh"
+cgroups >"$work/cgroups.before"
 unshare --pid --fork --mount --uts --ipc --net --mount-proc "$work/boot.sh" >"$work/systemd.console" 2>&1 &
 unshare_pid=$!
 for _ in $(seq 100); do
