@@ -287,29 +287,47 @@ TEST(ServoGateway, APrimaryInPhaseWithItsStandbyKeepsTheHead) {
   }
   gaze_msgs_ServoApply a[64];
   dds_sample_info_t ai[64];
-  while (rig.apply->take(a, ai, 64) > 0) {
-  }
   const int kCycles = 50;
-  for (int k = 0; k < kCycles; ++k) {
-    rig.send(v, static_cast<uint32_t>(n));
-    gaze_msgs_JointCommand c{};
-    c.seq = ++seq2;
-    c.controller_id = 8;
-    c.n_joints = static_cast<uint32_t>(n);
-    c.velocity_rad_s[5] = -0.1;
-    c.stamp_ns = now_ns();
-    standby.write(c);
-    std::this_thread::sleep_for(30ms);
-    if (k == kCycles - 1) {
-      ASSERT_TRUE(rig.wait_joint_state(st, 1s));  // still commanded
-    }
-  }
-  std::this_thread::sleep_for(100ms);
   long primary = 0, by_standby = 0;
-  for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
-    for (int i = 0; i < k; ++i) {
-      if (!ai[i].valid_data || a[i].result > gaze_msgs_APPLY_CLAMPED) continue;
-      ++(a[i].controller_id == 7 ? primary : by_standby);
+  // The primary silent for the hand-over time (36 ms) hands the head over,
+  // by design: a stall of this machine between the two writes of one cycle
+  // does exactly that. Such a try is inconclusive and runs again (at most 3).
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    while (rig.apply->take(a, ai, 64) > 0) {
+    }
+    testing::StallProbe probe(0.020);
+    for (int k = 0; k < kCycles; ++k) {
+      rig.send(v, static_cast<uint32_t>(n));
+      gaze_msgs_JointCommand c{};
+      c.seq = ++seq2;
+      c.controller_id = 8;
+      c.n_joints = static_cast<uint32_t>(n);
+      c.velocity_rad_s[5] = -0.1;
+      c.stamp_ns = now_ns();
+      standby.write(c);
+      std::this_thread::sleep_for(30ms);
+      if (k == kCycles - 1) {
+        ASSERT_TRUE(rig.wait_joint_state(st, 1s));  // still commanded
+      }
+    }
+    std::this_thread::sleep_for(100ms);
+    probe.stop();
+    primary = 0;
+    by_standby = 0;
+    for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
+      for (int i = 0; i < k; ++i) {
+        if (!ai[i].valid_data || a[i].result > gaze_msgs_APPLY_CLAMPED) continue;
+        ++(a[i].controller_id == 7 ? primary : by_standby);
+      }
+    }
+    const bool clean = by_standby == 0 && primary >= kCycles - 2;
+    if (clean || probe.stalls() == 0) break;
+    std::printf("try %d inconclusive: %ld machine stalls above 20 ms (primary %ld, standby %ld applied): again\n", attempt,
+                probe.stalls(), primary, by_standby);
+    // The standby may own the head now: the primary's next commands take it back (it is stronger).
+    for (int k = 0; k < 5; ++k) {
+      rig.send(v, static_cast<uint32_t>(n));
+      std::this_thread::sleep_for(30ms);
     }
   }
   const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
