@@ -310,6 +310,16 @@ TEST(ServoGateway, APrimaryInPhaseWithItsStandbyKeepsTheHead) {
         ASSERT_TRUE(rig.wait_joint_state(st, 1s));  // still commanded
       }
     }
+    // The standby stops first. Were both to stop at once, the standby's last
+    // command, sent just after the primary's, may be taken one servo tick
+    // later (a tick between the two arrivals): it then looks 1 ms fresher
+    // when the primary's hand-over time runs out and takes the head for its
+    // last few ms before the stale stop. That is the hand-over by design,
+    // not the standby driving the head while the primary commands.
+    for (int k = 0; k < 3; ++k) {
+      rig.send(v, static_cast<uint32_t>(n));
+      std::this_thread::sleep_for(30ms);
+    }
     std::this_thread::sleep_for(100ms);
     probe.stop();
     primary = 0;
@@ -331,7 +341,7 @@ TEST(ServoGateway, APrimaryInPhaseWithItsStandbyKeepsTheHead) {
     }
   }
   const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
-  EXPECT_GE(primary, kCycles - 2) << "primary commands lost (of " << kCycles << ")\n" << log;
+  EXPECT_GE(primary, kCycles + 3 - 2) << "primary commands lost (of " << kCycles + 3 << ")\n" << log;
   EXPECT_EQ(by_standby, 0) << "the standby drove the head while the primary commanded\n" << log;
   EXPECT_NEAR(st.velocity_rad_s[5], 0.2, 0.05) << "the primary owns the head";
 }

@@ -494,8 +494,15 @@ int main(int argc, char** argv) {
       const int64_t now = monotonic_ns();
       watch_clock(m0, now_rt, now);
       const int64_t arrival_rt = arrival_since_last_tick(now_rt);
-      if (take_commands(now, now_rt) == 0 || last_step_mono == 0) return;  // nothing to apply (refused, standby)
       const int64_t next_tick = timer.next_tick_ns();
+      // Taken as of the next regular tick (its age, on this process's
+      // monotonic clock, counts from there, as for every command taken at a
+      // tick): applying it early must not make it look older than a writer's
+      // command taken at that tick. Otherwise, of a primary and a standby in
+      // phase, the standby would look up to 1 ms fresher and take the head
+      // when the primary is late by the hand-over time less 1 ms.
+      // (Its transit floor uses the real arrival: now_rt.)
+      if (take_commands(next_tick, now_rt) == 0 || last_step_mono == 0) return;  // nothing to apply (refused, standby)
       between_before_tick = next_tick;
       const int64_t period_start = next_tick - period_ns;
       gaze::servo::TickInput ti;
