@@ -21,7 +21,10 @@
 ///    steps out (ClockStepDetector; the sender sends the sum of its steps
 ///    with each command), so a clock step of either computer refuses
 ///    nothing and holds nothing, and is reported.
-///  - Ages are measured on this process's CLOCK_MONOTONIC from receipt.
+///  - Ages are measured on this process's CLOCK_MONOTONIC from receipt (the
+///    instant offer() is given: the tick that takes the command; for one
+///    applied on arrival, the adapter gives the next regular tick, so that
+///    every writer's commands are aged alike).
 ///  - Arbitration between controllers (a primary and hot standbys): the
 ///    strongest writer (DDS ownership strength of the writer, as discovered)
 ///    owns the head; a weaker writer's commands are recorded as STANDBY and
