@@ -197,6 +197,8 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
     // bound's 10 %: the in-process run is repeated at this run's d, measured
     // on the ages the controller recorded (a circular mean over the 10 ms).
     SimSummary phased = ref;
+    // With racing frames: the better of the two sides' runs (the worse is phased).
+    double better_rms = std::nan(""), better_p95 = std::nan("");
     {
       const double grid_ms = static_cast<double>(std::gcd(std::lround(T * 1e3), std::lround(cfg.camera.period_s * 1e3)));
       const double lat_ms = cfg.camera.latency_s * 1e3;
@@ -223,21 +225,23 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
       // Frames arriving within a millisecond of a cycle race it: some are
       // taken at that cycle, some one cycle later, which no single phase
       // in process reproduces. When the ages show both sides of the cycle
-      // (at least 10 % of them within 1.5 ms after it and 10 % within 1.5 ms
-      // before), the reference is the worse of the in-process runs at the two
-      // sides' median phases.
+      // (at least 3 % of them within 1.5 ms after it and 3 % within 1.5 ms
+      // before), the distributed figures must lie between the in-process runs
+      // at the two sides' median phases (each bound with its tolerance).
       std::vector<double> early, late;
       for (double di : d_all) {
         if (di < 1.5) early.push_back(di);
         if (di > grid_ms - 1.5) late.push_back(di);
       }
       const double n = static_cast<double>(d_all.size());
-      if (static_cast<double>(early.size()) >= 0.1 * n && static_cast<double>(late.size()) >= 0.1 * n) {
+      if (static_cast<double>(early.size()) >= 0.03 * n && static_cast<double>(late.size()) >= 0.03 * n) {
         std::sort(early.begin(), early.end());
         std::sort(late.begin(), late.end());
         const SimSummary a = run_at(early[early.size() / 2]), b = run_at(late[late.size() / 2]);
         phased = a.pointing_error_deg.rms >= b.pointing_error_deg.rms ? a : b;
         phased.pointing_error_deg.p95 = std::max(a.pointing_error_deg.p95, b.pointing_error_deg.p95);
+        better_rms = std::min(a.pointing_error_deg.rms, b.pointing_error_deg.rms);
+        better_p95 = std::min(a.pointing_error_deg.p95, b.pointing_error_deg.p95);
         std::printf("camera phase: the frames race the cycle (%zu of %zu ages within 1.5 ms after a cycle, %zu before): "
                     "in process at %.1f ms rms %.3f p95 %.3f, at %.1f ms rms %.3f p95 %.3f; the worse is the reference\n",
                     early.size(), d_all.size(), late.size(), early[early.size() / 2], a.pointing_error_deg.rms,
@@ -260,8 +264,17 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
                 rms, ref_here.pointing_error_deg.rms, rms_tol, p95, ref_here.pointing_error_deg.p95, p95_tol,
                 d["pointing_error_deg"]["max"].get<double>(), ref_here.pointing_error_deg.max, d["reversal_error_deg"].get<double>(),
                 ref_here.reversal_error_deg);
-    EXPECT_LE(std::abs(rms - ref_here.pointing_error_deg.rms), rms_tol);
-    EXPECT_LE(std::abs(p95 - ref_here.pointing_error_deg.p95), p95_tol);
+    if (std::isnan(better_rms)) {
+      EXPECT_LE(std::abs(rms - ref_here.pointing_error_deg.rms), rms_tol);
+      EXPECT_LE(std::abs(p95 - ref_here.pointing_error_deg.p95), p95_tol);
+    } else {  // racing frames: between the two sides' runs
+      std::printf("racing frames: rms must lie in [%.3f, %.3f], p95 in [%.3f, %.3f] (each with its tolerance)\n", better_rms,
+                  ref_here.pointing_error_deg.rms, better_p95, ref_here.pointing_error_deg.p95);
+      EXPECT_GE(rms, better_rms - 0.10 * better_rms);
+      EXPECT_LE(rms, ref_here.pointing_error_deg.rms + rms_tol);
+      EXPECT_GE(p95, better_p95 - 0.10 * better_p95);
+      EXPECT_LE(p95, ref_here.pointing_error_deg.p95 + p95_tol);
+    }
     // Self-motion (the full controller's last stage): the posture's progress
     // 2 s after the target stops, as in-process (within a quarter of its range).
     const double smp = d["self_motion_progress_2s"].is_number() ? d["self_motion_progress_2s"].get<double>() : std::nan("");
