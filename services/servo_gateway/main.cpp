@@ -359,7 +359,6 @@ int main(int argc, char** argv) {
     // At most one tick between two regular ones (a flood of commands cannot
     // make the loop spin nor flood a board): the regular tick it preceded.
     int64_t between_before_tick = 0;
-    bool have_state = false;     // the last regular tick's backend state was usable
     uint64_t between_ticks = 0;  // commands applied on arrival
 
     // Commands: each one offered to the core, the refused ones recorded.
@@ -485,6 +484,24 @@ int main(int argc, char** argv) {
                      static_cast<double>(step) * 1e-6);
       }
     };
+    // The core's input at a tick, regular or between two, from the newest
+    // backend state (read at the last regular tick). step_mono: this tick's
+    // instant, for the ramp: the part of a period since the core's last tick
+    // (after a tick between two: the rest of the period).
+    auto tick_input = [&](int64_t now, int64_t now_rt, int64_t step_mono, uint64_t missed) {
+      gaze::servo::TickInput ti;
+      ti.mono_ns = now;
+      ti.rt_ns = now_rt;
+      // In a fault the board's state is fresh (and published, mode FAULT).
+      ti.have_state = last_backend == gaze::servo::BackendStatus::kOk || last_backend == gaze::servo::BackendStatus::kFault;
+      ti.q_rad = &q;
+      ti.qd_radps = &qd;
+      ti.alive_writers = cmd_reader.counters().alive_writers.load();
+      ti.backend_fault = last_backend == gaze::servo::BackendStatus::kFault;
+      ti.missed_ticks = missed;
+      ti.ramp_fraction = last_step_mono == 0 ? 1.0 : static_cast<double>(step_mono - last_step_mono) / static_cast<double>(period_ns);
+      return ti;
+    };
     // A command that arrived between two ticks and would wait longer than
     // apply_on_arrival_min_wait_s for the next one: applied now, the core's
     // ramp and the simulated head's motion on the part of the period gone.
@@ -505,16 +522,7 @@ int main(int argc, char** argv) {
       if (take_commands(next_tick, now_rt) == 0 || last_step_mono == 0) return;  // nothing to apply (refused, standby)
       between_before_tick = next_tick;
       const int64_t period_start = next_tick - period_ns;
-      gaze::servo::TickInput ti;
-      ti.mono_ns = now;
-      ti.rt_ns = now_rt;
-      ti.have_state = have_state;
-      ti.q_rad = &q;
-      ti.qd_radps = &qd;
-      ti.alive_writers = cmd_reader.counters().alive_writers.load();
-      ti.backend_fault = last_backend == gaze::servo::BackendStatus::kFault;
-      ti.ramp_fraction = static_cast<double>(now - last_step_mono) / static_cast<double>(period_ns);
-      const gaze::servo::TickOutput& o = core.tick(ti);
+      const gaze::servo::TickOutput& o = core.tick(tick_input(now, now_rt, now, 0));
       backend->write_between(*o.velocity_radps, static_cast<double>(now - period_start) / static_cast<double>(period_ns));
       last_step_mono = now;
       if (o.applied.valid) ++between_ticks;
@@ -571,19 +579,7 @@ int main(int argc, char** argv) {
       }
       take_commands(now, now_rt);
 
-      gaze::servo::TickInput ti;
-      ti.mono_ns = now;
-      ti.rt_ns = now_rt;
-      // In a fault the board's state is fresh (and published, mode FAULT).
-      ti.have_state = bs == gaze::servo::BackendStatus::kOk || bs == gaze::servo::BackendStatus::kFault;
-      have_state = ti.have_state;
-      ti.q_rad = &q;
-      ti.qd_radps = &qd;
-      ti.alive_writers = cmd_reader.counters().alive_writers.load();
-      ti.backend_fault = bs == gaze::servo::BackendStatus::kFault;
-      ti.missed_ticks = missed_ticks;
-      // After a command applied between ticks: the rest of the period.
-      ti.ramp_fraction = last_step_mono == 0 ? 1.0 : static_cast<double>(tick_mono - last_step_mono) / static_cast<double>(period_ns);
+      const gaze::servo::TickInput ti = tick_input(now, now_rt, tick_mono, missed_ticks);  // last_backend is bs now
       const gaze::servo::TickOutput& o = core.tick(ti);
       backend->write(*o.velocity_radps, missed_ticks + 1);
       last_step_mono = tick_mono;
