@@ -120,6 +120,17 @@ full_controller:                 # beyond the paper, the full controller only (d
   # Smooth motion stays below 30 (suite maximum 26); the step class's jumps
   # give 140-3400. 0 = off.
   jump_reset_nis: 100.0          # [-], [0, 1e6]
+  # A third IMM model (with estimator.imm): the constant-acceleration model at
+  # this fixed, low white-jerk density, between the steady and the manoeuvring
+  # model, for slow, steady motion (a face drifting at 0.1 m/s): the steady
+  # model holds it back and the manoeuvring one follows it with the noise a
+  # 2 m/s hand needs. docs/QUALITY.md: drift 0.58 -> 0.31 deg rms. 0 = off.
+  imm_smooth_sigma_q: 0.03       # [m/s^2.5], [0, 1e4]
+  imm_stay_smooth: 0.99          # P(smooth -> smooth) per fusion [-], [0.5, 0.9999]
+  # P(steady -> smooth) = P(manoeuvring -> smooth) per fusion: 0 = the smooth
+  # model is entered only when its likelihood lifts it from its floor of 1e-6;
+  # a prior of 0.001-0.02 helps the depth class and costs the fast ones.
+  imm_enter_smooth: 0.0          # [-], [0, 0.1], below 1 - estimator.imm_stay_*
 
 ik:                              # inverse differential kinematics, Sect. III-D
   damping: 0.1                   # lambda of the damped SVD [-], [0, 10]; paper 0.1

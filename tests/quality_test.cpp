@@ -10,7 +10,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <limits>
 #include <ostream>
+#include <stdexcept>
 #include <string>
 
 namespace {
@@ -62,7 +65,7 @@ constexpr ClassBound kBounds[] = {
     {"depth", 1.29, 14.73, 0.83},  // 1.17, 13.39, 0.75
     {"elevation", 1.47, 9.41, 0.45},  // 1.33, 8.55, 0.41
     {"figure8", 1.84, 6.09, 0.27},  // 1.67, 5.54, 0.25
-    {"drift", 0.69, 35.64, 0.86},  // 0.63, 32.40, 0.78
+    {"drift", 0.37, 19.16, 0.46},  // 0.33, 17.42, 0.42 (0.63, 32.40, 0.78 before the smooth IMM model)
     {"walk", 4.06, 12.11, 0.75},  // 3.69, 11.01, 0.69
 };
 
@@ -93,6 +96,89 @@ TEST_P(Quality, FullControllerAgainstFeedbackAndTheIdealFloor) {
 
 INSTANTIATE_TEST_SUITE_P(Classes, Quality, ::testing::ValuesIn(kBounds),
                          [](const ::testing::TestParamInfo<ClassBound>& i) { return std::string(i.param.cls); });
+
+// The tuned-filter reference (docs/QUALITY.md "The references"): the shipped
+// full controller with its estimator replaced by the paper's single Kalman
+// filter at the fixed sigma_Q that is best for the class in hindsight
+// (scripts/quality-table.sh sweeps 0.03 ... 64 m/s^2.5; the best ones are
+// recorded here). It is what the camera leaves to a filter that knows the
+// kind of motion in advance; the goal is full <= 1.3 x it on every class and
+// seed (measured 0.91-1.27, elevation seed 3 the worst). Broken builds it
+// catches: the smooth IMM model off (drift 2.1 x), the paper's estimator and
+// gains (multisine 1.7 x).
+struct TunedReference {
+  const char* cls;
+  double sigma_q;  ///< [m/s^2.5]
+};
+constexpr TunedReference kTuned[] = {
+    {"paper", 8.0}, {"multisine", 32.0}, {"stopgo", 16.0}, {"steps", 8.0},   {"depth", 1.0},
+    {"elevation", 3.0}, {"figure8", 8.0}, {"drift", 0.03}, {"walk", 32.0},
+};
+constexpr double kGoalVsTuned = 1.3;
+
+void PrintTo(const TunedReference& t, std::ostream* os) { *os << t.cls; }
+
+class QualityVsTuned : public ::testing::TestWithParam<TunedReference> {};
+
+TEST_P(QualityVsTuned, FullControllerWithinTheTunedFilter) {
+  const TunedReference t = GetParam();
+  const gaze::GazeConfig c = base_config();
+  gaze::GazeConfig tuned = c;
+  gaze::apply_fixed_filter(t.sigma_q, tuned.controller);
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const std::string spec = std::string(t.cls) == "paper" ? "paper" : std::string(t.cls) + ":" + std::to_string(seed);
+    const double full = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, c).pointing_error_deg.rms;
+    // apply_variant (in run) keeps the fixed filter: it only switches the control stages.
+    const double ref = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, tuned).pointing_error_deg.rms;
+    std::printf("%s seed %llu: full %.3f deg rms, tuned filter (sigma_Q %g) %.3f, ratio %.2f\n", t.cls,
+                static_cast<unsigned long long>(seed), full, t.sigma_q, ref, full / ref);
+    EXPECT_LE(full, kGoalVsTuned * ref) << spec << " seed " << seed;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Classes, QualityVsTuned, ::testing::ValuesIn(kTuned),
+                         [](const ::testing::TestParamInfo<TunedReference>& i) { return std::string(i.param.cls); });
+
+TEST(TunedReference, IsTheFixedFilterAndLeavesTheControlStagesAlone) {
+  gaze::GazeConfig c = base_config();
+  gaze::apply_variant(Variant::kFull, c.controller);
+  gaze::GazeControllerParams p = c.controller;
+  gaze::apply_fixed_filter(3.0, p);
+  EXPECT_FALSE(p.estimator.imm);
+  EXPECT_FALSE(p.estimator.adaptive);
+  EXPECT_EQ(p.estimator.b_sigma_q, 3.0);
+  EXPECT_EQ(p.estimator.rest_b_sigma_q, 0.0);
+  EXPECT_EQ(gaze::effective_params(p).estimator.imm_smooth_sigma_q, 0.0);
+  EXPECT_EQ(p.control.a_kp, c.controller.control.a_kp);
+  EXPECT_EQ(p.full.extrapolation_fraction, c.controller.full.extrapolation_fraction);
+  gaze::apply_fixed_filter(64.0, p);
+  EXPECT_GE(p.estimator.sigma_q_max, 64.0);
+  EXPECT_THROW(gaze::apply_fixed_filter(0.0, p), std::invalid_argument);
+  EXPECT_THROW(gaze::apply_fixed_filter(std::numeric_limits<double>::quiet_NaN(), p), std::invalid_argument);
+}
+
+TEST(QualityGoals, TheSmoothModelHalvesTheDriftErrorAndCostsTheOtherClassesNothing) {
+  // full_controller.imm_smooth_sigma_q: measured drift 0.61 / 0.63 / 0.53 ->
+  // 0.31 / 0.33 / 0.28 deg rms (seeds 1-3); on seed 1 of every other class the
+  // rms moves by -0.8 % (depth) to +0.6 % (walk), 0 on most.
+  const gaze::GazeConfig on = base_config();
+  gaze::GazeConfig off = on;
+  off.controller.full.imm_smooth_sigma_q = 0.0;
+  ASSERT_GT(on.controller.full.imm_smooth_sigma_q, 0.0) << "the shipped configuration has the smooth model";
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const std::string spec = "drift:" + std::to_string(seed);
+    const double a = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, on).pointing_error_deg.rms;
+    const double b = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, off).pointing_error_deg.rms;
+    EXPECT_LT(a, 0.6 * b) << spec << ": with " << a << ", without " << b;
+  }
+  for (const gaze::MotionClass m : gaze::kMotionClasses) {
+    if (m == gaze::MotionClass::kDrift) continue;
+    const std::string spec = std::string(gaze::to_string(m)) + ":1";
+    const double a = run(spec, 1, Variant::kFull, gaze::Sensing::kCamera, on).pointing_error_deg.rms;
+    const double b = run(spec, 1, Variant::kFull, gaze::Sensing::kCamera, off).pointing_error_deg.rms;
+    EXPECT_LT(a, 1.02 * b) << spec << ": with " << a << ", without " << b;
+  }
+}
 
 TEST(QualityGoals, PaperTrajectoryRmsMaxAndRest) {
   // On the paper's trajectory, every seed: rms <= 1.5, max <= 6 and at rest

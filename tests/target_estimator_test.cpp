@@ -11,7 +11,9 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numbers>
 #include <random>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -529,6 +531,93 @@ TEST(TargetEstimatorImm, ATargetThatMovesOffIsFollowedAtOnce) {
     EXPECT_LT(steady[k], 0.1) << "cycle " << k << " after the start";
     EXPECT_LT(err_imm[k], err_paper[k] + 0.015) << "cycle " << k << " after the start";
   }
+}
+
+// The smooth model (full_controller.imm_smooth_sigma_q): a third model for
+// slow, steady motion, between the steady and the manoeuvring one.
+EstimatorParams imm3_params() {
+  EstimatorParams p = imm_params();
+  p.imm_smooth_sigma_q = 0.03;
+  p.imm_stay_smooth = 0.99;
+  p.imm_enter_smooth = 0.0;
+  return p;
+}
+
+struct Drift {  // a slow ellipse, 0.1 m/s, 13 s a turn, at 1.1 m (the suite's drift class)
+  Eigen::Vector3d at(double t) const {
+    const double w = 2.0 * std::numbers::pi / 13.0;
+    return {1.1, 0.2 * std::cos(w * t), 0.15 + 0.12 * std::sin(w * t)};
+  }
+};
+
+/// rms of the estimate at t_k against the truth after t_from, and the mean smooth probability.
+template <class Truth>
+std::pair<double, double> estimate_rms(const EstimatorParams& p, Truth truth, double t_end, double t_from, uint64_t seed) {
+  TargetEstimator f(p);
+  double sq = 0.0, smooth = 0.0;
+  int n = 0;
+  feed(f, [&](double t) { return truth(t); }, t_end, 1.0, seed, [&](double t_k, const TargetEstimator& e) {
+    if (t_k < t_from) return;
+    sq += (e.estimate_m() - truth(t_k)).squaredNorm();
+    smooth += e.smooth_probability();
+    ++n;
+  });
+  return {std::sqrt(sq / n), smooth / n};
+}
+
+TEST(TargetEstimatorImmSmooth, FollowsASlowDriftWithFarLessErrorThanTwoModels) {
+  // The steady model holds a 0.1 m/s drift back (its position is pinned) and
+  // the manoeuvring one follows it with the noise a 2 m/s hand needs: the
+  // smooth model takes over and the estimate error falls to about half.
+  const Drift d;
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    const auto [rms3, smooth3] = estimate_rms(imm3_params(), [&](double t) { return d.at(t); }, 20.0, 4.0, seed);
+    const auto [rms2, smooth2] = estimate_rms(imm_params(), [&](double t) { return d.at(t); }, 20.0, 4.0, seed);
+    std::printf("seed %llu: drift, estimate error rms three models %.1f mm (smooth %.2f), two %.1f mm\n",
+                static_cast<unsigned long long>(seed), 1e3 * rms3, smooth3, 1e3 * rms2);
+    EXPECT_LT(rms3, 0.7 * rms2) << "seed " << seed;
+    EXPECT_GT(smooth3, 0.5) << "seed " << seed;
+    EXPECT_EQ(smooth2, 0.0) << "two models have no smooth probability";
+  }
+}
+
+TEST(TargetEstimatorImmSmooth, AManoeuvringTargetIsNotHandedToTheSmoothModel) {
+  // A 1 Hz, 0.2 m sine (1.26 m/s, jerk 50 m/s^3): the smooth model cannot
+  // follow it; its probability stays low and the estimate is the two-model
+  // one within 5 %.
+  auto sine = [](double t) { return Eigen::Vector3d(1.1, 0.2 * std::sin(2.0 * std::numbers::pi * t), 0.15); };
+  for (uint64_t seed : {1u, 2u}) {
+    const auto [rms3, smooth3] = estimate_rms(imm3_params(), sine, 8.0, 2.0, seed);
+    const auto [rms2, smooth2] = estimate_rms(imm_params(), sine, 8.0, 2.0, seed);
+    std::printf("seed %llu: 1 Hz sine, estimate error rms three models %.1f mm (smooth %.3f), two %.1f mm\n",
+                static_cast<unsigned long long>(seed), 1e3 * rms3, smooth3, 1e3 * rms2);
+    EXPECT_LT(smooth3, 0.1) << "seed " << seed;
+    EXPECT_LT(rms3, 1.05 * rms2) << "seed " << seed;
+  }
+}
+
+TEST(TargetEstimatorImmSmooth, OffIsTheTwoModelFilterWhateverItsOtherKeys) {
+  // imm_smooth_sigma_q = 0: the smooth model takes no part, its other keys
+  // change nothing, and a target at rest is still the steady model's.
+  EstimatorParams a = imm_params(), b = imm_params();
+  b.imm_stay_smooth = 0.6;
+  b.imm_enter_smooth = 0.04;
+  TargetEstimator fa(a), fb(b);
+  const Drift d;
+  feed(fa, [&](double t) { return d.at(t); }, 5.0, 1.0, 7, [](double, const TargetEstimator&) {});
+  feed(fb, [&](double t) { return d.at(t); }, 5.0, 1.0, 7, [](double, const TargetEstimator&) {});
+  EXPECT_EQ(fa.state(), fb.state());
+  EXPECT_EQ(fa.smooth_probability(), 0.0);
+  // With it on, a resting target still settles on the steady model.
+  TargetEstimator f3(imm3_params());
+  const Eigen::Vector3d p(1.1, 0.3, 0.25);
+  double min_steady = 1.0;
+  feed(f3, [&](double) { return p; }, 6.0, 1.0, 3, [&](double t_k, const TargetEstimator& e) {
+    if (t_k >= 2.0) min_steady = std::min(min_steady, e.steady_probability());
+  });
+  EXPECT_GT(min_steady, 0.5);
+  EXPECT_LE(f3.steady_probability() + f3.smooth_probability(), 1.0);
+  EXPECT_GE(f3.smooth_probability(), 1e-6 * 0.5);  // kept alive at its floor
 }
 
 TEST(TargetEstimatorImm, RejectsBadMeasurementsLikeThePaperFilter) {

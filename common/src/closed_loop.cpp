@@ -81,6 +81,18 @@ void apply_variant(Variant v, GazeControllerParams& p) {
   p.full.enabled = v == Variant::kFull && p.full.beyond_paper;
 }
 
+void apply_fixed_filter(double sigma_q, GazeControllerParams& p) {
+  if (!(sigma_q >= 1e-3 && sigma_q <= 1e4)) {
+    throw std::invalid_argument("fixed sigma_Q " + std::to_string(sigma_q) + " outside [0.001, 10000] m/s^2.5");
+  }
+  p.estimator.imm = false;
+  p.estimator.adaptive = false;
+  p.estimator.rest_b_sigma_q = 0.0;
+  p.estimator.b_sigma_q = sigma_q;
+  p.estimator.sigma_q_max = std::max(p.estimator.sigma_q_max, sigma_q);
+  p.full.imm_smooth_sigma_q = 0.0;  // effective_params would put the smooth model back
+}
+
 ClosedLoopSim::ClosedLoopSim(const HeadModel& model, const GazeControllerParams& controller, const SimHeadParams& head,
                              const SimCameraParams& camera, const Trajectory& trajectory, const SimParams& sim)
     : model_(model),

@@ -297,7 +297,17 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   fc.kp_delay_margin_rad = fcs.number("kp_delay_margin_rad", fc.kp_delay_margin_rad, 0.0, 1.5, "rad");
   fc.feedforward_at_low_speed = fcs.boolean("feedforward_at_low_speed", fc.feedforward_at_low_speed);
   fc.jump_reset_nis = fcs.number("jump_reset_nis", fc.jump_reset_nis, 0.0, 1e6, "(-)");
+  fc.imm_smooth_sigma_q = fcs.number("imm_smooth_sigma_q", fc.imm_smooth_sigma_q, 0.0, 1e4, "m/s^2.5 (0 = off)");
+  fc.imm_stay_smooth = fcs.number("imm_stay_smooth", fc.imm_stay_smooth, 0.5, 0.9999, "(-)");
+  fc.imm_enter_smooth = fcs.number("imm_enter_smooth", fc.imm_enter_smooth, 0.0, 0.1, "(-)");
   fcs.finish();
+  {
+    const double room = std::min(1.0 - e.imm_stay_steady, 1.0 - e.imm_stay_manoeuvre);
+    if (fc.imm_enter_smooth >= room) {
+      throw ConfigError(source + ": full_controller.imm_enter_smooth: expected below 1 - estimator.imm_stay_steady and 1 - estimator.imm_stay_manoeuvre (" +
+                        std::to_string(room) + "), got " + std::to_string(fc.imm_enter_smooth));
+    }
+  }
   // The services run the full controller; gaze_sim --variant picks a rung (apply_variant).
   fc.enabled = fc.beyond_paper;
 

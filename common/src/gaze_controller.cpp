@@ -53,6 +53,9 @@ GazeControllerParams effective_params(const GazeControllerParams& params) {
   if (p.full.enabled) {
     p.estimator.extrapolation_fraction = p.full.extrapolation_fraction;
     p.estimator.jump_reset_nis = p.full.jump_reset_nis;
+    p.estimator.imm_smooth_sigma_q = p.full.imm_smooth_sigma_q;
+    p.estimator.imm_stay_smooth = p.full.imm_stay_smooth;
+    p.estimator.imm_enter_smooth = p.full.imm_enter_smooth;
     if (p.control.gain_mode == GainMode::kAdaptive) {
       p.control.a_kp = p.full.a_kp;
       p.control.b_kp = p.full.b_kp;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace gaze {
@@ -10,16 +11,24 @@ namespace {
 using State = TargetEstimator::State;
 using Cov = TargetEstimator::Cov;
 
-// Moment matching of the two-component mixture w0 (x0, P0) + w1 (x1, P1),
-// w0 + w1 = 1, per axis block: the cross-axis terms of the spread are
-// dropped, as the rest of the filter keeps P block diagonal.
-void mix2(double w0, const State& x0, const Cov& P0, double w1, const State& x1, const Cov& P1, State& x, Cov& P) {
-  x = w0 * x0 + w1 * x1;
+// Moment matching of the mixture sum_i w_i (x_i, P_i), sum w_i = 1, per axis
+// block: the cross-axis terms of the spread are dropped, as the rest of the
+// filter keeps P block diagonal. A component of weight 0 takes no part.
+template <size_t N>
+void mix_n(const std::array<double, N>& w, const std::array<State, N>& xs, const std::array<Cov, N>& Ps, State& x,
+           Cov& P) {
+  x.setZero();
+  for (size_t i = 0; i < N; ++i) {
+    if (w[i] != 0.0) x += w[i] * xs[i];
+  }
   P.setZero();
   for (int a = 0; a < 3; ++a) {
     const int o = 3 * a;
-    const Eigen::Vector3d d0 = x0.segment<3>(o) - x.segment<3>(o), d1 = x1.segment<3>(o) - x.segment<3>(o);
-    P.block<3, 3>(o, o) = w0 * (P0.block<3, 3>(o, o) + d0 * d0.transpose()) + w1 * (P1.block<3, 3>(o, o) + d1 * d1.transpose());
+    for (size_t i = 0; i < N; ++i) {
+      if (w[i] == 0.0) continue;
+      const Eigen::Vector3d d = xs[i].template segment<3>(o) - x.template segment<3>(o);
+      P.block<3, 3>(o, o) += w[i] * (Ps[i].template block<3, 3>(o, o) + d * d.transpose());
+    }
   }
 }
 
@@ -52,9 +61,9 @@ void TargetEstimator::reset() {
   last_capture_s_ = 0.0;
   sigma_q_.setConstant(params_.b_sigma_q);
   last_nis_ = 0.0;
-  x_m_ = {State::Zero(), State::Zero()};
-  P_m_ = {Cov::Zero(), Cov::Zero()};
-  mu_ = {0.5, 0.5};
+  x_m_.fill(State::Zero());
+  P_m_.fill(Cov::Zero());
+  mu_ = initial_mu();
 }
 
 Eigen::Matrix3d TargetEstimator::transition(double dt) {
@@ -164,60 +173,105 @@ void TargetEstimator::fuse(const Measurement& m, double t_fuse) {
   t_f_ = t_fuse;
 }
 
-// IMM (Blom and Bar-Shalom): mix the two models' states with the switching
-// probabilities, predict and update each with its own sigma_Q, reweight by
+// IMM (Blom and Bar-Shalom): mix the models' states with the switching
+// probabilities, predict and update each with its own dynamics, reweight by
 // the likelihoods, and combine. The covariances are kept block diagonal per
 // axis (the cross-axis terms of the mixing spread are dropped), as the rest of
-// the filter assumes.
+// the filter assumes. The models are the steady one, the smooth one (when
+// imm_smooth_sigma_q > 0) and the manoeuvring one; an inactive model keeps
+// probability 0 and takes no part.
 void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   const double dt = t_fuse - t_f_;
-  Eigen::Matrix2d p_switch;
-  p_switch << params_.imm_stay_steady, 1.0 - params_.imm_stay_steady,  //
-      1.0 - params_.imm_stay_manoeuvre, params_.imm_stay_manoeuvre;
-  const Eigen::Vector2d c = p_switch.transpose() * mu_;  // predicted model probabilities
+  std::array<int, kModels> active{};
+  int n = 0;
+  active[n++] = kSteady;
+  if (smooth_on()) active[n++] = kSmooth;
+  active[n++] = kManoeuvre;
+  const std::array<double, kModels> stay = {params_.imm_stay_steady, params_.imm_stay_smooth,
+                                            params_.imm_stay_manoeuvre};
+  // p_switch(i, j) = P(i -> j) per fusion: stay_i, the rest shared evenly;
+  // the smooth model is entered with imm_enter_smooth only (0: only when its
+  // likelihood lifts it from the floor of 1e-6, so that a fast target that
+  // passes through a slow phase is not handed to it on the prior alone).
+  Eigen::Matrix3d p_switch = Eigen::Matrix3d::Zero();
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      p_switch(active[a], active[b]) = a == b ? stay[active[a]] : (1.0 - stay[active[a]]) / (n - 1);
+    }
+  }
+  if (smooth_on()) {
+    const double enter = params_.imm_enter_smooth;
+    p_switch(kSteady, kSmooth) = enter;
+    p_switch(kSteady, kManoeuvre) = 1.0 - stay[kSteady] - enter;
+    p_switch(kManoeuvre, kSmooth) = enter;
+    p_switch(kManoeuvre, kSteady) = 1.0 - stay[kManoeuvre] - enter;
+  }
+  const Eigen::Vector3d c = p_switch.transpose() * mu_;  // predicted model probabilities
   // The static model says nothing about velocity and acceleration: seen from
-  // the manoeuvring model it is the manoeuvring model's own state with the
-  // static model's position (covariance rows scaled to keep the correlations),
-  // so that mixing a resting target into the manoeuvring model does not pin
-  // its velocity to zero with a vanishing variance (which would delay the
-  // start of a motion).
-  std::array<State, 2> x_src = x_m_;
-  std::array<Cov, 2> P_src = P_m_;
-  x_src[0] = x_m_[1];
-  P_src[0] = P_m_[1];
+  // a moving model it is the moving models' state with the static model's
+  // position (covariance rows scaled to keep the correlations), so that
+  // mixing a resting target into a moving model does not pin its velocity to
+  // zero with a vanishing variance (which would delay the start of a motion).
+  std::array<State, kModels> x_src = x_m_;
+  std::array<Cov, kModels> P_src = P_m_;
+  if (smooth_on()) {
+    const double w = mu_[kSmooth] + mu_[kManoeuvre];
+    mix_n(std::array<double, kModels>{0.0, mu_[kSmooth] / w, mu_[kManoeuvre] / w}, x_m_, P_m_, x_src[kSteady],
+          P_src[kSteady]);
+  } else {
+    x_src[kSteady] = x_m_[kManoeuvre];
+    P_src[kSteady] = P_m_[kManoeuvre];
+  }
+  const Cov moving_P = P_src[kSteady];
   for (int a = 0; a < 3; ++a) {
     const int o = 3 * a;
-    x_src[0][o] = x_m_[0][o];
-    const double scale = std::sqrt(P_m_[0](o, o) / std::max(P_m_[1](o, o), 1e-30));
-    P_src[0].block<1, 3>(o, o) *= scale;
-    P_src[0].block<3, 1>(o, o) *= scale;
+    x_src[kSteady][o] = x_m_[kSteady][o];
+    const double scale = std::sqrt(P_m_[kSteady](o, o) / std::max(moving_P(o, o), 1e-30));
+    P_src[kSteady].block<1, 3>(o, o) *= scale;
+    P_src[kSteady].block<3, 1>(o, o) *= scale;
   }
-  std::array<State, 2> x_mixed;
-  std::array<Cov, 2> P_mixed;
-  for (int j = 0; j < 2; ++j) {
-    mix2(p_switch(0, j) * mu_[0] / c[j], x_src[0], P_src[0], p_switch(1, j) * mu_[1] / c[j], x_src[1], P_src[1],
-         x_mixed[j], P_mixed[j]);
+  std::array<State, kModels> x_mixed = x_m_;
+  std::array<Cov, kModels> P_mixed = P_m_;
+  for (int b = 0; b < n; ++b) {
+    const int j = active[b];
+    std::array<double, kModels> w{};
+    for (int a = 0; a < n; ++a) w[active[a]] = p_switch(active[a], j) * mu_[active[a]] / c[j];
+    mix_n(w, x_src, P_src, x_mixed[j], P_mixed[j]);
   }
-  predict_static(x_mixed[0], P_mixed[0], dt, x_m_[0], P_m_[0]);
-  predict_with(x_mixed[1], P_mixed[1], dt, sigma_q_, x_m_[1], P_m_[1]);
-  Eigen::Vector2d log_l = Eigen::Vector2d::Zero();
-  std::array<double, 2> nis = {0.0, 0.0};
-  update(m, x_m_[0], P_m_[0], nis[0], log_l[0]);
-  const Eigen::Vector3d correction_manoeuvre = update(m, x_m_[1], P_m_[1], nis[1], log_l[1]);
+  predict_static(x_mixed[kSteady], P_mixed[kSteady], dt, x_m_[kSteady], P_m_[kSteady]);
+  if (smooth_on()) {
+    predict_with(x_mixed[kSmooth], P_mixed[kSmooth], dt, Eigen::Vector3d::Constant(params_.imm_smooth_sigma_q),
+                 x_m_[kSmooth], P_m_[kSmooth]);
+  }
+  predict_with(x_mixed[kManoeuvre], P_mixed[kManoeuvre], dt, sigma_q_, x_m_[kManoeuvre], P_m_[kManoeuvre]);
+  Eigen::Vector3d log_l = Eigen::Vector3d::Zero();
+  Eigen::Vector3d nis = Eigen::Vector3d::Zero();
+  Eigen::Vector3d correction_manoeuvre = Eigen::Vector3d::Zero();
+  for (int b = 0; b < n; ++b) {
+    const int j = active[b];
+    const Eigen::Vector3d corr = update(m, x_m_[j], P_m_[j], nis[j], log_l[j]);
+    if (j == kManoeuvre) correction_manoeuvre = corr;
+  }
   // mu_j = c_j L_j / sum, computed in logs (likelihoods of far-off
   // measurements underflow).
-  const double top = log_l.maxCoeff();
-  Eigen::Vector2d w{c[0] * std::exp(log_l[0] - top), c[1] * std::exp(log_l[1] - top)};
+  double top = -std::numeric_limits<double>::infinity();
+  for (int b = 0; b < n; ++b) top = std::max(top, log_l[active[b]]);
+  Eigen::Vector3d w = Eigen::Vector3d::Zero();
+  for (int b = 0; b < n; ++b) w[active[b]] = c[active[b]] * std::exp(log_l[active[b]] - top);
   const double sum = w.sum();
-  mu_ = sum > 0.0 && std::isfinite(sum) ? Eigen::Vector2d(w / sum) : Eigen::Vector2d(0.0, 1.0);
-  // Keep both models alive: a model at probability 0 could never come back.
-  mu_ = mu_.cwiseMax(1e-6);
+  mu_ = sum > 0.0 && std::isfinite(sum) ? Eigen::Vector3d(w / sum) : Eigen::Vector3d(0.0, 0.0, 1.0);
+  // Keep every active model alive: a model at probability 0 could never come back.
+  for (int b = 0; b < n; ++b) mu_[active[b]] = std::max(mu_[active[b]], 1e-6);
   mu_ /= mu_.sum();
-  mix2(mu_[0], x_m_[0], P_m_[0], mu_[1], x_m_[1], P_m_[1], x_f_, P_f_);
+  mix_n(std::array<double, kModels>{mu_[0], mu_[1], mu_[2]}, x_m_, P_m_, x_f_, P_f_);
   // Eq. (10) drives the manoeuvring model, from its own correction.
   sigma_q_ = adapt_sigma_q(correction_manoeuvre);
-  last_nis_ = mu_[0] * nis[0] + mu_[1] * nis[1];
+  last_nis_ = mu_.dot(nis);
   t_f_ = t_fuse;
+}
+
+Eigen::Vector3d TargetEstimator::initial_mu() const {
+  return smooth_on() ? Eigen::Vector3d::Constant(1.0 / 3.0) : Eigen::Vector3d(0.5, 0.0, 0.5);
 }
 
 MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double now_s) {
@@ -277,9 +331,9 @@ void TargetEstimator::start_at(const Measurement& m, double t_fuse) {
   }
   t_f_ = t_fuse;
   sigma_q_.setConstant(params_.b_sigma_q);
-  x_m_ = {x_f_, x_f_};
-  P_m_ = {P_f_, P_f_};
-  mu_ = {0.5, 0.5};
+  x_m_.fill(x_f_);
+  P_m_.fill(P_f_);
+  mu_ = initial_mu();
   initialised_ = true;
 }
 
@@ -288,9 +342,18 @@ double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse, doub
   // dynamics: the wider of the two), per axis.
   State x;
   Cov P;
-  predict(params_.imm ? x_m_[1] : x_f_, params_.imm ? P_m_[1] : P_f_, t_fuse - t_f_, x, P);
+  predict(params_.imm ? x_m_[kManoeuvre] : x_f_, params_.imm ? P_m_[kManoeuvre] : P_f_, t_fuse - t_f_, x, P);
   if (params_.imm) {
-    for (int i = 0; i < 3; ++i) x[3 * i] = mu_[0] * x_m_[0][3 * i] + mu_[1] * x[3 * i];
+    State xs = x;
+    if (smooth_on()) {
+      Cov Ps;
+      predict_with(x_m_[kSmooth], P_m_[kSmooth], t_fuse - t_f_, Eigen::Vector3d::Constant(params_.imm_smooth_sigma_q),
+                   xs, Ps);
+    }
+    for (int i = 0; i < 3; ++i) {
+      x[3 * i] = mu_[kSteady] * x_m_[kSteady][3 * i] + mu_[kManoeuvre] * x[3 * i] +
+                 (smooth_on() ? mu_[kSmooth] * xs[3 * i] : 0.0);
+    }
   }
   double nis = 0.0, d2 = 0.0;
   for (int i = 0; i < 3; ++i) {
@@ -312,9 +375,10 @@ void TargetEstimator::set_truth(double t_s, const Eigen::Vector3d& p_m, const Ei
     x_f_[3 * i + 2] = a_mps2[i];
     for (int j = 0; j < 3; ++j) P_f_(3 * i + j, 3 * i + j) = 1e-12;
   }
-  x_m_ = {x_f_, x_f_};
-  P_m_ = {P_f_, P_f_};
-  mu_ = {1e-6, 1.0 - 1e-6};  // the manoeuvring model: it carries velocity and acceleration
+  x_m_.fill(x_f_);
+  P_m_.fill(P_f_);
+  // The manoeuvring model: it carries velocity and acceleration.
+  mu_ = smooth_on() ? Eigen::Vector3d(1e-6, 1e-6, 1.0 - 2e-6) : Eigen::Vector3d(1e-6, 0.0, 1.0 - 1e-6);
   t_f_ = t_s;
   last_capture_s_ = t_s;
   ++last_seq_;
@@ -334,11 +398,16 @@ void TargetEstimator::predict_to(double t_k_s) {
   if (params_.imm) {
     // Each model predicts to t_k with its own dynamics; the estimate is their
     // mixture with the probabilities of the last fusion.
-    State xs, xm;
-    Cov Ps, Pm;
-    predict_static(x_m_[0], P_m_[0], t_k_s - t_f_, xs, Ps);
-    predict_with(x_m_[1], P_m_[1], t_k_s - t_f_, sigma_q_, xm, Pm);
-    mix2(mu_[0], xs, Ps, mu_[1], xm, Pm, x_k_, P_k_);
+    std::array<State, kModels> xp{};
+    std::array<Cov, kModels> Pp{};
+    const double dt = t_k_s - t_f_;
+    predict_static(x_m_[kSteady], P_m_[kSteady], dt, xp[kSteady], Pp[kSteady]);
+    if (smooth_on()) {
+      predict_with(x_m_[kSmooth], P_m_[kSmooth], dt, Eigen::Vector3d::Constant(params_.imm_smooth_sigma_q),
+                   xp[kSmooth], Pp[kSmooth]);
+    }
+    predict_with(x_m_[kManoeuvre], P_m_[kManoeuvre], dt, sigma_q_, xp[kManoeuvre], Pp[kManoeuvre]);
+    mix_n(std::array<double, kModels>{mu_[0], mu_[1], mu_[2]}, xp, Pp, x_k_, P_k_);
   } else {
     predict(x_f_, P_f_, t_k_s - t_f_, x_k_, P_k_);
   }

@@ -42,6 +42,7 @@ int main(int argc, char** argv) {
   std::string model_variant;
   std::string base_motion, egomotion_compensation;
   double imu_delay_s = -1.0, imu_gyro_noise = -1.0, imu_orientation_noise = -1.0;
+  double fixed_sigma_q = -1.0;
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
   app.add_option("--trajectory", trajectory,
                  "target trajectory: paper | static | step | figure8 | point:X,Y,Z | FILE.csv (header t,x,y,z) | CLASS[:SEED] "
@@ -97,6 +98,10 @@ int main(int argc, char** argv) {
   app.add_option("--imu-orientation-noise", imu_orientation_noise,
                  "simulated IMU: white noise on the orientation per axis (overrides sim_imu.orientation_noise_rad) [rad]")
       ->check(CLI::Range(0.0, 0.1));
+  app.add_option("--fixed-sigma-q", fixed_sigma_q,
+                 "the tuned-filter reference (docs/QUALITY.md): the estimator is the paper's single Kalman filter at this "
+                 "fixed sigma_Q (no eq. 10, no IMM, no rest floor), the rest of the controller unchanged [m/s^2.5]")
+      ->check(CLI::Range(1e-3, 1e4));
   app.add_option("--csv", csv_path, "write one row per control cycle to this CSV file");
   app.add_option("--summary-json", json_path, "write the summary to this JSON file");
   app.add_flag("--quiet", quiet, "do not print the summary");
@@ -121,6 +126,7 @@ int main(int argc, char** argv) {
     config.sim.duration_s = duration_s;
     config.sim.sensing = sensing == "ideal" ? gaze::Sensing::kIdeal : gaze::Sensing::kCamera;
     gaze::apply_variant(gaze::parse_variant(variant), config.controller);
+    if (fixed_sigma_q > 0.0) gaze::apply_fixed_filter(fixed_sigma_q, config.controller);
     const auto traj = gaze::make_trajectory(trajectory, config);
     gaze::ClosedLoopSim sim(*config.head, config.controller, config.sim_head, config.camera, *traj, config.sim);
     std::unique_ptr<gaze::BaseMotionSource> base;

@@ -28,6 +28,13 @@ const char* to_string(Variant v);
 Variant parse_variant(const std::string& s);
 /// Switches the stages of `params` to the variant (other parameters untouched).
 void apply_variant(Variant v, GazeControllerParams& params);
+/// The tuned-filter reference of docs/QUALITY.md (gaze_sim --fixed-sigma-q):
+/// the estimator becomes the paper's single Kalman filter at a fixed
+/// sigma_Q [m/s^2.5] (no eq. 10 adaptation, no IMM, no rest floor); the rest
+/// of the controller is untouched. Swept over sigma_Q per motion class in
+/// hindsight, it is what the camera leaves to a filter that knows the class.
+/// Throws std::invalid_argument unless 1e-3 <= sigma_q <= 1e4.
+void apply_fixed_filter(double sigma_q, GazeControllerParams& params);
 
 /// What the controller is told about the target (gaze_sim --sensing).
 enum class Sensing : uint8_t {

@@ -43,6 +43,19 @@ struct EstimatorParams {
   double imm_steady_sigma_q = 0.005;  ///< random walk of the resting target [m/sqrt(s)]
   double imm_stay_steady = 0.95;    ///< P(steady -> steady) per fusion [-]
   double imm_stay_manoeuvre = 0.95; ///< P(manoeuvring -> manoeuvring) per fusion [-]
+  /// Beyond the paper: a third IMM model between the two, a smooth motion:
+  /// the constant-acceleration model with this fixed, low white-jerk density
+  /// [m/s^2.5] and no eq. (10) adaptation. A slow, steady motion (a drift of
+  /// 0.1 m/s) is then neither held back by the static model (whose position
+  /// is pinned to the last one) nor followed with the manoeuvring model's
+  /// noise. 0 = off (two models). Set by the full controller (full_controller.*).
+  double imm_smooth_sigma_q = 0.0;
+  double imm_stay_smooth = 0.99;  ///< P(smooth -> smooth) per fusion [-]
+  /// P(steady -> smooth) = P(manoeuvring -> smooth) per fusion [-]; 0: the
+  /// smooth model is entered only when its likelihood lifts it from the floor
+  /// of 1e-6 (a fast target passing through a slow phase is not handed to it
+  /// on the prior). Below 1 - imm_stay_steady and 1 - imm_stay_manoeuvre.
+  double imm_enter_smooth = 0.0;
   /// Beyond the paper: the estimate at t_k is the state extrapolated from the
   /// last fusion over this fraction of (t_k - t_fusion) [-], (0, 1]; 1 = the
   /// paper's prediction to t_k. Set by the full controller (full_controller.*).
@@ -139,6 +152,8 @@ class TargetEstimator {
   double last_fusion_time_s() const { return t_f_; }
   /// IMM: probability of the steady model after the last fusion (0 without IMM).
   double steady_probability() const { return params_.imm ? mu_[0] : 0.0; }
+  /// IMM: probability of the smooth model after the last fusion (0 without it).
+  double smooth_probability() const { return params_.imm && smooth_on() ? mu_[1] : 0.0; }
   /// Normalised innovation squared of the last fused measurement (consistency check).
   double last_nis() const { return last_nis_; }
   const EstimatorCounters& counters() const { return counters_; }
@@ -179,10 +194,15 @@ class TargetEstimator {
   Cov P_k_ = Cov::Zero();
   Eigen::Vector3d sigma_q_;
   double last_nis_ = 0.0;
-  // IMM: per-model state at the last fusion (0 steady, 1 manoeuvring) and probabilities.
-  std::array<State, 2> x_m_{};
-  std::array<Cov, 2> P_m_{};
-  Eigen::Vector2d mu_{0.5, 0.5};
+  static constexpr int kSteady = 0, kSmooth = 1, kManoeuvre = 2, kModels = 3;
+  bool smooth_on() const { return params_.imm_smooth_sigma_q > 0.0; }
+  /// The initial model probabilities (the smooth model's slot stays 0 when off).
+  Eigen::Vector3d initial_mu() const;
+  // IMM: per-model state at the last fusion (kSteady, kSmooth, kManoeuvre) and
+  // probabilities; with the smooth model off its probability stays 0.
+  std::array<State, kModels> x_m_{};
+  std::array<Cov, kModels> P_m_{};
+  Eigen::Vector3d mu_{0.5, 0.0, 0.5};
   EstimatorCounters counters_;
 };
 
