@@ -125,7 +125,7 @@ full_controller:                 # beyond the paper, the full controller only (d
   # model, for slow, steady motion (a face drifting at 0.1 m/s): the steady
   # model holds it back and the manoeuvring one follows it with the noise a
   # 2 m/s hand needs. docs/QUALITY.md: drift 0.58 -> 0.31 deg rms. 0 = off.
-  imm_smooth_sigma_q: 0.03       # [m/s^2.5], [0, 1e4]
+  imm_smooth_sigma_q: [0.03, 2.0] # up to 3 models, each [m/s^2.5] in [1e-3, 1e4]; [] = off
   imm_stay_smooth: 0.99          # P(smooth -> smooth) per fusion [-], [0.5, 0.9999]
   # P(steady -> smooth) = P(manoeuvring -> smooth) per fusion: 0 = the smooth
   # model is entered only when its likelihood lifts it from its floor of 1e-6;

@@ -406,6 +406,12 @@ TEST(EgomotionClosedLoop, StreamOutageFallsBackSafely) {
   EXPECT_LT(s.compensating_fraction, 0.9);
   EXPECT_GT(s.compensating_fraction, 0.7);
   EXPECT_LT(s.pointing_error_deg.max, off.pointing_error_deg.max + 1.0);
+  // The fallback hands the base's motion at its newest sample to the filters
+  // as target velocity (and the steady model's share to the manoeuvring
+  // one): peak 4.03 deg at 6.18 s, max 4.07 over the run, against 6.78 with
+  // no hand-over (5.30 with the velocity alone), the filter finding the
+  // apparent motion again over the next frames; uncompensated 4.83.
+  EXPECT_LT(s.pointing_error_deg.max, 4.8);
   int lost = 0, resumed = 0;
   for (const gaze::GazeEvent& e : s.events) {
     lost += e.type == gaze::GazeEventType::kEgomotionLost ? 1 : 0;

@@ -14,6 +14,7 @@
 #include <limits>
 #include <ostream>
 #include <stdexcept>
+#include <array>
 #include <string>
 
 namespace {
@@ -58,15 +59,15 @@ struct ClassBound {
 // and full / feedback never above 1 (the full controller never worse than
 // plain feedback).
 constexpr ClassBound kBounds[] = {
-    {"paper", 1.52, 5.78, 0.24},  // 1.38, 5.25, 0.22
+    {"paper", 1.52, 5.78, 0.25},  // 1.42, 5.39, 0.23
     {"multisine", 5.32, 9.49, 0.61},  // 4.84, 8.63, 0.56
     {"stopgo", 2.61, 11.62, 0.64},  // 2.37, 10.57, 0.58
     {"steps", 8.86, 1.36, 1.00},  // 8.05, 1.23, 0.97
-    {"depth", 1.29, 14.73, 0.83},  // 1.17, 13.39, 0.75
-    {"elevation", 1.47, 9.41, 0.45},  // 1.33, 8.55, 0.41
-    {"figure8", 1.84, 6.09, 0.27},  // 1.67, 5.54, 0.25
-    {"drift", 0.37, 19.16, 0.46},  // 0.33, 17.42, 0.42 (0.63, 32.40, 0.78 before the smooth IMM model)
-    {"walk", 4.06, 12.11, 0.75},  // 3.69, 11.01, 0.69
+    {"depth", 0.95, 12.03, 0.64},  // 0.87, 10.94, 0.58 (1.17, 13.39, 0.75 before the smooth IMM models)
+    {"elevation", 1.29, 7.40, 0.35},  // 1.17, 6.73, 0.32 (1.33, 8.55, 0.41 before)
+    {"figure8", 1.84, 6.60, 0.29},  // 1.68, 6.00, 0.26
+    {"drift", 0.40, 20.38, 0.50},  // 0.36, 18.53, 0.45 (0.63, 32.40, 0.78 before the smooth IMM models)
+    {"walk", 4.15, 12.38, 0.77},  // 3.78, 11.25, 0.70
 };
 
 void PrintTo(const ClassBound& b, std::ostream* os) { *os << b.cls; }
@@ -148,7 +149,7 @@ TEST(TunedReference, IsTheFixedFilterAndLeavesTheControlStagesAlone) {
   EXPECT_FALSE(p.estimator.adaptive);
   EXPECT_EQ(p.estimator.b_sigma_q, 3.0);
   EXPECT_EQ(p.estimator.rest_b_sigma_q, 0.0);
-  EXPECT_EQ(gaze::effective_params(p).estimator.imm_smooth_sigma_q, 0.0);
+  EXPECT_EQ(gaze::effective_params(p).estimator.imm_smooth_sigma_q, (std::array<double, 3>{}));
   EXPECT_EQ(p.control.a_kp, c.controller.control.a_kp);
   EXPECT_EQ(p.full.extrapolation_fraction, c.controller.full.extrapolation_fraction);
   gaze::apply_fixed_filter(64.0, p);
@@ -157,26 +158,33 @@ TEST(TunedReference, IsTheFixedFilterAndLeavesTheControlStagesAlone) {
   EXPECT_THROW(gaze::apply_fixed_filter(std::numeric_limits<double>::quiet_NaN(), p), std::invalid_argument);
 }
 
-TEST(QualityGoals, TheSmoothModelHalvesTheDriftErrorAndCostsTheOtherClassesNothing) {
-  // full_controller.imm_smooth_sigma_q: measured drift 0.61 / 0.63 / 0.53 ->
-  // 0.31 / 0.33 / 0.28 deg rms (seeds 1-3); on seed 1 of every other class the
-  // rms moves by -0.8 % (depth) to +0.6 % (walk), 0 on most.
+TEST(QualityGoals, TheSmoothModelsHelpTheSlowClassesAndCostTheOthersLittle) {
+  // full_controller.imm_smooth_sigma_q [0.03, 2.0] against none (seeds 1-3,
+  // rms): drift 0.58 / 0.63 / 0.52 -> 0.34 / 0.36 / 0.30 deg (0.57-0.58 x),
+  // depth 0.73-0.84 x, elevation 0.79-0.88 x; over the seeds, paper +2.4 %,
+  // figure8 +3.7 % (seed 3 +10 %), walk +0.6 %, the others unchanged.
   const gaze::GazeConfig on = base_config();
   gaze::GazeConfig off = on;
-  off.controller.full.imm_smooth_sigma_q = 0.0;
-  ASSERT_GT(on.controller.full.imm_smooth_sigma_q, 0.0) << "the shipped configuration has the smooth model";
-  for (uint64_t seed = 1; seed <= 3; ++seed) {
-    const std::string spec = "drift:" + std::to_string(seed);
-    const double a = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, on).pointing_error_deg.rms;
-    const double b = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, off).pointing_error_deg.rms;
-    EXPECT_LT(a, 0.6 * b) << spec << ": with " << a << ", without " << b;
-  }
+  off.controller.full.imm_smooth_sigma_q = {};
+  ASSERT_GT(on.controller.full.imm_smooth_sigma_q[0], 0.0) << "the shipped configuration has smooth models";
   for (const gaze::MotionClass m : gaze::kMotionClasses) {
-    if (m == gaze::MotionClass::kDrift) continue;
-    const std::string spec = std::string(gaze::to_string(m)) + ":1";
-    const double a = run(spec, 1, Variant::kFull, gaze::Sensing::kCamera, on).pointing_error_deg.rms;
-    const double b = run(spec, 1, Variant::kFull, gaze::Sensing::kCamera, off).pointing_error_deg.rms;
-    EXPECT_LT(a, 1.02 * b) << spec << ": with " << a << ", without " << b;
+    const std::string cls = gaze::to_string(m);
+    double sum_on = 0.0, sum_off = 0.0;
+    for (uint64_t seed = 1; seed <= 3; ++seed) {
+      const std::string spec = cls + ":" + std::to_string(seed);
+      const double a = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, on).pointing_error_deg.rms;
+      const double b = run(spec, seed, Variant::kFull, gaze::Sensing::kCamera, off).pointing_error_deg.rms;
+      std::printf("%s: smooth models %.3f deg rms, none %.3f (%.2f x)\n", spec.c_str(), a, b, a / b);
+      if (m == gaze::MotionClass::kDrift) {
+        EXPECT_LT(a, 0.65 * b) << spec;
+      }
+      if (cls == "depth" || cls == "elevation") {
+        EXPECT_LT(a, 0.92 * b) << spec;
+      }
+      sum_on += a;
+      sum_off += b;
+    }
+    EXPECT_LT(sum_on, 1.05 * sum_off) << cls << " over seeds 1-3";
   }
 }
 

@@ -537,7 +537,7 @@ TEST(TargetEstimatorImm, ATargetThatMovesOffIsFollowedAtOnce) {
 // slow, steady motion, between the steady and the manoeuvring one.
 EstimatorParams imm3_params() {
   EstimatorParams p = imm_params();
-  p.imm_smooth_sigma_q = 0.03;
+  p.imm_smooth_sigma_q = {0.03, 0.0, 0.0};
   p.imm_stay_smooth = 0.99;
   p.imm_enter_smooth = 0.0;
   return p;
@@ -618,6 +618,45 @@ TEST(TargetEstimatorImmSmooth, OffIsTheTwoModelFilterWhateverItsOtherKeys) {
   EXPECT_GT(min_steady, 0.5);
   EXPECT_LE(f3.steady_probability() + f3.smooth_probability(), 1.0);
   EXPECT_GE(f3.smooth_probability(), 1e-6 * 0.5);  // kept alive at its floor
+}
+
+TEST(TargetEstimatorImm, AddedVelocityMovesEveryMovingModelAndThePrediction) {
+  // add_velocity (the egomotion fallback): the estimate's velocity changes by
+  // dv at once, the next fusions start from it, and the prediction over T
+  // moves by dv T; non-finite dv and an empty filter are left alone.
+  for (bool imm : {false, true}) {
+    EstimatorParams p = imm3_params();
+    p.imm = imm;
+    TargetEstimator f(p), g(p);
+    const CaTruth truth;
+    feed(f, [&](double t) { return truth.at(t); }, 2.0, 1.0, 3, [](double, const TargetEstimator&) {});
+    feed(g, [&](double t) { return truth.at(t); }, 2.0, 1.0, 3, [](double, const TargetEstimator&) {});
+    const Eigen::Vector3d dv(0.3, -0.5, 0.2);
+    g.add_velocity(dv);
+    EXPECT_NEAR((g.velocity_mps() - f.velocity_mps() - dv).norm(), 0.0, 1e-12) << "imm " << imm;
+    f.predict_to(2.1);
+    g.predict_to(2.1);
+    EXPECT_GT((g.estimate_m() - f.estimate_m()).dot(dv), 0.0) << "imm " << imm;
+    g.add_velocity(Eigen::Vector3d(std::numeric_limits<double>::quiet_NaN(), 0.0, 0.0));
+    EXPECT_TRUE(g.state().allFinite());
+  }
+  // A resting target (the steady model's) in a frame that starts to move: the
+  // manoeuvring model takes it over with the velocity.
+  {
+    TargetEstimator r(imm3_params());
+    const Eigen::Vector3d p(1.1, 0.3, 0.25);
+    feed(r, [&](double) { return p; }, 3.0, 1.0, 4, [](double, const TargetEstimator&) {});
+    ASSERT_GT(r.steady_probability(), 0.5);
+    r.add_velocity(Eigen::Vector3d(0.0, 0.01, 0.0));  // below 0.05 m/s: a still base, nothing moves over
+    EXPECT_GT(r.steady_probability(), 0.5);
+    r.add_velocity(Eigen::Vector3d(0.0, 0.6, 0.0));
+    EXPECT_LT(r.steady_probability(), 1e-5);
+    r.predict_to(3.1);
+    EXPECT_NEAR(r.velocity_mps()[1], 0.61, 0.05);
+  }
+  TargetEstimator empty(imm3_params());
+  empty.add_velocity(Eigen::Vector3d(1.0, 0.0, 0.0));
+  EXPECT_FALSE(empty.initialised());
 }
 
 TEST(TargetEstimatorImm, RejectsBadMeasurementsLikeThePaperFilter) {

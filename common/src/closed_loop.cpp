@@ -90,7 +90,7 @@ void apply_fixed_filter(double sigma_q, GazeControllerParams& p) {
   p.estimator.rest_b_sigma_q = 0.0;
   p.estimator.b_sigma_q = sigma_q;
   p.estimator.sigma_q_max = std::max(p.estimator.sigma_q_max, sigma_q);
-  p.full.imm_smooth_sigma_q = 0.0;  // effective_params would put the smooth model back
+  p.full.imm_smooth_sigma_q = {};  // effective_params would put the smooth models back
 }
 
 ClosedLoopSim::ClosedLoopSim(const HeadModel& model, const GazeControllerParams& controller, const SimHeadParams& head,

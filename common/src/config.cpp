@@ -297,14 +297,31 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   fc.kp_delay_margin_rad = fcs.number("kp_delay_margin_rad", fc.kp_delay_margin_rad, 0.0, 1.5, "rad");
   fc.feedforward_at_low_speed = fcs.boolean("feedforward_at_low_speed", fc.feedforward_at_low_speed);
   fc.jump_reset_nis = fcs.number("jump_reset_nis", fc.jump_reset_nis, 0.0, 1e6, "(-)");
-  fc.imm_smooth_sigma_q = fcs.number("imm_smooth_sigma_q", fc.imm_smooth_sigma_q, 0.0, 1e4, "m/s^2.5 (0 = off)");
+  {
+    std::vector<double> def;
+    for (double q : fc.imm_smooth_sigma_q) {
+      if (q > 0.0) def.push_back(q);
+    }
+    const std::vector<double> qs = fcs.numbers("imm_smooth_sigma_q", def, 1e-3, 1e4, "m/s^2.5");
+    if (qs.size() > fc.imm_smooth_sigma_q.size()) {
+      throw ConfigError(source + ": full_controller.imm_smooth_sigma_q: expected at most " +
+                        std::to_string(fc.imm_smooth_sigma_q.size()) + " values ([] = no smooth model), got " +
+                        std::to_string(qs.size()));
+    }
+    fc.imm_smooth_sigma_q = {};
+    std::copy(qs.begin(), qs.end(), fc.imm_smooth_sigma_q.begin());
+  }
   fc.imm_stay_smooth = fcs.number("imm_stay_smooth", fc.imm_stay_smooth, 0.5, 0.9999, "(-)");
   fc.imm_enter_smooth = fcs.number("imm_enter_smooth", fc.imm_enter_smooth, 0.0, 0.1, "(-)");
   fcs.finish();
   {
+    const double n_smooth = static_cast<double>(
+        std::count_if(fc.imm_smooth_sigma_q.begin(), fc.imm_smooth_sigma_q.end(), [](double q) { return q > 0.0; }));
     const double room = std::min(1.0 - e.imm_stay_steady, 1.0 - e.imm_stay_manoeuvre);
-    if (fc.imm_enter_smooth >= room) {
-      throw ConfigError(source + ": full_controller.imm_enter_smooth: expected below 1 - estimator.imm_stay_steady and 1 - estimator.imm_stay_manoeuvre (" +
+    if (fc.imm_enter_smooth > 0.0 && n_smooth * fc.imm_enter_smooth >= room) {
+      throw ConfigError(source + ": full_controller.imm_enter_smooth: expected, times the " +
+                        std::to_string(static_cast<int>(n_smooth)) +
+                        " smooth models, below 1 - estimator.imm_stay_steady and 1 - estimator.imm_stay_manoeuvre (" +
                         std::to_string(room) + "), got " + std::to_string(fc.imm_enter_smooth));
     }
   }

@@ -547,6 +547,18 @@ void GazeController::update_egomotion(double now_s) {
     // frame stays continuous, and the base's motion from now on is seen as
     // target motion: the paper's controller, never an extrapolated base.
     base_held_ = base_gate_.newest();
+    // The filters' velocities in W become the target's velocity seen from
+    // the held frame: the base's motion at its newest sample, from now on
+    // seen as target motion, is handed over once (v - v_b - omega x (p -
+    // p_b)) instead of found again by the filter over the next frames
+    // (EgomotionClosedLoop.StreamOutageFallsBackSafely: the peak at the
+    // fallback 6.78 -> 4.03 deg under torso yaw). The base itself is never
+    // extrapolated: the frames in flight were captured near its newest sample.
+    for (TargetSlot& s : slots_) {
+      if (!s.used || !s.estimator.initialised()) continue;
+      const Eigen::Vector3d p = s.estimator.estimate_m();
+      s.estimator.add_velocity(-(base_held_.v_w_mps + base_held_.omega_w_radps.cross(p - base_held_.p_wb_m)));
+    }
     base_held_.omega_w_radps.setZero();
     base_held_.v_w_mps.setZero();
     ego_state_ = EgomotionState::kStale;

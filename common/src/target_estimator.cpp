@@ -32,6 +32,8 @@ void mix_n(const std::array<double, N>& w, const std::array<State, N>& xs, const
   }
 }
 
+std::array<double, 5> weights(const Eigen::Matrix<double, 5, 1>& mu) { return {mu[0], mu[1], mu[2], mu[3], mu[4]}; }
+
 }  // namespace
 
 const char* to_string(MeasurementVerdict v) {
@@ -64,6 +66,25 @@ void TargetEstimator::reset() {
   x_m_.fill(State::Zero());
   P_m_.fill(Cov::Zero());
   mu_ = initial_mu();
+}
+
+void TargetEstimator::add_velocity(const Eigen::Vector3d& dv) {
+  if (!initialised_ || !dv.allFinite()) return;
+  for (int i = 0; i < 3; ++i) {
+    x_f_[3 * i + 1] += dv[i];
+    x_k_[3 * i + 1] += dv[i];
+    for (int j = kSmooth0; j < kModels; ++j) x_m_[static_cast<size_t>(j)][3 * i + 1] += dv[i];
+  }
+  // A target at rest in the old frame is not at rest in the new one: from
+  // 0.05 m/s (2.6 deg/s at 1.1 m) the steady model's share goes to the
+  // manoeuvring model (at the mixture's position), which carries dv
+  // (EgomotionClosedLoop.StreamOutageFallsBackSafely: the peak at the
+  // fallback 5.30 -> 4.03 deg).
+  if (params_.imm && dv.squaredNorm() >= 0.05 * 0.05 && mu_[kSteady] > 1e-6) {
+    for (int i = 0; i < 3; ++i) x_m_[kManoeuvre][3 * i] = x_f_[3 * i];
+    mu_[kManoeuvre] += mu_[kSteady] - 1e-6;
+    mu_[kSteady] = 1e-6;
+  }
 }
 
 Eigen::Matrix3d TargetEstimator::transition(double dt) {
@@ -180,33 +201,56 @@ void TargetEstimator::fuse(const Measurement& m, double t_fuse) {
 // the filter assumes. The models are the steady one, the smooth one (when
 // imm_smooth_sigma_q > 0) and the manoeuvring one; an inactive model keeps
 // probability 0 and takes no part.
+int TargetEstimator::active_models(std::array<int, kModels>& active) const {
+  int n = 0;
+  active[n++] = kSteady;
+  for (int k = 0; k < kMaxSmooth; ++k) {
+    if (params_.imm_smooth_sigma_q[static_cast<size_t>(k)] > 0.0) active[n++] = kSmooth0 + k;
+  }
+  active[n++] = kManoeuvre;
+  return n;
+}
+
+void TargetEstimator::predict_model(int j, const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const {
+  if (j == kSteady) {
+    predict_static(x, P, dt_s, x_out, P_out);
+  } else if (j == kManoeuvre) {
+    predict_with(x, P, dt_s, sigma_q_, x_out, P_out);
+  } else {
+    predict_with(x, P, dt_s, Eigen::Vector3d::Constant(params_.imm_smooth_sigma_q[static_cast<size_t>(j - kSmooth0)]),
+                 x_out, P_out);
+  }
+}
+
 void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   const double dt = t_fuse - t_f_;
   std::array<int, kModels> active{};
-  int n = 0;
-  active[n++] = kSteady;
-  if (smooth_on()) active[n++] = kSmooth;
-  active[n++] = kManoeuvre;
-  const std::array<double, kModels> stay = {params_.imm_stay_steady, params_.imm_stay_smooth,
-                                            params_.imm_stay_manoeuvre};
+  const int n = active_models(active);
+  const int n_smooth = n - 2;
+  auto stay = [&](int j) {
+    return j == kSteady ? params_.imm_stay_steady : j == kManoeuvre ? params_.imm_stay_manoeuvre : params_.imm_stay_smooth;
+  };
   // p_switch(i, j) = P(i -> j) per fusion: stay_i, the rest shared evenly;
-  // the smooth model is entered with imm_enter_smooth only (0: only when its
-  // likelihood lifts it from the floor of 1e-6, so that a fast target that
-  // passes through a slow phase is not handed to it on the prior alone).
-  Eigen::Matrix3d p_switch = Eigen::Matrix3d::Zero();
+  // but a smooth model is entered from the steady and the manoeuvring model
+  // with imm_enter_smooth only (0: only when its likelihood lifts it from the
+  // floor of 1e-6, so that a fast target passing through a slow phase is not
+  // handed to it on the prior alone).
+  Matrix5 p_switch = Matrix5::Zero();
   for (int a = 0; a < n; ++a) {
+    const int i = active[a];
     for (int b = 0; b < n; ++b) {
-      p_switch(active[a], active[b]) = a == b ? stay[active[a]] : (1.0 - stay[active[a]]) / (n - 1);
+      const int j = active[b];
+      if (i == j) {
+        p_switch(i, j) = stay(i);
+      } else if ((i == kSteady || i == kManoeuvre) && n_smooth > 0) {
+        const bool to_smooth = j != kSteady && j != kManoeuvre;
+        p_switch(i, j) = to_smooth ? params_.imm_enter_smooth : 1.0 - stay(i) - n_smooth * params_.imm_enter_smooth;
+      } else {
+        p_switch(i, j) = (1.0 - stay(i)) / (n - 1);
+      }
     }
   }
-  if (smooth_on()) {
-    const double enter = params_.imm_enter_smooth;
-    p_switch(kSteady, kSmooth) = enter;
-    p_switch(kSteady, kManoeuvre) = 1.0 - stay[kSteady] - enter;
-    p_switch(kManoeuvre, kSmooth) = enter;
-    p_switch(kManoeuvre, kSteady) = 1.0 - stay[kManoeuvre] - enter;
-  }
-  const Eigen::Vector3d c = p_switch.transpose() * mu_;  // predicted model probabilities
+  const Vector5 c = p_switch.transpose() * mu_;  // predicted model probabilities
   // The static model says nothing about velocity and acceleration: seen from
   // a moving model it is the moving models' state with the static model's
   // position (covariance rows scaled to keep the correlations), so that
@@ -214,10 +258,11 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   // zero with a vanishing variance (which would delay the start of a motion).
   std::array<State, kModels> x_src = x_m_;
   std::array<Cov, kModels> P_src = P_m_;
-  if (smooth_on()) {
-    const double w = mu_[kSmooth] + mu_[kManoeuvre];
-    mix_n(std::array<double, kModels>{0.0, mu_[kSmooth] / w, mu_[kManoeuvre] / w}, x_m_, P_m_, x_src[kSteady],
-          P_src[kSteady]);
+  if (n_smooth > 0) {
+    std::array<double, kModels> w{};
+    const double moving = 1.0 - mu_[kSteady];
+    for (int b = 1; b < n; ++b) w[static_cast<size_t>(active[b])] = mu_[active[b]] / moving;
+    mix_n(w, x_m_, P_m_, x_src[kSteady], P_src[kSteady]);
   } else {
     x_src[kSteady] = x_m_[kManoeuvre];
     P_src[kSteady] = P_m_[kManoeuvre];
@@ -230,25 +275,16 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
     P_src[kSteady].block<1, 3>(o, o) *= scale;
     P_src[kSteady].block<3, 1>(o, o) *= scale;
   }
-  std::array<State, kModels> x_mixed = x_m_;
-  std::array<Cov, kModels> P_mixed = P_m_;
-  for (int b = 0; b < n; ++b) {
-    const int j = active[b];
-    std::array<double, kModels> w{};
-    for (int a = 0; a < n; ++a) w[active[a]] = p_switch(active[a], j) * mu_[active[a]] / c[j];
-    mix_n(w, x_src, P_src, x_mixed[j], P_mixed[j]);
-  }
-  predict_static(x_mixed[kSteady], P_mixed[kSteady], dt, x_m_[kSteady], P_m_[kSteady]);
-  if (smooth_on()) {
-    predict_with(x_mixed[kSmooth], P_mixed[kSmooth], dt, Eigen::Vector3d::Constant(params_.imm_smooth_sigma_q),
-                 x_m_[kSmooth], P_m_[kSmooth]);
-  }
-  predict_with(x_mixed[kManoeuvre], P_mixed[kManoeuvre], dt, sigma_q_, x_m_[kManoeuvre], P_m_[kManoeuvre]);
-  Eigen::Vector3d log_l = Eigen::Vector3d::Zero();
-  Eigen::Vector3d nis = Eigen::Vector3d::Zero();
+  Vector5 log_l = Vector5::Zero(), nis = Vector5::Zero();
   Eigen::Vector3d correction_manoeuvre = Eigen::Vector3d::Zero();
   for (int b = 0; b < n; ++b) {
     const int j = active[b];
+    std::array<double, kModels> w{};
+    for (int a = 0; a < n; ++a) w[static_cast<size_t>(active[a])] = p_switch(active[a], j) * mu_[active[a]] / c[j];
+    State x_mixed;
+    Cov P_mixed;
+    mix_n(w, x_src, P_src, x_mixed, P_mixed);
+    predict_model(j, x_mixed, P_mixed, dt, x_m_[j], P_m_[j]);
     const Eigen::Vector3d corr = update(m, x_m_[j], P_m_[j], nis[j], log_l[j]);
     if (j == kManoeuvre) correction_manoeuvre = corr;
   }
@@ -256,22 +292,40 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   // measurements underflow).
   double top = -std::numeric_limits<double>::infinity();
   for (int b = 0; b < n; ++b) top = std::max(top, log_l[active[b]]);
-  Eigen::Vector3d w = Eigen::Vector3d::Zero();
+  Vector5 w = Vector5::Zero();
   for (int b = 0; b < n; ++b) w[active[b]] = c[active[b]] * std::exp(log_l[active[b]] - top);
   const double sum = w.sum();
-  mu_ = sum > 0.0 && std::isfinite(sum) ? Eigen::Vector3d(w / sum) : Eigen::Vector3d(0.0, 0.0, 1.0);
+  if (sum > 0.0 && std::isfinite(sum)) {
+    mu_ = w / sum;
+  } else {
+    mu_.setZero();
+    mu_[kManoeuvre] = 1.0;
+  }
   // Keep every active model alive: a model at probability 0 could never come back.
   for (int b = 0; b < n; ++b) mu_[active[b]] = std::max(mu_[active[b]], 1e-6);
   mu_ /= mu_.sum();
-  mix_n(std::array<double, kModels>{mu_[0], mu_[1], mu_[2]}, x_m_, P_m_, x_f_, P_f_);
+  mix_n(weights(mu_), x_m_, P_m_, x_f_, P_f_);
   // Eq. (10) drives the manoeuvring model, from its own correction.
   sigma_q_ = adapt_sigma_q(correction_manoeuvre);
   last_nis_ = mu_.dot(nis);
   t_f_ = t_fuse;
 }
 
-Eigen::Vector3d TargetEstimator::initial_mu() const {
-  return smooth_on() ? Eigen::Vector3d::Constant(1.0 / 3.0) : Eigen::Vector3d(0.5, 0.0, 0.5);
+TargetEstimator::Vector5 TargetEstimator::initial_mu() const {
+  std::array<int, kModels> active{};
+  const int n = active_models(active);
+  Vector5 mu = Vector5::Zero();
+  for (int b = 0; b < n; ++b) mu[active[b]] = 1.0 / n;
+  return mu;
+}
+
+double TargetEstimator::smooth_probability() const {
+  if (!params_.imm) return 0.0;
+  double p = 0.0;
+  for (int k = 0; k < kMaxSmooth; ++k) {
+    if (params_.imm_smooth_sigma_q[static_cast<size_t>(k)] > 0.0) p += mu_[kSmooth0 + k];
+  }
+  return p;
 }
 
 MeasurementVerdict TargetEstimator::add_measurement(const Measurement& m, double now_s) {
@@ -344,16 +398,22 @@ double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse, doub
   Cov P;
   predict(params_.imm ? x_m_[kManoeuvre] : x_f_, params_.imm ? P_m_[kManoeuvre] : P_f_, t_fuse - t_f_, x, P);
   if (params_.imm) {
-    State xs = x;
-    if (smooth_on()) {
-      Cov Ps;
-      predict_with(x_m_[kSmooth], P_m_[kSmooth], t_fuse - t_f_, Eigen::Vector3d::Constant(params_.imm_smooth_sigma_q),
-                   xs, Ps);
+    // The position: the models' mixture (each predicted with its dynamics).
+    std::array<int, kModels> active{};
+    const int n = active_models(active);
+    Eigen::Vector3d pos_mix = Eigen::Vector3d::Zero();
+    for (int b = 0; b < n; ++b) {
+      const int j = active[b];
+      State xj;
+      Cov Pj;
+      if (j == kManoeuvre) {
+        xj = x;
+      } else {
+        predict_model(j, x_m_[j], P_m_[j], t_fuse - t_f_, xj, Pj);
+      }
+      pos_mix += mu_[j] * pos(xj);
     }
-    for (int i = 0; i < 3; ++i) {
-      x[3 * i] = mu_[kSteady] * x_m_[kSteady][3 * i] + mu_[kManoeuvre] * x[3 * i] +
-                 (smooth_on() ? mu_[kSmooth] * xs[3 * i] : 0.0);
-    }
+    for (int i = 0; i < 3; ++i) x[3 * i] = pos_mix[i];
   }
   double nis = 0.0, d2 = 0.0;
   for (int i = 0; i < 3; ++i) {
@@ -378,7 +438,13 @@ void TargetEstimator::set_truth(double t_s, const Eigen::Vector3d& p_m, const Ei
   x_m_.fill(x_f_);
   P_m_.fill(P_f_);
   // The manoeuvring model: it carries velocity and acceleration.
-  mu_ = smooth_on() ? Eigen::Vector3d(1e-6, 1e-6, 1.0 - 2e-6) : Eigen::Vector3d(1e-6, 0.0, 1.0 - 1e-6);
+  {
+    std::array<int, kModels> active{};
+    const int n = active_models(active);
+    mu_.setZero();
+    for (int b = 0; b < n; ++b) mu_[active[b]] = 1e-6;
+    mu_[kManoeuvre] = 1.0 - (n - 1) * 1e-6;
+  }
   t_f_ = t_s;
   last_capture_s_ = t_s;
   ++last_seq_;
@@ -400,14 +466,10 @@ void TargetEstimator::predict_to(double t_k_s) {
     // mixture with the probabilities of the last fusion.
     std::array<State, kModels> xp{};
     std::array<Cov, kModels> Pp{};
-    const double dt = t_k_s - t_f_;
-    predict_static(x_m_[kSteady], P_m_[kSteady], dt, xp[kSteady], Pp[kSteady]);
-    if (smooth_on()) {
-      predict_with(x_m_[kSmooth], P_m_[kSmooth], dt, Eigen::Vector3d::Constant(params_.imm_smooth_sigma_q),
-                   xp[kSmooth], Pp[kSmooth]);
-    }
-    predict_with(x_m_[kManoeuvre], P_m_[kManoeuvre], dt, sigma_q_, xp[kManoeuvre], Pp[kManoeuvre]);
-    mix_n(std::array<double, kModels>{mu_[0], mu_[1], mu_[2]}, xp, Pp, x_k_, P_k_);
+    std::array<int, kModels> active{};
+    const int n = active_models(active);
+    for (int b = 0; b < n; ++b) predict_model(active[b], x_m_[active[b]], P_m_[active[b]], t_k_s - t_f_, xp[active[b]], Pp[active[b]]);
+    mix_n(weights(mu_), xp, Pp, x_k_, P_k_);
   } else {
     predict(x_f_, P_f_, t_k_s - t_f_, x_k_, P_k_);
   }

@@ -52,7 +52,7 @@ struct FullControllerParams {
   /// feedback alone.
   bool feedforward_at_low_speed = true;
   double jump_reset_nis = 100.0;  ///< EstimatorParams::jump_reset_nis [-]
-  double imm_smooth_sigma_q = 0.0;  ///< EstimatorParams::imm_smooth_sigma_q [m/s^2.5]; 0 = two models
+  std::array<double, 3> imm_smooth_sigma_q{};  ///< EstimatorParams::imm_smooth_sigma_q [m/s^2.5]; all 0 = two models
   double imm_stay_smooth = 0.99;    ///< EstimatorParams::imm_stay_smooth [-]
   double imm_enter_smooth = 0.0;    ///< EstimatorParams::imm_enter_smooth [-]
 };

@@ -43,18 +43,20 @@ struct EstimatorParams {
   double imm_steady_sigma_q = 0.005;  ///< random walk of the resting target [m/sqrt(s)]
   double imm_stay_steady = 0.95;    ///< P(steady -> steady) per fusion [-]
   double imm_stay_manoeuvre = 0.95; ///< P(manoeuvring -> manoeuvring) per fusion [-]
-  /// Beyond the paper: a third IMM model between the two, a smooth motion:
-  /// the constant-acceleration model with this fixed, low white-jerk density
-  /// [m/s^2.5] and no eq. (10) adaptation. A slow, steady motion (a drift of
-  /// 0.1 m/s) is then neither held back by the static model (whose position
-  /// is pinned to the last one) nor followed with the manoeuvring model's
-  /// noise. 0 = off (two models). Set by the full controller (full_controller.*).
-  double imm_smooth_sigma_q = 0.0;
-  double imm_stay_smooth = 0.99;  ///< P(smooth -> smooth) per fusion [-]
-  /// P(steady -> smooth) = P(manoeuvring -> smooth) per fusion [-]; 0: the
-  /// smooth model is entered only when its likelihood lifts it from the floor
-  /// of 1e-6 (a fast target passing through a slow phase is not handed to it
-  /// on the prior). Below 1 - imm_stay_steady and 1 - imm_stay_manoeuvre.
+  /// Beyond the paper: up to three more IMM models between the two, for
+  /// smooth motion: the constant-acceleration model at these fixed, low
+  /// white-jerk densities [m/s^2.5] (no eq. 10 adaptation), in any order; 0 =
+  /// unused. A slow, steady motion (a drift of 0.1 m/s) is then neither held
+  /// back by the static model (whose position is pinned to the last one) nor
+  /// followed with the manoeuvring model's noise. All 0 = off (two models).
+  /// Set by the full controller (full_controller.*).
+  std::array<double, 3> imm_smooth_sigma_q{};
+  double imm_stay_smooth = 0.99;  ///< P(a smooth model -> itself) per fusion [-]
+  /// P(steady -> a smooth model) = P(manoeuvring -> a smooth model) per
+  /// fusion [-], each; 0: a smooth model is entered only when its likelihood
+  /// lifts it from the floor of 1e-6 (a fast target passing through a slow
+  /// phase is not handed to it on the prior). Times the number of smooth
+  /// models, below 1 - imm_stay_steady and 1 - imm_stay_manoeuvre.
   double imm_enter_smooth = 0.0;
   /// Beyond the paper: the estimate at t_k is the state extrapolated from the
   /// last fusion over this fraction of (t_k - t_fusion) [-], (0, 1]; 1 = the
@@ -152,13 +154,20 @@ class TargetEstimator {
   double last_fusion_time_s() const { return t_f_; }
   /// IMM: probability of the steady model after the last fusion (0 without IMM).
   double steady_probability() const { return params_.imm ? mu_[0] : 0.0; }
-  /// IMM: probability of the smooth model after the last fusion (0 without it).
-  double smooth_probability() const { return params_.imm && smooth_on() ? mu_[1] : 0.0; }
+  /// IMM: probability of the smooth models together after the last fusion (0 without them).
+  double smooth_probability() const;
   /// Normalised innovation squared of the last fused measurement (consistency check).
   double last_nis() const { return last_nis_; }
   const EstimatorCounters& counters() const { return counters_; }
   const EstimatorParams& params() const { return params_; }
   void reset();
+  /// Adds dv_mps [m/s, the filter's frame] to the estimated velocity (every
+  /// moving model's; the steady model has none): the filter's frame starts to
+  /// move at -dv relative to the old one (the egomotion fallback). From
+  /// |dv| = 0.05 m/s the steady model's probability goes to the manoeuvring
+  /// model (a target at rest in the old frame moves in the new one). No-op
+  /// before initialisation or for a non-finite dv. No allocation.
+  void add_velocity(const Eigen::Vector3d& dv_mps);
 
   /// Transition A(dt) (block diagonal, eq. 8) and process noise Q(dt) (paper's Q_i) for one axis.
   static Eigen::Matrix3d transition(double dt_s);
@@ -194,15 +203,22 @@ class TargetEstimator {
   Cov P_k_ = Cov::Zero();
   Eigen::Vector3d sigma_q_;
   double last_nis_ = 0.0;
-  static constexpr int kSteady = 0, kSmooth = 1, kManoeuvre = 2, kModels = 3;
-  bool smooth_on() const { return params_.imm_smooth_sigma_q > 0.0; }
-  /// The initial model probabilities (the smooth model's slot stays 0 when off).
-  Eigen::Vector3d initial_mu() const;
-  // IMM: per-model state at the last fusion (kSteady, kSmooth, kManoeuvre) and
-  // probabilities; with the smooth model off its probability stays 0.
+  // IMM model slots: the steady one, up to kMaxSmooth smooth ones, the
+  // manoeuvring one; an unused slot keeps probability 0 and takes no part.
+  static constexpr int kMaxSmooth = 3, kSteady = 0, kSmooth0 = 1, kManoeuvre = kSmooth0 + kMaxSmooth,
+                       kModels = kManoeuvre + 1;
+  using Vector5 = Eigen::Matrix<double, kModels, 1>;
+  using Matrix5 = Eigen::Matrix<double, kModels, kModels>;
+  /// The slots in use, in order (steady first, manoeuvring last); returns how many.
+  int active_models(std::array<int, kModels>& active) const;
+  /// Predicts model slot j over dt_s with its own dynamics.
+  void predict_model(int j, const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const;
+  /// The initial model probabilities: equal over the slots in use.
+  Vector5 initial_mu() const;
+  // IMM: per-model state at the last fusion and probabilities.
   std::array<State, kModels> x_m_{};
   std::array<Cov, kModels> P_m_{};
-  Eigen::Vector3d mu_{0.5, 0.0, 0.5};
+  Vector5 mu_ = Vector5::Zero();
   EstimatorCounters counters_;
 };
 
