@@ -120,11 +120,13 @@ full_controller:                 # beyond the paper, the full controller only (d
   # Smooth motion stays below 30 (suite maximum 26); the step class's jumps
   # give 140-3400. 0 = off.
   jump_reset_nis: 100.0          # [-], [0, 1e6]
-  # A third IMM model (with estimator.imm): the constant-acceleration model at
-  # this fixed, low white-jerk density, between the steady and the manoeuvring
-  # model, for slow, steady motion (a face drifting at 0.1 m/s): the steady
-  # model holds it back and the manoeuvring one follows it with the noise a
-  # 2 m/s hand needs. docs/QUALITY.md: drift 0.58 -> 0.31 deg rms. 0 = off.
+  # Smooth IMM models (with estimator.imm): constant-acceleration models at
+  # these fixed, low white-jerk densities, between the steady and the
+  # manoeuvring model, for slow, steady motion (a face drifting at 0.1 m/s,
+  # a slow approach): the steady model holds it back and the manoeuvring one
+  # follows it with the noise a 2 m/s hand needs. docs/QUALITY.md: drift
+  # 0.58 -> 0.33, elevation 1.30 -> 1.07, depth 1.04 -> 0.82 deg rms; paper
+  # +2 %, figure8 +4 %. [] = the two-model IMM.
   imm_smooth_sigma_q: [0.03, 2.0] # up to 3 models, each [m/s^2.5] in [1e-3, 1e4]; [] = off
   imm_stay_smooth: 0.99          # P(smooth -> smooth) per fusion [-], [0.5, 0.9999]
   # P(steady -> smooth) = P(manoeuvring -> smooth) per fusion: 0 = the smooth
