@@ -296,10 +296,22 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
     const double traj_cycles = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND trajectory_time_s IS NOT NULL");
     EXPECT_GE(traj_cycles, duration_s / T - 2.0 - excused) << "cycles while the target moved";
 
-    // Every cycle's latency chain complete (the very last ones may be cut by the shutdown).
+    // Every cycle's latency chain complete (the very last ones may be cut by
+    // the shutdown). Cycles before the servo gateway's first joint state
+    // (NO_JOINT_STATE: a zero command published while its reader may not be
+    // matched yet; seen once, the controller's first cycle 13 ms before the
+    // servo gateway's DDS was up) are left out, and must all be at the start.
     const double last_ns = c[0][2];
     const std::string before_end = " AND cycle_time_ns < " + std::to_string(static_cast<long long>(last_ns - 0.2e9));
-    const double incomplete = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND chain_complete = 0" + before_end);
+    const double first_served =
+        db.scalar("SELECT MIN(cycle) FROM cycles WHERE owner = 1 AND status_name != 'NO_JOINT_STATE'");
+    const double late_no_state = db.scalar(
+        "SELECT COUNT(*) FROM cycles WHERE owner = 1 AND status_name = 'NO_JOINT_STATE' AND cycle > " +
+        std::to_string(static_cast<long long>(first_served)));
+    EXPECT_EQ(late_no_state, 0.0) << "the joint state went missing after the start";
+    EXPECT_LE(first_served, 10.0) << "cycles before the first joint state";
+    const double incomplete = db.scalar("SELECT COUNT(*) FROM cycles WHERE owner = 1 AND chain_complete = 0 AND "
+                                        "status_name != 'NO_JOINT_STATE'" + before_end);
     // A command can only miss the servos when a process stalled (keep-last-1
     // replaced it, or its lifespan ran out): none on a quiet machine.
     if (quiet) {
