@@ -17,7 +17,8 @@
 //  BM_TaskJacobian_Gaze/<model> forward_kinematics + task_jacobian (what step() uses)
 //  BM_Estimator_PredictUpdate   TargetEstimator::add_measurement + predict_to
 //  BM_Estimator_Predict         TargetEstimator::predict_to alone
-//                               (each /imm: the IMM of config/gaze.yaml; /paper: the paper's single filter)
+//                               (each /imm: the two-model IMM of config/gaze.yaml; /imm_smooth: with the
+//                               full controller's smooth models; /paper: the paper's single filter)
 //  BM_IK_Step/<model>           InverseKinematics::step alone, on inputs recorded in the closed loop
 //
 // Models: 6dof (config/armar3_head_6dof.urdf), 7dof_left_eye_6joints
@@ -352,13 +353,21 @@ void BM_TaskJacobian_Gaze(benchmark::State& state, const BenchModel* bm) {
 // Estimator and IK alone
 // ---------------------------------------------------------------------------
 
-gaze::EstimatorParams estimator_params(bool imm) {
+enum class Filter { kPaper, kImm, kImmSmooth };
+
+gaze::EstimatorParams estimator_params(Filter f) {
   gaze::EstimatorParams p = config().controller.estimator;
-  p.imm = imm;
+  p.imm = f != Filter::kPaper;
+  p.imm_smooth_sigma_q = {};
+  if (f == Filter::kImmSmooth) {
+    p.imm_smooth_sigma_q = config().controller.full.imm_smooth_sigma_q;
+    p.imm_stay_smooth = config().controller.full.imm_stay_smooth;
+    p.imm_enter_smooth = config().controller.full.imm_enter_smooth;
+  }
   return p;
 }
 
-void BM_Estimator_PredictUpdate(benchmark::State& state, bool imm) {
+void BM_Estimator_PredictUpdate(benchmark::State& state, Filter imm) {
   gaze::TargetEstimator est(estimator_params(imm));
   const TargetTable& table = target_table();
   uint64_t j = 0;
@@ -386,7 +395,7 @@ void BM_Estimator_PredictUpdate(benchmark::State& state, bool imm) {
   state.counters["fused"] = static_cast<double>(fused) / static_cast<double>(std::max<uint64_t>(n, 1));
 }
 
-void BM_Estimator_Predict(benchmark::State& state, bool imm) {
+void BM_Estimator_Predict(benchmark::State& state, Filter imm) {
   gaze::TargetEstimator est(estimator_params(imm));
   const TargetTable& table = target_table();
   for (uint64_t j = 0; j < 200; ++j) {
@@ -456,8 +465,8 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(("BM_FK_KDL/" + bm.name).c_str(), BM_FK_KDL, &bm);
       benchmark::RegisterBenchmark(("BM_TaskJacobian_Gaze/" + bm.name).c_str(), BM_TaskJacobian_Gaze, &bm);
     }
-    for (bool imm : {true, false}) {
-      const std::string which = imm ? "/imm" : "/paper";
+    for (Filter imm : {Filter::kImm, Filter::kImmSmooth, Filter::kPaper}) {
+      const std::string which = imm == Filter::kImm ? "/imm" : imm == Filter::kImmSmooth ? "/imm_smooth" : "/paper";
       benchmark::RegisterBenchmark(("BM_Estimator_PredictUpdate" + which).c_str(), BM_Estimator_PredictUpdate, imm);
       benchmark::RegisterBenchmark(("BM_Estimator_Predict" + which).c_str(), BM_Estimator_Predict, imm);
     }
