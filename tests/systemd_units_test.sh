@@ -70,12 +70,17 @@ units="$prefix/share/gaze/deploy/systemd"
 # /etc/gaze and only the gaze units (the host's enabled units hidden).
 ovl="$work/ovl"  # a tmpfs inside the container: the overlay's upper and work layers
 mkdir -p "$ovl" "$work/etc-gaze" "$work/units"
+# Inside, the prefix is bind-mounted at /etc/gaze/prefix (in the /etc
+# overlay): a build directory under /tmp or /home (a clone there) is hidden
+# from the services by the container's own /tmp and by the units'
+# PrivateTmp=yes and ProtectHome=yes (exit 127: the binary not found).
+inner_prefix=/etc/gaze/prefix
 cat >"$work/etc-gaze/gaze.env" <<EOF
-GAZE_PREFIX=$prefix
-GAZE_CONFIG=$prefix/share/gaze/config/gaze.yaml
+GAZE_PREFIX=$inner_prefix
+GAZE_CONFIG=$inner_prefix/share/gaze/config/gaze.yaml
 GAZE_DDS_DOMAIN=$domain
 GAZE_ROBOT_ID=units
-CYCLONEDDS_URI=file://$prefix/share/gaze/deploy/cyclonedds-loopback.xml
+CYCLONEDDS_URI=file://$inner_prefix/share/gaze/deploy/cyclonedds-loopback.xml
 EOF
 cp "$units"/*.service "$work/units/"
 mkdir -p "$work/units/gaze-servo-gateway.service.d" "$work/units/gaze-vision-gateway.service.d"
@@ -116,6 +121,8 @@ rm -rf /etc/systemd/system /etc/gaze
 mkdir -p /etc/systemd/system /etc/gaze
 cp -r $work/units/. /etc/systemd/system/
 cp $work/etc-gaze/gaze.env /etc/gaze/gaze.env
+mkdir -p $inner_prefix
+mount --bind $prefix $inner_prefix
 grep -q '^gaze:' /etc/passwd || echo 'gaze:x:989:989:gaze control:/nonexistent:/usr/sbin/nologin' >>/etc/passwd
 grep -q '^gaze:' /etc/group || echo 'gaze:x:989:' >>/etc/group
 echo gaze-units-test >/etc/hostname
