@@ -49,7 +49,14 @@ const char* to_string(MeasurementVerdict v) {
   return "unknown";
 }
 
-TargetEstimator::TargetEstimator(const EstimatorParams& params) : params_(params) { reset(); }
+TargetEstimator::TargetEstimator(const EstimatorParams& params) : params_(params) {
+  active_[static_cast<size_t>(n_active_++)] = kSteady;
+  for (int k = 0; k < kMaxSmooth; ++k) {
+    if (params_.imm_smooth_sigma_q[static_cast<size_t>(k)] > 0.0) active_[static_cast<size_t>(n_active_++)] = kSmooth0 + k;
+  }
+  active_[static_cast<size_t>(n_active_++)] = kManoeuvre;
+  reset();
+}
 
 void TargetEstimator::reset() {
   initialised_ = false;
@@ -198,19 +205,9 @@ void TargetEstimator::fuse(const Measurement& m, double t_fuse) {
 // probabilities, predict and update each with its own dynamics, reweight by
 // the likelihoods, and combine. The covariances are kept block diagonal per
 // axis (the cross-axis terms of the mixing spread are dropped), as the rest of
-// the filter assumes. The models are the steady one, the smooth one (when
-// imm_smooth_sigma_q > 0) and the manoeuvring one; an inactive model keeps
-// probability 0 and takes no part.
-int TargetEstimator::active_models(std::array<int, kModels>& active) const {
-  int n = 0;
-  active[n++] = kSteady;
-  for (int k = 0; k < kMaxSmooth; ++k) {
-    if (params_.imm_smooth_sigma_q[static_cast<size_t>(k)] > 0.0) active[n++] = kSmooth0 + k;
-  }
-  active[n++] = kManoeuvre;
-  return n;
-}
-
+// the filter assumes. The models are the steady one, the smooth ones (each
+// imm_smooth_sigma_q > 0, up to kMaxSmooth) and the manoeuvring one; an
+// unused slot keeps probability 0 and takes no part.
 void TargetEstimator::predict_model(int j, const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const {
   if (j == kSteady) {
     predict_static(x, P, dt_s, x_out, P_out);
@@ -224,9 +221,7 @@ void TargetEstimator::predict_model(int j, const State& x, const Cov& P, double 
 
 void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   const double dt = t_fuse - t_f_;
-  std::array<int, kModels> active{};
-  const int n = active_models(active);
-  const int n_smooth = n - 2;
+  const int n_smooth = n_active_ - 2;
   auto stay = [&](int j) {
     return j == kSteady ? params_.imm_stay_steady : j == kManoeuvre ? params_.imm_stay_manoeuvre : params_.imm_stay_smooth;
   };
@@ -236,17 +231,18 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   // floor of 1e-6, so that a fast target passing through a slow phase is not
   // handed to it on the prior alone).
   Matrix5 p_switch = Matrix5::Zero();
-  for (int a = 0; a < n; ++a) {
-    const int i = active[a];
-    for (int b = 0; b < n; ++b) {
-      const int j = active[b];
+  for (int a = 0; a < n_active_; ++a) {
+    const int i = active_[a];
+    for (int b = 0; b < n_active_; ++b) {
+      const int j = active_[b];
       if (i == j) {
         p_switch(i, j) = stay(i);
       } else if ((i == kSteady || i == kManoeuvre) && n_smooth > 0) {
         const bool to_smooth = j != kSteady && j != kManoeuvre;
-        p_switch(i, j) = to_smooth ? params_.imm_enter_smooth : 1.0 - stay(i) - n_smooth * params_.imm_enter_smooth;
+        // (the configuration keeps n_smooth * enter below 1 - stay; clamped for direct callers)
+        p_switch(i, j) = to_smooth ? params_.imm_enter_smooth : std::max(0.0, 1.0 - stay(i) - n_smooth * params_.imm_enter_smooth);
       } else {
-        p_switch(i, j) = (1.0 - stay(i)) / (n - 1);
+        p_switch(i, j) = (1.0 - stay(i)) / (n_active_ - 1);
       }
     }
   }
@@ -261,7 +257,7 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   if (n_smooth > 0) {
     std::array<double, kModels> w{};
     const double moving = 1.0 - mu_[kSteady];
-    for (int b = 1; b < n; ++b) w[static_cast<size_t>(active[b])] = mu_[active[b]] / moving;
+    for (int b = 1; b < n_active_; ++b) w[static_cast<size_t>(active_[b])] = mu_[active_[b]] / moving;
     mix_n(w, x_m_, P_m_, x_src[kSteady], P_src[kSteady]);
   } else {
     x_src[kSteady] = x_m_[kManoeuvre];
@@ -277,10 +273,10 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   }
   Vector5 log_l = Vector5::Zero(), nis = Vector5::Zero();
   Eigen::Vector3d correction_manoeuvre = Eigen::Vector3d::Zero();
-  for (int b = 0; b < n; ++b) {
-    const int j = active[b];
+  for (int b = 0; b < n_active_; ++b) {
+    const int j = active_[b];
     std::array<double, kModels> w{};
-    for (int a = 0; a < n; ++a) w[static_cast<size_t>(active[a])] = p_switch(active[a], j) * mu_[active[a]] / c[j];
+    for (int a = 0; a < n_active_; ++a) w[static_cast<size_t>(active_[a])] = p_switch(active_[a], j) * mu_[active_[a]] / c[j];
     State x_mixed;
     Cov P_mixed;
     mix_n(w, x_src, P_src, x_mixed, P_mixed);
@@ -291,9 +287,9 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
   // mu_j = c_j L_j / sum, computed in logs (likelihoods of far-off
   // measurements underflow).
   double top = -std::numeric_limits<double>::infinity();
-  for (int b = 0; b < n; ++b) top = std::max(top, log_l[active[b]]);
+  for (int b = 0; b < n_active_; ++b) top = std::max(top, log_l[active_[b]]);
   Vector5 w = Vector5::Zero();
-  for (int b = 0; b < n; ++b) w[active[b]] = c[active[b]] * std::exp(log_l[active[b]] - top);
+  for (int b = 0; b < n_active_; ++b) w[active_[b]] = c[active_[b]] * std::exp(log_l[active_[b]] - top);
   const double sum = w.sum();
   if (sum > 0.0 && std::isfinite(sum)) {
     mu_ = w / sum;
@@ -301,8 +297,8 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
     mu_.setZero();
     mu_[kManoeuvre] = 1.0;
   }
-  // Keep every active model alive: a model at probability 0 could never come back.
-  for (int b = 0; b < n; ++b) mu_[active[b]] = std::max(mu_[active[b]], 1e-6);
+  // Keep every active_ model alive: a model at probability 0 could never come back.
+  for (int b = 0; b < n_active_; ++b) mu_[active_[b]] = std::max(mu_[active_[b]], 1e-6);
   mu_ /= mu_.sum();
   mix_n(weights(mu_), x_m_, P_m_, x_f_, P_f_);
   // Eq. (10) drives the manoeuvring model, from its own correction.
@@ -312,10 +308,8 @@ void TargetEstimator::fuse_imm(const Measurement& m, double t_fuse) {
 }
 
 TargetEstimator::Vector5 TargetEstimator::initial_mu() const {
-  std::array<int, kModels> active{};
-  const int n = active_models(active);
   Vector5 mu = Vector5::Zero();
-  for (int b = 0; b < n; ++b) mu[active[b]] = 1.0 / n;
+  for (int b = 0; b < n_active_; ++b) mu[active_[b]] = 1.0 / n_active_;
   return mu;
 }
 
@@ -399,11 +393,9 @@ double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse, doub
   predict(params_.imm ? x_m_[kManoeuvre] : x_f_, params_.imm ? P_m_[kManoeuvre] : P_f_, t_fuse - t_f_, x, P);
   if (params_.imm) {
     // The position: the models' mixture (each predicted with its dynamics).
-    std::array<int, kModels> active{};
-    const int n = active_models(active);
     Eigen::Vector3d pos_mix = Eigen::Vector3d::Zero();
-    for (int b = 0; b < n; ++b) {
-      const int j = active[b];
+    for (int b = 0; b < n_active_; ++b) {
+      const int j = active_[b];
       State xj;
       Cov Pj;
       if (j == kManoeuvre) {
@@ -438,13 +430,9 @@ void TargetEstimator::set_truth(double t_s, const Eigen::Vector3d& p_m, const Ei
   x_m_.fill(x_f_);
   P_m_.fill(P_f_);
   // The manoeuvring model: it carries velocity and acceleration.
-  {
-    std::array<int, kModels> active{};
-    const int n = active_models(active);
-    mu_.setZero();
-    for (int b = 0; b < n; ++b) mu_[active[b]] = 1e-6;
-    mu_[kManoeuvre] = 1.0 - (n - 1) * 1e-6;
-  }
+  mu_.setZero();
+  for (int b = 0; b < n_active_; ++b) mu_[active_[b]] = 1e-6;
+  mu_[kManoeuvre] = 1.0 - (n_active_ - 1) * 1e-6;
   t_f_ = t_s;
   last_capture_s_ = t_s;
   ++last_seq_;
@@ -466,9 +454,7 @@ void TargetEstimator::predict_to(double t_k_s) {
     // mixture with the probabilities of the last fusion.
     std::array<State, kModels> xp{};
     std::array<Cov, kModels> Pp{};
-    std::array<int, kModels> active{};
-    const int n = active_models(active);
-    for (int b = 0; b < n; ++b) predict_model(active[b], x_m_[active[b]], P_m_[active[b]], t_k_s - t_f_, xp[active[b]], Pp[active[b]]);
+    for (int b = 0; b < n_active_; ++b) predict_model(active_[b], x_m_[active_[b]], P_m_[active_[b]], t_k_s - t_f_, xp[active_[b]], Pp[active_[b]]);
     mix_n(weights(mu_), xp, Pp, x_k_, P_k_);
   } else {
     predict(x_f_, P_f_, t_k_s - t_f_, x_k_, P_k_);

@@ -209,8 +209,10 @@ class TargetEstimator {
                        kModels = kManoeuvre + 1;
   using Vector5 = Eigen::Matrix<double, kModels, 1>;
   using Matrix5 = Eigen::Matrix<double, kModels, kModels>;
-  /// The slots in use, in order (steady first, manoeuvring last); returns how many.
-  int active_models(std::array<int, kModels>& active) const;
+  /// The slots in use, in order (steady first, manoeuvring last), and how
+  /// many: fixed by the parameters at construction.
+  std::array<int, kModels> active_{};
+  int n_active_ = 0;
   /// Predicts model slot j over dt_s with its own dynamics.
   void predict_model(int j, const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const;
   /// The initial model probabilities: equal over the slots in use.
