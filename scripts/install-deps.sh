@@ -17,6 +17,9 @@ PACKAGES=(
   cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
   # systemd Type=notify: sd_notify (READY=1, WATCHDOG=1) in every service
   libsystemd-dev
+  # the units under a real systemd (tests/systemd_units_test.sh: systemd as PID 1 of a
+  # container, systemd-analyze; pgrep; unshare and nsenter are util-linux, essential)
+  systemd procps
   # network-namespace tests (tests/netns: iproute2 for ip netns, nftables for loss and partitions)
   iproute2 nftables
   # plots
