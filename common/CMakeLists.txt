@@ -22,6 +22,7 @@ add_library(gaze_core STATIC
   src/posture.cpp
   src/vergence.cpp
   src/egomotion.cpp
+  src/controller_node.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The version of every executable's --version, in one place: project(VERSION).

@@ -292,6 +292,20 @@ controller_service:
   # a random phase waits 0.5 ms on average, up to 1 ms, or makes the servo
   # apply it between ticks (servo_gateway.apply_on_arrival). 0 = off. [s], [0, 0.001]
   servo_phase_target_s: 0.0001
+  joint_state_carry_max_s: 0.010 # the joint state carried to the cycle instant with its velocity, at most this far [s], [0, 0.1]
+  # An observation's capture instant on this computer: its arrival minus the
+  # vision computer's capture -> publish time (refused outside [0, this]) minus
+  # the network transit above its floor (counted at most observation_max_transit_s).
+  observation_max_capture_to_publish_s: 1.0   # [s], [0.001, 10]
+  observation_max_transit_s: 0.100            # [s], [0, 1]
+  # The transit floor of observations (taken once a cycle: wider tolerances
+  # than the servo gateway's): later than excess_max above it is refused; a
+  # floor lower by less than step_min is a new floor; two off-floor samples
+  # within agree of each other confirm a clock step. [s], [0.001, 1] each
+  observation_transit_excess_max_s: 0.100
+  observation_transit_step_min_s: 0.060
+  observation_transit_agree_s: 0.040
+  intrusion_exit_after_s: 0.5    # a second servo gateway or vision source: exit with status 4 this long after [s], [0, 10]
 
 servo_gateway:
   backend: sim                   # sim (the core's simulated head) | udp (servo boards, docs/WIRE_FORMATS.md)

@@ -18,7 +18,8 @@ foreach(_gaze_test
     posture_test
     alloc_test
     vergence_test
-    egomotion_test)
+    egomotion_test
+    controller_node_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -485,6 +485,16 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   sv.controller.lock_memory = cs.boolean("lock_memory", sv.controller.lock_memory);
   sv.controller.joint_state_max_age_s = cs.number("joint_state_max_age_s", sv.controller.joint_state_max_age_s, 0.001, 1.0, "s");
   sv.controller.servo_phase_target_s = cs.number("servo_phase_target_s", sv.controller.servo_phase_target_s, 0.0, 0.001, "s");
+  auto& csc = sv.controller;
+  csc.joint_state_carry_max_s = cs.number("joint_state_carry_max_s", csc.joint_state_carry_max_s, 0.0, 0.1, "s");
+  csc.observation_max_capture_to_publish_s =
+      cs.number("observation_max_capture_to_publish_s", csc.observation_max_capture_to_publish_s, 0.001, 10.0, "s");
+  csc.observation_max_transit_s = cs.number("observation_max_transit_s", csc.observation_max_transit_s, 0.0, 1.0, "s");
+  csc.observation_transit_excess_max_s =
+      cs.number("observation_transit_excess_max_s", csc.observation_transit_excess_max_s, 0.001, 1.0, "s");
+  csc.observation_transit_step_min_s = cs.number("observation_transit_step_min_s", csc.observation_transit_step_min_s, 0.001, 1.0, "s");
+  csc.observation_transit_agree_s = cs.number("observation_transit_agree_s", csc.observation_transit_agree_s, 0.001, 1.0, "s");
+  csc.intrusion_exit_after_s = cs.number("intrusion_exit_after_s", csc.intrusion_exit_after_s, 0.0, 10.0, "s");
   cs.finish();
 
   Section sg = top.child("servo_gateway");

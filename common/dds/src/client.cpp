@@ -1,6 +1,6 @@
 #include "gaze/dds/client.hpp"
 
-#include "gaze/dds/goal_convert.hpp"
+#include "gaze/dds/convert.hpp"
 #include "gaze/dds/service.hpp"
 
 #include <unistd.h>

@@ -40,6 +40,15 @@ void setup_logging(const std::string& service, const std::string& level) {
   spdlog::flush_on(spdlog::level::info);
 }
 
+void SpdlogSink::write(gaze::LogLevel level, const char* line) {
+  switch (level) {
+    case gaze::LogLevel::kDebug: spdlog::debug("{}", line); break;
+    case gaze::LogLevel::kInfo: spdlog::info("{}", line); break;
+    case gaze::LogLevel::kWarn: spdlog::warn("{}", line); break;
+    case gaze::LogLevel::kError: spdlog::error("{}", line); break;
+  }
+}
+
 std::string effective_model(const std::string& option) {
   if (!option.empty()) return option;
   const char* env = std::getenv("GAZE_MODEL");

@@ -64,6 +64,24 @@ struct ControllerServiceConfig {
   /// Wanted wait of a command at the servo for its tick: the cycle is steered
   /// toward it from the servo's apply records (ServoPhaseAligner) [s]; 0 = off.
   double servo_phase_target_s = 0.0001;
+  /// The joint state is carried to the cycle instant with its measured velocity, at most this far [s].
+  double joint_state_carry_max_s = 0.010;
+  /// An observation's capture instant is its arrival minus the vision
+  /// computer's capture -> publish time (refused outside [0, this]) [s] ...
+  double observation_max_capture_to_publish_s = 1.0;
+  /// ... minus the network transit above its floor, counted at most this long [s].
+  double observation_max_transit_s = 0.100;
+  /// Observations are taken once a cycle, so their transit floor's tolerances
+  /// are wider than the servo gateway's: later than this above the floor is
+  /// off the floor (refused) [s];
+  double observation_transit_excess_max_s = 0.100;
+  /// a floor lower by less than this is a new floor, not a clock step [s];
+  double observation_transit_step_min_s = 0.060;
+  /// two off-floor samples within this of each other confirm a clock step [s].
+  double observation_transit_agree_s = 0.040;
+  /// An intrusion (a second servo gateway or vision source): the controller
+  /// exits with status 4 this long after it, its zero commands and the word out [s].
+  double intrusion_exit_after_s = 0.5;
 };
 
 struct ServoGatewayConfig {

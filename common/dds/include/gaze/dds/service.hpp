@@ -2,6 +2,7 @@
 /// What every service's main() shares: logging set-up, the real-time set-up
 /// (SCHED_FIFO, mlockall) with its outcome logged, a periodic loop on
 /// absolute-time sleeps, and the start-up sequence (config, Cyclone config check).
+#include "gaze/log_sink.hpp"
 #include "gaze/config.hpp"
 
 #include <cstdint>
@@ -17,6 +18,11 @@ namespace gaze::service {
 /// spdlog default logger named after the service: "[time] [service] [level] text".
 /// level: trace|debug|info|warn|error.
 void setup_logging(const std::string& service, const std::string& level);
+/// The core's log lines (gaze::LogSink) to the service's spdlog logger.
+class SpdlogSink final : public gaze::LogSink {
+ public:
+  void write(gaze::LogLevel level, const char* line) override;
+};
 
 /// Loads the configuration (with the head model variant `model`, see
 /// effective_model) and checks CYCLONEDDS_URI. On error logs it and exits
@@ -72,30 +78,8 @@ class LatencyHistogram {
   int64_t max_ns_ = 0;
 };
 
-/// At most one log line per interval from a loop (bad input can arrive every
-/// cycle): allow() says whether to log now; suppressed() how many were not
-/// logged since the last line (to print with it). No allocation.
-class LogLimiter {
- public:
-  explicit LogLimiter(double interval_s = 1.0) : interval_ns_(static_cast<int64_t>(interval_s * 1e9)) {}
-  bool allow(int64_t now_ns) {
-    if (now_ns - last_ns_ >= interval_ns_) {
-      last_ns_ = now_ns;
-      reported_ = pending_;
-      pending_ = 0;
-      return true;
-    }
-    ++pending_;
-    return false;
-  }
-  /// The lines suppressed before the one allow() just let through.
-  uint64_t suppressed() const { return reported_; }
-
- private:
-  int64_t interval_ns_;
-  int64_t last_ns_ = INT64_MIN / 2;
-  uint64_t pending_ = 0, reported_ = 0;
-};
+/// One line per interval (gaze/log_sink.hpp: the core uses it too).
+using LogLimiter = gaze::LogLimiter;
 
 /// A wake-up from another thread (a DDS listener) for a loop that sleeps on
 /// absolute times: post() from any thread (async-signal-safe); the loop's

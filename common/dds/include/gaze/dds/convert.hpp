@@ -1,0 +1,34 @@
+#pragma once
+/// Every conversion between the IDL's samples (gaze_msgs.h) and the core's
+/// plain types, in one place: the services only take, convert and write.
+/// Out-of-range enum values from the wire are mapped to values the core's
+/// validation refuses, never cast blindly. No allocation.
+#include "gaze/controller_node.hpp"
+#include "gaze/goals.hpp"
+#include "gaze_msgs.h"
+
+#include <cstdint>
+
+namespace gaze::dds {
+
+/// A received goal as the core sees it. An unknown mode becomes a mode value
+/// >= kGoalModeCount (refused as "unknown mode"), an unknown frame kWorld + 1
+/// (refused as "unknown frame"), an unknown saccade option 3 (refused as a bad option).
+GazeGoal goal_from_idl(const gaze_msgs_GazeGoal& g);
+/// The sample a client writes for a core goal (stamp_ns set by the caller).
+void goal_to_idl(const GazeGoal& g, gaze_msgs_GazeGoal& out);
+/// The event sample; t_ns is the event's time on the wire's clock.
+void event_to_idl(const GazeEvent& e, int64_t t_ns, uint64_t event_seq, uint32_t controller_id, gaze_msgs_GazeEvent& out);
+
+// ---- the controller service (gaze::ControllerNode) ----
+/// writer: the sample's publication handle; rx_*: when it was taken.
+ObservationSample observation_from_idl(const gaze_msgs_TargetObservation& o, uint64_t writer, int64_t rx_rt_ns,
+                                       int64_t rx_mono_ns);
+/// Points into s (valid while s is).
+JointStateSample joint_state_from_idl(const gaze_msgs_JointState& s, uint64_t writer);
+BaseMotionSample base_motion_from_idl(const gaze_msgs_BaseMotion& b, int64_t rx_rt_ns, int64_t rx_mono_ns);
+ServoApplySample servo_apply_from_idl(const gaze_msgs_ServoApply& a);
+void command_to_idl(const CommandReport& c, gaze_msgs_JointCommand& out);
+void status_to_idl(const StatusReport& s, gaze_msgs_ControllerStatus& out);
+
+}  // namespace gaze::dds
