@@ -138,6 +138,160 @@ class StopSignalThread {
   std::thread thread_;
 };
 
+/// Every option and subcommand of the command line.
+struct Cli {
+  std::string config_path = default_config(), log_level = "warn", model;
+  double connect_timeout_s = 3.0, timeout_s = 10.0;
+  bool wait = false, json = false;
+  std::string locks, saccades = "default";
+  double speed_dps = 0.0, movement_time_s = 0.0, tolerance_deg = 0.0, dwell_s = 0.0;
+  std::vector<double> xyz, angles, pixel, stereo;
+  std::string frame = "base";
+  bool relative = false;
+  uint32_t target_id = 0;
+  int count = 0;
+  double duration_s = 0.0;
+  CLI::App *look_at = nullptr, *look_angles = nullptr, *look_pixel = nullptr, *track = nullptr, *hold = nullptr,
+           *home = nullptr, *relax = nullptr, *status = nullptr, *events = nullptr;
+};
+
+void add_goal_options(CLI::App* c, Cli& o) {
+  c->add_flag("--wait", o.wait, "wait for MOTION_DONE (exit 0), a rejection or preemption (1) or the timeout (3)");
+  c->add_option("--timeout", o.timeout_s, "seconds to wait with --wait")->check(CLI::Range(0.0, 3600.0));
+  c->add_option("--lock", o.locks, "joints held where they are: neck, eyes, joint numbers or names, comma separated");
+  c->add_option("--speed", o.speed_dps, "gaze speed limit [deg/s] (0: none)")->check(CLI::Range(0.0, 10000.0));
+  c->add_option("--time", o.movement_time_s, "minimum-jerk movement time [s] (0: the controller's gains)")
+      ->check(CLI::Range(0.0, 10.0));
+  c->add_option("--tolerance", o.tolerance_deg, "reached tolerance [deg] (0: the configured default)")
+      ->check(CLI::Range(0.0, 11.0));
+  c->add_option("--dwell", o.dwell_s, "time within tolerance before MOTION_DONE [s] (0: default)")->check(CLI::Range(0.0, 10.0));
+  c->add_option("--saccades", o.saccades, "on|off|default")->check(CLI::IsMember({"on", "off", "default"}));
+}
+
+void add_commands(CLI::App& app, Cli& o) {
+  app.add_option("--config", o.config_path, "configuration file (DDS domain, QoS, the head model for --lock)")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  gaze::service::add_model_option(app, o.model);
+  app.add_option("--connect-timeout", o.connect_timeout_s, "seconds to wait for a controller (exit 4 after)")
+      ->check(CLI::Range(0.1, 60.0));
+  app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error");
+
+  o.look_at = app.add_subcommand("look-at", "look at a 3-D point X Y Z [m] (head base frame: x forward, y left, z up)");
+  o.look_at->add_option("point", o.xyz, "X Y Z [m]")->expected(3)->required();
+  o.look_at->add_option("--frame", o.frame, "base (head base frame) or world (refused until a world frame exists)")
+      ->check(CLI::IsMember({"base", "world"}));
+  add_goal_options(o.look_at, o);
+
+  o.look_angles = app.add_subcommand("look-at-angles", "point the camera axis at PAN TILT [deg] (pan left +, tilt up +)");
+  o.look_angles->add_option("angles", o.angles, "PAN TILT [deg]")->expected(2)->required();
+  o.look_angles->add_flag("--relative", o.relative, "relative to the current pointing angles");
+  add_goal_options(o.look_angles, o);
+
+  o.look_pixel = app.add_subcommand("look-at-pixel", "look at what the camera sees at pixel U V at DEPTH [m], or at a stereo pair");
+  o.look_pixel->add_option("pixel", o.pixel, "U V DEPTH ([px], [px], [m]; u to the right, v down)")->expected(3);
+  o.look_pixel->add_option("--stereo", o.stereo, "UL VL UR VR [px] of a rectified stereo pair (depth from the disparity)")
+      ->expected(4);
+  add_goal_options(o.look_pixel, o);
+
+  o.track = app.add_subcommand("track", "track target ID as vision reports it");
+  o.track->add_option("id", o.target_id, "target id")->required();
+  add_goal_options(o.track, o);
+  o.hold = app.add_subcommand("hold", "keep the current fixation point");
+  add_goal_options(o.hold, o);
+  o.home = app.add_subcommand("home", "go to the most comfortable posture looking straight ahead");
+  add_goal_options(o.home, o);
+  o.relax = app.add_subcommand("relax", "zero command: the head stays where it is");
+  o.status = app.add_subcommand("status", "print the controller's status once");
+  o.status->add_flag("--json", o.json, "as a JSON object");
+  o.events = app.add_subcommand("events", "print events as they come (the recent history first) until Ctrl-C");
+  o.events->add_option("--count", o.count, "stop after N events")->check(CLI::Range(1, 1000000));
+  o.events->add_option("--duration", o.duration_s, "stop after S seconds")->check(CLI::Range(0.0, 1e6));
+  o.events->add_flag("--json", o.json, "one JSON object a line");
+}
+
+int print_status(gaze::Client& client, const Cli& o) {
+  gaze_msgs_ControllerStatus s;
+  if (!client.status(s, o.connect_timeout_s)) {
+    std::cerr << "gazectl: no status from the controller\n";
+    return kExitNoController;
+  }
+  std::cout << (o.json ? status_json(s).dump() : status_line(s)) << std::endl;
+  return kExitOk;
+}
+
+int print_events(gaze::Client& client, const Cli& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  int seen = 0;
+  for (;;) {
+    double left = 3600.0;
+    if (o.duration_s > 0.0) {
+      left = o.duration_s - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (left <= 0.0) break;
+    }
+    gaze_msgs_GazeEvent e;
+    if (!client.next_event(e, std::min(left, 0.5))) {
+      if (g_interrupted) break;  // Ctrl-C
+      continue;
+    }
+    std::cout << (o.json ? event_json(e).dump() : event_line(e)) << std::endl;
+    if (o.count > 0 && ++seen >= o.count) break;
+  }
+  return kExitOk;
+}
+
+/// Sends the goal of the subcommand given; returns its sequence number.
+uint64_t send_goal(gaze::Client& client, const Cli& o, const gaze::Client::Options& opt) {
+  if (o.look_at->parsed()) {
+    return client.look_at({o.xyz[0], o.xyz[1], o.xyz[2]}, opt,
+                          o.frame == "world" ? gaze::GoalFrame::kWorld : gaze::GoalFrame::kHeadBase);
+  }
+  if (o.look_angles->parsed()) return client.look_at_angles(o.angles[0] * kDeg, o.angles[1] * kDeg, o.relative, opt);
+  if (o.look_pixel->parsed()) {
+    return o.stereo.empty() ? client.look_at_pixel(o.pixel[0], o.pixel[1], o.pixel[2], opt)
+                            : client.look_at_stereo_pixels(o.stereo[0], o.stereo[1], o.stereo[2], o.stereo[3], opt);
+  }
+  if (o.track->parsed()) return client.track(o.target_id, opt);
+  if (o.hold->parsed()) return client.hold(opt);
+  if (o.home->parsed()) return client.home(opt);
+  if (o.relax->parsed()) return client.relax();
+  return 0;
+}
+
+/// Its acceptance, then (--wait) its MOTION_DONE, a rejection or preemption, or the timeout.
+int await_goal(gaze::Client& client, const Cli& o, uint64_t seq) {
+  const gaze::Client::Result acc = client.wait_accepted(seq, o.connect_timeout_s);
+  if (acc.outcome == gaze::Client::Outcome::kRejected) {
+    std::cerr << "gazectl: goal " << seq << " rejected: " << acc.text << "\n";
+    return kExitRejected;
+  }
+  if (acc.outcome != gaze::Client::Outcome::kAccepted) {
+    std::cerr << "gazectl: no answer to goal " << seq << " within " << o.connect_timeout_s << " s\n";
+    return kExitTimeout;
+  }
+  std::printf("goal %llu of client %u accepted\n", static_cast<unsigned long long>(seq), client.client_id());
+  if (!o.wait) return kExitOk;
+  const gaze::Client::Result done = client.wait_motion_done(seq, o.timeout_s);
+  switch (done.outcome) {
+    case gaze::Client::Outcome::kDone:
+      std::printf("motion done: error %.2f deg\n", done.error_rad / kDeg);
+      return kExitOk;
+    case gaze::Client::Outcome::kPreempted:
+      std::cerr << "gazectl: goal " << seq << " preempted: " << done.text << "\n";
+      return kExitRejected;
+    case gaze::Client::Outcome::kRejected:
+      std::cerr << "gazectl: goal " << seq << " rejected: " << done.text << "\n";
+      return kExitRejected;
+    default: {
+      gaze_msgs_ControllerStatus s;
+      std::cerr << "gazectl: goal " << seq << " not reached within " << o.timeout_s << " s";
+      if (client.status(s, 0.5)) std::cerr << " (" << status_line(s) << ")";
+      std::cerr << "\n";
+      return kExitTimeout;
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -146,73 +300,8 @@ int main(int argc, char** argv) {
                "4 no controller found."};
   app.set_version_flag("--version", gaze::version_line("gazectl"));
   app.require_subcommand(1);
-  std::string config_path = default_config(), log_level = "warn";
-  double connect_timeout_s = 3.0, timeout_s = 10.0;
-  bool wait = false, json = false;
-  std::string locks, saccades = "default";
-  double speed_dps = 0.0, movement_time_s = 0.0, tolerance_deg = 0.0, dwell_s = 0.0;
-  app.add_option("--config", config_path, "configuration file (DDS domain, QoS, the head model for --lock)")
-      ->check(CLI::ExistingFile)
-      ->capture_default_str();
-  std::string model;
-  gaze::service::add_model_option(app, model);
-  app.add_option("--connect-timeout", connect_timeout_s, "seconds to wait for a controller (exit 4 after)")
-      ->check(CLI::Range(0.1, 60.0));
-  app.add_option("--log-level", log_level, "trace|debug|info|warn|error");
-
-  auto goal_options = [&](CLI::App* c) {
-    c->add_flag("--wait", wait, "wait for MOTION_DONE (exit 0), a rejection or preemption (1) or the timeout (3)");
-    c->add_option("--timeout", timeout_s, "seconds to wait with --wait")->check(CLI::Range(0.0, 3600.0));
-    c->add_option("--lock", locks, "joints held where they are: neck, eyes, joint numbers or names, comma separated");
-    c->add_option("--speed", speed_dps, "gaze speed limit [deg/s] (0: none)")->check(CLI::Range(0.0, 10000.0));
-    c->add_option("--time", movement_time_s, "minimum-jerk movement time [s] (0: the controller's gains)")
-        ->check(CLI::Range(0.0, 10.0));
-    c->add_option("--tolerance", tolerance_deg, "reached tolerance [deg] (0: the configured default)")
-        ->check(CLI::Range(0.0, 11.0));
-    c->add_option("--dwell", dwell_s, "time within tolerance before MOTION_DONE [s] (0: default)")->check(CLI::Range(0.0, 10.0));
-    c->add_option("--saccades", saccades, "on|off|default")->check(CLI::IsMember({"on", "off", "default"}));
-  };
-
-  std::vector<double> xyz;
-  std::string frame = "base";
-  auto* look_at = app.add_subcommand("look-at", "look at a 3-D point X Y Z [m] (head base frame: x forward, y left, z up)");
-  look_at->add_option("point", xyz, "X Y Z [m]")->expected(3)->required();
-  look_at->add_option("--frame", frame, "base (head base frame) or world (refused until a world frame exists)")
-      ->check(CLI::IsMember({"base", "world"}));
-  goal_options(look_at);
-
-  std::vector<double> angles;
-  bool relative = false;
-  auto* look_angles = app.add_subcommand("look-at-angles", "point the camera axis at PAN TILT [deg] (pan left +, tilt up +)");
-  look_angles->add_option("angles", angles, "PAN TILT [deg]")->expected(2)->required();
-  look_angles->add_flag("--relative", relative, "relative to the current pointing angles");
-  goal_options(look_angles);
-
-  std::vector<double> pixel, stereo;
-  auto* look_pixel = app.add_subcommand("look-at-pixel", "look at what the camera sees at pixel U V at DEPTH [m], or at a stereo pair");
-  look_pixel->add_option("pixel", pixel, "U V DEPTH ([px], [px], [m]; u to the right, v down)")->expected(3);
-  look_pixel->add_option("--stereo", stereo, "UL VL UR VR [px] of a rectified stereo pair (depth from the disparity)")
-      ->expected(4);
-  goal_options(look_pixel);
-
-  uint32_t target_id = 0;
-  auto* track = app.add_subcommand("track", "track target ID as vision reports it");
-  track->add_option("id", target_id, "target id")->required();
-  goal_options(track);
-  auto* hold = app.add_subcommand("hold", "keep the current fixation point");
-  goal_options(hold);
-  auto* home = app.add_subcommand("home", "go to the most comfortable posture looking straight ahead");
-  goal_options(home);
-  auto* relax = app.add_subcommand("relax", "zero command: the head stays where it is");
-  auto* status = app.add_subcommand("status", "print the controller's status once");
-  status->add_flag("--json", json, "as a JSON object");
-  int count = 0;
-  double duration_s = 0.0;
-  auto* events = app.add_subcommand("events", "print events as they come (the recent history first) until Ctrl-C");
-  events->add_option("--count", count, "stop after N events")->check(CLI::Range(1, 1000000));
-  events->add_option("--duration", duration_s, "stop after S seconds")->check(CLI::Range(0.0, 1e6));
-  events->add_flag("--json", json, "one JSON object a line");
-
+  Cli o;
+  add_commands(app, o);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -223,15 +312,15 @@ int main(int argc, char** argv) {
     app.exit(e);
     return kExitUsage;
   }
-  if (look_pixel->parsed() && pixel.empty() == stereo.empty()) {
+  if (o.look_pixel->parsed() && o.pixel.empty() == o.stereo.empty()) {
     std::cerr << "gazectl look-at-pixel: give either U V DEPTH or --stereo UL VL UR VR\n";
     return kExitUsage;
   }
 
-  gaze::service::setup_logging("gazectl", log_level);
+  gaze::service::setup_logging("gazectl", o.log_level);
   gaze::GazeConfig cfg;
   try {
-    cfg = gaze::load_config(config_path, gaze::service::effective_model(model));
+    cfg = gaze::load_config(o.config_path, gaze::service::effective_model(o.model));
     gaze::dds::require_cyclone_config(cfg.services.dds.require_config_uri);
   } catch (const std::exception& e) {
     std::cerr << "gazectl: " << e.what() << "\n";
@@ -239,101 +328,30 @@ int main(int argc, char** argv) {
   }
   gaze::Client::Options opt;
   try {
-    opt.lock_mask = locks.empty() ? 0U : gaze::lock_mask_from_names(*cfg.head, split_commas(locks));
+    opt.lock_mask = o.locks.empty() ? 0U : gaze::lock_mask_from_names(*cfg.head, split_commas(o.locks));
   } catch (const std::invalid_argument& e) {
     std::cerr << "gazectl: --lock: " << e.what() << "\n";
     return kExitUsage;
   }
-  opt.max_speed_radps = speed_dps * kDeg;
-  opt.movement_time_s = movement_time_s;
-  opt.tolerance_rad = tolerance_deg * kDeg;
-  opt.dwell_s = dwell_s;
-  opt.saccades = saccades == "on" ? gaze::SaccadeOption::kOn : saccades == "off" ? gaze::SaccadeOption::kOff
-                                                                                  : gaze::SaccadeOption::kDefault;
+  opt.max_speed_radps = o.speed_dps * kDeg;
+  opt.movement_time_s = o.movement_time_s;
+  opt.tolerance_rad = o.tolerance_deg * kDeg;
+  opt.dwell_s = o.dwell_s;
+  opt.saccades = o.saccades == "on"    ? gaze::SaccadeOption::kOn
+                 : o.saccades == "off" ? gaze::SaccadeOption::kOff
+                                       : gaze::SaccadeOption::kDefault;
   try {
     block_stop_signals();
     gaze::Client client(cfg);
     const StopSignalThread stop_signals(client);
-    if (!client.wait_for_controller(connect_timeout_s)) {
-      std::cerr << "gazectl: no gaze controller found on DDS domain within " << connect_timeout_s
+    if (!client.wait_for_controller(o.connect_timeout_s)) {
+      std::cerr << "gazectl: no gaze controller found on DDS domain within " << o.connect_timeout_s
                 << " s (is the system running, with the same CYCLONEDDS_URI and GAZE_DDS_DOMAIN?)\n";
       return kExitNoController;
     }
-    if (status->parsed()) {
-      gaze_msgs_ControllerStatus s;
-      if (!client.status(s, connect_timeout_s)) {
-        std::cerr << "gazectl: no status from the controller\n";
-        return kExitNoController;
-      }
-      std::cout << (json ? status_json(s).dump() : status_line(s)) << std::endl;
-      return kExitOk;
-    }
-    if (events->parsed()) {
-      const auto t0 = std::chrono::steady_clock::now();
-      int seen = 0;
-      for (;;) {
-        double left = 3600.0;
-        if (duration_s > 0.0) {
-          left = duration_s - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-          if (left <= 0.0) break;
-        }
-        gaze_msgs_GazeEvent e;
-        if (!client.next_event(e, std::min(left, 0.5))) {
-          if (g_interrupted) break;  // Ctrl-C
-          continue;
-        }
-        std::cout << (json ? event_json(e).dump() : event_line(e)) << std::endl;
-        if (count > 0 && ++seen >= count) break;
-      }
-      return kExitOk;
-    }
-    uint64_t seq = 0;
-    if (look_at->parsed()) {
-      seq = client.look_at({xyz[0], xyz[1], xyz[2]}, opt, frame == "world" ? gaze::GoalFrame::kWorld : gaze::GoalFrame::kHeadBase);
-    } else if (look_angles->parsed()) {
-      seq = client.look_at_angles(angles[0] * kDeg, angles[1] * kDeg, relative, opt);
-    } else if (look_pixel->parsed()) {
-      seq = stereo.empty() ? client.look_at_pixel(pixel[0], pixel[1], pixel[2], opt)
-                           : client.look_at_stereo_pixels(stereo[0], stereo[1], stereo[2], stereo[3], opt);
-    } else if (track->parsed()) {
-      seq = client.track(target_id, opt);
-    } else if (hold->parsed()) {
-      seq = client.hold(opt);
-    } else if (home->parsed()) {
-      seq = client.home(opt);
-    } else if (relax->parsed()) {
-      seq = client.relax();
-    }
-    const gaze::Client::Result acc = client.wait_accepted(seq, connect_timeout_s);
-    if (acc.outcome == gaze::Client::Outcome::kRejected) {
-      std::cerr << "gazectl: goal " << seq << " rejected: " << acc.text << "\n";
-      return kExitRejected;
-    }
-    if (acc.outcome != gaze::Client::Outcome::kAccepted) {
-      std::cerr << "gazectl: no answer to goal " << seq << " within " << connect_timeout_s << " s\n";
-      return kExitTimeout;
-    }
-    std::printf("goal %llu of client %u accepted\n", static_cast<unsigned long long>(seq), client.client_id());
-    if (!wait) return kExitOk;
-    const gaze::Client::Result done = client.wait_motion_done(seq, timeout_s);
-    switch (done.outcome) {
-      case gaze::Client::Outcome::kDone:
-        std::printf("motion done: error %.2f deg\n", done.error_rad / kDeg);
-        return kExitOk;
-      case gaze::Client::Outcome::kPreempted:
-        std::cerr << "gazectl: goal " << seq << " preempted: " << done.text << "\n";
-        return kExitRejected;
-      case gaze::Client::Outcome::kRejected:
-        std::cerr << "gazectl: goal " << seq << " rejected: " << done.text << "\n";
-        return kExitRejected;
-      default: {
-        gaze_msgs_ControllerStatus s;
-        std::cerr << "gazectl: goal " << seq << " not reached within " << timeout_s << " s";
-        if (client.status(s, 0.5)) std::cerr << " (" << status_line(s) << ")";
-        std::cerr << "\n";
-        return kExitTimeout;
-      }
-    }
+    if (o.status->parsed()) return print_status(client, o);
+    if (o.events->parsed()) return print_events(client, o);
+    return await_goal(client, o, send_goal(client, o, opt));
   } catch (const std::exception& e) {
     std::cerr << "gazectl: " << e.what() << "\n";
     return kExitNoController;
