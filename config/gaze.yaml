@@ -264,7 +264,7 @@ dds:
   domain_id: 0                   # [0, 230]; the environment variable GAZE_DDS_DOMAIN overrides it
   # Deadline of every periodic topic = deadline_margin x its period (30 ms
   # command/joint state, 50 ms observations). 1.0 gives false alarms on a
-  # loaded machine (NOTES: 13 in 100); 1.5 gave none.
+  # loaded machine (PLATFORM_NOTES: 13 in 100); 1.5 gave none.
   deadline_margin: 1.5           # [-], [1.05, 10]
   liveliness_lease_s: 0.100      # command and joint-state writers, MANUAL_BY_TOPIC [s], [0.01, 10]
   command_lifespan_s: 0.045      # a command older than this is never delivered [s], [1.05 T, 1]

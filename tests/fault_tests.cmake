@@ -1,6 +1,6 @@
 # Faults injected for real into the running services (kill -9, SIGSTOP, hot
 # standby). GAZE_FAULT_TRIALS (default 3) trials per fault;
-# scripts/run-fault-trials.sh runs 10 and prints the table of docs/FAULTS.md.
+# scripts/run-fault-trials.sh runs 20 (its default) and prints the table of docs/FAULTS.md.
 find_package(SQLite3 REQUIRED)
 # The clock-step test's realtime-clock shifter (LD_PRELOAD into the services).
 add_library(gaze_clock_shift MODULE support/clock_shift.c)

@@ -128,7 +128,7 @@ TEST(HeadModel, Loads6DofUrdf) {
   EXPECT_EQ(m.base_link(), "head_base");
   EXPECT_EQ(m.camera_link(), "camera");
   EXPECT_TRUE(contains(m.source(), "armar3_head_6dof.urdf"));
-  // Limits of the Simox model (NOTES): neck +-45 deg, eye tilt -30..45 deg, eye pan +-30 deg.
+  // Limits of the Simox model (docs/PLATFORM_NOTES.md): neck +-45 deg, eye tilt -30..45 deg, eye pan +-30 deg.
   const double d45 = 45.0 * kPi / 180.0, d30 = 30.0 * kPi / 180.0;
   for (int i = 0; i < 4; ++i) {
     EXPECT_NEAR(m.joint(i).q_min_rad, -d45, 1e-9);
@@ -156,7 +156,7 @@ TEST(HeadModel, Loads7DofUrdfForEitherCamera) {
   EXPECT_EQ(left.joint(5).name, "eye_left_pan");
   EXPECT_EQ(right.joint(5).name, "eye_right_pan");
   for (int i = 0; i < 5; ++i) EXPECT_EQ(left.joint(i).name, right.joint(i).name);
-  // Stereo baseline 93 mm at q = 0 (NOTES: eye pans at +-46.5 mm lateral).
+  // Stereo baseline 93 mm at q = 0 (docs/PLATFORM_NOTES.md: eye pans at +-46.5 mm lateral).
   const VecJ q0 = VecJ::Zero(6);
   const Eigen::Vector3d pl = fk(left, q0).translation();
   const Eigen::Vector3d pr = fk(right, q0).translation();

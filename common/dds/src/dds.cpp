@@ -46,7 +46,7 @@ dds_qos_t* make_qos(const QosSpec& s) {
   dds_qset_durability(q, s.transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL : DDS_DURABILITY_VOLATILE);
   if (s.transient_local && s.late_joiner_depth > 1) {
     // A late joiner's history comes from the durability service QoS, not the
-    // writer's history (NOTES: Cyclone 0.10).
+    // writer's history (docs/PLATFORM_NOTES.md: Cyclone 0.10).
     dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, s.late_joiner_depth, DDS_LENGTH_UNLIMITED,
                                 DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
   }

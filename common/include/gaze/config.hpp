@@ -37,7 +37,7 @@ struct ModelConfig {
 /// DDS timing and QoS of the distributed system (docs/TOPICS.md).
 struct DdsConfig {
   int domain_id = 0;                   ///< DDS domain; the environment variable GAZE_DDS_DOMAIN overrides it
-  double deadline_margin = 1.5;        ///< deadline = margin x period [-]; 1.0 gives false alarms (NOTES)
+  double deadline_margin = 1.5;        ///< deadline = margin x period [-]; 1.0 gives false alarms (docs/PLATFORM_NOTES.md)
   double liveliness_lease_s = 0.100;   ///< lease of the command and joint-state writers [s]
   double command_lifespan_s = 0.045;   ///< a command older than this is never delivered [s]
   double joint_state_period_s = 0.005; ///< servo_gateway publishes joint state this often [s]

@@ -101,7 +101,7 @@ class HeadModel {
   VecJ q_min() const;
   VecJ q_max() const;
   VecJ qd_max() const;
-  VecJ centre() const;  ///< range centres (q_max + q_min) / 2 (paper erratum, see NOTES)
+  VecJ centre() const;  ///< range centres (q_max + q_min) / 2 (paper erratum, docs/PLATFORM_NOTES.md)
 
   /// Builds a model directly (tests, synthetic chains). Validates sizes and limits.
   HeadModel(std::vector<Joint> joints, const Eigen::Isometry3d& tip, std::string source);

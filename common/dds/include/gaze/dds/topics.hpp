@@ -33,13 +33,13 @@ inline constexpr const char* kEvent = "gaze/gaze_event";
 /// The QoS of each topic, from the configuration (periods and margins).
 struct SystemQos {
   QosSpec observation;  ///< best effort, keep last 4, deadline margin x camera period
-  QosSpec truth;        ///< reliable, keep last 64 (monitor only)
+  QosSpec truth;        ///< reliable, keep last 64 (read by the monitor and by gaze_sim_base for the simulated base's time origin)
   QosSpec joint_state;  ///< best effort, keep last 1, deadline margin x T, liveliness lease
   QosSpec base_motion;  ///< best effort, keep last 16, deadline margin x T, automatic liveliness
-  QosSpec command;      ///< best effort, keep last 1, deadline, lease, lifespan, shared ownership with a strength
-  QosSpec status;       ///< reliable, keep last 256: the monitor's records must not be lost
+  QosSpec command;      ///< best effort, keep last 8 (more than the writers of one head), deadline, lease, lifespan, shared ownership with a strength
+  QosSpec status;       ///< reliable, keep last 256: the monitor's records must not be lost, deadline margin x T
   QosSpec servo_apply;  ///< reliable, keep last 256
-  QosSpec health;       ///< reliable, transient local, keep last 1 per service
+  QosSpec health;       ///< reliable, transient local, keep last 32 (the topic has no key: every service writes the one instance)
   QosSpec goal;         ///< reliable, volatile, keep last 16 (a flood overwrites itself)
   QosSpec event;        ///< reliable, transient local, keep last 64 (late joiners see recent events)
 };
