@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
 # Mutation checks (docs/MUTATIONS.md): builds a deliberately broken product
-# (-DGAZE_MUTATION=NAME, CMakeLists.txt) in a tree of its own,
-# build-mut-NAME/, runs the tests that must catch that defect, and prints
+# in a tree of its own and runs the tests that must catch that defect. A
+# mutation is a patch, scripts/mutations/NAME.patch, applied to a scratch
+# copy of the source tree (build-mut-NAME/src: the files git tracks, as they
+# are in the working tree); the product's code holds no hook for it. Prints
 # CAUGHT (the test failed) or NOT CAUGHT (it passed) per test. Exit status 0
 # only if every listed test failed on every mutated build asked for; 1 if
-# one was not caught (or could not be run); 2 on a usage error.
+# one was not caught (or could not be run, or its patch no longer applies);
+# 2 on a usage error.
 #
 #   scripts/mutation-checks.sh [NAME... | all]      (default: all)
+#   scripts/mutation-checks.sh --check-patches      every patch applies to the tree (fast; a CTest test)
 #   GAZE_MUT_JOBS=1 (build jobs; 1 while others build on this machine)
 #
 # The tests run as they do in CI: on the loopback Cyclone configuration (or
@@ -15,6 +19,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 src=$(pwd)
 jobs=${GAZE_MUT_JOBS:-1}
+patches=$src/scripts/mutations
 
 # mutation -> ctest regex of the tests that must catch it.
 declare -A MUST_CATCH=(
@@ -45,7 +50,34 @@ declare -A TARGETS=(
 )
 ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN)
 
-usage() { echo "usage: $0 [${ORDER[*]} | all]" >&2; exit 2; }
+usage() { echo "usage: $0 [${ORDER[*]} | all | --check-patches]" >&2; exit 2; }
+
+# A scratch copy of the tree with the mutation's patch applied (the web
+# view's npm packages, not tracked, are linked in).
+make_scratch() {
+  local name=$1 dir=$2
+  rm -rf "$dir" && mkdir -p "$dir" || return 1
+  git -C "$src" ls-files -z --cached --others --exclude-standard | (cd "$src" && cpio -0pdm --quiet "$dir") || return 1
+  [[ -d $src/services/gaze_monitor/web/node_modules ]] &&
+    ln -sfn "$src/services/gaze_monitor/web/node_modules" "$dir/services/gaze_monitor/web/node_modules"
+  patch -d "$dir" -p1 --forward --quiet <"$patches/$name.patch"
+}
+
+if [[ ${1:-} == --check-patches ]]; then
+  bad=0
+  for n in "${ORDER[@]}"; do
+    if [[ ! -f $patches/$n.patch ]]; then
+      echo "mutation-checks: $n: no $patches/$n.patch"; bad=1
+    elif ! out=$(patch -d "$src" -p1 --dry-run --forward <"$patches/$n.patch" 2>&1); then
+      echo "mutation-checks: $n: the patch no longer applies to the tree (refresh it: docs/MUTATIONS.md):"
+      printf '%s\n' "$out" | sed 's/^/    /'; bad=1
+    else
+      echo "mutation-checks: $n: applies"
+    fi
+  done
+  exit "$bad"
+fi
+
 names=()
 if [[ $# -eq 0 || $* == all ]]; then
   names=("${ORDER[@]}")
@@ -59,10 +91,17 @@ fi
 all_caught=1
 summary=()
 for name in "${names[@]}"; do
-  tree=$src/build-mut-$name
-  echo "== $name: configure and build ${TARGETS[$name]} in $tree (-j$jobs)"
+  tree=$src/build-mut-$name/build
+  scratch=$src/build-mut-$name/src
+  echo "== $name: scripts/mutations/$name.patch on a copy of the tree ($scratch); build ${TARGETS[$name]} in $tree (-j$jobs)"
   mkdir -p "$tree"
-  if ! cmake -S "$src" -B "$tree" -G Ninja -DGAZE_MUTATION="$name" -DGAZE_BUILD_TESTS=ON >"$tree/configure.log" 2>&1; then
+  if ! make_scratch "$name" "$scratch" >"$src/build-mut-$name/patch.log" 2>&1; then
+    echo "mutation-checks: $name: the patch does not apply ($src/build-mut-$name/patch.log)" >&2
+    summary+=("$name: PATCH FAILED"); all_caught=0; continue
+  fi
+  generator=()
+  command -v ninja >/dev/null && [[ ! -f $tree/CMakeCache.txt ]] && generator=(-G Ninja)
+  if ! cmake -S "$scratch" -B "$tree" "${generator[@]}" -DGAZE_BUILD_TESTS=ON >"$tree/configure.log" 2>&1; then
     echo "mutation-checks: $name: configure failed ($tree/configure.log)" >&2
     summary+=("$name: BUILD FAILED"); all_caught=0; continue
   fi

@@ -63,11 +63,6 @@ int run(const gaze::GazeConfig& cfg, const Options& opt, gaze::controller_servic
     io.take_inputs(node);
     node.step();
     const int64_t compute_end = now_ns();
-#ifdef GAZE_MUTATION_SKIP_TICKS
-    // Mutation check (docs/MUTATIONS.md): a controller that publishes only every 3rd tick.
-    static uint64_t mutation_tick = 0;
-    if (++mutation_tick % 3 != 0) continue;
-#endif
     io.publish_command(node);
     io.take_applies(node);
     if (const int64_t shift = node.phase_shift_ns(); shift != 0) timer.shift_next_ns(shift);
