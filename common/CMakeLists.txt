@@ -6,6 +6,11 @@ add_library(gaze_core STATIC
   src/control_law.cpp
   src/inverse_kinematics.cpp
   src/gaze_controller.cpp
+  src/target_bank.cpp
+  src/goal_checker.cpp
+  src/goal_manager.cpp
+  src/motion_profile.cpp
+  src/egomotion_state.cpp
   src/goals.cpp
   src/goal_script.cpp
   src/sim_head.cpp

@@ -5,11 +5,23 @@
 /// real head needs (no joint state: no motion; no observations: coast on the
 /// prediction, then hold the gaze). No threads, no middleware, no allocation
 /// in step().
+///
+/// It composes parts with one job each: the targets' estimators
+/// (target_bank.hpp), the validation of goals (goal_checker.hpp), the goal's
+/// lifecycle (goal_manager.hpp: the GoalPhase state machine), the planned
+/// movements (motion_profile.hpp) and the egomotion state
+/// (egomotion_state.hpp); step() aims at the goal, plans the movement and
+/// commands it.
 #include "gaze/control_law.hpp"
 #include "gaze/egomotion.hpp"
+#include "gaze/egomotion_state.hpp"
+#include "gaze/goal_checker.hpp"
+#include "gaze/goal_manager.hpp"
 #include "gaze/goals.hpp"
 #include "gaze/inverse_kinematics.hpp"
 #include "gaze/kinematics.hpp"
+#include "gaze/motion_profile.hpp"
+#include "gaze/target_bank.hpp"
 #include "gaze/target_estimator.hpp"
 #include "gaze/vergence.hpp"
 
@@ -136,10 +148,10 @@ class GazeController {
   /// no compensation (EGOMOTION_LOST), and back (EGOMOTION_RESUMED, the
   /// filters restart) when fresh samples come. No allocation, never throws.
   BaseMotionVerdict add_base_motion(const BaseMotion& b, double now_s);
-  const BaseMotionCounters& base_motion_counters() const { return base_gate_.counters(); }
-  EgomotionState egomotion_state() const { return ego_state_; }
+  const BaseMotionCounters& base_motion_counters() const { return ego_.gate().counters(); }
+  EgomotionState egomotion_state() const { return ego_.state(); }
   /// Fallbacks to no compensation since start (the stream went stale).
-  uint64_t egomotion_fallbacks() const { return ego_fallbacks_; }
+  uint64_t egomotion_fallbacks() const { return ego_.fallbacks(); }
   /// Validates and, when valid, accepts a goal received at now_s: it is in
   /// force from the next step. Pushes GOAL_ACCEPTED (and GOAL_PREEMPTED for
   /// the goal it replaces) or GOAL_REJECTED. No allocation, never throws.
@@ -158,104 +170,57 @@ class GazeController {
   /// The cap on K_p in force (kp_max, or lower for the measured loop delay) [1/s].
   double kp_cap() const { return control_.kp_cap(); }
   EventQueue& events() { return events_; }
-  const GazeGoal& goal() const { return goal_; }
+  const GazeGoal& goal() const { return goals_.goal(); }
   /// The HOME posture: lowest H0 looking straight ahead [rad].
   const VecJ& home_posture() const { return q_home_; }
-  uint64_t goals_accepted() const { return goals_accepted_; }
-  uint64_t goals_rejected() const { return goals_rejected_; }
+  uint64_t goals_accepted() const { return goals_.accepted(); }
+  uint64_t goals_rejected() const { return goals_.rejected(); }
+  /// Where the goal in force is in its life (docs/GOALS.md "Goal lifecycle").
+  GoalPhase goal_phase() const { return goals_.phase(); }
   /// True if target_id was observed within goals.target_memory_s before now_s.
   bool target_known(uint32_t target_id, double now_s) const;
 
  private:
-  struct TargetSlot {
-    bool used = false;
-    uint32_t id = 0;
-    TargetEstimator estimator;
-    double last_capture_s = -1e300;
-    double last_arrival_s = -1e300;
-    bool lost = false;
-    explicit TargetSlot(const EstimatorParams& p) : estimator(p) {}
-  };
-  TargetSlot* slot_of(uint32_t id);
-  /// The slot of id, or a free or forgotten one taken for it; nullptr (counted) if none.
-  TargetSlot* claim_slot(uint32_t id, double now_s);
-  const TargetSlot* slot_of(uint32_t id) const;
+  struct Aim;  ///< what one cycle aims at (gaze_controller.cpp)
   void no_motion(GazeStatus s);
   void event(GazeEventType type, double t_s, const GazeGoal& goal, GoalRejectReason reason = GoalRejectReason::kNone,
              const char* detail = nullptr);
-  GoalRejectReason validate(const GazeGoal& g, double now_s, Eigen::Vector3d& point_m, Eigen::Vector2d& angles_rad,
-                            char* detail, size_t detail_size);
-  /// Can the unlocked joints point the camera at the point (use_point) or the angles, within their limits?
-  bool reachable(bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad, uint32_t lock_mask,
-                 double tolerance_rad);
-  /// The search from q_start; q gets the posture it ended at.
-  bool reachable_from(const VecJ& q_start, bool use_point, const Eigen::Vector3d& point_m, const Eigen::Vector2d& angles_rad,
-                      uint32_t lock_mask, double tolerance_rad, VecJ& q);
   /// Joint-space move toward q_target (HOME, routes): fills the command; returns the largest free joint's distance.
   double joint_move(const VecJ& q_rad, const VecJ& q_target_rad);
-  void update_progress(double t_s, double error_rad, bool tracking);
   const CycleOutput& step_home(const CycleInput& in);
-  double goal_tolerance() const;
+  /// The goal's direction now and one period ahead, its depth, error and
+  /// vergence demand; false (no motion commanded) when a tracked target is
+  /// not seen or lost.
+  bool aim_at_goal(const CycleInput& in, TargetSlot* slot, Aim& a);
+  bool aim_at_target(const CycleInput& in, TargetSlot* slot, Aim& a);
+  /// The goal's onset, its route leg, target acquisition and the planned
+  /// movements; false when the route leg commanded this cycle.
+  bool plan_movement(const CycleInput& in, const Aim& a);
+  /// The command: the profile's reference or the control law, the speed
+  /// limit, the vergence row and the inverse kinematics.
+  void command(const CycleInput& in, const Aim& a);
   /// The egomotion state at now_s (events on a change; restarts the filters
-  /// when compensation starts, since their frame changes).
+  /// when compensation starts, since their frame changes; hands their
+  /// velocity over when it stops).
   void update_egomotion(double now_s);
-  /// The base pose used for an instant: the gate's (COMPENSATING) or the one held (STALE).
-  const BaseMotion& base_at(double t_s);
-  double goal_dwell() const;
-  bool saccades_enabled() const;
 
   const HeadModel& model_;
   GazeControllerParams params_;
-  std::vector<TargetSlot> slots_;  ///< sized once (goals.max_targets); never resized
   ControlLaw control_;       ///< tracking a target (full_controller.* applied when enabled)
   ControlLaw control_goal_;  ///< points, angles, pixels, hold: the control.* gains (docs/GOALS.md)
   InverseKinematics ik_;
-  KinematicsData kin_, kin_scratch_;
-  TaskJacobian J_scratch_;
+  Egomotion ego_;
+  TargetBank bank_;          ///< sized once (goals.max_targets); never resized
+  GoalChecker checker_;
+  GoalManager goals_;
+  MotionProfile profile_;    ///< planned movement (saccade or movement time)
+  KinematicsData kin_;
   FixationJacobian J3_;  ///< two-eye heads: the 3-row fixation Jacobian
-  TaskJacobianPinv pinv_scratch_;
-  FixationJacobian J3_scratch_;  ///< goal validation of a two-eye head (both eyes must see the point)
-  FixationJacobianPinv pinv3_scratch_;
   CycleOutput out_;
   EventQueue events_;
-  EstimatorCounters evicted_counts_;  ///< counts of estimators whose slot went to a new target
-  uint64_t rejected_no_slot_ = 0;
-  // The goal in force and its resolved aim.
-  GazeGoal goal_;
-  bool goal_started_ = false;  ///< the first step of the goal ran (onset checked)
-  Eigen::Vector3d aim_point_m_ = Eigen::Vector3d::Zero();  ///< point, pixel, hold
-  Eigen::Vector2d aim_angles_rad_ = Eigen::Vector2d::Zero();  ///< angles
   VecJ q_home_;
-  // A goal only reachable from another posture: joint space to q_route_ first.
-  bool route_active_ = false;
-  bool route_candidate_needed_ = false;
-  VecJ q_route_, route_candidate_;
   Eigen::Vector3d n_home_ = Eigen::Vector3d::UnitX();  ///< camera axis in the HOME posture
   VecJ q_last_;          ///< joint state of the last step with a valid one
-  bool have_q_ = false;
-  bool suspended_ = false;
-  double within_since_s_ = -1.0;  ///< start of the current stretch within tolerance (-1: outside)
-  bool done_sent_ = false;
-  bool tracking_seen_ = false;  ///< TRACK_TARGET: the target was acquired (TARGET_ACQUIRED sent)
-  // Planned movement (saccade or movement time): theta_ref = theta0 + (theta_goal - theta0) s(tau).
-  bool profile_active_ = false;
-  bool profile_is_saccade_ = false;
-  double profile_t0_s_ = 0.0, profile_duration_s_ = 0.0;
-  Eigen::Vector2d profile_theta0_rad_ = Eigen::Vector2d::Zero();
-  double profile_gamma0_rad_ = 0.0;  ///< two-eye heads: the vergence at the profile's start [rad]
-  double saccade_end_s_ = -1e300;
-  uint64_t goals_accepted_ = 0, goals_rejected_ = 0;
-  struct ClientBook {
-    uint32_t client_id = 0;
-    uint64_t last_seq = 0;
-    double last_s = -1e300;
-  };
-  std::array<ClientBook, 32> clients_{};
-  BaseMotionGate base_gate_;
-  EgomotionState ego_state_ = EgomotionState::kOff;
-  BaseMotion base_held_;     ///< STALE: the base as last seen, at rest
-  BaseMotion base_scratch_, base_lead_;
-  uint64_t ego_fallbacks_ = 0;
 };
 
 }  // namespace gaze
