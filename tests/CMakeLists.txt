@@ -18,7 +18,11 @@ foreach(_gaze_test
     posture_test
     alloc_test
     vergence_test
-    egomotion_test)
+    egomotion_test
+    target_bank_test
+    goal_manager_test
+    motion_profile_test
+    egomotion_state_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -26,7 +30,7 @@ foreach(_gaze_test
 endforeach()
 
 # The paper's experiment and the configuration checks.
-foreach(_gaze_test paper_experiment_test config_test gaze_goals_test quality_test vergence_sim_test)
+foreach(_gaze_test paper_experiment_test config_test gaze_goals_test quality_test vergence_sim_test goal_checker_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
