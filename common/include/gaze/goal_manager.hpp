@@ -7,15 +7,16 @@
 ///
 /// GoalPhase transitions (each with the events it sends):
 ///
-///   from           | on                                                   | to                     | events
-///   ---------------|------------------------------------------------------|------------------------|----------------------------
-///   any            | accept(): a goal passed validation                   | kPending / kPendingRoute (point, pixel, angles, hold, HOME), kSeeking (TRACK_TARGET), kRelaxed (RELAX) | GOAL_PREEMPTED of the old goal (not the default goal), GOAL_ACCEPTED
-///   any            | reject(): a goal failed validation                   | unchanged              | GOAL_REJECTED
-///   kPending       | begin(): the goal's first cycle with a joint state   | kApproach              | (the caller: MOTION_ONSET if the error exceeds the onset threshold)
-///   kPendingRoute  | begin()                                              | kRouting               | (likewise)
-///   kRouting       | route_done(): every free joint near the route posture | kApproach             | -
-///   kSeeking       | acquire(): the target's estimate is fresh            | kTracking              | TARGET_ACQUIRED
-///   kTracking      | lose_target(): not seen for supervisor.coast_s       | kSeeking               | TARGET_LOST
+///   any           --accept()------> kPending (point, pixel, angles, hold, HOME),
+///                                   kPendingRoute (the same, CheckedGoal::route),
+///                                   kSeeking (TRACK_TARGET), kRelaxed (RELAX)
+///                                   GOAL_PREEMPTED for the old goal (not the default), GOAL_ACCEPTED
+///   any           --reject()------> unchanged                          GOAL_REJECTED
+///   kPending      --begin()-------> kApproach   the goal's first cycle with a joint state; the
+///   kPendingRoute --begin()-------> kRouting    caller judges MOTION_ONSET (and a movement time)
+///   kRouting      --route_done()--> kApproach   every free joint within route_handover_rad
+///   kSeeking      --acquire()-----> kTracking   the estimate is fresh      TARGET_ACQUIRED
+///   kTracking     --lose_target()-> kSeeking    unseen for coast_s         TARGET_LOST
 ///
 /// Orthogonal to the phase (a goal can be reached during its route, and a
 /// tracked target's MOTION_DONE is not repeated after a loss):
