@@ -33,9 +33,9 @@ declare -A MUST_CATCH=(
   [HOLD_VELOCITY]='^ServoCore\.NoAliveWriterOrNoStateStopsAndAStalledLoopResumesFromTheMeasuredVelocity$|^Faults\.ControllerKilledOrStalledStopsTheHeadInARamp$'
   # Judges command ages on the controller's realtime stamp (the servo gateway before issue 10).
   [REALTIME_AGES]='^ServoCore\.ThisComputersClockStepsChangeNothing$|^Faults\.ClockStepsOfTheServoAndControllerComputersNeverHoldAVelocity$'
-  # The two-eye head's right pan is held where it is: no vergence (common/src/gaze_controller.cpp).
+  # The two-eye head's right pan is held where it is: no vergence (common/src/gaze_controller.cpp, GazeController::command).
   [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$|^VergenceSim\.BothEyesSettleOnANearTargetAndOnALookAtPoint$|^Launcher\.SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices$'
-  # The relative velocity of the egomotion feedforward with its sign flipped (common/src/gaze_controller.cpp).
+  # The relative velocity of the egomotion feedforward with its sign flipped (common/src/egomotion_state.cpp).
   [EGOMOTION_SIGN]='^EgomotionClosedLoop\.StaticTargetTorsoYawFiveTimesLowerRms$|^EgomotionClosedLoop\.StaticTargetWalkFiveTimesLowerRms$|^EgomotionClosedLoop\.PaperTrajectoryWithBaseMotionOnBeatsOff$'
 )
 # mutation -> the test executables to build (their services come as dependencies).

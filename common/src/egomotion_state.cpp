@@ -59,11 +59,7 @@ void Egomotion::into_base(double t_s, double period_s, double stop_lag_s, double
     const double lead_s = 0.5 * T_e + stop_lag_s + (std::isfinite(loop_delay_s) ? loop_delay_s : 0.0);
     gate_.predict(t_s + lead_s, lead_);
   }
-#ifdef GAZE_MUTATION_EGOMOTION_SIGN
-  prediction_m = estimate_m - T_e * relative_velocity_b(lead_, p_w, v_w);  // docs/MUTATIONS.md: sign flipped
-#else
   prediction_m = estimate_m + T_e * relative_velocity_b(lead_, p_w, v_w);
-#endif
 }
 
 }  // namespace gaze

@@ -390,9 +390,6 @@ void GazeController::command(const CycleInput& in, const Aim& a) {
     const Eigen::Vector3d task_dot(out_.control.theta_dot_radps[0], out_.control.theta_dot_radps[1],
                                    out_.vergence.theta_dot_radps);
     out_.ik = ik_.step(in.q_rad, J3_, task_dot);
-#ifdef GAZE_MUTATION_RIGHT_PAN_HELD
-    out_.ik.qd_radps[model_.second_pan_index()] = 0.0;  // docs/MUTATIONS.md: no vergence
-#endif
   } else {
     out_.ik = ik_.step(in.q_rad, kin_.J, out_.control.theta_dot_radps);
   }
