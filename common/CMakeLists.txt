@@ -14,6 +14,7 @@ add_library(gaze_core STATIC
   src/trajectory_suite.cpp
   src/closed_loop.cpp
   src/config.cpp
+  src/config_schema.cpp
   src/servo_limiter.cpp
   src/servo_core.cpp
   src/clock_watch.cpp
