@@ -34,6 +34,13 @@ foreach(_gaze_test paper_experiment_test config_test gaze_goals_test quality_tes
   gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
 endforeach()
 
+# docs/CONFIG.md's key tables, generated from the declaration of the keys
+# (common/src/config_schema.cpp): scripts/config-doc.sh rewrites them, this
+# test fails when they differ.
+add_executable(gaze_config_doc config_doc.cpp)
+target_link_libraries(gaze_config_doc PRIVATE gaze_core)
+add_test(NAME ConfigDoc.TablesMatchTheDeclaration COMMAND gaze_config_doc --root ${PROJECT_SOURCE_DIR} --check)
+
 # gaze_sim run as a separate process.
 add_executable(gaze_sim_cli_test gaze_sim_cli_test.cpp)
 target_link_libraries(gaze_sim_cli_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
