@@ -1,11 +1,17 @@
 // Configuration validation: every bad file fails start-up with a message that
 // names the file, the key and what was expected.
 #include "gaze/config.hpp"
+#include "gaze/config_schema.hpp"
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
+#include <set>
+#include <sstream>
 
 namespace {
 
@@ -249,6 +255,206 @@ TEST(Config, RecordingRetentionKeysAreValidated) {
                 "test.yaml: monitor.recording_joint_state_every_n: expected a number in [1, 1000]"),
             std::string::npos)
       << error_of("monitor:\n  recording_joint_state_every_n: 0\n");
+}
+
+// ---- Every declared key, from the declaration itself (gaze/config_schema.hpp):
+// a value inside its range is read back into its field; just outside, the
+// error names the file, the key and the range.
+
+namespace schema = gaze::config_schema;
+
+std::optional<gaze::GazeConfig> try_load(const std::string& yaml, std::string& error) {
+  try {
+    return gaze::load_config_string(yaml, "test.yaml", kConfigDir);
+  } catch (const std::exception& e) {
+    error = e.what();
+  }
+  return std::nullopt;
+}
+
+// Text that YAML reads back as exactly x.
+std::string yaml_number(double x) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", x);
+  return buf;
+}
+
+std::string yaml_list(const std::vector<double>& v) {
+  std::string s = "[";
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + yaml_number(v[i]);
+  return s + "]";
+}
+
+// The range as the messages give it.
+std::string range_text(double lo, double hi) {
+  std::ostringstream o;
+  o << '[' << lo << ", " << hi << ']';
+  return o.str();
+}
+
+std::string one_key(const schema::Section& s, const schema::Key& k, const std::string& value) {
+  return std::string(s.name) + ":\n  " + k.name + ": " + value + "\n";
+}
+
+// Loads the section with the key at `value` and returns the key's field.
+std::optional<schema::Value> read_back(const schema::Section& s, const schema::Key& k, const std::string& value,
+                                       const std::string& more = "") {
+  std::string error;
+  const auto c = try_load(one_key(s, k, value) + more, error);
+  if (!c) {
+    ADD_FAILURE() << s.name << "." << k.name << ": " << value << ": " << error;
+    return std::nullopt;
+  }
+  return k.get(*c);
+}
+
+void check_number(const schema::Section& s, const schema::Key& k, const gaze::GazeConfig& defaults) {
+  const std::string where = "test.yaml: " + std::string(s.name) + "." + k.name + ": ";
+  const schema::Bounds b = schema::bounds_of(k, defaults);
+  const double d = k.get(defaults).number;
+  EXPECT_GE(d, b.lo) << "the default is outside the range";
+  EXPECT_LE(d, b.hi) << "the default is outside the range";
+  const bool integer = k.kind == schema::Kind::kInteger;
+  // Near the default, toward the middle: rules between keys still hold.
+  const double step = integer ? 1.0 : (b.hi - b.lo) * 1e-3;
+  const double v = d < 0.5 * (b.lo + b.hi) ? d + step : d - step;
+  if (const auto got = read_back(s, k, yaml_number(v))) {
+    EXPECT_EQ(got->number, v);
+  }
+  const std::string unit = integer ? std::string("(integer)")
+                                   : std::string(k.unit) + (*k.bound_why ? std::string(" (") + k.bound_why + ")" : "");
+  for (const double out : {b.lo - step, b.hi + step}) {
+    EXPECT_EQ(error_of(one_key(s, k, yaml_number(out))),
+              where + "expected a number in " + range_text(b.lo, b.hi) + " " + unit + ", got '" + yaml_number(out) + "'");
+  }
+  EXPECT_EQ(error_of(one_key(s, k, "fast")),
+            where + "expected a number in " + range_text(b.lo, b.hi) + " " + unit + ", got 'fast'");
+  if (integer) {
+    EXPECT_EQ(error_of(one_key(s, k, yaml_number(v + 0.5))).rfind(where + "expected an integer in " + range_text(b.lo, b.hi), 0), 0u);
+  }
+}
+
+void check_list(const schema::Section& s, const schema::Key& k, const gaze::GazeConfig& defaults) {
+  const std::string where = "test.yaml: " + std::string(s.name) + "." + k.name + ": ";
+  const schema::Bounds b = schema::bounds_of(k, defaults);
+  const int n = k.size == schema::kPerJoint ? defaults.head->dof() : k.size > 0 ? k.size : k.max_size;
+  for (const double x : k.get(defaults).list) {
+    EXPECT_GE(x, b.lo) << "the default is outside the range";
+    EXPECT_LE(x, b.hi) << "the default is outside the range";
+  }
+  std::vector<double> v;
+  for (int i = 0; i < n; ++i) v.push_back(b.lo + (b.hi - b.lo) * (0.3 + 0.1 * i));
+  if (const auto got = read_back(s, k, yaml_list(v))) {
+    EXPECT_EQ(got->list, v);
+  }
+  std::vector<double> bad = v;
+  bad[1] = b.lo - (b.hi - b.lo) * 1e-3;
+  EXPECT_EQ(error_of(one_key(s, k, yaml_list(bad))), where + "element 1: expected a number in " + range_text(b.lo, b.hi) +
+                                                          " " + k.unit + ", got '" + yaml_number(bad[1]) + "'");
+  std::vector<double> wrong = v;
+  if (k.size == 0) {
+    wrong.push_back(v[0]);
+    EXPECT_EQ(error_of(one_key(s, k, yaml_list(wrong))), where + "expected at most " + std::to_string(n) + " values ([] = " +
+                                                              k.empty_means + "), got " + std::to_string(n + 1));
+    if (const auto got = read_back(s, k, "[]")) {
+      EXPECT_TRUE(got->list.empty());
+    }
+  } else {
+    wrong.pop_back();
+    EXPECT_EQ(error_of(one_key(s, k, yaml_list(wrong))),
+              where + "expected " + std::to_string(n) + " values, got " + std::to_string(n - 1));
+  }
+  EXPECT_EQ(error_of(one_key(s, k, "3")).rfind(where + "expected a list of numbers in " + range_text(b.lo, b.hi), 0), 0u);
+}
+
+// The keys of any string: a value to read back (with more keys it needs), one
+// refused and the start of the message ("": every string is accepted).
+struct TextCase {
+  std::string good, more, bad, message;
+};
+const std::map<std::string, TextCase> kTextCases = {
+    {"model.urdf", {kConfigDir + "/armar3_head_6dof.urdf", "", "", ""}},
+    {"model.base_link", {"head_base", "", "", ""}},
+    {"model.camera_link", {"camera", "", "", ""}},
+    {"model.second_camera_link",
+     {"eye_right_camera", "  urdf: armar3_head_7dof.urdf\n  camera_link: eye_left_camera\n", "eye_tilt_link",
+      "'eye_tilt_link': expected a camera whose pan joint branches off the chain to 'eye_left_camera'"}},
+    {"system.robot_id", {"armar3-left_2", "", "head.1", "expected 1 to 31 letters, digits, '_' or '-', got 'head.1'"}},
+    {"vision_gateway.udp_address", {"192.168.1.5", "", "", ""}},
+    {"vision_gateway.replay_file", {"/tmp/observations.csv", "", "", ""}},
+    {"servo_gateway.board_address",
+     {"192.168.10.13", "", "servo-board.local", "expected an IPv4 address a.b.c.d, got 'servo-board.local'"}},
+    {"servo_gateway.local_address",
+     {"127.0.0.1", "", "0.0.0.0.1",
+      "expected auto (the interface toward board_address) or an IPv4 address a.b.c.d, got '0.0.0.0.1'"}},
+    {"monitor.prometheus_address",
+     {"127.0.0.1:0", "", "127.0.0.1",
+      "expected HOST:PORT with a port in [0, 65535] (0: a free one), \"\" or \"off\" (no exporter), got '127.0.0.1'"}},
+    {"monitor.web_address",
+     {"localhost:65535", "", ":9470",
+      "expected HOST:PORT with a port in [0, 65535] (0: a free one), \"\" or \"off\" (no web view), got ':9470'"}},
+};
+
+void check_text(const schema::Section& s, const schema::Key& k, std::set<std::string>& free_text) {
+  const std::string full = std::string(s.name) + "." + k.name;
+  const std::string where = "test.yaml: " + full + ": ";
+  EXPECT_EQ(error_of(one_key(s, k, "[a]")), where + "expected a string, got a list");
+  if (!k.allowed.empty()) {
+    std::string list;
+    for (const std::string& a : k.allowed) {
+      if (const auto got = read_back(s, k, "\"" + a + "\"")) {
+        EXPECT_EQ(got->text, a);
+      }
+      list += (list.empty() ? "" : "|") + a;
+    }
+    EXPECT_EQ(error_of(one_key(s, k, "bogus")), where + "expected one of " + list + ", got 'bogus'");
+    return;
+  }
+  free_text.insert(full);
+  const auto c = kTextCases.find(full);
+  ASSERT_NE(c, kTextCases.end()) << full << ": a string key without a case in kTextCases";
+  if (const auto got = read_back(s, k, "\"" + c->second.good + "\"", c->second.more)) {
+    EXPECT_EQ(got->text, c->second.good);
+  }
+  if (!c->second.bad.empty()) {
+    const std::string e = error_of(one_key(s, k, "\"" + c->second.bad + "\"") + c->second.more);
+    EXPECT_EQ(e.rfind(where + c->second.message, 0), 0u) << e;
+  }
+}
+
+TEST(ConfigSchema, EveryDeclaredKeyReadsBackAndItsRangeIsChecked) {
+  const gaze::GazeConfig defaults = gaze::load_config_string("", "test.yaml", kConfigDir);
+  std::set<std::string> names, free_text;
+  for (const schema::Section& s : schema::sections()) {
+    for (const schema::Key& k : s.keys) {
+      const std::string full = std::string(s.name) + "." + k.name;
+      SCOPED_TRACE(full);
+      EXPECT_TRUE(names.insert(full).second) << "declared twice";
+      EXPECT_STRNE(k.doc, "") << "no meaning for docs/CONFIG.md";
+      switch (k.kind) {
+        case schema::Kind::kNumber:
+        case schema::Kind::kInteger:
+          check_number(s, k, defaults);
+          break;
+        case schema::Kind::kList:
+          check_list(s, k, defaults);
+          break;
+        case schema::Kind::kBool: {
+          const bool d = k.get(defaults).flag;
+          if (const auto got = read_back(s, k, d ? "false" : "true")) {
+            EXPECT_EQ(got->flag, !d);
+          }
+          EXPECT_EQ(error_of(one_key(s, k, "maybe")), "test.yaml: " + full + ": expected true or false, got 'maybe'");
+          break;
+        }
+        case schema::Kind::kText:
+          check_text(s, k, free_text);
+          break;
+      }
+    }
+  }
+  EXPECT_GT(names.size(), 170u);
+  for (const auto& [key, c] : kTextCases) EXPECT_TRUE(free_text.count(key)) << key << ": no such string key";
 }
 
 // docs/CONFIG.md is the reference: every key of the shipped file is in it.
