@@ -93,7 +93,9 @@ class Section {
   /// A list of numbers in [lo, hi]; size must be `size` if size > 0.
   std::vector<double> numbers(const std::string& key, const YAML::Node& v, double lo, double hi, const std::string& unit,
                               int size) const {
-    if (!v.IsSequence()) fail_key(key, "expected a list of numbers in " + fmt_range(lo, hi) + " " + unit + ", got " + shown(v));
+    if (!v.IsSequence()) {
+      fail_key(key, "expected a list of numbers in " + fmt_range(lo, hi) + " " + unit + ", got " + shown(v));
+    }
     if (size > 0 && static_cast<int>(v.size()) != size) {
       fail_key(key, "expected " + std::to_string(size) + " values, got " + std::to_string(v.size()));
     }
@@ -140,6 +142,7 @@ schema::Value read_value(const Section& sec, const schema::Key& k, const YAML::N
   schema::Value out;
   switch (k.kind) {
     case schema::Kind::kNumber:
+      // kp_max: "1/s (below 0.9/T for a stable discrete loop)"
       out.number = sec.number(k.name, v, b.lo, b.hi, *k.bound_why ? std::string(k.unit) + " (" + k.bound_why + ")" : k.unit);
       break;
     case schema::Kind::kInteger:

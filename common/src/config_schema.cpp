@@ -183,8 +183,9 @@ void load_head(const Context& x) {
     x.config.head = std::make_shared<const HeadModel>(
         HeadModel::from_urdf_file_two_eyes(m.urdf_path, m.base_link, m.camera_link, m.second_camera_link));
   } catch (const ModelError& e) {
-    x.fail("second_camera_link", "'" + m.second_camera_link + "': expected a camera whose pan joint branches off the chain to '" +
-                                     m.camera_link + "' (a two-eye head): " + e.what());
+    x.fail("second_camera_link", "'" + m.second_camera_link +
+                                     "': expected a camera whose pan joint branches off the chain to '" + m.camera_link +
+                                     "' (a two-eye head): " + e.what());
   }
 }
 
@@ -234,6 +235,7 @@ Section model_keys() {
   }, {}};
   return s;
 }
+
 Section estimator_keys() {
   using S = EstimatorParams;
   const auto b = in<S>([](auto& c) -> auto& { return c.controller.estimator; });
@@ -313,7 +315,8 @@ Section control_keys() {
     const S& k = x.config.controller.control;
     auto ordered = [&x](const char* lo_key, double lo, const char* hi_key, double hi) {
       if (!(lo <= hi)) {
-        x.fail(hi_key, std::string("expected >= control.") + lo_key + " (" + std::to_string(lo) + "), got " + std::to_string(hi));
+        x.fail(hi_key,
+               std::string("expected >= control.") + lo_key + " (" + std::to_string(lo) + "), got " + std::to_string(hi));
       }
     };
     ordered("ff_slow_speed_lo_radps", k.ff_slow_speed_lo_radps, "ff_slow_speed_hi_radps", k.ff_slow_speed_hi_radps);
@@ -812,7 +815,8 @@ Section monitor_keys() {
           .after([](const Context& x) {
             const double mb = x.config.services.monitor.recording_max_mb;
             if (mb > 0.0 && mb < 1.0) {
-              x.fail("recording_max_mb", "expected 0 (no size limit) or a number in [1, 1e+07] MB, got " + std::to_string(mb));
+              x.fail("recording_max_mb",
+                     "expected 0 (no size limit) or a number in [1, 1e+07] MB, got " + std::to_string(mb));
             }
           }),
       b.number(GAZE_KEY(recording_max_age_s), 0.0, 1e8, "s",

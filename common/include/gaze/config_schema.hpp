@@ -50,7 +50,9 @@ inline constexpr int kPerJoint = -1;
 struct Key {
   const char* name = "";
   Kind kind = Kind::kNumber;
-  double lo = 0.0, hi = 0.0;        ///< kNumber, kInteger, kList (each value): inclusive range
+  /// kNumber, kInteger, kList (each value): the inclusive range (with `bounds`:
+  /// the one at the default configuration, for reference).
+  double lo = 0.0, hi = 0.0;
   const char* unit = "";            ///< of the number(s), as messages and docs give it ("(-)": none)
   const char* doc = "";             ///< what the key means (Markdown)
   int size = 0;                     ///< kList: the count, kPerJoint, or 0: 0 to max_size values
