@@ -16,6 +16,7 @@ add_library(gaze_core STATIC
   src/config.cpp
   src/servo_limiter.cpp
   src/servo_core.cpp
+  src/servo_node.cpp
   src/clock_watch.cpp
   src/joint_state_gate.cpp
   src/sole_source.cpp

@@ -15,7 +15,8 @@ model:
   # Paper Sect. IV (with the f3 -> f4 erratum): neck 4, 4, 4, upper pitch 3, eyes 1, 1.
   priority: [4, 4, 4, 3, 1, 1]
   # Acceleration limits [rad/s^2], [0.1, 1000], one per joint: used by the
-  # simulated head (and the servo gateway) and by the stopping-distance guard.
+  # simulated head, the stopping-distance guard and (unless
+  # servo_gateway.accel_max_radps2 says otherwise) the servo gateway.
   # Simox gives 10 rad/s^2 for every joint; the eyes are light: 40 rad/s^2.
   accel_max_radps2: [10, 10, 10, 15, 40, 40]
   # q_initial_rad: [0, 0, 0, 0, 0, 0]   # simulated start posture [rad]; default: range centres
@@ -203,7 +204,7 @@ goals:                           # application goals, saccades, several targets 
   # principal_u_px / principal_v_px default to the image centre [px]
   stereo_baseline_m: 0.093       # ARMAR-III eye baseline [m]
 
-sim_head:                        # simulated head (1 kHz servo loop)
+sim_head:                        # simulated head (gaze_sim's 1 kHz servo loop; the servo gateway's is servo_gateway.period_s)
   servo_period_s: 0.001          # [s], [1e-4, 0.01]
   time_constant_s: 0.010         # first-order velocity lag of the servos [s], [0, 1]
 
@@ -295,6 +296,11 @@ controller_service:
 
 servo_gateway:
   backend: sim                   # sim (the core's simulated head) | udp (servo boards, docs/WIRE_FORMATS.md)
+  # The real servo loop's timing and limits (sim_head configures only the simulated head):
+  period_s: 0.001                # servo tick [s], [1e-4, 0.01] (the simulated backend is stepped on it)
+  servo_lag_s: 0.010             # the servos' velocity lag, kept as extra room before each position limit [s], [0, 1]
+  # accel_max_radps2: [10, 10, 10, 15, 40, 40]  # the safety layer's ramp, one per joint [rad/s^2], [0.1, 1000];
+                                 # default: model.accel_max_radps2 (of the model variant run)
   board_address: 127.0.0.1       # udp backend: the servo board (IPv4); its joint state is taken from board_address:board_port only
   board_port: 47200              # [1, 65535]
   local_address: auto            # udp backend: the state socket's address: auto (the interface toward board_address) or IPv4

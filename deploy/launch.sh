@@ -48,12 +48,13 @@
 #   --base-motion M the head base moves (docs/CORE.md "Egomotion compensation", "In the
 #                   distributed system"): torso-yaw (yaw +-20 deg at 0.5 Hz), walk (bobbing
 #                   and rolling), or FILE.csv (header t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad):
-#                   the simulated head publishes it on gaze/base_motion, the simulated camera
+#                   the simulator's gaze_sim_base (started then) publishes it on gaze/base_motion
+#                   through a simulated IMU, the simulated camera
 #                   sees the (world-fixed) trajectory from the moving base, and the in-process
 #                   reference runs the same (default: a still base, no gaze/base_motion)
 #   --egomotion-compensation on|off  the controllers (and the reference) use the base's
 #                   motion, or ignore it (default: egomotion.compensation of the configuration, on)
-#   --base-motion-stop-after S  fault injection: the simulated head stops publishing the
+#   --base-motion-stop-after S  fault injection: gaze_sim_base stops publishing the
 #                   base's motion after S s of the run (the base keeps moving): the
 #                   controller falls back to no compensation (docs/FAULTS.md)
 #   --bin DIR       the executables (default: build/bin of the source tree; installed
@@ -116,8 +117,11 @@ done
 for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; do
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
+if [ -n "$base_motion" ] && [ ! -x "$bin/gaze_sim_base" ]; then
+  echo "launch.sh: $bin/gaze_sim_base not found (--base-motion needs it): build first (scripts/build.sh)" >&2; exit 2
+fi
 [ -f "$config" ] || { echo "launch.sh: configuration $config not found" >&2; exit 2; }
-# The moving base: the same motion to the simulated head (servo_gateway), the
+# The moving base: the same motion to the simulated base (gaze_sim_base), the
 # simulated camera (vision_gateway) and the in-process reference; the
 # compensation switch to the controllers and the reference.
 base_arg=() ego_arg=() base_stop_arg=()
@@ -175,7 +179,10 @@ fi
 # --secure: the same on DDS Security (docs/SECURITY.md). Each service joins
 # with its own identity (GAZE_IDENTITY, set by start()): its name, the
 # standby controller that of the controller.
-identity_of() { echo "${1%_standby}"; }
+# The simulated base (gaze_sim_base) joins as the servo gateway, whose
+# permissions (publish gaze/base_motion, read gaze/target_truth) it had when
+# it ran inside it.
+identity_of() { case "$1" in gaze_sim_base) echo servo_gateway ;; *) echo "${1%_standby}" ;; esac; }
 if [ $secure = 1 ]; then
   export GAZE_SECURITY_DIR="$out/security"
   if [ ! -f "$GAZE_SECURITY_DIR/governance.p7s" ]; then
@@ -242,7 +249,11 @@ trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit
 echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, robot id ${GAZE_ROBOT_ID:-from config}," \
      "trajectory $trajectory${base_motion:+, base motion $base_motion (egomotion compensation ${egomotion:-from config})}, ${duration} s, out $out, Prometheus ${prometheus[1]:-from config (monitor.prometheus_address)}," \
      "web view ${web[1]:-from config (monitor.web_address)}"
-start servo_gateway "$bin/servo_gateway" --config "$config" "${base_arg[@]}" "${base_stop_arg[@]}" "${rt[@]}"
+start servo_gateway "$bin/servo_gateway" --config "$config" "${rt[@]}"
+# The simulator's moving base and IMU (gaze/base_motion), its time 0 the vision gateway's epoch.
+if [ -n "$base_motion" ]; then
+  start gaze_sim_base "$bin/gaze_sim_base" --config "$config" "${base_arg[@]}" "${base_stop_arg[@]}" "${rt[@]}"
+fi
 start gaze_controller "$bin/gaze_controller" --config "$config" "${ego_arg[@]}" "${rt[@]}"
 if [ $standby = 1 ]; then
   start gaze_controller_standby "$bin/gaze_controller" --config "$config" --controller-id 2 --ownership-strength 50 \

@@ -13,6 +13,7 @@ foreach(_gaze_test
     trajectory_test
     servo_limiter_test
     servo_core_test
+    servo_node_test
     sole_source_test
     servo_phase_test
     posture_test

@@ -1,7 +1,7 @@
 // Egomotion compensation across the services (issue 12, part 2; docs/CORE.md
 // "Egomotion compensation", "In the distributed system"): deploy/launch.sh
-// --base-motion runs the simulated head with a moving base that publishes
-// gaze/base_motion, the simulated camera seeing the world-fixed target from
+// --base-motion runs the simulator's moving base (gaze_sim_base) that publishes
+// gaze/base_motion under the simulated head, the simulated camera seeing the world-fixed target from
 // that base (same time origin: the vision gateway's epoch), and the
 // controller service feeding the samples to the core's BaseMotionGate. On DDS
 // domain 72, each run bounded in time, every process checked gone.
@@ -133,8 +133,10 @@ TEST_F(EgomotionSystem, CompensationCutsThePointingErrorOfATorsoYaw) {
   EXPECT_EQ(ctl_on.find("-> STALE"), std::string::npos) << "the stream went stale in a clean run: " << ctl_on;
   EXPECT_EQ(ctl_off.find("COMPENSATING"), std::string::npos) << ctl_off;
   EXPECT_NE(ctl_off.find("egomotion compensation off"), std::string::npos) << ctl_off;
+  const std::string base_on = ProcessGroup::read_file(dir + "/on/logs/gaze_sim_base.log");
+  EXPECT_NE(base_on.find("time origin"), std::string::npos) << base_on;
   const std::string servo_on = ProcessGroup::read_file(dir + "/on/logs/servo_gateway.log");
-  EXPECT_NE(servo_on.find("time origin"), std::string::npos) << servo_on;
+  EXPECT_EQ(servo_on.find("moving base"), std::string::npos) << "the product publishes no simulated base: " << servo_on;
   // The monitor recorded the base's motion (200 Hz for 10 s): the torso-yaw's
   // +-20 deg (TorsoYawParams), in order.
   const BaseMotionRecord bm = recorded_base_motion(dir + "/on/recording.sqlite");
@@ -160,8 +162,8 @@ TEST_F(EgomotionSystem, AStreamThatStopsFallsBackToNoCompensation) {
   const LaunchResult r = launch(args, dir + "/launch.log", 150s);
   ASSERT_EQ(r.status, 0) << r.log;
   const std::string ctl = ProcessGroup::read_file(dir + "/run/logs/gaze_controller.log");
-  const std::string servo = ProcessGroup::read_file(dir + "/run/logs/servo_gateway.log");
-  EXPECT_NE(servo.find("withheld"), std::string::npos) << servo;
+  const std::string base = ProcessGroup::read_file(dir + "/run/logs/gaze_sim_base.log");
+  EXPECT_NE(base.find("withheld"), std::string::npos) << base;
   EXPECT_NE(ctl.find("egomotion OFF -> COMPENSATING"), std::string::npos) << ctl;
   EXPECT_NE(ctl.find("egomotion COMPENSATING -> STALE"), std::string::npos) << ctl;
   EXPECT_NE(ctl.find("falling back to no compensation"), std::string::npos) << ctl;

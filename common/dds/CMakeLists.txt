@@ -12,7 +12,7 @@ target_link_libraries(gaze_msgs PRIVATE gaze_msgs_idl PUBLIC CycloneDDS::ddsc)
 target_include_directories(gaze_msgs PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 set_target_properties(gaze_msgs PROPERTIES LINKER_LANGUAGE C)
 
-add_library(gaze_dds STATIC src/dds.cpp src/service.cpp src/goal_convert.cpp src/client.cpp src/sd_notify.cpp)
+add_library(gaze_dds STATIC src/dds.cpp src/service.cpp src/goal_convert.cpp src/convert.cpp src/client.cpp src/sd_notify.cpp)
 target_include_directories(gaze_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(gaze_dds PUBLIC gaze_msgs gaze_core spdlog::spdlog Threads::Threads CLI11::CLI11
                                PRIVATE PkgConfig::LIBSYSTEMD)

@@ -489,6 +489,9 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
 
   Section sg = top.child("servo_gateway");
   sv.servo.backend = sg.text("backend", sv.servo.backend, {"sim", "udp"});
+  sv.servo.period_s = sg.number("period_s", sv.servo.period_s, 1e-4, 0.01, "s");
+  sv.servo.servo_lag_s = sg.number("servo_lag_s", sv.servo.servo_lag_s, 0.0, 1.0, "s");
+  sv.servo.accel_max_radps2 = vecj(sg.numbers("accel_max_radps2", accel, 0.1, 1000.0, "rad/s^2", n));
   sv.servo.board_address = sg.text("board_address", sv.servo.board_address);
   if (!is_ipv4(sv.servo.board_address)) {
     sg.fail_key("board_address", "expected an IPv4 address a.b.c.d, got '" + sv.servo.board_address + "'");

@@ -68,6 +68,12 @@ struct ControllerServiceConfig {
 
 struct ServoGatewayConfig {
   std::string backend = "sim";         ///< sim | udp
+  /// The real servo loop (not the simulated head's section sim_head): its
+  /// tick [s], the servos' velocity lag its safety layer brakes for [s], and
+  /// its acceleration limit per joint [rad/s^2] (default: model.accel_max_radps2).
+  double period_s = 0.001;
+  double servo_lag_s = 0.010;
+  VecJ accel_max_radps2;
   std::string board_address = "127.0.0.1";  ///< udp backend: the servo board
   int board_port = 47200;
   std::string local_address = "auto";  ///< udp backend: address the state socket binds (IPv4, or auto: the interface toward the board)
