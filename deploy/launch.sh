@@ -2,7 +2,8 @@
 # Starts the whole distributed gaze controller on this machine, on the
 # loopback Cyclone configuration (nothing leaves 127.0.0.1): servo_gateway
 # (simulated head), gaze_controller, gaze_monitor and vision_gateway
-# (simulated stereo camera on the chosen trajectory). Prints the monitor's
+# (simulated stereo camera on the chosen trajectory), and with --base-motion
+# the simulator's moving base gaze_sim_base. Prints the monitor's
 # live status, stops everything it started by PID at the end, on Ctrl-C and
 # as soon as one service dies, then prints the summary and where the
 # recording and the plots are. With --standby, a controller that dies

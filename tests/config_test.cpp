@@ -234,6 +234,38 @@ TEST(Config, WebAddressIsValidated) {
       << error_of("monitor:\n  web_history_s: 1\n");
 }
 
+// The real servo loop's timing and limits have their own keys in
+// servo_gateway (defaults: what the simulated head's section and the model
+// gave before, so nothing changes), checked like their neighbours; the
+// simulated head's section no longer sets them.
+TEST(Config, TheServoLoopsTimingIsInTheServoGatewaySection) {
+  const gaze::GazeConfig c = gaze::load_config(kConfigDir + "/gaze.yaml");
+  EXPECT_DOUBLE_EQ(c.services.servo.period_s, c.sim_head.servo_period_s);
+  EXPECT_DOUBLE_EQ(c.services.servo.servo_lag_s, c.sim_head.time_constant_s);
+  ASSERT_EQ(c.services.servo.accel_max_radps2.size(), 6);
+  for (int j = 0; j < 6; ++j) EXPECT_DOUBLE_EQ(c.services.servo.accel_max_radps2[j], c.sim_head.accel_max_radps2[j]) << j;
+  const gaze::GazeConfig c7 = gaze::load_config(kConfigDir + "/gaze.yaml", "7dof");
+  ASSERT_EQ(c7.services.servo.accel_max_radps2.size(), 7) << "the model variant's limits";
+  const gaze::GazeConfig s = gaze::load_config_string(
+      "servo_gateway:\n  period_s: 0.002\n  servo_lag_s: 0.02\n  accel_max_radps2: [5, 5, 5, 5, 20, 20]\n"
+      "sim_head:\n  servo_period_s: 0.0005\n",
+      "test.yaml", kConfigDir);
+  EXPECT_DOUBLE_EQ(s.services.servo.period_s, 0.002);
+  EXPECT_DOUBLE_EQ(s.services.servo.servo_lag_s, 0.02);
+  EXPECT_DOUBLE_EQ(s.services.servo.accel_max_radps2[4], 20.0);
+  EXPECT_DOUBLE_EQ(s.sim_head.servo_period_s, 0.0005) << "the simulated head's own";
+  EXPECT_DOUBLE_EQ(s.sim_head.accel_max_radps2[4], 10.0) << "the model's (its default), not the servo gateway's";
+  const std::string period = error_of("servo_gateway:\n  period_s: 0.02\n");
+  EXPECT_NE(period.find("test.yaml: servo_gateway.period_s: expected a number in [0.0001, 0.01] s"), std::string::npos)
+      << period;
+  const std::string lag = error_of("servo_gateway:\n  servo_lag_s: -0.01\n");
+  EXPECT_NE(lag.find("test.yaml: servo_gateway.servo_lag_s: expected a number in [0, 1] s"), std::string::npos) << lag;
+  const std::string acc = error_of("servo_gateway:\n  accel_max_radps2: [10, 10, 10]\n");
+  EXPECT_NE(acc.find("test.yaml: servo_gateway.accel_max_radps2: expected 6 values, got 3"), std::string::npos) << acc;
+  const std::string acc0 = error_of("servo_gateway:\n  accel_max_radps2: [10, 10, 10, 10, 10, 0]\n");
+  EXPECT_NE(acc0.find("test.yaml: servo_gateway.accel_max_radps2: element 5"), std::string::npos) << acc0;
+}
+
 TEST(Config, RecordingRetentionKeysAreValidated) {
   EXPECT_EQ(error_of("monitor:\n  recording_max_mb: 0\n  recording_max_age_s: 0\n"), "");
   EXPECT_EQ(error_of("monitor:\n  recording_max_mb: 50\n  recording_max_age_s: 3600\n  recording_joint_state_every_n: 10\n"), "");

@@ -111,8 +111,8 @@ TEST(TransitTracker, StepFreeTransitsStayLateUnderALongerDelay) {
 class Loop {
  public:
   explicit Loop(servo::ServoCoreParams p = {}) : cfg_(load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml")) {
-    p.period_s = cfg_.sim_head.servo_period_s;
-    core_ = std::make_unique<servo::ServoCore>(*cfg_.head, cfg_.sim_head.accel_max_radps2, p);
+    p.period_s = cfg_.services.servo.period_s;
+    core_ = std::make_unique<servo::ServoCore>(*cfg_.head, cfg_.services.servo.accel_max_radps2, p);
     n_ = cfg_.head->dof();
     q_ = VecJ::Zero(n_);
     qd_ = VecJ::Zero(n_);
@@ -166,7 +166,7 @@ class Loop {
     in.ramp_fraction = fraction;
     const servo::TickOutput& o = core_->tick(in);
     qd_ = *o.velocity_radps;  // an ideal head follows its command
-    q_ += qd_ * cfg_.sim_head.servo_period_s * fraction;
+    q_ += qd_ * cfg_.services.servo.period_s * fraction;
     return o;
   }
   GazeConfig cfg_;
@@ -196,7 +196,7 @@ TEST(ServoCore, FollowsTheOwnerThenStopsInARampExactlyAtTheCommandTimeout) {
   for (int j = 0; j < l.n(); ++j) EXPECT_NEAR(l.core().output()[j], v[j], 1e-9) << j;
   // No more commands: the stop begins at the first tick more than
   // command_max_age after the last command's receipt, not one tick later.
-  const auto& accel = l.cfg().sim_head.accel_max_radps2;
+  const auto& accel = l.cfg().services.servo.accel_max_radps2;
   VecJ prev = l.core().output();
   int64_t began = 0;
   for (int t = 0; t < 400 && !l.core().at_rest(); ++t) {
@@ -230,7 +230,7 @@ TEST(ServoCore, FollowsTheOwnerThenStopsInARampExactlyAtTheCommandTimeout) {
 // new velocity 0.7 ms sooner than when it waits for the tick.
 TEST(ServoCore, ACommandAppliedBetweenTicksIsUsedAtOnceWithinTheRamp) {
   Loop l;
-  const auto& accel = l.cfg().sim_head.accel_max_radps2;
+  const auto& accel = l.cfg().services.servo.accel_max_radps2;
   const double v0[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   ASSERT_EQ(l.send(1, 100, 1, v0).verdict, servo::Verdict::kOk);
   l.tick();
@@ -430,7 +430,7 @@ TEST(ServoCore, NoAliveWriterOrNoStateStopsAndAStalledLoopResumesFromTheMeasured
   const servo::TickOutput& o = l3.tick(1, true, 50);
   EXPECT_TRUE(o.resumed_from_measured);
   EXPECT_EQ(o.cause, servo::StopCause::kCommandTimeout);
-  EXPECT_NEAR((*o.velocity_radps)[0], 0.2 - l3.cfg().sim_head.accel_max_radps2[0] * 1e-3, 1e-9);
+  EXPECT_NEAR((*o.velocity_radps)[0], 0.2 - l3.cfg().services.servo.accel_max_radps2[0] * 1e-3, 1e-9);
 }
 
 // The board reports a fault or its emergency stop: zero at once (the board
@@ -474,7 +474,7 @@ TEST(ServoCore, ABackendFaultCommandsZeroAtOnceAndOnlyACommandAfterTheClearResum
   EXPECT_EQ(r.cause, servo::StopCause::kNone);
   EXPECT_EQ(r.mode, servo::Mode::kTracking);
   EXPECT_TRUE(r.applied.valid);
-  EXPECT_NEAR((*r.velocity_radps)[0], l.cfg().sim_head.accel_max_radps2[0] * 1e-3, 1e-9);
+  EXPECT_NEAR((*r.velocity_radps)[0], l.cfg().services.servo.accel_max_radps2[0] * 1e-3, 1e-9);
 }
 
 TEST(ServoCore, StatusNamesAreOneTable) {
@@ -485,7 +485,7 @@ TEST(ServoCore, StatusNamesAreOneTable) {
   bad.handover_after_s = 0.05;
   bad.command_max_age_s = 0.045;
   const GazeConfig cfg = load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml");
-  EXPECT_THROW(servo::ServoCore(*cfg.head, cfg.sim_head.accel_max_radps2, bad), std::invalid_argument);
+  EXPECT_THROW(servo::ServoCore(*cfg.head, cfg.services.servo.accel_max_radps2, bad), std::invalid_argument);
 }
 
 // The controller's joint-state intake: validation per writer, freshness by

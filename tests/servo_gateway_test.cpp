@@ -100,7 +100,7 @@ TEST(ServoGateway, FollowsCommandsThenStopsInARampWhenTheyStop) {
   int64_t t_zero = 0;
   double prev_v = st.velocity_rad_s[5];
   int64_t prev_t = st.stamp_ns;
-  const double a_max = rig.cfg.sim_head.accel_max_radps2[5];
+  const double a_max = rig.cfg.services.servo.accel_max_radps2[5];
   while (now_ns() - t_fault < 1000000000LL) {
     if (!rig.js->take_newest(st)) {
       std::this_thread::sleep_for(1ms);
@@ -551,6 +551,82 @@ TEST(ServoGateway, AFloodOfCommandsGetsAtMostOneTickBetweenTwoRegularOnes) {
   ASSERT_GT(applied, 300) << "the flood was not applied";
   EXPECT_GT(next_tick_of_between.size(), 0u) << "no command applied between ticks at all";
   EXPECT_LE(worst, 1) << "more than one tick between two regular ones";
+}
+
+// The real servo loop's period is servo_gateway.period_s, not the simulated
+// head's sim_head.servo_period_s: with 2 ms there (and 0.5 ms in sim_head),
+// commands sent at random phases and applied at their tick
+// (apply_on_arrival off) wait up to 2 ms for it, 1 ms on average, and the
+// joint state comes every lround(5 ms / 2 ms) = 3 ticks: 6 ms apart on the
+// backend's stamps. Judged from outside, over DDS.
+TEST(ServoGateway, TheServoPeriodIsTheServoGatewaySectionsNotTheSimulatedHeads) {
+  Rig rig(96);
+  const std::string dir = testing::test_dir("servo_period");
+  const std::string cfg_path = testing::config_copy(dir, {{"\n  period_s: 0.001 ", "\n  period_s: 0.002 "},
+                                                          {"servo_period_s: 0.001", "servo_period_s: 0.0005"},
+                                                          {"apply_on_arrival: true", "apply_on_arrival: false"}});
+  const GazeConfig edited = load_config(cfg_path);
+  ASSERT_DOUBLE_EQ(edited.services.servo.period_s, 0.002);
+  ASSERT_DOUBLE_EQ(edited.sim_head.servo_period_s, 0.0005);
+  ASSERT_FALSE(edited.services.servo.apply_on_arrival);
+  testing::ProcessGroup procs;
+  procs.start("servo_gateway", {SERVO_GATEWAY, "--config", cfg_path}, dir + "/servo.log");
+  gaze_msgs_JointState st{};
+  ASSERT_TRUE(rig.wait_joint_state(st, 10s)) << testing::ProcessGroup::read_file(dir + "/servo.log");
+  for (int i = 0; i < 500 && rig.cmd->matched() < 1; ++i) std::this_thread::sleep_for(10ms);
+  const int n = rig.cfg.head->dof();
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> phase_us(0, 1999);
+  std::vector<double> wait_ms;
+  gaze_msgs_ServoApply a[64];
+  dds_sample_info_t ai[64];
+  auto drain = [&] {
+    for (int k; (k = rig.apply->take(a, ai, 64)) > 0;) {
+      for (int i = 0; i < k; ++i) {
+        if (a[i].controller_id != 7 || a[i].result > gaze_msgs_APPLY_CLAMPED) continue;
+        wait_ms.push_back(static_cast<double>(a[i].apply_time_ns - a[i].receive_time_ns) * 1e-6);
+      }
+    }
+  };
+  for (int k = 0; k < 100; ++k) {
+    const double v[8] = {0, 0, 0, 0, 0, (k / 20) % 2 ? -0.05 : 0.05, 0, 0};
+    rig.send(v, static_cast<uint32_t>(n));
+    std::this_thread::sleep_for(std::chrono::microseconds(30000 + phase_us(rng)));
+    drain();
+  }
+  drain();
+  // Joint-state spacing on the backend's stamps (the simulated head is
+  // stepped on the loop's period), between samples of consecutive seq (the
+  // reader keeps the newest only: polled every 0.5 ms for 1 s).
+  std::vector<double> gaps_ms;
+  uint64_t prev_seq = 0;
+  int64_t prev_stamp = 0;
+  for (const auto end = std::chrono::steady_clock::now() + 1s; std::chrono::steady_clock::now() < end;) {
+    if (rig.js->take_newest(st)) {
+      if (prev_seq != 0 && st.seq == prev_seq + 1) gaps_ms.push_back(static_cast<double>(st.stamp_ns - prev_stamp) * 1e-6);
+      prev_seq = st.seq;
+      prev_stamp = st.stamp_ns;
+    }
+    std::this_thread::sleep_for(500us);
+  }
+  procs.stop_all(5s);
+  const std::string log = testing::ProcessGroup::read_file(dir + "/servo.log");
+  EXPECT_NE(log.find("servo period 2 ms"), std::string::npos) << log;
+  ASSERT_GE(wait_ms.size(), 80u) << log;
+  std::sort(wait_ms.begin(), wait_ms.end());
+  const double p50 = wait_ms[wait_ms.size() / 2], p90 = wait_ms[wait_ms.size() * 9 / 10];
+  const long over_1ms = std::count_if(wait_ms.begin(), wait_ms.end(), [](double w) { return w > 1.1; });
+  ASSERT_GE(gaps_ms.size(), 50u);
+  std::sort(gaps_ms.begin(), gaps_ms.end());
+  const double gap_p50 = gaps_ms[gaps_ms.size() / 2];
+  std::printf("servo period 2 ms: %zu commands wait for the tick p50 %.3f ms, p90 %.3f ms, %ld over 1.1 ms; joint state "
+              "every %.3f ms (median of %zu)\n",
+              wait_ms.size(), p50, p90, over_1ms, gap_p50, gaps_ms.size());
+  EXPECT_GT(p50, 0.6) << "a 1 ms loop waits 0.5 ms on average";
+  EXPECT_LT(p50, 1.4);
+  EXPECT_GT(p90, 1.4) << "waits spread over the 2 ms period";
+  EXPECT_GE(over_1ms, static_cast<long>(wait_ms.size() / 4)) << "a 1 ms loop never waits over 1 ms but for stalls";
+  EXPECT_NEAR(gap_p50, 6.0, 1e-3) << "3 ticks of 2 ms";
 }
 
 // ---- The UDP backend against a fake servo board run by the test ----

@@ -155,6 +155,39 @@ VecJ vecj(const std::vector<double>& v) {
 
 std::vector<double> to_vector(const Eigen::Vector3d& v) { return {v[0], v[1], v[2]}; }
 
+// Section servo_gateway (the real servo loop; accel: model.accel_max_radps2, its default).
+void load_servo_gateway(Section sg, ServoGatewayConfig& g, const std::vector<double>& accel, int n) {
+  g.backend = sg.text("backend", g.backend, {"sim", "udp"});
+  g.period_s = sg.number("period_s", g.period_s, 1e-4, 0.01, "s");
+  g.servo_lag_s = sg.number("servo_lag_s", g.servo_lag_s, 0.0, 1.0, "s");
+  g.accel_max_radps2 = vecj(sg.numbers("accel_max_radps2", accel, 0.1, 1000.0, "rad/s^2", n));
+  g.board_address = sg.text("board_address", g.board_address);
+  if (!is_ipv4(g.board_address)) {
+    sg.fail_key("board_address", "expected an IPv4 address a.b.c.d, got '" + g.board_address + "'");
+  }
+  g.board_port = sg.integer("board_port", g.board_port, 1, 65535);
+  g.local_address = sg.text("local_address", g.local_address);
+  if (g.local_address != "auto" && !is_ipv4(g.local_address)) {
+    sg.fail_key("local_address", "expected auto (the interface toward board_address) or an IPv4 address a.b.c.d, got '" +
+                                     g.local_address + "'");
+  }
+  g.local_port = sg.integer("local_port", g.local_port, 1, 65535);
+  g.command_max_age_s = sg.number("command_max_age_s", g.command_max_age_s, 0.001, 1.0, "s");
+  g.handover_after_s = sg.number("handover_after_s", g.handover_after_s, 0.001, 1.0, "s");
+  if (g.handover_after_s >= g.command_max_age_s) {
+    sg.fail_key("handover_after_s", "must be below servo_gateway.command_max_age_s (" + std::to_string(g.command_max_age_s) +
+                                    " s): a standby must take over before the head is stopped");
+  }
+  g.command_max_transit_excess_s =
+      sg.number("command_max_transit_excess_s", g.command_max_transit_excess_s, 0.001, 1.0, "s");
+  g.apply_on_arrival = sg.boolean("apply_on_arrival", g.apply_on_arrival);
+  g.apply_on_arrival_min_wait_s =
+      sg.number("apply_on_arrival_min_wait_s", g.apply_on_arrival_min_wait_s, 0.0, 0.0009, "s");
+  g.sched_fifo_priority = sg.integer("sched_fifo_priority", g.sched_fifo_priority, 0, 99);
+  g.lock_memory = sg.boolean("lock_memory", g.lock_memory);
+  sg.finish();
+}
+
 }  // namespace
 
 GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir,
@@ -487,36 +520,7 @@ GazeConfig load_config_string(const std::string& yaml, const std::string& source
   sv.controller.servo_phase_target_s = cs.number("servo_phase_target_s", sv.controller.servo_phase_target_s, 0.0, 0.001, "s");
   cs.finish();
 
-  Section sg = top.child("servo_gateway");
-  sv.servo.backend = sg.text("backend", sv.servo.backend, {"sim", "udp"});
-  sv.servo.period_s = sg.number("period_s", sv.servo.period_s, 1e-4, 0.01, "s");
-  sv.servo.servo_lag_s = sg.number("servo_lag_s", sv.servo.servo_lag_s, 0.0, 1.0, "s");
-  sv.servo.accel_max_radps2 = vecj(sg.numbers("accel_max_radps2", accel, 0.1, 1000.0, "rad/s^2", n));
-  sv.servo.board_address = sg.text("board_address", sv.servo.board_address);
-  if (!is_ipv4(sv.servo.board_address)) {
-    sg.fail_key("board_address", "expected an IPv4 address a.b.c.d, got '" + sv.servo.board_address + "'");
-  }
-  sv.servo.board_port = sg.integer("board_port", sv.servo.board_port, 1, 65535);
-  sv.servo.local_address = sg.text("local_address", sv.servo.local_address);
-  if (sv.servo.local_address != "auto" && !is_ipv4(sv.servo.local_address)) {
-    sg.fail_key("local_address", "expected auto (the interface toward board_address) or an IPv4 address a.b.c.d, got '" +
-                                     sv.servo.local_address + "'");
-  }
-  sv.servo.local_port = sg.integer("local_port", sv.servo.local_port, 1, 65535);
-  sv.servo.command_max_age_s = sg.number("command_max_age_s", sv.servo.command_max_age_s, 0.001, 1.0, "s");
-  sv.servo.handover_after_s = sg.number("handover_after_s", sv.servo.handover_after_s, 0.001, 1.0, "s");
-  if (sv.servo.handover_after_s >= sv.servo.command_max_age_s) {
-    sg.fail_key("handover_after_s", "must be below servo_gateway.command_max_age_s (" + std::to_string(sv.servo.command_max_age_s) +
-                                    " s): a standby must take over before the head is stopped");
-  }
-  sv.servo.command_max_transit_excess_s =
-      sg.number("command_max_transit_excess_s", sv.servo.command_max_transit_excess_s, 0.001, 1.0, "s");
-  sv.servo.apply_on_arrival = sg.boolean("apply_on_arrival", sv.servo.apply_on_arrival);
-  sv.servo.apply_on_arrival_min_wait_s =
-      sg.number("apply_on_arrival_min_wait_s", sv.servo.apply_on_arrival_min_wait_s, 0.0, 0.0009, "s");
-  sv.servo.sched_fifo_priority = sg.integer("sched_fifo_priority", sv.servo.sched_fifo_priority, 0, 99);
-  sv.servo.lock_memory = sg.boolean("lock_memory", sv.servo.lock_memory);
-  sg.finish();
+  load_servo_gateway(top.child("servo_gateway"), sv.servo, accel, n);
 
   Section mo = top.child("monitor");
   // HOST:PORT (port 0: a free one), "" or "off": the Prometheus exporter and the web view alike.

@@ -37,7 +37,7 @@
 //           FILE.csv: the head base moves (docs/CORE.md "Egomotion
 //           compensation"): the trajectories are in the world frame W and
 //           the cameras see them from the moving base B, the base's time 0
-//           being this gateway's epoch (the servo gateway's simulated base
+//           being this gateway's epoch (the simulator's gaze_sim_base
 //           takes the same origin from gaze/target_truth, whose
 //           trajectory_time_s is the time since the epoch); the truth stays
 //           the target in B at its instant.
@@ -122,8 +122,8 @@ int main(int argc, char** argv) {
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_option("--base-motion", base_motion,
                  "sim: a moving head base, torso-yaw | walk | FILE.csv (header t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad): "
-                 "the trajectories are in the world frame and seen from the moving base (the same --base-motion as the "
-                 "servo gateway's; docs/CORE.md \"Egomotion compensation\")");
+                 "the trajectories are in the world frame and seen from the moving base (the same --base-motion as "
+                 "gaze_sim_base's; docs/CORE.md \"Egomotion compensation\")");
   app.add_option("--seed", seed, "sim: camera noise seed (overrides camera.seed)")
       ->check(CLI::Range(int64_t{0}, int64_t{2000000000}));
   app.add_option("--replay", replay_path,
