@@ -54,6 +54,7 @@ TEST_P(ConfigStartup, BrokenConfigurationIsAClearErrorAndExitStatus2) {
     if (!c.yaml.empty()) std::ofstream(path) << c.yaml;
     std::vector<std::string> argv = {exe, "--config", path};
     if (name == "gaze_monitor") argv.insert(argv.end(), {"--out", dir + "/out_" + c.name, "--prometheus", "", "--web", "off"});
+    if (name == "gaze_sim_base") argv.insert(argv.end(), {"--base-motion", "torso-yaw"});
     testing::ProcessGroup procs;
     procs.start(name, argv, dir + "/" + c.name + ".log");
     const int st = procs.wait(0, 20s);
@@ -66,6 +67,7 @@ TEST_P(ConfigStartup, BrokenConfigurationIsAClearErrorAndExitStatus2) {
   setenv("GAZE_ROBOT_ID", "two heads", 1);
   std::vector<std::string> argv = {exe, "--config", testing::source_dir() + "/config/gaze.yaml"};
   if (name == "gaze_monitor") argv.insert(argv.end(), {"--out", dir + "/out_env", "--prometheus", "", "--web", "off"});
+  if (name == "gaze_sim_base") argv.insert(argv.end(), {"--base-motion", "torso-yaw"});
   testing::ProcessGroup procs;
   procs.start(name, argv, dir + "/env_robot_id.log");
   const int st = procs.wait(0, 20s);
@@ -78,7 +80,8 @@ TEST_P(ConfigStartup, BrokenConfigurationIsAClearErrorAndExitStatus2) {
 
 INSTANTIATE_TEST_SUITE_P(Services, ConfigStartup,
                          ::testing::Values(std::string(GAZE_BIN_DIR) + "/vision_gateway", std::string(GAZE_BIN_DIR) + "/gaze_controller",
-                                           std::string(GAZE_BIN_DIR) + "/servo_gateway", std::string(GAZE_BIN_DIR) + "/gaze_monitor"),
+                                           std::string(GAZE_BIN_DIR) + "/servo_gateway", std::string(GAZE_BIN_DIR) + "/gaze_monitor",
+                                           std::string(GAZE_BIN_DIR) + "/gaze_sim_base"),
                          [](const auto& p) { return p.param.substr(p.param.find_last_of('/') + 1); });
 
 }  // namespace

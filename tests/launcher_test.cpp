@@ -196,7 +196,7 @@ TEST_F(Launcher, AnOutThatCannotBeMadeStopsItWithStatus2) {
 }
 
 TEST(Executables, PrintTheProjectVersion) {
-  for (const char* exe : {"vision_gateway", "gaze_controller", "servo_gateway", "gaze_monitor", "gaze_sim", "gazectl",
+  for (const char* exe : {"vision_gateway", "gaze_controller", "servo_gateway", "gaze_sim_base", "gaze_monitor", "gaze_sim", "gazectl",
                           "vision_udp_send"}) {
     const std::string cmd = std::string(GAZE_BIN_DIR) + "/" + exe + " --version 2>&1";
     FILE* p = popen(cmd.c_str(), "r");

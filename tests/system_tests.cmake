@@ -16,7 +16,7 @@ add_executable(launcher_test launcher_test.cpp)
 target_link_libraries(launcher_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(launcher_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" GAZE_VERSION="${PROJECT_VERSION}")
-add_dependencies(launcher_test vision_gateway vision_udp_send gaze_controller servo_gateway gaze_monitor gaze_sim gazectl)
+add_dependencies(launcher_test vision_gateway vision_udp_send gaze_controller servo_gateway gaze_sim_base gaze_monitor gaze_sim gazectl)
 gtest_discover_tests(launcher_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 300 RESOURCE_LOCK gaze_dds_domain_66)
 # Two launchers on one machine and domain: robot ids keep them apart; the same
