@@ -7,6 +7,7 @@
 #include "gaze/gaze_controller.hpp"
 #include "gaze/sim_camera.hpp"
 #include "gaze/servo_core.hpp"
+#include "gaze/servo_node.hpp"
 #include "gaze/sim_head.hpp"
 #include "gaze/sole_source.hpp"
 #include "gaze/trajectory.hpp"
@@ -19,6 +20,7 @@
 #include <cstdlib>
 #include <new>
 #include <string>
+#include <string_view>
 
 namespace {
 
@@ -405,6 +407,69 @@ TEST(Allocation, ServoCoreWithFaultsAndSoleSourceAllocateNothing) {
   EXPECT_EQ(counter.deletes(), 0);
   EXPECT_EQ(core.counters().faults, 3u);
   EXPECT_TRUE(by_strength.intrusion());
+}
+
+// The servo gateway's node around the core: offers with the intrusion
+// trackers, regular ticks and ticks between them, the records, the health
+// text, an intrusion and the shutdown ramp.
+TEST(Allocation, ServoNodeTicksBetweenTicksIntrusionAndShutdownAllocateNothing) {
+  const gaze::HeadModel model = head();
+  gaze::servo::ServoNodeParams p;
+  gaze::servo::ServoNode node(model, VecJ::Constant(6, 20.0), p);
+  VecJ q = model.centre(), qd = VecJ::Zero(6);
+  const double v[8] = {0.2, 0, 0, 0, 0, 0.2, 0, 0};
+  int64_t mono = 1000000000;
+  uint64_t seq = 0;
+  long health_chars = 0;
+  auto input = [&](int64_t now) {
+    gaze::servo::NodeTickInput in;
+    in.mono_ns = now;
+    in.rt_ns = now;
+    in.step_mono_ns = now;
+    in.have_state = true;
+    in.q_rad = &q;
+    in.qd_radps = &qd;
+    in.alive_writers = 1;
+    return in;
+  };
+  auto offer = [&](uint64_t writer, uint32_t id, int64_t now) {
+    gaze::servo::CommandSample c;
+    c.writer = writer;
+    c.strength = 100;
+    c.seq = ++seq;
+    c.controller_id = id;
+    c.n_joints = 6;
+    c.velocity_radps = v;
+    c.stamp_rt_ns = now - 200000;
+    node.offer(c, true);
+  };
+  auto tick = [&](int k) {
+    mono += 1000000;
+    if (k % 30 == 15) {  // a command between two ticks
+      const int64_t now = mono + 300000;
+      if (node.applies_on_wake(mono + 1000000, now)) {
+        node.begin_between(mono + 1000000, now, now);
+        offer(11, 1, now);
+        if (const gaze::servo::NodeOutput* o = node.tick_between(input(now))) qd = *o->tick->velocity_radps;
+      }
+    }
+    node.begin_tick(mono, mono, mono - 500000, 1);
+    if (k % 30 == 0) offer(11, 1, mono);
+    if (k == 2000) offer(12, 1, mono);  // a second controller with the same id: intrusion
+    const gaze::servo::NodeOutput& o = node.tick(input(mono));
+    qd = *o.tick->velocity_radps;
+    if (o.health_due) health_chars += static_cast<long>(std::string_view(node.health_text({})).size());
+  };
+  tick(0);
+  AllocationCounter counter;
+  for (int k = 1; k <= 3000; ++k) tick(k);
+  for (int k = 0; k < 100; ++k) node.shutdown_tick(true, q);
+  counter.stop();
+  EXPECT_EQ(counter.news(), 0);
+  EXPECT_EQ(counter.deletes(), 0);
+  EXPECT_GT(node.between_ticks(), 50u);
+  EXPECT_EQ(node.exit_status(), 4);
+  EXPECT_GT(health_chars, 0);
 }
 
 }  // namespace
