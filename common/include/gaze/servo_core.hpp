@@ -2,12 +2,15 @@
 /// The servo gateway's policy, without middleware (the service is a thin
 /// adapter around it, as MoveIt Servo splits its core from its node): which
 /// joint velocity command the 1 kHz servo loop applies, or why it stops.
+/// gaze::servo::ServoNode (servo_node.hpp) owns one and adds what the
+/// service's loop decides around it (intrusions, when to apply between
+/// ticks, records, decimation, health).
 ///
-/// Per servo tick the adapter (1) reads the clocks once (watch_clock),
+/// Per servo tick the caller (1) reads the clocks once (watch_clock),
 /// (2) offers every received command (offer), (3) calls tick with the
 /// backend's state and the number of alive command writers, and sends the
 /// returned velocity to the backend. A command may also be applied on its
-/// arrival, between two regular ticks: the adapter then runs (2) and (3) at
+/// arrival, between two regular ticks: the caller then runs (2) and (3) at
 /// that instant with TickInput::ramp_fraction, the part of a period since the
 /// previous tick (and the rest at the next regular tick), so that the
 /// acceleration limit holds over every period whatever the ticks.
@@ -23,7 +26,7 @@
 ///    nothing and holds nothing, and is reported.
 ///  - Ages are measured on this process's CLOCK_MONOTONIC from receipt (the
 ///    instant offer() is given: the tick that takes the command; for one
-///    applied on arrival, the adapter gives the next regular tick, so that
+///    applied on arrival, ServoNode gives the next regular tick, so that
 ///    every writer's commands are aged alike).
 ///  - Arbitration between controllers (a primary and hot standbys): the
 ///    strongest writer (DDS ownership strength of the writer, as discovered)
