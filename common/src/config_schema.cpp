@@ -414,7 +414,7 @@ Section ik_keys() {
       b.number(GAZE_KEY(limit_margin_rad), 0.0, 0.5, "rad", "kept from each position limit"),
       b.number(GAZE_KEY(velocity_margin), 0.5, 0.999, "(-)", "eq. (20) evaluated at most at this fraction of qd_max"),
       b.number(GAZE_KEY(stop_lag_s), 0.0, 0.2, "s",
-               "the servos' velocity lag (`sim_head.time_constant_s`), added to the period in the stopping-distance "
+               "the servos' velocity lag (as `servo_gateway.servo_lag_s`), added to the period in the stopping-distance "
                "check"),
       b.number(GAZE_KEY(velocity_weight_smoothing), 0.01, 1.0, "(-)",
                "s: eq. (21) low-pass filtered, W_vel += s (eq. 21 - W_vel) per cycle (beyond the paper); 1 = eq. "
@@ -519,8 +519,12 @@ Section sim_head_keys() {
   using S = SimHeadParams;
   const auto b = in<S>([](auto& c) -> auto& { return c.sim_head; });
   Section s{"sim_head", {
-      b.number(GAZE_KEY(servo_period_s), 1e-4, 0.01, "s", "servo loop period of the simulated head (1 kHz)"),
-      b.number(GAZE_KEY(time_constant_s), 0.0, 1.0, "s", "first-order velocity lag of the servos")
+      b.number(GAZE_KEY(servo_period_s), 1e-4, 0.01, "s",
+               "the simulated head's servo period in the in-process simulator (`gaze_sim`); the servo gateway's loop "
+               "is `servo_gateway.period_s`"),
+      b.number(GAZE_KEY(time_constant_s), 0.0, 1.0, "s",
+               "first-order velocity lag of the simulated servos (also the servo gateway's simulated backend); the "
+               "real loop's safety layer uses `servo_gateway.servo_lag_s`")
   }, {}};
   return s;
 }
@@ -729,6 +733,19 @@ Section servo_gateway_keys() {
   Section s{"servo_gateway", {
       b.text(GAZE_KEY(backend), {"sim", "udp"},
              "sim: the core's simulated head; udp: servo boards (docs/WIRE_FORMATS.md)"),
+      // The real servo loop's timing and limits (sim_head configures only the simulated head).
+      b.number(GAZE_KEY(period_s), 1e-4, 0.01, "s",
+               "the real servo loop's tick (the simulated backend is stepped on it); `sim_head.servo_period_s` is the "
+               "in-process simulator's only"),
+      b.number(GAZE_KEY(servo_lag_s), 0.0, 1.0, "s",
+               "the servos' velocity lag, kept as extra room before each position limit by the safety layer"),
+      joint_list("accel_max_radps2", 0.1, 1000.0, "rad/s^2",
+                 "the safety layer's acceleration ramp, one per joint (commented out in config/gaze.yaml: a 6-value "
+                 "list would not fit the 7-joint variant)",
+                 [](const GazeConfig& c) { return list_value(to_list(c.services.servo.accel_max_radps2)); },
+                 [](GazeConfig& c, const Value& v) { c.services.servo.accel_max_radps2 = to_vecj(v.list); })
+          .defaults([](const GazeConfig& c) { return list_value(to_list(c.controller.ik.accel_max)); })
+          .default_is("`model.accel_max_radps2` (of the model variant run)"),
       b.text(GAZE_KEY(board_address), "udp backend: the servo board")
           .range_is("an IPv4 address a.b.c.d")
           .after([](const Context& x) {

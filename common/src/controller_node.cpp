@@ -38,7 +38,7 @@ ControllerNodeParams controller_node_params(const GazeConfig& cfg, uint32_t cont
   p.service = cfg.services.controller;
   p.liveliness_lease_s = cfg.services.dds.liveliness_lease_s;
   p.camera_period_s = cfg.camera.period_s;
-  p.servo_period_s = cfg.sim_head.servo_period_s;
+  p.servo_period_s = cfg.services.servo.period_s;
   p.deadline_margin = cfg.services.dds.deadline_margin;
   return p;
 }

@@ -4,7 +4,10 @@
 /// Out-of-range enum values from the wire are mapped to values the core's
 /// validation refuses, never cast blindly. No allocation.
 #include "gaze/controller_node.hpp"
+#include "gaze/egomotion.hpp"
 #include "gaze/goals.hpp"
+#include "gaze/head_model.hpp"
+#include "gaze/servo_node.hpp"
 #include "gaze_msgs.h"
 
 #include <cstdint>
@@ -30,5 +33,28 @@ BaseMotionSample base_motion_from_idl(const gaze_msgs_BaseMotion& b, int64_t rx_
 ServoApplySample servo_apply_from_idl(const gaze_msgs_ServoApply& a);
 void command_to_idl(const CommandReport& c, gaze_msgs_JointCommand& out);
 void status_to_idl(const StatusReport& s, gaze_msgs_ControllerStatus& out);
+
+// ---- the servo gateway (gaze::servo::ServoNode) and the simulated base ----
+
+/// The joint state the servo gateway publishes: the backend's measured state
+/// (stamp_ns: its sampling instant), the velocity last sent, the mode and the
+/// command in use (0, 0: none), the sum of this computer's clock steps.
+struct JointStateFields {
+  int64_t stamp_ns = 0;
+  uint64_t seq = 0;
+  const VecJ* q_rad = nullptr;
+  const VecJ* qd_radps = nullptr;
+  const VecJ* command_radps = nullptr;
+  servo::Mode mode = servo::Mode::kIdle;
+  uint64_t applied_command_seq = 0;
+  uint32_t applied_controller_id = 0;
+  int64_t clock_steps_ns = 0;
+};
+void joint_state_to_idl(const JointStateFields& f, gaze_msgs_JointState& out);
+/// An apply record of the servo gateway's node.
+void servo_apply_to_idl(const servo::ApplyRecord& a, gaze_msgs_ServoApply& out);
+/// One base-motion sample (the simulated IMU's, t_s its base time) stamped
+/// at epoch_rt_ns + t_s on the realtime clock.
+void base_motion_to_idl(const BaseMotion& b, int64_t epoch_rt_ns, uint64_t seq, gaze_msgs_BaseMotion& out);
 
 }  // namespace gaze::dds
