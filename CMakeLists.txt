@@ -26,18 +26,9 @@ if(GAZE_SANITIZE)
   add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
 endif()
 
-# Mutation builds (docs/FAULTS.md, "Mutation checks"): a deliberately broken
-# product in a tree of its own (scripts/mutation-checks.sh), to show that the
-# fault and timing tests catch it. Never set in a normal build.
-set(GAZE_MUTATION "" CACHE STRING "Deliberate defect to build in (empty: none): SKIP_TICKS | LATE_STALE | NO_HANDOVER | HOLD_VELOCITY | REALTIME_AGES | RIGHT_PAN_HELD | EGOMOTION_SIGN")
-set_property(CACHE GAZE_MUTATION PROPERTY STRINGS "" SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN)
-if(GAZE_MUTATION)
-  if(NOT GAZE_MUTATION MATCHES "^(SKIP_TICKS|LATE_STALE|NO_HANDOVER|HOLD_VELOCITY|REALTIME_AGES|RIGHT_PAN_HELD|EGOMOTION_SIGN)$")
-    message(FATAL_ERROR "GAZE_MUTATION=${GAZE_MUTATION}: expected SKIP_TICKS, LATE_STALE, NO_HANDOVER, HOLD_VELOCITY, REALTIME_AGES, RIGHT_PAN_HELD or EGOMOTION_SIGN")
-  endif()
-  message(WARNING "Mutation build: GAZE_MUTATION_${GAZE_MUTATION} (a deliberately broken product, for the mutation checks)")
-  add_compile_definitions(GAZE_MUTATION_${GAZE_MUTATION}=1)
-endif()
+# Mutation checks (docs/MUTATIONS.md): deliberately broken builds are patches
+# (scripts/mutations/*.patch) applied to a scratch copy of the tree by
+# scripts/mutation-checks.sh; the product's code holds no hook for them.
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(urdfdom REQUIRED)

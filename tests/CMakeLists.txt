@@ -69,6 +69,16 @@ target_include_directories(bench_control_cycle SYSTEM PRIVATE ${orocos_kdl_INCLU
 target_link_libraries(bench_control_cycle PRIVATE gaze_core benchmark::benchmark ${orocos_kdl_LIBRARIES})
 target_compile_definitions(bench_control_cycle PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+# The shape of the product code (docs/ARCHITECTURE.md): no function over 150
+# lines in common/ and services/; every mutation patch still applies to the
+# tree (a patch that rots would leave its mutation check unable to run).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME ProductCode.NoFunctionOver150Lines
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check-function-length.py common services
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+add_test(NAME MutationPatches.ApplyToTheTree COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/mutation-checks.sh --check-patches
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+
 # Tests of the distributed system (multi-process on the loopback Cyclone
 # configuration), one CMake fragment per area.
 foreach(_frag dds_tests vision_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests deploy_tests)

@@ -325,7 +325,7 @@ gaze::SimSummary run(const std::string& trajectory, const std::string& base, boo
 
 // The goal: a static target while the torso yaws +-20 deg at 0.5 Hz:
 // at least 5 times lower rms with compensation on. Catches: the compensation
-// sign flipped (-DGAZE_MUTATION=EGOMOTION_SIGN: on 2.4 deg rms, worse than
+// sign flipped (scripts/mutation-checks.sh EGOMOTION_SIGN: on 2.4 deg rms, worse than
 // off... see docs/MUTATIONS.md), observations mapped with the pose at
 // arrival instead of capture, the feedforward left without the base's part.
 TEST(EgomotionClosedLoop, StaticTargetTorsoYawFiveTimesLowerRms) {

@@ -613,7 +613,7 @@ TEST(Faults, HotStandbyTakesOverWhenThePrimaryDies) {
 // The head must keep tracking or stop safely, and never hold a stale
 // velocity: every nonzero command the servo applies is one that this process
 // saw the controller publish less than command_max_age (+15 ms) before.
-// (Caught with -DGAZE_MUTATION=REALTIME_AGES, the servo judging command
+// (Caught by scripts/mutation-checks.sh REALTIME_AGES, the servo judging command
 // ages on realtime stamps as it did before: the controller's clock 1 s
 // behind makes every command look 1 s old, the head stops and never tracks
 // again.)

@@ -99,7 +99,7 @@ TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
 // vergence against the true target, and eyes.csv / eyes.png. Judged against
 // the true target (the monitor's gaze/target_truth) and the in-process run.
 // Catches: a service left on the 6-joint model (joint-count refusals, no
-// motion), a right eye that is not driven (GAZE_MUTATION_RIGHT_PAN_HELD: a
+// motion), a right eye that is not driven (scripts/mutation-checks.sh RIGHT_PAN_HELD: a
 // vergence error of degrees), a summary without the eyes.
 TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
   constexpr double kVergenceMaxDeg = 1.5;

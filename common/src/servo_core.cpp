@@ -59,9 +59,6 @@ ServoCore::ServoCore(const HeadModel& model, const VecJ& accel_max_radps2, const
   if (p.handover_after_s >= p.command_max_age_s) {
     throw std::invalid_argument("ServoCore: handover_after_s must be below command_max_age_s (a standby takes over before the stop)");
   }
-#ifdef GAZE_MUTATION_LATE_STALE
-  max_age_ns_ += 100000000;  // mutation check (docs/FAULTS.md): staleness detected 100 ms late
-#endif
   tp_.excess_max_ns = to_ns(p.transit_excess_max_s);
   tp_.confirm = 0;           // step-free transits: late stays late
   tp_.forget_per_s = 1e-4;   // only the clocks' frequency drift
@@ -179,11 +176,7 @@ ServoCore::Slot* ServoCore::best_other(const Slot* except, int64_t mono_ns, int6
 
 bool ServoCore::may_take(int32_t strength, int64_t mono_ns) const {
   if (!owner_ || strength > owner_->strength) return true;
-#ifdef GAZE_MUTATION_NO_HANDOVER
-  return false;  // mutation check (docs/FAULTS.md): no hand-over before the stop timeout clears the owner
-#else
   return age_ns(*owner_, mono_ns) > handover_ns_;
-#endif
 }
 
 void ServoCore::take_ownership(Slot* s, TickOutput& o) {
@@ -235,11 +228,9 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
     if (&s == owner_ || !s.pending || s.writer == 0) continue;
     if (may_take(s.strength, now) && (want == owner_ || s.strength > want->strength)) want = &s;
   }
-#ifndef GAZE_MUTATION_NO_HANDOVER
   if (want == owner_ && owner_ && age_ns(*owner_, now) > handover_ns_) {
     if (Slot* other = best_other(owner_, now, handover_ns_)) want = other;
   }
-#endif
   take_ownership(want, o);
   if (owner_) o.owner_controller_id = owner_->controller_id;
 
@@ -253,12 +244,6 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   } else if (age_ns(*owner_, now) > max_age_ns_) {
     cause = StopCause::kCommandTimeout;
   }
-#ifdef GAZE_MUTATION_REALTIME_AGES
-  // Mutation check (docs/FAULTS.md): the age judged on the sender's realtime stamp, as before.
-  if (cause == StopCause::kCommandTimeout || cause == StopCause::kNone) {
-    cause = owner_ && in.rt_ns - owner_->stamp_rt_ns > max_age_ns_ ? StopCause::kCommandTimeout : StopCause::kNone;
-  }
-#endif
   o.cause = cause;
   o.owner_active = owner_ && cause == StopCause::kNone;
   o.owner_seq = owner_ ? owner_->seq : 0;
@@ -277,9 +262,6 @@ const TickOutput& ServoCore::tick(const TickInput& in) {
   const VecJ& q = last_q_;  // without a state, the limiter's position guard uses the last measured position
   const uint64_t cut_before = limiter_.counters().velocity_clamped + limiter_.counters().position_guarded;
   bool hold = false;
-#ifdef GAZE_MUTATION_HOLD_VELOCITY
-  hold = owner_ != nullptr && in.have_state;  // mutation check: the last velocity is held whatever happens
-#endif
   if (cause != StopCause::kNone && !hold) {
     limiter_.stop(q, in.ramp_fraction);
     if (mode_ == Mode::kTracking) {
