@@ -1,4 +1,11 @@
-# The pure core: kinematics, estimation, control, simulation. No middleware.
+# The libraries of common/ (docs/CORE.md "Libraries"), none with middleware:
+#   gaze_core       the product's core (common/include, common/src): head model,
+#                   kinematics, estimation, control, IK, the configuration loader;
+#   gaze_metrics    run metrics (common/metrics): the summaries of a run from its
+#                   per-cycle records, for the simulator and the monitor's report;
+#   gaze_simulator  the simulator (common/sim): simulated head, camera, IMU and
+#                   base motion, trajectories, the closed-loop runner, goal scripts.
+# gaze_core never includes or links the other two (tests/check-deps.sh).
 add_library(gaze_core STATIC
   src/head_model.cpp
   src/kinematics.cpp
@@ -7,12 +14,6 @@ add_library(gaze_core STATIC
   src/inverse_kinematics.cpp
   src/gaze_controller.cpp
   src/goals.cpp
-  src/goal_script.cpp
-  src/sim_head.cpp
-  src/sim_camera.cpp
-  src/trajectory.cpp
-  src/trajectory_suite.cpp
-  src/closed_loop.cpp
   src/config.cpp
   src/servo_limiter.cpp
   src/servo_core.cpp
@@ -22,6 +23,7 @@ add_library(gaze_core STATIC
   src/posture.cpp
   src/vergence.cpp
   src/egomotion.cpp
+  src/target_position.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The version of every executable's --version, in one place: project(VERSION).
@@ -30,9 +32,11 @@ configure_file(version/install.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/gaze
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(gaze_core
   PUBLIC Eigen3::Eigen
-  PRIVATE urdfdom::urdfdom_model yaml-cpp nlohmann_json::nlohmann_json)
+  PRIVATE urdfdom::urdfdom_model yaml-cpp)
 # Eigen's own code trips -Wconversion/-Wshadow; treat its headers as system headers.
 get_target_property(_eigen_inc Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
 target_include_directories(gaze_core SYSTEM PUBLIC ${_eigen_inc})
 
+add_subdirectory(metrics)
+add_subdirectory(sim)
 add_subdirectory(dds)

@@ -2,7 +2,10 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 # Unit tests of the core (one executable per file). GAZE_SOURCE_DIR lets the
-# tests find config/ whatever the working directory.
+# tests find config/ whatever the working directory. The tests that use the
+# simulator (simulated head, trajectories, the closed loop) link it too.
+set(_gaze_sim_users inverse_kinematics_test trajectory_test alloc_test egomotion_test
+    paper_experiment_test config_test gaze_goals_test quality_test vergence_sim_test)
 foreach(_gaze_test
     head_model_test
     kinematics_test
@@ -21,6 +24,9 @@ foreach(_gaze_test
     egomotion_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
+  if(_gaze_test IN_LIST _gaze_sim_users)
+    target_link_libraries(${_gaze_test} PRIVATE gaze_simulator)
+  endif()
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
 endforeach()
@@ -29,6 +35,9 @@ endforeach()
 foreach(_gaze_test paper_experiment_test config_test gaze_goals_test quality_test vergence_sim_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
+  if(_gaze_test IN_LIST _gaze_sim_users)
+    target_link_libraries(${_gaze_test} PRIVATE gaze_simulator)
+  endif()
   target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
 endforeach()
@@ -58,6 +67,6 @@ target_compile_definitions(bench_control_cycle PRIVATE GAZE_SOURCE_DIR="${PROJEC
 
 # Tests of the distributed system (multi-process on the loopback Cyclone
 # configuration), one CMake fragment per area.
-foreach(_frag dds_tests vision_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests deploy_tests)
+foreach(_frag deps_tests dds_tests vision_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests deploy_tests)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${_frag}.cmake OPTIONAL)
 endforeach()

@@ -7,7 +7,8 @@ find_package(civetweb CONFIG REQUIRED)
 # The recording and its report, also linked by tests/gaze_monitor_recorder_test.cpp.
 add_library(gaze_monitor_recording STATIC recorder.cpp report.cpp sqlite.cpp cycle_join.cpp live_view.cpp)
 target_include_directories(gaze_monitor_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(gaze_monitor_recording PUBLIC gaze_dds SQLite::SQLite3 nlohmann_json::nlohmann_json)
+# The report's tracking figures are the run metrics of the simulator (gaze_metrics).
+target_link_libraries(gaze_monitor_recording PUBLIC gaze_dds gaze_metrics SQLite::SQLite3 nlohmann_json::nlohmann_json)
 
 add_executable(gaze_monitor
   main.cpp

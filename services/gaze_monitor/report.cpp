@@ -3,7 +3,7 @@
 #include "recorder.hpp"
 #include "sqlite.hpp"
 
-#include "gaze/closed_loop.hpp"
+#include "gaze/run_metrics.hpp"
 #include "gaze/inverse_kinematics.hpp"
 #include "gaze/kinematics.hpp"
 #include "gaze/vergence.hpp"

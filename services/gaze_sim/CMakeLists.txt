@@ -1,5 +1,5 @@
 add_executable(gaze_sim main.cpp)
-target_link_libraries(gaze_sim PRIVATE gaze_core)
+target_link_libraries(gaze_sim PRIVATE gaze_simulator)
 find_package(CLI11 REQUIRED)
 target_link_libraries(gaze_sim PRIVATE CLI11::CLI11)
 install(TARGETS gaze_sim RUNTIME DESTINATION bin)

@@ -4,6 +4,7 @@
 // (1 kHz). Prints a summary; optionally writes per-cycle CSV and summary JSON.
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
+#include "gaze/make_trajectory.hpp"
 
 #include "gaze/install.hpp"
 #include "gaze/version.hpp"

@@ -9,6 +9,9 @@
 // activate() before the loop; read() at the start of every tick, write() at
 // its end; deactivate() after the final stop. read() says what it could do
 // in a status, never in a bare bool.
+// The simulator (gaze_simulator): the sim backend's head, and main.cpp's
+// simulated moving base and IMU (--base-motion).
+#include "gaze/base_motion_sim.hpp"
 #include "gaze/head_model.hpp"
 #include "gaze/sim_head.hpp"
 

@@ -9,9 +9,10 @@ add_library(vision_wire STATIC wire.cpp replay_log.cpp)
 target_include_directories(vision_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(vision_wire PUBLIC gaze_core)
 
-# The sources (UDP socket, sim camera, replay) without DDS.
+# The sources (UDP socket, sim camera, replay) without DDS; the simulated
+# camera is the simulator's (gaze_simulator).
 add_library(vision_sources STATIC sources.cpp)
-target_link_libraries(vision_sources PUBLIC vision_wire gaze_core spdlog::spdlog)
+target_link_libraries(vision_sources PUBLIC vision_wire gaze_core gaze_simulator spdlog::spdlog)
 
 add_executable(vision_gateway main.cpp gateway.cpp)
 target_link_libraries(vision_gateway PRIVATE vision_sources gaze_dds CLI11::CLI11)

@@ -63,6 +63,7 @@
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
+#include "gaze/make_trajectory.hpp"
 
 #include "gaze/install.hpp"
 #include "gaze/version.hpp"

@@ -6,7 +6,7 @@
 #include "replay_log.hpp"
 #include "wire.hpp"
 
-#include "gaze/egomotion.hpp"
+#include "gaze/base_motion_sim.hpp"
 #include "gaze/sim_camera.hpp"
 #include "gaze/trajectory.hpp"
 

@@ -1,6 +1,6 @@
 #include "wire.hpp"
 
-#include "gaze/trajectory.hpp"
+#include "gaze/target_position.hpp"
 
 #include <bit>
 #include <cinttypes>

@@ -3,12 +3,9 @@
 /// yaml-cpp into the typed parameter structs of the core. Every key is
 /// optional (the struct default applies) but, when present, must have the
 /// right type and lie in its documented range; unknown keys are errors.
-#include "gaze/closed_loop.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "gaze/head_model.hpp"
-#include "gaze/sim_camera.hpp"
-#include "gaze/sim_head.hpp"
-#include "gaze/trajectory.hpp"
+#include "gaze/sim_params.hpp"
 
 #include <memory>
 #include <stdexcept>
@@ -138,10 +135,5 @@ GazeConfig load_config(const std::string& path, const std::string& model_variant
 /// Same from YAML text; `source` names it in messages, `base_dir` resolves the URDF path.
 GazeConfig load_config_string(const std::string& yaml, const std::string& source, const std::string& base_dir,
                               const std::string& model_variant = "");
-
-/// Builds the trajectory named on a command line: "paper", "static", "step", "figure8",
-/// "point:X,Y,Z" or a CSV path. Throws TrajectoryError for an unknown name (listing the
-/// named ones) and for a position check_target_position refuses (limit: vision max_range_m).
-std::unique_ptr<Trajectory> make_trajectory(const std::string& spec, const GazeConfig& config);
 
 }  // namespace gaze

@@ -385,31 +385,6 @@ std::unique_ptr<Trajectory> make_step_trajectory(const Eigen::Vector3d& p0_m, co
   return std::make_unique<StepTrajectory>(p0_m, p1_m, t_step_s, duration_s);
 }
 
-TargetPositionFault check_target_position(const Eigen::Vector3d& p_m, double max_range_m) noexcept {
-  if (!p_m.allFinite()) return TargetPositionFault::kNotFinite;
-  if (!(p_m.norm() <= max_range_m)) return TargetPositionFault::kOutOfRange;
-  if (!(p_m.x() > 0.0)) return TargetPositionFault::kBehindHead;
-  return TargetPositionFault::kNone;
-}
-
-const char* describe_target_position_fault(TargetPositionFault fault, const Eigen::Vector3d& p_m, double max_range_m,
-                                           char* buf, std::size_t size) noexcept {
-  if (size == 0) return buf;
-  switch (fault) {
-    case TargetPositionFault::kNone: std::snprintf(buf, size, "plausible"); break;
-    case TargetPositionFault::kNotFinite:
-      std::snprintf(buf, size, "expected finite x, y, z, got (%g, %g, %g) m", p_m.x(), p_m.y(), p_m.z());
-      break;
-    case TargetPositionFault::kOutOfRange:
-      std::snprintf(buf, size, "expected |p| <= %g m, got %g m (metres, not millimetres?)", max_range_m, p_m.norm());
-      break;
-    case TargetPositionFault::kBehindHead:
-      std::snprintf(buf, size, "expected x > 0 m (in front of the head), got %g m", p_m.x());
-      break;
-  }
-  return buf;
-}
-
 std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path, double max_range_m) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) {

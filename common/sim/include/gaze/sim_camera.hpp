@@ -3,6 +3,7 @@
 /// own phase, not locked to the control period), adds Gaussian noise sigma_R
 /// per axis (seeded), stamps the capture time and delivers each observation
 /// after latency_s, optionally dropping some.
+#include "gaze/sim_params.hpp"
 #include "gaze/target_estimator.hpp"
 #include "gaze/trajectory.hpp"
 
@@ -11,15 +12,7 @@
 
 namespace gaze {
 
-struct SimCameraParams {
-  double period_s = 0.050;   ///< frame period [s]
-  double phase_s = 0.007;    ///< first capture instant [s]
-  double latency_s = 0.040;  ///< capture -> delivery [s]
-  Eigen::Vector3d sigma_m{0.0156, 0.0088, 0.0050};  ///< noise std-dev per axis [m]
-  double dropout_probability = 0.0;  ///< chance that a frame is lost [0, 1)
-  uint64_t seed = 1;
-};
-
+/// SimCameraParams: gaze/sim_params.hpp (section camera).
 class SimCamera {
  public:
   SimCamera(const Trajectory& trajectory, const SimCameraParams& params);

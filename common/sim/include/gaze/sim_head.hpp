@@ -3,16 +3,11 @@
 /// velocity through a first-order lag with an acceleration limit, saturates at
 /// its velocity limit and stops hard at its position limits.
 #include "gaze/head_model.hpp"
+#include "gaze/sim_params.hpp"
 
 namespace gaze {
 
-struct SimHeadParams {
-  double servo_period_s = 0.001;  ///< servo loop period [s] (1 kHz)
-  double time_constant_s = 0.010; ///< first-order velocity lag [s]
-  VecJ accel_max_radps2;          ///< per-joint acceleration limit [rad/s^2]
-  VecJ q_initial_rad;             ///< start posture [rad]; empty = range centres
-};
-
+/// SimHeadParams: gaze/sim_params.hpp (section sim_head).
 class SimHead {
  public:
   SimHead(const HeadModel& model, const SimHeadParams& params);

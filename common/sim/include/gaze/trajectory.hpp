@@ -1,6 +1,9 @@
 #pragma once
 /// Target trajectories for the simulator: where the true target is, in the
 /// head base frame B (x forward, y left, z up), as a function of time.
+#include "gaze/sim_params.hpp"
+#include "gaze/target_position.hpp"
+
 #include <Eigen/Core>
 
 #include <cstddef>
@@ -46,22 +49,7 @@ class TrajectoryError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// Parameters of the paper's experiment (Sect. IV, Fig. 10): several rotations
-/// on an ellipse, then back and forth along a segment, then at rest, in a plane
-/// parallel to (y_B, z_B) at distance plane_x_m.
-struct PaperTrajectoryParams {
-  double plane_x_m = 1.10;          ///< distance of the motion plane [m]
-  double centre_y_m = 0.0;          ///< centre of the figure in y_B [m]
-  double centre_z_m = 0.15;         ///< centre of the figure in z_B [m] (camera height)
-  double ellipse_a_m = 0.40;        ///< major half-axis, along y_B [m]
-  double ellipse_b_m = 0.25;        ///< minor half-axis, along z_B [m]
-  int ellipse_turns = 3;            ///< number of rotations
-  double segment_length_m = 1.15;   ///< length of the back-and-forth segment [m]
-  double segment_angle_rad = 0.35;  ///< segment inclination in the (y,z) plane [rad]
-  int segment_passes = 4;           ///< number of single passes (there and back = 2)
-  double peak_speed_mps = 2.0;      ///< highest target speed reached [m/s]
-  double rest_s = 5.0;              ///< time at rest at the end [s]
-};
+/// PaperTrajectoryParams: gaze/sim_params.hpp (section paper_trajectory).
 
 /// The paper's experiment: starts at rest, turns (each at its own pace) and
 /// passes (rest to rest, reversing at the ends) are C2-smooth, the fastest
@@ -81,24 +69,7 @@ std::unique_ptr<Trajectory> make_step_trajectory(const Eigen::Vector3d& p0_m, co
 /// Throws std::invalid_argument for non-positive sizes or times.
 std::unique_ptr<Trajectory> make_figure_eight_trajectory(const Eigen::Vector3d& centre_m, double a_m, double b_m,
                                                          double period_s, double duration_s);
-/// Farthest plausible target from B by default [m] (config vision_gateway.max_range_m).
-inline constexpr double kDefaultMaxTargetRangeM = 5.0;
-
-/// Why a target position is not plausible (the first failing check, in this order).
-enum class TargetPositionFault {
-  kNone = 0,    ///< plausible
-  kNotFinite,   ///< a coordinate is NaN or infinite
-  kOutOfRange,  ///< |p| > max_range_m (for example a file in millimetres)
-  kBehindHead,  ///< x <= 0: not in front of the head (frame B, x forward)
-};
-/// The one rule for a target position p_m [m, frame B], used by every input
-/// path (vision UDP datagrams, trajectory files, point:X,Y,Z): finite, |p| <=
-/// max_range_m, x > 0. Does not allocate (usable on the receive path).
-TargetPositionFault check_target_position(const Eigen::Vector3d& p_m, double max_range_m) noexcept;
-/// The fault in words with the numbers, "expected |p| <= 5 m, got 1200 m",
-/// written into buf (always terminated; no allocation). Returns buf.
-const char* describe_target_position_fault(TargetPositionFault fault, const Eigen::Vector3d& p_m, double max_range_m,
-                                           char* buf, std::size_t size) noexcept;
+/// The plausibility rule of target positions (check_target_position): gaze/target_position.hpp (the core).
 
 /// CSV with header `t,x,y,z` (seconds ascending, metres in frame B), linear
 /// interpolation. Throws TrajectoryError naming the file and the line for a

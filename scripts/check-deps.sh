@@ -1,0 +1,76 @@
+#!/usr/bin/env bash
+# The dependency rules of the libraries (docs/CORE.md "Libraries"), checked
+# on the sources and, given a build tree, on what each executable links:
+#   - the product core (common/include, common/src) includes no DDS, spdlog,
+#     IDL-generated header, and no header of the simulator (common/sim) or
+#     of the run metrics (common/metrics);
+#   - the run metrics (common/metrics) include no simulator header and no
+#     DDS or spdlog; the simulator (common/sim) no DDS or spdlog;
+#   - gaze_controller and gazectl do not link gaze_simulator (the product's
+#     controller runs no simulated hardware); gaze_core links neither
+#     gaze_simulator nor gaze_metrics (BUILD/link-deps.txt, written by cmake:
+#     tests/deps_tests.cmake).
+#   scripts/check-deps.sh [BUILD_DIR]
+# Exit 0: all rules hold; 1: a rule is broken (each violation printed).
+set -uo pipefail
+cd "$(dirname "$0")/.."
+build=${1:-}
+fail=0
+
+# Header names (gaze/xxx.hpp) of a folder of headers.
+headers_of() { (cd "$1" && find . -name '*.hpp' | sed 's|^\./||' | sort); }
+
+# forbid FILES_DIR... -- PATTERN WHY: every #include line matching PATTERN in
+# the C++ files below the folders is a violation.
+forbid() {
+  local pattern=$1 why=$2
+  shift 2
+  local hits
+  hits=$(grep -rnE --include='*.hpp' --include='*.cpp' --include='*.h' "^[[:space:]]*#[[:space:]]*include[[:space:]]*[<\"]($pattern)[>\"]" "$@" 2>/dev/null)
+  if [ -n "$hits" ]; then
+    echo "FAIL $why:"
+    echo "$hits" | sed 's/^/  /'
+    fail=1
+  fi
+}
+
+alt() { paste -sd'|' | sed 's/\./\\./g'; }
+sim_headers=$(headers_of common/sim/include | alt)
+metrics_headers=$(headers_of common/metrics/include | alt)
+middleware='dds/[^">]*|gaze/dds/[^">]*|spdlog/[^">]*|gaze_msgs\.h'
+
+forbid "$middleware" "the core includes middleware (DDS, spdlog, IDL types)" common/include common/src
+forbid "$sim_headers" "the core includes a simulator header (common/sim)" common/include common/src
+forbid "$metrics_headers" "the core includes a run-metrics header (common/metrics)" common/include common/src
+forbid "$middleware" "the run metrics include middleware" common/metrics
+forbid "$sim_headers" "the run metrics include a simulator header" common/metrics
+forbid "$middleware" "the simulator includes middleware" common/sim
+
+if [ -n "$build" ]; then
+  deps=$build/link-deps.txt
+  if [ ! -f "$deps" ]; then
+    echo "FAIL $deps: missing (configure the build with tests on: tests/deps_tests.cmake writes it)"
+    fail=1
+  else
+    # Lines "TARGET: LIB LIB ..." (the transitive link closure).
+    check_link() {
+      local target=$1 lib=$2 why=$3 line
+      line=$(grep -E "^$target:" "$deps")
+      if [ -z "$line" ]; then
+        echo "FAIL $deps: no line for $target"
+        fail=1
+      elif echo "$line" | tr ' ' '\n' | grep -qx "$lib"; then
+        echo "FAIL $target links $lib: $why"
+        fail=1
+      fi
+    }
+    check_link gaze_controller gaze_simulator "the controller runs no simulated hardware"
+    check_link gazectl gaze_simulator "the command-line client runs no simulated hardware"
+    check_link gaze_core gaze_simulator "the core does not depend on the simulator"
+    check_link gaze_core gaze_metrics "the core does not depend on the run metrics"
+    check_link gaze_metrics gaze_simulator "the run metrics do not depend on the simulator"
+  fi
+fi
+
+if [ "$fail" -eq 0 ]; then echo "check-deps.sh: the dependency rules hold"; fi
+exit "$fail"
