@@ -4,11 +4,9 @@
 
 #include <algorithm>
 #include <array>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <numbers>
 #include <string_view>
@@ -120,17 +118,8 @@ std::unique_ptr<BaseMotionSource> make_torso_yaw_motion(const TorsoYawParams& p)
 std::unique_ptr<BaseMotionSource> make_walk_motion(const WalkParams& p) { return std::make_unique<Walk>(p); }
 
 std::unique_ptr<BaseMotionSource> load_base_motion_csv(const std::string& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    throw BaseMotionError("cannot open '" + path + "': " + std::make_error_code(std::errc::is_a_directory).message());
-  }
-  errno = 0;
-  std::ifstream in(path);
-  if (!in) {
-    const int err = errno;
-    throw BaseMotionError("cannot open '" + path + "'" +
-                          (err != 0 ? ": " + std::error_code(err, std::generic_category()).message() : ""));
-  }
+  std::ifstream in;
+  if (const std::string why = csv_text::open_for_reading(path, in); !why.empty()) throw BaseMotionError(why);
   static constexpr std::array<const char*, 7> kColumns{"t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"};
   static constexpr const char* kHeader = "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad";
   std::vector<BaseMotion> nodes;
@@ -215,19 +204,12 @@ void SimImu::capture_until(double t_s) {
     b.p_wb_m += noise3(params_.position_noise_m);
     if (params_.orientation_noise_rad > 0.0) b.R_wb = exp_so3(noise3(params_.orientation_noise_rad)) * b.R_wb;
     if (b.t_s >= params_.outage_from_s && b.t_s < params_.outage_to_s) continue;  // injected outage
-    if (tail_ - head_ == kQueue) ++head_;  // overflow: the oldest is lost
-    queue_[tail_ % kQueue] = b;
-    ++tail_;
+    queue_.push(b);
   }
 }
 
 bool SimImu::deliver(double t_s, BaseMotion& out) {
-  if (head_ == tail_) return false;
-  const BaseMotion& b = queue_[head_ % kQueue];
-  if (b.t_s + params_.delay_s > t_s + 1e-12) return false;
-  out = b;
-  ++head_;
-  return true;
+  return queue_.pop_due(t_s, [this](const BaseMotion& b) { return b.t_s + params_.delay_s; }, out);
 }
 
 }  // namespace gaze

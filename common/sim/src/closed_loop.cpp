@@ -33,6 +33,165 @@ class SeenFromBase final : public Trajectory {
   const BaseMotionSource& base_;
 };
 
+/// The extra targets (ids 1, 2, ...) of a run: each after the lead-in,
+/// seen from the moving base when there is one, with its own camera (the
+/// main camera's parameters, seed + id).
+struct ExtraTargets {
+  ExtraTargets(const std::vector<const Trajectory*>& targets, double settle_s, const BaseMotionSource* base,
+               const SimCameraParams& camera) {
+    for (size_t i = 0; i < targets.size(); ++i) {
+      world.push_back(std::make_unique<DelayedTrajectory>(*targets[i], settle_s));
+      seen.push_back(world.back().get());
+      if (base != nullptr) {
+        from_base.push_back(std::make_unique<SeenFromBase>(*world.back(), *base));
+        seen.back() = from_base.back().get();
+      }
+      SimCameraParams p = camera;
+      p.seed = camera.seed + (i + 1);  // target id: as vision_gateway --extra-target
+      cameras.push_back(std::make_unique<SimCamera>(*seen.back(), p));
+    }
+  }
+  std::vector<std::unique_ptr<DelayedTrajectory>> world;
+  std::vector<std::unique_ptr<SeenFromBase>> from_base;
+  std::vector<const Trajectory*> seen;  ///< what the head sees (B)
+  std::vector<std::unique_ptr<SimCamera>> cameras;
+};
+
+/// Submits a scripted goal at t; its result so far into r. Returns whether it was accepted.
+bool submit_goal(const GazeGoal& g, double t, GazeController& controller, GoalResult& r) {
+  r.t_sent_s = t;
+  r.client_id = g.client_id;
+  r.goal_seq = g.goal_seq;
+  r.mode = g.mode;
+  r.reason = controller.submit_goal(g, t);
+  r.accepted = r.reason == GoalRejectReason::kNone;
+  return r.accepted;
+}
+
+/// The goal in force, one entry per cycle since it started: its independent
+/// error, and for static goals (point, absolute angles) the camera axis and
+/// the goal's direction.
+struct GoalTrack {
+  std::vector<double> errors;
+  std::vector<Eigen::Vector3d> dir, dir_target;
+  /// One cycle of goal g: its error, and the directions of a static goal (kin: the head now).
+  void add(const GazeGoal& g, double error_rad, const KinematicsData& kin) {
+    errors.push_back(error_rad);
+    if (g.mode == GoalMode::kLookAtPoint || (g.mode == GoalMode::kLookAtAngles && !g.relative)) {
+      dir.push_back(kin.n);
+      dir_target.push_back(g.mode == GoalMode::kLookAtPoint ? Eigen::Vector3d((g.point_m - kin.p_m).normalized())
+                                                           : direction_from_angles(g.angles_rad));
+    }
+  }
+  /// The goal's figures into r (period_s: the control period), then empty.
+  void close(GoalResult& r, double period_s) {
+    if (errors.empty()) return;
+    r.final_error_deg = errors.back() * kDeg;
+    // Time until the error stayed below 1 deg.
+    long last_above = -1;
+    for (size_t i = 0; i < errors.size(); ++i) {
+      if (errors[i] * kDeg >= 1.0) last_above = static_cast<long>(i);
+    }
+    if (last_above + 1 < static_cast<long>(errors.size())) r.time_within_1deg_s = static_cast<double>(last_above + 1) * period_s;
+    // Overshoot: how far the gaze went past the goal along the movement,
+    // on the sphere of directions (no pan wrap-around): the angle from the
+    // start direction beyond the goal's (static goals with an independent
+    // truth: point, absolute angles).
+    if (dir.size() > 1) {
+      const Eigen::Vector3d start = dir.front();
+      for (size_t i = 0; i < dir.size(); ++i) {
+        const double past = angle_between(start, dir[i]) - angle_between(start, dir_target[i]);
+        // Only near the goal (within 5 deg): a detour far from it is not an overshoot.
+        if (angle_between(dir[i], dir_target[i]) < 5.0 / kDeg) r.overshoot_deg = std::max(r.overshoot_deg, past * kDeg);
+      }
+    }
+    errors.clear();
+    dir.clear();
+    dir_target.clear();
+  }
+};
+
+/// The largest joint speed and acceleration of a goal so far (qd_prev: the
+/// velocities one control period_s earlier).
+void note_joint_peaks(GoalResult& r, const VecJ& qd, const VecJ& qd_prev, double period_s) {
+  for (int i = 0; i < qd.size(); ++i) {
+    r.peak_joint_speed_radps = std::max(r.peak_joint_speed_radps, std::abs(qd[i]));
+    r.peak_joint_accel_radps2 = std::max(r.peak_joint_accel_radps2, std::abs(qd[i] - qd_prev[i]) / period_s);
+  }
+}
+
+/// Sensing::kIdeal: the true motion of every target at t, told to the controller.
+void tell_truth(GazeController& controller, const Trajectory& target, const std::vector<const Trajectory*>& extra, double t) {
+  const TargetMotion tm = target_motion(target, t);
+  controller.set_target_truth(0, t, tm.p_m, tm.v_mps, tm.a_mps2);
+  for (size_t i = 0; i < extra.size(); ++i) {
+    const TargetMotion te = target_motion(*extra[i], t);
+    controller.set_target_truth(static_cast<uint32_t>(i + 1), t, te.p_m, te.v_mps, te.a_mps2);
+  }
+}
+
+/// An event of the controller, into the results of the scripted goal it names.
+void note_goal_event(const GazeEvent& e, std::vector<GoalResult>& results) {
+  for (GoalResult& r : results) {
+    if (r.client_id != e.client_id || r.goal_seq != e.goal_seq || e.client_id == 0) continue;
+    if (e.type == GazeEventType::kMotionDone && !r.reached) {
+      r.reached = true;
+      r.time_to_reach_s = e.t_s - r.t_sent_s;
+    }
+    if (e.type == GazeEventType::kGoalPreempted) r.preempted = true;
+    if (e.type == GazeEventType::kSaccadeOnset) ++r.saccades;
+  }
+}
+
+/// One control cycle's record: the head at t (kin: its kinematics), the
+/// controller's output, the true target in B (target) and, with a moving
+/// base, in W (world; nullptr without one).
+CycleRecord record_cycle(const HeadModel& model, double t, double settle_s, const CycleOutput& out, const SimHead& head,
+                         const KinematicsData& kin, const Trajectory& target, const Trajectory* world) {
+  CycleRecord r;
+  r.t_s = t;
+  r.traj_t_s = std::max(0.0, t - settle_s);
+  r.status = out.status;
+  r.target_true_m = target.position_m(t);
+  if (world != nullptr) r.target_world_m = world->position_m(t);
+  r.target_est_m = out.estimate_m;
+  r.target_pred_m = out.prediction_m;
+  r.theta_rad = out.control.theta_rad;
+  r.theta_f_rad = out.control.theta_f_rad;
+  r.dtheta_rad = out.control.dtheta_rad;
+  r.kp = out.control.kp;
+  r.kff = out.control.kff;
+  r.q_rad = head.q_rad();
+  r.qd_radps = head.qd_radps();
+  r.qd_cmd_radps = out.qd_cmd_radps;
+  r.w = out.ik.w;
+  r.k0 = out.ik.k0;
+  r.h0 = posture_cost(model, head.q_rad());
+  r.pointing_error_rad = angle_between(kin.n, r.target_true_m - kin.p_m);
+  if (model.two_eyes()) {
+    const EyeErrors ee = eye_errors(model, kin, head.q_rad(), r.target_true_m);
+    r.left_eye_error_rad = ee.main_rad;
+    r.right_eye_error_rad = ee.second_rad;
+    r.vergence_error_rad = std::abs(ee.vergence_rad);
+    r.eyes_recorded = true;
+  }
+  return r;
+}
+
+/// The moving base's part of the summary.
+void add_base_summary(SimSummary& s, const GazeController& controller, bool compensation, const BaseMotionSource& base,
+                      const SimImuParams& imu, long cycles_after_settle, long cycles_compensating) {
+  s.base_moving = true;
+  s.base_motion = base.name();
+  s.egomotion_compensation = compensation;
+  s.imu = imu;
+  s.base_samples_accepted = controller.base_motion_counters().accepted();
+  s.base_samples_rejected = controller.base_motion_counters().rejected();
+  s.egomotion_fallbacks = controller.egomotion_fallbacks();
+  s.compensating_fraction =
+      cycles_after_settle > 0 ? static_cast<double>(cycles_compensating) / static_cast<double>(cycles_after_settle) : 0.0;
+}
+
 }  // namespace
 
 const char* to_string(Sensing s) { return s == Sensing::kIdeal ? "ideal" : "camera"; }
@@ -97,21 +256,9 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   if (base_ != nullptr) target_b = std::make_unique<SeenFromBase>(target_w, *base_);
   const Trajectory& target = base_ != nullptr ? static_cast<const Trajectory&>(*target_b) : target_w;
   SimCamera camera(target, camera_params_);
-  std::vector<std::unique_ptr<DelayedTrajectory>> extra_w;
-  std::vector<std::unique_ptr<SeenFromBase>> extra_b;
-  std::vector<const Trajectory*> extra;
-  std::vector<std::unique_ptr<SimCamera>> extra_cams;
-  for (size_t i = 0; i < extra_targets_.size(); ++i) {
-    extra_w.push_back(std::make_unique<DelayedTrajectory>(*extra_targets_[i], sim_.settle_s));
-    extra.push_back(extra_w.back().get());
-    if (base_ != nullptr) {
-      extra_b.push_back(std::make_unique<SeenFromBase>(*extra_w.back(), *base_));
-      extra.back() = extra_b.back().get();
-    }
-    SimCameraParams p = camera_params_;
-    p.seed = camera_params_.seed + (i + 1);  // target id: as vision_gateway --extra-target
-    extra_cams.push_back(std::make_unique<SimCamera>(*extra.back(), p));
-  }
+  const ExtraTargets extras(extra_targets_, sim_.settle_s, base_, camera_params_);
+  const std::vector<const Trajectory*>& extra = extras.seen;
+  const std::vector<std::unique_ptr<SimCamera>>& extra_cams = extras.cameras;
   std::unique_ptr<SimImu> imu;
   if (base_ != nullptr) imu = std::make_unique<SimImu>(*base_, imu_);
   long cycles_after_settle = 0, cycles_compensating = 0;
@@ -128,8 +275,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   CycleInput in;
   std::vector<GazeEvent> events;
   std::vector<GoalResult> results(goals_.size());
-  std::vector<double> goal_errors;  // independent error of the goal in force, per cycle since it started
-  std::vector<Eigen::Vector3d> goal_dir, goal_dir_target;  // camera axis and the goal's direction, per cycle (static goals)
+  GoalTrack track;  // the goal in force, per cycle since it started
   size_t next_goal = 0;
   long active = -1;  // index of the scripted goal in force
   VecJ qd_prev = VecJ::Zero(model_.dof());
@@ -151,31 +297,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     }
   };
   auto close_goal = [&](long k) {
-    if (k < 0) return;
-    GoalResult& r = results[static_cast<size_t>(k)];
-    if (goal_errors.empty()) return;
-    r.final_error_deg = goal_errors.back() * kDeg;
-    // Time until the error stayed below 1 deg.
-    long last_above = -1;
-    for (size_t i = 0; i < goal_errors.size(); ++i) {
-      if (goal_errors[i] * kDeg >= 1.0) last_above = static_cast<long>(i);
-    }
-    if (last_above + 1 < static_cast<long>(goal_errors.size())) r.time_within_1deg_s = static_cast<double>(last_above + 1) * T;
-    // Overshoot: how far the gaze went past the goal along the movement,
-    // on the sphere of directions (no pan wrap-around): the angle from the
-    // start direction beyond the goal's (static goals with an independent
-    // truth: point, absolute angles).
-    if (goal_dir.size() > 1) {
-      const Eigen::Vector3d start = goal_dir.front();
-      for (size_t i = 0; i < goal_dir.size(); ++i) {
-        const double past = angle_between(start, goal_dir[i]) - angle_between(start, goal_dir_target[i]);
-        // Only near the goal (within 5 deg): a detour far from it is not an overshoot.
-        if (angle_between(goal_dir[i], goal_dir_target[i]) < 5.0 / kDeg) r.overshoot_deg = std::max(r.overshoot_deg, past * kDeg);
-      }
-    }
-    goal_errors.clear();
-    goal_dir.clear();
-    goal_dir_target.clear();
+    if (k >= 0) track.close(results[static_cast<size_t>(k)], T);
   };
   // Commands on their way to the servos (SimParams::command_delay_s).
   struct Pending {
@@ -204,14 +326,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
     }
     if (tick >= start_tick && (tick - start_tick) % control_ticks == 0) {
       Measurement m;
-      if (sim_.sensing == Sensing::kIdeal) {
-        const TargetMotion tm = target_motion(target, t);
-        controller.set_target_truth(0, t, tm.p_m, tm.v_mps, tm.a_mps2);
-        for (size_t i = 0; i < extra.size(); ++i) {
-          const TargetMotion te = target_motion(*extra[i], t);
-          controller.set_target_truth(static_cast<uint32_t>(i + 1), t, te.p_m, te.v_mps, te.a_mps2);
-        }
-      }
+      if (sim_.sensing == Sensing::kIdeal) tell_truth(controller, target, extra, t);
       while (camera.deliver(t, m)) {
         if (sim_.sensing == Sensing::kCamera) controller.add_measurement(m, t);
       }
@@ -222,15 +337,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
         }
       }
       while (next_goal < goals_.size() && goals_[next_goal].t_s <= t + 1e-9) {
-        GoalResult& r = results[next_goal];
-        const GazeGoal& g = goals_[next_goal].goal;
-        r.t_sent_s = t;
-        r.client_id = g.client_id;
-        r.goal_seq = g.goal_seq;
-        r.mode = g.mode;
-        r.reason = controller.submit_goal(g, t);
-        r.accepted = r.reason == GoalRejectReason::kNone;
-        if (r.accepted) {
+        if (submit_goal(goals_[next_goal].goal, t, controller, results[next_goal])) {
           close_goal(active);
           active = static_cast<long>(next_goal);
         }
@@ -254,61 +361,18 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       GazeEvent e;
       while (controller.events().pop(e)) {
         events.push_back(e);
-        for (size_t k = 0; k < goals_.size(); ++k) {
-          GoalResult& r = results[k];
-          if (r.client_id != e.client_id || r.goal_seq != e.goal_seq || e.client_id == 0) continue;
-          if (e.type == GazeEventType::kMotionDone && !r.reached) {
-            r.reached = true;
-            r.time_to_reach_s = e.t_s - r.t_sent_s;
-          }
-          if (e.type == GazeEventType::kGoalPreempted) r.preempted = true;
-          if (e.type == GazeEventType::kSaccadeOnset) ++r.saccades;
-        }
+        note_goal_event(e, results);
       }
       if (active >= 0) {
         GoalResult& r = results[static_cast<size_t>(active)];
         const GazeGoal& ag = goals_[static_cast<size_t>(active)].goal;
-        goal_errors.push_back(goal_error(ag, t, out));
-        if (ag.mode == GoalMode::kLookAtPoint || (ag.mode == GoalMode::kLookAtAngles && !ag.relative)) {
-          goal_dir.push_back(kin.n);
-          goal_dir_target.push_back(ag.mode == GoalMode::kLookAtPoint ? Eigen::Vector3d((ag.point_m - kin.p_m).normalized())
-                                                                      : direction_from_angles(ag.angles_rad));
-        }
-        for (int i = 0; i < model_.dof(); ++i) {
-          r.peak_joint_speed_radps = std::max(r.peak_joint_speed_radps, std::abs(head.qd_radps()[i]));
-          r.peak_joint_accel_radps2 = std::max(r.peak_joint_accel_radps2, std::abs(head.qd_radps()[i] - qd_prev[i]) / T);
-        }
+        track.add(ag, goal_error(ag, t, out), kin);
+        note_joint_peaks(r, head.qd_radps(), qd_prev, T);
       }
       qd_prev = head.qd_radps();
 
-      CycleRecord r;
-      r.t_s = t;
-      r.traj_t_s = std::max(0.0, t - sim_.settle_s);
-      r.status = out.status;
-      r.target_true_m = target.position_m(t);
-      if (base_ != nullptr) r.target_world_m = target_w.position_m(t);
-      r.target_est_m = out.estimate_m;
-      r.target_pred_m = out.prediction_m;
-      r.theta_rad = out.control.theta_rad;
-      r.theta_f_rad = out.control.theta_f_rad;
-      r.dtheta_rad = out.control.dtheta_rad;
-      r.kp = out.control.kp;
-      r.kff = out.control.kff;
-      r.q_rad = head.q_rad();
-      r.qd_radps = head.qd_radps();
-      r.qd_cmd_radps = out.qd_cmd_radps;
-      r.w = out.ik.w;
-      r.k0 = out.ik.k0;
-      r.h0 = posture_cost(model_, head.q_rad());
-      r.pointing_error_rad = angle_between(kin.n, r.target_true_m - kin.p_m);
-      if (model_.two_eyes()) {
-        const EyeErrors ee = eye_errors(model_, kin, head.q_rad(), r.target_true_m);
-        r.left_eye_error_rad = ee.main_rad;
-        r.right_eye_error_rad = ee.second_rad;
-        r.vergence_error_rad = std::abs(ee.vergence_rad);
-        r.eyes_recorded = true;
-      }
-      records_.push_back(r);
+      records_.push_back(record_cycle(model_, t, sim_.settle_s, out, head, kin, target,
+                                      base_ != nullptr ? &target_w : nullptr));
     }
     head.step();
   }
@@ -325,15 +389,8 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   s.goals = std::move(results);
   s.events = std::move(events);
   if (base_ != nullptr) {
-    s.base_moving = true;
-    s.base_motion = base_->name();
-    s.egomotion_compensation = controller_params_.egomotion.compensation;
-    s.imu = imu_;
-    s.base_samples_accepted = controller.base_motion_counters().accepted();
-    s.base_samples_rejected = controller.base_motion_counters().rejected();
-    s.egomotion_fallbacks = controller.egomotion_fallbacks();
-    s.compensating_fraction =
-        cycles_after_settle > 0 ? static_cast<double>(cycles_compensating) / static_cast<double>(cycles_after_settle) : 0.0;
+    add_base_summary(s, controller, controller_params_.egomotion.compensation, *base_, imu_, cycles_after_settle,
+                     cycles_compensating);
   }
   return s;
 }

@@ -1,12 +1,36 @@
 #pragma once
-// Text helpers of the core's CSV loaders (trajectory.cpp, egomotion.cpp):
-// one place for how a line is split and how a bad field is named.
+// Text helpers of the simulator's CSV loaders (trajectory.cpp,
+// base_motion_sim.cpp): one place for how a file is opened, how a line is
+// split and how a bad field is named.
+#include <cerrno>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <string_view>
+#include <system_error>
 #include <vector>
 
 namespace gaze::csv_text {
+
+// Opens path into in; "" or why it cannot: "cannot open 'PATH': REASON"
+// (built by appending, as quoted_field below).
+inline std::string open_for_reading(const std::string& path, std::ifstream& in) {
+  std::error_code ec;
+  int err = 0;
+  if (std::filesystem::is_directory(path, ec)) {
+    err = static_cast<int>(std::errc::is_a_directory);
+  } else {
+    errno = 0;
+    in.open(path);
+    if (in) return "";
+    err = errno;
+  }
+  std::string m = "cannot open '";
+  m.append(path).append("'");
+  if (err != 0) m.append(": ").append(std::error_code(err, std::generic_category()).message());
+  return m;
+}
 
 // "'FIELD' WHAT (column COL)", built by appending: GCC 12 gives a false
 // -Wrestrict on chained operator+ of temporaries at -O3.

@@ -19,19 +19,12 @@ void SimCamera::capture_until(double t_s) {
     m.seq = seq_;
     const Eigen::Vector3d p = trajectory_.position_m(tc);
     for (int i = 0; i < 3; ++i) m.p_m[i] = p[i] + params_.sigma_m[i] * normal_(rng_);
-    if (tail_ - head_ == kQueue) ++head_;  // overflow: the oldest is lost
-    queue_[tail_ % kQueue] = m;
-    ++tail_;
+    queue_.push(m);
   }
 }
 
 bool SimCamera::deliver(double t_s, Measurement& out) {
-  if (head_ == tail_) return false;
-  const Measurement& m = queue_[head_ % kQueue];
-  if (m.capture_time_s + params_.latency_s > t_s + 1e-12) return false;
-  out = m;
-  ++head_;
-  return true;
+  return queue_.pop_due(t_s, [this](const Measurement& m) { return m.capture_time_s + params_.latency_s; }, out);
 }
 
 }  // namespace gaze

@@ -4,11 +4,9 @@
 
 #include <algorithm>
 #include <array>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <numbers>
 #include <string_view>
@@ -386,17 +384,8 @@ std::unique_ptr<Trajectory> make_step_trajectory(const Eigen::Vector3d& p0_m, co
 }
 
 std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path, double max_range_m) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    throw TrajectoryError("cannot open '" + path + "': " + std::make_error_code(std::errc::is_a_directory).message());
-  }
-  errno = 0;
-  std::ifstream in(path);
-  if (!in) {
-    const int err = errno;
-    throw TrajectoryError("cannot open '" + path + "'" +
-                          (err != 0 ? ": " + std::error_code(err, std::generic_category()).message() : ""));
-  }
+  std::ifstream in;
+  if (const std::string why = csv_text::open_for_reading(path, in); !why.empty()) throw TrajectoryError(why);
 
   static constexpr std::array<const char*, 4> kColumns{"t", "x", "y", "z"};
   std::vector<double> times_s;

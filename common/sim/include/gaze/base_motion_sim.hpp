@@ -3,6 +3,7 @@
 /// base's true motion as a function of time (torso-yaw, walk, a CSV of
 /// poses) and the simulated IMU that samples it. The frames and BaseMotion
 /// are those of gaze/egomotion.hpp (the product's side: BaseMotionGate).
+#include "gaze/delay_line.hpp"
 #include "gaze/egomotion.hpp"
 #include "gaze/sim_params.hpp"
 
@@ -79,13 +80,11 @@ class SimImu {
   const SimImuParams& params() const { return params_; }
 
  private:
-  static constexpr size_t kQueue = 256;
   const BaseMotionSource& truth_;
   SimImuParams params_;
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
-  std::array<BaseMotion, kQueue> queue_{};
-  size_t head_ = 0, tail_ = 0;
+  DelayLine<BaseMotion, 256> queue_;
   double next_s_ = 0.0;
   uint64_t seq_ = 0;
 };

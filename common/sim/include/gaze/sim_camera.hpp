@@ -3,11 +3,11 @@
 /// own phase, not locked to the control period), adds Gaussian noise sigma_R
 /// per axis (seeded), stamps the capture time and delivers each observation
 /// after latency_s, optionally dropping some.
+#include "gaze/delay_line.hpp"
 #include "gaze/sim_params.hpp"
 #include "gaze/target_estimator.hpp"
 #include "gaze/trajectory.hpp"
 
-#include <array>
 #include <random>
 
 namespace gaze {
@@ -25,14 +25,12 @@ class SimCamera {
   uint64_t dropped() const { return dropped_; }
 
  private:
-  static constexpr size_t kQueue = 64;
   const Trajectory& trajectory_;
   SimCameraParams params_;
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
-  std::array<Measurement, kQueue> queue_{};
-  size_t head_ = 0, tail_ = 0;
+  DelayLine<Measurement, 64> queue_;
   double next_capture_s_;
   uint64_t seq_ = 0;
   uint64_t dropped_ = 0;
