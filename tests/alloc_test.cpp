@@ -3,10 +3,11 @@
 // servo step and the simulated camera. Every global operator new / delete is
 // replaced by a counting version; counting is switched on only around the
 // loops under test (gtest itself allocates freely outside).
+#include "gaze/base_motion_sim.hpp"
 #include "gaze/egomotion.hpp"
 #include "gaze/gaze_controller.hpp"
-#include "gaze/sim_camera.hpp"
 #include "gaze/servo_core.hpp"
+#include "gaze/sim_camera.hpp"
 #include "gaze/sim_head.hpp"
 #include "gaze/sole_source.hpp"
 #include "gaze/trajectory.hpp"

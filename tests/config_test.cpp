@@ -1,6 +1,7 @@
 // Configuration validation: every bad file fails start-up with a message that
 // names the file, the key and what was expected.
 #include "gaze/config.hpp"
+#include "gaze/make_trajectory.hpp"
 
 #include <gtest/gtest.h>
 

@@ -48,7 +48,7 @@ target_compile_definitions(bench_goal_flood PRIVATE GAZE_SOURCE_DIR="${PROJECT_S
 
 # The servo gateway's simulated backend (its commands between ticks), without DDS.
 add_executable(servo_backend_test servo_backend_test.cpp ${PROJECT_SOURCE_DIR}/services/servo_gateway/backend.cpp)
-target_link_libraries(servo_backend_test PRIVATE gaze_dds GTest::gtest_main)
+target_link_libraries(servo_backend_test PRIVATE gaze_dds gaze_simulator GTest::gtest_main)
 target_include_directories(servo_backend_test PRIVATE ${PROJECT_SOURCE_DIR}/services/servo_gateway)
 target_compile_definitions(servo_backend_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(servo_backend_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)

@@ -7,6 +7,7 @@
 #include "gaze/config.hpp"
 #include "gaze/egomotion.hpp"
 #include "gaze/gaze_controller.hpp"
+#include "gaze/make_trajectory.hpp"
 
 #include <gtest/gtest.h>
 

@@ -20,6 +20,7 @@
 #include "gaze/dds/topics.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "support/process.hpp"
+#include "support/stop_analysis.hpp"
 #include "support/stall_budget.hpp"
 #include "support/stall_probe.hpp"
 
@@ -298,41 +299,42 @@ struct StopResult {
 StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const GazeConfig& cfg) {
   StopResult r;
   const HeadModel& m = *cfg.head;
-  const gaze_msgs_JointState* prev = nullptr;
-  for (const JsSample& x : js) {
-    if (x.s.stamp_ns < t_fault) {
-      prev = &x.s;
-      continue;
-    }
-    if (prev && prev->stamp_ns < t_fault && r.v_at_fault == 0) {
-      for (int i = 0; i < m.dof(); ++i) {
-        r.v_at_fault = std::max(r.v_at_fault, std::abs(prev->velocity_rad_s[i]));
-        r.ramp_bound_ms = std::max(r.ramp_bound_ms, 1e3 * std::abs(prev->velocity_rad_s[i]) / cfg.sim_head.accel_max_radps2[i]);
-      }
-    }
-    if (prev) r.servo_gap_ms = std::max(r.servo_gap_ms, static_cast<double>(x.s.stamp_ns - prev->stamp_ns) * 1e-6);
+  std::vector<testing::JointSample> samples(js.size());
+  for (size_t k = 0; k < js.size(); ++k) {
+    samples[k].stamp_ns = js[k].s.stamp_ns;
+    samples[k].n_speed = static_cast<int>(std::min<uint32_t>(js[k].s.n_joints, 8));
+    std::copy(js[k].s.position_rad, js[k].s.position_rad + 8, samples[k].q_rad.begin());
+    std::copy(js[k].s.velocity_rad_s, js[k].s.velocity_rad_s + 8, samples[k].qd_radps.begin());
+  }
+  const testing::StopScan scan = testing::scan_stop(samples, t_fault, m);
+  r.stopped = scan.stopped;
+  r.stop_ms = scan.stopped ? scan.stop_ms : 0;
+  r.within_limits = scan.within_limits;
+  if (scan.first > 0 && scan.first < js.size()) {
+    const gaze_msgs_JointState& before = js[scan.first - 1].s;
+    r.v_at_fault = scan.v_at_fault;
     for (int i = 0; i < m.dof(); ++i) {
-      if (x.s.position_rad[i] < m.joint(i).q_min_rad - 1e-9 || x.s.position_rad[i] > m.joint(i).q_max_rad + 1e-9) r.within_limits = false;
-      if (prev) {
-        const double dt = static_cast<double>(x.s.stamp_ns - prev->stamp_ns) * 1e-9;
-        // The simulated head adds its 10 ms lag on top of the ramp: allow 5 %.
-        if (dt > 0 && std::abs(x.s.velocity_rad_s[i] - prev->velocity_rad_s[i]) > cfg.sim_head.accel_max_radps2[i] * dt * 1.05 + 1e-3) {
-          if (r.within_accel) {  // the first violation, for the failure message
-            char buf[200];
-            std::snprintf(buf, sizeof buf, "joint %d at %+.1f ms from the fault: %.4f -> %.4f rad/s in %.1f ms (limit %.1f rad/s^2), mode %d, command %.4f",
-                          i + 1, static_cast<double>(x.s.stamp_ns - t_fault) * 1e-6, prev->velocity_rad_s[i], x.s.velocity_rad_s[i],
-                          dt * 1e3, cfg.sim_head.accel_max_radps2[i], static_cast<int>(x.s.mode), x.s.command_rad_s[i]);
-            r.accel_violation = buf;
-          }
-          r.within_accel = false;
-        }
-      }
+      r.ramp_bound_ms = std::max(r.ramp_bound_ms, 1e3 * std::abs(before.velocity_rad_s[i]) / cfg.sim_head.accel_max_radps2[i]);
     }
-    prev = &x.s;
-    if (max_abs_v(x.s) < 1e-3) {
-      r.stopped = true;
-      r.stop_ms = static_cast<double>(x.s.stamp_ns - t_fault) * 1e-6;
-      return r;
+  }
+  // The servo's gaps and the measured accelerations, from the fault to the stop.
+  for (size_t k = std::max<size_t>(scan.first, 1); k < scan.end; ++k) {
+    const gaze_msgs_JointState& x = js[k].s;
+    const gaze_msgs_JointState& prev = js[k - 1].s;
+    r.servo_gap_ms = std::max(r.servo_gap_ms, static_cast<double>(x.stamp_ns - prev.stamp_ns) * 1e-6);
+    const double dt = static_cast<double>(x.stamp_ns - prev.stamp_ns) * 1e-9;
+    for (int i = 0; i < m.dof(); ++i) {
+      // The simulated head adds its 10 ms lag on top of the ramp: allow 5 %.
+      if (dt > 0 && std::abs(x.velocity_rad_s[i] - prev.velocity_rad_s[i]) > cfg.sim_head.accel_max_radps2[i] * dt * 1.05 + 1e-3) {
+        if (r.within_accel) {  // the first violation, for the failure message
+          char buf[200];
+          std::snprintf(buf, sizeof buf, "joint %d at %+.1f ms from the fault: %.4f -> %.4f rad/s in %.1f ms (limit %.1f rad/s^2), mode %d, command %.4f",
+                        i + 1, static_cast<double>(x.stamp_ns - t_fault) * 1e-6, prev.velocity_rad_s[i], x.velocity_rad_s[i],
+                        dt * 1e3, cfg.sim_head.accel_max_radps2[i], static_cast<int>(x.mode), x.command_rad_s[i]);
+          r.accel_violation = buf;
+        }
+        r.within_accel = false;
+      }
     }
   }
   return r;

@@ -7,6 +7,7 @@
 #include "gaze/dds/topics.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "support/process.hpp"
+#include "support/wait.hpp"
 
 #include <gtest/gtest.h>
 
@@ -19,6 +20,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using dds::now_ns;
+using testing::max_abs;
 
 class ControllerRig {
  public:
@@ -127,12 +129,6 @@ class ControllerRig {
   std::atomic<bool> run_js{false};
   std::thread js_thread;
 };
-
-double max_abs(const double* v, int n) {
-  double m = 0;
-  for (int i = 0; i < n; ++i) m = std::max(m, std::abs(v[i]));
-  return m;
-}
 
 TEST(GazeControllerService, GoesThroughEverySupervisionState) {
   ControllerRig rig(54);

@@ -5,6 +5,7 @@
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
 #include "gaze/kinematics.hpp"
+#include "gaze/make_trajectory.hpp"
 #include "gaze/posture.hpp"
 
 #include <gtest/gtest.h>

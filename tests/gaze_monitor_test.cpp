@@ -2,11 +2,13 @@
 // ServoApply, TargetTruth, TargetObservation and ServiceHealth samples with
 // known stamps and values on DDS domain 41, runs the real gaze_monitor, stops
 // it by PID, and checks the SQLite recording, summary.json and `report`.
+#include "support/command.hpp"
 #include "support/http.hpp"
 #include "support/process.hpp"
+#include "support/wait.hpp"
 
-#include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
+#include "gaze/run_metrics.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
 
@@ -38,6 +40,11 @@ namespace {
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 using gaze::testing::ProcessGroup;
+
+/// cond() polled every 10 ms until it holds (or timeout).
+bool wait_until(const std::function<bool()>& cond, std::chrono::milliseconds timeout) {
+  return gaze::testing::wait_until(cond, timeout, 10ms);
+}
 
 constexpr int kDomain = 41;
 constexpr int64_t kMs = 1'000'000;
@@ -91,19 +98,10 @@ class Sql {
   sqlite3* db_ = nullptr;
 };
 
-struct RunResult {
-  int status;
-  std::string output;
-};
+using RunResult = gaze::testing::CommandResult;
 
 RunResult run(const std::string& args) {
-  const std::string cmd = std::string("timeout 25 ") + GAZE_MONITOR + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-  const int st = p ? pclose(p) : -1;
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+  return gaze::testing::run_command(std::string("timeout 25 ") + GAZE_MONITOR + " " + args + " 2>&1");
 }
 
 nlohmann::json read_json(const std::string& path) {
@@ -122,15 +120,6 @@ std::string write_config(const std::string& dir, int batch_cycles) {
                       << "monitor:\n  prometheus_address: \"\"\n  web_address: \"off\"\n  batch_cycles: " << batch_cycles
                       << "\n  status_period_s: 0.2\n";
   return path;
-}
-
-bool wait_until(const std::function<bool()>& cond, std::chrono::milliseconds timeout) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (cond()) return true;
-    std::this_thread::sleep_for(10ms);
-  }
-  return cond();
 }
 
 /// The test's side of DDS: one writer per topic the monitor reads.

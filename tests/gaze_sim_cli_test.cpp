@@ -1,6 +1,8 @@
 // gaze_sim as a user runs it: the summary JSON has the documented keys, the
 // CSV has one row per cycle, and bad input ends with a clear message and a
 // non-zero exit status.
+#include "support/command.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -12,20 +14,9 @@
 
 namespace {
 
-struct Result {
-  int status;
-  std::string output;
-};
+using Result = gaze::testing::CommandResult;
 
-Result run(const std::string& args) {
-  const std::string cmd = std::string(GAZE_SIM) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-  const int st = p ? pclose(p) : -1;
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+Result run(const std::string& args) { return gaze::testing::run_command(std::string(GAZE_SIM) + " " + args + " 2>&1"); }
 
 class GazeSimCli : public ::testing::Test {
  protected:

@@ -3,7 +3,7 @@
 if(TARGET gaze_monitor)
   find_package(SQLite3 REQUIRED)
   add_executable(gaze_monitor_test gaze_monitor_test.cpp)
-  target_link_libraries(gaze_monitor_test PRIVATE gaze_dds GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json yaml-cpp)
+  target_link_libraries(gaze_monitor_test PRIVATE gaze_dds gaze_metrics GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json yaml-cpp)
   target_compile_definitions(gaze_monitor_test PRIVATE
     GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"

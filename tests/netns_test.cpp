@@ -20,12 +20,14 @@
 // namespaces removed when a test ends, whatever happens (and the leftovers
 // of a test process that was killed are removed by the next run).
 #include "gaze/config.hpp"
+#include "gaze/make_trajectory.hpp"
 #include "support/process.hpp"
+#include "support/recording_db.hpp"
 #include "support/stall_budget.hpp"
 #include "support/stall_slack.hpp"
+#include "support/stop_analysis.hpp"
 
 #include <gtest/gtest.h>
-#include <sqlite3.h>
 
 #include <algorithm>
 #include <cmath>
@@ -129,44 +131,11 @@ class RobotNet {
   bool ok = false;
 };
 
-/// Read-only view of a monitor's recording, read while the monitor writes (WAL).
-class Db {
- public:
-  explicit Db(const std::string& path) {
-    if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
-      sqlite3_close(db_);
-      db_ = nullptr;
-    } else {
-      sqlite3_busy_timeout(db_, 2000);
-    }
-  }
-  ~Db() {
-    if (db_) sqlite3_close(db_);
-  }
-  bool ok() const { return db_ != nullptr; }
-  /// Rows of doubles (NULL -> NaN); empty on any error.
-  std::vector<std::vector<double>> rows(const std::string& sql) {
-    std::vector<std::vector<double>> out;
-    if (!db_) return out;
-    sqlite3_stmt* st = nullptr;
-    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) return out;
-    while (sqlite3_step(st) == SQLITE_ROW) {
-      std::vector<double> r;
-      for (int i = 0; i < sqlite3_column_count(st); ++i) {
-        r.push_back(sqlite3_column_type(st, i) == SQLITE_NULL ? NAN : sqlite3_column_double(st, i));
-      }
-      out.push_back(std::move(r));
-    }
-    sqlite3_finalize(st);
-    return out;
-  }
-  double scalar(const std::string& sql) {
-    const auto r = rows(sql);
-    return r.empty() || r[0].empty() ? NAN : r[0][0];
-  }
-
- private:
-  sqlite3* db_ = nullptr;
+/// Read-only view of a monitor's recording, read while the monitor writes
+/// (WAL): a query waits up to 2 s for the lock, and one on a table the
+/// monitor has not created yet gives no rows.
+struct Db : testing::RecordingDb {
+  explicit Db(const std::string& path) : RecordingDb(path, {.busy_timeout_ms = 2000, .report_errors = false}) {}
 };
 
 double percentile(std::vector<double> v, double p) {
@@ -566,33 +535,34 @@ Stop analyse_stop(Db& sdb, int64_t t_fault, const GazeConfig& cfg, double detect
   for (int i = 1; i <= n; ++i) cols += ", q" + std::to_string(i) + "_rad, qd" + std::to_string(i) + "_rad_s";
   const auto r = sdb.rows("SELECT stamp_ns" + cols + " FROM joint_states WHERE stamp_ns >= " + std::to_string(t_fault - 100000000) +
                           " ORDER BY stamp_ns");
-  double ramp_ms = 0, v_before_stop = 0;
-  for (const auto& x : r) {
-    const auto stamp = static_cast<int64_t>(x[0]);
-    if (stamp < t_fault) {
-      s.v_at_fault = 0;
-      ramp_ms = 0;
-      for (int i = 0; i < n; ++i) {
-        s.v_at_fault = std::max(s.v_at_fault, std::abs(x[2 + 2 * i]));
-        ramp_ms = std::max(ramp_ms, 1e3 * std::abs(x[2 + 2 * i]) / cfg.sim_head.accel_max_radps2[i]);
-      }
-      continue;
-    }
-    double vmax = 0;
-    const bool before_stop = static_cast<double>(stamp - t_fault) * 1e-6 <= detect_ms;
+  std::vector<testing::JointSample> js(r.size());
+  for (size_t k = 0; k < r.size(); ++k) {
+    js[k].stamp_ns = static_cast<int64_t>(r[k][0]);
+    js[k].n_speed = n;
     for (int i = 0; i < n; ++i) {
-      vmax = std::max(vmax, std::abs(x[2 + 2 * i]));
-      if (x[1 + 2 * i] < cfg.head->joint(i).q_min_rad - 1e-9 || x[1 + 2 * i] > cfg.head->joint(i).q_max_rad + 1e-9) s.within_limits = false;
-      // Until the stop begins (detect_ms) the head follows what it was sent,
-      // and may still speed up: the ramp starts from the fastest it got.
-      if (before_stop) ramp_ms = std::max(ramp_ms, 1e3 * std::abs(x[2 + 2 * i]) / cfg.sim_head.accel_max_radps2[i]);
+      js[k].q_rad[static_cast<size_t>(i)] = r[k][static_cast<size_t>(1 + 2 * i)];
+      js[k].qd_radps[static_cast<size_t>(i)] = r[k][static_cast<size_t>(2 + 2 * i)];
     }
-    if (before_stop) v_before_stop = std::max(v_before_stop, vmax);
-    if (vmax < 1e-3) {
-      s.stopped = true;
-      s.stop_ms = static_cast<double>(stamp - t_fault) * 1e-6;
-      break;
+  }
+  const testing::StopScan scan = testing::scan_stop(js, t_fault, *cfg.head);
+  s.stopped = scan.stopped;
+  if (scan.stopped) s.stop_ms = scan.stop_ms;
+  s.within_limits = scan.within_limits;
+  s.v_at_fault = scan.v_at_fault;
+  // The ramp starts from the fastest the head got: at the fault, and until
+  // the stop begins (detect_ms) the head follows what it was sent, and may
+  // still speed up.
+  double ramp_ms = 0, v_before_stop = 0;
+  auto ramp_of = [&](const testing::JointSample& x) {
+    for (int i = 0; i < n; ++i) {
+      ramp_ms = std::max(ramp_ms, 1e3 * std::abs(x.qd_radps[static_cast<size_t>(i)]) / cfg.sim_head.accel_max_radps2[i]);
     }
+  };
+  if (scan.first > 0) ramp_of(js[scan.first - 1]);
+  for (size_t k = scan.first; k < scan.end; ++k) {
+    if (static_cast<double>(js[k].stamp_ns - t_fault) * 1e-6 > detect_ms) continue;
+    ramp_of(js[k]);
+    v_before_stop = std::max(v_before_stop, testing::max_speed(js[k]));
   }
   // The bound of a killed controller (tests/fault_test.cpp): the servo's
   // command age (detect_ms), the ramp v / a from the fastest the head got

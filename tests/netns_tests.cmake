@@ -11,7 +11,7 @@ add_executable(js_watch netns/js_watch.cpp)
 target_link_libraries(js_watch PRIVATE gaze_dds)
 target_compile_definitions(js_watch PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_executable(netns_test netns_test.cpp)
-target_link_libraries(netns_test PRIVATE gaze_core GTest::gtest_main SQLite::SQLite3)
+target_link_libraries(netns_test PRIVATE gaze_core gaze_simulator GTest::gtest_main SQLite::SQLite3)
 target_compile_definitions(netns_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(netns_test vision_gateway gaze_controller servo_gateway gaze_monitor tap_delay js_watch)

@@ -6,6 +6,7 @@
 // plus about 10 %: a change that makes any class worse fails here.
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
+#include "gaze/make_trajectory.hpp"
 #include "gaze/trajectory_suite.hpp"
 
 #include <gtest/gtest.h>

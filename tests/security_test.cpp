@@ -17,13 +17,14 @@
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
+#include "gaze/make_trajectory.hpp"
 #include "support/process.hpp"
+#include "support/recording_db.hpp"
 #include "support/stall_budget.hpp"
 #include "support/stall_slack.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <sqlite3.h>
 #include <sys/stat.h>
 
 #include <cmath>
@@ -95,30 +96,7 @@ std::string cyclone_errors(const std::string& log) {
   return out;
 }
 
-class Db {
- public:
-  explicit Db(const std::string& path) {
-    if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) db_ = nullptr;
-  }
-  ~Db() { sqlite3_close(db_); }
-  Db(const Db&) = delete;
-  Db& operator=(const Db&) = delete;
-  bool ok() const { return db_ != nullptr; }
-  double scalar(const std::string& sql) const {
-    sqlite3_stmt* st = nullptr;
-    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) {
-      ADD_FAILURE() << "SQL error: " << sqlite3_errmsg(db_) << " in " << sql;
-      return std::nan("");
-    }
-    double v = std::nan("");
-    if (sqlite3_step(st) == SQLITE_ROW && sqlite3_column_type(st, 0) != SQLITE_NULL) v = sqlite3_column_double(st, 0);
-    sqlite3_finalize(st);
-    return v;
-  }
-
- private:
-  sqlite3* db_ = nullptr;
-};
+using Db = testing::RecordingDb;
 
 TEST(Pki, CertificatesAndSignedDocumentsVerifyAndKeysStayPrivate) {
   const std::vector<std::string> ids = {"vision_gateway", "gaze_controller", "servo_gateway",

@@ -12,7 +12,7 @@ target_link_libraries(security_attacker PRIVATE gaze_dds CLI11::CLI11)
 target_compile_definitions(security_attacker PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_executable(security_test security_test.cpp)
-target_link_libraries(security_test PRIVATE gaze_dds GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
+target_link_libraries(security_test PRIVATE gaze_dds gaze_simulator GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
 target_compile_definitions(security_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" GAZE_PKI_DIR="${GAZE_PKI_DIR}"
   SERVO_GATEWAY="$<TARGET_FILE:servo_gateway>" GAZE_CONTROLLER="$<TARGET_FILE:gaze_controller>"

@@ -8,6 +8,7 @@
 #include "gaze/dds/topics.hpp"
 #include "servo_wire.hpp"
 #include "support/process.hpp"
+#include "support/wait.hpp"
 #include "support/stall_probe.hpp"
 
 #include <arpa/inet.h>
@@ -28,6 +29,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using dds::now_ns;
+using testing::max_abs;
 
 struct Rig {
   explicit Rig(int domain) {
@@ -65,12 +67,6 @@ struct Rig {
     cmd->write(c);
   }
 };
-
-double max_abs(const double* v, int n) {
-  double m = 0;
-  for (int i = 0; i < n; ++i) m = std::max(m, std::abs(v[i]));
-  return m;
-}
 
 TEST(ServoGateway, FollowsCommandsThenStopsInARampWhenTheyStop) {
   Rig rig(51);

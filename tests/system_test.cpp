@@ -6,7 +6,9 @@
 // (deploy/launch.sh): a run, Ctrl-C, and a service that dies.
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
+#include "gaze/make_trajectory.hpp"
 #include "support/process.hpp"
+#include "support/recording_db.hpp"
 #include "support/stall_budget.hpp"
 #include "support/stall_probe.hpp"
 #include "support/stall_slack.hpp"
@@ -14,7 +16,6 @@
 #include <dirent.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <sqlite3.h>
 
 #include <algorithm>
 #include <atomic>
@@ -34,39 +35,7 @@ using nlohmann::json;
 
 std::string bin(const std::string& exe) { return std::string(GAZE_BIN_DIR) + "/" + exe; }
 
-class Db {
- public:
-  explicit Db(const std::string& path) {
-    if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) db_ = nullptr;
-  }
-  ~Db() { sqlite3_close(db_); }
-  bool ok() const { return db_ != nullptr; }
-  /// Every row of a query, each column as a double (NULL -> NaN).
-  std::vector<std::vector<double>> rows(const std::string& sql) const {
-    std::vector<std::vector<double>> out;
-    sqlite3_stmt* st = nullptr;
-    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) {
-      ADD_FAILURE() << "SQL error: " << sqlite3_errmsg(db_) << " in " << sql;
-      return out;
-    }
-    while (sqlite3_step(st) == SQLITE_ROW) {
-      std::vector<double> r;
-      for (int i = 0; i < sqlite3_column_count(st); ++i) {
-        r.push_back(sqlite3_column_type(st, i) == SQLITE_NULL ? std::nan("") : sqlite3_column_double(st, i));
-      }
-      out.push_back(std::move(r));
-    }
-    sqlite3_finalize(st);
-    return out;
-  }
-  double scalar(const std::string& sql) const {
-    const auto r = rows(sql);
-    return r.empty() || r[0].empty() ? std::nan("") : r[0][0];
-  }
-
- private:
-  sqlite3* db_ = nullptr;
-};
+using Db = testing::RecordingDb;
 
 /// Deadline misses a reader would rightly report for these publication
 /// instants: floor(gap / deadline) for each gap longer than the deadline.

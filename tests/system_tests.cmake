@@ -3,7 +3,7 @@
 # recording. RUN_SERIAL: timing is part of what is judged.
 find_package(SQLite3 REQUIRED)
 add_executable(system_test system_test.cpp)
-target_link_libraries(system_test PRIVATE gaze_core GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
+target_link_libraries(system_test PRIVATE gaze_core gaze_simulator GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
 target_compile_definitions(system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)

@@ -6,6 +6,7 @@
 // left the right eye reaches its pan limit: the vergence error peaks there.
 #include "gaze/closed_loop.hpp"
 #include "gaze/config.hpp"
+#include "gaze/make_trajectory.hpp"
 #include "gaze/vergence.hpp"
 
 #include <gtest/gtest.h>

@@ -7,6 +7,8 @@
 // source's targets are also tested in this process, without DDS (SimSource).
 #include "sources.hpp"
 #include "support/process.hpp"
+#include "support/udp.hpp"
+#include "support/wait.hpp"
 #include "wire.hpp"
 
 #include "gaze/config.hpp"
@@ -32,6 +34,8 @@ namespace gv = gaze::vision;
 namespace gd = gaze::dds;
 using gaze::testing::ProcessGroup;
 using namespace std::chrono_literals;
+using gaze::testing::free_udp_port;
+using gaze::testing::wait_until;  // pred() polled every 5 ms
 
 namespace {
 
@@ -54,30 +58,6 @@ void drain(gd::Reader<T>& r, std::vector<Taken<T>>& out) {
     for (int i = 0; i < n; ++i) out.push_back({buf[i], now});
     if (n < 32) break;
   }
-}
-
-// Waits until pred() holds, draining nothing; false on timeout.
-template <class Pred>
-bool wait_until(Pred pred, std::chrono::milliseconds timeout) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return pred();
-}
-
-int free_udp_port() {
-  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  sa.sin_port = 0;
-  ::bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa);
-  socklen_t sl = sizeof sa;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &sl);
-  ::close(fd);
-  return ntohs(sa.sin_port);
 }
 
 struct Command {

@@ -23,6 +23,8 @@
 // GAZE_FLOOD_DATAGRAMS (default 100000) and GAZE_FLOOD_SEED (default 1) set
 // the size and the random sequence.
 #include "support/process.hpp"
+#include "support/udp.hpp"
+#include "support/wait.hpp"
 #include "wire.hpp"
 
 #include "gaze/config.hpp"
@@ -54,6 +56,8 @@ namespace gv = gaze::vision;
 namespace gd = gaze::dds;
 using gaze::testing::ProcessGroup;
 using namespace std::chrono_literals;
+using gaze::testing::free_udp_port;
+using gaze::testing::wait_until;  // pred() polled every 5 ms
 
 namespace {
 
@@ -62,18 +66,6 @@ constexpr int64_t kMsNs = 1000000LL;
 uint64_t env_u64(const char* name, uint64_t fallback) {
   const char* v = std::getenv(name);
   return v && *v ? std::strtoull(v, nullptr, 10) : fallback;
-}
-
-int free_udp_port() {
-  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa);
-  socklen_t sl = sizeof sa;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &sl);
-  ::close(fd);
-  return ntohs(sa.sin_port);
 }
 
 // The kernel's view of the gateway's socket (bound to 127.0.0.1:port).
@@ -132,16 +124,6 @@ size_t drain(gd::Reader<T>& r, std::vector<T>& out) {
     if (n < 64) break;
   }
   return total;
-}
-
-template <class Pred>
-bool wait_until(Pred pred, std::chrono::milliseconds timeout) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return pred();
 }
 
 // The datagram generator: the gateway's expected WireState, the valid

@@ -4,13 +4,11 @@
 
 #include <algorithm>
 #include <array>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <numbers>
 #include <string_view>
-#include <system_error>
 
 namespace gaze {
 namespace {
@@ -108,7 +106,6 @@ class CsvBaseMotion final : public BaseMotionSource {
 };
 
 using csv_text::format_number;
-using csv_text::quoted_field;
 using csv_text::split_commas;
 using csv_text::trim;
 
@@ -144,14 +141,7 @@ std::unique_ptr<BaseMotionSource> load_base_motion_csv(const std::string& path) 
     }
     std::array<double, 7> v{};
     for (std::size_t i = 0; i < fields.size(); ++i) {
-      std::string_view text = fields[i];
-      if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') text.remove_prefix(1);
-      const auto [ptr, err] = std::from_chars(text.data(), text.data() + text.size(), v[i]);
-      if (text.empty() || err == std::errc::invalid_argument || ptr != text.data() + text.size()) {
-        fail(quoted_field(fields[i], "is not a number", kColumns[i]));
-      }
-      if (err == std::errc::result_out_of_range) fail(quoted_field(fields[i], "is out of range", kColumns[i]));
-      if (!std::isfinite(v[i])) fail(std::string("non-finite value in column ") + kColumns[i]);
+      if (const std::string why = csv_text::parse_number(fields[i], kColumns[i], v[i]); !why.empty()) fail(why);
       if (i >= 1 && i <= 3 && std::abs(v[i]) > 100.0) {
         fail("expected |" + std::string(kColumns[i]) + "| <= 100 m, got " + format_number(v[i]) + " (metres, not millimetres?) (column " +
              kColumns[i] + ")");

@@ -3,6 +3,8 @@
 // base_motion_sim.cpp): one place for how a file is opened, how a line is
 // split and how a bad field is named.
 #include <cerrno>
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -39,6 +41,21 @@ inline std::string quoted_field(std::string_view field, const char* what, const 
   m.reserve(field.size() + 48);
   m.append("'").append(field).append("' ").append(what).append(" (column ").append(column).append(")");
   return m;
+}
+
+// A number field into v: "" or why not, naming the column: not a number,
+// out of range, not finite. A leading '+' is accepted (spreadsheets write
+// one; from_chars rejects it).
+inline std::string parse_number(std::string_view field, const char* column, double& v) {
+  std::string_view text = field;
+  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') text.remove_prefix(1);
+  const auto [ptr, err] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (text.empty() || err == std::errc::invalid_argument || ptr != text.data() + text.size()) {
+    return quoted_field(field, "is not a number", column);
+  }
+  if (err == std::errc::result_out_of_range) return quoted_field(field, "is out of range", column);
+  if (!std::isfinite(v)) return std::string("non-finite value in column ") + column;
+  return "";
 }
 
 inline std::string_view trim(std::string_view s) {

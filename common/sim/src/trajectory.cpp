@@ -4,13 +4,11 @@
 
 #include <algorithm>
 #include <array>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <numbers>
 #include <string_view>
-#include <system_error>
 #include <utility>
 #include <vector>
 
@@ -22,7 +20,6 @@ Eigen::Vector3d DelayedTrajectory::position_m(double t_s) const {
 namespace {
 
 using csv_text::format_number;
-using csv_text::quoted_field;
 using csv_text::split_commas;
 using csv_text::trim;
 
@@ -414,19 +411,7 @@ std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path, double 
     }
     std::array<double, 4> values{};
     for (std::size_t i = 0; i < fields.size(); ++i) {
-      std::string_view text = fields[i];
-      // from_chars rejects a leading '+', which spreadsheets sometimes write.
-      if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') text.remove_prefix(1);
-      const auto [ptr, err] = std::from_chars(text.data(), text.data() + text.size(), values[i]);
-      if (text.empty() || err == std::errc::invalid_argument || ptr != text.data() + text.size()) {
-        fail(quoted_field(fields[i], "is not a number", kColumns[i]));
-      }
-      if (err == std::errc::result_out_of_range) {
-        fail(quoted_field(fields[i], "is out of range", kColumns[i]));
-      }
-      if (!std::isfinite(values[i])) {
-        fail(std::string("non-finite value in column ") + kColumns[i]);
-      }
+      if (const std::string why = csv_text::parse_number(fields[i], kColumns[i], values[i]); !why.empty()) fail(why);
     }
     if (!times_s.empty() && !(values[0] > times_s.back())) {
       fail("time " + format_number(values[0]) + " s does not increase (previous " + format_number(times_s.back()) +
