@@ -28,14 +28,13 @@ extern char** environ;
 namespace gaze::monitor {
 namespace {
 
-// Nearest-rank percentile on sorted values, the convention of summarize_records (index floor(p (n - 1))).
+// p50, p99 and max, nearest rank as in summarize_records (gaze::nearest_rank).
 nlohmann::json percentiles(std::vector<double> v) {
   nlohmann::json j = {{"p50", nullptr}, {"p99", nullptr}, {"max", nullptr}};
   if (v.empty()) return j;
   std::sort(v.begin(), v.end());
-  auto at = [&](double p) { return v[static_cast<size_t>(std::floor(p * static_cast<double>(v.size() - 1)))]; };
-  j["p50"] = at(0.50);
-  j["p99"] = at(0.99);
+  j["p50"] = nearest_rank(v, 0.50);
+  j["p99"] = nearest_rank(v, 0.99);
   j["max"] = v.back();
   return j;
 }

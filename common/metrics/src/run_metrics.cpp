@@ -24,7 +24,7 @@ ErrorStats stats(std::vector<double> v) {
   s.rms = std::sqrt(sq / static_cast<double>(v.size()));
   std::sort(v.begin(), v.end());
   s.max = v.back();
-  s.p95 = v[static_cast<size_t>(std::floor(0.95 * static_cast<double>(v.size() - 1)))];
+  s.p95 = nearest_rank(v, 0.95);
   return s;
 }
 

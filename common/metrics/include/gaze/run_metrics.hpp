@@ -11,6 +11,8 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -115,6 +117,13 @@ struct SimSummary {
   std::vector<GoalResult> goals;     ///< one per scripted goal (empty without a script)
   std::vector<GazeEvent> events;     ///< every event of the run, in order
 };
+
+/// The nearest-rank percentile of every figure of a run (the simulator's
+/// p95, the monitor's latency p50 / p99): sorted[floor(p (n - 1))], p in [0, 1].
+/// Precondition: sorted ascending and not empty.
+inline double nearest_rank(const std::vector<double>& sorted, double p) {
+  return sorted[static_cast<size_t>(std::floor(p * static_cast<double>(sorted.size() - 1)))];
+}
 
 /// The summary metrics of a run from its per-cycle records (used by the
 /// simulator and by gaze_monitor on a recording, so both report the same
