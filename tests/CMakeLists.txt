@@ -1,8 +1,9 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Unit tests of the core (one executable per file). GAZE_SOURCE_DIR lets the
-# tests find config/ whatever the working directory. The tests that use the
+# Unit tests of the core (one executable per file), then the paper's
+# experiment and the configuration checks. GAZE_SOURCE_DIR lets the tests
+# find config/ whatever the working directory. The tests that use the
 # simulator (simulated head, trajectories, the closed loop) link it too.
 set(_gaze_sim_users inverse_kinematics_test trajectory_test alloc_test egomotion_test
     paper_experiment_test config_test gaze_goals_test quality_test vergence_sim_test)
@@ -21,18 +22,12 @@ foreach(_gaze_test
     posture_test
     alloc_test
     vergence_test
-    egomotion_test)
-  add_executable(${_gaze_test} ${_gaze_test}.cpp)
-  target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
-  if(_gaze_test IN_LIST _gaze_sim_users)
-    target_link_libraries(${_gaze_test} PRIVATE gaze_simulator)
-  endif()
-  target_compile_definitions(${_gaze_test} PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-endforeach()
-
-# The paper's experiment and the configuration checks.
-foreach(_gaze_test paper_experiment_test config_test gaze_goals_test quality_test vergence_sim_test)
+    egomotion_test
+    paper_experiment_test
+    config_test
+    gaze_goals_test
+    quality_test
+    vergence_sim_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
   if(_gaze_test IN_LIST _gaze_sim_users)

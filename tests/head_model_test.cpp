@@ -1,6 +1,7 @@
 // Tests of the URDF head model (Sect. III-A, eq. 3 and Table I).
 #include "gaze/head_model.hpp"
 #include "gaze/kinematics.hpp"
+#include "support/random_q.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -21,6 +22,7 @@ namespace fs = std::filesystem;
 using gaze::HeadModel;
 using gaze::ModelError;
 using gaze::VecJ;
+using gaze::testing::random_q;  // uniform in the joint ranges
 
 constexpr double kPi = std::numbers::pi;
 
@@ -33,15 +35,6 @@ std::string read_text(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
-}
-
-VecJ random_q(const HeadModel& model, std::mt19937_64& rng) {
-  VecJ q(model.dof());
-  for (int i = 0; i < model.dof(); ++i) {
-    std::uniform_real_distribution<double> u(model.joint(i).q_min_rad, model.joint(i).q_max_rad);
-    q[i] = u(rng);
-  }
-  return q;
 }
 
 Eigen::Isometry3d fk(const HeadModel& model, const VecJ& q) {

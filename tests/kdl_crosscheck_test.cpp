@@ -6,6 +6,7 @@
 // rows 3-5, as ours).
 #include "gaze/kinematics.hpp"
 #include "kdl_chain.hpp"
+#include "support/random_q.hpp"
 
 #include <gtest/gtest.h>
 
@@ -46,14 +47,7 @@ HeadModel synthetic_7() {
 
 /// Uniform in the joint ranges, widened by 0.5 rad beyond each limit so that
 /// the whole neighbourhood of the workspace is covered.
-VecJ random_q(const HeadModel& model, std::mt19937_64& rng) {
-  VecJ q(model.dof());
-  for (int i = 0; i < model.dof(); ++i) {
-    std::uniform_real_distribution<double> u(model.joint(i).q_min_rad - 0.5, model.joint(i).q_max_rad + 0.5);
-    q[i] = u(rng);
-  }
-  return q;
-}
+VecJ random_q(const HeadModel& model, std::mt19937_64& rng) { return gaze::testing::random_q(model, rng, 0.5); }
 
 void cross_check(const HeadModel& model, KdlLayout layout, uint64_t seed) {
   const KDL::Chain chain = gaze_test::to_kdl_chain(model, layout);

@@ -2,6 +2,7 @@
 // task function (eq. 4), analytic task Jacobian (eqs. 5-6) and the geometric
 // Jacobian of the camera frame.
 #include "gaze/kinematics.hpp"
+#include "support/random_q.hpp"
 
 #include <gtest/gtest.h>
 
@@ -16,6 +17,7 @@ namespace {
 using gaze::HeadModel;
 using gaze::KinematicsData;
 using gaze::VecJ;
+using gaze::testing::random_q;  // uniform in the joint ranges
 
 constexpr double kPi = std::numbers::pi;
 
@@ -24,15 +26,6 @@ std::string config_path(const std::string& file) { return std::string(GAZE_SOURC
 HeadModel load_6dof() { return HeadModel::from_urdf_file(config_path("armar3_head_6dof.urdf"), "head_base", "camera"); }
 HeadModel load_7dof_left() {
   return HeadModel::from_urdf_file(config_path("armar3_head_7dof.urdf"), "head_base", "eye_left_camera");
-}
-
-VecJ random_q(const HeadModel& model, std::mt19937_64& rng) {
-  VecJ q(model.dof());
-  for (int i = 0; i < model.dof(); ++i) {
-    std::uniform_real_distribution<double> u(model.joint(i).q_min_rad, model.joint(i).q_max_rad);
-    q[i] = u(rng);
-  }
-  return q;
 }
 
 Eigen::Vector2d theta_of(const HeadModel& model, const VecJ& q) {

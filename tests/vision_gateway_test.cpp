@@ -168,14 +168,9 @@ class VisionGateway : public ::testing::Test {
 
 class UdpSender {
  public:
-  explicit UdpSender(int port) : fd_(::socket(AF_INET, SOCK_DGRAM, 0)) {
-    to_.sin_family = AF_INET;
-    to_.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    to_.sin_port = htons(static_cast<uint16_t>(port));
-  }
-  ~UdpSender() { ::close(fd_); }
+  explicit UdpSender(int port) : socket_(port) {}
   void send(const uint8_t* data, size_t n) {
-    ASSERT_EQ(::sendto(fd_, data, n, 0, reinterpret_cast<const sockaddr*>(&to_), sizeof to_), static_cast<ssize_t>(n));
+    ASSERT_TRUE(socket_.send(data, n)) << "sendto: not all " << n << " bytes sent";
     std::this_thread::sleep_for(2ms);  // keep the order obvious in the gateway's log
   }
   void send(const gv::WireObservation& o) {
@@ -184,8 +179,7 @@ class UdpSender {
   }
 
  private:
-  int fd_;
-  sockaddr_in to_{};
+  gaze::testing::UdpSender socket_;
 };
 
 }  // namespace

@@ -95,22 +95,7 @@ SocketQueue socket_queue(int port) {
   return q;
 }
 
-class Sender {
- public:
-  explicit Sender(int port) : fd_(::socket(AF_INET, SOCK_DGRAM, 0)) {
-    to_.sin_family = AF_INET;
-    to_.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    to_.sin_port = htons(static_cast<uint16_t>(port));
-  }
-  ~Sender() { ::close(fd_); }
-  bool send(const uint8_t* data, size_t n) {
-    return ::sendto(fd_, data, n, 0, reinterpret_cast<const sockaddr*>(&to_), sizeof to_) == static_cast<ssize_t>(n);
-  }
-
- private:
-  int fd_;
-  sockaddr_in to_{};
-};
+using Sender = gaze::testing::UdpSender;
 
 template <class T>
 size_t drain(gd::Reader<T>& r, std::vector<T>& out) {
