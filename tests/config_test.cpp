@@ -2,6 +2,7 @@
 // names the file, the key and what was expected.
 #include "gaze/config.hpp"
 #include "gaze/config_schema.hpp"
+#include "gaze/make_trajectory.hpp"
 
 #include <gtest/gtest.h>
 

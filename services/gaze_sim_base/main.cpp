@@ -26,7 +26,7 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/topics.hpp"
-#include "gaze/egomotion.hpp"
+#include "gaze/base_motion_sim.hpp"
 #include "gaze/install.hpp"
 #include "gaze/version.hpp"
 

@@ -9,6 +9,7 @@
 // activate() before the loop; read() at the start of every tick, write() at
 // its end; deactivate() after the final stop. read() says what it could do
 // in a status, never in a bare bool.
+// The simulator (gaze_simulator): the sim backend's head.
 #include "gaze/head_model.hpp"
 #include "gaze/sim_head.hpp"
 

@@ -4,15 +4,11 @@
 
 #include <algorithm>
 #include <array>
-#include <cerrno>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <numbers>
 #include <string_view>
-#include <system_error>
 #include <utility>
 #include <vector>
 
@@ -24,7 +20,6 @@ Eigen::Vector3d DelayedTrajectory::position_m(double t_s) const {
 namespace {
 
 using csv_text::format_number;
-using csv_text::quoted_field;
 using csv_text::split_commas;
 using csv_text::trim;
 
@@ -385,43 +380,9 @@ std::unique_ptr<Trajectory> make_step_trajectory(const Eigen::Vector3d& p0_m, co
   return std::make_unique<StepTrajectory>(p0_m, p1_m, t_step_s, duration_s);
 }
 
-TargetPositionFault check_target_position(const Eigen::Vector3d& p_m, double max_range_m) noexcept {
-  if (!p_m.allFinite()) return TargetPositionFault::kNotFinite;
-  if (!(p_m.norm() <= max_range_m)) return TargetPositionFault::kOutOfRange;
-  if (!(p_m.x() > 0.0)) return TargetPositionFault::kBehindHead;
-  return TargetPositionFault::kNone;
-}
-
-const char* describe_target_position_fault(TargetPositionFault fault, const Eigen::Vector3d& p_m, double max_range_m,
-                                           char* buf, std::size_t size) noexcept {
-  if (size == 0) return buf;
-  switch (fault) {
-    case TargetPositionFault::kNone: std::snprintf(buf, size, "plausible"); break;
-    case TargetPositionFault::kNotFinite:
-      std::snprintf(buf, size, "expected finite x, y, z, got (%g, %g, %g) m", p_m.x(), p_m.y(), p_m.z());
-      break;
-    case TargetPositionFault::kOutOfRange:
-      std::snprintf(buf, size, "expected |p| <= %g m, got %g m (metres, not millimetres?)", max_range_m, p_m.norm());
-      break;
-    case TargetPositionFault::kBehindHead:
-      std::snprintf(buf, size, "expected x > 0 m (in front of the head), got %g m", p_m.x());
-      break;
-  }
-  return buf;
-}
-
 std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path, double max_range_m) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    throw TrajectoryError("cannot open '" + path + "': " + std::make_error_code(std::errc::is_a_directory).message());
-  }
-  errno = 0;
-  std::ifstream in(path);
-  if (!in) {
-    const int err = errno;
-    throw TrajectoryError("cannot open '" + path + "'" +
-                          (err != 0 ? ": " + std::error_code(err, std::generic_category()).message() : ""));
-  }
+  std::ifstream in;
+  if (const std::string why = csv_text::open_for_reading(path, in); !why.empty()) throw TrajectoryError(why);
 
   static constexpr std::array<const char*, 4> kColumns{"t", "x", "y", "z"};
   std::vector<double> times_s;
@@ -450,19 +411,7 @@ std::unique_ptr<Trajectory> load_csv_trajectory(const std::string& path, double 
     }
     std::array<double, 4> values{};
     for (std::size_t i = 0; i < fields.size(); ++i) {
-      std::string_view text = fields[i];
-      // from_chars rejects a leading '+', which spreadsheets sometimes write.
-      if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') text.remove_prefix(1);
-      const auto [ptr, err] = std::from_chars(text.data(), text.data() + text.size(), values[i]);
-      if (text.empty() || err == std::errc::invalid_argument || ptr != text.data() + text.size()) {
-        fail(quoted_field(fields[i], "is not a number", kColumns[i]));
-      }
-      if (err == std::errc::result_out_of_range) {
-        fail(quoted_field(fields[i], "is out of range", kColumns[i]));
-      }
-      if (!std::isfinite(values[i])) {
-        fail(std::string("non-finite value in column ") + kColumns[i]);
-      }
+      if (const std::string why = csv_text::parse_number(fields[i], kColumns[i], values[i]); !why.empty()) fail(why);
     }
     if (!times_s.empty() && !(values[0] > times_s.back())) {
       fail("time " + format_number(values[0]) + " s does not increase (previous " + format_number(times_s.back()) +
