@@ -57,7 +57,8 @@ usage() { echo "usage: $0 [${ORDER[*]} | all | --check-patches]" >&2; exit 2; }
 make_scratch() {
   local name=$1 dir=$2
   rm -rf "$dir" && mkdir -p "$dir" || return 1
-  git -C "$src" ls-files -z --cached --others --exclude-standard | (cd "$src" && cpio -0pdm --quiet "$dir") || return 1
+  (cd "$src" && git ls-files -z --cached --others --exclude-standard | xargs -0 -r ls -d 2>/dev/null |
+    tar -cf - --no-recursion -T -) | tar -xf - -C "$dir" || return 1
   [[ -d $src/services/gaze_monitor/web/node_modules ]] &&
     ln -sfn "$src/services/gaze_monitor/web/node_modules" "$dir/services/gaze_monitor/web/node_modules"
   patch -d "$dir" -p1 --forward --quiet <"$patches/$name.patch"

@@ -54,18 +54,27 @@ void ControllerDds::write_event(const GazeEvent& e, int64_t stamp_rt_ns) {
   event_writer_.write(event_);
 }
 
-void ControllerDds::take_observations(ControllerNode& node) {
+namespace {
+// Every sample of a reader, a batch of `batch` at a time (taken at rx on
+// both clocks); offer(sample, info, rx_rt, rx_mono) false counts it rejected.
+template <class T, class Offer>
+void take_all(dds::Reader<T>& reader, T* buf, dds_sample_info_t* info, int batch, Offer&& offer) {
   for (;;) {
-    const int k = obs_reader_.take(obs_, info_, 16);
+    const int k = reader.take(buf, info, batch);
     const int64_t rx = now_ns();
     const int64_t rx_mono = monotonic_ns();
     for (int i = 0; i < k; ++i) {
-      if (!node.offer_observation(dds::observation_from_idl(obs_[i], info_[i].publication_handle, rx, rx_mono))) {
-        obs_reader_.counters().rejected.fetch_add(1);
-      }
+      if (!offer(buf[i], info[i], rx, rx_mono)) reader.counters().rejected.fetch_add(1);
     }
-    if (k < 16) break;
+    if (k < batch) break;
   }
+}
+}  // namespace
+
+void ControllerDds::take_observations(ControllerNode& node) {
+  take_all(obs_reader_, obs_, info_, 16, [&](const auto& o, const dds_sample_info_t& in, int64_t rx, int64_t rx_mono) {
+    return node.offer_observation(dds::observation_from_idl(o, in.publication_handle, rx, rx_mono));
+  });
 }
 
 void ControllerDds::take_joint_states(ControllerNode& node) {
@@ -73,28 +82,16 @@ void ControllerDds::take_joint_states(ControllerNode& node) {
   // on the monotonic clock (stamped by the listener).
   const int64_t arrival = g_js_arrival_mono.load(std::memory_order_relaxed);
   const int64_t arrival_rt = g_js_arrival_rt.load(std::memory_order_relaxed);
-  for (;;) {
-    const int k = js_reader_.take(js_, info_, 8);
-    for (int i = 0; i < k; ++i) {
-      if (!node.offer_joint_state(dds::joint_state_from_idl(js_[i], info_[i].publication_handle), arrival, arrival_rt)) {
-        js_reader_.counters().rejected.fetch_add(1);
-      }
-    }
-    if (k < 8) break;
-  }
+  take_all(js_reader_, js_, info_, 8, [&](const auto& j, const dds_sample_info_t& in, int64_t, int64_t) {
+    return node.offer_joint_state(dds::joint_state_from_idl(j, in.publication_handle), arrival, arrival_rt);
+  });
   node.set_joint_state_writers_alive(js_reader_.counters().alive_writers.load());
 }
 
 void ControllerDds::take_base_motion(ControllerNode& node) {
-  for (;;) {
-    const int k = bm_reader_.take(bm_, info_, 16);
-    const int64_t rx = now_ns();
-    const int64_t rx_mono = monotonic_ns();
-    for (int i = 0; i < k; ++i) {
-      if (!node.offer_base_motion(dds::base_motion_from_idl(bm_[i], rx, rx_mono))) bm_reader_.counters().rejected.fetch_add(1);
-    }
-    if (k < 16) break;
-  }
+  take_all(bm_reader_, bm_, info_, 16, [&](const auto& b, const dds_sample_info_t&, int64_t rx, int64_t rx_mono) {
+    return node.offer_base_motion(dds::base_motion_from_idl(b, rx, rx_mono));
+  });
 }
 
 void ControllerDds::take_goals(ControllerNode& node) {
