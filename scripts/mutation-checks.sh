@@ -3,7 +3,7 @@
 # in a tree of its own and runs the tests that must catch that defect. A
 # mutation is a patch, scripts/mutations/NAME.patch, applied to a scratch
 # copy of the source tree (build-mut-NAME/src: the files git tracks, as they
-# are in the working tree); the product's code holds no hook for it. Prints
+# are in the working tree; built in build-mut-NAME/src/build); the product's code holds no hook for it. Prints
 # CAUGHT (the test failed) or NOT CAUGHT (it passed) per test. Exit status 0
 # only if every listed test failed on every mutated build asked for; 1 if
 # one was not caught (or could not be run, or its patch no longer applies);
@@ -92,14 +92,17 @@ fi
 all_caught=1
 summary=()
 for name in "${names[@]}"; do
-  tree=$src/build-mut-$name/build
   scratch=$src/build-mut-$name/src
+  # The build tree inside the copy, as build/ is in the tree: the same
+  # relative paths, so that a compiler cache (ccache) reuses what it can.
+  tree=$scratch/build
   echo "== $name: scripts/mutations/$name.patch on a copy of the tree ($scratch); build ${TARGETS[$name]} in $tree (-j$jobs)"
-  mkdir -p "$tree"
+  mkdir -p "$src/build-mut-$name"
   if ! make_scratch "$name" "$scratch" >"$src/build-mut-$name/patch.log" 2>&1; then
     echo "mutation-checks: $name: the patch does not apply ($src/build-mut-$name/patch.log)" >&2
     summary+=("$name: PATCH FAILED"); all_caught=0; continue
   fi
+  mkdir -p "$tree"
   generator=()
   command -v ninja >/dev/null && [[ ! -f $tree/CMakeCache.txt ]] && generator=(-G Ninja)
   if ! cmake -S "$scratch" -B "$tree" "${generator[@]}" -DGAZE_BUILD_TESTS=ON >"$tree/configure.log" 2>&1; then

@@ -1,5 +1,7 @@
 #include "gateway.hpp"
 
+#include "gaze/dds/convert.hpp"
+
 #include "gaze/dds/service.hpp"
 
 #include <spdlog/spdlog.h>
@@ -143,23 +145,16 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
     sd_.alive(epoch_mono + t);
     if (duration_ns > 0 && t >= duration_ns) break;
     while (src.deliver(t, t_obs)) {
-      o.capture_time_ns = epoch_rt + t_obs.capture_offset_ns;
-      o.publish_time_ns = dds::now_ns();
-      o.seq = t_obs.seq;
-      o.frame_id = kFrameHeadBase;
-      for (size_t i = 0; i < 3; ++i) o.position_m[i] = t_obs.position_m[i];
-      o.source = kind;
-      o.target_id = t_obs.target_id;
+      dds::observation_to_idl(epoch_rt + t_obs.capture_offset_ns, dds::now_ns(), t_obs.seq, kFrameHeadBase,
+                              t_obs.position_m, kind, t_obs.target_id, o);
       publish(o);
     }
     if (truth_) {
       while (truth_k * truth_period_ns <= t) {
         const int64_t tk = truth_k * truth_period_ns;
         for (size_t k = 0; k < src.truth_targets(); ++k) {  // one sample per target, same stamp
-          truth.target_id = src.truth(tk, k, p);
-          truth.stamp_ns = epoch_rt + tk;
-          truth.trajectory_time_s = static_cast<double>(tk) * 1e-9;
-          for (size_t i = 0; i < 3; ++i) truth.position_m[i] = p[i];
+          const uint32_t id = src.truth(tk, k, p);
+          dds::truth_to_idl(epoch_rt + tk, static_cast<double>(tk) * 1e-9, id, p, truth);
           if (!truth_->write(truth)) spdlog::error("{}: write failed", dds::topic::kTruth);
         }
         ++truth_k;
@@ -242,13 +237,8 @@ int Gateway::run_udp(UdpReceiver& rx, const WireLimits& limits) {
         continue;
       }
       last_accept_mono = service::monotonic_ns();
-      o.capture_time_ns = r.obs.capture_time_ns;
-      o.publish_time_ns = dds::now_ns();
-      o.seq = r.obs.seq;
-      o.frame_id = r.obs.frame_id;
-      for (size_t i = 0; i < 3; ++i) o.position_m[i] = r.obs.position_m[i];
-      o.source = gaze_msgs_SOURCE_UDP;
-      o.target_id = r.obs.target_id;
+      dds::observation_to_idl(r.obs.capture_time_ns, dds::now_ns(), r.obs.seq, r.obs.frame_id, r.obs.position_m,
+                              gaze_msgs_SOURCE_UDP, r.obs.target_id, o);
       publish(o);
       if (rejections.counters().accepted == 1) {
         spdlog::info("first valid datagram from {} (v{}, target {}, seq {})", from, unsigned{r.obs.version}, o.target_id,

@@ -240,4 +240,28 @@ void base_motion_to_idl(const BaseMotion& b, int64_t epoch_rt_ns, uint64_t seq, 
   out.trajectory_time_s = b.t_s;
 }
 
+// ---- the vision gateway ----
+
+void observation_to_idl(int64_t capture_time_ns, int64_t publish_time_ns, uint64_t seq, uint32_t frame_id,
+                        const std::array<double, 3>& position_m, gaze_msgs_ObservationSource source, uint32_t target_id,
+                        gaze_msgs_TargetObservation& out) {
+  std::memset(&out, 0, sizeof out);
+  out.capture_time_ns = capture_time_ns;
+  out.publish_time_ns = publish_time_ns;
+  out.seq = seq;
+  out.frame_id = frame_id;
+  for (size_t i = 0; i < 3; ++i) out.position_m[i] = position_m[i];
+  out.source = source;
+  out.target_id = target_id;
+}
+
+void truth_to_idl(int64_t stamp_ns, double trajectory_time_s, uint32_t target_id, const std::array<double, 3>& position_m,
+                  gaze_msgs_TargetTruth& out) {
+  std::memset(&out, 0, sizeof out);
+  out.stamp_ns = stamp_ns;
+  out.trajectory_time_s = trajectory_time_s;
+  out.target_id = target_id;
+  for (size_t i = 0; i < 3; ++i) out.position_m[i] = position_m[i];
+}
+
 }  // namespace gaze::dds

@@ -10,6 +10,7 @@
 #include "gaze/servo_node.hpp"
 #include "gaze_msgs.h"
 
+#include <array>
 #include <cstdint>
 
 namespace gaze::dds {
@@ -56,5 +57,15 @@ void servo_apply_to_idl(const servo::ApplyRecord& a, gaze_msgs_ServoApply& out);
 /// One base-motion sample (the simulated IMU's, t_s its base time) stamped
 /// at epoch_rt_ns + t_s on the realtime clock.
 void base_motion_to_idl(const BaseMotion& b, int64_t epoch_rt_ns, uint64_t seq, gaze_msgs_BaseMotion& out);
+
+// ---- the vision gateway ----
+/// An observation of the vision gateway's sources (UDP, replay, simulated
+/// camera): stamps on the realtime clock, position in frame_id.
+void observation_to_idl(int64_t capture_time_ns, int64_t publish_time_ns, uint64_t seq, uint32_t frame_id,
+                        const std::array<double, 3>& position_m, gaze_msgs_ObservationSource source, uint32_t target_id,
+                        gaze_msgs_TargetObservation& out);
+/// The simulated source's true target at stamp_ns (trajectory time t_s).
+void truth_to_idl(int64_t stamp_ns, double trajectory_time_s, uint32_t target_id, const std::array<double, 3>& position_m,
+                  gaze_msgs_TargetTruth& out);
 
 }  // namespace gaze::dds
