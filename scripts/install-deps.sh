@@ -20,6 +20,9 @@ PACKAGES=(
   # the units under a real systemd (tests/systemd_units_test.sh: systemd as PID 1 of a
   # container, systemd-analyze; pgrep; unshare and nsenter are util-linux, essential)
   systemd procps
+  # the mutation checks: patches applied to a scratch copy of the tree (scripts/mutation-checks.sh,
+  # CTest MutationPatches.ApplyToTheTree), the copy made from git's file list
+  patch git tar
   # network-namespace tests (tests/netns: iproute2 for ip netns, nftables for loss and partitions)
   iproute2 nftables
   # plots
