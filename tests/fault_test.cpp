@@ -314,7 +314,7 @@ StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const 
     const gaze_msgs_JointState& before = js[scan.first - 1].s;
     r.v_at_fault = scan.v_at_fault;
     for (int i = 0; i < m.dof(); ++i) {
-      r.ramp_bound_ms = std::max(r.ramp_bound_ms, 1e3 * std::abs(before.velocity_rad_s[i]) / cfg.sim_head.accel_max_radps2[i]);
+      r.ramp_bound_ms = std::max(r.ramp_bound_ms, 1e3 * std::abs(before.velocity_rad_s[i]) / cfg.services.servo.accel_max_radps2[i]);
     }
   }
   // The servo's gaps and the measured accelerations, from the fault to the stop.
@@ -325,12 +325,12 @@ StopResult analyse_stop(const std::vector<JsSample>& js, int64_t t_fault, const 
     const double dt = static_cast<double>(x.stamp_ns - prev.stamp_ns) * 1e-9;
     for (int i = 0; i < m.dof(); ++i) {
       // The simulated head adds its 10 ms lag on top of the ramp: allow 5 %.
-      if (dt > 0 && std::abs(x.velocity_rad_s[i] - prev.velocity_rad_s[i]) > cfg.sim_head.accel_max_radps2[i] * dt * 1.05 + 1e-3) {
+      if (dt > 0 && std::abs(x.velocity_rad_s[i] - prev.velocity_rad_s[i]) > cfg.services.servo.accel_max_radps2[i] * dt * 1.05 + 1e-3) {
         if (r.within_accel) {  // the first violation, for the failure message
           char buf[200];
           std::snprintf(buf, sizeof buf, "joint %d at %+.1f ms from the fault: %.4f -> %.4f rad/s in %.1f ms (limit %.1f rad/s^2), mode %d, command %.4f",
                         i + 1, static_cast<double>(x.stamp_ns - t_fault) * 1e-6, prev.velocity_rad_s[i], x.velocity_rad_s[i],
-                        dt * 1e3, cfg.sim_head.accel_max_radps2[i], static_cast<int>(x.mode), x.command_rad_s[i]);
+                        dt * 1e3, cfg.services.servo.accel_max_radps2[i], static_cast<int>(x.mode), x.command_rad_s[i]);
           r.accel_violation = buf;
         }
         r.within_accel = false;
@@ -379,7 +379,7 @@ StopSplit split_stop(const std::vector<JsSample>& all, int64_t t_fault, const Ga
   while (k > 0 && linf(js[k - 1]->command_rad_s, js[k - 1]->n_joints) > linf(js[k]->command_rad_s, js[k]->n_joints)) --k;
   // js[k] is the last command before the ramp (held, or still tracking);
   // the ramp's first tick lies after it: count the ticks it took by then.
-  const auto& a = cfg.sim_head.accel_max_radps2;
+  const auto& a = cfg.services.servo.accel_max_radps2;  // the servo gateway's ramp (servo_gateway.accel_max_radps2)
   const double dt = cfg.sim_head.servo_period_s;
   const gaze_msgs_JointState& held = *js[k];
   const gaze_msgs_JointState& first = *js[std::min(k + 1, z)];
