@@ -326,6 +326,7 @@ servo_gateway:
   apply_on_arrival: true         # a command that would wait longer than apply_on_arrival_min_wait_s for the next 1 ms tick
                                  # is applied at its arrival, between two ticks, within the same limits; false: at the tick
   apply_on_arrival_min_wait_s: 0.00015  # shorter waits are left to the tick [s], [0, 0.0009]
+  intrusion_exit_after_s: 0.5    # a second controller: stop, then exit with status 4 once at rest and this long after [s], [0, 10]
   sched_fifo_priority: 90        # [0, 99]
   lock_memory: true
 

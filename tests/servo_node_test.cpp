@@ -26,16 +26,8 @@ class NodeLoop {
  public:
   explicit NodeLoop(bool apply_on_arrival = true) : cfg_(load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml")) {
     const ServoGatewayConfig& s = cfg_.services.servo;
-    servo::ServoNodeParams p;
-    p.core.period_s = s.period_s;
-    p.core.command_max_age_s = s.command_max_age_s;
-    p.core.handover_after_s = s.handover_after_s;
-    p.core.transit_excess_max_s = s.command_max_transit_excess_s;
-    p.core.servo_lag_s = s.servo_lag_s;
-    p.liveliness_lease_s = cfg_.services.dds.liveliness_lease_s;
+    servo::ServoNodeParams p = servo::servo_node_params(cfg_);
     p.apply_on_arrival = apply_on_arrival;
-    p.apply_on_arrival_min_wait_s = s.apply_on_arrival_min_wait_s;
-    p.joint_state_period_s = cfg_.services.dds.joint_state_period_s;
     node_ = std::make_unique<servo::ServoNode>(*cfg_.head, s.accel_max_radps2, p);
     n_ = cfg_.head->dof();
     q_ = VecJ::Zero(n_);
@@ -177,7 +169,7 @@ TEST(ServoNode, AnIntrusionIsLatchedStopsTheHeadAndAsksToExitOnceAtRest) {
   EXPECT_GE(l.refused_intrusion(), 5);
   ASSERT_GT(rest_at, 0) << "the head stopped";
   EXPECT_LT(rest_at - found, 100 * kMs) << "stale after command_max_age_s, then the ramp";
-  EXPECT_EQ(exit_at, found + servo::ServoNode::kIntrusionExitAfterNs + kMs) << "the first tick more than 0.5 s on";
+  EXPECT_EQ(exit_at, found + 500 * kMs + kMs) << "the first tick more than servo_gateway.intrusion_exit_after_s (0.5 s) on";
   EXPECT_EQ(l.node().exit_status(), 4);
   EXPECT_STREQ(l.node().final_health_text(), "stopped: INTRUSION");
 }

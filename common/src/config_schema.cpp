@@ -786,6 +786,9 @@ Section servo_gateway_keys() {
                 "with the part of the period); false: every command waits for the tick"),
       b.number(GAZE_KEY(apply_on_arrival_min_wait_s), 0.0, 0.0009, "s",
                "shorter waits for the tick are left to the tick"),
+      b.number(GAZE_KEY(intrusion_exit_after_s), 0.0, 10.0, "s",
+               "a second controller for this head (INTRUSION): every command refused, controlled stop, then exit "
+               "with status 4 once at rest and this long after"),
       b.integer(GAZE_KEY(sched_fifo_priority), 0, 99, "SCHED_FIFO priority of the servo loop; 0: stay SCHED_OTHER"),
       b.boolean(GAZE_KEY(lock_memory), "mlockall")
   }, {}};

@@ -12,6 +12,22 @@ namespace {
 int64_t truncated_ns(double s) { return static_cast<int64_t>(s * 1e9); }
 }  // namespace
 
+ServoNodeParams servo_node_params(const GazeConfig& cfg) {
+  const ServoGatewayConfig& s = cfg.services.servo;
+  ServoNodeParams p;
+  p.core.period_s = s.period_s;
+  p.core.command_max_age_s = s.command_max_age_s;
+  p.core.handover_after_s = s.handover_after_s;
+  p.core.transit_excess_max_s = s.command_max_transit_excess_s;
+  p.core.servo_lag_s = s.servo_lag_s;  // the servos' lag (the simulated head's, or the boards' as configured)
+  p.liveliness_lease_s = cfg.services.dds.liveliness_lease_s;
+  p.apply_on_arrival = s.apply_on_arrival;
+  p.apply_on_arrival_min_wait_s = s.apply_on_arrival_min_wait_s;
+  p.joint_state_period_s = cfg.services.dds.joint_state_period_s;
+  p.intrusion_exit_after_s = s.intrusion_exit_after_s;
+  return p;
+}
+
 ServoNode::ServoNode(const HeadModel& model, const VecJ& accel_max_radps2, const ServoNodeParams& p)
     : p_(p),
       core_(model, accel_max_radps2, p.core),
@@ -19,6 +35,7 @@ ServoNode::ServoNode(const HeadModel& model, const VecJ& accel_max_radps2, const
       by_id_(truncated_ns(p.liveliness_lease_s)),
       period_ns_(truncated_ns(p.core.period_s)),
       min_wait_ns_(truncated_ns(p.apply_on_arrival_min_wait_s)),
+      intrusion_exit_after_ns_(truncated_ns(p.intrusion_exit_after_s)),
       js_every_(std::max(1L, std::lround(p.joint_state_period_s / p.core.period_s))) {}
 
 bool ServoNode::applies_on_wake(int64_t next_tick_mono_ns, int64_t now_mono_ns) const {
@@ -146,7 +163,7 @@ const NodeOutput& ServoNode::tick(const NodeTickInput& in) {
     next_health_ns_ = in.mono_ns + 1000000000LL;
   }
   // Stopped for an intrusion: leave once at rest and the word is out.
-  out_.exit_requested = intrusion_ && core_.at_rest() && in.mono_ns - intrusion_mono_ns_ > kIntrusionExitAfterNs;
+  out_.exit_requested = intrusion_ && core_.at_rest() && in.mono_ns - intrusion_mono_ns_ > intrusion_exit_after_ns_;
   return out_;
 }
 

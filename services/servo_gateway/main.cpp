@@ -43,17 +43,7 @@ int main(int argc, char** argv) {
     sim.servo_period_s = dt;
     std::unique_ptr<gaze::servo::Backend> backend = svc.backend == "udp" ? gaze::servo::make_udp_backend(model, up)
                                                                           : gaze::servo::make_sim_backend(model, sim);
-    gaze::servo::ServoNodeParams np;
-    np.core.period_s = dt;
-    np.core.command_max_age_s = svc.command_max_age_s;
-    np.core.handover_after_s = svc.handover_after_s;
-    np.core.transit_excess_max_s = svc.command_max_transit_excess_s;
-    np.core.servo_lag_s = svc.servo_lag_s;  // the servos' lag (the simulated head's, or the boards' as configured)
-    np.liveliness_lease_s = cfg.services.dds.liveliness_lease_s;
-    np.apply_on_arrival = svc.apply_on_arrival;
-    np.apply_on_arrival_min_wait_s = svc.apply_on_arrival_min_wait_s;
-    np.joint_state_period_s = cfg.services.dds.joint_state_period_s;
-    gaze::servo::ServoNode node(model, svc.accel_max_radps2, np);
+    gaze::servo::ServoNode node(model, svc.accel_max_radps2, gaze::servo::servo_node_params(cfg));
 
     // Real-time first: Cyclone's receive and event threads, created with the
     // participant, inherit the policy, so that a reader's deadline and lease

@@ -101,6 +101,8 @@ struct ServoGatewayConfig {
   /// same limits); false: every command waits for the next tick.
   bool apply_on_arrival = true;
   double apply_on_arrival_min_wait_s = 0.00015;  ///< [s]; shorter waits are left to the tick
+  /// A second controller (INTRUSION): exit with status 4 once the head is at rest and this long after [s].
+  double intrusion_exit_after_s = 0.5;
   int sched_fifo_priority = 90;
   bool lock_memory = true;
 };

@@ -29,6 +29,7 @@
 /// received command, tick. Between ticks (applies_on_wake true): watch_clock,
 /// begin_between, offer, tick_between. It logs from the returned flags.
 /// Pure, no allocation after construction.
+#include "gaze/config.hpp"
 #include "gaze/servo_core.hpp"
 #include "gaze/sole_source.hpp"
 
@@ -43,7 +44,12 @@ struct ServoNodeParams {
   bool apply_on_arrival = true;                  ///< servo_gateway.apply_on_arrival
   double apply_on_arrival_min_wait_s = 0.00015;  ///< shorter waits for the tick are left to the tick [s]
   double joint_state_period_s = 0.005;           ///< joint state every this long (a whole number of ticks, >= 1) [s]
+  double intrusion_exit_after_s = 0.5;           ///< an intrusion: exit once at rest and this long after [s]
 };
+
+/// The node's parameters from the configuration (section servo_gateway, and
+/// the DDS liveliness lease and joint-state period).
+ServoNodeParams servo_node_params(const GazeConfig& cfg);
 
 /// One apply record (the IDL's ServoApply). Times: this computer's realtime
 /// [ns], the command stamp the sender's.
@@ -114,7 +120,6 @@ struct BackendHealth {
 class ServoNode {
  public:
   /// Intrusion: exit this long after it was found (once at rest) [ns].
-  static constexpr int64_t kIntrusionExitAfterNs = 500000000;
   /// The shutdown ramp gives up after this long [ns].
   static constexpr int64_t kShutdownRampMaxNs = 2000000000;
 
@@ -169,7 +174,7 @@ class ServoNode {
   const SoleSource* intrusion_ = nullptr;
   const char* intrusion_role_ = "";
   int64_t intrusion_mono_ns_ = 0;
-  int64_t period_ns_, min_wait_ns_;
+  int64_t period_ns_, min_wait_ns_, intrusion_exit_after_ns_;
   long js_every_;
   long tick_count_ = 0;
   int64_t offer_mono_ns_ = 0, offer_rt_ns_ = 0;
