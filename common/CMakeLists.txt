@@ -32,6 +32,7 @@ add_library(gaze_core STATIC
   src/egomotion.cpp
   src/controller_node.cpp
   src/target_position.cpp
+  src/stereo_camera.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The version of every executable's --version, in one place: project(VERSION).
@@ -48,3 +49,4 @@ target_include_directories(gaze_core SYSTEM PUBLIC ${_eigen_inc})
 add_subdirectory(metrics)
 add_subdirectory(sim)
 add_subdirectory(dds)
+add_subdirectory(vision)

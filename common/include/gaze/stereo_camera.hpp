@@ -1,0 +1,122 @@
+#pragma once
+/// The stereo cameras of the head, without OpenCV: each camera's pinhole
+/// model with lens distortion (OpenCV's convention), the calibration of the
+/// pair (OpenCV's stereoCalibrate: X_right = R X_left + T), its files
+/// (OpenCV FileStorage YAML as OpenCV's stereo_calib sample writes them, ROS
+/// camera_info YAML), and the rig: where each camera's optical frame is in
+/// the head base frame B for a posture q (docs/VISION.md "Frames").
+///
+/// Optical frame (OpenCV, ROS "_optical_frame"): x right, y down, z forward
+/// along the optical axis, origin at the projection centre, metres. The head
+/// model's camera frame E (URDF) has x forward, y left, z up.
+#include "gaze/head_model.hpp"
+#include "gaze/kinematics.hpp"
+
+#include <array>
+#include <stdexcept>
+#include <string>
+
+namespace gaze {
+
+/// A calibration file that cannot be read or makes no sense; the message
+/// names the file and the key ("FILE: KEY: WHAT").
+class CalibrationError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// One camera: image size, intrinsic matrix K = [fx 0 cx; 0 fy cy; 0 0 1]
+/// and the distortion (k1, k2, p1, p2, k3) of OpenCV's model (ROS "plumb_bob").
+struct CameraIntrinsics {
+  int width_px = 640;
+  int height_px = 480;
+  double fx_px = 500.0, fy_px = 500.0;
+  double cx_px = 319.5, cy_px = 239.5;
+  std::array<double, 5> dist{};  ///< k1, k2, p1, p2, k3 [-]
+
+  /// Pixel (u right, v down) of a point in the optical frame (z > 0), with
+  /// distortion. No allocation.
+  Eigen::Vector2d project(const Eigen::Vector3d& p_optical_m) const;
+  /// Normalized undistorted image coordinates (x/z, y/z) of a pixel
+  /// (iterative inverse of the distortion, as cv::undistortPoints). No allocation.
+  Eigen::Vector2d undistort(const Eigen::Vector2d& px) const;
+  bool has_distortion() const;
+};
+
+/// A calibrated stereo pair. R, T: the right camera's optical frame from the
+/// left's, X_right = R X_left + T [m] (so T is about (-baseline, 0, 0)).
+struct StereoCalibration {
+  CameraIntrinsics left, right;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d T_m{-0.093, 0.0, 0.0};
+  double rms_px = 0.0;  ///< reprojection error of the calibration, if the file has it (0: unknown) [px]
+  std::string source;   ///< the file(s) it came from ("" for the built-in default)
+
+  double baseline_m() const { return T_m.norm(); }
+  /// The pose of the right optical frame in the left one (inverse of [R|T]).
+  Eigen::Isometry3d left_T_right() const;
+};
+
+/// The built-in pair: ARMAR-III's narrow cameras as the simulator renders them
+/// (640x480, f 500 px, no distortion, baseline 0.093 m, parallel).
+StereoCalibration default_stereo_calibration();
+
+/// Reads a stereo calibration. Accepted:
+///   - one OpenCV FileStorage YAML file with M1, D1, M2, D2, R, T (and
+///     optionally image_width/image_height or imageSize, rms);
+///   - `path` = intrinsics.yml (M1, D1, M2, D2) and `path2` = extrinsics.yml
+///     (R, T), as OpenCV's stereo_calib sample writes them;
+///   - `path` and `path2` = ROS camera_info YAML of the left and right camera
+///     (image_width, image_height, camera_matrix, distortion_coefficients,
+///     rectification_matrix, projection_matrix).
+/// Throws CalibrationError naming the file and the key (missing, malformed,
+/// out of range, a size that does not match).
+StereoCalibration load_stereo_calibration(const std::string& path, const std::string& path2 = "");
+/// Writes one OpenCV FileStorage YAML file that load_stereo_calibration reads
+/// back (M1, D1, M2, D2, R, T, image_width, image_height, rms). Throws
+/// CalibrationError if it cannot be written.
+void save_stereo_calibration(const StereoCalibration& cal, const std::string& path);
+/// Writes the two ROS camera_info YAML files (camera_name left/right), with
+/// the rectification of the pair. Throws CalibrationError.
+void save_ros_camera_info(const StereoCalibration& cal, const std::string& left_path, const std::string& right_path,
+                          const std::string& left_name = "left", const std::string& right_name = "right");
+
+/// Each camera's optical frame in B at a posture.
+struct StereoPoses {
+  Eigen::Isometry3d T_base_left = Eigen::Isometry3d::Identity();   ///< B T_left_optical
+  Eigen::Isometry3d T_base_right = Eigen::Isometry3d::Identity();  ///< B T_right_optical
+  /// The right optical frame from the left at this posture: X_right = R X_left + T.
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d T_m = Eigen::Vector3d::Zero();
+};
+
+/// Where the two cameras are on the head model (docs/VISION.md "Frames"):
+///   - one-eye model (config/armar3_head_6dof.urdf, eyes parallel): the left
+///     camera at +baseline/2 along E's y (left), the right one where the
+///     calibration puts it from the left: the pair is rigid;
+///   - two-eye model (armar3_head_7dof.urdf): the left camera on the main eye
+///     (E), the right camera on the second eye (E2), mounted so that at
+///     q = 0 the pair is the calibrated one; with the eye pans apart the
+///     relative pose follows the joints.
+class StereoRig {
+ public:
+  StereoRig(const HeadModel& model, const StereoCalibration& calibration);
+  /// Both optical frames in B at q (kinematics computed into `work`). No allocation.
+  void poses(const VecJ& q_rad, KinematicsData& work, StereoPoses& out) const;
+  /// The same from kinematics already computed at q.
+  void poses(const KinematicsData& kin, StereoPoses& out) const;
+  const StereoCalibration& calibration() const { return cal_; }
+  const HeadModel& model() const { return *model_; }
+
+ private:
+  const HeadModel* model_;
+  StereoCalibration cal_;
+  Eigen::Isometry3d E_T_left_;    ///< left optical frame in E
+  Eigen::Isometry3d E2_T_right_;  ///< right optical frame in E (one eye) or E2 (two eyes)
+};
+
+/// The rotation from an optical frame (x right, y down, z forward) to a
+/// camera frame E (x forward, y left, z up): E R_optical.
+Eigen::Matrix3d camera_R_optical();
+
+}  // namespace gaze
