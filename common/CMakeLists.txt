@@ -33,6 +33,7 @@ add_library(gaze_core STATIC
   src/controller_node.cpp
   src/target_position.cpp
   src/stereo_camera.cpp
+  src/stereo_calibration_io.cpp
 )
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The version of every executable's --version, in one place: project(VERSION).

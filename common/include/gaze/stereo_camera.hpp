@@ -61,23 +61,52 @@ struct StereoCalibration {
 /// (640x480, f 500 px, no distortion, baseline 0.093 m, parallel).
 StereoCalibration default_stereo_calibration();
 
-/// Reads a stereo calibration. Accepted:
+/// Reads a stereo calibration (docs/VISION.md "Calibration files"). Accepted:
 ///   - one OpenCV FileStorage YAML file with M1, D1, M2, D2, R, T (and
-///     optionally image_width/image_height or imageSize, rms);
+///     optionally image_width/image_height or imageSize [w, h], rms), as
+///     save_stereo_calibration and gaze_calibrate write it;
 ///   - `path` = intrinsics.yml (M1, D1, M2, D2) and `path2` = extrinsics.yml
-///     (R, T), as OpenCV's stereo_calib sample writes them;
+///     (R, T; R1, R2, P1, P2, Q are ignored), as OpenCV's stereo_calib sample
+///     writes them;
 ///   - `path` and `path2` = ROS camera_info YAML of the left and right camera
 ///     (image_width, image_height, camera_matrix, distortion_coefficients,
-///     rectification_matrix, projection_matrix).
-/// Throws CalibrationError naming the file and the key (missing, malformed,
-/// out of range, a size that does not match).
-StereoCalibration load_stereo_calibration(const std::string& path, const std::string& path2 = "");
-/// Writes one OpenCV FileStorage YAML file that load_stereo_calibration reads
-/// back (M1, D1, M2, D2, R, T, image_width, image_height, rms). Throws
-/// CalibrationError if it cannot be written.
+///     rectification_matrix, projection_matrix). A camera_info pair has no
+///     R, T: they are recovered from the rectification, R = R2^T R1 and
+///     T = R2^T (P2[0,3]/P2[0,0], P2[1,3]/P2[1,1], 0).
+/// T is taken in metres (OpenCV's sample writes it in the board's square
+/// units: run it with -s=<square size in m>). Distortion: 4, 5, 8, 12 or 14
+/// coefficients in OpenCV's order; past the fifth (k4, k5, k6, s1..s4,
+/// tau_x, tau_y) they must be zero (the model here has k1, k2, p1, p2, k3).
+/// `width_px`, `height_px` (both > 0): the image size for files that lack it
+/// (OpenCV's sample writes none); a file that has one must agree with it.
+/// Throws CalibrationError "FILE: KEY: WHAT" (missing key, malformed matrix,
+/// wrong rows/cols, non-finite value, fx or fy <= 0, skew, principal point
+/// outside the image, no image size, R not a rotation, zero baseline).
+StereoCalibration load_stereo_calibration(const std::string& path, const std::string& path2 = "", int width_px = 0,
+                                          int height_px = 0);
+/// Writes one OpenCV FileStorage YAML file (%YAML:1.0, !!opencv-matrix) that
+/// cv::FileStorage and load_stereo_calibration read back (M1, D1, M2, D2, R,
+/// T, image_width, image_height, rms; right_image_width/right_image_height
+/// when the right camera's size differs), every number to 17 significant
+/// digits. Throws CalibrationError if it cannot be written.
 void save_stereo_calibration(const StereoCalibration& cal, const std::string& path);
-/// Writes the two ROS camera_info YAML files (camera_name left/right), with
-/// the rectification of the pair. Throws CalibrationError.
+
+/// The rectification of a pair (Bouguet's, as cv::stereoRectify with
+/// CALIB_ZERO_DISPARITY): R1, R2 rotate each optical frame into the common
+/// rectified frame (X_rect = R1 X_left = R2 X_right - R2 T), P1 = K' [I | 0],
+/// P2 = K' [I | (Tx, Ty, 0)] with Tx or Ty = the baseline [m] times f'. The
+/// rotations are OpenCV's; K' is simpler than OpenCV's (which fits the
+/// undistorted image into the frame): f' = the smallest of the four focal
+/// lengths, principal point the mean of the two cameras'. [px]
+struct StereoRectification {
+  Eigen::Matrix3d R1 = Eigen::Matrix3d::Identity(), R2 = Eigen::Matrix3d::Identity();
+  Eigen::Matrix<double, 3, 4> P1 = Eigen::Matrix<double, 3, 4>::Zero(), P2 = Eigen::Matrix<double, 3, 4>::Zero();
+};
+StereoRectification stereo_rectification(const StereoCalibration& cal);
+
+/// Writes the two ROS camera_info YAML files (camera_name left/right,
+/// distortion_model plumb_bob), with the rectification of the pair
+/// (stereo_rectification), 17 significant digits. Throws CalibrationError.
 void save_ros_camera_info(const StereoCalibration& cal, const std::string& left_path, const std::string& right_path,
                           const std::string& left_name = "left", const std::string& right_name = "right");
 
