@@ -393,7 +393,11 @@ StereoRectification stereo_rectification(const StereoCalibration& cal) {
 
 void save_ros_camera_info(const StereoCalibration& cal, const std::string& left_path, const std::string& right_path,
                           const std::string& left_name, const std::string& right_name) {
-  const StereoRectification rect = stereo_rectification(cal);
+  save_ros_camera_info(cal, stereo_rectification(cal), left_path, right_path, left_name, right_name);
+}
+
+void save_ros_camera_info(const StereoCalibration& cal, const StereoRectification& rect, const std::string& left_path,
+                          const std::string& right_path, const std::string& left_name, const std::string& right_name) {
   write_file(left_path, ros_camera_info(cal.left, left_name, rect.R1, rect.P1));
   write_file(right_path, ros_camera_info(cal.right, right_name, rect.R2, rect.P2));
 }

@@ -109,6 +109,12 @@ StereoRectification stereo_rectification(const StereoCalibration& cal);
 /// (stereo_rectification), 17 significant digits. Throws CalibrationError.
 void save_ros_camera_info(const StereoCalibration& cal, const std::string& left_path, const std::string& right_path,
                           const std::string& left_name = "left", const std::string& right_name = "right");
+/// The same with a given rectification (e.g. cv::stereoRectify's R1, R2, P1,
+/// P2, as gaze_calibrate writes them); load_stereo_calibration recovers R, T
+/// from any Bouguet rectification (R2 R = R1, R2 T along x or y).
+void save_ros_camera_info(const StereoCalibration& cal, const StereoRectification& rect, const std::string& left_path,
+                          const std::string& right_path, const std::string& left_name = "left",
+                          const std::string& right_name = "right");
 
 /// Each camera's optical frame in B at a posture.
 struct StereoPoses {
