@@ -20,7 +20,7 @@ if(EXISTS ${GAZE_OPENCV_EXAMPLES}/cpp/stereo_calib.cpp AND EXISTS ${GAZE_OPENCV_
 
   add_executable(gaze_calibrate_test gaze_calibrate_test.cpp)
   target_include_directories(gaze_calibrate_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-  target_link_libraries(gaze_calibrate_test PRIVATE gaze_core opencv_core opencv_imgcodecs opencv_imgproc GTest::gtest_main)
+  target_link_libraries(gaze_calibrate_test PRIVATE gaze_core opencv_core opencv_imgcodecs opencv_imgproc opencv_calib3d GTest::gtest_main)
   target_compile_definitions(gaze_calibrate_test PRIVATE
     GAZE_CALIBRATE="$<TARGET_FILE:gaze_calibrate>"
     OPENCV_STEREO_CALIB_SAMPLE="$<TARGET_FILE:opencv_stereo_calib_sample>"

@@ -7,6 +7,7 @@
 #include "support/command.hpp"
 
 #include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -122,6 +123,65 @@ TEST_F(GazeCalibrate, OpenCvDocPairs) {
   EXPECT_DOUBLE_EQ(M1.at<double>(0, 0), c.left.fx_px);
   EXPECT_DOUBLE_EQ(T.at<double>(0), c.T_m.x());
   EXPECT_EQ(static_cast<int>(f["pairs"]), 13);
+}
+
+/// The board's corners as the tool finds them (OpenCV's sample's search), or empty.
+std::vector<cv::Point2f> corners_of(const std::string& image) {
+  const cv::Mat img = cv::imread(image, cv::IMREAD_GRAYSCALE);
+  std::vector<cv::Point2f> c;
+  if (!cv::findChessboardCorners(img, cv::Size(9, 6), c, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+    return {};
+  }
+  cv::cornerSubPix(img, c, cv::Size(11, 11), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, 0.01));
+  return c;
+}
+
+TEST_F(GazeCalibrate, TheCoreReprojectsTheCornersIntoTheRightImage) {
+  // What the calibration means to the core: the board's pose from the left
+  // image alone (cv::solvePnP), carried to the right camera by X_right = R
+  // X_left + T and projected with the core's CameraIntrinsics::project, lands
+  // on the corners detected in the right image.
+  const CommandResult r = calibrate("--list " + kList + " --square-size-m 0.025 --output-dir " + dir_.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const gaze::StereoCalibration c = gaze::load_stereo_calibration(path("stereo_calibration.yml"));
+  cv::FileStorage f(path("stereo_calibration.yml"), cv::FileStorage::READ);
+  cv::Mat M1, D1;
+  f["M1"] >> M1;
+  f["D1"] >> D1;
+  std::vector<cv::Point3f> board;
+  for (int j = 0; j < 6; ++j) {
+    for (int k = 0; k < 9; ++k) board.emplace_back(0.025f * static_cast<float>(k), 0.025f * static_cast<float>(j), 0.0f);
+  }
+  double sq_right = 0.0, max_model_px = 0.0;
+  int n = 0;
+  for (const char* id : {"01", "05", "09", "13"}) {
+    const auto left = corners_of(kData + "/left" + id + ".jpg"), right = corners_of(kData + "/right" + id + ".jpg");
+    ASSERT_EQ(left.size(), 54u) << id;
+    ASSERT_EQ(right.size(), 54u) << id;
+    cv::Mat rvec, tvec, Rb;
+    ASSERT_TRUE(cv::solvePnP(board, left, M1, D1, rvec, tvec));
+    cv::Rodrigues(rvec, Rb);
+    std::vector<cv::Point2f> cv_left;
+    cv::projectPoints(board, rvec, tvec, M1, D1, cv_left);
+    for (size_t i = 0; i < board.size(); ++i) {
+      Eigen::Vector3d p_left(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+      for (int a = 0; a < 3; ++a) {
+        p_left(a) += Rb.at<double>(a, 0) * board[i].x + Rb.at<double>(a, 1) * board[i].y;
+      }
+      // The core's distortion model is OpenCV's.
+      const Eigen::Vector2d u_left = c.left.project(p_left);
+      max_model_px = std::max(max_model_px, (u_left - Eigen::Vector2d(cv_left[i].x, cv_left[i].y)).norm());
+      const Eigen::Vector2d u_right = c.right.project(c.R * p_left + c.T_m);
+      sq_right += (u_right - Eigen::Vector2d(right[i].x, right[i].y)).squaredNorm();
+      ++n;
+    }
+  }
+  const double rms_right = std::sqrt(sq_right / n);
+  std::cout << "right-image corners from the left pose and [R|T]: rms " << rms_right << " px over " << n
+            << " corners; core vs cv::projectPoints " << max_model_px << " px\n";
+  EXPECT_LT(max_model_px, 1e-3);  // float corners in cv::projectPoints' output
+  EXPECT_LT(rms_right, 2.0);
 }
 
 TEST_F(GazeCalibrate, GlobsPairTheSameImagesAsTheList) {
