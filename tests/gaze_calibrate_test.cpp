@@ -291,6 +291,12 @@ TEST_F(GazeCalibrate, BadInputExitsTwoWithTheReason) {
   r = calibrate("--left '" + kData + "/left0*.jpg' --right '" + kData + "/right*.jpg'");
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("matches 9 files"), std::string::npos) << r.output;
+  r = calibrate("--left '" + path("none*.png") + "' --right '" + path("none*.png") + "'");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("none*.png' matches no file"), std::string::npos) << r.output;
+  r = calibrate("--list " + kList + " --board-width 1");  // refused by the option's range
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--board-width"), std::string::npos) << r.output;
   r = calibrate("");
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("give --list FILE or --left GLOB --right GLOB"), std::string::npos) << r.output;

@@ -97,6 +97,7 @@ std::vector<ImagePair> pairs_from_list(const std::string& path) {
 
 std::vector<ImagePair> pairs_from_globs(const std::string& left, const std::string& right) {
   const std::vector<std::string> l = glob_sorted(left), r = glob_sorted(right);
+  if (l.empty()) throw BadInput{"--left '" + left + "' matches no file"};
   if (l.size() != r.size()) {
     throw BadInput{"--left '" + left + "' matches " + std::to_string(l.size()) + " files, --right '" + right +
                    "' " + std::to_string(r.size()) + ": expected as many"};
@@ -323,7 +324,12 @@ int main(int argc, char** argv) {
   app.add_option("--min-pairs", o.min_pairs, "fewest pairs with the board found in both images")
       ->check(CLI::Range(2, 1000));
   app.add_option("--output-dir", o.output_dir, "folder of the files written")->check(CLI::ExistingDirectory);
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version: 0; an option CLI11 refuses is bad input too.
+    return app.exit(e) == 0 ? 0 : kExitBadInput;
+  }
   if (o.list_path.empty() && o.left_glob.empty()) {
     std::cerr << "gaze_calibrate: give --list FILE or --left GLOB --right GLOB (--help)\n";
     return kExitBadInput;
