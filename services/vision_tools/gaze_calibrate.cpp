@@ -314,16 +314,22 @@ int main(int argc, char** argv) {
   list->excludes(left)->excludes(right);
   left->needs(right);
   right->needs(left);
-  app.add_option("--board-width", o.board_width, "inner corners along the board's rows")->check(CLI::Range(2, 100));
-  app.add_option("--board-height", o.board_height, "inner corners along the board's columns")->check(CLI::Range(2, 100));
+  app.add_option("--board-width", o.board_width, "inner corners along the board's rows")
+      ->capture_default_str()->check(CLI::Range(2, 100));
+  app.add_option("--board-height", o.board_height, "inner corners along the board's columns")
+      ->capture_default_str()->check(CLI::Range(2, 100));
   app.add_option("--square-size-m", o.square_size_m, "side of one board square [m] (T comes out in metres)")
+      ->capture_default_str()
       ->check(CLI::Range(1e-4, 10.0));
   app.add_option("--model", o.model,
                  "distortion estimated: k1k2 (the sample's, default; p1 = p2 = k3 = 0), k1k2k3, full (k1 k2 p1 p2 k3)")
+      ->capture_default_str()
       ->check(CLI::IsMember({"k1k2", "k1k2k3", "full"}));
   app.add_option("--min-pairs", o.min_pairs, "fewest pairs with the board found in both images")
+      ->capture_default_str()
       ->check(CLI::Range(2, 1000));
-  app.add_option("--output-dir", o.output_dir, "folder of the files written")->check(CLI::ExistingDirectory);
+  app.add_option("--output-dir", o.output_dir, "folder of the files written")
+      ->capture_default_str()->check(CLI::ExistingDirectory);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
