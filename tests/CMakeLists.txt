@@ -89,3 +89,16 @@ add_test(NAME MutationPatches.ApplyToTheTree COMMAND bash ${PROJECT_SOURCE_DIR}/
 foreach(_frag deps_tests dds_tests vision_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests deploy_tests)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${_frag}.cmake OPTIONAL)
 endforeach()
+
+# The stereo colour detector (common/vision, OpenCV; docs/VISION-detector.md):
+# its tests, its allocation check (malloc and operator new counted) and its
+# benchmark (not a CTest test: run build/bin/bench_stereo_detector by hand).
+foreach(_gaze_test stereo_detector_test stereo_detector_alloc_test)
+  add_executable(${_gaze_test} ${_gaze_test}.cpp)
+  target_include_directories(${_gaze_test} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${_gaze_test} PRIVATE gaze_vision opencv_calib3d GTest::gtest_main)
+  gtest_discover_tests(${_gaze_test} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+endforeach()
+add_executable(bench_stereo_detector bench_stereo_detector.cpp)
+target_include_directories(bench_stereo_detector PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(bench_stereo_detector PRIVATE gaze_vision benchmark::benchmark)

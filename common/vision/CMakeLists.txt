@@ -3,3 +3,13 @@
 # (gaze_calibrate, gaze_locate) and their tests; never by gaze_core, the
 # controller, the servo gateway, the monitor or gazectl (scripts/check-deps.sh).
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs videoio)
+
+# gaze_vision: the stereo colour detector (HSV segmentation, blobs, epipolar
+# pairing, triangulation with covariance; docs/VISION-detector.md).
+add_library(gaze_vision STATIC
+  src/stereo_detector.cpp
+  src/blob_ops.cpp
+)
+target_include_directories(gaze_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(gaze_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(gaze_vision PUBLIC gaze_core opencv_core opencv_imgproc opencv_calib3d)

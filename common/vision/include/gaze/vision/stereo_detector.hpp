@@ -80,6 +80,7 @@ enum class DetectReject : uint8_t {
   kEpipolar,         ///< the pair violates the epipolar constraint
   kDisparity,        ///< disparity outside [min, max] (behind, too near or too far)
   kBadFrame,         ///< empty, wrong size or wrong type image
+  kBorder,           ///< the only acceptable blob touches the image border in one image (its centroid would be biased)
   kCount
 };
 const char* to_string(DetectReject r);
@@ -131,6 +132,16 @@ class StereoDetector {
   DetectorCounters counters_;
   std::shared_ptr<Impl> impl_;
 };
+
+/// Linear triangulation (DLT, as cv::triangulatePoints with P_left = [I|0],
+/// P_right = [R|T] on undistorted normalized points) of one pair of pixel
+/// centroids of the distorted images, in the left optical frame [m], and its
+/// covariance [m^2] from pixel_sigma_px per image axis in both images
+/// (sigma^2 J J^T, J by central differences over the four pixel
+/// coordinates). False if the point is not in front of both cameras. No allocation.
+bool triangulate(const StereoCalibration& cal, const Eigen::Matrix3d& R, const Eigen::Vector3d& T_m,
+                 const Eigen::Vector2d& uv_left_px, const Eigen::Vector2d& uv_right_px, double pixel_sigma_px,
+                 Eigen::Vector3d& p_left_m, Eigen::Matrix3d& cov_left_m2);
 
 /// OpenCV matrices of a camera (K 3x3 CV_64F, distortion 1x5 CV_64F).
 cv::Mat camera_matrix(const CameraIntrinsics& c);

@@ -1,0 +1,69 @@
+// Benchmarks of StereoDetector::detect on one 640x480 stereo pair (Google
+// Benchmark; not a CTest test; docs/VISION-detector.md). The pair: the
+// built-in calibration, balls of radius 0.03 m at about 1 m (about 15 px in
+// radius), over the noisy textured background of tests/support/stereo_scene.hpp.
+//
+//  BM_Detect/full/<classes>  the full-frame search every frame (reset() before each detect)
+//  BM_Detect/roi/<classes>   the region of interest (the detector's own track)
+//
+// Each iteration is timed with std::chrono::steady_clock and reported as the
+// counters p50_us, p99_us and max_us (cv::setNumThreads(1): one thread).
+//   build/bin/bench_stereo_detector --benchmark_repetitions=1
+#include "gaze/vision/stereo_detector.hpp"
+#include "support/stereo_scene.hpp"
+
+#include <benchmark/benchmark.h>
+
+#include <opencv2/core/utility.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <vector>
+
+namespace {
+
+using gaze::test::Ball;
+using namespace gaze::vision;
+
+void BM_Detect(benchmark::State& state, bool roi, int classes) {
+  cv::setNumThreads(1);
+  const gaze::StereoCalibration cal = gaze::default_stereo_calibration();
+  DetectorParams params;
+  std::vector<Ball> balls = {Ball{{-0.1, 0.02, 1.0}, 0.03, gaze::test::red()}};
+  if (classes == 3) {
+    params.classes = gaze::test::three_classes();
+    balls.push_back(Ball{{0.08, -0.07, 0.9}, 0.03, gaze::test::green()});
+    balls.push_back(Ball{{0.2, 0.08, 1.1}, 0.03, gaze::test::blue()});
+  }
+  cv::Mat l, r;
+  gaze::test::render_pair(cal, balls, 42, l, r);
+  StereoDetector det(cal, params);
+  std::array<StereoPoint, 3> pts;
+  for (int i = 0; i < 20; ++i) det.detect(l, r, pts.data(), 3);  // warm-up
+  std::vector<double> us;
+  us.reserve(1 << 20);
+  int found = 0;
+  for (auto _ : state) {
+    if (!roi) det.reset();
+    const auto t0 = std::chrono::steady_clock::now();
+    found += det.detect(l, r, pts.data(), 3);
+    const auto t1 = std::chrono::steady_clock::now();
+    us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+  }
+  std::sort(us.begin(), us.end());
+  const auto q = [&](double f) { return us[std::min(us.size() - 1, static_cast<size_t>(f * static_cast<double>(us.size())))]; };
+  state.counters["p50_us"] = q(0.5);
+  state.counters["p99_us"] = q(0.99);
+  state.counters["max_us"] = us.back();
+  state.counters["points_per_frame"] = static_cast<double>(found) / static_cast<double>(us.size());
+  if (found != classes * static_cast<int>(us.size())) state.SkipWithError("a ball was not found");
+}
+
+BENCHMARK_CAPTURE(BM_Detect, full/1, false, 1)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Detect, roi/1, true, 1)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Detect, full/3, false, 3)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Detect, roi/3, true, 3)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
