@@ -60,6 +60,23 @@ TEST(StereoDetectorOps, HsvAndThresholdMatchOpenCvOnEveryColour) {
     EXPECT_EQ(cv::countNonZero(mask != reference_mask(all, c)), 0) << c.name;
     EXPECT_GT(cv::countNonZero(mask), 10000) << c.name;
   }
+  // The coarse table: a superset of the exact test, and not much more.
+  const std::vector<ColourClass> classes = gaze::test::three_classes();
+  detail::CoarseLut lut;
+  lut.init(classes.data(), 3);
+  for (size_t k = 0; k < 3; ++k) {
+    long missed = 0, cells = 0;
+    const cv::Mat exact = reference_mask(all, classes[k]);
+    for (int i = 0; i < (1 << 24); ++i) {
+      const cv::Vec3b p = all.at<cv::Vec3b>(i >> 12, i & 4095);
+      const bool in_lut = (lut.bits(p[0], p[1], p[2]) >> k) & 1u;
+      if (exact.at<uint8_t>(i >> 12, i & 4095) != 0 && !in_lut) ++missed;
+      if (in_lut && (p[0] & 7) == 0 && (p[1] & 7) == 0 && (p[2] & 7) == 0) ++cells;
+    }
+    EXPECT_EQ(missed, 0) << classes[k].name;
+    const double exact_fraction = cv::countNonZero(exact) / static_cast<double>(1 << 24);
+    EXPECT_LT(static_cast<double>(cells) / 32768.0, exact_fraction * 1.6 + 0.01) << classes[k].name << " exact " << exact_fraction;
+  }
 }
 
 cv::Mat random_mask(uint32_t seed, cv::Size size = {320, 240}) {
@@ -149,8 +166,13 @@ TEST(StereoDetectorOps, ContourMatchesFindContoursAndArcLength) {
   for (int k = 1; k <= n; ++k) {
     const detail::Component& c = lab.component(k);
     double perimeter = 0.0, area = 0.0;
-    detail::contour_of(lab.labels(), whole, k, c, perimeter, area);
-    const cv::Mat one = lab.labels() == k;
+    detail::contour_of(src, whole, c, perimeter, area);
+    cv::Mat one(src.size(), CV_8UC1, cv::Scalar(0));
+    for (int y = c.y0; y <= c.y1; ++y) {
+      for (int x = c.x0; x <= c.x1; ++x) {
+        if (src.at<uint8_t>(y, x) != 0 && lab.labels().at<int32_t>(y, x) == k) one.at<uint8_t>(y, x) = 255;
+      }
+    }
     std::vector<std::vector<cv::Point>> contours;
     cv::findContours(one, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
     ASSERT_EQ(contours.size(), 1u);

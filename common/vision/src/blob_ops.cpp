@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 namespace gaze::vision::detail {
@@ -46,7 +47,7 @@ inline bool pixel_in(const HsvTables& t, const ColourClass& c, int b, int g, int
 }  // namespace
 
 void bgr_to_hsv(int b, int g, int r, int& h, int& s, int& v) {
-  const HsvTables& t = tables();
+  static const HsvTables& t = tables();
   v = std::max(b, std::max(g, r));
   const int diff = v - std::min(b, std::min(g, r));
   s = (diff * t.sdiv[static_cast<size_t>(v)] + (1 << (kHsvShift - 1))) >> kHsvShift;
@@ -72,18 +73,38 @@ void threshold(const cv::Mat& bgr, const ColourClass& c, const cv::Rect& rect, c
   }
 }
 
-void threshold_coarse(const cv::Mat& bgr, const ColourClass* classes, int n, cv::Mat& coarse) {
-  const HsvTables& t = tables();
-  for (int j = 0; 2 * j < bgr.rows; ++j) {
-    const uint8_t* p = bgr.ptr<uint8_t>(2 * j);
-    uint8_t* m = coarse.ptr<uint8_t>(j);
-    for (int i = 0; 2 * i < bgr.cols; ++i, p += 6) {
-      uint8_t bits = 0;
-      for (int k = 0; k < n; ++k) {
-        if (pixel_in(t, classes[k], p[0], p[1], p[2])) bits = static_cast<uint8_t>(bits | (1u << k));
+void CoarseLut::init(const ColourClass* classes, int n) {
+  table_.assign(size_t{1} << 15, 0);
+  for (int b = 0; b < 256; ++b) {
+    for (int g = 0; g < 256; ++g) {
+      uint8_t* row = table_.data() + (((b >> 3) << 10) | ((g >> 3) << 5));
+      for (int r = 0; r < 256; ++r) {
+        int h = 0, s = 0, v = 0;
+        bgr_to_hsv(b, g, r, h, s, v);
+        uint8_t bits = 0;
+        for (int k = 0; k < n; ++k) {
+          if (in_class(classes[k], h, s, v)) bits = static_cast<uint8_t>(bits | (1u << k));
+        }
+        row[r >> 3] = static_cast<uint8_t>(row[r >> 3] | bits);
       }
-      m[i] = bits;
     }
+  }
+}
+
+void coarse_bits(const cv::Mat& bgr, const CoarseLut& lut, const cv::Rect& r, cv::Mat& coarse) {
+  for (int j = r.y; j < r.y + r.height; ++j) {
+    const uint8_t* p = bgr.ptr<uint8_t>(2 * j) + 6 * r.x;
+    uint8_t* q = coarse.ptr<uint8_t>(j) + r.x;
+    for (int i = 0; i < r.width; ++i, p += 6) q[i] = lut.bits(p[0], p[1], p[2]);
+  }
+}
+
+void bit_mask(const cv::Mat& bits, int bit, const cv::Rect& r, cv::Mat& mask) {
+  const auto b = static_cast<uint8_t>(1u << bit);
+  for (int y = r.y; y < r.y + r.height; ++y) {
+    const uint8_t* __restrict p = bits.ptr<uint8_t>(y) + r.x;
+    uint8_t* __restrict m = mask.ptr<uint8_t>(y) + r.x;
+    for (int x = 0; x < r.width; ++x) m[x] = (p[x] & b) != 0 ? 255 : 0;
   }
 }
 
@@ -186,6 +207,8 @@ void Labeler::init(cv::Size size) {
   parent_.assign(provisional, 0);
   first_.assign(provisional, 0);
   comps_.assign(static_cast<size_t>((size.width + 1) / 2) * static_cast<size_t>((size.height + 1) / 2) + 1, Component{});
+  row_lo_.assign(static_cast<size_t>(size.height), 0);
+  row_hi_.assign(static_cast<size_t>(size.height), 0);
 }
 
 int32_t Labeler::unite(int32_t a, int32_t b) {
@@ -199,27 +222,46 @@ int32_t Labeler::unite(int32_t a, int32_t b) {
   return b;
 }
 
+namespace {
+
+/// The next x >= x with mask[x] != 0 (or x1): eight background bytes at a time.
+inline int next_foreground(const uint8_t* m, int x, int x1) {
+  while (x + 8 <= x1) {
+    uint64_t w = 0;
+    std::memcpy(&w, m + x, 8);
+    if (w != 0) break;
+    x += 8;
+  }
+  while (x < x1 && m[x] == 0) ++x;
+  return x;
+}
+
+}  // namespace
+
 int Labeler::label(const cv::Mat& mask, const cv::Rect& r) {
   const int x0 = r.x, x1 = r.x + r.width, y0 = r.y, y1 = r.y + r.height;
   int32_t n = 0;
+  // Pass 1: provisional labels on foreground pixels only (a neighbour's label
+  // is read only where the mask says it is foreground: background is never written).
   for (int y = y0; y < y1; ++y) {
     const uint8_t* m = mask.ptr<uint8_t>(y);
+    const uint8_t* mu = y > y0 ? mask.ptr<uint8_t>(y - 1) : nullptr;
     int32_t* L = labels_.ptr<int32_t>(y);
     const int32_t* up = y > y0 ? labels_.ptr<int32_t>(y - 1) : nullptr;
-    for (int x = x0; x < x1; ++x) {
-      if (m[x] == 0) {
-        L[x] = 0;
-        continue;
-      }
+    int& lo = row_lo_[static_cast<size_t>(y)];
+    int& hi = row_hi_[static_cast<size_t>(y)];
+    lo = x1;
+    hi = x0 - 1;
+    for (int x = next_foreground(m, x0, x1); x < x1; x = next_foreground(m, x + 1, x1)) {
+      lo = std::min(lo, x);
+      hi = x;
       int32_t l = 0;
-      const auto take = [&](int32_t q) {
-        if (q != 0) l = l != 0 ? unite(l, q) : q;
-      };
-      if (x > x0) take(L[x - 1]);
-      if (up != nullptr) {
-        if (x > x0) take(up[x - 1]);
-        take(up[x]);
-        if (x + 1 < x1) take(up[x + 1]);
+      const auto take = [&](int32_t q) { l = l != 0 ? unite(l, q) : q; };
+      if (x > x0 && m[x - 1] != 0) take(L[x - 1]);
+      if (mu != nullptr) {
+        if (x > x0 && mu[x - 1] != 0) take(up[x - 1]);
+        if (mu[x] != 0) take(up[x]);
+        if (x + 1 < x1 && mu[x + 1] != 0) take(up[x + 1]);
       }
       if (l == 0) {
         l = ++n;
@@ -248,9 +290,10 @@ int Labeler::label(const cv::Mat& mask, const cv::Rect& r) {
     }
   }
   for (int y = y0; y < y1; ++y) {
+    const uint8_t* m = mask.ptr<uint8_t>(y);
     int32_t* L = labels_.ptr<int32_t>(y);
-    for (int x = x0; x < x1; ++x) {
-      if (L[x] == 0) continue;
+    for (int x = row_lo_[static_cast<size_t>(y)]; x <= row_hi_[static_cast<size_t>(y)]; ++x) {
+      if (m[x] == 0) continue;
       const int32_t f = parent_[static_cast<size_t>(L[x])];
       L[x] = f;
       Component& c = comps_[static_cast<size_t>(f - 1)];
@@ -267,13 +310,12 @@ int Labeler::label(const cv::Mat& mask, const cv::Rect& r) {
   return k;
 }
 
-void contour_of(const cv::Mat& labels, const cv::Rect& r, int k, const Component& c, double& perimeter_px,
-                double& area_px2) {
+void contour_of(const cv::Mat& mask, const cv::Rect& r, const Component& c, double& perimeter_px, double& area_px2) {
   // OpenCV's chain directions (CV_INIT_3X3_DELTAS): E, NE, N, NW, W, SW, S, SE.
   static constexpr int kDx[8] = {1, 1, 0, -1, -1, -1, 0, 1};
   static constexpr int kDy[8] = {0, -1, -1, -1, 0, 1, 1, 1};
   const auto fg = [&](int x, int y) {
-    return x >= r.x && x < r.x + r.width && y >= r.y && y < r.y + r.height && labels.at<int32_t>(y, x) == k;
+    return x >= r.x && x < r.x + r.width && y >= r.y && y < r.y + r.height && mask.at<uint8_t>(y, x) != 0;
   };
   perimeter_px = 0.0;
   area_px2 = 0.0;

@@ -184,8 +184,9 @@ struct StereoDetector::Impl {
 
   /// Blobs of class `c` found in `rect` of `img` (grown until no blob is cut by a window edge).
   void process_window(const cv::Mat& img, const ColourClass& c, cv::Rect rect);
-  void search_full(const cv::Mat& img, int side, size_t k);
-  void search_roi(const cv::Mat& img, const ColourClass& c, const Eigen::Vector2d& uv, double half_px);
+  /// Blobs of class k in r: a coarse pass on every second pixel and row, then
+  /// the full resolution in a window around each coarse candidate.
+  void search(const cv::Mat& img, int side, size_t k, const cv::Rect& r, bool whole);
   bool select(const Eigen::Vector2d* pred, Blob& out, DetectReject& why) const;
   const cv::Mat& pipeline(const cv::Mat& img, const ColourClass& c, const cv::Rect& rect);
   bool incomplete(const Component& c, const cv::Rect& rect, const cv::Size& img) const;
@@ -201,7 +202,8 @@ struct StereoDetector::Impl {
   DetectorParams params;
   int margin_px;  ///< how far the morphology reaches from a window edge [px]
   cv::Mat mask, tmp_a, tmp_b;
-  std::array<cv::Mat, 2> coarse;
+  detail::CoarseLut lut;
+  std::array<cv::Mat, 2> coarse;  ///< class bits of every second pixel and row, per image
   std::array<bool, 2> coarse_ready{};
   cv::Mat coarse_mask;
   detail::Morph open, close;
@@ -219,6 +221,7 @@ StereoDetector::Impl::Impl(const StereoCalibration& c, const DetectorParams& p)
   tmp_b.create(big, CV_8UC1);
   const cv::Size small((big.width + 1) / 2, (big.height + 1) / 2);
   for (auto& m : coarse) m.create(small, CV_8UC1);
+  lut.init(p.classes.data(), static_cast<int>(p.classes.size()));
   coarse_mask.create(small, CV_8UC1);
   open.init(p.open_px, big);
   close.init(p.close_px, big);
@@ -252,8 +255,9 @@ bool StereoDetector::Impl::incomplete(const Component& c, const cv::Rect& r, con
 void StereoDetector::Impl::process_window(const cv::Mat& img, const ColourClass& cls, cv::Rect rect) {
   const cv::Size size = img.size();
   const int grow_trigger = std::max(1, static_cast<int>(params.min_area_px / 4.0));
+  const cv::Mat* final_mask = nullptr;
   for (int it = 0;; ++it) {
-    pipeline(img, cls, rect);
+    final_mask = &pipeline(img, cls, rect);
     cv::Rect grown = rect;
     for (int k = 1; k <= fine.count(); ++k) {
       const Component& c = fine.component(k);
@@ -281,25 +285,23 @@ void StereoDetector::Impl::process_window(const cv::Mat& img, const ColourClass&
     b.first_y = c.first_y;
     b.border = c.x0 == 0 || c.y0 == 0 || c.x1 == size.width - 1 || c.y1 == size.height - 1;
     double perimeter = 0.0, contour_area = 0.0;
-    detail::contour_of(fine.labels(), rect, k, c, perimeter, contour_area);
+    detail::contour_of(*final_mask, rect, c, perimeter, contour_area);
     b.circularity = perimeter > 0.0 ? 4.0 * M_PI * contour_area / (perimeter * perimeter) : 0.0;
   }
 }
 
-void StereoDetector::Impl::search_full(const cv::Mat& img, int side, size_t k) {
+void StereoDetector::Impl::search(const cv::Mat& img, int side, size_t k, const cv::Rect& r, bool whole) {
   const auto s = static_cast<size_t>(side);
-  if (!coarse_ready[s]) {
-    detail::threshold_coarse(img, params.classes.data(), static_cast<int>(params.classes.size()), coarse[s]);
-    coarse_ready[s] = true;
-  }
-  const cv::Rect crect(0, 0, (img.cols + 1) / 2, (img.rows + 1) / 2);
-  const auto bit = static_cast<uint8_t>(1u << k);
-  for (int j = 0; j < crect.height; ++j) {
-    const uint8_t* in = coarse[s].ptr<uint8_t>(j);
-    uint8_t* out = coarse_mask.ptr<uint8_t>(j);
-    for (int i = 0; i < crect.width; ++i) out[i] = (in[i] & bit) != 0 ? 255 : 0;
-  }
-  coarse_labels.label(coarse_mask, crect);
+  // The grid points (2i, 2j) inside r.
+  const int i0 = (r.x + 1) / 2, j0 = (r.y + 1) / 2;
+  const cv::Rect cr(i0, j0, (r.x + r.width - 1) / 2 - i0 + 1, (r.y + r.height - 1) / 2 - j0 + 1);
+  if (cr.width <= 0 || cr.height <= 0) return;
+  // The whole frame's class bits once per image and frame; a region of
+  // interest's rewrites the same values where it lies.
+  if (!whole || !coarse_ready[s]) detail::coarse_bits(img, lut, cr, coarse[s]);
+  coarse_ready[s] = coarse_ready[s] || whole;
+  detail::bit_mask(coarse[s], static_cast<int>(k), cr, coarse_mask);
+  coarse_labels.label(coarse_mask, cr);
   // A blob of area A covers about A / 4 grid points; one of the smallest
   // accepted (min_area_px) at least min_area_px / 8.
   const int min_points = std::max(1, static_cast<int>(params.min_area_px / 8.0));
@@ -310,24 +312,16 @@ void StereoDetector::Impl::search_full(const cv::Mat& img, int side, size_t k) {
     if (cc.area >= min_points && cc.area <= max_points) ++windows;
   }
   if (windows > kMaxWindows) {
-    process_window(img, params.classes[k], cv::Rect(0, 0, img.cols, img.rows));
+    process_window(img, params.classes[k], r);
     return;
   }
   const int m = margin_px + 2;
   for (int c = 1; c <= coarse_labels.count(); ++c) {
     const Component& cc = coarse_labels.component(c);
     if (cc.area < min_points || cc.area > max_points) continue;
-    const cv::Rect r(2 * cc.x0 - 2 - m, 2 * cc.y0 - 2 - m, 2 * (cc.x1 - cc.x0) + 5 + 2 * m, 2 * (cc.y1 - cc.y0) + 5 + 2 * m);
-    process_window(img, params.classes[k], clip(r, img.size()));
+    const cv::Rect w(2 * cc.x0 - 2 - m, 2 * cc.y0 - 2 - m, 2 * (cc.x1 - cc.x0) + 5 + 2 * m, 2 * (cc.y1 - cc.y0) + 5 + 2 * m);
+    process_window(img, params.classes[k], clip(w, img.size()));
   }
-}
-
-void StereoDetector::Impl::search_roi(const cv::Mat& img, const ColourClass& c, const Eigen::Vector2d& uv,
-                                      double half_px) {
-  const int h = static_cast<int>(std::ceil(half_px));
-  const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
-  const cv::Rect r = clip(cv::Rect(x - h, y - h, 2 * h + 1, 2 * h + 1), img.size());
-  if (r.area() > 0) process_window(img, c, r);
 }
 
 bool StereoDetector::Impl::select(const Eigen::Vector2d* pred, Blob& out, DetectReject& why) const {
@@ -437,10 +431,17 @@ DetectReject StereoDetector::Impl::detect_class(size_t k, const cv::Mat* img, co
     double half_px = 0.0;
     const bool have_pred = predict(k, side, frame, R, T, uv, half_px);
     n_blobs = 0;
+    const cv::Mat& im = img[side];
+    cv::Rect r;
     if (have_pred && t.misses < params.lost_after_frames) {
-      search_roi(img[side], params.classes[k], uv, half_px);
+      const int h = static_cast<int>(std::ceil(half_px));
+      const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
+      r = clip(cv::Rect(x - h, y - h, 2 * h + 1, 2 * h + 1), im.size());
+    }
+    if (r.area() > 0) {
+      search(im, side, k, r, false);
     } else {
-      search_full(img[side], side, k);
+      search(im, side, k, cv::Rect(0, 0, im.cols, im.rows), true);
       roi = false;
       full = true;
     }

@@ -24,9 +24,24 @@ bool in_class(const ColourClass& c, int h, int s, int v);
 
 /// mask(rect) = 255 where the BGR pixel is in the class, 0 elsewhere (CV_8UC1).
 void threshold(const cv::Mat& bgr, const ColourClass& c, const cv::Rect& rect, cv::Mat& mask);
-/// coarse(j, i) = class bits (bit k: classes[k]) of the pixel (2i, 2j), for
-/// the whole image (coarse is ceil(W/2) x ceil(H/2), CV_8UC1).
-void threshold_coarse(const cv::Mat& bgr, const ColourClass* classes, int n, cv::Mat& coarse);
+/// The coarse search's colour table: for each cell of 8 x 8 x 8 BGR values,
+/// bit k set when any colour of the cell is in classes[k] (a superset of the
+/// exact test: the coarse pass only proposes windows, the exact test decides).
+class CoarseLut {
+ public:
+  void init(const ColourClass* classes, int n);  ///< 2^24 exact tests (tens of ms)
+  uint8_t bits(int b, int g, int r) const {
+    return table_[static_cast<size_t>(((b >> 3) << 10) | ((g >> 3) << 5) | (r >> 3))];
+  }
+
+ private:
+  std::vector<uint8_t> table_;
+};
+/// coarse(j, i) = class bits of the pixel (2i, 2j), for (i, j) in `coarse_rect`
+/// (coarse: CV_8UC1 of ceil(W/2) x ceil(H/2)).
+void coarse_bits(const cv::Mat& bgr, const CoarseLut& lut, const cv::Rect& coarse_rect, cv::Mat& coarse);
+/// mask(rect) = 255 where bits has bit `bit`, else 0.
+void bit_mask(const cv::Mat& bits, int bit, const cv::Rect& rect, cv::Mat& mask);
 
 /// Erosion and dilation with OpenCV's elliptical structuring element
 /// (cv::getStructuringElement(MORPH_ELLIPSE, 2r+1)), inside a rectangle whose
@@ -65,22 +80,23 @@ class Labeler {
   int label(const cv::Mat& mask, const cv::Rect& rect);
   const Component& component(int k) const { return comps_[static_cast<size_t>(k - 1)]; }
   int count() const { return count_; }
-  const cv::Mat& labels() const { return labels_; }
+  const cv::Mat& labels() const { return labels_; }  ///< valid on the components' pixels only
 
  private:
   int32_t unite(int32_t a, int32_t b);
   cv::Mat labels_;
+  std::vector<int> row_lo_, row_hi_;  ///< first and last foreground x of each row
   std::vector<int32_t> parent_;
   std::vector<int32_t> first_;  ///< first pixel (y * width + x) of each provisional label
   std::vector<Component> comps_;
   int count_ = 0;
 };
 
-/// The outer contour of component `k` traced as cv::findContours does
-/// (RETR_EXTERNAL, CHAIN_APPROX_NONE, Suzuki's border following from its first
-/// pixel), pixels outside `rect` counted as background: its length
-/// (cv::arcLength, closed) and enclosed area (cv::contourArea).
-void contour_of(const cv::Mat& labels, const cv::Rect& rect, int k, const Component& c, double& perimeter_px,
-                double& area_px2);
+/// The outer contour of component `c` of `mask` traced as cv::findContours
+/// does (RETR_EXTERNAL, CHAIN_APPROX_NONE, Suzuki's border following from its
+/// first pixel; a foreground 8-neighbour is always of the same component),
+/// pixels outside `rect` counted as background: its length (cv::arcLength,
+/// closed) and enclosed area (cv::contourArea).
+void contour_of(const cv::Mat& mask, const cv::Rect& rect, const Component& c, double& perimeter_px, double& area_px2);
 
 }  // namespace gaze::vision::detail
