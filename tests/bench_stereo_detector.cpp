@@ -6,8 +6,10 @@
 //  BM_Detect/full/<classes>  the full-frame search every frame (reset() before each detect)
 //  BM_Detect/roi/<classes>   the region of interest (the detector's own track)
 //
-// Each iteration is timed with std::chrono::steady_clock and reported as the
-// counters p50_us, p99_us and max_us (cv::setNumThreads(1): one thread).
+// Each iteration is timed with std::chrono::steady_clock (wall: p50_us, p99_us,
+// max_us) and with the thread's CPU clock (CLOCK_THREAD_CPUTIME_ID: cpu_p50_us,
+// cpu_p99_us): on a loaded machine the wall p99 is the scheduler's (the
+// thread waiting for a core), the CPU p99 the detector's own. One thread.
 //   build/bin/bench_stereo_detector --benchmark_repetitions=1
 #include "gaze/vision/stereo_detector.hpp"
 #include "support/stereo_scene.hpp"
@@ -18,12 +20,24 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <vector>
 
 namespace {
 
 using gaze::test::Ball;
 using namespace gaze::vision;
+
+double thread_cpu_us() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
+}
+
+double quantile(std::vector<double>& v, double f) {
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(f * static_cast<double>(v.size())))];
+}
 
 void BM_Detect(benchmark::State& state, bool roi, int classes) {
   cv::setNumThreads(1);
@@ -40,21 +54,24 @@ void BM_Detect(benchmark::State& state, bool roi, int classes) {
   StereoDetector det(cal, params);
   std::array<StereoPoint, 3> pts;
   for (int i = 0; i < 20; ++i) det.detect(l, r, pts.data(), 3);  // warm-up
-  std::vector<double> us;
+  std::vector<double> us, cpu;
   us.reserve(1 << 20);
+  cpu.reserve(1 << 20);
   int found = 0;
   for (auto _ : state) {
     if (!roi) det.reset();
+    const double c0 = thread_cpu_us();
     const auto t0 = std::chrono::steady_clock::now();
     found += det.detect(l, r, pts.data(), 3);
     const auto t1 = std::chrono::steady_clock::now();
+    cpu.push_back(thread_cpu_us() - c0);
     us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
   }
-  std::sort(us.begin(), us.end());
-  const auto q = [&](double f) { return us[std::min(us.size() - 1, static_cast<size_t>(f * static_cast<double>(us.size())))]; };
-  state.counters["p50_us"] = q(0.5);
-  state.counters["p99_us"] = q(0.99);
+  state.counters["p50_us"] = quantile(us, 0.5);
+  state.counters["p99_us"] = quantile(us, 0.99);
   state.counters["max_us"] = us.back();
+  state.counters["cpu_p50_us"] = quantile(cpu, 0.5);
+  state.counters["cpu_p99_us"] = quantile(cpu, 0.99);
   state.counters["points_per_frame"] = static_cast<double>(found) / static_cast<double>(us.size());
   if (found != classes * static_cast<int>(us.size())) state.SkipWithError("a ball was not found");
 }

@@ -255,13 +255,15 @@ int Labeler::label(const cv::Mat& mask, const cv::Rect& r) {
     for (int x = next_foreground(m, x0, x1); x < x1; x = next_foreground(m, x + 1, x1)) {
       lo = std::min(lo, x);
       hi = x;
+      // The decision tree of Wu et al.: N touches W, NW and NE, so it alone
+      // decides; else W (or NW, which touches W) and NE may need a union.
       int32_t l = 0;
-      const auto take = [&](int32_t q) { l = l != 0 ? unite(l, q) : q; };
-      if (x > x0 && m[x - 1] != 0) take(L[x - 1]);
-      if (mu != nullptr) {
-        if (x > x0 && mu[x - 1] != 0) take(up[x - 1]);
-        if (mu[x] != 0) take(up[x]);
-        if (x + 1 < x1 && mu[x + 1] != 0) take(up[x + 1]);
+      if (mu != nullptr && mu[x] != 0) {
+        l = up[x];
+      } else {
+        const int32_t a = x > x0 && m[x - 1] != 0 ? L[x - 1] : (mu != nullptr && x > x0 && mu[x - 1] != 0 ? up[x - 1] : 0);
+        const int32_t b = mu != nullptr && x + 1 < x1 && mu[x + 1] != 0 ? up[x + 1] : 0;
+        l = a != 0 && b != 0 ? (a == b ? a : unite(a, b)) : (a != 0 ? a : b);
       }
       if (l == 0) {
         l = ++n;
@@ -292,18 +294,24 @@ int Labeler::label(const cv::Mat& mask, const cv::Rect& r) {
   for (int y = y0; y < y1; ++y) {
     const uint8_t* m = mask.ptr<uint8_t>(y);
     int32_t* L = labels_.ptr<int32_t>(y);
-    for (int x = row_lo_[static_cast<size_t>(y)]; x <= row_hi_[static_cast<size_t>(y)]; ++x) {
-      if (m[x] == 0) continue;
+    const int hi = row_hi_[static_cast<size_t>(y)];
+    // Run by run: a run of foreground is one component.
+    for (int x = next_foreground(m, row_lo_[static_cast<size_t>(y)], hi + 1); x <= hi;
+         x = next_foreground(m, x + 1, hi + 1)) {
+      int xe = x;
+      while (xe < hi && m[xe + 1] != 0) ++xe;
       const int32_t f = parent_[static_cast<size_t>(L[x])];
-      L[x] = f;
+      std::fill(L + x, L + xe + 1, f);
       Component& c = comps_[static_cast<size_t>(f - 1)];
-      ++c.area;
-      c.sum_x += x;
-      c.sum_y += y;
+      const int n_run = xe - x + 1;
+      c.area += n_run;
+      c.sum_x += static_cast<int64_t>(x + xe) * n_run / 2;
+      c.sum_y += static_cast<int64_t>(y) * n_run;
       c.x0 = std::min(c.x0, x);
-      c.x1 = std::max(c.x1, x);
+      c.x1 = std::max(c.x1, xe);
       c.y0 = std::min(c.y0, y);
       c.y1 = std::max(c.y1, y);
+      x = xe;
     }
   }
   count_ = k;
