@@ -18,3 +18,13 @@ add_dependencies(vision_gateway_test vision_gateway vision_udp_send)
 # Every case publishes on gaze/target_observation in domain 42: never two at once.
 gtest_discover_tests(vision_gateway_test TEST_PREFIX "vision_gateway." WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 60 RESOURCE_LOCK gaze_dds_domain_42)
+
+# The simulated stereo camera (gaze_vision_render): unit tests against
+# OpenCV's own functions and the rig's geometry (no DDS), and its benchmark
+# (not a CTest test: run build/bin/bench_stereo_renderer, docs/VISION.md).
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d)
+add_executable(stereo_renderer_test stereo_renderer_test.cpp)
+target_link_libraries(stereo_renderer_test PRIVATE gaze_vision_render opencv_calib3d GTest::gtest_main)
+target_compile_definitions(stereo_renderer_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(stereo_renderer_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 120)

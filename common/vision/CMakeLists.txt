@@ -3,3 +3,12 @@
 # (gaze_calibrate, gaze_locate) and their tests; never by gaze_core, the
 # controller, the servo gateway, the monitor or gazectl (scripts/check-deps.sh).
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs videoio)
+
+# gaze_vision_render: the simulated stereo camera (StereoRenderer: the wall
+# texture through each camera's homography, ray-cast balls through the lens
+# distortion, motion blur, pixel noise), for the vision gateway's `render`
+# source and the tests (docs/VISION.md "The rendered camera").
+add_library(gaze_vision_render STATIC src/stereo_renderer.cpp)
+target_include_directories(gaze_vision_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(gaze_vision_render SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(gaze_vision_render PUBLIC gaze_core opencv_core opencv_imgproc)

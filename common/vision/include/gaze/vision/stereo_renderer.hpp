@@ -34,6 +34,9 @@ struct RenderParams {
   uint64_t seed = 1;              ///< texture and noise seed
 };
 
+/// Throws std::invalid_argument naming the field for params out of range.
+void validate(const RenderParams& p);
+
 struct RenderBall {
   Eigen::Vector3d centre_m = Eigen::Vector3d::Zero();  ///< in B [m]
   double radius_m = 0.03;
@@ -51,15 +54,24 @@ struct RenderInstant {
 class StereoRenderer {
  public:
   static constexpr int kMaxSamples = 8;
+  /// Throws std::invalid_argument naming the field for bad params or a
+  /// calibration with a non-positive size or focal length.
   StereoRenderer(const StereoCalibration& calibration, const RenderParams& params);
   /// Renders both images (8-bit BGR, the calibration's sizes) from `n`
-  /// instants (1 <= n <= kMaxSamples) spread over the exposure. The output
-  /// matrices are reused (allocated on the first call only).
-  void render(const RenderInstant* instants, int n, cv::Mat& left_bgr, cv::Mat& right_bgr);
+  /// instants (1 <= n <= kMaxSamples) spread over the exposure (the wall is
+  /// drawn once, at the exposure's middle pose). The output matrices are
+  /// reused (allocated on the first call only). Returns false, images
+  /// untouched, for instants == nullptr, n out of range or an n_balls out of
+  /// [0, kMaxBalls]. Balls behind a camera, outside its image or around it
+  /// are skipped; a ball with a bad radius or centre (<= 0, NaN) too.
+  bool render(const RenderInstant* instants, int n, cv::Mat& left_bgr, cv::Mat& right_bgr);
   const RenderParams& params() const { return params_; }
 
  private:
   struct Impl;
+  /// The balls of every instant seen by camera k (0 left, 1 right), into the
+  /// implementation's views; returns the number of disjoint pixel regions to shade.
+  int prepare_balls(int k, const RenderInstant* instants, int n);
   StereoCalibration cal_;
   RenderParams params_;
   std::shared_ptr<Impl> impl_;
