@@ -28,3 +28,5 @@ target_link_libraries(stereo_renderer_test PRIVATE gaze_vision_render opencv_cal
 target_compile_definitions(stereo_renderer_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(stereo_renderer_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 120)
+add_executable(bench_stereo_renderer bench_stereo_renderer.cpp)
+target_link_libraries(bench_stereo_renderer PRIVATE gaze_vision_render benchmark::benchmark)

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -139,50 +140,64 @@ void build_ray_table(Camera& cam) {
   }
 }
 
-/// The wall through the plane's homography into one image row, bilinear
-/// from the periodic tile: (s, t) texel coordinates exact at the ends of
+/// The wall through the plane's homography into one image row, the nearest
+/// texel of the periodic tile (bilinear cost 3.5 ms per pair against
+/// 0.6 ms: docs/VISION.md): (s, t) texel coordinates exact at the ends of
 /// every kSpanPx-pixel span and linear in between (perspective error under
 /// 0.15 texel for a wall 45 degrees off the axis), 16.16 fixed point that
 /// wraps modulo the period (2^16 texels is a multiple of it).
-void wall_row(const uint8_t* tex, const Eigen::Vector3d& h_s, const Eigen::Vector3d& h_t, const Eigen::Vector3d& h_w,
-              int v, int u_lo, int u_hi, cv::Vec3b* row) {
+void wall_row(const uint32_t* tex, const Eigen::Vector3d& h_s, const Eigen::Vector3d& h_t, const Eigen::Vector3d& h_w,
+              int v, int u_lo, int u_hi, uint8_t* row) {
   constexpr double kFix = 65536.0, kClamp = 1e9;  // 16 fractional bits; |s| beyond 1e9 texels: the horizon
+  // A whole number of periods added before the truncation (so it is a floor, and invisible): 2^20 tiles.
+  constexpr double kOffset = static_cast<double>(kTilePx) * 1048576.0 + 0.5;  // + 0.5: nearest texel centre
   constexpr uint32_t kMask = kTilePx - 1;
-  const auto fixed = [&](int u, const Eigen::Vector3d& h, double w) {
-    const double val = std::clamp((h.x() * u + h.y() * v + h.z()) / w, -kClamp, kClamp);
-    return static_cast<uint32_t>(static_cast<int64_t>(std::floor(val * kFix)));  // two's complement wrap
+  const double sv = h_s.y() * v + h_s.z(), tv = h_t.y() * v + h_t.z(), wv = h_w.y() * v + h_w.z();
+  const auto at = [&](int u, double& s_out, double& t_out) {
+    const double inv_w = 1.0 / std::max(h_w.x() * u + wv, 1e-12);
+    s_out = std::clamp((h_s.x() * u + sv) * inv_w, -kClamp, kClamp) + kOffset;
+    t_out = std::clamp((h_t.x() * u + tv) * inv_w, -kClamp, kClamp) + kOffset;
   };
+  const auto fixed = [&](double x) { return static_cast<uint32_t>(static_cast<int64_t>(x * kFix)); };  // wraps
+  const auto texel = [&](uint32_t s, uint32_t t) { return tex[((t >> 16) & kMask) * kTilePx + ((s >> 16) & kMask)]; };
+  double s0 = 0, t0 = 0, s1 = 0, t1 = 0;
+  at(u_lo, s0, t0);
   for (int u0 = u_lo; u0 < u_hi; u0 += kSpanPx) {
     const int u1 = std::min(u0 + kSpanPx, u_hi);
-    const double w0 = std::max(h_w.x() * u0 + h_w.y() * v + h_w.z(), 1e-12);
-    const double w1 = std::max(h_w.x() * u1 + h_w.y() * v + h_w.z(), 1e-12);
-    uint32_t s = fixed(u0, h_s, w0), t = fixed(u0, h_t, w0);
-    const int len = u1 - u0;
-    // Per-pixel steps: the wrapped difference read as signed (a span moves far less than 2^15 texels).
-    const int32_t ds_s = static_cast<int32_t>(fixed(u1, h_s, w1) - s) / len;
-    const int32_t dt_s = static_cast<int32_t>(fixed(u1, h_t, w1) - t) / len;
-    for (int u = u0; u < u1; ++u) {
-      const uint32_t ix = (s >> 16) & kMask, iy = (t >> 16) & kMask;
-      const uint32_t fx = (s >> 8) & 255u, fy = (t >> 8) & 255u;
-      const uint8_t* p00 = tex + (static_cast<size_t>(iy) * kTilePx + ix) * 3;
-      const uint8_t* p01 = tex + (static_cast<size_t>(iy) * kTilePx + ((ix + 1) & kMask)) * 3;
-      const uint8_t* p10 = tex + (static_cast<size_t>((iy + 1) & kMask) * kTilePx + ix) * 3;
-      const uint8_t* p11 = tex + (static_cast<size_t>((iy + 1) & kMask) * kTilePx + ((ix + 1) & kMask)) * 3;
-      const uint32_t w00 = (256u - fx) * (256u - fy), w01 = fx * (256u - fy), w10 = (256u - fx) * fy, w11 = fx * fy;
-      cv::Vec3b& out = row[u];
-      for (int ch = 0; ch < 3; ++ch) {
-        out[ch] = static_cast<uint8_t>((w00 * p00[ch] + w01 * p01[ch] + w10 * p10[ch] + w11 * p11[ch] + 32768u) >> 16);
-      }
-      s += static_cast<uint32_t>(ds_s);
-      t += static_cast<uint32_t>(dt_s);
+    at(u1, s1, t1);
+    const double per_px = kFix / (u1 - u0);
+    uint32_t s = fixed(s0), t = fixed(t0);
+    const auto ds = static_cast<uint32_t>(static_cast<int32_t>((s1 - s0) * per_px));
+    const auto dt = static_cast<uint32_t>(static_cast<int32_t>((t1 - t0) * per_px));
+    uint8_t* out = row + 3 * u0;
+    int u = u0;
+    // Four pixels (12 bytes) per step.
+    for (; u + 4 <= u1; u += 4, out += 12) {
+      const uint32_t p0 = texel(s, t), p1 = texel(s + ds, t + dt), p2 = texel(s + 2 * ds, t + 2 * dt),
+                     p3 = texel(s + 3 * ds, t + 3 * dt);
+      s += 4 * ds;
+      t += 4 * dt;
+      // Texels are 0x00RRGGBB: bytes 0..7 and 8..11 in two registers (no store-forwarding stall).
+      const uint64_t lo = uint64_t{p0} | (uint64_t{p1} << 24) | (uint64_t{p2} << 48);
+      const uint32_t hi = (p2 >> 16) | (p3 << 8);
+      std::memcpy(out, &lo, 8);
+      std::memcpy(out + 8, &hi, 4);
     }
+    for (; u < u1; ++u, out += 3, s += ds, t += dt) {
+      const uint32_t px = texel(s, t);
+      out[0] = static_cast<uint8_t>(px);
+      out[1] = static_cast<uint8_t>(px >> 8);
+      out[2] = static_cast<uint8_t>(px >> 16);
+    }
+    s0 = s1;
+    t0 = t1;
   }
 }
 
 /// The wall x = wall_m in B through the plane's homography (no distortion:
 /// the wall carries no target); pixels whose ray misses it (parallel or
 /// pointing away) are sky grey.
-void draw_wall(const Camera& cam, const Eigen::Isometry3d& B_T_cam, double wall_m, const cv::Mat& tile,
+void draw_wall(const Camera& cam, const Eigen::Isometry3d& B_T_cam, double wall_m, const uint32_t* tex,
                cv::Mat& out) {
   const CameraIntrinsics& in = cam.intr;
   Eigen::Matrix3d K_inv;
@@ -196,7 +211,6 @@ void draw_wall(const Camera& cam, const Eigen::Isometry3d& B_T_cam, double wall_
   constexpr double y_org = 0.0, z_org = 0.0;
   const Eigen::Vector3d h_s = ((y_org - c.y()) * m0 - depth * m1) / kTexelM;
   const Eigen::Vector3d h_t = ((z_org - c.z()) * m0 - depth * m2) / kTexelM;
-  const uint8_t* tex = tile.ptr<uint8_t>(0);
   for (int v = 0; v < out.rows; ++v) {
     auto* row = out.ptr<cv::Vec3b>(v);
     // The wall is hit where d_x = a u + b > 0 (and the camera is in front of it).
@@ -219,7 +233,7 @@ void draw_wall(const Camera& cam, const Eigen::Isometry3d& B_T_cam, double wall_
     if (u_hi <= u_lo) u_lo = u_hi = 0;
     for (int u = 0; u < u_lo; ++u) row[u] = kSkyBgr;
     for (int u = u_hi; u < out.cols; ++u) row[u] = kSkyBgr;
-    if (u_hi > u_lo) wall_row(tex, h_s, h_t, m0, v, u_lo, u_hi, row);
+    if (u_hi > u_lo) wall_row(tex, h_s, h_t, m0, v, u_lo, u_hi, out.ptr<uint8_t>(v));
   }
 }
 
@@ -417,7 +431,7 @@ void validate(const RenderParams& p) {
 }
 
 struct StereoRenderer::Impl {
-  cv::Mat texture;  ///< one period of the wall (kTilePx x kTilePx, BGR)
+  std::vector<uint32_t> texture;  ///< one period of the wall (kTilePx x kTilePx), 0x00RRGGBB
   std::vector<uint8_t> noise_pos, noise_neg;
   Rng rng{0};
   std::array<Camera, 2> cam;
@@ -431,7 +445,14 @@ StereoRenderer::StereoRenderer(const StereoCalibration& calibration, const Rende
   check_camera(cal_.right, "right");
   Impl& im = *impl_;
   Rng tex_rng{params_.seed ^ 0x5eed7e57u};
-  im.texture = make_tile(tex_rng);
+  const cv::Mat tile = make_tile(tex_rng);
+  im.texture.resize(static_cast<size_t>(kTilePx) * kTilePx);
+  for (int r = 0; r < kTilePx; ++r) {
+    for (int c = 0; c < kTilePx; ++c) {
+      const cv::Vec3b p = tile.at<cv::Vec3b>(r, c);
+      im.texture[static_cast<size_t>(r * kTilePx + c)] = p[0] | (uint32_t{p[1]} << 8) | (uint32_t{p[2]} << 16);
+    }
+  }
   im.cam[0].intr = cal_.left;
   im.cam[1].intr = cal_.right;
   size_t frame_bytes = 0;
@@ -469,7 +490,7 @@ bool StereoRenderer::render(const RenderInstant* instants, int n, cv::Mat& left_
     out.create(cam.intr.height_px, cam.intr.width_px, CV_8UC3);
     const Eigen::Isometry3d pose = mid_pose(instants, n, k == 0);
     if (!cam.bg_valid || cam.bg_pose != pose.matrix()) {
-      draw_wall(cam, pose, params_.wall_distance_m, im.texture, cam.bg);
+      draw_wall(cam, pose, params_.wall_distance_m, im.texture.data(), cam.bg);
       cam.bg_pose = pose.matrix();
       cam.bg_valid = true;
     }
