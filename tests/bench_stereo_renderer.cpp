@@ -9,6 +9,7 @@
 //      Each render() is timed with std::chrono::steady_clock; counters
 //      mean_us, p50_us, p99_us, max_us per pair.
 //  BM_RenderPair/balls:0/...  the wall and the noise alone.
+//  .../near:1  the first ball at 0.4 m instead of 1.0 m (radius 37 px instead of 15).
 // The budget (issue 20): rendering plus detection at 60 Hz below a quarter of
 // one core, i.e. well under ~2.5 ms per pair for the rendering.
 // cv::setNumThreads(1): the renderer runs on the vision gateway's own thread.
@@ -52,6 +53,7 @@ void BM_RenderPair(benchmark::State& state) {
   const int n_balls = static_cast<int>(state.range(0));
   const int samples = static_cast<int>(state.range(1));
   const bool moving = state.range(2) != 0;
+  const double near_m = state.range(3) != 0 ? 0.4 : 1.0;  // the first ball's distance
   cv::setNumThreads(1);
   RenderParams params;
   params.noise_sigma_dn = 2.0;
@@ -68,7 +70,7 @@ void BM_RenderPair(benchmark::State& state) {
       RenderInstant& i = in[static_cast<size_t>(s)];
       i.poses = poses_at(moving ? 0.0005 * static_cast<double>((frame * samples + s) % 400) : 0.0);
       i.n_balls = n_balls;
-      i.balls[0].centre_m = Eigen::Vector3d(1.0, 0.1 - 0.005 * static_cast<double>(static_cast<int64_t>(t) % 40), 0.02);
+      i.balls[0].centre_m = Eigen::Vector3d(near_m, 0.1 - 0.005 * static_cast<double>(static_cast<int64_t>(t) % 40), 0.02);
       i.balls[1].centre_m = Eigen::Vector3d(1.6, -0.15, -0.1 + 0.002 * static_cast<double>(static_cast<int64_t>(t) % 50));
       i.balls[1].bgr = {200, 60, 30};
     }
@@ -91,8 +93,10 @@ void BM_RenderPair(benchmark::State& state) {
 }
 
 BENCHMARK(BM_RenderPair)
-    ->ArgNames({"balls", "samples", "moving"})
-    ->ArgsProduct({{0, 1, 2}, {1, 4}, {1, 0}})
+    ->ArgNames({"balls", "samples", "moving", "near"})
+    ->ArgsProduct({{0, 1, 2}, {1, 4}, {1, 0}, {0}})
+    ->Args({1, 4, 1, 1})
+    ->Args({1, 8, 1, 1})
     ->Unit(benchmark::kMicrosecond)
     ->MinTime(1.0);
 

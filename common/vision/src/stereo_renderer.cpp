@@ -49,7 +49,8 @@ struct Rng {
   }
 };
 
-uint8_t clamp_u8(double v) { return static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
+/// Rounded to nearest and saturated (no libm call: on the per-pixel path).
+uint8_t clamp_u8(double v) { return static_cast<uint8_t>(std::clamp(v, 0.0, 255.0) + 0.5); }
 
 /// One periodic tile of the wall: courses of blocks of random grey/brownish
 /// tone, mortar joints, a smooth periodic shading and luminance grain. The
@@ -102,6 +103,7 @@ cv::Mat make_tile(Rng& rng) {
 struct BallView {
   double cx = 0, cy = 0, cz = 0;  ///< centre [m]
   double r2 = 0;                  ///< radius^2 [m^2]
+  double inv_r2 = 0;              ///< 1 / r2 [1/m^2]
   double k = 0;                   ///< |c|^2 - r^2 [m^2]
   double dist = 0;                ///< |c| [m] (drawing order)
   double bgr[3] = {0, 0, 0};
@@ -252,6 +254,7 @@ BallView make_view(const Camera& cam, const Eigen::Isometry3d& B_T_cam, const Re
   v.cy = c.y();
   v.cz = c.z();
   v.r2 = r * r;
+  v.inv_r2 = 1.0 / v.r2;
   v.k = d * d - r * r;
   v.dist = d;
   for (int i = 0; i < 3; ++i) v.bgr[i] = ball.bgr[static_cast<size_t>(i)];
@@ -296,29 +299,43 @@ BallView make_view(const Camera& cam, const Eigen::Isometry3d& B_T_cam, const Re
 /// The outline is the cone G(m) = r^2 |m|^2 - |m x c|^2 = 0 (G > 0 inside);
 /// the signed distance to it in pixels is G / |dG/d(u, v)|, with
 /// d(x, y)/d(u, v) from the ray table (so it holds through the distortion).
-/// Coverage ramps linearly over one pixel across the outline.
-/// Returns false when the pixel is not covered.
-bool cover(const BallView& b, double x, double y, double xu, double yu, double xv, double yv, double& coverage,
+/// Coverage ramps linearly over one pixel across the outline. `mm` = |m|^2,
+/// `inv_mm` its inverse. Returns false when the pixel is not covered.
+bool cover(const BallView& b, double x, double y, double mm, double inv_mm, const double* d_uv, double& coverage,
            double& intensity) {
   const double mc = x * b.cx + y * b.cy + b.cz;
   if (mc <= 0.0) return false;  // the ball's back nappe of the cone (behind the camera)
-  const double mm = x * x + y * y + 1.0;
   const double qx = y * b.cz - b.cy, qy = b.cx - x * b.cz, qz = x * b.cy - y * b.cx;  // m x c
   const double g = b.r2 * mm - (qx * qx + qy * qy + qz * qz);
   const double gx = 2.0 * (mc * b.cx - b.k * x), gy = 2.0 * (mc * b.cy - b.k * y);
-  const double gu = gx * xu + gy * yu, gv = gx * xv + gy * yv;
+  const double gu = gx * d_uv[0] + gy * d_uv[1], gv = gx * d_uv[2] + gy * d_uv[3];
   const double gn2 = gu * gu + gv * gv;
-  double s = 0.0;  // signed distance to the outline [px], > 0 inside
-  if (gn2 > 1e-300) {
-    s = g / std::sqrt(gn2);
+  // Signed distance s = g / |grad| [px]: |s| >= 0.5 decided without the square root.
+  if (g * g >= 0.25 * gn2) {
+    if (g <= 0.0) return false;
+    coverage = 1.0;
   } else {
-    s = g > 0.0 ? 1.0 : -1.0;
+    coverage = 0.5 + g / std::sqrt(gn2);
   }
-  if (s <= -0.5) return false;
-  coverage = std::min(1.0, s + 0.5);
   // Light at the camera: cos(normal, view) = sqrt(1 - (h / r)^2), h the ray's distance to the centre.
-  intensity = kAmbient + (1.0 - kAmbient) * std::sqrt(std::max(g, 0.0) / (b.r2 * mm));
+  intensity = kAmbient + (1.0 - kAmbient) * std::sqrt(std::max(g, 0.0) * b.inv_r2 * inv_mm);
   return true;
+}
+
+/// d(x, y)/du and d(x, y)/dv of the ray table at (u, v), central differences
+/// (one-sided at the border).
+void ray_derivatives(const float* ray, int w, int h, int u, int v, double* d_uv) {
+  const int um = std::max(u - 1, 0), up = std::min(u + 1, w - 1);
+  const int vm = std::max(v - 1, 0), vp = std::min(v + 1, h - 1);
+  const auto at = [&](int uu, int vv) {
+    return ray + (static_cast<size_t>(vv) * static_cast<size_t>(w) + static_cast<size_t>(uu)) * 2;
+  };
+  const float *l = at(um, v), *r = at(up, v), *t = at(u, vm), *b = at(u, vp);
+  const double du = 1.0 / (up - um), dv = 1.0 / (vp - vm);
+  d_uv[0] = (r[0] - l[0]) * du;
+  d_uv[1] = (r[1] - l[1]) * du;
+  d_uv[2] = (b[0] - t[0]) * dv;
+  d_uv[3] = (b[1] - t[1]) * dv;
 }
 
 /// One region of the image re-shaded: for each pixel, each instant's balls
@@ -329,19 +346,12 @@ void shade_region(const Camera& cam, int n, const Region& rg, cv::Mat& out) {
   const double inv_n = 1.0 / n;
   for (int v = rg.y0; v < rg.y1; ++v) {
     auto* row = out.ptr<cv::Vec3b>(v);
-    const int vm = std::max(v - 1, 0), vp = std::min(v + 1, h - 1);
     for (int u = rg.x0; u < rg.x1; ++u) {
       const size_t i = (static_cast<size_t>(v) * static_cast<size_t>(w) + static_cast<size_t>(u)) * 2;
       const double x = ray[i], y = ray[i + 1];
-      // d(x, y)/du and d(x, y)/dv by central differences of the table.
-      const int um = std::max(u - 1, 0), up = std::min(u + 1, w - 1);
-      const size_t il = (static_cast<size_t>(v) * static_cast<size_t>(w) + static_cast<size_t>(um)) * 2;
-      const size_t ir = (static_cast<size_t>(v) * static_cast<size_t>(w) + static_cast<size_t>(up)) * 2;
-      const size_t it = (static_cast<size_t>(vm) * static_cast<size_t>(w) + static_cast<size_t>(u)) * 2;
-      const size_t ib = (static_cast<size_t>(vp) * static_cast<size_t>(w) + static_cast<size_t>(u)) * 2;
-      const double du = 1.0 / (up - um), dv = 1.0 / (vp - vm);
-      const double xu = (ray[ir] - ray[il]) * du, yu = (ray[ir + 1] - ray[il + 1]) * du;
-      const double xv = (ray[ib] - ray[it]) * dv, yv = (ray[ib + 1] - ray[it + 1]) * dv;
+      const double mm = x * x + y * y + 1.0, inv_mm = 1.0 / mm;
+      double d_uv[4] = {0.0, 0.0, 0.0, 0.0};  // dx/du, dy/du, dx/dv, dy/dv, on first use
+      bool have_d = false;
       const cv::Vec3b bg = row[u];
       double acc[3] = {0.0, 0.0, 0.0};
       bool touched = false;
@@ -351,8 +361,13 @@ void shade_region(const Camera& cam, int n, const Region& rg, cv::Mat& out) {
         const auto& order = cam.order[static_cast<size_t>(s)];
         for (int j = 0; j < cam.n_views[static_cast<size_t>(s)]; ++j) {
           const BallView& b = views[static_cast<size_t>(order[static_cast<size_t>(j)])];
+          if (!b.contains(u, v)) continue;
+          if (!have_d) {
+            ray_derivatives(ray, w, h, u, v, d_uv);
+            have_d = true;
+          }
           double a = 0.0, lit = 0.0;
-          if (!b.contains(u, v) || !cover(b, x, y, xu, yu, xv, yv, a, lit)) continue;
+          if (!cover(b, x, y, mm, inv_mm, d_uv, a, lit)) continue;
           touched = true;
           for (int ch = 0; ch < 3; ++ch) col[ch] += a * (b.bgr[ch] * lit - col[ch]);
         }
