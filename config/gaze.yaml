@@ -167,6 +167,36 @@ supervisor:
   stale_after_s: 0.12            # observation age beyond which the status is COASTING [s], [0, 10]
   coast_s: 0.30                  # ... beyond which the target is lost and the gaze held [s], [0, 10], >= stale_after_s
 
+stereo:                          # the stereo front end (docs/VISION.md): calibration, detection, rendered camera
+  calibration: ""                # calibration file, relative to this file ("": built in, 640x480, f 500 px,
+                                 # baseline 0.093 m); also LOOK_AT_PIXEL's camera
+  calibration_second: ""         # extrinsics.yml of OpenCV's sample, or the right camera_info of a ROS pair
+  target_hsv: [170, 10, 120, 255, 70, 255,   # target 0, red (hue wraps): h_lo h_hi s_lo s_hi v_lo v_hi
+               45, 75, 120, 255, 70, 255]    # target 1, green
+  open_px: 1                     # opening radius [px], [0, 10]
+  close_px: 2                    # closing radius [px], [0, 10]
+  min_area_px: 12                # [px^2]
+  max_area_px: 60000             # [px^2]
+  min_circularity: 0.55          # 4 pi A / P^2 [-], [0, 1]
+  max_epipolar_px: 3.0           # [px], [0.1, 100]
+  min_disparity_px: 1.0          # [px]
+  max_disparity_px: 400          # [px]
+  pixel_sigma_px: 0.3            # centroid noise, propagated to each point's covariance [px], [0.01, 20]
+  roi_half_px: 60                # region of interest half-size [px], [8, 1000]
+  lost_after_frames: 2           # then the full-frame search, [1, 1000]
+  ball_radius_m: 0.03            # render: balls [m], [0.005, 0.5]
+  ball_bgr: [30, 30, 220,  40, 190, 40]  # render: B G R per target id (red, green)
+  exposure_s: 0.008              # render: exposure, motion blur over it [s], [0, 0.05]
+  blur_samples: 4                # render: instants over the exposure, [1, 8]
+  noise_sigma_dn: 2.0            # render: pixel noise [grey levels], [0, 50]
+  wall_distance_m: 3.0           # render: background plane [m], [0.5, 100]
+  left_source: ""                # camera: /dev/videoN | video file | folder of images
+  right_source: ""               # camera: the same for the right camera ("" with side_by_side)
+  side_by_side: false            # camera: one source with left | right in each frame
+  frame_rate_hz: 20              # camera: folders/videos played at this rate; devices asked for it [Hz]
+  exposure_offset_s: 0.0         # camera, devices: exposure midpoint = driver stamp - this [s]
+  joint_state_max_gap_s: 0.02    # camera, render: joint state must bracket the exposure within this [s]
+
 goals:                           # application goals, saccades, several targets (docs/GOALS.md)
   tolerance_rad: 0.01            # default reached tolerance [rad], [1e-4, 0.2] (0.57 deg: a quarter of the paper's rest error budget)
   dwell_s: 0.15                  # error within tolerance this long -> MOTION_DONE [s], [0, 10] (5 cycles)
@@ -197,12 +227,6 @@ goals:                           # application goals, saccades, several targets 
                                  # reach a new speed only at 40 rad/s^2 within the 30 ms period (the sweep in docs/GOALS.md)
   saccade_settle_s: 0.1          # that feedback goes on this long after the profile's end [s], [0, 2]
   saccade_priority: [20, 20, 20, 15, 1, 1]  # f_i^W during a saccade [-], [1, 1000], one per joint
-  # LOOK_AT_PIXEL: the rectified pinhole camera
-  image_width_px: 640            # [px]
-  image_height_px: 480           # [px]
-  focal_length_px: 500           # [px]
-  # principal_u_px / principal_v_px default to the image centre [px]
-  stereo_baseline_m: 0.093       # ARMAR-III eye baseline [m]
 
 sim_head:                        # simulated head (gaze_sim's 1 kHz servo loop; the servo gateway's is servo_gateway.period_s)
   servo_period_s: 0.001          # [s], [1e-4, 0.01]

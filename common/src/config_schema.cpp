@@ -10,6 +10,7 @@
 #include "gaze/config_schema.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <utility>
@@ -486,31 +487,124 @@ Section goals_keys() {
       joint_list("saccade_priority", 1.0, 1000.0, "(-)", "f_i^W during a saccade (the neck heavy: the eyes lead)",
                  [](const GazeConfig& c) { return list_value(to_list(c.controller.goals.saccade_priority)); },
                  [](GazeConfig& c, const Value& v) { c.controller.goals.saccade_priority = to_vecj(v.list); })
-          .default_is("`model.priority`"),
-      b.number(GAZE_KEY(image_width_px), 1.0, 100000.0, "px",
-               "image width of the rectified pinhole camera (LOOK_AT_PIXEL)"),
-      b.number(GAZE_KEY(image_height_px), 1.0, 100000.0, "px",
-               "image height of the rectified pinhole camera (LOOK_AT_PIXEL)"),
-      b.number(GAZE_KEY(focal_length_px), 1.0, 100000.0, "px",
-               "focal length of the rectified pinhole camera (LOOK_AT_PIXEL)"),
-      // The image centre unless set; inside the image.
-      b.number(GAZE_KEY(principal_u_px), 0.0, 640.0, "px", "principal point u (LOOK_AT_PIXEL)")
-          .bounded([](const GazeConfig& c) { return Bounds{0.0, c.controller.goals.image_width_px}; })
-          .defaults([](const GazeConfig& c) { return number_value(c.controller.goals.image_width_px / 2.0); })
-          .range_is("[0, image_width_px]")
-          .default_is("image_width_px / 2"),
-      b.number(GAZE_KEY(principal_v_px), 0.0, 480.0, "px", "principal point v (LOOK_AT_PIXEL)")
-          .bounded([](const GazeConfig& c) { return Bounds{0.0, c.controller.goals.image_height_px}; })
-          .defaults([](const GazeConfig& c) { return number_value(c.controller.goals.image_height_px / 2.0); })
-          .range_is("[0, image_height_px]")
-          .default_is("image_height_px / 2"),
-      b.number(GAZE_KEY(stereo_baseline_m), 0.001, 10.0, "m", "ARMAR-III eye baseline")
+          .default_is("`model.priority`")
   }, {}};
   s.check = [](const Context& x) {
     const S& gl = x.config.controller.goals;
     if (gl.max_distance_m <= gl.min_distance_m) {
       x.fail("max_distance_m", "expected > goals.min_distance_m (" + std::to_string(gl.min_distance_m) + ")");
     }
+  };
+  return s;
+}
+
+/// A list of 0 to max_size numbers, each in [lo, hi], whose count must be a
+/// multiple of `group` (checked by the section).
+template <class S, class Of>
+Key number_list(Of of, const char* name, std::vector<double> S::*m, double lo, double hi, int max_size, const char* unit,
+                const char* doc) {
+  Key k = make_key(name, Kind::kList, lo, hi, unit, doc);
+  k.size = 0;
+  k.max_size = max_size;
+  k.get = [of, m](const GazeConfig& c) { return list_value(of(c).*m); };
+  k.set = [of, m](GazeConfig& c, const Value& v) { of(c).*m = v.list; };
+  return k;
+}
+
+/// A path of the file, relative to its folder, made absolute ("" stays "").
+void resolve_path(const Context& x, std::string& p) {
+  if (!p.empty() && !std::filesystem::path(p).is_absolute()) p = (std::filesystem::path(x.base_dir) / p).string();
+}
+
+Section stereo_keys() {
+  using S = StereoParams;
+  const auto of = [](auto& c) -> auto& { return c.stereo; };
+  const auto b = in<S>(of);
+  Section s{"stereo", {
+      b.text(GAZE_KEY(calibration),
+             "the cameras' calibration, relative to this file: one OpenCV FileStorage YAML (M1 D1 M2 D2 R T, as "
+             "`gaze_calibrate` writes it), OpenCV's `intrinsics.yml` with `calibration_second: extrinsics.yml`, or "
+             "ROS camera_info YAML of the left camera with the right one's as `calibration_second` (docs/VISION.md); "
+             "used by the vision gateway and by the controller's LOOK_AT_PIXEL")
+          .default_is("`\"\"`: built in, 640x480, f 500 px, no distortion, baseline 0.093 m")
+          .after([](const Context& x) { resolve_path(x, x.config.stereo.calibration); }),
+      b.text(GAZE_KEY(calibration_second), "the second file of a pair (see `calibration`); \"\": none")
+          .after([](const Context& x) { resolve_path(x, x.config.stereo.calibration_second); }),
+      number_list<S>(of, "target_hsv", &S::target_hsv, 0.0, 255.0, 48, "(-)",
+                     "six numbers per target id (id = position / 6): h_lo h_hi s_lo s_hi v_lo v_hi, OpenCV's ranges "
+                     "(H 0..179, S and V 0..255); h_lo > h_hi wraps through 0 (red)")
+          .default_is("red (id 0) `170 10 120 255 70 255`, green (id 1) `45 75 120 255 70 255`"),
+      b.integer(GAZE_KEY(open_px), 0, 10, "morphological opening radius (removes specks) [px]; 0: none"),
+      b.integer(GAZE_KEY(close_px), 0, 10, "closing radius (fills highlights) [px]; 0: none"),
+      b.number(GAZE_KEY(min_area_px), 1.0, 1e6, "px^2", "smallest accepted blob"),
+      b.number(GAZE_KEY(max_area_px), 1.0, 1e7, "px^2", "largest accepted blob"),
+      b.number(GAZE_KEY(min_circularity), 0.0, 1.0, "(-)", "4 pi A / P^2 of an accepted blob (1: a disc)"),
+      b.number(GAZE_KEY(max_epipolar_px), 0.1, 100.0, "px", "largest distance of the right blob from the epipolar line"),
+      b.number(GAZE_KEY(min_disparity_px), 0.0, 2000.0, "px", "smallest disparity (farthest target)"),
+      b.number(GAZE_KEY(max_disparity_px), 1.0, 4000.0, "px", "largest disparity (nearest target)"),
+      b.number(GAZE_KEY(pixel_sigma_px), 0.01, 20.0, "px",
+               "centroid noise per image axis, propagated to each point's covariance"),
+      b.integer(GAZE_KEY(roi_half_px), 8, 1000, "half-size of the region of interest around the predicted blob [px]"),
+      b.integer(GAZE_KEY(lost_after_frames), 1, 1000, "frames without the target before the full-frame search"),
+      b.number(GAZE_KEY(ball_radius_m), 0.005, 0.5, "m", "render: the balls' radius"),
+      number_list<S>(of, "ball_bgr", &S::ball_bgr, 0.0, 255.0, 24, "(-)",
+                     "render: three numbers per target id, the ball's B G R colour")
+          .default_is("`30 30 220` (red), `40 190 40` (green)"),
+      b.number(GAZE_KEY(exposure_s), 0.0, 0.05, "s", "render: exposure (motion blur over it)"),
+      b.integer(GAZE_KEY(blur_samples), 1, 8, "render: instants sampled over the exposure"),
+      b.number(GAZE_KEY(noise_sigma_dn), 0.0, 50.0, "(-)", "render: pixel noise, grey levels of 0..255"),
+      b.number(GAZE_KEY(wall_distance_m), 0.5, 100.0, "m", "render: the textured background plane x = this in B"),
+      b.text(GAZE_KEY(left_source),
+             "camera: the left camera, /dev/videoN, a video file or a folder of images (sorted by name)"),
+      b.text(GAZE_KEY(right_source), "camera: the right camera, the same kinds; \"\" with `side_by_side`"),
+      b.boolean(GAZE_KEY(side_by_side), "camera: one source whose frames hold the left | right images side by side"),
+      b.number(GAZE_KEY(frame_rate_hz), 0.1, 240.0, "Hz", "camera: folders and video files are played at this rate; "
+                                                          "devices are asked for it"),
+      b.number(GAZE_KEY(exposure_offset_s), -1.0, 1.0, "s",
+               "camera, devices: exposure midpoint = the driver's frame stamp - this (docs/VISION.md \"Stamps\")"),
+      b.number(GAZE_KEY(joint_state_max_gap_s), 0.001, 1.0, "s",
+               "camera, render: the joint state must bracket the exposure midpoint within this; else the frame is "
+               "refused (counted)")
+  }, {}};
+  s.check = [](const Context& x) {
+    StereoParams& st = x.config.stereo;
+    if (st.target_hsv.empty() || st.target_hsv.size() % 6 != 0) {
+      x.fail("target_hsv", "expected six numbers per target id (h_lo h_hi s_lo s_hi v_lo v_hi), got " +
+                               std::to_string(st.target_hsv.size()));
+    }
+    for (size_t k = 0; k < st.target_hsv.size(); k += 6) {
+      const double* h = &st.target_hsv[k];
+      for (int i = 0; i < 6; ++i) {
+        if (h[i] != std::floor(h[i])) x.fail("target_hsv", "expected whole numbers, got " + std::to_string(h[i]));
+      }
+      if (h[0] > 179 || h[1] > 179) x.fail("target_hsv", "target " + std::to_string(k / 6) + ": hue expected in [0, 179]");
+      if (h[2] > h[3] || h[4] > h[5]) {
+        x.fail("target_hsv", "target " + std::to_string(k / 6) + ": expected s_lo <= s_hi and v_lo <= v_hi");
+      }
+    }
+    if (st.ball_bgr.size() % 3 != 0) {
+      x.fail("ball_bgr", "expected three numbers (B G R) per target id, got " + std::to_string(st.ball_bgr.size()));
+    }
+    if (st.max_area_px <= st.min_area_px) x.fail("max_area_px", "expected > stereo.min_area_px");
+    if (st.max_disparity_px <= st.min_disparity_px) x.fail("max_disparity_px", "expected > stereo.min_disparity_px");
+    if (st.calibration.empty() && !st.calibration_second.empty()) {
+      x.fail("calibration_second", "given without stereo.calibration");
+    }
+    if (!st.calibration.empty()) {
+      try {
+        st.cal = load_stereo_calibration(st.calibration, st.calibration_second);
+      } catch (const CalibrationError& e) {
+        x.fail("calibration", e.what());
+      }
+    }
+    // LOOK_AT_PIXEL's rectified pinhole: the left camera of this calibration.
+    GoalParams& g = x.config.controller.goals;
+    g.image_width_px = st.cal.left.width_px;
+    g.image_height_px = st.cal.left.height_px;
+    g.focal_length_px = st.cal.left.fx_px;
+    g.principal_u_px = st.cal.left.cx_px;
+    g.principal_v_px = st.cal.left.cy_px;
+    g.stereo_baseline_m = st.cal.baseline_m();
   };
   return s;
 }
@@ -863,7 +957,7 @@ Section monitor_keys() {
 const std::vector<Section>& sections() {
   static const std::vector<Section> all = {
       timing_keys(),    model_keys(),          estimator_keys(), control_keys(),        full_controller_keys(),
-      ik_keys(),        supervisor_keys(),     goals_keys(),     sim_head_keys(),       camera_keys(),
+      ik_keys(),        supervisor_keys(),     stereo_keys(),    goals_keys(),     sim_head_keys(),       camera_keys(),
       paper_trajectory_keys(), egomotion_keys(), sim_imu_keys(), sim_keys(),          system_keys(),
       dds_keys(),       vision_gateway_keys(), controller_service_keys(), servo_gateway_keys(), monitor_keys(),
   };

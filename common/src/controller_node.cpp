@@ -136,6 +136,11 @@ bool ControllerNode::offer_observation(const ObservationSample& s) {
   m.seq = s.seq;
   m.p_m = Eigen::Vector3d(s.position_m[0], s.position_m[1], s.position_m[2]);
   m.target_id = s.target_id;
+  m.cov_m2 = covariance_from_upper(s.covariance_m2);
+  if (!plausible_covariance(m.cov_m2)) {
+    reject_observation(s, "covariance_m2 not finite, negative or not a covariance");
+    return false;
+  }
   if (s.frame_id != 0) {
     reject_observation(s, "unknown frame_id (expected 0, head base)");
     return false;

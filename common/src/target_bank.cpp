@@ -63,6 +63,7 @@ MeasurementVerdict TargetBank::fuse(TargetSlot& s, const Measurement& m, double 
     // Into W with the base where it was when the frame was captured.
     Measurement mw = m;
     mw.p_m = to_world(*base_at_capture, m.p_m);
+    mw.cov_m2 = base_at_capture->R_wb * m.cov_m2 * base_at_capture->R_wb.transpose();
     v = s.estimator.add_measurement(mw, now_s);
   } else {
     v = s.estimator.add_measurement(m, now_s);

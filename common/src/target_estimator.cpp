@@ -166,7 +166,7 @@ Eigen::Vector3d TargetEstimator::update(const Measurement& m, State& x, Cov& P, 
   Eigen::Vector3d correction;
   for (int i = 0; i < 3; ++i) {
     const int o = 3 * i;
-    const double r = params_.sigma_r_m[i] * params_.sigma_r_m[i];
+    const double r = measurement_variance(m, i);
     const Eigen::Matrix3d Pi = P.block<3, 3>(o, o);
     const double s = Pi(0, 0) + r;  // H P H^T + R
     const double y = m.p_m[i] - x[o];
@@ -373,7 +373,7 @@ void TargetEstimator::start_at(const Measurement& m, double t_fuse) {
   for (int i = 0; i < 3; ++i) {
     const int o = 3 * i;
     x_f_[o] = m.p_m[i];
-    P_f_(o, o) = params_.sigma_r_m[i] * params_.sigma_r_m[i];
+    P_f_(o, o) = measurement_variance(m, i);
     P_f_(o + 1, o + 1) = params_.init_sigma_v_mps * params_.init_sigma_v_mps;
     P_f_(o + 2, o + 2) = params_.init_sigma_a_mps2 * params_.init_sigma_a_mps2;
   }
@@ -410,7 +410,7 @@ double TargetEstimator::innovation_nis(const Measurement& m, double t_fuse, doub
   double nis = 0.0, d2 = 0.0;
   for (int i = 0; i < 3; ++i) {
     const double y = m.p_m[i] - x[3 * i];
-    nis += y * y / (P(3 * i, 3 * i) + params_.sigma_r_m[i] * params_.sigma_r_m[i]);
+    nis += y * y / (P(3 * i, 3 * i) + measurement_variance(m, i));
     d2 += y * y;
   }
   distance_m = std::sqrt(d2);

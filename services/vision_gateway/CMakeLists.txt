@@ -11,11 +11,17 @@ target_link_libraries(vision_wire PUBLIC gaze_core)
 
 # The sources (UDP socket, sim camera, replay) without DDS; the simulated
 # camera is the simulator's (gaze_simulator).
-add_library(vision_sources STATIC sources.cpp)
+add_library(vision_sources STATIC sources.cpp joint_history.cpp)
 target_link_libraries(vision_sources PUBLIC vision_wire gaze_core gaze_simulator spdlog::spdlog)
 
-add_executable(vision_gateway main.cpp gateway.cpp)
-target_link_libraries(vision_gateway PRIVATE vision_sources gaze_dds CLI11::CLI11)
+# The stereo front end's sources and pipeline (docs/VISION.md): cameras, video
+# files and folders (OpenCV videoio, imgcodecs), the rendered camera, the
+# detector and triangulation into B. No DDS.
+add_library(vision_stereo STATIC frame_sources.cpp stereo_pipeline.cpp)
+target_link_libraries(vision_stereo PUBLIC vision_sources gaze_vision gaze_vision_render opencv_videoio opencv_imgcodecs)
+
+add_executable(vision_gateway main.cpp gateway.cpp gateway_stereo.cpp)
+target_link_libraries(vision_gateway PRIVATE vision_stereo gaze_dds CLI11::CLI11)
 
 # Stand-in for the image-processing computer (manual tests, docs/WIRE_FORMATS.md).
 add_executable(vision_udp_send udp_send.cpp)

@@ -21,6 +21,8 @@ const char* source_name(gaze_msgs_ObservationSource s) {
     case gaze_msgs_SOURCE_UDP: return "udp";
     case gaze_msgs_SOURCE_SIM: return "sim";
     case gaze_msgs_SOURCE_REPLAY: return "replay";
+    case gaze_msgs_SOURCE_CAMERA: return "camera";
+    case gaze_msgs_SOURCE_RENDER: return "render";
   }
   return "?";
 }
@@ -110,6 +112,22 @@ bool Gateway::wait_for_readers() {
   return false;
 }
 
+void Gateway::publish_truth(const TimedSource& src, int64_t epoch_rt_ns, int64_t t_ns, int64_t& next_k) {
+  if (!truth_) return;
+  const int64_t period_ns = static_cast<int64_t>(std::llround(config_.services.dds.truth_period_s * 1e9));
+  gaze_msgs_TargetTruth truth{};
+  std::array<double, 3> p{};
+  while (next_k * period_ns <= t_ns) {
+    const int64_t tk = next_k * period_ns;
+    for (size_t k = 0; k < src.truth_targets(); ++k) {  // one sample per target, same stamp
+      const uint32_t id = src.truth(tk, k, p);
+      dds::truth_to_idl(epoch_rt_ns + tk, static_cast<double>(tk) * 1e-9, id, p, truth);
+      if (!truth_->write(truth)) spdlog::error("{}: write failed", dds::topic::kTruth);
+    }
+    ++next_k;
+  }
+}
+
 int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const std::string& label) {
   sd_.ready("source started");
   if (!wait_for_readers()) {
@@ -121,7 +139,6 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
   record_origin_ns_ = epoch_rt;
   record_origin_set_ = true;
   const int64_t duration_ns = static_cast<int64_t>(options_.duration_s * 1e9);
-  const int64_t truth_period_ns = static_cast<int64_t>(std::llround(config_.services.dds.truth_period_s * 1e9));
   const int64_t health_period_ns = static_cast<int64_t>(options_.health_period_s * 1e9);
   spdlog::info("{} source started (epoch {} ns){}", label, epoch_rt,
                duration_ns > 0 ? fmt::format(", for {:.3f} s", options_.duration_s) : std::string(", until stopped"));
@@ -132,8 +149,6 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
   bool announced_end = false;
   TimedObservation t_obs;
   gaze_msgs_TargetObservation o{};
-  gaze_msgs_TargetTruth truth{};
-  std::array<double, 3> p{};
   auto state = [&](int64_t t) {
     return fmt::format("{} t {:.1f} s, {} obs{}", label, static_cast<double>(t) * 1e-9, src.delivered(),
                        src.exhausted() ? ", log done" : "");
@@ -149,17 +164,7 @@ int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const
                               t_obs.position_m, kind, t_obs.target_id, o);
       publish(o);
     }
-    if (truth_) {
-      while (truth_k * truth_period_ns <= t) {
-        const int64_t tk = truth_k * truth_period_ns;
-        for (size_t k = 0; k < src.truth_targets(); ++k) {  // one sample per target, same stamp
-          const uint32_t id = src.truth(tk, k, p);
-          dds::truth_to_idl(epoch_rt + tk, static_cast<double>(tk) * 1e-9, id, p, truth);
-          if (!truth_->write(truth)) spdlog::error("{}: write failed", dds::topic::kTruth);
-        }
-        ++truth_k;
-      }
-    }
+    publish_truth(src, epoch_rt, t, truth_k);
     if (src.exhausted() && !announced_end) {
       spdlog::info("{}: all {} observations published{}", label, src.delivered(),
                    duration_ns > 0 ? "" : "; idle until stopped");

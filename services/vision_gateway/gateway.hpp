@@ -4,6 +4,7 @@
 /// clocked for sim and replay). main.cpp lists topics, QoS, rates and failure
 /// reactions.
 #include "sources.hpp"
+#include "stereo_pipeline.hpp"
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
@@ -14,6 +15,19 @@
 #include <string>
 
 namespace gaze::vision {
+
+/// What main builds before DDS starts: one of the sources (and what it needs).
+struct Sources {
+  std::unique_ptr<UdpReceiver> udp;
+  std::unique_ptr<BaseMotionSource> base;  ///< outlives `timed` and `frames`
+  std::unique_ptr<TimedSource> timed;      ///< sim, replay
+  std::string label;
+  std::unique_ptr<StereoRig> rig;          ///< camera, render
+  std::unique_ptr<JointHistory> history;
+  std::unique_ptr<FrameSource> frames;
+  RenderSource* render = nullptr;          ///< frames, when it is the rendered camera
+  std::unique_ptr<StereoPipeline> pipeline;
+};
 
 struct GatewayOptions {
   double duration_s = 0.0;          ///< 0: until SIGINT/SIGTERM
@@ -35,6 +49,12 @@ class Gateway {
   /// Waits for readers, starts the clock and publishes what `src` delivers
   /// (and the truth, when the source has it). `label` names the source in the health state.
   int run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const std::string& label);
+  /// The stereo front end (camera, render): subscribes to gaze/joint_state
+  /// (into `history`, which poses the cameras), waits for readers, starts the
+  /// clock (and `render`'s, if given), then detects, triangulates and publishes
+  /// every pair `src` delivers (and the truth, when it has it).
+  int run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history, RenderSource* render,
+                 gaze_msgs_ObservationSource kind);
 
  private:
   void publish(const gaze_msgs_TargetObservation& o);
@@ -42,6 +62,10 @@ class Gateway {
   void publish_health(const std::string& state);
   /// false if a shutdown was requested while waiting.
   bool wait_for_readers();
+  /// The truth samples of every 10 ms step up to t_ns (since the epoch) not yet written.
+  void publish_truth(const TimedSource& src, int64_t epoch_rt_ns, int64_t t_ns, int64_t& next_k);
+  /// Every joint-state sample received into `history`.
+  void take_joint_states(JointHistory& history);
 
   const GazeConfig& config_;
   GatewayOptions options_;
@@ -52,6 +76,9 @@ class Gateway {
   dds::SystemQos qos_;
   dds::Writer<gaze_msgs_TargetObservation> observation_;
   std::unique_ptr<dds::Writer<gaze_msgs_TargetTruth>> truth_;
+  std::unique_ptr<dds::Reader<gaze_msgs_JointState>> joint_state_;  // stereo sources only
+  gaze_msgs_JointState js_buf_[16];
+  dds_sample_info_t js_info_[16];
   dds::Writer<gaze_msgs_ServiceHealth> health_;
   std::unique_ptr<ReplayLogWriter> record_;
   bool record_origin_set_ = false;

@@ -58,7 +58,9 @@
 //   too few readers after wait_for_readers_s: warns and starts anyway.
 //   SIGINT/SIGTERM: stops within ~50 ms, final health sample, exit 0.
 #include "gateway.hpp"
+#include "frame_sources.hpp"
 #include "sources.hpp"
+#include "stereo_pipeline.hpp"
 
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
@@ -87,6 +89,65 @@ std::string default_config() {
   std::exit(2);
 }
 
+/// The sim source's targets: --trajectory (target 0) and each --extra-target,
+/// seen from the moving base of --base-motion (kept in src.base).
+std::unique_ptr<gaze::vision::SimSource> make_sim(const gaze::GazeConfig& config, const std::string& trajectory,
+                                                  const std::vector<std::string>& extra_targets,
+                                                  const std::string& base_motion, gaze::vision::Sources& src) {
+  auto traj = gaze::make_trajectory(trajectory, config);
+  src.label = "sim " + traj->name();
+  spdlog::info("sim: trajectory {} ({:.1f} s after a {:.1f} s lead-in), camera {:.0f} ms, latency {:.0f} ms, seed {}",
+               traj->name(), traj->duration_s(), config.sim.settle_s, config.camera.period_s * 1e3,
+               config.camera.latency_s * 1e3, config.camera.seed);
+  if (!base_motion.empty()) {
+    src.base = gaze::make_base_motion(base_motion);
+    spdlog::info("sim: moving base {}: the trajectories are in the world frame, seen from the moving base (time 0: "
+                 "this gateway's epoch)",
+                 src.base->name());
+    src.label += " base " + src.base->name();
+  }
+  auto sim = std::make_unique<gaze::vision::SimSource>(std::move(traj), config.sim.settle_s, config.camera, src.base.get());
+  for (const std::string& spec : extra_targets) {
+    auto extra = gaze::make_trajectory(spec, config);
+    const std::string name = extra->name();
+    const double extra_s = extra->duration_s();
+    const uint32_t id = sim->add_target(std::move(extra));
+    spdlog::info("sim: target {}: trajectory {} ({:.1f} s after the lead-in), camera seed {}", id, name, extra_s,
+                 sim->camera(id).seed);
+  }
+  if (!extra_targets.empty()) src.label += fmt::format(" + {} target(s)", extra_targets.size());
+  return sim;
+}
+
+/// The stereo front end: the rig from the model and calibration, the joint
+/// history, the pipeline, and the frames (the rendered camera on the sim
+/// source's targets, or real cameras / files).
+void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool fixed_cameras,
+                 const std::string& trajectory, const std::vector<std::string>& extra_targets,
+                 const std::string& base_motion, gaze::vision::Sources& src) {
+  const gaze::StereoCalibration& cal = config.stereo.cal;
+  spdlog::info("stereo: calibration {} ({}x{}, f {:.1f} px, baseline {:.4f} m{})",
+               cal.source.empty() ? "built in" : cal.source, cal.left.width_px, cal.left.height_px, cal.left.fx_px,
+               cal.baseline_m(), cal.rms_px > 0.0 ? fmt::format(", rms {:.3f} px", cal.rms_px) : std::string());
+  src.rig = std::make_unique<gaze::StereoRig>(*config.head, cal);
+  src.history = std::make_unique<gaze::vision::JointHistory>(config.head->dof());
+  gaze::VecJ fixed_q;
+  if (source == "render") {
+    auto sim = make_sim(config, trajectory, extra_targets, base_motion, src);
+    auto render = std::make_unique<gaze::vision::RenderSource>(config, *src.rig, std::move(sim), *src.history);
+    src.render = render.get();
+    src.frames = std::move(render);
+  } else {
+    if (fixed_cameras) {
+      fixed_q = config.sim_head.q_initial_rad;
+      spdlog::info("stereo: fixed cameras, posed at model.q_initial_rad");
+    }
+    src.frames = std::make_unique<gaze::vision::CameraPairSource>(config.stereo, cal);
+  }
+  src.pipeline = std::make_unique<gaze::vision::StereoPipeline>(config, *src.rig, *src.history, fixed_q);
+  spdlog::info("stereo: {}; {} colour class(es)", src.frames->describe(), config.stereo.target_hsv.size() / 6);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -110,7 +171,16 @@ int main(int argc, char** argv) {
   std::string model;
   gaze::service::add_model_option(app, model);
   app.add_option("--source", source, "observation source (default: vision_gateway.source)")
-      ->check(CLI::IsMember({"sim", "udp", "replay"}));
+      ->check(CLI::IsMember({"sim", "udp", "replay", "camera", "render"}));
+  std::string left_source, right_source;
+  bool side_by_side = false, fixed_cameras = false;
+  app.add_option("--left", left_source,
+                 "camera: the left camera, /dev/videoN | video file | folder of images (overrides stereo.left_source)");
+  app.add_option("--right", right_source, "camera: the right camera, the same kinds (overrides stereo.right_source)");
+  app.add_flag("--side-by-side", side_by_side, "camera: --left's frames hold left | right side by side");
+  app.add_flag("--fixed-cameras", fixed_cameras,
+               "camera: the cameras do not move with the head (videos of a fixed rig): posed at model.q_initial_rad "
+               "instead of the joint state");
   app.add_option("--udp-port", udp_port, "udp: port to receive on (default: vision_gateway.udp_port)")
       ->check(CLI::Range(1, 65535));
   app.add_option("--trajectory", trajectory,
@@ -151,9 +221,16 @@ int main(int argc, char** argv) {
   if (source.empty()) source = vg.source;
   if (seed >= 0) config.camera.seed = static_cast<uint64_t>(seed);
   auto given = [&](const char* opt) { return app.count(opt) > 0; };
-  if (source != "sim" && (given("--trajectory") || given("--seed") || given("--extra-target") || given("--base-motion"))) {
-    spdlog::warn("--trajectory/--extra-target/--seed/--base-motion apply to --source sim only");
+  const bool simulated = source == "sim" || source == "render";
+  if (!simulated && (given("--trajectory") || given("--seed") || given("--extra-target") || given("--base-motion"))) {
+    spdlog::warn("--trajectory/--extra-target/--seed/--base-motion apply to --source sim and render only");
   }
+  if (source != "camera" && (given("--left") || given("--right") || given("--side-by-side") || given("--fixed-cameras"))) {
+    spdlog::warn("--left/--right/--side-by-side/--fixed-cameras apply to --source camera only");
+  }
+  if (!left_source.empty()) config.stereo.left_source = left_source;
+  if (!right_source.empty()) config.stereo.right_source = right_source;
+  if (side_by_side) config.stereo.side_by_side = true;
   if (source != "udp" && given("--udp-port")) spdlog::warn("--udp-port applies to --source udp only");
   if (source != "replay" && given("--replay")) spdlog::warn("--replay applies to --source replay only");
 
@@ -163,38 +240,15 @@ int main(int argc, char** argv) {
   opt.wait_for_readers_s = vg.wait_for_readers_s;
   opt.record_path = record_path;
 
-  // The source first: a bad log, trajectory or port fails before DDS starts.
-  std::unique_ptr<gaze::vision::UdpReceiver> udp;
-  std::unique_ptr<gaze::BaseMotionSource> base;  // outlives `timed`
-  std::unique_ptr<gaze::vision::TimedSource> timed;
-  std::string label;
+  // The source first: a bad log, trajectory, camera or port fails before DDS starts.
+  gaze::vision::Sources src;
   try {
     if (source == "udp") {
-      udp = std::make_unique<gaze::vision::UdpReceiver>(vg.udp_address, udp_port > 0 ? udp_port : vg.udp_port);
+      src.udp = std::make_unique<gaze::vision::UdpReceiver>(vg.udp_address, udp_port > 0 ? udp_port : vg.udp_port);
     } else if (source == "sim") {
-      auto traj = gaze::make_trajectory(trajectory, config);
-      label = "sim " + traj->name();
-      spdlog::info("sim: trajectory {} ({:.1f} s after a {:.1f} s lead-in), camera {:.0f} ms, latency {:.0f} ms, seed {}",
-                   traj->name(), traj->duration_s(), config.sim.settle_s, config.camera.period_s * 1e3,
-                   config.camera.latency_s * 1e3, config.camera.seed);
-      if (!base_motion.empty()) {
-        base = gaze::make_base_motion(base_motion);
-        spdlog::info("sim: moving base {}: the trajectories are in the world frame, seen from the moving base (time 0: "
-                     "this gateway's epoch)",
-                     base->name());
-        label += " base " + base->name();
-      }
-      auto sim = std::make_unique<gaze::vision::SimSource>(std::move(traj), config.sim.settle_s, config.camera, base.get());
-      for (const std::string& spec : extra_targets) {
-        auto extra = gaze::make_trajectory(spec, config);
-        const std::string name = extra->name();
-        const double extra_s = extra->duration_s();
-        const uint32_t id = sim->add_target(std::move(extra));
-        spdlog::info("sim: target {}: trajectory {} ({:.1f} s after the lead-in), camera seed {}", id, name, extra_s,
-                     sim->camera(id).seed);
-      }
-      if (!extra_targets.empty()) label += fmt::format(" + {} target(s)", extra_targets.size());
-      timed = std::move(sim);
+      src.timed = make_sim(config, trajectory, extra_targets, base_motion, src);
+    } else if (source == "render" || source == "camera") {
+      make_stereo(config, source, fixed_cameras, trajectory, extra_targets, base_motion, src);
     } else {
       std::string path = replay_path;
       if (path.empty() && !vg.replay_file.empty()) {
@@ -205,22 +259,26 @@ int main(int argc, char** argv) {
       auto rows = gaze::vision::load_replay_log(path);
       spdlog::info("replay: {} observations from {} ({:.3f} s), delivered {:.0f} ms after capture", rows.size(), path,
                    static_cast<double>(rows.back().capture_offset_ns) * 1e-9, config.camera.latency_s * 1e3);
-      label = "replay";
-      timed = std::make_unique<gaze::vision::ReplaySource>(std::move(rows), config.camera.latency_s);
+      src.label = "replay";
+      src.timed = std::make_unique<gaze::vision::ReplaySource>(std::move(rows), config.camera.latency_s);
     }
   } catch (const std::exception& e) {
     fail_start(e.what());
   }
 
   try {
-    gaze::vision::Gateway gw(config, opt, source == "sim");
-    if (udp) {
+    gaze::vision::Gateway gw(config, opt, simulated);
+    if (src.udp) {
       gaze::vision::WireLimits limits;
       limits.max_range_m = vg.max_range_m;
       limits.max_clock_skew_s = vg.max_clock_skew_s;
-      return gw.run_udp(*udp, limits);
+      return gw.run_udp(*src.udp, limits);
     }
-    return gw.run_timed(*timed, source == "sim" ? gaze_msgs_SOURCE_SIM : gaze_msgs_SOURCE_REPLAY, label);
+    if (src.frames) {
+      return gw.run_stereo(*src.frames, *src.pipeline, *src.history, src.render,
+                           source == "render" ? gaze_msgs_SOURCE_RENDER : gaze_msgs_SOURCE_CAMERA);
+    }
+    return gw.run_timed(*src.timed, source == "sim" ? gaze_msgs_SOURCE_SIM : gaze_msgs_SOURCE_REPLAY, src.label);
   } catch (const gaze::vision::ReplayLogError& e) {
     fail_start(e.what());
   } catch (const std::exception& e) {

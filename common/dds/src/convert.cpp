@@ -87,6 +87,7 @@ ObservationSample observation_from_idl(const gaze_msgs_TargetObservation& o, uin
   s.capture_time_ns = o.capture_time_ns;
   s.publish_time_ns = o.publish_time_ns;
   for (size_t a = 0; a < 3; ++a) s.position_m[a] = o.position_m[a];
+  for (size_t a = 0; a < 6; ++a) s.covariance_m2[a] = o.covariance_m2[a];
   s.rx_rt_ns = rx_rt_ns;
   s.rx_mono_ns = rx_mono_ns;
   return s;
@@ -253,6 +254,10 @@ void observation_to_idl(int64_t capture_time_ns, int64_t publish_time_ns, uint64
   for (size_t i = 0; i < 3; ++i) out.position_m[i] = position_m[i];
   out.source = source;
   out.target_id = target_id;
+}
+
+void set_observation_covariance(const std::array<double, 6>& covariance_m2, gaze_msgs_TargetObservation& out) {
+  for (size_t i = 0; i < 6; ++i) out.covariance_m2[i] = covariance_m2[i];
 }
 
 void truth_to_idl(int64_t stamp_ns, double trajectory_time_s, uint32_t target_id, const std::array<double, 3>& position_m,

@@ -6,6 +6,7 @@
 #include "gaze/gaze_controller.hpp"
 #include "gaze/head_model.hpp"
 #include "gaze/sim_params.hpp"
+#include "gaze/stereo_camera.hpp"
 
 #include <memory>
 #include <stdexcept>
@@ -144,6 +145,7 @@ struct GazeConfig {
   GazeControllerParams controller;
   SimHeadParams sim_head;
   SimCameraParams camera;
+  StereoParams stereo;              ///< the stereo front end and the cameras' calibration (section stereo)
   PaperTrajectoryParams paper_trajectory;
   SimParams sim;
   SimImuParams sim_imu;             ///< the simulated IMU of gaze_sim --base-motion (section sim_imu)

@@ -52,6 +52,7 @@ struct ObservationSample {
   int64_t capture_time_ns = 0;     ///< the vision computer's realtime stamps [ns]
   int64_t publish_time_ns = 0;
   std::array<double, 3> position_m{};  ///< [m, B]
+  std::array<double, 6> covariance_m2{};  ///< of position_m: xx, xy, xz, yy, yz, zz [m^2]; all 0: not given
   int64_t rx_rt_ns = 0;            ///< taken from DDS at (this computer) [ns]
   int64_t rx_mono_ns = 0;
 };

@@ -15,6 +15,7 @@
 #include <array>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace gaze {
 
@@ -31,7 +32,7 @@ struct CameraIntrinsics {
   int width_px = 640;
   int height_px = 480;
   double fx_px = 500.0, fy_px = 500.0;
-  double cx_px = 319.5, cy_px = 239.5;
+  double cx_px = 320.0, cy_px = 240.0;
   std::array<double, 5> dist{};  ///< k1, k2, p1, p2, k3 [-]
 
   /// Pixel (u right, v down) of a point in the optical frame (z > 0), with
@@ -153,5 +154,49 @@ class StereoRig {
 /// The rotation from an optical frame (x right, y down, z forward) to a
 /// camera frame E (x forward, y left, z up): E R_optical.
 Eigen::Matrix3d camera_R_optical();
+
+}  // namespace gaze
+
+namespace gaze {
+
+/// The stereo front end's settings (configuration section `stereo`,
+/// docs/VISION.md): the calibration, shared by the vision gateway (detection,
+/// triangulation, the rendered camera) and the controller (LOOK_AT_PIXEL),
+/// and the vision side's detector, renderer and camera-source parameters as
+/// plain numbers (the vision side builds its OpenCV objects from them).
+struct StereoParams {
+  std::string calibration;         ///< calibration file ("": the built-in default_stereo_calibration()), resolved path
+  std::string calibration_second;  ///< second file of a pair (extrinsics.yml, or the right camera_info), resolved
+  StereoCalibration cal = default_stereo_calibration();  ///< what they hold (loaded with the configuration)
+  // Detection (gaze::vision::DetectorParams)
+  /// Six numbers per target id (id = position / 6): h_lo h_hi s_lo s_hi v_lo v_hi (OpenCV: H 0..179, S V 0..255).
+  std::vector<double> target_hsv{170, 10, 120, 255, 70, 255, 45, 75, 120, 255, 70, 255};
+  int open_px = 1;
+  int close_px = 2;
+  double min_area_px = 12.0;
+  double max_area_px = 60000.0;
+  double min_circularity = 0.55;
+  double max_epipolar_px = 3.0;
+  double min_disparity_px = 1.0;
+  double max_disparity_px = 400.0;
+  double pixel_sigma_px = 0.3;
+  int roi_half_px = 60;
+  int lost_after_frames = 2;
+  // The rendered camera (vision_gateway --source render; gaze::vision::RenderParams)
+  double ball_radius_m = 0.03;
+  /// Three numbers per target id: the ball's B G R colour (0..255).
+  std::vector<double> ball_bgr{30, 30, 220, 40, 190, 40};
+  double exposure_s = 0.008;
+  int blur_samples = 4;
+  double noise_sigma_dn = 2.0;
+  double wall_distance_m = 3.0;
+  // Cameras (vision_gateway --source camera)
+  std::string left_source;   ///< /dev/videoN, a video file or a folder of images
+  std::string right_source;  ///< the same for the right camera; "" with side_by_side
+  bool side_by_side = false; ///< one device/file whose frames hold left | right side by side
+  double frame_rate_hz = 20.0;     ///< folders: frames per second; devices: requested rate
+  double exposure_offset_s = 0.0;  ///< devices: exposure midpoint = the driver's frame stamp - this [s]
+  double joint_state_max_gap_s = 0.02;  ///< joint state must bracket the exposure within this [s]
+};
 
 }  // namespace gaze

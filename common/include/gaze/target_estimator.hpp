@@ -83,7 +83,34 @@ struct Measurement {
   uint64_t seq = 0;             ///< sequence number from the source
   Eigen::Vector3d p_m = Eigen::Vector3d::Zero();  ///< position in frame B [m]
   uint32_t target_id = 0;  ///< which target (the controller keeps one estimator per recently seen id)
+  /// Covariance of p_m [m^2] (the stereo front end's, propagated from pixel
+  /// noise); zero: not given, the estimator uses sigma_r_m. The per-axis
+  /// filters use its diagonal.
+  Eigen::Matrix3d cov_m2 = Eigen::Matrix3d::Zero();
 };
+
+/// The symmetric 3x3 covariance of its upper triangle (xx, xy, xz, yy, yz, zz), as the IDL carries it.
+inline Eigen::Matrix3d covariance_from_upper(const std::array<double, 6>& u) {
+  Eigen::Matrix3d c;
+  c << u[0], u[1], u[2],  //
+      u[1], u[3], u[4],   //
+      u[2], u[4], u[5];
+  return c;
+}
+inline std::array<double, 6> covariance_to_upper(const Eigen::Matrix3d& c) {
+  return {c(0, 0), c(0, 1), c(0, 2), c(1, 1), c(1, 2), c(2, 2)};
+}
+/// A covariance a measurement may carry: finite, diagonal >= 0, and |c_ij| <= sqrt(c_ii c_jj) (up to rounding).
+inline bool plausible_covariance(const Eigen::Matrix3d& c) {
+  if (!c.allFinite()) return false;
+  for (int i = 0; i < 3; ++i) {
+    if (c(i, i) < 0.0) return false;
+    for (int j = 0; j < i; ++j) {
+      if (c(i, j) * c(i, j) > c(i, i) * c(j, j) * (1.0 + 1e-9) + 1e-30) return false;
+    }
+  }
+  return true;
+}
 
 enum class MeasurementVerdict : uint8_t {
   kFused = 0,
@@ -187,6 +214,11 @@ class TargetEstimator {
   /// One Kalman update of (x, P) with m, per axis; returns the correction
   /// (new estimate minus prediction) and adds the log-likelihood of m.
   Eigen::Vector3d update(const Measurement& m, State& x, Cov& P, double& nis, double& log_likelihood) const;
+  /// R_ii of axis i: the measurement's own variance when it has one, else sigma_r_m[i]^2 [m^2].
+  double measurement_variance(const Measurement& m, int i) const {
+    const double own = m.cov_m2(i, i);
+    return own > 0.0 ? own : params_.sigma_r_m[i] * params_.sigma_r_m[i];
+  }
   void predict_static(const State& x, const Cov& P, double dt_s, State& x_out, Cov& P_out) const;
   void predict_with(const State& x, const Cov& P, double dt_s, const Eigen::Vector3d& sigma_q, State& x_out,
                     Cov& P_out) const;

@@ -64,6 +64,8 @@ void base_motion_to_idl(const BaseMotion& b, int64_t epoch_rt_ns, uint64_t seq, 
 void observation_to_idl(int64_t capture_time_ns, int64_t publish_time_ns, uint64_t seq, uint32_t frame_id,
                         const std::array<double, 3>& position_m, gaze_msgs_ObservationSource source, uint32_t target_id,
                         gaze_msgs_TargetObservation& out);
+/// Its covariance (xx, xy, xz, yy, yz, zz [m^2] in frame_id): the stereo front end's.
+void set_observation_covariance(const std::array<double, 6>& covariance_m2, gaze_msgs_TargetObservation& out);
 /// The simulated source's true target at stamp_ns (trajectory time t_s).
 void truth_to_idl(int64_t stamp_ns, double trajectory_time_s, uint32_t target_id, const std::array<double, 3>& position_m,
                   gaze_msgs_TargetTruth& out);

@@ -1,0 +1,302 @@
+#include "frame_sources.hpp"
+
+#include "gaze/config.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fmt/format.h>
+#include <time.h>
+
+namespace gaze::vision {
+namespace {
+
+int64_t realtime_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+bool is_image_file(const std::filesystem::path& p) {
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".bmp" || e == ".ppm" || e == ".pgm" || e == ".tif" ||
+         e == ".tiff";
+}
+
+}  // namespace
+
+/// One camera: a V4L2 device or video file (cv::VideoCapture) or a folder.
+struct CameraPairSource::Input {
+  std::string path;
+  bool device = false;
+  std::vector<std::string> files;  ///< folder: sorted image files
+  size_t next_file = 0;
+  cv::VideoCapture cap;
+  bool ended = false;
+
+  Input(const std::string& p, const StereoParams& params, int want_width, int want_height) : path(p) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    if (p.rfind("/dev/", 0) == 0) {
+      device = true;
+      if (!cap.open(p, cv::CAP_V4L2)) throw FrameSourceError(p + ": cannot open the V4L2 device");
+      cap.set(cv::CAP_PROP_FRAME_WIDTH, want_width);
+      cap.set(cv::CAP_PROP_FRAME_HEIGHT, want_height);
+      cap.set(cv::CAP_PROP_FPS, params.frame_rate_hz);
+      cap.set(cv::CAP_PROP_BUFFERSIZE, 1);
+    } else if (fs::is_directory(p, ec)) {
+      for (const auto& e : fs::directory_iterator(p, ec)) {
+        if (e.is_regular_file() && is_image_file(e.path())) files.push_back(e.path().string());
+      }
+      std::sort(files.begin(), files.end());
+      if (files.empty()) throw FrameSourceError(p + ": a folder with no image files (.png, .jpg, .bmp, .ppm, .tif)");
+    } else if (fs::exists(p, ec)) {
+      if (!cap.open(p, cv::CAP_ANY)) throw FrameSourceError(p + ": cannot open the video file (no decoder for it?)");
+    } else {
+      throw FrameSourceError(p + ": no such device, folder or file");
+    }
+  }
+
+  /// The next image; false at the end of a file or folder, or on a read error
+  /// (devices). An undecodable folder image gives an empty `out`.
+  bool read(cv::Mat& out) {
+    if (!files.empty()) {
+      if (next_file >= files.size()) {
+        ended = true;
+        return false;
+      }
+      out = cv::imread(files[next_file++], cv::IMREAD_COLOR);
+      return true;
+    }
+    if (!cap.read(out)) {
+      ended = !device;
+      return false;
+    }
+    return true;
+  }
+  /// The driver's stamp of the last frame on CLOCK_MONOTONIC [ns], or 0.
+  int64_t device_stamp_mono_ns() const {
+    if (!device) return 0;
+    const double ms = cap.get(cv::CAP_PROP_POS_MSEC);
+    return ms > 0.0 ? static_cast<int64_t>(std::llround(ms * 1e6)) : 0;
+  }
+};
+
+CameraPairSource::CameraPairSource(const StereoParams& params, const StereoCalibration& calibration)
+    : params_(params), cal_(calibration) {
+  if (params.left_source.empty()) throw FrameSourceError("stereo.left_source: empty (a device, video file or folder)");
+  const int w = cal_.left.width_px, h = cal_.left.height_px;
+  left_ = std::make_unique<Input>(params.left_source, params, params.side_by_side ? 2 * w : w, h);
+  if (!params.side_by_side) {
+    if (params.right_source.empty()) {
+      throw FrameSourceError("stereo.right_source: empty (give the right camera, or stereo.side_by_side: true)");
+    }
+    right_ = std::make_unique<Input>(params.right_source, params, w, h);
+  }
+  // The first pair decides the size: it must be the calibration's.
+  int64_t stamp = 0;
+  if (!read_pair(grab_left_, grab_right_, stamp)) {
+    throw FrameSourceError(describe_ + params.left_source + ": no first frame could be read");
+  }
+  auto size_of = [](const cv::Mat& m) { return fmt::format("{}x{}", m.cols, m.rows); };
+  if (grab_left_.cols != w || grab_left_.rows != h || grab_right_.cols != cal_.right.width_px ||
+      grab_right_.rows != cal_.right.height_px) {
+    throw FrameSourceError(fmt::format("{}: images of {} (left) and {} (right), but the calibration {} is for {}x{} and "
+                                       "{}x{}",
+                                       params.left_source, size_of(grab_left_), size_of(grab_right_),
+                                       cal_.source.empty() ? "(built in)" : cal_.source, w, h, cal_.right.width_px,
+                                       cal_.right.height_px));
+  }
+  describe_ = params.side_by_side ? fmt::format("camera {} (side by side)", params.left_source)
+                                  : fmt::format("camera {} + {}", params.left_source, params.right_source);
+  // Files and folders start again at their first frame (it was only a size check).
+  if (!left_->device) {
+    left_ = std::make_unique<Input>(params.left_source, params, w, h);
+    if (right_) right_ = std::make_unique<Input>(params.right_source, params, w, h);
+  }
+  last_frame_mono_ns_ = monotonic_ns();
+  thread_ = std::thread([this] { run(); });
+}
+
+CameraPairSource::~CameraPairSource() {
+  stop_ = true;
+  if (thread_.joinable()) thread_.join();
+}
+
+bool CameraPairSource::read_pair(cv::Mat& left, cv::Mat& right, int64_t& stamp_ns) {
+  const bool got_left = left_->read(params_.side_by_side ? sbs_ : left);
+  const bool got_right = right_ ? right_->read(right) : got_left;
+  if (!got_left || !got_right) return false;
+  if (params_.side_by_side) {
+    if (sbs_.empty() || sbs_.cols % 2 != 0) {
+      left.release();
+      right.release();
+      return true;
+    }
+    const int half = sbs_.cols / 2;
+    sbs_(cv::Rect(0, 0, half, sbs_.rows)).copyTo(left);
+    sbs_(cv::Rect(half, 0, half, sbs_.rows)).copyTo(right);
+  }
+  const int64_t now_rt = realtime_ns();
+  const int64_t offset_ns = static_cast<int64_t>(std::llround(params_.exposure_offset_s * 1e9));
+  const int64_t sl = left_->device_stamp_mono_ns();
+  if (sl > 0) {
+    // Driver stamps (CLOCK_MONOTONIC) to realtime; two devices must agree.
+    const int64_t to_rt = now_rt - monotonic_ns();
+    int64_t s = sl;
+    if (right_) {
+      const int64_t sr = right_->device_stamp_mono_ns();
+      const int64_t half_period = static_cast<int64_t>(0.5e9 / params_.frame_rate_hz);
+      if (sr > 0 && std::llabs(sr - sl) > half_period) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        ++status_.unsynced;
+        left.release();
+        return true;
+      }
+      if (sr > 0) s = (sl + sr) / 2;
+    }
+    stamp_ns = s + to_rt - offset_ns;
+  } else {
+    stamp_ns = now_rt - offset_ns;
+  }
+  return true;
+}
+
+void CameraPairSource::run() {
+  const bool paced = !left_->device;
+  const auto period = std::chrono::nanoseconds(static_cast<int64_t>(1e9 / params_.frame_rate_hz));
+  auto next = std::chrono::steady_clock::now();
+  uint64_t seq = 0;
+  while (!stop_) {
+    if (paced) {
+      std::this_thread::sleep_until(next);
+      next += period;
+    }
+    int64_t stamp = 0;
+    if (!read_pair(grab_left_, grab_right_, stamp)) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (left_->ended || (right_ && right_->ended)) {
+        status_.ended = true;
+        return;
+      }
+      if (!paced) std::this_thread::sleep_for(std::chrono::milliseconds(5));  // a device that failed a read
+      continue;
+    }
+    const bool ok = !grab_left_.empty() && !grab_right_.empty() && grab_left_.type() == CV_8UC3 &&
+                    grab_right_.type() == CV_8UC3 && grab_left_.cols == cal_.left.width_px &&
+                    grab_left_.rows == cal_.left.height_px && grab_right_.cols == cal_.right.width_px &&
+                    grab_right_.rows == cal_.right.height_px;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!ok) {
+      ++status_.bad_frames;
+      continue;
+    }
+    grab_left_.copyTo(ready_.left);
+    grab_right_.copyTo(ready_.right);
+    ready_.exposure_mid_ns = stamp;
+    ready_.seq = ++seq;
+    have_ready_ = true;
+    last_frame_mono_ns_ = monotonic_ns();
+  }
+}
+
+bool CameraPairSource::poll(int64_t, StereoFrame& out) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!have_ready_) return false;
+  ready_.left.copyTo(out.left);
+  ready_.right.copyTo(out.right);
+  out.exposure_mid_ns = ready_.exposure_mid_ns;
+  out.seq = ready_.seq;
+  have_ready_ = false;
+  ++status_.frames;
+  return true;
+}
+
+FrameSourceStatus CameraPairSource::status() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  FrameSourceStatus s = status_;
+  const double silent_s = static_cast<double>(monotonic_ns() - last_frame_mono_ns_) * 1e-9;
+  if (!s.ended && silent_s > 3.0 / params_.frame_rate_hz) {
+    s.stalled = fmt::format("{} silent {:.1f} s", right_ ? "cameras" : "camera", silent_s);
+  }
+  return s;
+}
+
+// ---- the rendered camera ----
+
+RenderSource::RenderSource(const GazeConfig& config, const StereoRig& rig, std::unique_ptr<SimSource> sim,
+                           const JointHistory& history)
+    : config_(config),
+      rig_(rig),
+      sim_(std::move(sim)),
+      history_(history),
+      renderer_(rig.calibration(),
+                RenderParams{config.stereo.wall_distance_m, config.stereo.noise_sigma_dn, config.stereo.blur_samples,
+                             config.camera.seed}),
+      period_ns_(static_cast<int64_t>(std::llround(config.camera.period_s * 1e9))),
+      phase_ns_(static_cast<int64_t>(std::llround(config.camera.phase_s * 1e9))),
+      latency_ns_(static_cast<int64_t>(std::llround(config.camera.latency_s * 1e9))),
+      exposure_ns_(static_cast<int64_t>(std::llround(config.stereo.exposure_s * 1e9))) {
+  n_balls_ = static_cast<int>(std::min<size_t>(sim_->targets(), RenderInstant::kMaxBalls));
+  const size_t colours = config.stereo.ball_bgr.size() / 3;
+  if (colours < static_cast<size_t>(n_balls_)) {
+    throw FrameSourceError(fmt::format("stereo.ball_bgr: {} colour(s) for {} target(s); give three numbers per target",
+                                       colours, n_balls_));
+  }
+  q_.resize(config.head->dof());
+}
+
+std::string RenderSource::describe() const {
+  return fmt::format("render {} ball(s) of {:.0f} mm, {:.0f} ms frames, {:.0f} ms exposure x {} samples", n_balls_,
+                     config_.stereo.ball_radius_m * 1e3, config_.camera.period_s * 1e3, config_.stereo.exposure_s * 1e3,
+                     config_.stereo.blur_samples);
+}
+
+bool RenderSource::poll(int64_t now_rt_ns, StereoFrame& out) {
+  const int64_t t_ns = now_rt_ns - epoch_rt_ns_;
+  const int64_t mid_ns = phase_ns_ + next_k_ * period_ns_;  // exposure midpoint since the epoch
+  if (t_ns < mid_ns + latency_ns_) return false;
+  ++next_k_;
+  const int n = std::clamp(config_.stereo.blur_samples, 1, StereoRenderer::kMaxSamples);
+  const int64_t gap_ns = static_cast<int64_t>(config_.stereo.joint_state_max_gap_s * 1e9);
+  for (int i = 0; i < n; ++i) {
+    // Instants spread evenly over the exposure, centred on its midpoint.
+    const int64_t ti_ns = mid_ns + (n > 1 ? static_cast<int64_t>(
+                                                (static_cast<double>(i) + 0.5) / n * static_cast<double>(exposure_ns_)) -
+                                                exposure_ns_ / 2
+                                          : 0);
+    if (history_.at(epoch_rt_ns_ + ti_ns, gap_ns, q_) != JointLookup::kOk) {
+      ++status_.no_joint_state;
+      return false;
+    }
+    RenderInstant& in = instants_[static_cast<size_t>(i)];
+    rig_.poses(q_, kin_, in.poses);
+    in.n_balls = n_balls_;
+    const double ti_s = static_cast<double>(ti_ns) * 1e-9;
+    for (int b = 0; b < n_balls_; ++b) {
+      RenderBall& ball = in.balls[static_cast<size_t>(b)];
+      ball.centre_m = sim_->target(static_cast<size_t>(b)).position_m(ti_s);
+      ball.radius_m = config_.stereo.ball_radius_m;
+      for (size_t c = 0; c < 3; ++c) {
+        ball.bgr[c] = static_cast<uint8_t>(config_.stereo.ball_bgr[3 * static_cast<size_t>(b) + c]);
+      }
+    }
+  }
+  renderer_.render(instants_.data(), n, out.left, out.right);
+  out.exposure_mid_ns = epoch_rt_ns_ + mid_ns;
+  out.seq = static_cast<uint64_t>(next_k_);
+  ++status_.frames;
+  return true;
+}
+
+}  // namespace gaze::vision

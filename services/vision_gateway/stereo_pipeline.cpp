@@ -1,0 +1,98 @@
+#include "stereo_pipeline.hpp"
+
+#include "gaze/config.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+namespace gaze::vision {
+
+DetectorParams detector_params(const StereoParams& s) {
+  DetectorParams p;
+  p.classes.clear();
+  static const char* const kNames[] = {"red", "green", "blue", "yellow", "target4", "target5", "target6", "target7"};
+  for (size_t k = 0; k + 6 <= s.target_hsv.size(); k += 6) {
+    ColourClass c;
+    c.target_id = static_cast<uint32_t>(k / 6);
+    c.name = c.target_id < 8 ? kNames[c.target_id] : "target";
+    c.h_lo = static_cast<int>(s.target_hsv[k]);
+    c.h_hi = static_cast<int>(s.target_hsv[k + 1]);
+    c.s_lo = static_cast<int>(s.target_hsv[k + 2]);
+    c.s_hi = static_cast<int>(s.target_hsv[k + 3]);
+    c.v_lo = static_cast<int>(s.target_hsv[k + 4]);
+    c.v_hi = static_cast<int>(s.target_hsv[k + 5]);
+    p.classes.push_back(c);
+  }
+  p.open_px = s.open_px;
+  p.close_px = s.close_px;
+  p.min_area_px = s.min_area_px;
+  p.max_area_px = s.max_area_px;
+  p.min_circularity = s.min_circularity;
+  p.max_epipolar_px = s.max_epipolar_px;
+  p.min_disparity_px = s.min_disparity_px;
+  p.max_disparity_px = s.max_disparity_px;
+  p.pixel_sigma_px = s.pixel_sigma_px;
+  p.roi_half_px = s.roi_half_px;
+  p.lost_after_frames = s.lost_after_frames;
+  return p;
+}
+
+StereoPipeline::StereoPipeline(const GazeConfig& config, const StereoRig& rig, const JointHistory& history, VecJ fixed_q)
+    : rig_(rig),
+      history_(history),
+      fixed_q_(std::move(fixed_q)),
+      detector_(rig.calibration(), detector_params(config.stereo)),
+      max_gap_ns_(static_cast<int64_t>(config.stereo.joint_state_max_gap_s * 1e9)),
+      max_range_m_(config.services.vision.max_range_m) {
+  q_.resize(rig.model().dof());
+}
+
+int StereoPipeline::process(const StereoFrame& frame, std::array<StereoObservation, kMaxTargets>& out) {
+  ++counters_.frames;
+  if (fixed_q_.size() > 0) {
+    q_ = fixed_q_;
+  } else if (history_.at(frame.exposure_mid_ns, max_gap_ns_, q_) != JointLookup::kOk) {
+    ++counters_.no_joint_state;
+    return 0;
+  }
+  rig_.poses(q_, kin_, poses_);
+  const int n = detector_.detect(frame.left, frame.right, poses_.R, poses_.T_m, points_.data(), kMaxTargets);
+  int k = 0;
+  const Eigen::Matrix3d& R = poses_.T_base_left.linear();
+  for (int i = 0; i < n; ++i) {
+    const StereoPoint& pt = points_[static_cast<size_t>(i)];
+    const Eigen::Vector3d p_b = poses_.T_base_left * pt.p_left_m;
+    if (!p_b.allFinite() || p_b.norm() > max_range_m_ || p_b.x() <= 0.0) {
+      ++counters_.out_of_range;
+      continue;
+    }
+    const Eigen::Matrix3d cov_b = R * pt.cov_left_m2 * R.transpose();
+    StereoObservation& o = out[static_cast<size_t>(k++)];
+    o.target_id = pt.target_id;
+    for (int a = 0; a < 3; ++a) o.position_m[static_cast<size_t>(a)] = p_b[a];
+    o.covariance_m2 = {cov_b(0, 0), cov_b(0, 1), cov_b(0, 2), cov_b(1, 1), cov_b(1, 2), cov_b(2, 2)};
+    o.point = pt;
+  }
+  counters_.points += static_cast<uint64_t>(k);
+  return k;
+}
+
+std::string StereoPipeline::summary() const {
+  const DetectorCounters& d = detector_.counters();
+  std::string s = fmt::format("{} frames, {} points ({} in the region of interest, {} full searches)", counters_.frames,
+                              counters_.points, d.roi_hits, d.full_searches);
+  std::string rej;
+  for (size_t r = 0; r < d.rejected.size(); ++r) {
+    if (d.rejected[r] > 0) {
+      rej += fmt::format("{}{} {}", rej.empty() ? "" : ", ", to_string(static_cast<DetectReject>(r)), d.rejected[r]);
+    }
+  }
+  if (counters_.no_joint_state > 0) {
+    rej += fmt::format("{}no joint state {}", rej.empty() ? "" : ", ", counters_.no_joint_state);
+  }
+  if (counters_.out_of_range > 0) rej += fmt::format("{}out of range {}", rej.empty() ? "" : ", ", counters_.out_of_range);
+  return rej.empty() ? s : s + "; not seen: " + rej;
+}
+
+}  // namespace gaze::vision
