@@ -6,17 +6,22 @@
 ///
 /// Scene, in the head base frame B (x forward, y left, z up):
 ///   - a background wall: the plane x = wall_distance_m with a procedural
-///     texture (seeded; no colour that falls in a ColourClass's HSV box of
-///     the default classes), drawn through the homography of each camera
-///     (distortion is not applied to the wall: it carries no target);
+///     texture (seeded, periodic 2.56 m; HSV saturation <= ~40, so no colour
+///     falls in a ColourClass's HSV box of the default classes), drawn
+///     through the homography of each camera, nearest texel (distortion is
+///     not applied to the wall: it carries no target); rays that miss it are
+///     flat grey;
 ///   - up to kMaxBalls balls (centre, radius, BGR colour), ray-cast per pixel
-///     through the distortion model (exact silhouette, Lambert shading from a
-///     light at the camera), over the ball's bounding box only.
+///     through the distortion model (exact silhouette with a one-pixel
+///     anti-aliased edge, Lambert shading from a light at the camera plus
+///     ambient), over the ball's bounding box only, far to near.
 /// Motion blur: the exposure is sampled at `blur_samples` instants (poses and
 /// ball centres given per sample by the caller); the ball pixels are the mean
-/// of the samples' renderings. Pixel noise: zero-mean Gaussian of
-/// noise_sigma_dn grey levels per channel, from a precomputed noise table
-/// read at a random offset (cheap, no allocation per frame).
+/// of the samples' renderings over the wall, which is drawn once at the
+/// middle pose. Pixel noise: zero-mean Gaussian of noise_sigma_dn grey levels
+/// per channel, from a precomputed noise table read at a random offset
+/// (cheap, no allocation per frame). Deterministic for a seed.
+/// docs/VISION.md "The rendered camera" has the figures.
 #include "gaze/stereo_camera.hpp"
 
 #include <opencv2/core.hpp>
