@@ -375,6 +375,49 @@ TEST(StereoRenderer, MotionBlurSmearMatchesTheMotion) {
   }
 }
 
+// (c) Motion blur from the head: a still ball, the cameras turning 0.12 rad
+// about B's z during the exposure: the smear spans the ball's projections at
+// the first and last instants (CameraIntrinsics::project in each instant's
+// camera) plus its diameter, in both images.
+TEST(StereoRenderer, MotionBlurFromTheTurningHead) {
+  const StereoCalibration cal = gaze::default_stereo_calibration();
+  StereoRenderer r(cal, clean_params());
+  constexpr int n = 8;
+  const Eigen::Vector3d ball(1.5, 0.0, 0.05);
+  std::array<RenderInstant, n> in{};
+  for (int s = 0; s < n; ++s) {
+    const double yaw = -0.06 + 0.12 * s / (n - 1);
+    StereoPoses p = parallel_poses();
+    const Eigen::Isometry3d turn(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+    p.T_base_left = turn * p.T_base_left;
+    p.T_base_right = turn * p.T_base_right;
+    in[static_cast<size_t>(s)] = one_ball(p, ball);
+  }
+  cv::Mat left, right, wall_l, wall_r;
+  ASSERT_TRUE(r.render(in.data(), n, left, right));
+  // The bare wall at the middle pose, as the renderer draws it under the smear.
+  std::array<RenderInstant, n> bare = in;
+  for (auto& b : bare) b.n_balls = 0;
+  ASSERT_TRUE(r.render(bare.data(), n, wall_l, wall_r));
+  for (int k = 0; k < 2; ++k) {
+    const cv::Mat& img = k == 0 ? left : right;
+    const cv::Mat& wall = k == 0 ? wall_l : wall_r;
+    const CameraIntrinsics& intr = k == 0 ? cal.left : cal.right;
+    const auto pose = [&](int s) { return k == 0 ? in[static_cast<size_t>(s)].poses.T_base_left : in[static_cast<size_t>(s)].poses.T_base_right; };
+    const Eigen::Vector2d first = intr.project(in_optical(pose(0), ball));
+    const Eigen::Vector2d last = intr.project(in_optical(pose(n - 1), ball));
+    const double diameter_px = 2.0 * intr.fx_px * 0.03 / in_optical(pose(0), ball).norm();
+    cv::Mat diff, gray, mask;
+    cv::absdiff(img, wall, diff);
+    cv::transform(diff, gray, cv::Matx13f(1, 1, 1));
+    cv::threshold(gray, mask, 20, 255, cv::THRESH_BINARY);
+    const cv::Rect box = cv::boundingRect(mask);
+    EXPECT_GT(std::abs(first.x() - last.x()), 50.0);  // the head's motion dominates
+    EXPECT_NEAR(box.width, std::abs(first.x() - last.x()) + diameter_px, 2.0) << "camera " << k;
+    EXPECT_NEAR(box.x + 0.5 * (box.width - 1), 0.5 * (first.x() + last.x()), 1.0) << "camera " << k;
+  }
+}
+
 // (d) Noise: the noisy image minus the noise-free one (same seed: the same
 // wall) has the configured standard deviation and zero mean.
 TEST(StereoRenderer, NoiseSigmaAsConfigured) {
