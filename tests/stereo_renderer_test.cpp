@@ -581,6 +581,8 @@ TEST(StereoRenderer, BallsAtTheEdgesOfTheWorld) {
   EXPECT_FALSE(r.render(&in, 0, left, right));
   EXPECT_FALSE(r.render(&in, StereoRenderer::kMaxSamples + 1, left, right));
   EXPECT_FALSE(r.render(nullptr, 1, left, right));
+  in.poses.T_base_right.translation().x() = NAN;
+  EXPECT_FALSE(r.render(&in, 1, left, right));
 }
 
 TEST(StereoRenderer, BadParamsNameTheField) {

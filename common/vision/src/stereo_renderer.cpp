@@ -496,7 +496,9 @@ StereoRenderer::StereoRenderer(const StereoCalibration& calibration, const Rende
 bool StereoRenderer::render(const RenderInstant* instants, int n, cv::Mat& left_bgr, cv::Mat& right_bgr) {
   if (instants == nullptr || n < 1 || n > kMaxSamples) return false;
   for (int s = 0; s < n; ++s) {
-    if (instants[s].n_balls < 0 || instants[s].n_balls > RenderInstant::kMaxBalls) return false;
+    const RenderInstant& in = instants[s];
+    if (in.n_balls < 0 || in.n_balls > RenderInstant::kMaxBalls) return false;
+    if (!in.poses.T_base_left.matrix().allFinite() || !in.poses.T_base_right.matrix().allFinite()) return false;
   }
   Impl& im = *impl_;
   for (int k = 0; k < 2; ++k) {

@@ -66,8 +66,8 @@ class StereoRenderer {
   /// instants (1 <= n <= kMaxSamples) spread over the exposure (the wall is
   /// drawn once, at the exposure's middle pose). The output matrices are
   /// reused (allocated on the first call only). Returns false, images
-  /// untouched, for instants == nullptr, n out of range or an n_balls out of
-  /// [0, kMaxBalls]. Balls behind a camera, outside its image or around it
+  /// untouched, for instants == nullptr, n out of range, an n_balls out of
+  /// [0, kMaxBalls] or a camera pose that is not finite. Balls behind a camera, outside its image or around it
   /// are skipped; a ball with a bad radius or centre (<= 0, NaN) too.
   bool render(const RenderInstant* instants, int n, cv::Mat& left_bgr, cv::Mat& right_bgr);
   const RenderParams& params() const { return params_; }
