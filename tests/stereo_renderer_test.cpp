@@ -570,6 +570,10 @@ TEST(StereoRenderer, BallsAtTheEdgesOfTheWorld) {
     in = one_ball(poses, c, rad);
     EXPECT_TRUE(r.render(&in, 1, left, right));
   }
+  // Behind the wall (x = 3 m): hidden.
+  in = one_ball(poses, Eigen::Vector3d(3.2, 0.5 * kBaselineM, 0.0), 0.1);
+  ASSERT_TRUE(r.render(&in, 1, left, right));
+  EXPECT_EQ(red_blob(left).area, 0.0);
   // Filling the view: most of the image is red.
   in = one_ball(poses, Eigen::Vector3d(0.3, 0.0, 0.0), 0.25);
   ASSERT_TRUE(r.render(&in, 1, left, right));

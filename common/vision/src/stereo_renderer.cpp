@@ -535,7 +535,11 @@ int StereoRenderer::prepare_balls(int k, const RenderInstant* instants, int n) {
     auto& order = cam.order[static_cast<size_t>(s)];
     int m = 0;
     for (int b = 0; b < in.n_balls; ++b) {
-      const BallView v = make_view(cam, pose, in.balls[static_cast<size_t>(b)]);
+      const RenderBall& ball = in.balls[static_cast<size_t>(b)];
+      // Wholly behind the wall (seen from in front of it): hidden. (A ball through the wall is drawn whole.)
+      const double wall = params_.wall_distance_m;
+      if (pose.translation().x() < wall && ball.centre_m.x() - ball.radius_m >= wall) continue;
+      const BallView v = make_view(cam, pose, ball);
       if (!v.visible()) continue;
       views[static_cast<size_t>(m)] = v;
       order[static_cast<size_t>(m)] = m;
