@@ -496,7 +496,9 @@ StereoRenderer::StereoRenderer(const StereoCalibration& calibration, const Rende
 bool StereoRenderer::render(const RenderInstant* instants, int n, cv::Mat& left_bgr, cv::Mat& right_bgr) {
   if (instants == nullptr || n < 1 || n > kMaxSamples) return false;
   for (int s = 0; s < n; ++s) {
-    if (instants[s].n_balls < 0 || instants[s].n_balls > RenderInstant::kMaxBalls) return false;
+    const RenderInstant& in = instants[s];
+    if (in.n_balls < 0 || in.n_balls > RenderInstant::kMaxBalls) return false;
+    if (!in.poses.T_base_left.matrix().allFinite() || !in.poses.T_base_right.matrix().allFinite()) return false;
   }
   Impl& im = *impl_;
   for (int k = 0; k < 2; ++k) {
@@ -533,7 +535,11 @@ int StereoRenderer::prepare_balls(int k, const RenderInstant* instants, int n) {
     auto& order = cam.order[static_cast<size_t>(s)];
     int m = 0;
     for (int b = 0; b < in.n_balls; ++b) {
-      const BallView v = make_view(cam, pose, in.balls[static_cast<size_t>(b)]);
+      const RenderBall& ball = in.balls[static_cast<size_t>(b)];
+      // Wholly behind the wall (seen from in front of it): hidden. (A ball through the wall is drawn whole.)
+      const double wall = params_.wall_distance_m;
+      if (pose.translation().x() < wall && ball.centre_m.x() - ball.radius_m >= wall) continue;
+      const BallView v = make_view(cam, pose, ball);
       if (!v.visible()) continue;
       views[static_cast<size_t>(m)] = v;
       order[static_cast<size_t>(m)] = m;
