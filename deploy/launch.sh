@@ -15,13 +15,16 @@
 #                    [--domain N] [--prometheus HOST:PORT|off] [--web HOST:PORT|off] [--bin DIR] [--no-realtime]
 #                    [--standby] [--secure] [--robot-id ID] [--model 6dof|7dof]
 #                    [--base-motion torso-yaw|walk|FILE.csv] [--egomotion-compensation on|off]
-#                    [--base-motion-stop-after S] [--camera sim|render]
+#                    [--base-motion-stop-after S] [--camera sim|render] [--camera-stall AFTER:FOR]
 #
 #   --camera C      the simulated camera: sim (the 3-D noise camera: the true point plus
 #                   Gaussian noise, camera.sigma_m) or render (the stereo front end
 #                   end to end: coloured balls drawn into both cameras' 640x480 images
 #                   from the head's joint state, then HSV segmentation and triangulation,
 #                   docs/VISION.md) (default: sim)
+#   --camera-stall AFTER:FOR  fault injection, --camera render: the cameras deliver
+#                   nothing from AFTER s of the run for FOR s (a stalled camera): the
+#                   controller coasts, reports TARGET_LOST, and tracks again when frames return
 #   --duration S    run time in seconds (default: the trajectory's own length,
 #                   lead-in and rest included, + 0.5 s: 27.2 s for the paper's);
 #                   the in-process simulator it is compared with runs as long
@@ -93,7 +96,7 @@ if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; 
   out="$PWD/out/system"
 fi
 domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=() web=()
-base_motion="" egomotion="" base_stop_after="" camera=sim
+base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=()
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -112,6 +115,10 @@ while [ $# -gt 0 ]; do
     --model) model=$2; shift 2 ;;
     --base-motion) base_motion=$2; shift 2 ;;
     --camera) camera=$2; shift 2 ;;
+    --camera-stall)
+      [[ "$2" =~ ^([0-9]+(\.[0-9]+)?):([0-9]+(\.[0-9]+)?)$ ]] ||
+        { echo "launch.sh: --camera-stall '$2': expected AFTER:FOR in seconds, e.g. 8:2" >&2; exit 2; }
+      camera_stall=(--camera-stall-after "${BASH_REMATCH[1]}" --camera-stall-for "${BASH_REMATCH[3]}"); shift 2 ;;
     --egomotion-compensation) egomotion=$2; shift 2 ;;
     --base-motion-stop-after) base_stop_after=$2; shift 2 ;;
     --no-realtime) rt=(--no-realtime); shift ;;
@@ -122,6 +129,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$camera" in sim|render) ;; *) echo "launch.sh: --camera: expected sim or render, got '$camera'" >&2; exit 2 ;; esac
+[ ${#camera_stall[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --camera-stall needs --camera render" >&2; exit 2; }
 for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; do
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
@@ -286,7 +294,7 @@ url=$(grep -o "Prometheus [^;]*" "$out/logs/gaze_monitor.log" 2>/dev/null | head
 web_url=$(grep -o "web view http[^ ]*" "$out/logs/gaze_monitor.log" 2>/dev/null | head -n 1 | cut -d' ' -f3)
 [ -n "$web_url" ] && echo "Live web view: $web_url"
 min_readers=2
-start vision_gateway "$bin/vision_gateway" --config "$config" --source "$camera" --trajectory "$trajectory" \
+start vision_gateway "$bin/vision_gateway" --config "$config" --source "$camera" "${camera_stall[@]}" --trajectory "$trajectory" \
   "${extra_targets[@]}" "${seed_arg[@]}" "${base_arg[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
 vision_pid=${pids[-1]}
 

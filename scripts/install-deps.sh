@@ -13,6 +13,9 @@ PACKAGES=(
   libeigen3-dev liburdfdom-dev liburdfdom-headers-dev libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev liborocos-kdl-dev
+  # the stereo front end (vision side only: HSV segmentation, triangulation, cameras, calibration)
+  # and OpenCV's stereo sample pairs and stereo_calib.cpp (tests of gaze_calibrate)
+  libopencv-dev opencv-doc
   # distributed system (Cyclone DDS C API and idlc, monitoring)
   cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
   # systemd Type=notify: sd_notify (READY=1, WATCHDOG=1) in every service

@@ -37,3 +37,15 @@ target_compile_definitions(egomotion_system_test PRIVATE GAZE_SOURCE_DIR="${PROJ
 add_dependencies(egomotion_system_test vision_gateway gaze_controller servo_gateway gaze_sim_base gaze_monitor gaze_sim)
 gtest_discover_tests(egomotion_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 400 RESOURCE_LOCK gaze_dds_domain_72)
+
+# The stereo front end across the services (launch.sh --camera render, domain
+# 73): the paper's trajectory through pixels, judged against the true target,
+# and a camera that stalls for 2 s. Two runs (27 s and 13 s), bounded, each
+# process checked gone.
+add_executable(stereo_system_test stereo_system_test.cpp)
+target_link_libraries(stereo_system_test PRIVATE GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
+target_compile_definitions(stereo_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(stereo_system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
+gtest_discover_tests(stereo_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+  PROPERTIES TIMEOUT 300 RESOURCE_LOCK gaze_dds_domain_73)

@@ -256,6 +256,15 @@ RenderSource::RenderSource(const GazeConfig& config, const StereoRig& rig, std::
   q_.resize(config.head->dof());
 }
 
+FrameSourceStatus RenderSource::status() const {
+  FrameSourceStatus s = status_;
+  const int64_t silent_ns = last_poll_ns_ - last_frame_ns_;
+  if (silent_ns > 3 * period_ns_) {
+    s.stalled = fmt::format("cameras silent {:.1f} s", static_cast<double>(silent_ns) * 1e-9);
+  }
+  return s;
+}
+
 std::string RenderSource::describe() const {
   return fmt::format("render {} ball(s) of {:.0f} mm, {:.0f} ms frames, {:.0f} ms exposure x {} samples", n_balls_,
                      config_.stereo.ball_radius_m * 1e3, config_.camera.period_s * 1e3, config_.stereo.exposure_s * 1e3,
@@ -265,8 +274,10 @@ std::string RenderSource::describe() const {
 bool RenderSource::poll(int64_t now_rt_ns, StereoFrame& out) {
   const int64_t t_ns = now_rt_ns - epoch_rt_ns_;
   const int64_t mid_ns = phase_ns_ + next_k_ * period_ns_;  // exposure midpoint since the epoch
+  last_poll_ns_ = t_ns;
   if (t_ns < mid_ns + latency_ns_) return false;
   ++next_k_;
+  if (mid_ns >= stall_from_ns_ && mid_ns < stall_to_ns_) return false;  // the camera delivers nothing
   const int n = std::clamp(config_.stereo.blur_samples, 1, StereoRenderer::kMaxSamples);
   const int64_t gap_ns = static_cast<int64_t>(config_.stereo.joint_state_max_gap_s * 1e9);
   for (int i = 0; i < n; ++i) {
@@ -292,7 +303,11 @@ bool RenderSource::poll(int64_t now_rt_ns, StereoFrame& out) {
       }
     }
   }
-  renderer_.render(instants_.data(), n, out.left, out.right);
+  if (!renderer_.render(instants_.data(), n, out.left, out.right)) {
+    ++status_.bad_frames;
+    return false;
+  }
+  last_frame_ns_ = t_ns;
   out.exposure_mid_ns = epoch_rt_ns_ + mid_ns;
   out.seq = static_cast<uint64_t>(next_k_);
   ++status_.frames;

@@ -114,8 +114,15 @@ class RenderSource : public FrameSource {
                const JointHistory& history);
   /// The clock: realtime of t = 0 (the gateway's epoch).
   void start(int64_t epoch_rt_ns) { epoch_rt_ns_ = epoch_rt_ns; }
+  /// Fault injection (vision_gateway --camera-stall-after/--camera-stall-for):
+  /// the cameras deliver nothing for frames exposed in [after_s, after_s + for_s)
+  /// after the epoch, as a stalled or unplugged camera; then frames return.
+  void stall(double after_s, double for_s) {
+    stall_from_ns_ = static_cast<int64_t>(after_s * 1e9);
+    stall_to_ns_ = stall_from_ns_ + static_cast<int64_t>(for_s * 1e9);
+  }
   bool poll(int64_t now_rt_ns, StereoFrame& out) override;
-  FrameSourceStatus status() const override { return status_; }
+  FrameSourceStatus status() const override;
   std::string describe() const override;
   const TimedSource* truth() const override { return sim_.get(); }
   SimSource& sim() { return *sim_; }
@@ -129,6 +136,8 @@ class RenderSource : public FrameSource {
   int64_t epoch_rt_ns_ = 0;
   int64_t period_ns_, phase_ns_, latency_ns_, exposure_ns_;
   int64_t next_k_ = 0;  ///< the next frame to capture
+  int64_t stall_from_ns_ = -1, stall_to_ns_ = -1;
+  int64_t last_poll_ns_ = 0, last_frame_ns_ = 0;  ///< since the epoch
   int n_balls_ = 0;
   FrameSourceStatus status_;
   KinematicsData kin_;

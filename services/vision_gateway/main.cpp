@@ -177,6 +177,14 @@ int main(int argc, char** argv) {
   app.add_option("--left", left_source,
                  "camera: the left camera, /dev/videoN | video file | folder of images (overrides stereo.left_source)");
   app.add_option("--right", right_source, "camera: the right camera, the same kinds (overrides stereo.right_source)");
+  double stall_after_s = -1.0, stall_for_s = 0.0;
+  app.add_option("--camera-stall-after", stall_after_s,
+                 "render, fault injection: the cameras deliver nothing from this time after the start [s] (a stalled "
+                 "or unplugged camera), for --camera-stall-for seconds, then frames return")
+      ->check(CLI::Range(0.0, 86400.0));
+  app.add_option("--camera-stall-for", stall_for_s, "render, fault injection: the stall's length [s]")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 86400.0));
   app.add_flag("--side-by-side", side_by_side, "camera: --left's frames hold left | right side by side");
   app.add_flag("--fixed-cameras", fixed_cameras,
                "camera: the cameras do not move with the head (videos of a fixed rig): posed at model.q_initial_rad "
@@ -249,6 +257,12 @@ int main(int argc, char** argv) {
       src.timed = make_sim(config, trajectory, extra_targets, base_motion, src);
     } else if (source == "render" || source == "camera") {
       make_stereo(config, source, fixed_cameras, trajectory, extra_targets, base_motion, src);
+      if (stall_after_s >= 0.0) {
+        if (src.render == nullptr) fail_start("--camera-stall-after applies to --source render only");
+        src.render->stall(stall_after_s, stall_for_s);
+        spdlog::warn("fault injection: the cameras stall {:.2f} s after the start, for {:.2f} s", stall_after_s,
+                     stall_for_s);
+      }
     } else {
       std::string path = replay_path;
       if (path.empty() && !vg.replay_file.empty()) {

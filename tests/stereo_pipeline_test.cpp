@@ -1,0 +1,157 @@
+// The vision gateway's stereo pipeline without DDS (docs/VISION.md "Frames"):
+// the joint history that poses the cameras at the exposure instant, and the
+// whole chain render -> detect -> triangulate -> B against the true ball
+// centre, with the head turned, and with a joint state that does not cover
+// the exposure.
+//
+// Catches: interpolation at the wrong instant or between the wrong samples,
+// a stale joint state accepted, cameras posed at the wrong posture (the point
+// lands where the ball would be seen from another head pose), a covariance
+// not carried into B.
+#include "frame_sources.hpp"
+#include "joint_history.hpp"
+#include "stereo_pipeline.hpp"
+
+#include "gaze/config.hpp"
+#include "gaze/vision/stereo_renderer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+
+namespace {
+
+using gaze::VecJ;
+using gaze::vision::JointHistory;
+using gaze::vision::JointLookup;
+
+constexpr int64_t kMs = 1000000;
+
+TEST(JointHistory, InterpolatesBetweenTheSamplesAroundTheInstant) {
+  JointHistory h(2);
+  VecJ q;
+  EXPECT_EQ(h.at(0, 20 * kMs, q), JointLookup::kEmpty);
+  for (int k = 0; k < 10; ++k) {  // q0 = k * 0.01 rad every 5 ms, velocity 2 rad/s
+    const double p[2] = {0.01 * k, -0.02 * k}, v[2] = {2.0, -4.0};
+    ASSERT_TRUE(h.add(1000 * kMs + k * 5 * kMs, p, v, 2));
+  }
+  ASSERT_EQ(h.at(1000 * kMs + 12 * kMs, 20 * kMs, q), JointLookup::kOk);  // between k = 2 and 3
+  EXPECT_NEAR(q[0], 0.024, 1e-12);
+  EXPECT_NEAR(q[1], -0.048, 1e-12);
+  // Past the newest (k = 9 at 1045 ms) by 3 ms: advanced by its velocity.
+  ASSERT_EQ(h.at(1048 * kMs, 20 * kMs, q), JointLookup::kOk);
+  EXPECT_NEAR(q[0], 0.09 + 2.0 * 0.003, 1e-12);
+  EXPECT_EQ(h.at(1070 * kMs, 20 * kMs, q), JointLookup::kNotYet) << "25 ms past the newest sample";
+  EXPECT_EQ(h.at(900 * kMs, 20 * kMs, q), JointLookup::kTooOld) << "before the history";
+  const double p[2] = {0, 0};
+  EXPECT_FALSE(h.add(1045 * kMs, p, nullptr, 2)) << "not newer than the newest";
+  EXPECT_FALSE(h.add(2000 * kMs, p, nullptr, 1)) << "fewer joints than the head";
+}
+
+TEST(JointHistory, AGapWiderThanTheLimitIsRefused) {
+  JointHistory h(1);
+  const double a = 0.0, b = 1.0;
+  ASSERT_TRUE(h.add(0, &a, nullptr, 1));
+  ASSERT_TRUE(h.add(100 * kMs, &b, nullptr, 1));  // 100 ms without joint state
+  VecJ q;
+  EXPECT_EQ(h.at(50 * kMs, 20 * kMs, q), JointLookup::kTooOld);
+  ASSERT_EQ(h.at(50 * kMs, 60 * kMs, q), JointLookup::kOk);
+  EXPECT_NEAR(q[0], 0.5, 1e-12);
+}
+
+TEST(JointHistory, KeepsTheNewestWhenFull) {
+  JointHistory h(1);
+  for (int k = 0; k < JointHistory::kCapacity + 100; ++k) {
+    const double p = k;
+    ASSERT_TRUE(h.add(k * 5 * kMs, &p, nullptr, 1));
+  }
+  EXPECT_EQ(h.size(), JointHistory::kCapacity);
+  VecJ q;
+  EXPECT_EQ(h.at(50 * 5 * kMs, 20 * kMs, q), JointLookup::kTooOld) << "overwritten";
+  ASSERT_EQ(h.at((JointHistory::kCapacity + 50) * 5 * kMs + 2 * kMs, 20 * kMs, q), JointLookup::kOk);
+  EXPECT_NEAR(q[0], JointHistory::kCapacity + 50 + 0.4, 1e-9);
+}
+
+class StereoPipelineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    config_ = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml");
+    rig_ = std::make_unique<gaze::StereoRig>(*config_.head, config_.stereo.cal);
+    history_ = std::make_unique<JointHistory>(config_.head->dof());
+  }
+  /// A pair of the red ball at p_b (B) seen with the head at q.
+  gaze::vision::StereoFrame render(const VecJ& q, const Eigen::Vector3d& p_b, int64_t stamp_ns) {
+    gaze::vision::RenderParams rp;
+    rp.noise_sigma_dn = 2.0;
+    gaze::vision::StereoRenderer r(config_.stereo.cal, rp);
+    gaze::vision::RenderInstant in;
+    gaze::KinematicsData k;
+    rig_->poses(q, k, in.poses);
+    in.n_balls = 1;
+    in.balls[0].centre_m = p_b;
+    in.balls[0].radius_m = 0.03;
+    gaze::vision::StereoFrame f;
+    EXPECT_TRUE(r.render(&in, 1, f.left, f.right));
+    f.exposure_mid_ns = stamp_ns;
+    f.seq = 1;
+    return f;
+  }
+  void feed(const VecJ& q, int64_t from_ns, int64_t to_ns) {
+    for (int64_t t = from_ns; t <= to_ns; t += 5 * kMs) history_->add(t, q.data(), nullptr, static_cast<uint32_t>(q.size()));
+  }
+  gaze::GazeConfig config_;
+  std::unique_ptr<gaze::StereoRig> rig_;
+  std::unique_ptr<JointHistory> history_;
+};
+
+TEST_F(StereoPipelineTest, ThePointInBIsTheTrueBallWithTheHeadTurned) {
+  VecJ q = VecJ::Zero(config_.head->dof());
+  q[0] = 0.25;  // the neck turned: the cameras look elsewhere
+  q[q.size() - 1] = -0.15;
+  gaze::KinematicsData k;
+  gaze::forward_kinematics(*config_.head, q, k);
+  // A ball 1.2 m along the camera's axis, a little off it.
+  const Eigen::Vector3d p_b = k.T_base_cam * Eigen::Vector3d(1.2, 0.05, -0.03);
+  feed(q, 0, 200 * kMs);
+  gaze::vision::StereoPipeline pipe(config_, *rig_, *history_);
+  std::array<gaze::vision::StereoObservation, gaze::vision::StereoPipeline::kMaxTargets> obs{};
+  int n = 0;
+  for (int i = 0; i < 3; ++i) n = pipe.process(render(q, p_b, 100 * kMs), obs);  // ROI after the first
+  ASSERT_EQ(n, 1) << pipe.summary();
+  const Eigen::Vector3d got(obs[0].position_m[0], obs[0].position_m[1], obs[0].position_m[2]);
+  // Depth error of stereo at 1.2 m, f 500 px, b 0.093 m: z^2 / (f b) per pixel
+  // of disparity = 31 mm/px; the centroid is good to ~0.1 px: ~5 mm.
+  EXPECT_LT((got - p_b).norm(), 0.012) << got.transpose() << " vs " << p_b.transpose();
+  // The covariance in B: its largest axis is along the line of sight.
+  const Eigen::Matrix3d c = gaze::covariance_from_upper(obs[0].covariance_m2);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(c);
+  const Eigen::Vector3d major = es.eigenvectors().col(2);
+  const Eigen::Vector3d sight = (p_b - k.T_base_cam.translation()).normalized();
+  EXPECT_GT(std::abs(major.dot(sight)), 0.98) << "the depth axis";
+  EXPECT_GT(es.eigenvalues()[2], 10.0 * es.eigenvalues()[1]);
+  // Posed at the wrong posture (q = 0): the point lands far from the ball.
+  JointHistory wrong(config_.head->dof());
+  const VecJ q0 = VecJ::Zero(config_.head->dof());
+  for (int64_t t = 0; t <= 200 * kMs; t += 5 * kMs) wrong.add(t, q0.data(), nullptr, static_cast<uint32_t>(q0.size()));
+  gaze::vision::StereoPipeline bad(config_, *rig_, wrong);
+  ASSERT_EQ(bad.process(render(q, p_b, 100 * kMs), obs), 1);
+  EXPECT_GT((Eigen::Vector3d(obs[0].position_m[0], obs[0].position_m[1], obs[0].position_m[2]) - p_b).norm(), 0.2);
+}
+
+TEST_F(StereoPipelineTest, AFrameWhoseExposureTheJointStateDoesNotCoverIsRefused) {
+  const VecJ q = VecJ::Zero(config_.head->dof());
+  feed(q, 0, 50 * kMs);
+  gaze::KinematicsData k;
+  gaze::forward_kinematics(*config_.head, q, k);
+  const Eigen::Vector3d p_b = k.T_base_cam * Eigen::Vector3d(1.0, 0.0, 0.0);
+  gaze::vision::StereoPipeline pipe(config_, *rig_, *history_);
+  std::array<gaze::vision::StereoObservation, gaze::vision::StereoPipeline::kMaxTargets> obs{};
+  EXPECT_EQ(pipe.process(render(q, p_b, 200 * kMs), obs), 0) << "150 ms after the last joint state";
+  EXPECT_EQ(pipe.counters().no_joint_state, 1U);
+  EXPECT_EQ(pipe.process(render(q, p_b, 40 * kMs), obs), 1) << pipe.summary();
+  EXPECT_NE(pipe.summary().find("no joint state 1"), std::string::npos) << pipe.summary();
+}
+
+}  // namespace

@@ -1,0 +1,132 @@
+// The stereo front end across the services (issue 20; docs/VISION.md):
+// deploy/launch.sh --camera render runs the whole system with the vision
+// gateway rendering the target as a red ball into both cameras' images,
+// posed from the head's joint state at each exposure instant, then finding it
+// by colour and triangulating it. On DDS domain 73, each run bounded in time,
+// every process checked gone.
+//
+// Judged against the true target (gaze/target_truth, the trajectory itself,
+// recorded by the monitor), not against what the vision gateway says.
+//
+// Catches: cameras posed without the head's motion (points that move with the
+// head: the loop chases itself), a triangulation in the wrong frame or scale,
+// stamps that are not the exposure (a lagging loop), a stalled camera that
+// is not reported or after which tracking does not come back.
+#include "support/launcher.hpp"
+#include "support/process.hpp"
+#include "support/recording_db.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+namespace {
+
+using namespace std::chrono_literals;
+using gaze::testing::launch;
+using gaze::testing::LaunchResult;
+using gaze::testing::ProcessGroup;
+using gaze::testing::RecordingDb;
+
+constexpr int kDomain = 73;
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) return nlohmann::json();
+  return nlohmann::json::parse(f);
+}
+
+std::vector<std::string> render_args(const std::string& out) {
+  return {"--camera", "render", "--out", out, "--overwrite", "--domain", std::to_string(kDomain), "--no-realtime",
+          "--prometheus", "off", "--web", "off"};
+}
+
+class StereoSystem : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    gaze::testing::use_loopback_domain(kDomain);
+    dir_ = std::string(GAZE_BINARY_DIR) + "/stereo_system_" +
+           ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override {
+    EXPECT_TRUE(gaze::testing::wait_none_left(kDomain, 5000ms).empty()) << "the launcher left processes behind";
+  }
+  std::string dir_;
+};
+
+// The paper's trajectory (Sect. IV) through pixels: the pointing error against
+// the true target stays within what the 3-D noise camera gives (in-process
+// reference, 1.4-1.7 deg rms), every frame gives a point, and no frame waits
+// for a joint state.
+TEST_F(StereoSystem, TheRenderedLoopTracksThePaperTrajectory) {
+  const LaunchResult r = launch(render_args(dir_ + "/run"), dir_ + "/launch.log", 150s);
+  ASSERT_EQ(r.status, 0) << r.log;
+  const nlohmann::json j = read_json(dir_ + "/run/summary.json");
+  ASSERT_TRUE(j["pointing_error_deg"]["rms"].is_number()) << r.log;
+  const double rms = j["pointing_error_deg"]["rms"], max = j["pointing_error_deg"]["max"];
+  EXPECT_LT(rms, 2.0) << r.log;
+  EXPECT_LT(max, 8.0) << r.log;
+  EXPECT_EQ(j["joint_limit_violations"], 0);
+  EXPECT_EQ(j["velocity_limit_violations"], 0);
+  // The recorded observations against the truth at their capture instants:
+  // the triangulated points are where the ball was (B, metres).
+  RecordingDb db(dir_ + "/run/recording.sqlite");
+  ASSERT_TRUE(db.ok());
+  const auto err = db.rows(
+      "SELECT AVG(d), MAX(d), COUNT(*) FROM (SELECT sqrt((o.x_m - t.x_m) * (o.x_m - t.x_m) + (o.y_m - t.y_m) * "
+      "(o.y_m - t.y_m) + (o.z_m - t.z_m) * (o.z_m - t.z_m)) AS d FROM observations o JOIN truth t ON t.id = (SELECT "
+      "id FROM truth WHERE stamp_ns <= o.capture_time_ns ORDER BY stamp_ns DESC LIMIT 1))");
+  ASSERT_EQ(err.size(), 1U);
+  EXPECT_GT(err[0][2], 400) << "observations matched with the truth";
+  EXPECT_LT(err[0][0], 0.02) << "mean distance of the triangulated point from the true target [m]";
+  EXPECT_LT(err[0][1], 0.10) << "max distance [m]";
+  const std::string vg = ProcessGroup::read_file(dir_ + "/run/logs/vision_gateway.log");
+  EXPECT_NE(vg.find("render 1 ball(s)"), std::string::npos) << vg;
+  EXPECT_EQ(vg.find("no joint state"), std::string::npos) << "frames refused or not drawn for want of a joint state: " << vg;
+}
+
+// A camera that stalls for 2 s (--camera-stall 6:2): the gateway reports it,
+// no observation is published in the window, the controller coasts then
+// reports TARGET_LOST, and tracks again within 0.5 s of the frames' return.
+TEST_F(StereoSystem, AStalledCameraCoastsLosesTheTargetAndTracksAgain) {
+  std::vector<std::string> args = render_args(dir_ + "/run");
+  args.insert(args.end(), {"--camera-stall", "6:2", "--duration", "13"});
+  const LaunchResult r = launch(args, dir_ + "/launch.log", 120s);
+  ASSERT_EQ(r.status, 0) << r.log;
+  RecordingDb db(dir_ + "/run/recording.sqlite");
+  ASSERT_TRUE(db.ok());
+  // The gap in the observations' capture stamps: the stall (2 s) plus one frame.
+  const auto gap = db.rows(
+      "SELECT a.capture_time_ns, b.capture_time_ns FROM observations a JOIN observations b ON b.id = a.id + 1 "
+      "ORDER BY b.capture_time_ns - a.capture_time_ns DESC LIMIT 1");
+  ASSERT_EQ(gap.size(), 1U);
+  const double t0 = gap[0][0], t1 = gap[0][1];
+  EXPECT_NEAR((t1 - t0) * 1e-9, 2.05, 0.06) << "the longest gap between observations [s]";
+  // The controller's status over the gap, in cycle order.
+  const auto coast = db.rows("SELECT MIN(cycle_time_ns) FROM cycles WHERE status_name = 'COASTING' AND cycle_time_ns > " +
+                             std::to_string(static_cast<int64_t>(t0)));
+  const auto lost = db.rows("SELECT MIN(cycle_time_ns) FROM cycles WHERE status_name = 'TARGET_LOST' AND cycle_time_ns > " +
+                            std::to_string(static_cast<int64_t>(t0)));
+  const auto back = db.rows("SELECT MIN(cycle_time_ns) FROM cycles WHERE status_name = 'TRACKING' AND cycle_time_ns > " +
+                            std::to_string(static_cast<int64_t>(t1)));
+  ASSERT_TRUE(std::isfinite(coast[0][0]) && std::isfinite(lost[0][0]) && std::isfinite(back[0][0])) << r.log;
+  EXPECT_LT(coast[0][0], lost[0][0]);
+  EXPECT_LT(lost[0][0], t1) << "TARGET_LOST during the stall";
+  EXPECT_LT((back[0][0] - t1) * 1e-9, 0.5) << "TRACKING again after the frames return [s]";
+  // Tracking is good again 2 s after the return (the true target).
+  const auto after = db.rows("SELECT MAX(pointing_error_deg) FROM cycles WHERE cycle_time_ns > " +
+                             std::to_string(static_cast<int64_t>(t1 + 2e9)) + " AND cycle_time_ns < " +
+                             std::to_string(static_cast<int64_t>(t1 + 4e9)));
+  ASSERT_EQ(after.size(), 1U);
+  EXPECT_LT(after[0][0], 4.0) << "pointing error 2-4 s after the frames return [deg]";
+  const std::string vg = ProcessGroup::read_file(dir_ + "/run/logs/vision_gateway.log");
+  EXPECT_NE(vg.find("cameras silent"), std::string::npos) << "the gateway did not report the stall: " << vg;
+  EXPECT_NE(vg.find("frames again"), std::string::npos) << vg;
+}
+
+}  // namespace
