@@ -298,7 +298,7 @@ dds:
   require_config_uri: true       # refuse to start without CYCLONEDDS_URI (never the default multicast)
 
 vision_gateway:
-  source: sim                    # sim | udp | replay
+  source: sim                    # sim | udp | replay | camera | render (docs/VISION.md)
   udp_address: 127.0.0.1         # udp source: bind address (docs/WIRE_FORMATS.md)
   udp_port: 47100                # [1, 65535]
   replay_file: ""                # replay source: CSV of observations (docs/WIRE_FORMATS.md)

@@ -367,8 +367,44 @@ void check_number(const schema::Section& s, const schema::Key& k, const gaze::Ga
   }
 }
 
+// Lists whose numbers come in groups (one group per target id): a value to
+// read back, values refused with the start of each message.
+struct GroupedListCase {
+  std::vector<double> good;
+  std::vector<std::pair<std::string, std::string>> bad;  ///< value, message start
+};
+const std::map<std::string, GroupedListCase> kGroupedLists = {
+    {"stereo.target_hsv",
+     {{0, 20, 100, 255, 50, 255, 100, 130, 120, 255, 70, 255, 170, 10, 0, 255, 0, 255},
+      {{"[]", "expected six numbers per target id"},
+       {"[0, 20, 100, 255, 50]", "expected six numbers per target id (h_lo h_hi s_lo s_hi v_lo v_hi), got 5"},
+       {"[0, 200, 100, 255, 50, 255]", "target 0: hue expected in [0, 179]"},
+       {"[0, 20, 200, 100, 50, 255]", "target 0: expected s_lo <= s_hi and v_lo <= v_hi"},
+       {"[0, 20.5, 100, 255, 50, 255]", "expected whole numbers"},
+       {"[0, 20, 100, 255, 50, 256]", "element 5: expected a number in [0, 255]"}}}},
+    {"stereo.ball_bgr",
+     {{10, 20, 200, 30, 200, 40, 200, 40, 40},
+      {{"[10, 20]", "expected three numbers (B G R) per target id, got 2"},
+       {"[10, 20, 300]", "element 2: expected a number in [0, 255]"}}}},
+};
+
+void check_grouped_list(const schema::Section& s, const schema::Key& k, const GroupedListCase& c) {
+  const std::string where = "test.yaml: " + std::string(s.name) + "." + k.name + ": ";
+  if (const auto got = read_back(s, k, yaml_list(c.good))) {
+    EXPECT_EQ(got->list, c.good);
+  }
+  for (const auto& [value, message] : c.bad) {
+    const std::string e = error_of(one_key(s, k, value));
+    EXPECT_EQ(e.rfind(where + message, 0), 0u) << value << ": " << e;
+  }
+}
+
 void check_list(const schema::Section& s, const schema::Key& k, const gaze::GazeConfig& defaults) {
   const std::string where = "test.yaml: " + std::string(s.name) + "." + k.name + ": ";
+  if (const auto g = kGroupedLists.find(std::string(s.name) + "." + k.name); g != kGroupedLists.end()) {
+    check_grouped_list(s, k, g->second);
+    return;
+  }
   const schema::Bounds b = schema::bounds_of(k, defaults);
   const int n = k.size == schema::kPerJoint ? defaults.head->dof() : k.size > 0 ? k.size : k.max_size;
   for (const double x : k.get(defaults).list) {
@@ -414,6 +450,11 @@ const std::map<std::string, TextCase> kTextCases = {
       "'eye_tilt_link': expected a camera whose pan joint branches off the chain to 'eye_left_camera'"}},
     {"system.robot_id", {"armar3-left_2", "", "head.1", "expected 1 to 31 letters, digits, '_' or '-', got 'head.1'"}},
     {"vision_gateway.udp_address", {"192.168.1.5", "", "", ""}},
+    {"stereo.calibration",
+     {"", "", "no_such_calibration.yml", kConfigDir + "/no_such_calibration.yml"}},
+    {"stereo.calibration_second", {"", "", "extrinsics.yml", "given without stereo.calibration"}},
+    {"stereo.left_source", {"/dev/video0", "", "", ""}},
+    {"stereo.right_source", {"/dev/video2", "", "", ""}},
     {"vision_gateway.replay_file", {"/tmp/observations.csv", "", "", ""}},
     {"servo_gateway.board_address",
      {"192.168.10.13", "", "servo-board.local", "expected an IPv4 address a.b.c.d, got 'servo-board.local'"}},

@@ -605,6 +605,8 @@ Section stereo_keys() {
     g.principal_u_px = st.cal.left.cx_px;
     g.principal_v_px = st.cal.left.cy_px;
     g.stereo_baseline_m = st.cal.baseline_m();
+    g.lens_distortion = st.cal.left.dist;
+    g.focal_length_v_px = st.cal.left.fy_px;
   };
   return s;
 }
@@ -759,9 +761,11 @@ Section vision_gateway_keys() {
   using S = VisionGatewayConfig;
   const auto b = in<S>([](auto& c) -> auto& { return c.services.vision; });
   Section s{"vision_gateway", {
-      b.text(GAZE_KEY(source), {"sim", "udp", "replay"},
-             "sim: the simulated camera; udp: observations from the vision computer (docs/WIRE_FORMATS.md); replay: "
-             "`replay_file`"),
+      b.text(GAZE_KEY(source), {"sim", "udp", "replay", "camera", "render"},
+             "sim: the 3-D simulated camera (the true point plus noise, `camera.sigma_m`); udp: observations from the "
+             "vision computer (docs/WIRE_FORMATS.md); replay: `replay_file`; camera: the stereo front end on two "
+             "cameras, videos or image folders (`stereo.*`, docs/VISION.md); render: the stereo front end on the "
+             "simulator's rendered stereo camera"),
       b.text(GAZE_KEY(udp_address), "udp source: bind address (docs/WIRE_FORMATS.md)"),
       b.integer(GAZE_KEY(udp_port), 1, 65535, "udp source: bind port"),
       b.text(GAZE_KEY(replay_file), "replay source: CSV of observations (docs/WIRE_FORMATS.md)"),

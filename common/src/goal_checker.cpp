@@ -1,6 +1,7 @@
 #include "gaze/goal_checker.hpp"
 
 #include "gaze/inverse_kinematics.hpp"
+#include "gaze/stereo_camera.hpp"
 #include "gaze/vergence.hpp"
 
 #include <algorithm>
@@ -220,8 +221,15 @@ GoalRejectReason GoalChecker::check_pixel(const GazeGoal& g, double tol, const G
     return GoalRejectReason::kOutOfRange;
   }
   // Camera frame E: x along the optical axis, y left, z up; image u to the right, v down.
-  const Eigen::Vector3d in_cam(depth, -(u - p.principal_u_px) / p.focal_length_px * depth,
-                               -(v - p.principal_v_px) / p.focal_length_px * depth);
+  // A mono pixel of the distorted image is undistorted first (the calibration's lens model).
+  CameraIntrinsics cam;
+  cam.fx_px = p.focal_length_px;
+  cam.fy_px = p.focal_length_v_px > 0.0 ? p.focal_length_v_px : p.focal_length_px;
+  cam.cx_px = p.principal_u_px;
+  cam.cy_px = p.principal_v_px;
+  if (!g.stereo) cam.dist = p.lens_distortion;
+  const Eigen::Vector2d xy = cam.undistort(Eigen::Vector2d(u, v));
+  const Eigen::Vector3d in_cam(depth, -xy.x() * depth, -xy.y() * depth);
   return check_point(g, ctx.kin.T_base_cam * in_cam, tol, ctx, out, detail, size);
 }
 

@@ -73,7 +73,9 @@ const std::vector<Column>& observation_columns() {
   static const std::vector<Column> cols = {
       {"seq", "INTEGER"}, {"frame_id", "INTEGER"}, {"source", "INTEGER"}, {"capture_time_ns", "INTEGER"},
       {"publish_time_ns", "INTEGER"}, {"monitor_receive_time_ns", "INTEGER"}, {"x_m", "REAL"}, {"y_m", "REAL"},
-      {"z_m", "REAL"}, {"capture_to_publish_ms", "REAL"}, {"publish_to_monitor_ms", "REAL"}};
+      {"z_m", "REAL"}, {"capture_to_publish_ms", "REAL"}, {"publish_to_monitor_ms", "REAL"}, {"target_id", "INTEGER"},
+      {"cov_xx_m2", "REAL"}, {"cov_xy_m2", "REAL"}, {"cov_xz_m2", "REAL"}, {"cov_yy_m2", "REAL"}, {"cov_yz_m2", "REAL"},
+      {"cov_zz_m2", "REAL"}};
   return cols;
 }
 
@@ -433,6 +435,8 @@ void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor
   seg_->observation.i64(o.publish_time_ns).i64(monitor_receive_ns);
   seg_->observation.f64(o.position_m[0]).f64(o.position_m[1]).f64(o.position_m[2]);
   seg_->observation.f64(ms_between(o.capture_time_ns, o.publish_time_ns)).f64(ms_between(o.publish_time_ns, monitor_receive_ns));
+  seg_->observation.i64(o.target_id);
+  for (double c : o.covariance_m2) seg_->observation.f64(c);
   seg_->observation.execute();
   ++batch_rows_;
 }

@@ -17,7 +17,8 @@
 //                            second and at exit. Writer counters; `rejected` of
 //                            the observation writer = refused UDP datagrams; the
 //                            state string has the per-reason counts.
-// Subscribes to nothing.
+// Subscribes to gaze/joint_state (camera and render sources only: the cameras' poses
+// at each exposure; best effort, keep last 1, taken every 1 ms into a 2.56 s history).
 //
 // Sources (vision_gateway.source, --source):
 //   udp     datagrams of the stereo image-processing computer (wire formats v1,
@@ -41,11 +42,38 @@
 //           takes the same origin from gaze/target_truth, whose
 //           trajectory_time_s is the time since the epoch); the truth stays
 //           the target in B at its instant.
+//   render  the stereo front end on the simulator's rendered stereo camera
+//           (docs/VISION.md): the same targets as sim (--trajectory,
+//           --extra-target, --base-motion) drawn as coloured balls (stereo.*)
+//           into both cameras' images, posed by the head's joint state
+//           (subscribes to gaze/joint_state) at each instant of the exposure,
+//           every camera.period_s, released camera.latency_s after the
+//           exposure midpoint; then detected and triangulated as camera's.
+//           Publishes gaze/target_truth as sim does.
+//   camera  the stereo front end on real images: stereo.left_source and
+//           right_source (--left, --right): V4L2 devices, video files or
+//           image folders, or one side-by-side source; HSV colour
+//           segmentation per target id (stereo.target_hsv), epipolar and
+//           disparity checks, triangulation with the calibration
+//           (stereo.calibration), the point and its covariance carried into
+//           B with the joint state at the exposure midpoint (--fixed-cameras:
+//           at model.q_initial_rad). capture_time = exposure midpoint
+//           (docs/VISION.md "Stamps").
 //   replay  a recorded CSV log (--replay or vision_gateway.replay_file) with
 //           its original timing relative to a new epoch (rows in order of
 //           capture time), same start rule.
 //
 // Failure reactions
+//   stereo: a pair with no blob, two equal blobs, a pair off the epipolar
+//     line or out of the disparity bounds, a blob cut by the border: that
+//     target gives no observation that frame (counted per reason in the
+//     health state); a frame whose exposure the joint state does not cover
+//     within stereo.joint_state_max_gap_s: refused (counted); an empty,
+//     corrupt or wrong-size image: dropped (counted); a camera silent for 3
+//     frame periods: the health state says "STALLED: ..." and nothing is
+//     published until frames return; a calibration file with a bad or
+//     missing key, or cameras whose image size differs from the
+//     calibration's: exit status 2 naming the file and key, or both sizes.
 //   bad datagram (size, magic, version, flags, frame, NaN, range, behind the
 //     head, clock skew, a 9th target while 8 are active, sequence or time
 //     going back for its target): dropped, counted per reason, logged at most
@@ -148,6 +176,30 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
   spdlog::info("stereo: {}; {} colour class(es)", src.frames->describe(), config.stereo.target_hsv.size() / 6);
 }
 
+/// The options of the stereo sources (camera, render).
+struct StereoCli {
+  std::string left_source, right_source;
+  bool side_by_side = false, fixed_cameras = false;
+  double stall_after_s = -1.0, stall_for_s = 0.0;
+};
+
+void add_stereo_options(CLI::App& app, StereoCli& st) {
+  app.add_option("--left", st.left_source,
+                 "camera: the left camera, /dev/videoN | video file | folder of images (overrides stereo.left_source)");
+  app.add_option("--right", st.right_source, "camera: the right camera, the same kinds (overrides stereo.right_source)");
+  app.add_flag("--side-by-side", st.side_by_side, "camera: --left's frames hold left | right side by side");
+  app.add_flag("--fixed-cameras", st.fixed_cameras,
+               "camera: the cameras do not move with the head (videos of a fixed rig): posed at model.q_initial_rad "
+               "instead of the joint state");
+  app.add_option("--camera-stall-after", st.stall_after_s,
+                 "render, fault injection: the cameras deliver nothing from this time after the start [s] (a stalled "
+                 "or unplugged camera), for --camera-stall-for seconds, then frames return")
+      ->check(CLI::Range(0.0, 86400.0));
+  app.add_option("--camera-stall-for", st.stall_for_s, "render, fault injection: the stall's length [s]")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 86400.0));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -155,7 +207,8 @@ int main(int argc, char** argv) {
 
   CLI::App app{
       "vision_gateway: publishes the target observations (gaze/target_observation) from the vision computer's UDP "
-      "datagrams, the simulated camera or a recorded log; the true target (gaze/target_truth) in simulation."};
+      "datagrams, the stereo front end on two cameras (camera) or on the rendered stereo camera (render), the 3-D "
+      "simulated camera (sim) or a recorded log; the true target (gaze/target_truth) in simulation."};
   app.set_version_flag("--version", gaze::version_line("vision_gateway"));
   std::string config_path = default_config();
   std::string source;
@@ -172,23 +225,8 @@ int main(int argc, char** argv) {
   gaze::service::add_model_option(app, model);
   app.add_option("--source", source, "observation source (default: vision_gateway.source)")
       ->check(CLI::IsMember({"sim", "udp", "replay", "camera", "render"}));
-  std::string left_source, right_source;
-  bool side_by_side = false, fixed_cameras = false;
-  app.add_option("--left", left_source,
-                 "camera: the left camera, /dev/videoN | video file | folder of images (overrides stereo.left_source)");
-  app.add_option("--right", right_source, "camera: the right camera, the same kinds (overrides stereo.right_source)");
-  double stall_after_s = -1.0, stall_for_s = 0.0;
-  app.add_option("--camera-stall-after", stall_after_s,
-                 "render, fault injection: the cameras deliver nothing from this time after the start [s] (a stalled "
-                 "or unplugged camera), for --camera-stall-for seconds, then frames return")
-      ->check(CLI::Range(0.0, 86400.0));
-  app.add_option("--camera-stall-for", stall_for_s, "render, fault injection: the stall's length [s]")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 86400.0));
-  app.add_flag("--side-by-side", side_by_side, "camera: --left's frames hold left | right side by side");
-  app.add_flag("--fixed-cameras", fixed_cameras,
-               "camera: the cameras do not move with the head (videos of a fixed rig): posed at model.q_initial_rad "
-               "instead of the joint state");
+  StereoCli st;
+  add_stereo_options(app, st);
   app.add_option("--udp-port", udp_port, "udp: port to receive on (default: vision_gateway.udp_port)")
       ->check(CLI::Range(1, 65535));
   app.add_option("--trajectory", trajectory,
@@ -236,9 +274,9 @@ int main(int argc, char** argv) {
   if (source != "camera" && (given("--left") || given("--right") || given("--side-by-side") || given("--fixed-cameras"))) {
     spdlog::warn("--left/--right/--side-by-side/--fixed-cameras apply to --source camera only");
   }
-  if (!left_source.empty()) config.stereo.left_source = left_source;
-  if (!right_source.empty()) config.stereo.right_source = right_source;
-  if (side_by_side) config.stereo.side_by_side = true;
+  if (!st.left_source.empty()) config.stereo.left_source = st.left_source;
+  if (!st.right_source.empty()) config.stereo.right_source = st.right_source;
+  if (st.side_by_side) config.stereo.side_by_side = true;
   if (source != "udp" && given("--udp-port")) spdlog::warn("--udp-port applies to --source udp only");
   if (source != "replay" && given("--replay")) spdlog::warn("--replay applies to --source replay only");
 
@@ -256,12 +294,12 @@ int main(int argc, char** argv) {
     } else if (source == "sim") {
       src.timed = make_sim(config, trajectory, extra_targets, base_motion, src);
     } else if (source == "render" || source == "camera") {
-      make_stereo(config, source, fixed_cameras, trajectory, extra_targets, base_motion, src);
-      if (stall_after_s >= 0.0) {
+      make_stereo(config, source, st.fixed_cameras, trajectory, extra_targets, base_motion, src);
+      if (st.stall_after_s >= 0.0) {
         if (src.render == nullptr) fail_start("--camera-stall-after applies to --source render only");
-        src.render->stall(stall_after_s, stall_for_s);
-        spdlog::warn("fault injection: the cameras stall {:.2f} s after the start, for {:.2f} s", stall_after_s,
-                     stall_for_s);
+        src.render->stall(st.stall_after_s, st.stall_for_s);
+        spdlog::warn("fault injection: the cameras stall {:.2f} s after the start, for {:.2f} s", st.stall_after_s,
+                     st.stall_for_s);
       }
     } else {
       std::string path = replay_path;

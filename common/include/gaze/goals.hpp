@@ -168,13 +168,18 @@ struct GoalParams {
   double saccade_settle_s = 0.1;      ///< the profile's feedback goes on this long after its end [s]
   double saccade_lead_s = 0.04;       ///< feed-forward: the profile's speed at t + lead (0: its mean over the period) [s]
   VecJ saccade_priority;         ///< IK priority weights during a saccade (neck heavy: eyes lead); empty = the normal ones
-  // Pixels: the camera's pinhole model (rectified), for LOOK_AT_PIXEL
+  // Pixels, for LOOK_AT_PIXEL: the left camera of the configuration's stereo
+  // calibration (section stereo; set by the loader from stereo.calibration).
+  // A mono pixel is undistorted with lens_distortion; a stereo pair is of the
+  // rectified images (focal_length_px, stereo_baseline_m).
   double image_width_px = 640.0;
   double image_height_px = 480.0;
   double focal_length_px = 500.0;
   double principal_u_px = 320.0;
   double principal_v_px = 240.0;
   double stereo_baseline_m = 0.093;  ///< between the rectified cameras of a stereo pixel pair [m]
+  std::array<double, 5> lens_distortion{};  ///< k1, k2, p1, p2, k3 of the left camera (OpenCV's model) [-]
+  double focal_length_v_px = 0.0;            ///< fy [px]; 0: focal_length_px
 };
 
 /// Joints to lock, by name: "neck" (every joint whose name has no "eye"),
