@@ -6,3 +6,11 @@ add_executable(gaze_calibrate gaze_calibrate.cpp)
 target_include_directories(gaze_calibrate SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(gaze_calibrate PRIVATE gaze_core CLI11::CLI11 opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs)
 install(TARGETS gaze_calibrate RUNTIME DESTINATION bin)
+
+# gaze_locate: the vision gateway's detection and triangulation offline, over
+# image folders or videos, to CSV (docs/VISION-locate.md). vision_stereo gives
+# detector_params (the configuration's stereo section) and the detector; no DDS.
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs videoio)
+add_executable(gaze_locate gaze_locate.cpp)
+target_link_libraries(gaze_locate PRIVATE vision_stereo gaze_core CLI11::CLI11 opencv_core opencv_imgcodecs opencv_videoio)
+install(TARGETS gaze_locate RUNTIME DESTINATION bin)
