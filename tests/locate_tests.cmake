@@ -14,3 +14,11 @@ target_compile_definitions(gaze_locate_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_S
 add_dependencies(gaze_locate_test gaze_locate)
 gtest_discover_tests(gaze_locate_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 120)
+
+# The regression side of the image-decoding fuzz harness (tests/fuzz/): the
+# malformed inputs of image_inputs.hpp through cv::imdecode and the detector.
+add_executable(image_decode_seeds fuzz/image_decode_seeds.cpp)
+target_include_directories(image_decode_seeds PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
+target_link_libraries(image_decode_seeds PRIVATE gaze_vision gaze_vision_render opencv_imgcodecs GTest::gtest)
+gtest_discover_tests(image_decode_seeds WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 120)
