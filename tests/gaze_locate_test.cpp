@@ -9,6 +9,7 @@
 #include "gaze/kinematics.hpp"
 #include "gaze/stereo_camera.hpp"
 #include "gaze/vision/stereo_renderer.hpp"
+#include "fuzz/image_inputs.hpp"
 #include "support/command.hpp"
 
 #include <gtest/gtest.h>
@@ -268,13 +269,21 @@ TEST_F(GazeLocate, SideBySideFolder) {
   }
 }
 
-// A truncated PNG in the middle: a blank row (bad_frame) and a counted
-// rejection; the frames after it are located as before.
+// A truncated PNG and a PNG declaring 40000x40000 pixels in the middle: a
+// blank row (bad_frame) each and a counted rejection; the frames after them
+// are located as before.
 TEST_F(GazeLocate, CorruptPngGivesABlankRowAndACountedRejection) {
   const std::string d = copy_sequence("corrupt");
   const std::string victim = d + "/left/010.png";
   const auto size = fs::file_size(victim);
   fs::resize_file(victim, size / 3);
+  {  // and a right image whose header declares 40000x40000 (cv::imread throws)
+    std::vector<uint8_t> png;
+    cv::imencode(".png", cv::imread(d + "/right/012.png"), png);
+    png = gaze::vision::fuzz::png_with_size(png, 40000, 40000);
+    std::ofstream f(d + "/right/012.png", std::ios::binary | std::ios::trunc);
+    f.write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));
+  }
   const CommandResult r = locate("--calibration " + path("calibration.yml") + " --left " + d + "/left --right " + d +
                                  "/right --target 0 --output " + d + "/out.csv");
   ASSERT_EQ(r.status, 0) << r.output;
@@ -285,8 +294,12 @@ TEST_F(GazeLocate, CorruptPngGivesABlankRowAndACountedRejection) {
   EXPECT_TRUE(rows[9].found);
   EXPECT_TRUE(rows[11].found);
   EXPECT_LT((rows[11].p - *truth(11)).norm(), 0.01);
-  EXPECT_NE(r.output.find("1 undecodable"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("bad_frame 1"), std::string::npos) << r.output;
+  EXPECT_FALSE(rows[12].found);
+  EXPECT_EQ(rows[12].reject, "bad_frame");
+  EXPECT_TRUE(rows[13].found);
+  EXPECT_NE(r.output.find("2 undecodable"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("bad_frame 2"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("CV_IO_MAX_IMAGE_PIXELS"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("010.png"), std::string::npos) << r.output;
 }
 

@@ -7,7 +7,7 @@
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 add_executable(gaze_locate_test gaze_locate_test.cpp)
 target_include_directories(gaze_locate_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(gaze_locate_test PRIVATE gaze_vision_render gaze_core opencv_core opencv_imgproc opencv_imgcodecs
+target_link_libraries(gaze_locate_test PRIVATE gaze_vision gaze_vision_render gaze_core opencv_core opencv_imgproc opencv_imgcodecs
                       GTest::gtest_main)
 target_compile_definitions(gaze_locate_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            GAZE_LOCATE="$<TARGET_FILE:gaze_locate>")
@@ -21,4 +21,11 @@ add_executable(image_decode_seeds fuzz/image_decode_seeds.cpp)
 target_include_directories(image_decode_seeds PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
 target_link_libraries(image_decode_seeds PRIVATE gaze_vision gaze_vision_render opencv_imgcodecs GTest::gtest)
 gtest_discover_tests(image_decode_seeds WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 120)
+
+# The vision gateway's CameraPairSource on image folders (in-process, no DDS).
+add_executable(camera_pair_source_test camera_pair_source_test.cpp)
+target_include_directories(camera_pair_source_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(camera_pair_source_test PRIVATE vision_stereo opencv_imgcodecs GTest::gtest_main)
+gtest_discover_tests(camera_pair_source_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 120)

@@ -75,7 +75,13 @@ struct CameraPairSource::Input {
         ended = true;
         return false;
       }
-      out = cv::imread(files[next_file++], cv::IMREAD_COLOR);
+      try {
+        out = cv::imread(files[next_file++], cv::IMREAD_COLOR);
+      } catch (const cv::Exception&) {
+        // A header that declares more pixels than OpenCV allows (2^30) throws
+        // out of cv::imread: undecodable like any other (counted bad frame).
+        out.release();
+      }
       return true;
     }
     if (!cap.read(out)) {
