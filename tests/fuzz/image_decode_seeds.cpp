@@ -16,7 +16,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include <chrono>
 #include <cstdio>
+#include <iterator>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -117,9 +119,21 @@ TEST(ImageDecode, AHugeDeclaredSizeIsRefusedWithAnException) {
   EXPECT_TRUE(cv::imdecode(fz::png_with_size(frame_png, 8192, 8192), cv::IMREAD_COLOR).empty());
 }
 
+/// The seed corpus: the malformed set of the full frame and of a 160x120
+/// crop around the ball (prefix small_: inputs of a few kB, which the fuzzer
+/// mutates much faster, -max_len=16384 in scripts/run-fuzz-image.sh; and the
+/// size of the harness's calibration).
 int write_seeds(const std::string& dir) {
   int n = 0;
-  for (const fz::ImageInput& in : fz::malformed_images(rendered_frame())) {
+  const cv::Mat frame = rendered_frame();
+  std::vector<fz::ImageInput> inputs = fz::malformed_images(frame);
+  cv::Mat crop;
+  frame(cv::Rect(240, 170, 160, 120)).copyTo(crop);
+  for (fz::ImageInput& in : fz::malformed_images(crop)) {
+    in.name = "small_" + in.name;
+    inputs.push_back(std::move(in));
+  }
+  for (const fz::ImageInput& in : inputs) {
     std::ofstream out(dir + "/" + in.name, std::ios::binary | std::ios::trunc);
     out.write(reinterpret_cast<const char*>(in.bytes.data()), static_cast<std::streamsize>(in.bytes.size()));
     if (!out) {
@@ -132,9 +146,30 @@ int write_seeds(const std::string& dir) {
   return 0;
 }
 
+/// Replays files (e.g. a fuzzer's artifact) through the path on the built-in
+/// calibration, with the time of each: `image_decode_seeds --check FILE...`.
+int check_files(int argc, char** argv) {
+  const gaze::StereoCalibration cal = gaze::default_stereo_calibration();
+  gaze::vision::StereoDetector det(cal, gaze::vision::DetectorParams{});
+  cv::Mat work(cal.left.height_px, cal.left.width_px, CV_8UC3);
+  int bad = 0;
+  for (int i = 2; i < argc; ++i) {
+    std::ifstream f(argv[i], std::ios::binary);
+    const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    const auto t0 = std::chrono::steady_clock::now();
+    const fz::DecodeCheck c = fz::check_image_bytes(bytes.data(), bytes.size(), det, work);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("%s: %zu bytes, %s %dx%d, %.3f s%s%s\n", argv[i], bytes.size(), fz::to_string(c.outcome), c.cols,
+                c.rows, s, c.violation.empty() ? "" : ", VIOLATED: ", c.violation.c_str());
+    bad += c.violation.empty() ? 0 : 1;
+  }
+  return bad == 0 ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc >= 3 && std::strcmp(argv[1], "--check") == 0) return check_files(argc, argv);
   if (argc == 3 && std::strcmp(argv[1], "--write-seeds") == 0) return write_seeds(argv[2]);
   ::testing::InitGoogleTest(&argc, argv);
   return RUN_ALL_TESTS();
