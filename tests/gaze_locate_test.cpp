@@ -16,7 +16,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -267,6 +269,40 @@ TEST_F(GazeLocate, SideBySideFolder) {
     EXPECT_EQ(a[i].found, b[i].found) << i;
     EXPECT_LT((a[i].p - b[i].p).norm(), 1e-9) << i;
   }
+}
+
+// Two video files (Motion-JPEG AVI, OpenCV's own writer and reader): the same
+// frames are found, within the same bound (the JPEG quality 95 moves the
+// centroids by well under the 0.3 px of the covariance). Skipped only if this
+// OpenCV cannot write MJPG AVI at all.
+TEST_F(GazeLocate, TwoVideoFiles) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir_ / "left")) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  for (const char* side : {"left", "right"}) {
+    cv::VideoWriter w(path(std::string(side) + ".avi"), cv::CAP_OPENCV_MJPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+                      20.0, cv::Size(640, 480));
+    if (!w.isOpened()) GTEST_SKIP() << "no MJPG AVI writer in this OpenCV";
+    w.set(cv::VIDEOWRITER_PROP_QUALITY, 95);
+    for (const std::string& n : names) w.write(cv::imread((dir_ / side / n).string()));
+  }
+  const CommandResult r = locate("--calibration " + path("calibration.yml") + " --left " + path("left.avi") +
+                                 " --right " + path("right.avi") + " --target 0 --output " + path("video.csv"));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::vector<Row> rows = parse_csv(path("video.csv"));
+  ASSERT_EQ(rows.size(), static_cast<size_t>(kFrames)) << r.output;
+  double max_ratio = 0.0;
+  for (int k = 0; k < kFrames; ++k) {
+    const Row& row = rows[static_cast<size_t>(k)];
+    ASSERT_EQ(row.found, truth(k).has_value()) << "frame " << k << ": " << row.reject;
+    if (!row.found) continue;
+    for (int i = 0; i < 3; ++i) {
+      const double e = std::abs(row.p(i) - (*truth(k))(i));
+      EXPECT_LT(e, 3.0 * row.sigma(i)) << "frame " << k << " axis " << i;
+      max_ratio = std::max(max_ratio, e / row.sigma(i));
+    }
+  }
+  std::printf("gaze_locate on MJPG video: max |error|/sigma per axis %.2f\n", max_ratio);
 }
 
 // A truncated PNG and a PNG declaring 40000x40000 pixels in the middle: a

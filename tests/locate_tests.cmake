@@ -4,10 +4,10 @@
 # truth is known (no DDS); CameraPairSource on image folders in-process; the
 # image-decoding path (cv::imdecode -> StereoDetector) on malformed images,
 # the regression side of tests/fuzz/image_decode_fuzz.cpp.
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 add_executable(gaze_locate_test gaze_locate_test.cpp)
 target_include_directories(gaze_locate_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(gaze_locate_test PRIVATE gaze_vision gaze_vision_render gaze_core opencv_core opencv_imgproc opencv_imgcodecs
+target_link_libraries(gaze_locate_test PRIVATE gaze_vision gaze_vision_render gaze_core opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio
                       GTest::gtest_main)
 target_compile_definitions(gaze_locate_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            GAZE_LOCATE="$<TARGET_FILE:gaze_locate>")
