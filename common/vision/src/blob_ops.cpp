@@ -44,10 +44,7 @@ inline bool pixel_in(const HsvTables& t, const ColourClass& c, int b, int g, int
   return c.h_lo <= c.h_hi ? (h >= c.h_lo && h <= c.h_hi) : (h >= c.h_lo || h <= c.h_hi);
 }
 
-}  // namespace
-
-void bgr_to_hsv(int b, int g, int r, int& h, int& s, int& v) {
-  static const HsvTables& t = tables();
+inline void hsv_of(const HsvTables& t, int b, int g, int r, int& h, int& s, int& v) {
   v = std::max(b, std::max(g, r));
   const int diff = v - std::min(b, std::min(g, r));
   s = (diff * t.sdiv[static_cast<size_t>(v)] + (1 << (kHsvShift - 1))) >> kHsvShift;
@@ -56,6 +53,10 @@ void bgr_to_hsv(int b, int g, int r, int& h, int& s, int& v) {
   h = (h * t.hdiv[static_cast<size_t>(diff)] + (1 << (kHsvShift - 1))) >> kHsvShift;
   h += h < 0 ? 180 : 0;
 }
+
+}  // namespace
+
+void bgr_to_hsv(int b, int g, int r, int& h, int& s, int& v) { hsv_of(tables(), b, g, r, h, s, v); }
 
 bool in_class(const ColourClass& c, int h, int s, int v) {
   if (v < c.v_lo || v > c.v_hi || s < c.s_lo || s > c.s_hi) return false;
@@ -75,12 +76,13 @@ void threshold(const cv::Mat& bgr, const ColourClass& c, const cv::Rect& rect, c
 
 void CoarseLut::init(const ColourClass* classes, int n) {
   table_.assign(size_t{1} << 15, 0);
+  const HsvTables& t = tables();
   for (int b = 0; b < 256; ++b) {
     for (int g = 0; g < 256; ++g) {
       uint8_t* row = table_.data() + (((b >> 3) << 10) | ((g >> 3) << 5));
       for (int r = 0; r < 256; ++r) {
         int h = 0, s = 0, v = 0;
-        bgr_to_hsv(b, g, r, h, s, v);
+        hsv_of(t, b, g, r, h, s, v);
         uint8_t bits = 0;
         for (int k = 0; k < n; ++k) {
           if (in_class(classes[k], h, s, v)) bits = static_cast<uint8_t>(bits | (1u << k));
