@@ -420,6 +420,32 @@ TEST(StereoDetector, FollowsAMovingBallInTheRoiWithItsOwnPrediction) {
   EXPECT_EQ(det.counters().full_searches, 1u);
 }
 
+TEST(StereoDetector, ConstantVelocityPredictionFindsAFastBallThatTheLastPositionWouldMiss) {
+  const StereoCalibration c = gaze::default_stereo_calibration();
+  DetectorParams params;
+  params.roi_half_px = 8;  // window half-size 8 + 2 r = 28 px around the prediction
+  StereoDetector det(c, params);
+  // 0.12 m per frame at 1 m: 60 px per frame, the ball 10 px in radius.
+  std::vector<bool> found, roi;
+  for (int f = 0; f < 8; ++f) {
+    const Eigen::Vector3d centre(-0.45 + 0.12 * f, 0.0, 1.0);
+    cv::Mat l, r;
+    gaze::test::render_pair(c, {Ball{centre, 0.02, gaze::test::red()}}, static_cast<uint32_t>(200 + f), l, r);
+    StereoPoint pt;
+    found.push_back(det.detect(l, r, &pt, 1) == 1);
+    roi.push_back(pt.roi);
+    if (found.back()) {
+      EXPECT_LT((pt.p_left_m - centre).norm(), error_bound_m(centre, c)) << f;
+    }
+  }
+  // 0: full search; 1, 2: one detection only, the window at the last position
+  // misses; 3: lost for lost_after_frames (2), full search; 4..7: the velocity
+  // from frames 0 and 3 puts the window on the ball.
+  EXPECT_EQ(found, (std::vector<bool>{true, false, false, true, true, true, true, true}));
+  EXPECT_EQ(roi, (std::vector<bool>{false, false, false, false, true, true, true, true}));
+  EXPECT_EQ(det.counters().full_searches, 2u);
+}
+
 TEST(StereoDetector, FullSearchAfterLostForLostAfterFrames) {
   const StereoCalibration c = gaze::default_stereo_calibration();
   DetectorParams params;
