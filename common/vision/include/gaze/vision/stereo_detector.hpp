@@ -7,11 +7,19 @@
 /// Per frame pair and colour class (one class = one target id):
 ///   1. HSV threshold (hue ranges may wrap: h_lo > h_hi, e.g. red 170..10),
 ///      in a region of interest around the predicted blob, or the full frame
-///      when the target is lost;
-///   2. morphological opening then closing; connected components;
+///      when the target is lost: first on every second pixel and row (a
+///      colour table that may only over-report), then, exactly (as
+///      cv::cvtColor + cv::inRange), in a window around each candidate,
+///      widened until no blob is cut by a window edge (so the region of
+///      interest and the full frame give the same blob);
+///   2. morphological opening then closing (OpenCV's elliptical kernels);
+///      8-connected components;
 ///   3. blob selection: area in [min_area_px, max_area_px], circularity
-///      4 pi A / P^2 >= min_circularity; of several, the one nearest the
-///      prediction; sub-pixel centroid (intensity moments of the mask);
+///      4 pi A / P^2 >= min_circularity (A and P of the outer contour, as
+///      cv::contourArea and cv::arcLength); a blob touching the image border
+///      is not taken (its centroid would be biased: kBorder when it was the
+///      only one); of several, the one nearest the prediction; sub-pixel
+///      centroid (moments of the binary mask);
 ///   4. the same blob in both images: epipolar distance (pixels, on
 ///      undistorted points) <= max_epipolar_px, disparity in bounds; a pair
 ///      that disagrees is rejected and counted;
