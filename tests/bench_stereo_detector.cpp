@@ -5,6 +5,8 @@
 //
 //  BM_Detect/full/<classes>  the full-frame search every frame (reset() before each detect)
 //  BM_Detect/roi/<classes>   the region of interest (the detector's own track)
+//  BM_Detect/clutter_full/3  the worst case: both images 8 x 8 px blocks of random
+//                            colour (no ball), the full-frame search every frame
 //
 // Each iteration is timed with std::chrono::steady_clock (wall: p50_us, p99_us,
 // max_us) and with the thread's CPU clock (CLOCK_THREAD_CPUTIME_ID: cpu_p50_us,
@@ -17,6 +19,7 @@
 #include <benchmark/benchmark.h>
 
 #include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -39,7 +42,7 @@ double quantile(std::vector<double>& v, double f) {
   return v[std::min(v.size() - 1, static_cast<size_t>(f * static_cast<double>(v.size())))];
 }
 
-void BM_Detect(benchmark::State& state, bool roi, int classes) {
+void BM_Detect(benchmark::State& state, bool roi, int classes, bool clutter = false) {
   cv::setNumThreads(1);
   const gaze::StereoCalibration cal = gaze::default_stereo_calibration();
   DetectorParams params;
@@ -51,6 +54,13 @@ void BM_Detect(benchmark::State& state, bool roi, int classes) {
   }
   cv::Mat l, r;
   gaze::test::render_pair(cal, balls, 42, l, r);
+  if (clutter) {  // 8 x 8 px blocks of uniformly random colour: thousands of candidates
+    cv::Mat small(480 / 8, 640 / 8, CV_8UC3);
+    cv::randu(small, cv::Scalar::all(0), cv::Scalar::all(256));
+    cv::resize(small, l, l.size(), 0, 0, cv::INTER_NEAREST);
+    cv::randu(small, cv::Scalar::all(0), cv::Scalar::all(256));
+    cv::resize(small, r, r.size(), 0, 0, cv::INTER_NEAREST);
+  }
   StereoDetector det(cal, params);
   std::array<StereoPoint, 3> pts;
   for (int i = 0; i < 20; ++i) det.detect(l, r, pts.data(), 3);  // warm-up
@@ -73,13 +83,14 @@ void BM_Detect(benchmark::State& state, bool roi, int classes) {
   state.counters["cpu_p50_us"] = quantile(cpu, 0.5);
   state.counters["cpu_p99_us"] = quantile(cpu, 0.99);
   state.counters["points_per_frame"] = static_cast<double>(found) / static_cast<double>(us.size());
-  if (found != classes * static_cast<int>(us.size())) state.SkipWithError("a ball was not found");
+  if (!clutter && found != classes * static_cast<int>(us.size())) state.SkipWithError("a ball was not found");
 }
 
 BENCHMARK_CAPTURE(BM_Detect, full/1, false, 1)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Detect, roi/1, true, 1)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Detect, full/3, false, 3)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Detect, roi/3, true, 3)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Detect, clutter_full/3, false, 3, true)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

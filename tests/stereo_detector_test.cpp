@@ -74,6 +74,9 @@ TEST(StereoDetectorOps, HsvAndThresholdMatchOpenCvOnEveryColour) {
       if (in_lut && (p[0] & 7) == 0 && (p[1] & 7) == 0 && (p[2] & 7) == 0) ++cells;
     }
     EXPECT_EQ(missed, 0) << classes[k].name;
+    cv::Mat with_lut(all.size(), CV_8UC1);
+    detail::threshold(all, classes[k], lut, static_cast<int>(k), cv::Rect(0, 0, all.cols, all.rows), with_lut);
+    EXPECT_EQ(cv::countNonZero(with_lut != exact), 0) << classes[k].name << " (with the table)";
     const double exact_fraction = cv::countNonZero(exact) / static_cast<double>(1 << 24);
     EXPECT_LT(static_cast<double>(cells) / 32768.0, exact_fraction * 1.6 + 0.01) << classes[k].name << " exact " << exact_fraction;
   }
@@ -582,6 +585,44 @@ TEST(StereoDetector, EpipolarAndDisparityViolationsAreRejectedAndCounted) {
   // The same pair with the limit back: found (so the rejection was the limit's).
   StereoDetector ok_det(c, DetectorParams{});
   EXPECT_EQ(ok_det.detect(l, r, &pt, 1), 1);
+}
+
+TEST(StereoDetector, RandomImagesAreSurvivedAndEveryClassFrameIsAccountedFor) {
+  const StereoCalibration c = gaze::test::distorted_rotated_calibration();
+  DetectorParams params;
+  params.classes = gaze::test::three_classes();
+  StereoDetector det(c, params);
+  std::mt19937 rng(3);
+  cv::Mat l(480, 640, CV_8UC3), r(480, 640, CV_8UC3);
+  std::array<StereoPoint, 3> pts;
+  int points = 0;
+  for (int f = 0; f < 20; ++f) {
+    // Uniform noise, blocky noise (blobs of every size and colour), stripes.
+    cv::randu(l, cv::Scalar::all(0), cv::Scalar::all(256));
+    cv::randu(r, cv::Scalar::all(0), cv::Scalar::all(256));
+    if (f % 3 == 1) {
+      cv::Mat small_l(480 / 8, 640 / 8, CV_8UC3), small_r(480 / 8, 640 / 8, CV_8UC3);
+      cv::randu(small_l, cv::Scalar::all(0), cv::Scalar::all(256));
+      cv::randu(small_r, cv::Scalar::all(0), cv::Scalar::all(256));
+      cv::resize(small_l, l, l.size(), 0, 0, cv::INTER_NEAREST);
+      cv::resize(small_r, r, r.size(), 0, 0, cv::INTER_NEAREST);
+    } else if (f % 3 == 2) {
+      for (int x = 0; x < 640; x += 16) cv::line(l, {x, 0}, {x, 479}, cv::Scalar(30, 30, 200), 3);
+    }
+    const int n = det.detect(l, r, pts.data(), 3);
+    ASSERT_GE(n, 0);
+    ASSERT_LE(n, 3);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_TRUE(pts[static_cast<size_t>(i)].p_left_m.allFinite());
+      EXPECT_GT(pts[static_cast<size_t>(i)].p_left_m.z(), 0.0);
+    }
+    points += n;
+  }
+  const DetectorCounters& k = det.counters();
+  uint64_t rejected = 0;
+  for (uint64_t v : k.rejected) rejected += v;
+  EXPECT_EQ(k.points + rejected, 20u * 3u);  // every class-frame: a point or a counted reason
+  EXPECT_EQ(k.points, static_cast<uint64_t>(points));
 }
 
 // ---------------------------------------------------------------- parameters

@@ -101,6 +101,19 @@ void coarse_bits(const cv::Mat& bgr, const CoarseLut& lut, const cv::Rect& r, cv
   }
 }
 
+void threshold(const cv::Mat& bgr, const ColourClass& c, const CoarseLut& lut, int bit, const cv::Rect& rect,
+               cv::Mat& mask) {
+  const HsvTables& t = tables();
+  const auto b = static_cast<uint8_t>(1u << bit);
+  for (int y = rect.y; y < rect.y + rect.height; ++y) {
+    const uint8_t* p = bgr.ptr<uint8_t>(y) + 3 * rect.x;
+    uint8_t* m = mask.ptr<uint8_t>(y);
+    for (int x = rect.x; x < rect.x + rect.width; ++x, p += 3) {
+      m[x] = (lut.bits(p[0], p[1], p[2]) & b) != 0 && pixel_in(t, c, p[0], p[1], p[2]) ? 255 : 0;
+    }
+  }
+}
+
 void bit_mask(const cv::Mat& bits, int bit, const cv::Rect& r, cv::Mat& mask) {
   const auto b = static_cast<uint8_t>(1u << bit);
   for (int y = r.y; y < r.y + r.height; ++y) {

@@ -183,12 +183,12 @@ struct StereoDetector::Impl {
   Impl(const StereoCalibration& cal, const DetectorParams& p);
 
   /// Blobs of class `c` found in `rect` of `img` (grown until no blob is cut by a window edge).
-  void process_window(const cv::Mat& img, const ColourClass& c, cv::Rect rect);
+  void process_window(const cv::Mat& img, size_t k, cv::Rect rect);
   /// Blobs of class k in r: a coarse pass on every second pixel and row, then
   /// the full resolution in a window around each coarse candidate.
   void search(const cv::Mat& img, int side, size_t k, const cv::Rect& r, bool whole);
   bool select(const Eigen::Vector2d* pred, Blob& out, DetectReject& why) const;
-  const cv::Mat& pipeline(const cv::Mat& img, const ColourClass& c, const cv::Rect& rect);
+  const cv::Mat& pipeline(const cv::Mat& img, size_t k, const cv::Rect& rect);
   bool incomplete(const Component& c, const cv::Rect& rect, const cv::Size& img) const;
   bool predict(size_t k, int side, uint64_t frame, const Eigen::Matrix3d& R, const Eigen::Vector3d& T,
                Eigen::Vector2d& uv, double& half_px) const;
@@ -229,8 +229,8 @@ StereoDetector::Impl::Impl(const StereoCalibration& c, const DetectorParams& p)
   coarse_labels.init(small);
 }
 
-const cv::Mat& StereoDetector::Impl::pipeline(const cv::Mat& img, const ColourClass& c, const cv::Rect& rect) {
-  detail::threshold(img, c, rect, mask);
+const cv::Mat& StereoDetector::Impl::pipeline(const cv::Mat& img, size_t k, const cv::Rect& rect) {
+  detail::threshold(img, params.classes[k], lut, static_cast<int>(k), rect, mask);
   cv::Mat* cur = &mask;
   if (open.radius() > 0) {
     open.erode(*cur, tmp_a, rect);
@@ -252,7 +252,7 @@ bool StereoDetector::Impl::incomplete(const Component& c, const cv::Rect& r, con
          (r.y + r.height < img.height && r.y + r.height - 1 - c.y1 < m);
 }
 
-void StereoDetector::Impl::process_window(const cv::Mat& img, const ColourClass& cls, cv::Rect rect) {
+void StereoDetector::Impl::process_window(const cv::Mat& img, size_t cls, cv::Rect rect) {
   const cv::Size size = img.size();
   const int grow_trigger = std::max(1, static_cast<int>(params.min_area_px / 4.0));
   const cv::Mat* final_mask = nullptr;
@@ -312,7 +312,7 @@ void StereoDetector::Impl::search(const cv::Mat& img, int side, size_t k, const 
     if (cc.area >= min_points && cc.area <= max_points) ++windows;
   }
   if (windows > kMaxWindows) {
-    process_window(img, params.classes[k], r);
+    process_window(img, k, r);
     return;
   }
   const int m = margin_px + 2;
@@ -320,7 +320,7 @@ void StereoDetector::Impl::search(const cv::Mat& img, int side, size_t k, const 
     const Component& cc = coarse_labels.component(c);
     if (cc.area < min_points || cc.area > max_points) continue;
     const cv::Rect w(2 * cc.x0 - 2 - m, 2 * cc.y0 - 2 - m, 2 * (cc.x1 - cc.x0) + 5 + 2 * m, 2 * (cc.y1 - cc.y0) + 5 + 2 * m);
-    process_window(img, params.classes[k], clip(w, img.size()));
+    process_window(img, k, clip(w, img.size()));
   }
 }
 

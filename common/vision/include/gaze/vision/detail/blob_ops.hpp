@@ -37,6 +37,10 @@ class CoarseLut {
  private:
   std::vector<uint8_t> table_;
 };
+/// threshold() with the table's bit `bit` of the class tested first (the
+/// same mask: the table never misses; faster where most colours are out).
+void threshold(const cv::Mat& bgr, const ColourClass& c, const CoarseLut& lut, int bit, const cv::Rect& rect,
+               cv::Mat& mask);
 /// coarse(j, i) = class bits of the pixel (2i, 2j), for (i, j) in `coarse_rect`
 /// (coarse: CV_8UC1 of ceil(W/2) x ceil(H/2)).
 void coarse_bits(const cv::Mat& bgr, const CoarseLut& lut, const cv::Rect& coarse_rect, cv::Mat& coarse);
