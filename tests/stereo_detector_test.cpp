@@ -587,6 +587,28 @@ TEST(StereoDetector, EpipolarAndDisparityViolationsAreRejectedAndCounted) {
   EXPECT_EQ(ok_det.detect(l, r, &pt, 1), 1);
 }
 
+TEST(StereoDetector, UsesTheExtrinsicsOfTheExposure) {
+  // Two-eye head: the right eye panned by 0.04 rad and tilted by 0.02 rad
+  // relative to the calibrated pose at this exposure (StereoPoses::R, T).
+  const StereoCalibration c = gaze::default_stereo_calibration();
+  const Eigen::Matrix3d R = (Eigen::AngleAxisd(0.04, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  const Eigen::Vector3d T = -R * Eigen::Vector3d(0.093, 0.0, 0.0);
+  const Eigen::Vector3d centre(0.05, 0.02, 1.1);
+  cv::Mat l, r;
+  gaze::test::render_pair(c, R, T, {Ball{centre, 0.03, gaze::test::red()}}, 30, l, r);
+  StereoDetector det(c, DetectorParams{});
+  StereoPoint pt;
+  ASSERT_EQ(det.detect(l, r, R, T, &pt, 1), 1) << to_string(det.last_reject(0));
+  EXPECT_LT((pt.p_left_m - centre).norm(), error_bound_m(centre, c));
+  EXPECT_LT(pt.epipolar_px, 0.5);
+  // With the calibration's own (parallel) extrinsics the same pair is off its epipolar line.
+  det.reset();
+  EXPECT_EQ(det.detect(l, r, &pt, 1), 0);
+  EXPECT_EQ(det.last_reject(0), DetectReject::kEpipolar);
+}
+
 TEST(StereoDetector, RandomImagesAreSurvivedAndEveryClassFrameIsAccountedFor) {
   const StereoCalibration c = gaze::test::distorted_rotated_calibration();
   DetectorParams params;

@@ -182,7 +182,7 @@ cv::Rect clip(const cv::Rect& r, const cv::Size& s) { return r & cv::Rect(0, 0, 
 struct StereoDetector::Impl {
   Impl(const StereoCalibration& cal, const DetectorParams& p);
 
-  /// Blobs of class `c` found in `rect` of `img` (grown until no blob is cut by a window edge).
+  /// Blobs of class k found in `rect` of `img` (grown until no blob is cut by a window edge).
   void process_window(const cv::Mat& img, size_t k, cv::Rect rect);
   /// Blobs of class k in r: a coarse pass on every second pixel and row, then
   /// the full resolution in a window around each coarse candidate.
