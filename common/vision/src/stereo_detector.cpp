@@ -459,7 +459,7 @@ void StereoDetector::Impl::update_track(size_t k, uint64_t frame, const StereoPo
   t.external = false;  // a prediction serves one frame
   t.last = why;
   if (pt == nullptr) {
-    ++t.misses;
+    t.misses = std::min(t.misses + 1, 1 << 30);  // no overflow in a long loss
     return;
   }
   t.have_prev = t.have;
