@@ -77,6 +77,10 @@ TEST(StereoDetectorOps, HsvAndThresholdMatchOpenCvOnEveryColour) {
     cv::Mat with_lut(all.size(), CV_8UC1);
     detail::threshold(all, classes[k], lut, static_cast<int>(k), cv::Rect(0, 0, all.cols, all.rows), with_lut);
     EXPECT_EQ(cv::countNonZero(with_lut != exact), 0) << classes[k].name << " (with the table)";
+    cv::Mat bits(all.size(), CV_8UC1), from_bits(all.size(), CV_8UC1);
+    detail::exact_bits(all, classes.data(), 3, lut, cv::Rect(0, 0, all.cols, all.rows), bits);
+    detail::bit_mask(bits, static_cast<int>(k), cv::Rect(0, 0, all.cols, all.rows), from_bits);
+    EXPECT_EQ(cv::countNonZero(from_bits != exact), 0) << classes[k].name << " (exact bits)";
     const double exact_fraction = cv::countNonZero(exact) / static_cast<double>(1 << 24);
     EXPECT_LT(static_cast<double>(cells) / 32768.0, exact_fraction * 1.6 + 0.01) << classes[k].name << " exact " << exact_fraction;
   }

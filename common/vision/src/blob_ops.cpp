@@ -114,6 +114,27 @@ void threshold(const cv::Mat& bgr, const ColourClass& c, const CoarseLut& lut, i
   }
 }
 
+void exact_bits(const cv::Mat& bgr, const ColourClass* classes, int n, const CoarseLut& lut, const cv::Rect& rect,
+                cv::Mat& bits) {
+  const HsvTables& t = tables();
+  for (int y = rect.y; y < rect.y + rect.height; ++y) {
+    const uint8_t* p = bgr.ptr<uint8_t>(y) + 3 * rect.x;
+    uint8_t* q = bits.ptr<uint8_t>(y);
+    for (int x = rect.x; x < rect.x + rect.width; ++x, p += 3) {
+      const uint8_t maybe = lut.bits(p[0], p[1], p[2]);
+      uint8_t out = 0;
+      if (maybe != 0) {
+        int h = 0, s = 0, v = 0;
+        hsv_of(t, p[0], p[1], p[2], h, s, v);
+        for (int k = 0; k < n; ++k) {
+          if (((maybe >> k) & 1u) != 0 && in_class(classes[k], h, s, v)) out = static_cast<uint8_t>(out | (1u << k));
+        }
+      }
+      q[x] = out;
+    }
+  }
+}
+
 void bit_mask(const cv::Mat& bits, int bit, const cv::Rect& r, cv::Mat& mask) {
   const auto b = static_cast<uint8_t>(1u << bit);
   for (int y = r.y; y < r.y + r.height; ++y) {

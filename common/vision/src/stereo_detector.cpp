@@ -183,12 +183,12 @@ struct StereoDetector::Impl {
   Impl(const StereoCalibration& cal, const DetectorParams& p);
 
   /// Blobs of class k found in `rect` of `img` (grown until no blob is cut by a window edge).
-  void process_window(const cv::Mat& img, size_t k, cv::Rect rect);
+  void process_window(const cv::Mat& img, int side, size_t k, cv::Rect rect);
   /// Blobs of class k in r: a coarse pass on every second pixel and row, then
   /// the full resolution in a window around each coarse candidate.
   void search(const cv::Mat& img, int side, size_t k, const cv::Rect& r, bool whole);
   bool select(const Eigen::Vector2d* pred, Blob& out, DetectReject& why) const;
-  const cv::Mat& pipeline(const cv::Mat& img, size_t k, const cv::Rect& rect);
+  const cv::Mat& pipeline(const cv::Mat& img, int side, size_t k, const cv::Rect& rect);
   bool incomplete(const Component& c, const cv::Rect& rect, const cv::Size& img) const;
   bool predict(size_t k, int side, uint64_t frame, const Eigen::Matrix3d& R, const Eigen::Vector3d& T,
                Eigen::Vector2d& uv, double& half_px) const;
@@ -205,6 +205,8 @@ struct StereoDetector::Impl {
   detail::CoarseLut lut;
   std::array<cv::Mat, 2> coarse;  ///< class bits of every second pixel and row, per image
   std::array<bool, 2> coarse_ready{};
+  std::array<cv::Mat, 2> fine_bits;  ///< exact class bits of the whole image, once a frame needs them
+  std::array<bool, 2> fine_ready{};
   cv::Mat coarse_mask;
   detail::Morph open, close;
   detail::Labeler fine, coarse_labels;
@@ -221,6 +223,8 @@ StereoDetector::Impl::Impl(const StereoCalibration& c, const DetectorParams& p)
   tmp_b.create(big, CV_8UC1);
   const cv::Size small((big.width + 1) / 2, (big.height + 1) / 2);
   for (auto& m : coarse) m.create(small, CV_8UC1);
+  fine_bits[0].create(c.left.height_px, c.left.width_px, CV_8UC1);
+  fine_bits[1].create(c.right.height_px, c.right.width_px, CV_8UC1);
   lut.init(p.classes.data(), static_cast<int>(p.classes.size()));
   coarse_mask.create(small, CV_8UC1);
   open.init(p.open_px, big);
@@ -229,8 +233,12 @@ StereoDetector::Impl::Impl(const StereoCalibration& c, const DetectorParams& p)
   coarse_labels.init(small);
 }
 
-const cv::Mat& StereoDetector::Impl::pipeline(const cv::Mat& img, size_t k, const cv::Rect& rect) {
-  detail::threshold(img, params.classes[k], lut, static_cast<int>(k), rect, mask);
+const cv::Mat& StereoDetector::Impl::pipeline(const cv::Mat& img, int side, size_t k, const cv::Rect& rect) {
+  if (fine_ready[static_cast<size_t>(side)]) {
+    detail::bit_mask(fine_bits[static_cast<size_t>(side)], static_cast<int>(k), rect, mask);
+  } else {
+    detail::threshold(img, params.classes[k], lut, static_cast<int>(k), rect, mask);
+  }
   cv::Mat* cur = &mask;
   if (open.radius() > 0) {
     open.erode(*cur, tmp_a, rect);
@@ -252,12 +260,12 @@ bool StereoDetector::Impl::incomplete(const Component& c, const cv::Rect& r, con
          (r.y + r.height < img.height && r.y + r.height - 1 - c.y1 < m);
 }
 
-void StereoDetector::Impl::process_window(const cv::Mat& img, size_t cls, cv::Rect rect) {
+void StereoDetector::Impl::process_window(const cv::Mat& img, int side, size_t cls, cv::Rect rect) {
   const cv::Size size = img.size();
   const int grow_trigger = std::max(1, static_cast<int>(params.min_area_px / 4.0));
   const cv::Mat* final_mask = nullptr;
   for (int it = 0;; ++it) {
-    final_mask = &pipeline(img, cls, rect);
+    final_mask = &pipeline(img, side, cls, rect);
     cv::Rect grown = rect;
     for (int k = 1; k <= fine.count(); ++k) {
       const Component& c = fine.component(k);
@@ -312,7 +320,14 @@ void StereoDetector::Impl::search(const cv::Mat& img, int side, size_t k, const 
     if (cc.area >= min_points && cc.area <= max_points) ++windows;
   }
   if (windows > kMaxWindows) {
-    process_window(img, k, r);
+    // A cluttered image: the exact class bits of the whole image once (for
+    // every class of this frame), then one fine pass over the region.
+    if (!fine_ready[s]) {
+      detail::exact_bits(img, params.classes.data(), static_cast<int>(params.classes.size()), lut,
+                         cv::Rect(0, 0, img.cols, img.rows), fine_bits[s]);
+      fine_ready[s] = true;
+    }
+    process_window(img, side, k, r);
     return;
   }
   const int m = margin_px + 2;
@@ -320,7 +335,7 @@ void StereoDetector::Impl::search(const cv::Mat& img, int side, size_t k, const 
     const Component& cc = coarse_labels.component(c);
     if (cc.area < min_points || cc.area > max_points) continue;
     const cv::Rect w(2 * cc.x0 - 2 - m, 2 * cc.y0 - 2 - m, 2 * (cc.x1 - cc.x0) + 5 + 2 * m, 2 * (cc.y1 - cc.y0) + 5 + 2 * m);
-    process_window(img, k, clip(w, img.size()));
+    process_window(img, side, k, clip(w, img.size()));
   }
 }
 
@@ -515,6 +530,7 @@ int StereoDetector::detect(const cv::Mat& left_bgr, const cv::Mat& right_bgr, co
                          !T_m.allFinite();
   const std::array<cv::Mat, 2> img{left_bgr, right_bgr};  // headers only (no pixel copy)
   im.coarse_ready = {false, false};
+  im.fine_ready = {false, false};
   int n = 0;
   for (size_t k = 0; k < params_.classes.size(); ++k) {
     StereoPoint pt;

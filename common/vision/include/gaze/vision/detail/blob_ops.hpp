@@ -41,6 +41,10 @@ class CoarseLut {
 /// same mask: the table never misses; faster where most colours are out).
 void threshold(const cv::Mat& bgr, const ColourClass& c, const CoarseLut& lut, int bit, const cv::Rect& rect,
                cv::Mat& mask);
+/// bits(rect) = the exact class bits (bit k: classes[k], as threshold()) of
+/// each pixel, the HSV computed once for all classes.
+void exact_bits(const cv::Mat& bgr, const ColourClass* classes, int n, const CoarseLut& lut, const cv::Rect& rect,
+                cv::Mat& bits);
 /// coarse(j, i) = class bits of the pixel (2i, 2j), for (i, j) in `coarse_rect`
 /// (coarse: CV_8UC1 of ceil(W/2) x ceil(H/2)).
 void coarse_bits(const cv::Mat& bgr, const CoarseLut& lut, const cv::Rect& coarse_rect, cv::Mat& coarse);
