@@ -94,10 +94,11 @@ void CoarseLut::init(const ColourClass* classes, int n) {
 }
 
 void coarse_bits(const cv::Mat& bgr, const CoarseLut& lut, const cv::Rect& r, cv::Mat& coarse) {
+  const int w = r.width;
   for (int j = r.y; j < r.y + r.height; ++j) {
-    const uint8_t* p = bgr.ptr<uint8_t>(2 * j) + 6 * r.x;
-    uint8_t* q = coarse.ptr<uint8_t>(j) + r.x;
-    for (int i = 0; i < r.width; ++i, p += 6) q[i] = lut.bits(p[0], p[1], p[2]);
+    const uint8_t* __restrict p = bgr.ptr<uint8_t>(2 * j) + 6 * r.x;
+    uint8_t* __restrict q = coarse.ptr<uint8_t>(j) + r.x;
+    for (int i = 0; i < w; ++i) q[i] = lut.bits(p[6 * i], p[6 * i + 1], p[6 * i + 2]);
   }
 }
 
@@ -137,10 +138,11 @@ void exact_bits(const cv::Mat& bgr, const ColourClass* classes, int n, const Coa
 
 void bit_mask(const cv::Mat& bits, int bit, const cv::Rect& r, cv::Mat& mask) {
   const auto b = static_cast<uint8_t>(1u << bit);
+  const int w = r.width;  // a local: the vectorizer needs the trip count
   for (int y = r.y; y < r.y + r.height; ++y) {
     const uint8_t* __restrict p = bits.ptr<uint8_t>(y) + r.x;
     uint8_t* __restrict m = mask.ptr<uint8_t>(y) + r.x;
-    for (int x = 0; x < r.width; ++x) m[x] = (p[x] & b) != 0 ? 255 : 0;
+    for (int x = 0; x < w; ++x) m[x] = (p[x] & b) != 0 ? 255 : 0;
   }
 }
 
