@@ -264,11 +264,16 @@ TEST(StereoDetectorTriangulation, CovarianceMatchesMonteCarlo) {
       Eigen::Matrix3d emp = Eigen::Matrix3d::Zero();
       for (const auto& q : pts) emp += (q - mean) * (q - mean).transpose() / (kSamples - 1);
       for (int a = 0; a < 3; ++a) {
-        EXPECT_NEAR(std::sqrt(emp(a, a)), std::sqrt(cov(a, a)), 0.05 * std::sqrt(cov(a, a)))
+        // 20000 samples: the sigma estimate's own spread is 0.5 %.
+        EXPECT_NEAR(std::sqrt(emp(a, a)), std::sqrt(cov(a, a)), 0.03 * std::sqrt(cov(a, a)))
             << "axis " << a << " at " << p.transpose();
       }
-      // The whole matrix (correlations: depth with lateral) within 10 % (Frobenius).
-      EXPECT_LT((emp - cov).norm(), 0.10 * cov.norm()) << "emp\n" << emp << "\nmodel\n" << cov;
+      std::printf("  at %.2f %.2f %.2f: sigma model %.3f %.3f %.3f mm, Monte Carlo %.3f %.3f %.3f mm, |emp - model| / |model| %.3f\n",
+                  p.x(), p.y(), p.z(), 1e3 * std::sqrt(cov(0, 0)), 1e3 * std::sqrt(cov(1, 1)), 1e3 * std::sqrt(cov(2, 2)),
+                  1e3 * std::sqrt(emp(0, 0)), 1e3 * std::sqrt(emp(1, 1)), 1e3 * std::sqrt(emp(2, 2)),
+                  (emp - cov).norm() / cov.norm());
+      // The whole matrix (correlations: depth with lateral) within 5 % (Frobenius).
+      EXPECT_LT((emp - cov).norm(), 0.05 * cov.norm()) << "emp\n" << emp << "\nmodel\n" << cov;
       // Sanity of the scale: depth sigma about Z^2 / (f b) * sigma * sqrt(2).
       const double z_sigma = p.z() * p.z() / (500.0 * 0.093) * sigma * std::sqrt(2.0);
       EXPECT_NEAR(std::sqrt(cov(2, 2)), z_sigma, 0.25 * z_sigma);

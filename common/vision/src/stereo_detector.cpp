@@ -116,6 +116,19 @@ bool triangulate_px(const StereoCalibration& cal, const Eigen::Matrix3d& R, cons
   return dlt(cal.left.undistort(uv.head<2>()), cal.right.undistort(uv.tail<2>()), R, T, p);
 }
 
+/// The same rows with X4 = 1, solved by least squares (3 x 3 normal
+/// equations): the DLT's point to second order in the residual, so the same
+/// first derivatives, for a fraction of an SVD. Used for the Jacobian only.
+Eigen::Vector3d linear_px(const StereoCalibration& cal, const Eigen::Matrix3d& R, const Eigen::Vector3d& T,
+                          const Eigen::Vector4d& uv) {
+  const Eigen::Vector2d xl = cal.left.undistort(uv.head<2>()), xr = cal.right.undistort(uv.tail<2>());
+  Eigen::Matrix<double, 4, 3> A;
+  Eigen::Vector4d b;
+  A << -1.0, 0.0, xl.x(), 0.0, -1.0, xl.y(), xr.x() * R.row(2) - R.row(0), xr.y() * R.row(2) - R.row(1);
+  b << 0.0, 0.0, -(xr.x() * T.z() - T.x()), -(xr.y() * T.z() - T.y());
+  return (A.transpose() * A).ldlt().solve(A.transpose() * b);
+}
+
 Eigen::Matrix3d skew(const Eigen::Vector3d& t) {
   Eigen::Matrix3d s;
   s << 0.0, -t.z(), t.y(), t.z(), 0.0, -t.x(), -t.y(), t.x(), 0.0;
@@ -130,18 +143,15 @@ bool triangulate(const StereoCalibration& cal, const Eigen::Matrix3d& R, const E
   Eigen::Vector4d uv;
   uv << uv_left_px, uv_right_px;
   if (!triangulate_px(cal, R, T_m, uv, p_left_m)) return false;
-  // Central differences: the DLT is smooth in the pixels; h well above the
-  // undistortion's convergence (1e-12) and well below the noise.
+  // Central differences: the solution is smooth in the pixels; h well above
+  // the undistortion's convergence (1e-12) and well below the noise.
   constexpr double h = 1e-3;
   Eigen::Matrix<double, 3, 4> J;
   for (int i = 0; i < 4; ++i) {
     Eigen::Vector4d a = uv, b = uv;
     a(i) += h;
     b(i) -= h;
-    Eigen::Vector3d pa = p_left_m, pb = p_left_m;
-    const bool ok_a = triangulate_px(cal, R, T_m, a, pa), ok_b = triangulate_px(cal, R, T_m, b, pb);
-    J.col(i) = ok_a && ok_b ? Eigen::Vector3d((pa - pb) / (2.0 * h))
-                            : Eigen::Vector3d(ok_a ? (pa - p_left_m) / h : (p_left_m - pb) / h);
+    J.col(i) = (linear_px(cal, R, T_m, a) - linear_px(cal, R, T_m, b)) / (2.0 * h);
   }
   cov_left_m2 = pixel_sigma_px * pixel_sigma_px * (J * J.transpose());
   return true;

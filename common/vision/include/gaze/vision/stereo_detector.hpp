@@ -146,7 +146,9 @@ class StereoDetector {
 /// centroids of the distorted images, in the left optical frame [m], and its
 /// covariance [m^2] from pixel_sigma_px per image axis in both images
 /// (sigma^2 J J^T, J by central differences over the four pixel
-/// coordinates). False if the point is not in front of both cameras. No allocation.
+/// coordinates, of the same rows solved with X4 = 1: equal to the DLT's
+/// derivatives to first order). False if the point is not in front of both
+/// cameras. No allocation.
 bool triangulate(const StereoCalibration& cal, const Eigen::Matrix3d& R, const Eigen::Vector3d& T_m,
                  const Eigen::Vector2d& uv_left_px, const Eigen::Vector2d& uv_right_px, double pixel_sigma_px,
                  Eigen::Vector3d& p_left_m, Eigen::Matrix3d& cov_left_m2);
