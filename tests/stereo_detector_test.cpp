@@ -74,6 +74,13 @@ TEST(StereoDetectorOps, HsvAndThresholdMatchOpenCvOnEveryColour) {
       if (in_lut && (p[0] & 7) == 0 && (p[1] & 7) == 0 && (p[2] & 7) == 0) ++cells;
     }
     EXPECT_EQ(missed, 0) << classes[k].name;
+    cv::Mat with_lut(all.size(), CV_8UC1);
+    detail::threshold(all, classes[k], lut, static_cast<int>(k), cv::Rect(0, 0, all.cols, all.rows), with_lut);
+    EXPECT_EQ(cv::countNonZero(with_lut != exact), 0) << classes[k].name << " (with the table)";
+    cv::Mat bits(all.size(), CV_8UC1), from_bits(all.size(), CV_8UC1);
+    detail::exact_bits(all, classes.data(), 3, lut, cv::Rect(0, 0, all.cols, all.rows), bits);
+    detail::bit_mask(bits, static_cast<int>(k), cv::Rect(0, 0, all.cols, all.rows), from_bits);
+    EXPECT_EQ(cv::countNonZero(from_bits != exact), 0) << classes[k].name << " (exact bits)";
     const double exact_fraction = cv::countNonZero(exact) / static_cast<double>(1 << 24);
     EXPECT_LT(static_cast<double>(cells) / 32768.0, exact_fraction * 1.6 + 0.01) << classes[k].name << " exact " << exact_fraction;
   }
@@ -257,11 +264,16 @@ TEST(StereoDetectorTriangulation, CovarianceMatchesMonteCarlo) {
       Eigen::Matrix3d emp = Eigen::Matrix3d::Zero();
       for (const auto& q : pts) emp += (q - mean) * (q - mean).transpose() / (kSamples - 1);
       for (int a = 0; a < 3; ++a) {
-        EXPECT_NEAR(std::sqrt(emp(a, a)), std::sqrt(cov(a, a)), 0.05 * std::sqrt(cov(a, a)))
+        // 20000 samples: the sigma estimate's own spread is 0.5 %.
+        EXPECT_NEAR(std::sqrt(emp(a, a)), std::sqrt(cov(a, a)), 0.03 * std::sqrt(cov(a, a)))
             << "axis " << a << " at " << p.transpose();
       }
-      // The whole matrix (correlations: depth with lateral) within 10 % (Frobenius).
-      EXPECT_LT((emp - cov).norm(), 0.10 * cov.norm()) << "emp\n" << emp << "\nmodel\n" << cov;
+      std::printf("  at %.2f %.2f %.2f: sigma model %.3f %.3f %.3f mm, Monte Carlo %.3f %.3f %.3f mm, |emp - model| / |model| %.3f\n",
+                  p.x(), p.y(), p.z(), 1e3 * std::sqrt(cov(0, 0)), 1e3 * std::sqrt(cov(1, 1)), 1e3 * std::sqrt(cov(2, 2)),
+                  1e3 * std::sqrt(emp(0, 0)), 1e3 * std::sqrt(emp(1, 1)), 1e3 * std::sqrt(emp(2, 2)),
+                  (emp - cov).norm() / cov.norm());
+      // The whole matrix (correlations: depth with lateral) within 5 % (Frobenius).
+      EXPECT_LT((emp - cov).norm(), 0.05 * cov.norm()) << "emp\n" << emp << "\nmodel\n" << cov;
       // Sanity of the scale: depth sigma about Z^2 / (f b) * sigma * sqrt(2).
       const double z_sigma = p.z() * p.z() / (500.0 * 0.093) * sigma * std::sqrt(2.0);
       EXPECT_NEAR(std::sqrt(cov(2, 2)), z_sigma, 0.25 * z_sigma);
@@ -420,6 +432,32 @@ TEST(StereoDetector, FollowsAMovingBallInTheRoiWithItsOwnPrediction) {
   EXPECT_EQ(det.counters().full_searches, 1u);
 }
 
+TEST(StereoDetector, ConstantVelocityPredictionFindsAFastBallThatTheLastPositionWouldMiss) {
+  const StereoCalibration c = gaze::default_stereo_calibration();
+  DetectorParams params;
+  params.roi_half_px = 8;  // window half-size 8 + 2 r = 28 px around the prediction
+  StereoDetector det(c, params);
+  // 0.12 m per frame at 1 m: 60 px per frame, the ball 10 px in radius.
+  std::vector<bool> found, roi;
+  for (int f = 0; f < 8; ++f) {
+    const Eigen::Vector3d centre(-0.45 + 0.12 * f, 0.0, 1.0);
+    cv::Mat l, r;
+    gaze::test::render_pair(c, {Ball{centre, 0.02, gaze::test::red()}}, static_cast<uint32_t>(200 + f), l, r);
+    StereoPoint pt;
+    found.push_back(det.detect(l, r, &pt, 1) == 1);
+    roi.push_back(pt.roi);
+    if (found.back()) {
+      EXPECT_LT((pt.p_left_m - centre).norm(), error_bound_m(centre, c)) << f;
+    }
+  }
+  // 0: full search; 1, 2: one detection only, the window at the last position
+  // misses; 3: lost for lost_after_frames (2), full search; 4..7: the velocity
+  // from frames 0 and 3 puts the window on the ball.
+  EXPECT_EQ(found, (std::vector<bool>{true, false, false, true, true, true, true, true}));
+  EXPECT_EQ(roi, (std::vector<bool>{false, false, false, false, true, true, true, true}));
+  EXPECT_EQ(det.counters().full_searches, 2u);
+}
+
 TEST(StereoDetector, FullSearchAfterLostForLostAfterFrames) {
   const StereoCalibration c = gaze::default_stereo_calibration();
   DetectorParams params;
@@ -556,6 +594,66 @@ TEST(StereoDetector, EpipolarAndDisparityViolationsAreRejectedAndCounted) {
   // The same pair with the limit back: found (so the rejection was the limit's).
   StereoDetector ok_det(c, DetectorParams{});
   EXPECT_EQ(ok_det.detect(l, r, &pt, 1), 1);
+}
+
+TEST(StereoDetector, UsesTheExtrinsicsOfTheExposure) {
+  // Two-eye head: the right eye panned by 0.04 rad and tilted by 0.02 rad
+  // relative to the calibrated pose at this exposure (StereoPoses::R, T).
+  const StereoCalibration c = gaze::default_stereo_calibration();
+  const Eigen::Matrix3d R = (Eigen::AngleAxisd(0.04, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  const Eigen::Vector3d T = -R * Eigen::Vector3d(0.093, 0.0, 0.0);
+  const Eigen::Vector3d centre(0.05, 0.02, 1.1);
+  cv::Mat l, r;
+  gaze::test::render_pair(c, R, T, {Ball{centre, 0.03, gaze::test::red()}}, 30, l, r);
+  StereoDetector det(c, DetectorParams{});
+  StereoPoint pt;
+  ASSERT_EQ(det.detect(l, r, R, T, &pt, 1), 1) << to_string(det.last_reject(0));
+  EXPECT_LT((pt.p_left_m - centre).norm(), error_bound_m(centre, c));
+  EXPECT_LT(pt.epipolar_px, 0.5);
+  // With the calibration's own (parallel) extrinsics the same pair is off its epipolar line.
+  det.reset();
+  EXPECT_EQ(det.detect(l, r, &pt, 1), 0);
+  EXPECT_EQ(det.last_reject(0), DetectReject::kEpipolar);
+}
+
+TEST(StereoDetector, RandomImagesAreSurvivedAndEveryClassFrameIsAccountedFor) {
+  const StereoCalibration c = gaze::test::distorted_rotated_calibration();
+  DetectorParams params;
+  params.classes = gaze::test::three_classes();
+  StereoDetector det(c, params);
+  std::mt19937 rng(3);
+  cv::Mat l(480, 640, CV_8UC3), r(480, 640, CV_8UC3);
+  std::array<StereoPoint, 3> pts;
+  int points = 0;
+  for (int f = 0; f < 20; ++f) {
+    // Uniform noise, blocky noise (blobs of every size and colour), stripes.
+    cv::randu(l, cv::Scalar::all(0), cv::Scalar::all(256));
+    cv::randu(r, cv::Scalar::all(0), cv::Scalar::all(256));
+    if (f % 3 == 1) {
+      cv::Mat small_l(480 / 8, 640 / 8, CV_8UC3), small_r(480 / 8, 640 / 8, CV_8UC3);
+      cv::randu(small_l, cv::Scalar::all(0), cv::Scalar::all(256));
+      cv::randu(small_r, cv::Scalar::all(0), cv::Scalar::all(256));
+      cv::resize(small_l, l, l.size(), 0, 0, cv::INTER_NEAREST);
+      cv::resize(small_r, r, r.size(), 0, 0, cv::INTER_NEAREST);
+    } else if (f % 3 == 2) {
+      for (int x = 0; x < 640; x += 16) cv::line(l, {x, 0}, {x, 479}, cv::Scalar(30, 30, 200), 3);
+    }
+    const int n = det.detect(l, r, pts.data(), 3);
+    ASSERT_GE(n, 0);
+    ASSERT_LE(n, 3);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_TRUE(pts[static_cast<size_t>(i)].p_left_m.allFinite());
+      EXPECT_GT(pts[static_cast<size_t>(i)].p_left_m.z(), 0.0);
+    }
+    points += n;
+  }
+  const DetectorCounters& k = det.counters();
+  uint64_t rejected = 0;
+  for (uint64_t v : k.rejected) rejected += v;
+  EXPECT_EQ(k.points + rejected, 20u * 3u);  // every class-frame: a point or a counted reason
+  EXPECT_EQ(k.points, static_cast<uint64_t>(points));
 }
 
 // ---------------------------------------------------------------- parameters

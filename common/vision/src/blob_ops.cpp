@@ -44,10 +44,7 @@ inline bool pixel_in(const HsvTables& t, const ColourClass& c, int b, int g, int
   return c.h_lo <= c.h_hi ? (h >= c.h_lo && h <= c.h_hi) : (h >= c.h_lo || h <= c.h_hi);
 }
 
-}  // namespace
-
-void bgr_to_hsv(int b, int g, int r, int& h, int& s, int& v) {
-  static const HsvTables& t = tables();
+inline void hsv_of(const HsvTables& t, int b, int g, int r, int& h, int& s, int& v) {
   v = std::max(b, std::max(g, r));
   const int diff = v - std::min(b, std::min(g, r));
   s = (diff * t.sdiv[static_cast<size_t>(v)] + (1 << (kHsvShift - 1))) >> kHsvShift;
@@ -56,6 +53,10 @@ void bgr_to_hsv(int b, int g, int r, int& h, int& s, int& v) {
   h = (h * t.hdiv[static_cast<size_t>(diff)] + (1 << (kHsvShift - 1))) >> kHsvShift;
   h += h < 0 ? 180 : 0;
 }
+
+}  // namespace
+
+void bgr_to_hsv(int b, int g, int r, int& h, int& s, int& v) { hsv_of(tables(), b, g, r, h, s, v); }
 
 bool in_class(const ColourClass& c, int h, int s, int v) {
   if (v < c.v_lo || v > c.v_hi || s < c.s_lo || s > c.s_hi) return false;
@@ -75,12 +76,13 @@ void threshold(const cv::Mat& bgr, const ColourClass& c, const cv::Rect& rect, c
 
 void CoarseLut::init(const ColourClass* classes, int n) {
   table_.assign(size_t{1} << 15, 0);
+  const HsvTables& t = tables();
   for (int b = 0; b < 256; ++b) {
     for (int g = 0; g < 256; ++g) {
       uint8_t* row = table_.data() + (((b >> 3) << 10) | ((g >> 3) << 5));
       for (int r = 0; r < 256; ++r) {
         int h = 0, s = 0, v = 0;
-        bgr_to_hsv(b, g, r, h, s, v);
+        hsv_of(t, b, g, r, h, s, v);
         uint8_t bits = 0;
         for (int k = 0; k < n; ++k) {
           if (in_class(classes[k], h, s, v)) bits = static_cast<uint8_t>(bits | (1u << k));
@@ -92,19 +94,55 @@ void CoarseLut::init(const ColourClass* classes, int n) {
 }
 
 void coarse_bits(const cv::Mat& bgr, const CoarseLut& lut, const cv::Rect& r, cv::Mat& coarse) {
+  const int w = r.width;
   for (int j = r.y; j < r.y + r.height; ++j) {
-    const uint8_t* p = bgr.ptr<uint8_t>(2 * j) + 6 * r.x;
-    uint8_t* q = coarse.ptr<uint8_t>(j) + r.x;
-    for (int i = 0; i < r.width; ++i, p += 6) q[i] = lut.bits(p[0], p[1], p[2]);
+    const uint8_t* __restrict p = bgr.ptr<uint8_t>(2 * j) + 6 * r.x;
+    uint8_t* __restrict q = coarse.ptr<uint8_t>(j) + r.x;
+    for (int i = 0; i < w; ++i) q[i] = lut.bits(p[6 * i], p[6 * i + 1], p[6 * i + 2]);
+  }
+}
+
+void threshold(const cv::Mat& bgr, const ColourClass& c, const CoarseLut& lut, int bit, const cv::Rect& rect,
+               cv::Mat& mask) {
+  const HsvTables& t = tables();
+  const auto b = static_cast<uint8_t>(1u << bit);
+  for (int y = rect.y; y < rect.y + rect.height; ++y) {
+    const uint8_t* p = bgr.ptr<uint8_t>(y) + 3 * rect.x;
+    uint8_t* m = mask.ptr<uint8_t>(y);
+    for (int x = rect.x; x < rect.x + rect.width; ++x, p += 3) {
+      m[x] = (lut.bits(p[0], p[1], p[2]) & b) != 0 && pixel_in(t, c, p[0], p[1], p[2]) ? 255 : 0;
+    }
+  }
+}
+
+void exact_bits(const cv::Mat& bgr, const ColourClass* classes, int n, const CoarseLut& lut, const cv::Rect& rect,
+                cv::Mat& bits) {
+  const HsvTables& t = tables();
+  for (int y = rect.y; y < rect.y + rect.height; ++y) {
+    const uint8_t* p = bgr.ptr<uint8_t>(y) + 3 * rect.x;
+    uint8_t* q = bits.ptr<uint8_t>(y);
+    for (int x = rect.x; x < rect.x + rect.width; ++x, p += 3) {
+      const uint8_t maybe = lut.bits(p[0], p[1], p[2]);
+      uint8_t out = 0;
+      if (maybe != 0) {
+        int h = 0, s = 0, v = 0;
+        hsv_of(t, p[0], p[1], p[2], h, s, v);
+        for (int k = 0; k < n; ++k) {
+          if (((maybe >> k) & 1u) != 0 && in_class(classes[k], h, s, v)) out = static_cast<uint8_t>(out | (1u << k));
+        }
+      }
+      q[x] = out;
+    }
   }
 }
 
 void bit_mask(const cv::Mat& bits, int bit, const cv::Rect& r, cv::Mat& mask) {
   const auto b = static_cast<uint8_t>(1u << bit);
+  const int w = r.width;  // a local: the vectorizer needs the trip count
   for (int y = r.y; y < r.y + r.height; ++y) {
     const uint8_t* __restrict p = bits.ptr<uint8_t>(y) + r.x;
     uint8_t* __restrict m = mask.ptr<uint8_t>(y) + r.x;
-    for (int x = 0; x < r.width; ++x) m[x] = (p[x] & b) != 0 ? 255 : 0;
+    for (int x = 0; x < w; ++x) m[x] = (p[x] & b) != 0 ? 255 : 0;
   }
 }
 
