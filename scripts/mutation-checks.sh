@@ -36,6 +36,9 @@ declare -A MUST_CATCH=(
   # The two-eye head's right pan is held where it is: no vergence (common/src/gaze_controller.cpp, GazeController::command).
   [RIGHT_PAN_HELD]='^VergenceSim\.PaperTrajectoryBothEyesOnTheTarget$|^VergenceSim\.DepthApproachTo05m$|^VergenceSim\.DepthApproachTo03m$|^VergenceSim\.RightPanFollowsTheDepth$|^VergenceSim\.BothEyesSettleOnANearTargetAndOnALookAtPoint$|^Launcher\.SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices$'
   # The relative velocity of the egomotion feedforward with its sign flipped (common/src/egomotion_state.cpp).
+  # The stereo front end poses the cameras at the newest joint state instead of the exposure midpoint's
+  # (services/vision_gateway/stereo_pipeline.cpp): the cameras' motion since the exposure lands in the point.
+  [POSE_AT_NEWEST]='^StereoPipelineTest\.AFrameWhoseExposureTheJointStateDoesNotCoverIsRefused$|^StereoSystem\.TheRenderedLoopTracksThePaperTrajectory$'
   [EGOMOTION_SIGN]='^EgomotionClosedLoop\.StaticTargetTorsoYawFiveTimesLowerRms$|^EgomotionClosedLoop\.StaticTargetWalkFiveTimesLowerRms$|^EgomotionClosedLoop\.PaperTrajectoryWithBaseMotionOnBeatsOff$'
 )
 # mutation -> the test executables to build (their services come as dependencies).
@@ -47,8 +50,9 @@ declare -A TARGETS=(
   [REALTIME_AGES]='servo_core_test fault_test'
   [RIGHT_PAN_HELD]='vergence_sim_test launcher_test'
   [EGOMOTION_SIGN]='egomotion_test'
+  [POSE_AT_NEWEST]='stereo_pipeline_test stereo_system_test'
 )
-ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN)
+ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN POSE_AT_NEWEST)
 
 usage() { echo "usage: $0 [${ORDER[*]} | all | --check-patches]" >&2; exit 2; }
 

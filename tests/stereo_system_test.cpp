@@ -83,8 +83,11 @@ TEST_F(StereoSystem, TheRenderedLoopTracksThePaperTrajectory) {
       "id FROM truth WHERE stamp_ns <= o.capture_time_ns ORDER BY stamp_ns DESC LIMIT 1))");
   ASSERT_EQ(err.size(), 1U);
   EXPECT_GT(err[0][2], 400) << "observations matched with the truth";
-  EXPECT_LT(err[0][0], 0.02) << "mean distance of the triangulated point from the true target [m]";
-  EXPECT_LT(err[0][1], 0.10) << "max distance [m]";
+  // Measured 3.7 mm mean, 14 mm max (stereo depth noise at 1.1-1.7 m); the
+  // cameras posed at the newest joint state instead of the exposure's (40 ms
+  // later, the head turning at up to 1.8 rad/s: POSE_AT_NEWEST) are off by cm.
+  EXPECT_LT(err[0][0], 0.008) << "mean distance of the triangulated point from the true target [m]";
+  EXPECT_LT(err[0][1], 0.040) << "max distance [m]";
   const std::string vg = ProcessGroup::read_file(dir_ + "/run/logs/vision_gateway.log");
   EXPECT_NE(vg.find("render 1 ball(s)"), std::string::npos) << vg;
   EXPECT_EQ(vg.find("no joint state"), std::string::npos) << "frames refused or not drawn for want of a joint state: " << vg;

@@ -82,14 +82,17 @@ struct CameraPairSource::Input {
         // out of cv::imread: undecodable like any other (counted bad frame).
         out.release();
       }
+      if (!out.empty()) last_ok_mono_ns.store(monotonic_ns(), std::memory_order_relaxed);
       return true;
     }
     if (!cap.read(out)) {
       ended = !device;
       return false;
     }
+    if (!out.empty()) last_ok_mono_ns.store(monotonic_ns(), std::memory_order_relaxed);
     return true;
   }
+  std::atomic<int64_t> last_ok_mono_ns{monotonic_ns()};  ///< the last image read [CLOCK_MONOTONIC ns]
   /// The driver's stamp of the last frame on CLOCK_MONOTONIC [ns], or 0.
   int64_t device_stamp_mono_ns() const {
     if (!device) return 0;
@@ -231,9 +234,20 @@ bool CameraPairSource::poll(int64_t, StereoFrame& out) {
 FrameSourceStatus CameraPairSource::status() const {
   std::lock_guard<std::mutex> lock(mutex_);
   FrameSourceStatus s = status_;
-  const double silent_s = static_cast<double>(monotonic_ns() - last_frame_mono_ns_) * 1e-9;
+  const int64_t now = monotonic_ns();
+  const double silent_s = static_cast<double>(now - last_frame_mono_ns_) * 1e-9;
   if (!s.ended && silent_s > 3.0 / params_.frame_rate_hz) {
-    s.stalled = fmt::format("{} silent {:.1f} s", right_ ? "cameras" : "camera", silent_s);
+    // Which camera: the one that has delivered no image for as long (the
+    // other may deliver images that make no pair: bad, unsynchronised).
+    auto silent = [&](const Input& in) {
+      return static_cast<double>(now - in.last_ok_mono_ns.load(std::memory_order_relaxed)) * 1e-9 >
+             3.0 / params_.frame_rate_hz;
+    };
+    const bool l = silent(*left_), r = right_ && silent(*right_);
+    const char* which = !right_ ? "camera" : l && r ? "both cameras" : l ? "left camera" : r ? "right camera"
+                                                                                            : "no valid pair";
+    s.stalled = fmt::format("{} silent {:.1f} s ({} {})", which, silent_s, params_.left_source,
+                            right_ ? params_.right_source : std::string("side by side"));
   }
   return s;
 }
