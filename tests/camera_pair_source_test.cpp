@@ -55,6 +55,7 @@ class CameraPairSourceTest : public ::testing::Test {
   }
   /// Polls until the source has ended (at most 20 s); the frames delivered.
   std::vector<gaze::vision::StereoFrame> drain(gaze::vision::CameraPairSource& src) {
+    src.start(0);  // delivery begins here (the gateway: once its readers are matched)
     std::vector<gaze::vision::StereoFrame> got;
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
     while (std::chrono::steady_clock::now() < until) {

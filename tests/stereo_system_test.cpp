@@ -16,6 +16,13 @@
 #include "support/process.hpp"
 #include "support/recording_db.hpp"
 
+#include "gaze/config.hpp"
+#include "gaze/kinematics.hpp"
+#include "gaze/stereo_camera.hpp"
+#include "gaze/vision/stereo_renderer.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -91,6 +98,67 @@ TEST_F(StereoSystem, TheRenderedLoopTracksThePaperTrajectory) {
   const std::string vg = ProcessGroup::read_file(dir_ + "/run/logs/vision_gateway.log");
   EXPECT_NE(vg.find("render 1 ball(s)"), std::string::npos) << vg;
   EXPECT_EQ(vg.find("no joint state"), std::string::npos) << "frames refused or not drawn for want of a joint state: " << vg;
+}
+
+// Two image folders of a fixed stereo rig (--camera camera --fixed-cameras),
+// as a user with recorded cameras runs it: a red ball 13 deg off the head's
+// initial gaze, rendered by the test into 120 PNG pairs (6 s at 20 Hz). The
+// head turns to it: its pointing direction from the recorded joint angles
+// (forward kinematics here, not the controller's report) ends on the ball.
+TEST_F(StereoSystem, FoldersOfAFixedRigSteerTheHeadOntoTheBall) {
+  const gaze::GazeConfig config = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml");
+  const gaze::StereoRig rig(*config.head, config.stereo.cal);
+  const gaze::VecJ q0 = config.sim_head.q_initial_rad;
+  gaze::KinematicsData k;
+  gaze::forward_kinematics(*config.head, q0, k);
+  const Eigen::Vector3d ball = k.T_base_cam * Eigen::Vector3d(1.2, 0.25, 0.1);
+  const double initial_deg = gaze::angle_between(k.n, ball - k.p_m) * 180.0 / M_PI;
+  gaze::vision::StereoRenderer renderer(config.stereo.cal, gaze::vision::RenderParams{});
+  gaze::vision::RenderInstant in;
+  rig.poses(q0, k, in.poses);
+  in.n_balls = 1;
+  in.balls[0].centre_m = ball;
+  in.balls[0].radius_m = config.stereo.ball_radius_m;
+  cv::Mat l, r;
+  for (const char* side : {"left", "right"}) std::filesystem::create_directories(dir_ + "/" + side);
+  for (int i = 0; i < 120; ++i) {
+    ASSERT_TRUE(renderer.render(&in, 1, l, r));
+    char name[32];
+    std::snprintf(name, sizeof name, "/frame_%04d.png", i);
+    ASSERT_TRUE(cv::imwrite(dir_ + "/left" + name, l));
+    ASSERT_TRUE(cv::imwrite(dir_ + "/right" + name, r));
+  }
+  std::vector<std::string> args = {"--camera", "camera", "--left", dir_ + "/left", "--right", dir_ + "/right",
+                                   "--fixed-cameras", "--duration", "7", "--out", dir_ + "/run", "--overwrite",
+                                   "--domain", std::to_string(kDomain), "--no-realtime", "--prometheus", "off",
+                                   "--web", "off"};
+  const LaunchResult res = launch(args, dir_ + "/launch.log", 120s);
+  ASSERT_EQ(res.status, 0) << res.log;
+  RecordingDb db(dir_ + "/run/recording.sqlite");
+  ASSERT_TRUE(db.ok());
+  const auto obs = db.rows("SELECT COUNT(*), AVG(x_m), AVG(y_m), AVG(z_m), MIN(capture_time_ns), MIN(source), "
+                           "MAX(source) FROM observations");
+  ASSERT_EQ(obs.size(), 1U);
+  EXPECT_GE(obs[0][0], 110) << "observations of the 120 pairs";
+  EXPECT_EQ(obs[0][5], 3) << "SOURCE_CAMERA";
+  EXPECT_EQ(obs[0][6], 3);
+  EXPECT_LT((Eigen::Vector3d(obs[0][1], obs[0][2], obs[0][3]) - ball).norm(), 0.01) << "mean observed point vs the ball";
+  // 3 to 5.5 s after the first frame: the head on the ball.
+  const int64_t t0 = static_cast<int64_t>(obs[0][4]);
+  std::string cols;
+  for (int j = 1; j <= config.head->dof(); ++j) cols += (j > 1 ? ", q" : "q") + std::to_string(j) + "_rad";
+  const auto cyc = db.rows("SELECT " + cols + " FROM cycles WHERE cycle_time_ns > " + std::to_string(t0 + 3000000000LL) +
+                           " AND cycle_time_ns < " + std::to_string(t0 + 5500000000LL));
+  ASSERT_GE(cyc.size(), 60U) << res.log;
+  double worst_deg = 0.0;
+  for (const auto& row : cyc) {
+    gaze::VecJ q(config.head->dof());
+    for (int j = 0; j < q.size(); ++j) q[j] = row[static_cast<size_t>(j)];
+    gaze::forward_kinematics(*config.head, q, k);
+    worst_deg = std::max(worst_deg, gaze::angle_between(k.n, ball - k.p_m) * 180.0 / M_PI);
+  }
+  EXPECT_GT(initial_deg, 10.0);
+  EXPECT_LT(worst_deg, 1.0) << "the head's pointing error 3-5.5 s after the first frame (from " << initial_deg << " deg)";
 }
 
 // A camera that stalls for 2 s (--camera-stall 6:2): the gateway reports it,

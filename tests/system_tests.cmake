@@ -40,10 +40,11 @@ gtest_discover_tests(egomotion_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DI
 
 # The stereo front end across the services (launch.sh --camera render, domain
 # 73): the paper's trajectory through pixels, judged against the true target,
-# and a camera that stalls for 2 s. Two runs (27 s and 13 s), bounded, each
-# process checked gone.
+# two image folders of a fixed rig steering the head, and a camera that stalls
+# for 2 s. Three runs (27 s, 7 s and 13 s), bounded, each process checked gone.
 add_executable(stereo_system_test stereo_system_test.cpp)
-target_link_libraries(stereo_system_test PRIVATE GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
+target_link_libraries(stereo_system_test PRIVATE gaze_vision_render opencv_imgcodecs GTest::gtest_main SQLite::SQLite3
+  nlohmann_json::nlohmann_json)
 target_compile_definitions(stereo_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(stereo_system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)

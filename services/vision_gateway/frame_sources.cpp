@@ -133,7 +133,14 @@ CameraPairSource::CameraPairSource(const StereoParams& params, const StereoCalib
     left_ = std::make_unique<Input>(params.left_source, params, w, h);
     if (right_) right_ = std::make_unique<Input>(params.right_source, params, w, h);
   }
-  last_frame_mono_ns_ = monotonic_ns();
+}
+
+void CameraPairSource::start(int64_t) {
+  if (thread_.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_frame_mono_ns_ = monotonic_ns();
+  }
   thread_ = std::thread([this] { run(); });
 }
 

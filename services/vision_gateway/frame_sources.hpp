@@ -44,6 +44,9 @@ struct FrameSourceStatus {
 class FrameSource {
  public:
   virtual ~FrameSource() = default;
+  /// Starts delivering (files and folders from their first frame; the
+  /// rendered camera's clock: realtime of t = 0, the gateway's epoch).
+  virtual void start(int64_t epoch_rt_ns) = 0;
   /// A new pair if one is ready at now_rt_ns (non-blocking); false otherwise.
   virtual bool poll(int64_t now_rt_ns, StereoFrame& out) = 0;
   virtual FrameSourceStatus status() const = 0;
@@ -77,6 +80,7 @@ class CameraPairSource : public FrameSource {
  public:
   CameraPairSource(const StereoParams& params, const StereoCalibration& calibration);
   ~CameraPairSource() override;
+  void start(int64_t epoch_rt_ns) override;
   bool poll(int64_t now_rt_ns, StereoFrame& out) override;
   FrameSourceStatus status() const override;
   std::string describe() const override { return describe_; }
@@ -112,8 +116,7 @@ class RenderSource : public FrameSource {
   /// `history` is filled by the gateway; both outlive this.
   RenderSource(const GazeConfig& config, const StereoRig& rig, std::unique_ptr<SimSource> sim,
                const JointHistory& history);
-  /// The clock: realtime of t = 0 (the gateway's epoch).
-  void start(int64_t epoch_rt_ns) { epoch_rt_ns_ = epoch_rt_ns; }
+  void start(int64_t epoch_rt_ns) override { epoch_rt_ns_ = epoch_rt_ns; }
   /// Fault injection (vision_gateway --camera-stall-after/--camera-stall-for):
   /// the cameras deliver nothing for frames exposed in [after_s, after_s + for_s)
   /// after the epoch, as a stalled or unplugged camera; then frames return.

@@ -51,9 +51,9 @@ class Gateway {
   int run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const std::string& label);
   /// The stereo front end (camera, render): subscribes to gaze/joint_state
   /// (into `history`, which poses the cameras), waits for readers, starts the
-  /// clock (and `render`'s, if given), then detects, triangulates and publishes
+  /// source (FrameSource::start), then detects, triangulates and publishes
   /// every pair `src` delivers (and the truth, when it has it).
-  int run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history, RenderSource* render,
+  int run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history,
                  gaze_msgs_ObservationSource kind);
 
  private:

@@ -56,7 +56,7 @@ void Gateway::take_joint_states(JointHistory& history) {
   }
 }
 
-int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history, RenderSource* render,
+int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history,
                         gaze_msgs_ObservationSource kind) {
   if (!joint_state_) {
     joint_state_ = std::make_unique<dds::Reader<gaze_msgs_JointState>>(participant_, dds::topic::kJointState,
@@ -71,7 +71,7 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
   const int64_t epoch_mono = service::monotonic_ns();
   record_origin_ns_ = epoch_rt;
   record_origin_set_ = true;
-  if (render != nullptr) render->start(epoch_rt);
+  src.start(epoch_rt);  // files and folders from their first frame, the rendered camera's clock
   const std::string label = src.describe();
   const int64_t duration_ns = static_cast<int64_t>(options_.duration_s * 1e9);
   const int64_t health_period_ns = static_cast<int64_t>(options_.health_period_s * 1e9);

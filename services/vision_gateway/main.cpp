@@ -327,7 +327,7 @@ int main(int argc, char** argv) {
       return gw.run_udp(*src.udp, limits);
     }
     if (src.frames) {
-      return gw.run_stereo(*src.frames, *src.pipeline, *src.history, src.render,
+      return gw.run_stereo(*src.frames, *src.pipeline, *src.history,
                            source == "render" ? gaze_msgs_SOURCE_RENDER : gaze_msgs_SOURCE_CAMERA);
     }
     return gw.run_timed(*src.timed, source == "sim" ? gaze_msgs_SOURCE_SIM : gaze_msgs_SOURCE_REPLAY, src.label);
