@@ -177,7 +177,9 @@ struct Blob {
 struct Track {
   bool have = false, have_prev = false;
   uint64_t f_last = 0, f_prev = 0;
-  std::array<Eigen::Vector2d, 2> uv_last{}, uv_prev{};
+  // Eigen's vectors are not zeroed by {}: say it.
+  std::array<Eigen::Vector2d, 2> uv_last{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
+  std::array<Eigen::Vector2d, 2> uv_prev{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
   std::array<double, 2> radius_px{};
   int misses = 0;
   bool external = false;
@@ -452,7 +454,7 @@ DetectReject StereoDetector::Impl::detect_class(size_t k, const cv::Mat* img, co
   bool roi = true;
   full = false;
   for (int side = 0; side < 2; ++side) {
-    Eigen::Vector2d uv;
+    Eigen::Vector2d uv = Eigen::Vector2d::Zero();
     double half_px = 0.0;
     const bool have_pred = predict(k, side, frame, R, T, uv, half_px);
     n_blobs = 0;
