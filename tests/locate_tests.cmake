@@ -29,3 +29,10 @@ target_include_directories(camera_pair_source_test PRIVATE ${CMAKE_CURRENT_SOURC
 target_link_libraries(camera_pair_source_test PRIVATE vision_stereo opencv_imgcodecs GTest::gtest_main)
 gtest_discover_tests(camera_pair_source_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 120)
+
+# The image-decoding fuzz campaign (docs/FUZZING.md "Image decoding"): the
+# sanitizer tree's two targets, the sanitized regression test, 60 s of
+# fuzzing. Label fuzz, as fuzz.parser_and_flood (`ctest -LE fuzz` leaves it out).
+add_test(NAME fuzz.image_decode COMMAND ${PROJECT_SOURCE_DIR}/scripts/run-fuzz-image.sh 60
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(fuzz.image_decode PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE LABELS fuzz)
