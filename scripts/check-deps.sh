@@ -6,6 +6,9 @@
 #     of the run metrics (common/metrics);
 #   - the run metrics (common/metrics) include no simulator header and no
 #     DDS or spdlog; the simulator (common/sim) no DDS or spdlog;
+#   - OpenCV and the vision libraries (gaze_vision, gaze_vision_render) are
+#     included and linked by the vision side only (common/vision,
+#     vision_gateway, services/vision_tools);
 #   - gaze_controller and gazectl do not link gaze_simulator (the product's
 #     controller runs no simulated hardware); gaze_core links neither
 #     gaze_simulator nor gaze_metrics (BUILD/link-deps.txt, written by cmake:
@@ -40,6 +43,12 @@ metrics_headers=$(headers_of common/metrics/include | alt)
 middleware='dds/[^">]*|gaze/dds/[^">]*|spdlog/[^">]*|gaze_msgs\.h'
 
 forbid "$middleware" "the core includes middleware (DDS, spdlog, IDL types)" common/include common/src
+# OpenCV is the vision side's (common/vision, services/vision_gateway, services/vision_tools) only.
+opencv='opencv2/[^">]*|gaze/vision/[^">]*'
+forbid "$opencv" "the core includes OpenCV or the vision library" common/include common/src
+forbid "$opencv" "the run metrics or the simulator include OpenCV" common/metrics common/sim
+forbid "$opencv" "a service outside the vision side includes OpenCV" services/gaze_controller services/servo_gateway \
+  services/gaze_monitor services/gazectl services/gaze_sim services/gaze_sim_base
 forbid "$sim_headers" "the core includes a simulator header (common/sim)" common/include common/src
 forbid "$metrics_headers" "the core includes a run-metrics header (common/metrics)" common/include common/src
 forbid "$middleware" "the run metrics include middleware" common/metrics
@@ -69,6 +78,11 @@ if [ -n "$build" ]; then
     check_link gaze_core gaze_simulator "the core does not depend on the simulator"
     check_link gaze_core gaze_metrics "the core does not depend on the run metrics"
     check_link gaze_metrics gaze_simulator "the run metrics do not depend on the simulator"
+    for t in gaze_core gaze_controller servo_gateway gaze_monitor gazectl gaze_sim; do
+      for lib in gaze_vision gaze_vision_render opencv_core; do
+        check_link "$t" "$lib" "OpenCV and the vision library are the vision side's only"
+      done
+    done
   fi
 fi
 
