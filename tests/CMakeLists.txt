@@ -90,7 +90,7 @@ foreach(_frag deps_tests dds_tests vision_tests calib_tests locate_tests monitor
   include(${CMAKE_CURRENT_SOURCE_DIR}/${_frag}.cmake OPTIONAL)
 endforeach()
 
-# The stereo colour detector (common/vision, OpenCV; docs/VISION-detector.md):
+# The stereo colour detector (common/vision, OpenCV; docs/VISION.md "The stereo colour detector"):
 # its tests, its allocation check (malloc and operator new counted) and its
 # benchmark (not a CTest test: run build/bin/bench_stereo_detector by hand).
 foreach(_gaze_test stereo_detector_test stereo_detector_alloc_test)

@@ -1,5 +1,5 @@
 // Benchmarks of StereoDetector::detect on one 640x480 stereo pair (Google
-// Benchmark; not a CTest test; docs/VISION-detector.md). The pair: the
+// Benchmark; not a CTest test; docs/VISION.md "The stereo colour detector"). The pair: the
 // built-in calibration, balls of radius 0.03 m at about 1 m (about 15 px in
 // radius), over the noisy textured background of tests/support/stereo_scene.hpp.
 //

@@ -1,4 +1,4 @@
-# The stereo calibration (docs/VISION-calib.md), test names StereoCalibrationIo.
+# The stereo calibration (docs/VISION.md "Stereo calibration"), test names StereoCalibrationIo.
 # and GazeCalibrate.: the core's files (tests/stereo_calibration_test.cpp:
 # round trips, OpenCV's cv::FileStorage and cv::stereoRectify as the
 # reference, bad files), and gaze_calibrate on Debian's opencv-doc stereo

@@ -184,7 +184,7 @@ TEST_F(GazeLocate, HelpAndVersion) {
 // depth as sigma does (z^2 / (f b) per pixel of disparity), so a row outside
 // 3 sigma means the calibration, the frame or the triangulation is wrong (the
 // built-in calibration on these images is off by centimetres, below).
-// Measured: mean, max and max |error| / sigma printed, docs/VISION-locate.md.
+// Measured: mean, max and max |error| / sigma printed, docs/VISION.md "The offline locator".
 TEST_F(GazeLocate, SequenceAgainstTheTruth) {
   const CommandResult r = locate("--calibration " + path("calibration.yml") + " --left " + path("left") + " --right " +
                                  path("right") + " --target 0 --output " + path("out.csv"));

@@ -1,5 +1,5 @@
 # The offline locator and the vision gateway's folder source
-# (docs/VISION-locate.md), test names GazeLocate., CameraPairSource. and
+# (docs/VISION.md "The offline locator"), test names GazeLocate., CameraPairSource. and
 # ImageDecode.: gaze_locate run as a process on a rendered sequence whose
 # truth is known (no DDS); CameraPairSource on image folders in-process; the
 # image-decoding path (cv::imdecode -> StereoDetector) on malformed images,

@@ -5,7 +5,7 @@
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs videoio)
 
 # gaze_vision: the stereo colour detector (HSV segmentation, blobs, epipolar
-# pairing, triangulation with covariance; docs/VISION-detector.md).
+# pairing, triangulation with covariance; docs/VISION.md "The stereo colour detector").
 add_library(gaze_vision STATIC
   src/stereo_detector.cpp
   src/blob_ops.cpp

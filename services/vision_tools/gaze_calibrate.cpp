@@ -2,7 +2,7 @@
 // chessboard image pairs, as OpenCV's stereo_calib sample does it (corners,
 // cv::stereoCalibrate, the epipolar check), with the distortion model of the
 // core (k1, k2, p1, p2, k3: no rational model) and the board in metres.
-// Writes (docs/VISION-calib.md):
+// Writes (docs/VISION.md "Stereo calibration"):
 //   stereo_calibration.yml   one OpenCV FileStorage file (M1 D1 M2 D2 R T,
 //                            image size, rms): what load_stereo_calibration reads;
 //   intrinsics.yml, extrinsics.yml   as OpenCV's sample (M1 D1 M2 D2; R T R1 R2 P1 P2 Q);

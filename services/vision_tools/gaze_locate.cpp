@@ -1,4 +1,4 @@
-// gaze_locate: the offline stereo locator (docs/VISION-locate.md). The vision
+// gaze_locate: the offline stereo locator (docs/VISION.md "The offline locator"). The vision
 // gateway's detection and triangulation (gaze::vision::StereoDetector with the
 // calibration's R, T; the detector's parameters from the configuration's
 // `stereo` section) over a recorded sequence, without DDS:
