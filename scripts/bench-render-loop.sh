@@ -83,25 +83,31 @@ def run(c, s, cam):
         return None
     # Deadline misses while the camera ran (before the last true-target sample,
     # published by the vision gateway until its end) against all of them.
-    mid = 0
+    # On gaze/target_observation they are frames without the target (out of the
+    # view, not rendered for want of joint state) or a late camera; on the other
+    # topics a stalled service: the machine's load.
+    mid_obs = mid_other = 0
     try:
         db = sqlite3.connect(f"file:{os.path.join(d, 'recording.sqlite')}?mode=ro", uri=True)
         end_ns = db.execute("select max(stamp_ns) from truth").fetchone()[0] or 0
-        for old, new in db.execute("select old_value, new_value from qos_events where counter='deadline_missed' "
-                                   "and time_ns <= ?", (end_ns,)):
-            mid += max(0, new - old)
+        for topic, old, new in db.execute("select topic, old_value, new_value from qos_events "
+                                          "where counter in ('deadline_missed', 'liveliness_lost') and time_ns <= ?", (end_ns,)):
+            if topic == "gaze/target_observation":
+                mid_obs += max(0, (new or 0) - (old or 0))
+            else:
+                mid_other += max(0, (new or 0) - (old or 0))
         obs = db.execute("select count(*) from observations").fetchone()[0]
     except sqlite3.Error:
         obs = None
     p = summ.get("pointing_error_deg", {})
     return dict(rms=p.get("rms"), max=p.get("max"), in_rms=sim["pointing_error_deg"]["rms"],
-                misses=sum(summ.get("deadline_misses", {}).values()), mid=mid, obs=obs,
+                misses=sum(summ.get("deadline_misses", {}).values()), mid_obs=mid_obs, mid_other=mid_other, obs=obs,
                 dur=summ.get("duration_s"))
 
 def f(v, fmt=".2f"):
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
-print("| class | seed | sim rms / max [deg] | render rms / max [deg] | ratio rms (max) render/sim | in-process rms (noise camera) | observations sim / render | deadline misses sim / render (mid-run) |")
+print("| class | seed | sim rms / max [deg] | render rms / max [deg] | ratio rms (max) render/sim | in-process rms (noise camera) | observations sim / render | deadline misses sim / render (mid-run: observations, other topics + liveliness) |")
 print("|---|---|---|---|---|---|---|---|")
 ratios = []
 for c in classes:
@@ -114,7 +120,7 @@ for c in classes:
         if a.get("rms") and b.get("rms") is not None:
             r = b["rms"] / a["rms"]; ratios.append(r)
         rm = b["max"] / a["max"] if a.get("max") and b.get("max") is not None else None
-        flag = lambda x: "" if not x else f"{x.get('misses', 0)} ({x.get('mid', 0)})"
+        flag = lambda x: "" if not x else f"{x.get('misses', 0)} ({x.get('mid_obs', 0)}, {x.get('mid_other', 0)})"
         print(f"| {c} | {s} | {f(a.get('rms'))} / {f(a.get('max'))} | {f(b.get('rms'))} / {f(b.get('max'))} | "
               f"{f(r)} ({f(rm)}) | {f(a.get('in_rms'))} | {f(a.get('obs'), 'd')} / {f(b.get('obs'), 'd')} | "
               f"{flag(a)} / {flag(b)} |")

@@ -187,7 +187,11 @@ def main():
           ("recorded" if cov_recorded else "NOT recorded (neither the recording's observations table nor observations.csv "
                                            "has it): its mean cannot be reported from a run"))
     if a.plot:
-        import matplotlib
+        try:
+            import matplotlib
+        except ImportError:
+            print("\n--plot: matplotlib is not installed for this python3 (apt-get install python3-matplotlib)", file=sys.stderr)
+            return 2
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, axs = plt.subplots(2, 1, figsize=(9, 7))
