@@ -7,7 +7,8 @@
 # the end of the lead-in) into a Markdown table, OUT/table.md.
 #
 #   scripts/bench-render-loop.sh [--out DIR] [--seeds "1 2"] [--classes "paper multisine ..."]
-#                                [--robot-id-base meas] [--first-id N] [--bin DIR] [--table-only]
+#                                [--robot-id-base meas] [--first-id N] [--bin DIR] [--config FILE]
+#                                [--cameras "sim render"] [--table-only]
 #
 #   --out DIR         one folder per run (CLASS_sSEED_CAMERA), uptime.txt, table.md
 #                     (default: out/bench-render-loop of the source tree)
@@ -17,6 +18,8 @@
 #   --robot-id-base B every launch gets its own robot id B<N>, N counting from --first-id
 #                     (default meas, 100): runs never meet on DDS
 #   --bin DIR         the executables (default build/bin)
+#   --config FILE     the configuration for every run (default: launch.sh's, config/gaze.yaml)
+#   --cameras C       run only these of sim, render (default both; the table pairs what is there)
 #   --table-only      do not run; tabulate the runs already in DIR
 #
 # Every run: --prometheus 127.0.0.1:0 --web off, launch.sh's loopback Cyclone
@@ -27,7 +30,7 @@
 # Needs the build: vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
-out="$repo/out/bench-render-loop" seeds="1" idbase=meas first=100 bin="$repo/build/bin" table_only=0
+out="$repo/out/bench-render-loop" seeds="1" idbase=meas first=100 bin="$repo/build/bin" table_only=0 config_arg=() cameras="sim render"
 classes="paper multisine stopgo steps depth elevation figure8 drift walk"
 usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
@@ -39,6 +42,8 @@ while [ $# -gt 0 ]; do
     --robot-id-base) idbase=$2; shift 2 ;;
     --first-id) first=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
+    --config) config_arg=(--config "$2"); shift 2 ;;
+    --cameras) cameras=$2; shift 2 ;;
     --table-only) table_only=1; shift ;;
     *) echo "bench-render-loop.sh: unknown argument '$1' (--help)" >&2; exit 2 ;;
   esac
@@ -56,13 +61,13 @@ if [ $table_only = 0 ]; then
   n=$first
   for seed in $seeds; do
     for c in $classes; do
-      for cam in sim render; do
+      for cam in $cameras; do
         run="$out/${c}_s${seed}_${cam}"
-        echo "== $c seed $seed camera $cam: $(uptime)" | tee -a "$out/uptime.txt"
+        echo "== $c seed $seed camera $cam ${config_arg[*]}: $(uptime)" | tee -a "$out/uptime.txt"
         rc=0
         "$repo/deploy/launch.sh" --trajectory "$(spec_of "$c" "$seed")" --seed "$seed" --camera "$cam" \
           --out "$run" --overwrite --robot-id "$idbase$n" --prometheus 127.0.0.1:0 --web off \
-          --bin "$bin" >"$run.log" 2>&1 || rc=$?
+          --bin "$bin" "${config_arg[@]}" >"$run.log" 2>&1 || rc=$?
         echo "   exit $rc, $(grep -m1 'pointing error rms' "$run.log" || echo 'no summary')" | tee -a "$out/uptime.txt"
         n=$((n + 1))
       done

@@ -112,11 +112,13 @@ def main():
             f = line.split()
             if len(f) >= 3:
                 sw.append((int(f[0]), int(f[1]), int(f[2]), int(f[3]) if len(f) > 3 else None))
-    t_end = cyc[-1]["t"]
-    print("| switch | sent at [s of the run] | gazectl --wait exit, wall [ms] | error to the new ball at the command [deg] | within 1 deg after [s] | "
+    # The run: from the trajectory's start (the first truth sample) to the last cycle with the truth.
+    t_end = max((c["t"] for c in cyc if c["red"] is not None), default=cyc[-1]["t"])
+    t_run0 = db.execute("select min(stamp_ns) from truth").fetchone()[0] or cyc[0]["t"]
+    print("| switch | sent at [s of the trajectory] | gazectl --wait exit, wall [ms] | error to the new ball at the command [deg] | within 1 deg after [s] | "
           f"within {a.tol_deg} deg after [s] | final error (last 1 s before the next switch) mean / max [deg] | error to the other ball then [deg] |")
     print("|---|---|---|---|---|---|---|---|")
-    t0 = cyc[0]["t"]
+    t0 = t_run0
     for i, (ns, tid, rc, wall) in enumerate(sw):
         nxt = sw[i + 1][0] if i + 1 < len(sw) else t_end
         key, other = ("green", "red") if tid == 1 else ("red", "green")
@@ -127,7 +129,7 @@ def main():
         w1 = next((c["t"] for c in seg if c[key] < 1.0), None)
         wt = next((c["t"] for c in seg if c[key] < a.tol_deg), None)
         last = [c for c in seg if c["t"] >= nxt - 1e9]
-        fe = [c[key] for c in last]
+        fe = [c[key] for c in last if c[key] is not None] or [float("nan")]
         fo = [c[other] for c in last if c[other] is not None]
         s = lambda t: "never" if t is None else f"{(t - ns) * 1e-9:.2f}"
         print(f"| track {tid} ({key}) | {(ns - t0) * 1e-9:.2f} | {rc}, {wall} | {e0:.2f} | {s(w1)} | {s(wt)} | "
