@@ -113,16 +113,33 @@ def main():
             if len(f) >= 3:
                 sw.append((int(f[0]), int(f[1]), int(f[2]), int(f[3]) if len(f) > 3 else None))
     # The run: from the trajectory's start (the first truth sample) to the last cycle with the truth.
+    # The controller's acceptance of each switch (GOAL_ACCEPTED in events.jsonl, by target id in
+    # order): the times below count from it; the gazectl invocation (sent_ns) includes its start-up
+    # and DDS discovery.
+    accepted = []
+    ep = os.path.join(a.out, "events.jsonl")
+    if os.path.exists(ep):
+        for line in open(ep):
+            try:
+                e = json.loads(line)
+            except ValueError:
+                continue
+            if e.get("type") == "GOAL_ACCEPTED":
+                accepted.append((int(e["stamp_ns"]), int(e.get("target_id", -1))))
+    def acceptance(sent_ns, tid):
+        return next((t for t, i in accepted if i == tid and t >= sent_ns), None)
     t_end = max((c["t"] for c in cyc if c["red"] is not None), default=cyc[-1]["t"])
     t_run0 = db.execute("select min(stamp_ns) from truth").fetchone()[0] or cyc[0]["t"]
-    print("| switch | sent at [s of the trajectory] | gazectl --wait exit, wall [ms] | error to the new ball at the command [deg] | within 1 deg after [s] | "
+    print("| switch | sent at [s of the trajectory] | accepted after [s] | gazectl --wait exit, wall [ms] | error to the new ball at the acceptance [deg] | within 1 deg after the acceptance [s] | "
           f"within {a.tol_deg} deg after [s] | final error (last 1 s before the next switch) mean / max [deg] | error to the other ball then [deg] |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     t0 = t_run0
     for i, (ns, tid, rc, wall) in enumerate(sw):
         nxt = sw[i + 1][0] if i + 1 < len(sw) else t_end
         key, other = ("green", "red") if tid == 1 else ("red", "green")
-        seg = [c for c in cyc if ns <= c["t"] <= nxt and c[key] is not None]
+        acc = acceptance(ns, tid)
+        t_ref = acc if acc is not None else ns
+        seg = [c for c in cyc if t_ref <= c["t"] <= nxt and c[key] is not None]
         if not seg:
             continue
         e0 = seg[0][key]
@@ -131,10 +148,10 @@ def main():
         last = [c for c in seg if c["t"] >= nxt - 1e9]
         fe = [c[key] for c in last if c[key] is not None] or [float("nan")]
         fo = [c[other] for c in last if c[other] is not None]
-        s = lambda t: "never" if t is None else f"{(t - ns) * 1e-9:.2f}"
-        print(f"| track {tid} ({key}) | {(ns - t0) * 1e-9:.2f} | {rc}, {wall} | {e0:.2f} | {s(w1)} | {s(wt)} | "
+        s = lambda t: "never" if t is None else f"{(t - t_ref) * 1e-9:.2f}"
+        acc_s = "n/a (no event)" if acc is None else f"{(acc - ns) * 1e-9:.2f}"
+        print(f"| track {tid} ({key}) | {(ns - t0) * 1e-9:.2f} | {acc_s} | {rc}, {wall} | {e0:.2f} | {s(w1)} | {s(wt)} | "
               f"{sum(fe) / len(fe):.2f} / {max(fe):.2f} | {sum(fo) / len(fo) if fo else float('nan'):.1f} |")
-    ep = os.path.join(a.out, "events.jsonl")
     if os.path.exists(ep):
         print("\nEvents (gazectl events --json):")
         for line in open(ep):
