@@ -24,9 +24,11 @@
 #
 # Every run: --prometheus 127.0.0.1:0 --web off, launch.sh's loopback Cyclone
 # configuration (nothing leaves 127.0.0.1). Runs are sequential. The table
-# marks a run whose DDS deadline misses happened while the camera still ran
-# (mid-run: the machine was loaded, repeat it) apart from the misses at the end
-# (the vision gateway stops first: its readers miss deadlines then).
+# gives each run's DDS deadline misses (summary.json) and, in brackets, those
+# while the camera still ran (before the last truth sample): on
+# gaze/target_observation (frames without the target: out of view, not
+# rendered) and on the other topics plus liveliness losses (a stalled service:
+# the machine was loaded, repeat the run). The rest are the shutdown's.
 # Needs the build: vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
