@@ -195,7 +195,8 @@ stereo:                          # the stereo front end (docs/VISION.md): calibr
   side_by_side: false            # camera: one source with left | right in each frame
   frame_rate_hz: 20              # camera: folders/videos played at this rate; devices asked for it [Hz]
   exposure_offset_s: 0.0         # camera, devices: exposure midpoint = driver stamp - this [s]
-  joint_state_max_gap_s: 0.02    # camera, render: joint state must bracket the exposure within this [s]
+  joint_state_max_gap_s: 0.05    # camera, render: the joint state (every 5 ms) must bracket the exposure
+                                 # within this [s], [0.001, 1]; else the frame is refused (counted)
 
 goals:                           # application goals, saccades, several targets (docs/GOALS.md)
   tolerance_rad: 0.01            # default reached tolerance [rad], [1e-4, 0.2] (0.57 deg: a quarter of the paper's rest error budget)

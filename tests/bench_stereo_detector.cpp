@@ -7,6 +7,12 @@
 //  BM_Detect/roi/<classes>   the region of interest (the detector's own track)
 //  BM_Detect/clutter_full/3  the worst case: both images 8 x 8 px blocks of random
 //                            colour (no ball), the full-frame search every frame
+//  BM_OpenCvPipeline/full/1  the peer: the same red ball found the textbook way with
+//                            OpenCV's functions on the full frame of both images
+//                            (cvtColor to HSV, two inRange for the wrapping hue, OR,
+//                            morphologyEx open + close with the same kernels,
+//                            connectedComponentsWithStats, the largest component's
+//                            moments; undistortPoints + triangulatePoints), one thread
 //
 // Each iteration is timed with std::chrono::steady_clock (wall: p50_us, p99_us,
 // max_us) and with the thread's CPU clock (CLOCK_THREAD_CPUTIME_ID: cpu_p50_us,
@@ -18,6 +24,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -86,11 +93,74 @@ void BM_Detect(benchmark::State& state, bool roi, int classes, bool clutter = fa
   if (!clutter && found != classes * static_cast<int>(us.size())) state.SkipWithError("a ball was not found");
 }
 
+/// The centroid of the largest red component of one image, OpenCV's way [px].
+bool opencv_centroid(const cv::Mat& bgr, cv::Mat& hsv, cv::Mat& m1, cv::Mat& m2, cv::Mat& mask, cv::Mat& labels,
+                     cv::Mat& stats, cv::Mat& centroids, const cv::Mat& k_open, const cv::Mat& k_close,
+                     cv::Point2d& out) {
+  cv::cvtColor(bgr, hsv, cv::COLOR_BGR2HSV);
+  cv::inRange(hsv, cv::Scalar(170, 120, 70), cv::Scalar(179, 255, 255), m1);
+  cv::inRange(hsv, cv::Scalar(0, 120, 70), cv::Scalar(10, 255, 255), m2);
+  cv::bitwise_or(m1, m2, mask);
+  cv::morphologyEx(mask, mask, cv::MORPH_OPEN, k_open);
+  cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, k_close);
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  int best = 0, best_area = 0;
+  for (int i = 1; i < n; ++i) {
+    const int a = stats.at<int>(i, cv::CC_STAT_AREA);
+    if (a > best_area) best_area = a, best = i;
+  }
+  if (best == 0) return false;
+  const cv::Moments mo = cv::moments(labels == best, true);
+  out = cv::Point2d(mo.m10 / mo.m00, mo.m01 / mo.m00);
+  return true;
+}
+
+void BM_OpenCvPipeline(benchmark::State& state) {
+  cv::setNumThreads(1);
+  const gaze::StereoCalibration cal = gaze::default_stereo_calibration();
+  cv::Mat l, r;
+  gaze::test::render_pair(cal, {Ball{{-0.1, 0.02, 1.0}, 0.03, gaze::test::red()}}, 42, l, r);
+  const cv::Mat k_open = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
+  const cv::Mat k_close = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5));
+  const cv::Mat K1 = camera_matrix(cal.left), D1 = distortion(cal.left);
+  const cv::Mat K2 = camera_matrix(cal.right), D2 = distortion(cal.right);
+  cv::Mat P1 = cv::Mat::eye(3, 4, CV_64F), P2(3, 4, CV_64F);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) P2.at<double>(i, j) = cal.R(i, j);
+    P2.at<double>(i, 3) = cal.T_m[i];
+  }
+  cv::Mat hsv, m1, m2, mask, labels, stats, centroids, X;
+  std::vector<double> us, cpu;
+  int found = 0;
+  for (auto _ : state) {
+    const double c0 = thread_cpu_us();
+    const auto t0 = std::chrono::steady_clock::now();
+    cv::Point2d cl, cr;
+    if (opencv_centroid(l, hsv, m1, m2, mask, labels, stats, centroids, k_open, k_close, cl) &&
+        opencv_centroid(r, hsv, m1, m2, mask, labels, stats, centroids, k_open, k_close, cr)) {
+      std::vector<cv::Point2d> pl{cl}, pr{cr}, ul, ur;
+      cv::undistortPoints(pl, ul, K1, D1);
+      cv::undistortPoints(pr, ur, K2, D2);
+      cv::triangulatePoints(P1, P2, ul, ur, X);
+      ++found;
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    cpu.push_back(thread_cpu_us() - c0);
+    us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+  }
+  state.counters["p50_us"] = quantile(us, 0.5);
+  state.counters["p99_us"] = quantile(us, 0.99);
+  state.counters["cpu_p50_us"] = quantile(cpu, 0.5);
+  state.counters["cpu_p99_us"] = quantile(cpu, 0.99);
+  if (found != static_cast<int>(us.size())) state.SkipWithError("the ball was not found");
+}
+
 BENCHMARK_CAPTURE(BM_Detect, full/1, false, 1)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Detect, roi/1, true, 1)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Detect, full/3, false, 3)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Detect, roi/3, true, 3)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Detect, clutter_full/3, false, 3, true)->MinTime(2.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_OpenCvPipeline)->Name("BM_OpenCvPipeline/full/1")->MinTime(2.0)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

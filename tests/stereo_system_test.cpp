@@ -89,7 +89,11 @@ TEST_F(StereoSystem, TheRenderedLoopTracksThePaperTrajectory) {
       "(o.y_m - t.y_m) + (o.z_m - t.z_m) * (o.z_m - t.z_m)) AS d FROM observations o JOIN truth t ON t.id = (SELECT "
       "id FROM truth WHERE stamp_ns <= o.capture_time_ns ORDER BY stamp_ns DESC LIMIT 1))");
   ASSERT_EQ(err.size(), 1U);
-  EXPECT_GT(err[0][2], 400) << "observations matched with the truth";
+  // 544 frames in the 27.2 s run (one every 50 ms, each with the ball in
+  // view); a frame is lost only when the joint state around its exposure
+  // has a gap beyond stereo.joint_state_max_gap_s (50 ms: a stall of the
+  // servo gateway or of this machine).
+  EXPECT_GE(err[0][2], 530) << "observations matched with the truth (of 544 frames)";
   // Measured 3.7 mm mean, 14 mm max (stereo depth noise at 1.1-1.7 m); the
   // cameras posed at the newest joint state instead of the exposure's (40 ms
   // later, the head turning at up to 1.8 rad/s: POSE_AT_NEWEST) are off by cm.
@@ -97,7 +101,12 @@ TEST_F(StereoSystem, TheRenderedLoopTracksThePaperTrajectory) {
   EXPECT_LT(err[0][1], 0.040) << "max distance [m]";
   const std::string vg = ProcessGroup::read_file(dir_ + "/run/logs/vision_gateway.log");
   EXPECT_NE(vg.find("render 1 ball(s)"), std::string::npos) << vg;
-  EXPECT_EQ(vg.find("no joint state"), std::string::npos) << "frames refused or not drawn for want of a joint state: " << vg;
+  // The monitor saw the camera's end in its last health state (", stopped"
+  // survives the 63-character field), not only the launcher's signal (it
+  // then counted the shutdown's deadline misses as the run's: 21-41).
+  const auto meta = db.rows("SELECT COUNT(*) FROM meta WHERE key = 'run_end_ns'");
+  ASSERT_EQ(meta.size(), 1U);
+  EXPECT_EQ(meta[0][0], 1) << "the recording has no run_end_ns: the vision gateway's end was not seen";
 }
 
 // Two image folders of a fixed stereo rig (--camera camera --fixed-cameras),

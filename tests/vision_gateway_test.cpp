@@ -15,7 +15,9 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
 
+#include <filesystem>
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
 #include <arpa/inet.h>
@@ -670,10 +672,41 @@ TEST_F(VisionGateway, AnOldReplayLogIsTargetZero) {
 
 // (d) Start-up errors: a clear message and a non-zero exit, before any DDS traffic.
 TEST_F(VisionGateway, BadSourceIsRefused) {
-  const Command r = run_gateway({"--source", "camera"}, dir_);
+  const Command r = run_gateway({"--source", "webcam"}, dir_);
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.output.find("--source"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("camera"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("webcam"), std::string::npos) << r.output;
+}
+
+// The stereo front end's start-up refusals (docs/VISION.md "Sources and what
+// they refuse"): before DDS starts, exit 2, the cause named.
+TEST_F(VisionGateway, CameraWithoutCamerasIsRefused) {
+  const Command r = run_gateway({"--source", "camera"}, dir_);  // the shipped stereo.left_source is ""
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("stereo.left_source: empty"), std::string::npos) << r.output;
+}
+
+TEST_F(VisionGateway, CamerasOfAnotherSizeThanTheCalibrationAreRefusedNamingBoth) {
+  for (const char* side : {"left", "right"}) {
+    std::filesystem::create_directories(dir_ + "/" + side);
+    cv::imwrite(dir_ + "/" + side + "/f0.png", cv::Mat(240, 320, CV_8UC3, cv::Scalar(90, 90, 90)));
+  }
+  const Command r = run_gateway({"--source", "camera", "--left", dir_ + "/left", "--right", dir_ + "/right"}, dir_);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("320x240"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("640x480"), std::string::npos) << r.output;
+}
+
+TEST_F(VisionGateway, ACalibrationWithAMissingKeyIsRefusedNamingFileAndKey) {
+  const std::string cal = dir_ + "/cal.yml";
+  std::ofstream(cal) << "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n"
+                        "M1: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 500., 0., 320., 0., 500., 240., 0., 0., 1. ]\n";
+  const std::string cfg = dir_ + "/gaze.yaml";
+  std::ofstream(cfg) << "model:\n  urdf: " << GAZE_SOURCE_DIR << "/config/armar3_head_6dof.urdf\nstereo:\n  calibration: " << cal
+                     << "\n";
+  const Command r = run_gateway({"--config", cfg, "--source", "render"}, dir_);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(cfg + ": stereo.calibration: " + cal + ": D1"), std::string::npos) << r.output;
 }
 
 TEST_F(VisionGateway, MissingReplayFileIsRefused) {

@@ -8,7 +8,7 @@ gtest_discover_tests(vision_wire_test TEST_PREFIX "vision_wire." WORKING_DIRECTO
                      PROPERTIES TIMEOUT 30)
 
 add_executable(vision_gateway_test vision_gateway_test.cpp)
-target_link_libraries(vision_gateway_test PRIVATE vision_sources gaze_dds GTest::gtest_main)
+target_link_libraries(vision_gateway_test PRIVATE vision_sources gaze_dds opencv_imgcodecs GTest::gtest_main)
 target_compile_definitions(vision_gateway_test PRIVATE
   GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"

@@ -87,15 +87,23 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
   int64_t truth_k = 0, next_health = 0, t = 0;
   std::string last_stall;
   bool announced_end = false;
-  auto state = [&](int64_t at) {
-    const FrameSourceStatus st = src.status();
-    std::string s = fmt::format("{} t {:.1f} s, {}", label, static_cast<double>(at) * 1e-9, pipeline.summary());
-    if (!st.stalled.empty()) s += "; STALLED: " + st.stalled;
+  // What the source reports beyond the pipeline's counts.
+  auto source_state = [&](const FrameSourceStatus& st) {
+    std::string s;
     if (st.bad_frames > 0) s += fmt::format("; {} bad frames", st.bad_frames);
     if (st.unsynced > 0) s += fmt::format("; {} unsynchronised pairs", st.unsynced);
     if (st.no_joint_state > 0) s += fmt::format("; {} frames not rendered (no joint state)", st.no_joint_state);
     if (st.ended) s += "; source ended";
     return s;
+  };
+  // The health state (63 characters on the wire): a stall first, then the counts.
+  const char* kind_name = kind == gaze_msgs_SOURCE_RENDER ? "render" : "camera";
+  auto state = [&](int64_t at) {
+    const FrameSourceStatus st = src.status();
+    std::string s = st.stalled.empty() ? std::string() : "STALLED " + st.stalled + "; ";
+    s += fmt::format("{} t {:.1f} s, {} pts of {} frames", kind_name, static_cast<double>(at) * 1e-9,
+                     pipeline.counters().points, pipeline.counters().frames);
+    return s + source_state(st);
   };
   while (!shutdown_.requested()) {
     timer.wait();
@@ -119,7 +127,7 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
     if (t >= next_health) {
       const FrameSourceStatus st = src.status();
       if (st.stalled != last_stall) {
-        if (!st.stalled.empty()) spdlog::warn("{}: {}: no observations until frames return", label, st.stalled);
+        if (!st.stalled.empty()) spdlog::warn("{}: STALLED: {}: no observations until frames return", label, st.stalled);
         if (st.stalled.empty()) spdlog::info("{}: frames again", label);
         last_stall = st.stalled;
       }
@@ -133,8 +141,8 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
   }
   sd_.stopping("stopped");
   publish_health(state(t) + ", stopped");
-  spdlog::info("{}: stopped after {:.3f} s: {}; {} observations published", label, static_cast<double>(t) * 1e-9,
-               pipeline.summary(), observation_.counters().samples.load());
+  spdlog::info("{}: stopped after {:.3f} s: {}{}; {} observations published", label, static_cast<double>(t) * 1e-9,
+               pipeline.summary(), source_state(src.status()), observation_.counters().samples.load());
   spdlog::info("{}: {}", label, latency.summary());
   return 0;
 }

@@ -282,7 +282,7 @@ void fill_health(gaze_msgs_ServiceHealth& h, const char* service, uint32_t insta
   h.stamp_ns = now_ns();
   copy_text(h.service, service);
   h.instance_id = instance;
-  copy_text(h.state, state);
+  copy_text_keep_end(h.state, state);
   uint32_t n = 0;
   for (const EntityCounters* c : endpoints) {
     if (n >= gaze_msgs_MAX_HEALTH_TOPICS) break;

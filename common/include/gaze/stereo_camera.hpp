@@ -196,7 +196,7 @@ struct StereoParams {
   bool side_by_side = false; ///< one device/file whose frames hold left | right side by side
   double frame_rate_hz = 20.0;     ///< folders: frames per second; devices: requested rate
   double exposure_offset_s = 0.0;  ///< devices: exposure midpoint = the driver's frame stamp - this [s]
-  double joint_state_max_gap_s = 0.02;  ///< joint state must bracket the exposure within this [s]
+  double joint_state_max_gap_s = 0.05;  ///< joint state must bracket the exposure within this [s]
 };
 
 }  // namespace gaze

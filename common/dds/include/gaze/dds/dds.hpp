@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <memory>
 #include <stdexcept>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -246,6 +247,23 @@ void copy_text(char (&dst)[N], const char* src) {
   size_t i = 0;
   for (; src && src[i] && i + 1 < N; ++i) dst[i] = src[i];
   dst[i] = '\0';
+}
+
+/// copy_text for a state that must keep its end (", stopped" tells the
+/// monitor the run is over): a text longer than the field keeps its start
+/// and its last `tail` characters, with "..." between them.
+template <size_t N>
+void copy_text_keep_end(char (&dst)[N], const char* src, size_t tail = 16) {
+  const size_t len = src ? std::strlen(src) : 0;
+  if (len + 1 <= N || tail + 4 >= N) {
+    copy_text(dst, src);
+    return;
+  }
+  const size_t head = N - 1 - tail - 3;
+  std::memcpy(dst, src, head);
+  std::memcpy(dst + head, "...", 3);
+  std::memcpy(dst + head + 3, src + len - tail, tail);
+  dst[N - 1] = '\0';
 }
 
 }  // namespace gaze::dds
