@@ -128,16 +128,22 @@ void Gateway::publish_truth(const TimedSource& src, int64_t epoch_rt_ns, int64_t
   }
 }
 
-int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const std::string& label) {
+bool Gateway::start_clock(int64_t& epoch_rt_ns, int64_t& epoch_mono_ns) {
   sd_.ready("source started");
   if (!wait_for_readers()) {
     publish_health("stopped before start");
-    return 0;
+    return false;
   }
-  const int64_t epoch_rt = dds::now_ns();
-  const int64_t epoch_mono = service::monotonic_ns();
-  record_origin_ns_ = epoch_rt;
+  epoch_rt_ns = dds::now_ns();
+  epoch_mono_ns = service::monotonic_ns();
+  record_origin_ns_ = epoch_rt_ns;
   record_origin_set_ = true;
+  return true;
+}
+
+int Gateway::run_timed(TimedSource& src, gaze_msgs_ObservationSource kind, const std::string& label) {
+  int64_t epoch_rt = 0, epoch_mono = 0;
+  if (!start_clock(epoch_rt, epoch_mono)) return 0;
   const int64_t duration_ns = static_cast<int64_t>(options_.duration_s * 1e9);
   const int64_t health_period_ns = static_cast<int64_t>(options_.health_period_s * 1e9);
   spdlog::info("{} source started (epoch {} ns){}", label, epoch_rt,

@@ -62,6 +62,10 @@ class Gateway {
   void publish_health(const std::string& state);
   /// false if a shutdown was requested while waiting.
   bool wait_for_readers();
+  /// A timed run's start: READY=1, the wait for readers, then the epoch (the
+  /// realtime and monotonic instants of t = 0, also the record's origin).
+  /// false: stopped before the start (its health state written).
+  bool start_clock(int64_t& epoch_rt_ns, int64_t& epoch_mono_ns);
   /// The truth samples of every 10 ms step up to t_ns (since the epoch) not yet written.
   void publish_truth(const TimedSource& src, int64_t epoch_rt_ns, int64_t t_ns, int64_t& next_k);
   /// Every joint-state sample received into `history`.

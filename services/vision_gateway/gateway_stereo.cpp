@@ -62,15 +62,8 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
     joint_state_ = std::make_unique<dds::Reader<gaze_msgs_JointState>>(participant_, dds::topic::kJointState,
                                                                        qos_.joint_state);
   }
-  sd_.ready("source started");
-  if (!wait_for_readers()) {
-    publish_health("stopped before start");
-    return 0;
-  }
-  const int64_t epoch_rt = dds::now_ns();
-  const int64_t epoch_mono = service::monotonic_ns();
-  record_origin_ns_ = epoch_rt;
-  record_origin_set_ = true;
+  int64_t epoch_rt = 0, epoch_mono = 0;
+  if (!start_clock(epoch_rt, epoch_mono)) return 0;
   src.start(epoch_rt);  // files and folders from their first frame, the rendered camera's clock
   const std::string label = src.describe();
   const int64_t duration_ns = static_cast<int64_t>(options_.duration_s * 1e9);
