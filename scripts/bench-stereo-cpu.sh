@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The stereo front end's CPU cost at a frame rate (docs/BENCHMARKS.md "Stereo
-# front end"): the servo gateway (simulated head, publishing gaze/joint_state)
-# and vision_gateway --source render at RATE frames per second for S
-# seconds, on the loopback Cyclone configuration (nothing leaves 127.0.0.1).
+# front end"): the servo gateway (simulated head, publishing gaze/joint_state),
+# the controller (so that the head moves and the rendered wall is redrawn
+# every frame, the renderer's worst case) and vision_gateway --source render
+# at RATE frames per second for S seconds, on the loopback Cyclone configuration (nothing leaves 127.0.0.1).
 # Measured: the vision gateway's CPU time (user + system, /proc/PID/stat)
 # between 3 s after its start and the end, as a fraction of one core, and its
 # own per-frame "frame -> published" p50 / p99 / max (every pair rendered,
@@ -23,7 +24,7 @@ while [ $# -gt 0 ]; do
     *) echo "bench-stereo-cpu: unknown argument '$1'" >&2; exit 2 ;;
   esac
 done
-for exe in vision_gateway servo_gateway; do
+for exe in vision_gateway servo_gateway gaze_controller; do
   [ -x "$bin/$exe" ] || { echo "bench-stereo-cpu: $bin/$exe not found: build first" >&2; exit 2; }
 done
 export CYCLONEDDS_URI="file://$here/deploy/cyclonedds-loopback.xml"
@@ -44,6 +45,8 @@ awk -v p="$period" '/^camera:/ {c = 1} c && /^  period_s:/ {sub(/period_s: [0-9.
 extra=()
 [ "$balls" -ge 2 ] && extra=(--extra-target point:1.0,0.3,0.2)
 "$bin/servo_gateway" --config "$cfg" --backend sim --no-realtime > "$work/servo.log" 2>&1 &
+pids+=($!)
+"$bin/gaze_controller" --config "$cfg" --no-realtime > "$work/controller.log" 2>&1 &
 pids+=($!)
 sleep 1
 "$bin/vision_gateway" --config "$cfg" --source render --trajectory paper "${extra[@]}" --min-readers 0 \
