@@ -235,6 +235,9 @@ cv::FileStorage open_for_writing(const std::string& path) {
 
 void write_outputs(const Result& r, const Detections& d, const Options& o) {
   const std::filesystem::path dir(o.output_dir);
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw gaze::CalibrationError(o.output_dir + ": (folder): cannot be made: " + ec.message());
   {
     cv::FileStorage fs = open_for_writing((dir / "stereo_calibration.yml").string());
     fs << "image_width" << d.image_size.width << "image_height" << d.image_size.height;
@@ -328,8 +331,8 @@ int main(int argc, char** argv) {
   app.add_option("--min-pairs", o.min_pairs, "fewest pairs with the board found in both images")
       ->capture_default_str()
       ->check(CLI::Range(2, 1000));
-  app.add_option("--output-dir", o.output_dir, "folder of the files written")
-      ->capture_default_str()->check(CLI::ExistingDirectory);
+  app.add_option("--output-dir", o.output_dir, "folder of the files written (made if it does not exist)")
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
