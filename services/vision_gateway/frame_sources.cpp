@@ -35,6 +35,18 @@ bool is_image_file(const std::filesystem::path& p) {
 
 }  // namespace
 
+bool split_side_by_side(const cv::Mat& frame, cv::Mat& left, cv::Mat& right) {
+  if (frame.empty() || frame.cols % 2 != 0) {
+    left.release();
+    right.release();
+    return false;
+  }
+  const int half = frame.cols / 2;
+  frame(cv::Rect(0, 0, half, frame.rows)).copyTo(left);
+  frame(cv::Rect(half, 0, half, frame.rows)).copyTo(right);
+  return true;
+}
+
 /// One camera: a V4L2 device or video file (cv::VideoCapture) or a folder.
 struct CameraPairSource::Input {
   std::string path;
@@ -154,14 +166,7 @@ bool CameraPairSource::read_pair(cv::Mat& left, cv::Mat& right, int64_t& stamp_n
   const bool got_right = right_ ? right_->read(right) : got_left;
   if (!got_left || !got_right) return false;
   if (params_.side_by_side) {
-    if (sbs_.empty() || sbs_.cols % 2 != 0) {
-      left.release();
-      right.release();
-      return true;
-    }
-    const int half = sbs_.cols / 2;
-    sbs_(cv::Rect(0, 0, half, sbs_.rows)).copyTo(left);
-    sbs_(cv::Rect(half, 0, half, sbs_.rows)).copyTo(right);
+    if (!split_side_by_side(sbs_, left, right)) return true;  // counted as a bad frame
   }
   const int64_t now_rt = realtime_ns();
   const int64_t offset_ns = static_cast<int64_t>(std::llround(params_.exposure_offset_s * 1e9));

@@ -31,6 +31,11 @@ struct StereoFrame {
   uint64_t seq = 0;             ///< frame number, from 1
 };
 
+/// The two halves of a side-by-side stereo frame (left | right), copied into
+/// `left` and `right` (their buffers reused); false, both released, for an
+/// empty frame or one of odd width.
+bool split_side_by_side(const cv::Mat& frame, cv::Mat& left, cv::Mat& right);
+
 /// Why a source has no frame (health, logs).
 struct FrameSourceStatus {
   uint64_t frames = 0;         ///< pairs delivered

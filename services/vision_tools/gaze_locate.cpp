@@ -16,6 +16,7 @@
 // Exit: 0 done, 1 the output cannot be written, 2 bad input (no such folder or
 // file, an empty folder, folders of different lengths, images whose size is
 // not the calibration's, an unreadable calibration or configuration).
+#include "frame_sources.hpp"
 #include "stereo_pipeline.hpp"
 
 #include "gaze/config.hpp"
@@ -155,15 +156,9 @@ class PairReader {
     std::string why_right;
     if (!right_) {
       if (!left_->read(sbs_, why)) return false;
-      if (sbs_.empty() || sbs_.cols % 2 != 0) {
-        if (why.empty()) why = fmt::format("{}: a side-by-side frame of odd width {}", left_->path(), sbs_.cols);
-        left.release();
-        right.release();
-        return true;
+      if (!gaze::vision::split_side_by_side(sbs_, left, right) && why.empty()) {
+        why = fmt::format("{}: a side-by-side frame of odd width {}", left_->path(), sbs_.cols);
       }
-      const int half = sbs_.cols / 2;
-      sbs_(cv::Rect(0, 0, half, sbs_.rows)).copyTo(left);
-      sbs_(cv::Rect(half, 0, half, sbs_.rows)).copyTo(right);
       return true;
     }
     const bool got_left = left_->read(left, why);
