@@ -61,6 +61,25 @@ TEST(JointHistory, AGapWiderThanTheLimitIsRefused) {
   EXPECT_NEAR(q[0], 0.5, 1e-12);
 }
 
+// A servo computer whose clock steps back (or a restarted gateway with an
+// older clock): a small step back is an out-of-order sample, refused; one of
+// more than 0.5 s restarts the history, else every frame would be refused
+// until the clock caught up.
+TEST(JointHistory, AClockStepBackRestartsTheHistory) {
+  JointHistory h(1);
+  const double a = 1.0, b = 2.0, c = 3.0;
+  ASSERT_TRUE(h.add(10000 * kMs, &a, nullptr, 1));
+  EXPECT_FALSE(h.add(10000 * kMs - 100 * kMs, &b, nullptr, 1)) << "100 ms back: out of order";
+  EXPECT_EQ(h.size(), 1);
+  ASSERT_TRUE(h.add(10000 * kMs - 3000 * kMs, &b, nullptr, 1)) << "3 s back: a clock step";
+  EXPECT_EQ(h.size(), 1);
+  ASSERT_TRUE(h.add(10000 * kMs - 2995 * kMs, &c, nullptr, 1));
+  VecJ q;
+  ASSERT_EQ(h.at(10000 * kMs - 2997 * kMs, 20 * kMs, q), JointLookup::kOk);
+  EXPECT_NEAR(q[0], 2.6, 1e-12);  // 3 ms of 5 between 2 and 3
+  EXPECT_EQ(h.at(10000 * kMs, 20 * kMs, q), JointLookup::kNotYet) << "the old time line is gone";
+}
+
 TEST(JointHistory, KeepsTheNewestWhenFull) {
   JointHistory h(1);
   for (int k = 0; k < JointHistory::kCapacity + 100; ++k) {

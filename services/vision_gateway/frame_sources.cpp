@@ -181,7 +181,7 @@ bool CameraPairSource::read_pair(cv::Mat& left, cv::Mat& right, int64_t& stamp_n
       if (sr > 0 && std::llabs(sr - sl) > half_period) {
         std::lock_guard<std::mutex> lock(mutex_);
         ++status_.unsynced;
-        left.release();
+        stamp_ns = -1;  // counted here, not also as a bad frame
         return true;
       }
       if (sr > 0) s = (sl + sr) / 2;
@@ -204,7 +204,20 @@ void CameraPairSource::run() {
       next += period;
     }
     int64_t stamp = 0;
-    if (!read_pair(grab_left_, grab_right_, stamp)) {
+    bool got = false;
+    try {
+      got = read_pair(grab_left_, grab_right_, stamp);
+    } catch (const cv::Exception&) {
+      // A decoder or driver error (a corrupt video, a device gone): this
+      // thread must not end the process; the pair is a bad frame, and a
+      // source that keeps failing is reported as stalled by status().
+      std::lock_guard<std::mutex> lock(mutex_);
+      ++status_.bad_frames;
+      if (!paced) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      continue;
+    }
+    if (got && stamp < 0) continue;  // two devices' stamps too far apart: counted as unsynchronised
+    if (!got) {
       std::lock_guard<std::mutex> lock(mutex_);
       if (left_->ended || (right_ && right_->ended)) {
         status_.ended = true;

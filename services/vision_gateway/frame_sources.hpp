@@ -93,6 +93,8 @@ class CameraPairSource : public FrameSource {
  private:
   struct Input;
   void run();
+  /// One pair and its exposure midpoint; false at the end or on a read error;
+  /// stamp_ns < 0: two devices' stamps too far apart (counted, no pair).
   bool read_pair(cv::Mat& left, cv::Mat& right, int64_t& stamp_ns);
   StereoParams params_;
   StereoCalibration cal_;

@@ -16,7 +16,11 @@ const char* to_string(JointLookup r) {
 
 bool JointHistory::add(int64_t stamp_ns, const double* position_rad, const double* velocity_radps, uint32_t n) {
   if (static_cast<int>(n) < n_joints_) return false;
-  if (count_ > 0 && stamp_ns <= newest_ns()) return false;
+  if (count_ > 0 && stamp_ns <= newest_ns()) {
+    if (newest_ns() - stamp_ns <= kRestartBackNs) return false;
+    count_ = 0;  // a restart or a clock step back: the old samples are of another time line
+    newest_ = -1;
+  }
   newest_ = (newest_ + 1) % kCapacity;
   Slot& s = slots_[static_cast<size_t>(newest_)];
   s.stamp_ns = stamp_ns;

@@ -22,8 +22,14 @@ class JointHistory {
  public:
   static constexpr int kCapacity = 512;  ///< 2.56 s at 5 ms
   explicit JointHistory(int n_joints) : n_joints_(n_joints) {}
+  /// A sample this much older than the newest is a restart or a clock step
+  /// back of the servo computer: the history starts again from it [ns].
+  static constexpr int64_t kRestartBackNs = 500000000LL;
   /// Adds a sample (stamp on the servo computer's realtime clock [ns]);
-  /// samples not newer than the newest are ignored (returns false).
+  /// a sample not newer than the newest is ignored (returns false), unless it
+  /// is more than kRestartBackNs older: then the history restarts with it
+  /// (otherwise a clock stepped back would refuse every frame until the
+  /// clock caught up again).
   bool add(int64_t stamp_ns, const double* position_rad, const double* velocity_radps, uint32_t n);
   /// The posture at t_ns: linear between the two samples around it, each within
   /// max_gap_ns of t; or, past the newest sample by at most max_gap_ns, the
