@@ -171,6 +171,11 @@ stereo:                          # the stereo front end (docs/VISION.md): calibr
   calibration: ""                # calibration file, relative to this file ("": built in, 640x480, f 500 px,
                                  # baseline 0.093 m); also LOOK_AT_PIXEL's camera
   calibration_second: ""         # extrinsics.yml of OpenCV's sample, or the right camera_info of a ROS pair
+  wide: false                    # a wide-angle pair too (ARMAR-III's peripheral cameras): acquire there what the
+                                 # narrow pair does not see, then track in the narrow pair (docs/VISION.md)
+  wide_calibration: ""           # its calibration ("": built in, 640x480, f 260 px, k1 -0.15 k2 0.02, 118 x 94 deg)
+  wide_calibration_second: ""
+  wide_offset_m: [0.0, 0.0, 0.03]  # wide left camera from the narrow left camera, in E (x fwd, y left, z up) [m]
   target_hsv: [170, 10, 120, 255, 70, 255,   # target 0, red (hue wraps): h_lo h_hi s_lo s_hi v_lo v_hi
                45, 75, 120, 255, 70, 255]    # target 1, green
   open_px: 1                     # opening radius [px], [0, 10]

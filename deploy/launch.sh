@@ -15,7 +15,7 @@
 #                    [--domain N] [--prometheus HOST:PORT|off] [--web HOST:PORT|off] [--bin DIR] [--no-realtime]
 #                    [--standby] [--secure] [--robot-id ID] [--model 6dof|7dof]
 #                    [--base-motion torso-yaw|walk|FILE.csv] [--egomotion-compensation on|off]
-#                    [--base-motion-stop-after S] [--camera sim|render|camera] [--camera-stall AFTER:FOR]
+#                    [--base-motion-stop-after S] [--camera sim|render|camera] [--wide] [--camera-stall AFTER:FOR]
 #                    [--left SRC --right SRC [--fixed-cameras]]
 #
 #   --camera C      the simulated camera: sim (the 3-D noise camera: the true point plus
@@ -29,6 +29,9 @@
 #                   right_source of the configuration)
 #   --fixed-cameras --camera camera: the cameras do not move with the head (recordings of
 #                   a fixed rig): posed at model.q_initial_rad, not from the joint state
+#   --wide          --camera render: the wide-angle pair too (ARMAR-III's peripheral
+#                   cameras, stereo.wide): a target outside the narrow cameras' field is
+#                   acquired in the wide ones, then tracked in the narrow ones (docs/VISION.md)
 #   --camera-stall AFTER:FOR  fault injection, --camera render: the cameras deliver
 #                   nothing from AFTER s of the run for FOR s (a stalled camera): the
 #                   controller coasts, reports TARGET_LOST, and tracks again when frames return
@@ -103,7 +106,7 @@ if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; 
   out="$PWD/out/system"
 fi
 domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=() web=()
-base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=()
+base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=() wide=()
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -124,6 +127,7 @@ while [ $# -gt 0 ]; do
     --camera) camera=$2; shift 2 ;;
     --left|--right) camera_args+=("$1" "$2"); shift 2 ;;
     --fixed-cameras) camera_args+=(--fixed-cameras); shift ;;
+    --wide) wide=(--wide); shift ;;
     --camera-stall)
       [[ "$2" =~ ^([0-9]+(\.[0-9]+)?):([0-9]+(\.[0-9]+)?)$ ]] ||
         { echo "launch.sh: --camera-stall '$2': expected AFTER:FOR in seconds, e.g. 8:2" >&2; exit 2; }
@@ -140,6 +144,7 @@ done
 case "$camera" in sim|render|camera) ;; *) echo "launch.sh: --camera: expected sim, render or camera, got '$camera'" >&2; exit 2 ;; esac
 [ ${#camera_args[@]} -gt 0 ] && [ "$camera" != camera ] && { echo "launch.sh: --left/--right/--fixed-cameras need --camera camera" >&2; exit 2; }
 [ ${#camera_stall[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --camera-stall needs --camera render" >&2; exit 2; }
+[ ${#wide[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --wide needs --camera render" >&2; exit 2; }
 for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; do
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
@@ -307,7 +312,7 @@ min_readers=2
 # The simulated targets (sim, render); real images (camera) bring their own.
 target_args=(--trajectory "$trajectory" "${extra_targets[@]}" "${seed_arg[@]}" "${base_arg[@]}")
 [ "$camera" = camera ] && target_args=()
-start vision_gateway "$bin/vision_gateway" --config "$config" --source "$camera" "${camera_stall[@]}" "${camera_args[@]}" \
+start vision_gateway "$bin/vision_gateway" --config "$config" --source "$camera" "${camera_stall[@]}" "${camera_args[@]}" "${wide[@]}" \
   "${target_args[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
 vision_pid=${pids[-1]}
 

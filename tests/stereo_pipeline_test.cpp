@@ -7,7 +7,10 @@
 // Catches: interpolation at the wrong instant or between the wrong samples,
 // a stale joint state accepted, cameras posed at the wrong posture (the point
 // lands where the ball would be seen from another head pose), a covariance
-// not carried into B.
+// not carried into B; with the wide-angle pair: a target outside the narrow
+// field not acquired, the wide pair's point preferred to the narrow one's,
+// a wide camera posed without its mount offset, a handover that makes the
+// narrow cameras search the whole frame instead of where the wide pair saw it.
 #include "frame_sources.hpp"
 #include "joint_history.hpp"
 #include "stereo_pipeline.hpp"
@@ -117,11 +120,42 @@ class StereoPipelineTest : public ::testing::Test {
     f.seq = 1;
     return f;
   }
+  /// The same with the wide-angle pair (stereo.wide's built-in calibration
+  /// and offset), exposed at the same instant.
+  gaze::vision::StereoFrame render_both(const VecJ& q, const Eigen::Vector3d& p_b, int64_t stamp_ns) {
+    gaze::vision::StereoFrame f = render(q, p_b, stamp_ns);
+    gaze::vision::RenderParams rp;
+    rp.noise_sigma_dn = 2.0;
+    rp.seed = 7;
+    gaze::vision::StereoRenderer r(config_.stereo.wide_cal, rp);
+    gaze::vision::RenderInstant in;
+    gaze::KinematicsData k;
+    wide_rig().poses(q, k, in.poses);
+    in.n_balls = 1;
+    in.balls[0].centre_m = p_b;
+    in.balls[0].radius_m = 0.03;
+    EXPECT_TRUE(r.render(&in, 1, f.wide_left, f.wide_right));
+    f.has_wide = true;
+    return f;
+  }
+  const gaze::StereoRig& wide_rig() {
+    if (!wide_rig_) {
+      wide_rig_ = std::make_unique<gaze::StereoRig>(*config_.head, config_.stereo.wide_cal, config_.stereo.wide_offset_m);
+    }
+    return *wide_rig_;
+  }
+  /// A point `deg` to the left of the camera axis at q = 0, `range_m` away (B).
+  Eigen::Vector3d at_azimuth(double deg, double range_m) {
+    gaze::KinematicsData k;
+    gaze::forward_kinematics(*config_.head, VecJ::Zero(config_.head->dof()), k);
+    const double a = deg * M_PI / 180.0;
+    return k.T_base_cam * Eigen::Vector3d(range_m * std::cos(a), range_m * std::sin(a), 0.0);
+  }
   void feed(const VecJ& q, int64_t from_ns, int64_t to_ns) {
     for (int64_t t = from_ns; t <= to_ns; t += 5 * kMs) history_->add(t, q.data(), nullptr, static_cast<uint32_t>(q.size()));
   }
   gaze::GazeConfig config_;
-  std::unique_ptr<gaze::StereoRig> rig_;
+  std::unique_ptr<gaze::StereoRig> rig_, wide_rig_;
   std::unique_ptr<JointHistory> history_;
 };
 
@@ -171,6 +205,94 @@ TEST_F(StereoPipelineTest, AFrameWhoseExposureTheJointStateDoesNotCoverIsRefused
   EXPECT_EQ(pipe.counters().no_joint_state, 1U);
   EXPECT_EQ(pipe.process(render(q, p_b, 40 * kMs), obs), 1) << pipe.summary();
   EXPECT_NE(pipe.summary().find("no joint state 1"), std::string::npos) << pipe.summary();
+}
+
+// The wide-angle pair (docs/VISION.md "The wide-angle pair"): a ball 45 deg
+// to the left is outside the narrow cameras' field (32.6 deg half-width) and
+// inside the wide ones' (59 deg): only the wide pair gives it, where it is.
+// At 10 deg both see it and the narrow pair's point is the one published
+// (its covariance is the smaller), the wide pair not even searched.
+TEST_F(StereoPipelineTest, TheWidePairAcquiresWhatTheNarrowPairCannotSee) {
+  const VecJ q = VecJ::Zero(config_.head->dof());
+  feed(q, 0, 1000 * kMs);
+  std::array<gaze::vision::StereoObservation, gaze::vision::StereoPipeline::kMaxTargets> obs{};
+  const Eigen::Vector3d far_b = at_azimuth(45.0, 1.4);
+  gaze::vision::StereoPipeline narrow_only(config_, *rig_, *history_);
+  EXPECT_EQ(narrow_only.process(render_both(q, far_b, 100 * kMs), obs), 0)
+      << "the narrow pair sees a ball 45 deg off its axis: " << narrow_only.summary();
+
+  gaze::vision::StereoPipeline pipe(config_, *rig_, *history_, VecJ(), &wide_rig());
+  int n = 0;
+  for (int i = 0; i < 3; ++i) n = pipe.process(render_both(q, far_b, (100 + 50 * i) * kMs), obs);
+  ASSERT_EQ(n, 1) << pipe.summary();
+  EXPECT_TRUE(obs[0].wide);
+  const Eigen::Vector3d got(obs[0].position_m[0], obs[0].position_m[1], obs[0].position_m[2]);
+  // f 260 px, b 0.093 m at 1.4 m: z^2 / (f b) = 81 mm per pixel of disparity;
+  // the direction is good to a fraction of a degree.
+  EXPECT_LT((got - far_b).norm(), 0.06) << got.transpose() << " vs " << far_b.transpose();
+  gaze::KinematicsData k;
+  gaze::forward_kinematics(*config_.head, q, k);
+  const Eigen::Vector3d c = k.T_base_cam.translation();
+  EXPECT_LT(std::acos(std::clamp((got - c).normalized().dot((far_b - c).normalized()), -1.0, 1.0)) * 180.0 / M_PI, 0.5)
+      << "direction error [deg]";
+  EXPECT_EQ(pipe.counters().wide_points, 3U);
+  EXPECT_EQ(pipe.counters().acquisitions, 1U);
+
+  // Inside both fields: the narrow pair's point, more precise. With the
+  // default two colour classes the wide pair looks for the green one only.
+  const Eigen::Vector3d near_b = at_azimuth(10.0, 1.4);
+  gaze::vision::StereoPipeline both(config_, *rig_, *history_, VecJ(), &wide_rig());
+  ASSERT_EQ(both.process(render_both(q, near_b, 100 * kMs), obs), 1) << both.summary();
+  EXPECT_FALSE(obs[0].wide);
+  EXPECT_EQ(both.wide_detector()->counters().points, 0U) << "the wide pair searched for the red ball too";
+  EXPECT_EQ(both.wide_detector()->counters().rejected[0], 1U) << "one class searched (green: no blob)";
+  gaze::GazeConfig red_only = config_;
+  red_only.stereo.target_hsv.resize(6);
+  gaze::vision::StereoPipeline one(red_only, *rig_, *history_, VecJ(), &wide_rig());
+  ASSERT_EQ(one.process(render_both(q, near_b, 100 * kMs), obs), 1) << one.summary();
+  EXPECT_FALSE(obs[0].wide);
+  EXPECT_EQ(one.wide_detector()->counters().frames, 0U) << "the wide pair searched though the narrow one saw all";
+  const double narrow_var = gaze::covariance_from_upper(obs[0].covariance_m2).trace();
+  // The wide pair alone on the same ball: a larger covariance.
+  gaze::vision::StereoDetector wide_det(config_.stereo.wide_cal, gaze::vision::detector_params(config_.stereo));
+  gaze::vision::StereoPoint wp;
+  const gaze::vision::StereoFrame f = render_both(q, near_b, 100 * kMs);
+  gaze::StereoPoses wposes;
+  gaze::KinematicsData kw;
+  wide_rig().poses(q, kw, wposes);
+  ASSERT_EQ(wide_det.detect(f.wide_left, f.wide_right, wposes.R, wposes.T_m, &wp, 1), 1);
+  EXPECT_GT(wp.cov_left_m2.trace(), 2.0 * narrow_var) << "the wide pair is not the less precise one";
+  // The wide camera's mount: its point, carried into B, is the ball.
+  EXPECT_LT((wposes.T_base_left * wp.p_left_m - near_b).norm(), 0.05) << "the wide cameras posed at the wrong place";
+}
+
+// The handover: while the wide pair has the target, the narrow cameras search
+// only where it saw it; a point outside their image is not searched at all
+// (no full-frame search every frame), and when the target comes into their
+// field they find it in that region of interest and take over.
+TEST_F(StereoPipelineTest, TheWidePairHandsTheTargetOverToTheNarrowPair) {
+  const VecJ q = VecJ::Zero(config_.head->dof());
+  feed(q, 0, 2000 * kMs);
+  std::array<gaze::vision::StereoObservation, gaze::vision::StereoPipeline::kMaxTargets> obs{};
+  gaze::GazeConfig red_only = config_;  // the green class would be searched in full every frame
+  red_only.stereo.target_hsv.resize(6);
+  gaze::vision::StereoPipeline pipe(red_only, *rig_, *history_, VecJ(), &wide_rig());
+  const double az[] = {45.0, 40.0, 22.0, 22.0, 22.0};
+  const bool wide[] = {true, true, true, false, false};
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_EQ(pipe.process(render_both(q, at_azimuth(az[i], 1.4), (100 + 50 * i) * kMs), obs), 1)
+        << "frame " << i << ": " << pipe.summary();
+    EXPECT_EQ(obs[0].wide, wide[i]) << "frame " << i << " at " << az[i] << " deg";
+  }
+  // Frame 0: the narrow pair knew nothing (one full search); frames 1 and 2:
+  // the wide pair's point was outside its image (not searched); frame 3: it
+  // found the ball where the wide pair saw it.
+  EXPECT_EQ(pipe.detector().counters().full_searches, 1U) << pipe.summary();
+  EXPECT_EQ(pipe.counters().handovers, 1U);
+  EXPECT_EQ(pipe.counters().acquisitions, 1U);
+  EXPECT_EQ(pipe.counters().wide_points, 3U);
+  EXPECT_NE(pipe.summary().find("wide pair: 3 points, 1 acquisitions, 1 handovers"), std::string::npos)
+      << pipe.summary();
 }
 
 }  // namespace

@@ -29,6 +29,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 
 namespace {
 
@@ -211,6 +212,123 @@ TEST_F(StereoSystem, AStalledCameraCoastsLosesTheTargetAndTracksAgain) {
   const std::string vg = ProcessGroup::read_file(dir_ + "/run/logs/vision_gateway.log");
   EXPECT_NE(vg.find("cameras silent"), std::string::npos) << "the gateway did not report the stall: " << vg;
   EXPECT_NE(vg.find("frames again"), std::string::npos) << vg;
+}
+
+// ARMAR-III's wide-angle pair (docs/VISION.md "The wide-angle pair"): the
+// ball, held straight ahead, jumps 50 deg to the left at 1.4 m, outside the
+// narrow cameras' field (32.6 deg half-width). With --wide the wide pair sees
+// it in the next frame, the head turns to it, and the narrow pair takes it
+// over; without, nothing sees it and the head never turns. Judged from the
+// recording against the true ball: the head's pointing direction from the
+// recorded joint angles (forward kinematics here), the observations' sources.
+class WidePairAcquisition : public StereoSystem {
+ protected:
+  struct Run {
+    double jump_ns = NAN;        ///< the true ball's jump (truth)
+    double first_wide_s = NAN;   ///< first wide-pair observation after it (capture stamp)
+    double first_narrow_s = NAN; ///< first narrow-pair observation after it
+    double on_target_s = NAN;    ///< first cycle with the pointing error below 2 deg
+    double settled_deg = NAN;    ///< worst pointing error 3-4 s after the jump
+    double wide_err_m = NAN, narrow_err_m = NAN;  ///< mean distance of the observations from the ball, after the jump
+    std::string log;
+  };
+  Run run(bool wide) {
+    const gaze::GazeConfig config = gaze::load_config(std::string(GAZE_SOURCE_DIR) + "/config/gaze.yaml");
+    gaze::KinematicsData k;
+    gaze::forward_kinematics(*config.head, config.sim_head.q_initial_rad, k);
+    const Eigen::Vector3d front = k.T_base_cam * Eigen::Vector3d(1.4, 0.0, 0.0);
+    const double a = 50.0 * M_PI / 180.0;
+    const Eigen::Vector3d side = k.T_base_cam * Eigen::Vector3d(1.4 * std::cos(a), 1.4 * std::sin(a), 0.0);
+    const std::string csv = dir_ + (wide ? "/jump_wide.csv" : "/jump_narrow.csv");
+    {
+      std::ofstream f(csv);
+      f << "t,x,y,z\n";
+      f << "0," << front.x() << "," << front.y() << "," << front.z() << "\n";
+      f << "3.0," << front.x() << "," << front.y() << "," << front.z() << "\n";
+      f << "3.001," << side.x() << "," << side.y() << "," << side.z() << "\n";
+      f << "7.0," << side.x() << "," << side.y() << "," << side.z() << "\n";
+    }
+    const std::string out = dir_ + (wide ? "/run_wide" : "/run_narrow");
+    std::vector<std::string> args = render_args(out);
+    args.insert(args.end(), {"--trajectory", csv, "--duration", "9.5"});
+    if (wide) args.push_back("--wide");
+    const LaunchResult r = launch(args, dir_ + (wide ? "/launch_wide.log" : "/launch_narrow.log"), 120s);
+    Run res;
+    res.log = r.log;
+    EXPECT_EQ(r.status, 0) << r.log;
+    RecordingDb db(out + "/recording.sqlite");
+    if (!db.ok()) return res;
+    const auto jump = db.rows("SELECT MIN(stamp_ns) FROM truth WHERE y_m > " + std::to_string(0.5 * side.y()));
+    if (jump.empty() || !std::isfinite(jump[0][0])) return res;
+    res.jump_ns = jump[0][0];
+    const std::string after = std::to_string(static_cast<int64_t>(res.jump_ns));
+    auto first = [&](int source) {
+      const auto f = db.rows("SELECT MIN(capture_time_ns) FROM observations WHERE source = " + std::to_string(source) +
+                             " AND capture_time_ns >= " + after);
+      return f.empty() ? NAN : (f[0][0] - res.jump_ns) * 1e-9;
+    };
+    auto mean_err = [&](int source) {
+      const auto f = db.rows("SELECT AVG(sqrt((x_m - " + std::to_string(side.x()) + ") * (x_m - " +
+                             std::to_string(side.x()) + ") + (y_m - " + std::to_string(side.y()) + ") * (y_m - " +
+                             std::to_string(side.y()) + ") + (z_m - " + std::to_string(side.z()) + ") * (z_m - " +
+                             std::to_string(side.z()) + "))) FROM observations WHERE source = " +
+                             std::to_string(source) + " AND capture_time_ns > " + after);
+      return f.empty() ? NAN : f[0][0];
+    };
+    res.first_wide_s = first(6);    // SOURCE_RENDER_WIDE
+    res.first_narrow_s = first(4);  // SOURCE_RENDER
+    res.wide_err_m = mean_err(6);
+    res.narrow_err_m = mean_err(4);
+    std::string cols;
+    for (int j = 1; j <= config.head->dof(); ++j) cols += (j > 1 ? ", q" : "q") + std::to_string(j) + "_rad";
+    const auto cyc = db.rows("SELECT cycle_time_ns, " + cols + " FROM cycles WHERE cycle_time_ns > " + after +
+                             " ORDER BY cycle_time_ns");
+    double worst = 0.0;
+    for (const auto& row : cyc) {
+      gaze::VecJ q(config.head->dof());
+      for (int j = 0; j < q.size(); ++j) q[j] = row[static_cast<size_t>(j) + 1];
+      gaze::forward_kinematics(*config.head, q, k);
+      const double err_deg = gaze::angle_between(k.n, side - k.p_m) * 180.0 / M_PI;
+      const double t_s = (row[0] - res.jump_ns) * 1e-9;
+      if (std::isnan(res.on_target_s) && err_deg < 2.0) res.on_target_s = t_s;
+      if (t_s > 3.0 && t_s < 4.0) worst = std::max(worst, err_deg);
+    }
+    res.settled_deg = worst;
+    return res;
+  }
+};
+
+TEST_F(WidePairAcquisition, AcquiresABallOutsideTheNarrowFieldAndHandsItOver) {
+  const Run w = run(true);
+  ASSERT_TRUE(std::isfinite(w.jump_ns)) << "no jump in the recorded truth: " << w.log;
+  std::printf("wide pair: first wide observation %.3f s after the jump, head within 2 deg at %.3f s, first narrow "
+              "observation %.3f s; 3-4 s after: %.2f deg; observation error wide %.1f mm, narrow %.1f mm\n",
+              w.first_wide_s, w.on_target_s, w.first_narrow_s, w.settled_deg, w.wide_err_m * 1e3,
+              w.narrow_err_m * 1e3);
+  // The next frame after the jump (frames every 50 ms) is the wide pair's.
+  EXPECT_LE(w.first_wide_s, 0.06) << w.log;
+  EXPECT_LT(w.on_target_s, 1.5) << "the head turned onto the ball [s after the jump]";
+  EXPECT_GT(w.first_narrow_s, w.first_wide_s) << "the narrow pair saw a ball outside its field";
+  EXPECT_LT(w.first_narrow_s, w.on_target_s + 0.2) << "no handover to the narrow pair";
+  EXPECT_LT(w.settled_deg, 1.0) << "pointing error 3-4 s after the jump [deg]";
+  EXPECT_LT(w.narrow_err_m, 0.015) << "narrow pair's points [m]";
+  EXPECT_LT(w.wide_err_m, 0.08) << "wide pair's points [m]";
+  const std::string vg = ProcessGroup::read_file(dir_ + "/run_wide/logs/vision_gateway.log");
+  EXPECT_NE(vg.find("narrow and wide pairs"), std::string::npos) << vg;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(vg, m, std::regex("wide pair: (\\d+) points, (\\d+) acquisitions, (\\d+) handovers")))
+      << vg;
+  EXPECT_GE(std::stoi(m[2]), 1) << m[0];
+  EXPECT_GE(std::stoi(m[3]), 1) << m[0];
+
+  // The reference: the narrow pair alone never sees it; the head stays put.
+  const Run n = run(false);
+  ASSERT_TRUE(std::isfinite(n.jump_ns)) << n.log;
+  std::printf("narrow pair only: first observation after the jump %.3f s, 3-4 s after: %.2f deg\n", n.first_narrow_s,
+              n.settled_deg);
+  EXPECT_TRUE(std::isnan(n.first_narrow_s)) << "the narrow pair saw the ball 50 deg off its axis";
+  EXPECT_TRUE(std::isnan(n.first_wide_s));
+  EXPECT_GT(n.settled_deg, 40.0) << "the head found the ball without the wide pair";
 }
 
 }  // namespace

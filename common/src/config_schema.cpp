@@ -530,6 +530,17 @@ Section stereo_keys() {
           .after([](const Context& x) { resolve_path(x, x.config.stereo.calibration); }),
       b.text(GAZE_KEY(calibration_second), "the second file of a pair (see `calibration`); \"\": none")
           .after([](const Context& x) { resolve_path(x, x.config.stereo.calibration_second); }),
+      b.boolean(GAZE_KEY(wide),
+                "a second, wide-angle pair (ARMAR-III: each eye's peripheral camera): a target the narrow pair does "
+                "not see is acquired in it, then tracked in the narrow pair (docs/VISION.md \"The wide-angle pair\")"),
+      b.text(GAZE_KEY(wide_calibration), "the wide pair's calibration, the same formats as `calibration`")
+          .default_is("`\"\"`: built in, 640x480, f 260 px, k1 -0.15, k2 0.02 (118 x 94 deg), baseline 0.093 m")
+          .after([](const Context& x) { resolve_path(x, x.config.stereo.wide_calibration); }),
+      b.text(GAZE_KEY(wide_calibration_second), "the wide pair's second file (see `calibration_second`)")
+          .after([](const Context& x) { resolve_path(x, x.config.stereo.wide_calibration_second); }),
+      b.vec3(GAZE_KEY(wide_offset_m), -0.2, 0.2, "m",
+             "the wide left camera's projection centre from the narrow left camera's, in the camera frame E (x "
+             "forward, y left, z up); the right cameras are mounted alike on their eye"),
       number_list<S>(of, "target_hsv", &S::target_hsv, 0.0, 255.0, 48, "(-)",
                      "six numbers per target id (id = position / 6): h_lo h_hi s_lo s_hi v_lo v_hi, OpenCV's ranges "
                      "(H 0..179, S and V 0..255); h_lo > h_hi wraps through 0 (red)")
@@ -595,6 +606,16 @@ Section stereo_keys() {
         st.cal = load_stereo_calibration(st.calibration, st.calibration_second);
       } catch (const CalibrationError& e) {
         x.fail("calibration", e.what());
+      }
+    }
+    if (st.wide_calibration.empty() && !st.wide_calibration_second.empty()) {
+      x.fail("wide_calibration_second", "given without stereo.wide_calibration");
+    }
+    if (!st.wide_calibration.empty()) {
+      try {
+        st.wide_cal = load_stereo_calibration(st.wide_calibration, st.wide_calibration_second);
+      } catch (const CalibrationError& e) {
+        x.fail("wide_calibration", e.what());
       }
     }
     // LOOK_AT_PIXEL's rectified pinhole: the left camera of this calibration.

@@ -61,6 +61,15 @@ StereoCalibration default_stereo_calibration() {
   return c;
 }
 
+StereoCalibration default_wide_stereo_calibration() {
+  StereoCalibration c = default_stereo_calibration();
+  for (CameraIntrinsics* k : {&c.left, &c.right}) {
+    k->fx_px = k->fy_px = 260.0;
+    k->dist = {-0.15, 0.02, 0.0, 0.0, 0.0};
+  }
+  return c;
+}
+
 Eigen::Matrix3d camera_R_optical() {
   // Columns: the optical axes x (right), y (down), z (forward) in E.
   Eigen::Matrix3d r;
@@ -70,13 +79,14 @@ Eigen::Matrix3d camera_R_optical() {
   return r;
 }
 
-StereoRig::StereoRig(const HeadModel& model, const StereoCalibration& calibration)
+StereoRig::StereoRig(const HeadModel& model, const StereoCalibration& calibration, const Eigen::Vector3d& mount_offset_m)
     : model_(&model), cal_(calibration) {
   E_T_left_ = Eigen::Isometry3d::Identity();
   E_T_left_.linear() = camera_R_optical();
+  E_T_left_.translation() = mount_offset_m;
   if (!model.two_eyes()) {
     // Parallel eyes: the left camera half a baseline to the left of E.
-    E_T_left_.translation() = Eigen::Vector3d(0.0, 0.5 * cal_.baseline_m(), 0.0);
+    E_T_left_.translation() += Eigen::Vector3d(0.0, 0.5 * cal_.baseline_m(), 0.0);
     E2_T_right_ = E_T_left_ * cal_.left_T_right();
     return;
   }

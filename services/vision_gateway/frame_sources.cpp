@@ -280,7 +280,7 @@ FrameSourceStatus CameraPairSource::status() const {
 // ---- the rendered camera ----
 
 RenderSource::RenderSource(const GazeConfig& config, const StereoRig& rig, std::unique_ptr<SimSource> sim,
-                           const JointHistory& history)
+                           const JointHistory& history, const StereoRig* wide_rig)
     : config_(config),
       rig_(rig),
       sim_(std::move(sim)),
@@ -288,6 +288,7 @@ RenderSource::RenderSource(const GazeConfig& config, const StereoRig& rig, std::
       renderer_(rig.calibration(),
                 RenderParams{config.stereo.wall_distance_m, config.stereo.noise_sigma_dn, config.stereo.blur_samples,
                              config.camera.seed}),
+      wide_rig_(wide_rig),
       period_ns_(static_cast<int64_t>(std::llround(config.camera.period_s * 1e9))),
       phase_ns_(static_cast<int64_t>(std::llround(config.camera.phase_s * 1e9))),
       latency_ns_(static_cast<int64_t>(std::llround(config.camera.latency_s * 1e9))),
@@ -299,6 +300,12 @@ RenderSource::RenderSource(const GazeConfig& config, const StereoRig& rig, std::
                                        colours, n_balls_));
   }
   q_.resize(config.head->dof());
+  if (wide_rig_ != nullptr) {
+    // Its own noise (another seed): four cameras, four sensors.
+    wide_renderer_ = std::make_unique<StereoRenderer>(
+        wide_rig_->calibration(), RenderParams{config.stereo.wall_distance_m, config.stereo.noise_sigma_dn,
+                                               config.stereo.blur_samples, config.camera.seed + 1000});
+  }
 }
 
 FrameSourceStatus RenderSource::status() const {
@@ -311,9 +318,9 @@ FrameSourceStatus RenderSource::status() const {
 }
 
 std::string RenderSource::describe() const {
-  return fmt::format("render {} ball(s) of {:.0f} mm, {:.0f} ms frames, {:.0f} ms exposure x {} samples", n_balls_,
+  return fmt::format("render {} ball(s) of {:.0f} mm, {:.0f} ms frames, {:.0f} ms exposure x {} samples{}", n_balls_,
                      config_.stereo.ball_radius_m * 1e3, config_.camera.period_s * 1e3, config_.stereo.exposure_s * 1e3,
-                     config_.stereo.blur_samples);
+                     config_.stereo.blur_samples, wide_renderer_ ? ", narrow and wide pairs" : "");
 }
 
 bool RenderSource::poll(int64_t now_rt_ns, StereoFrame& out) {
@@ -337,6 +344,7 @@ bool RenderSource::poll(int64_t now_rt_ns, StereoFrame& out) {
     }
     RenderInstant& in = instants_[static_cast<size_t>(i)];
     rig_.poses(q_, kin_, in.poses);
+    if (wide_rig_ != nullptr) wide_rig_->poses(kin_, wide_instants_[static_cast<size_t>(i)].poses);
     in.n_balls = n_balls_;
     const double ti_s = static_cast<double>(ti_ns) * 1e-9;
     for (int b = 0; b < n_balls_; ++b) {
@@ -351,6 +359,19 @@ bool RenderSource::poll(int64_t now_rt_ns, StereoFrame& out) {
   if (!renderer_.render(instants_.data(), n, out.left, out.right)) {
     ++status_.bad_frames;
     return false;
+  }
+  out.has_wide = false;
+  if (wide_renderer_) {
+    for (int i = 0; i < n; ++i) {
+      RenderInstant& w = wide_instants_[static_cast<size_t>(i)];
+      w.balls = instants_[static_cast<size_t>(i)].balls;
+      w.n_balls = n_balls_;
+    }
+    if (!wide_renderer_->render(wide_instants_.data(), n, out.wide_left, out.wide_right)) {
+      ++status_.bad_frames;
+      return false;
+    }
+    out.has_wide = true;
   }
   last_frame_ns_ = t_ns;
   out.exposure_mid_ns = epoch_rt_ns_ + mid_ns;

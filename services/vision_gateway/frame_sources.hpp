@@ -27,6 +27,9 @@ namespace gaze::vision {
 /// One stereo pair.
 struct StereoFrame {
   cv::Mat left, right;          ///< 8-bit BGR
+  /// The wide-angle pair exposed at the same instants (stereo.wide; render only), else empty.
+  cv::Mat wide_left, wide_right;
+  bool has_wide = false;
   int64_t exposure_mid_ns = 0;  ///< exposure midpoint, realtime clock [ns] (docs/VISION.md "Stamps")
   uint64_t seq = 0;             ///< frame number, from 1
 };
@@ -116,13 +119,16 @@ class CameraPairSource : public FrameSource {
 /// joint state at each instant of the exposure. Frames are captured every
 /// camera.period_s from camera.phase_s after the epoch and released
 /// camera.latency_s after their exposure midpoint; a frame whose instants the
-/// joint history does not cover is not drawn (counted).
+/// joint history does not cover is not drawn (counted). With a wide rig, the
+/// wide-angle pair is drawn too, at the same instants (synchronised cameras,
+/// as ARMAR-III's four on one FireWire bus).
 class RenderSource : public FrameSource {
  public:
   /// `sim` holds the targets (their ids = ball colours by position);
-  /// `history` is filled by the gateway; both outlive this.
+  /// `history` is filled by the gateway; both outlive this, and `wide_rig`
+  /// (nullptr: no wide pair) too.
   RenderSource(const GazeConfig& config, const StereoRig& rig, std::unique_ptr<SimSource> sim,
-               const JointHistory& history);
+               const JointHistory& history, const StereoRig* wide_rig = nullptr);
   void start(int64_t epoch_rt_ns) override { epoch_rt_ns_ = epoch_rt_ns; }
   /// Fault injection (vision_gateway --camera-stall-after/--camera-stall-for):
   /// the cameras deliver nothing for frames exposed in [after_s, after_s + for_s)
@@ -143,6 +149,8 @@ class RenderSource : public FrameSource {
   std::unique_ptr<SimSource> sim_;
   const JointHistory& history_;
   StereoRenderer renderer_;
+  const StereoRig* wide_rig_;
+  std::unique_ptr<StereoRenderer> wide_renderer_;  ///< null without a wide pair
   int64_t epoch_rt_ns_ = 0;
   int64_t period_ns_, phase_ns_, latency_ns_, exposure_ns_;
   int64_t next_k_ = 0;  ///< the next frame to capture
@@ -153,6 +161,7 @@ class RenderSource : public FrameSource {
   KinematicsData kin_;
   VecJ q_;
   std::array<RenderInstant, StereoRenderer::kMaxSamples> instants_{};
+  std::array<RenderInstant, StereoRenderer::kMaxSamples> wide_instants_{};
 };
 
 }  // namespace gaze::vision

@@ -23,6 +23,8 @@ const char* source_name(gaze_msgs_ObservationSource s) {
     case gaze_msgs_SOURCE_REPLAY: return "replay";
     case gaze_msgs_SOURCE_CAMERA: return "camera";
     case gaze_msgs_SOURCE_RENDER: return "render";
+    case gaze_msgs_SOURCE_CAMERA_WIDE: return "camera (wide pair)";
+    case gaze_msgs_SOURCE_RENDER_WIDE: return "render (wide pair)";
   }
   return "?";
 }

@@ -23,6 +23,7 @@ struct Sources {
   std::unique_ptr<TimedSource> timed;      ///< sim, replay
   std::string label;
   std::unique_ptr<StereoRig> rig;          ///< camera, render
+  std::unique_ptr<StereoRig> wide_rig;     ///< render with stereo.wide: the wide-angle pair
   std::unique_ptr<JointHistory> history;
   std::unique_ptr<FrameSource> frames;
   RenderSource* render = nullptr;          ///< frames, when it is the rendered camera
@@ -53,8 +54,8 @@ class Gateway {
   /// (into `history`, which poses the cameras), waits for readers, starts the
   /// source (FrameSource::start), then detects, triangulates and publishes
   /// every pair `src` delivers (and the truth, when it has it).
-  int run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history,
-                 gaze_msgs_ObservationSource kind);
+  /// `rendered`: SOURCE_RENDER(_WIDE) observations, else SOURCE_CAMERA(_WIDE).
+  int run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history, bool rendered);
 
  private:
   void publish(const gaze_msgs_TargetObservation& o);

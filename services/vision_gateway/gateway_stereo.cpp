@@ -56,8 +56,9 @@ void Gateway::take_joint_states(JointHistory& history) {
   }
 }
 
-int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history,
-                        gaze_msgs_ObservationSource kind) {
+int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory& history, bool rendered) {
+  const gaze_msgs_ObservationSource narrow_kind = rendered ? gaze_msgs_SOURCE_RENDER : gaze_msgs_SOURCE_CAMERA;
+  const gaze_msgs_ObservationSource wide_kind = rendered ? gaze_msgs_SOURCE_RENDER_WIDE : gaze_msgs_SOURCE_CAMERA_WIDE;
   if (!joint_state_) {
     joint_state_ = std::make_unique<dds::Reader<gaze_msgs_JointState>>(participant_, dds::topic::kJointState,
                                                                        qos_.joint_state);
@@ -90,12 +91,14 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
     return s;
   };
   // The health state (63 characters on the wire): a stall first, then the counts.
-  const char* kind_name = kind == gaze_msgs_SOURCE_RENDER ? "render" : "camera";
+  const char* kind_name = rendered ? "render" : "camera";
   auto state = [&](int64_t at) {
     const FrameSourceStatus st = src.status();
+    const PipelineCounters& pc = pipeline.counters();
     std::string s = st.stalled.empty() ? std::string() : "STALLED " + st.stalled + "; ";
-    s += fmt::format("{} t {:.1f} s, {} pts of {} frames", kind_name, static_cast<double>(at) * 1e-9,
-                     pipeline.counters().points, pipeline.counters().frames);
+    s += fmt::format("{} t {:.1f} s, {} pts of {} frames", kind_name, static_cast<double>(at) * 1e-9, pc.points,
+                     pc.frames);
+    if (pipeline.wide_detector() != nullptr) s += fmt::format(" ({} wide)", pc.wide_points);
     return s + source_state(st);
   };
   while (!shutdown_.requested()) {
@@ -109,8 +112,8 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
       const int n = pipeline.process(frame, obs);
       for (int i = 0; i < n; ++i) {
         const StereoObservation& so = obs[static_cast<size_t>(i)];
-        dds::observation_to_idl(frame.exposure_mid_ns, dds::now_ns(), frame.seq, kFrameHeadBase, so.position_m, kind,
-                                so.target_id, o);
+        dds::observation_to_idl(frame.exposure_mid_ns, dds::now_ns(), frame.seq, kFrameHeadBase, so.position_m,
+                                so.wide ? wide_kind : narrow_kind, so.target_id, o);
         dds::set_observation_covariance(so.covariance_m2, o);
         publish(o);
       }

@@ -159,10 +159,24 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
                cal.baseline_m(), cal.rms_px > 0.0 ? fmt::format(", rms {:.3f} px", cal.rms_px) : std::string());
   src.rig = std::make_unique<gaze::StereoRig>(*config.head, cal);
   src.history = std::make_unique<gaze::vision::JointHistory>(config.head->dof());
+  if (config.stereo.wide) {
+    if (source != "render") {
+      throw std::runtime_error("stereo.wide (--wide): the wide-angle pair is rendered only (--source render); real "
+                               "wide cameras are not supported yet (docs/VISION.md \"The wide-angle pair\")");
+    }
+    const gaze::StereoCalibration& w = config.stereo.wide_cal;
+    const Eigen::Vector3d& off = config.stereo.wide_offset_m;
+    spdlog::info("stereo: wide-angle pair, calibration {} ({}x{}, f {:.1f} px, baseline {:.4f} m), mounted ({:.3f}, "
+                 "{:.3f}, {:.3f}) m from the narrow cameras",
+                 w.source.empty() ? "built in" : w.source, w.left.width_px, w.left.height_px, w.left.fx_px,
+                 w.baseline_m(), off.x(), off.y(), off.z());
+    src.wide_rig = std::make_unique<gaze::StereoRig>(*config.head, w, off);
+  }
   gaze::VecJ fixed_q;
   if (source == "render") {
     auto sim = make_sim(config, trajectory, extra_targets, base_motion, src);
-    auto render = std::make_unique<gaze::vision::RenderSource>(config, *src.rig, std::move(sim), *src.history);
+    auto render = std::make_unique<gaze::vision::RenderSource>(config, *src.rig, std::move(sim), *src.history,
+                                                               src.wide_rig.get());
     src.render = render.get();
     src.frames = std::move(render);
   } else {
@@ -172,14 +186,15 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
     }
     src.frames = std::make_unique<gaze::vision::CameraPairSource>(config.stereo, cal);
   }
-  src.pipeline = std::make_unique<gaze::vision::StereoPipeline>(config, *src.rig, *src.history, fixed_q);
+  src.pipeline =
+      std::make_unique<gaze::vision::StereoPipeline>(config, *src.rig, *src.history, fixed_q, src.wide_rig.get());
   spdlog::info("stereo: {}; {} colour class(es)", src.frames->describe(), config.stereo.target_hsv.size() / 6);
 }
 
 /// The options of the stereo sources (camera, render).
 struct StereoCli {
   std::string left_source, right_source;
-  bool side_by_side = false, fixed_cameras = false;
+  bool side_by_side = false, fixed_cameras = false, wide = false;
   double stall_after_s = -1.0, stall_for_s = 0.0;
 };
 
@@ -191,6 +206,9 @@ void add_stereo_options(CLI::App& app, StereoCli& st) {
   app.add_flag("--fixed-cameras", st.fixed_cameras,
                "camera: the cameras do not move with the head (videos of a fixed rig): posed at model.q_initial_rad "
                "instead of the joint state");
+  app.add_flag("--wide", st.wide,
+               "render: the wide-angle pair too (sets stereo.wide): a target outside the narrow cameras' field is "
+               "acquired in the wide ones, then tracked in the narrow ones");
   app.add_option("--camera-stall-after", st.stall_after_s,
                  "render, fault injection: the cameras deliver nothing from this time after the start [s] (a stalled "
                  "or unplugged camera), for --camera-stall-for seconds, then frames return")
@@ -277,6 +295,7 @@ int main(int argc, char** argv) {
   if (!st.left_source.empty()) config.stereo.left_source = st.left_source;
   if (!st.right_source.empty()) config.stereo.right_source = st.right_source;
   if (st.side_by_side) config.stereo.side_by_side = true;
+  if (st.wide) config.stereo.wide = true;
   if (source != "udp" && given("--udp-port")) spdlog::warn("--udp-port applies to --source udp only");
   if (source != "replay" && given("--replay")) spdlog::warn("--replay applies to --source replay only");
 
@@ -327,8 +346,7 @@ int main(int argc, char** argv) {
       return gw.run_udp(*src.udp, limits);
     }
     if (src.frames) {
-      return gw.run_stereo(*src.frames, *src.pipeline, *src.history,
-                           source == "render" ? gaze_msgs_SOURCE_RENDER : gaze_msgs_SOURCE_CAMERA);
+      return gw.run_stereo(*src.frames, *src.pipeline, *src.history, source == "render");
     }
     return gw.run_timed(*src.timed, source == "sim" ? gaze_msgs_SOURCE_SIM : gaze_msgs_SOURCE_REPLAY, src.label);
   } catch (const gaze::vision::ReplayLogError& e) {

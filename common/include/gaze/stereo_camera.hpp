@@ -61,6 +61,10 @@ struct StereoCalibration {
 /// The built-in pair: ARMAR-III's narrow cameras as the simulator renders them
 /// (640x480, f 500 px, no distortion, baseline 0.093 m, parallel).
 StereoCalibration default_stereo_calibration();
+/// The built-in wide-angle pair (ARMAR-III's peripheral cameras, each eye's
+/// second camera): 640x480, f 260 px, barrel distortion k1 -0.15, k2 0.02
+/// (about 118 x 94 deg, the narrow pair 65 x 51 deg), baseline 0.093 m, parallel.
+StereoCalibration default_wide_stereo_calibration();
 
 /// Reads a stereo calibration (docs/VISION.md "Calibration files"). Accepted:
 ///   - one OpenCV FileStorage YAML file with M1, D1, M2, D2, R, T (and
@@ -134,9 +138,14 @@ struct StereoPoses {
 ///     (E), the right camera on the second eye (E2), mounted so that at
 ///     q = 0 the pair is the calibrated one; with the eye pans apart the
 ///     relative pose follows the joints.
+/// `mount_offset_m`: where this pair's left camera is from the left camera
+/// of the narrow pair, in E's axes (x forward, y left, z up) [m]: zero for
+/// the narrow pair, stereo.wide_offset_m for the wide one (each eye's second
+/// camera; the right camera is mounted the same way on its eye).
 class StereoRig {
  public:
-  StereoRig(const HeadModel& model, const StereoCalibration& calibration);
+  StereoRig(const HeadModel& model, const StereoCalibration& calibration,
+            const Eigen::Vector3d& mount_offset_m = Eigen::Vector3d::Zero());
   /// Both optical frames in B at q (kinematics computed into `work`). No allocation.
   void poses(const VecJ& q_rad, KinematicsData& work, StereoPoses& out) const;
   /// The same from kinematics already computed at q.
@@ -168,6 +177,13 @@ struct StereoParams {
   std::string calibration;         ///< calibration file ("": the built-in default_stereo_calibration()), resolved path
   std::string calibration_second;  ///< second file of a pair (extrinsics.yml, or the right camera_info), resolved
   StereoCalibration cal = default_stereo_calibration();  ///< what they hold (loaded with the configuration)
+  // The wide-angle pair (ARMAR-III: each eye's peripheral camera), docs/VISION.md "The wide-angle pair"
+  bool wide = false;                    ///< acquire in the wide pair, track in the narrow one
+  std::string wide_calibration;         ///< its calibration ("": default_wide_stereo_calibration()), resolved
+  std::string wide_calibration_second;  ///< its second file, as calibration_second
+  StereoCalibration wide_cal = default_wide_stereo_calibration();
+  /// The wide left camera from the narrow left camera, in E's axes (x forward, y left, z up) [m].
+  Eigen::Vector3d wide_offset_m{0.0, 0.0, 0.03};
   // Detection (gaze::vision::DetectorParams)
   /// Six numbers per target id (id = position / 6): h_lo h_hi s_lo s_hi v_lo v_hi (OpenCV: H 0..179, S V 0..255).
   std::vector<double> target_hsv{170, 10, 120, 255, 70, 255, 45, 75, 120, 255, 70, 255};

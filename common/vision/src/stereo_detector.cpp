@@ -460,13 +460,19 @@ DetectReject StereoDetector::Impl::detect_class(size_t k, const cv::Mat* img, co
     n_blobs = 0;
     const cv::Mat& im = img[side];
     cv::Rect r;
-    if (have_pred && t.misses < params.lost_after_frames) {
+    // An external prediction (set_prediction) is searched around even after
+    // a loss; one outside this image (or behind the camera) is not searched.
+    if (t.external && !have_pred) return DetectReject::kNoBlob;
+    const bool use_roi = have_pred && (t.external || t.misses < params.lost_after_frames);
+    if (use_roi) {
       const int h = static_cast<int>(std::ceil(half_px));
       const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
       r = clip(cv::Rect(x - h, y - h, 2 * h + 1, 2 * h + 1), im.size());
     }
     if (r.area() > 0) {
       search(im, side, k, r, false);
+    } else if (use_roi && t.external) {
+      return DetectReject::kNoBlob;
     } else {
       search(im, side, k, cv::Rect(0, 0, im.cols, im.rows), true);
       roi = false;
@@ -523,6 +529,12 @@ void StereoDetector::set_prediction(uint32_t target_id, const Eigen::Vector3d& p
   }
 }
 
+void StereoDetector::forget(uint32_t target_id) {
+  for (size_t k = 0; k < params_.classes.size(); ++k) {
+    if (params_.classes[k].target_id == target_id) impl_->tracks[k] = Track{};
+  }
+}
+
 void StereoDetector::reset() {
   for (Track& t : impl_->tracks) t = Track{};
 }
@@ -532,7 +544,7 @@ DetectReject StereoDetector::last_reject(size_t k) const {
 }
 
 int StereoDetector::detect(const cv::Mat& left_bgr, const cv::Mat& right_bgr, const Eigen::Matrix3d& R,
-                           const Eigen::Vector3d& T_m, StereoPoint* out, int capacity) {
+                           const Eigen::Vector3d& T_m, StereoPoint* out, int capacity, uint64_t only_ids) {
   Impl& im = *impl_;
   const uint64_t frame = ++counters_.frames;
   const auto good = [](const cv::Mat& m, const CameraIntrinsics& c) {
@@ -545,6 +557,8 @@ int StereoDetector::detect(const cv::Mat& left_bgr, const cv::Mat& right_bgr, co
   im.fine_ready = {false, false};
   int n = 0;
   for (size_t k = 0; k < params_.classes.size(); ++k) {
+    const uint32_t id = params_.classes[k].target_id;
+    if (id < 64 && (only_ids & (uint64_t{1} << id)) == 0) continue;
     StereoPoint pt;
     bool full = false;
     const DetectReject why =

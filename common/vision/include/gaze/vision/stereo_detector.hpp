@@ -114,15 +114,23 @@ class StereoDetector {
   /// size. `R`, `T_m`: the right optical frame from the left at the exposure
   /// (StereoPoses; the calibration's own for a rigid pair). Writes up to
   /// out.size() points (at most one per class); returns how many.
+  /// `only_ids`: bit i set = search target id i (ids >= 64 always); the
+  /// other classes are skipped (not counted, their tracks untouched).
   int detect(const cv::Mat& left_bgr, const cv::Mat& right_bgr, const Eigen::Matrix3d& R, const Eigen::Vector3d& T_m,
-             StereoPoint* out, int capacity);
+             StereoPoint* out, int capacity, uint64_t only_ids = ~uint64_t{0});
   /// Same with the calibration's R, T.
   int detect(const cv::Mat& left_bgr, const cv::Mat& right_bgr, StereoPoint* out, int capacity);
 
   /// A prediction for target `target_id` in the left optical frame (from the
-  /// controller's estimate, or none): centres the next region of interest.
+  /// controller's estimate, or the wide-angle pair's point): centres the next
+  /// frame's region of interest, even after a loss (no full-frame search);
+  /// a prediction behind a camera or outside its image by more than the
+  /// region's half-size is not searched at all (kNoBlob). It serves one frame.
   /// Without one, the detector predicts from its own last two detections.
   void set_prediction(uint32_t target_id, const Eigen::Vector3d& p_left_m);
+  /// Forgets the track of one target id (its next search: the prediction
+  /// given, else the full frame).
+  void forget(uint32_t target_id);
   /// Forgets the tracks: the next frame is searched in full.
   void reset();
 
