@@ -198,6 +198,9 @@ stereo:                          # the stereo front end (docs/VISION.md): calibr
   left_source: ""                # camera: /dev/videoN | video file | folder of images
   right_source: ""               # camera: the same for the right camera ("" with side_by_side)
   side_by_side: false            # camera: one source with left | right in each frame
+  wide_left_source: ""           # camera, with wide: the wide pair's cameras, the same kinds
+  wide_right_source: ""
+  wide_side_by_side: false
   frame_rate_hz: 20              # camera: folders/videos played at this rate; devices asked for it [Hz]
   exposure_offset_s: 0.0         # camera, devices: exposure midpoint = driver stamp - this [s]
   joint_state_max_gap_s: 0.05    # camera, render: the joint state (every 5 ms) must bracket the exposure

@@ -16,7 +16,7 @@
 #                    [--standby] [--secure] [--robot-id ID] [--model 6dof|7dof]
 #                    [--base-motion torso-yaw|walk|FILE.csv] [--egomotion-compensation on|off]
 #                    [--base-motion-stop-after S] [--camera sim|render|camera] [--wide] [--camera-stall AFTER:FOR]
-#                    [--left SRC --right SRC [--fixed-cameras]]
+#                    [--left SRC --right SRC [--fixed-cameras] [--wide-left SRC --wide-right SRC]]
 #
 #   --camera C      the simulated camera: sim (the 3-D noise camera: the true point plus
 #                   Gaussian noise, camera.sigma_m) or render (the stereo front end
@@ -29,9 +29,11 @@
 #                   right_source of the configuration)
 #   --fixed-cameras --camera camera: the cameras do not move with the head (recordings of
 #                   a fixed rig): posed at model.q_initial_rad, not from the joint state
-#   --wide          --camera render: the wide-angle pair too (ARMAR-III's peripheral
-#                   cameras, stereo.wide): a target outside the narrow cameras' field is
-#                   acquired in the wide ones, then tracked in the narrow ones (docs/VISION.md)
+#   --wide          --camera render or camera: the wide-angle pair too (ARMAR-III's
+#                   peripheral cameras, stereo.wide): a target outside the narrow cameras'
+#                   field is acquired in the wide ones, then tracked in the narrow ones
+#                   (docs/VISION.md); with --camera camera, --wide-left SRC --wide-right SRC
+#                   (default: stereo.wide_left_source, wide_right_source)
 #   --camera-stall AFTER:FOR  fault injection, --camera render: the cameras deliver
 #                   nothing from AFTER s of the run for FOR s (a stalled camera): the
 #                   controller coasts, reports TARGET_LOST, and tracks again when frames return
@@ -125,7 +127,7 @@ while [ $# -gt 0 ]; do
     --model) model=$2; shift 2 ;;
     --base-motion) base_motion=$2; shift 2 ;;
     --camera) camera=$2; shift 2 ;;
-    --left|--right) camera_args+=("$1" "$2"); shift 2 ;;
+    --left|--right|--wide-left|--wide-right) camera_args+=("$1" "$2"); shift 2 ;;
     --fixed-cameras) camera_args+=(--fixed-cameras); shift ;;
     --wide) wide=(--wide); shift ;;
     --camera-stall)
@@ -142,9 +144,9 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$camera" in sim|render|camera) ;; *) echo "launch.sh: --camera: expected sim, render or camera, got '$camera'" >&2; exit 2 ;; esac
-[ ${#camera_args[@]} -gt 0 ] && [ "$camera" != camera ] && { echo "launch.sh: --left/--right/--fixed-cameras need --camera camera" >&2; exit 2; }
+[ ${#camera_args[@]} -gt 0 ] && [ "$camera" != camera ] && { echo "launch.sh: --left/--right/--wide-left/--wide-right/--fixed-cameras need --camera camera" >&2; exit 2; }
 [ ${#camera_stall[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --camera-stall needs --camera render" >&2; exit 2; }
-[ ${#wide[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --wide needs --camera render" >&2; exit 2; }
+[ ${#wide[@]} -gt 0 ] && [ "$camera" = sim ] && { echo "launch.sh: --wide needs --camera render or camera" >&2; exit 2; }
 for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; do
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done

@@ -9,18 +9,21 @@
 # own per-frame "frame -> published" p50 / p99 / max (every pair rendered,
 # detected, triangulated, carried into B and written to DDS).
 #
-#   scripts/bench-stereo-cpu.sh [--rate HZ] [--duration S] [--bin DIR] [--balls N]
+#   scripts/bench-stereo-cpu.sh [--rate HZ] [--duration S] [--bin DIR] [--balls N] [--wide]
+# (--wide: the wide-angle pair too: four cameras rendered, the wide pair
+# searched for what the narrow one misses)
 # Exit 0 with the figures; 2 for bad arguments or missing executables.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-rate=60 duration=20 bin="$here/build/bin" balls=1
+rate=60 duration=20 bin="$here/build/bin" balls=1 wide=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --rate) rate=$2; shift 2 ;;
     --duration) duration=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
     --balls) balls=$2; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --wide) wide=(--wide); shift ;;
+    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "bench-stereo-cpu: unknown argument '$1'" >&2; exit 2 ;;
   esac
 done
@@ -49,7 +52,7 @@ pids+=($!)
 "$bin/gaze_controller" --config "$cfg" --no-realtime > "$work/controller.log" 2>&1 &
 pids+=($!)
 sleep 1
-"$bin/vision_gateway" --config "$cfg" --source render --trajectory paper "${extra[@]}" --min-readers 0 \
+"$bin/vision_gateway" --config "$cfg" --source render --trajectory paper "${extra[@]}" "${wide[@]}" --min-readers 0 \
   --duration "$duration" > "$work/vision.log" 2>&1 &
 vpid=$!
 pids+=($vpid)

@@ -458,6 +458,8 @@ const std::map<std::string, TextCase> kTextCases = {
     {"stereo.wide_calibration_second", {"", "", "extrinsics.yml", "given without stereo.wide_calibration"}},
     {"stereo.left_source", {"/dev/video0", "", "", ""}},
     {"stereo.right_source", {"/dev/video2", "", "", ""}},
+    {"stereo.wide_left_source", {"/dev/video4", "", "", ""}},
+    {"stereo.wide_right_source", {"/dev/video6", "", "", ""}},
     {"vision_gateway.replay_file", {"/tmp/observations.csv", "", "", ""}},
     {"servo_gateway.board_address",
      {"192.168.10.13", "", "servo-board.local", "expected an IPv4 address a.b.c.d, got 'servo-board.local'"}},

@@ -22,7 +22,14 @@
 
 #include <Eigen/Eigenvalues>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <thread>
+#include <unistd.h>
 
 namespace {
 
@@ -293,6 +300,83 @@ TEST_F(StereoPipelineTest, TheWidePairHandsTheTargetOverToTheNarrowPair) {
   EXPECT_EQ(pipe.counters().wide_points, 3U);
   EXPECT_NE(pipe.summary().find("wide pair: 3 points, 1 acquisitions, 1 handovers"), std::string::npos)
       << pipe.summary();
+}
+
+// Real wide cameras (--source camera --wide): four image folders of a fixed
+// rig, the ball 45 deg to the left (outside the narrow field), played by
+// FourCameraSource. The narrow pairs come with the wide pairs exposed within
+// a frame period; the pipeline's point is the wide pair's, at the ball.
+TEST_F(StereoPipelineTest, FourCameraFoldersGiveTheWidePairsPoint) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("four_cameras_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const VecJ q = VecJ::Zero(config_.head->dof());
+  const Eigen::Vector3d ball = at_azimuth(45.0, 1.4);
+  const gaze::vision::StereoFrame f = render_both(q, ball, 0);
+  const char* names[] = {"left", "right", "wide_left", "wide_right"};
+  const cv::Mat* images[] = {&f.left, &f.right, &f.wide_left, &f.wide_right};
+  for (int c = 0; c < 4; ++c) {
+    fs::create_directories(dir / names[c]);
+    for (int i = 0; i < 12; ++i) {
+      char file[32];
+      std::snprintf(file, sizeof file, "/f_%02d.png", i);
+      ASSERT_TRUE(cv::imwrite((dir / names[c]).string() + file, *images[c]));
+    }
+  }
+  gaze::StereoParams p = config_.stereo;
+  p.wide = true;
+  p.left_source = (dir / "left").string();
+  p.right_source = (dir / "right").string();
+  p.frame_rate_hz = 50.0;
+  // The wide pair's keys are named when they are missing or wrong.
+  try {
+    gaze::vision::FourCameraSource none(p);
+    ADD_FAILURE() << "opened without stereo.wide_left_source";
+  } catch (const gaze::vision::FrameSourceError& e) {
+    EXPECT_NE(std::string(e.what()).find("stereo.wide_left_source"), std::string::npos) << e.what();
+  }
+  p.wide_left_source = (dir / "wide_left").string();
+  p.wide_right_source = (dir / "missing").string();
+  try {
+    gaze::vision::FourCameraSource missing(p);
+    ADD_FAILURE() << "opened a missing wide right folder";
+  } catch (const gaze::vision::FrameSourceError& e) {
+    EXPECT_NE(std::string(e.what()).find("wide pair: "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find((dir / "missing").string()), std::string::npos) << e.what();
+  }
+  p.wide_right_source = (dir / "wide_right").string();
+  gaze::vision::FourCameraSource src(p);
+  gaze::vision::StereoPipeline pipe(config_, *rig_, *history_, q, &wide_rig());  // a fixed rig at q = 0
+  src.start(0);
+  std::array<gaze::vision::StereoObservation, gaze::vision::StereoPipeline::kMaxTargets> obs{};
+  int frames = 0, with_wide = 0, wide_points = 0;
+  double worst_m = 0.0, worst_stamp_ms = 0.0;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  gaze::vision::StereoFrame got;
+  while (std::chrono::steady_clock::now() < until && !src.status().ended) {
+    if (!src.poll(0, got)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      continue;
+    }
+    ++frames;
+    if (!got.has_wide) continue;
+    ++with_wide;
+    worst_stamp_ms = std::max(worst_stamp_ms, std::abs(static_cast<double>(got.wide_exposure_mid_ns - got.exposure_mid_ns)) * 1e-6);
+    const int n = pipe.process(got, obs);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_TRUE(obs[static_cast<size_t>(i)].wide) << "the narrow pair saw a ball 45 deg off its axis";
+      EXPECT_EQ(obs[static_cast<size_t>(i)].capture_ns, got.wide_exposure_mid_ns) << "stamped with the narrow pair's exposure";
+      ++wide_points;
+      worst_m = std::max(worst_m, (Eigen::Map<const Eigen::Vector3d>(obs[static_cast<size_t>(i)].position_m.data()) - ball).norm());
+    }
+  }
+  fs::remove_all(dir);
+  EXPECT_GE(frames, 8) << "of 12 pairs";
+  EXPECT_GE(with_wide, frames / 2) << "narrow pairs delivered with a wide pair";
+  EXPECT_EQ(wide_points, with_wide) << pipe.summary();
+  EXPECT_LE(worst_stamp_ms, 1000.0 / 50.0) << "a wide pair more than a frame period from its narrow pair";
+  EXPECT_LT(worst_m, 0.06) << "the wide pair's point vs the ball [m]";
+  EXPECT_NE(src.describe().find("wide camera"), std::string::npos) << src.describe();
 }
 
 }  // namespace

@@ -697,6 +697,28 @@ TEST_F(VisionGateway, CamerasOfAnotherSizeThanTheCalibrationAreRefusedNamingBoth
   EXPECT_NE(r.output.find("640x480"), std::string::npos) << r.output;
 }
 
+// Real wide cameras (--wide with --source camera): the wide pair's keys are
+// named when they are missing, and its cameras are checked like the narrow ones.
+TEST_F(VisionGateway, WideCamerasWithoutTheirSourcesOrOfAnotherSizeAreRefused) {
+  for (const char* side : {"left", "right", "wide_left"}) {
+    std::filesystem::create_directories(dir_ + "/" + side);
+    cv::imwrite(dir_ + "/" + side + "/f0.png", cv::Mat(480, 640, CV_8UC3, cv::Scalar(90, 90, 90)));
+  }
+  std::filesystem::create_directories(dir_ + "/wide_right");
+  cv::imwrite(dir_ + "/wide_right/f0.png", cv::Mat(240, 320, CV_8UC3, cv::Scalar(90, 90, 90)));
+  const std::vector<std::string> narrow = {"--source", "camera", "--wide", "--left", dir_ + "/left", "--right",
+                                           dir_ + "/right"};
+  Command r = run_gateway(narrow, dir_);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("stereo.wide_left_source: empty"), std::string::npos) << r.output;
+  std::vector<std::string> both = narrow;
+  both.insert(both.end(), {"--wide-left", dir_ + "/wide_left", "--wide-right", dir_ + "/wide_right"});
+  r = run_gateway(both, dir_);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("wide pair: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("320x240"), std::string::npos) << r.output;
+}
+
 TEST_F(VisionGateway, ACalibrationWithAMissingKeyIsRefusedNamingFileAndKey) {
   const std::string cal = dir_ + "/cal.yml";
   std::ofstream(cal) << "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n"

@@ -34,6 +34,6 @@ target_link_libraries(bench_stereo_renderer PRIVATE gaze_vision_render benchmark
 # The vision gateway's stereo pipeline without DDS: the joint history and
 # render -> detect -> triangulate -> B against the true ball.
 add_executable(stereo_pipeline_test stereo_pipeline_test.cpp)
-target_link_libraries(stereo_pipeline_test PRIVATE vision_stereo GTest::gtest_main)
+target_link_libraries(stereo_pipeline_test PRIVATE vision_stereo opencv_imgcodecs GTest::gtest_main)
 target_compile_definitions(stereo_pipeline_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(stereo_pipeline_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)

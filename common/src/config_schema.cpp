@@ -569,6 +569,9 @@ Section stereo_keys() {
              "camera: the left camera, /dev/videoN, a video file or a folder of images (sorted by name)"),
       b.text(GAZE_KEY(right_source), "camera: the right camera, the same kinds; \"\" with `side_by_side`"),
       b.boolean(GAZE_KEY(side_by_side), "camera: one source whose frames hold the left | right images side by side"),
+      b.text(GAZE_KEY(wide_left_source), "camera, with `wide`: the wide pair's left camera, the same kinds"),
+      b.text(GAZE_KEY(wide_right_source), "camera, with `wide`: its right camera; \"\" with `wide_side_by_side`"),
+      b.boolean(GAZE_KEY(wide_side_by_side), "camera, with `wide`: the wide pair's one side-by-side source"),
       b.number(GAZE_KEY(frame_rate_hz), 0.1, 240.0, "Hz", "camera: folders and video files are played at this rate; "
                                                           "devices are asked for it"),
       b.number(GAZE_KEY(exposure_offset_s), -1.0, 1.0, "s",

@@ -277,6 +277,69 @@ FrameSourceStatus CameraPairSource::status() const {
   return s;
 }
 
+// ---- four cameras ----
+
+namespace {
+
+StereoParams wide_params(const StereoParams& p) {
+  if (p.wide_left_source.empty()) {
+    throw FrameSourceError("stereo.wide_left_source: empty (the wide pair's left camera: a device, video file or "
+                           "folder; or stereo.wide: false)");
+  }
+  if (!p.wide_side_by_side && p.wide_right_source.empty()) {
+    throw FrameSourceError("stereo.wide_right_source: empty (the wide pair's right camera, or stereo.wide_side_by_side: "
+                           "true)");
+  }
+  StereoParams w = p;
+  w.left_source = p.wide_left_source;
+  w.right_source = p.wide_right_source;
+  w.side_by_side = p.wide_side_by_side;
+  return w;
+}
+
+}  // namespace
+
+FourCameraSource::FourCameraSource(const StereoParams& params)
+    : narrow_(std::make_unique<CameraPairSource>(params, params.cal)),
+      period_ns_(static_cast<int64_t>(1e9 / params.frame_rate_hz)) {
+  const StereoParams w = wide_params(params);
+  try {
+    wide_ = std::make_unique<CameraPairSource>(w, params.wide_cal);
+  } catch (const FrameSourceError& e) {
+    throw FrameSourceError(std::string("wide pair: ") + e.what());
+  }
+}
+
+void FourCameraSource::start(int64_t epoch_rt_ns) {
+  narrow_->start(epoch_rt_ns);
+  wide_->start(epoch_rt_ns);
+}
+
+bool FourCameraSource::poll(int64_t now_rt_ns, StereoFrame& out) {
+  if (wide_->poll(now_rt_ns, wide_frame_)) have_wide_ = true;
+  if (!narrow_->poll(now_rt_ns, out)) return false;
+  out.has_wide = have_wide_ && std::llabs(wide_frame_.exposure_mid_ns - out.exposure_mid_ns) <= period_ns_;
+  if (out.has_wide) {
+    wide_frame_.left.copyTo(out.wide_left);
+    wide_frame_.right.copyTo(out.wide_right);
+    out.wide_exposure_mid_ns = wide_frame_.exposure_mid_ns;
+    have_wide_ = false;
+  }
+  return true;
+}
+
+FrameSourceStatus FourCameraSource::status() const {
+  FrameSourceStatus s = narrow_->status();
+  const FrameSourceStatus w = wide_->status();
+  s.bad_frames += w.bad_frames;
+  s.unsynced += w.unsynced;
+  // Ended: the narrow pair's files (a shorter wide recording just leaves it alone).
+  if (s.stalled.empty() && !w.stalled.empty()) s.stalled = "wide pair: " + w.stalled;
+  return s;
+}
+
+std::string FourCameraSource::describe() const { return narrow_->describe() + ", wide " + wide_->describe(); }
+
 // ---- the rendered camera ----
 
 RenderSource::RenderSource(const GazeConfig& config, const StereoRig& rig, std::unique_ptr<SimSource> sim,
@@ -372,6 +435,7 @@ bool RenderSource::poll(int64_t now_rt_ns, StereoFrame& out) {
       return false;
     }
     out.has_wide = true;
+    out.wide_exposure_mid_ns = epoch_rt_ns_ + mid_ns;
   }
   last_frame_ns_ = t_ns;
   out.exposure_mid_ns = epoch_rt_ns_ + mid_ns;

@@ -27,9 +27,12 @@ namespace gaze::vision {
 /// One stereo pair.
 struct StereoFrame {
   cv::Mat left, right;          ///< 8-bit BGR
-  /// The wide-angle pair exposed at the same instants (stereo.wide; render only), else empty.
+  /// The wide-angle pair (stereo.wide), else empty: rendered at the same
+  /// instants; real cameras: the newest wide pair, exposed within one frame
+  /// period of this one.
   cv::Mat wide_left, wide_right;
   bool has_wide = false;
+  int64_t wide_exposure_mid_ns = 0;  ///< its exposure midpoint, realtime clock [ns]
   int64_t exposure_mid_ns = 0;  ///< exposure midpoint, realtime clock [ns] (docs/VISION.md "Stamps")
   uint64_t seq = 0;             ///< frame number, from 1
 };
@@ -111,6 +114,29 @@ class CameraPairSource : public FrameSource {
   cv::Mat grab_left_, grab_right_, sbs_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
+};
+
+/// ARMAR-III's four cameras (stereo.wide with --source camera): the narrow
+/// pair (stereo.left_source, right_source, side_by_side, calibration) and the
+/// wide pair (wide_left_source, wide_right_source, wide_side_by_side,
+/// wide_calibration), each a CameraPairSource with its own thread. Every
+/// narrow pair is delivered with the newest wide pair not yet delivered whose
+/// exposure is within one frame period of it (its own stamp: the pipeline
+/// poses it at its own instant), else alone. Stalls are reported per pair.
+class FourCameraSource : public FrameSource {
+ public:
+  /// Throws FrameSourceError naming the key, device, file or folder.
+  explicit FourCameraSource(const StereoParams& params);
+  void start(int64_t epoch_rt_ns) override;
+  bool poll(int64_t now_rt_ns, StereoFrame& out) override;
+  FrameSourceStatus status() const override;
+  std::string describe() const override;
+
+ private:
+  std::unique_ptr<CameraPairSource> narrow_, wide_;
+  int64_t period_ns_;
+  StereoFrame wide_frame_;      ///< the newest wide pair
+  bool have_wide_ = false;      ///< ... not yet delivered
 };
 
 /// The simulated stereo camera (docs/VISION.md "The rendered camera"): the

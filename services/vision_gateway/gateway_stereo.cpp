@@ -112,7 +112,7 @@ int Gateway::run_stereo(FrameSource& src, StereoPipeline& pipeline, JointHistory
       const int n = pipeline.process(frame, obs);
       for (int i = 0; i < n; ++i) {
         const StereoObservation& so = obs[static_cast<size_t>(i)];
-        dds::observation_to_idl(frame.exposure_mid_ns, dds::now_ns(), frame.seq, kFrameHeadBase, so.position_m,
+        dds::observation_to_idl(so.capture_ns, dds::now_ns(), frame.seq, kFrameHeadBase, so.position_m,
                                 so.wide ? wide_kind : narrow_kind, so.target_id, o);
         dds::set_observation_covariance(so.covariance_m2, o);
         publish(o);

@@ -160,10 +160,6 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
   src.rig = std::make_unique<gaze::StereoRig>(*config.head, cal);
   src.history = std::make_unique<gaze::vision::JointHistory>(config.head->dof());
   if (config.stereo.wide) {
-    if (source != "render") {
-      throw std::runtime_error("stereo.wide (--wide): the wide-angle pair is rendered only (--source render); real "
-                               "wide cameras are not supported yet (docs/VISION.md \"The wide-angle pair\")");
-    }
     const gaze::StereoCalibration& w = config.stereo.wide_cal;
     const Eigen::Vector3d& off = config.stereo.wide_offset_m;
     spdlog::info("stereo: wide-angle pair, calibration {} ({}x{}, f {:.1f} px, baseline {:.4f} m), mounted ({:.3f}, "
@@ -184,7 +180,11 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
       fixed_q = config.sim_head.q_initial_rad;
       spdlog::info("stereo: fixed cameras, posed at model.q_initial_rad");
     }
-    src.frames = std::make_unique<gaze::vision::CameraPairSource>(config.stereo, cal);
+    if (config.stereo.wide) {
+      src.frames = std::make_unique<gaze::vision::FourCameraSource>(config.stereo);
+    } else {
+      src.frames = std::make_unique<gaze::vision::CameraPairSource>(config.stereo, cal);
+    }
   }
   src.pipeline =
       std::make_unique<gaze::vision::StereoPipeline>(config, *src.rig, *src.history, fixed_q, src.wide_rig.get());
@@ -193,7 +193,7 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
 
 /// The options of the stereo sources (camera, render).
 struct StereoCli {
-  std::string left_source, right_source;
+  std::string left_source, right_source, wide_left_source, wide_right_source;
   bool side_by_side = false, fixed_cameras = false, wide = false;
   double stall_after_s = -1.0, stall_for_s = 0.0;
 };
@@ -207,8 +207,12 @@ void add_stereo_options(CLI::App& app, StereoCli& st) {
                "camera: the cameras do not move with the head (videos of a fixed rig): posed at model.q_initial_rad "
                "instead of the joint state");
   app.add_flag("--wide", st.wide,
-               "render: the wide-angle pair too (sets stereo.wide): a target outside the narrow cameras' field is "
-               "acquired in the wide ones, then tracked in the narrow ones");
+               "camera, render: the wide-angle pair too (sets stereo.wide): a target outside the narrow cameras' "
+               "field is acquired in the wide ones, then tracked in the narrow ones");
+  app.add_option("--wide-left", st.wide_left_source,
+                 "camera, with --wide: the wide pair's left camera, the same kinds (overrides stereo.wide_left_source)");
+  app.add_option("--wide-right", st.wide_right_source,
+                 "camera, with --wide: its right camera (overrides stereo.wide_right_source)");
   app.add_option("--camera-stall-after", st.stall_after_s,
                  "render, fault injection: the cameras deliver nothing from this time after the start [s] (a stalled "
                  "or unplugged camera), for --camera-stall-for seconds, then frames return")
@@ -289,13 +293,17 @@ int main(int argc, char** argv) {
   if (!simulated && (given("--trajectory") || given("--seed") || given("--extra-target") || given("--base-motion"))) {
     spdlog::warn("--trajectory/--extra-target/--seed/--base-motion apply to --source sim and render only");
   }
-  if (source != "camera" && (given("--left") || given("--right") || given("--side-by-side") || given("--fixed-cameras"))) {
-    spdlog::warn("--left/--right/--side-by-side/--fixed-cameras apply to --source camera only");
+  if (source != "camera" && (given("--left") || given("--right") || given("--side-by-side") || given("--fixed-cameras") ||
+                             given("--wide-left") || given("--wide-right"))) {
+    spdlog::warn("--left/--right/--side-by-side/--fixed-cameras/--wide-left/--wide-right apply to --source camera only");
   }
+  if (st.wide && source != "camera" && source != "render") spdlog::warn("--wide applies to --source camera and render only");
   if (!st.left_source.empty()) config.stereo.left_source = st.left_source;
   if (!st.right_source.empty()) config.stereo.right_source = st.right_source;
   if (st.side_by_side) config.stereo.side_by_side = true;
   if (st.wide) config.stereo.wide = true;
+  if (!st.wide_left_source.empty()) config.stereo.wide_left_source = st.wide_left_source;
+  if (!st.wide_right_source.empty()) config.stereo.wide_right_source = st.wide_right_source;
   if (source != "udp" && given("--udp-port")) spdlog::warn("--udp-port applies to --source udp only");
   if (source != "replay" && given("--replay")) spdlog::warn("--replay applies to --source replay only");
 

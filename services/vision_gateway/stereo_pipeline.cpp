@@ -48,13 +48,14 @@ StereoPipeline::StereoPipeline(const GazeConfig& config, const StereoRig& rig, c
       max_gap_ns_(static_cast<int64_t>(config.stereo.joint_state_max_gap_s * 1e9)),
       max_range_m_(config.services.vision.max_range_m) {
   q_.resize(rig.model().dof());
+  wide_q_.resize(rig.model().dof());
   if (wide_rig_ != nullptr) {
     wide_detector_ = std::make_unique<StereoDetector>(wide_rig_->calibration(), detector_params(config.stereo));
   }
 }
 
 int StereoPipeline::emit(const std::array<StereoPoint, kMaxTargets>& pts, int n, const StereoPoses& poses, bool wide,
-                         std::array<StereoObservation, kMaxTargets>& out, int k) {
+                         int64_t capture_ns, std::array<StereoObservation, kMaxTargets>& out, int k) {
   const Eigen::Matrix3d& R = poses.T_base_left.linear();
   const int first = k;
   for (int i = 0; i < n && k < kMaxTargets; ++i) {
@@ -74,6 +75,7 @@ int StereoPipeline::emit(const std::array<StereoPoint, kMaxTargets>& pts, int n,
     o.covariance_m2 = {cov_b(0, 0), cov_b(0, 1), cov_b(0, 2), cov_b(1, 1), cov_b(1, 2), cov_b(2, 2)};
     o.point = pt;
     o.wide = wide;
+    o.capture_ns = capture_ns;
     if (wide && pt.target_id < kMaxTargets) {
       // The handover: the narrow cameras search the next frame where the wide
       // pair saw it (in B: posed then at that frame's posture).
@@ -105,7 +107,14 @@ int StereoPipeline::process_wide(const StereoFrame& frame, std::array<StereoObse
     for (int i = 0; i < k; ++i) seen = seen || out[static_cast<size_t>(i)].target_id == c.target_id;
     if (!seen && c.target_id < kMaxTargets) missed |= uint64_t{1} << c.target_id;
   }
-  wide_rig_->poses(kin_, wide_poses_);
+  if (fixed_q_.size() > 0 || frame.wide_exposure_mid_ns == frame.exposure_mid_ns) {
+    wide_rig_->poses(kin_, wide_poses_);
+  } else if (history_.at(frame.wide_exposure_mid_ns, max_gap_ns_, wide_q_) == JointLookup::kOk) {
+    wide_rig_->poses(wide_q_, wide_kin_, wide_poses_);  // its own exposure (real cameras)
+  } else {
+    ++counters_.no_joint_state;
+    return k;
+  }
   for (uint32_t id = 0; id < kMaxTargets; ++id) {
     const bool searched = (missed >> id & 1U) != 0;
     if (searched && narrow_had_[id]) {
@@ -123,7 +132,7 @@ int StereoPipeline::process_wide(const StereoFrame& frame, std::array<StereoObse
   if (missed == 0) return k;
   const int nw = wide_detector_->detect(frame.wide_left, frame.wide_right, wide_poses_.R, wide_poses_.T_m,
                                         wide_points_.data(), kMaxTargets, missed);
-  return emit(wide_points_, nw, wide_poses_, true, out, k);
+  return emit(wide_points_, nw, wide_poses_, true, frame.wide_exposure_mid_ns, out, k);
 }
 
 int StereoPipeline::process(const StereoFrame& frame, std::array<StereoObservation, kMaxTargets>& out) {
@@ -141,7 +150,7 @@ int StereoPipeline::process(const StereoFrame& frame, std::array<StereoObservati
     has_seed_[id] = false;
   }
   const int n = detector_.detect(frame.left, frame.right, poses_.R, poses_.T_m, points_.data(), kMaxTargets);
-  int k = emit(points_, n, poses_, false, out, 0);
+  int k = emit(points_, n, poses_, false, frame.exposure_mid_ns, out, 0);
   if (wide_detector_ && frame.has_wide) k = process_wide(frame, out, k);
   count_pairs(out, k);
   counters_.points += static_cast<uint64_t>(k);

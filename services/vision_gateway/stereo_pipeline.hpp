@@ -34,6 +34,7 @@ struct StereoObservation {
   std::array<double, 6> covariance_m2{};    ///< in B: xx, xy, xz, yy, yz, zz [m^2]
   StereoPoint point;                        ///< the detector's result (left optical frame)
   bool wide = false;                        ///< from the wide-angle pair
+  int64_t capture_ns = 0;                   ///< its pair's exposure midpoint, realtime [ns]
 };
 
 struct PipelineCounters {
@@ -67,7 +68,7 @@ class StereoPipeline {
   /// Carries the detector's points of one pair into B, appends them to out
   /// from index k (ids already there are skipped); returns the new count.
   int emit(const std::array<StereoPoint, kMaxTargets>& pts, int n, const StereoPoses& poses, bool wide,
-           std::array<StereoObservation, kMaxTargets>& out, int k);
+           int64_t capture_ns, std::array<StereoObservation, kMaxTargets>& out, int k);
   void count_pairs(const std::array<StereoObservation, kMaxTargets>& out, int k);
   /// The wide pair for the targets the narrow one missed (out[0, k) holds
   /// the narrow pair's); returns the new count.
@@ -79,6 +80,8 @@ class StereoPipeline {
   const StereoRig* wide_rig_;
   std::unique_ptr<StereoDetector> wide_detector_;
   StereoPoses wide_poses_;
+  KinematicsData wide_kin_;
+  VecJ wide_q_;
   std::array<StereoPoint, kMaxTargets> wide_points_{};
   /// Per target id: which pair gave its last point (0 none, 1 narrow, 2 wide).
   std::array<uint8_t, kMaxTargets> last_pair_{};

@@ -184,6 +184,9 @@ struct StereoParams {
   StereoCalibration wide_cal = default_wide_stereo_calibration();
   /// The wide left camera from the narrow left camera, in E's axes (x forward, y left, z up) [m].
   Eigen::Vector3d wide_offset_m{0.0, 0.0, 0.03};
+  std::string wide_left_source;   ///< camera: the wide pair's cameras, as left_source / right_source
+  std::string wide_right_source;
+  bool wide_side_by_side = false;
   // Detection (gaze::vision::DetectorParams)
   /// Six numbers per target id (id = position / 6): h_lo h_hi s_lo s_hi v_lo v_hi (OpenCV: H 0..179, S V 0..255).
   std::vector<double> target_hsv{170, 10, 120, 255, 70, 255, 45, 75, 120, 255, 70, 255};
