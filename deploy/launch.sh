@@ -11,7 +11,7 @@
 # the head over, and the launcher says so and goes on.
 #
 #   deploy/launch.sh [--duration S] [--trajectory paper|static|step|figure8|point:X,Y,Z|FILE.csv]
-#                    [--extra-target SPEC]... [--out DIR] [--overwrite] [--config FILE] [--seed N]
+#                    [--extra-target SPEC]... [--goals FILE.yaml] [--out DIR] [--overwrite] [--config FILE] [--seed N]
 #                    [--domain N] [--prometheus HOST:PORT|off] [--web HOST:PORT|off] [--bin DIR] [--no-realtime]
 #                    [--standby] [--secure] [--robot-id ID] [--model 6dof|7dof]
 #                    [--base-motion torso-yaw|walk|FILE.csv] [--egomotion-compensation on|off]
@@ -38,6 +38,11 @@
 #   --trajectory T  the target's motion (default: paper)
 #   --extra-target SPEC  one more simulated target (ids 1, 2, ... in order; same specs
 #                   as --trajectory), for `gazectl track ID` (docs/GOALS.md); repeatable
+#   --goals FILE    a goal script (the YAML of `gaze_sim --goals`, docs/GOALS.md): its
+#                   targets: become --extra-target 1, 2, ...; each goal is sent by gazectl
+#                   at its at_s on the trajectory's clock (the vision gateway's epoch;
+#                   log: OUT/logs/goals.log), the in-process reference runs the same
+#                   script, and the summary compares them goal by goal (docs/MONITORING.md)
 #   --out DIR       recording.sqlite, summary.json, plots, logs (default: out/system of the
 #                   source tree; installed, out/system in the current folder).
 #                   A DIR that already holds a recording is kept: the run goes to
@@ -103,13 +108,14 @@ if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; 
   out="$PWD/out/system"
 fi
 domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=() web=()
-base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=()
+base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=() goals=""
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration=$2; shift 2 ;;
     --trajectory) trajectory=$2; shift 2 ;;
     --extra-target) extra_targets+=(--extra-target "$2"); shift 2 ;;
+    --goals) goals=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     --overwrite) overwrite=1; shift ;;
     --prometheus) prometheus=(--prometheus "$2"); shift 2 ;;
@@ -137,6 +143,25 @@ while [ $# -gt 0 ]; do
     *) echo "launch.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
+# A goal script: its targets are the extra targets (ids 1, 2, ... as in gaze_sim --goals).
+goals_arg=()
+if [ -n "$goals" ]; then
+  [ -f "$goals" ] || { echo "launch.sh: --goals '$goals': no such file" >&2; exit 2; }
+  goals=$(cd "$(dirname "$goals")" && pwd)/$(basename "$goals")
+  [ ${#extra_targets[@]} -eq 0 ] ||
+    { echo "launch.sh: --goals takes its targets from the script's targets: list; drop --extra-target" >&2; exit 2; }
+  [ -x "$bin/gazectl" ] || { echo "launch.sh: $bin/gazectl not found (--goals needs it): build first" >&2; exit 2; }
+  python3 -c "import yaml" 2>/dev/null ||
+    { echo "launch.sh: --goals needs python3-yaml (Debian: apt install python3-yaml; scripts/install-deps.sh)" >&2; exit 2; }
+  if ! targets=$(python3 -c '
+import sys, yaml
+d = yaml.safe_load(open(sys.argv[1])) or {}
+for t in d.get("targets") or []: print(t)' "$goals" 2>&1); then
+    echo "launch.sh: --goals '$goals': not a goal script: $targets" >&2; exit 2
+  fi
+  while IFS= read -r t; do [ -n "$t" ] && extra_targets+=(--extra-target "$t"); done <<< "$targets"
+  goals_arg=(--goals "$goals")
+fi
 case "$camera" in sim|render|camera) ;; *) echo "launch.sh: --camera: expected sim, render or camera, got '$camera'" >&2; exit 2 ;; esac
 [ ${#camera_args[@]} -gt 0 ] && [ "$camera" != camera ] && { echo "launch.sh: --left/--right/--fixed-cameras need --camera camera" >&2; exit 2; }
 [ ${#camera_stall[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --camera-stall needs --camera render" >&2; exit 2; }
@@ -227,7 +252,7 @@ seed_arg=()
 [ -n "$seed" ] && seed_arg=(--seed "$seed")
 sim() {  # sim [--duration S]: the in-process reference into sim_summary.json
   "$bin/gaze_sim" --config "$config" "${model_arg[@]}" --trajectory "$trajectory" --variant full "${seed_arg[@]}" \
-    "${base_arg[@]}" "${ego_arg[@]}" "$@" --quiet \
+    "${base_arg[@]}" "${ego_arg[@]}" "${goals_arg[@]}" "$@" --quiet \
     --summary-json "$out/sim_summary.json" 2>"$out/logs/gaze_sim.log" ||
     { echo "launch.sh: gaze_sim failed on this trajectory:" >&2; sed 's/^/    /' "$out/logs/gaze_sim.log" >&2; exit 2; }
 }
@@ -268,8 +293,10 @@ stop_all() {
     for _ in $(seq 50); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
     kill -KILL "${pids[$i]}" 2>/dev/null
   done
+  [ -n "$player_pid" ] && kill -TERM "$player_pid" 2>/dev/null
   wait 2>/dev/null
 }
+player_pid=""
 trap 'echo; echo "launch.sh: interrupted: stopping the services"; stop_all; exit 130' INT TERM
 
 echo "== gaze control on localhost: domain ${GAZE_DDS_DOMAIN:-from config}, robot id ${GAZE_ROBOT_ID:-from config}," \
@@ -310,6 +337,53 @@ target_args=(--trajectory "$trajectory" "${extra_targets[@]}" "${seed_arg[@]}" "
 start vision_gateway "$bin/vision_gateway" --config "$config" --source "$camera" "${camera_stall[@]}" "${camera_args[@]}" \
   "${target_args[@]}" --min-readers $min_readers --duration "$duration" --record "$out/observations.csv"
 vision_pid=${pids[-1]}
+
+# The goal script: gazectl sends each goal at its at_s after the vision
+# gateway's epoch (the trajectory's time 0, as gaze_sim's at_s).
+if [ -n "$goals" ]; then
+  python3 - "$goals" "$out/logs/vision_gateway.log" "$bin/gazectl" "$vision_pid" >"$out/logs/goals.log" 2>&1 <<'PY' &
+import os, re, subprocess, sys, time, yaml
+script, log, gazectl, vision_pid = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+epoch = None
+for _ in range(600):  # up to 60 s for the vision gateway's start (it waits for its readers)
+    m = re.search(r"source started \(epoch ([0-9]+) ns\)", open(log).read() if os.path.exists(log) else "")
+    if m:
+        epoch = int(m.group(1)) * 1e-9
+        break
+    time.sleep(0.1)
+if epoch is None:
+    sys.exit("goals: the vision gateway never started (no epoch in its log)")
+def args_of(g):
+    a = []
+    if "track" in g: a = ["track", str(g["track"])]
+    elif "look_at" in g: a = ["look-at"] + [str(v) for v in g["look_at"]] + (["--frame", "world"] if g.get("frame") == "world" else [])
+    elif "look_at_angles" in g: a = ["look-at-angles"] + [str(v) for v in g["look_at_angles"]] + (["--relative"] if g.get("relative") else [])
+    elif "look_at_pixel" in g:
+        p = [str(v) for v in g["look_at_pixel"]]
+        a = ["look-at-pixel"] + (["--stereo"] if len(p) == 4 else []) + p
+    elif g.get("hold"): a = ["hold"]
+    elif g.get("home"): a = ["home"]
+    elif g.get("relax"): a = ["relax"]
+    for key, opt in (("tolerance_deg", "--tolerance"), ("dwell_s", "--dwell"), ("speed_deg_s", "--speed"), ("time_s", "--time")):
+        if key in g: a += [opt, str(g[key])]
+    if "saccades" in g: a += ["--saccades", "on" if g["saccades"] in (True, "on", "true") else "off"]
+    if "lock" in g: a += ["--lock", ",".join(str(j) for j in g["lock"])]
+    return a
+for g in (yaml.safe_load(open(script)) or {}).get("goals") or []:
+    delay = epoch + float(g["at_s"]) - time.time()
+    if delay > 0: time.sleep(delay)
+    try:
+        os.kill(vision_pid, 0)
+    except OSError:
+        break  # the run is over
+    cmd = [gazectl, "--connect-timeout", "2"] + args_of(g)
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    print(f"at {time.time() - epoch:.3f} s (script {float(g['at_s']):.3f} s): {' '.join(cmd[3:])}: exit {r.returncode}: "
+          f"{(r.stdout + r.stderr).strip()}", flush=True)
+PY
+  player_pid=$!
+  echo "started the goal script $goals (pid $player_pid; log $out/logs/goals.log)" | sed "s#$repo/##g"
+fi
 
 # Wait for the end of the run (the vision gateway's duration) or for any death.
 status=0 degraded=0
@@ -389,15 +463,21 @@ deleted = g(d, "recording_segments_deleted") or 0
 if deleted > 0:  # retention (monitor.recording_max_mb / _age_s): the figures cannot cover what was deleted
     print(f"  (retention deleted {deleted:.0f} recording segments: the distributed figures cover the {g(d, 'recording_segments') or 0:.0f} "
           f"kept, the last {f(g(d, 'duration_s'))} s; the in-process ones the whole {f(g(s, 'duration_s'))} s)")
-rows = [("pointing error rms [deg]", ("pointing_error_deg", "rms")),
-        ("pointing error p95 [deg]", ("pointing_error_deg", "p95")),
-        ("pointing error max [deg]", ("pointing_error_deg", "max")),
+# The pointing error is judged against the goal in force (docs/MONITORING.md): with goals
+# (--goals, or gazectl during the run) say so, and give target 0's apart.
+goal_run = bool(d.get("goals") or s.get("goals"))
+against = " (goal)" if goal_run else ""
+rows = [(f"pointing error rms{against} [deg]", ("pointing_error_deg", "rms")),
+        (f"pointing error p95{against} [deg]", ("pointing_error_deg", "p95")),
+        (f"pointing error max{against} [deg]", ("pointing_error_deg", "max")),
         ("error at reversals [deg]", ("reversal_error_deg",)),
         ("rms at rest after the stop [deg]", ("pointing_error_after_stop_deg", "rms")),
         ("H0 at stop", ("posture_cost_at_stop",)), ("H0 final", ("posture_cost_final",)),
         ("joint limit violations", ("joint_limit_violations",)),
         ("velocity limit violations", ("velocity_limit_violations",)),
         ("duration [s]", ("duration_s",))]
+if goal_run:
+    rows[3:3] = [("target 0 pointing error rms [deg]", ("target0_pointing_error_deg", "rms"))]
 if "left_eye_error_deg" in d:  # a two-eye head (--model 7dof): both eyes and the vergence
     rows[3:3] = [("left eye error rms [deg]", ("left_eye_error_deg", "rms")),
                  ("right eye error rms [deg]", ("right_eye_error_deg", "rms")),
@@ -407,6 +487,18 @@ for name, k in rows:
     print(f"  {name:34s} {f(g(d, *k), '>10')}   (in-process {f(g(s, *k))})")
 # The distributed cycles the figures cover (while the camera ran) against the simulator's.
 print(f"  {'cycles':34s} {f(g(d, 'cycles_tracked'), '>10')}   (in-process {f(g(s, 'cycles'))})")
+if goal_run:
+    # Goal by goal, in the order they were accepted or rejected (gazectl's client ids differ from the script's).
+    dg, sg = d.get("goals") or [], s.get("goals") or []
+    print(f"  goals: {len(dg)} in the run (in-process {len(sg)}, the script's)")
+    yn = lambda x: "n/a" if x is None else ("yes" if x else "no")
+    for k in range(max(len(dg), len(sg))):
+        a = dg[k] if k < len(dg) else {}
+        b = sg[k] if k < len(sg) else {}
+        print(f"  goal {k + 1} {a.get('mode', b.get('mode', '?')):14s} at {f(g(a, 't_sent_s'))} s (in-process {f(g(b, 't_sent_s'))}): "
+              f"accepted {yn(a.get('accepted'))} ({yn(b.get('accepted'))}), reached {yn(a.get('reached'))} ({yn(b.get('reached'))}), "
+              f"time to reach {f(g(a, 'time_to_reach_s'))} s ({f(g(b, 'time_to_reach_s'))}), "
+              f"final error {f(g(a, 'final_error_deg'))} deg ({f(g(b, 'final_error_deg'))})")
 lat = d.get("latency_ms", {})
 ms = lambda v: "n/a" if v is None else f"{v:.3f} ms"
 for k in ("capture_to_command", "command_to_servo"):

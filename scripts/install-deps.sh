@@ -28,8 +28,8 @@ PACKAGES=(
   patch git tar
   # network-namespace tests (tests/netns: iproute2 for ip netns, nftables for loss and partitions)
   iproute2 nftables
-  # plots
-  python3 python3-matplotlib
+  # plots; deploy/launch.sh --goals reads the goal script (YAML)
+  python3 python3-matplotlib python3-yaml
   # fuzzing and sanitizers (scripts/run-fuzz.sh: libFuzzer, ASan, UBSan)
   clang-14 libclang-rt-14-dev
   # the monitor's web view: its HTTP server (civetweb, also under prometheus-cpp's exporter) and

@@ -1,5 +1,6 @@
 #include "live_view.hpp"
 
+#include "recorder.hpp"
 #include "report.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "sqlite.hpp"
@@ -82,6 +83,22 @@ void LiveView::qos_event(int64_t time_ns, const std::string& service, uint32_t i
   e.new_value = new_value;
 }
 
+void LiveView::gaze_event(const gaze_msgs_GazeEvent& e) {
+  std::lock_guard lock(mutex_);
+  GoalEvent& g = goal_events_[goal_events_total_ % goal_events_.size()];
+  ++goal_events_total_;
+  g.stamp_ns = e.stamp_ns;
+  g.controller_id = e.controller_id;
+  g.type = static_cast<uint32_t>(e.type);
+  g.client_id = e.client_id;
+  g.goal_seq = e.goal_seq;
+  g.mode = static_cast<uint32_t>(e.mode);
+  g.reason = e.reason;
+  g.target_id = e.target_id;
+  g.error_deg = e.error_rad * kDeg;
+  copy_text(g.text, e.text, sizeof e.text);
+}
+
 void LiveView::totals(uint64_t cycles, uint64_t incomplete, uint64_t deadline_missed, uint64_t liveliness_lost) {
   std::lock_guard lock(mutex_);
   cycles_ = cycles;
@@ -111,6 +128,8 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
   thread_local std::vector<ViewCycle> cycles;
   thread_local std::vector<Service> services;
   std::vector<Event> events;
+  std::vector<GoalEvent> goal_events;
+  uint64_t goal_events_total = 0;
   uint64_t totals[4];
   uint64_t events_total = 0;
   {
@@ -123,6 +142,11 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
     events_total = events_total_;
     const uint64_t n = std::min<uint64_t>(events_total_, events_.size());
     for (uint64_t k = events_total_ - n; k < events_total_; ++k) events.push_back(events_[k % events_.size()]);
+    goal_events_total = goal_events_total_;
+    const uint64_t ng = std::min<uint64_t>(goal_events_total_, goal_events_.size());
+    for (uint64_t k = goal_events_total_ - ng; k < goal_events_total_; ++k) {
+      goal_events.push_back(goal_events_[k % goal_events_.size()]);
+    }
     totals[0] = cycles_;
     totals[1] = incomplete_;
     totals[2] = deadline_missed_;
@@ -149,6 +173,8 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
   col("controller", [](const ViewCycle& v) { return nlohmann::json(v.controller_id); });
   col("status", [](const ViewCycle& v) { return nlohmann::json(v.status); });
   col("error_deg", [](const ViewCycle& v) { return num(v.pointing_error_deg); });
+  col("target0_error_deg", [](const ViewCycle& v) { return num(v.target0_error_deg); });
+  col("goal_error_deg", [](const ViewCycle& v) { return num(v.goal_error_deg); });
   col("pan_deg", [](const ViewCycle& v) { return num(v.theta_deg[0]); });
   col("tilt_deg", [](const ViewCycle& v) { return num(v.theta_deg[1]); });
   col("target_pan_deg", [](const ViewCycle& v) { return num(v.theta_f_deg[0]); });
@@ -215,6 +241,22 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
   }
   j["qos_events"] = std::move(ev);
   j["qos_events_total"] = events_total;
+  // The goal in force (the newest cycle's) and the controllers' events, newest first.
+  if (!cycles.empty()) {
+    const ViewCycle& v = cycles.back();
+    j["goal"] = {{"client_id", v.goal_client_id}, {"goal_seq", v.goal_seq}, {"mode", goal_mode_name(v.goal_mode)},
+                 {"state", goal_state_name(v.goal_state)}, {"error_deg", num(v.pointing_error_deg)},
+                 {"controller_error_deg", num(v.goal_error_deg)}, {"target0_error_deg", num(v.target0_error_deg)}};
+  }
+  nlohmann::json ge = nlohmann::json::array();
+  for (auto it = goal_events.rbegin(); it != goal_events.rend(); ++it) {
+    ge.push_back({{"time_ns", it->stamp_ns}, {"controller_id", it->controller_id},
+                  {"type", gaze_event_type_name(it->type)}, {"client_id", it->client_id}, {"goal_seq", it->goal_seq},
+                  {"mode", goal_mode_name(it->mode)}, {"reason", it->reason}, {"target_id", it->target_id},
+                  {"error_deg", num(it->error_deg)}, {"text", std::string(it->text)}});
+  }
+  j["gaze_events"] = std::move(ge);
+  j["gaze_events_total"] = goal_events_total;
   return j.dump();
 }
 

@@ -26,7 +26,12 @@ struct ViewCycle {
   uint32_t controller_id = 0;
   uint32_t status = 0;
   bool observation_is_new = false;
-  double pointing_error_deg = 0.0;  ///< true pointing error (NaN without truth)
+  double pointing_error_deg = 0.0;  ///< pointing error against the goal in force (NaN: not judged, docs/RECORDING.md)
+  double target0_error_deg = 0.0;   ///< true pointing error against target 0 (NaN without truth)
+  uint32_t goal_client_id = 0;      ///< the goal in force (0: the default goal, track target 0)
+  uint64_t goal_seq = 0;
+  uint32_t goal_mode = 0, goal_state = 0;  ///< IDL values
+  double goal_error_deg = 0.0;      ///< the controller's own goal error
   double theta_deg[2] = {0, 0};     ///< camera pan / tilt θ = f(q)
   double theta_f_deg[2] = {0, 0};   ///< the target's pan / tilt θ_f
   uint32_t n_joints = 0;
@@ -58,6 +63,8 @@ class LiveView {
   /// A QoS counter change (as recorded in qos_events).
   void qos_event(int64_t time_ns, const std::string& service, uint32_t instance, const std::string& topic,
                  const char* counter, int64_t old_value, int64_t new_value);
+  /// A gaze/gaze_event of a controller (the page lists the last kEvents).
+  void gaze_event(const gaze_msgs_GazeEvent& e);
   /// Totals of the status line: cycles recorded, incomplete, deadline misses and liveliness losses in the run.
   void totals(uint64_t cycles, uint64_t incomplete, uint64_t deadline_missed, uint64_t liveliness_lost);
 
@@ -91,7 +98,17 @@ class LiveView {
     int64_t old_value = 0, new_value = 0;
   };
 
+  struct GoalEvent {
+    int64_t stamp_ns = 0;
+    uint32_t controller_id = 0, type = 0, client_id = 0, mode = 0, reason = 0, target_id = 0;
+    uint64_t goal_seq = 0;
+    double error_deg = 0.0;
+    char text[96] = {};
+  };
+
   mutable std::mutex mutex_;
+  std::array<GoalEvent, kEvents> goal_events_{};
+  uint64_t goal_events_total_ = 0;
   std::vector<ViewCycle> ring_;
   uint64_t next_seq_ = 1;
   std::array<Service, kServices> services_{};

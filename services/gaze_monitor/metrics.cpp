@@ -78,10 +78,41 @@ Metrics::Metrics(const std::string& address)
                       .Register(*registry_)),
       pointing_error_degrees_(prometheus::BuildGauge()
                                   .Name("gaze_pointing_error_degrees")
-                                  .Help("True pointing error of the owning controller's last cycle (needs "
-                                        "gaze/target_truth; NaN without it; degrees: the domain's unit)")
+                                  .Help("Pointing error of the owning controller's last cycle against the goal in "
+                                        "force: its target's truth (needs gaze/target_truth), its point or angles, "
+                                        "else the controller's goal error; NaN under RELAX or without truth of a "
+                                        "tracked target (degrees: the domain's unit)")
                                   .Register(*registry_)
                                   .Add({})),
+      target0_pointing_error_degrees_(prometheus::BuildGauge()
+                                          .Name("gaze_target0_pointing_error_degrees")
+                                          .Help("True pointing error against vision target 0 whatever the goal "
+                                                "(needs gaze/target_truth; NaN without it)")
+                                          .Register(*registry_)
+                                          .Add({})),
+      goal_error_degrees_(prometheus::BuildGauge()
+                              .Name("gaze_goal_error_degrees")
+                              .Help("The owning controller's own goal error (ControllerStatus.goal_error_rad)")
+                              .Register(*registry_)
+                              .Add({})),
+      goal_client_id_(prometheus::BuildGauge()
+                          .Name("gaze_goal_client_id")
+                          .Help("Client id of the goal in force (0: the default goal, track target 0)")
+                          .Register(*registry_)
+                          .Add({})),
+      goal_seq_(prometheus::BuildGauge()
+                    .Name("gaze_goal_seq")
+                    .Help("Sequence number of the goal in force (with gaze_goal_client_id: its identity)")
+                    .Register(*registry_)
+                    .Add({})),
+      goal_mode_(prometheus::BuildGauge()
+                     .Name("gaze_goal_mode")
+                     .Help("Mode of the goal in force, a state set: 1 for its mode, 0 for the others")
+                     .Register(*registry_)),
+      goal_state_(prometheus::BuildGauge()
+                      .Name("gaze_goal_state")
+                      .Help("State of the goal in force, a state set: 1 for its state, 0 for the others")
+                      .Register(*registry_)),
       dtheta_pan_degrees_(task_error_.Add({{"axis", "pan"}})),
       dtheta_tilt_degrees_(task_error_.Add({{"axis", "tilt"}})),
       alive_controllers_(prometheus::BuildGauge()
@@ -90,6 +121,14 @@ Metrics::Metrics(const std::string& address)
                              .Register(*registry_)
                              .Add({})) {
   pointing_error_degrees_.Set(std::nan(""));
+  target0_pointing_error_degrees_.Set(std::nan(""));
+  goal_error_degrees_.Set(std::nan(""));
+  for (int k = 0; k < kGoalModeCount; ++k) {
+    goal_modes_[static_cast<size_t>(k)] = &goal_mode_.Add({{"mode", to_string(static_cast<GoalMode>(k))}});
+  }
+  for (size_t k = 0; k < goal_states_.size(); ++k) {
+    goal_states_[k] = &goal_state_.Add({{"state", to_string(static_cast<GoalState>(k))}});
+  }
   if (address.empty() || address == "off") return;
   try {
     exposer_ = std::make_unique<prometheus::Exposer>(address, 1);
@@ -136,10 +175,26 @@ void Metrics::cycle(uint32_t controller_id, bool /*owner*/, bool chain_complete,
   if (std::isfinite(compute_time_us)) c.compute_time_s->Observe(compute_time_us * 1e-6);
 }
 
-void Metrics::tracking(double pointing_error_deg, double dtheta_pan_deg, double dtheta_tilt_deg) {
+void Metrics::tracking(double pointing_error_deg, double target0_pointing_error_deg, double dtheta_pan_deg,
+                       double dtheta_tilt_deg) {
   pointing_error_degrees_.Set(pointing_error_deg);
+  target0_pointing_error_degrees_.Set(target0_pointing_error_deg);
   dtheta_pan_degrees_.Set(dtheta_pan_deg);
   dtheta_tilt_degrees_.Set(dtheta_tilt_deg);
+}
+
+void Metrics::goal(uint32_t client_id, uint64_t goal_seq, uint32_t mode, uint32_t state, double goal_error_deg) {
+  goal_client_id_.Set(client_id);
+  goal_seq_.Set(static_cast<double>(goal_seq));  // exact below 2^53 (the client's microsecond clock: until year 2255)
+  goal_error_degrees_.Set(goal_error_deg);
+  if (mode != goal_mode_now_) {
+    for (size_t k = 0; k < goal_modes_.size(); ++k) goal_modes_[k]->Set(k == mode ? 1.0 : 0.0);
+    goal_mode_now_ = mode;
+  }
+  if (state != goal_state_now_) {
+    for (size_t k = 0; k < goal_states_.size(); ++k) goal_states_[k]->Set(k == state ? 1.0 : 0.0);
+    goal_state_now_ = state;
+  }
 }
 
 void Metrics::endpoint_seen(const std::string& service, const std::string& topic) {

@@ -50,8 +50,13 @@ class Metrics {
   /// One finished cycle.
   void cycle(uint32_t controller_id, bool owner, bool chain_complete, uint32_t status, bool observation_is_new,
              const CycleLatencies& l, double compute_time_us);
-  /// Tracking of the owner: pointing error (NaN: no truth) and |dtheta| [deg].
-  void tracking(double pointing_error_deg, double dtheta_pan_deg, double dtheta_tilt_deg);
+  /// Tracking of the owner [deg]: the pointing error against the goal in
+  /// force (NaN: nothing judged: RELAX, or a tracked target without truth),
+  /// against the true target 0 (NaN: no truth), and |dtheta|.
+  void tracking(double pointing_error_deg, double target0_pointing_error_deg, double dtheta_pan_deg,
+                double dtheta_tilt_deg);
+  /// The owner's goal in force: identity, mode and state (IDL values) and the controller's own goal error [deg].
+  void goal(uint32_t client_id, uint64_t goal_seq, uint32_t mode, uint32_t state, double goal_error_deg);
   /// A service's endpoint seen for the first time: its deadline, liveliness
   /// and rejected counters are exported at 0 from now on (so that increase()
   /// and rate() see the first event).
@@ -86,6 +91,15 @@ class Metrics {
   prometheus::Family<prometheus::Counter>& rejected_;
   prometheus::Family<prometheus::Gauge>& task_error_;
   prometheus::Gauge& pointing_error_degrees_;
+  prometheus::Gauge& target0_pointing_error_degrees_;
+  prometheus::Gauge& goal_error_degrees_;
+  prometheus::Gauge& goal_client_id_;
+  prometheus::Gauge& goal_seq_;
+  prometheus::Family<prometheus::Gauge>& goal_mode_;
+  prometheus::Family<prometheus::Gauge>& goal_state_;
+  std::array<prometheus::Gauge*, kGoalModeCount> goal_modes_{};
+  std::array<prometheus::Gauge*, 6> goal_states_{};  ///< GoalState's six values
+  uint32_t goal_mode_now_ = kNoStatus, goal_state_now_ = kNoStatus;
   prometheus::Gauge& dtheta_pan_degrees_;
   prometheus::Gauge& dtheta_tilt_degrees_;
   prometheus::Gauge& alive_controllers_;

@@ -1,7 +1,9 @@
 #include "monitor.hpp"
 
 #include "gaze/dds/service.hpp"
+#include "gaze/dds/convert.hpp"
 #include "gaze/gaze_controller.hpp"
+#include "gaze/run_metrics.hpp"
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -74,7 +76,8 @@ const char* status_name(uint32_t code) {
 }
 
 // What the web view plots of an owner's cycle.
-ViewCycle view_cycle(const gaze_msgs_ControllerStatus& st, const CycleLatencies& l, double error_deg) {
+ViewCycle view_cycle(const gaze_msgs_ControllerStatus& st, const CycleLatencies& l, double error_deg,
+                     double target0_error_deg) {
   ViewCycle v;
   v.time_ns = st.cycle_time_ns;
   v.cycle = st.cycle;
@@ -82,6 +85,12 @@ ViewCycle view_cycle(const gaze_msgs_ControllerStatus& st, const CycleLatencies&
   v.status = st.status;
   v.observation_is_new = st.observation_is_new;
   v.pointing_error_deg = error_deg;
+  v.target0_error_deg = target0_error_deg;
+  v.goal_client_id = st.goal_client_id;
+  v.goal_seq = st.goal_seq;
+  v.goal_mode = static_cast<uint32_t>(st.goal_mode);
+  v.goal_state = static_cast<uint32_t>(st.goal_state);
+  v.goal_error_deg = st.goal_error_rad * kDeg;
   for (int k = 0; k < 2; ++k) {
     v.theta_deg[k] = st.theta_rad[k] * kDeg;
     v.theta_f_deg[k] = st.theta_f_rad[k] * kDeg;
@@ -114,12 +123,15 @@ Monitor::Monitor(const GazeConfig& config, const MonitorOptions& options, Record
       command_reader_(participant_, dds::topic::kJointCommand, qos_.command),
       health_reader_(participant_, dds::topic::kHealth, qos_.health),
       base_motion_reader_(participant_, dds::topic::kBaseMotion, qos_.base_motion),
+      goal_reader_(participant_, dds::topic::kGoal, qos_.goal),
+      event_reader_(participant_, dds::topic::kEvent, qos_.event),
       shutdown_(participant_) {
   waitset_ = dds::check(dds_create_waitset(participant_.id()), "dds_create_waitset");
   for (dds_entity_t cond : {status_reader_.read_condition(), apply_reader_.read_condition(), truth_reader_.read_condition(),
                             observation_reader_.read_condition(), joint_state_reader_.read_condition(),
                             command_reader_.read_condition(), health_reader_.read_condition(),
-                            base_motion_reader_.read_condition(), shutdown_.guard()}) {
+                            base_motion_reader_.read_condition(), goal_reader_.read_condition(),
+                            event_reader_.read_condition(), shutdown_.guard()}) {
     dds::check(dds_waitset_attach(waitset_, cond, cond), "dds_waitset_attach");
   }
 }
@@ -192,6 +204,13 @@ void Monitor::drain() {
   while ((n = base_motion_reader_.take(base_motion_buf_.data(), infos_.data(), kBatch)) > 0) {
     for (int i = 0; i < n; ++i) on_base_motion(base_motion_buf_[static_cast<size_t>(i)], now_ns);
   }
+  // Goals before the statuses that name them; events whenever.
+  while ((n = goal_reader_.take(goal_buf_.data(), infos_.data(), static_cast<int>(goal_buf_.size()))) > 0) {
+    for (int i = 0; i < n; ++i) on_goal(goal_buf_[static_cast<size_t>(i)], now_ns);
+  }
+  while ((n = event_reader_.take(event_buf_.data(), infos_.data(), kBatch)) > 0) {
+    for (int i = 0; i < n; ++i) on_event(event_buf_[static_cast<size_t>(i)], now_ns);
+  }
   // Commands: only for the reader's counters (deadline, liveliness of the controllers).
   while (command_reader_.take(command_buf_.data(), infos_.data(), kBatch) == kBatch) {
   }
@@ -255,19 +274,20 @@ void Monitor::on_apply(const gaze_msgs_ServoApply& ap, int64_t now_ns, int64_t n
 }
 
 void Monitor::on_truth(const gaze_msgs_TargetTruth& t, int64_t now_mono) {
-  // The true pointing error is that of target 0 (the vision target the
-  // default goal tracks); truths of further simulated targets are not mixed in.
-  if (t.target_id != 0) return;
+  // Each target's truth apart: target 0 (the default goal's) is recorded and
+  // gives the run's time; the others judge a TRACK_TARGET goal of theirs.
+  if (t.target_id >= kTruthTargets) return;
   if (!all_finite(t.trajectory_time_s) || !finite_array(t.position_m)) {
     reject(truth_reader_.counters(), "non-finite values");
     return;
   }
-  recorder_.truth(t);
   TruthBuffer::Sample s;
   s.stamp_ns = t.stamp_ns;
   s.trajectory_time_s = t.trajectory_time_s;
   s.position_m = Eigen::Vector3d(t.position_m[0], t.position_m[1], t.position_m[2]);
-  truth_.add(s);
+  truth_[t.target_id].add(s);
+  if (t.target_id != 0) return;
+  recorder_.truth(t);
   truth_last_mono_ns_ = now_mono;
   if (std::isnan(truth_first_s_)) truth_first_s_ = t.trajectory_time_s;
   truth_last_s_ = t.trajectory_time_s;
@@ -373,12 +393,72 @@ void Monitor::self_health(int64_t now_ns) {
   on_health(h, now_ns);
 }
 
+void Monitor::on_goal(const gaze_msgs_GazeGoal& g, int64_t now_ns) {
+  if (!finite_array(g.point_m) || !finite_array(g.angles_rad)) {
+    // The controller refuses it (not finite): it never is the goal in force.
+    reject(goal_reader_.counters(), "non-finite values");
+    return;
+  }
+  recorder_.goal(g, now_ns);
+  SeenGoal& slot = goals_[goals_next_++ % goals_.size()];
+  slot.client_id = g.client_id;
+  slot.goal_seq = g.goal_seq;
+  slot.goal = dds::goal_from_idl(g);
+}
+
+void Monitor::on_event(const gaze_msgs_GazeEvent& e, int64_t now_ns) {
+  recorder_.gaze_event(e, now_ns);
+  if (options_.view) options_.view->gaze_event(e);
+}
+
+GazeGoal Monitor::goal_in_force(const gaze_msgs_ControllerStatus& st) const {
+  if (st.goal_client_id != 0) {
+    for (const SeenGoal& s : goals_) {
+      if (s.client_id == st.goal_client_id && s.goal_seq == st.goal_seq) return s.goal;
+    }
+  }
+  // The default goal (track target 0), or a goal whose sample was not seen
+  // (the monitor started after it): its mode and target from the status; a
+  // point or angles are not known then, so the controller's own error judges it.
+  GazeGoal g;
+  g.client_id = st.goal_client_id;
+  g.goal_seq = st.goal_seq;
+  const auto mode = static_cast<uint32_t>(st.goal_mode);
+  g.mode = mode < static_cast<uint32_t>(kGoalModeCount) ? static_cast<GoalMode>(mode) : GoalMode::kHold;
+  if (g.mode == GoalMode::kLookAtPoint || g.mode == GoalMode::kLookAtAngles) g.mode = GoalMode::kHold;
+  g.target_id = st.tracked_target_id;
+  return g;
+}
+
+void Monitor::judge(const gaze_msgs_ControllerStatus& st, CycleRow& row) {
+  // As in ClosedLoopSim: the camera axis n(q) and centre p(q) of the measured
+  // joints, against the true target or the goal's own geometry (gaze::judge_goal).
+  VecJ q(static_cast<Eigen::Index>(st.n_joints));
+  for (uint32_t i = 0; i < st.n_joints; ++i) q[i] = st.q_rad[i];
+  forward_kinematics(*config_.head, q, kin_);
+  if (row.has_truth) row.target0_pointing_error_rad = angle_between(kin_.n, row.truth.position_m - kin_.p_m);
+  const GazeGoal g = goal_in_force(st);
+  Eigen::Vector3d target = Eigen::Vector3d::Constant(std::nan(""));
+  if (g.mode == GoalMode::kTrackTarget && g.target_id < kTruthTargets) {
+    const auto hold_ns = static_cast<int64_t>(2.0 * config_.services.dds.truth_period_s * 1e9);
+    TruthBuffer::Sample s;
+    if (g.target_id == 0 ? row.has_truth : truth_[g.target_id].at(st.joint_state_stamp_ns, hold_ns, s)) {
+      target = g.target_id == 0 ? row.truth.position_m : s.position_m;
+    }
+  }
+  const GoalJudgement j = judge_goal(g, kin_, target, st.goal_error_rad);
+  // A tracked target without its truth (a real camera): nothing is known of the true error.
+  const bool unknown = g.mode == GoalMode::kTrackTarget && !target.allFinite();
+  row.judge = unknown ? GoalJudge::kNone : j.how;
+  row.pointing_error_rad = unknown ? std::nan("") : j.error_rad;
+}
+
 uint32_t Monitor::owner_id() const { return owner_id_ != 0 ? owner_id_ : first_controller_id_; }
 
 bool Monitor::truth_ready(const PendingCycle& c, int64_t now_mono) const {
   // No truth stream (real camera): nothing to wait for.
   if (truth_last_mono_ns_ == 0 || now_mono - truth_last_mono_ns_ > 1000 * kMs) return true;
-  return truth_.newest_stamp_ns() >= c.status.joint_state_stamp_ns;
+  return truth_[0].newest_stamp_ns() >= c.status.joint_state_stamp_ns;
 }
 
 void Monitor::finalize_ready(int64_t now_mono, bool all) {
@@ -405,16 +485,8 @@ void Monitor::finalize(PendingCycle& c) {
   row.owner = st.controller_id == owner_id();
   row.joint_state = joint_states_.nearest(st.joint_state_stamp_ns, 20 * kMs);
   const auto hold_ns = static_cast<int64_t>(2.0 * config_.services.dds.truth_period_s * 1e9);
-  row.has_truth = truth_.at(st.joint_state_stamp_ns, hold_ns, row.truth);
-  if (row.has_truth) {
-    // As in ClosedLoopSim: angle between the camera axis n(q) and the
-    // direction from the camera centre p(q) to the true target.
-    VecJ q(static_cast<Eigen::Index>(st.n_joints));
-    for (uint32_t i = 0; i < st.n_joints; ++i) q[i] = st.q_rad[i];
-    forward_kinematics(*config_.head, q, kin_);
-    const Eigen::Vector3d g = row.truth.position_m - kin_.p_m;
-    row.pointing_error_rad = angle_between(kin_.n, g);
-  }
+  row.has_truth = truth_[0].at(st.joint_state_stamp_ns, hold_ns, row.truth);
+  judge(st, row);
   recorder_.cycle(row);
 
   const CycleLatencies l = latencies(st, row.apply);
@@ -426,16 +498,24 @@ void Monitor::finalize(PendingCycle& c) {
     command_to_servo_ms_.add(l.command_to_servo_ms);
     last_status_ = st.status;
     last_goal_client_ = st.goal_client_id;
+    last_goal_seq_ = st.goal_seq;
     last_goal_mode_ = static_cast<uint32_t>(st.goal_mode);
-    last_goal_error_deg_ = st.goal_error_rad * 180.0 / std::numbers::pi;
+    last_goal_state_ = static_cast<uint32_t>(st.goal_state);
+    last_goal_error_deg_ = st.goal_error_rad * kDeg;
     have_status_ = true;
-    error_now_deg_ = row.has_truth ? row.pointing_error_rad * kDeg : std::nan("");
-    if (row.has_truth && row.truth.trajectory_time_s >= config_.sim.settle_s) {
+    // Against the goal in force (NaN: nothing to judge, RELAX, or no truth of a tracked target).
+    error_now_deg_ = row.pointing_error_rad * kDeg;
+    target0_error_now_deg_ = row.target0_pointing_error_rad * kDeg;
+    // The run's rms: on the trajectory's time after the lead-in when the truth is known, else from the start.
+    const bool after_lead_in = !row.has_truth || row.truth.trajectory_time_s >= config_.sim.settle_s;
+    if (std::isfinite(error_now_deg_) && after_lead_in) {
       error_sq_sum_deg2_ += error_now_deg_ * error_now_deg_;
       ++error_count_;
     }
-    metrics_.tracking(error_now_deg_, std::abs(st.dtheta_rad[0]) * kDeg, std::abs(st.dtheta_rad[1]) * kDeg);
-    if (options_.view) options_.view->add_cycle(view_cycle(st, l, error_now_deg_));
+    metrics_.tracking(error_now_deg_, target0_error_now_deg_, std::abs(st.dtheta_rad[0]) * kDeg,
+                      std::abs(st.dtheta_rad[1]) * kDeg);
+    metrics_.goal(st.goal_client_id, st.goal_seq, last_goal_mode_, last_goal_state_, last_goal_error_deg_);
+    if (options_.view) options_.view->add_cycle(view_cycle(st, l, error_now_deg_, target0_error_now_deg_));
   }
   pending_.release(c);
 }
@@ -460,11 +540,11 @@ void Monitor::print_status(int64_t now_mono) {
       cycles_, cycles_incomplete_, have_status_ ? status_name(last_status_) : "NO_STATUS", num(error_now_deg_, 2),
       num(rms, 2), num(capture_to_command_ms_.quantile(0.5), 1), num(command_to_servo_ms_.quantile(0.5), 2),
       count(deadline), count(liveliness), alive, command_reader_.counters().alive_writers.load(),
-      // An application's goal: the error above is still target 0's; say the goal's too.
+      // An application's goal: the error above is against it; say which, and target 0's error.
       last_goal_client_ != 0
-          ? fmt::format(" | goal {} of client {}: error {} deg",
-                        last_goal_mode_ < static_cast<uint32_t>(kGoalModeCount) ? to_string(static_cast<GoalMode>(last_goal_mode_)) : "UNKNOWN",
-                        last_goal_client_, num(last_goal_error_deg_, 2))
+          ? fmt::format(" | goal {} {} of client {} {}: controller's error {} deg | target 0 error {} deg", last_goal_seq_,
+                        goal_mode_name(last_goal_mode_), last_goal_client_, goal_state_name(last_goal_state_),
+                        num(last_goal_error_deg_, 2), num(target0_error_now_deg_, 2))
           : std::string());
   std::fputs(line.c_str(), stdout);
   std::fflush(stdout);

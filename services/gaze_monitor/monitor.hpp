@@ -12,6 +12,7 @@
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
+#include "gaze/goals.hpp"
 #include "gaze/kinematics.hpp"
 
 #include <array>
@@ -69,6 +70,13 @@ class Monitor {
   void on_joint_state(const gaze_msgs_JointState& js);
   void on_base_motion(const gaze_msgs_BaseMotion& b, int64_t now_ns);
   void on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns);
+  void on_goal(const gaze_msgs_GazeGoal& g, int64_t now_ns);
+  void on_event(const gaze_msgs_GazeEvent& e, int64_t now_ns);
+  /// The goal a status serves, as its application sent it (the goal's own
+  /// sample when it was seen; else what the status says of it).
+  GazeGoal goal_in_force(const gaze_msgs_ControllerStatus& st) const;
+  /// The pointing error of a finished cycle against the goal in force and against target 0, into row.
+  void judge(const gaze_msgs_ControllerStatus& st, CycleRow& row);
   void finalize_ready(int64_t now_mono, bool all);
   void finalize(PendingCycle& c);
   void self_health(int64_t now_ns);
@@ -93,6 +101,8 @@ class Monitor {
   dds::Reader<gaze_msgs_JointCommand> command_reader_;
   dds::Reader<gaze_msgs_ServiceHealth> health_reader_;
   dds::Reader<gaze_msgs_BaseMotion> base_motion_reader_;  ///< a moving base's motion (egomotion), when one is published
+  dds::Reader<gaze_msgs_GazeGoal> goal_reader_;    ///< what applications ask for (the goal a status names)
+  dds::Reader<gaze_msgs_GazeEvent> event_reader_;  ///< what the controllers answer
   dds::ShutdownSignal shutdown_;
   dds_entity_t waitset_ = 0;
 
@@ -105,10 +115,22 @@ class Monitor {
   std::array<gaze_msgs_JointCommand, kBatch> command_buf_{};
   std::array<gaze_msgs_ServiceHealth, 8> health_buf_{};
   std::array<gaze_msgs_BaseMotion, kBatch> base_motion_buf_{};
+  std::array<gaze_msgs_GazeGoal, 16> goal_buf_{};
+  std::array<gaze_msgs_GazeEvent, kBatch> event_buf_{};
   std::array<dds_sample_info_t, kBatch> infos_{};
 
   PendingCycles pending_;
-  TruthBuffer truth_;
+  /// gaze/target_truth per simulated target id (0: the default target; more are not judged).
+  static constexpr size_t kTruthTargets = 8;
+  std::array<TruthBuffer, kTruthTargets> truth_;
+  /// The last goals seen (a ring): the geometry of the goal a status names.
+  struct SeenGoal {
+    uint32_t client_id = 0;
+    uint64_t goal_seq = 0;
+    GazeGoal goal;
+  };
+  std::array<SeenGoal, 64> goals_{};
+  size_t goals_next_ = 0;
   JointStateBuffer joint_states_;
   KinematicsData kin_;
   int64_t truth_last_mono_ns_ = 0;
@@ -137,8 +159,11 @@ class Monitor {
   double error_now_deg_ = std::nan("");
   uint32_t last_status_ = 0;
   uint32_t last_goal_client_ = 0;  ///< 0: the default goal (track target 0)
+  uint64_t last_goal_seq_ = 0;
   uint32_t last_goal_mode_ = 0;
-  double last_goal_error_deg_ = 0.0;
+  uint32_t last_goal_state_ = 0;
+  double last_goal_error_deg_ = 0.0;    ///< the controller's own goal error
+  double target0_error_now_deg_ = std::nan("");
   bool have_status_ = false;
   int64_t last_status_line_mono_ns_ = 0, last_self_health_mono_ns_ = 0;
   std::array<int64_t, 8> last_reject_log_mono_ns_{};

@@ -63,7 +63,11 @@ const std::vector<Column>& cycle_columns() {
         q, qd, qd_cmd, w,
         {{"joint_state_qd_stamp_ns", "INTEGER"}, {"trajectory_time_s", "REAL"}, {"truth_x_m", "REAL"},
          {"truth_y_m", "REAL"}, {"truth_z_m", "REAL"}, {"pointing_error_rad", "REAL"}, {"pointing_error_deg", "REAL"},
-         {"observations_accepted", "INTEGER"}, {"observations_rejected", "INTEGER"}, {"joint_states_rejected", "INTEGER"}},
+         {"observations_accepted", "INTEGER"}, {"observations_rejected", "INTEGER"}, {"joint_states_rejected", "INTEGER"},
+         // The goal in force (docs/GOALS.md) and what the pointing error above was judged against.
+         {"goal_client_id", "INTEGER"}, {"goal_seq", "INTEGER"}, {"goal_mode", "TEXT"}, {"goal_state", "TEXT"},
+         {"tracked_target_id", "INTEGER"}, {"goal_error_deg", "REAL"}, {"pointing_error_judge", "TEXT"},
+         {"target0_pointing_error_deg", "REAL"}},
     });
   }();
   return cols;
@@ -93,6 +97,22 @@ const std::vector<Column>& base_motion_columns() {
       {"wx_rad_s", "REAL"},         {"wy_rad_s", "REAL"},       {"wz_rad_s", "REAL"},
       {"vx_m_s", "REAL"},           {"vy_m_s", "REAL"},         {"vz_m_s", "REAL"},
       {"monitor_receive_time_ns", "INTEGER"}};
+  return cols;
+}
+
+const std::vector<Column>& goal_columns() {
+  static const std::vector<Column> cols = {
+      {"client_id", "INTEGER"}, {"goal_seq", "INTEGER"}, {"stamp_ns", "INTEGER"}, {"monitor_receive_time_ns", "INTEGER"},
+      {"mode", "TEXT"}, {"target_id", "INTEGER"}, {"frame", "INTEGER"}, {"x_m", "REAL"}, {"y_m", "REAL"},
+      {"z_m", "REAL"}, {"pan_rad", "REAL"}, {"tilt_rad", "REAL"}, {"relative", "INTEGER"}, {"lock_mask", "INTEGER"}};
+  return cols;
+}
+
+const std::vector<Column>& gaze_event_columns() {
+  static const std::vector<Column> cols = {
+      {"stamp_ns", "INTEGER"}, {"event_seq", "INTEGER"}, {"controller_id", "INTEGER"}, {"type", "TEXT"},
+      {"client_id", "INTEGER"}, {"goal_seq", "INTEGER"}, {"mode", "TEXT"}, {"reason", "INTEGER"}, {"text", "TEXT"},
+      {"error_deg", "REAL"}, {"target_id", "INTEGER"}, {"monitor_receive_time_ns", "INTEGER"}};
   return cols;
 }
 
@@ -206,6 +226,8 @@ bool create_schema(Database& db) {
   db.exec(create_table_sql("servo_applies", apply_columns()));
   db.exec(create_table_sql("health", health_columns()));
   db.exec(create_table_sql("qos_events", qos_event_columns()));
+  db.exec(create_table_sql("goals", goal_columns()));
+  db.exec(create_table_sql("gaze_events", gaze_event_columns()));
   db.exec("CREATE INDEX IF NOT EXISTS cycles_by_controller ON cycles (controller_id, cycle)");
   db.exec("CREATE INDEX IF NOT EXISTS cycles_by_time ON cycles (cycle_time_ns)");
   db.exec("CREATE INDEX IF NOT EXISTS health_by_service ON health (service, instance_id, snapshot_id)");
@@ -215,6 +237,17 @@ bool create_schema(Database& db) {
 }  // namespace
 
 const char* apply_result_name(uint32_t result) { return gaze::servo::verdict_name(result); }
+
+const char* goal_mode_name(uint32_t mode) {
+  return mode < static_cast<uint32_t>(kGoalModeCount) ? to_string(static_cast<GoalMode>(mode)) : "UNKNOWN";
+}
+const char* goal_state_name(uint32_t state) {
+  return state <= static_cast<uint32_t>(GoalState::kSuspended) ? to_string(static_cast<GoalState>(state)) : "UNKNOWN";
+}
+const char* gaze_event_type_name(uint32_t type) {
+  return type <= static_cast<uint32_t>(GazeEventType::kEgomotionResumed) ? to_string(static_cast<GazeEventType>(type))
+                                                                          : "UNKNOWN";
+}
 
 CycleLatencies latencies(const gaze_msgs_ControllerStatus& st, const gaze_msgs_ServoApply* apply) {
   CycleLatencies l{};
@@ -254,10 +287,12 @@ struct Recorder::Segment {
         base_motion(db.prepare(insert_sql("base_motion", base_motion_columns()))),
         apply(db.prepare(insert_sql("servo_applies", apply_columns()))),
         health(db.prepare(insert_sql("health", health_columns()))),
-        qos_event(db.prepare(insert_sql("qos_events", qos_event_columns()))) {}
+        qos_event(db.prepare(insert_sql("qos_events", qos_event_columns()))),
+        goal(db.prepare(insert_sql("goals", goal_columns()))),
+        gaze_event(db.prepare(insert_sql("gaze_events", gaze_event_columns()))) {}
   Database db;        // declared first: closed after its statements
   bool schema_ready;  // the schema exists before the statements are prepared
-  Statement meta, cycle, observation, truth, joint_state, base_motion, apply, health, qos_event;
+  Statement meta, cycle, observation, truth, joint_state, base_motion, apply, health, qos_event, goal, gaze_event;
 };
 
 Recorder::Recorder(const Options& options) : options_(options) {
@@ -420,12 +455,39 @@ void Recorder::cycle(const CycleRow& r) {
   st.i64_if(js, js ? js->stamp_ns : 0);
   st.f64_if(r.has_truth, r.truth.trajectory_time_s);
   for (int i = 0; i < 3; ++i) st.f64_if(r.has_truth, r.truth.position_m[i]);
-  st.f64_if(r.has_truth, r.pointing_error_rad).f64_if(r.has_truth, r.pointing_error_rad * kDeg);
+  const bool judged = std::isfinite(r.pointing_error_rad);
+  st.f64_if(judged, r.pointing_error_rad).f64_if(judged, r.pointing_error_rad * kDeg);
   st.i64(static_cast<int64_t>(s.observations_accepted)).i64(static_cast<int64_t>(s.observations_rejected));
   st.i64(static_cast<int64_t>(s.joint_states_rejected));
+  st.i64(s.goal_client_id).i64(static_cast<int64_t>(s.goal_seq));
+  st.text(goal_mode_name(static_cast<uint32_t>(s.goal_mode))).text(goal_state_name(static_cast<uint32_t>(s.goal_state)));
+  st.i64(s.tracked_target_id).f64(s.goal_error_rad * kDeg).text(to_string(r.judge));
+  st.f64_if(std::isfinite(r.target0_pointing_error_rad), r.target0_pointing_error_rad * kDeg);
   st.execute();
   ++cycles_written_;
   if (++batch_cycles_now_ >= options_.batch_cycles) commit();
+}
+
+void Recorder::goal(const gaze_msgs_GazeGoal& g, int64_t monitor_receive_ns) {
+  begin();
+  data_in_segment_ = true;
+  Statement& st = seg_->goal;
+  st.i64(g.client_id).i64(static_cast<int64_t>(g.goal_seq)).i64(g.stamp_ns).i64(monitor_receive_ns);
+  st.text(goal_mode_name(static_cast<uint32_t>(g.mode))).i64(g.target_id).i64(static_cast<int64_t>(g.frame));
+  for (double v : g.point_m) st.f64(v);
+  st.f64(g.angles_rad[0]).f64(g.angles_rad[1]).i64(g.relative ? 1 : 0).i64(g.lock_mask);
+  st.execute();
+}
+
+void Recorder::gaze_event(const gaze_msgs_GazeEvent& e, int64_t monitor_receive_ns) {
+  begin();
+  data_in_segment_ = true;
+  Statement& st = seg_->gaze_event;
+  st.i64(e.stamp_ns).i64(static_cast<int64_t>(e.event_seq)).i64(e.controller_id);
+  st.text(gaze_event_type_name(static_cast<uint32_t>(e.type))).i64(e.client_id).i64(static_cast<int64_t>(e.goal_seq));
+  st.text(goal_mode_name(static_cast<uint32_t>(e.mode))).i64(e.reason).text(bounded(e.text));
+  st.f64(e.error_rad * kDeg).i64(e.target_id).i64(monitor_receive_ns);
+  st.execute();
 }
 
 void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor_receive_ns) {

@@ -16,9 +16,12 @@
 #include "cycle_join.hpp"
 #include "sqlite.hpp"
 
+#include "gaze/run_metrics.hpp"
+
 #include "gaze_msgs.h"
 
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <memory>
 #include <string>
@@ -46,7 +49,10 @@ struct CycleRow {
   const JointStateBuffer::Sample* joint_state = nullptr;  ///< nearest to joint_state_stamp_ns (measured velocities)
   bool has_truth = false;
   TruthBuffer::Sample truth;                    ///< at joint_state_stamp_ns
-  double pointing_error_rad = 0.0;              ///< valid with has_truth
+  /// Against the goal in force (gaze::judge_goal; NaN: nothing judged, or no truth for a target goal).
+  double pointing_error_rad = std::numeric_limits<double>::quiet_NaN();
+  GoalJudge judge = GoalJudge::kNone;           ///< how pointing_error_rad was judged
+  double target0_pointing_error_rad = std::numeric_limits<double>::quiet_NaN();  ///< against the true target 0 (NaN: no truth)
 };
 
 /// Latencies of a cycle [ms]; NaN where a stamp is missing.
@@ -58,6 +64,10 @@ struct CycleLatencies {
 CycleLatencies latencies(const gaze_msgs_ControllerStatus& st, const gaze_msgs_ServoApply* apply);
 
 const char* apply_result_name(uint32_t result);
+/// Names of the IDL's goal modes, goal states and event types ("UNKNOWN" outside them).
+const char* goal_mode_name(uint32_t mode);
+const char* goal_state_name(uint32_t state);
+const char* gaze_event_type_name(uint32_t type);
 
 class Recorder {
  public:
@@ -87,6 +97,9 @@ class Recorder {
   /// gaze/base_motion (a moving base), 1 in joint_state_every_n.
   void base_motion(const gaze_msgs_BaseMotion& b, int64_t monitor_receive_ns);
   void servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receive_ns);
+  /// gaze/gaze_goal (what applications asked for) and gaze/gaze_event (what the controllers answered).
+  void goal(const gaze_msgs_GazeGoal& g, int64_t monitor_receive_ns);
+  void gaze_event(const gaze_msgs_GazeEvent& e, int64_t monitor_receive_ns);
   /// One row per topic of the sample (n_topics must be <= MAX_HEALTH_TOPICS).
   void health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int64_t monitor_receive_ns);
   /// old_value < 0: first sighting (stored as NULL).

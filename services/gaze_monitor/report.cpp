@@ -8,6 +8,8 @@
 #include "gaze/kinematics.hpp"
 #include "gaze/vergence.hpp"
 
+#include <Eigen/Geometry>
+
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -15,7 +17,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <cstdio>
 #include <filesystem>
+#include <set>
 #include <fstream>
 #include <signal.h>
 #include <spawn.h>
@@ -53,7 +57,19 @@ struct RecordedCycle {
   bool chain_complete = false;
   double capture_to_command_ms = 0, command_to_servo_ms = 0, compute_time_us = 0, wake_lateness_us = 0;
   uint64_t observations_accepted = 0, observations_rejected = 0;
+  uint32_t goal_client_id = 0;  ///< the goal in force (0: the default goal)
+  uint64_t goal_seq = 0;
 };
+
+bool has_column(Database& db, const char* table, const char* column) {
+  Statement st = db.prepare(std::string("SELECT COUNT(*) FROM pragma_table_info('") + table + "') WHERE name = '" + column + "'");
+  return st.step() && st.column_i64(0) > 0;
+}
+
+bool has_table(Database& db, const char* table) {
+  Statement st = db.prepare(std::string("SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name = '") + table + "'");
+  return st.step() && st.column_i64(0) > 0;
+}
 
 std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& model) {
   const std::string sql =
@@ -64,6 +80,10 @@ std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& mode
       "observation_is_new, chain_complete, capture_to_command_ms, command_to_servo_ms, compute_time_us, "
       "wake_lateness_us, observations_accepted, observations_rejected" +
       joint_list("q", "_rad") + joint_list("qd", "_rad_s") + joint_list("qd_cmd", "_rad_s") + joint_list("w", "") +
+      // The goal columns (recordings before them: the default goal, judged against target 0).
+      (has_column(db, "cycles", "pointing_error_judge")
+           ? ", pointing_error_judge, target0_pointing_error_deg, goal_client_id, goal_seq"
+           : ", 'truth', pointing_error_deg, 0, 0") +
       " FROM cycles WHERE owner = 1 ORDER BY cycle_time_ns, id";
   Statement st = db.prepare(sql);
   std::vector<RecordedCycle> out;
@@ -88,7 +108,13 @@ std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& mode
     r.kff = {st.column_f64(19), st.column_f64(20)};
     r.k0 = st.column_f64(21);
     r.h0 = st.column_f64(22);
-    r.pointing_error_rad = c.has_truth ? zero_if_null(st.column_f64(23)) : 0.0;
+    // Against the goal in force; NULL: nothing judged (RELAX), NaN here and not counted.
+    constexpr int kGoal0 = kJoints0 + 4 * gaze_msgs_MAX_JOINTS;
+    const bool judged = st.column_text(kGoal0) != "none";
+    r.pointing_error_rad = !judged ? std::nan("") : c.has_truth ? zero_if_null(st.column_f64(23)) : 0.0;
+    r.target0_pointing_error_rad = st.column_f64(kGoal0 + 1) / (180.0 / 3.14159265358979323846);
+    c.goal_client_id = static_cast<uint32_t>(st.column_i64(kGoal0 + 2));
+    c.goal_seq = static_cast<uint64_t>(st.column_i64(kGoal0 + 3));
     r.status = static_cast<GazeStatus>(st.column_i64(24));
     const int64_t nj = st.column_i64(25);
     if (nj != n) {
@@ -175,7 +201,9 @@ int attach_segments(Database& db, const std::string& db_path) {
     Statement at = db.prepare("ATTACH DATABASE ? AS s" + std::to_string(i));
     at.text(closed[i]).execute();
   }
-  for (const char* table : {"cycles", "observations", "truth", "joint_states", "servo_applies", "health", "qos_events"}) {
+  for (const char* table : {"cycles", "observations", "truth", "joint_states", "base_motion", "servo_applies", "health",
+                            "qos_events", "goals", "gaze_events"}) {
+    if (!has_table(db, table)) continue;  // a recording from before the table
     std::string sql = std::string("CREATE TEMP VIEW ") + table + " AS ";
     for (size_t i = 0; i < closed.size(); ++i) sql += "SELECT * FROM s" + std::to_string(i) + "." + table + " UNION ALL ";
     sql += std::string("SELECT * FROM main.") + table;
@@ -191,6 +219,146 @@ std::map<std::string, std::string> read_meta(const std::string& db_path) {
   while (st.step()) m[st.column_text(0)] = st.column_text(1);
   return m;
 }
+
+namespace {
+
+constexpr double kRadPerDeg = 3.14159265358979323846 / 180.0;
+
+template <class E, int N>
+E enum_named(const std::string& name, E fallback) {
+  for (int k = 0; k < N; ++k) {
+    if (name == to_string(static_cast<E>(k))) return static_cast<E>(k);
+  }
+  return fallback;
+}
+
+// With a moving base (the base_motion table), the true target in W: the
+// target's own motion (stops, reversals) is judged there, as gaze_sim judges
+// it (CycleRecord::target_world_m); the truth is in B. The base's pose
+// nearest in trajectory time (within 50 ms), R_wb from its Z-Y-X angles.
+void add_world_positions(Database& db, std::vector<CycleRecord>& records) {
+  if (!has_table(db, "base_motion")) return;
+  struct Pose {
+    double t_s;
+    Eigen::Matrix3d R;
+    Eigen::Vector3d p;
+  };
+  std::vector<Pose> poses;
+  Statement st = db.prepare(
+      "SELECT trajectory_time_s, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad FROM base_motion ORDER BY trajectory_time_s");
+  while (st.step()) {
+    const Eigen::Matrix3d R = (Eigen::AngleAxisd(st.column_f64(6), Eigen::Vector3d::UnitZ()) *
+                               Eigen::AngleAxisd(st.column_f64(5), Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(st.column_f64(4), Eigen::Vector3d::UnitX()))
+                                  .toRotationMatrix();
+    poses.push_back({st.column_f64(0), R, Eigen::Vector3d(st.column_f64(1), st.column_f64(2), st.column_f64(3))});
+  }
+  if (poses.empty()) return;
+  for (CycleRecord& r : records) {
+    auto it = std::lower_bound(poses.begin(), poses.end(), r.t_s, [](const Pose& a, double t) { return a.t_s < t; });
+    if (it == poses.end() || (it != poses.begin() && r.t_s - std::prev(it)->t_s < it->t_s - r.t_s)) it = std::prev(it);
+    if (std::abs(it->t_s - r.t_s) > 0.05) continue;
+    r.target_world_m = it->R * r.target_true_m + it->p;
+  }
+}
+
+// The goals of the run from the owner's events (gaze_events) and cycles, as
+// gaze_sim reports its script's (GoalResult): accepted or rejected,
+// MOTION_DONE and its time after GOAL_ACCEPTED, preempted, saccades, and
+// from the cycles while it was in force the final error, the time within
+// 1 deg, the overshoot and the joint peaks (GoalTrack). Times on the
+// trajectory's clock (epoch_ns: its 0; else the first cycle's time).
+void recorded_goals(Database& db, const std::vector<RecordedCycle>& owner, const HeadModel& model, double period_s,
+                    int64_t epoch_ns, SimSummary& s) {
+  if (!has_table(db, "gaze_events") || owner.empty()) return;
+  int64_t controller = -1;
+  {
+    Statement c = db.prepare("SELECT controller_id FROM cycles WHERE owner = 1 GROUP BY controller_id ORDER BY COUNT(*) DESC LIMIT 1");
+    if (c.step()) controller = c.column_i64(0);
+  }
+  Statement st = db.prepare(
+      "SELECT stamp_ns, event_seq, type, client_id, goal_seq, mode, reason, text, error_deg, target_id FROM gaze_events "
+      "WHERE controller_id = " + std::to_string(controller) + " AND stamp_ns >= " + std::to_string(owner.front().cycle_time_ns) +
+      " ORDER BY stamp_ns, event_seq");
+  std::set<int64_t> seen;
+  std::vector<int64_t> accepted_ns;
+  auto t_of = [&](int64_t ns) { return static_cast<double>(ns - epoch_ns) * 1e-9; };
+  while (st.step()) {
+    if (!seen.insert(st.column_i64(1)).second) continue;  // the same event again (a late joiner's history)
+    GazeEvent e;
+    const int64_t stamp = st.column_i64(0);
+    e.t_s = t_of(stamp);
+    e.type = enum_named<GazeEventType, static_cast<int>(GazeEventType::kEgomotionResumed) + 1>(st.column_text(2), GazeEventType::kGoalAccepted);
+    e.client_id = static_cast<uint32_t>(st.column_i64(3));
+    e.goal_seq = static_cast<uint64_t>(st.column_i64(4));
+    e.mode = enum_named<GoalMode, kGoalModeCount>(st.column_text(5), GoalMode::kHold);
+    e.reason = static_cast<GoalRejectReason>(st.column_i64(6));
+    const std::string text = st.column_text(7);
+    std::snprintf(e.text.data(), e.text.size(), "%s", text.c_str());
+    e.error_rad = st.column_f64(8) * kRadPerDeg;
+    e.target_id = static_cast<uint32_t>(st.column_i64(9));
+    s.events.push_back(e);
+    if (e.client_id == 0) continue;
+    if (e.type == GazeEventType::kGoalAccepted || e.type == GazeEventType::kGoalRejected) {
+      GoalResult r;
+      r.t_sent_s = e.t_s;
+      r.client_id = e.client_id;
+      r.goal_seq = e.goal_seq;
+      r.mode = e.mode;
+      r.accepted = e.type == GazeEventType::kGoalAccepted;
+      r.reason = e.reason;
+      s.goals.push_back(r);
+      accepted_ns.push_back(stamp);
+      continue;
+    }
+    for (size_t k = 0; k < s.goals.size(); ++k) {
+      GoalResult& r = s.goals[k];
+      if (r.client_id != e.client_id || r.goal_seq != e.goal_seq) continue;
+      if (e.type == GazeEventType::kMotionDone && !r.reached) {
+        r.reached = true;
+        r.time_to_reach_s = static_cast<double>(stamp - accepted_ns[k]) * 1e-9;
+      }
+      if (e.type == GazeEventType::kGoalPreempted) r.preempted = true;
+      if (e.type == GazeEventType::kSaccadeOnset) ++r.saccades;
+    }
+  }
+  // Each accepted goal's cycles: its geometry from the goals table (what the application sent).
+  KinematicsData kin;
+  for (GoalResult& r : s.goals) {
+    if (!r.accepted) continue;
+    GazeGoal g;
+    g.mode = r.mode == GoalMode::kLookAtPoint || r.mode == GoalMode::kLookAtAngles ? GoalMode::kHold : r.mode;
+    if (has_table(db, "goals")) {
+      Statement q = db.prepare("SELECT frame, x_m, y_m, z_m, pan_rad, tilt_rad, relative, target_id FROM goals WHERE client_id = " +
+                               std::to_string(r.client_id) + " AND goal_seq = " + std::to_string(r.goal_seq) + " LIMIT 1");
+      if (q.step()) {
+        g.mode = r.mode;
+        g.frame = q.column_i64(0) == 0 ? GoalFrame::kHeadBase : GoalFrame::kWorld;
+        g.point_m = {q.column_f64(1), q.column_f64(2), q.column_f64(3)};
+        g.angles_rad = {q.column_f64(4), q.column_f64(5)};
+        g.relative = q.column_i64(6) != 0;
+        g.target_id = static_cast<uint32_t>(q.column_i64(7));
+      }
+    }
+    GoalTrack track;
+    const VecJ* qd_prev = nullptr;
+    for (const RecordedCycle& c : owner) {
+      if (c.goal_client_id != r.client_id || c.goal_seq != r.goal_seq) continue;
+      if (!c.record.q_rad.allFinite()) continue;
+      forward_kinematics(model, c.record.q_rad, kin);
+      track.add(g, c.record.pointing_error_rad, kin);
+      const VecJ& qd = c.record.qd_radps;
+      for (int i = 0; i < qd.size(); ++i) {
+        r.peak_joint_speed_radps = std::max(r.peak_joint_speed_radps, std::abs(qd[i]));
+        if (qd_prev) r.peak_joint_accel_radps2 = std::max(r.peak_joint_accel_radps2, std::abs(qd[i] - (*qd_prev)[i]) / period_s);
+      }
+      qd_prev = &qd;
+    }
+    track.close(r, period_s);
+  }
+}
+
+}  // namespace
 
 nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig& config) {
   if (!std::filesystem::exists(db_path)) throw SqliteError(db_path + ": no such recording");
@@ -222,8 +390,18 @@ nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig&
     limit_violations += beyond ? 1 : 0;
     records.push_back(r);
   }
+  add_world_positions(db, records);
   SimSummary s = summarize_records(model, records, settle_s, period_s);
   const auto meta = read_meta(db_path);
+  // The trajectory's time 0 (from the truth), else the first owner cycle's time.
+  int64_t epoch_ns = first_ns;
+  if (has_truth) {
+    Statement e = db.prepare("SELECT stamp_ns, trajectory_time_s FROM truth ORDER BY stamp_ns LIMIT 1");
+    if (e.step()) epoch_ns = e.column_i64(0) - std::llround(e.column_f64(1) * 1e9);
+  } else if (!owner.empty()) {
+    epoch_ns = owner.front().cycle_time_ns;
+  }
+  recorded_goals(db, owner, model, period_s, epoch_ns, s);
   s.variant = "distributed";
   s.trajectory = meta.count("trajectory") ? meta.at("trajectory") : "";
   s.duration_s = static_cast<double>(last_ns - first_ns) * 1e-9;

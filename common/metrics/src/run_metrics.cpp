@@ -30,19 +30,87 @@ ErrorStats stats(std::vector<double> v) {
 
 }  // namespace
 
+const char* to_string(GoalJudge j) {
+  switch (j) {
+    case GoalJudge::kTruth: return "truth";
+    case GoalJudge::kGeometry: return "geometry";
+    case GoalJudge::kController: return "controller";
+    case GoalJudge::kNone: return "none";
+  }
+  return "?";
+}
+
+GoalJudgement judge_goal(const GazeGoal& g, const KinematicsData& kin, const Eigen::Vector3d& target_true_m,
+                         double controller_error_rad) {
+  switch (g.mode) {
+    case GoalMode::kTrackTarget:
+      if (target_true_m.allFinite()) return {angle_between(kin.n, target_true_m - kin.p_m), GoalJudge::kTruth};
+      break;
+    case GoalMode::kLookAtPoint:
+      if (g.frame == GoalFrame::kHeadBase) return {angle_between(kin.n, g.point_m - kin.p_m), GoalJudge::kGeometry};
+      break;
+    case GoalMode::kLookAtAngles:
+      if (!g.relative) return {angle_between(kin.n, direction_from_angles(g.angles_rad)), GoalJudge::kGeometry};
+      break;
+    case GoalMode::kRelax: return {std::numeric_limits<double>::quiet_NaN(), GoalJudge::kNone};
+    default: break;
+  }
+  return {controller_error_rad, GoalJudge::kController};
+}
+
+void GoalTrack::add(const GazeGoal& g, double error_rad, const KinematicsData& kin) {
+  errors.push_back(error_rad);
+  if ((g.mode == GoalMode::kLookAtPoint && g.frame == GoalFrame::kHeadBase) ||
+      (g.mode == GoalMode::kLookAtAngles && !g.relative)) {
+    dir.push_back(kin.n);
+    dir_target.push_back(g.mode == GoalMode::kLookAtPoint ? Eigen::Vector3d((g.point_m - kin.p_m).normalized())
+                                                         : direction_from_angles(g.angles_rad));
+  }
+}
+
+void GoalTrack::close(GoalResult& r, double period_s) {
+  if (errors.empty()) return;
+  r.final_error_deg = errors.back() * kDeg;
+  // Time until the error stayed below 1 deg.
+  long last_above = -1;
+  for (size_t i = 0; i < errors.size(); ++i) {
+    if (!(errors[i] * kDeg < 1.0)) last_above = static_cast<long>(i);
+  }
+  if (last_above + 1 < static_cast<long>(errors.size())) r.time_within_1deg_s = static_cast<double>(last_above + 1) * period_s;
+  // Overshoot: how far the gaze went past the goal along the movement,
+  // on the sphere of directions (no pan wrap-around): the angle from the
+  // start direction beyond the goal's (static goals with an independent
+  // truth: point, absolute angles).
+  if (dir.size() > 1) {
+    const Eigen::Vector3d start = dir.front();
+    for (size_t i = 0; i < dir.size(); ++i) {
+      const double past = angle_between(start, dir[i]) - angle_between(start, dir_target[i]);
+      // Only near the goal (within 5 deg): a detour far from it is not an overshoot.
+      if (angle_between(dir[i], dir_target[i]) < 5.0 / kDeg) r.overshoot_deg = std::max(r.overshoot_deg, past * kDeg);
+    }
+  }
+  errors.clear();
+  dir.clear();
+  dir_target.clear();
+}
+
 SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRecord>& records_, double settle_s,
                              double T) {
   const int n = model_.dof();
   SimSummary s;
   s.cycles = static_cast<long>(records_.size());
-  std::vector<double> pe, pan, tilt;
+  std::vector<double> pe, pe0, pan, tilt;
   for (const CycleRecord& r : records_) {
     if (r.t_s < settle_s) continue;  // acquisition of the start position is not tracking
-    pe.push_back(r.pointing_error_rad * kDeg);
+    // A cycle without a judgement (RELAX: the head was told to stay) is no error.
+    if (std::isfinite(r.pointing_error_rad)) pe.push_back(r.pointing_error_rad * kDeg);
+    if (std::isfinite(r.target0_pointing_error_rad)) pe0.push_back(r.target0_pointing_error_rad * kDeg);
     pan.push_back(std::abs(r.dtheta_rad[0]) * kDeg);
     tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
   }
+  s.cycles_judged = static_cast<long>(pe.size());
   s.pointing_error_deg = stats(pe);
+  s.target0_pointing_error_deg = stats(pe0);
   // Only records that carry both eyes (a recording of a two-eye head without
   // them must not read as perfect vergence).
   if (model_.two_eyes() && std::any_of(records_.begin(), records_.end(), [](const CycleRecord& r) { return r.eyes_recorded; })) {
@@ -130,7 +198,7 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
         h_2s += r.h0;
         ++n_2s;
       }
-      if (r.t_s >= t_stop + 0.5) err_after.push_back(r.pointing_error_rad * kDeg);
+      if (r.t_s >= t_stop + 0.5 && std::isfinite(r.pointing_error_rad)) err_after.push_back(r.pointing_error_rad * kDeg);
     }
     s.posture_cost_at_stop = n_stop > 0 ? h_stop / static_cast<double>(n_stop) : 0.0;
     s.posture_cost_stop_plus_2s = n_2s > 0 ? h_2s / static_cast<double>(n_2s) : s.posture_cost_final;
@@ -168,7 +236,9 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
       double peak = 0.0;
       const double t_from = records_[last_moving].t_s - 0.3, t_to = records_[k].t_s + 0.6;
       for (const CycleRecord& r : records_) {
-        if (r.t_s >= t_from && r.t_s <= t_to) peak = std::max(peak, r.pointing_error_rad * kDeg);
+        if (r.t_s >= t_from && r.t_s <= t_to && std::isfinite(r.pointing_error_rad)) {
+          peak = std::max(peak, r.pointing_error_rad * kDeg);
+        }
       }
       sum_peaks += peak;
       ++s.reversals;
@@ -189,6 +259,8 @@ std::string summary_to_json(const SimSummary& s) {
   j["cycles"] = s.cycles;
   j["duration_s"] = s.duration_s;
   j["pointing_error_deg"] = st(s.pointing_error_deg);
+  j["target0_pointing_error_deg"] = st(s.target0_pointing_error_deg);
+  j["cycles_judged"] = s.cycles_judged;
   if (s.two_eyes) {
     j["left_eye_error_deg"] = st(s.left_eye_error_deg);
     j["right_eye_error_deg"] = st(s.right_eye_error_deg);
@@ -255,8 +327,12 @@ std::string summary_to_text(const SimSummary& s) {
   o << "variant " << s.variant << " on trajectory " << s.trajectory
     << (s.sensing == "camera" ? std::string() : " (sensing " + s.sensing + ")") << ": " << s.cycles << " cycles, " << s.duration_s
     << " s\n";
-  o << "  pointing error (true target) [deg]: rms " << s.pointing_error_deg.rms << ", p95 " << s.pointing_error_deg.p95
+  o << "  pointing error (" << (s.goals.empty() ? "true target" : "the goal in force") << ") [deg]: rms " << s.pointing_error_deg.rms << ", p95 " << s.pointing_error_deg.p95
     << ", max " << s.pointing_error_deg.max << (s.two_eyes ? " (main axis: the left eye)" : "") << "\n";
+  if (!s.goals.empty()) {
+    o << "  pointing error against target 0 [deg]: rms " << s.target0_pointing_error_deg.rms << ", max "
+      << s.target0_pointing_error_deg.max << "\n";
+  }
   if (s.two_eyes) {
     auto line = [&](const char* what, const ErrorStats& e) {
       o << "  " << what << " [deg]: rms " << e.rms << ", p95 " << e.p95 << ", max " << e.max << "\n";

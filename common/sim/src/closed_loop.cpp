@@ -68,49 +68,6 @@ bool submit_goal(const GazeGoal& g, double t, GazeController& controller, GoalRe
   return r.accepted;
 }
 
-/// The goal in force, one entry per cycle since it started: its independent
-/// error, and for static goals (point, absolute angles) the camera axis and
-/// the goal's direction.
-struct GoalTrack {
-  std::vector<double> errors;
-  std::vector<Eigen::Vector3d> dir, dir_target;
-  /// One cycle of goal g: its error, and the directions of a static goal (kin: the head now).
-  void add(const GazeGoal& g, double error_rad, const KinematicsData& kin) {
-    errors.push_back(error_rad);
-    if (g.mode == GoalMode::kLookAtPoint || (g.mode == GoalMode::kLookAtAngles && !g.relative)) {
-      dir.push_back(kin.n);
-      dir_target.push_back(g.mode == GoalMode::kLookAtPoint ? Eigen::Vector3d((g.point_m - kin.p_m).normalized())
-                                                           : direction_from_angles(g.angles_rad));
-    }
-  }
-  /// The goal's figures into r (period_s: the control period), then empty.
-  void close(GoalResult& r, double period_s) {
-    if (errors.empty()) return;
-    r.final_error_deg = errors.back() * kDeg;
-    // Time until the error stayed below 1 deg.
-    long last_above = -1;
-    for (size_t i = 0; i < errors.size(); ++i) {
-      if (errors[i] * kDeg >= 1.0) last_above = static_cast<long>(i);
-    }
-    if (last_above + 1 < static_cast<long>(errors.size())) r.time_within_1deg_s = static_cast<double>(last_above + 1) * period_s;
-    // Overshoot: how far the gaze went past the goal along the movement,
-    // on the sphere of directions (no pan wrap-around): the angle from the
-    // start direction beyond the goal's (static goals with an independent
-    // truth: point, absolute angles).
-    if (dir.size() > 1) {
-      const Eigen::Vector3d start = dir.front();
-      for (size_t i = 0; i < dir.size(); ++i) {
-        const double past = angle_between(start, dir[i]) - angle_between(start, dir_target[i]);
-        // Only near the goal (within 5 deg): a detour far from it is not an overshoot.
-        if (angle_between(dir[i], dir_target[i]) < 5.0 / kDeg) r.overshoot_deg = std::max(r.overshoot_deg, past * kDeg);
-      }
-    }
-    errors.clear();
-    dir.clear();
-    dir_target.clear();
-  }
-};
-
 /// The largest joint speed and acceleration of a goal so far (qd_prev: the
 /// velocities one control period_s earlier).
 void note_joint_peaks(GoalResult& r, const VecJ& qd, const VecJ& qd_prev, double period_s) {
@@ -284,17 +241,13 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   // independent truth (point, absolute angles, a target's true position);
   // the controller's own error otherwise (pixel, hold, home).
   auto goal_error = [&](const GazeGoal& g, double t, const CycleOutput& out) {
-    switch (g.mode) {
-      case GoalMode::kLookAtPoint: return angle_between(kin.n, g.point_m - kin.p_m);
-      case GoalMode::kLookAtAngles:
-        return g.relative ? out.goal_error_rad : angle_between(kin.n, direction_from_angles(g.angles_rad));
-      case GoalMode::kTrackTarget: {
-        const Trajectory* tr = g.target_id == 0 ? static_cast<const Trajectory*>(&target)
-                               : g.target_id <= extra.size() ? extra[g.target_id - 1] : nullptr;
-        return tr == nullptr ? out.goal_error_rad : angle_between(kin.n, tr->position_m(t) - kin.p_m);
-      }
-      default: return out.goal_error_rad;
+    Eigen::Vector3d truth = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+    if (g.mode == GoalMode::kTrackTarget) {
+      const Trajectory* tr = g.target_id == 0 ? static_cast<const Trajectory*>(&target)
+                             : g.target_id <= extra.size() ? extra[g.target_id - 1] : nullptr;
+      if (tr != nullptr) truth = tr->position_m(t);
     }
+    return judge_goal(g, kin, truth, out.goal_error_rad).error_rad;
   };
   auto close_goal = [&](long k) {
     if (k >= 0) track.close(results[static_cast<size_t>(k)], T);
@@ -363,16 +316,19 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
         events.push_back(e);
         note_goal_event(e, results);
       }
+      records_.push_back(record_cycle(model_, t, sim_.settle_s, out, head, kin, target,
+                                      base_ != nullptr ? &target_w : nullptr));
+      CycleRecord& rec = records_.back();
+      rec.target0_pointing_error_rad = rec.pointing_error_rad;
       if (active >= 0) {
         GoalResult& r = results[static_cast<size_t>(active)];
         const GazeGoal& ag = goals_[static_cast<size_t>(active)].goal;
-        track.add(ag, goal_error(ag, t, out), kin);
+        // The run's pointing error is judged against the goal in force (as the monitor does).
+        rec.pointing_error_rad = goal_error(ag, t, out);
+        track.add(ag, rec.pointing_error_rad, kin);
         note_joint_peaks(r, head.qd_radps(), qd_prev, T);
       }
       qd_prev = head.qd_radps();
-
-      records_.push_back(record_cycle(model_, t, sim_.settle_s, out, head, kin, target,
-                                      base_ != nullptr ? &target_w : nullptr));
     }
     head.step();
   }

@@ -7,6 +7,7 @@
 #include "gaze/gaze_controller.hpp"
 #include "gaze/goals.hpp"
 #include "gaze/head_model.hpp"
+#include "gaze/kinematics.hpp"
 #include "gaze/sim_params.hpp"
 
 #include <Eigen/Core>
@@ -32,7 +33,13 @@ struct CycleRecord {
   Eigen::Vector2d theta_rad, theta_f_rad, dtheta_rad, kp, kff;
   VecJ q_rad, qd_radps, qd_cmd_radps, w;
   double k0, h0;
-  double pointing_error_rad;  ///< angle between n(q) and the direction to the true target
+  /// The pointing error against the goal in force (judge_goal): the angle
+  /// between n(q) and the direction to the true target while the default goal
+  /// (track target 0) is in force; NaN when nothing is judged (RELAX).
+  double pointing_error_rad;
+  /// The angle between n(q) and the direction to the true target 0
+  /// (target_true_m), whatever the goal (NaN: not known).
+  double target0_pointing_error_rad = std::numeric_limits<double>::quiet_NaN();
   // Two-eye heads (0 for one eye): the true target seen by each eye, and the
   // vergence against the one that fixates the true target, |gamma* - gamma|.
   double left_eye_error_rad = 0.0;   ///< main (left) camera = pointing_error_rad
@@ -62,6 +69,42 @@ struct GoalResult {
   double peak_joint_accel_radps2 = 0.0;  ///< largest |qd(k) - qd(k-1)| / T
 };
 
+/// How the pointing error against the goal in force was judged.
+enum class GoalJudge : uint8_t {
+  kTruth,       ///< TRACK_TARGET: against its target's true position
+  kGeometry,    ///< LOOK_AT_POINT (head base frame) or absolute LOOK_AT_ANGLES: against the goal's own point or direction
+  kController,  ///< the controller's own goal error (pixel, hold, home, relative angles, world frame, a target without truth)
+  kNone,        ///< RELAX: nothing to judge (NaN)
+};
+const char* to_string(GoalJudge j);
+struct GoalJudgement {
+  double error_rad = 0.0;
+  GoalJudge how = GoalJudge::kController;
+};
+/// The pointing error against the goal in force, judged on the head's state
+/// (kin: camera centre p_m and axis n of the measured joints) and, where the
+/// goal has an independent truth, on it: TRACK_TARGET the true position of
+/// its target (target_true_m, frame B; not finite: unknown), LOOK_AT_POINT in
+/// the head base frame its point, absolute LOOK_AT_ANGLES its direction; the
+/// controller's own error (controller_error_rad) otherwise; RELAX: NaN. One
+/// code for gaze_sim (ClosedLoopSim) and the monitor, so both judge alike.
+GoalJudgement judge_goal(const GazeGoal& g, const KinematicsData& kin, const Eigen::Vector3d& target_true_m,
+                         double controller_error_rad);
+
+/// The per-goal figures of a run, one cycle at a time (ClosedLoopSim and the
+/// monitor's report): the error of the goal in force, and for static goals
+/// with an independent truth (point, absolute angles) the camera axis and the
+/// goal's direction (for the overshoot).
+struct GoalTrack {
+  std::vector<double> errors;
+  std::vector<Eigen::Vector3d> dir, dir_target;
+  /// One cycle of goal g: its error (NaN: not judged), kin: the head now.
+  void add(const GazeGoal& g, double error_rad, const KinematicsData& kin);
+  /// The goal's final error, time within 1 deg and overshoot into r
+  /// (period_s: the control period), then empty.
+  void close(GoalResult& r, double period_s);
+};
+
 struct ErrorStats {
   double rms = 0.0, p95 = 0.0, max = 0.0;
 };
@@ -71,7 +114,11 @@ struct SimSummary {
   std::string sensing = "camera";  ///< to_string(Sensing)
   long cycles = 0;
   double duration_s = 0.0;
+  /// Against the goal in force (CycleRecord::pointing_error_rad; cycles
+  /// without a judgement, RELAX, are not counted).
   ErrorStats pointing_error_deg;
+  ErrorStats target0_pointing_error_deg;  ///< against the true target 0, whatever the goal
+  long cycles_judged = 0;                 ///< cycles after the settle time counted in pointing_error_deg
   ErrorStats task_error_pan_deg, task_error_tilt_deg;
   /// Two-eye heads: each eye's error against the true target and the
   /// vergence error against the true target's (pointing_error_deg is the
