@@ -48,3 +48,21 @@ if(TARGET gaze_monitor_recording)
   gtest_discover_tests(live_view_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                        TEST_PREFIX "gaze_monitor." PROPERTIES TIMEOUT 30)
 endif()
+
+# Goal-aware monitoring (docs/MONITORING.md): one correct goal run of
+# deploy/launch.sh --goals on DDS domain 85, its /metrics scraped, the shipped
+# alert rules evaluated over them (tests/support/promql_lite.hpp), the summary
+# against gaze_sim --goals, the web view in headless Chromium (that case
+# skipped, with the reason, where node, the npm modules or chromium are missing).
+if(TARGET gaze_monitor AND TARGET vision_gateway AND TARGET gaze_controller AND TARGET servo_gateway AND TARGET gaze_sim AND TARGET gazectl)
+  add_executable(goal_monitoring_test goal_monitoring_test.cpp)
+  target_link_libraries(goal_monitoring_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json yaml-cpp)
+  target_compile_definitions(goal_monitoring_test PRIVATE
+    GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  add_dependencies(goal_monitoring_test gaze_monitor vision_gateway gaze_controller servo_gateway gaze_sim gazectl)
+  gtest_discover_tests(goal_monitoring_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "gaze_monitor."
+                       PROPERTIES TIMEOUT 240 RESOURCE_LOCK gaze_dds_domain_85
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+endif()

@@ -26,6 +26,14 @@ void copy_text(char (&dst)[N], const char* src, size_t max_len) {
   dst[n] = '\0';
 }
 
+// The value whose name(value) is `name` (0 if none): the recording keeps names.
+uint32_t index_named(const char* (*name)(uint32_t), int n, const std::string& text) {
+  for (int k = 0; k < n; ++k) {
+    if (text == name(static_cast<uint32_t>(k))) return static_cast<uint32_t>(k);
+  }
+  return 0;
+}
+
 // NaN and infinities are no JSON numbers: null.
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
@@ -130,6 +138,8 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
   std::vector<Event> events;
   std::vector<GoalEvent> goal_events;
   uint64_t goal_events_total = 0;
+  ViewCycle newest;  // the goal in force: the newest cycle's, whatever `since`
+  bool have_newest = false;
   uint64_t totals[4];
   uint64_t events_total = 0;
   {
@@ -142,6 +152,8 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
     events_total = events_total_;
     const uint64_t n = std::min<uint64_t>(events_total_, events_.size());
     for (uint64_t k = events_total_ - n; k < events_total_; ++k) events.push_back(events_[k % events_.size()]);
+    have_newest = next_seq_ > 1;
+    if (have_newest) newest = ring_[(next_seq_ - 2) % ring_.size()];
     goal_events_total = goal_events_total_;
     const uint64_t ng = std::min<uint64_t>(goal_events_total_, goal_events_.size());
     for (uint64_t k = goal_events_total_ - ng; k < goal_events_total_; ++k) {
@@ -242,8 +254,8 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
   j["qos_events"] = std::move(ev);
   j["qos_events_total"] = events_total;
   // The goal in force (the newest cycle's) and the controllers' events, newest first.
-  if (!cycles.empty()) {
-    const ViewCycle& v = cycles.back();
+  if (have_newest) {
+    const ViewCycle& v = newest;
     j["goal"] = {{"client_id", v.goal_client_id}, {"goal_seq", v.goal_seq}, {"mode", goal_mode_name(v.goal_mode)},
                  {"state", goal_state_name(v.goal_state)}, {"error_deg", num(v.pointing_error_deg)},
                  {"controller_error_deg", num(v.goal_error_deg)}, {"target0_error_deg", num(v.target0_error_deg)}};
@@ -286,6 +298,10 @@ std::unique_ptr<LiveView> load_recording_view(const std::string& db_path, size_t
       "capture_to_publish_ms, publish_to_receive_ms, receive_to_command_ms, command_to_servo_receive_ms, "
       "command_to_servo_ms";
   for (int i = 1; i <= gaze_msgs_MAX_JOINTS; ++i) sql += ", q" + std::to_string(i) + "_rad";
+  // The goal in force (recordings from before the goal columns: the default goal).
+  const bool goal_columns = has_column(db, "cycles", "goal_mode");
+  sql += goal_columns ? ", target0_pointing_error_deg, goal_client_id, goal_seq, goal_mode, goal_state, goal_error_deg"
+                      : ", pointing_error_deg, 0, 0, 'TRACK_TARGET', 'TRACKING', NULL";
   sql += " FROM cycles WHERE owner = 1 ORDER BY cycle_time_ns, id";
   Statement st = db.prepare(sql);
   int64_t row = 0, last_cycle_ns = 0;
@@ -311,6 +327,13 @@ std::unique_ptr<LiveView> load_recording_view(const std::string& db_path, size_t
     c.latency_ms[3] = command_to_servo_receive;
     c.latency_ms[4] = command_to_servo - command_to_servo_receive;
     for (uint32_t i = 0; i < c.n_joints; ++i) c.q_deg[i] = st.column_f64(16 + static_cast<int>(i)) * kDeg;
+    constexpr int kGoal0 = 16 + gaze_msgs_MAX_JOINTS;
+    c.target0_error_deg = st.column_f64(kGoal0);
+    c.goal_client_id = static_cast<uint32_t>(st.column_i64(kGoal0 + 1));
+    c.goal_seq = static_cast<uint64_t>(st.column_i64(kGoal0 + 2));
+    c.goal_mode = index_named(goal_mode_name, kGoalModeCount, st.column_text(kGoal0 + 3));
+    c.goal_state = index_named(goal_state_name, 6, st.column_text(kGoal0 + 4));
+    c.goal_error_deg = st.column_f64(kGoal0 + 5);
     view->add_cycle(c);
   }
 
@@ -359,6 +382,27 @@ std::unique_ptr<LiveView> load_recording_view(const std::string& db_path, size_t
       view->qos_event(std::get<0>(*it), std::get<1>(*it), std::get<2>(*it), std::get<3>(*it), std::get<4>(*it).c_str(),
                       std::get<5>(*it), std::get<6>(*it));
     }
+  }
+  if (has_table(db, "gaze_events")) {
+    Statement e = db.prepare(
+        "SELECT stamp_ns, controller_id, type, client_id, goal_seq, mode, reason, text, error_deg, target_id FROM gaze_events "
+        "ORDER BY stamp_ns DESC, id DESC LIMIT " + std::to_string(LiveView::kEvents));
+    std::vector<gaze_msgs_GazeEvent> rows;
+    while (e.step()) {
+      gaze_msgs_GazeEvent g{};
+      g.stamp_ns = e.column_i64(0);
+      g.controller_id = static_cast<uint32_t>(e.column_i64(1));
+      g.type = static_cast<gaze_msgs_GazeEventType>(index_named(gaze_event_type_name, 13, e.column_text(2)));
+      g.client_id = static_cast<uint32_t>(e.column_i64(3));
+      g.goal_seq = static_cast<uint64_t>(e.column_i64(4));
+      g.mode = static_cast<gaze_msgs_GoalMode>(index_named(goal_mode_name, kGoalModeCount, e.column_text(5)));
+      g.reason = static_cast<uint32_t>(e.column_i64(6));
+      copy_text(g.text, e.column_text(7).c_str(), sizeof g.text - 1);
+      g.error_rad = e.column_f64(8) / kDeg;
+      g.target_id = static_cast<uint32_t>(e.column_i64(9));
+      rows.push_back(g);
+    }
+    for (auto it = rows.rbegin(); it != rows.rend(); ++it) view->gaze_event(*it);
   }
   {
     Statement t = db.prepare(

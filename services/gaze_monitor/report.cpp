@@ -61,16 +61,6 @@ struct RecordedCycle {
   uint64_t goal_seq = 0;
 };
 
-bool has_column(Database& db, const char* table, const char* column) {
-  Statement st = db.prepare(std::string("SELECT COUNT(*) FROM pragma_table_info('") + table + "') WHERE name = '" + column + "'");
-  return st.step() && st.column_i64(0) > 0;
-}
-
-bool has_table(Database& db, const char* table) {
-  Statement st = db.prepare(std::string("SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name = '") + table + "'");
-  return st.step() && st.column_i64(0) > 0;
-}
-
 std::vector<RecordedCycle> read_owner_cycles(Database& db, const HeadModel& model) {
   const std::string sql =
       "SELECT cycle_time_ns, trajectory_time_s, truth_x_m, truth_y_m, truth_z_m, "
@@ -186,6 +176,16 @@ nlohmann::json counters_by_topic(Database& db, const char* counter, int64_t run_
 // queries below read the whole retained run. Returns the segments covered.
 
 }  // namespace
+
+bool has_column(Database& db, const char* table, const char* column) {
+  Statement st = db.prepare(std::string("SELECT COUNT(*) FROM pragma_table_info('") + table + "') WHERE name = '" + column + "'");
+  return st.step() && st.column_i64(0) > 0;
+}
+
+bool has_table(Database& db, const char* table) {
+  Statement st = db.prepare(std::string("SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name = '") + table + "'");
+  return st.step() && st.column_i64(0) > 0;
+}
 
 int attach_segments(Database& db, const std::string& db_path) {
   std::vector<std::string> closed = recording_segments(db_path);

@@ -19,6 +19,10 @@ namespace gaze::monitor {
 /// number of segments covered (1: no closed segment).
 int attach_segments(Database& db, const std::string& db_path);
 
+/// Whether a recording has a table / a column (recordings from before it do not).
+bool has_table(Database& db, const char* table);
+bool has_column(Database& db, const char* table, const char* column);
+
 /// The meta table of a recording (key -> value).
 std::map<std::string, std::string> read_meta(const std::string& db_path);
 

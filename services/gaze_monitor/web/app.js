@@ -10,7 +10,7 @@ const COLOURS = ['#2358c4', '#c2410c', '#107a2e', '#7c3aed', '#b91c1c', '#0e7490
 let info = null;
 let lastSeq = 0;
 let updates = 0;
-const data = { t: [], error: [], pan: [], tilt: [], tpan: [], ttilt: [], q: [], lat: [[], [], [], [], []], status: [] };
+const data = { t: [], error: [], error0: [], pan: [], tilt: [], tpan: [], ttilt: [], q: [], lat: [[], [], [], [], []], status: [] };
 const charts = {};
 
 function $(id) { return document.getElementById(id); }
@@ -31,7 +31,7 @@ function makeChart(id, labels, height) {
 
 function setup() {
   text('mode', info.mode === 'live' ? 'live' : 'finished recording');
-  makeChart('chart-error', ['pointing error']);
+  makeChart('chart-error', ['pointing error (goal in force)', 'target 0']);
   makeChart('chart-pantilt', ['camera pan θ', 'camera tilt θ', 'target pan θf', 'target tilt θf']);
   makeChart('chart-joints', info.joints.map(j => j.name), 200);
   makeChart('chart-latency', info.latency_stages);
@@ -56,6 +56,7 @@ function append(c) {
   for (let k = 0; k < n; ++k) {
     data.t.push(c.t[k]);
     data.error.push(c.error_deg[k]);
+    data.error0.push(c.target0_error_deg ? c.target0_error_deg[k] : null);
     data.pan.push(c.pan_deg[k]);
     data.tilt.push(c.tilt_deg[k]);
     data.tpan.push(c.target_pan_deg[k]);
@@ -72,14 +73,14 @@ function append(c) {
   if (!sorted) {
     const order = data.t.map((_, k) => k).sort((a, b) => data.t[a] - data.t[b]);
     const permute = a => order.map(k => a[k]);
-    for (const key of ['t', 'error', 'pan', 'tilt', 'tpan', 'ttilt', 'status']) data[key] = permute(data[key]);
+    for (const key of ['t', 'error', 'error0', 'pan', 'tilt', 'tpan', 'ttilt', 'status']) data[key] = permute(data[key]);
     data.q = data.q.map(permute);
     data.lat = data.lat.map(permute);
   }
   // The window: the ring's size, as the server keeps it.
   const extra = data.t.length - info.capacity;
   if (extra > 0) {
-    for (const key of ['t', 'error', 'pan', 'tilt', 'tpan', 'ttilt', 'status']) data[key].splice(0, extra);
+    for (const key of ['t', 'error', 'error0', 'pan', 'tilt', 'tpan', 'ttilt', 'status']) data[key].splice(0, extra);
     data.q.forEach(a => a.splice(0, extra));
     data.lat.forEach(a => a.splice(0, extra));
   }
@@ -133,8 +134,25 @@ function drawEvents(events) {
     `<td>${esc(e.counter)}</td><td>${e.old === null ? '(first seen)' : e.old}</td><td>${e.new}</td></tr>`).join('');
 }
 
+// The controllers' gaze events (gaze/gaze_event): what became of each goal.
+function drawGazeEvents(events) {
+  $('gaze-events').querySelector('tbody').innerHTML = (events || []).map(e =>
+    `<tr data-type="${esc(e.type)}" data-goal="${e.goal_seq}"><td>${clock(e.time_ns * 1e-9)}</td><td>${esc(e.type)}</td>` +
+    `<td>${e.client_id === 0 ? 'default' : e.goal_seq}</td><td>${e.client_id}</td><td>${esc(e.mode)}</td>` +
+    `<td>${fmt(e.error_deg, 2)}°</td><td>${e.controller_id}</td><td>${esc(e.text)}</td></tr>`).join('');
+}
+
+// The goal in force: identity, mode, state, and the error against it.
+function drawGoal(g) {
+  text('goal-id', !g ? '-' : g.client_id === 0 ? 'default (track target 0)' : `${g.goal_seq} of client ${g.client_id}`);
+  text('goal-mode', g ? g.mode : '-');
+  text('goal-state', g ? g.state : '-');
+  const t0 = g ? fmt(g.target0_error_deg, 2) : '-';
+  text('target0-error-now', t0 === '-' ? '-' : t0 + '°');
+}
+
 function draw(state) {
-  charts['chart-error'].setData([data.t, data.error]);
+  charts['chart-error'].setData([data.t, data.error, data.error0]);
   charts['chart-pantilt'].setData([data.t, data.pan, data.tilt, data.tpan, data.ttilt]);
   charts['chart-joints'].setData([data.t].concat(data.q));
   charts['chart-latency'].setData([data.t].concat(data.lat));
@@ -142,12 +160,15 @@ function draw(state) {
   drawLatencyTable();
   drawHealth(state.services);
   drawEvents(state.qos_events);
+  drawGazeEvents(state.gaze_events);
+  drawGoal(state.goal);
   const last = data.t.length - 1;
   text('cycles-total', state.cycles_total);
   text('latest-time', last >= 0 ? clock(data.t[last]) : '-');
   text('ctl-status', last >= 0 ? (info.status_names[data.status[last]] || 'UNKNOWN') : '-');
   const err = last >= 0 ? fmt(data.error[last], 2) : '-';
-  text('error-now', err === '-' ? '-' : err + '°');
+  // No error under RELAX (nothing to judge), nor for a tracked target without truth.
+  text('error-now', err === '-' ? (state.goal && state.goal.mode === 'RELAX' ? 'n/a (relaxed)' : '-') : err + '°');
   text('deadline-missed', state.deadline_missed === 0 ? 'none' : state.deadline_missed);
   text('liveliness-lost', state.liveliness_lost === 0 ? 'none' : state.liveliness_lost);
   document.body.dataset.lastSeq = state.last_seq;
