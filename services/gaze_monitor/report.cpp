@@ -234,8 +234,12 @@ E enum_named(const std::string& name, E fallback) {
 
 // With a moving base (the base_motion table), the true target in W: the
 // target's own motion (stops, reversals) is judged there, as gaze_sim judges
-// it (CycleRecord::target_world_m); the truth is in B. The base's pose
-// nearest in trajectory time (within 50 ms), R_wb from its Z-Y-X angles.
+// it (CycleRecord::target_world_m); the truth is in B. Each truth sample
+// (10 ms grid of the trajectory's clock) goes to W with the base's pose
+// sampled at the same instant (the simulated base samples every 5 ms on the
+// same clock; R_wb from its Z-Y-X angles), and a cycle's position is
+// interpolated linearly in W between them: no interpolation of a rotating
+// frame, whose error (tens of um) would read as motion of a static target.
 void add_world_positions(Database& db, std::vector<CycleRecord>& records) {
   if (!has_table(db, "base_motion")) return;
   struct Pose {
@@ -254,11 +258,22 @@ void add_world_positions(Database& db, std::vector<CycleRecord>& records) {
     poses.push_back({st.column_f64(0), R, Eigen::Vector3d(st.column_f64(1), st.column_f64(2), st.column_f64(3))});
   }
   if (poses.empty()) return;
+  std::vector<std::pair<double, Eigen::Vector3d>> world;  // (trajectory time, true target in W)
+  Statement tr = db.prepare("SELECT trajectory_time_s, x_m, y_m, z_m FROM truth ORDER BY trajectory_time_s");
+  while (tr.step()) {
+    const double t = tr.column_f64(0);
+    auto it = std::lower_bound(poses.begin(), poses.end(), t - 1e-4, [](const Pose& a, double x) { return a.t_s < x; });
+    if (it == poses.end() || std::abs(it->t_s - t) > 1e-4) continue;  // no base sample at that instant
+    world.emplace_back(t, it->R * Eigen::Vector3d(tr.column_f64(1), tr.column_f64(2), tr.column_f64(3)) + it->p);
+  }
+  if (world.size() < 2) return;
   for (CycleRecord& r : records) {
-    auto it = std::lower_bound(poses.begin(), poses.end(), r.t_s, [](const Pose& a, double t) { return a.t_s < t; });
-    if (it == poses.end() || (it != poses.begin() && r.t_s - std::prev(it)->t_s < it->t_s - r.t_s)) it = std::prev(it);
-    if (std::abs(it->t_s - r.t_s) > 0.05) continue;
-    r.target_world_m = it->R * r.target_true_m + it->p;
+    auto hi = std::lower_bound(world.begin(), world.end(), r.t_s, [](const auto& w, double t) { return w.first < t; });
+    if (hi == world.begin()) hi = std::next(hi);
+    if (hi == world.end()) hi = std::prev(hi);
+    const auto lo = std::prev(hi);
+    const double f = std::clamp((r.t_s - lo->first) / (hi->first - lo->first), 0.0, 1.0);
+    r.target_world_m = lo->second + f * (hi->second - lo->second);
   }
 }
 
