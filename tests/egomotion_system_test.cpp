@@ -125,6 +125,15 @@ TEST_F(EgomotionSystem, CompensationCutsThePointingErrorOfATorsoYaw) {
   EXPECT_EQ(s_on["base_motion"]["motion"], "torso-yaw");
   EXPECT_EQ(s_on["base_motion"]["compensation"], true);
   EXPECT_EQ(s_off["base_motion"]["compensation"], false);
+  // One frame for both summaries (docs/MONITORING.md, "Base motion"): the
+  // static target's own motion is judged in W, so no reversal and no stop on
+  // either side (judged in B, the yawing base read as 20 reversals and a stop).
+  for (const auto& [d, sim] : {std::pair{&j_on, &s_on}, std::pair{&j_off, &s_off}}) {
+    EXPECT_EQ((*d)["reversals"], 0) << "distributed";
+    EXPECT_EQ((*sim)["reversals"], 0) << "in process";
+    EXPECT_EQ((*d)["target_stopped"], false);
+    EXPECT_EQ((*sim)["target_stopped"], false);
+  }
 
   // The controller used the stream with compensation on, ignored it with it off.
   const std::string ctl_on = ProcessGroup::read_file(dir + "/on/logs/gaze_controller.log");

@@ -298,7 +298,7 @@ std::set<std::string> exported_series(const std::string& body) {
 /// The gaze_* metric names in a PromQL expression.
 std::set<std::string> metric_names(const std::string& expr) {
   std::set<std::string> out;
-  const std::regex name("gaze_[a-z_]+");
+  const std::regex name("gaze_[a-z0-9_]+");
   for (auto it = std::sregex_iterator(expr.begin(), expr.end(), name); it != std::sregex_iterator(); ++it) {
     out.insert(it->str());
   }
@@ -366,7 +366,7 @@ std::vector<std::string> shipped_expressions() {
   }
   // The alerts issue 13 asks for.
   for (const char* a : {"GazeDeadlineMissesRising", "GazeLivelinessLost", "GazeControllerNotTracking",
-                        "GazeRejectedInputsRising", "GazePointingErrorHigh"}) {
+                        "GazeRejectedInputsRising", "GazePointingErrorHigh", "GazeGoalNotReached"}) {
     EXPECT_TRUE(alerts.count(a)) << a << " missing from " << rules_path;
   }
   return exprs;

@@ -28,6 +28,40 @@ ErrorStats stats(std::vector<double> v) {
   return s;
 }
 
+// The error statistics after the settle time: against the goal in force,
+// against target 0, both eyes (two-eye heads), the task error.
+void error_figures(const HeadModel& model_, const std::vector<CycleRecord>& records_, double settle_s, SimSummary& s) {
+  std::vector<double> pe, pe0, pan, tilt;
+  for (const CycleRecord& r : records_) {
+    if (r.t_s < settle_s) continue;  // acquisition of the start position is not tracking
+    // A cycle without a judgement (RELAX: the head was told to stay) is no error.
+    if (std::isfinite(r.pointing_error_rad)) pe.push_back(r.pointing_error_rad * kDeg);
+    if (std::isfinite(r.target0_pointing_error_rad)) pe0.push_back(r.target0_pointing_error_rad * kDeg);
+    pan.push_back(std::abs(r.dtheta_rad[0]) * kDeg);
+    tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
+  }
+  s.cycles_judged = static_cast<long>(pe.size());
+  s.pointing_error_deg = stats(pe);
+  s.target0_pointing_error_deg = stats(pe0);
+  // Only records that carry both eyes (a recording of a two-eye head without
+  // them must not read as perfect vergence).
+  if (model_.two_eyes() && std::any_of(records_.begin(), records_.end(), [](const CycleRecord& r) { return r.eyes_recorded; })) {
+    std::vector<double> le, re, ve;
+    for (const CycleRecord& r : records_) {
+      if (r.t_s < settle_s || !r.eyes_recorded) continue;
+      le.push_back(r.left_eye_error_rad * kDeg);
+      re.push_back(r.right_eye_error_rad * kDeg);
+      ve.push_back(r.vergence_error_rad * kDeg);
+    }
+    s.two_eyes = true;
+    s.left_eye_error_deg = stats(std::move(le));
+    s.right_eye_error_deg = stats(std::move(re));
+    s.vergence_error_deg = stats(std::move(ve));
+  }
+  s.task_error_pan_deg = stats(pan);
+  s.task_error_tilt_deg = stats(tilt);
+}
+
 }  // namespace
 
 const char* to_string(GoalJudge j) {
@@ -99,35 +133,7 @@ SimSummary summarize_records(const HeadModel& model_, const std::vector<CycleRec
   const int n = model_.dof();
   SimSummary s;
   s.cycles = static_cast<long>(records_.size());
-  std::vector<double> pe, pe0, pan, tilt;
-  for (const CycleRecord& r : records_) {
-    if (r.t_s < settle_s) continue;  // acquisition of the start position is not tracking
-    // A cycle without a judgement (RELAX: the head was told to stay) is no error.
-    if (std::isfinite(r.pointing_error_rad)) pe.push_back(r.pointing_error_rad * kDeg);
-    if (std::isfinite(r.target0_pointing_error_rad)) pe0.push_back(r.target0_pointing_error_rad * kDeg);
-    pan.push_back(std::abs(r.dtheta_rad[0]) * kDeg);
-    tilt.push_back(std::abs(r.dtheta_rad[1]) * kDeg);
-  }
-  s.cycles_judged = static_cast<long>(pe.size());
-  s.pointing_error_deg = stats(pe);
-  s.target0_pointing_error_deg = stats(pe0);
-  // Only records that carry both eyes (a recording of a two-eye head without
-  // them must not read as perfect vergence).
-  if (model_.two_eyes() && std::any_of(records_.begin(), records_.end(), [](const CycleRecord& r) { return r.eyes_recorded; })) {
-    std::vector<double> le, re, ve;
-    for (const CycleRecord& r : records_) {
-      if (r.t_s < settle_s || !r.eyes_recorded) continue;
-      le.push_back(r.left_eye_error_rad * kDeg);
-      re.push_back(r.right_eye_error_rad * kDeg);
-      ve.push_back(r.vergence_error_rad * kDeg);
-    }
-    s.two_eyes = true;
-    s.left_eye_error_deg = stats(std::move(le));
-    s.right_eye_error_deg = stats(std::move(re));
-    s.vergence_error_deg = stats(std::move(ve));
-  }
-  s.task_error_pan_deg = stats(pan);
-  s.task_error_tilt_deg = stats(tilt);
+  error_figures(model_, records_, settle_s, s);
   s.joint_min_rad.assign(static_cast<size_t>(n), 1e300);
   s.joint_max_rad.assign(static_cast<size_t>(n), -1e300);
   for (const CycleRecord& r : records_) {
