@@ -341,7 +341,9 @@ vision_pid=${pids[-1]}
 # The goal script: gazectl sends each goal at its at_s after the vision
 # gateway's epoch (the trajectory's time 0, as gaze_sim's at_s).
 if [ -n "$goals" ]; then
-  python3 - "$goals" "$out/logs/vision_gateway.log" "$bin/gazectl" "$vision_pid" >"$out/logs/goals.log" 2>&1 <<'PY' &
+  # (as the application identity: under --secure only it may publish goals, docs/SECURITY.md)
+  GAZE_IDENTITY=application python3 - "$goals" "$out/logs/vision_gateway.log" "$bin/gazectl" "$vision_pid" \
+    >"$out/logs/goals.log" 2>&1 <<'PY' &
 import os, re, subprocess, sys, time, yaml
 script, log, gazectl, vision_pid = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 epoch = None
@@ -491,6 +493,9 @@ if goal_run:
     # Goal by goal, in the order they were accepted or rejected (gazectl's client ids differ from the script's).
     dg, sg = d.get("goals") or [], s.get("goals") or []
     print(f"  goals: {len(dg)} in the run (in-process {len(sg)}, the script's)")
+    if dg and not sg:
+        print("  (goals were sent during the run, not by --goals: the in-process reference ran without them, so its\n"
+              "   figures are those of tracking target 0; play them with --goals FILE to compare)")
     yn = lambda x: "n/a" if x is None else ("yes" if x else "no")
     for k in range(max(len(dg), len(sg))):
         a = dg[k] if k < len(dg) else {}
