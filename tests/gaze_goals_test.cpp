@@ -120,6 +120,41 @@ TEST(GazeGoals, NoGoalTracksTargetZeroExactlyAsBefore) {
   EXPECT_EQ(a.records.back().status, GazeStatus::kTracking);
 }
 
+// The run's pointing error is judged against the goal in force (as the
+// monitor judges it, docs/MONITORING.md): target 1's true position while it
+// is tracked, the goal's point while looking at it, nothing under RELAX; the
+// error against target 0 stays in target0_pointing_error_rad. Checked cycle
+// by cycle against the angles computed here from the recorded joints.
+TEST(GazeGoals, TheRunsPointingErrorIsJudgedAgainstTheGoalInForce) {
+  const Eigen::Vector3d t1(1.2, -0.4, 0.3), p(1.0, 0.3, 0.25);
+  GazeGoal track = goal(GoalMode::kTrackTarget, 1);
+  track.target_id = 1;
+  const SimRun r = run("static", {{1.0, track}, {3.0, look_at(p, 2)}, {5.0, goal(GoalMode::kRelax, 3)}}, 7.0,
+                       {"point:1.2,-0.4,0.3"});
+  long relaxed = 0, judged_after_settle = 0;
+  for (const CycleRecord& c : r.records) {
+    SCOPED_TRACE(c.t_s);
+    EXPECT_NEAR(c.target0_pointing_error_rad, error_to(c.q_rad, c.target_true_m), 1e-9);
+    if (c.t_s >= 1.0 + 1e-9 && c.t_s < 3.0 - 1e-9) {
+      EXPECT_NEAR(c.pointing_error_rad, error_to(c.q_rad, t1), 1e-9);
+    } else if (c.t_s >= 3.0 + 1e-9 && c.t_s < 5.0 - 1e-9) {
+      EXPECT_NEAR(c.pointing_error_rad, error_to(c.q_rad, p), 1e-9);
+    } else if (c.t_s >= 5.0 + 1e-9) {
+      EXPECT_TRUE(std::isnan(c.pointing_error_rad)) << "RELAX is not judged";
+      ++relaxed;
+    }
+    judged_after_settle += c.t_s >= config().sim.settle_s && std::isfinite(c.pointing_error_rad) ? 1 : 0;
+  }
+  EXPECT_GT(relaxed, 50);
+  EXPECT_EQ(r.summary.cycles_judged, judged_after_settle);
+  // Settled on each goal (2 s after it): well below target 0's error, which is what was judged before.
+  EXPECT_LT(error_to(at(r, 2.9).q_rad, t1), 1.0 * kDeg);
+  EXPECT_GT(at(r, 2.9).target0_pointing_error_rad, 20.0 * kDeg);
+  EXPECT_LT(r.summary.pointing_error_deg.rms, 0.6 * r.summary.target0_pointing_error_deg.rms);
+  ASSERT_EQ(r.summary.goals.size(), 3u);
+  EXPECT_TRUE(std::isnan(r.summary.goals[2].final_error_deg)) << "RELAX has no final error";
+}
+
 TEST(GazeGoals, SecondGoalPreemptsTheFirst) {
   const SimRun r = run("static", {{1.0, look_at({1.0, 0.4, 0.0}, 1)}, {1.09, look_at({1.0, -0.3, 0.2}, 2)}}, 4.0);
   EXPECT_EQ(count(r.summary, GazeEventType::kGoalPreempted, 1), 1);

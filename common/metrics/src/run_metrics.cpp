@@ -391,7 +391,10 @@ std::string summary_to_text(const SimSummary& s) {
     }
     o << (g.reached ? "reached in " + std::to_string(g.time_to_reach_s).substr(0, 5) + " s" : std::string("not reached"))
       << ", within 1 deg after " << (g.time_within_1deg_s >= 0.0 ? std::to_string(g.time_within_1deg_s).substr(0, 5) + " s" : std::string("never"))
-      << ", final error " << g.final_error_deg << " deg, overshoot " << g.overshoot_deg << " deg, saccades " << g.saccades
+      << ", final error ";
+    if (std::isfinite(g.final_error_deg)) o << g.final_error_deg << " deg";
+    else o << "n/a (not judged: RELAX)";
+    o << ", overshoot " << g.overshoot_deg << " deg, saccades " << g.saccades
       << (g.preempted ? ", preempted" : "") << "\n";
   }
   return o.str();
