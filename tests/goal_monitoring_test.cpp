@@ -253,8 +253,8 @@ void SummaryHasTheGoalsAndMatchesTheInProcessRun() {
     EXPECT_EQ(a["mode"], b["mode"]);
     EXPECT_TRUE(a["accepted"].get<bool>());
     EXPECT_EQ(a["reached"], b["reached"]);
-    // Sent by gazectl at its at_s (plus the client's start-up), on the same clock.
-    EXPECT_NEAR(a["t_sent_s"].get<double>(), b["t_sent_s"].get<double>(), 0.6);
+    // Sent by gazectl at its at_s (plus the client's start-up: 0.15-0.7 s measured), on the same clock.
+    EXPECT_NEAR(a["t_sent_s"].get<double>(), b["t_sent_s"].get<double>(), 1.0);
     if (k < 2) {
       EXPECT_TRUE(a["reached"].get<bool>());
       EXPECT_LT(a["final_error_deg"].get<double>(), 0.5);
