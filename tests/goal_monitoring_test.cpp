@@ -8,7 +8,8 @@
 //     over the scrapes (tests/support/promql_lite.hpp), stays quiet, while the
 //     same rules judged against target 0 (the monitor before goals) and the old
 //     GazeControllerNotTracking (RELAXED counted as not tracking) do fire;
-//   - the goal metrics say what the head was told, phase by phase;
+//   - the goal metrics say what the head was told, phase by phase, and so do
+//     the dashboard's own queries (its "Goal in force" and pointing error panels);
 //   - summary.json has the three goals, compared goal by goal with the
 //     in-process gaze_sim --goals run of the same script (sim_summary.json);
 //   - the web view's header shows the goal's id, mode, state and error, and
@@ -28,6 +29,7 @@
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <map>
 #include <set>
 #include <cstdio>
 #include <thread>
@@ -204,13 +206,14 @@ void ShippedAlertsStayQuietOnACorrectGoalRun() {
       << "14 s of RELAX: the old rule fires (the test could not catch it)";
 }
 
+// A phase of the run, away from its switch (the first 2 s after a goal: the movement and the sending delay).
+struct Phase {
+  const char* mode;
+  const char* state;
+  double from_s, to_s;
+};
+
 void GoalMetricsSayWhatTheHeadWasTold() {
-  // Each phase away from its switch (the first 2 s after a goal: the movement and the sending delay).
-  struct Phase {
-    const char* mode;
-    const char* state;
-    double from_s, to_s;
-  };
   for (const Phase& p : {Phase{"TRACK_TARGET", "TRACKING", kTrackAtS + 2.0, kLookAtS - 0.1},
                          Phase{"LOOK_AT_POINT", "REACHED", kLookAtS + 2.0, kRelaxAtS - 0.1},
                          Phase{"RELAX", "RELAXED", kRelaxAtS + 2.0, kDurationS - 1.0}}) {
@@ -229,6 +232,37 @@ void GoalMetricsSayWhatTheHeadWasTold() {
         EXPECT_TRUE(std::isnan(err[i])) << i << ": RELAX is not judged, got " << err[i];
       } else {
         EXPECT_LT(err[i], 1.0) << i << ": the head is on its goal";
+      }
+    }
+  }
+  // The dashboard's own queries (deploy/grafana/gaze-dashboard.json): its "Goal in force" panel names
+  // the phase's mode and state, its pointing error panel (first query) reads the goal's error.
+  const json dash = read_json(gaze::testing::source_dir() + "/deploy/grafana/gaze-dashboard.json");
+  std::map<std::string, std::vector<std::string>> panel_exprs;
+  for (const json& panel : dash["panels"]) {
+    for (const json& t : panel.value("targets", json::array())) panel_exprs[panel.value("title", "")].push_back(t.value("expr", ""));
+  }
+  const auto& goal_panel = panel_exprs["Goal in force"];
+  const auto& error_panel = panel_exprs["Pointing error (goal in force)"];
+  ASSERT_EQ(goal_panel.size(), 2u) << "the dashboard's Goal in force panel: mode and state";
+  ASSERT_FALSE(error_panel.empty());
+  const promql::Evaluator ev(run().scrapes);
+  for (const Phase& p : {Phase{"TRACK_TARGET", "TRACKING", kTrackAtS + 2.0, kLookAtS - 0.1},
+                         Phase{"LOOK_AT_POINT", "REACHED", kLookAtS + 2.0, kRelaxAtS - 0.1},
+                         Phase{"RELAX", "RELAXED", kRelaxAtS + 2.0, kDurationS - 1.0}}) {
+    SCOPED_TRACE(std::string("dashboard, ") + p.mode);
+    for (size_t i = 0; i < run().scrapes.size(); ++i) {
+      const double t = run().scrapes[i].t_s;
+      if (t < p.from_s || t > p.to_s) continue;
+      const promql::Vector mode = ev.eval(goal_panel[0], i), state = ev.eval(goal_panel[1], i);
+      ASSERT_EQ(mode.size(), 1u) << goal_panel[0] << " at " << t;
+      ASSERT_EQ(state.size(), 1u) << goal_panel[1] << " at " << t;
+      EXPECT_EQ(mode.begin()->first.at("mode"), p.mode) << t;
+      EXPECT_EQ(state.begin()->first.at("state"), p.state) << t;
+      const promql::Vector err = ev.eval(error_panel[0], i);
+      ASSERT_EQ(err.size(), 1u);
+      if (std::string(p.mode) != "RELAX") {
+        EXPECT_LT(err.begin()->second, 1.0) << error_panel[0] << " at " << t;
       }
     }
   }
