@@ -153,9 +153,14 @@ if [ -n "$goals" ]; then
   [ -x "$bin/gazectl" ] || { echo "launch.sh: $bin/gazectl not found (--goals needs it): build first" >&2; exit 2; }
   python3 -c "import yaml" 2>/dev/null ||
     { echo "launch.sh: --goals needs python3-yaml (Debian: apt install python3-yaml; scripts/install-deps.sh)" >&2; exit 2; }
+  # (the script's goals themselves are checked by the in-process reference, gaze_sim --goals, below)
   if ! targets=$(python3 -c '
 import sys, yaml
-d = yaml.safe_load(open(sys.argv[1])) or {}
+try:
+    d = yaml.safe_load(open(sys.argv[1])) or {}
+    if not isinstance(d, dict) or not isinstance(d.get("targets") or [], list): raise ValueError("expected a map with goals: and targets: lists")
+except Exception as e:
+    sys.exit(" ".join(str(e).split()))
 for t in d.get("targets") or []: print(t)' "$goals" 2>&1); then
     echo "launch.sh: --goals '$goals': not a goal script: $targets" >&2; exit 2
   fi

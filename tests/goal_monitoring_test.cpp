@@ -355,4 +355,27 @@ TEST_F(GoalMonitoring, ACorrectGoalRunIsJudgedAgainstItsGoals) {
   }
 }
 
+// A goal script the launcher cannot use stops it before any service starts,
+// with status 2 and a message naming the file (and the entry, from gaze_sim).
+TEST(GoalMonitoringArguments, ABadGoalScriptStopsTheLauncherWithStatus2) {
+  gaze::testing::use_loopback_domain(kDomain);
+  const std::string dir = gaze::testing::test_dir("goal_monitoring_args");
+  std::ofstream(dir + "/broken.yaml") << "goals: [\n";
+  std::ofstream(dir + "/unknown.yaml") << "goals:\n  - {at_s: 1.0, lookat: [1.0, 0.0, 0.0]}\n";
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--goals", dir + "/missing.yaml"}, "missing.yaml': no such file"},
+      {{"--goals", dir + "/broken.yaml"}, "broken.yaml': not a goal script"},
+      {{"--goals", dir + "/unknown.yaml"}, "goals[0].lookat: unknown key"},
+      {{"--goals", dir + "/unknown.yaml", "--extra-target", "point:1,0,0"}, "drop --extra-target"},
+  };
+  for (const auto& [args, message] : cases) {
+    std::vector<std::string> a = args;
+    a.insert(a.end(), {"--out", dir + "/out", "--overwrite", "--domain", std::to_string(kDomain), "--no-realtime"});
+    const gaze::testing::LaunchResult r = gaze::testing::launch(a, dir + "/launch.log", 60s);
+    EXPECT_EQ(r.status, 2) << r.log;
+    EXPECT_NE(r.log.find(message), std::string::npos) << message << "\n" << r.log;
+    EXPECT_EQ(r.log.find("started servo_gateway"), std::string::npos) << "a service started: " << r.log;
+  }
+}
+
 }  // namespace
