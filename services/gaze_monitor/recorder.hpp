@@ -29,7 +29,7 @@
 
 namespace gaze::monitor {
 
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;  // 2: the goal columns of cycles, the goals and gaze_events tables
 inline constexpr const char* kRecordingFile = "recording.sqlite";
 /// A limit is split into this many segments: deleting the oldest frees a quarter.
 inline constexpr int kSegmentsPerLimit = 4;
