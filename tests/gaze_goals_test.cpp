@@ -336,3 +336,140 @@ TEST(GazeGoals, PixelGoalsLookAtWhatThePixelShows) {
 }
 
 }  // namespace
+
+// --- World-frame goals (issue 23, part 5; docs/GOALS.md "World-frame goals") --
+
+/// A run on the torso yawing +-20 deg at 0.5 Hz (the simulated IMU feeding
+/// the controller), with the true base kept for the judgement.
+struct BaseRun {
+  SimRun run;
+  std::unique_ptr<BaseMotionSource> base;
+};
+BaseRun run_on_torso_yaw(std::vector<TimedGoal> goals, double duration_s) {
+  BaseRun r;
+  r.base = make_base_motion("torso-yaw");
+  const auto traj = make_trajectory("static", config());
+  SimParams sp = config().sim;
+  sp.duration_s = duration_s;
+  ClosedLoopSim sim(*config().head, config().controller, config().sim_head, config().camera, *traj, sp);
+  sim.set_base_motion(*r.base, config().sim_imu);
+  sim.set_goals(std::move(goals));
+  r.run.summary = sim.run("full");
+  r.run.records = sim.records();
+  return r;
+}
+
+/// Largest angle [rad] from t_from_s on between the simulated head's camera
+/// axis and the world point p_w seen from the true base (the simulator's
+/// BaseMotionSource, not the IMU samples the controller had).
+double max_error_to_world_point(const BaseRun& r, const Eigen::Vector3d& p_w, double t_from_s) {
+  double worst = 0.0;
+  for (const CycleRecord& c : r.run.records) {
+    if (c.t_s < t_from_s) continue;
+    worst = std::max(worst, error_to(c.q_rad, to_base(r.base->at(c.t_s), p_w)));
+  }
+  return worst;
+}
+
+// LOOK_AT_POINT in W while the torso yaws: the gaze stays on the world point
+// (within 1 deg once reached, while the point swings +-20 deg in B); the same
+// numbers as a head-base-frame goal do not (the point is carried with the
+// base: 15+ deg off the world point). Catches a world point taken as a B
+// point, mapped with the inverse pose (R instead of R^T), or with the pose
+// of the acceptance only (no per-cycle mapping), and a missing feedforward
+// of the base's motion (the lag then exceeds 1 deg at 0.5 Hz, 20 deg).
+TEST(GazeGoals, AWorldPointIsHeldWhileTheTorsoYaws) {
+  const Eigen::Vector3d p_w(1.2, 0.15, 0.2);
+  GazeGoal world = look_at(p_w, 1);
+  world.frame = GoalFrame::kWorld;
+  const BaseRun w = run_on_torso_yaw({{1.0, world}}, 7.0);
+  ASSERT_EQ(w.run.summary.goals.size(), 1u);
+  ASSERT_TRUE(w.run.summary.goals[0].accepted) << to_string(w.run.summary.goals[0].reason);
+  EXPECT_TRUE(w.run.summary.goals[0].reached);
+  EXPECT_EQ(count(w.run.summary, GazeEventType::kMotionDone, 1), 1);
+  const double world_err = max_error_to_world_point(w, p_w, 2.5);
+  // The point moved in B by the base's yaw (+-20 deg about an axis 0.1 m behind).
+  double swing = 0.0;
+  for (const CycleRecord& c : w.run.records) {
+    if (c.t_s < 2.5) continue;
+    swing = std::max(swing, angle_between(to_base(w.base->at(c.t_s), p_w), p_w));
+  }
+  const BaseRun b = run_on_torso_yaw({{1.0, look_at(p_w, 1)}}, 7.0);
+  ASSERT_TRUE(b.run.summary.goals[0].accepted);
+  const double base_err = max_error_to_world_point(b, p_w, 2.5);
+  std::printf("torso-yaw: world goal max %.2f deg off the world point (final %.3f deg), base-frame goal %.2f deg; "
+              "the point swung %.1f deg in B\n",
+              world_err / kDeg, w.run.summary.goals[0].final_error_deg, base_err / kDeg, swing / kDeg);
+  EXPECT_GT(swing, 15.0 * kDeg);
+  EXPECT_LT(world_err, 1.0 * kDeg);
+  EXPECT_LT(w.run.summary.goals[0].final_error_deg, 1.0);  // the summary judges it in W too
+  EXPECT_GT(base_err, 15.0 * kDeg);
+  EXPECT_EQ(w.run.summary.joint_limit_violations, 0);
+  EXPECT_EQ(w.run.summary.velocity_limit_violations, 0);
+}
+
+// The controller alone with a synthetic base pose: the torso turned 30 deg
+// left, a world point straight ahead of W is 30 deg right in B, which is
+// what the goal's error and the accepted goal's aim say; without a base
+// pose, and once the stream is stale, a world goal is refused with the reason.
+TEST(GazeGoals, AWorldGoalIsMappedWithTheBasePoseOrRefusedWithoutIt) {
+  GazeController ctl(*config().head, config().controller);
+  CycleInput in;
+  in.q_rad = ctl.home_posture();
+  in.t_s = 0.03;
+  ctl.step(in);
+  const Eigen::Vector3d p_w(1.5, 0.0, 0.1);
+  GazeGoal g = look_at(p_w, 1);
+  g.frame = GoalFrame::kWorld;
+  EXPECT_EQ(ctl.submit_goal(g, 0.04), GoalRejectReason::kUnknownFrame);
+  GazeEvent e;
+  std::string text;
+  while (ctl.events().pop(e)) text = e.text.data();
+  EXPECT_NE(text.find("frame world needs a fresh base-motion stream"), std::string::npos) << text;
+
+  BaseMotion base;
+  base.R_wb = Eigen::AngleAxisd(30.0 * kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  for (int i = 0; i <= 10; ++i) {
+    base.t_s = 0.05 + 0.005 * i;
+    base.seq = static_cast<uint64_t>(i + 1);
+    EXPECT_EQ(ctl.add_base_motion(base, base.t_s), BaseMotionVerdict::kAccepted);
+  }
+  g.goal_seq = 2;
+  ASSERT_EQ(ctl.submit_goal(g, 0.1), GoalRejectReason::kNone);
+  in.t_s = 0.1;
+  const CycleOutput& out = ctl.step(in);
+  // The reference: the world point in B by hand, p_B = R^T p_W (the base at the origin).
+  const Eigen::Vector3d p_b = base.R_wb.transpose() * p_w;
+  EXPECT_NEAR(pointing_angles(p_b)[0], -30.0 * kDeg, 1e-9);
+  EXPECT_NEAR(out.goal_error_rad, error_to(in.q_rad, p_b), 1e-9);
+  EXPECT_GT(out.goal_error_rad, 25.0 * kDeg);  // not the B point p_w straight ahead
+  EXPECT_EQ(out.goal_mode, GoalMode::kLookAtPoint);
+
+  // The stream stops: STALE, and a new world goal is refused.
+  in.t_s = 0.3;
+  ctl.step(in);
+  EXPECT_EQ(ctl.egomotion_state(), EgomotionState::kStale);
+  g.goal_seq = 3;
+  EXPECT_EQ(ctl.submit_goal(g, 0.31), GoalRejectReason::kUnknownFrame);
+}
+
+// "look-at 0 0 1" is above the head, not behind it (issue 23, part 6): the
+// rejection's text says where the point is.
+TEST(GazeGoals, APointNotInFrontSaysWhereItIs) {
+  GazeController ctl(*config().head, config().controller);
+  const struct {
+    Eigen::Vector3d p;
+    const char* where;
+  } cases[] = {{{0.0, 0.0, 1.0}, "above the head"}, {{-1.0, 0.0, 0.0}, "behind the head"},
+               {{0.0, 0.0, -1.0}, "below the head"}, {{0.0, 1.0, 0.2}, "left of the head"},
+               {{-0.1, -1.0, 0.0}, "right of the head"}};
+  uint64_t seq = 0;
+  for (const auto& c : cases) {
+    EXPECT_EQ(ctl.submit_goal(look_at(c.p, ++seq), 0.01), GoalRejectReason::kBehindHead);
+    GazeEvent e;
+    std::string text;
+    while (ctl.events().pop(e)) text = e.text.data();
+    EXPECT_NE(text.find(c.where), std::string::npos) << text;
+    EXPECT_EQ(text.find(c.where == std::string("behind the head") ? "above" : "behind"), std::string::npos) << text;
+  }
+}

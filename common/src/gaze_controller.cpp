@@ -60,6 +60,8 @@ GazeControllerParams effective_params(const GazeControllerParams& params) {
 
 namespace {
 
+constexpr double kRadToDeg = 57.29577951308232;
+
 /// goals.max_targets in [1, 8] and a saccade priority of the model's size,
 /// or std::invalid_argument.
 int checked_max_targets(const HeadModel& model, const GoalParams& g) {
@@ -84,6 +86,8 @@ struct GazeController::Aim {
   bool eyes = false;
   Eigen::Vector2d th_goal, th_goal_next;
   Eigen::Vector3d dir;
+  /// A point goal's point now and one period ahead [m, B] (a world point mapped with the base's pose).
+  Eigen::Vector3d point_m = Eigen::Vector3d::Zero(), point_next_m = Eigen::Vector3d::Zero();
   double depth_m = 0.0;
   double error = 0.0;
   double gamma_rad = 0.0, gamma_goal_rad = 0.0, gamma_goal_next_rad = 0.0;
@@ -157,8 +161,14 @@ void GazeController::event(GazeEventType type, double t_s, const GazeGoal& g, Go
 GoalRejectReason GazeController::submit_goal(const GazeGoal& g, double now_s) {
   char detail[96] = {0};
   CheckedGoal c;
+  // A world-frame point needs the base's pose now: only while compensating
+  // (a fresh stream), never the pose held while it is stale.
+  update_egomotion(now_s);
+  BaseMotion base_now;
+  const bool have_base = ego_.state() == EgomotionState::kCompensating;
+  if (have_base) base_now = ego_.base_at(now_s);
   const GoalCheckContext ctx{kin_, goals_.have_joint_state(), q_last_, q_home_, out_.fixation_point_m,
-                             bank_.known(g.target_id, now_s)};
+                             bank_.known(g.target_id, now_s), have_base ? &base_now : nullptr};
   const GoalRejectReason r = checker_.check(g, ctx, c, detail, sizeof detail);
   if (r != GoalRejectReason::kBadIdentity && r != GoalRejectReason::kStaleSequence) checker_.remember(g, now_s);
   if (r != GoalRejectReason::kNone) {
@@ -239,7 +249,11 @@ const CycleOutput& GazeController::step_home(const CycleInput& in) {
   out_.fixation_point_m = kin_.p_m + kin_.n * g.home_distance_m;
   if (goals_.begin()) {
     ik_.reset();
-    if (worst > g.home_joint_tolerance_rad) event(GazeEventType::kMotionOnset, in.t_s, goals_.goal());
+    if (worst > g.home_joint_tolerance_rad) {
+      char text[96];
+      std::snprintf(text, sizeof text, "moving home: the farthest joint %.3f rad away", worst);
+      event(GazeEventType::kMotionOnset, in.t_s, goals_.goal(), GoalRejectReason::kNone, text);
+    }
   }
   // Done on the joints (HOME is a posture), not on the gaze angle alone.
   out_.goal_state = goals_.update_progress(in.t_s, worst <= g.home_joint_tolerance_rad ? 0.0 : 1e9, profile_.active(),
@@ -293,8 +307,17 @@ bool GazeController::aim_at_goal(const CycleInput& in, TargetSlot* slot, Aim& a)
     a.th_goal = a.th_goal_next = goals_.aim_angles_rad();
     a.dir = direction_from_angles(goals_.aim_angles_rad());
   } else {
-    a.dir = goals_.aim_point_m() - kin_.p_m;
-    a.th_goal = a.th_goal_next = pointing_angles(a.dir);
+    a.point_m = a.point_next_m = goals_.aim_point_m();
+    if (goal.mode == GoalMode::kLookAtPoint && goal.frame == GoalFrame::kWorld && ego_.state() != EgomotionState::kOff) {
+      // A point of W: into B with the base now, and one period ahead moved
+      // by its velocity relative to the moving base (the base's motion fed
+      // forward, as for a tracked target). Stale stream: the base held.
+      a.point_m = a.point_next_m = goal.point_m;
+      ego_.into_base(in.t_s, params_.control.period_s, params_.ik.stop_lag_s, in.loop_delay_s, a.point_m, a.point_next_m);
+    }
+    a.dir = a.point_m - kin_.p_m;
+    a.th_goal = pointing_angles(a.dir);
+    a.th_goal_next = pointing_angles(a.point_next_m - kin_.p_m);
     a.depth_m = a.dir.norm();
   }
   a.error = angle_between(kin_.n, a.dir);
@@ -305,7 +328,7 @@ bool GazeController::aim_at_goal(const CycleInput& in, TargetSlot* slot, Aim& a)
   // vergence it needs now and one period ahead, and the vergence error.
   a.eyes = model_.two_eyes();
   if (a.eyes) {
-    Eigen::Vector3d v_now = goals_.aim_point_m(), v_next = goals_.aim_point_m();
+    Eigen::Vector3d v_now = a.point_m, v_next = a.point_next_m;
     if (a.tracking) {
       v_now = out_.estimate_m;
       v_next = out_.prediction_m;
@@ -327,7 +350,10 @@ bool GazeController::plan_movement(const CycleInput& in, const Aim& a) {
   // a saccade when the error is large (for targets: when one is acquired).
   bool saccade_candidate = !a.tracking;
   if (goals_.begin() && !a.tracking && a.move_rad > gp.onset_error_rad) {
-    event(GazeEventType::kMotionOnset, in.t_s, goal);
+    char text[96];
+    std::snprintf(text, sizeof text, "moving: %.2f deg to go%s", a.move_rad * kRadToDeg,
+                  goals_.phase() == GoalPhase::kRouting ? ", through joint space first" : "");
+    event(GazeEventType::kMotionOnset, in.t_s, goal, GoalRejectReason::kNone, text);
     if (goal.movement_time_s > 0.0) {
       profile_.start(ProfileKind::kMovementTime, in.t_s, goal.movement_time_s, kin_.theta_rad, a.gamma_rad);
     }
@@ -349,13 +375,17 @@ bool GazeController::plan_movement(const CycleInput& in, const Aim& a) {
       a.move_rad > gp.saccade_threshold_rad && in.t_s >= profile_.saccade_end_s() + gp.saccade_inhibition_s) {
     double v = gp.saccade_peak_speed_radps;
     if (goal.max_speed_radps > 0.0) v = std::min(v, goal.max_speed_radps);
-    profile_.start(ProfileKind::kSaccade, in.t_s,
-                   saccade_duration_s(a.move_rad, v, gp.saccade_peak_accel_radps2, params_.control.period_s),
-                   kin_.theta_rad, a.gamma_rad);
-    event(GazeEventType::kSaccadeOnset, in.t_s, goal);
+    const double duration_s = saccade_duration_s(a.move_rad, v, gp.saccade_peak_accel_radps2, params_.control.period_s);
+    profile_.start(ProfileKind::kSaccade, in.t_s, duration_s, kin_.theta_rad, a.gamma_rad);
+    char text[96];
+    std::snprintf(text, sizeof text, "saccade of %.1f deg in %.2f s, peak %.0f deg/s", a.move_rad * kRadToDeg, duration_s,
+                  v * kRadToDeg);
+    event(GazeEventType::kSaccadeOnset, in.t_s, goal, GoalRejectReason::kNone, text);
   }
   if (profile_.finish(in.t_s, gp.saccade_settle_s) == ProfileKind::kSaccade) {
-    event(GazeEventType::kSaccadeDone, in.t_s, goal);
+    char text[96];
+    std::snprintf(text, sizeof text, "saccade ended (settled): %.2f deg off", a.error * kRadToDeg);
+    event(GazeEventType::kSaccadeDone, in.t_s, goal, GoalRejectReason::kNone, text);
   }
   return true;
 }

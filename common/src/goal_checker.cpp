@@ -167,7 +167,12 @@ GoalRejectReason GoalChecker::check_point(const GazeGoal& g, const Eigen::Vector
                                           const GoalCheckContext& ctx, CheckedGoal& out, char* detail, size_t size) {
   const GoalParams& p = params_;
   if (pt.x() <= 0.0) {
-    std::snprintf(detail, size, "x = %.3f m, expected x > 0 (in front of the head)", pt.x());
+    // Where the point is, in words: a point straight above (0 0 1) is not "behind".
+    const double ax = std::abs(pt.x()), ay = std::abs(pt.y()), az = std::abs(pt.z());
+    const char* where = ax >= ay && ax >= az ? "behind the head"
+                        : az >= ay           ? (pt.z() > 0.0 ? "above the head" : "below the head")
+                                             : (pt.y() > 0.0 ? "left of the head" : "right of the head");
+    std::snprintf(detail, size, "%s at (%.3f, %.3f, %.3f) m, expected x > 0", where, pt.x(), pt.y(), pt.z());
     return GoalRejectReason::kBehindHead;
   }
   const Eigen::Vector3d from = ctx.have_joint_state ? ctx.kin.p_m : Eigen::Vector3d::Zero();
@@ -249,8 +254,17 @@ GoalRejectReason GoalChecker::check(const GazeGoal& g, const GoalCheckContext& c
       }
       return GoalRejectReason::kNone;
     case GoalMode::kLookAtPoint:
+      if (g.frame == GoalFrame::kWorld) {
+        // The world (odometry) frame of the egomotion stream: checked where
+        // the point is in B now; the controller maps it every cycle.
+        if (ctx.base_now == nullptr) {
+          std::snprintf(detail, size, "frame world needs a fresh base-motion stream (gaze/base_motion): none");
+          return GoalRejectReason::kUnknownFrame;
+        }
+        return check_point(g, to_base(*ctx.base_now, g.point_m), tol, ctx, out, detail, size);
+      }
       if (g.frame != GoalFrame::kHeadBase) {
-        std::snprintf(detail, size, "frame %d: only the head base frame (0) exists", static_cast<int>(g.frame));
+        std::snprintf(detail, size, "frame %d: expected 0 (head base) or 1 (world)", static_cast<int>(g.frame));
         return GoalRejectReason::kUnknownFrame;
       }
       return check_point(g, g.point_m, tol, ctx, out, detail, size);

@@ -4,6 +4,10 @@
 
 namespace gaze {
 
+namespace {
+constexpr double kRadToDeg = 57.29577951308232;
+}  // namespace
+
 const char* to_string(GoalPhase p) {
   switch (p) {
     case GoalPhase::kPending: return "PENDING";
@@ -71,7 +75,9 @@ void GoalManager::accept(const GazeGoal& g, const Eigen::Vector3d& point_m, cons
   within_since_s_ = -1.0;
   done_ = false;
   ++accepted_;
-  push_event(q, GazeEventType::kGoalAccepted, now_s, goal_, error_rad);
+  char text[96];
+  describe_goal(goal_, text, sizeof text);
+  push_event(q, GazeEventType::kGoalAccepted, now_s, goal_, error_rad, GoalRejectReason::kNone, text);
 }
 
 void GoalManager::reject(const GazeGoal& g, GoalRejectReason r, const char* detail, double now_s, EventQueue& q,
@@ -115,7 +121,9 @@ void GoalManager::route_done() {
 bool GoalManager::acquire(double t_s, EventQueue& q, double error_rad) {
   if (phase_ != GoalPhase::kSeeking) return false;
   phase_ = GoalPhase::kTracking;
-  push_event(q, GazeEventType::kTargetAcquired, t_s, goal_, error_rad);
+  char text[96];
+  std::snprintf(text, sizeof text, "target %u seen: tracking it, gaze %.2f deg off", goal_.target_id, error_rad * kRadToDeg);
+  push_event(q, GazeEventType::kTargetAcquired, t_s, goal_, error_rad, GoalRejectReason::kNone, text);
   return true;
 }
 
@@ -134,14 +142,25 @@ GoalState GoalManager::update_progress(double t_s, double error_rad, bool profil
     if (within_since_s_ < 0.0) within_since_s_ = t_s;
     if (!done_ && !profile_active && t_s - within_since_s_ >= dwell_s() - 1e-9) {
       done_ = true;
-      push_event(q, GazeEventType::kMotionDone, t_s, goal_, event_error_rad);
+      char text[96];
+      if (goal_.mode == GoalMode::kHome) {
+        std::snprintf(text, sizeof text, "home: every free joint within %.3f rad for %.2f s", params_.home_joint_tolerance_rad,
+                      dwell_s());
+      } else {
+        std::snprintf(text, sizeof text, "on the goal: %.2f deg off, within the %.2f deg tolerance for %.2f s",
+                      event_error_rad * kRadToDeg, tol * kRadToDeg, dwell_s());
+      }
+      push_event(q, GazeEventType::kMotionDone, t_s, goal_, event_error_rad, GoalRejectReason::kNone, text);
     }
   } else {
     within_since_s_ = -1.0;
     if (done_ && !tracking && error_rad > 2.0 * tol) {
       // A reached goal pushed off (the body moved, a joint was forced): a new motion.
       done_ = false;
-      push_event(q, GazeEventType::kMotionOnset, t_s, goal_, event_error_rad);
+      char text[96];
+      std::snprintf(text, sizeof text, "pushed off the goal: %.2f deg off, above twice the %.2f deg tolerance",
+                    event_error_rad * kRadToDeg, tol * kRadToDeg);
+      push_event(q, GazeEventType::kMotionOnset, t_s, goal_, event_error_rad, GoalRejectReason::kNone, text);
     }
   }
   return tracking ? GoalState::kTracking : (done_ ? GoalState::kReached : GoalState::kMoving);

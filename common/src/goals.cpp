@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 namespace gaze {
@@ -40,7 +41,7 @@ const char* to_string(GoalRejectReason r) {
     case GoalRejectReason::kNotFinite: return "not finite";
     case GoalRejectReason::kBadOption: return "option out of range";
     case GoalRejectReason::kUnknownFrame: return "unknown frame";
-    case GoalRejectReason::kBehindHead: return "behind the head";
+    case GoalRejectReason::kBehindHead: return "not in front of the head";
     case GoalRejectReason::kOutOfRange: return "distance out of range";
     case GoalRejectReason::kOutOfReach: return "out of reach";
     case GoalRejectReason::kUnknownTarget: return "unknown target";
@@ -52,6 +53,34 @@ const char* to_string(GoalRejectReason r) {
     case GoalRejectReason::kNoJointState: return "no joint state";
   }
   return "unknown reason";
+}
+
+void describe_goal(const GazeGoal& g, char* out, size_t size) {
+  constexpr double kDeg = 57.29577951308232;
+  int n = 0;
+  switch (g.mode) {
+    case GoalMode::kTrackTarget: n = std::snprintf(out, size, "track target %u", g.target_id); break;
+    case GoalMode::kLookAtPoint:
+      n = std::snprintf(out, size, "look at (%.2f, %.2f, %.2f) m in the %s frame", g.point_m.x(), g.point_m.y(),
+                        g.point_m.z(), g.frame == GoalFrame::kWorld ? "world" : "head base");
+      break;
+    case GoalMode::kLookAtPixel:
+      n = g.stereo ? std::snprintf(out, size, "look at stereo pixels (%.0f, %.0f) (%.0f, %.0f)", g.pixel_px[0],
+                                   g.pixel_px[1], g.pixel_px[2], g.pixel_px[3])
+                   : std::snprintf(out, size, "look at pixel (%.0f, %.0f) at %.2f m", g.pixel_px[0], g.pixel_px[1],
+                                   g.depth_m);
+      break;
+    case GoalMode::kLookAtAngles:
+      n = std::snprintf(out, size, "%s pan %.1f, tilt %.1f deg", g.relative ? "turn by" : "look at", g.angles_rad[0] * kDeg,
+                        g.angles_rad[1] * kDeg);
+      break;
+    case GoalMode::kHold: n = std::snprintf(out, size, "hold the fixation point"); break;
+    case GoalMode::kHome: n = std::snprintf(out, size, "go home (lowest-cost posture looking straight ahead)"); break;
+    case GoalMode::kRelax: n = std::snprintf(out, size, "relax: zero command"); break;
+  }
+  if (g.lock_mask != 0U && n > 0 && static_cast<size_t>(n) < size) {
+    std::snprintf(out + n, size - static_cast<size_t>(n), ", joints 0x%x locked", g.lock_mask);
+  }
 }
 
 const char* to_string(GazeEventType e) {

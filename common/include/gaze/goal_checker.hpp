@@ -8,6 +8,7 @@
 /// the locked joints where they are: a goal only the second finds is to be
 /// approached through joint space to the posture found (CheckedGoal::route,
 /// route_posture()). Pure, no allocation after construction, never throws.
+#include "gaze/egomotion.hpp"
 #include "gaze/goals.hpp"
 #include "gaze/head_model.hpp"
 #include "gaze/kinematics.hpp"
@@ -29,11 +30,16 @@ struct GoalCheckContext {
   const VecJ& q_home_rad;     ///< the HOME posture
   const Eigen::Vector3d& fixation_point_m;  ///< HOLD keeps this point [m, B]
   bool target_known;          ///< the goal's target_id was seen within goals.target_memory_s
+  /// The head base's pose in the world (odometry) frame of the egomotion
+  /// stream now, when it is fresh (EgomotionState::kCompensating); nullptr
+  /// otherwise: a goal in FRAME_WORLD is then refused (kUnknownFrame).
+  const BaseMotion* base_now = nullptr;
 };
 
 /// A goal's resolved aim, filled by GoalChecker::check when it accepts.
 struct CheckedGoal {
-  Eigen::Vector3d point_m = Eigen::Vector3d::Zero();     ///< point, pixel, hold [m, B]
+  /// point, pixel, hold [m, B]; a FRAME_WORLD point: where it was in B when checked
+  Eigen::Vector3d point_m = Eigen::Vector3d::Zero();
   Eigen::Vector2d angles_rad = Eigen::Vector2d::Zero();  ///< angles [rad]
   bool route = false;  ///< reachable only from another posture: joint space to route_posture() first
 };

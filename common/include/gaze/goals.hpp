@@ -17,7 +17,7 @@ namespace gaze {
 
 enum class GoalMode : uint8_t {
   kTrackTarget = 0,  ///< follow target_id as vision sees it (the paper's predictive tracking)
-  kLookAtPoint,      ///< fixate point_m (frame B)
+  kLookAtPoint,      ///< fixate point_m (frame B, or W of the egomotion stream: GoalFrame)
   kLookAtPixel,      ///< fixate what the camera sees at a pixel (mono with depth, or a rectified stereo pair)
   kLookAtAngles,     ///< point the camera axis at pan/tilt (absolute in B, or relative to the current angles)
   kHold,             ///< keep the current fixation point
@@ -27,6 +27,10 @@ enum class GoalMode : uint8_t {
 inline constexpr int kGoalModeCount = 7;
 const char* to_string(GoalMode m);
 
+/// The frame of a LOOK_AT_POINT goal's point_m: the head base frame B, or
+/// the world (odometry) frame W of the base-motion stream (gaze/egomotion.hpp),
+/// mapped into B every cycle with the base's pose, so the gaze stays on the
+/// world point while the base moves.
 enum class GoalFrame : uint8_t { kHeadBase = 0, kWorld = 1 };
 enum class SaccadeOption : uint8_t { kDefault = 0, kOn = 1, kOff = 2 };
 
@@ -73,8 +77,8 @@ enum class GoalRejectReason : uint8_t {
   kUnknownMode,
   kNotFinite,           ///< a NaN or infinite number
   kBadOption,           ///< tolerance, dwell, speed limit or movement time out of range
-  kUnknownFrame,        ///< a frame other than the head base (no world frame yet)
-  kBehindHead,          ///< the point is not in front of the camera
+  kUnknownFrame,        ///< a frame other than head base and world, or world without a fresh base-motion stream
+  kBehindHead,          ///< the point is not in front of the head (x <= 0 in B: behind, above, below or beside it)
   kOutOfRange,          ///< closer than min_distance_m or farther than max_distance_m
   kOutOfReach,          ///< no posture of the unlocked joints within their limits looks at it
   kUnknownTarget,       ///< the target id was not seen within target_memory_s
@@ -181,6 +185,11 @@ struct GoalParams {
   std::array<double, 5> lens_distortion{};  ///< k1, k2, p1, p2, k3 of the left camera (OpenCV's model) [-]
   double focal_length_v_px = 0.0;            ///< fy [px]; 0: focal_length_px
 };
+
+/// The goal in words for GOAL_ACCEPTED's text ("look at (1.00, 0.30, 0.25) m
+/// in the world frame, joints 0x0f locked", "track target 1", ...); into
+/// out (truncated to size). No allocation.
+void describe_goal(const GazeGoal& g, char* out, size_t size);
 
 /// Joints to lock, by name: "neck" (every joint whose name has no "eye"),
 /// "eyes", a joint number or a joint name -> lock mask bits. Throws

@@ -75,11 +75,12 @@ struct GoalTrack {
   std::vector<double> errors;
   std::vector<Eigen::Vector3d> dir, dir_target;
   /// One cycle of goal g: its error, and the directions of a static goal (kin: the head now).
-  void add(const GazeGoal& g, double error_rad, const KinematicsData& kin) {
+  /// point_b_m: a point goal's point in B now (a world point seen from the true base).
+  void add(const GazeGoal& g, double error_rad, const KinematicsData& kin, const Eigen::Vector3d& point_b_m) {
     errors.push_back(error_rad);
     if (g.mode == GoalMode::kLookAtPoint || (g.mode == GoalMode::kLookAtAngles && !g.relative)) {
       dir.push_back(kin.n);
-      dir_target.push_back(g.mode == GoalMode::kLookAtPoint ? Eigen::Vector3d((g.point_m - kin.p_m).normalized())
+      dir_target.push_back(g.mode == GoalMode::kLookAtPoint ? Eigen::Vector3d((point_b_m - kin.p_m).normalized())
                                                            : direction_from_angles(g.angles_rad));
     }
   }
@@ -283,9 +284,13 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   // (kin, this cycle) and the true geometry where the goal has an
   // independent truth (point, absolute angles, a target's true position);
   // the controller's own error otherwise (pixel, hold, home).
+  // A point goal's point in B at t: a world point seen from the true base.
+  auto point_b = [&](const GazeGoal& g, double t) {
+    return g.frame == GoalFrame::kWorld && base_ != nullptr ? to_base(base_->at(t), g.point_m) : g.point_m;
+  };
   auto goal_error = [&](const GazeGoal& g, double t, const CycleOutput& out) {
     switch (g.mode) {
-      case GoalMode::kLookAtPoint: return angle_between(kin.n, g.point_m - kin.p_m);
+      case GoalMode::kLookAtPoint: return angle_between(kin.n, point_b(g, t) - kin.p_m);
       case GoalMode::kLookAtAngles:
         return g.relative ? out.goal_error_rad : angle_between(kin.n, direction_from_angles(g.angles_rad));
       case GoalMode::kTrackTarget: {
@@ -366,7 +371,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
       if (active >= 0) {
         GoalResult& r = results[static_cast<size_t>(active)];
         const GazeGoal& ag = goals_[static_cast<size_t>(active)].goal;
-        track.add(ag, goal_error(ag, t, out), kin);
+        track.add(ag, goal_error(ag, t, out), kin, point_b(ag, t));
         note_joint_peaks(r, head.qd_radps(), qd_prev, T);
       }
       qd_prev = head.qd_radps();
