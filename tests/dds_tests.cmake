@@ -35,10 +35,10 @@ gtest_discover_tests(config_startup_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
 
 # Application goals against the running system, with gaze::Client and gazectl (docs/GOALS.md).
 add_executable(goals_system_test goals_system_test.cpp)
-target_link_libraries(goals_system_test PRIVATE gaze_dds GTest::gtest_main)
+target_link_libraries(goals_system_test PRIVATE gaze_dds gaze_simulator GTest::gtest_main)
 target_compile_definitions(goals_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(goals_system_test servo_gateway gaze_controller vision_gateway gazectl)
+add_dependencies(goals_system_test servo_gateway gaze_controller vision_gateway gaze_sim_base gazectl)
 gtest_discover_tests(goals_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
 # Benchmark (not a test): the 30 ms loop without and with a flood of goals (scripts/bench-goal-flood.sh).

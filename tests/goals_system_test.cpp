@@ -4,6 +4,7 @@
 // steered with gaze::Client and with the gazectl executable. Every result is
 // judged on the servo gateway's joint state, read by this test's own reader
 // (the head's applied state), against the true geometry of the goal.
+#include "gaze/base_motion_sim.hpp"
 #include "gaze/config.hpp"
 #include "gaze/dds/client.hpp"
 #include "gaze/dds/topics.hpp"
@@ -13,8 +14,12 @@
 
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <sstream>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -30,20 +35,30 @@ std::string bin(const std::string& name) { return std::string(GAZE_BIN_DIR) + "/
 /// The system on a domain of its own, and an independent reader of the joint state.
 class GoalRig {
  public:
+  /// model: the services' --model (empty: the configuration's); vision_args: more for the vision gateway.
   GoalRig(int domain, const std::string& name, const std::string& trajectory = "static",
-          const std::vector<std::string>& extra_targets = {}) {
+          const std::vector<std::string>& extra_targets = {}, const std::string& model = "",
+          const std::vector<std::string>& vision_args = {}) {
     testing::use_loopback_domain(domain);
     dir = testing::test_dir(name);
-    cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+    cfg = load_config(testing::source_dir() + "/config/gaze.yaml", model);
+    std::vector<std::string> model_arg;
+    if (!model.empty()) model_arg = {"--model", model};
+    auto with_model = [&](std::vector<std::string> argv) {
+      argv.insert(argv.end(), model_arg.begin(), model_arg.end());
+      return argv;
+    };
     // Real-time scheduling as deployed (the tests run as root, like CI):
     // SCHED_OTHER on a loaded machine ages the joint state out now and then.
-    procs.start("servo_gateway", {bin("servo_gateway")}, dir + "/servo_gateway.log");
-    procs.start("gaze_controller", {bin("gaze_controller")}, dir + "/gaze_controller.log");
-    std::vector<std::string> vis = {bin("vision_gateway"), "--source", "sim", "--trajectory", trajectory, "--min-readers", "1"};
+    procs.start("servo_gateway", with_model({bin("servo_gateway")}), dir + "/servo_gateway.log");
+    procs.start("gaze_controller", with_model({bin("gaze_controller")}), dir + "/gaze_controller.log");
+    std::vector<std::string> vis =
+        with_model({bin("vision_gateway"), "--source", "sim", "--trajectory", trajectory, "--min-readers", "1"});
     for (const std::string& e : extra_targets) {
       vis.push_back("--extra-target");
       vis.push_back(e);
     }
+    vis.insert(vis.end(), vision_args.begin(), vision_args.end());
     procs.start("vision_gateway", vis, dir + "/vision_gateway.log");
     participant = std::make_unique<dds::Participant>("goals_test", domain);
     dds::QosSpec q = dds::system_qos(cfg).joint_state;
@@ -54,7 +69,7 @@ class GoalRig {
 
   std::string logs() {
     std::string s;
-    for (const char* f : {"gaze_controller", "servo_gateway", "vision_gateway"}) {
+    for (const char* f : {"gaze_controller", "servo_gateway", "vision_gateway", "gaze_sim_base"}) {
       s += std::string("---- ") + f + "\n" + testing::ProcessGroup::read_file(dir + "/" + f + ".log");
     }
     return s;
@@ -271,6 +286,173 @@ TEST(GoalsSystem, HostileGoalsAreRejectedAndNeverMoveTheHead) {
   }
   // The head did not move (the servo's own state).
   EXPECT_LT((rig.q() - q0).cwiseAbs().maxCoeff(), 1e-3);
+}
+
+// gazectl against the 7-joint head (issue 23, part 6), the controller and
+// servos on --model 7dof, gazectl without --model (the file's model has 6
+// joints): a --lock is resolved on the controller's head and the reply names
+// the joints locked; global options after the subcommand; --domain; the
+// exit status of configuration errors; the texts. Domain 89 (99: nothing).
+// Catches: locks resolved on gazectl's own 6-joint model (eye_right_pan
+// unknown, exit 2; --lock eyes naming eye_pan), options after the
+// subcommand refused, --domain ignored (the controller on 89 would answer),
+// GAZE_DDS_DOMAIN=999 exiting 4, "behind the head" for a point above it,
+// event texts that repeat their type.
+TEST(GoalsSystem, GazectlResolvesLocksOnTheControllersHeadAndTakesGlobalOptionsAnywhere) {
+  GoalRig rig(89, "goals_gazectl_7dof", "static", {}, "7dof");
+  ASSERT_EQ(rig.cfg.head->dof(), 7);
+  ASSERT_TRUE(rig.client->wait_for_controller(15.0)) << rig.logs();
+  const uint64_t r = rig.client->relax();
+  ASSERT_EQ(rig.client->wait_accepted(r, 3.0).outcome, Client::Outcome::kAccepted) << rig.logs();
+  std::this_thread::sleep_for(300ms);
+  const VecJ q0 = rig.q();
+  ASSERT_EQ(q0.size(), 7);
+  const std::string config = testing::source_dir() + "/config/gaze.yaml";
+  // A joint only the 7-joint head has, global options after the subcommand.
+  const Eigen::Vector3d p(1.0, 0.2, 0.1);
+  EXPECT_EQ(rig.gazectl({"look-at", "1.0", "0.2", "0.1", "--lock", "eye_right_pan", "--wait", "--timeout", "8",
+                         "--connect-timeout", "5", "--config", config}),
+            0)
+      << rig.last_gazectl;
+  EXPECT_NE(rig.last_gazectl.find("locked eye_right_pan (6) (models.7dof, the controller's 7 joints)"), std::string::npos)
+      << rig.last_gazectl;
+  const VecJ q1 = rig.q();
+  EXPECT_NEAR(q1[6], q0[6], 2e-3) << "the locked right eye pan moved (the servo's joint state)";
+  EXPECT_GT((q1 - q0).norm(), 0.1) << "nothing moved";
+  EXPECT_LT(rig.error_to(q1, p), 1.5 * rig.cfg.controller.goals.tolerance_rad);
+  // --lock eyes: the three eye joints of this head, named (accepted or out of reach alike).
+  const int eyes = rig.gazectl({"look-at", "1.0", "-0.1", "0.1", "--lock", "eyes"});
+  EXPECT_TRUE(eyes == 0 || eyes == 1) << rig.last_gazectl;
+  EXPECT_NE(rig.last_gazectl.find("locked eye_tilt (4), eye_left_pan (5), eye_right_pan (6)"), std::string::npos)
+      << rig.last_gazectl;
+  // Straight above: "above the head", not "behind".
+  EXPECT_EQ(rig.gazectl({"look-at", "0", "0", "1"}), 1) << rig.last_gazectl;
+  EXPECT_NE(rig.last_gazectl.find("above the head"), std::string::npos) << rig.last_gazectl;
+  EXPECT_EQ(rig.last_gazectl.find("behind"), std::string::npos) << rig.last_gazectl;
+  // Every event says more than its type (the history of the goals above).
+  EXPECT_EQ(rig.gazectl({"events", "--json", "--count", "10", "--duration", "3"}), 0) << rig.last_gazectl;
+  std::istringstream lines(rig.last_gazectl);
+  int n = 0;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.empty() || line[0] != '{') continue;
+    const nlohmann::json e = nlohmann::json::parse(line);
+    const std::string type = e["type"], text = e["text"];
+    ++n;
+    EXPECT_GT(text.size(), 10u) << line;
+    EXPECT_EQ(text.find(type), std::string::npos) << "the text repeats the type: " << line;
+  }
+  EXPECT_GE(n, 5) << rig.last_gazectl;
+  // --domain after the subcommand: nothing on 99 (the controller on 89 would answer), within the 0.5 s asked for.
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_EQ(rig.gazectl({"home", "--domain", "99", "--connect-timeout", "0.5"}), 4) << rig.last_gazectl;
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.5);
+  EXPECT_NE(rig.last_gazectl.find("no gaze controller found on DDS domain 99 within 0.5 s"), std::string::npos)
+      << rig.last_gazectl;
+  // Configuration errors: 2.
+  setenv("GAZE_DDS_DOMAIN", "999", 1);
+  EXPECT_EQ(rig.gazectl({"status"}), 2) << rig.last_gazectl;
+  EXPECT_NE(rig.last_gazectl.find("GAZE_DDS_DOMAIN: expected an integer in [0, 230], got '999'"), std::string::npos)
+      << rig.last_gazectl;
+  setenv("GAZE_DDS_DOMAIN", "89", 1);
+  EXPECT_EQ(rig.gazectl({"status", "--domain", "231"}), 2) << rig.last_gazectl;
+  EXPECT_EQ(rig.gazectl({"status", "--model", "9dof"}), 2) << rig.last_gazectl;
+  EXPECT_EQ(rig.gazectl({"look-at", "1", "0", "0", "--lock", "no_such_joint"}), 2) << rig.last_gazectl;
+  // ... and the model chosen against the controller's: refused, not half-applied.
+  EXPECT_EQ(rig.gazectl({"look-at", "1", "0", "0", "--lock", "eyes", "--model", "6dof"}), 2) << rig.last_gazectl;
+  EXPECT_NE(rig.last_gazectl.find("the controller's head has 7 joints"), std::string::npos) << rig.last_gazectl;
+  // Defaults in the help.
+  EXPECT_EQ(rig.gazectl({"look-at", "--help"}), 0);
+  EXPECT_NE(rig.last_gazectl.find("--timeout FLOAT:FLOAT in [0 - 3600]=10"), std::string::npos) << rig.last_gazectl;
+  EXPECT_NE(rig.last_gazectl.find("before or after the subcommand"), std::string::npos) << rig.last_gazectl;
+  EXPECT_EQ(rig.gazectl({"--help"}), 0);
+  EXPECT_NE(rig.last_gazectl.find("--connect-timeout FLOAT:FLOAT in [0.1 - 60]=3"), std::string::npos) << rig.last_gazectl;
+  EXPECT_NE(rig.last_gazectl.find("--domain"), std::string::npos) << rig.last_gazectl;
+}
+
+/// The head's applied joint states (stamp, q) for about duration.
+std::vector<std::pair<int64_t, VecJ>> joint_states_for(GoalRig& rig, std::chrono::milliseconds duration) {
+  std::vector<std::pair<int64_t, VecJ>> out;
+  const auto end = std::chrono::steady_clock::now() + duration;
+  while (std::chrono::steady_clock::now() < end) {
+    gaze_msgs_JointState s{};
+    if (rig.js->take_newest(s)) {
+      VecJ q = VecJ::Zero(rig.cfg.head->dof());
+      for (int i = 0; i < rig.cfg.head->dof(); ++i) q[i] = s.position_rad[i];
+      out.emplace_back(s.stamp_ns, q);
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  return out;
+}
+
+// LOOK_AT_POINT in the world frame across the services (issue 23, part 5):
+// the simulated torso yawing +-20 deg at 0.5 Hz under the head (gaze_sim_base
+// on gaze/base_motion, the camera on the same base), on domain 90. Judged on
+// the servo's applied joint state and the simulator's true base pose at each
+// state's instant (the torso-yaw function of gaze_simulator on the base's
+// time origin, not the samples the controller had): the gaze stays on the
+// world point; the same numbers as a head-base-frame goal do not. Also: a
+// world goal before any base motion is refused with its reason.
+// Catches: a world point taken as a B point (the base-frame figure), the
+// mapping done once at acceptance, a sign error of the pose, a world frame
+// accepted without a stream.
+TEST(GoalsSystem, AWorldPointStaysFixatedWhileTheTorsoYaws) {
+  GoalRig rig(90, "goals_world_frame", "static", {}, "", {"--base-motion", "torso-yaw"});
+  ASSERT_TRUE(rig.client->wait_for_controller(15.0)) << rig.logs();
+  const Eigen::Vector3d p_w(1.2, 0.15, 0.2);
+  const uint64_t early = rig.client->look_at(p_w, {}, GoalFrame::kWorld);
+  const Client::Result re = rig.client->wait_accepted(early, 3.0);
+  EXPECT_EQ(re.outcome, Client::Outcome::kRejected);
+  EXPECT_EQ(re.reason, GoalRejectReason::kUnknownFrame);
+  EXPECT_NE(re.text.find("frame world needs a fresh base-motion stream"), std::string::npos) << re.text;
+  EXPECT_EQ(rig.gazectl({"look-at", "1.2", "0.15", "0.2", "--frame", "world"}), 1) << rig.last_gazectl;
+
+  rig.procs.start("gaze_sim_base", {bin("gaze_sim_base"), "--base-motion", "torso-yaw"}, rig.dir + "/gaze_sim_base.log");
+  // The base's time origin: stamp minus trajectory time of its samples.
+  dds::Reader<gaze_msgs_BaseMotion> bm(*rig.participant, dds::topic::kBaseMotion, dds::system_qos(rig.cfg).base_motion);
+  gaze_msgs_BaseMotion b{};
+  const auto end = std::chrono::steady_clock::now() + 15s;
+  bool got = false;
+  while (!got && std::chrono::steady_clock::now() < end) {
+    got = bm.take_newest(b);
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(got) << "no gaze/base_motion" << rig.logs();
+  const int64_t origin_ns = b.stamp_ns - static_cast<int64_t>(std::llround(b.trajectory_time_s * 1e9));
+  const std::unique_ptr<BaseMotionSource> truth = make_base_motion("torso-yaw");
+  auto worst_off = [&](const std::vector<std::pair<int64_t, VecJ>>& states, double& swing) {
+    double worst = 0.0;
+    swing = 0.0;
+    for (const auto& [stamp, q] : states) {
+      const BaseMotion base = truth->at(static_cast<double>(stamp - origin_ns) * 1e-9);
+      const Eigen::Vector3d p_b = to_base(base, p_w);
+      worst = std::max(worst, rig.error_to(q, p_b));
+      swing = std::max(swing, std::atan2(p_b.cross(p_w).norm(), p_b.dot(p_w)));
+    }
+    return worst;
+  };
+
+  // The world goal, with gazectl: reached, then held for 6 s (3 torso periods).
+  int rc = -1;
+  for (int i = 0; i < 10 && rc != 0; ++i) {  // until the controller compensates (its first fresh samples)
+    rc = rig.gazectl({"look-at", "1.2", "0.15", "0.2", "--frame", "world", "--wait", "--timeout", "8"});
+    if (rc != 0) std::this_thread::sleep_for(300ms);
+  }
+  ASSERT_EQ(rc, 0) << rig.last_gazectl << rig.logs();
+  EXPECT_NE(rig.last_gazectl.find("motion done"), std::string::npos) << rig.last_gazectl;
+  double swing_w = 0.0, swing_b = 0.0;
+  const double world_err = worst_off(joint_states_for(rig, 6000ms), swing_w);
+  // The same numbers in the head base frame: carried with the torso.
+  const uint64_t g = rig.client->look_at(p_w);
+  ASSERT_EQ(rig.client->wait_accepted(g, 3.0).outcome, Client::Outcome::kAccepted);
+  std::this_thread::sleep_for(1000ms);
+  const double base_err = worst_off(joint_states_for(rig, 4000ms), swing_b);
+  std::printf("distributed, torso-yaw: world goal %.2f deg max off the world point (it swung %.1f deg in B); "
+              "head-base goal %.2f deg\n",
+              world_err / kDeg, swing_w / kDeg, base_err / kDeg);
+  EXPECT_GT(swing_w, 15.0 * kDeg) << "the torso did not yaw";
+  EXPECT_LT(world_err, 2.0 * kDeg) << rig.logs();
+  EXPECT_GT(base_err, 12.0 * kDeg);
 }
 
 }  // namespace

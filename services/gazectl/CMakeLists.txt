@@ -1,5 +1,5 @@
 add_executable(gazectl main.cpp)
-target_link_libraries(gazectl PRIVATE gaze_dds)
+target_link_libraries(gazectl PRIVATE gaze_dds yaml-cpp)
 find_package(nlohmann_json REQUIRED)
 target_link_libraries(gazectl PRIVATE nlohmann_json::nlohmann_json)
 install(TARGETS gazectl RUNTIME DESTINATION bin)

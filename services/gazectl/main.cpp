@@ -8,8 +8,12 @@
 //   gazectl status [--json]
 //   gazectl events [--count N] [--duration S] [--json]
 //
+// Global options (--config, --model, --domain, --connect-timeout,
+// --log-level) may come before or after the subcommand.
 // Exit status: 0 reached (--wait) or accepted; 1 rejected (or preempted while
-// waiting); 2 bad arguments or configuration; 3 timed out; 4 no controller found.
+// waiting); 2 bad arguments or configuration (the file, the model,
+// CYCLONEDDS_URI, GAZE_DDS_DOMAIN, GAZE_ROBOT_ID, a --lock the controller's
+// head does not fit); 3 timed out; 4 no controller found.
 // Like every executable of the project it refuses to start without
 // CYCLONEDDS_URI (the project's loopback or robot configuration).
 #include "gaze/dds/client.hpp"
@@ -21,12 +25,14 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+#include <yaml-cpp/yaml.h>
 
 #include <pthread.h>
 
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <numbers>
 #include <sstream>
@@ -141,6 +147,7 @@ class StopSignalThread {
 /// Every option and subcommand of the command line.
 struct Cli {
   std::string config_path = default_config(), log_level = "warn", model;
+  int domain = -1;  ///< --domain (-1: not given)
   double connect_timeout_s = 3.0, timeout_s = 10.0;
   bool wait = false, json = false;
   std::string locks, saccades = "default";
@@ -155,32 +162,63 @@ struct Cli {
            *home = nullptr, *relax = nullptr, *status = nullptr, *events = nullptr;
 };
 
+constexpr const char* kGlobalFooter =
+    "Global options (--config, --model, --domain, --connect-timeout, --log-level: gazectl --help) may come before or "
+    "after the subcommand.";
+
 void add_goal_options(CLI::App* c, Cli& o) {
+  c->footer(kGlobalFooter);
   c->add_flag("--wait", o.wait, "wait for MOTION_DONE (exit 0), a rejection or preemption (1) or the timeout (3)");
-  c->add_option("--timeout", o.timeout_s, "seconds to wait with --wait")->check(CLI::Range(0.0, 3600.0));
-  c->add_option("--lock", o.locks, "joints held where they are: neck, eyes, joint numbers or names, comma separated");
-  c->add_option("--speed", o.speed_dps, "gaze speed limit [deg/s] (0: none)")->check(CLI::Range(0.0, 10000.0));
+  c->add_option("--timeout", o.timeout_s, "seconds to wait with --wait")->check(CLI::Range(0.0, 3600.0))->capture_default_str();
+  c->add_option("--lock", o.locks,
+                "joints held where they are: neck, eyes, joint numbers or names, comma separated (default: none); "
+                "resolved on the controller's head, the joints named in the reply");
+  c->add_option("--speed", o.speed_dps, "gaze speed limit [deg/s] (0: none)")
+      ->check(CLI::Range(0.0, 10000.0))
+      ->capture_default_str();
   c->add_option("--time", o.movement_time_s, "minimum-jerk movement time [s] (0: the controller's gains)")
-      ->check(CLI::Range(0.0, 10.0));
-  c->add_option("--tolerance", o.tolerance_deg, "reached tolerance [deg] (0: the configured default)")
-      ->check(CLI::Range(0.0, 11.0));
-  c->add_option("--dwell", o.dwell_s, "time within tolerance before MOTION_DONE [s] (0: default)")->check(CLI::Range(0.0, 10.0));
-  c->add_option("--saccades", o.saccades, "on|off|default")->check(CLI::IsMember({"on", "off", "default"}));
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  c->add_option("--tolerance", o.tolerance_deg, "reached tolerance [deg] (0: the configured goals.tolerance_rad)")
+      ->check(CLI::Range(0.0, 11.0))
+      ->capture_default_str();
+  c->add_option("--dwell", o.dwell_s, "time within tolerance before MOTION_DONE [s] (0: the configured goals.dwell_s)")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  c->add_option("--saccades", o.saccades, "on|off|default (default: the configured goals.saccades)")
+      ->check(CLI::IsMember({"on", "off", "default"}))
+      ->capture_default_str();
 }
 
-void add_commands(CLI::App& app, Cli& o) {
+void add_global_options(CLI::App& app, Cli& o) {
+  // Global: matched wherever they come, also after the subcommand (fallthrough).
+  app.fallthrough();
   app.add_option("--config", o.config_path, "configuration file (DDS domain, QoS, the head model for --lock)")
       ->check(CLI::ExistingFile)
       ->capture_default_str();
   gaze::service::add_model_option(app, o.model);
-  app.add_option("--connect-timeout", o.connect_timeout_s, "seconds to wait for a controller (exit 4 after)")
-      ->check(CLI::Range(0.1, 60.0));
-  app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error");
+  app.add_option("--domain", o.domain,
+                 "DDS domain of the system [0, 230] (default: $GAZE_DDS_DOMAIN, else the configuration's "
+                 "services.dds.domain_id)")
+      ->check(CLI::Range(0, 230));
+  app.add_option("--connect-timeout", o.connect_timeout_s,
+                 "seconds to wait for a controller (exit 4 after), and for its answer to a goal (exit 3 after)")
+      ->check(CLI::Range(0.1, 60.0))
+      ->capture_default_str();
+  app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}))
+      ->capture_default_str();
+}
 
+void add_commands(CLI::App& app, Cli& o) {
+  add_global_options(app, o);
   o.look_at = app.add_subcommand("look-at", "look at a 3-D point X Y Z [m] (head base frame: x forward, y left, z up)");
   o.look_at->add_option("point", o.xyz, "X Y Z [m]")->expected(3)->required();
-  o.look_at->add_option("--frame", o.frame, "base (head base frame) or world (refused until a world frame exists)")
-      ->check(CLI::IsMember({"base", "world"}));
+  o.look_at->add_option("--frame", o.frame,
+                        "base (the head base frame) or world (the odometry frame of gaze/base_motion: the point is "
+                        "held while the base moves; refused without a fresh base-motion stream)")
+      ->check(CLI::IsMember({"base", "world"}))
+      ->capture_default_str();
   add_goal_options(o.look_at, o);
 
   o.look_angles = app.add_subcommand("look-at-angles", "point the camera axis at PAN TILT [deg] (pan left +, tilt up +)");
@@ -202,12 +240,17 @@ void add_commands(CLI::App& app, Cli& o) {
   o.home = app.add_subcommand("home", "go to the most comfortable posture looking straight ahead");
   add_goal_options(o.home, o);
   o.relax = app.add_subcommand("relax", "zero command: the head stays where it is");
+  o.relax->footer(kGlobalFooter);
   o.status = app.add_subcommand("status", "print the controller's status once");
   o.status->add_flag("--json", o.json, "as a JSON object");
+  o.status->footer(kGlobalFooter);
   o.events = app.add_subcommand("events", "print events as they come (the recent history first) until Ctrl-C");
-  o.events->add_option("--count", o.count, "stop after N events")->check(CLI::Range(1, 1000000));
-  o.events->add_option("--duration", o.duration_s, "stop after S seconds")->check(CLI::Range(0.0, 1e6));
+  o.events->add_option("--count", o.count, "stop after N events (0: no limit)")->check(CLI::Range(0, 1000000))->capture_default_str();
+  o.events->add_option("--duration", o.duration_s, "stop after S seconds (0: until Ctrl-C)")
+      ->check(CLI::Range(0.0, 1e6))
+      ->capture_default_str();
   o.events->add_flag("--json", o.json, "one JSON object a line");
+  o.events->footer(kGlobalFooter);
 }
 
 int print_status(gaze::Client& client, const Cli& o) {
@@ -258,18 +301,101 @@ uint64_t send_goal(gaze::Client& client, const Cli& o, const gaze::Client::Optio
   return 0;
 }
 
+/// "neck_pitch, neck_roll" for the joints of mask on model.
+std::string joint_names(const gaze::HeadModel& model, uint32_t mask) {
+  std::string names;
+  for (int i = 0; i < model.dof(); ++i) {
+    if (((mask >> i) & 1U) == 0U) continue;
+    names += (names.empty() ? "" : ", ") + model.joint(i).name + " (" + std::to_string(i) + ")";
+  }
+  return names;
+}
+
+/// The model variants (models.NAME) of the configuration file, empty if none.
+std::vector<std::string> model_variants(const std::string& path) {
+  std::vector<std::string> names;
+  try {
+    const YAML::Node models = YAML::LoadFile(path)["models"];
+    if (models.IsMap()) {
+      for (const auto& kv : models) names.push_back(kv.first.as<std::string>());
+    }
+  } catch (const YAML::Exception&) {
+    // load_config has read the file already: nothing to add here
+  }
+  return names;
+}
+
+/// Without --model and GAZE_MODEL: do the --lock names fit one of the file's model variants?
+bool lock_names_fit_a_variant(const Cli& o) {
+  if (!gaze::service::effective_model(o.model).empty()) return false;
+  for (const std::string& v : model_variants(o.config_path)) {
+    try {
+      (void)gaze::lock_mask_from_names(*gaze::load_config(o.config_path, v).head, split_commas(o.locks));
+      return true;
+    } catch (const std::exception&) {
+      // not this variant
+    }
+  }
+  return false;
+}
+
+/// --lock, resolved on the controller's head: the configuration's model when
+/// it has the controller's joint count (status n_joints); without --model
+/// and GAZE_MODEL, the one model variant that has it. The mask, and in
+/// `note` the joints locked; false with the reason in `note` (exit 2).
+bool resolve_locks(const Cli& o, const gaze::GazeConfig& cfg, uint32_t controller_joints, uint32_t& mask,
+                   std::string& note) {
+  const std::vector<std::string> items = split_commas(o.locks);
+  const std::string chosen = gaze::service::effective_model(o.model);
+  std::shared_ptr<const gaze::HeadModel> head = cfg.head;
+  std::string source = chosen.empty() ? "the configuration's model" : "models." + chosen;
+  if (controller_joints != 0 && static_cast<int>(controller_joints) != head->dof()) {
+    std::vector<std::string> fits;
+    if (chosen.empty()) {
+      for (const std::string& v : model_variants(o.config_path)) {
+        try {
+          const gaze::GazeConfig c = gaze::load_config(o.config_path, v);
+          if (c.head->dof() == static_cast<int>(controller_joints)) {
+            fits.push_back(v);
+            head = c.head;
+          }
+        } catch (const std::exception&) {
+          // a variant that does not load is not the controller's
+        }
+      }
+    }
+    if (fits.size() != 1) {
+      note = "the controller's head has " + std::to_string(controller_joints) + " joints, " + source + " " +
+             std::to_string(cfg.head->dof()) + (chosen.empty() ? "" : " (give the controller's --model)") +
+             (fits.empty() ? "" : ": several variants fit, give --model");
+      return false;
+    }
+    source = "models." + fits.front() + ", the controller's " + std::to_string(controller_joints) + " joints";
+  }
+  try {
+    mask = gaze::lock_mask_from_names(*head, items);
+  } catch (const std::invalid_argument& e) {
+    note = e.what();
+    return false;
+  }
+  note = "locked " + joint_names(*head, mask) + " (" + source + ")";
+  return true;
+}
+
 /// Its acceptance, then (--wait) its MOTION_DONE, a rejection or preemption, or the timeout.
-int await_goal(gaze::Client& client, const Cli& o, uint64_t seq) {
+int await_goal(gaze::Client& client, const Cli& o, uint64_t seq, const std::string& lock_note) {
   const gaze::Client::Result acc = client.wait_accepted(seq, o.connect_timeout_s);
   if (acc.outcome == gaze::Client::Outcome::kRejected) {
-    std::cerr << "gazectl: goal " << seq << " rejected: " << acc.text << "\n";
+    std::cerr << "gazectl: goal " << seq << " rejected: " << acc.text << (lock_note.empty() ? "" : "; ") << lock_note
+              << "\n";
     return kExitRejected;
   }
   if (acc.outcome != gaze::Client::Outcome::kAccepted) {
     std::cerr << "gazectl: no answer to goal " << seq << " within " << o.connect_timeout_s << " s\n";
     return kExitTimeout;
   }
-  std::printf("goal %llu of client %u accepted\n", static_cast<unsigned long long>(seq), client.client_id());
+  std::printf("goal %llu of client %u accepted%s%s\n", static_cast<unsigned long long>(seq), client.client_id(),
+              lock_note.empty() ? "" : "; ", lock_note.c_str());
   if (!o.wait) return kExitOk;
   const gaze::Client::Result done = client.wait_motion_done(seq, o.timeout_s);
   switch (done.outcome) {
@@ -294,10 +420,70 @@ int await_goal(gaze::Client& client, const Cli& o, uint64_t seq) {
 
 }  // namespace
 
+/// The goal's options from the command line (the lock mask comes later, on the controller's head).
+gaze::Client::Options goal_options(const Cli& o) {
+  gaze::Client::Options opt;
+  opt.max_speed_radps = o.speed_dps * kDeg;
+  opt.movement_time_s = o.movement_time_s;
+  opt.tolerance_rad = o.tolerance_deg * kDeg;
+  opt.dwell_s = o.dwell_s;
+  opt.saccades = o.saccades == "on"    ? gaze::SaccadeOption::kOn
+                 : o.saccades == "off" ? gaze::SaccadeOption::kOff
+                                       : gaze::SaccadeOption::kDefault;
+  return opt;
+}
+
+/// The configuration, checked as the services check theirs (the file and
+/// model, CYCLONEDDS_URI, GAZE_DDS_DOMAIN or --domain, GAZE_ROBOT_ID, the
+/// --lock names on this model); false with the message printed (exit 2).
+bool load_checked(const Cli& o, gaze::GazeConfig& cfg, int& domain) {
+  try {
+    // --domain over GAZE_DDS_DOMAIN over the file: the client's participant reads the variable.
+    if (o.domain >= 0) setenv("GAZE_DDS_DOMAIN", std::to_string(o.domain).c_str(), 1);
+    cfg = gaze::load_config(o.config_path, gaze::service::effective_model(o.model));
+    gaze::dds::require_cyclone_config(cfg.services.dds.require_config_uri);
+    domain = gaze::dds::effective_domain_id(cfg.services.dds.domain_id);
+    cfg.robot_id = gaze::dds::effective_robot_id(cfg.robot_id);
+    if (!o.locks.empty()) {
+      // Names of this model, or (without --model and GAZE_MODEL) of another
+      // variant the controller may run: resolved on its head once connected.
+      try {
+        (void)gaze::lock_mask_from_names(*cfg.head, split_commas(o.locks));
+      } catch (const std::invalid_argument&) {
+        if (!lock_names_fit_a_variant(o)) throw;
+      }
+    }
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "gazectl: --lock: " << e.what() << "\n";
+    return false;
+  } catch (const std::exception& e) {
+    std::cerr << "gazectl: " << e.what() << "\n";
+    return false;
+  }
+  return true;
+}
+
+/// Connected to the controller: the subcommand.
+int run(gaze::Client& client, const Cli& o, const gaze::GazeConfig& cfg) {
+  if (o.status->parsed()) return print_status(client, o);
+  if (o.events->parsed()) return print_events(client, o);
+  gaze::Client::Options opt = goal_options(o);
+  std::string lock_note;
+  if (!o.locks.empty()) {
+    gaze_msgs_ControllerStatus s{};
+    const uint32_t joints = client.status(s, o.connect_timeout_s) ? s.n_joints : 0U;
+    if (!resolve_locks(o, cfg, joints, opt.lock_mask, lock_note)) {
+      std::cerr << "gazectl: --lock " << o.locks << ": " << lock_note << "\n";
+      return kExitUsage;
+    }
+  }
+  return await_goal(client, o, send_goal(client, o, opt), lock_note);
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"gazectl: tell the running gaze controller what to look at (docs/GOALS.md).\n"
-               "Exit status: 0 reached (--wait) or accepted, 1 rejected or preempted, 2 bad arguments, 3 timed out, "
-               "4 no controller found."};
+               "Exit status: 0 reached (--wait) or accepted, 1 rejected or preempted, 2 bad arguments or configuration, "
+               "3 timed out, 4 no controller found."};
   app.set_version_flag("--version", gaze::version_line("gazectl"));
   app.require_subcommand(1);
   Cli o;
@@ -319,39 +505,26 @@ int main(int argc, char** argv) {
 
   gaze::service::setup_logging("gazectl", o.log_level);
   gaze::GazeConfig cfg;
+  int domain = 0;
+  if (!load_checked(o, cfg, domain)) return kExitUsage;
+  block_stop_signals();
+  std::unique_ptr<gaze::Client> client;
   try {
-    cfg = gaze::load_config(o.config_path, gaze::service::effective_model(o.model));
-    gaze::dds::require_cyclone_config(cfg.services.dds.require_config_uri);
+    client = std::make_unique<gaze::Client>(cfg);
   } catch (const std::exception& e) {
-    std::cerr << "gazectl: " << e.what() << "\n";
+    // DDS refused to start: its configuration (CYCLONEDDS_URI's file).
+    std::cerr << "gazectl: DDS did not start on domain " << domain << ": " << e.what() << "\n";
     return kExitUsage;
   }
-  gaze::Client::Options opt;
   try {
-    opt.lock_mask = o.locks.empty() ? 0U : gaze::lock_mask_from_names(*cfg.head, split_commas(o.locks));
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "gazectl: --lock: " << e.what() << "\n";
-    return kExitUsage;
-  }
-  opt.max_speed_radps = o.speed_dps * kDeg;
-  opt.movement_time_s = o.movement_time_s;
-  opt.tolerance_rad = o.tolerance_deg * kDeg;
-  opt.dwell_s = o.dwell_s;
-  opt.saccades = o.saccades == "on"    ? gaze::SaccadeOption::kOn
-                 : o.saccades == "off" ? gaze::SaccadeOption::kOff
-                                       : gaze::SaccadeOption::kDefault;
-  try {
-    block_stop_signals();
-    gaze::Client client(cfg);
-    const StopSignalThread stop_signals(client);
-    if (!client.wait_for_controller(o.connect_timeout_s)) {
-      std::cerr << "gazectl: no gaze controller found on DDS domain within " << o.connect_timeout_s
-                << " s (is the system running, with the same CYCLONEDDS_URI and GAZE_DDS_DOMAIN?)\n";
+    const StopSignalThread stop_signals(*client);
+    if (!client->wait_for_controller(o.connect_timeout_s)) {
+      std::cerr << "gazectl: no gaze controller found on DDS domain " << domain << " within " << o.connect_timeout_s
+                << " s (is the system running, with the same CYCLONEDDS_URI and DDS domain: --domain or "
+                   "GAZE_DDS_DOMAIN?)\n";
       return kExitNoController;
     }
-    if (o.status->parsed()) return print_status(client, o);
-    if (o.events->parsed()) return print_events(client, o);
-    return await_goal(client, o, send_goal(client, o, opt));
+    return run(*client, o, cfg);
   } catch (const std::exception& e) {
     std::cerr << "gazectl: " << e.what() << "\n";
     return kExitNoController;

@@ -76,14 +76,19 @@ std::string effective_robot_id(const std::string& configured) {
   return id;
 }
 
-Participant::Participant(const std::string& service_name, int domain_id, const std::string& robot_id)
-    : service_(service_name), robot_id_(robot_id) {
+int effective_domain_id(int configured) {
   if (const char* env = std::getenv("GAZE_DDS_DOMAIN"); env && *env) {
     char* end = nullptr;
     const long d = std::strtol(env, &end, 10);
     if (*end != '\0' || d < 0 || d > 230) throw DdsError(std::string("GAZE_DDS_DOMAIN: expected an integer in [0, 230], got '") + env + "'");
-    domain_id = static_cast<int>(d);
+    return static_cast<int>(d);
   }
+  return configured;
+}
+
+Participant::Participant(const std::string& service_name, int domain_id, const std::string& robot_id)
+    : service_(service_name), robot_id_(robot_id) {
+  domain_id = effective_domain_id(domain_id);
   robot_id_ = effective_robot_id(robot_id_);
   id_ = check(dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr), "dds_create_participant");
   // The identity in one place: every endpoint is created on these two.

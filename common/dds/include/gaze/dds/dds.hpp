@@ -76,6 +76,10 @@ std::string robot_partition(const std::string& robot_id);
 /// GAZE_ROBOT_ID when set, else `configured`; throws DdsError naming the
 /// variable (or system.robot_id) when it is not a valid robot id.
 std::string effective_robot_id(const std::string& configured);
+/// GAZE_DDS_DOMAIN when set, else `configured`: the domain a Participant
+/// joins; throws DdsError naming the variable when it is not an integer in
+/// [0, 230] (tools check it with the rest of their configuration).
+int effective_domain_id(int configured);
 
 class Participant {
  public:
