@@ -57,6 +57,11 @@ struct ExtraTargets {
   std::vector<std::unique_ptr<SimCamera>> cameras;
 };
 
+/// A point goal's point in B at t: a world point seen from the true base (when there is one).
+Eigen::Vector3d point_in_base(const GazeGoal& g, const BaseMotionSource* base, double t) {
+  return g.frame == GoalFrame::kWorld && base != nullptr ? to_base(base->at(t), g.point_m) : g.point_m;
+}
+
 /// Submits a scripted goal at t; its result so far into r. Returns whether it was accepted.
 bool submit_goal(const GazeGoal& g, double t, GazeController& controller, GoalResult& r) {
   r.t_sent_s = t;
@@ -284,10 +289,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   // (kin, this cycle) and the true geometry where the goal has an
   // independent truth (point, absolute angles, a target's true position);
   // the controller's own error otherwise (pixel, hold, home).
-  // A point goal's point in B at t: a world point seen from the true base.
-  auto point_b = [&](const GazeGoal& g, double t) {
-    return g.frame == GoalFrame::kWorld && base_ != nullptr ? to_base(base_->at(t), g.point_m) : g.point_m;
-  };
+  auto point_b = [&](const GazeGoal& g, double t) { return point_in_base(g, base_, t); };
   auto goal_error = [&](const GazeGoal& g, double t, const CycleOutput& out) {
     switch (g.mode) {
       case GoalMode::kLookAtPoint: return angle_between(kin.n, point_b(g, t) - kin.p_m);
