@@ -223,6 +223,7 @@ TEST(Allocation, EgomotionCompensationAllocatesNothing) {
   uint64_t seq = 0;
   double next_capture = 0.007, next_imu = 0.0;
   std::array<int, 3> ego_counts{};
+  std::array<char, 96> rejected_text{};
   auto cycle = [&](int k) {
     const double t = k * T;
     while (next_imu <= t) {
@@ -239,12 +240,24 @@ TEST(Allocation, EgomotionCompensationAllocatesNothing) {
       controller.add_measurement(m, t);
       next_capture += 0.050;
     }
+    if ((k > 0 && k % 150 == 0) || k == 420) {  // world-frame goals: mapped with the base every cycle; refused while stale (k 420)
+      gaze::GazeGoal g;
+      g.client_id = 4;
+      g.goal_seq = static_cast<uint64_t>(k) + 1;
+      g.mode = k % 300 == 0 ? gaze::GoalMode::kTrackTarget : gaze::GoalMode::kLookAtPoint;
+      g.frame = gaze::GoalFrame::kWorld;
+      g.point_m = Eigen::Vector3d(1.2, -0.1, 0.2);
+      controller.submit_goal(g, t);
+    }
     in.t_s = t;
     const gaze::CycleOutput& out = controller.step(in);
     ++ego_counts[static_cast<size_t>(out.egomotion)];
     in.q_rad += out.qd_cmd_radps * T;
     gaze::GazeEvent e;
     while (controller.events().pop(e)) {
+      if (e.type == gaze::GazeEventType::kGoalRejected) {
+        std::snprintf(rejected_text.data(), rejected_text.size(), "%s", e.text.data());
+      }
     }
   };
   cycle(0);
@@ -256,6 +269,8 @@ TEST(Allocation, EgomotionCompensationAllocatesNothing) {
   EXPECT_GT(ego_counts[static_cast<size_t>(gaze::EgomotionState::kCompensating)], 900);
   EXPECT_GT(ego_counts[static_cast<size_t>(gaze::EgomotionState::kStale)], 20);
   EXPECT_GT(controller.base_motion_counters().rejected(), 0U);
+  EXPECT_GE(controller.goals_accepted(), 5U);
+  EXPECT_EQ(controller.goals_rejected(), 1U) << rejected_text.data();  // the world goal while the stream was stale
   EXPECT_TRUE(in.q_rad.allFinite());
 }
 
