@@ -473,3 +473,30 @@ TEST(GazeGoals, APointNotInFrontSaysWhereItIs) {
     EXPECT_EQ(text.find(c.where == std::string("behind the head") ? "above" : "behind"), std::string::npos) << text;
   }
 }
+
+// Every event's text says more than its type (issue 23, part 6: no
+// "SACCADE_ONSET: SACCADE_ONSET"): a script with saccades, a preemption,
+// a target, HOME and a rejection. Catches an event pushed without words.
+TEST(GazeGoals, EveryEventSaysMoreThanItsType) {
+  GazeGoal track1 = goal(GoalMode::kTrackTarget, 2);
+  track1.target_id = 1;
+  const SimRun r = run("static",
+                       {{1.0, look_at({1.0, 0.4, 0.2}, 1)},
+                        {2.0, track1},
+                        {3.5, goal(GoalMode::kHome, 3)},
+                        {5.0, look_at({-1.0, 0.0, 0.0}, 4)},
+                        {5.1, goal(GoalMode::kRelax, 5)}},
+                       6.0, {"point:1.2,-0.4,0.3"});
+  std::array<int, kGazeEventTypeCount> seen{};
+  for (const GazeEvent& e : r.summary.events) {
+    const std::string text = e.text.data(), type = to_string(e.type);
+    ++seen[static_cast<size_t>(e.type)];
+    EXPECT_GT(text.size(), 10u) << type;
+    EXPECT_EQ(text.find(type), std::string::npos) << type << ": " << text;
+  }
+  for (GazeEventType t : {GazeEventType::kGoalAccepted, GazeEventType::kGoalRejected, GazeEventType::kGoalPreempted,
+                          GazeEventType::kMotionOnset, GazeEventType::kMotionDone, GazeEventType::kSaccadeOnset,
+                          GazeEventType::kSaccadeDone, GazeEventType::kTargetAcquired}) {
+    EXPECT_GT(seen[static_cast<size_t>(t)], 0) << to_string(t) << " not seen: the script does not cover it";
+  }
+}
