@@ -57,9 +57,15 @@ struct ExtraTargets {
   std::vector<std::unique_ptr<SimCamera>> cameras;
 };
 
-/// A point goal's point in B at t: a world point seen from the true base (when there is one).
-Eigen::Vector3d point_in_base(const GazeGoal& g, const BaseMotionSource* base, double t) {
-  return g.frame == GoalFrame::kWorld && base != nullptr ? to_base(base->at(t), g.point_m) : g.point_m;
+/// A world-frame point goal as a head-base one, where the true base has the
+/// point at t (goals of other frames, or without a base, as they are).
+GazeGoal in_base(const GazeGoal& g, const BaseMotionSource* base, double t) {
+  GazeGoal b = g;
+  if (g.mode == GoalMode::kLookAtPoint && g.frame == GoalFrame::kWorld && base != nullptr) {
+    b.point_m = to_base(base->at(t), g.point_m);
+    b.frame = GoalFrame::kHeadBase;
+  }
+  return b;
 }
 
 /// Submits a scripted goal at t; its result so far into r. Returns whether it was accepted.
@@ -245,15 +251,6 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
   // (kin, this cycle) and the true geometry where the goal has an
   // independent truth (point, absolute angles, a target's true position);
   // the controller's own error otherwise (pixel, hold, home).
-  // A world-frame point goal as a head-base one, where the true base has the point at t.
-  auto in_base = [&](const GazeGoal& g, double t) {
-    GazeGoal b = g;
-    if (g.mode == GoalMode::kLookAtPoint && g.frame == GoalFrame::kWorld && base_ != nullptr) {
-      b.point_m = point_in_base(g, base_, t);
-      b.frame = GoalFrame::kHeadBase;
-    }
-    return b;
-  };
   auto goal_error = [&](const GazeGoal& g, double t, const CycleOutput& out) {
     Eigen::Vector3d truth = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
     if (g.mode == GoalMode::kTrackTarget) {
@@ -339,7 +336,7 @@ SimSummary ClosedLoopSim::run(const std::string& variant_name) {
         const GazeGoal& ag = goals_[static_cast<size_t>(active)].goal;
         // The run's pointing error is judged against the goal in force (as the
         // monitor does); a world point where the true base has it now.
-        const GazeGoal jg = in_base(ag, t);
+        const GazeGoal jg = in_base(ag, base_, t);
         rec.pointing_error_rad = goal_error(jg, t, out);
         track.add(jg, rec.pointing_error_rad, kin);
         note_joint_peaks(r, head.qd_radps(), qd_prev, T);
