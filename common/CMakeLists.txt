@@ -40,6 +40,9 @@ target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 configure_file(version/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/gaze/version.hpp @ONLY)
 configure_file(version/install.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/gaze/install.hpp @ONLY)
 target_include_directories(gaze_core PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
+set_target_properties(gaze_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Also linked into the shared gaze_client; no interposition: the core stays as fast as in an executable.
+target_compile_options(gaze_core PRIVATE -fno-semantic-interposition)
 target_link_libraries(gaze_core
   PUBLIC Eigen3::Eigen
   PRIVATE urdfdom::urdfdom_model yaml-cpp)

@@ -20,6 +20,32 @@ cd "$(dirname "$0")/.."
 build=${1:-}
 fail=0
 
+# check_client_lib LIB: the application SDK library's link closure.
+check_client_lib() {
+  local lib=$1 needed bad
+  if [ ! -f "$lib" ]; then
+    echo "FAIL $lib: missing"
+    fail=1
+    return
+  fi
+  needed=$(readelf -d "$lib" | sed -n 's/.*(NEEDED).*\[\(.*\)\]/\1/p')
+  bad=$(echo "$needed" | grep -vE '^lib(ddsc|urdfdom_model|console_bridge|tinyxml|yaml-cpp|stdc\+\+|m|gcc_s|c|dl|pthread)\.so' | grep .)
+  if [ -n "$bad" ]; then
+    echo "FAIL $lib needs more than the client needs (Cyclone DDS, yaml-cpp, urdfdom): $(echo $bad)"
+    fail=1
+  fi
+  bad=$(ldd "$lib" | awk '{print $1}' | grep -E 'spdlog|libfmt|sqlite|curl|civetweb|prometheus|systemd|opencv|gaze_' | grep .)
+  if [ -n "$bad" ]; then
+    echo "FAIL $lib loads a service's library: $(echo $bad)"
+    fail=1
+  fi
+  if [ "$fail" -eq 0 ]; then echo "$lib: needs $(echo $needed)"; fi
+}
+if [ "$build" = "--client-lib" ]; then
+  check_client_lib "${2:?usage: check-deps.sh --client-lib LIB}"
+  exit "$fail"
+fi
+
 # Header names (gaze/xxx.hpp) of a folder of headers.
 headers_of() { (cd "$1" && find . -name '*.hpp' | sed 's|^\./||' | sort); }
 
@@ -83,6 +109,14 @@ if [ -n "$build" ]; then
         check_link "$t" "$lib" "OpenCV and the vision library are the vision side's only"
       done
     done
+    for lib in gaze_dds spdlog::spdlog CLI11::CLI11 PkgConfig::LIBSYSTEMD gaze_simulator gaze_metrics; do
+      check_link gaze_client "$lib" "the application SDK links only what a client needs"
+    done
+  fi
+  if [ -f "$build/common/dds/libgaze_client.so" ]; then
+    check_client_lib "$build/common/dds/libgaze_client.so"
+  else
+    echo "(no $build/common/dds/libgaze_client.so yet: the SDK library's closure not checked)"
   fi
 fi
 

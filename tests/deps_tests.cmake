@@ -36,7 +36,7 @@ function(_gaze_link_closure target out_var)
 endfunction()
 
 set(_gaze_deps_text "")
-foreach(_t gaze_core gaze_metrics gaze_simulator gaze_dds gaze_controller gazectl servo_gateway vision_gateway
+foreach(_t gaze_core gaze_metrics gaze_simulator gaze_dds gaze_client gaze_controller gazectl servo_gateway vision_gateway
            gaze_vision gaze_vision_render
            gaze_monitor gaze_sim)
   if(TARGET ${_t})

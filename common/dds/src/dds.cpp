@@ -1,7 +1,7 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
 
-#include <spdlog/spdlog.h>
+#include "gaze/log_sink.hpp"
 
 #include <csignal>
 #include <cstdlib>
@@ -16,7 +16,7 @@ dds_return_t check(dds_return_t rc, const char* what) {
   return rc;
 }
 
-void require_cyclone_config(bool required) {
+void require_cyclone_config(bool required, LogSink* log) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (uri && *uri) return;
   if (required) {
@@ -25,7 +25,7 @@ void require_cyclone_config(bool required) {
         "Set it to the project's configuration, e.g. CYCLONEDDS_URI=file://$PWD/deploy/cyclonedds-loopback.xml "
         "(or dds.require_config_uri: false in the configuration to accept the default)");
   }
-  spdlog::warn("CYCLONEDDS_URI is not set: using Cyclone's default configuration (multicast on the main interface)");
+  logf(log, LogLevel::kWarn, "CYCLONEDDS_URI is not set: using Cyclone's default configuration (multicast on the main interface)");
 }
 
 void EntityCounters::fill(gaze_msgs_TopicHealth& h) const {
@@ -76,15 +76,18 @@ std::string effective_robot_id(const std::string& configured) {
   return id;
 }
 
-Participant::Participant(const std::string& service_name, int domain_id, const std::string& robot_id)
-    : service_(service_name), robot_id_(robot_id) {
-  if (const char* env = std::getenv("GAZE_DDS_DOMAIN"); env && *env) {
+Participant::Participant(const std::string& service_name, int domain_id, const std::string& robot_id, LogSink* log,
+                         bool environment_overrides)
+    : service_(service_name), robot_id_(robot_id), log_(log) {
+  if (const char* env = std::getenv("GAZE_DDS_DOMAIN"); environment_overrides && env && *env) {
     char* end = nullptr;
     const long d = std::strtol(env, &end, 10);
     if (*end != '\0' || d < 0 || d > 230) throw DdsError(std::string("GAZE_DDS_DOMAIN: expected an integer in [0, 230], got '") + env + "'");
     domain_id = static_cast<int>(d);
   }
-  robot_id_ = effective_robot_id(robot_id_);
+  domain_id_ = domain_id;
+  if (environment_overrides) robot_id_ = effective_robot_id(robot_id_);
+  if (!valid_robot_id(robot_id_)) throw DdsError("robot id: expected 1 to 31 letters, digits, '_' or '-', got '" + robot_id_ + "'");
   id_ = check(dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr), "dds_create_participant");
   // The identity in one place: every endpoint is created on these two.
   dds_qos_t* q = dds_create_qos();
@@ -98,7 +101,7 @@ Participant::Participant(const std::string& service_name, int domain_id, const s
     dds_delete(id_);
     check(rc, "dds_create_publisher/subscriber");
   }
-  spdlog::info("DDS domain {}, robot id {} (partition {})", domain_id, robot_id_, partition);
+  logf(log_, LogLevel::kInfo, "DDS domain %d, robot id %s (partition %s)", domain_id, robot_id_.c_str(), partition.c_str());
 }
 
 Participant::~Participant() { dds_delete(id_); }
@@ -125,12 +128,12 @@ bool log_allowed(EntityCounters& c) {
 void on_requested_deadline_missed(dds_entity_t, const dds_requested_deadline_missed_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
   c.deadline_missed.fetch_add(st.total_count_change);
-  if (log_allowed(c)) spdlog::warn("{}: requested deadline missed (total {})", c.topic, st.total_count);
+  if (log_allowed(c)) logf(c.log, LogLevel::kWarn, "%s: requested deadline missed (total %u)", c.topic.c_str(), st.total_count);
 }
 void on_offered_deadline_missed(dds_entity_t, const dds_offered_deadline_missed_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
   c.deadline_missed.fetch_add(st.total_count_change);
-  if (log_allowed(c)) spdlog::warn("{}: offered deadline missed (total {})", c.topic, st.total_count);
+  if (log_allowed(c)) logf(c.log, LogLevel::kWarn, "%s: offered deadline missed (total %u)", c.topic.c_str(), st.total_count);
 }
 void on_liveliness_changed(dds_entity_t, const dds_liveliness_changed_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
@@ -139,38 +142,41 @@ void on_liveliness_changed(dds_entity_t, const dds_liveliness_changed_status_t s
   // not_alive_count_change > 0: writers that lost their lease (or were deleted).
   if (st.not_alive_count_change > 0) {
     c.liveliness_lost.fetch_add(static_cast<uint64_t>(st.not_alive_count_change));
-    spdlog::warn("{}: writer liveliness lost ({} alive, {} not alive)", c.topic, st.alive_count, st.not_alive_count);
+    logf(c.log, LogLevel::kWarn, "%s: writer liveliness lost (%u alive, %u not alive)", c.topic.c_str(), st.alive_count,
+         st.not_alive_count);
   } else if (st.alive_count_change > 0) {
     c.liveliness_gained.fetch_add(static_cast<uint64_t>(st.alive_count_change));
-    spdlog::info("{}: writer alive ({} alive)", c.topic, st.alive_count);
+    logf(c.log, LogLevel::kInfo, "%s: writer alive (%u alive)", c.topic.c_str(), st.alive_count);
   } else if (st.alive_count_change < 0) {
-    spdlog::info("{}: writer gone ({} alive)", c.topic, st.alive_count);
+    logf(c.log, LogLevel::kInfo, "%s: writer gone (%u alive)", c.topic.c_str(), st.alive_count);
   }
 }
 void on_liveliness_lost(dds_entity_t, const dds_liveliness_lost_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
   c.liveliness_lost.fetch_add(st.total_count_change);
-  spdlog::warn("{}: this writer lost its liveliness (total {})", c.topic, st.total_count);
+  logf(c.log, LogLevel::kWarn, "%s: this writer lost its liveliness (total %u)", c.topic.c_str(), st.total_count);
 }
 void on_sample_lost(dds_entity_t, const dds_sample_lost_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
   c.sample_lost.fetch_add(st.total_count_change);
-  if (log_allowed(c)) spdlog::warn("{}: samples lost (total {})", c.topic, st.total_count);
+  if (log_allowed(c)) logf(c.log, LogLevel::kWarn, "%s: samples lost (total %u)", c.topic.c_str(), st.total_count);
 }
 void on_sample_rejected(dds_entity_t, const dds_sample_rejected_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
   c.sample_rejected.fetch_add(st.total_count_change);
-  if (log_allowed(c)) spdlog::warn("{}: samples rejected by DDS (total {})", c.topic, st.total_count);
+  if (log_allowed(c)) logf(c.log, LogLevel::kWarn, "%s: samples rejected by DDS (total %u)", c.topic.c_str(), st.total_count);
 }
 void on_requested_incompatible_qos(dds_entity_t, const dds_requested_incompatible_qos_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
   c.incompatible_qos.fetch_add(st.total_count_change);
-  spdlog::error("{}: a writer offers incompatible QoS (policy id {}, total {})", c.topic, st.last_policy_id, st.total_count);
+  logf(c.log, LogLevel::kError, "%s: a writer offers incompatible QoS (policy id %d, total %u)", c.topic.c_str(),
+       static_cast<int>(st.last_policy_id), st.total_count);
 }
 void on_offered_incompatible_qos(dds_entity_t, const dds_offered_incompatible_qos_status_t st, void* arg) {
   auto& c = *static_cast<EntityCounters*>(arg);
   c.incompatible_qos.fetch_add(st.total_count_change);
-  spdlog::error("{}: a reader requests incompatible QoS (policy id {}, total {})", c.topic, st.last_policy_id, st.total_count);
+  logf(c.log, LogLevel::kError, "%s: a reader requests incompatible QoS (policy id %d, total %u)", c.topic.c_str(),
+       static_cast<int>(st.last_policy_id), st.total_count);
 }
 void on_subscription_matched(dds_entity_t, const dds_subscription_matched_status_t st, void* arg) {
   static_cast<EntityCounters*>(arg)->matched.store(static_cast<int32_t>(st.current_count));
@@ -191,6 +197,7 @@ Endpoint::Endpoint(Participant& p, const dds_topic_descriptor_t* desc, const cha
     : on_data_(on_data), on_data_arg_(on_data_arg), counters_(std::make_unique<EntityCounters>()), participant_(p) {
   counters_->topic = topic;
   counters_->reader = reader;
+  counters_->log = p.log_sink();
   const dds_entity_t t = p.topic(desc, topic);
   dds_qos_t* qos = make_qos(qs);
   dds_listener_t* l = dds_create_listener(counters_.get());
@@ -247,8 +254,9 @@ void ShutdownSignal::block_signals() {
 }
 
 ShutdownSignal::ShutdownSignal(Participant& p) : impl_(std::make_unique<Impl>()) {
+  LogSink* log = p.log_sink();
   guard_ = check(dds_create_guardcondition(p.id()), "dds_create_guardcondition");
-  impl_->waiter = std::thread([this] {
+  impl_->waiter = std::thread([this, log] {
     sigset_t set;
     sigemptyset(&set);
     sigaddset(&set, SIGINT);
@@ -258,7 +266,7 @@ ShutdownSignal::ShutdownSignal(Participant& p) : impl_(std::make_unique<Impl>())
     sigwait(&set, &sig);
     if (sig != SIGUSR2) {
       signo_.store(sig);
-      spdlog::info("{} received: shutting down", strsignal(sig));
+      logf(log, LogLevel::kInfo, "%s received: shutting down", strsignal(sig));
     }
     request();
   });

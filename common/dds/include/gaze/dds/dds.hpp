@@ -5,6 +5,7 @@
 /// incompatible-QoS event, and a SIGINT/SIGTERM handler that wakes waitsets.
 /// Services poll the counters; nothing here allocates after construction.
 #include "gaze/config.hpp"
+#include "gaze/log_sink.hpp"
 #include "gaze_msgs.h"
 
 #include <dds/dds.h>
@@ -30,9 +31,16 @@ dds_return_t check(dds_return_t rc, const char* what);
 inline int64_t now_ns() { return dds_time(); }
 inline int64_t seconds_to_ns(double s) { return static_cast<int64_t>(s * 1e9); }
 
+/// Where this layer's log lines go when no sink is given: spdlog's default
+/// logger in gaze_dds (the services and tools), nowhere in the application
+/// SDK's gaze_client (an application's output stays its own; it passes a log
+/// callback to see them). Defined once per library (log_spdlog.cpp, log_none.cpp).
+LogSink* default_log_sink();
+
 /// Refuses to run without a project Cyclone configuration: the default one
-/// multicasts on the main interface. Throws with the reason.
-void require_cyclone_config(bool required);
+/// multicasts on the main interface. Throws with the reason; when not
+/// required, warns on `log` instead.
+void require_cyclone_config(bool required, LogSink* log = default_log_sink());
 
 /// Counters of one reader or writer, filled by its listener (DDS threads) and
 /// read by the service and the monitor. Cumulative since creation.
@@ -51,6 +59,7 @@ struct EntityCounters {
   std::atomic<int32_t> matched{0};              ///< publications/subscriptions matched now
   std::atomic<int64_t> last_liveliness_change_ns{0};
   std::atomic<int64_t> last_log_ns{0};          ///< rate limit of the log lines
+  LogSink* log = nullptr;                       ///< the participant's sink (null: none)
   void fill(gaze_msgs_TopicHealth& h) const;
 };
 
@@ -83,8 +92,12 @@ class Participant {
   /// domain) as robot `robot_id` (or GAZE_ROBOT_ID when set; system.robot_id
   /// of the configuration; tools and tests without one: the shipped default):
   /// one publisher and one subscriber in its partition, for every endpoint.
-  /// Throws DdsError for a bad GAZE_DDS_DOMAIN or GAZE_ROBOT_ID.
-  Participant(const std::string& service_name, int domain_id, const std::string& robot_id = kDefaultRobotId);
+  /// Throws DdsError for a bad GAZE_DDS_DOMAIN or GAZE_ROBOT_ID. Its log
+  /// lines (and its endpoints') go to `log` (null: none). With
+  /// environment_overrides false, domain_id and robot_id are used as given
+  /// (the application SDK resolves them itself).
+  Participant(const std::string& service_name, int domain_id, const std::string& robot_id = kDefaultRobotId,
+              LogSink* log = default_log_sink(), bool environment_overrides = true);
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
@@ -93,6 +106,8 @@ class Participant {
   dds_entity_t subscriber() const { return subscriber_; }
   const std::string& service() const { return service_; }
   const std::string& robot_id() const { return robot_id_; }
+  LogSink* log_sink() const { return log_; }
+  int domain_id() const { return domain_id_; }  ///< the domain joined
   /// Topic of the given type; the same name is created once per participant.
   dds_entity_t topic(const dds_topic_descriptor_t* desc, const char* name);
 
@@ -101,6 +116,8 @@ class Participant {
   dds_entity_t publisher_ = 0, subscriber_ = 0;
   std::string service_;
   std::string robot_id_;
+  LogSink* log_ = nullptr;
+  int domain_id_ = 0;
   std::vector<std::pair<std::string, dds_entity_t>> topics_;
 };
 
