@@ -30,6 +30,8 @@ PACKAGES=(
   iproute2 nftables
   # plots
   python3 python3-matplotlib
+  # the Python client (module gaze over libgaze_client: pybind11 and the Python headers)
+  python3-dev python3-pybind11
   # fuzzing and sanitizers (scripts/run-fuzz.sh: libFuzzer, ASan, UBSan)
   clang-14 libclang-rt-14-dev
   # the monitor's web view: its HTTP server (civetweb, also under prometheus-cpp's exporter) and

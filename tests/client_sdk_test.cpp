@@ -183,7 +183,9 @@ TEST(ClientSdk, EveryEventReachesNextEventAfterTheWaits) {
   }
   // In order: event_seq increases per controller.
   for (size_t i = 1; i < got.size(); ++i) {
-    if (got[i].controller_id == got[i - 1].controller_id) EXPECT_GT(got[i].event_seq, got[i - 1].event_seq);
+    if (got[i].controller_id == got[i - 1].controller_id) {
+      EXPECT_GT(got[i].event_seq, got[i - 1].event_seq);
+    }
   }
 }
 

@@ -109,12 +109,8 @@ struct EventIterator {
   double timeout_s;
 };
 
-}  // namespace
-
-PYBIND11_MODULE(gaze, m) {
-  m.doc() = "The gaze controller's Python client (gaze::Client): goals and events over Cyclone DDS";
-  py::register_exception<std::runtime_error>(m, "Error");
-
+/// The value types: Outcome, Result, Event, Status, the event iterator.
+void bind_types(py::module_& m) {
   py::enum_<Client::Outcome>(m, "Outcome")
       .value("ACCEPTED", Client::Outcome::kAccepted)
       .value("DONE", Client::Outcome::kDone)
@@ -176,8 +172,11 @@ PYBIND11_MODULE(gaze, m) {
         if (!e) throw py::stop_iteration();
         return *e;
       });
+}
 
-  py::class_<Client, ClientHolder>(m, "Client")
+/// Client(...) with the ClientOptions as keywords.
+void bind_client_init(py::class_<Client, ClientHolder>& cls) {
+  cls
       .def(py::init([](const std::optional<std::string>& config, const std::optional<std::string>& model,
                        std::optional<int> domain, const std::optional<std::string>& robot_id, uint32_t client_id,
                        const std::optional<std::function<void(std::string, std::string)>>& log, const std::string& log_level) {
@@ -206,18 +205,12 @@ PYBIND11_MODULE(gaze, m) {
            py::arg("robot_id") = py::none(), py::arg("client_id") = 0, py::arg("log") = py::none(),
            py::arg("log_level") = "info",
            "Finds the configuration ($GAZE_CONFIG, the installed share/gaze, ...), checks CYCLONEDDS_URI, joins "
-           "the DDS domain ($GAZE_DDS_DOMAIN or the configuration's). gaze.Error if it cannot.")
-      .def_property_readonly("client_id", &Client::client_id)
-      .def_property_readonly("config_path", &Client::config_path)
-      .def_property_readonly("domain", &Client::domain_id)
-      .def_property_readonly("robot_id", &Client::robot_id)
-      .def_property_readonly("joint_names", &Client::joint_names)
-      .def("wait_for_controller", [](Client& c, double timeout_s) {
-             bool found = false;
-             in_slices(timeout_s, [&](double slice) { return found = c.wait_for_controller(slice); });
-             return found;
-           }, py::arg("timeout") = 3.0)
-      .def("look_at",
+           "the DDS domain ($GAZE_DDS_DOMAIN or the configuration's). gaze.Error if it cannot.");
+}
+
+/// The goals.
+void bind_goals(py::class_<Client, ClientHolder>& cls) {
+  cls.def("look_at",
            [](Client& c, double x, double y, double z, const std::string& frame, const py::object& lock, double speed,
               double time, double tolerance, double dwell, std::optional<bool> saccades) {
              if (frame != "base" && frame != "world") throw py::value_error("frame: expected 'base' or 'world', got '" + frame + "'");
@@ -248,7 +241,21 @@ PYBIND11_MODULE(gaze, m) {
              return sent(c, c.home(goal_options(c, lock, 0, 0, tolerance, 0, {})));
            },
            py::kw_only(), py::arg("lock") = py::none(), py::arg("tolerance") = 0.0, "the comfortable posture, straight ahead")
-      .def("relax", [](Client& c) { return sent(c, c.relax()); }, "zero command: the head stays where it is")
+      .def("relax", [](Client& c) { return sent(c, c.relax()); }, "zero command: the head stays where it is");
+}
+
+/// Identity, waits, status and events.
+void bind_waits(py::class_<Client, ClientHolder>& cls) {
+  cls.def_property_readonly("client_id", &Client::client_id)
+      .def_property_readonly("config_path", &Client::config_path)
+      .def_property_readonly("domain", &Client::domain_id)
+      .def_property_readonly("robot_id", &Client::robot_id)
+      .def_property_readonly("joint_names", &Client::joint_names)
+      .def("wait_for_controller", [](Client& cl, double timeout_s) {
+             bool found = false;
+             in_slices(timeout_s, [&](double slice) { return found = cl.wait_for_controller(slice); });
+             return found;
+           }, py::arg("timeout") = 3.0)
       .def("wait_accepted", [](Client& c, uint64_t seq, double t) { return wait(c, seq, t, false); }, py::arg("goal"),
            py::arg("timeout") = 3.0)
       .def("wait_motion_done", [](Client& c, uint64_t seq, double t) { return wait(c, seq, t, true); }, py::arg("goal"),
@@ -280,4 +287,16 @@ PYBIND11_MODULE(gaze, m) {
       .def_property_readonly("queued_events", &Client::queued_events)
       .def_property_readonly("dropped_events", &Client::dropped_events)
       .def("interrupt", &Client::interrupt);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(gaze, m) {
+  m.doc() = "The gaze controller's Python client (gaze::Client): goals and events over Cyclone DDS";
+  py::register_exception<std::runtime_error>(m, "Error");
+  bind_types(m);
+  py::class_<Client, ClientHolder> cls(m, "Client");
+  bind_client_init(cls);
+  bind_goals(cls);
+  bind_waits(cls);
 }
