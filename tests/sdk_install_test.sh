@@ -71,7 +71,7 @@ cmake --build "$tmp/build-examples" >"$tmp/examples-build.log" 2>&1 || { cat "$t
 exe="$tmp/build-examples/look_around"
 [ -x "$exe" ] || fail "no $exe"
 if readelf -d "$exe" | grep -E 'RUNPATH|RPATH' | grep -q "$build"; then fail "look_around's run path is the build tree"; fi
-ldd "$exe" | grep -q "$lib" || { ldd "$exe"; fail "look_around does not load $lib"; }
+ldd "$exe" | grep -q "=> $libdir/libgaze_client.so" || { ldd "$exe"; fail "look_around does not load $libdir/libgaze_client.so"; }
 echo "examples/look_around built against $prefix: $(stat -c %s "$exe") bytes"
 PKG_CONFIG_PATH="$libdir/pkgconfig" pkg-config --exists gaze_client || fail "pkg-config gaze_client"
 # shellcheck disable=SC2046
@@ -89,7 +89,7 @@ unset GAZE_CONFIG GAZE_MODEL GAZE_ROBOT_ID
 launcher=$!
 up=0
 for _ in $(seq 60); do
-  if "$prefix/bin/gazectl" status --connect-timeout 1 >/dev/null 2>&1; then up=1; break; fi
+  if "$prefix/bin/gazectl" --connect-timeout 1 status >/dev/null 2>&1; then up=1; break; fi
   kill -0 "$launcher" 2>/dev/null || break
   sleep 0.5
 done

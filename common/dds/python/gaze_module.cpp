@@ -28,6 +28,12 @@ namespace {
 
 using gaze::Client;
 
+/// gaze.Error: the client could not start, or a goal was not sent (not every
+/// std::runtime_error: pybind11's StopIteration is one).
+struct ClientError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 /// The goal options, by keyword.
 gaze::GoalOptions goal_options(const Client& c, const py::object& lock, double speed, double time, double tolerance,
                                double dwell, const std::optional<bool>& saccades) {
@@ -54,7 +60,7 @@ gaze::GoalOptions goal_options(const Client& c, const py::object& lock, double s
 
 /// A goal's sequence number, or gaze.Error when it was not sent.
 uint64_t sent(const Client& c, uint64_t seq) {
-  if (seq == 0) throw std::runtime_error("goal not sent: " + c.error());
+  if (seq == 0) throw ClientError("goal not sent: " + c.error());
   return seq;
 }
 
@@ -198,7 +204,7 @@ void bind_client_init(py::class_<Client, ClientHolder>& cls) {
                };
              }
              ClientHolder c(new Client(o));
-             if (!c->ok()) throw std::runtime_error(c->error());
+             if (!c->ok()) throw ClientError(c->error());
              return c;
            }),
            py::arg("config") = py::none(), py::arg("model") = py::none(), py::arg("domain") = py::none(),
@@ -293,7 +299,7 @@ void bind_waits(py::class_<Client, ClientHolder>& cls) {
 
 PYBIND11_MODULE(gaze, m) {
   m.doc() = "The gaze controller's Python client (gaze::Client): goals and events over Cyclone DDS";
-  py::register_exception<std::runtime_error>(m, "Error");
+  py::register_exception<ClientError>(m, "Error");
   bind_types(m);
   py::class_<Client, ClientHolder> cls(m, "Client");
   bind_client_init(cls);
