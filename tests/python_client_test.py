@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The Python client (module gaze) against the running system (tests/sdk_install_test.sh
 starts it from the installed prefix). Every call of the module: look_at, look_at_angles,
-track, hold, home, relax, wait_accepted, wait_motion_done, status, events as an iterator,
+look_at_pixel, track, hold, home, relax, wait_accepted, wait_motion_done, status, events as an iterator,
 on_event, locks by name, gaze.Error. The goal in force is also read with the installed
 gazectl (another client, another process) as the reference for what the module sent.
 usage: python_client_test.py GAZECTL
@@ -66,6 +66,11 @@ try:
     check(False, "an unknown joint name raises ValueError")
 except ValueError as e:
     check("nose" in str(e), f"an unknown joint name raises ValueError ({e})")
+px = head.look_at_pixel(320.0, 240.0, 1.0)
+check(head.wait_motion_done(px, 10.0).outcome == gaze.Outcome.DONE, "look_at_pixel at the image centre, 1 m: done")
+out = head.look_at_pixel(5000.0, 240.0, 1.0)
+ro = head.wait_accepted(out, 3.0)
+check(ro.outcome == gaze.Outcome.REJECTED and ro.reason == "pixel outside the image", f"a pixel outside the image: {ro}")
 h = head.hold()
 check(head.wait_accepted(h, 3.0).outcome == gaze.Outcome.ACCEPTED, "hold accepted")
 hm = head.home()
@@ -74,12 +79,12 @@ t = head.track(0)
 check(head.wait_accepted(t, 3.0).outcome == gaze.Outcome.ACCEPTED, "track(0) accepted")
 check(gazectl_goal().get("mode") == "TRACK_TARGET", "gazectl status sees TRACK_TARGET")
 
-sent = [g, a, bad, lk, h, hm, t]
+sent = [g, a, bad, lk, px, out, h, hm, t]
 events = list(head.events(timeout=0.5))
 mine = [e for e in events if e.mine]
 for seq in sent:
     types = [e.type for e in mine if e.goal_seq == seq]
-    answer = "GOAL_REJECTED" if seq == bad else "GOAL_ACCEPTED"
+    answer = "GOAL_REJECTED" if seq in (bad, out) else "GOAL_ACCEPTED"
     check(answer in types, f"goal {seq}: {answer} reached the iterator after the waits ({types})")
 check(all(e.client_id == head.client_id for e in mine), "mine events carry this client's id")
 check(all(not e.mine for e in events if e.client_id != head.client_id), "other events are not mine")

@@ -70,8 +70,10 @@ cmake -S "$tmp/examples" -B "$tmp/build-examples" -DCMAKE_PREFIX_PATH="$prefix" 
 cmake --build "$tmp/build-examples" >"$tmp/examples-build.log" 2>&1 || { cat "$tmp/examples-build.log"; fail "examples: build"; }
 exe="$tmp/build-examples/look_around"
 [ -x "$exe" ] || fail "no $exe"
-if readelf -d "$exe" | grep -E 'RUNPATH|RPATH' | grep -q "$build"; then fail "look_around's run path is the build tree"; fi
-ldd "$exe" | grep -q "=> $libdir/libgaze_client.so" || { ldd "$exe"; fail "look_around does not load $libdir/libgaze_client.so"; }
+runpath=$(readelf -d "$exe" | grep -E 'RUNPATH|RPATH')
+if grep -qF "$build" <<<"$runpath"; then fail "look_around's run path is the build tree: $runpath"; fi
+loaded=$(ldd "$exe")  # (not piped into grep -q: with pipefail, ldd's SIGPIPE would fail the check)
+grep -q "=> $libdir/libgaze_client.so" <<<"$loaded" || { echo "$loaded"; fail "look_around does not load $libdir/libgaze_client.so"; }
 echo "examples/look_around built against $prefix: $(stat -c %s "$exe") bytes"
 PKG_CONFIG_PATH="$libdir/pkgconfig" pkg-config --exists gaze_client || fail "pkg-config gaze_client"
 # shellcheck disable=SC2046
@@ -107,7 +109,10 @@ run_example() {  # NAME COMMAND...: exit 0, both points, its events, nothing on 
   [ "$done_mine" = 2 ] || fail "$name: $done_mine MOTION_DONE events of its goals printed after the waits, expected 2"
   grep -q "^event GOAL_ACCEPTED .*(mine)" "$name.out" || fail "$name: no GOAL_ACCEPTED of its goals after the waits"
   [ ! -s "$name.err" ] || { cat "$name.err"; fail "$name: wrote to stderr (the library logs nothing unless asked)"; }
-  if grep -vE '^(look at|event|[0-9] of 2 points)' "$name.out" | grep -q .; then
+  local foreign
+  foreign=$(grep -vE '^(look at|event|[0-9] of 2 points)' "$name.out")
+  if [ -n "$foreign" ]; then
+    echo "$foreign"
     fail "$name: printed lines of its own making only expected"
   fi
 }

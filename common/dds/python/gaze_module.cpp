@@ -234,6 +234,23 @@ void bind_goals(py::class_<Client, ClientHolder>& cls) {
            py::arg("pan"), py::arg("tilt"), py::arg("relative") = false, py::kw_only(), py::arg("lock") = py::none(),
            py::arg("speed") = 0.0, py::arg("time") = 0.0, py::arg("tolerance") = 0.0, py::arg("dwell") = 0.0,
            py::arg("saccades") = py::none(), "point the camera axis at pan, tilt [rad]")
+      .def("look_at_pixel",
+           [](Client& cl, double u, double v, double depth, const py::object& lock, double speed, double time,
+              double tolerance, double dwell, std::optional<bool> saccades) {
+             return sent(cl, cl.look_at_pixel(u, v, depth, goal_options(cl, lock, speed, time, tolerance, dwell, saccades)));
+           },
+           py::arg("u"), py::arg("v"), py::arg("depth"), py::kw_only(), py::arg("lock") = py::none(),
+           py::arg("speed") = 0.0, py::arg("time") = 0.0, py::arg("tolerance") = 0.0, py::arg("dwell") = 0.0,
+           py::arg("saccades") = py::none(), "look at what the camera sees at pixel (u, v) [px] at depth [m]")
+      .def("look_at_stereo_pixels",
+           [](Client& cl, double ul, double vl, double ur, double vr, const py::object& lock, double speed, double time,
+              double tolerance, double dwell, std::optional<bool> saccades) {
+             return sent(cl, cl.look_at_stereo_pixels(ul, vl, ur, vr,
+                                                      goal_options(cl, lock, speed, time, tolerance, dwell, saccades)));
+           },
+           py::arg("ul"), py::arg("vl"), py::arg("ur"), py::arg("vr"), py::kw_only(), py::arg("lock") = py::none(),
+           py::arg("speed") = 0.0, py::arg("time") = 0.0, py::arg("tolerance") = 0.0, py::arg("dwell") = 0.0,
+           py::arg("saccades") = py::none(), "look at a rectified stereo pixel pair [px] (depth from the disparity)")
       .def("track",
            [](Client& c, uint32_t target, const py::object& lock, double speed, double tolerance, std::optional<bool> saccades) {
              return sent(c, c.track(target, goal_options(c, lock, speed, 0.0, tolerance, 0.0, saccades)));
