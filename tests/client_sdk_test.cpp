@@ -98,7 +98,7 @@ std::pair<uint32_t, uint64_t> key(const gaze_msgs_GazeEvent& e) { return {e.cont
 std::pair<uint32_t, uint64_t> key(const Event& e) { return {e.controller_id, e.event_seq}; }
 
 TEST(ClientSdk, StartFailuresAreReportedNotThrownAndNothingIsLogged) {
-  testing::use_loopback_domain(84);
+  testing::use_loopback_domain(83);
   std::vector<std::string> lines;
   ClientOptions o;
   o.config_path = "/nonexistent/gaze.yaml";
@@ -116,13 +116,13 @@ TEST(ClientSdk, StartFailuresAreReportedNotThrownAndNothingIsLogged) {
   Client no_uri(options());
   EXPECT_FALSE(no_uri.ok());
   EXPECT_NE(no_uri.error().find("CYCLONEDDS_URI"), std::string::npos) << no_uri.error();
-  testing::use_loopback_domain(84);
+  testing::use_loopback_domain(83);
   // A bad GAZE_DDS_DOMAIN is an error, not an exception.
   setenv("GAZE_DDS_DOMAIN", "999", 1);
   Client bad_domain(options());
   EXPECT_FALSE(bad_domain.ok());
   EXPECT_NE(bad_domain.error().find("GAZE_DDS_DOMAIN"), std::string::npos) << bad_domain.error();
-  testing::use_loopback_domain(84);
+  testing::use_loopback_domain(83);
   // GAZE_CONFIG is used when no path is given; a good start logs nothing without a callback
   // (the test's output is not checked here: tests/sdk_install_test.sh checks the example's).
   setenv("GAZE_CONFIG", "/nonexistent/from_env.yaml", 1);
@@ -131,7 +131,7 @@ TEST(ClientSdk, StartFailuresAreReportedNotThrownAndNothingIsLogged) {
   EXPECT_NE(from_env.error().find("/nonexistent/from_env.yaml"), std::string::npos) << from_env.error();
   Client good(options());
   ASSERT_TRUE(good.ok()) << good.error();
-  EXPECT_EQ(good.domain_id(), 84);
+  EXPECT_EQ(good.domain_id(), 83);
   EXPECT_EQ(good.joint_names().size(), 6u);
   std::string why;
   EXPECT_EQ(good.lock_mask({"neck"}, &why), 0b001111u);

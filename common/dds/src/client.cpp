@@ -237,19 +237,29 @@ struct Client::Impl {
       if (k < 16) break;
     }
     if (status_reader->take_newest(last_status)) have_status = true;
-    for (const gaze_msgs_GazeEvent& e : fresh) {
+    for (size_t i = 0; i < fresh.size(); ++i) {
       ++taken;
-      if (callback) {
-        callback(to_event(e));
+      if (!callback) {
+        queue(fresh[i]);
         continue;
       }
-      if (events.size() >= kMaxQueuedEvents) {
-        events.pop_front();
-        ++dropped;
+      try {
+        callback(to_event(fresh[i]));
+      } catch (...) {
+        // The application's exception goes to it; the events after this one stay queued.
+        for (size_t j = i + 1; j < fresh.size(); ++j) queue(fresh[j]);
+        throw;
       }
-      events.push_back(e);
     }
     return taken;
+  }
+
+  void queue(const gaze_msgs_GazeEvent& e) {
+    if (events.size() >= kMaxQueuedEvents) {
+      events.pop_front();
+      ++dropped;
+    }
+    events.push_back(e);
   }
 
   uint64_t send(GazeGoal g) {

@@ -138,6 +138,7 @@ class Client {
   /// gaze::dds::DdsError; logs to the DDS layer's default sink.
   explicit Client(const GazeConfig& config, uint32_t client_id = 0);
   ~Client();
+  /// Movable; a moved-from Client may only be destroyed or assigned to.
   Client(Client&&) noexcept;
   Client& operator=(Client&&) noexcept;
   Client(const Client&) = delete;
