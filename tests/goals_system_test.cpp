@@ -257,7 +257,10 @@ TEST(GoalsSystem, HostileGoalsAreRejectedAndNeverMoveTheHead) {
     if (e.type == gaze_msgs_EVENT_GOAL_REJECTED && (e.client_id == 5 || e.client_id == 0)) {
       got[e.goal_seq] = static_cast<GoalRejectReason>(e.reason);
     }
-    ASSERT_NE(e.type, gaze_msgs_EVENT_GOAL_ACCEPTED) << "a hostile goal was accepted: " << e.text;
+    // (The client's own events come too: its waits take none, docs/GOALS.md "Events".)
+    if (e.client_id == 5 || e.client_id == 0) {
+      ASSERT_NE(e.type, gaze_msgs_EVENT_GOAL_ACCEPTED) << "a hostile goal was accepted: " << e.text;
+    }
   }
   for (auto& c : cases) {
     if (c.second == GoalRejectReason::kUnknownMode || c.second == GoalRejectReason::kUnknownFrame) {
