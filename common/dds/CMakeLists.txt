@@ -75,11 +75,13 @@ if(pybind11_FOUND AND Python3_FOUND)
   pybind11_add_module(gaze_python python/gaze_module.cpp)
   set_target_properties(gaze_python PROPERTIES OUTPUT_NAME gaze LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
   target_link_libraries(gaze_python PRIVATE gaze_client)
-  set(GAZE_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages" CACHE STRING
+  # Debian's layout (on sys.path for the prefix /usr), whatever the multiarch library folder.
+  set(GAZE_PYTHON_INSTALL_DIR "lib/python3/dist-packages" CACHE STRING
       "where cmake --install puts the Python module gaze (relative to the prefix)")
   file(RELATIVE_PATH _gaze_py_to_lib "/p/${GAZE_PYTHON_INSTALL_DIR}" "/p/${CMAKE_INSTALL_LIBDIR}")
   set_target_properties(gaze_python PROPERTIES INSTALL_RPATH "$ORIGIN/${_gaze_py_to_lib}")
   install(TARGETS gaze_python LIBRARY DESTINATION ${GAZE_PYTHON_INSTALL_DIR})
 else()
-  message(STATUS "pybind11 or the Python headers not found (python3-pybind11, python3-dev): no Python client")
+  message(WARNING "pybind11 or the Python headers not found (python3-pybind11, python3-dev: scripts/install-deps.sh): "
+                  "no Python client, and the CTest sdk.installed_client is not defined")
 endif()
