@@ -38,6 +38,10 @@ declare -A MUST_CATCH=(
   # The relative velocity of the egomotion feedforward with its sign flipped (common/src/egomotion_state.cpp).
   # The stereo front end poses the cameras at the newest joint state instead of the exposure midpoint's
   # (services/vision_gateway/stereo_pipeline.cpp): the cameras' motion since the exposure lands in the point.
+  # The application SDK's waits take every queued event (common/dds/src/client.cpp; the client before issue 23).
+  [WAITS_SWALLOW_EVENTS]='^ClientSdk\.EveryEventReachesNextEventAfterTheWaits$'
+  # The application SDK writes its log lines to stdout without a log callback (common/dds/src/client.cpp, log_none.cpp).
+  [CLIENT_LOGS_TO_STDOUT]='^ClientSdk\.StartFailuresAreReportedNotThrownAndNothingIsLogged$'
   [POSE_AT_NEWEST]='^StereoPipelineTest\.AFrameWhoseExposureTheJointStateDoesNotCoverIsRefused$|^StereoSystem\.TheRenderedLoopTracksThePaperTrajectory$'
   [EGOMOTION_SIGN]='^EgomotionClosedLoop\.StaticTargetTorsoYawFiveTimesLowerRms$|^EgomotionClosedLoop\.StaticTargetWalkFiveTimesLowerRms$|^EgomotionClosedLoop\.PaperTrajectoryWithBaseMotionOnBeatsOff$'
 )
@@ -51,8 +55,11 @@ declare -A TARGETS=(
   [RIGHT_PAN_HELD]='vergence_sim_test launcher_test'
   [EGOMOTION_SIGN]='egomotion_test'
   [POSE_AT_NEWEST]='stereo_pipeline_test stereo_system_test'
+  [WAITS_SWALLOW_EVENTS]='client_sdk_test'
+  [CLIENT_LOGS_TO_STDOUT]='client_sdk_test'
 )
-ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN POSE_AT_NEWEST)
+ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN POSE_AT_NEWEST
+       WAITS_SWALLOW_EVENTS CLIENT_LOGS_TO_STDOUT)
 
 usage() { echo "usage: $0 [${ORDER[*]} | all | --check-patches]" >&2; exit 2; }
 

@@ -123,12 +123,33 @@ TEST(ClientSdk, StartFailuresAreReportedNotThrownAndNothingIsLogged) {
   EXPECT_FALSE(bad_domain.ok());
   EXPECT_NE(bad_domain.error().find("GAZE_DDS_DOMAIN"), std::string::npos) << bad_domain.error();
   testing::use_loopback_domain(83);
-  // GAZE_CONFIG is used when no path is given; a good start logs nothing without a callback
-  // (the test's output is not checked here: tests/sdk_install_test.sh checks the example's).
+  // GAZE_CONFIG is used when no path is given.
   setenv("GAZE_CONFIG", "/nonexistent/from_env.yaml", 1);
   Client from_env{ClientOptions{}};
   unsetenv("GAZE_CONFIG");
   EXPECT_NE(from_env.error().find("/nonexistent/from_env.yaml"), std::string::npos) << from_env.error();
+  // Without a log callback nothing reaches stdout or stderr (the process's
+  // own descriptors, redirected to a file while the client starts and waits).
+  const std::string captured = testing::test_dir("client_sdk_quiet") + "/out.txt";
+  fflush(stdout);
+  fflush(stderr);
+  const int saved_out = dup(1), saved_err = dup(2);
+  const int file = ::open(captured.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  dup2(file, 1);
+  dup2(file, 2);
+  {
+    Client quiet(options());
+    quiet.wait_for_controller(0.3);
+    quiet.wait_motion_done(quiet.look_at({1.0, 0.0, 0.0}), 0.2);
+  }
+  fflush(stdout);
+  fflush(stderr);
+  dup2(saved_out, 1);
+  dup2(saved_err, 2);
+  ::close(file);
+  ::close(saved_out);
+  ::close(saved_err);
+  EXPECT_EQ(testing::ProcessGroup::read_file(captured), "") << "the client wrote to stdout or stderr without being asked";
   Client good(options());
   ASSERT_TRUE(good.ok()) << good.error();
   EXPECT_EQ(good.domain_id(), 83);
