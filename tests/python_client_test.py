@@ -58,7 +58,8 @@ a = head.look_at_angles(0.2, 0.1)
 check(head.wait_motion_done(a, 10.0).outcome == gaze.Outcome.DONE, "look_at_angles(0.2, 0.1) done")
 bad = head.look_at(-1.0, 0.0, 0.0)
 rb = head.wait_accepted(bad, 3.0)
-check(rb.outcome == gaze.Outcome.REJECTED and rb.reason == "behind the head", f"a point behind the head: {rb} ({rb.reason})")
+check(rb.outcome == gaze.Outcome.REJECTED and rb.reason == "not in front of the head" and "behind the head" in rb.text,
+      f"a point behind the head: {rb} ({rb.reason})")
 lk = head.look_at(1.0, 0.1, 0.05, lock=["neck"])
 check(head.wait_motion_done(lk, 10.0).outcome == gaze.Outcome.DONE, "look_at with the neck locked (by name) done")
 try:
