@@ -14,6 +14,17 @@ target_include_directories(gaze_msgs PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 # Position-independent: also linked into the shared gaze_client.
 set_target_properties(gaze_msgs PROPERTIES LINKER_LANGUAGE C POSITION_INDEPENDENT_CODE ON)
 
+# The ROS 2 message types (idl/ros2/ros2_msgs.idl, rmw_cyclonedds's names and
+# layout) of the optional gaze_ros_bridge and its wire test only: no service of
+# the control loop links them. NO_TYPE_INFO: like rmw_cyclonedds, no XTypes
+# type information in discovery (ROS 2 matches by type name).
+idlc_generate(TARGET ros2_msgs_idl FILES ${PROJECT_SOURCE_DIR}/idl/ros2/ros2_msgs.idl NO_TYPE_INFO
+              WARNINGS no-implicit-extensibility)
+add_library(ros2_msgs STATIC)
+target_link_libraries(ros2_msgs PRIVATE ros2_msgs_idl PUBLIC CycloneDDS::ddsc)
+target_include_directories(ros2_msgs PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+set_target_properties(ros2_msgs PROPERTIES LINKER_LANGUAGE C)
+
 # The sources the services' layer and the application SDK share; each library
 # adds where the DDS layer's log lines go by default (log_spdlog.cpp: spdlog;
 # log_none.cpp: nowhere).
