@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package this project needs, and the npm modules of
-# the monitor's web view (services/gaze_monitor/web: npm ci from its lock file).
+# the monitor's web view (services/gaze_monitor/web) and of the ROS 2 wire test
+# (tests/ros2_wire): npm ci from their lock files.
 # Idempotent: what is already present is skipped, so a second run does no
 # network access. Used by both README commands (scripts/run-demo.sh and
 # scripts/run-tests.sh).
@@ -58,13 +59,18 @@ fi
 
 web_modules() {
   # npm ci: exactly the locked versions; again only when the lock file changed.
-  local web
-  web="$(cd "$(dirname "$0")/.." && pwd)/services/gaze_monitor/web"
-  if [ ! -f "$web/node_modules/.package-lock.json" ] || ! cmp -s "$web/package-lock.json" "$web/node_modules/.gaze-lock"; then
-    echo "install-deps: npm ci --prefix $web"
-    npm ci --prefix "$web" --no-audit --no-fund --loglevel=error
-    cp "$web/package-lock.json" "$web/node_modules/.gaze-lock"
-  fi
+  # The web view's modules, and the independent ROS 2 decoders of the
+  # gaze_ros_bridge wire test (tests/ros2_wire: @foxglove/rosmsg2-serialization,
+  # @foxglove/rosmsg, @foxglove/rosmsg-msgs-common).
+  local root web
+  root="$(cd "$(dirname "$0")/.." && pwd)"
+  for web in "$root/services/gaze_monitor/web" "$root/tests/ros2_wire"; do
+    if [ ! -f "$web/node_modules/.package-lock.json" ] || ! cmp -s "$web/package-lock.json" "$web/node_modules/.gaze-lock"; then
+      echo "install-deps: npm ci --prefix $web"
+      npm ci --prefix "$web" --no-audit --no-fund --loglevel=error
+      cp "$web/package-lock.json" "$web/node_modules/.gaze-lock"
+    fi
+  done
 }
 
 if [ ${#missing[@]} -eq 0 ]; then

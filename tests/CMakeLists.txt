@@ -86,7 +86,7 @@ add_test(NAME MutationPatches.ApplyToTheTree COMMAND bash ${PROJECT_SOURCE_DIR}/
 
 # Tests of the distributed system (multi-process on the loopback Cyclone
 # configuration), one CMake fragment per area.
-foreach(_frag deps_tests dds_tests sdk_tests vision_tests calib_tests locate_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests deploy_tests)
+foreach(_frag deps_tests dds_tests sdk_tests vision_tests calib_tests locate_tests monitor_tests system_tests fault_tests fuzz_tests security_tests netns_tests deploy_tests ros2_tests)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${_frag}.cmake OPTIONAL)
 endforeach()
 

@@ -68,6 +68,10 @@ RosWriter::RosWriter(dds::Participant& p, const dds_topic_descriptor_t* desc, co
   spec.history_depth = kind == RosQosKind::kDefault ? 10 : 1;
   spec.transient_local = kind == RosQosKind::kLatchedLatest;
   dds_qos_t* qos = dds::make_qos(spec);
+  // XCDR1 only, said explicitly: Cyclone would otherwise announce XCDR1 and
+  // XCDR2 (it writes the first); a ROS 2 reader accepts XCDR1 (rmw_cyclonedds).
+  const dds_data_representation_id_t xcdr1[] = {DDS_DATA_REPRESENTATION_XCDR1};
+  dds_qset_data_representation(qos, 1, xcdr1);
   const dds_entity_t topic = p.topic(desc, dds_topic.c_str());
   // On the participant: its implicit publisher, with no partition (ROS 2's),
   // not the robot partition of the participant's own publisher.

@@ -1,0 +1,16 @@
+# gaze_ros_bridge on the wire (tests/ros2_wire_test.cpp): servo_gateway and the
+# bridge on DDS domain 95, the payloads of rt/<ns>/joint_states and
+# rt/<ns>/robot_description decoded by npm's @foxglove/rosmsg2-serialization
+# (tests/ros2_wire/decode.js, modules from tests/ros2_wire/package-lock.json,
+# installed by scripts/install-deps.sh); discovery's topic and type names.
+if(TARGET gaze_ros_bridge AND TARGET servo_gateway)
+  add_executable(ros2_wire_test ros2_wire_test.cpp)
+  target_link_libraries(ros2_wire_test PRIVATE gaze_dds ros2_msgs GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(ros2_wire_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}" GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(ros2_wire_test gaze_ros_bridge servo_gateway)
+  gtest_discover_tests(ros2_wire_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "ros2."
+                       PROPERTIES TIMEOUT 120 RESOURCE_LOCK gaze_dds_domain_95
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+endif()
