@@ -12,7 +12,11 @@
 #   - gaze_controller and gazectl do not link gaze_simulator (the product's
 #     controller runs no simulated hardware); gaze_core links neither
 #     gaze_simulator nor gaze_metrics (BUILD/link-deps.txt, written by cmake:
-#     tests/deps_tests.cmake).
+#     tests/deps_tests.cmake);
+#   - no library or service of the control loop (gaze_dds, gaze_client,
+#     gaze_controller, servo_gateway, vision_gateway, gaze_monitor) links the
+#     ROS 2 types (ros2_msgs) or the bridge (gaze_ros_bridge_lib): the bridge
+#     is optional (docs/ROS2.md).
 #   scripts/check-deps.sh [BUILD_DIR]
 # Exit 0: all rules hold; 1: a rule is broken (each violation printed).
 set -uo pipefail
@@ -74,7 +78,7 @@ opencv='opencv2/[^">]*|gaze/vision/[^">]*'
 forbid "$opencv" "the core includes OpenCV or the vision library" common/include common/src
 forbid "$opencv" "the run metrics or the simulator include OpenCV" common/metrics common/sim
 forbid "$opencv" "a service outside the vision side includes OpenCV" services/gaze_controller services/servo_gateway \
-  services/gaze_monitor services/gazectl services/gaze_sim services/gaze_sim_base
+  services/gaze_monitor services/gazectl services/gaze_sim services/gaze_sim_base services/gaze_ros_bridge
 forbid "$sim_headers" "the core includes a simulator header (common/sim)" common/include common/src
 forbid "$metrics_headers" "the core includes a run-metrics header (common/metrics)" common/include common/src
 forbid "$middleware" "the run metrics include middleware" common/metrics
@@ -107,6 +111,11 @@ if [ -n "$build" ]; then
     for t in gaze_core gaze_controller servo_gateway gaze_monitor gazectl gaze_sim; do
       for lib in gaze_vision gaze_vision_render opencv_core; do
         check_link "$t" "$lib" "OpenCV and the vision library are the vision side's only"
+      done
+    done
+    for t in gaze_dds gaze_client gaze_controller servo_gateway vision_gateway gaze_monitor; do
+      for lib in ros2_msgs gaze_ros_bridge_lib; do
+        check_link "$t" "$lib" "the ROS 2 bridge is optional: nothing of the control loop depends on it"
       done
     done
     for lib in gaze_dds spdlog::spdlog CLI11::CLI11 PkgConfig::LIBSYSTEMD gaze_simulator gaze_metrics; do

@@ -38,7 +38,7 @@ endfunction()
 set(_gaze_deps_text "")
 foreach(_t gaze_core gaze_metrics gaze_simulator gaze_dds gaze_client gaze_controller gazectl servo_gateway vision_gateway
            gaze_vision gaze_vision_render
-           gaze_monitor gaze_sim)
+           gaze_monitor gaze_sim gaze_ros_bridge)
   if(TARGET ${_t})
     _gaze_link_closure(${_t} _closure)
     list(JOIN _closure " " _closure_text)

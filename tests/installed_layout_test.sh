@@ -22,7 +22,7 @@ cmake --install "$build" --prefix "$prefix" >"$tmp/install.log" 2>&1 || { cat "$
 cfg="$prefix/share/gaze/config/gaze.yaml"
 [ -f "$cfg" ] || fail "$cfg not installed"
 mkdir -p "$tmp/work" && cd "$tmp/work" || fail "cd"
-for exe in gaze_sim gaze_sim_base gaze_controller servo_gateway vision_gateway gaze_monitor gazectl vision_udp_send; do
+for exe in gaze_sim gaze_sim_base gaze_controller servo_gateway vision_gateway gaze_monitor gazectl gaze_ros_bridge vision_udp_send; do
   [ -x "$prefix/bin/$exe" ] || fail "$prefix/bin/$exe not installed"
   v=$("$prefix/bin/$exe" --version 2>&1) || fail "$exe --version: status $?"
   [[ $v == "$exe (gaze_control) "* ]] || fail "$exe --version printed '$v'"
