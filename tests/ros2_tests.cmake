@@ -14,3 +14,11 @@ if(TARGET gaze_ros_bridge AND TARGET servo_gateway)
                        PROPERTIES TIMEOUT 120 RESOURCE_LOCK gaze_dds_domain_95
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endif()
+
+# The bridge's conversions alone (tests/ros_bridge_test.cpp): no DDS traffic.
+if(TARGET gaze_ros_bridge_lib)
+  add_executable(ros_bridge_test ros_bridge_test.cpp)
+  target_link_libraries(ros_bridge_test PRIVATE gaze_ros_bridge_lib GTest::gtest_main)
+  target_compile_definitions(ros_bridge_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(ros_bridge_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 TEST_PREFIX "ros2.")
+endif()

@@ -77,10 +77,16 @@ int main(int argc, char** argv) {
 
   gaze::service::setup_logging("gaze_ros_bridge", opt.log_level);
   const gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path, opt.model);
+  std::string ns;  // the robot id as a ROS namespace: a bad one is a configuration error (status 2)
+  try {
+    ns = gaze::ros_bridge::ros_namespace(gaze::dds::effective_robot_id(cfg.robot_id));
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 2;
+  }
   try {
     const std::string urdf = read_text(cfg.model.urdf_path);
-    gaze::dds::Participant participant("gaze_ros_bridge", cfg.services.dds.domain_id, cfg.robot_id);
-    const std::string ns = gaze::ros_bridge::ros_namespace(participant.robot_id());
+    gaze::dds::Participant participant("gaze_ros_bridge", cfg.services.dds.domain_id, ns);
     gaze::dds::QosSpec js_qos = gaze::dds::system_qos(cfg).joint_state;
     js_qos.history_depth = 16;  // every sample forwarded, not only the newest
     gaze::dds::Reader<gaze_msgs_JointState> reader(participant, gaze::dds::topic::kJointState, js_qos);

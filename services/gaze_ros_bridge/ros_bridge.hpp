@@ -17,7 +17,7 @@
 /// Failure reactions: a joint state with a joint count other than the URDF's,
 /// or a stamp outside ROS's Time (negative, past 2038), is not forwarded and
 /// is counted (rejected); a write that fails is counted. A robot id that is
-/// not a valid ROS name token fails start-up with the reason.
+/// not a valid ROS name token fails start-up with the reason (exit status 2).
 #include "gaze/dds/dds.hpp"
 #include "gaze/head_model.hpp"
 #include "ros2_msgs.h"
