@@ -43,6 +43,8 @@ declare -A MUST_CATCH=(
   # The application SDK writes its log lines to stdout without a log callback (common/dds/src/client.cpp, log_none.cpp).
   [CLIENT_LOGS_TO_STDOUT]='^ClientSdk\.StartFailuresAreReportedNotThrownAndNothingIsLogged$'
   [POSE_AT_NEWEST]='^StereoPipelineTest\.AFrameWhoseExposureTheJointStateDoesNotCoverIsRefused$|^StereoSystem\.TheRenderedLoopTracksThePaperTrajectory$'
+  # The wide-angle pair is never used (services/vision_gateway/stereo_pipeline.cpp): a target outside the narrow field is never seen.
+  [WIDE_IGNORED]='^StereoPipelineTest\.TheWidePairAcquiresWhatTheNarrowPairCannotSee$|^WidePairAcquisition\.AcquiresABallOutsideTheNarrowFieldAndHandsItOver$'
   [EGOMOTION_SIGN]='^EgomotionClosedLoop\.StaticTargetTorsoYawFiveTimesLowerRms$|^EgomotionClosedLoop\.StaticTargetWalkFiveTimesLowerRms$|^EgomotionClosedLoop\.PaperTrajectoryWithBaseMotionOnBeatsOff$'
 )
 # mutation -> the test executables to build (their services come as dependencies).
@@ -55,11 +57,12 @@ declare -A TARGETS=(
   [RIGHT_PAN_HELD]='vergence_sim_test launcher_test'
   [EGOMOTION_SIGN]='egomotion_test'
   [POSE_AT_NEWEST]='stereo_pipeline_test stereo_system_test'
+  [WIDE_IGNORED]='stereo_pipeline_test stereo_system_test'
   [WAITS_SWALLOW_EVENTS]='client_sdk_test'
   [CLIENT_LOGS_TO_STDOUT]='client_sdk_test'
 )
 ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN POSE_AT_NEWEST
-       WAITS_SWALLOW_EVENTS CLIENT_LOGS_TO_STDOUT)
+       WAITS_SWALLOW_EVENTS CLIENT_LOGS_TO_STDOUT WIDE_IGNORED)
 
 usage() { echo "usage: $0 [${ORDER[*]} | all | --check-patches]" >&2; exit 2; }
 
