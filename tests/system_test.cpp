@@ -48,6 +48,13 @@ long real_misses(const std::vector<std::vector<double>>& stamps_ns, double deadl
   return n;
 }
 
+/// The largest gap between consecutive stamps [ms].
+double max_gap_ms(const std::vector<std::vector<double>>& stamps_ns) {
+  double g = 0.0;
+  for (size_t i = 1; i < stamps_ns.size(); ++i) g = std::max(g, (stamps_ns[i][0] - stamps_ns[i - 1][0]) * 1e-6);
+  return g;
+}
+
 /// The counter of a service's endpoint in its last health snapshot taken before t_ns.
 double health_counter(const Db& db, const std::string& service, const std::string& topic, const std::string& counter,
                       double before_ns) {
@@ -310,7 +317,14 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
     const double dl_ctl = m * T, dl_obs = m * cfg.camera.period_s, lease = cfg.services.dds.liveliness_lease_s;
     // servo_gateway reads commands (its own activity: its joint-state stamps);
     // gaze_controller reads joint state and observations (its own: its wake-ups).
-    const long cmd_expl = real_misses(cmd_stamps, dl_ctl) + real_misses(js_stamps, dl_ctl);
+    // A best-effort command lost on the way (a dropped datagram, or one whose
+    // lifespan ran out) is a true miss too: it shows as a gap in the servo
+    // gateway's own arrival stamps (Cyclone's receive thread, the instant the
+    // reader's deadline restarts), whichever of the two gaps is the larger.
+    const auto rx_stamps = db.rows("SELECT servo_receive_time_ns FROM cycles WHERE owner = 1 AND "
+                                   "servo_receive_time_ns > 0 ORDER BY cycle");
+    const long cmd_expl = std::max(real_misses(cmd_stamps, dl_ctl), real_misses(rx_stamps, dl_ctl)) +
+                          real_misses(js_stamps, dl_ctl);
     const long js_expl = real_misses(js_stamps, dl_ctl) + real_misses(wake_stamps, dl_ctl);
     // (The vision gateway stops first, at its --duration: the controller's
     // reader then rightly misses the deadline until the end, counted too.)
@@ -329,6 +343,16 @@ TEST(System, PaperTrajectoryEndToEndMatchesTheInProcessSimulator) {
                 "observation %.0f / %ld; liveliness lost: command %.0f / %ld, joint state %.0f / %ld\n",
                 cmd_missed, cmd_expl, js_missed, js_expl, obs_missed, obs_expl, cmd_lost, cmd_lease_expl, js_lost,
                 js_lease_expl);
+    std::printf("largest gaps: commands published %.1f ms, received by the servo gateway %.1f ms, joint states %.1f ms, "
+                "controller wake-ups %.1f ms (deadline %.1f ms)\n",
+                max_gap_ms(cmd_stamps), max_gap_ms(rx_stamps), max_gap_ms(js_stamps), max_gap_ms(wake_stamps), dl_ctl * 1e3);
+    if (cmd_missed > 0) {
+      const double first_ns = db.scalar("SELECT MIN(stamp_ns) FROM health WHERE service = 'servo_gateway' AND "
+                                        "topic = 'gaze/joint_command' AND deadline_missed > 0");
+      std::printf("the servo gateway's first command deadline miss was reported %.3f s after the first cycle's command "
+                  "(%.3f s before the last)\n",
+                  (first_ns - cmd_stamps.front()[0]) * 1e-9, (end_ns - first_ns) * 1e-9);
+    }
     // On a stalling machine the count is approximate (a stall of a reader's DDS
     // threads alone leaves no stamp in the recording): 50 % + 5 of slack then.
     auto slack = [quiet](long n) { return quiet ? 0.0 : 0.5 * static_cast<double>(n) + 5.0; };
