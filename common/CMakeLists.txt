@@ -8,6 +8,7 @@
 # gaze_core never includes or links the other two (tests/check-deps.sh).
 add_library(gaze_core STATIC
   src/head_model.cpp
+  src/urdf_tree.cpp
   src/kinematics.cpp
   src/target_estimator.cpp
   src/control_law.cpp

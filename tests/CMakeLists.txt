@@ -34,7 +34,8 @@ foreach(_gaze_test
     goal_manager_test
     motion_profile_test
     egomotion_state_test
-    goal_checker_test)
+    goal_checker_test
+    urdf_tree_test)
   add_executable(${_gaze_test} ${_gaze_test}.cpp)
   target_link_libraries(${_gaze_test} PRIVATE gaze_core GTest::gtest_main)
   if(_gaze_test IN_LIST _gaze_sim_users)

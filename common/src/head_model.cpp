@@ -1,5 +1,7 @@
 #include "gaze/head_model.hpp"
 
+#include "urdf_parse.hpp"
+
 #include <console_bridge/console.h>
 #include <urdf_parser/urdf_parser.h>
 
@@ -25,13 +27,7 @@ class CaptureHandler : public console_bridge::OutputHandler {
   std::string messages;
 };
 
-Eigen::Isometry3d to_isometry(const urdf::Pose& pose) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  const Eigen::Quaterniond r(pose.rotation.w, pose.rotation.x, pose.rotation.y, pose.rotation.z);
-  t.linear() = r.normalized().toRotationMatrix();
-  t.translation() = Eigen::Vector3d(pose.position.x, pose.position.y, pose.position.z);
-  return t;
-}
+using detail::to_isometry;
 
 const char* joint_type_name(int type) {
   switch (type) {
@@ -60,6 +56,31 @@ void validate_joint(const Joint& j, const std::string& source) {
 }
 
 }  // namespace
+
+namespace detail {
+
+urdf::ModelInterfaceSharedPtr parse_urdf(const std::string& xml, const std::string& source) {
+  // console_bridge's handler is process-global: serialise parsing.
+  static std::mutex parse_mutex;
+  std::lock_guard<std::mutex> lock(parse_mutex);
+  CaptureHandler capture;
+  console_bridge::OutputHandler* previous = console_bridge::getOutputHandler();
+  console_bridge::useOutputHandler(&capture);
+  urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
+  console_bridge::useOutputHandler(previous);
+  if (!model) throw ModelError(source + ": invalid URDF" + (capture.messages.empty() ? "" : ": " + capture.messages));
+  return model;
+}
+
+Eigen::Isometry3d to_isometry(const urdf::Pose& pose) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  const Eigen::Quaterniond r(pose.rotation.w, pose.rotation.x, pose.rotation.y, pose.rotation.z);
+  t.linear() = r.normalized().toRotationMatrix();
+  t.translation() = Eigen::Vector3d(pose.position.x, pose.position.y, pose.position.z);
+  return t;
+}
+
+}  // namespace detail
 
 HeadModel::HeadModel(std::vector<Joint> joints, const Eigen::Isometry3d& tip, std::string source)
     : joints_(std::move(joints)), tip_(tip), source_(std::move(source)) {
@@ -167,20 +188,7 @@ HeadModel HeadModel::from_urdf_file(const std::string& path, const std::string& 
 
 HeadModel HeadModel::from_urdf_string(const std::string& xml, const std::string& base_link,
                                       const std::string& camera_link, const std::string& source) {
-  urdf::ModelInterfaceSharedPtr urdf_model;
-  {
-    // console_bridge's handler is process-global: serialise parsing.
-    static std::mutex parse_mutex;
-    std::lock_guard<std::mutex> lock(parse_mutex);
-    CaptureHandler capture;
-    console_bridge::OutputHandler* previous = console_bridge::getOutputHandler();
-    console_bridge::useOutputHandler(&capture);
-    urdf_model = urdf::parseURDF(xml);
-    console_bridge::useOutputHandler(previous);
-    if (!urdf_model) {
-      throw ModelError(source + ": invalid URDF" + (capture.messages.empty() ? "" : ": " + capture.messages));
-    }
-  }
+  const urdf::ModelInterfaceSharedPtr urdf_model = detail::parse_urdf(xml, source);
   const auto base = urdf_model->getLink(base_link);
   if (!base) throw ModelError(source + ": base link '" + base_link + "' not found");
   auto link = urdf_model->getLink(camera_link);
