@@ -13,6 +13,7 @@
 // Skipped (with the reason) only where node or the npm modules are missing.
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
+#include "gaze/kinematics.hpp"
 #include "gaze/dds/topics.hpp"
 #include "ros2_msgs.h"
 #include "support/process.hpp"
@@ -21,6 +22,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -185,9 +187,19 @@ TEST(RosBridge, JointStatesAndRobotDescriptionDecodeWithTheFoxgloveRos2Decoder) 
   ASSERT_GE(js_cdr.size(), 200u);
 
   // What discovery announces: ROS 2's names, no partition, XCDR1.
-  ASSERT_EQ(announced.size(), 2u) << "publications on rt/: exactly the two topics";
-  EXPECT_EQ(announced.at(js_topic).type, "sensor_msgs::msg::dds_::JointState_");
-  EXPECT_EQ(announced.at(rd_topic).type, "std_msgs::msg::dds_::String_");
+  const std::map<std::string, std::string> expected_types = {
+      {js_topic, "sensor_msgs::msg::dds_::JointState_"},
+      {rd_topic, "std_msgs::msg::dds_::String_"},
+      {"rt/tf", "tf2_msgs::msg::dds_::TFMessage_"},
+      {"rt/tf_static", "tf2_msgs::msg::dds_::TFMessage_"},
+      {"rt/" + ns + "/target_point", "geometry_msgs::msg::dds_::PointStamped_"},
+      {"rt/" + ns + "/fixation_point", "geometry_msgs::msg::dds_::PointStamped_"},
+      {"rt/diagnostics", "diagnostic_msgs::msg::dds_::DiagnosticArray_"}};
+  ASSERT_EQ(announced.size(), expected_types.size()) << "publications on rt/: exactly the bridge's topics";
+  for (const auto& [topic, type] : expected_types) {
+    ASSERT_EQ(announced.count(topic), 1u) << topic << " not announced";
+    EXPECT_EQ(announced.at(topic).type, type) << topic;
+  }
   for (const auto& [topic, a] : announced) {
     EXPECT_TRUE(a.partitions.empty() || (a.partitions.size() == 1 && a.partitions[0].empty()))
         << topic << ": in a partition (ROS 2 uses none)";
@@ -219,6 +231,240 @@ TEST(RosBridge, JointStatesAndRobotDescriptionDecodeWithTheFoxgloveRos2Decoder) 
   const std::string out = dir + "/decode.out";
   const std::string command = "cd " + testing::source_dir() + "/tests/ros2_wire && timeout 60 node decode.js " + dir +
                               " > " + out + " 2>&1";
+  const int rc = std::system(command.c_str());
+  EXPECT_EQ(rc, 0) << ProcessGroup::read_file(out);
+  std::cout << ProcessGroup::read_file(out);
+}
+
+// Every payload of a topic in one file: [u32 little-endian length][payload]...
+void write_payloads(const std::string& path, const std::vector<std::vector<unsigned char>>& payloads) {
+  std::ofstream f(path, std::ios::binary);
+  for (const auto& b : payloads) {
+    const uint32_t n = static_cast<uint32_t>(b.size());
+    const unsigned char len[4] = {static_cast<unsigned char>(n), static_cast<unsigned char>(n >> 8),
+                                  static_cast<unsigned char>(n >> 16), static_cast<unsigned char>(n >> 24)};
+    f.write(reinterpret_cast<const char*>(len), 4);
+    f.write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
+  }
+}
+
+// A raw writer of a ROS 2 topic as `ros2 topic pub` makes one: reliable,
+// volatile, keep last 10, no partition, XCDR1.
+dds_entity_t ros_writer(dds::Participant& p, const dds_topic_descriptor_t* desc, const char* name) {
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 10);
+  const dds_data_representation_id_t xcdr1[] = {DDS_DATA_REPRESENTATION_XCDR1};
+  dds_qset_data_representation(q, 1, xcdr1);
+  const dds_entity_t w = dds_create_writer(p.id(), p.topic(desc, name), q, nullptr);
+  dds_delete_qos(q);
+  return w;
+}
+
+double angle_to(const HeadModel& head, const std::vector<double>& q, const Eigen::Vector3d& p_m) {
+  VecJ qq = VecJ::Zero(head.dof());
+  for (int i = 0; i < head.dof(); ++i) qq[i] = q[static_cast<size_t>(i)];
+  KinematicsData k;
+  forward_kinematics(head, qq, k);
+  const Eigen::Vector3d d = p_m - k.p_m;
+  return std::atan2(k.n.cross(d).norm(), k.n.dot(d));
+}
+
+// The whole system (simulated camera and head) with the bridge: tf and
+// tf_static composed by the independent decoder must give the core's
+// forward kinematics at each joint state; target_point and fixation_point
+// carry the controller's figures and the target is where the truth is;
+// /diagnostics names every service, OK while it runs and STALE after a
+// kill -9; look_at points move the head there (judged by forward kinematics
+// of the servo's joint state), and a NaN, an unknown frame and a point
+// behind the head are refused with the head left where it was.
+TEST(RosBridge, TfPointsDiagnosticsAndLookAtOnTheWholeSystem) {
+  if (const std::string why = missing_tools(); !why.empty()) GTEST_SKIP() << why;
+  constexpr int kSystemDomain = 96;
+  testing::use_loopback_domain(kSystemDomain);
+  const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+  const HeadModel& head = *cfg.head;
+  const int n = head.dof();
+  const dds::SystemQos qos = dds::system_qos(cfg);
+  dds::Participant participant("test", kSystemDomain);
+  dds::QosSpec js_qos = qos.joint_state;
+  js_qos.history_depth = 64;
+  js_qos.deadline_s = 0.0;
+  dds::Reader<gaze_msgs_JointState> ours(participant, dds::topic::kJointState, js_qos);
+  dds::QosSpec st_qos = qos.status;
+  st_qos.deadline_s = 0.0;
+  dds::Reader<gaze_msgs_ControllerStatus> status(participant, dds::topic::kStatus, st_qos);
+  dds::Reader<gaze_msgs_TargetTruth> truth(participant, dds::topic::kTruth, qos.truth);
+  const std::string ns = cfg.robot_id;
+  const dds_entity_t tf = ros_reader(participant, &tf2_msgs_msg_dds__TFMessage__desc, "rt/tf", false, 4096);
+  const dds_entity_t target = ros_reader(participant, &geometry_msgs_msg_dds__PointStamped__desc,
+                                         ("rt/" + ns + "/target_point").c_str(), false, 1024);
+  const dds_entity_t fixation = ros_reader(participant, &geometry_msgs_msg_dds__PointStamped__desc,
+                                           ("rt/" + ns + "/fixation_point").c_str(), false, 1024);
+  const dds_entity_t diag = ros_reader(participant, &diagnostic_msgs_msg_dds__DiagnosticArray__desc, "rt/diagnostics",
+                                       false, 256);
+  const dds_entity_t look_at = ros_writer(participant, &geometry_msgs_msg_dds__PointStamped__desc,
+                                          ("rt/" + ns + "/look_at").c_str());
+  ASSERT_GT(look_at, 0) << dds_strretcode(look_at);
+
+  ProcessGroup procs;
+  const std::string dir = testing::test_dir("ros2_system");
+  procs.start("servo_gateway", {GAZE_BIN_DIR "/servo_gateway"}, dir + "/servo.log");
+  procs.start("gaze_controller", {GAZE_BIN_DIR "/gaze_controller"}, dir + "/controller.log");
+  const size_t vision = procs.start("vision_gateway", {GAZE_BIN_DIR "/vision_gateway", "--source", "sim", "--trajectory",
+                                                       "static", "--min-readers", "1"},
+                                    dir + "/vision.log");
+  procs.start("gaze_ros_bridge", {GAZE_BIN_DIR "/gaze_ros_bridge", "--no-realtime"}, dir + "/bridge.log");
+  auto logs = [&] {
+    std::string s;
+    for (const char* f : {"bridge", "controller", "servo", "vision"}) {
+      s += std::string("---- ") + f + "\n" + ProcessGroup::read_file(dir + "/" + f + ".log");
+    }
+    return s;
+  };
+  dds_publication_matched_status_t pm{};
+  for (int i = 0; i < 1000 && pm.current_count < 1; ++i) {
+    std::this_thread::sleep_for(10ms);
+    dds_get_publication_matched_status(look_at, &pm);
+  }
+  ASSERT_EQ(pm.current_count, 1u) << "rt/" << ns << "/look_at has no reader\n" << logs();
+
+  std::vector<std::vector<unsigned char>> tf_cdr, target_cdr, fixation_cdr, diag_cdr;
+  nlohmann::json js_ref = nlohmann::json::array(), st_ref = nlohmann::json::array();
+  std::vector<double> q_now(static_cast<size_t>(n), 0.0);
+  Eigen::Vector3d truth_m = Eigen::Vector3d::Constant(std::nan(""));
+  auto pump = [&](std::chrono::milliseconds for_ms) {
+    const auto end = std::chrono::steady_clock::now() + for_ms;
+    while (std::chrono::steady_clock::now() < end) {
+      std::this_thread::sleep_for(5ms);
+      gaze_msgs_JointState s[16];
+      dds_sample_info_t si[16];
+      for (int got = 16; got == 16;) {
+        got = ours.take(s, si, 16);
+        for (int i = 0; i < got; ++i) {
+          VecJ q = VecJ::Zero(n);
+          for (int k = 0; k < n; ++k) q[k] = q_now[static_cast<size_t>(k)] = s[i].position_rad[k];
+          KinematicsData kin;
+          forward_kinematics(head, q, kin);
+          const Eigen::Quaterniond r(kin.T_base_cam.linear());
+          const Eigen::Vector3d t = kin.T_base_cam.translation();
+          js_ref.push_back({{"stamp_ns", std::to_string(s[i].stamp_ns)},
+                            {"t", {t.x(), t.y(), t.z()}},
+                            {"q", {r.x(), r.y(), r.z(), r.w()}}});
+        }
+      }
+      gaze_msgs_ControllerStatus st[8];
+      dds_sample_info_t sti[8];
+      for (int got = 8; got == 8;) {
+        got = status.take(st, sti, 8);
+        for (int i = 0; i < got; ++i) {
+          st_ref.push_back({{"stamp_ns", std::to_string(st[i].cycle_time_ns)},
+                            {"estimate", std::vector<double>(st[i].estimate_m, st[i].estimate_m + 3)},
+                            {"fixation", std::vector<double>(st[i].fixation_point_m, st[i].fixation_point_m + 3)}});
+        }
+      }
+      gaze_msgs_TargetTruth tr{};
+      if (truth.take_newest(tr)) truth_m = Eigen::Vector3d(tr.position_m[0], tr.position_m[1], tr.position_m[2]);
+      take_cdr(tf, tf_cdr);
+      take_cdr(target, target_cdr);
+      take_cdr(fixation, fixation_cdr);
+      take_cdr(diag, diag_cdr);
+    }
+  };
+  auto send = [&](const char* frame, double x, double y, double z) {
+    geometry_msgs_msg_dds__PointStamped_ m{};
+    m.header.frame_id = const_cast<char*>(frame);
+    m.header.stamp.sec = static_cast<int32_t>(dds::now_ns() / 1000000000LL);
+    m.point.x = x;
+    m.point.y = y;
+    m.point.z = z;
+    return dds_write(look_at, &m);
+  };
+  // How far the gaze turned between two joint states [rad] (the null-space
+  // self-motion may still move the joints without turning it).
+  auto gaze_turn_rad = [&](const std::vector<double>& a, const std::vector<double>& b) {
+    VecJ qa = VecJ::Zero(n), qb = VecJ::Zero(n);
+    for (int k = 0; k < n; ++k) qa[k] = a[static_cast<size_t>(k)], qb[k] = b[static_cast<size_t>(k)];
+    KinematicsData ka, kb;
+    forward_kinematics(head, qa, ka);
+    forward_kinematics(head, qb, kb);
+    return std::atan2(ka.n.cross(kb.n).norm(), ka.n.dot(kb.n));
+  };
+
+  pump(5000ms);  // tracking the static target
+  const size_t diag_running = diag_cdr.size();
+  ASSERT_TRUE(truth_m.allFinite()) << logs();
+
+  // look_at in the base frame: the head goes there (forward kinematics of the servo's state).
+  const Eigen::Vector3d p1(1.2, 0.35, 0.15);
+  ASSERT_EQ(send(cfg.model.base_link.c_str(), p1.x(), p1.y(), p1.z()), 0);
+  pump(2500ms);
+  const double err1 = angle_to(head, q_now, p1) * 180.0 / M_PI;
+  EXPECT_LT(err1, 1.0) << "look_at in " << cfg.model.base_link << "\n" << logs();
+
+  // look_at in the camera's own frame: 1.5 m ahead, 0.3 m left, 0.2 m up of where it looks now.
+  VecJ q_send = VecJ::Zero(n);
+  for (int k = 0; k < n; ++k) q_send[k] = q_now[static_cast<size_t>(k)];
+  KinematicsData kin;
+  forward_kinematics(head, q_send, kin);
+  const Eigen::Vector3d p_cam(1.5, 0.3, 0.2), p2 = kin.T_base_cam * p_cam;
+  ASSERT_EQ(send(cfg.model.camera_link.c_str(), p_cam.x(), p_cam.y(), p_cam.z()), 0);
+  pump(2500ms);
+  const double err2 = angle_to(head, q_now, p2) * 180.0 / M_PI;
+  EXPECT_LT(err2, 1.0) << "look_at in " << cfg.model.camera_link << "\n" << logs();
+
+  // Refused: not finite, an unknown frame, behind the head. The head stays.
+  const std::vector<double> q_before = q_now;
+  ASSERT_EQ(send(cfg.model.base_link.c_str(), std::nan(""), 0.0, 1.0), 0);
+  ASSERT_EQ(send("map", 1.0, 0.0, 0.0), 0);
+  ASSERT_EQ(send(cfg.model.base_link.c_str(), -1.5, 0.0, 0.0), 0);
+  pump(1500ms);
+  const double turn_deg = gaze_turn_rad(q_before, q_now) * 180.0 / M_PI;
+  EXPECT_LT(turn_deg, 0.3) << "the gaze turned on a refused look_at\n" << logs();
+  std::printf("look_at: base frame %.3f deg, camera frame %.3f deg off after 2.5 s; refused ones turned the gaze %.3f deg\n",
+              err1, err2, turn_deg);
+
+  // kill -9 of the vision gateway: its diagnostics go STALE.
+  procs.signal(vision, SIGKILL);
+  const size_t diag_killed = diag_cdr.size();
+  pump(5000ms);
+  // tf_static for a late joiner (transient local, keep last 1).
+  const dds_entity_t tf_static = ros_reader(participant, &tf2_msgs_msg_dds__TFMessage__desc, "rt/tf_static", true, 1);
+  std::vector<std::vector<unsigned char>> static_cdr;
+  for (int i = 0; i < 300 && static_cdr.empty(); ++i) {
+    std::this_thread::sleep_for(10ms);
+    take_cdr(tf_static, static_cdr);
+  }
+  const std::string bridge_log = ProcessGroup::read_file(dir + "/bridge.log");
+  procs.stop_all(3s);
+  ASSERT_EQ(static_cdr.size(), 1u) << "no tf_static for a late joiner\n" << bridge_log;
+
+  EXPECT_NE(bridge_log.find("look_at refused: point (nan"), std::string::npos) << bridge_log;
+  EXPECT_NE(bridge_log.find("look_at refused: unknown frame 'map'"), std::string::npos) << bridge_log;
+  EXPECT_NE(bridge_log.find("refused by the controller"), std::string::npos) << bridge_log;
+  ASSERT_GE(tf_cdr.size(), 1000u);
+  ASSERT_GE(target_cdr.size(), 200u);
+
+  // The independent decoder.
+  write_payloads(dir + "/tf_static.bin", static_cdr);
+  write_payloads(dir + "/tf.bin", tf_cdr);
+  write_payloads(dir + "/target.bin", target_cdr);
+  write_payloads(dir + "/fixation.bin", fixation_cdr);
+  write_payloads(dir + "/diag.bin", diag_cdr);
+  nlohmann::json expect;
+  expect["base_link"] = cfg.model.base_link;
+  expect["camera_link"] = cfg.model.camera_link;
+  expect["joint_states"] = js_ref;
+  expect["statuses"] = st_ref;
+  expect["truth"] = {truth_m.x(), truth_m.y(), truth_m.z()};
+  expect["diag_running_index"] = diag_running;
+  expect["diag_killed_index"] = diag_killed;
+  expect["services"] = {"gaze/gaze_controller", "gaze/servo_gateway", "gaze/vision_gateway"};
+  const std::string ex = expect.dump();
+  write_file(dir + "/expect_system.json", ex.data(), ex.size());
+  const std::string out = dir + "/decode_system.out";
+  const std::string command = "cd " + testing::source_dir() + "/tests/ros2_wire && timeout 120 node decode_system.js " +
+                              dir + " > " + out + " 2>&1";
   const int rc = std::system(command.c_str());
   EXPECT_EQ(rc, 0) << ProcessGroup::read_file(out);
   std::cout << ProcessGroup::read_file(out);

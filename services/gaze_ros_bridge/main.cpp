@@ -1,8 +1,9 @@
-// gaze_ros_bridge: the head's joint state and its URDF as ROS 2 topics on the
-// same DDS domain, with no ROS installed (topics, QoS and failure reactions:
-// ros_bridge.hpp; docs/ROS2.md). Optional: the control loop never depends on it.
+// gaze_ros_bridge: the head as ROS 2 topics on the same DDS domain, with no
+// ROS installed (topics, QoS and failure reactions: ros_bridge.hpp;
+// docs/ROS2.md). Optional: the control loop never depends on it.
 #include "ros_bridge.hpp"
 
+#include "gaze/client.hpp"
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
@@ -19,6 +20,9 @@
 
 namespace {
 
+namespace rb = gaze::ros_bridge;
+using gaze::service::monotonic_ns;
+
 std::string read_text(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("model.urdf_path: cannot read " + path);
@@ -28,47 +32,208 @@ std::string read_text(const std::string& path) {
 }
 
 struct Counts {
-  uint64_t forwarded = 0, rejected = 0;
+  uint64_t joint_states = 0, rejected = 0, statuses = 0, diagnostics = 0;
+  uint64_t look_at_sent = 0, look_at_refused = 0, goals_accepted = 0, goals_rejected = 0;
 };
 
-// Forwards every joint state taken (in order) until shutdown or the end time.
-Counts forward_joint_states(gaze::dds::Reader<gaze_msgs_JointState>& reader, gaze::ros_bridge::RosJointState& msg,
-                            gaze::ros_bridge::RosWriter& writer, gaze::dds::ShutdownSignal& shutdown,
-                            gaze::dds::Participant& participant, int64_t end_mono_ns) {
-  const dds_entity_t ws = gaze::dds::check(dds_create_waitset(participant.id()), "dds_create_waitset");
-  gaze::dds::check(dds_waitset_attach(ws, reader.read_condition(), 0), "dds_waitset_attach");
-  gaze::dds::check(dds_waitset_attach(ws, shutdown.guard(), 1), "dds_waitset_attach");
-  Counts c;
-  gaze::service::LogLimiter limiter;
-  gaze_msgs_JointState samples[16];
-  dds_sample_info_t infos[16];
-  while (!shutdown.requested() && gaze::service::monotonic_ns() < end_mono_ns) {
-    dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(100));
+// The bridge: every reader drained on each wake-up, diagnostics once a second.
+class Bridge {
+ public:
+  Bridge(const gaze::GazeConfig& cfg, const std::string& ns, const std::string& urdf, gaze::dds::Participant& p)
+      : cfg_(cfg),
+        ns_(ns),
+        tree_(gaze::urdf_tree_from_string(urdf, cfg.model.urdf_path)),
+        js_reader_(p, gaze::dds::topic::kJointState, joint_state_qos(cfg)),
+        status_reader_(p, gaze::dds::topic::kStatus, gaze::dds::system_qos(cfg).status),
+        health_reader_(p, gaze::dds::topic::kHealth, gaze::dds::system_qos(cfg).health),
+        look_at_reader_(rb::ros_reader(p, &geometry_msgs_msg_dds__PointStamped__desc, rb::dds_topic_name(ns, "look_at"))),
+        js_(p, &sensor_msgs_msg_dds__JointState__desc, rb::dds_topic_name(ns, "joint_states"), rb::RosQosKind::kDefault),
+        rd_(p, &std_msgs_msg_dds__String__desc, rb::dds_topic_name(ns, "robot_description"),
+            rb::RosQosKind::kLatchedLatest),
+        tf_(p, &tf2_msgs_msg_dds__TFMessage__desc, "rt/tf", rb::RosQosKind::kTf),
+        tf_static_(p, &tf2_msgs_msg_dds__TFMessage__desc, "rt/tf_static", rb::RosQosKind::kLatchedLatest),
+        target_(p, &geometry_msgs_msg_dds__PointStamped__desc, rb::dds_topic_name(ns, "target_point"),
+                rb::RosQosKind::kDefault),
+        fixation_(p, &geometry_msgs_msg_dds__PointStamped__desc, rb::dds_topic_name(ns, "fixation_point"),
+                  rb::RosQosKind::kDefault),
+        diag_(p, &diagnostic_msgs_msg_dds__DiagnosticArray__desc, "rt/diagnostics", rb::RosQosKind::kDefault),
+        js_msg_(*cfg.head),
+        tf_msg_(tree_, *cfg.head, {cfg.model.camera_link, cfg.model.second_camera_link}),
+        target_msg_(cfg.model.base_link),
+        fixation_msg_(cfg.model.base_link),
+        diagnostics_(ns, 3.0),
+        client_(cfg) {
+    for (const gaze::Joint& j : cfg.head->joints()) names_.push_back(j.name);
+    q_rad_.assign(names_.size(), 0.0);
+    std_msgs_msg_dds__String_ description{};
+    description.data = const_cast<char*>(urdf.c_str());  // read only by dds_write
+    if (!rd_.write(&description)) throw gaze::dds::DdsError("dds_write robot_description failed");
+    if (!tf_msg_.fill_static(gaze::dds::now_ns()) || !tf_static_.write(&tf_msg_.static_msg())) {
+      throw gaze::dds::DdsError("dds_write rt/tf_static failed");
+    }
+    for (const std::string& j : tf_msg_.unpublished()) {
+      spdlog::warn("URDF joint '{}' moves but is not in the joint state: its transform is not published", j);
+    }
+    client_.on_event([this](const gaze::Event& e) { on_event(e); });
+    spdlog::info("ROS 2 namespace /{}: joint_states ({} joints), robot_description ({} bytes), target_point, "
+                 "fixation_point (frame {}), look_at in; /tf ({} moving), /tf_static ({} fixed and optical), "
+                 "/diagnostics; goals as client {}",
+                 ns, cfg.head->dof(), urdf.size(), cfg.model.base_link, tf_msg_.msg().transforms._length,
+                 tf_msg_.static_msg().transforms._length, client_.client_id());
+  }
+
+  Counts run(gaze::dds::ShutdownSignal& shutdown, gaze::dds::Participant& p, int64_t end_mono_ns) {
+    const dds_entity_t ws = gaze::dds::check(dds_create_waitset(p.id()), "dds_create_waitset");
+    for (dds_entity_t c : {js_reader_.read_condition(), status_reader_.read_condition(), health_reader_.read_condition(),
+                           shutdown.guard()}) {
+      gaze::dds::check(dds_waitset_attach(ws, c, 0), "dds_waitset_attach");
+    }
+    const dds_entity_t look_at_cond = dds_create_readcondition(look_at_reader_, DDS_ANY_STATE);
+    gaze::dds::check(dds_waitset_attach(ws, look_at_cond, 0), "dds_waitset_attach");
+    int64_t next_diag_ns = monotonic_ns() + 1'000'000'000;
+    while (!shutdown.requested() && monotonic_ns() < end_mono_ns) {
+      dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(100));
+      forward_joint_states();
+      forward_status();
+      take_health();
+      take_look_at();
+      client_.poll(0.0);
+      if (monotonic_ns() >= next_diag_ns) {
+        next_diag_ns += 1'000'000'000;
+        if (diagnostics_.fill(gaze::dds::now_ns(), monotonic_ns()) && diag_.write(&diagnostics_.msg())) ++c_.diagnostics;
+      }
+    }
+    dds_delete(ws);
+    return c_;
+  }
+
+  uint64_t writes_failed() const {
+    return js_.failed() + tf_.failed() + target_.failed() + fixation_.failed() + diag_.failed();
+  }
+
+ private:
+  static gaze::dds::QosSpec joint_state_qos(const gaze::GazeConfig& cfg) {
+    gaze::dds::QosSpec q = gaze::dds::system_qos(cfg).joint_state;
+    q.history_depth = 16;  // every sample forwarded, not only the newest
+    return q;
+  }
+
+  void forward_joint_states() {
+    gaze_msgs_JointState s[16];
+    dds_sample_info_t si[16];
     for (int n = 16; n == 16;) {
-      n = reader.take(samples, infos, 16);
+      n = js_reader_.take(s, si, 16);
       for (int i = 0; i < n; ++i) {
-        if (!msg.fill(samples[i])) {
-          ++c.rejected;
-          reader.counters().rejected.fetch_add(1);
-          if (limiter.allow(gaze::dds::now_ns()))
+        if (!js_msg_.fill(s[i]) || !tf_msg_.fill(s[i])) {
+          ++c_.rejected;
+          js_reader_.counters().rejected.fetch_add(1);
+          if (limiter_.allow(gaze::dds::now_ns()))
             spdlog::warn("gaze/joint_state seq {} not forwarded: {} joints (expected {}), stamp {} ns ({} so far)",
-                         samples[i].seq, samples[i].n_joints, msg.msg().name._length, samples[i].stamp_ns, c.rejected);
+                         s[i].seq, s[i].n_joints, names_.size(), s[i].stamp_ns, c_.rejected);
           continue;
         }
-        if (writer.write(&msg.msg())) ++c.forwarded;
+        for (size_t k = 0; k < q_rad_.size(); ++k) q_rad_[k] = s[i].position_rad[k];
+        if (js_.write(&js_msg_.msg())) ++c_.joint_states;
+        tf_.write(&tf_msg_.msg());
       }
     }
   }
-  dds_delete(ws);
-  return c;
-}
+
+  void forward_status() {
+    gaze_msgs_ControllerStatus s[4];
+    dds_sample_info_t si[4];
+    for (int n = 4; n == 4;) {
+      n = status_reader_.take(s, si, 4);
+      for (int i = 0; i < n; ++i) {
+        ++c_.statuses;
+        if (s[i].observations_accepted > 0 && target_msg_.fill(s[i].cycle_time_ns, s[i].estimate_m)) {
+          target_.write(&target_msg_.msg());
+        }
+        const double* f = s[i].fixation_point_m;
+        if ((f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0) && fixation_msg_.fill(s[i].cycle_time_ns, f)) {
+          fixation_.write(&fixation_msg_.msg());
+        }
+      }
+    }
+  }
+
+  void take_health() {
+    gaze_msgs_ServiceHealth h[4];
+    dds_sample_info_t si[4];
+    for (int n = 4; n == 4;) {
+      n = health_reader_.take(h, si, 4);
+      for (int i = 0; i < n; ++i) diagnostics_.update(h[i], monotonic_ns());
+    }
+  }
+
+  void take_look_at() {
+    for (;;) {
+      void* ptrs[1] = {nullptr};
+      dds_sample_info_t si;
+      if (dds_take(look_at_reader_, ptrs, &si, 1, 1) <= 0) return;
+      const auto* m = static_cast<const geometry_msgs_msg_dds__PointStamped_*>(ptrs[0]);
+      if (si.valid_data) look_at(*m);
+      dds_return_loan(look_at_reader_, ptrs, 1);
+    }
+  }
+
+  void look_at(const geometry_msgs_msg_dds__PointStamped_& m) {
+    const rb::LookAtGoal g = rb::look_at_goal(m, tree_, cfg_.model.base_link, names_, q_rad_);
+    if (!g.ok) {
+      ++c_.look_at_refused;
+      spdlog::warn("/{}/look_at refused: {} (the head does not move; {} refused so far)", ns_, g.why, c_.look_at_refused);
+      return;
+    }
+    const uint64_t seq = client_.look_at(g.point_m, {}, g.frame);
+    if (seq == 0) {
+      ++c_.look_at_refused;
+      spdlog::warn("/{}/look_at not sent: {}", ns_, client_.error());
+      return;
+    }
+    ++c_.look_at_sent;
+    spdlog::info("/{}/look_at ({:.3f}, {:.3f}, {:.3f}) m in '{}' -> goal {} LOOK_AT_POINT ({:.3f}, {:.3f}, {:.3f}) m in {}",
+                 ns_, m.point.x, m.point.y, m.point.z, m.header.frame_id != nullptr ? m.header.frame_id : "", seq,
+                 g.point_m.x(), g.point_m.y(), g.point_m.z(),
+                 g.frame == gaze::GoalFrame::kWorld ? "world" : cfg_.model.base_link);
+  }
+
+  void on_event(const gaze::Event& e) {
+    if (!e.is_mine()) return;
+    if (e.type == gaze::GazeEventType::kGoalAccepted) {
+      ++c_.goals_accepted;
+      spdlog::info("goal {} accepted by the controller", e.goal_seq);
+    } else if (e.type == gaze::GazeEventType::kGoalRejected) {
+      ++c_.goals_rejected;
+      spdlog::warn("goal {} refused by the controller: {} (the head does not move)", e.goal_seq, e.text);
+    }
+  }
+
+  const gaze::GazeConfig& cfg_;
+  std::string ns_;
+  std::vector<gaze::UrdfTreeJoint> tree_;
+  gaze::dds::Reader<gaze_msgs_JointState> js_reader_;
+  gaze::dds::Reader<gaze_msgs_ControllerStatus> status_reader_;
+  gaze::dds::Reader<gaze_msgs_ServiceHealth> health_reader_;
+  dds_entity_t look_at_reader_;
+  rb::RosWriter js_, rd_, tf_, tf_static_, target_, fixation_, diag_;
+  rb::RosJointState js_msg_;
+  rb::RosTf tf_msg_;
+  rb::RosPoint target_msg_, fixation_msg_;
+  rb::RosDiagnostics diagnostics_;
+  gaze::Client client_;
+  std::vector<std::string> names_;
+  std::vector<double> q_rad_;
+  gaze::service::LogLimiter limiter_;
+  Counts c_;
+};
 
 }  // namespace
 
 int main(int argc, char** argv) {
   gaze::dds::ShutdownSignal::block_signals();
-  CLI::App app{"gaze_ros_bridge: the head's joint state and URDF as ROS 2 topics (rt/<robot id>/joint_states, "
-               "rt/<robot id>/robot_description) on the same DDS domain; docs/ROS2.md"};
+  CLI::App app{"gaze_ros_bridge: the head as ROS 2 topics on the same DDS domain (/<robot id>/joint_states, "
+               "robot_description, target_point, fixation_point, look_at; /tf, /tf_static, /diagnostics); "
+               "docs/ROS2.md"};
   app.set_version_flag("--version", gaze::version_line("gaze_ros_bridge"));
   gaze::service::LoopOptions opt;
   opt.config_path = gaze::default_config_path();
@@ -79,7 +244,7 @@ int main(int argc, char** argv) {
   const gaze::GazeConfig cfg = gaze::service::load_or_exit(opt.config_path, opt.model);
   std::string ns;  // the robot id as a ROS namespace: a bad one is a configuration error (status 2)
   try {
-    ns = gaze::ros_bridge::ros_namespace(gaze::dds::effective_robot_id(cfg.robot_id));
+    ns = rb::ros_namespace(gaze::dds::effective_robot_id(cfg.robot_id));
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 2;
@@ -87,27 +252,14 @@ int main(int argc, char** argv) {
   try {
     const std::string urdf = read_text(cfg.model.urdf_path);
     gaze::dds::Participant participant("gaze_ros_bridge", cfg.services.dds.domain_id, ns);
-    gaze::dds::QosSpec js_qos = gaze::dds::system_qos(cfg).joint_state;
-    js_qos.history_depth = 16;  // every sample forwarded, not only the newest
-    gaze::dds::Reader<gaze_msgs_JointState> reader(participant, gaze::dds::topic::kJointState, js_qos);
-    namespace rb = gaze::ros_bridge;
-    const std::string js_topic = rb::dds_topic_name(ns, "joint_states");
-    const std::string rd_topic = rb::dds_topic_name(ns, "robot_description");
-    rb::RosWriter js_writer(participant, &sensor_msgs_msg_dds__JointState__desc, js_topic, rb::RosQosKind::kDefault);
-    rb::RosWriter rd_writer(participant, &std_msgs_msg_dds__String__desc, rd_topic, rb::RosQosKind::kLatchedLatest);
-    std_msgs_msg_dds__String_ description{};
-    description.data = const_cast<char*>(urdf.c_str());  // read only by dds_write
-    if (!rd_writer.write(&description)) throw gaze::dds::DdsError("dds_write " + rd_topic + " failed");
-    rb::RosJointState msg(*cfg.head);
+    Bridge bridge(cfg, ns, urdf, participant);
     gaze::dds::ShutdownSignal shutdown(participant);
-    spdlog::info("ROS 2 namespace /{}: {} (sensor_msgs/JointState, {} joints, from {}) and {} (std_msgs/String, "
-                 "{} bytes of URDF, transient local)",
-                 ns, js_topic, cfg.head->dof(), gaze::dds::topic::kJointState, rd_topic, urdf.size());
-    const int64_t end_mono =
-        opt.duration_s > 0 ? gaze::service::monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
-    const Counts c = forward_joint_states(reader, msg, js_writer, shutdown, participant, end_mono);
-    spdlog::info("{} joint states forwarded, {} rejected, {} writes failed", c.forwarded, c.rejected,
-                 js_writer.failed());
+    const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
+    const Counts c = bridge.run(shutdown, participant, end_mono);
+    spdlog::info("{} joint states forwarded, {} rejected; {} statuses, {} diagnostics; look_at: {} sent, {} refused "
+                 "here, {} accepted and {} refused by the controller; {} writes failed",
+                 c.joint_states, c.rejected, c.statuses, c.diagnostics, c.look_at_sent, c.look_at_refused,
+                 c.goals_accepted, c.goals_rejected, bridge.writes_failed());
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;
