@@ -16,7 +16,7 @@
 #                    [--standby] [--secure] [--robot-id ID] [--model 6dof|7dof]
 #                    [--base-motion torso-yaw|walk|FILE.csv] [--egomotion-compensation on|off]
 #                    [--base-motion-stop-after S] [--camera sim|render|camera] [--wide] [--camera-stall AFTER:FOR]
-#                    [--left SRC --right SRC [--fixed-cameras] [--wide-left SRC --wide-right SRC]]
+#                    [--left SRC --right SRC [--fixed-cameras] [--wide-left SRC --wide-right SRC]] [--ros]
 #
 #   --camera C      the simulated camera: sim (the 3-D noise camera: the true point plus
 #                   Gaussian noise, camera.sigma_m) or render (the stereo front end
@@ -87,6 +87,10 @@
 #                   (cmake --install), PREFIX/bin next to this PREFIX/share/gaze/deploy)
 #   --no-realtime   run the loops SCHED_OTHER without mlockall
 #   --standby       also start a hot-standby controller (id 2, lower ownership strength)
+#   --ros           also start gaze_ros_bridge: the head as ROS 2 topics on the same
+#                   domain (/<robot id>/joint_states, robot_description, target_point,
+#                   fixation_point, look_at; /tf, /tf_static, /diagnostics; docs/ROS2.md);
+#                   not with --secure yet
 #   --secure        DDS Security (docs/SECURITY.md): PKI made in OUT/security if absent,
 #                   deploy/cyclonedds-secure-loopback.xml, one identity per service
 # Exit status: 0 when every service ran to the end; 1 when one died early
@@ -113,7 +117,7 @@ if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; 
   out="$PWD/out/system"
 fi
 domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=() web=()
-base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=() wide=() goals=""
+base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=() wide=() goals="" ros=0
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -145,6 +149,7 @@ while [ $# -gt 0 ]; do
     --no-realtime) rt=(--no-realtime); shift ;;
     --standby) standby=1; shift ;;
     --secure) secure=1; shift ;;
+    --ros) ros=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -177,7 +182,9 @@ case "$camera" in sim|render|camera) ;; *) echo "launch.sh: --camera: expected s
 [ ${#camera_args[@]} -gt 0 ] && [ "$camera" != camera ] && { echo "launch.sh: --left/--right/--wide-left/--wide-right/--fixed-cameras need --camera camera" >&2; exit 2; }
 [ ${#camera_stall[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --camera-stall needs --camera render" >&2; exit 2; }
 [ ${#wide[@]} -gt 0 ] && [ "$camera" = sim ] && { echo "launch.sh: --wide needs --camera render or camera" >&2; exit 2; }
-for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; do
+[ $ros = 1 ] && [ $secure = 1 ] && { echo "launch.sh: --ros with --secure: the bridge has no identity in the PKI yet (docs/ROS2.md \"Not supported\")" >&2; exit 2; }
+ros_exe=(); [ $ros = 1 ] && ros_exe=(gaze_ros_bridge)
+for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim "${ros_exe[@]}"; do
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
 if [ -n "$base_motion" ] && [ ! -x "$bin/gaze_sim_base" ]; then
@@ -323,6 +330,12 @@ start gaze_controller "$bin/gaze_controller" --config "$config" "${ego_arg[@]}" 
 if [ $standby = 1 ]; then
   start gaze_controller_standby "$bin/gaze_controller" --config "$config" --controller-id 2 --ownership-strength 50 \
     "${ego_arg[@]}" "${rt[@]}"
+fi
+if [ $ros = 1 ]; then
+  start gaze_ros_bridge "$bin/gaze_ros_bridge" --config "$config" --no-realtime
+  for _ in $(seq 30); do grep -q "ROS 2 namespace" "$out/logs/gaze_ros_bridge.log" 2>/dev/null && break; sleep 0.1; done
+  grep -o "ROS 2 namespace.*" "$out/logs/gaze_ros_bridge.log" 2>/dev/null | head -n 1 | sed 's/^/gaze_ros_bridge: /' ||
+    echo "gaze_ros_bridge: not started yet (see $out/logs/gaze_ros_bridge.log)"
 fi
 # The monitor's live status goes to the terminal (and to its log).
 # (process substitution, so that $! is the monitor itself, not tee)

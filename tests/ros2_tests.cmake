@@ -22,3 +22,10 @@ if(TARGET gaze_ros_bridge_lib)
   target_compile_definitions(ros_bridge_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
   gtest_discover_tests(ros_bridge_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 TEST_PREFIX "ros2.")
 endif()
+
+# The bridge's latency (scripts/bench-ros-bridge.sh; docs/BENCHMARKS.md).
+if(TARGET gaze_ros_bridge)
+  add_executable(bench_ros_bridge bench_ros_bridge.cpp)
+  target_link_libraries(bench_ros_bridge PRIVATE gaze_dds ros2_msgs CLI11::CLI11)
+  target_compile_definitions(bench_ros_bridge PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()
