@@ -17,6 +17,7 @@
 #include "gaze/dds/topics.hpp"
 #include "ros2_msgs.h"
 #include "support/process.hpp"
+#include "support/ros2_raw.hpp"
 
 #include <dds/ddsi/ddsi_serdata.h>
 #include <gtest/gtest.h>
@@ -33,49 +34,17 @@ namespace {
 
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
+using testing::missing_tools;
 using testing::ProcessGroup;
+using testing::ros_reader;
+using testing::ros_writer;
+using testing::take_cdr;
+using testing::write_file;
+using testing::write_payloads;
 
 constexpr int kDomain = 95;
-std::string modules_dir() { return testing::source_dir() + "/tests/ros2_wire/node_modules"; }
 
-std::string missing_tools() {
-  if (std::system("command -v node >/dev/null 2>&1") != 0) return "node not installed (scripts/install-deps.sh)";
-  if (!fs::exists(modules_dir() + "/@foxglove/rosmsg2-serialization/package.json")) {
-    return "@foxglove/rosmsg2-serialization not installed (scripts/install-deps.sh: npm ci --prefix tests/ros2_wire)";
-  }
-  return "";
-}
 
-// A raw reader of a ROS 2 topic: no partition (ROS 2 uses none), reliable.
-dds_entity_t ros_reader(dds::Participant& p, const dds_topic_descriptor_t* desc, const char* name, bool transient_local,
-                        int depth) {
-  dds_qos_t* q = dds_create_qos();
-  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
-  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, depth);
-  dds_qset_durability(q, transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL : DDS_DURABILITY_VOLATILE);
-  const dds_entity_t r = dds_create_reader(p.id(), p.topic(desc, name), q, nullptr);
-  dds_delete_qos(q);
-  return r;
-}
-
-// Takes every serialized sample available; appends the payloads (with their
-// 4-byte encapsulation header) to out.
-void take_cdr(dds_entity_t reader, std::vector<std::vector<unsigned char>>& out) {
-  for (;;) {
-    ddsi_serdata* sd[16];
-    dds_sample_info_t si[16];
-    const dds_return_t n = dds_takecdr(reader, sd, 16, si, DDS_ANY_STATE);
-    if (n <= 0) return;
-    for (int i = 0; i < n; ++i) {
-      if (si[i].valid_data) {
-        std::vector<unsigned char> b(ddsi_serdata_size(sd[i]));
-        ddsi_serdata_to_ser(sd[i], 0, b.size(), b.data());
-        out.push_back(std::move(b));
-      }
-      ddsi_serdata_unref(sd[i]);
-    }
-  }
-}
 
 struct Announced {
   std::string type;
@@ -113,10 +82,6 @@ std::map<std::string, Announced> ros_publications(dds_entity_t builtin_reader) {
   return out;
 }
 
-void write_file(const std::string& path, const void* data, size_t size) {
-  std::ofstream f(path, std::ios::binary);
-  f.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
-}
 
 TEST(RosBridge, JointStatesAndRobotDescriptionDecodeWithTheFoxgloveRos2Decoder) {
   if (const std::string why = missing_tools(); !why.empty()) GTEST_SKIP() << why;
@@ -194,7 +159,9 @@ TEST(RosBridge, JointStatesAndRobotDescriptionDecodeWithTheFoxgloveRos2Decoder) 
       {"rt/tf_static", "tf2_msgs::msg::dds_::TFMessage_"},
       {"rt/" + ns + "/target_point", "geometry_msgs::msg::dds_::PointStamped_"},
       {"rt/" + ns + "/fixation_point", "geometry_msgs::msg::dds_::PointStamped_"},
-      {"rt/diagnostics", "diagnostic_msgs::msg::dds_::DiagnosticArray_"}};
+      {"rt/diagnostics", "diagnostic_msgs::msg::dds_::DiagnosticArray_"},
+      {"rt/" + ns + "/point_head/_action/feedback", "control_msgs::action::dds_::PointHead_FeedbackMessage_"},
+      {"rt/" + ns + "/point_head/_action/status", "action_msgs::msg::dds_::GoalStatusArray_"}};
   ASSERT_EQ(announced.size(), expected_types.size()) << "publications on rt/: exactly the bridge's topics";
   for (const auto& [topic, type] : expected_types) {
     ASSERT_EQ(announced.count(topic), 1u) << topic << " not announced";
@@ -236,30 +203,7 @@ TEST(RosBridge, JointStatesAndRobotDescriptionDecodeWithTheFoxgloveRos2Decoder) 
   std::cout << ProcessGroup::read_file(out);
 }
 
-// Every payload of a topic in one file: [u32 little-endian length][payload]...
-void write_payloads(const std::string& path, const std::vector<std::vector<unsigned char>>& payloads) {
-  std::ofstream f(path, std::ios::binary);
-  for (const auto& b : payloads) {
-    const uint32_t n = static_cast<uint32_t>(b.size());
-    const unsigned char len[4] = {static_cast<unsigned char>(n), static_cast<unsigned char>(n >> 8),
-                                  static_cast<unsigned char>(n >> 16), static_cast<unsigned char>(n >> 24)};
-    f.write(reinterpret_cast<const char*>(len), 4);
-    f.write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
-  }
-}
 
-// A raw writer of a ROS 2 topic as `ros2 topic pub` makes one: reliable,
-// volatile, keep last 10, no partition, XCDR1.
-dds_entity_t ros_writer(dds::Participant& p, const dds_topic_descriptor_t* desc, const char* name) {
-  dds_qos_t* q = dds_create_qos();
-  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
-  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 10);
-  const dds_data_representation_id_t xcdr1[] = {DDS_DATA_REPRESENTATION_XCDR1};
-  dds_qset_data_representation(q, 1, xcdr1);
-  const dds_entity_t w = dds_create_writer(p.id(), p.topic(desc, name), q, nullptr);
-  dds_delete_qos(q);
-  return w;
-}
 
 double angle_to(const HeadModel& head, const std::vector<double>& q, const Eigen::Vector3d& p_m) {
   VecJ qq = VecJ::Zero(head.dof());
@@ -419,10 +363,13 @@ TEST(RosBridge, TfPointsDiagnosticsAndLookAtOnTheWholeSystem) {
   ASSERT_EQ(send("map", 1.0, 0.0, 0.0), 0);
   ASSERT_EQ(send(cfg.model.base_link.c_str(), -1.5, 0.0, 0.0), 0);
   pump(1500ms);
-  const double turn_deg = gaze_turn_rad(q_before, q_now) * 180.0 / M_PI;
-  EXPECT_LT(turn_deg, 0.3) << "the gaze turned on a refused look_at\n" << logs();
-  std::printf("look_at: base frame %.3f deg, camera frame %.3f deg off after 2.5 s; refused ones turned the gaze %.3f deg\n",
-              err1, err2, turn_deg);
+  // Still on p2 (judged by the angle to it: the null-space motion may move
+  // the camera and turn the direction to p2 a little).
+  const double turn_deg = gaze_turn_rad(q_before, q_now) * 180.0 / M_PI, still2 = angle_to(head, q_now, p2) * 180.0 / M_PI;
+  EXPECT_LT(still2, 1.0) << "the head left its goal for a refused look_at\n" << logs();
+  std::printf("look_at: base frame %.3f deg, camera frame %.3f deg off after 2.5 s; after the refused ones %.3f deg off "
+              "(gaze turned %.3f deg)\n",
+              err1, err2, still2, turn_deg);
 
   // kill -9 of the vision gateway: its diagnostics go STALE.
   procs.signal(vision, SIGKILL);

@@ -1,6 +1,6 @@
 # gaze_ros_bridge: our topics as ROS 2 topics on the same DDS domain (docs/ROS2.md).
 # Optional: no service of the control loop depends on it or on ros2_msgs.
-add_library(gaze_ros_bridge_lib STATIC ros_bridge.cpp)
+add_library(gaze_ros_bridge_lib STATIC ros_bridge.cpp point_head.cpp)
 target_include_directories(gaze_ros_bridge_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(gaze_ros_bridge_lib PUBLIC gaze_dds ros2_msgs)
 add_executable(gaze_ros_bridge main.cpp)

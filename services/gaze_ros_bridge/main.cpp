@@ -1,6 +1,7 @@
 // gaze_ros_bridge: the head as ROS 2 topics on the same DDS domain, with no
 // ROS installed (topics, QoS and failure reactions: ros_bridge.hpp;
 // docs/ROS2.md). Optional: the control loop never depends on it.
+#include "point_head.hpp"
 #include "ros_bridge.hpp"
 
 #include "gaze/client.hpp"
@@ -62,7 +63,8 @@ class Bridge {
         target_msg_(cfg.model.base_link),
         fixation_msg_(cfg.model.base_link),
         diagnostics_(ns, 3.0),
-        client_(cfg) {
+        client_(cfg),
+        point_head_(p, ns, cfg, tree_, client_) {
     for (const gaze::Joint& j : cfg.head->joints()) names_.push_back(j.name);
     q_rad_.assign(names_.size(), 0.0);
     std_msgs_msg_dds__String_ description{};
@@ -76,8 +78,8 @@ class Bridge {
     }
     client_.on_event([this](const gaze::Event& e) { on_event(e); });
     spdlog::info("ROS 2 namespace /{}: joint_states ({} joints), robot_description ({} bytes), target_point, "
-                 "fixation_point (frame {}), look_at in; /tf ({} moving), /tf_static ({} fixed and optical), "
-                 "/diagnostics; goals as client {}",
+                 "fixation_point (frame {}), look_at in, point_head action; /tf ({} moving), /tf_static ({} fixed and "
+                 "optical), /diagnostics; goals as client {}",
                  ns, cfg.head->dof(), urdf.size(), cfg.model.base_link, tf_msg_.msg().transforms._length,
                  tf_msg_.static_msg().transforms._length, client_.client_id());
   }
@@ -90,6 +92,7 @@ class Bridge {
     }
     const dds_entity_t look_at_cond = dds_create_readcondition(look_at_reader_, DDS_ANY_STATE);
     gaze::dds::check(dds_waitset_attach(ws, look_at_cond, 0), "dds_waitset_attach");
+    point_head_.attach(ws);
     int64_t next_diag_ns = monotonic_ns() + 1'000'000'000;
     while (!shutdown.requested() && monotonic_ns() < end_mono_ns) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(100));
@@ -97,6 +100,7 @@ class Bridge {
       forward_status();
       take_health();
       take_look_at();
+      point_head_.poll(q_rad_, monotonic_ns());
       client_.poll(0.0);
       if (monotonic_ns() >= next_diag_ns) {
         next_diag_ns += 1'000'000'000;
@@ -106,6 +110,8 @@ class Bridge {
     dds_delete(ws);
     return c_;
   }
+
+  const rb::PointHeadServer::Counts& point_head_counts() const { return point_head_.counts(); }
 
   uint64_t writes_failed() const {
     return js_.failed() + tf_.failed() + target_.failed() + fixation_.failed() + diag_.failed();
@@ -146,6 +152,7 @@ class Bridge {
       n = status_reader_.take(s, si, 4);
       for (int i = 0; i < n; ++i) {
         ++c_.statuses;
+        point_head_.on_status(s[i]);
         if (s[i].observations_accepted > 0 && target_msg_.fill(s[i].cycle_time_ns, s[i].estimate_m)) {
           target_.write(&target_msg_.msg());
         }
@@ -198,6 +205,7 @@ class Bridge {
   }
 
   void on_event(const gaze::Event& e) {
+    point_head_.on_event(e, monotonic_ns());
     if (!e.is_mine()) return;
     if (e.type == gaze::GazeEventType::kGoalAccepted) {
       ++c_.goals_accepted;
@@ -221,6 +229,7 @@ class Bridge {
   rb::RosPoint target_msg_, fixation_msg_;
   rb::RosDiagnostics diagnostics_;
   gaze::Client client_;
+  rb::PointHeadServer point_head_;
   std::vector<std::string> names_;
   std::vector<double> q_rad_;
   gaze::service::LogLimiter limiter_;
@@ -256,10 +265,13 @@ int main(int argc, char** argv) {
     gaze::dds::ShutdownSignal shutdown(participant);
     const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
     const Counts c = bridge.run(shutdown, participant, end_mono);
+    const rb::PointHeadServer::Counts& a = bridge.point_head_counts();
     spdlog::info("{} joint states forwarded, {} rejected; {} statuses, {} diagnostics; look_at: {} sent, {} refused "
-                 "here, {} accepted and {} refused by the controller; {} writes failed",
+                 "here; gaze goals of the bridge: {} accepted and {} refused by the controller; point_head: {} goals, {} accepted, {} refused, "
+                 "{} succeeded, {} aborted, {} canceled, {} feedback; {} writes failed",
                  c.joint_states, c.rejected, c.statuses, c.diagnostics, c.look_at_sent, c.look_at_refused,
-                 c.goals_accepted, c.goals_rejected, bridge.writes_failed());
+                 c.goals_accepted, c.goals_rejected, a.goals, a.accepted, a.refused, a.succeeded, a.aborted, a.canceled,
+                 a.feedback, bridge.writes_failed());
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;
