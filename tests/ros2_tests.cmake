@@ -43,3 +43,17 @@ if(TARGET gaze_ros_bridge AND TARGET servo_gateway AND TARGET gaze_controller AN
                        PROPERTIES TIMEOUT 180 RESOURCE_LOCK gaze_dds_domain_97
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endif()
+
+# The bridge's Foxglove WebSocket server and npm's @foxglove/ws-protocol client
+# (tests/ros2_foxglove_test.cpp, DDS domain 110; tests/ros2_wire/foxglove_client.js).
+if(TARGET gaze_ros_bridge AND TARGET servo_gateway)
+  add_executable(ros2_foxglove_test ros2_foxglove_test.cpp)
+  target_link_libraries(ros2_foxglove_test PRIVATE gaze_dds ros2_msgs GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(ros2_foxglove_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}" GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(ros2_foxglove_test gaze_ros_bridge servo_gateway)
+  gtest_discover_tests(ros2_foxglove_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "ros2."
+                       PROPERTIES TIMEOUT 120 RESOURCE_LOCK gaze_dds_domain_110
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+endif()

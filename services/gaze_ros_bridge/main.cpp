@@ -1,7 +1,9 @@
 // gaze_ros_bridge: the head as ROS 2 topics on the same DDS domain, with no
 // ROS installed (topics, QoS and failure reactions: ros_bridge.hpp;
 // docs/ROS2.md). Optional: the control loop never depends on it.
+#include "foxglove_ws.hpp"
 #include "point_head.hpp"
+#include "ros2_schemas.hpp"
 #include "ros_bridge.hpp"
 
 #include "gaze/client.hpp"
@@ -17,6 +19,7 @@
 
 #include <climits>
 #include <fstream>
+#include <memory>
 #include <sstream>
 
 namespace {
@@ -40,7 +43,8 @@ struct Counts {
 // The bridge: every reader drained on each wake-up, diagnostics once a second.
 class Bridge {
  public:
-  Bridge(const gaze::GazeConfig& cfg, const std::string& ns, const std::string& urdf, gaze::dds::Participant& p)
+  Bridge(const gaze::GazeConfig& cfg, const std::string& ns, const std::string& urdf, gaze::dds::Participant& p,
+         const std::string& foxglove_address)
       : cfg_(cfg),
         ns_(ns),
         tree_(gaze::urdf_tree_from_string(urdf, cfg.model.urdf_path)),
@@ -77,6 +81,11 @@ class Bridge {
       spdlog::warn("URDF joint '{}' moves but is not in the joint state: its transform is not published", j);
     }
     client_.on_event([this](const gaze::Event& e) { on_event(e); });
+    if (foxglove_address != "off") {
+      foxglove_ = std::make_unique<rb::FoxgloveServer>(p, foxglove_address, foxglove_channels(ns));
+      spdlog::info("Foxglove WebSocket {} (foxglove.websocket.v1, read-only): open it in Foxglove or Lichtblick",
+                   foxglove_->url());
+    }
     spdlog::info("ROS 2 namespace /{}: joint_states ({} joints), robot_description ({} bytes), target_point, "
                  "fixation_point (frame {}), look_at in, point_head action; /tf ({} moving), /tf_static ({} fixed and "
                  "optical), /diagnostics; goals as client {}",
@@ -93,6 +102,7 @@ class Bridge {
     const dds_entity_t look_at_cond = dds_create_readcondition(look_at_reader_, DDS_ANY_STATE);
     gaze::dds::check(dds_waitset_attach(ws, look_at_cond, 0), "dds_waitset_attach");
     point_head_.attach(ws);
+    if (foxglove_) foxglove_->attach(ws);
     int64_t next_diag_ns = monotonic_ns() + 1'000'000'000;
     while (!shutdown.requested() && monotonic_ns() < end_mono_ns) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(100));
@@ -101,6 +111,7 @@ class Bridge {
       take_health();
       take_look_at();
       point_head_.poll(q_rad_, monotonic_ns());
+      if (foxglove_) foxglove_->pump();
       client_.poll(0.0);
       if (monotonic_ns() >= next_diag_ns) {
         next_diag_ns += 1'000'000'000;
@@ -112,12 +123,32 @@ class Bridge {
   }
 
   const rb::PointHeadServer::Counts& point_head_counts() const { return point_head_.counts(); }
+  rb::FoxgloveCounts foxglove_counts() const { return foxglove_ ? foxglove_->counts() : rb::FoxgloveCounts{}; }
 
   uint64_t writes_failed() const {
     return js_.failed() + tf_.failed() + target_.failed() + fixation_.failed() + diag_.failed();
   }
 
  private:
+  // What Foxglove sees: the bridge's own ROS topics, read back as CDR.
+  static std::vector<rb::FoxgloveChannel> foxglove_channels(const std::string& ns) {
+    namespace s = rb::schema;
+    return {
+        {"/" + ns + "/joint_states", "rt/" + ns + "/joint_states", "sensor_msgs/msg/JointState", s::kJointState,
+         &sensor_msgs_msg_dds__JointState__desc, false},
+        {"/" + ns + "/robot_description", "rt/" + ns + "/robot_description", "std_msgs/msg/String", s::kString,
+         &std_msgs_msg_dds__String__desc, true},
+        {"/tf", "rt/tf", "tf2_msgs/msg/TFMessage", s::kTFMessage, &tf2_msgs_msg_dds__TFMessage__desc, false},
+        {"/tf_static", "rt/tf_static", "tf2_msgs/msg/TFMessage", s::kTFMessage, &tf2_msgs_msg_dds__TFMessage__desc, true},
+        {"/" + ns + "/target_point", "rt/" + ns + "/target_point", "geometry_msgs/msg/PointStamped", s::kPointStamped,
+         &geometry_msgs_msg_dds__PointStamped__desc, false},
+        {"/" + ns + "/fixation_point", "rt/" + ns + "/fixation_point", "geometry_msgs/msg/PointStamped", s::kPointStamped,
+         &geometry_msgs_msg_dds__PointStamped__desc, false},
+        {"/diagnostics", "rt/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", s::kDiagnosticArray,
+         &diagnostic_msgs_msg_dds__DiagnosticArray__desc, false},
+    };
+  }
+
   static gaze::dds::QosSpec joint_state_qos(const gaze::GazeConfig& cfg) {
     gaze::dds::QosSpec q = gaze::dds::system_qos(cfg).joint_state;
     q.history_depth = 16;  // every sample forwarded, not only the newest
@@ -230,6 +261,7 @@ class Bridge {
   rb::RosDiagnostics diagnostics_;
   gaze::Client client_;
   rb::PointHeadServer point_head_;
+  std::unique_ptr<rb::FoxgloveServer> foxglove_;
   std::vector<std::string> names_;
   std::vector<double> q_rad_;
   gaze::service::LogLimiter limiter_;
@@ -247,6 +279,10 @@ int main(int argc, char** argv) {
   gaze::service::LoopOptions opt;
   opt.config_path = gaze::default_config_path();
   gaze::service::add_loop_options(app, opt);
+  std::string foxglove = "127.0.0.1:8765";
+  app.add_option("--foxglove", foxglove,
+                 "Foxglove WebSocket server HOST:PORT (port 0: a free one; the URL is logged), or off")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   gaze::service::setup_logging("gaze_ros_bridge", opt.log_level);
@@ -261,7 +297,7 @@ int main(int argc, char** argv) {
   try {
     const std::string urdf = read_text(cfg.model.urdf_path);
     gaze::dds::Participant participant("gaze_ros_bridge", cfg.services.dds.domain_id, ns);
-    Bridge bridge(cfg, ns, urdf, participant);
+    Bridge bridge(cfg, ns, urdf, participant, foxglove);
     gaze::dds::ShutdownSignal shutdown(participant);
     const int64_t end_mono = opt.duration_s > 0 ? monotonic_ns() + gaze::dds::seconds_to_ns(opt.duration_s) : INT64_MAX;
     const Counts c = bridge.run(shutdown, participant, end_mono);
@@ -272,6 +308,10 @@ int main(int argc, char** argv) {
                  c.joint_states, c.rejected, c.statuses, c.diagnostics, c.look_at_sent, c.look_at_refused,
                  c.goals_accepted, c.goals_rejected, a.goals, a.accepted, a.refused, a.succeeded, a.aborted, a.canceled,
                  a.feedback, bridge.writes_failed());
+    const rb::FoxgloveCounts f = bridge.foxglove_counts();
+    spdlog::info("Foxglove WebSocket: {} connections ({} refused), {} messages sent, {} dropped for slow clients, "
+                 "{} bad requests",
+                 f.connections, f.refused_connections, f.messages_sent, f.dropped, f.bad_requests);
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     return 1;
