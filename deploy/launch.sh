@@ -17,6 +17,7 @@
 #                    [--base-motion torso-yaw|walk|FILE.csv] [--egomotion-compensation on|off]
 #                    [--base-motion-stop-after S] [--camera sim|render|camera] [--wide] [--camera-stall AFTER:FOR]
 #                    [--left SRC --right SRC [--fixed-cameras] [--wide-left SRC --wide-right SRC]] [--ros]
+#                    [--foxglove HOST:PORT|off]
 #
 #   --camera C      the simulated camera: sim (the 3-D noise camera: the true point plus
 #                   Gaussian noise, camera.sigma_m) or render (the stereo front end
@@ -91,6 +92,9 @@
 #                   domain (/<robot id>/joint_states, robot_description, target_point,
 #                   fixation_point, look_at; /tf, /tf_static, /diagnostics; docs/ROS2.md);
 #                   not with --secure yet
+#   --foxglove A    with --ros: the bridge's Foxglove WebSocket server, HOST:PORT (port 0: a
+#                   free one) or off (default 127.0.0.1:8765); the URL is printed: open it in
+#                   Foxglove or Lichtblick ("Open connection", Foxglove WebSocket)
 #   --secure        DDS Security (docs/SECURITY.md): PKI made in OUT/security if absent,
 #                   deploy/cyclonedds-secure-loopback.xml, one identity per service
 # Exit status: 0 when every service ran to the end; 1 when one died early
@@ -117,7 +121,7 @@ if [ ! -f "$repo/CMakeLists.txt" ] && [ -x "$repo/../../bin/gaze_controller" ]; 
   out="$PWD/out/system"
 fi
 domain="${GAZE_DDS_DOMAIN:-}" robot_id="${GAZE_ROBOT_ID:-}" rt=() standby=0 secure=0 extra_targets=() overwrite=0 prometheus=() web=()
-base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=() wide=() goals="" ros=0
+base_motion="" egomotion="" base_stop_after="" camera=sim camera_stall=() camera_args=() wide=() goals="" ros=0 foxglove=127.0.0.1:8765
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -150,6 +154,7 @@ while [ $# -gt 0 ]; do
     --standby) standby=1; shift ;;
     --secure) secure=1; shift ;;
     --ros) ros=1; shift ;;
+    --foxglove) foxglove=$2; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -332,10 +337,12 @@ if [ $standby = 1 ]; then
     "${ego_arg[@]}" "${rt[@]}"
 fi
 if [ $ros = 1 ]; then
-  start gaze_ros_bridge "$bin/gaze_ros_bridge" --config "$config" --no-realtime
+  start gaze_ros_bridge "$bin/gaze_ros_bridge" --config "$config" --no-realtime --foxglove "$foxglove"
   for _ in $(seq 30); do grep -q "ROS 2 namespace" "$out/logs/gaze_ros_bridge.log" 2>/dev/null && break; sleep 0.1; done
   grep -o "ROS 2 namespace.*" "$out/logs/gaze_ros_bridge.log" 2>/dev/null | head -n 1 | sed 's/^/gaze_ros_bridge: /' ||
     echo "gaze_ros_bridge: not started yet (see $out/logs/gaze_ros_bridge.log)"
+  fox_url=$(grep -o "Foxglove WebSocket ws://[^ ]*" "$out/logs/gaze_ros_bridge.log" 2>/dev/null | head -n 1 | cut -d' ' -f3)
+  [ -n "$fox_url" ] && echo "Foxglove: $fox_url (Foxglove or Lichtblick: Open connection -> Foxglove WebSocket)"
 fi
 # The monitor's live status goes to the terminal (and to its log).
 # (process substitution, so that $! is the monitor itself, not tee)
