@@ -24,6 +24,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <climits>
 #include <map>
 #include <regex>
 #include <thread>
@@ -100,6 +102,12 @@ TEST(RosBridge, FoxgloveClientsSeeTheHeadLiveAndASlowOneSlowsNothing) {
   }
   const int check_status = procs.wait(check, 20s), flood_status = procs.wait(flood, 20s);
   procs.wait(slow, 20s);
+  // Memory bounded after the stalled client, the flood and the 2 GiB frame.
+  const std::string status = ProcessGroup::read_file("/proc/" + std::to_string(procs.child(bridge).pid) + "/status");
+  std::smatch rss;
+  ASSERT_TRUE(std::regex_search(status, rss, std::regex("VmRSS:\\s+(\\d+) kB"))) << status;
+  const double rss_mb = std::stod(rss[1]) / 1024.0;
+  EXPECT_LT(rss_mb, 64.0) << "the bridge's memory grew";
   procs.signal(bridge, SIGTERM);
   procs.wait(bridge, 10s);
   procs.stop_all(3s);
@@ -112,20 +120,27 @@ TEST(RosBridge, FoxgloveClientsSeeTheHeadLiveAndASlowOneSlowsNothing) {
   // The checking client's joint states: the servo gateway's, bit for bit, and nearly all of them.
   const nlohmann::json seen = nlohmann::json::parse(ProcessGroup::read_file(dir + "/check.json"));
   size_t matched = 0, exact = 0;
+  int64_t first = INT64_MAX, last = INT64_MIN;
   for (const auto& j : seen["joint_states"]) {
-    const auto it = reference.find(std::stoll(j["stamp_ns"].get<std::string>()));
+    const int64_t stamp = std::stoll(j["stamp_ns"].get<std::string>());
+    first = std::min(first, stamp), last = std::max(last, stamp);
+    const auto it = reference.find(stamp);
     if (it == reference.end()) continue;
     ++matched;
     if (j["position"].get<std::vector<double>>() == it->second) ++exact;
   }
-  const double rate_hz = 1.0 / cfg.services.dds.joint_state_period_s;
+  // Every joint state the servo gateway published while the client was subscribed.
+  size_t published = 0;
+  for (const auto& [stamp, q] : reference) published += stamp >= first && stamp <= last;
   const double got = seen["counts"]["/head0/joint_states"].get<double>();
-  std::printf("Foxglove: %zu joint states decoded, %zu matched a gaze/joint_state stamp, %zu bit-equal; %.0f in 5 s "
-              "(%.0f expected); ROS topic %zu of %zu samples\n",
-              seen["joint_states"].size(), matched, exact, got, 5.0 * rate_hz, ros_cdr.size(), ours_n);
+  std::printf("Foxglove: bridge RSS %.1f MB at the end; ", rss_mb);
+  std::printf("%zu joint states decoded, %zu matched a gaze/joint_state stamp, %zu bit-equal; %.0f in 5 s "
+              "(%zu published meanwhile); ROS topic %zu of %zu samples\n",
+              seen["joint_states"].size(), matched, exact, got, published, ros_cdr.size(), ours_n);
   EXPECT_GT(matched, 0.9 * static_cast<double>(seen["joint_states"].size()));
   EXPECT_EQ(exact, matched);
-  EXPECT_GE(got, 0.9 * 5.0 * rate_hz) << "the checking client was slowed by the slow one";
+  EXPECT_GE(static_cast<double>(matched), 0.98 * static_cast<double>(published))
+      << "the checking client missed joint states beside the stalled one";
   EXPECT_GE(static_cast<double>(ros_cdr.size()), 0.98 * static_cast<double>(ours_n)) << "the ROS topic was slowed";
   // The bridge's own account: frames dropped (for the slow client), bad requests counted.
   std::smatch m;

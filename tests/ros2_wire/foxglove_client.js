@@ -7,10 +7,13 @@
 //   check   subscribe to every channel, decode everything for SECONDS; also
 //           try a client publish and a malformed request (both must be refused)
 //   slow    subscribe to joint_states 64 times, then stop reading for SECONDS
-//   flood   2000 subscribe requests, then a 200 kB frame (the server must cut us off)
+//   flood   2000 subscribe requests, then a 200 kB frame (the server must cut us off),
+//           and on a raw connection a frame announcing 2 GiB (refused at once)
 // Writes what it saw to OUT.json; prints one line per check; exit 0 when all pass.
 "use strict";
 const fs = require("fs");
+const net = require("net");
+const crypto = require("crypto");
 const WebSocket = require("ws");
 const { FoxgloveClient } = require("@foxglove/ws-protocol");
 const { MessageReader } = require("@foxglove/rosmsg2-serialization");
@@ -54,6 +57,27 @@ client.on("advertise", (channels) => {
   }
   if (mode === "slow") setTimeout(() => ws._socket.pause(), 200);  // a client that stops reading
   if (mode === "flood") {
+    // A raw connection that announces a 2 GiB text frame and sends 1 kB of it.
+    const u = new URL(url);
+    const raw = net.connect(Number(u.port), u.hostname, () => {
+      raw.write(`GET / HTTP/1.1\r\nHost: ${u.host}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n` +
+                `Sec-WebSocket-Key: ${crypto.randomBytes(16).toString("base64")}\r\nSec-WebSocket-Version: 13\r\n` +
+                "Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n");
+    });
+    let upgraded = false;
+    raw.on("data", (d) => {
+      if (upgraded || !d.toString().startsWith("HTTP/1.1 101")) return;
+      upgraded = true;
+      const hdr = Buffer.alloc(14);
+      hdr[0] = 0x81; hdr[1] = 0x80 | 127;
+      hdr.writeBigUInt64BE(2n ** 31n, 2);
+      crypto.randomBytes(4).copy(hdr, 10);
+      raw.write(hdr);
+      raw.write(Buffer.alloc(1000, 0x78));
+    });
+    out.huge_frame_closed = false;
+    raw.on("close", () => { out.huge_frame_closed = upgraded; });
+    raw.on("error", () => {});
     for (let i = 0; i < 2000; i++) client.subscribe(channels[0].id);
     setTimeout(() => { try { ws.send("x".repeat(200000)); } catch (e) { /* closed */ } }, 300);
   }
@@ -103,7 +127,10 @@ setTimeout(() => {
     check(undecodable.length === 0, `every message decodes with its advertised schema (${undecodable.join(", ") || "none failed"})`);
     check(out.statuses.filter((s) => s.level === 2).length >= 2, `client publish and malformed JSON refused: ${out.statuses.map((s) => s.message).join(" | ")}`);
   }
-  if (mode === "flood") check(out.closed, "the server closed a flooding client's connection");
+  if (mode === "flood") {
+    check(out.closed, "the server closed a flooding client's connection");
+    check(out.huge_frame_closed === true, "a frame announcing 2 GiB is refused: the connection closed at once");
+  }
   console.log(`counts ${JSON.stringify(out.counts)}`);
   try { ws.terminate(); } catch (e) { /* gone */ }
   process.exit(failures === 0 ? 0 : 1);
