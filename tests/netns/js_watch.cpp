@@ -5,13 +5,18 @@
 // loses nothing: a gap between the servo's own stamps is the servo loop not
 // publishing, never this process. One line per sample, flushed per batch:
 //   seq stamp_ns receive_ns      (stamp: the servo's; receive: this process, CLOCK_REALTIME)
+// With GAZE_JS_WATCH_VELOCITY=1 (scripts/chaos.sh) two more columns: the
+// largest |joint velocity| of the sample [rad/s] and the servo mode (ServoMode).
 // Until SIGTERM/SIGINT; exit 0, 2 on a usage or configuration error.
 //   js_watch OUT_FILE [CONFIG_YAML]
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <string>
 
@@ -46,13 +51,21 @@ int main(int argc, char** argv) {
   auto buf = std::make_unique<gaze_msgs_JointState[]>(64);
   dds_sample_info_t info[64];
   long n = 0;
+  const char* with_velocity = std::getenv("GAZE_JS_WATCH_VELOCITY");
+  const bool velocity = with_velocity != nullptr && std::string(with_velocity) == "1";
   while (!shutdown.requested()) {
     dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(100));
     for (int k; (k = js.take(buf.get(), info, 64)) > 0;) {
       const int64_t rx = gaze::dds::now_ns();
       for (int i = 0; i < k; ++i) {
-        std::fprintf(out, "%llu %lld %lld\n", static_cast<unsigned long long>(buf[i].seq), static_cast<long long>(buf[i].stamp_ns),
+        std::fprintf(out, "%llu %lld %lld", static_cast<unsigned long long>(buf[i].seq), static_cast<long long>(buf[i].stamp_ns),
                      static_cast<long long>(rx));
+        if (velocity) {
+          double v = 0.0;
+          for (uint32_t j = 0; j < buf[i].n_joints && j < gaze_msgs_MAX_JOINTS; ++j) v = std::max(v, std::abs(buf[i].velocity_rad_s[j]));
+          std::fprintf(out, " %.5f %d", v, static_cast<int>(buf[i].mode));
+        }
+        std::fputc('\n', out);
       }
       n += k;
     }

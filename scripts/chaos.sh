@@ -1,0 +1,214 @@
+#!/usr/bin/env bash
+# The chaos run (issue 22; docs/FAULTS.md "Chaos"): the whole system on the
+# namespaced robot network (tests/netns/robot-net.sh: computers vision,
+# control and servo), every service supervised as the systemd units do it
+# (restarted 1 s after it exits, whatever the reason), and every GAP seconds
+# (uniform in MIN..MAX) after the previous one ended, one random fault:
+#   kill9 SERVICE          kill -9 of vision_gateway, gaze_controller, servo_gateway or gaze_monitor
+#   stop SERVICE S         SIGSTOP for S s (0.2-2), then SIGCONT
+#   loss NODE PCT S        PCT % (5-30) packet loss on a computer for S s (5-10)
+#   delay NODE MS S        MS ms (20-100) more delay each way on a computer for S s (5-10)
+#   clock NODE STEP_S      the realtime clock of the servo or control computer stepped by
+#                          STEP_S (+-0.5..5 s; tests/support/clock_shift.c under the services)
+#   hog S                  two CPU hogs (as many as CPUs) for S s (5-10)
+#   disk S                 the recording's file system (a 48 MB tmpfs) filled for S s (5-10)
+# Observed independently of the services: tests/netns/js_watch on the servo
+# computer writes every joint state (stamp, largest |velocity|, servo mode);
+# the monitors (one folder per start, on the tmpfs, copied to OUT/recordings
+# at the end) record everything else; every 10 s the
+# resident memory and open descriptors of each service. At the end
+# scripts/chaos_report.py judges each fault (detected, by what and how fast;
+# head at rest within 150 ms when commands stop; stale commands applied;
+# back to TRACKING after the service returns; recording gaps outside the
+# fault windows) and the resources (flat or growing), prints the table and
+# writes OUT/chaos.json.
+#
+#   sudo scripts/chaos.sh [--duration S] [--gap MIN:MAX] [--seed N] [--out DIR] [--bin DIR] [--kinds LIST]
+#
+#   --duration S   run time [s] (default 300; the issue's goal: 3600 with >= 150 faults)
+#   --gap MIN:MAX  seconds between faults (default 10:30)
+#   --seed N       the fault sequence (default: the time)
+#   --out DIR      a new folder (default out/chaos-<UTC time>)
+#   --bin DIR      the executables (default build/bin)
+#   --kinds LIST   comma-separated subset of kill9,stop,loss,delay,clock,hog,disk (default all)
+# Root only (namespaces, nftables, a tmpfs mount). Nothing leaves the
+# namespaces; everything started is stopped by PID, and the namespaces and
+# the tmpfs are removed at the end, on Ctrl-C and on errors.
+# Exit status: chaos_report.py's (0 every goal met, 1 not), 2 bad arguments or set-up.
+set -uo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+duration=300 gap=10:30 seed=$(date +%s) out="" bin="$repo/build/bin" kinds=kill9,stop,loss,delay,clock,hog,disk
+usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --duration) duration=$2; shift 2 ;;
+    --gap) gap=$2; shift 2 ;;
+    --seed) seed=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    --bin) bin=$2; shift 2 ;;
+    --kinds) kinds=$2; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "chaos.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+[[ $duration =~ ^[0-9]+$ ]] || { echo "chaos.sh: --duration: whole seconds, got '$duration'" >&2; exit 2; }
+[[ $gap =~ ^([0-9]+):([0-9]+)$ ]] && [ "${BASH_REMATCH[1]}" -le "${BASH_REMATCH[2]}" ] ||
+  { echo "chaos.sh: --gap: MIN:MAX seconds, MIN <= MAX, got '$gap'" >&2; exit 2; }
+gap_min=${BASH_REMATCH[1]} gap_max=${BASH_REMATCH[2]}
+[ "$(id -u)" -eq 0 ] || { echo "chaos.sh: must run as root (network namespaces, nftables, tmpfs)" >&2; exit 2; }
+for exe in vision_gateway gaze_controller servo_gateway gaze_monitor js_watch; do
+  [ -x "$bin/$exe" ] || { echo "chaos.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
+done
+shift_lib=$(ls "$bin/../tests/libgaze_clock_shift.so" 2>/dev/null || true)
+[ -n "$shift_lib" ] || { echo "chaos.sh: libgaze_clock_shift.so not found next to $bin (build the tests)" >&2; exit 2; }
+[ -n "$out" ] || out="$repo/out/chaos-$(date -u +%Y%m%dT%H%M%SZ)"
+[ -e "$out" ] && { echo "chaos.sh: $out exists: choose a new --out" >&2; exit 2; }
+mkdir -p "$out/logs" "$out/rec" "$out/run"
+out=$(cd "$out" && pwd)
+RANDOM=$seed
+
+export GAZE_NETNS_ID=chaos$$ GAZE_NETNS_RUNDIR="$out/netns"
+net="$repo/tests/netns/robot-net.sh"
+domain=121
+cyclone="$repo/deploy/cyclonedds-robot.xml"
+[ -f "$repo/deploy/cyclonedds-robot-plain.xml" ] && cyclone="$repo/deploy/cyclonedds-robot-plain.xml"
+node_env=(CYCLONEDDS_URI="file://$cyclone" GAZE_NET_IFACE=gaze0 GAZE_PEER_VISION=10.77.0.11 GAZE_PEER_CONTROL=10.77.0.12
+          GAZE_PEER_SERVO=10.77.0.13 GAZE_DDS_DOMAIN=$domain GAZE_ROBOT_ID=chaos GAZE_ALLOW_PLAIN_NETWORK=1)
+faults="$out/faults.tsv" events="$out/events.tsv"
+now_ns() { date +%s%N; }
+event() { echo -e "$(now_ns)\t$*" >> "$events"; }
+
+# The end, for the supervisors and the sampler (background subshells): a file.
+running() { [ ! -e "$out/run/stopping" ]; }
+stopping=0 sup_pids=() sampler=""
+cleanup() {
+  [ $stopping = 2 ] && return
+  trap - INT TERM
+  stopping=1
+  touch "$out/run/stopping"
+  local f
+  for f in "$out"/run/*.pid; do [ -f "$f" ] && kill -CONT "$(cat "$f")" 2>/dev/null; done
+  for f in "$out"/run/*.pid; do [ -f "$f" ] && kill -TERM "$(cat "$f")" 2>/dev/null; done
+  [ -n "$sampler" ] && kill "$sampler" 2>/dev/null
+  for p in "${sup_pids[@]}"; do wait "$p" 2>/dev/null; done
+  "$net" down >/dev/null 2>&1
+  rm -f "$out/rec/fill" 2>/dev/null
+  mkdir -p "$out/recordings" && cp -a "$out"/rec/. "$out/recordings/" 2>/dev/null
+  umount "$out/rec" 2>/dev/null && rmdir "$out/rec"
+  stopping=2
+}
+trap 'echo "chaos.sh: interrupted"; cleanup; exit 130' INT TERM
+"$net" down >/dev/null 2>&1
+"$net" up >"$out/logs/robot-net.log" 2>&1 || { echo "chaos.sh: robot-net.sh up failed (see $out/logs/robot-net.log)" >&2; cleanup; exit 2; }
+mount -t tmpfs -o size=48m chaos-rec "$out/rec" || { echo "chaos.sh: cannot mount the recording tmpfs" >&2; cleanup; exit 2; }
+for n in servo control; do head -c 8 /dev/zero > "$out/run/clock-$n"; done
+
+# supervise NAME NODE CMD...: runs CMD in NODE's namespace, restarted 1 s
+# after every exit (systemd's Restart=always, RestartSec=1) until the end;
+# the running process's PID in run/NAME.pid, every start and exit in events.tsv.
+supervise() {
+  local name=$1 node=$2; shift 2
+  local n=0
+  while running; do
+    n=$((n + 1))
+    local cmd=("$@")
+    [ "$name" = gaze_monitor ] && cmd+=(--out "$out/rec/mon-$n")
+    ip netns exec "gaze-$GAZE_NETNS_ID-$node" env "${node_env[@]}" "${cmd[@]}" >>"$out/logs/$name.log" 2>&1 &
+    local pid=$!
+    echo "$pid" > "$out/run/$name.pid"
+    event "start\t$name\t$pid\t$n"
+    wait "$pid"
+    local rc=$?
+    event "exit\t$name\t$pid\t$rc"
+    running && sleep 1
+  done
+}
+shifted=(LD_PRELOAD="$shift_lib")
+echo "== chaos: ${duration} s, faults every ${gap_min}-${gap_max} s (seed $seed), kinds $kinds; out $out"
+supervise servo_gateway servo env "${shifted[@]}" GAZE_CLOCK_SHIFT_FILE="$out/run/clock-servo" \
+  "$bin/servo_gateway" --config "$repo/config/gaze.yaml" & sup_pids+=($!)
+ip netns exec "gaze-$GAZE_NETNS_ID-servo" env "${node_env[@]}" GAZE_JS_WATCH_VELOCITY=1 \
+  "$bin/js_watch" "$out/js_watch.txt" "$repo/config/gaze.yaml" >"$out/logs/js_watch.log" 2>&1 &
+echo $! > "$out/run/js_watch.pid"
+supervise gaze_controller control env "${shifted[@]}" GAZE_CLOCK_SHIFT_FILE="$out/run/clock-control" \
+  "$bin/gaze_controller" --config "$repo/config/gaze.yaml" & sup_pids+=($!)
+supervise gaze_monitor control "$bin/gaze_monitor" --config "$repo/config/gaze.yaml" --quiet & sup_pids+=($!)
+supervise vision_gateway vision "$bin/vision_gateway" --config "$repo/config/gaze.yaml" --source sim \
+  --trajectory figure8 --duration $((duration + 60)) & sup_pids+=($!)
+
+# Resources every 10 s: t_ns name pid rss_kb fds.
+( while running; do
+    for f in "$out"/run/*.pid; do
+      p=$(cat "$f" 2>/dev/null) || continue
+      rss=$(awk '/^VmRSS/ {print $2}' "/proc/$p/status" 2>/dev/null) || continue
+      [ -n "$rss" ] || continue
+      fds=$(ls "/proc/$p/fd" 2>/dev/null | wc -l)
+      echo -e "$(now_ns)\t$(basename "$f" .pid)\t$p\t$rss\t$fds"
+    done >> "$out/resources.tsv"
+    sleep 10
+  done ) & sampler=$!
+
+pick() { local a=("$@"); echo "${a[$((RANDOM % ${#a[@]}))]}"; }
+uniform() { python3 -c "import random,sys; random.seed($RANDOM); print(f'{random.uniform($1, $2):.2f}')"; }
+IFS=, read -r -a kind_list <<< "$kinds"
+services=(vision_gateway gaze_controller servo_gateway gaze_monitor)
+nodes=(vision control servo)
+echo -e "start_ns\tend_ns\tkind\ttarget\tparameter" > "$faults"
+fault() {  # one fault; appends its line to faults.tsv when it is over
+  local kind=$1 t0 target param=""
+  t0=$(now_ns)
+  case "$kind" in
+    kill9)
+      target=$(pick "${services[@]}")
+      kill -9 "$(cat "$out/run/$target.pid")" 2>/dev/null ;;
+    stop)
+      target=$(pick "${services[@]}"); param=$(uniform 0.2 2.0)
+      local p; p=$(cat "$out/run/$target.pid")
+      kill -STOP "$p" 2>/dev/null; sleep "$param"; kill -CONT "$p" 2>/dev/null ;;
+    loss)
+      target=$(pick "${nodes[@]}"); param=$((5 + RANDOM % 26))
+      local s; s=$(uniform 5 10)
+      "$net" loss "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
+      param="$param% ${s}s" ;;
+    delay)
+      target=$(pick "${nodes[@]}"); param=$((20 + RANDOM % 81))
+      local s; s=$(uniform 5 10)
+      "$net" delay "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
+      param="${param}ms ${s}s" ;;
+    clock)
+      target=$(pick servo control); param=$(python3 -c "import random; random.seed($RANDOM); s=random.uniform(0.5,5); print(f'{s if random.random()<0.5 else -s:.2f}')")
+      python3 - "$out/run/clock-$target" "$param" <<'PY'
+import struct, sys
+path, step = sys.argv[1], float(sys.argv[2])
+with open(path, "r+b") as f:
+    old = struct.unpack("<q", f.read(8))[0]
+    f.seek(0)
+    f.write(struct.pack("<q", old + int(step * 1e9)))
+PY
+      ;;
+    hog)
+      target=cpu; param=$(uniform 5 10)
+      local hp=() i
+      for i in $(seq "$(nproc)"); do timeout "$param" sh -c 'while :; do :; done' & hp+=($!); done
+      wait "${hp[@]}" 2>/dev/null ;;
+    disk)
+      target=recording; param=$(uniform 5 10)
+      dd if=/dev/zero of="$out/rec/fill" bs=1M count=64 >/dev/null 2>&1
+      sleep "$param"; rm -f "$out/rec/fill" ;;
+  esac
+  echo -e "$t0\t$(now_ns)\t$kind\t$target\t$param" >> "$faults"
+  echo "$(date -u +%H:%M:%S) fault: $kind $target $param"
+}
+sleep 8  # start-up: discovery, the first target, tracking
+t_end=$(( $(date +%s) + duration ))
+while [ "$(date +%s)" -lt "$t_end" ]; do
+  g=$(( gap_min + RANDOM % (gap_max - gap_min + 1) ))
+  [ $(( $(date +%s) + g )) -ge "$t_end" ] && break
+  sleep "$g"
+  fault "$(pick "${kind_list[@]}")"
+done
+sleep 5  # the last fault's recovery
+echo "== stopping"
+kill -TERM "$(cat "$out/run/js_watch.pid")" 2>/dev/null
+cleanup
+python3 "$repo/scripts/chaos_report.py" "$out"

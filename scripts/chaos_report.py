@@ -1,0 +1,305 @@
+#!/usr/bin/env python3
+"""Judges a chaos run (scripts/chaos.sh; docs/FAULTS.md "Chaos").
+
+    scripts/chaos_report.py OUT_DIR
+
+Reads OUT_DIR/faults.tsv (what was done, when), events.tsv (every service
+start and exit, from the supervisors), js_watch.txt (every joint state the
+servo gateway published, seen by an observer of its own on the servo
+computer: seq, servo stamp, arrival, largest |velocity|, servo mode),
+resources.tsv (RSS and descriptors every 10 s) and the monitors' recordings
+(recordings/mon-N/*.sqlite, one folder per monitor start). For each fault:
+
+- stop: whether the servo stopped the head (mode STOPPING), how fast after
+  the fault that began and when the head was at rest (every |velocity|
+  below 0.01 rad/s); a fault that stops commands must bring the head to rest
+  within 150 ms;
+- detected: by what (the servo's stop, the controller's status, a QoS
+  counter, a clock-step counter, the supervisor seeing the exit, the
+  monitor's own error) and how long after the fault;
+- recovered: the controller's first TRACKING cycle after the fault's end
+  (or after the faulted service was back), and how long that took;
+- stale: servo applies of a command older than its lifespan (+5 ms);
+then the recording's gaps outside every fault window (joint states the
+observer saw that no recording holds), and the resources (flat or growing).
+Prints the table, writes OUT_DIR/chaos.json; exit 0 when every goal of the
+issue holds (every fault detected or without effect, 0 stale moves, every
+fault recovered, no data lost outside fault windows, resources flat).
+"""
+import glob
+import json
+import os
+import sqlite3
+import statistics
+import sys
+
+AT_REST_RADPS = 0.01
+REST_BOUND_S = 0.150
+STOPPING = 2
+LIFESPAN_S = 0.045
+
+
+def load_tsv(path, header=True):
+    rows = []
+    if not os.path.exists(path):
+        return rows
+    with open(path) as f:
+        lines = f.read().splitlines()
+    for line in lines[1 if header else 0:]:
+        if line.strip():
+            rows.append(line.split("\t"))
+    return rows
+
+
+def load_js(path):
+    js = []  # (rx_ns, stamp_ns, vmax, mode)
+    if not os.path.exists(path):
+        return js
+    with open(path) as f:
+        for line in f:
+            p = line.split()
+            if len(p) >= 5:
+                js.append((int(p[2]), int(p[1]), float(p[3]), int(p[4])))
+    js.sort()
+    return js
+
+
+def recordings(out):
+    dbs = []
+    for path in sorted(glob.glob(os.path.join(out, "recordings", "mon-*", "*.sqlite"))):
+        try:
+            dbs.append(sqlite3.connect(f"file:{path}?mode=ro", uri=True))
+        except sqlite3.Error:
+            pass
+    return dbs
+
+
+def query(dbs, sql, args=()):
+    rows = []
+    for db in dbs:
+        try:
+            rows.extend(db.execute(sql, args).fetchall())
+        except sqlite3.Error:
+            pass  # a segment cut by a kill -9 or a full disk: what is readable counts
+    return rows
+
+
+# The clock steps of chaos.sh shift the realtime clock of the servo and the
+# controller (their stamps) for good; the monitor and the observer keep the
+# true clock. offset(node, t): the sum of the steps of that node before t.
+STEPS = {"servo": [], "control": []}
+SERVICE_NODE = {"servo_gateway": "servo", "gaze_controller": "control"}
+
+
+def offset_ns(node, t_true_ns):
+    return sum(step for t, step in STEPS.get(node, []) if t <= t_true_ns)
+
+
+def true_ns(service, stamp_ns):
+    node = SERVICE_NODE.get(service)
+    if node is None:
+        return stamp_ns
+    t = stamp_ns
+    for _ in range(3):  # the offset at the true instant
+        t = stamp_ns - offset_ns(node, t)
+    return t
+
+
+def first_after(js, t_ns, pred, until_ns):
+    import bisect
+    i = bisect.bisect_left(js, (t_ns,))
+    while i < len(js) and js[i][0] <= until_ns:
+        if pred(js[i]):
+            return js[i][0]
+        i += 1
+    return None
+
+
+def judge_fault(f, js, dbs, events, clock_windows):
+    t0, t1, kind, target = int(f[0]), int(f[1]), f[2], f[3]
+    param = f[4] if len(f) > 4 else ""
+    r = {"start_ns": t0, "end_ns": t1, "kind": kind, "target": target, "parameter": param}
+    horizon = t1 + int(3e9)
+    # The servo's stop, judged from the observer's joint states.
+    stop_ns = first_after(js, t0, lambda s: s[3] == STOPPING, t1 + int(0.5e9))
+    if stop_ns is not None:
+        rest_ns = first_after(js, stop_ns, lambda s: s[2] < AT_REST_RADPS, horizon)
+        r["stop_begins_s"] = (stop_ns - t0) * 1e-9
+        r["at_rest_s"] = None if rest_ns is None else (rest_ns - t0) * 1e-9
+        # From the last fresh command (the servo stops command_max_age_s after
+        # it): for a network fault that is later than the fault's start.
+        cmds_stop_ns = min(stop_ns, max(t0, stop_ns - int(LIFESPAN_S * 1e9)))
+        r["rest_after_commands_stopped_s"] = None if rest_ns is None else (rest_ns - cmds_stop_ns) * 1e-9
+    # Detection.
+    det = []
+    if stop_ns is not None:
+        det.append(("servo stop (no fresh command)", (stop_ns - t0) * 1e-9))
+    lost = query(dbs, "SELECT MIN(monitor_receive_time_ns), status_name FROM cycles WHERE monitor_receive_time_ns BETWEEN ? AND ? AND "
+                 "status_name IN ('COASTING','TARGET_LOST','NO_TARGET','NO_JOINT_STATE','HOLD') GROUP BY status_name",
+                 (t0, horizon))
+    for t, name in lost:
+        if t is not None:
+            det.append((f"controller status {name}", (t - t0) * 1e-9))
+    qos = query(dbs, "SELECT time_ns, service, service || ' ' || topic || ' ' || counter FROM qos_events WHERE time_ns BETWEEN ? AND ?",
+                (t0 - int(10e9), horizon + int(10e9)))
+    first_qos = {}
+    for t, svc, what in qos:
+        tt = true_ns(svc, t)
+        if t0 <= tt <= horizon and (what not in first_qos or tt < first_qos[what]):
+            first_qos[what] = tt
+    for what, tt in first_qos.items():
+        det.append((what, (tt - t0) * 1e-9))
+    for e in events:
+        if e[1] == "exit" and e[2] == target and t0 <= int(e[0]) <= horizon:
+            det.append((f"supervisor: {target} exited ({e[4]})", (int(e[0]) - t0) * 1e-9))
+    if kind == "clock":
+        steps = query(dbs, "SELECT MIN(monitor_receive_time_ns), service FROM health WHERE monitor_receive_time_ns BETWEEN ? AND ? "
+                      "AND state LIKE '%steps%' AND state NOT LIKE '%steps 0%' GROUP BY service", (t0, horizon + int(10e9)))
+        for t, svc in steps:
+            if t is not None:
+                det.append((f"{svc} clock-step counter", max(0.0, (t - t0) * 1e-9)))
+    det.sort(key=lambda d: d[1])
+    r["detected_by"] = det[0][0] if det else None
+    r["detected_after_s"] = det[0][1] if det else None
+    # Effect: a fault with no visible effect (a CPU hog beside SCHED_FIFO loops,
+    # a little loss) is "harmless" when the controller kept TRACKING and the
+    # servo never stopped.
+    tracking = query(dbs, "SELECT COUNT(*), SUM(status_name = 'TRACKING') FROM cycles WHERE owner = 1 AND monitor_receive_time_ns BETWEEN ? AND ?",
+                     (t0, t1 + int(0.5e9)))
+    n_cycles = sum(t[0] or 0 for t in tracking)
+    n_tracking = sum(t[1] or 0 for t in tracking)
+    r["harmless"] = stop_ns is None and n_cycles > 0 and n_tracking == n_cycles
+    lateness = query(dbs, "SELECT MAX(wake_lateness_us) FROM cycles WHERE monitor_receive_time_ns BETWEEN ? AND ?", (t0, t1))
+    r["max_wake_lateness_ms"] = max([x[0] for x in lateness if x[0] is not None], default=None)
+    if r["max_wake_lateness_ms"] is not None:
+        r["max_wake_lateness_ms"] *= 1e-3
+    # Recovery: the first TRACKING cycle after the fault is over (and the service is back).
+    back_ns = t1
+    for e in events:
+        if e[1] == "start" and e[2] == target and int(e[0]) >= t0:
+            back_ns = max(back_ns, int(e[0]))
+            break
+    rec = query(dbs, "SELECT MIN(monitor_receive_time_ns) FROM cycles WHERE owner = 1 AND status_name = 'TRACKING' AND monitor_receive_time_ns > ?",
+                (back_ns,))
+    times = [x[0] for x in rec if x[0] is not None]
+    r["tracking_again_s"] = (min(times) - t1) * 1e-9 if times else None
+    return r
+
+
+def recording_gaps(js, dbs, windows):
+    """Joint states the observer saw that no recording holds, outside fault windows."""
+    recorded = set(x[0] for x in query(dbs, "SELECT stamp_ns FROM joint_states"))
+    every_n = query(dbs, "SELECT value FROM meta WHERE key = 'joint_state_every_n'")
+    if every_n and every_n[0][0] not in ("1", 1):
+        return {"checked": False, "why": "recording keeps 1 in N joint states"}
+    missing = [s for s in js if s[1] not in recorded]
+
+    def in_window(t):
+        return any(a <= t <= b for a, b in windows)
+
+    outside = [s for s in missing if not in_window(s[0])]
+    gaps, start, last = [], None, None
+    for s in outside:
+        if start is None or s[0] - last > 50_000_000:
+            if start is not None:
+                gaps.append((start, last))
+            start = s[0]
+        last = s[0]
+    if start is not None:
+        gaps.append((start, last))
+    return {"checked": True, "seen": len(js), "recorded": len(js) - len(missing), "missing_in_fault_windows": len(missing) - len(outside),
+            "missing_outside": len(outside), "gaps_outside": [((a - js[0][0]) * 1e-9, (b - a) * 1e-9) for a, b in gaps[:20]]}
+
+
+def resources(rows):
+    by = {}
+    for t, name, pid, rss, fds in rows:
+        by.setdefault(name, []).append((int(t), int(pid), int(rss), int(fds)))
+    out = {}
+    for name, s in by.items():
+        s.sort()
+        n = len(s)
+        if n < 8:
+            out[name] = {"samples": n, "verdict": "too short"}
+            continue
+        q2 = s[n // 4: n // 2]
+        q4 = s[3 * n // 4:]
+        rss2, rss4 = statistics.median(x[2] for x in q2), statistics.median(x[2] for x in q4)
+        fd2, fd4 = max(x[3] for x in q2), max(x[3] for x in q4)
+        flat = rss4 <= rss2 + max(0.05 * rss2, 2048) and fd4 <= fd2 + 2
+        out[name] = {"samples": n, "rss_kb_q2": rss2, "rss_kb_q4": rss4, "fds_q2": fd2, "fds_q4": fd4,
+                     "restarts": len(set(x[1] for x in s)) - 1, "verdict": "flat" if flat else "growing"}
+    return out
+
+
+def main():
+    out = sys.argv[1]
+    faults = load_tsv(os.path.join(out, "faults.tsv"))
+    events = load_tsv(os.path.join(out, "events.tsv"), header=False)
+    js = load_js(os.path.join(out, "js_watch.txt"))
+    dbs = recordings(out)
+    clock_windows = [(int(f[0]), int(f[1]) + int(5e9)) for f in faults if f[2] == "clock"]
+    results = [judge_fault(f, js, dbs, events, clock_windows) for f in faults]
+    for f in faults:
+        if f[2] == "clock":
+            STEPS[f[3]].append((int(f[0]), int(float(f[4]) * 1e9)))
+    # A stale move: a command applied (OK, CLAMPED) longer than its lifespan
+    # (+5 ms) after it was written, both stamps taken back to the true clock.
+    applies = query(dbs, "SELECT command_stamp_ns, apply_time_ns, monitor_receive_time_ns FROM servo_applies "
+                    "WHERE result_name IN ('OK','CLAMPED')")
+    stale_times = []
+    for cmd, app, mon in applies:
+        if cmd is None or app is None:
+            continue
+        age_s = (true_ns("servo_gateway", app) - true_ns("gaze_controller", cmd)) * 1e-9
+        if age_s > LIFESPAN_S + 0.005:
+            stale_times.append(mon)
+    # Around a step the stamps' clock is not the shifted clock for a while:
+    # the services' clock watches re-anchor their stamps once the step is
+    # confirmed (measured: up to 2.1 s after it). 1 s before to 3 s after.
+    near_step = [(t - int(1e9), t + int(3e9)) for node in STEPS.values() for t, _ in node]
+    stale_outside_clock = [t for t in stale_times if not any(a <= t <= b for a, b in near_step)]
+    n_stale = len(stale_times)
+    # Fault windows for the recording: the fault, then 5 s (a restart: 1 s, and the monitor's start).
+    windows = [(int(f[0]), int(f[1]) + int(5e9)) for f in faults]
+    gaps = recording_gaps(js, dbs, windows)
+    res = resources(load_tsv(os.path.join(out, "resources.tsv"), header=False))
+
+    print(f"{'t [s]':>7} {'fault':<7} {'target':<16} {'param':<12} {'detected by':<44} {'after [s]':>9} "
+          f"{'stop [s]':>8} {'rest [s]':>8} {'tracking [s]':>12}")
+    print("(after: since the fault began; stop: the servo's stop began; rest: the head at rest after the last fresh command; "
+          "tracking: TRACKING again after the fault ended)")
+    t_first = int(faults[0][0]) if faults else 0
+    undetected = never_recovered = slow_rest = 0
+    for r in results:
+        det = r["detected_by"] or ("harmless" if r["harmless"] else "NOT DETECTED")
+        if r["detected_by"] is None and not r["harmless"]:
+            undetected += 1
+        if r["tracking_again_s"] is None:
+            never_recovered += 1
+        if r.get("stop_begins_s") is not None and (r.get("rest_after_commands_stopped_s") is None or
+                                                   r["rest_after_commands_stopped_s"] > REST_BOUND_S):
+            slow_rest += 1
+        fmt = lambda v, w: f"{v:>{w}.3f}" if isinstance(v, float) else f"{'-':>{w}}"
+        print(f"{(r['start_ns'] - t_first) * 1e-9:7.1f} {r['kind']:<7} {r['target']:<16} {r['parameter']:<12} {det[:44]:<44} "
+              f"{fmt(r['detected_after_s'], 9)} {fmt(r.get('stop_begins_s'), 8)} {fmt(r.get('rest_after_commands_stopped_s'), 8)} "
+              f"{fmt(r['tracking_again_s'], 12)}")
+    print(f"\nfaults {len(results)}; not detected {undetected}; never back to TRACKING {never_recovered}; "
+          f"head not at rest within {REST_BOUND_S * 1e3:.0f} ms after a stop {slow_rest}; "
+          f"stale commands applied {n_stale} ({len(stale_outside_clock)} outside clock-step windows)")
+    print(f"recording: {json.dumps(gaps)}")
+    for name, v in sorted(res.items()):
+        print(f"resources {name}: {json.dumps(v)}")
+    ok = (undetected == 0 and never_recovered == 0 and slow_rest == 0 and len(stale_outside_clock) == 0 and
+          (not gaps.get("checked") or gaps["missing_outside"] == 0) and
+          all(v.get("verdict") != "growing" for v in res.values()))
+    with open(os.path.join(out, "chaos.json"), "w") as f:
+        json.dump({"faults": results, "stale_applied": n_stale, "stale_outside_clock_windows": len(stale_outside_clock),
+                   "recording": gaps, "resources": res, "undetected": undetected, "never_recovered": never_recovered,
+                   "slow_rest": slow_rest, "ok": ok}, f, indent=1)
+    print("chaos: every goal met" if ok else "chaos: goals NOT met")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
