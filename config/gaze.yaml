@@ -376,6 +376,11 @@ monitor:
   recording_max_mb: 1000         # disk use of one recording [MB]; 0 = no limit, else [1, 1e7]
   recording_max_age_s: 0         # oldest data kept [s]; 0 = no limit, else [60, 1e8]
   recording_joint_state_every_n: 1  # record 1 in N joint states and base motions (200 Hz / N) [1, 1000]
+  # MCAP beside the SQLite file (DIR/recording.mcap; docs/MONITORING.md "MCAP recordings"):
+  # zstd chunks, finished on size or age; a kill -9 loses at most the open chunk.
+  mcap: true
+  mcap_chunk_bytes: 1048576      # [bytes], [4096, 67108864]
+  mcap_chunk_s: 1.0              # [s], [0.05, 60]
 
 # Model variants (gaze_sim --model NAME): each replaces the keys it names in
 # the sections above. 6dof: the sections as written (the paper's 6-joint

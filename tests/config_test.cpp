@@ -290,6 +290,16 @@ TEST(Config, RecordingRetentionKeysAreValidated) {
       << error_of("monitor:\n  recording_joint_state_every_n: 0\n");
 }
 
+TEST(Config, McapKeysAreValidated) {
+  EXPECT_EQ(error_of("monitor:\n  mcap: false\n  mcap_chunk_bytes: 4096\n  mcap_chunk_s: 0.05\n"), "");
+  const std::string bytes = error_of("monitor:\n  mcap_chunk_bytes: 100\n");
+  EXPECT_NE(bytes.find("test.yaml: monitor.mcap_chunk_bytes: expected a number in [4096, "), std::string::npos) << bytes;
+  const std::string age = error_of("monitor:\n  mcap_chunk_s: 0\n");
+  EXPECT_NE(age.find("test.yaml: monitor.mcap_chunk_s: expected a number in [0.05, 60]"), std::string::npos) << age;
+  const std::string flag = error_of("monitor:\n  mcap: maybe\n");
+  EXPECT_NE(flag.find("test.yaml: monitor.mcap"), std::string::npos) << flag;
+}
+
 // ---- Every declared key, from the declaration itself (gaze/config_schema.hpp):
 // a value inside its range is read back into its field; just outside, the
 // error names the file, the key and the range.

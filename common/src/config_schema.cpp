@@ -973,7 +973,14 @@ Section monitor_keys() {
           }),
       b.integer(GAZE_KEY(recording_joint_state_every_n), 1, 1000,
                 "record 1 in N `gaze/joint_state` and `gaze/base_motion` samples (1: all, 200 Hz); the cycles' "
-                "joint columns are unaffected")
+                "joint columns are unaffected"),
+      b.boolean(GAZE_KEY(mcap),
+                "also write `DIR/recording.mcap` beside the SQLite recording, the same samples, segments and "
+                "retention (docs/MONITORING.md, \"MCAP recordings\"); Foxglove / Lichtblick open it"),
+      b.integer(GAZE_KEY(mcap_chunk_bytes), 4096, 64 << 20,
+                "an MCAP chunk is finished (compressed, written, indexed) once its records reach this many bytes"),
+      b.number(GAZE_KEY(mcap_chunk_s), 0.05, 60.0, "s",
+               "... or once its first message is this old: what a crash (kill -9) of the monitor loses at most")
   }, {}};
   return s;
 }

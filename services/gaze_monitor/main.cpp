@@ -20,7 +20,10 @@
 // after 200 ms without it the cycle is written with an incomplete latency
 // chain. The true target is interpolated at the status's joint-state stamp.
 //
-// Outputs: DIR/recording.sqlite (WAL, one transaction per monitor.batch_cycles
+// Outputs: DIR/recording.mcap beside the SQLite file (monitor.mcap: the same
+// samples as MCAP, zstd chunks of monitor.mcap_chunk_bytes or mcap_chunk_s,
+// the same segments; docs/MONITORING.md "MCAP recordings"),
+// DIR/recording.sqlite (WAL, one transaction per monitor.batch_cycles
 // cycles; schema in docs/RECORDING.md; with monitor.recording_max_mb /
 // recording_max_age_s older segments DIR/recording.NNNNNN.sqlite, the oldest
 // deleted, and the report covers the segments kept), Prometheus metrics on
@@ -57,6 +60,7 @@
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
@@ -178,6 +182,12 @@ int record(const std::string& config_path, const std::string& model, const std::
     ro.max_bytes = static_cast<uint64_t>(config.services.monitor.recording_max_mb * 1e6);
     ro.max_age_s = config.services.monitor.recording_max_age_s;
     ro.joint_state_every_n = config.services.monitor.recording_joint_state_every_n;
+    ro.mcap = config.services.monitor.mcap;
+    ro.mcap_options.writer.chunk_bytes = static_cast<uint64_t>(config.services.monitor.mcap_chunk_bytes);
+    ro.mcap_options.writer.chunk_s = config.services.monitor.mcap_chunk_s;
+    ro.mcap_options.writer.library = gaze::version_line("gaze_monitor");
+    for (const gaze::Joint& j : config.head->joints()) ro.mcap_options.joint_names.push_back(j.name);
+    ro.mcap_options.ros_namespace = gaze::dds::effective_robot_id(config.robot_id);
     recorder = std::make_unique<gaze::monitor::Recorder>(ro);
     metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
     if (!web_off(web_at)) {
@@ -202,9 +212,14 @@ int record(const std::string& config_path, const std::string& model, const std::
     gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
     write_start_meta(*recorder, config, config_path, model, trajectory, monitor.effective_domain());
     recorder->commit();
-    spdlog::info("recording to {} (batches of {} cycles; retention: {} MB, {} s, 1 in {} joint states); Prometheus {}; "
+    spdlog::info("recording to {}{} (batches of {} cycles; retention: {} MB, {} s, 1 in {} joint states); Prometheus {}; "
                  "DDS domain {}",
-                 db_path, config.services.monitor.batch_cycles, config.services.monitor.recording_max_mb,
+                 db_path,
+                 recorder->mcap_path().empty()
+                     ? std::string()
+                     : fmt::format(" and {} (chunks of {} bytes or {} s)", recorder->mcap_path(),
+                                   config.services.monitor.mcap_chunk_bytes, config.services.monitor.mcap_chunk_s),
+                 config.services.monitor.batch_cycles, config.services.monitor.recording_max_mb,
                  config.services.monitor.recording_max_age_s, config.services.monitor.recording_joint_state_every_n,
                  metrics->endpoint().empty() ? "off" : metrics->endpoint(), monitor.effective_domain());
     if (!quiet) {

@@ -2,6 +2,7 @@
 
 #include "gaze/servo_core.hpp"
 
+#include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
 
 #include <spdlog/spdlog.h>
@@ -196,14 +197,21 @@ void remove_db(const std::string& path) {
   for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(path + suffix);
 }
 
+std::string mcap_path_of(const std::string& db_path) { return fs::path(db_path).replace_extension(".mcap").string(); }
+
 std::string prepare_path(const Recorder::Options& o) {
   const std::vector<fs::path> old = closed_segments(o.path);
-  if (fs::exists(o.path) || !old.empty()) {
+  // The MCAP files of an earlier recording there (with or without MCAP now): also a recording.
+  const std::string mcap = mcap_path_of(o.path);
+  const std::vector<fs::path> old_mcap = closed_segments(mcap);
+  if (fs::exists(o.path) || !old.empty() || fs::exists(mcap) || !old_mcap.empty()) {
     if (!o.overwrite) {
       throw std::runtime_error(o.path + ": a recording exists already; choose another --out folder or pass --overwrite");
     }
     remove_db(o.path);
     for (const fs::path& p : old) remove_db(p.string());
+    fs::remove(mcap);
+    for (const fs::path& p : old_mcap) fs::remove(p);
   }
   return o.path;
 }
@@ -301,7 +309,9 @@ Recorder::Recorder(const Options& options) : options_(options) {
                                 std::to_string(options_.joint_state_every_n));
   }
   prepare_path(options_);
+  if (options_.mcap) mcap_path_ = mcap_path_of(options_.path);
   open_segment();
+  open_mcap();  // throws McapError (a bad folder): start-up fails like SQLite's
   meta("schema_version", std::to_string(kSchemaVersion));
   meta("joint_state_every_n", std::to_string(options_.joint_state_every_n));
   meta("recording_max_bytes", std::to_string(options_.max_bytes));
@@ -321,16 +331,49 @@ void Recorder::open_segment() {
   commit();
 }
 
+uint64_t Recorder::live_bytes() const {
+  return size_or_zero(options_.path) + size_or_zero(options_.path + "-wal") + (mcap_ ? mcap_->bytes() : 0);
+}
+
 uint64_t Recorder::disk_bytes() const {
-  uint64_t n = size_or_zero(options_.path) + size_or_zero(options_.path + "-wal");
-  for (const Closed& c : closed_) n += c.bytes;
+  uint64_t n = live_bytes();
+  for (const Closed& c : closed_) n += c.bytes + c.mcap_bytes;
   return n;
+}
+
+void Recorder::open_mcap() {
+  if (!options_.mcap || mcap_failures_ > 0) return;
+  mcap_ = std::make_unique<McapRecording>(mcap_path_, options_.mcap_options);
+}
+
+void Recorder::close_mcap() {
+  if (!mcap_) return;
+  try {
+    mcap_->close(meta_rows_);
+  } catch (const McapError& e) {
+    spdlog::error("recording: {} (the MCAP file has no summary; its complete chunks stay readable)", e.what());
+    ++mcap_failures_;
+  }
+  mcap_.reset();
+}
+
+template <class F>
+void Recorder::to_mcap(F&& f) {
+  if (!mcap_) return;
+  try {
+    f(*mcap_);
+  } catch (const McapError& e) {
+    // Disk full or the like: SQLite goes on; the MCAP file keeps its complete chunks.
+    spdlog::error("recording: {}; no more MCAP in this run (SQLite goes on)", e.what());
+    ++mcap_failures_;
+    mcap_.reset();
+  }
 }
 
 void Recorder::enforce_retention(int64_t now_mono_ns, uint64_t room_bytes) {
   auto total_closed = [&] {
     uint64_t n = 0;
-    for (const Closed& c : closed_) n += c.bytes;
+    for (const Closed& c : closed_) n += c.bytes + c.mcap_bytes;
     return n;
   };
   while (!closed_.empty()) {
@@ -343,6 +386,10 @@ void Recorder::enforce_retention(int64_t now_mono_ns, uint64_t room_bytes) {
     fs::remove(oldest.path, ec);
     if (ec) spdlog::error("recording: cannot delete the old segment {}: {}", oldest.path, ec.message());
     else spdlog::info("recording: deleted the oldest segment {} ({})", oldest.path, too_big ? "size limit" : "age limit");
+    if (!oldest.mcap_path.empty()) {
+      fs::remove(oldest.mcap_path, ec);
+      if (ec) spdlog::error("recording: cannot delete the old segment {}: {}", oldest.mcap_path, ec.message());
+    }
     ++segments_deleted_;
     closed_.erase(closed_.begin());
   }
@@ -352,7 +399,7 @@ void Recorder::rotate_if_due(int64_t now_mono_ns) {
   if (!rotating() || in_transaction_ || closing_) return;
   const uint64_t segment_bytes = options_.max_bytes / kSegmentsPerLimit;
   const double segment_s = options_.max_age_s / kSegmentsPerLimit;
-  const uint64_t live = size_or_zero(options_.path) + size_or_zero(options_.path + "-wal");
+  const uint64_t live = live_bytes();
   const double age_s = static_cast<double>(now_mono_ns - segment_start_mono_ns_) * 1e-9;
   const bool full = data_in_segment_ && options_.max_bytes > 0 && live >= segment_bytes;
   const bool old = data_in_segment_ && options_.max_age_s > 0 && age_s >= segment_s;
@@ -364,13 +411,29 @@ void Recorder::rotate_if_due(int64_t now_mono_ns) {
     const fs::path closed_path =
         live_path.parent_path() / (live_path.stem().string() + name + live_path.extension().string());
     fs::rename(live_path, closed_path);
-    closed_.push_back({closed_path.string(), size_or_zero(closed_path.string()), segment_start_mono_ns_});
+    closed_.push_back({closed_path.string(), size_or_zero(closed_path.string()), segment_start_mono_ns_, "", 0});
+    if (mcap_) {
+      close_mcap();
+      const fs::path mcap_live(mcap_path_);
+      const fs::path mcap_closed = mcap_live.parent_path() / (mcap_live.stem().string() + name + ".mcap");
+      std::error_code ec;
+      fs::rename(mcap_live, mcap_closed, ec);
+      if (ec) spdlog::error("recording: cannot rename {}: {}", mcap_path_, ec.message());
+      closed_.back().mcap_path = ec ? mcap_path_ : mcap_closed.string();
+      closed_.back().mcap_bytes = size_or_zero(closed_.back().mcap_path);
+    }
     ++next_segment_index_;
     spdlog::info("recording: segment {} closed ({} bytes, {:.0f} s; {})", closed_path.string(), closed_.back().bytes,
                  age_s, full ? "size" : "age");
     // Room for a full live segment, so the total stays within max_bytes.
     enforce_retention(now_mono_ns, segment_bytes);
     open_segment();
+    try {
+      open_mcap();
+    } catch (const McapError& e) {
+      spdlog::error("recording: {}; no more MCAP in this run (SQLite goes on)", e.what());
+      ++mcap_failures_;
+    }
   } else {
     const uint64_t deleted = segments_deleted_;
     enforce_retention(now_mono_ns, options_.max_bytes > 0 ? std::max(live, segment_bytes) : 0);
@@ -385,6 +448,7 @@ Recorder::~Recorder() {
   } catch (const std::exception& e) {
     spdlog::error("recording: last commit failed: {}", e.what());
   }
+  close_mcap();
 }
 
 void Recorder::begin() {
@@ -405,6 +469,7 @@ void Recorder::commit() {
 }
 
 void Recorder::maybe_commit(int64_t now_mono_ns) {
+  to_mcap([&](McapRecording& m) { m.poll(now_mono_ns); });  // a chunk older than mcap_chunk_s is finished
   if (!in_transaction_) {
     rotate_if_due(now_mono_ns);  // the age limit also applies when nothing is written
     return;
@@ -464,6 +529,7 @@ void Recorder::cycle(const CycleRow& r) {
   st.i64(s.tracked_target_id).f64(s.goal_error_rad * kDeg).text(to_string(r.judge));
   st.f64_if(std::isfinite(r.target0_pointing_error_rad), r.target0_pointing_error_rad * kDeg);
   st.execute();
+  to_mcap([&](McapRecording& m) { m.status(s, r.monitor_receive_ns); });
   ++cycles_written_;
   if (++batch_cycles_now_ >= options_.batch_cycles) commit();
 }
@@ -477,6 +543,7 @@ void Recorder::goal(const gaze_msgs_GazeGoal& g, int64_t monitor_receive_ns) {
   for (double v : g.point_m) st.f64(v);
   st.f64(g.angles_rad[0]).f64(g.angles_rad[1]).i64(g.relative ? 1 : 0).i64(g.lock_mask);
   st.execute();
+  to_mcap([&](McapRecording& m) { m.goal(g, monitor_receive_ns); });
 }
 
 void Recorder::gaze_event(const gaze_msgs_GazeEvent& e, int64_t monitor_receive_ns) {
@@ -488,6 +555,7 @@ void Recorder::gaze_event(const gaze_msgs_GazeEvent& e, int64_t monitor_receive_
   st.text(goal_mode_name(static_cast<uint32_t>(e.mode))).i64(e.reason).text(bounded(e.text));
   st.f64(e.error_rad * kDeg).i64(e.target_id).i64(monitor_receive_ns);
   st.execute();
+  to_mcap([&](McapRecording& m) { m.gaze_event(e, monitor_receive_ns); });
 }
 
 void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor_receive_ns) {
@@ -501,6 +569,7 @@ void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor
   for (double c : o.covariance_m2) seg_->observation.f64(c);
   seg_->observation.execute();
   ++batch_rows_;
+  to_mcap([&](McapRecording& m) { m.observation(o, monitor_receive_ns); });
 }
 
 void Recorder::truth(const gaze_msgs_TargetTruth& t) {
@@ -509,6 +578,7 @@ void Recorder::truth(const gaze_msgs_TargetTruth& t) {
   seg_->truth.i64(t.stamp_ns).f64(t.trajectory_time_s).f64(t.position_m[0]).f64(t.position_m[1]).f64(t.position_m[2]);
   seg_->truth.execute();
   ++batch_rows_;
+  to_mcap([&](McapRecording& m) { m.truth(t, dds::now_ns()); });  // (no receive time here: when it is written)
 }
 
 void Recorder::base_motion(const gaze_msgs_BaseMotion& b, int64_t monitor_receive_ns) {
@@ -528,6 +598,7 @@ void Recorder::base_motion(const gaze_msgs_BaseMotion& b, int64_t monitor_receiv
   st.f64(b.linear_velocity_w_m_s[0]).f64(b.linear_velocity_w_m_s[1]).f64(b.linear_velocity_w_m_s[2]).i64(monitor_receive_ns);
   st.execute();
   ++batch_rows_;
+  to_mcap([&](McapRecording& m) { m.base_motion(b, monitor_receive_ns); });
 }
 
 void Recorder::joint_state(const gaze_msgs_JointState& js) {
@@ -542,6 +613,7 @@ void Recorder::joint_state(const gaze_msgs_JointState& js) {
   for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.velocity_rad_s[i]);
   st.execute();
   ++batch_rows_;
+  to_mcap([&](McapRecording& m) { m.joint_state(js, dds::now_ns()); });  // and its ROS mirror
 }
 
 void Recorder::servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receive_ns) {
@@ -556,6 +628,7 @@ void Recorder::servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receiv
       .i64_if(known, a.apply_time_ns - a.receive_time_ns < a.tick_wait_ns ? 1 : 0);
   seg_->apply.execute();
   ++batch_rows_;
+  to_mcap([&](McapRecording& m) { m.servo_apply(a, monitor_receive_ns); });
 }
 
 void Recorder::health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int64_t monitor_receive_ns) {
@@ -571,6 +644,7 @@ void Recorder::health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int
     seg_->health.execute();
     ++batch_rows_;
   }
+  to_mcap([&](McapRecording& m) { m.health(h, monitor_receive_ns); });  // the whole sample, one message
 }
 
 void Recorder::qos_event(int64_t time_ns, const char* service, uint32_t instance_id, const char* topic,

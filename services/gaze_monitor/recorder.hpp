@@ -13,7 +13,15 @@
 // deleted oldest first so that the closed ones plus a full live one stay
 // within max_bytes, and as soon as a segment's start is older than max_age_s.
 // Checked at every commit (about once a second).
+//
+// MCAP (options.mcap, docs/MONITORING.md "MCAP recordings"): every sample
+// written to SQLite also goes to DIR/recording.mcap (McapRecording), a segment
+// of its own beside each SQLite segment: closed (summary written) and renamed
+// DIR/recording.NNNNNN.mcap with it, deleted with it, and counted in the disk
+// use of the limits. A failing MCAP write (disk full) is logged and ends the
+// MCAP side only: SQLite goes on (mcap_failures()).
 #include "cycle_join.hpp"
+#include "mcap_recording.hpp"
 #include "sqlite.hpp"
 
 #include "gaze/run_metrics.hpp"
@@ -31,6 +39,7 @@ namespace gaze::monitor {
 
 inline constexpr int kSchemaVersion = 2;  // 2: the goal columns of cycles, the goals and gaze_events tables
 inline constexpr const char* kRecordingFile = "recording.sqlite";
+inline constexpr const char* kMcapFile = "recording.mcap";  ///< beside it, with options.mcap
 /// A limit is split into this many segments: deleting the oldest frees a quarter.
 inline constexpr int kSegmentsPerLimit = 4;
 
@@ -79,6 +88,8 @@ class Recorder {
     uint64_t max_bytes = 0;      ///< disk use of all segments [bytes]; 0: no size limit
     double max_age_s = 0;        ///< oldest data kept [s]; 0: no age limit
     int joint_state_every_n = 1; ///< record 1 in N joint states and 1 in N base motions (the first, then every Nth)
+    bool mcap = false;           ///< also write DIR/recording.mcap (the path's folder, extension .mcap)
+    McapRecording::Options mcap_options;  ///< its chunking, joint names and ROS namespace
   };
   /// Creates the file and its schema. Throws SqliteError, or std::runtime_error
   /// when the file exists and overwrite is false.
@@ -121,6 +132,10 @@ class Recorder {
   /// Bytes on disk of the closed segments plus the live one (file + WAL).
   uint64_t disk_bytes() const;
   bool rotating() const { return options_.max_bytes > 0 || options_.max_age_s > 0; }
+  /// The live MCAP segment's path ("" without options.mcap), and its writer (nullptr: none, or failed).
+  const std::string& mcap_path() const { return mcap_path_; }
+  const McapRecording* mcap() const { return mcap_.get(); }
+  uint64_t mcap_failures() const { return mcap_failures_; }
 
  private:
   struct Segment;
@@ -128,13 +143,24 @@ class Recorder {
   void open_segment();
   void rotate_if_due(int64_t now_mono_ns);
   void enforce_retention(int64_t now_mono_ns, uint64_t room_bytes);
+  uint64_t live_bytes() const;  ///< the live segment: SQLite file + WAL, and the MCAP file
+  void open_mcap();
+  void close_mcap();  ///< summary and footer written; errors logged
+  /// Runs f on the MCAP recording, if there is one; a McapError ends the MCAP side (logged, counted).
+  template <class F>
+  void to_mcap(F&& f);
   Options options_;
   std::unique_ptr<Segment> seg_;
+  std::unique_ptr<McapRecording> mcap_;
+  std::string mcap_path_;
+  uint64_t mcap_failures_ = 0;
   std::map<std::string, std::string> meta_rows_;  // replayed into every new segment
   struct Closed {
     std::string path;
     uint64_t bytes;
     int64_t start_mono_ns;
+    std::string mcap_path;  ///< "" without MCAP
+    uint64_t mcap_bytes = 0;
   };
   std::vector<Closed> closed_;  // oldest first
   uint64_t next_segment_index_ = 1, segments_deleted_ = 0;

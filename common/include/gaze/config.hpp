@@ -118,6 +118,10 @@ struct MonitorConfig {
   double recording_max_mb = 1000.0;
   double recording_max_age_s = 0.0;    ///< oldest data kept [s]; 0: no limit
   int recording_joint_state_every_n = 1;  ///< record 1 in N gaze/joint_state samples (1: all, 200 Hz)
+  /// MCAP beside the SQLite recording (docs/MONITORING.md, "MCAP recordings"): DIR/recording.mcap.
+  bool mcap = true;
+  int mcap_chunk_bytes = 1 << 20;      ///< a chunk is finished once its records reach this many bytes [bytes]
+  double mcap_chunk_s = 1.0;           ///< ... or once its first message is this old: what a kill -9 loses at most [s]
 };
 
 struct ServicesConfig {
