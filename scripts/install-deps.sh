@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package this project needs, and the npm modules of
-# the monitor's web view (services/gaze_monitor/web) and of the ROS 2 wire test
-# (tests/ros2_wire): npm ci from their lock files.
+# the monitor's web view (services/gaze_monitor/web), of the ROS 2 wire test
+# (tests/ros2_wire) and of the MCAP reader test (tests/mcap_reader): npm ci
+# from their lock files.
 # Idempotent: what is already present is skipped, so a second run does no
 # network access. Used by both README commands (scripts/run-demo.sh and
 # scripts/run-tests.sh).
@@ -19,6 +20,8 @@ PACKAGES=(
   libopencv-dev opencv-doc
   # distributed system (Cyclone DDS C API and idlc, monitoring)
   cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
+  # the monitor's MCAP recording: zstd-compressed chunks (services/gaze_monitor/mcap_writer.cpp)
+  libzstd-dev
   # systemd Type=notify: sd_notify (READY=1, WATCHDOG=1) in every service
   libsystemd-dev
   # the units under a real systemd (tests/systemd_units_test.sh: systemd as PID 1 of a
@@ -61,10 +64,12 @@ web_modules() {
   # npm ci: exactly the locked versions; again only when the lock file changed.
   # The web view's modules, and the independent ROS 2 decoders of the
   # gaze_ros_bridge wire test (tests/ros2_wire: @foxglove/rosmsg2-serialization,
-  # @foxglove/rosmsg, @foxglove/rosmsg-msgs-common).
+  # @foxglove/rosmsg, @foxglove/rosmsg-msgs-common), and the independent MCAP
+  # reader of the monitor's MCAP test (tests/mcap_reader: @mcap/core, fzstd,
+  # @foxglove/omgidl-parser, @foxglove/omgidl-serialization and the ROS 2 decoders).
   local root web
   root="$(cd "$(dirname "$0")/.." && pwd)"
-  for web in "$root/services/gaze_monitor/web" "$root/tests/ros2_wire"; do
+  for web in "$root/services/gaze_monitor/web" "$root/tests/ros2_wire" "$root/tests/mcap_reader"; do
     if [ ! -f "$web/node_modules/.package-lock.json" ] || ! cmp -s "$web/package-lock.json" "$web/node_modules/.gaze-lock"; then
       echo "install-deps: npm ci --prefix $web"
       npm ci --prefix "$web" --no-audit --no-fund --loglevel=error

@@ -66,3 +66,24 @@ if(TARGET gaze_monitor AND TARGET vision_gateway AND TARGET gaze_controller AND 
                        PROPERTIES TIMEOUT 240 RESOURCE_LOCK gaze_dds_domain_85
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endif()
+
+# The MCAP recording (tests/mcap_test.cpp): the four real services on DDS
+# domain 100, then npm's @mcap/core (tests/mcap_reader/check.js, modules from
+# tests/mcap_reader/package-lock.json, installed by scripts/install-deps.sh)
+# reads DIR/recording.mcap, indexed and streaming, decodes every message with
+# its schema and compares with the SQLite rows of the same run; a recording cut
+# by kill -9 of the monitor reads up to its last complete chunk. Skipped, with
+# the reason, only where node or the npm modules are missing.
+if(TARGET gaze_monitor AND TARGET vision_gateway AND TARGET gaze_controller AND TARGET servo_gateway)
+  add_executable(mcap_test mcap_test.cpp)
+  target_link_libraries(mcap_test PRIVATE gaze_dds GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
+  target_compile_definitions(mcap_test PRIVATE
+    GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(mcap_test gaze_monitor vision_gateway gaze_controller servo_gateway)
+  gtest_discover_tests(mcap_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
+                       TEST_PREFIX "gaze_monitor."
+                       PROPERTIES TIMEOUT 120 RESOURCE_LOCK gaze_dds_domain_100
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+endif()
