@@ -135,6 +135,58 @@ TEST_F(RecorderRetention, RotatesAtTheSizeLimitDeletesTheOldestAndStaysBounded) 
   EXPECT_LE(disk_bytes(), kMaxBytes + kSlackBytes);
 }
 
+// MCAP beside SQLite (options.mcap): a .mcap segment beside each SQLite
+// segment, closed (its footer and trailing magic written) and renamed with it,
+// deleted with it, and its bytes counted in the limit. Fails when the MCAP
+// segments do not rotate (one file far above the limit), are not deleted with
+// their SQLite segment (orphans), or are left without their summary.
+TEST_F(RecorderRetention, McapSegmentsRotateAndAreDeletedWithTheirSqliteSegments) {
+  auto o = options(kMaxBytes);
+  o.mcap = true;
+  o.mcap_options.joint_names = {"j1", "j2", "j3", "j4", "j5", "j6"};
+  o.mcap_options.writer.chunk_bytes = 64 * 1024;
+  {
+    Recorder rec(o);
+    ASSERT_NE(rec.mcap(), nullptr);
+    for (uint64_t seq = 0; seq < 80'000; ++seq) {
+      rec.joint_state(joint_state(seq));
+      if (seq % 200 == 199) {
+        rec.commit();
+        ASSERT_LE(disk_bytes(), kMaxBytes + kSlackBytes) << "after " << seq + 1 << " joint states";
+        ASSERT_LE(rec.disk_bytes(), kMaxBytes + kSlackBytes);
+      }
+    }
+    EXPECT_GE(rec.segments_closed(), 8u);
+    EXPECT_GE(rec.segments_deleted(), 4u);
+    EXPECT_EQ(rec.mcap_failures(), 0u);
+  }
+  // Every SQLite segment kept has its MCAP segment of the same number, and no other MCAP file is left.
+  std::vector<std::string> sqlite_stems, mcap_stems;
+  for (const std::string& f : files()) {
+    const fs::path p(f);
+    if (p.extension() == ".sqlite") sqlite_stems.push_back(p.stem().string());
+    if (p.extension() == ".mcap") mcap_stems.push_back(p.stem().string());
+  }
+  EXPECT_EQ(sqlite_stems, mcap_stems);
+  ASSERT_GE(mcap_stems.size(), 3u);
+  EXPECT_FALSE(fs::exists(dir_ / "recording.000001.mcap"));
+  // Each MCAP segment is a whole file: the leading and trailing magic (the summary and footer were written).
+  const unsigned char magic[8] = {0x89, 'M', 'C', 'A', 'P', '0', '\r', '\n'};
+  for (const std::string& stem : mcap_stems) {
+    const fs::path p = dir_ / (stem + ".mcap");
+    FILE* f = std::fopen(p.c_str(), "rb");
+    ASSERT_NE(f, nullptr) << p;
+    unsigned char head[8] = {}, tail[8] = {};
+    EXPECT_EQ(std::fread(head, 1, 8, f), 8u);
+    std::fseek(f, -8, SEEK_END);
+    EXPECT_EQ(std::fread(tail, 1, 8, f), 8u);
+    std::fclose(f);
+    EXPECT_EQ(std::memcmp(head, magic, 8), 0) << p;
+    EXPECT_EQ(std::memcmp(tail, magic, 8), 0) << p << ": no footer";
+  }
+  EXPECT_LE(disk_bytes(), kMaxBytes + kSlackBytes);
+}
+
 TEST_F(RecorderRetention, WithoutLimitsItIsOneFileThatGrows) {
   {
     Recorder rec(options(0));
