@@ -25,10 +25,10 @@ add_library(gaze_monitor_recording STATIC recorder.cpp report.cpp sqlite.cpp cyc
             mcap_writer.cpp mcap_recording.cpp)
 target_include_directories(gaze_monitor_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                            PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-# The report's tracking figures are the run metrics of the simulator (gaze_metrics); the
-# MCAP recording's ROS mirror (sensor_msgs/msg/JointState) is serialized with ros2_msgs.
+# The report's tracking figures are the run metrics of the simulator (gaze_metrics). No
+# ros2_msgs (scripts/check-deps.sh): the MCAP mirror's JointState is serialized by hand.
 target_link_libraries(gaze_monitor_recording PUBLIC gaze_dds gaze_metrics SQLite::SQLite3 nlohmann_json::nlohmann_json
-                      PRIVATE ros2_msgs PkgConfig::ZSTD)
+                      PRIVATE PkgConfig::ZSTD)
 
 add_executable(gaze_monitor
   main.cpp

@@ -1,7 +1,6 @@
 #include "mcap_recording.hpp"
 
 #include "gaze_msgs_idl_text.hpp"  // generated from idl/gaze_msgs.idl (CMakeLists.txt)
-#include "ros2_msgs.h"
 
 #include "gaze/dds/service.hpp"
 
@@ -9,6 +8,7 @@
 #include <dds/ddsi/ddsi_cdrstream.h>
 
 #include <algorithm>
+#include <cstring>
 
 namespace gaze::monitor {
 namespace {
@@ -57,6 +57,41 @@ constexpr ChannelDef kGazeChannels[] = {
 
 uint64_t time_or_zero(int64_t ns) { return ns > 0 ? static_cast<uint64_t>(ns) : 0; }
 
+// XCDR1 little-endian, written by hand for the one ROS type of the recording
+// (the monitor does not link the bridge's ros2_msgs: scripts/check-deps.sh):
+// alignment relative to the start of the stream (after the encapsulation
+// header), 4 for 32-bit values and lengths, 8 for doubles; a string is its
+// length with the terminating NUL, the characters and the NUL.
+class CdrOut {
+ public:
+  explicit CdrOut(std::vector<uint8_t>& b) : b_(b) { b_.clear(); }
+  void u32(uint32_t v) {
+    align(4);
+    for (int i = 0; i < 4; ++i) b_.push_back(static_cast<uint8_t>(v >> (8 * i)));
+  }
+  void f64(double v) {
+    align(8);
+    uint64_t u = 0;
+    std::memcpy(&u, &v, sizeof u);
+    for (int i = 0; i < 8; ++i) b_.push_back(static_cast<uint8_t>(u >> (8 * i)));
+  }
+  void str(const std::string& s) {
+    u32(static_cast<uint32_t>(s.size() + 1));
+    b_.insert(b_.end(), s.begin(), s.end());
+    b_.push_back(0);
+  }
+  void f64_seq(const double* v, uint32_t n) {
+    u32(n);
+    for (uint32_t i = 0; i < n; ++i) f64(v[i]);
+  }
+
+ private:
+  void align(size_t n) {
+    while (b_.size() % n != 0) b_.push_back(0);
+  }
+  std::vector<uint8_t>& b_;
+};
+
 }  // namespace
 
 const char* gaze_msgs_idl_text() { return kGazeMsgsIdl; }
@@ -82,7 +117,7 @@ McapRecording::McapRecording(const std::string& path, const Options& options)
   const uint16_t js = writer_.add_schema("sensor_msgs/msg/JointState", "ros2msg", kJointStateMsg);
   channel_[kRosJointStates] = writer_.add_channel(js, "/" + options.ros_namespace + "/joint_states", "cdr",
                                                   {{"mirror_of", "gaze/joint_state"}});
-  for (std::string& n : names_) name_ptrs_.push_back(n.data());
+  ros_buf_.reserve(4096);
 }
 
 McapRecording::~McapRecording() = default;
@@ -126,24 +161,24 @@ void McapRecording::gaze_event(const gaze_msgs_GazeEvent& e, int64_t log_ns) {
 
 void McapRecording::joint_state(const gaze_msgs_JointState& js, int64_t log_ns) {
   write(kJointState, &js, gaze_msgs_JointState_desc, log_ns, js.stamp_ns);
-  // The ROS mirror: its arrays point into js and names_ (nothing copied or allocated).
-  sensor_msgs_msg_dds__JointState_ m{};
+  // The ROS mirror, sensor_msgs/msg/JointState as rmw_cyclonedds lays it out
+  // (idl/ros2/ros2_msgs.idl): header {stamp {int32 sec, uint32 nanosec},
+  // string frame_id ""}, string[] name, float64[] position, velocity, effort
+  // (empty: no effort measured, as gaze_ros_bridge sends it).
   const int64_t stamp = std::max<int64_t>(js.stamp_ns, 0);
-  m.header.stamp.sec = static_cast<int32_t>(stamp / 1000000000LL);
-  m.header.stamp.nanosec = static_cast<uint32_t>(stamp % 1000000000LL);
-  char empty[1] = {0};
-  m.header.frame_id = empty;
   const uint32_t n = std::min<uint32_t>({js.n_joints, static_cast<uint32_t>(gaze_msgs_MAX_JOINTS),
-                                         static_cast<uint32_t>(name_ptrs_.size())});
-  m.name._buffer = name_ptrs_.data();
-  m.name._length = m.name._maximum = n;
-  m.position._buffer = const_cast<double*>(js.position_rad);
-  m.position._length = m.position._maximum = n;
-  m.velocity._buffer = const_cast<double*>(js.velocity_rad_s);
-  m.velocity._length = m.velocity._maximum = n;
-  m.effort._buffer = nullptr;  // no effort measured: an empty array, as gaze_ros_bridge sends it
-  m.effort._length = m.effort._maximum = 0;
-  write(kRosJointStates, &m, sensor_msgs_msg_dds__JointState__desc, log_ns, js.stamp_ns);
+                                         static_cast<uint32_t>(names_.size())});
+  CdrOut o(ros_buf_);
+  o.u32(static_cast<uint32_t>(static_cast<int32_t>(stamp / 1000000000LL)));
+  o.u32(static_cast<uint32_t>(stamp % 1000000000LL));
+  o.str(std::string());
+  o.u32(n);
+  for (uint32_t i = 0; i < n; ++i) o.str(names_[i]);
+  o.f64_seq(js.position_rad, n);
+  o.f64_seq(js.velocity_rad_s, n);
+  o.f64_seq(nullptr, 0);
+  writer_.message(channel_[kRosJointStates], sequence_[kRosJointStates]++, time_or_zero(log_ns), time_or_zero(stamp),
+                  std::span<const uint8_t>(kCdrLe), std::span<const uint8_t>(ros_buf_), service::monotonic_ns());
 }
 
 void McapRecording::close(const std::map<std::string, std::string>& meta) {

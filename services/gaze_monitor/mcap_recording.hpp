@@ -17,9 +17,10 @@
 //       text with its dependencies): the ROS mirror of gaze/joint_state, as
 //       gaze_ros_bridge publishes it (URDF joint names, stamp from the sample,
 //       empty effort), so Foxglove / Lichtblick plot it natively.
-// Serialization: Cyclone's own (dds_stream_writeLE with the idlc descriptors'
-// ops) into one reused output stream: no allocation per sample once it has
-// grown to the largest sample.
+// Serialization: our types with Cyclone's own (dds_stream_writeLE with the
+// idlc descriptors' ops) into one reused output stream; the ROS mirror by
+// hand (CdrOut: the monitor links no ROS types, scripts/check-deps.sh) into a
+// reused buffer: no allocation per sample once they have grown to the largest.
 #include "mcap_writer.hpp"
 
 #include "gaze_msgs.h"
@@ -79,7 +80,7 @@ class McapRecording {
   struct Stream;
   std::unique_ptr<Stream> stream_;
   std::vector<std::string> names_;
-  std::vector<char*> name_ptrs_;
+  std::vector<uint8_t> ros_buf_;  ///< the mirror's CDR stream, reserved, reused
 };
 
 }  // namespace gaze::monitor
