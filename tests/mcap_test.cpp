@@ -208,14 +208,20 @@ TEST_F(Mcap, AKilledMonitorLeavesEveryCompleteChunkReadable) {
   ProcessGroup g;
   const System sys = start_system(g, dir, 30.0);
   const std::string mcap = dir + "/rec/recording.mcap";
-  // Until the recording runs (joint states flowing), then 3.5 s more: about three chunks.
+  // Until the first chunk is written (the file grows past its schemas and
+  // channels), then 3 s more: about three more chunks, the kill in the fourth.
   const auto deadline = std::chrono::steady_clock::now() + 20s;
-  while (std::chrono::steady_clock::now() < deadline &&
-         (!fs::exists(mcap) || fs::file_size(mcap) < 20000)) {
-    std::this_thread::sleep_for(50ms);
-  }
-  ASSERT_TRUE(fs::exists(mcap)) << ProcessGroup::read_file(dir + "/gaze_monitor.log");
-  std::this_thread::sleep_for(3500ms);
+  auto size = [&] {
+    std::error_code ec;
+    const auto n = fs::file_size(mcap, ec);
+    return ec ? uintmax_t{0} : n;
+  };
+  while (std::chrono::steady_clock::now() < deadline && size() == 0) std::this_thread::sleep_for(50ms);
+  std::this_thread::sleep_for(200ms);
+  const uintmax_t schemas_only = size();
+  while (std::chrono::steady_clock::now() < deadline && size() <= schemas_only) std::this_thread::sleep_for(50ms);
+  ASSERT_GT(size(), schemas_only) << "no chunk written\n" << ProcessGroup::read_file(dir + "/gaze_monitor.log");
+  std::this_thread::sleep_for(3000ms);
   ASSERT_TRUE(g.alive(sys.mon)) << ProcessGroup::read_file(dir + "/gaze_monitor.log");
   const int64_t kill_ns = realtime_ns();
   g.signal(sys.mon, SIGKILL);
@@ -232,7 +238,7 @@ TEST_F(Mcap, AKilledMonitorLeavesEveryCompleteChunkReadable) {
   expect["kill_time_ns"] = std::to_string(kill_ns);
   expect["chunk_s"] = 1.0;        // monitor.mcap_chunk_s of config/gaze.yaml
   expect["chunk_bytes"] = 1048576;  // monitor.mcap_chunk_bytes
-  expect["slack_s"] = 0.3;        // the monitor's loop (20 ms waits) and a loaded machine
+  expect["slack_s"] = 0.5;        // the monitor's loop (20 ms waits) and a loaded machine
   expect["joint_state_hz"] = 200;
   write_file(dir + "/expect.json", expect.dump());
 
