@@ -9,9 +9,15 @@
 // sensor_msgs/msg/JointState mirror), and the counts and values against the
 // SQLite recording of the same run, read here with sqlite3 (not the monitor's
 // code). A second run kills the monitor with SIGKILL: the cut file reads up to
-// its last complete chunk and loses at most one chunk interval.
+// its last complete chunk and loses at most one chunk interval. A third test
+// drives the writer alone (McapRecording, synthetic samples) through its edge
+// cases, judged by the same reader: no message at all, chunks finished by size
+// (4 KiB), chunks finished by age (50 ms), and a full disk (/dev/full).
 // Skipped (with the reason) only where node or the npm modules are missing.
+#include "mcap_recording.hpp"
+
 #include "gaze/config.hpp"
+#include "gaze/dds/service.hpp"
 #include "support/process.hpp"
 
 #include <gtest/gtest.h>
@@ -245,6 +251,78 @@ TEST_F(Mcap, AKilledMonitorLeavesEveryCompleteChunkReadable) {
   const auto [rc, out] = run_reader("cut", mcap, dir + "/expect.json", dir);
   EXPECT_EQ(rc, 0) << out;
   std::cout << out;
+}
+
+TEST_F(Mcap, TheWriterAloneNoMessagesChunksBySizeAndByAgeAndAFullDisk) {
+  using gaze::monitor::McapError;
+  using gaze::monitor::McapRecording;
+  const std::string dir = gaze::testing::test_dir("mcap_writer");
+  McapRecording::Options o;
+  o.joint_names = joint_names();
+  auto joint_state = [](uint64_t seq) {
+    gaze_msgs_JointState js{};
+    js.stamp_ns = static_cast<int64_t>(1'700'000'000'000'000'000LL + seq * 5'000'000);
+    js.seq = seq;
+    js.n_joints = 6;
+    for (int i = 0; i < 6; ++i) js.position_rad[i] = 0.001 * static_cast<double>(seq) + i;
+    return js;
+  };
+  auto expect_of = [](int joint_states, int statuses, int min_chunks) {
+    json e;
+    e["counts"] = {{"gaze/joint_state", joint_states}, {"/head0/joint_states", joint_states},
+                   {"gaze/controller_status", statuses}, {"gaze/health", 0}};
+    e["min_chunks"] = min_chunks;
+    e["reference"] = "written";
+    return e;
+  };
+  struct Case {
+    std::string name;
+    uint64_t chunk_bytes;
+    double chunk_s;
+    int joint_states, statuses, min_chunks;
+    std::chrono::milliseconds pause;
+  };
+  const Case cases[] = {
+      {"empty", 1 << 20, 1.0, 0, 0, 0, 0ms},
+      // ~240 bytes a joint state with its mirror: 3000 of them in chunks of 4 KiB, about 170.
+      {"by_size", 4096, 60.0, 3000, 100, 150, 0ms},
+      // 20 joint states 30 ms apart, chunks of 50 ms: about 10.
+      {"by_age", 1 << 20, 0.05, 20, 0, 5, 30ms},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    o.writer.chunk_bytes = c.chunk_bytes;
+    o.writer.chunk_s = c.chunk_s;
+    const std::string path = dir + "/" + c.name + ".mcap";
+    {
+      McapRecording rec(path, o);
+      gaze_msgs_ControllerStatus st{};
+      st.n_joints = 6;
+      for (int i = 0; i < std::max(c.joint_states, c.statuses); ++i) {
+        if (i < c.joint_states) rec.joint_state(joint_state(static_cast<uint64_t>(i)), 1'700'000'000'000'000'000LL + i);
+        if (i < c.statuses) {
+          st.cycle = static_cast<uint64_t>(i);
+          rec.status(st, 1'700'000'000'000'000'000LL + i);
+        }
+        if (c.pause > 0ms) {
+          std::this_thread::sleep_for(c.pause);
+          rec.poll(gaze::service::monotonic_ns());
+        }
+      }
+      rec.close({{"case", c.name}});
+    }
+    write_file(dir + "/" + c.name + ".json", expect_of(c.joint_states, c.statuses, c.min_chunks).dump());
+    const auto [rc, out] = run_reader("full", path, dir + "/" + c.name + ".json", dir);
+    EXPECT_EQ(rc, 0) << out;
+    std::cout << "--- " << c.name << "\n" << out;
+  }
+  // A full disk: a clear error (the Recorder then stops the MCAP side and SQLite goes on).
+  try {
+    McapRecording rec("/dev/full", o);
+    ADD_FAILURE() << "no error writing to /dev/full";
+  } catch (const McapError& e) {
+    EXPECT_NE(std::string(e.what()).find("write to /dev/full failed"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

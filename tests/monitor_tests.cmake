@@ -72,11 +72,14 @@ endif()
 # tests/mcap_reader/package-lock.json, installed by scripts/install-deps.sh)
 # reads DIR/recording.mcap, indexed and streaming, decodes every message with
 # its schema and compares with the SQLite rows of the same run; a recording cut
-# by kill -9 of the monitor reads up to its last complete chunk. Skipped, with
+# by kill -9 of the monitor reads up to its last complete chunk; the writer
+# alone (McapRecording on synthetic samples: no messages, chunks by size, by
+# age, a full disk). Skipped, with
 # the reason, only where node or the npm modules are missing.
 if(TARGET gaze_monitor AND TARGET vision_gateway AND TARGET gaze_controller AND TARGET servo_gateway)
   add_executable(mcap_test mcap_test.cpp)
-  target_link_libraries(mcap_test PRIVATE gaze_dds GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
+  target_link_libraries(mcap_test PRIVATE gaze_monitor_recording gaze_dds GTest::gtest_main SQLite::SQLite3
+                        nlohmann_json::nlohmann_json)
   target_compile_definitions(mcap_test PRIVATE
     GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"

@@ -9,6 +9,9 @@
 //
 // usage: node check.js full FILE.mcap EXPECT.json   (a finished recording)
 //        node check.js cut  FILE.mcap EXPECT.json   (a recording cut by kill -9)
+// In full mode the comparisons with SQLite are made for the keys EXPECT has
+// (counts, health_rows, joint_states, cycles); min_chunks (default 2) is the
+// fewest chunks expected: the writer's own edge cases use the same checks.
 // Prints one line per check; exit status 0 when all pass, 1 otherwise.
 "use strict";
 const fs = require("fs");
@@ -91,8 +94,9 @@ async function full() {
   const st = reader.statistics;
   check(st !== undefined, "a Statistics record in the summary");
   if (!st) return;
-  check(reader.chunkIndexes.length >= 2 && st.chunkCount === reader.chunkIndexes.length,
-        `statistics chunk_count ${st.chunkCount} = chunk indexes ${reader.chunkIndexes.length} (>= 2)`);
+  const minChunks = expect.min_chunks ?? 2;
+  check(reader.chunkIndexes.length >= minChunks && st.chunkCount === reader.chunkIndexes.length,
+        `statistics chunk_count ${st.chunkCount} = chunk indexes ${reader.chunkIndexes.length} (>= ${minChunks})`);
   check(reader.chunkIndexes.every((c) => c.compression === "zstd"), "every chunk zstd-compressed");
   check(st.schemaCount === reader.schemasById.size && st.channelCount === reader.channelsById.size,
         `statistics: ${st.schemaCount} schemas, ${st.channelCount} channels, as in the summary`);
@@ -139,7 +143,8 @@ async function full() {
     }
   }
   check(total === Number(st.messageCount), `statistics message_count ${st.messageCount} = messages read ${total}`);
-  check(minT === st.messageStartTime && maxT === st.messageEndTime, "statistics message start and end times = the messages' log times");
+  check((minT ?? 0n) === st.messageStartTime && (maxT ?? 0n) === st.messageEndTime,
+        "statistics message start and end times = the messages' log times (0 without messages)");
   let badCounts = 0;
   for (const [id] of reader.channelsById) {
     if (BigInt(counts.get(id) ?? 0) !== (st.channelMessageCounts.get(id) ?? -1n)) badCounts++;
@@ -153,12 +158,13 @@ async function full() {
   check(s.messages.length === total, `streaming read: ${s.messages.length} messages = indexed read ${total}`);
 
   // Against the SQLite recording of the same run.
-  for (const [topic, rows] of Object.entries(expect.counts)) {
+  for (const [topic, rows] of Object.entries(expect.counts ?? {})) {
     const id = topicId.get(topic);
     const n = id === undefined ? -1 : counts.get(id) ?? 0;
-    check(n === rows && (rows > 0 || !expect.nonzero.includes(topic)),
-          `${topic}: ${n} messages = ${rows} SQLite rows${expect.nonzero.includes(topic) ? " (> 0)" : ""}`);
+    const nonzero = (expect.nonzero ?? []).includes(topic);
+    check(n === rows && (rows > 0 || !nonzero), `${topic}: ${n} messages = ${rows} ${expect.reference ?? "SQLite rows"}${nonzero ? " (> 0)" : ""}`);
   }
+  if (expect.health_rows === undefined) return;
   const health = decoded.get(topicId.get("gaze/health")) ?? [];
   const withTopics = health.filter((h) => h.n_topics > 0);
   const healthRows = health.reduce((a, h) => a + Math.min(h.n_topics, 8), 0);
