@@ -40,7 +40,8 @@
 // from the head model, NaN or infinite values) is counted as rejected and
 // dropped; a missing ServoApply marks the cycle incomplete; no truth stream
 // leaves the true pointing error NULL; SIGKILL loses at most the batch being
-// written; a bad configuration, output folder or Prometheus address ends
+// written (SQLite) and the open chunk (MCAP, at most monitor.mcap_chunk_s); a
+// failing MCAP write is logged and ends the MCAP side only; a bad configuration, output folder or Prometheus address ends
 // start-up with status 2 and a message, and so does a web address that cannot
 // be bound (a port taken); missing python3/matplotlib only skips
 // the plots (warning).
@@ -356,7 +357,7 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
   std::string model, report_model;
   gaze::service::add_model_option(app, model);
-  app.add_option("--out", out_dir, "output folder: recording.sqlite, summary.json, plots (required to record)");
+  app.add_option("--out", out_dir, "output folder: recording.sqlite, recording.mcap (monitor.mcap), summary.json, plots (required to record)");
   app.add_option("--duration", duration_s, "stop after this many seconds [s]; 0 = until SIGINT/SIGTERM")
       ->check(CLI::Range(0.0, 1e7))
       ->capture_default_str();
