@@ -372,7 +372,8 @@ monitor:
   status_period_s: 1.0           # live status line [s], [0.1, 60]
   # Retention (docs/RECORDING.md): the recording is split into segments of a
   # quarter of each limit; the oldest are deleted to stay within both.
-  # About 0.25 GB per hour with every joint state (an estimated 0.1 GB with 1 in 10).
+  # About 0.25 GB per hour with every joint state (an estimated 0.1 GB with 1 in 10),
+  # and about 0.22 GB more for the MCAP file (mcap below; counted in the limit too).
   recording_max_mb: 1000         # disk use of one recording [MB]; 0 = no limit, else [1, 1e7]
   recording_max_age_s: 0         # oldest data kept [s]; 0 = no limit, else [60, 1e8]
   recording_joint_state_every_n: 1  # record 1 in N joint states and base motions (200 Hz / N) [1, 1000]
