@@ -197,6 +197,8 @@ TEST_F(Mcap, RecordingReadsIndexedAndStreamingDecodesAndMatchesTheSqliteRows) {
   expect["joint_states"] = js;
   expect["joint_names"] = joint_names();
   expect["ros_topic"] = "/head0/joint_states";
+  expect["robot_description_topic"] = "/head0/robot_description";
+  expect["urdf_path"] = gaze::load_config(gaze::testing::source_dir() + "/config/gaze.yaml").model.urdf_path;
   json cycles = json::array();
   for (const auto& r : db.rows("SELECT controller_id, cycle FROM cycles")) {
     cycles.push_back({std::stoll(r[0].get<std::string>()), std::stoll(r[1].get<std::string>())});

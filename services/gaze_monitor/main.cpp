@@ -189,6 +189,7 @@ int record(const std::string& config_path, const std::string& model, const std::
     ro.mcap_options.writer.library = gaze::version_line("gaze_monitor");
     for (const gaze::Joint& j : config.head->joints()) ro.mcap_options.joint_names.push_back(j.name);
     ro.mcap_options.ros_namespace = gaze::dds::effective_robot_id(config.robot_id);
+    ro.mcap_options.robot_description = read_text(config.model.urdf_path);
     recorder = std::make_unique<gaze::monitor::Recorder>(ro);
     metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
     if (!web_off(web_at)) {

@@ -38,6 +38,8 @@ constexpr const char* kJointStateMsg =
     "int32 sec\n"
     "uint32 nanosec\n";
 
+constexpr const char* kStringMsg = "string data\n";
+
 struct ChannelDef {
   const char* topic;
   const char* type;  // gaze_msgs::T
@@ -96,6 +98,7 @@ class CdrOut {
 
 const char* gaze_msgs_idl_text() { return kGazeMsgsIdl; }
 const char* ros2_joint_state_msg_text() { return kJointStateMsg; }
+const char* ros2_string_msg_text() { return kStringMsg; }
 
 // One Cyclone output stream (little-endian, XCDR1), grown to the largest sample and reused.
 struct McapRecording::Stream {
@@ -118,6 +121,17 @@ McapRecording::McapRecording(const std::string& path, const Options& options)
   channel_[kRosJointStates] = writer_.add_channel(js, "/" + options.ros_namespace + "/joint_states", "cdr",
                                                   {{"mirror_of", "gaze/joint_state"}});
   ros_buf_.reserve(4096);
+  if (!options.robot_description.empty()) {
+    // The URDF, once, as gaze_ros_bridge publishes it (std_msgs/msg/String, transient local there).
+    const uint16_t schema = writer_.add_schema("std_msgs/msg/String", "ros2msg", kStringMsg);
+    const uint16_t ch = writer_.add_channel(schema, "/" + options.ros_namespace + "/robot_description", "cdr",
+                                            {{"mirror_of", "model.urdf_path"}});
+    CdrOut o(ros_buf_);
+    o.str(options.robot_description);
+    const uint64_t now = time_or_zero(dds_time());
+    writer_.message(ch, 0, now, now, std::span<const uint8_t>(kCdrLe), std::span<const uint8_t>(ros_buf_),
+                    service::monotonic_ns());
+  }
 }
 
 McapRecording::~McapRecording() = default;

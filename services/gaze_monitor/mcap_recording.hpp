@@ -16,7 +16,10 @@
 //       schema encoding "ros2msg", sensor_msgs/msg/JointState (ROS's own .msg
 //       text with its dependencies): the ROS mirror of gaze/joint_state, as
 //       gaze_ros_bridge publishes it (URDF joint names, stamp from the sample,
-//       empty effort), so Foxglove / Lichtblick plot it natively.
+//       empty effort), so Foxglove / Lichtblick plot it natively;
+//   /<robot_id>/robot_description
+//       schema encoding "ros2msg", std_msgs/msg/String: the URDF, one message
+//       at the start of each segment (the bridge's transient-local topic).
 // Serialization: our types with Cyclone's own (dds_stream_writeLE with the
 // idlc descriptors' ops) into one reused output stream; the ROS mirror by
 // hand (CdrOut: the monitor links no ROS types, scripts/check-deps.sh) into a
@@ -38,13 +41,16 @@ namespace gaze::monitor {
 const char* gaze_msgs_idl_text();
 /// sensor_msgs/msg/JointState as a ros2msg schema: JointState.msg, then Header and Time, delimited.
 const char* ros2_joint_state_msg_text();
+/// std_msgs/msg/String as a ros2msg schema.
+const char* ros2_string_msg_text();
 
 class McapRecording {
  public:
   struct Options {
     McapWriter::Options writer;
     std::vector<std::string> joint_names;  ///< the URDF's joints, in the model's order: JointState.name
-    std::string ros_namespace = "head0";   ///< the mirror's topic /<ros_namespace>/joint_states
+    std::string ros_namespace = "head0";   ///< the mirrors' topics /<ros_namespace>/joint_states, robot_description
+    std::string robot_description;         ///< the URDF text; "": no robot_description channel
   };
   /// Creates path (truncating it) with every schema and channel. Throws McapError.
   McapRecording(const std::string& path, const Options& options);

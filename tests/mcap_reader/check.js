@@ -70,10 +70,12 @@ function stream(data) {
   return out;
 }
 
-// The ros2msg schema of the mirror against ROS's own definition (rosmsg-msgs-common, Jazzy).
+// A ros2msg schema of a mirror against ROS's own definition (rosmsg-msgs-common, Jazzy).
 function checkRosSchema(schema) {
   const ours = parseMsg(new TextDecoder().decode(schema.data), { ros2: true });
-  const theirs = ros2jazzy["sensor_msgs/JointState"].definitions.map((f) => `${f.type}${f.isArray ? "[]" : ""} ${f.name}`);
+  const def = ros2jazzy[schema.name.replace("/msg/", "/")];
+  if (!def) return check(false, `ros2msg schema ${schema.name}: not a ROS message (@foxglove/rosmsg-msgs-common)`);
+  const theirs = def.definitions.filter((f) => !f.isConstant).map((f) => `${f.type}${f.isArray ? "[]" : ""} ${f.name}`);
   const root = ours[0].definitions.filter((f) => !f.isConstant).map((f) => `${f.type}${f.isArray ? "[]" : ""} ${f.name}`);
   check(same(root, theirs), `ros2msg schema ${schema.name}: fields ${root.join(", ")} are ROS's own (${theirs.join(", ")})`);
 }
@@ -192,6 +194,12 @@ async function full() {
   }
   check(ours.length > 0 && oursExact === ours.length,
         `gaze/joint_state (omgidl gaze_msgs::JointState): ${oursExact} of ${ours.length} equal to a SQLite row`);
+  if (expect.robot_description_topic) {
+    const rd = decoded.get(topicId.get(expect.robot_description_topic)) ?? [];
+    const urdf = fs.readFileSync(expect.urdf_path, "utf8");
+    check(rd.length === 1 && rd[0].data === urdf,
+          `${expect.robot_description_topic} (std_msgs/msg/String): ${rd.length} message, equal to the URDF file (${urdf.length} characters)`);
+  }
   const cycles = decoded.get(topicId.get("gaze/controller_status")) ?? [];
   const cycleSet = new Set(expect.cycles.map((c) => `${c[0]}:${c[1]}`));
   const cyclesMatched = cycles.filter((c) => cycleSet.has(`${c.controller_id}:${c.cycle}`)).length;
