@@ -20,7 +20,10 @@
 // after 200 ms without it the cycle is written with an incomplete latency
 // chain. The true target is interpolated at the status's joint-state stamp.
 //
-// Outputs: DIR/recording.sqlite (WAL, one transaction per monitor.batch_cycles
+// Outputs: DIR/recording.mcap beside the SQLite file (monitor.mcap: the same
+// samples as MCAP, zstd chunks of monitor.mcap_chunk_bytes or mcap_chunk_s,
+// the same segments; docs/MONITORING.md "MCAP recordings"),
+// DIR/recording.sqlite (WAL, one transaction per monitor.batch_cycles
 // cycles; schema in docs/RECORDING.md; with monitor.recording_max_mb /
 // recording_max_age_s older segments DIR/recording.NNNNNN.sqlite, the oldest
 // deleted, and the report covers the segments kept), Prometheus metrics on
@@ -37,7 +40,8 @@
 // from the head model, NaN or infinite values) is counted as rejected and
 // dropped; a missing ServoApply marks the cycle incomplete; no truth stream
 // leaves the true pointing error NULL; SIGKILL loses at most the batch being
-// written; a bad configuration, output folder or Prometheus address ends
+// written (SQLite) and the open chunk (MCAP, at most monitor.mcap_chunk_s); a
+// failing MCAP write is logged and ends the MCAP side only; a bad configuration, output folder or Prometheus address ends
 // start-up with status 2 and a message, and so does a web address that cannot
 // be bound (a port taken); missing python3/matplotlib only skips
 // the plots (warning).
@@ -57,6 +61,7 @@
 #include "gaze/version.hpp"
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
@@ -178,6 +183,13 @@ int record(const std::string& config_path, const std::string& model, const std::
     ro.max_bytes = static_cast<uint64_t>(config.services.monitor.recording_max_mb * 1e6);
     ro.max_age_s = config.services.monitor.recording_max_age_s;
     ro.joint_state_every_n = config.services.monitor.recording_joint_state_every_n;
+    ro.mcap = config.services.monitor.mcap;
+    ro.mcap_options.writer.chunk_bytes = static_cast<uint64_t>(config.services.monitor.mcap_chunk_bytes);
+    ro.mcap_options.writer.chunk_s = config.services.monitor.mcap_chunk_s;
+    ro.mcap_options.writer.library = gaze::version_line("gaze_monitor");
+    for (const gaze::Joint& j : config.head->joints()) ro.mcap_options.joint_names.push_back(j.name);
+    ro.mcap_options.ros_namespace = gaze::dds::effective_robot_id(config.robot_id);
+    ro.mcap_options.robot_description = read_text(config.model.urdf_path);
     recorder = std::make_unique<gaze::monitor::Recorder>(ro);
     metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
     if (!web_off(web_at)) {
@@ -202,9 +214,14 @@ int record(const std::string& config_path, const std::string& model, const std::
     gaze::monitor::Monitor monitor(config, mo, *recorder, *metrics);
     write_start_meta(*recorder, config, config_path, model, trajectory, monitor.effective_domain());
     recorder->commit();
-    spdlog::info("recording to {} (batches of {} cycles; retention: {} MB, {} s, 1 in {} joint states); Prometheus {}; "
+    spdlog::info("recording to {}{} (batches of {} cycles; retention: {} MB, {} s, 1 in {} joint states); Prometheus {}; "
                  "DDS domain {}",
-                 db_path, config.services.monitor.batch_cycles, config.services.monitor.recording_max_mb,
+                 db_path,
+                 recorder->mcap_path().empty()
+                     ? std::string()
+                     : fmt::format(" and {} (chunks of {} bytes or {} s)", recorder->mcap_path(),
+                                   config.services.monitor.mcap_chunk_bytes, config.services.monitor.mcap_chunk_s),
+                 config.services.monitor.batch_cycles, config.services.monitor.recording_max_mb,
                  config.services.monitor.recording_max_age_s, config.services.monitor.recording_joint_state_every_n,
                  metrics->endpoint().empty() ? "off" : metrics->endpoint(), monitor.effective_domain());
     if (!quiet) {
@@ -341,7 +358,7 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_path, "configuration file (YAML)")->capture_default_str();
   std::string model, report_model;
   gaze::service::add_model_option(app, model);
-  app.add_option("--out", out_dir, "output folder: recording.sqlite, summary.json, plots (required to record)");
+  app.add_option("--out", out_dir, "output folder: recording.sqlite, recording.mcap (monitor.mcap), summary.json, plots (required to record)");
   app.add_option("--duration", duration_s, "stop after this many seconds [s]; 0 = until SIGINT/SIGTERM")
       ->check(CLI::Range(0.0, 1e7))
       ->capture_default_str();
