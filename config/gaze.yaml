@@ -305,6 +305,10 @@ dds:
   joint_state_period_s: 0.005    # servo_gateway joint-state period [s], [0.001, T]
   truth_period_s: 0.010          # simulated source: true-target period for the monitor [s], [0.001, 1]
   require_config_uri: true       # refuse to start without CYCLONEDDS_URI (never the default multicast)
+  # Start-up check (docs/FAULTS.md "A second system for the same head"): the
+  # vision source, controller and servo gateway look this long for a live
+  # writer of their own role for this robot id before writing anything.
+  start_check_s: 0.3             # [s], [0.05, 5]
 
 vision_gateway:
   source: sim                    # sim | udp | replay | camera | render (docs/VISION.md)

@@ -95,7 +95,11 @@
 # died but another (--standby) kept the head going to the end (the run went
 # on, degraded); 4 when a service found a second servo gateway, controller or
 # vision source for the same head (robot id) and stopped the head (INTRUSION;
-# everything is stopped).
+# everything is stopped); 5 when this head (robot id, domain) is already
+# driven by another system: found by the start check (gazectl check-head)
+# before anything is started, or by a service's own start check (refused at
+# start, nothing written; the others are stopped). The running system is
+# not disturbed; start beside it with another --robot-id or --domain.
 #
 # The end of the run is the vision gateway's end (--duration): 0.25 s later the monitor
 # stops recording, before the other services stop, so that their
@@ -177,7 +181,7 @@ case "$camera" in sim|render|camera) ;; *) echo "launch.sh: --camera: expected s
 [ ${#camera_args[@]} -gt 0 ] && [ "$camera" != camera ] && { echo "launch.sh: --left/--right/--wide-left/--wide-right/--fixed-cameras need --camera camera" >&2; exit 2; }
 [ ${#camera_stall[@]} -gt 0 ] && [ "$camera" != render ] && { echo "launch.sh: --camera-stall needs --camera render" >&2; exit 2; }
 [ ${#wide[@]} -gt 0 ] && [ "$camera" = sim ] && { echo "launch.sh: --wide needs --camera render or camera" >&2; exit 2; }
-for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim; do
+for exe in vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim gazectl; do
   [ -x "$bin/$exe" ] || { echo "launch.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
 if [ -n "$base_motion" ] && [ ! -x "$bin/gaze_sim_base" ]; then
@@ -206,22 +210,6 @@ if [ -n "$base_stop_after" ]; then
     { echo "launch.sh: --base-motion-stop-after '$base_stop_after': expected seconds (a number >= 0)" >&2; exit 2; }
   base_stop_arg=(--base-motion-stop-after "$base_stop_after")
 fi
-# The output folder: never a previous recording overwritten without --overwrite.
-holds_recording() { [ -e "$1/recording.sqlite" ] || [ -e "$1/summary.json" ]; }
-if [ $overwrite = 0 ] && holds_recording "$out"; then
-  n=1
-  while [ -e "$out.$n" ]; do n=$((n + 1)); done
-  echo "launch.sh: $out already holds a recording (kept); this run goes to $out.$n (--overwrite replaces it instead)"
-  out="$out.$n"
-fi
-if ! err=$(mkdir -p "$out/logs" 2>&1) || [ ! -w "$out/logs" ]; then
-  echo "launch.sh: --out $out: cannot make the output folder (${err:-not writable}); choose another --out" >&2
-  exit 2
-fi
-out=$(cd "$out" && pwd)
-monitor_overwrite=()
-[ $overwrite = 1 ] && monitor_overwrite=(--overwrite)
-
 # Never Cyclone's default (multicast on the main interface): loopback only.
 export CYCLONEDDS_URI="file://$here/cyclonedds-loopback.xml"
 [ -n "$domain" ] && export GAZE_DDS_DOMAIN="$domain"
@@ -238,6 +226,43 @@ if [ -n "$robot_id" ]; then
     { echo "launch.sh: --robot-id '$robot_id': expected 1 to 31 letters, digits, '_' or '-'" >&2; exit 2; }
   export GAZE_ROBOT_ID="$robot_id"
 fi
+# A second system for the same head is refused before it starts anything
+# (docs/FAULTS.md "A second system for the same head"): gazectl check-head
+# looks through DDS discovery for a live servo gateway, controller or vision
+# source of this robot id on this domain (dds.start_check_s, 0.3 s; each
+# service checks again for itself before it writes). Status 5 if taken.
+check_head() {
+  echo "launch.sh: checking that no other system drives robot id ${GAZE_ROBOT_ID:-from config} on DDS domain" \
+       "${GAZE_DDS_DOMAIN:-from config} (gazectl check-head)"
+  local msg rc
+  msg=$(GAZE_IDENTITY=gaze_monitor "$bin/gazectl" --config "$config" check-head 2>&1); rc=$?
+  [ $rc = 0 ] && return 0
+  if [ $rc = 5 ]; then
+    echo "launch.sh: REFUSED: this head is already driven; nothing was started:" >&2
+  else
+    echo "launch.sh: the start check failed (gazectl check-head, status $rc):" >&2
+  fi
+  printf '%s\n' "$msg" | sed 's/^/    /' >&2
+  [ $rc = 5 ] && exit 5
+  exit 2
+}
+[ $secure = 1 ] || check_head
+# The output folder: never a previous recording overwritten without --overwrite.
+holds_recording() { [ -e "$1/recording.sqlite" ] || [ -e "$1/summary.json" ]; }
+if [ $overwrite = 0 ] && holds_recording "$out"; then
+  n=1
+  while [ -e "$out.$n" ]; do n=$((n + 1)); done
+  echo "launch.sh: $out already holds a recording (kept); this run goes to $out.$n (--overwrite replaces it instead)"
+  out="$out.$n"
+fi
+if ! err=$(mkdir -p "$out/logs" 2>&1) || [ ! -w "$out/logs" ]; then
+  echo "launch.sh: --out $out: cannot make the output folder (${err:-not writable}); choose another --out" >&2
+  exit 2
+fi
+out=$(cd "$out" && pwd)
+monitor_overwrite=()
+[ $overwrite = 1 ] && monitor_overwrite=(--overwrite)
+
 
 # --secure: the same on DDS Security (docs/SECURITY.md). Each service joins
 # with its own identity (GAZE_IDENTITY, set by start()): its name, the
@@ -254,6 +279,7 @@ if [ $secure = 1 ]; then
   fi
   export CYCLONEDDS_URI="file://$here/cyclonedds-secure-loopback.xml"
   echo "DDS Security: $CYCLONEDDS_URI, PKI in $GAZE_SECURITY_DIR" | sed "s#$repo/##g"
+  check_head  # (on the secure domain: the PKI first)
 fi
 
 # The in-process simulator on the same trajectory and seed, for as long as
@@ -433,6 +459,13 @@ while :; do
         break 2
       fi
       wait "${pids[$i]}"; rc=$?
+      if [ $rc -eq 5 ]; then  # refused at start: another system took the head since the check (see the exit status above)
+        echo "launch.sh: REFUSED: ${names[$i]} found this head already driven at its start (nothing written):" \
+             "stopping the others (log: $out/logs/${names[$i]}.log)"
+        grep -m 1 "refused at start" "$out/logs/${names[$i]}.log" | sed 's/^/    /'
+        status=5
+        break 2
+      fi
       if [ $rc -eq 4 ]; then  # INTRUSION (see the exit status above)
         echo "launch.sh: INTRUSION: ${names[$i]} found a second source for this head (robot id" \
              "${GAZE_ROBOT_ID:-from config}) and stopped it: stopping the others (log: $out/logs/${names[$i]}.log)"

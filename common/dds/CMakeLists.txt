@@ -29,7 +29,7 @@ set_target_properties(ros2_msgs PROPERTIES LINKER_LANGUAGE C)
 # adds where the DDS layer's log lines go by default (log_spdlog.cpp: spdlog;
 # log_none.cpp: nowhere).
 set(GAZE_DDS_CLIENT_SOURCES src/dds.cpp src/convert.cpp src/client.cpp)
-add_library(gaze_dds STATIC ${GAZE_DDS_CLIENT_SOURCES} src/service.cpp src/sd_notify.cpp src/log_spdlog.cpp)
+add_library(gaze_dds STATIC ${GAZE_DDS_CLIENT_SOURCES} src/service.cpp src/sd_notify.cpp src/start_check.cpp src/log_spdlog.cpp)
 target_include_directories(gaze_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(gaze_dds PUBLIC gaze_msgs gaze_core spdlog::spdlog Threads::Threads CLI11::CLI11
                                PRIVATE PkgConfig::LIBSYSTEMD)

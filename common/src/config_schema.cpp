@@ -776,7 +776,11 @@ Section dds_keys() {
           .bounded([](const GazeConfig& c) { return Bounds{0.001, c.control_period_s}; })
           .range_is("[0.001, T]"),
       b.number(GAZE_KEY(truth_period_s), 0.001, 1.0, "s", "simulated source: true-target period for the monitor"),
-      b.boolean(GAZE_KEY(require_config_uri), "refuse to start without CYCLONEDDS_URI (never the default multicast)")
+      b.boolean(GAZE_KEY(require_config_uri), "refuse to start without CYCLONEDDS_URI (never the default multicast)"),
+      b.number(GAZE_KEY(start_check_s), 0.05, 5.0, "s",
+               "start-up check of the vision source, controller and servo gateway: discovery is given this long to "
+               "find a live writer of the same role for this robot id (then exit status 5, nothing written); what it "
+               "adds to each one's start-up (docs/FAULTS.md)")
   }, {}};
   return s;
 }

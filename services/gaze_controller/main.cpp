@@ -6,6 +6,7 @@
 #include "gaze/config.hpp"
 #include "gaze/dds/sd_notify.hpp"
 #include "gaze/dds/service.hpp"
+#include "gaze/dds/start_check.hpp"
 
 #include "gaze/install.hpp"
 #include "gaze/version.hpp"
@@ -24,6 +25,7 @@ struct Options {
   gaze::service::LoopOptions loop;
   int controller_id = -1, strength = -1;
   std::string egomotion_compensation;
+  bool skip_start_check = false;
 };
 
 void add_options(CLI::App& app, Options& o) {
@@ -38,6 +40,7 @@ void add_options(CLI::App& app, Options& o) {
                  "forward); off: ignore it (default: egomotion.compensation)")
       ->check(CLI::IsMember({"on", "off"}));
   gaze::service::add_loop_options(app, o.loop);
+  gaze::service::add_start_check_option(app, o.skip_start_check);
 }
 
 // The cycles until the duration is over or a stop is asked for. Returns the
@@ -99,6 +102,17 @@ int main(int argc, char** argv) {
   if (opt.strength >= 0) svc.ownership_strength = opt.strength;
   if (!opt.egomotion_compensation.empty()) cfg.controller.egomotion.compensation = opt.egomotion_compensation == "on";
   try {
+    // A second controller for this head (not a standby: the same id or strength) is refused before it writes.
+    if (!opt.skip_start_check) {
+      gaze::dds::StartCheckOptions sc;
+      sc.wait_s = cfg.services.dds.start_check_s;
+      sc.own_strength = svc.ownership_strength;
+      sc.own_controller_id = svc.controller_id;
+      if (const int rc = gaze::dds::check_head_free("gaze_controller", gaze::dds::HeadRole::kController,
+                                                    cfg.services.dds.domain_id, cfg.robot_id, sc)) {
+        return rc;
+      }
+    }
     // Real-time first: Cyclone's receive and event threads, created with the
     // participant, inherit the policy, so that a reader's deadline and lease
     // checks are not starved while the loop itself runs SCHED_FIFO.

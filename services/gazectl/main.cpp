@@ -7,17 +7,21 @@
 //   gazectl track ID | hold | home | relax
 //   gazectl status [--json]
 //   gazectl events [--count N] [--duration S] [--json]
+//   gazectl check-head [--wait S]
 //
 // Global options (--config, --model, --domain, --connect-timeout,
 // --log-level) may come before or after the subcommand.
 // Exit status: 0 reached (--wait) or accepted; 1 rejected (or preempted while
 // waiting); 2 bad arguments or configuration (the file, the model,
 // CYCLONEDDS_URI, GAZE_DDS_DOMAIN, GAZE_ROBOT_ID, a --lock the controller's
-// head does not fit); 3 timed out; 4 no controller found.
+// head does not fit); 3 timed out; 4 no controller found; 5 (check-head) the
+// head is taken: a live vision source, controller or servo gateway for this
+// robot id (deploy/launch.sh checks this before it starts anything).
 // Like every executable of the project it refuses to start without
 // CYCLONEDDS_URI (the project's loopback or robot configuration).
 #include "gaze/dds/client.hpp"
 #include "gaze/dds/service.hpp"
+#include "gaze/dds/start_check.hpp"
 
 #include "gaze/install.hpp"
 #include "gaze/version.hpp"
@@ -29,7 +33,10 @@
 
 #include <pthread.h>
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -159,7 +166,8 @@ struct Cli {
   int count = 0;
   double duration_s = 0.0;
   CLI::App *look_at = nullptr, *look_angles = nullptr, *look_pixel = nullptr, *track = nullptr, *hold = nullptr,
-           *home = nullptr, *relax = nullptr, *status = nullptr, *events = nullptr;
+           *home = nullptr, *relax = nullptr, *status = nullptr, *events = nullptr, *check_head = nullptr;
+  double check_wait_s = -1.0;  ///< check-head --wait (-1: dds.start_check_s)
 };
 
 constexpr const char* kGlobalFooter =
@@ -251,6 +259,35 @@ void add_commands(CLI::App& app, Cli& o) {
       ->capture_default_str();
   o.events->add_flag("--json", o.json, "one JSON object a line");
   o.events->footer(kGlobalFooter);
+  o.check_head = app.add_subcommand(
+      "check-head", "look for a live vision source, controller or servo gateway for this robot id (GAZE_ROBOT_ID, "
+                    "system.robot_id) on the domain, as each one's start-up check does: exit 0 free, 5 taken");
+  o.check_head->add_option("--wait", o.check_wait_s, "seconds discovery is given (default: dds.start_check_s)")
+      ->check(CLI::Range(0.05, 10.0));
+  o.check_head->footer(kGlobalFooter);
+}
+
+/// check-head: the three roles' writers for this robot id, each service's
+/// own start-up check at once (discovery waited for once, on one participant).
+int check_head(const Cli& o, const gaze::GazeConfig& cfg, int domain) {
+  const auto t0 = std::chrono::steady_clock::now();
+  gaze::dds::Participant p("gazectl", domain, cfg.robot_id, nullptr);
+  std::vector<std::string> taken;
+  gaze::dds::StartCheckOptions sc;
+  sc.wait_s = o.check_wait_s > 0 ? o.check_wait_s : cfg.services.dds.start_check_s;
+  for (const auto role : {gaze::dds::HeadRole::kServoGateway, gaze::dds::HeadRole::kController,
+                          gaze::dds::HeadRole::kVisionSource}) {
+    const auto found = gaze::dds::find_head_writers(p, role, sc);
+    if (!found.empty()) taken.push_back(gaze::dds::head_taken_message("gazectl check-head", role, p, found));
+    sc.wait_s = std::min(sc.wait_s, 0.05);  // discovery is done: the other readers match at once
+  }
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  for (const std::string& t : taken) std::cout << t << "\n";
+  if (taken.empty()) {
+    std::cout << "gazectl check-head: robot id " << p.robot_id() << " on DDS domain " << p.domain_id()
+              << ": no live vision source, controller or servo gateway (looked " << std::lround(ms) << " ms)\n";
+  }
+  return taken.empty() ? kExitOk : gaze::dds::kExitHeadTaken;
 }
 
 int print_status(gaze::Client& client, const Cli& o) {
@@ -483,7 +520,7 @@ int run(gaze::Client& client, const Cli& o, const gaze::GazeConfig& cfg) {
 int main(int argc, char** argv) {
   CLI::App app{"gazectl: tell the running gaze controller what to look at (docs/GOALS.md).\n"
                "Exit status: 0 reached (--wait) or accepted, 1 rejected or preempted, 2 bad arguments or configuration, "
-               "3 timed out, 4 no controller found."};
+               "3 timed out, 4 no controller found, 5 (check-head) the head is taken."};
   app.set_version_flag("--version", gaze::version_line("gazectl"));
   app.require_subcommand(1);
   Cli o;
@@ -507,6 +544,14 @@ int main(int argc, char** argv) {
   gaze::GazeConfig cfg;
   int domain = 0;
   if (!load_checked(o, cfg, domain)) return kExitUsage;
+  if (o.check_head->parsed()) {
+    try {
+      return check_head(o, cfg, domain);
+    } catch (const std::exception& e) {
+      std::cerr << "gazectl: DDS did not start on domain " << domain << ": " << e.what() << "\n";
+      return kExitUsage;
+    }
+  }
   block_stop_signals();
   std::unique_ptr<gaze::Client> client;
   try {

@@ -4,6 +4,7 @@
 // configuration (section servo_gateway), joins DDS and runs the loop.
 #include "servo_gateway.hpp"
 
+#include "gaze/dds/start_check.hpp"
 #include "gaze/install.hpp"
 #include "gaze/version.hpp"
 
@@ -20,6 +21,8 @@ int main(int argc, char** argv) {
   app.add_option("--backend", backend_name, "sim|udp (default: servo_gateway.backend)")
       ->check(CLI::IsMember({"sim", "udp"}));
   gaze::service::add_loop_options(app, opt);
+  bool skip_start_check = false;
+  gaze::service::add_start_check_option(app, skip_start_check);
   CLI11_PARSE(app, argc, argv);
 
   gaze::service::setup_logging("servo_gateway", opt.log_level);
@@ -33,6 +36,15 @@ int main(int argc, char** argv) {
   const double dt = svc.period_s;
 
   try {
+    // A second servo gateway for this head is refused before it writes (docs/FAULTS.md).
+    if (!skip_start_check) {
+      gaze::dds::StartCheckOptions sc;
+      sc.wait_s = cfg.services.dds.start_check_s;
+      if (const int rc = gaze::dds::check_head_free("servo_gateway", gaze::dds::HeadRole::kServoGateway,
+                                                    cfg.services.dds.domain_id, cfg.robot_id, sc)) {
+        return rc;
+      }
+    }
     gaze::servo::UdpBackendParams up;
     up.board_address = svc.board_address;
     up.board_port = svc.board_port;

@@ -93,6 +93,7 @@
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/service.hpp"
+#include "gaze/dds/start_check.hpp"
 #include "gaze/make_trajectory.hpp"
 
 #include "gaze/install.hpp"
@@ -191,6 +192,14 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
   spdlog::info("stereo: {}; {} colour class(es)", src.frames->describe(), config.stereo.target_hsv.size() / 6);
 }
 
+/// The start-up check (gaze/dds/start_check.hpp): 0 free, else the exit status.
+int start_check(const gaze::GazeConfig& config) {
+  gaze::dds::StartCheckOptions sc;
+  sc.wait_s = config.services.dds.start_check_s;
+  return gaze::dds::check_head_free(gaze::vision::Gateway::kService, gaze::dds::HeadRole::kVisionSource,
+                                    config.services.dds.domain_id, config.robot_id, sc);
+}
+
 /// The options of the stereo sources (camera, render).
 struct StereoCli {
   std::string left_source, right_source, wide_left_source, wide_right_source;
@@ -281,6 +290,8 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace | debug | info | warn | error")
       ->capture_default_str()
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
+  bool skip_start_check = false;
+  gaze::service::add_start_check_option(app, skip_start_check);
   CLI11_PARSE(app, argc, argv);
 
   gaze::service::setup_logging(gaze::vision::Gateway::kService, log_level);
@@ -313,7 +324,15 @@ int main(int argc, char** argv) {
   opt.wait_for_readers_s = vg.wait_for_readers_s;
   opt.record_path = record_path;
 
-  // The source first: a bad log, trajectory, camera or port fails before DDS starts.
+  // A second vision source for this head is refused before anything else
+  // (a UDP port it holds would hide the cause) and before it writes (docs/FAULTS.md).
+  try {
+    if (const int rc = skip_start_check ? 0 : start_check(config)) return rc;
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 1;
+  }
+  // Then the source: a bad log, trajectory, camera or port fails before the gateway joins DDS.
   gaze::vision::Sources src;
   try {
     if (source == "udp") {

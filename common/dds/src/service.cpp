@@ -89,6 +89,12 @@ void add_loop_options(CLI::App& app, LoopOptions& o) {
       ->capture_default_str();
 }
 
+void add_start_check_option(CLI::App& app, bool& skip) {
+  app.add_flag("--skip-start-check", skip,
+               "do not look for a live writer of this service's role for this robot id before writing (exit status 5 "
+               "when there is one): for the test of the runtime INTRUSION detection only (docs/FAULTS.md)");
+}
+
 std::string apply_realtime(const LoopOptions& o, int configured_priority, bool lock_memory) {
   if (o.no_realtime) return "SCHED_OTHER, memory not locked (--no-realtime)";
   return try_realtime(o.sched_fifo_priority >= 0 ? o.sched_fifo_priority : configured_priority, lock_memory);

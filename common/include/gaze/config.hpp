@@ -41,6 +41,7 @@ struct DdsConfig {
   double joint_state_period_s = 0.005; ///< servo_gateway publishes joint state this often [s]
   double truth_period_s = 0.010;       ///< simulated source publishes the true target this often [s]
   bool require_config_uri = true;      ///< refuse to start without CYCLONEDDS_URI (never the default multicast)
+  double start_check_s = 0.3;          ///< start-up check: discovery is given this long to find a live writer of the service's role for this robot id [s]
 };
 
 struct VisionGatewayConfig {

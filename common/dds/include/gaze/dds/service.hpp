@@ -49,6 +49,9 @@ struct LoopOptions {
 };
 /// Registers those options on a CLI11 app (declared in <CLI/CLI.hpp>).
 void add_loop_options(CLI::App& app, LoopOptions& o);
+/// Registers --skip-start-check (the start-up check of gaze/dds/start_check.hpp
+/// skipped: only for the test of the runtime INTRUSION path).
+void add_start_check_option(CLI::App& app, bool& skip);
 /// SCHED_FIFO/mlockall as the options and the configuration say; returns the sentence to log.
 std::string apply_realtime(const LoopOptions& o, int configured_priority, bool lock_memory);
 
