@@ -532,8 +532,8 @@ if "left_eye_error_deg" in d:  # a two-eye head (--model 7dof): both eyes and th
                  ("vergence error rms [deg]", ("vergence_error_deg", "rms"))]
 for name, k in rows:
     print(f"  {name:34s} {f(g(d, *k), '>10')}   (in-process {f(g(s, *k))})")
-# The distributed cycles the figures cover (while the camera ran) against the simulator's.
-print(f"  {'cycles':34s} {f(g(d, 'cycles_tracked'), '>10')}   (in-process {f(g(s, 'cycles'))})")
+# The cycles of the run window every figure covers (while the camera ran) against the simulator's.
+print(f"  {'cycles':34s} {f(g(d, 'cycles'), '>10')}   (in-process {f(g(s, 'cycles'))})")
 if goal_run:
     # Goal by goal, in the order they were accepted or rejected (gazectl's client ids differ from the script's).
     dg, sg = d.get("goals") or [], s.get("goals") or []

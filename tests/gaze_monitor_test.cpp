@@ -507,7 +507,7 @@ TEST_F(GazeMonitor, RecordsCyclesLatencyChainTruthAndQosEvents) {
   const nlohmann::json sim_summary = nlohmann::json::parse(gaze::summary_to_json(gaze::SimSummary{}));
   for (const auto& [k, v] : sim_summary.items()) expected.insert(k);
   for (const char* k : {"latency_ms", "deadline_misses", "liveliness_losses", "cycles", "cycles_incomplete",
-                        "cycles_tracked", "run_end_ns", "compute_time_us", "wake_lateness_us", "recording_segments",
+                        "cycles_recorded", "run_end_ns", "compute_time_us", "wake_lateness_us", "recording_segments",
                         "recording_segments_deleted"}) {
     expected.insert(k);
   }

@@ -13,16 +13,21 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
+#include <sstream>
 #include <thread>
 
 namespace {
 
 using namespace std::chrono_literals;
+using namespace std::string_literals;
 namespace fs = std::filesystem;
 using gaze::testing::ProcessGroup;
 using gaze::testing::launch;
@@ -31,6 +36,110 @@ using gaze::testing::LaunchResult;
 constexpr int kDomain = 66;
 
 bool none_left(std::chrono::milliseconds timeout) { return gaze::testing::wait_none_left(kDomain, timeout).empty(); }
+
+// The launcher's printed summary against summary.json and sim_summary.json
+// (issue 22 part 4: it printed `cycles 667` beside the file's 680): every row
+// of the "== Summary" table is a key of the files, mapped here on its own
+// (not the launcher's mapping), and every number printed is the file's within
+// the printed precision. A printed row this table does not know fails, so a
+// new figure must be added here.
+struct PrintedRow {
+  std::string name, value, in_process;
+};
+std::vector<PrintedRow> printed_summary(const std::string& log) {
+  std::vector<PrintedRow> rows;
+  const size_t at = log.rfind("== Summary");
+  if (at == std::string::npos) return rows;
+  std::istringstream in(log.substr(at));
+  std::string line;
+  std::getline(in, line);
+  static const std::regex row(R"(^  (\S.*?\S)\s{2,}(\S+)\s+\(in-process (\S+)\)$)");
+  static const std::regex latency(R"(^  latency (\w+)\s+p50 (\S+) ms, p99 (\S+) ms, max (\S+) ms$)");
+  static const std::regex counters(R"(^  (deadline misses|liveliness losses): (.*)$)");
+  std::smatch m;
+  while (std::getline(in, line) && !line.empty()) {
+    if (std::regex_match(line, m, row)) {
+      rows.push_back({m[1], m[2], m[3]});
+    } else if (std::regex_match(line, m, latency)) {
+      for (int k = 0; k < 3; ++k) rows.push_back({"latency " + m[1].str() + " " + "p50p99max"s.substr(3 * k, 3), m[k + 2], ""});
+    } else if (std::regex_match(line, m, counters)) {
+      rows.push_back({m[1], m[2], ""});
+    } else {
+      rows.push_back({line, "", ""});  // a line this test does not know
+    }
+  }
+  return rows;
+}
+
+const nlohmann::json* at_path(const nlohmann::json& j, const std::vector<std::string>& path) {
+  const nlohmann::json* x = &j;
+  for (const std::string& k : path) {
+    if (!x->is_object() || !x->contains(k)) return nullptr;
+    x = &(*x)[k];
+  }
+  return x;
+}
+
+// One printed figure against the file's: "n/a" for null (or absent), else the number within 4 significant digits.
+void expect_figure(const std::string& what, const std::string& printed, const nlohmann::json* v) {
+  if (printed == "n/a") {
+    EXPECT_TRUE(v == nullptr || v->is_null()) << what << ": printed n/a, the file has " << (v ? v->dump() : "nothing");
+    return;
+  }
+  ASSERT_TRUE(v != nullptr && v->is_number()) << what << ": printed " << printed << ", the file has " << (v ? v->dump() : "nothing");
+  const double p = std::stod(printed), f = v->get<double>();
+  // The printed precision: half the last digit printed (".3f", or ".4g": 4 significant digits).
+  const size_t dot = printed.find('.');
+  const bool exponent = printed.find_first_of("eE") != std::string::npos;
+  const double last_digit = exponent || dot == std::string::npos ? 0.0 : std::pow(10.0, -static_cast<double>(printed.size() - dot - 1));
+  EXPECT_NEAR(p, f, std::max(0.5 * last_digit, 6e-4 * std::abs(f)) + 1e-12)
+      << what << ": printed " << printed << ", the file has " << v->dump();
+}
+
+std::string topic_counts(const nlohmann::json& j) {
+  std::string s;
+  for (const auto& [k, v] : j.items()) {
+    if (v.is_number() && v.get<double>() != 0) s += (s.empty() ? "" : ", ") + k + " " + std::to_string(v.get<long>());
+  }
+  return s.empty() ? "none" : s;
+}
+
+void expect_printed_summary_is_the_files(const std::string& log, const std::string& out) {
+  std::ifstream sj(out + "/summary.json"), ss(out + "/sim_summary.json");
+  ASSERT_TRUE(sj.good() && ss.good()) << out;
+  const nlohmann::json d = nlohmann::json::parse(sj), s = nlohmann::json::parse(ss);
+  using Path = std::vector<std::string>;
+  const std::map<std::string, Path> keys = {
+      {"pointing error rms [deg]", {"pointing_error_deg", "rms"}}, {"pointing error p95 [deg]", {"pointing_error_deg", "p95"}},
+      {"pointing error max [deg]", {"pointing_error_deg", "max"}}, {"error at reversals [deg]", {"reversal_error_deg"}},
+      {"rms at rest after the stop [deg]", {"pointing_error_after_stop_deg", "rms"}}, {"H0 at stop", {"posture_cost_at_stop"}},
+      {"H0 final", {"posture_cost_final"}}, {"joint limit violations", {"joint_limit_violations"}},
+      {"velocity limit violations", {"velocity_limit_violations"}}, {"duration [s]", {"duration_s"}}, {"cycles", {"cycles"}},
+      {"left eye error rms [deg]", {"left_eye_error_deg", "rms"}}, {"right eye error rms [deg]", {"right_eye_error_deg", "rms"}},
+      {"right eye error max [deg]", {"right_eye_error_deg", "max"}}, {"vergence error rms [deg]", {"vergence_error_deg", "rms"}}};
+  const std::vector<PrintedRow> rows = printed_summary(log);
+  ASSERT_GE(rows.size(), 15u) << log;
+  bool cycles_seen = false;
+  for (const PrintedRow& r : rows) {
+    if (r.name.rfind("latency ", 0) == 0) {
+      std::istringstream n(r.name.substr(8));
+      std::string chain, q;
+      n >> chain >> q;
+      expect_figure(r.name, r.value, at_path(d, {"latency_ms", chain, q}));
+    } else if (r.name == "deadline misses") {
+      EXPECT_EQ(r.value, topic_counts(d["deadline_misses"])) << r.name;
+    } else if (r.name == "liveliness losses") {
+      EXPECT_EQ(r.value, topic_counts(d["liveliness_losses"])) << r.name;
+    } else if (const auto k = keys.find(r.name); k != keys.end()) {
+      expect_figure(r.name, r.value, at_path(d, k->second));
+      expect_figure(r.name + " (in-process)", r.in_process, at_path(s, k->second));
+      cycles_seen = cycles_seen || r.name == "cycles";
+    } else {
+      ADD_FAILURE() << "a printed summary line this test does not know: '" << r.name << "'";
+    }
+  }
+  EXPECT_TRUE(cycles_seen) << log;
+}
 
 class Launcher : public ::testing::Test {
  protected:
@@ -82,9 +191,12 @@ TEST_F(Launcher, ASecondRunIntoTheSameOutKeepsTheFirstRecording) {
     const nlohmann::json j = nlohmann::json::parse(sj), s = nlohmann::json::parse(ss);
     EXPECT_NEAR(s["duration_s"].get<double>(), 4.0, 0.05) << "gaze_sim ran for --duration";
     EXPECT_NEAR(j["duration_s"].get<double>(), s["duration_s"].get<double>(), 0.5);
-    EXPECT_NEAR(j["cycles_tracked"].get<double>(), s["cycles"].get<double>(), 0.15 * s["cycles"].get<double>());
+    EXPECT_NEAR(j["cycles"].get<double>(), s["cycles"].get<double>(), 0.15 * s["cycles"].get<double>());
     EXPECT_TRUE(j["reversal_error_deg"].is_null()) << "a static target has no reversal: no figure, not 0";
   }
+  // The printed table is the files' (issue 22 part 4), for both runs.
+  expect_printed_summary_is_the_files(first.log, out);
+  expect_printed_summary_is_the_files(second.log, out + ".1");
   // A run whose only deadline misses came from its own shutdown reports none.
   // (One of two: a whole-VM freeze, docs/FAULTS.md, may cause real ones in a run.)
   const bool none_first = first.log.find("deadline misses: none") != std::string::npos;
@@ -167,7 +279,7 @@ TEST_F(Launcher, SevenJointHeadKeepsBothEyesOnTheTargetAcrossTheServices) {
   std::ifstream csv(out + "/eyes.csv");
   long rows = -1;
   for (std::string line; std::getline(csv, line);) ++rows;
-  EXPECT_GT(rows, static_cast<long>(0.8 * j["cycles_tracked"].get<double>())) << "eyes.csv";
+  EXPECT_GT(rows, static_cast<long>(0.8 * j["cycles"].get<double>())) << "eyes.csv";
   EXPECT_NE(r.log.find("right eye error rms [deg]"), std::string::npos) << r.log;
 }
 

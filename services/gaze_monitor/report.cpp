@@ -385,14 +385,20 @@ nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig&
   const std::vector<RecordedCycle> owner = read_owner_cycles(db, model);
   const bool has_truth = std::any_of(owner.begin(), owner.end(), [](const RecordedCycle& c) { return c.has_truth; });
 
-  // Tracking metrics: the owner's cycles, on the trajectory's time when the
-  // truth is known (its lead-in is settle_s), else on the recording's time.
+  // The run window, one for every figure of the summary (issue 22: the
+  // launcher printed the window's cycles, 667, beside the recording's, 680):
+  // the owner's cycles with a true target when the truth is known (while the
+  // camera ran), else all of them. Tracking metrics on the trajectory's time
+  // when the truth is known (its lead-in is settle_s), else on the recording's.
+  std::vector<const RecordedCycle*> window;
   std::vector<CycleRecord> records;
   records.reserve(owner.size());
+  window.reserve(owner.size());
   int64_t first_ns = 0, last_ns = 0;
   long limit_violations = 0;
   for (const RecordedCycle& c : owner) {
     if (has_truth && !c.has_truth) continue;
+    window.push_back(&c);
     CycleRecord r = c.record;
     if (records.empty()) first_ns = c.cycle_time_ns;
     last_ns = c.cycle_time_ns;
@@ -421,9 +427,9 @@ nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig&
   s.trajectory = meta.count("trajectory") ? meta.at("trajectory") : "";
   s.duration_s = static_cast<double>(last_ns - first_ns) * 1e-9;
   s.joint_limit_violations = limit_violations;
-  if (!owner.empty()) {
-    s.observations_fused = owner.back().observations_accepted;
-    s.observations_rejected = owner.back().observations_rejected;
+  if (!window.empty()) {
+    s.observations_fused = window.back()->observations_accepted;
+    s.observations_rejected = window.back()->observations_rejected;
   }
   nlohmann::json j = nlohmann::json::parse(summary_to_json(s));
   if (records.empty()) j["joint_range_used"] = std::vector<std::nullptr_t>(static_cast<size_t>(model.dof()), nullptr);
@@ -439,17 +445,18 @@ nlohmann::json summarize_recording(const std::string& db_path, const GazeConfig&
 
   std::vector<double> cap_cmd, cmd_servo, compute, lateness;
   long incomplete = 0;
-  for (const RecordedCycle& c : owner) {
-    if (c.observation_is_new && std::isfinite(c.capture_to_command_ms)) cap_cmd.push_back(c.capture_to_command_ms);
-    if (std::isfinite(c.command_to_servo_ms)) cmd_servo.push_back(c.command_to_servo_ms);
-    if (std::isfinite(c.compute_time_us)) compute.push_back(c.compute_time_us);
-    if (std::isfinite(c.wake_lateness_us)) lateness.push_back(c.wake_lateness_us);
-    incomplete += c.chain_complete ? 0 : 1;
+  for (const RecordedCycle* c : window) {
+    if (c->observation_is_new && std::isfinite(c->capture_to_command_ms)) cap_cmd.push_back(c->capture_to_command_ms);
+    if (std::isfinite(c->command_to_servo_ms)) cmd_servo.push_back(c->command_to_servo_ms);
+    if (std::isfinite(c->compute_time_us)) compute.push_back(c->compute_time_us);
+    if (std::isfinite(c->wake_lateness_us)) lateness.push_back(c->wake_lateness_us);
+    incomplete += c->chain_complete ? 0 : 1;
   }
-  j["cycles"] = static_cast<long>(owner.size());
-  // The cycles the tracking figures cover (with the true target, when known):
-  // what compares with the in-process simulator's cycles over the same duration.
-  j["cycles_tracked"] = static_cast<long>(records.size());
+  // The window's cycles: what every figure covers, and what compares with
+  // the in-process simulator's cycles over the same duration.
+  j["cycles"] = static_cast<long>(window.size());
+  // Every owner cycle of the recording, also before and after the window.
+  j["cycles_recorded"] = static_cast<long>(owner.size());
   j["cycles_incomplete"] = incomplete;
   j["latency_ms"] = {{"capture_to_command", percentiles(cap_cmd)}, {"command_to_servo", percentiles(cmd_servo)}};
   j["compute_time_us"] = percentiles(compute);
