@@ -20,7 +20,9 @@ add_dependencies(launcher_test vision_gateway vision_udp_send gaze_controller se
 gtest_discover_tests(launcher_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 300 RESOURCE_LOCK gaze_dds_domain_66)
 # Two launchers on one machine and domain: robot ids keep them apart; the same
-# id is an intrusion, refused, with exit status 4 (docs/DEPLOY.md, several robots).
+# id is refused at start (status 5, the first run undisturbed), so is a second
+# service by hand (not a standby); a writer that skips the start check is an
+# intrusion (status 4). Domains 81, 82, 106, 107 (docs/FAULTS.md "A second system").
 add_executable(isolation_test isolation_test.cpp)
 target_link_libraries(isolation_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(isolation_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
