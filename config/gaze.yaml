@@ -309,6 +309,7 @@ dds:
   # vision source, controller and servo gateway look this long for a live
   # writer of their own role for this robot id before writing anything.
   start_check_s: 0.3             # [s], [0.05, 5]
+  start_check_secure_s: 2.0      # the same on DDS Security, when longer [s], [0.05, 10]
 
 vision_gateway:
   source: sim                    # sim | udp | replay | camera | render (docs/VISION.md)

@@ -780,7 +780,10 @@ Section dds_keys() {
       b.number(GAZE_KEY(start_check_s), 0.05, 5.0, "s",
                "start-up check of the vision source, controller and servo gateway: discovery is given this long to "
                "find a live writer of the same role for this robot id (then exit status 5, nothing written); what it "
-               "adds to each one's start-up (docs/FAULTS.md)")
+               "adds to each one's start-up (docs/FAULTS.md)"),
+      b.number(GAZE_KEY(start_check_secure_s), 0.05, 10.0, "s",
+               "the same wait on a Cyclone configuration with DDS Security (the handshakes and key exchanges come "
+               "first), when longer than start_check_s")
   }, {}};
   return s;
 }

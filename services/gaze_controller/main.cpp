@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
     // A second controller for this head (not a standby: the same id or strength) is refused before it writes.
     if (!opt.skip_start_check) {
       gaze::dds::StartCheckOptions sc;
-      sc.wait_s = cfg.services.dds.start_check_s;
+      sc.wait_s = gaze::dds::start_check_wait_s(cfg.services.dds);
       sc.own_strength = svc.ownership_strength;
       sc.own_controller_id = svc.controller_id;
       if (const int rc = gaze::dds::check_head_free("gaze_controller", gaze::dds::HeadRole::kController,

@@ -262,7 +262,7 @@ void add_commands(CLI::App& app, Cli& o) {
   o.check_head = app.add_subcommand(
       "check-head", "look for a live vision source, controller or servo gateway for this robot id (GAZE_ROBOT_ID, "
                     "system.robot_id) on the domain, as each one's start-up check does: exit 0 free, 5 taken");
-  o.check_head->add_option("--wait", o.check_wait_s, "seconds discovery is given (default: dds.start_check_s)")
+  o.check_head->add_option("--wait", o.check_wait_s, "seconds discovery is given (default: dds.start_check_s; on DDS Security dds.start_check_secure_s)")
       ->check(CLI::Range(0.05, 10.0));
   o.check_head->footer(kGlobalFooter);
 }
@@ -274,12 +274,16 @@ int check_head(const Cli& o, const gaze::GazeConfig& cfg, int domain) {
   gaze::dds::Participant p("gazectl", domain, cfg.robot_id, nullptr);
   std::vector<std::string> taken;
   gaze::dds::StartCheckOptions sc;
-  sc.wait_s = o.check_wait_s > 0 ? o.check_wait_s : cfg.services.dds.start_check_s;
+  sc.wait_s = o.check_wait_s > 0 ? o.check_wait_s : gaze::dds::start_check_wait_s(cfg.services.dds);
+  const auto found = gaze::dds::find_head_writers(
+      p, {gaze::dds::HeadRole::kServoGateway, gaze::dds::HeadRole::kController, gaze::dds::HeadRole::kVisionSource}, sc);
   for (const auto role : {gaze::dds::HeadRole::kServoGateway, gaze::dds::HeadRole::kController,
                           gaze::dds::HeadRole::kVisionSource}) {
-    const auto found = gaze::dds::find_head_writers(p, role, sc);
-    if (!found.empty()) taken.push_back(gaze::dds::head_taken_message("gazectl check-head", role, p, found));
-    sc.wait_s = std::min(sc.wait_s, 0.05);  // discovery is done: the other readers match at once
+    std::vector<gaze::dds::HeadWriter> of_role;
+    for (const auto& w : found) {
+      if (w.role == role) of_role.push_back(w);
+    }
+    if (!of_role.empty()) taken.push_back(gaze::dds::head_taken_message("gazectl check-head", role, p, of_role));
   }
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   for (const std::string& t : taken) std::cout << t << "\n";

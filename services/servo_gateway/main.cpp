@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
     // A second servo gateway for this head is refused before it writes (docs/FAULTS.md).
     if (!skip_start_check) {
       gaze::dds::StartCheckOptions sc;
-      sc.wait_s = cfg.services.dds.start_check_s;
+      sc.wait_s = gaze::dds::start_check_wait_s(cfg.services.dds);
       if (const int rc = gaze::dds::check_head_free("servo_gateway", gaze::dds::HeadRole::kServoGateway,
                                                     cfg.services.dds.domain_id, cfg.robot_id, sc)) {
         return rc;

@@ -195,7 +195,7 @@ void make_stereo(const gaze::GazeConfig& config, const std::string& source, bool
 /// The start-up check (gaze/dds/start_check.hpp): 0 free, else the exit status.
 int start_check(const gaze::GazeConfig& config) {
   gaze::dds::StartCheckOptions sc;
-  sc.wait_s = config.services.dds.start_check_s;
+  sc.wait_s = gaze::dds::start_check_wait_s(config.services.dds);
   return gaze::dds::check_head_free(gaze::vision::Gateway::kService, gaze::dds::HeadRole::kVisionSource,
                                     config.services.dds.domain_id, config.robot_id, sc);
 }

@@ -8,7 +8,11 @@
 #include <cerrno>
 #include <chrono>
 #include <csignal>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <iterator>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <unistd.h>
@@ -131,17 +135,68 @@ struct ControllerIds {
 };
 
 struct Looker {
+  Looker(Participant& participant, HeadRole r, const StartCheckOptions& opt) : p(participant), role(r), o(opt) {}
   Participant& p;
   HeadRole role;
   StartCheckOptions o;
   AliveSet alive;
   ControllerIds ids;
   dds_entity_t reader = 0, status = 0, participants = 0;
+  dds_entity_t publications = 0;  // DCPSPublication: when the permissions refuse the role's reader (DDS Security)
   std::string host = this_host();
+
+  // Whether w is in the way (after its process and strength are known).
+  bool in_the_way(const HeadWriter& w) const {
+    // A process of this host that is gone: its discovery lingers (up to the
+    // participant lease) after a kill -9; a restart is no second system.
+    if (!host.empty() && w.host == host && w.pid > 0 && kill(static_cast<pid_t>(w.pid), 0) != 0 && errno == ESRCH) {
+      return false;
+    }
+    // A standby beside a primary (or the primary beside its standby).
+    return !(role == HeadRole::kController && o.own_strength >= 0 && w.strength != o.own_strength &&
+             (w.controller_id < 0 || w.controller_id != o.own_controller_id));
+  }
+
+  // Without the role's reader: every discovered writer of the topic in the
+  // partition (DCPSPublication), alive or not by its liveliness (not known
+  // there; a gone process of this host is still not counted).
+  std::vector<HeadWriter> look_builtin() {
+    std::vector<HeadWriter> found;
+    void* samples[64] = {};
+    dds_sample_info_t infos[64];
+    const dds_return_t n = dds_read(publications, samples, infos, 64, 64);
+    const std::string partition = robot_partition(p.robot_id());
+    for (dds_return_t i = 0; i < n; ++i) {
+      const auto* ep = static_cast<const dds_builtintopic_endpoint_t*>(samples[i]);
+      if (!infos[i].valid_data || infos[i].instance_state != DDS_IST_ALIVE || ep->topic_name == nullptr ||
+          std::strcmp(ep->topic_name, role_topic(role)) != 0) {
+        continue;
+      }
+      uint32_t np = 0;
+      char** ps = nullptr;
+      bool in_partition = false;
+      if (ep->qos != nullptr && dds_qget_partition(ep->qos, &np, &ps)) {
+        for (uint32_t k = 0; k < np; ++k) {
+          in_partition = in_partition || partition == ps[k];
+          dds_free(ps[k]);
+        }
+        dds_free(ps);
+      }
+      if (!in_partition) continue;
+      HeadWriter w;
+      w.role = role;
+      if (ep->qos == nullptr || !dds_qget_ownership_strength(ep->qos, &w.strength)) w.strength = 0;
+      fill_process(participants, ep->participant_key, w);
+      if (in_the_way(w)) found.push_back(w);
+    }
+    if (n > 0) dds_return_loan(publications, samples, n);
+    return found;
+  }
 
   // The writers in the way now (a controller of another strength whose id
   // is not known, from its status, is taken as a standby).
   std::vector<HeadWriter> look() {
+    if (publications > 0) return look_builtin();
     if (status > 0) ids.take(status);
     dds_instance_handle_t hs[64];
     const dds_return_t n = dds_get_matched_publications(reader, hs, 64);
@@ -156,16 +211,7 @@ struct Looker {
       fill_process(participants, ep->participant_key, w);
       w.controller_id = ids.find(ep->participant_key);
       dds_builtintopic_free_endpoint(ep);
-      // A process of this host that is gone: its discovery lingers (up to the
-      // participant lease) after a kill -9; a restart is no second system.
-      if (!host.empty() && w.host == host && w.pid > 0 && kill(static_cast<pid_t>(w.pid), 0) != 0 && errno == ESRCH) {
-        continue;
-      }
-      if (role == HeadRole::kController && o.own_strength >= 0 && w.strength != o.own_strength &&
-          (w.controller_id < 0 || w.controller_id != o.own_controller_id)) {
-        continue;  // a standby beside a primary (or the primary beside its standby)
-      }
-      found.push_back(w);
+      if (in_the_way(w)) found.push_back(w);
     }
     return found;
   }
@@ -173,45 +219,113 @@ struct Looker {
 
 }  // namespace
 
-std::vector<HeadWriter> find_head_writers(Participant& p, HeadRole role, const StartCheckOptions& o) {
-  Looker l{p, role, o, {}, {}, 0, 0, 0, this_host()};
-  // A best-effort, volatile reader with no deadline and an automatic,
-  // infinite liveliness: compatible with every writer of the topic, in the
-  // participant's partition (its subscriber's).
-  dds_qos_t* q = dds_create_qos();
-  dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
-  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
-  dds_listener_t* lis = dds_create_listener(&l.alive);
-  dds_lset_liveliness_changed(lis, on_alive_changed);
+namespace {
+
+// Opens l's readers. A best-effort, volatile reader with no deadline and an
+// automatic, infinite liveliness: compatible with every writer of the topic,
+// in the participant's partition (its subscriber's). Returns a bad return
+// code, or 0.
+dds_return_t open(Looker& l) {
+  Participant& p = l.p;
   l.participants = dds_create_reader(p.id(), DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, nullptr, nullptr);
-  l.reader = dds_create_reader(p.subscriber(), p.topic(role_desc(role), role_topic(role)), q, lis);
-  dds_delete_listener(lis);
-  if (role == HeadRole::kController) {
-    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
-    dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 16);
-    l.status = dds_create_reader(p.subscriber(), p.topic(Type<gaze_msgs_ControllerStatus>::desc, topic::kStatus), q, nullptr);
+  if (l.participants < 0) return l.participants;
+  // DDS Security: a service may not subscribe to its own role's topic, nor
+  // even create it (its permissions, deploy/security/rules.sh): then the
+  // discovered writers of the topic instead (DCPSPublication).
+  dds_entity_t topic = 0, status_topic = 0;
+  try {
+    topic = p.topic(role_desc(l.role), role_topic(l.role));
+    if (l.role == HeadRole::kController) status_topic = p.topic(Type<gaze_msgs_ControllerStatus>::desc, topic::kStatus);
+  } catch (const DdsError&) {
+    topic = 0;
   }
-  dds_delete_qos(q);
+  if (topic > 0) {
+    dds_qos_t* q = dds_create_qos();
+    dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+    dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+    dds_listener_t* lis = dds_create_listener(&l.alive);
+    dds_lset_liveliness_changed(lis, on_alive_changed);
+    l.reader = dds_create_reader(p.subscriber(), topic, q, lis);
+    dds_delete_listener(lis);
+    if (status_topic > 0) {
+      dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
+      dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 16);
+      l.status = dds_create_reader(p.subscriber(), status_topic, q, nullptr);
+    }
+    dds_delete_qos(q);
+  }
+  if (topic <= 0 || l.reader == DDS_RETCODE_NOT_ALLOWED_BY_SECURITY || l.status == DDS_RETCODE_NOT_ALLOWED_BY_SECURITY) {
+    if (l.reader > 0) dds_delete(l.reader);
+    if (l.status > 0) dds_delete(l.status);
+    l.reader = l.status = 0;
+    l.publications = dds_create_reader(p.id(), DDS_BUILTIN_TOPIC_DCPSPUBLICATION, nullptr, nullptr);
+    return l.publications < 0 ? l.publications : 0;
+  }
+  return l.reader < 0 ? l.reader : l.status < 0 ? l.status : 0;
+}
+
+void close(Looker& l) {
+  // The readers go before the listener's set does.
+  for (dds_entity_t e : {l.reader, l.status, l.participants, l.publications}) {
+    if (e > 0) dds_delete(e);
+  }
+}
+
+bool cyclone_config_has_security() {
+  const char* uri = std::getenv("CYCLONEDDS_URI");
+  if (uri == nullptr) return false;
+  std::string text = uri, all;
+  // A list of file:// URIs and inline XML, separated by commas.
+  size_t at = 0;
+  while (at <= text.size()) {
+    const size_t comma = text.find(',', at);
+    const std::string part = text.substr(at, comma == std::string::npos ? std::string::npos : comma - at);
+    if (part.rfind("file://", 0) == 0) {
+      std::ifstream f(part.substr(7));
+      all += std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+    } else {
+      all += part;
+    }
+    if (comma == std::string::npos) break;
+    at = comma + 1;
+  }
+  return all.find("<Security>") != std::string::npos || all.find("<DDSSecurity>") != std::string::npos;
+}
+
+}  // namespace
+
+double start_check_wait_s(const DdsConfig& d) {
+  return cyclone_config_has_security() ? std::max(d.start_check_s, d.start_check_secure_s) : d.start_check_s;
+}
+
+std::vector<HeadWriter> find_head_writers(Participant& p, const std::vector<HeadRole>& roles, const StartCheckOptions& o) {
+  std::vector<std::unique_ptr<Looker>> lookers;
+  dds_return_t bad = 0;
+  for (const HeadRole role : roles) {
+    lookers.push_back(std::make_unique<Looker>(p, role, o));
+    if (bad >= 0) bad = open(*lookers.back());
+  }
   std::vector<HeadWriter> found;
-  const dds_return_t bad = l.participants < 0 ? l.participants : l.reader < 0 ? l.reader : l.status;
   if (bad >= 0) {
+    // All the roles' readers at once: one wait for discovery (and under DDS
+    // Security, for the handshakes and the endpoints' key exchange).
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.wait_s);
     for (;;) {
-      found = l.look();
+      found.clear();
+      for (auto& l : lookers) {
+        for (HeadWriter& w : l->look()) found.push_back(std::move(w));
+      }
       // A controller found: its id (from its status, every cycle) for the message, up to 0.1 s more.
       const bool ids_known = std::all_of(found.begin(), found.end(), [](const HeadWriter& w) {
         return w.role != HeadRole::kController || w.controller_id >= 0;
       });
       const auto now = std::chrono::steady_clock::now();
       if (!found.empty() && (ids_known || now >= deadline + std::chrono::milliseconds(100))) break;
-      if (found.empty() && now >= deadline) break;
+      if (now >= deadline) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
   }
-  // The readers go before the listener's set does.
-  for (dds_entity_t e : {l.reader, l.status, l.participants}) {
-    if (e > 0) dds_delete(e);
-  }
+  for (auto& l : lookers) close(*l);
   if (bad < 0) throw DdsError(std::string("start check: cannot create a reader: ") + dds_strretcode(bad));
   return found;
 }
@@ -235,13 +349,14 @@ int check_head_free(const std::string& service, HeadRole role, int domain_id, co
                     const StartCheckOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   Participant p(service, domain_id, robot_id, nullptr);
-  const std::vector<HeadWriter> found = find_head_writers(p, role, o);
+  const std::vector<HeadWriter> found = find_head_writers(p, {role}, o);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (!found.empty()) {
     spdlog::error("{}", head_taken_message(service, role, p, found));
     return kExitHeadTaken;
   }
-  spdlog::info("start check: no other live {} for robot id {} on DDS domain {} ({:.0f} ms, dds.start_check_s {} s)",
+  spdlog::info("start check: no other live {} for robot id {} on DDS domain {} (looked {:.0f} ms; wait {} s: "
+               "dds.start_check_s, on DDS Security dds.start_check_secure_s)",
                role_name(role), p.robot_id(), p.domain_id(), ms, o.wait_s);
   return 0;
 }

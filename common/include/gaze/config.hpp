@@ -42,6 +42,7 @@ struct DdsConfig {
   double truth_period_s = 0.010;       ///< simulated source publishes the true target this often [s]
   bool require_config_uri = true;      ///< refuse to start without CYCLONEDDS_URI (never the default multicast)
   double start_check_s = 0.3;          ///< start-up check: discovery is given this long to find a live writer of the service's role for this robot id [s]
+  double start_check_secure_s = 2.0;   ///< the same on DDS Security (authentication and key exchange first) [s]
 };
 
 struct VisionGatewayConfig {

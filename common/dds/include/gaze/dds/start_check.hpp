@@ -56,7 +56,15 @@ struct StartCheckOptions {
 /// readers only (never a writer). A writer of a process on this host that is
 /// gone (its discovery lingers up to the participant lease after a kill -9)
 /// or whose liveliness lease has expired is not counted.
-std::vector<HeadWriter> find_head_writers(Participant& p, HeadRole role, const StartCheckOptions& o);
+/// Several roles are looked for at once (one wait). Under DDS Security, where
+/// a service may not read its own role's topic, the discovered writers
+/// (DCPSPublication) are used, without their liveliness.
+std::vector<HeadWriter> find_head_writers(Participant& p, const std::vector<HeadRole>& roles, const StartCheckOptions& o);
+
+/// The wait for this process: dds.start_check_s, or on a Cyclone
+/// configuration with DDS Security (CYCLONEDDS_URI) dds.start_check_secure_s
+/// if longer (the handshakes and key exchanges take longer than discovery).
+double start_check_wait_s(const DdsConfig& d);
 
 /// The message for the log: which writer, and how to start beside it.
 std::string head_taken_message(const std::string& service, HeadRole role, const Participant& p,
