@@ -30,7 +30,7 @@ add_executable(config_startup_test config_startup_test.cpp)
 target_link_libraries(config_startup_test PRIVATE GTest::gtest_main)
 target_compile_definitions(config_startup_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(config_startup_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim_base)
+add_dependencies(config_startup_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim_base gazectl)
 gtest_discover_tests(config_startup_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
 # Application goals against the running system, with gaze::Client and gazectl (docs/GOALS.md).

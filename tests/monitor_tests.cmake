@@ -8,7 +8,7 @@ if(TARGET gaze_monitor)
     GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
     GAZE_MONITOR="$<TARGET_FILE:gaze_monitor>")
-  add_dependencies(gaze_monitor_test gaze_monitor)
+  add_dependencies(gaze_monitor_test gaze_monitor gazectl)
   gtest_discover_tests(gaze_monitor_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                        TEST_PREFIX "gaze_monitor."
                        PROPERTIES TIMEOUT 30 RESOURCE_LOCK gaze_dds_domain_41)

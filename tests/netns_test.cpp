@@ -655,13 +655,11 @@ double cut_and_heal(NetRig& rig, const Cut& c) {
   // stall probe does in tests/fault_test.cpp).
   const Stalls st = stalls(rig.js_file(), db, t_fault, t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 1000.0 : s.stop_ms) * 1e6),
                            &probe);
-  const double js_ms = rig.cfg.services.dds.joint_state_period_s * 1e3;
   // The servo's own view of the fault: the last command it received.
   const double last_rx = sdb.scalar("SELECT MAX(receive_time_ns) FROM servo_applies WHERE receive_time_ns < " +
                                     std::to_string(t_fault + static_cast<int64_t>((std::isnan(s.stop_ms) ? 0.0 : s.stop_ms) * 1e6)));
   // (Only where the commands are cut: otherwise the servo goes on receiving them.)
   const double stop_after_last_ms = c.commands_cut ? s.stop_ms + (static_cast<double>(t_fault) - last_rx) * 1e-6 : NAN;
-  (void)js_ms;
   const testing::StallVerdict verdict = budget.judge(st.machine_ms, st.machine_n);
   if (!verdict.conclusive) {
     rig.record("partition of " + c.label() + ": try inconclusive (" + st.str() + "), repeated");

@@ -6,7 +6,7 @@ add_executable(system_test system_test.cpp)
 target_link_libraries(system_test PRIVATE gaze_core gaze_simulator GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
 target_compile_definitions(system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
+add_dependencies(system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim gazectl)
 gtest_discover_tests(system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 480 RUN_SERIAL TRUE)  # three tries of the paper run (tests/support/stall_budget.hpp)
 
@@ -26,7 +26,7 @@ gtest_discover_tests(launcher_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCO
 add_executable(isolation_test isolation_test.cpp)
 target_link_libraries(isolation_test PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(isolation_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}")
-add_dependencies(isolation_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
+add_dependencies(isolation_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim gazectl)
 gtest_discover_tests(isolation_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 # Egomotion compensation across the services (launch.sh --base-motion, domain
@@ -36,7 +36,7 @@ add_executable(egomotion_system_test egomotion_system_test.cpp)
 target_link_libraries(egomotion_system_test PRIVATE GTest::gtest_main SQLite::SQLite3 nlohmann_json::nlohmann_json)
 target_compile_definitions(egomotion_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(egomotion_system_test vision_gateway gaze_controller servo_gateway gaze_sim_base gaze_monitor gaze_sim)
+add_dependencies(egomotion_system_test vision_gateway gaze_controller servo_gateway gaze_sim_base gaze_monitor gaze_sim gazectl)
 gtest_discover_tests(egomotion_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 400 RESOURCE_LOCK gaze_dds_domain_72)
 
@@ -49,6 +49,6 @@ target_link_libraries(stereo_system_test PRIVATE gaze_vision_render opencv_imgco
   nlohmann_json::nlohmann_json)
 target_compile_definitions(stereo_system_test PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAZE_BINARY_DIR="${PROJECT_BINARY_DIR}"
   GAZE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(stereo_system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim)
+add_dependencies(stereo_system_test vision_gateway gaze_controller servo_gateway gaze_monitor gaze_sim gazectl)
 gtest_discover_tests(stereo_system_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 300 RESOURCE_LOCK gaze_dds_domain_73)
