@@ -103,6 +103,17 @@ void fill_process(dds_entity_t participants, const dds_guid_t& key, HeadWriter& 
   if (n > 0) dds_return_loan(participants, samples, n);
 }
 
+// A process of this host with that pid and name (its pid not reused by
+// another program since): kill(pid, 0), and /proc/PID/comm (the first 15
+// characters of the name) when there is one.
+bool same_process_alive(long pid, const std::string& name) {
+  if (kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) return false;
+  std::ifstream comm("/proc/" + std::to_string(pid) + "/comm");
+  std::string c;
+  if (!name.empty() && comm && std::getline(comm, c)) return c == name.substr(0, std::min<size_t>(name.size(), 15));
+  return true;
+}
+
 std::string this_host() {
   char h[256] = {};
   if (gethostname(h, sizeof h - 1) != 0) return "";
@@ -149,9 +160,7 @@ struct Looker {
   bool in_the_way(const HeadWriter& w) const {
     // A process of this host that is gone: its discovery lingers (up to the
     // participant lease) after a kill -9; a restart is no second system.
-    if (!host.empty() && w.host == host && w.pid > 0 && kill(static_cast<pid_t>(w.pid), 0) != 0 && errno == ESRCH) {
-      return false;
-    }
+    if (!host.empty() && w.host == host && w.pid > 0 && !same_process_alive(w.pid, w.process)) return false;
     // A standby beside a primary (or the primary beside its standby).
     return !(role == HeadRole::kController && o.own_strength >= 0 && w.strength != o.own_strength &&
              (w.controller_id < 0 || w.controller_id != o.own_controller_id));
