@@ -33,7 +33,8 @@ check_client_lib() {
     return
   fi
   needed=$(readelf -d "$lib" | sed -n 's/.*(NEEDED).*\[\(.*\)\]/\1/p')
-  bad=$(echo "$needed" | grep -vE '^lib(ddsc|urdfdom_model|console_bridge|tinyxml|yaml-cpp|stdc\+\+|m|gcc_s|c|dl|pthread)\.so' | grep .)
+  # libcrypto: the identity certificate's dates (net_security.cpp); Cyclone's libddsc loads it anyway.
+  bad=$(echo "$needed" | grep -vE '^lib(ddsc|crypto|urdfdom_model|console_bridge|tinyxml|yaml-cpp|stdc\+\+|m|gcc_s|c|dl|pthread)\.so' | grep .)
   if [ -n "$bad" ]; then
     echo "FAIL $lib needs more than the client needs (Cyclone DDS, yaml-cpp, urdfdom): $(echo $bad)"
     fail=1

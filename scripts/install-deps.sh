@@ -21,6 +21,8 @@ PACKAGES=(
   cyclonedds-dev cyclonedds-tools libsqlite3-dev sqlite3 prometheus-cpp-dev stress-ng
   # systemd Type=notify: sd_notify (READY=1, WATCHDOG=1) in every service
   libsystemd-dev
+  # The identity certificate's dates at start-up (common/dds/src/net_security.cpp: libcrypto)
+  libssl-dev
   # the units under a real systemd (tests/systemd_units_test.sh: systemd as PID 1 of a
   # container, systemd-analyze; pgrep; unshare and nsenter are util-linux, essential)
   systemd procps

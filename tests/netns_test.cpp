@@ -1,7 +1,7 @@
 // The distributed system on the robot network, built in network namespaces
 // by tests/netns/robot-net.sh: three computers (gaze-ID-vision, -control,
 // -servo; 10.77.0.11/.12/.13 on a bridge that lives in a fourth namespace),
-// each service run with `ip netns exec` on deploy/cyclonedds-robot.xml
+// each service run with `ip netns exec` on deploy/cyclonedds-robot-plain.xml
 // (unicast discovery to the three peers, interface gaze0). Faults of the
 // network are injected with nftables inside one namespace: random loss
 // (numgen), full and one-way partitions of one computer (one longer than the
@@ -216,7 +216,8 @@ class NetRig {
   /// Starts argv on `node` with the robot-network Cyclone configuration.
   size_t start(const std::string& node, const std::string& name, std::vector<std::string> argv) {
     std::vector<std::string> a = {"/usr/sbin/ip", "netns", "exec", net_.ns(node), "/usr/bin/env",
-                                  "CYCLONEDDS_URI=file://" + testing::source_dir() + "/deploy/cyclonedds-robot.xml",
+                                  "CYCLONEDDS_URI=file://" + testing::source_dir() + "/deploy/cyclonedds-robot-plain.xml",
+                                  "GAZE_ALLOW_PLAIN_NETWORK=1",  // the namespaced test network (docs/SECURITY.md)
                                   "GAZE_NET_IFACE=gaze0", "GAZE_PEER_VISION=10.77.0.11", "GAZE_PEER_CONTROL=10.77.0.12",
                                   "GAZE_PEER_SERVO=10.77.0.13", "GAZE_DDS_DOMAIN=" + std::to_string(kDomain)};
     a.insert(a.end(), argv.begin(), argv.end());
@@ -959,7 +960,7 @@ TEST(RobotNetwork, AddedDelayDegradesTrackingBoundedly) {
 }
 
 // 6. The control computer cut off for longer than the participant lease
-// (Cyclone's default, 10 s: deploy/cyclonedds-robot.xml does not set
+// (Cyclone's default, 10 s: deploy/cyclonedds-robot-plain.xml does not set
 // Discovery/LeaseDuration): the participants on either side forget each
 // other. The head stops as for a short partition; after healing they find
 // each other again through the unicast peer list (SPDP) and the system

@@ -16,6 +16,7 @@
 // Domains 71-75, RUN_SERIAL.
 #include "gaze/config.hpp"
 #include "gaze/dds/dds.hpp"
+#include "gaze/dds/net_security.hpp"
 #include "gaze/dds/topics.hpp"
 #include "gaze/make_trajectory.hpp"
 #include "support/process.hpp"
@@ -113,13 +114,14 @@ TEST(Pki, CertificatesAndSignedDocumentsVerifyAndKeysStayPrivate) {
     struct stat st {};
     ASSERT_EQ(stat((d + "/key.pem").c_str(), &st), 0) << id;
     EXPECT_EQ(st.st_mode & 077, 0u) << id << "/key.pem readable by others";
-    // Fixed validity, not "now + N days".
-    const std::string dates = d + "/dates.txt";
-    ASSERT_EQ(std::system(("openssl x509 -noout -dates -in '" + d + "/cert.pem' > '" + dates + "'").c_str()), 0);
-    const std::string t = read_file(dates);
-    EXPECT_NE(t.find("notBefore=Jan  1 00:00:00 2024 GMT"), std::string::npos) << t;
-    EXPECT_NE(t.find("notAfter=Dec 31 23:59:59 2049 GMT"), std::string::npos) << t;
-    std::filesystem::remove(dates);
+    // The default lifetimes (make-pki.sh --days 365): valid now, still in 364 days, no longer in 366.
+    EXPECT_EQ(std::system(("openssl x509 -noout -checkend " + std::to_string(364 * 86400) + " -in '" + d + "/cert.pem' >/dev/null").c_str()), 0) << id;
+    EXPECT_NE(std::system(("openssl x509 -noout -checkend " + std::to_string(366 * 86400) + " -in '" + d + "/cert.pem' >/dev/null").c_str()), 0) << id;
+  }
+  // The CAs (--ca-days 3650): ten years.
+  for (const char* ca : {"identity_ca.pem", "permissions_ca.pem"}) {
+    EXPECT_EQ(std::system(("openssl x509 -noout -checkend " + std::to_string(3649 * 86400) + " -in '" + kPki + "/" + ca + "' >/dev/null").c_str()), 0) << ca;
+    EXPECT_NE(std::system(("openssl x509 -noout -checkend " + std::to_string(3651 * 86400) + " -in '" + kPki + "/" + ca + "' >/dev/null").c_str()), 0) << ca;
   }
   EXPECT_EQ(std::system(("openssl smime -verify -text -CAfile '" + kPki + "/permissions_ca.pem' -in '" + kPki +
                          "/governance.p7s' -out /dev/null 2>/dev/null").c_str()),
@@ -162,13 +164,14 @@ std::pair<std::string, std::string> body_and_security(const std::string& path) {
 TEST(Pki, SecureConfigurationsAreThePlainOnesPlusOneSecuritySection) {
   const std::string d = testing::source_dir() + "/deploy/";
   const auto loop = body_and_security(d + "cyclonedds-loopback.xml");
-  const auto robot = body_and_security(d + "cyclonedds-robot.xml");
+  const auto robot = body_and_security(d + "cyclonedds-robot-plain.xml");
   const auto sloop = body_and_security(d + "cyclonedds-secure-loopback.xml");
-  const auto srobot = body_and_security(d + "cyclonedds-secure-robot.xml");
+  const auto srobot = body_and_security(d + "cyclonedds-robot.xml");  // the robot's default is the secure one
   EXPECT_EQ(loop.second, "");
   EXPECT_NE(sloop.second, "");
   EXPECT_EQ(sloop.first, loop.first) << "cyclonedds-secure-loopback.xml drifted from cyclonedds-loopback.xml";
-  EXPECT_EQ(srobot.first, robot.first) << "cyclonedds-secure-robot.xml drifted from cyclonedds-robot.xml";
+  EXPECT_EQ(robot.second, "");
+  EXPECT_EQ(srobot.first, robot.first) << "cyclonedds-robot.xml drifted from cyclonedds-robot-plain.xml";
   EXPECT_EQ(srobot.second, sloop.second) << "the two secure configurations differ in their <Security> section";
   for (const char* lib : {"libdds_security_auth.so", "libdds_security_ac.so", "libdds_security_crypto.so"}) {
     EXPECT_NE(sloop.second.find(std::string("/usr/lib/x86_64-linux-gnu/libddsc0debian/") + lib), std::string::npos) << lib;
@@ -353,10 +356,10 @@ TEST(SecureProfile, LauncherSecureOptionRunsTheSystemWithIdentities) {
 /// of gaze/servo_apply and gaze/joint_state.
 class Rig {
  public:
-  Rig(int domain, bool secure, const std::string& dir) : domain_(domain), dir_(dir) {
+  Rig(int domain, bool secure, const std::string& dir, const std::string& pki = kPki) : domain_(domain), dir_(dir) {
     cfg_ = load_config(testing::source_dir() + "/config/gaze.yaml");
     qos_ = dds::system_qos(cfg_);
-    auto cred = [&](const char* id) { return secure ? Credentials::secure(id) : Credentials::plain(); };
+    auto cred = [&](const char* id) { return secure ? Credentials::secure(id, pki) : Credentials::plain(); };
     procs_.start("servo_gateway", as(cred("servo_gateway"), domain, {SERVO_GATEWAY, "--no-realtime"}), dir + "/servo_gateway.log");
     procs_.start("gaze_controller", as(cred("gaze_controller"), domain, {GAZE_CONTROLLER, "--no-realtime"}),
                  dir + "/gaze_controller.log");
@@ -483,6 +486,9 @@ class Rig {
     EXPECT_GT(a.seen.joint_states, 100) << "the observer saw the joint state all along";
   }
 
+  /// The servo gateway and the controller started by the constructor still run (same PIDs: never restarted).
+  bool services_alive() { return procs_.alive(0) && procs_.alive(1); }
+
   std::string logs() {
     return "---- servo_gateway.log\n" + read_file(dir_ + "/servo_gateway.log") + "---- gaze_controller.log\n" +
            read_file(dir_ + "/gaze_controller.log");
@@ -591,6 +597,178 @@ TEST(Attack, ImpostorControllerWithALookAlikeCertificateGetsNothingApplied) {
   EXPECT_EQ(a.summary["matched_max"], "0") << a.log;
   EXPECT_EQ(a.summary["received_joint_states"], "0");
   Rig::expect_nothing_applied(a);
+}
+
+// ---------------------------------------------------------------------------
+// Secure by default (docs/SECURITY.md, "Secure by default") and the
+// operator's PKI: lifetimes, renewal, a new identity on a running system,
+// certificates outside their validity. Domains 113-115.
+
+/// A copy of the fixture's PKI (CA keys included) that a test may change.
+std::string copy_pki(const std::string& dir) {
+  std::filesystem::remove_all(dir + "/pki");
+  std::filesystem::create_directories(dir);
+  EXPECT_EQ(std::system(("cp -a '" + kPki + "' '" + dir + "/pki'").c_str()), 0);
+  return dir + "/pki";
+}
+
+int make_pki(const std::string& args, const std::string& log) {
+  const int st = std::system((testing::source_dir() + "/deploy/security/make-pki.sh " + args + " >'" + log + "' 2>&1").c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+TEST(SecureByDefault, PlainConfigurationOnANetworkInterfaceIsRefusedUnlessAllowed) {
+  const std::string d = testing::source_dir() + "/deploy/";
+  setenv("GAZE_NET_IFACE", "eth1", 1);
+  setenv("GAZE_PEER_VISION", "192.168.10.11", 1);
+  unsetenv("GAZE_ALLOW_PLAIN_NETWORK");
+  const int64_t now = static_cast<int64_t>(std::time(nullptr));
+  // The shipped robot profile is the secure one; its plain twin and Cyclone's default are refused.
+  const auto robot = dds::inspect_cyclone_uri("file://" + d + "cyclonedds-robot.xml");
+  EXPECT_TRUE(robot.has_security);
+  ASSERT_EQ(robot.interfaces.size(), 1u);
+  EXPECT_EQ(robot.interfaces[0], "eth1");
+  EXPECT_FALSE(robot.loopback_only);
+  for (const std::string& uri : {"file://" + d + "cyclonedds-robot-plain.xml", std::string()}) {
+    try {
+      dds::check_network_security(uri, false, 30, now, nullptr);
+      ADD_FAILURE() << "plain on eth1 accepted: " << uri;
+    } catch (const dds::DdsError& e) {
+      EXPECT_NE(std::string(e.what()).find("PLAIN NETWORK refused"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("GAZE_ALLOW_PLAIN_NETWORK=1"), std::string::npos) << e.what();
+    }
+  }
+  // Loopback stays plain and allowed, with no notice (every test runs on it).
+  dds::check_network_security("file://" + d + "cyclonedds-loopback.xml", false, 30, now, nullptr);
+  char notice[96];
+  dds::security_notice(notice, sizeof notice, now);
+  EXPECT_STREQ(notice, "");
+  gaze_msgs_ServiceHealth h{};
+  dds::fill_health(h, "t", 0, "TRACKING", {});
+  EXPECT_STREQ(h.state, "TRACKING");
+  // Cyclone's own forms: an address, the old NetworkInterfaceAddress, inline XML, a list.
+  EXPECT_TRUE(dds::inspect_cyclone_xml("<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/>"
+                                       "</Interfaces></General></Domain></CycloneDDS>").loopback_only);
+  EXPECT_FALSE(dds::inspect_cyclone_xml("<General><NetworkInterfaceAddress>eth0</NetworkInterfaceAddress></General>").loopback_only);
+  EXPECT_FALSE(dds::inspect_cyclone_xml("<!-- <NetworkInterface name=\"lo\"/> --><General/>").loopback_only)
+      << "a commented-out interface is no interface";
+  EXPECT_FALSE(dds::inspect_cyclone_uri("file://" + d + "cyclonedds-loopback.xml,<General><Interfaces><NetworkInterface "
+                                        "name=\"eth0\"/></Interfaces></General>").loopback_only);
+  // The explicit opt-in: accepted, loud (the health state of every service leads with it).
+  dds::check_network_security("file://" + d + "cyclonedds-robot-plain.xml", true, 30, now, nullptr);
+  dds::fill_health(h, "t", 0, "TRACKING", {});
+  EXPECT_STREQ(h.state, "PLAIN NETWORK; TRACKING");
+}
+
+TEST(SecureByDefault, ServiceOnThePlainRobotProfileExitsWithTheReasonAndTheOptIn) {
+  // The real executable, before any DDS entity: exit 2 and the message. (The
+  // interface does not exist: should the check be missing, Cyclone fails on
+  // it instead, with another message, and nothing leaves the machine.)
+  const std::string dir = testing::test_dir("security_plain_refused");
+  testing::ProcessGroup procs;
+  const std::string plain_robot = testing::source_dir() + "/deploy/cyclonedds-robot-plain.xml";
+  const size_t i = procs.start("servo_gateway",
+                               {"/usr/bin/env", "-u", "GAZE_ALLOW_PLAIN_NETWORK", "CYCLONEDDS_URI=file://" + plain_robot,
+                                "GAZE_NET_IFACE=gazenone0", "GAZE_PEER_VISION=127.0.0.1", "GAZE_PEER_CONTROL=127.0.0.1",
+                                "GAZE_PEER_SERVO=127.0.0.1", "GAZE_DDS_DOMAIN=113", SERVO_GATEWAY, "--no-realtime",
+                                "--duration", "2"},
+                               dir + "/servo_gateway.log");
+  const int st = procs.wait(i, 20s);
+  const std::string log = read_file(dir + "/servo_gateway.log");
+  ASSERT_TRUE(st != -1 && WIFEXITED(st)) << log;
+  EXPECT_EQ(WEXITSTATUS(st), 2) << log;
+  EXPECT_NE(log.find("PLAIN NETWORK refused"), std::string::npos) << log;
+  EXPECT_NE(log.find("gazenone0"), std::string::npos) << "names the interface: " << log;
+}
+
+/// Runs servo_gateway with identity `id` of `pki` (secure loopback) for a few seconds; exit status and log.
+std::pair<int, std::string> run_servo(const std::string& pki, const std::string& id, int domain, const std::string& log,
+                                      double duration_s = 2.0) {
+  testing::ProcessGroup procs;
+  const size_t i = procs.start("servo_gateway",
+                               as(Credentials::secure(id, pki), domain,
+                                  {SERVO_GATEWAY, "--no-realtime", "--duration", std::to_string(duration_s)}),
+                               log);
+  const int st = procs.wait(i, 30s);
+  return {st != -1 && WIFEXITED(st) ? WEXITSTATUS(st) : -1, read_file(log)};
+}
+
+TEST(Pki, ExpiredOrNotYetValidCertificateIsRefusedAtStartWithTheDatesAndHowToRenew) {
+  const std::string dir = testing::test_dir("security_cert_dates");
+  const std::string pki = copy_pki(dir);
+  // Renewal touches one identity only: the others' files stay byte-equal.
+  const std::string before = read_file(pki + "/gaze_controller/cert.pem") + read_file(pki + "/identity_ca.pem");
+  ASSERT_EQ(make_pki("'" + pki + "' renew servo_gateway --not-before 20200101000000Z --days 30", dir + "/renew.log"), 0)
+      << read_file(dir + "/renew.log");
+  EXPECT_EQ(read_file(pki + "/gaze_controller/cert.pem") + read_file(pki + "/identity_ca.pem"), before);
+  auto [code, log] = run_servo(pki, "servo_gateway", 114, dir + "/expired.log");
+  EXPECT_EQ(code, dds::kExitCertificateNotValid) << log;
+  EXPECT_NE(log.find("has EXPIRED"), std::string::npos) << log;
+  EXPECT_NE(log.find(pki + "/servo_gateway/cert.pem"), std::string::npos) << "names the file: " << log;
+  EXPECT_NE(log.find("2020-01-31 00:00:00 UTC"), std::string::npos) << "gives the end date: " << log;
+  EXPECT_NE(log.find("make-pki.sh PKI renew NAME"), std::string::npos) << "says how to renew: " << log;
+
+  ASSERT_EQ(make_pki("'" + pki + "' renew servo_gateway --not-before 20400101000000Z", dir + "/renew2.log"), 0);
+  std::tie(code, log) = run_servo(pki, "servo_gateway", 114, dir + "/future.log");
+  EXPECT_EQ(code, dds::kExitCertificateNotValid) << log;
+  EXPECT_NE(log.find("NOT YET VALID"), std::string::npos) << log;
+  EXPECT_NE(log.find("2040-01-01 00:00:00 UTC"), std::string::npos) << log;
+
+  // Renewed properly: it starts and runs its duration.
+  ASSERT_EQ(make_pki("'" + pki + "' renew servo_gateway", dir + "/renew3.log"), 0);
+  std::tie(code, log) = run_servo(pki, "servo_gateway", 114, dir + "/renewed.log");
+  EXPECT_EQ(code, 0) << log;
+  EXPECT_EQ(log.find("CERT EXPIRES"), std::string::npos) << "a fresh year-long certificate warns nothing: " << log;
+}
+
+TEST(Pki, CertificateNearItsEndIsReportedInTheLogAndTheHealthState) {
+  const std::string dir = testing::test_dir("security_cert_warn");
+  const std::string pki = copy_pki(dir);
+  ASSERT_EQ(make_pki("'" + pki + "' renew servo_gateway --days 10", dir + "/renew.log"), 0) << read_file(dir + "/renew.log");
+  testing::ProcessGroup procs;
+  const size_t i = procs.start("servo_gateway",
+                               as(Credentials::secure("servo_gateway", pki), 115, {SERVO_GATEWAY, "--no-realtime", "--duration", "6"}),
+                               dir + "/servo_gateway.log");
+  join_as(Credentials::secure("gaze_monitor", pki), 115);
+  const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
+  dds::Participant p("security_test", 115);
+  dds::Reader<gaze_msgs_ServiceHealth> health(p, dds::topic::kHealth, dds::system_qos(cfg).health);
+  std::string state, seen;
+  for (const auto end = std::chrono::steady_clock::now() + 15s; std::chrono::steady_clock::now() < end && procs.alive(i);) {
+    gaze_msgs_ServiceHealth h{};
+    if (health.take_newest(h)) {
+      seen += std::string(h.service) + ": " + h.state + "\n";
+      if (std::string(h.service) == "servo_gateway") {
+        state = h.state;
+        break;
+      }
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  procs.wait(i, 15s);
+  const std::string log = read_file(dir + "/servo_gateway.log");
+  // 10 days from now: 10 whole days left if it starts within the second, else 9 (rounded down).
+  const std::regex notice("^CERT EXPIRES in (9|10) days; ");
+  EXPECT_TRUE(std::regex_search(state, notice)) << "health state: '" << state << "'; seen:\n" << seen;
+  EXPECT_TRUE(std::regex_search(log, std::regex("CERT EXPIRES in (9|10) days: identity certificate .*servo_gateway/cert.pem"))) << log;
+}
+
+TEST(Pki, NewApplicationIdentityAddedToTheRunningSystemSteersTheHeadWithoutARestart) {
+  // The system runs (servo gateway, controller: each started once, with the
+  // identities it has). A new identity is made while it runs (make-pki.sh
+  // add: the same CAs, the application role), and gazectl with it moves the
+  // head (the servo's joint state). Nothing was restarted: the PIDs are the same.
+  const std::string dir = testing::test_dir("security_add_identity");
+  const std::string pki = copy_pki(dir);
+  Rig rig(113, true, dir, pki);
+  ASSERT_TRUE(rig.wait_ready(30s)) << rig.logs();
+  ASSERT_FALSE(std::filesystem::exists(pki + "/app_new"));
+  ASSERT_EQ(make_pki("'" + pki + "' add app_new:application", dir + "/add.log"), 0) << read_file(dir + "/add.log");
+  const std::vector<std::string> look = {"look-at", "1.0", "0.35", "0.3", "--wait", "--timeout", "10"};
+  Rig::Attack ok = rig.gazectl(Credentials::secure("app_new", pki), "gazectl_app_new", look);
+  EXPECT_EQ(ok.exit_code, 0) << ok.log << rig.logs();
+  EXPECT_GT(ok.seen.max_abs_velocity, 0.1) << "the new identity's goal moved the head";
+  EXPECT_TRUE(rig.services_alive()) << "a service stopped: " << rig.logs();
 }
 
 }  // namespace

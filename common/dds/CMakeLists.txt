@@ -28,11 +28,14 @@ set_target_properties(ros2_msgs PROPERTIES LINKER_LANGUAGE C)
 # The sources the services' layer and the application SDK share; each library
 # adds where the DDS layer's log lines go by default (log_spdlog.cpp: spdlog;
 # log_none.cpp: nowhere).
-set(GAZE_DDS_CLIENT_SOURCES src/dds.cpp src/convert.cpp src/client.cpp)
+set(GAZE_DDS_CLIENT_SOURCES src/dds.cpp src/net_security.cpp src/convert.cpp src/client.cpp)
+# The identity certificate's dates (net_security.cpp): libcrypto, which Cyclone's
+# libddsc already links (no new library in the closure). Debian libssl-dev.
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(gaze_dds STATIC ${GAZE_DDS_CLIENT_SOURCES} src/service.cpp src/sd_notify.cpp src/log_spdlog.cpp)
 target_include_directories(gaze_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(gaze_dds PUBLIC gaze_msgs gaze_core spdlog::spdlog Threads::Threads CLI11::CLI11
-                               PRIVATE PkgConfig::LIBSYSTEMD)
+                               PRIVATE PkgConfig::LIBSYSTEMD OpenSSL::Crypto)
 
 # The application SDK (README "Write an application", docs/GOALS.md
 # "gaze::Client"): gaze::Client as a shared library whose link closure is
@@ -48,7 +51,7 @@ add_library(gaze::client ALIAS gaze_client)
 target_include_directories(gaze_client PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                               $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/common/include>
                                               $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(gaze_client PUBLIC Eigen3::Eigen PRIVATE gaze_msgs gaze_core Threads::Threads ${CMAKE_DL_LIBS})
+target_link_libraries(gaze_client PUBLIC Eigen3::Eigen PRIVATE gaze_msgs gaze_core Threads::Threads OpenSSL::Crypto ${CMAKE_DL_LIBS})
 target_compile_definitions(gaze_client PRIVATE GAZE_CLIENT_LIB_TO_DATA="${_gaze_lib_to_data}")
 target_compile_features(gaze_client INTERFACE cxx_std_17)
 set_target_properties(gaze_client PROPERTIES EXPORT_NAME client VERSION ${PROJECT_VERSION}

@@ -776,7 +776,14 @@ Section dds_keys() {
           .bounded([](const GazeConfig& c) { return Bounds{0.001, c.control_period_s}; })
           .range_is("[0.001, T]"),
       b.number(GAZE_KEY(truth_period_s), 0.001, 1.0, "s", "simulated source: true-target period for the monitor"),
-      b.boolean(GAZE_KEY(require_config_uri), "refuse to start without CYCLONEDDS_URI (never the default multicast)")
+      b.boolean(GAZE_KEY(require_config_uri), "refuse to start without CYCLONEDDS_URI (never the default multicast)"),
+      b.boolean(GAZE_KEY(allow_plain_network),
+                "accept a Cyclone configuration without <Security> on an interface other than loopback (loud: a "
+                "warning every minute and PLAIN NETWORK in the health state; also GAZE_ALLOW_PLAIN_NETWORK=1; "
+                "docs/SECURITY.md)"),
+      b.integer(GAZE_KEY(cert_warn_days), 0, 3650,
+                "days before its end the identity certificate is reported (log every minute, CERT EXPIRES in N days "
+                "in the health state)")
   }, {}};
   return s;
 }

@@ -41,7 +41,7 @@
 # $GAZE_TAP_DELAY, else build/bin/tap_delay or build-*/bin/tap_delay of this
 # source tree, else tap_delay on the PATH.
 #
-# Cyclone DDS inside a node: CYCLONEDDS_URI=deploy/cyclonedds-robot.xml with
+# Cyclone DDS inside a node: CYCLONEDDS_URI=deploy/cyclonedds-robot-plain.xml (and GAZE_ALLOW_PLAIN_NETWORK=1) with
 # GAZE_NET_IFACE=gaze0 GAZE_PEER_VISION=10.77.0.11 GAZE_PEER_CONTROL=10.77.0.12
 # GAZE_PEER_SERVO=10.77.0.13 (`robot-net.sh env` prints them).
 set -euo pipefail

@@ -324,7 +324,7 @@ Client::Client(const ClientOptions& o) : impl_(std::make_unique<Impl>()) {
       if (const char* env = std::getenv("GAZE_MODEL"); env) model = env;
     }
     const GazeConfig cfg = load_config(m.config_path, model);
-    dds::require_cyclone_config(cfg.services.dds.require_config_uri, log);
+    dds::require_cyclone_config(cfg.services.dds, log);
     int domain = cfg.services.dds.domain_id;
     if (o.domain_id >= 0) {
       if (o.domain_id > 230) throw std::runtime_error("domain_id: expected an integer in [0, 230], got " + std::to_string(o.domain_id));

@@ -1,11 +1,14 @@
 #include "gaze/dds/dds.hpp"
 #include "gaze/dds/topics.hpp"
+#include "gaze/dds/net_security.hpp"
 
 #include "gaze/log_sink.hpp"
 
 #include <csignal>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <pthread.h>
 #include <thread>
 
@@ -17,15 +20,27 @@ dds_return_t check(dds_return_t rc, const char* what) {
 }
 
 void require_cyclone_config(bool required, LogSink* log) {
+  DdsConfig d;
+  d.require_config_uri = required;
+  require_cyclone_config(d, log);
+}
+
+void require_cyclone_config(const DdsConfig& d, LogSink* log) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
-  if (uri && *uri) return;
-  if (required) {
+  const bool allow_plain = d.allow_plain_network || plain_network_allowed_by_env();
+  const auto now_s = static_cast<int64_t>(std::time(nullptr));
+  if (uri && *uri) {
+    check_network_security(uri, allow_plain, d.cert_warn_days, now_s, log);
+    return;
+  }
+  if (d.require_config_uri) {
     throw DdsError(
         "CYCLONEDDS_URI is not set: Cyclone's default configuration multicasts on the main network interface. "
         "Set it to the project's configuration, e.g. CYCLONEDDS_URI=file://$PWD/deploy/cyclonedds-loopback.xml "
         "(or dds.require_config_uri: false in the configuration to accept the default)");
   }
   logf(log, LogLevel::kWarn, "CYCLONEDDS_URI is not set: using Cyclone's default configuration (multicast on the main interface)");
+  check_network_security("", allow_plain, d.cert_warn_days, now_s, log);  // plain on the main interface
 }
 
 void EntityCounters::fill(gaze_msgs_TopicHealth& h) const {
@@ -295,7 +310,17 @@ void fill_health(gaze_msgs_ServiceHealth& h, const char* service, uint32_t insta
   h.stamp_ns = now_ns();
   copy_text(h.service, service);
   h.instance_id = instance;
-  copy_text_keep_end(h.state, state);
+  // A plain network or a certificate near its end leads the state text
+  // (net_security.hpp); no allocation: the servo gateway fills it in its loop.
+  char text[sizeof h.state + 96];
+  security_notice(text, 96, static_cast<int64_t>(h.stamp_ns / 1000000000LL));
+  if (text[0] != '\0') {
+    const size_t n0 = std::strlen(text);
+    std::snprintf(text + n0, sizeof text - n0, "%s", state ? state : "");
+    copy_text_keep_end(h.state, text);
+  } else {
+    copy_text_keep_end(h.state, state);
+  }
   uint32_t n = 0;
   for (const EntityCounters* c : endpoints) {
     if (n >= gaze_msgs_MAX_HEALTH_TOPICS) break;

@@ -1,6 +1,7 @@
 #include "gaze/dds/service.hpp"
 
 #include "gaze/dds/dds.hpp"
+#include "gaze/dds/net_security.hpp"
 
 #include <CLI/CLI.hpp>
 
@@ -65,9 +66,13 @@ void add_model_option(CLI::App& app, std::string& model) {
 GazeConfig load_or_exit(const std::string& path, const std::string& model) {
   try {
     GazeConfig c = load_config(path, effective_model(model));
-    dds::require_cyclone_config(c.services.dds.require_config_uri);
+    dds::require_cyclone_config(c.services.dds);
     c.robot_id = dds::effective_robot_id(c.robot_id);  // a bad GAZE_ROBOT_ID is a configuration error (status 2)
     return c;
+  } catch (const dds::CertificateError& e) {
+    spdlog::critical("{}", e.what());
+    spdlog::shutdown();
+    std::exit(dds::kExitCertificateNotValid);
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     spdlog::shutdown();

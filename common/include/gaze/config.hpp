@@ -41,6 +41,8 @@ struct DdsConfig {
   double joint_state_period_s = 0.005; ///< servo_gateway publishes joint state this often [s]
   double truth_period_s = 0.010;       ///< simulated source publishes the true target this often [s]
   bool require_config_uri = true;      ///< refuse to start without CYCLONEDDS_URI (never the default multicast)
+  bool allow_plain_network = false;    ///< accept a configuration without <Security> on a non-loopback interface (also GAZE_ALLOW_PLAIN_NETWORK=1)
+  int cert_warn_days = 30;             ///< warn (log, health state) this many days before the identity certificate expires [days]
 };
 
 struct VisionGatewayConfig {

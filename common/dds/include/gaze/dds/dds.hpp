@@ -41,6 +41,12 @@ LogSink* default_log_sink();
 /// multicasts on the main interface. Throws with the reason; when not
 /// required, warns on `log` instead.
 void require_cyclone_config(bool required, LogSink* log = default_log_sink());
+/// The same with the configuration's dds section, then the network check
+/// (net_security.hpp, check_network_security): a plain configuration on a
+/// network interface is refused unless dds.allow_plain_network or
+/// GAZE_ALLOW_PLAIN_NETWORK=1; a secure one's identity certificate must be
+/// valid now (CertificateError otherwise), and warns dds.cert_warn_days before its end.
+void require_cyclone_config(const DdsConfig& dds, LogSink* log = default_log_sink());
 
 /// Counters of one reader or writer, filled by its listener (DDS threads) and
 /// read by the service and the monitor. Cumulative since creation.
