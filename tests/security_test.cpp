@@ -658,6 +658,12 @@ TEST(SecureByDefault, PlainConfigurationOnANetworkInterfaceIsRefusedUnlessAllowe
   dds::check_network_security("file://" + d + "cyclonedds-robot-plain.xml", true, 30, now, nullptr);
   dds::fill_health(h, "t", 0, "TRACKING", {});
   EXPECT_STREQ(h.state, "PLAIN NETWORK; TRACKING");
+  // The readers that look at the service's own words (the monitor's run end,
+  // the ROS diagnostics) see them after the notice.
+  dds::fill_health(h, "vision_gateway", 0, "stopped before start", {});
+  EXPECT_EQ(dds::without_security_notice(h.state), "stopped before start");
+  EXPECT_EQ(dds::without_security_notice("PLAIN NETWORK; CERT EXPIRES in 3 days; 700 obs, stopped"), "700 obs, stopped");
+  EXPECT_EQ(dds::without_security_notice("TRACKING; x"), "TRACKING; x");
 }
 
 TEST(SecureByDefault, ServiceOnThePlainRobotProfileExitsWithTheReasonAndTheOptIn) {

@@ -2,6 +2,7 @@
 
 #include "recorder.hpp"
 #include "report.hpp"
+#include "gaze/dds/net_security.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "sqlite.hpp"
 
@@ -217,7 +218,8 @@ std::string LiveView::state_json(uint64_t since, int64_t now_ns, int64_t now_mon
     if (!s.used) continue;
     const double age_s = static_cast<double>(now_mono_ns - s.receive_mono_ns) * 1e-9;
     const std::string state(s.state);
-    const bool stopped = state.ends_with("stopped") || state.starts_with("stopped");
+    const std::string_view said = dds::without_security_notice(state);  // after "PLAIN NETWORK; " etc.
+    const bool stopped = said.ends_with("stopped") || said.starts_with("stopped");
     nlohmann::json topics = nlohmann::json::array();
     for (uint32_t i = 0; i < s.n_topics; ++i) {
       const gaze_msgs_TopicHealth& t = s.topics[i];

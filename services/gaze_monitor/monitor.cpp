@@ -2,6 +2,7 @@
 
 #include "gaze/dds/service.hpp"
 #include "gaze/dds/convert.hpp"
+#include "gaze/dds/net_security.hpp"
 #include "gaze/gaze_controller.hpp"
 #include "gaze/run_metrics.hpp"
 
@@ -67,7 +68,7 @@ std::string counter_key(const char* service, uint32_t instance, const char* topi
 // source stops (state "..., stopped" or "stopped before start", gateway.cpp).
 bool is_run_end(const std::string& service, const gaze_msgs_ServiceHealth& h) {
   if (service != "vision_gateway") return false;
-  const std::string_view state(h.state, strnlen(h.state, sizeof h.state));
+  const std::string_view state = dds::without_security_notice({h.state, strnlen(h.state, sizeof h.state)});
   return state.ends_with("stopped") || state.starts_with("stopped");
 }
 

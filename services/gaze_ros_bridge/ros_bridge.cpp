@@ -1,5 +1,7 @@
 #include "ros_bridge.hpp"
 
+#include "gaze/dds/net_security.hpp"
+
 #include <climits>
 #include <cmath>
 #include <cstring>
@@ -172,7 +174,9 @@ DiagLevel RosDiagnostics::level_of(const std::string& state, bool counters_grew,
   if (incompatible_qos || says("INTRUSION") || says("FAULT") || says("NO_BOARD_REPLY") || says("STALLED")) {
     return DiagLevel::kError;
   }
-  if (state.ends_with("stopped") || state.starts_with("stopped")) return DiagLevel::kStale;
+  const std::string_view said = dds::without_security_notice(state);  // after "PLAIN NETWORK; " etc.
+  if (said.ends_with("stopped") || said.starts_with("stopped")) return DiagLevel::kStale;
+  if (says("PLAIN NETWORK") || says("CERT EXPIRES")) return DiagLevel::kWarn;  // docs/SECURITY.md
   if (counters_grew || says("STOPPING") || says("NO_") || says("LOST") || says("STALE") || says("waiting")) {
     return DiagLevel::kWarn;
   }

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace gaze::dds {
@@ -71,5 +72,23 @@ bool plain_network_allowed_by_env();
 /// The notice the health state starts with ("" when none), for a given time
 /// [s since 1970]; fill_health prepends it. No allocation.
 void security_notice(char* out, size_t size, int64_t now_s);
+
+/// A health state without the notices fill_health put in front of it
+/// ("PLAIN NETWORK; ", "CERT EXPIRES in N days; ", "CERT EXPIRED; "): what
+/// the service itself said, for the readers that look at its words.
+inline std::string_view without_security_notice(std::string_view state) {
+  for (bool again = true; again;) {
+    again = false;
+    for (std::string_view n : {std::string_view("PLAIN NETWORK; "), std::string_view("CERT EXPIRED; "),
+                               std::string_view("CERT EXPIRES in ")}) {
+      if (!state.starts_with(n)) continue;
+      const size_t end = state.find("; ");
+      if (end == std::string_view::npos) return state;
+      state.remove_prefix(end + 2);
+      again = true;
+    }
+  }
+  return state;
+}
 
 }  // namespace gaze::dds
