@@ -45,6 +45,15 @@ declare -A MUST_CATCH=(
   [POSE_AT_NEWEST]='^StereoPipelineTest\.AFrameWhoseExposureTheJointStateDoesNotCoverIsRefused$|^StereoSystem\.TheRenderedLoopTracksThePaperTrajectory$'
   # The wide-angle pair is never used (services/vision_gateway/stereo_pipeline.cpp): a target outside the narrow field is never seen.
   [WIDE_IGNORED]='^StereoPipelineTest\.TheWidePairAcquiresWhatTheNarrowPairCannotSee$|^WidePairAcquisition\.AcquiresABallOutsideTheNarrowFieldAndHandsItOver$'
+  # Secure by default (common/dds/src/net_security.cpp, dds.cpp; deploy/security/make-pki.sh; docs/SECURITY.md):
+  # a plain configuration on a network interface accepted without the opt-in;
+  [PLAIN_ACCEPTED]='^security\.SecureByDefault\.PlainConfigurationOnANetworkInterfaceIsRefusedUnlessAllowed$|^security\.SecureByDefault\.ServiceOnThePlainRobotProfileExitsWithTheReasonAndTheOptIn$'
+  # an expired identity certificate not caught at start-up (Cyclone's own generic participant failure instead);
+  [EXPIRED_ACCEPTED]='^security\.Pki\.ExpiredOrNotYetValidCertificateIsRefusedAtStartWithTheDatesAndHowToRenew$'
+  # the health state without the notice (PLAIN NETWORK, CERT EXPIRES in N days);
+  [NO_HEALTH_NOTICE]='^security\.Pki\.CertificateNearItsEndIsReportedInTheLogAndTheHealthState$|^security\.SecureByDefault\.PlainConfigurationOnANetworkInterfaceIsRefusedUnlessAllowed$'
+  # make-pki.sh add grants the new identity the intruder's permissions instead of its role's.
+  [ADD_WRONG_ROLE]='^security\.Pki\.NewApplicationIdentityAddedToTheRunningSystemSteersTheHeadWithoutARestart$'
   [EGOMOTION_SIGN]='^EgomotionClosedLoop\.StaticTargetTorsoYawFiveTimesLowerRms$|^EgomotionClosedLoop\.StaticTargetWalkFiveTimesLowerRms$|^EgomotionClosedLoop\.PaperTrajectoryWithBaseMotionOnBeatsOff$'
 )
 # mutation -> the test executables to build (their services come as dependencies).
@@ -60,9 +69,14 @@ declare -A TARGETS=(
   [WIDE_IGNORED]='stereo_pipeline_test stereo_system_test'
   [WAITS_SWALLOW_EVENTS]='client_sdk_test'
   [CLIENT_LOGS_TO_STDOUT]='client_sdk_test'
+  [PLAIN_ACCEPTED]='security_test'
+  [EXPIRED_ACCEPTED]='security_test'
+  [NO_HEALTH_NOTICE]='security_test'
+  [ADD_WRONG_ROLE]='security_test'
 )
 ORDER=(SKIP_TICKS LATE_STALE NO_HANDOVER HOLD_VELOCITY REALTIME_AGES RIGHT_PAN_HELD EGOMOTION_SIGN POSE_AT_NEWEST
-       WAITS_SWALLOW_EVENTS CLIENT_LOGS_TO_STDOUT WIDE_IGNORED)
+       WAITS_SWALLOW_EVENTS CLIENT_LOGS_TO_STDOUT WIDE_IGNORED PLAIN_ACCEPTED EXPIRED_ACCEPTED NO_HEALTH_NOTICE
+       ADD_WRONG_ROLE)
 
 usage() { echo "usage: $0 [${ORDER[*]} | all | --check-patches]" >&2; exit 2; }
 
