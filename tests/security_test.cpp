@@ -733,7 +733,7 @@ TEST(Pki, CertificateNearItsEndIsReportedInTheLogAndTheHealthState) {
   ASSERT_EQ(make_pki("'" + pki + "' renew servo_gateway --days 10", dir + "/renew.log"), 0) << read_file(dir + "/renew.log");
   testing::ProcessGroup procs;
   const size_t i = procs.start("servo_gateway",
-                               as(Credentials::secure("servo_gateway", pki), 115, {SERVO_GATEWAY, "--no-realtime", "--duration", "6"}),
+                               as(Credentials::secure("servo_gateway", pki), 115, {SERVO_GATEWAY, "--no-realtime", "--duration", "63"}),
                                dir + "/servo_gateway.log");
   join_as(Credentials::secure("gaze_monitor", pki), 115);
   const GazeConfig cfg = load_config(testing::source_dir() + "/config/gaze.yaml");
@@ -751,8 +751,12 @@ TEST(Pki, CertificateNearItsEndIsReportedInTheLogAndTheHealthState) {
     }
     std::this_thread::sleep_for(20ms);
   }
-  procs.wait(i, 15s);
+  // Running for 63 s: the reminder once a minute in the log (the start-up line plus one).
+  procs.wait(i, 90s);
   const std::string log = read_file(dir + "/servo_gateway.log");
+  size_t reminders = 0;
+  for (size_t at = 0; (at = log.find("security: CERT EXPIRES in ", at)) != std::string::npos; ++at) ++reminders;
+  EXPECT_EQ(reminders, 1u) << "one reminder in 63 s: " << log;
   // 10 days from now: 10 whole days left if it starts within the second, else 9 (rounded down).
   const std::regex notice("^CERT EXPIRES in (9|10) days; ");
   EXPECT_TRUE(std::regex_search(state, notice)) << "health state: '" << state << "'; seen:\n" << seen;
