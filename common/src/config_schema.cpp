@@ -783,7 +783,14 @@ Section dds_keys() {
                "adds to each one's start-up (docs/FAULTS.md)"),
       b.number(GAZE_KEY(start_check_secure_s), 0.05, 10.0, "s",
                "the same wait on a Cyclone configuration with DDS Security (the handshakes and key exchanges come "
-               "first), when longer than start_check_s")
+               "first), when longer than start_check_s"),
+      b.boolean(GAZE_KEY(allow_plain_network),
+                "accept a Cyclone configuration without <Security> on an interface other than loopback (loud: a "
+                "warning every minute and PLAIN NETWORK in the health state; also GAZE_ALLOW_PLAIN_NETWORK=1; "
+                "docs/SECURITY.md)"),
+      b.integer(GAZE_KEY(cert_warn_days), 0, 3650,
+                "days before its end the identity certificate is reported (log every minute, CERT EXPIRES in N days "
+                "in the health state)")
   }, {}};
   return s;
 }

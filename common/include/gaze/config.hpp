@@ -43,6 +43,8 @@ struct DdsConfig {
   bool require_config_uri = true;      ///< refuse to start without CYCLONEDDS_URI (never the default multicast)
   double start_check_s = 0.3;          ///< start-up check: discovery is given this long to find a live writer of the service's role for this robot id [s]
   double start_check_secure_s = 2.0;   ///< the same on DDS Security (authentication and key exchange first) [s]
+  bool allow_plain_network = false;    ///< accept a configuration without <Security> on a non-loopback interface (also GAZE_ALLOW_PLAIN_NETWORK=1)
+  int cert_warn_days = 30;             ///< warn (log, health state) this many days before the identity certificate expires [days]
 };
 
 struct VisionGatewayConfig {
