@@ -63,7 +63,10 @@ if(TARGET gaze_monitor AND TARGET vision_gateway AND TARGET gaze_controller AND 
   add_dependencies(goal_monitoring_test gaze_monitor vision_gateway gaze_controller servo_gateway gaze_sim gazectl)
   gtest_discover_tests(goal_monitoring_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                        TEST_PREFIX "gaze_monitor."
-                       PROPERTIES TIMEOUT 240 RESOURCE_LOCK gaze_dds_domain_85
+                       # Alone: its "no alert fires on a correct run" check saw the liveliness
+                       # alert fire once at t = 3.5 s with other system tests and chromium
+                       # running beside it (2026-12-24 full run; passes alone); it has no stall probe.
+                       PROPERTIES TIMEOUT 240 RESOURCE_LOCK gaze_dds_domain_85 RUN_SERIAL TRUE
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endif()
 

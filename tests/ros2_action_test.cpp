@@ -1,7 +1,7 @@
 // control_msgs/action/PointHead through gaze_ros_bridge, driven the way a ROS 2
 // action client (rclcpp_action over rmw_cyclonedds) drives it: the real
 // servo_gateway, gaze_controller, vision_gateway (simulated camera) and
-// gaze_ros_bridge on DDS domain 97 (loopback). The test writes the three
+// gaze_ros_bridge on DDS domain 119 (loopback). The test writes the three
 // services' requests on rq/<ns>/point_head/_action/*Request with a request
 // header of its own (guid, sequence number) and reads the replies on
 // rr/.../*Reply, the feedback and the status topic. Judged:
@@ -35,7 +35,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using testing::ProcessGroup;
-constexpr int kDomain = 97;
+constexpr int kDomain = 119;
 constexpr uint64_t kGuid = 0x1122334455667788ULL;  // our "client's" request writer
 constexpr double kDeg = M_PI / 180.0;
 

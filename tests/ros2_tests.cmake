@@ -31,7 +31,7 @@ if(TARGET gaze_ros_bridge)
 endif()
 
 # control_msgs/action/PointHead as a ROS 2 action client drives it
-# (tests/ros2_action_test.cpp, DDS domain 97; decoded by tests/ros2_wire/decode_action.js).
+# (tests/ros2_action_test.cpp, DDS domain 119; decoded by tests/ros2_wire/decode_action.js).
 if(TARGET gaze_ros_bridge AND TARGET servo_gateway AND TARGET gaze_controller AND TARGET vision_gateway)
   add_executable(ros2_action_test ros2_action_test.cpp)
   target_link_libraries(ros2_action_test PRIVATE gaze_dds ros2_msgs GTest::gtest_main nlohmann_json::nlohmann_json)
@@ -40,7 +40,7 @@ if(TARGET gaze_ros_bridge AND TARGET servo_gateway AND TARGET gaze_controller AN
   add_dependencies(ros2_action_test gaze_ros_bridge servo_gateway gaze_controller vision_gateway)
   gtest_discover_tests(ros2_action_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
                        TEST_PREFIX "ros2."
-                       PROPERTIES TIMEOUT 180 RESOURCE_LOCK gaze_dds_domain_97
+                       PROPERTIES TIMEOUT 180 RESOURCE_LOCK gaze_dds_domain_119
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endif()
 
