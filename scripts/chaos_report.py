@@ -130,6 +130,11 @@ def judge_fault(f, js, dbs, events, clock_windows):
         # it): for a network fault that is later than the fault's start.
         cmds_stop_ns = min(stop_ns, max(t0, stop_ns - int(LIFESPAN_S * 1e9)))
         r["rest_after_commands_stopped_s"] = None if rest_ns is None else (rest_ns - cmds_stop_ns) * 1e-9
+        # Fresh commands again before the head came to rest (a delay near the
+        # staleness bound: some commands stale, some not): the stop was cut
+        # short by a good command, and there is no rest to judge.
+        resume_ns = first_after(js, stop_ns, lambda s: s[3] == 1, horizon)
+        r["resumed_before_rest"] = resume_ns is not None and (rest_ns is None or resume_ns < rest_ns)
     # Detection.
     det = []
     if stop_ns is not None:
@@ -277,12 +282,13 @@ def main():
             undetected += 1
         if r["tracking_again_s"] is None:
             never_recovered += 1
-        if r.get("stop_begins_s") is not None and (r.get("rest_after_commands_stopped_s") is None or
-                                                   r["rest_after_commands_stopped_s"] > REST_BOUND_S):
+        if (r.get("stop_begins_s") is not None and not r.get("resumed_before_rest") and
+                (r.get("rest_after_commands_stopped_s") is None or r["rest_after_commands_stopped_s"] > REST_BOUND_S)):
             slow_rest += 1
         fmt = lambda v, w: f"{v:>{w}.3f}" if isinstance(v, float) else f"{'-':>{w}}"
         print(f"{(r['start_ns'] - t_first) * 1e-9:7.1f} {r['kind']:<7} {r['target']:<16} {r['parameter']:<12} {det[:44]:<44} "
-              f"{fmt(r['detected_after_s'], 9)} {fmt(r.get('stop_begins_s'), 8)} {fmt(r.get('rest_after_commands_stopped_s'), 8)} "
+              f"{fmt(r['detected_after_s'], 9)} {fmt(r.get('stop_begins_s'), 8)} "
+              f"{'resumed' if r.get('resumed_before_rest') else fmt(r.get('rest_after_commands_stopped_s'), 8):>8} "
               f"{fmt(r['tracking_again_s'], 12)}")
     print(f"\nfaults {len(results)}; not detected {undetected}; never back to TRACKING {never_recovered}; "
           f"head not at rest within {REST_BOUND_S * 1e3:.0f} ms after a stop {slow_rest}; "

@@ -20,6 +20,17 @@
 namespace gaze::monitor {
 namespace {
 
+// The monitor records every joint state (200 Hz): the system's keep-last-1
+// would let the next sample replace one the loop has not taken yet (a loop
+// late by more than 5 ms: a commit, a loaded machine), losing it without a
+// trace. 64 samples hold 320 ms. (Found by scripts/chaos.sh's independent
+// observer: 1 % of the joint states missing from the recording.)
+dds::QosSpec recorder_joint_state_qos(const dds::SystemQos& q) {
+  dds::QosSpec s = q.joint_state;
+  s.history_depth = 64;
+  return s;
+}
+
 constexpr double kDeg = 180.0 / std::numbers::pi;
 constexpr int64_t kMs = 1'000'000;
 
@@ -120,7 +131,7 @@ Monitor::Monitor(const GazeConfig& config, const MonitorOptions& options, Record
       apply_reader_(participant_, dds::topic::kServoApply, qos_.servo_apply),
       truth_reader_(participant_, dds::topic::kTruth, qos_.truth),
       observation_reader_(participant_, dds::topic::kObservation, qos_.observation),
-      joint_state_reader_(participant_, dds::topic::kJointState, qos_.joint_state),
+      joint_state_reader_(participant_, dds::topic::kJointState, recorder_joint_state_qos(qos_)),
       command_reader_(participant_, dds::topic::kJointCommand, qos_.command),
       health_reader_(participant_, dds::topic::kHealth, qos_.health),
       base_motion_reader_(participant_, dds::topic::kBaseMotion, qos_.base_motion),
