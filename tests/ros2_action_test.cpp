@@ -129,7 +129,7 @@ TEST(RosBridge, PointHeadActionAsARosClientDrivesItAndIsRefusedCanceledAndPreemp
   procs.start("vision_gateway", {GAZE_BIN_DIR "/vision_gateway", "--source", "sim", "--trajectory", "static",
                                  "--min-readers", "1"},
               dir + "/vision.log");
-  procs.start("gaze_ros_bridge", {GAZE_BIN_DIR "/gaze_ros_bridge", "--no-realtime"}, dir + "/bridge.log");
+  procs.start("gaze_ros_bridge", {GAZE_BIN_DIR "/gaze_ros_bridge", "--no-realtime", "--foxglove", "off"}, dir + "/bridge.log");
   auto logs = [&] {
     std::string s;
     for (const char* f : {"bridge", "controller"}) s += std::string("---- ") + f + "\n" + ProcessGroup::read_file(dir + "/" + f + ".log");

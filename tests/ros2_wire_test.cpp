@@ -103,7 +103,7 @@ TEST(RosBridge, JointStatesAndRobotDescriptionDecodeWithTheFoxgloveRos2Decoder) 
   ProcessGroup procs;
   const std::string dir = testing::test_dir("ros2_wire");
   procs.start("servo_gateway", {GAZE_BIN_DIR "/servo_gateway", "--no-realtime"}, dir + "/servo.log");
-  procs.start("gaze_ros_bridge", {GAZE_BIN_DIR "/gaze_ros_bridge", "--no-realtime"}, dir + "/bridge.log");
+  procs.start("gaze_ros_bridge", {GAZE_BIN_DIR "/gaze_ros_bridge", "--no-realtime", "--foxglove", "off"}, dir + "/bridge.log");
   dds_subscription_matched_status_t m{};
   for (int i = 0; i < 1000 && m.current_count < 1; ++i) {
     std::this_thread::sleep_for(10ms);
@@ -258,7 +258,7 @@ TEST(RosBridge, TfPointsDiagnosticsAndLookAtOnTheWholeSystem) {
   const size_t vision = procs.start("vision_gateway", {GAZE_BIN_DIR "/vision_gateway", "--source", "sim", "--trajectory",
                                                        "static", "--min-readers", "1"},
                                     dir + "/vision.log");
-  procs.start("gaze_ros_bridge", {GAZE_BIN_DIR "/gaze_ros_bridge", "--no-realtime"}, dir + "/bridge.log");
+  procs.start("gaze_ros_bridge", {GAZE_BIN_DIR "/gaze_ros_bridge", "--no-realtime", "--foxglove", "off"}, dir + "/bridge.log");
   auto logs = [&] {
     std::string s;
     for (const char* f : {"bridge", "controller", "servo", "vision"}) {

@@ -20,11 +20,11 @@ Eigen::Isometry3d UrdfTreeJoint::transform(double q) const {
 std::vector<UrdfTreeJoint> urdf_tree_from_string(const std::string& xml, const std::string& source) {
   const urdf::ModelInterfaceSharedPtr model = detail::parse_urdf(xml, source);
   std::vector<UrdfTreeJoint> out;
-  std::deque<urdf::LinkConstSharedPtr> todo;
-  todo.push_back(model->getRoot());
-  while (!todo.empty()) {
-    const urdf::LinkConstSharedPtr link = todo.front();
-    todo.pop_front();
+  std::deque<urdf::LinkConstSharedPtr> pending_links;
+  pending_links.push_back(model->getRoot());
+  while (!pending_links.empty()) {
+    const urdf::LinkConstSharedPtr link = pending_links.front();
+    pending_links.pop_front();
     for (const urdf::JointSharedPtr& uj : link->child_joints) {
       UrdfTreeJoint j;
       j.name = uj->name;
@@ -45,7 +45,7 @@ std::vector<UrdfTreeJoint> urdf_tree_from_string(const std::string& xml, const s
       }
       out.push_back(std::move(j));
     }
-    for (const urdf::LinkSharedPtr& child : link->child_links) todo.push_back(child);
+    for (const urdf::LinkSharedPtr& child : link->child_links) pending_links.push_back(child);
   }
   return out;
 }

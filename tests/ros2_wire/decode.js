@@ -11,36 +11,9 @@
 const fs = require("fs");
 const path = require("path");
 const { MessageReader } = require("@foxglove/rosmsg2-serialization");
-const { parse, stringify } = require("@foxglove/rosmsg");
-const { ros2jazzy } = require("@foxglove/rosmsg-msgs-common");
+const { check, exitWithChecks, definitionsOf, encapsulation } = require("./common");
 
 const dir = process.argv[2];
-let failures = 0;
-function check(ok, what) {
-  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
-  if (!ok) failures++;
-}
-
-// The definition of `root` and of every type it uses, as .msg text (the form
-// ROS ships, e.g. in an MCAP ros2msg schema), parsed back for the reader.
-function definitionsOf(root) {
-  const seen = new Set();
-  const order = [];
-  const visit = (name) => {
-    if (seen.has(name)) return;
-    seen.add(name);
-    const d = ros2jazzy[name];
-    if (!d) throw new Error(`no definition of ${name} in @foxglove/rosmsg-msgs-common`);
-    order.push(d);
-    for (const f of d.definitions) if (f.isComplex) visit(f.type);
-  };
-  visit(root);
-  return parse(stringify(order), { ros2: true });
-}
-
-function encapsulation(buf) {
-  return buf.readUInt16BE(0);  // 0x0001: CDR_LE (XCDR1, as ROS 2 writes)
-}
 
 const expect = JSON.parse(fs.readFileSync(path.join(dir, "expect.json"), "utf8"));
 const reference = JSON.parse(fs.readFileSync(path.join(dir, "reference.json"), "utf8"));
@@ -85,4 +58,4 @@ check(matched >= 0.9 * files.length, `${matched} of ${files.length} stamps are s
 check(exact === matched, `${exact} of ${matched} matched samples carry exactly the servo gateway's positions and velocities`);
 check(pmax - pmin >= expect.min_travel_rad,
       `joint ${expect.moving_joint} moved ${(pmax - pmin).toFixed(3)} rad in the samples (at least ${expect.min_travel_rad})`);
-process.exit(failures === 0 ? 0 : 1);
+exitWithChecks();

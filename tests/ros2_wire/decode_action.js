@@ -12,16 +12,9 @@
 "use strict";
 const fs = require("fs");
 const path = require("path");
-const { MessageReader } = require("@foxglove/rosmsg2-serialization");
-const { parse, stringify } = require("@foxglove/rosmsg");
-const { ros2jazzy } = require("@foxglove/rosmsg-msgs-common");
+const { check, exitWithChecks, readAll: readPayloads } = require("./common");
 
 const dir = process.argv[2];
-let failures = 0;
-function check(ok, what) {
-  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
-  if (!ok) failures++;
-}
 
 // control_msgs/action/PointHead.action (ROS 2, control_msgs), split by rosidl.
 const HEADER = "uint64 request_guid\nint64 request_seq\n";  // rmw_cyclonedds's cdds_request_header_t
@@ -40,55 +33,7 @@ const custom = {
   "action_msgs/CancelGoal_Request": HEADER + "action_msgs/GoalInfo goal_info\n",
   "action_msgs/CancelGoal_Response": HEADER + "int8 return_code\naction_msgs/GoalInfo[] goals_canceling\n",
 };
-// The .msg text of a type (ours above, or the common one) and the complex types it uses.
-function textOf(name) {
-  if (custom[name]) return custom[name];
-  const d = ros2jazzy[name];
-  if (!d) throw new Error(`no definition of ${name}`);
-  return stringify([d]);
-}
-const BUILTIN = new Set(["bool", "byte", "char", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
-                         "uint64", "float32", "float64", "string", "wstring", "time", "duration"]);
-function usedTypes(text) {
-  const out = [];
-  for (const line of text.split("\n")) {
-    const m = line.trim().match(/^([A-Za-z0-9_]+\/[A-Za-z0-9_]+)(\[\d*\])?\s+[A-Za-z0-9_]+\s*$/);
-    if (m && !BUILTIN.has(m[1])) out.push(m[1]);
-  }
-  return out;
-}
-// The concatenated definition (the root, then "MSG: pkg/Type" sections), as
-// MCAP's ros2msg schemas and rosbag2 carry it, parsed for the reader.
-function definitionsOf(root) {
-  const seen = new Set([root]);
-  const order = [];
-  const todo = usedTypes(textOf(root));
-  while (todo.length) {
-    const t = todo.shift();
-    if (seen.has(t)) continue;
-    seen.add(t);
-    order.push(t);
-    todo.push(...usedTypes(textOf(t)));
-  }
-  const sep = "\n" + "=".repeat(80) + "\n";
-  const text = textOf(root) + order.map((t) => `${sep}MSG: ${t}\n${textOf(t)}`).join("");
-  return parse(text, { ros2: true });
-}
-function readAll(file, type) {
-  const reader = new MessageReader(definitionsOf(type));
-  const buf = fs.readFileSync(path.join(dir, file));
-  const out = [];
-  let badEnc = 0;
-  for (let off = 0; off + 4 <= buf.length;) {
-    const n = buf.readUInt32LE(off);
-    const p = buf.subarray(off + 4, off + 4 + n);
-    if (p.readUInt16BE(0) !== 0x0001) badEnc++;
-    out.push(reader.readMessage(p));
-    off += 4 + n;
-  }
-  check(badEnc === 0, `${file}: ${out.length} samples, every one CDR_LE (${badEnc} not)`);
-  return out;
-}
+const readAll = (file, type) => readPayloads(dir, file, type, custom);
 const idOf = (uuid) => String(uuid[0]);  // the test fills a goal's 16 bytes with one value
 const expect = JSON.parse(fs.readFileSync(path.join(dir, "expect_action.json"), "utf8"));
 const guid = BigInt(expect.guid);
@@ -159,4 +104,4 @@ for (const [id, s] of Object.entries(expect.final_status)) if (lastById.get(id) 
 check(rightStatus === Object.keys(expect.final_status).length,
       `last status array: ${[...lastById].map(([i, s]) => `${i}:${s}`).join(" ")}`);
 check(st.some((a) => a.status_list.some((s) => idOf(s.goal_info.goal_id.uuid) === "161" && s.status === 2)), "A was EXECUTING (2) on the way");
-process.exit(failures === 0 ? 0 : 1);
+exitWithChecks();

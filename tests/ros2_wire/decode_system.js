@@ -11,48 +11,10 @@
 "use strict";
 const fs = require("fs");
 const path = require("path");
-const { MessageReader } = require("@foxglove/rosmsg2-serialization");
-const { parse, stringify } = require("@foxglove/rosmsg");
-const { ros2jazzy } = require("@foxglove/rosmsg-msgs-common");
+const { check, exitWithChecks, readAll: readPayloads } = require("./common");
 
 const dir = process.argv[2];
-let failures = 0;
-function check(ok, what) {
-  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
-  if (!ok) failures++;
-}
-
-function definitionsOf(root) {
-  const seen = new Set();
-  const order = [];
-  const visit = (name) => {
-    if (seen.has(name)) return;
-    seen.add(name);
-    const d = ros2jazzy[name];
-    if (!d) throw new Error(`no definition of ${name} in @foxglove/rosmsg-msgs-common`);
-    order.push(d);
-    for (const f of d.definitions) if (f.isComplex) visit(f.type);
-  };
-  visit(root);
-  return parse(stringify(order), { ros2: true });
-}
-
-// [u32 LE length][payload]... -> decoded messages (encapsulation checked).
-function readAll(file, type) {
-  const reader = new MessageReader(definitionsOf(type));
-  const buf = fs.readFileSync(path.join(dir, file));
-  const out = [];
-  let badEnc = 0;
-  for (let off = 0; off + 4 <= buf.length;) {
-    const n = buf.readUInt32LE(off);
-    const p = buf.subarray(off + 4, off + 4 + n);
-    if (p.readUInt16BE(0) !== 0x0001) badEnc++;
-    out.push(reader.readMessage(p));
-    off += 4 + n;
-  }
-  check(badEnc === 0, `${file}: ${out.length} messages, every one CDR_LE (${badEnc} not)`);
-  return out;
-}
+const readAll = (file, type) => readPayloads(dir, file, type);
 
 const stampOf = (h) => BigInt(h.stamp.sec) * 1000000000n + BigInt(h.stamp.nanosec);
 
@@ -161,4 +123,4 @@ console.log(`names: ${diags[last] ? diags[last].status.map((s) => `${s.name} ${s
 check(vg && vg.message.startsWith("no report for") && vg.values.some((kv) => kv.key === "state"),
       `its message says why: "${vg ? vg.message : ""}"`);
 check(diags.length > 0 && diags[0].status.every((s) => s.hardware_id !== ""), "every status has a hardware_id (the robot id)");
-process.exit(failures === 0 ? 0 : 1);
+exitWithChecks();
