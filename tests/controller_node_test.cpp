@@ -163,6 +163,43 @@ TEST(ControllerNode, TheTransitAboveItsFloorIsCountedAtMostObservationMaxTransit
   EXPECT_NEAR(rig.end().status.observation_age_s, 0.0499, 1e-9);  // 20 + 30 - 0.1 ms
 }
 
+// A vision computer whose clock is 5 s off this one's from the start (not
+// synchronised yet; or this controller restarted after its computer's clock
+// was stepped, with no step to see): the transit above its floor is counted,
+// not observation_max_transit_s on every observation (which kept the status
+// COASTING for good: found by scripts/chaos.sh), and it is said.
+TEST(ControllerNode, AVisionClockOffOursFromTheStartStillTracks) {
+  for (const int64_t offset_ns : {int64_t{5000} * kMs, int64_t{-5000} * kMs}) {
+    SCOPED_TRACE(offset_ns);
+    Rig rig;
+    GazeStatus last = GazeStatus::kWaitingForTarget;
+    for (int k = 0; k < 20; ++k) {
+      rig.begin();
+      rig.joint_state();
+      ASSERT_TRUE(rig.observation(11, 20 * kMs, 2 * kMs + offset_ns));
+      last = static_cast<GazeStatus>(rig.end().status.status);
+    }
+    EXPECT_EQ(last, GazeStatus::kTracking);
+    // 60 ms on the wire instead of 2: 58 ms above the floor, counted (two
+    // cycles without one first: it was captured after its predecessor).
+    rig.cycle(true, false);
+    rig.cycle(true, false);
+    rig.begin();
+    rig.joint_state();
+    ASSERT_TRUE(rig.observation(11, 20 * kMs, 60 * kMs + offset_ns));
+    const CycleReport& r = rig.end();
+    // 20 + 58 - 0.1 ms, less the floor's slow rise (forgotten, 1e-3 s/s); not 100 ms more, not 58 ms less
+    EXPECT_NEAR(r.status.observation_age_s, 0.0779, 5e-4);
+    EXPECT_EQ(rig.node().observation_clock_offsets(), 1u);
+    EXPECT_TRUE(rig.log().has("s off this computer's clock", LogLevel::kWarn));
+  }
+  // Clocks that agree: no warning.
+  Rig rig;
+  for (int k = 0; k < 10; ++k) rig.cycle();
+  EXPECT_EQ(rig.node().observation_clock_offsets(), 0u);
+  EXPECT_FALSE(rig.log().has("s off this computer's clock", LogLevel::kWarn));
+}
+
 TEST(ControllerNode, BadObservationsAreRefusedCountedAndLogged) {
   Rig rig;
   for (int k = 0; k < 10; ++k) rig.cycle();

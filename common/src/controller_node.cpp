@@ -120,6 +120,7 @@ bool ControllerNode::offer_observation(const ObservationSample& s) {
   if (s.writer != obs_transit_writer_) {
     obs_transit_ = TransitTracker(obs_transit_params_);
     obs_transit_writer_ = s.writer;
+    obs_offset_warned_ = false;
   }
   const int64_t transit_ns = s.rx_rt_ns - s.publish_time_ns;
   const TransitVerdict tv = obs_transit_.observe(transit_ns, s.rx_mono_ns);
@@ -130,7 +131,26 @@ bool ControllerNode::offer_observation(const ObservationSample& s) {
          "vision computer's or ours); transit floor re-based",
          static_cast<double>(obs_transit_.last_step_ns()) * 1e-6);
   }
-  const int64_t net_ns = std::clamp(transit_ns - obs_transit_.stepped_ns(), int64_t{0}, max_transit_ns_);
+  // The network's share: the transit as it was before any clock step, while
+  // the two clocks agree (their floor, step-free, within
+  // observation_max_transit_s of zero). Clocks that do not agree (a vision
+  // computer not synchronised yet, or a controller started after this
+  // computer's clock was stepped: no step to see) would make every
+  // observation look observation_max_transit_s old, and the status COASTING
+  // for good: then the transit above its floor is counted, and it is said once.
+  const int64_t base_floor_ns = obs_transit_.floor_ns() - obs_transit_.stepped_ns();
+  const bool clocks_agree = base_floor_ns >= -max_transit_ns_ && base_floor_ns <= max_transit_ns_;
+  const int64_t net_ns = std::clamp(transit_ns - (clocks_agree ? obs_transit_.stepped_ns() : obs_transit_.floor_ns()),
+                                    int64_t{0}, max_transit_ns_);
+  if (!clocks_agree && !obs_offset_warned_) {
+    obs_offset_warned_ = true;
+    ++obs_clock_offsets_;
+    logf(log_, LogLevel::kWarn,
+         "observation stamps are %+.3f s off this computer's clock (more than observation_max_transit_s): the vision "
+         "computer's clock and this one's differ; synchronise them (chrony, PTP). Until then an observation's age "
+         "counts only its transit above the fastest seen",
+         static_cast<double>(base_floor_ns) * 1e-9);
+  }
   Measurement m;
   m.capture_time_s = to_s(s.rx_mono_ns - on_camera_ns - net_ns);
   m.seq = s.seq;
@@ -383,8 +403,11 @@ void ControllerNode::fill_health(uint64_t skipped_ticks) {
                   static_cast<unsigned long long>(intrusion_refused()));
     return;
   }
-  const int used = std::snprintf(state, size, "%s cycle %llu skipped %llu steps %llu loop %.0fms kp %.0f",
-                                 to_string(out_->status), static_cast<unsigned long long>(cycle_),
+  // First after the status (the text is cut at 63 characters): the vision
+  // computer's clock is off this one's (offer_observation).
+  const int used = std::snprintf(state, size, "%s%s cycle %llu skipped %llu steps %llu loop %.0fms kp %.0f",
+                                 to_string(out_->status), obs_offset_warned_ ? " vision-clock-off" : "",
+                                 static_cast<unsigned long long>(cycle_),
                                  static_cast<unsigned long long>(skipped_ticks), static_cast<unsigned long long>(clock_steps()),
                                  loop_delay_.delay_s() * 1e3, controller_.kp_cap());
   // The egomotion state once base motion was ever seen (OFF before: as before).

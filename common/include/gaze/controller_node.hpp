@@ -196,6 +196,8 @@ class ControllerNode {
   const char* intrusion_what() const { return intrusion_what_; }
   uint64_t intrusion_refused() const { return js_source_.refused() + obs_source_.refused(); }
   uint64_t cycles() const { return cycle_; }
+  /// Vision writers whose clock was found off this computer's (> observation_max_transit_s).
+  uint64_t observation_clock_offsets() const { return obs_clock_offsets_; }
   uint64_t clock_steps() const { return clock_watch_.steps() + obs_clock_steps_ + js_gate_.writer_clock_steps(); }
   double to_s(int64_t mono_ns) const { return static_cast<double>(mono_ns - epoch_mono_ns_) * 1e-9; }
   GazeController& controller() { return controller_; }
@@ -224,6 +226,8 @@ class ControllerNode {
   TransitParams obs_transit_params_;
   TransitTracker obs_transit_;
   uint64_t obs_transit_writer_ = 0, obs_clock_steps_ = 0;
+  uint64_t obs_clock_offsets_ = 0;  ///< writers whose clock was found off ours (said once each)
+  bool obs_offset_warned_ = false;
   int64_t max_transit_ns_, max_on_camera_ns_, intrusion_exit_after_ns_;
   JointStateGate js_gate_;
   int32_t js_alive_ = 0;
