@@ -3,7 +3,9 @@
 # namespaced robot network (tests/netns/robot-net.sh: computers vision,
 # control and servo), every service supervised as the systemd units do it
 # (restarted 1 s after it exits, whatever the reason), and every GAP seconds
-# (uniform in MIN..MAX) after the previous one ended, one random fault:
+# (uniform in MIN..MAX) after the previous one ended, one random fault, drawn
+# from a shuffled deck of every kind and target (each card once before any
+# repeats: 18 cards, so a few minutes already try every one):
 #   kill9 SERVICE          kill -9 of vision_gateway, gaze_controller, servo_gateway or gaze_monitor
 #   stop SERVICE S         SIGSTOP for S s (0.2-2), then SIGCONT
 #   loss NODE PCT S        PCT % (5-30) packet loss on a computer for S s (5-10)
@@ -12,7 +14,9 @@
 #                          STEP_S (+-0.5..5 s; tests/support/clock_shift.c under the services)
 #   hog S                  two CPU hogs (as many as CPUs) for S s (5-10)
 #   disk S                 the recording's file system (a 48 MB tmpfs) filled for S s (5-10)
-# Observed independently of the services: tests/netns/js_watch on the servo
+# Observed independently of the services: tests/netns/stall_watch (the
+# machine's own stalls: a fault judged on a timing bound during a stall is
+# widened once by it, up to 100 ms, or INCONCLUSIVE); tests/netns/js_watch on the servo
 # computer writes every joint state (stamp, largest |velocity|, servo mode);
 # the monitors (one folder per start, on the tmpfs, copied to OUT/recordings
 # at the end) record everything else; every 10 s the
@@ -34,7 +38,8 @@
 # Root only (namespaces, nftables, a tmpfs mount). Nothing leaves the
 # namespaces; everything started is stopped by PID, and the namespaces and
 # the tmpfs are removed at the end, on Ctrl-C and on errors.
-# Exit status: chaos_report.py's (0 every goal met, 1 not), 2 bad arguments or set-up.
+# Exit status: chaos_report.py's (0 every goal met, 1 not, 3 inconclusive: a
+# timing goal missed during a machine stall above the cap), 2 bad arguments or set-up.
 set -uo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 duration=300 gap=10:30 seed=$(date +%s) out="" bin="$repo/build/bin" kinds=kill9,stop,loss,delay,clock,hog,disk
@@ -56,7 +61,7 @@ done
   { echo "chaos.sh: --gap: MIN:MAX seconds, MIN <= MAX, got '$gap'" >&2; exit 2; }
 gap_min=${BASH_REMATCH[1]} gap_max=${BASH_REMATCH[2]}
 [ "$(id -u)" -eq 0 ] || { echo "chaos.sh: must run as root (network namespaces, nftables, tmpfs)" >&2; exit 2; }
-for exe in vision_gateway gaze_controller servo_gateway gaze_monitor js_watch; do
+for exe in vision_gateway gaze_controller servo_gateway gaze_monitor js_watch stall_watch; do
   [ -x "$bin/$exe" ] || { echo "chaos.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
 shift_lib=$(ls "$bin/../tests/libgaze_clock_shift.so" 2>/dev/null || true)
@@ -127,6 +132,8 @@ shifted=(LD_PRELOAD="$shift_lib")
 echo "== chaos: ${duration} s, faults every ${gap_min}-${gap_max} s (seed $seed), kinds $kinds; out $out"
 supervise servo_gateway servo env "${shifted[@]}" GAZE_CLOCK_SHIFT_FILE="$out/run/clock-servo" \
   "$bin/servo_gateway" --config "$repo/config/gaze.yaml" & sup_pids+=($!)
+"$bin/stall_watch" "$out/stalls.txt" 10 >"$out/logs/stall_watch.log" 2>&1 &
+echo $! > "$out/run/stall_watch.pid"
 ip netns exec "gaze-$GAZE_NETNS_ID-servo" env "${node_env[@]}" GAZE_JS_WATCH_VELOCITY=1 \
   "$bin/js_watch" "$out/js_watch.txt" "$repo/config/gaze.yaml" >"$out/logs/js_watch.log" 2>&1 &
 echo $! > "$out/run/js_watch.pid"
@@ -148,35 +155,53 @@ supervise vision_gateway vision "$bin/vision_gateway" --config "$repo/config/gaz
     sleep 10
   done ) & sampler=$!
 
-pick() { local a=("$@"); echo "${a[$((RANDOM % ${#a[@]}))]}"; }
 uniform() { python3 -c "import random,sys; random.seed($RANDOM); print(f'{random.uniform($1, $2):.2f}')"; }
 IFS=, read -r -a kind_list <<< "$kinds"
 services=(vision_gateway gaze_controller servo_gateway gaze_monitor)
 nodes=(vision control servo)
 echo -e "start_ns\tend_ns\tkind\ttarget\tparameter" > "$faults"
-fault() {  # one fault; appends its line to faults.tsv when it is over
-  local kind=$1 t0 target param=""
+# The deck: every kind with every target it has, shuffled (seeded), drawn in
+# order, reshuffled when it is empty.
+deck=() cards=()
+for k in "${kind_list[@]}"; do
+  case "$k" in
+    kill9|stop) for t in "${services[@]}"; do cards+=("$k:$t"); done ;;
+    loss|delay) for t in "${nodes[@]}"; do cards+=("$k:$t"); done ;;
+    clock) cards+=("clock:servo" "clock:control") ;;
+    hog) cards+=("hog:cpu") ;;
+    disk) cards+=("disk:recording") ;;
+    *) echo "chaos.sh: --kinds: unknown kind '$k'" >&2; cleanup; exit 2 ;;
+  esac
+done
+draw() {  # the next card into $card
+  if [ ${#deck[@]} -eq 0 ]; then
+    mapfile -t deck < <(printf '%s\n' "${cards[@]}" | python3 -c "import random,sys; l=sys.stdin.read().split(); random.seed($RANDOM); random.shuffle(l); print('\n'.join(l))")
+  fi
+  card=${deck[0]}
+  deck=("${deck[@]:1}")
+}
+fault() {  # one fault (KIND TARGET); appends its line to faults.tsv when it is over
+  local kind=$1 target=$2 t0 param=""
   t0=$(now_ns)
   case "$kind" in
     kill9)
-      target=$(pick "${services[@]}")
       kill -9 "$(cat "$out/run/$target.pid")" 2>/dev/null ;;
     stop)
-      target=$(pick "${services[@]}"); param=$(uniform 0.2 2.0)
+      param=$(uniform 0.2 2.0)
       local p; p=$(cat "$out/run/$target.pid")
       kill -STOP "$p" 2>/dev/null; sleep "$param"; kill -CONT "$p" 2>/dev/null ;;
     loss)
-      target=$(pick "${nodes[@]}"); param=$((5 + RANDOM % 26))
+      param=$((5 + RANDOM % 26))
       local s; s=$(uniform 5 10)
       "$net" loss "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
       param="$param% ${s}s" ;;
     delay)
-      target=$(pick "${nodes[@]}"); param=$((20 + RANDOM % 81))
+      param=$((20 + RANDOM % 81))
       local s; s=$(uniform 5 10)
       "$net" delay "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
       param="${param}ms ${s}s" ;;
     clock)
-      target=$(pick servo control); param=$(python3 -c "import random; random.seed($RANDOM); s=random.uniform(0.5,5); print(f'{s if random.random()<0.5 else -s:.2f}')")
+      param=$(python3 -c "import random; random.seed($RANDOM); s=random.uniform(0.5,5); print(f'{s if random.random()<0.5 else -s:.2f}')")
       python3 - "$out/run/clock-$target" "$param" <<'PY'
 import struct, sys
 path, step = sys.argv[1], float(sys.argv[2])
@@ -205,10 +230,11 @@ while [ "$(date +%s)" -lt "$t_end" ]; do
   g=$(( gap_min + RANDOM % (gap_max - gap_min + 1) ))
   [ $(( $(date +%s) + g )) -ge "$t_end" ] && break
   sleep "$g"
-  fault "$(pick "${kind_list[@]}")"
+  draw
+  fault "${card%%:*}" "${card#*:}"
 done
 sleep 5  # the last fault's recovery
 echo "== stopping"
-kill -TERM "$(cat "$out/run/js_watch.pid")" 2>/dev/null
+kill -TERM "$(cat "$out/run/js_watch.pid")" "$(cat "$out/run/stall_watch.pid")" 2>/dev/null
 cleanup
 python3 "$repo/scripts/chaos_report.py" "$out"

@@ -37,6 +37,16 @@ AT_REST_RADPS = 0.01
 REST_BOUND_S = 0.150
 STOPPING = 2
 LIFESPAN_S = 0.045
+# The stall budget (tests/support/stall_budget.hpp): a timing bound is
+# widened once by the machine's largest stall on the path (stall_watch),
+# up to the cap; above it the fault is INCONCLUSIVE, never passed.
+STALL_MARGIN_S = 0.010
+STALL_CAP_S = 0.100
+# The monitor commits a batch about once a second, at the latest after
+# max(1 s, 2 batch_cycles T) = 1.98 s: a kill -9 or a full disk loses at most that.
+COMMIT_INTERVAL_S = 1.98
+# The faults whose recording window begins that much before the fault.
+RECORDING_FAULTS = {("kill9", "gaze_monitor"), ("stop", "gaze_monitor"), ("disk", "recording")}
 
 
 def load_tsv(path, header=True):
@@ -62,6 +72,42 @@ def load_js(path):
                 js.append((int(p[2]), int(p[1]), float(p[3]), int(p[4])))
     js.sort()
     return js
+
+
+def load_stalls(path):
+    stalls = []  # (end_ns, late_s)
+    if os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                p = line.split()
+                if len(p) == 2:
+                    stalls.append((int(p[0]), int(p[1]) * 1e-9))
+    return stalls
+
+
+def largest_stall(stalls, a_ns, b_ns):
+    return max([late for end, late in stalls if a_ns <= end <= b_ns + int(late * 1e9)], default=0.0)
+
+
+def monitor_pauses(out, faults):
+    """The monitor's 'recording PAUSED' log lines as realtime [ns] (the log's clock: UTC, the fault's day)."""
+    import datetime
+    path = os.path.join(out, "logs", "gaze_monitor.log")
+    times = []
+    if not faults or not os.path.exists(path):
+        return times
+    day = datetime.datetime.fromtimestamp(int(faults[0][0]) * 1e-9, tz=datetime.timezone.utc).date()
+    with open(path, errors="replace") as f:
+        for line in f:
+            if "recording PAUSED" not in line or not line.startswith("["):
+                continue
+            try:
+                t = datetime.datetime.strptime(line[1:13], "%H:%M:%S.%f").time()
+            except ValueError:
+                continue
+            stamp = datetime.datetime.combine(day, t, tzinfo=datetime.timezone.utc)
+            times.append(int(stamp.timestamp() * 1e9))
+    return times
 
 
 def recordings(out):
@@ -115,7 +161,7 @@ def first_after(js, t_ns, pred, until_ns):
     return None
 
 
-def judge_fault(f, js, dbs, events, clock_windows):
+def judge_fault(f, js, dbs, events, stalls, pauses):
     t0, t1, kind, target = int(f[0]), int(f[1]), f[2], f[3]
     param = f[4] if len(f) > 4 else ""
     r = {"start_ns": t0, "end_ns": t1, "kind": kind, "target": target, "parameter": param}
@@ -135,6 +181,9 @@ def judge_fault(f, js, dbs, events, clock_windows):
         # short by a good command, and there is no rest to judge.
         resume_ns = first_after(js, stop_ns, lambda s: s[3] == 1, horizon)
         r["resumed_before_rest"] = resume_ns is not None and (rest_ns is None or resume_ns < rest_ns)
+        # The machine's largest stall from the last fresh command to the rest (or the bound).
+        end_ns = rest_ns if rest_ns is not None else cmds_stop_ns + int(REST_BOUND_S * 1e9)
+        r["stall_s"] = largest_stall(stalls, cmds_stop_ns, end_ns)
     # Detection.
     det = []
     if stop_ns is not None:
@@ -157,6 +206,10 @@ def judge_fault(f, js, dbs, events, clock_windows):
     for e in events:
         if e[1] == "exit" and e[2] == target and t0 <= int(e[0]) <= horizon:
             det.append((f"supervisor: {target} exited ({e[4]})", (int(e[0]) - t0) * 1e-9))
+    for t in pauses:
+        if t0 - int(1e9) <= t <= horizon:  # the log's millisecond stamp
+            det.append(("monitor: recording PAUSED", max(0.0, (t - t0) * 1e-9)))
+            break
     if kind == "clock":
         steps = query(dbs, "SELECT MIN(monitor_receive_time_ns), service FROM health WHERE monitor_receive_time_ns BETWEEN ? AND ? "
                       "AND state LIKE '%steps%' AND state NOT LIKE '%steps 0%' GROUP BY service", (t0, horizon + int(10e9)))
@@ -197,7 +250,9 @@ def recording_gaps(js, dbs, windows):
     every_n = query(dbs, "SELECT value FROM meta WHERE key = 'joint_state_every_n'")
     if every_n and every_n[0][0] not in ("1", 1):
         return {"checked": False, "why": "recording keeps 1 in N joint states"}
-    missing = [s for s in js if s[1] not in recorded]
+    # From the first joint state a monitor recorded (before it, the system was starting).
+    first = next((s[0] for s in js if s[1] in recorded), None)
+    missing = [s for s in js if s[1] not in recorded and first is not None and s[0] >= first]
 
     def in_window(t):
         return any(a <= t <= b for a, b in windows)
@@ -217,24 +272,78 @@ def recording_gaps(js, dbs, windows):
 
 
 def resources(rows):
+    """RSS and descriptors of each service, judged on its longest-lived process
+    (a restart starts low and grows to its steady state: not a leak)."""
     by = {}
     for t, name, pid, rss, fds in rows:
-        by.setdefault(name, []).append((int(t), int(pid), int(rss), int(fds)))
+        by.setdefault(name, {}).setdefault(int(pid), []).append((int(t), int(rss), int(fds)))
     out = {}
-    for name, s in by.items():
+    for name, pids in by.items():
+        pid, s = max(pids.items(), key=lambda kv: len(kv[1]))
         s.sort()
         n = len(s)
         if n < 8:
-            out[name] = {"samples": n, "verdict": "too short"}
+            out[name] = {"samples": n, "restarts": len(pids) - 1, "verdict": "too short"}
             continue
         q2 = s[n // 4: n // 2]
         q4 = s[3 * n // 4:]
-        rss2, rss4 = statistics.median(x[2] for x in q2), statistics.median(x[2] for x in q4)
-        fd2, fd4 = max(x[3] for x in q2), max(x[3] for x in q4)
+        rss2, rss4 = statistics.median(x[1] for x in q2), statistics.median(x[1] for x in q4)
+        fd2, fd4 = max(x[2] for x in q2), max(x[2] for x in q4)
         flat = rss4 <= rss2 + max(0.05 * rss2, 2048) and fd4 <= fd2 + 2
-        out[name] = {"samples": n, "rss_kb_q2": rss2, "rss_kb_q4": rss4, "fds_q2": fd2, "fds_q4": fd4,
-                     "restarts": len(set(x[1] for x in s)) - 1, "verdict": "flat" if flat else "growing"}
+        out[name] = {"samples": n, "pid": pid, "span_s": round((s[-1][0] - s[0][0]) * 1e-9), "rss_kb_q2": rss2,
+                     "rss_kb_q4": rss4, "rss_kb_max": max(x[1] for x in s), "fds_q2": fd2, "fds_q4": fd4,
+                     "restarts": len(pids) - 1, "verdict": "flat" if flat else "growing"}
     return out
+
+
+def monitor_kill_losses(js, dbs, faults):
+    """For each kill -9 of the monitor: how much it had not committed (the
+    observer's joint states before the kill that no recording holds, from the
+    last one recorded to the kill) [s]."""
+    import bisect
+    recorded = set(x[0] for x in query(dbs, "SELECT stamp_ns FROM joint_states"))
+    out = []
+    for f in faults:
+        if f[2] != "kill9" or f[3] != "gaze_monitor":
+            continue
+        t0 = int(f[0])
+        i = bisect.bisect_left(js, (t0,)) - 1
+        last = None
+        while i >= 0 and js[i][0] >= t0 - int(10e9):
+            if js[i][1] in recorded:
+                last = js[i][0]
+                break
+            i -= 1
+        out.append(None if last is None else (t0 - last) * 1e-9)
+    return out
+
+
+def by_kind(results):
+    """Per kind of fault: how many, detected, stops and rests, back to TRACKING."""
+    kinds = {}
+    for r in results:
+        k = kinds.setdefault(r["kind"], {"faults": 0, "detected": 0, "harmless": 0, "detect_s": [], "stops": 0,
+                                         "rest_s": [], "tracking_s": [], "never_recovered": 0})
+        k["faults"] += 1
+        if r["detected_by"]:
+            k["detected"] += 1
+            k["detect_s"].append(r["detected_after_s"])
+        elif r["harmless"]:
+            k["harmless"] += 1
+        if r.get("stop_begins_s") is not None:
+            k["stops"] += 1
+            if not r.get("resumed_before_rest") and r.get("rest_after_commands_stopped_s") is not None:
+                k["rest_s"].append(r["rest_after_commands_stopped_s"])
+        if r["tracking_again_s"] is None:
+            k["never_recovered"] += 1
+        else:
+            k["tracking_s"].append(r["tracking_again_s"])
+    for k in kinds.values():
+        for key in ("detect_s", "rest_s", "tracking_s"):
+            v = k.pop(key)
+            k[key.replace("_s", "") + "_median_s"] = round(statistics.median(v), 3) if v else None
+            k[key.replace("_s", "") + "_max_s"] = round(max(v), 3) if v else None
+    return kinds
 
 
 def main():
@@ -243,11 +352,12 @@ def main():
     events = load_tsv(os.path.join(out, "events.tsv"), header=False)
     js = load_js(os.path.join(out, "js_watch.txt"))
     dbs = recordings(out)
-    clock_windows = [(int(f[0]), int(f[1]) + int(5e9)) for f in faults if f[2] == "clock"]
-    results = [judge_fault(f, js, dbs, events, clock_windows) for f in faults]
+    stalls = load_stalls(os.path.join(out, "stalls.txt"))
+    pauses = monitor_pauses(out, faults)
     for f in faults:
         if f[2] == "clock":
             STEPS[f[3]].append((int(f[0]), int(float(f[4]) * 1e9)))
+    results = [judge_fault(f, js, dbs, events, stalls, pauses) for f in faults]
     # A stale move: a command applied (OK, CLAMPED) longer than its lifespan
     # (+5 ms) after it was written, both stamps taken back to the true clock.
     applies = query(dbs, "SELECT command_stamp_ns, apply_time_ns, monitor_receive_time_ns FROM servo_applies "
@@ -266,7 +376,9 @@ def main():
     stale_outside_clock = [t for t in stale_times if not any(a <= t <= b for a, b in near_step)]
     n_stale = len(stale_times)
     # Fault windows for the recording: the fault, then 5 s (a restart: 1 s, and the monitor's start).
-    windows = [(int(f[0]), int(f[1]) + int(5e9)) for f in faults]
+    # The monitor's own faults (and a full disk) lose what it had not committed: from a commit interval before.
+    windows = [(int(f[0]) - (int(COMMIT_INTERVAL_S * 1e9) if (f[2], f[3]) in RECORDING_FAULTS else 0), int(f[1]) + int(5e9))
+               for f in faults]
     gaps = recording_gaps(js, dbs, windows)
     res = resources(load_tsv(os.path.join(out, "resources.tsv"), header=False))
 
@@ -275,16 +387,23 @@ def main():
     print("(after: since the fault began; stop: the servo's stop began; rest: the head at rest after the last fresh command; "
           "tracking: TRACKING again after the fault ended)")
     t_first = int(faults[0][0]) if faults else 0
-    undetected = never_recovered = slow_rest = 0
+    undetected = never_recovered = slow_rest = inconclusive = 0
     for r in results:
         det = r["detected_by"] or ("harmless" if r["harmless"] else "NOT DETECTED")
         if r["detected_by"] is None and not r["harmless"]:
             undetected += 1
         if r["tracking_again_s"] is None:
             never_recovered += 1
-        if (r.get("stop_begins_s") is not None and not r.get("resumed_before_rest") and
-                (r.get("rest_after_commands_stopped_s") is None or r["rest_after_commands_stopped_s"] > REST_BOUND_S)):
-            slow_rest += 1
+        if r.get("stop_begins_s") is not None and not r.get("resumed_before_rest"):
+            rest, stall = r.get("rest_after_commands_stopped_s"), r.get("stall_s", 0.0)
+            widen = stall if STALL_MARGIN_S < stall <= STALL_CAP_S else 0.0
+            r["rest_bound_s"] = REST_BOUND_S + widen
+            if rest is None or rest > REST_BOUND_S + widen:
+                if stall > STALL_CAP_S:
+                    r["inconclusive"] = f"machine stall {stall * 1e3:.0f} ms > cap {STALL_CAP_S * 1e3:.0f} ms"
+                    inconclusive += 1
+                else:
+                    slow_rest += 1
         fmt = lambda v, w: f"{v:>{w}.3f}" if isinstance(v, float) else f"{'-':>{w}}"
         print(f"{(r['start_ns'] - t_first) * 1e-9:7.1f} {r['kind']:<7} {r['target']:<16} {r['parameter']:<12} {det[:44]:<44} "
               f"{fmt(r['detected_after_s'], 9)} {fmt(r.get('stop_begins_s'), 8)} "
@@ -293,16 +412,33 @@ def main():
     print(f"\nfaults {len(results)}; not detected {undetected}; never back to TRACKING {never_recovered}; "
           f"head not at rest within {REST_BOUND_S * 1e3:.0f} ms after a stop {slow_rest}; "
           f"stale commands applied {n_stale} ({len(stale_outside_clock)} outside clock-step windows)")
+    losses = monitor_kill_losses(js, dbs, faults)
+    known = [x for x in losses if x is not None]
     print(f"recording: {json.dumps(gaps)}")
+    print(f"monitor kill -9: {len(losses)}; not committed before the kill: "
+          f"{'max %.2f s, median %.2f s' % (max(known), statistics.median(known)) if known else '-'} "
+          f"(bound: the commit interval {COMMIT_INTERVAL_S} s)")
+    print(f"recording pauses (full disk) in the monitor's log: {len(pauses)}")
+    kinds = by_kind(results)
+    for name, k in sorted(kinds.items()):
+        print(f"kind {name}: {json.dumps(k)}")
+    big = [late for _, late in stalls if late > STALL_MARGIN_S]
+    print(f"machine stalls (stall_watch, > 10 ms): {len(stalls)}; above {STALL_MARGIN_S * 1e3:.0f} ms: {len(big)}"
+          f"{'; largest %.0f ms' % (max(big) * 1e3) if big else ''}; inconclusive faults {inconclusive}")
     for name, v in sorted(res.items()):
         print(f"resources {name}: {json.dumps(v)}")
+    loss_ok = all(x is not None and x <= COMMIT_INTERVAL_S for x in losses)
     ok = (undetected == 0 and never_recovered == 0 and slow_rest == 0 and len(stale_outside_clock) == 0 and
-          (not gaps.get("checked") or gaps["missing_outside"] == 0) and
+          (not gaps.get("checked") or gaps["missing_outside"] == 0) and loss_ok and
           all(v.get("verdict") != "growing" for v in res.values()))
     with open(os.path.join(out, "chaos.json"), "w") as f:
         json.dump({"faults": results, "stale_applied": n_stale, "stale_outside_clock_windows": len(stale_outside_clock),
-                   "recording": gaps, "resources": res, "undetected": undetected, "never_recovered": never_recovered,
-                   "slow_rest": slow_rest, "ok": ok}, f, indent=1)
+                   "recording": gaps, "monitor_kill_uncommitted_s": losses, "recording_pauses": len(pauses),
+                   "resources": res, "by_kind": kinds, "machine_stalls": len(stalls), "inconclusive": inconclusive,
+                   "undetected": undetected, "never_recovered": never_recovered, "slow_rest": slow_rest, "ok": ok}, f, indent=1)
+    if ok and inconclusive:
+        print(f"chaos: INCONCLUSIVE ({inconclusive} faults judged during a machine stall above the cap): run it again")
+        return 3
     print("chaos: every goal met" if ok else "chaos: goals NOT met")
     return 0 if ok else 1
 

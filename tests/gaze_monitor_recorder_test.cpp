@@ -4,6 +4,7 @@
 #include "report.hpp"
 
 #include "gaze/config.hpp"
+#include "gaze/dds/service.hpp"
 
 #include <gtest/gtest.h>
 #include <sqlite3.h>
@@ -11,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <string>
@@ -288,6 +290,93 @@ TEST_F(RecorderRetention, TheReportCoversTheSegmentsKept) {
   EXPECT_GE(j["recording_segments_deleted"].get<int64_t>(), 1);
   // Its duration runs from the oldest kept cycle to the last one.
   EXPECT_NEAR(j["duration_s"].get<double>(), static_cast<double>(kept - 1) * 0.030, 1e-6);
+}
+
+}  // namespace
+
+namespace {
+
+// A full disk under the recording (a 6 MB tmpfs filled to the last byte):
+// the recorder pauses instead of throwing (the monitor used to exit 1 and
+// restart every second until there was room, its metrics and web view gone
+// with it), drops and counts what comes meanwhile, resumes once there is
+// room, and starts a new MCAP segment (the old one keeps its complete
+// chunks). Judged on the files: every sample before and after the fault is
+// there, and the rows missing are exactly the ones it counted. Root only (a
+// mount); fails when a write error escapes, when it never resumes, or when
+// the count is wrong.
+TEST_F(RecorderRetention, AFullDiskPausesTheRecordingWhichResumesWhenThereIsRoom) {
+  if (geteuid() != 0) GTEST_SKIP() << "needs root (a tmpfs mount)";
+  ASSERT_EQ(std::system(("mount -t tmpfs -o size=6m gaze-full-disk-test " + dir_.string()).c_str()), 0);
+  struct Unmount {
+    fs::path d;
+    ~Unmount() { std::system(("umount " + d.string() + " 2>/dev/null").c_str()); }
+  } unmount{dir_};
+  auto o = options(0);
+  o.mcap = true;
+  o.mcap_options.joint_names = {"j1", "j2", "j3", "j4", "j5", "j6"};
+  o.mcap_options.writer.chunk_bytes = 16 * 1024;
+  const fs::path fill = dir_ / "fill";
+  uint64_t dropped = 0, seq = 0;
+  {
+    Recorder rec(o);
+    auto write = [&](uint64_t n) {
+      for (uint64_t k = 0; k < n; ++k, ++seq) {
+        rec.joint_state(joint_state(seq));
+        if (seq % 200 == 199) rec.commit();
+      }
+      rec.commit();
+    };
+    write(2000);
+    ASSERT_FALSE(rec.paused());
+    // Fill the file system to the last byte.
+    {
+      FILE* f = std::fopen(fill.c_str(), "wb");
+      ASSERT_NE(f, nullptr);
+      std::vector<char> block(64 * 1024, 'x');
+      while (std::fwrite(block.data(), 1, block.size(), f) == block.size()) {
+      }
+      std::fclose(f);
+    }
+    write(20000);  // ~3 MB of rows: far more than any page SQLite has left
+    EXPECT_TRUE(rec.paused());
+    EXPECT_EQ(rec.pauses(), 1u);
+    EXPECT_GT(rec.samples_dropped(), 10000u);
+    // Still full: no resume, however often it is asked.
+    rec.maybe_commit(gaze::service::monotonic_ns() + 2'000'000'000);
+    EXPECT_TRUE(rec.paused());
+    fs::remove(fill);
+    rec.maybe_commit(gaze::service::monotonic_ns() + 4'000'000'000);
+    EXPECT_FALSE(rec.paused()) << "not resumed with the disk free again";
+    write(2000);
+    EXPECT_FALSE(rec.paused());
+    dropped = rec.samples_dropped();
+  }
+  // What the files hold, independently of the recorder's counters.
+  const auto segs = gaze::monitor::recording_segments((dir_ / gaze::monitor::kRecordingFile).string());
+  int64_t rows = 0;
+  bool first_kept = false, last_kept = false;
+  for (const std::string& s : segs) {
+    rows += count(s, "SELECT COUNT(*) FROM joint_states");
+    first_kept = first_kept || count(s, "SELECT COUNT(*) FROM joint_states WHERE seq < 2000") == 2000;
+    last_kept = last_kept || count(s, "SELECT COUNT(*) FROM joint_states WHERE seq >= 22000") == 2000;
+  }
+  EXPECT_EQ(static_cast<uint64_t>(rows) + dropped, seq) << "rows missing that were not counted as dropped";
+  EXPECT_TRUE(first_kept) << "samples committed before the disk filled were lost";
+  EXPECT_TRUE(last_kept) << "samples after the disk had room again are missing";
+  // The MCAP side: the failed file was closed with its segment, and a whole new one was written after the resume.
+  ASSERT_TRUE(fs::exists(dir_ / "recording.000001.mcap"));
+  ASSERT_TRUE(fs::exists(dir_ / "recording.mcap"));
+  const unsigned char magic[8] = {0x89, 'M', 'C', 'A', 'P', '0', '\r', '\n'};
+  FILE* f = std::fopen((dir_ / "recording.mcap").c_str(), "rb");
+  ASSERT_NE(f, nullptr);
+  unsigned char head[8] = {}, tail[8] = {};
+  EXPECT_EQ(std::fread(head, 1, 8, f), 8u);
+  std::fseek(f, -8, SEEK_END);
+  EXPECT_EQ(std::fread(tail, 1, 8, f), 8u);
+  std::fclose(f);
+  EXPECT_EQ(std::memcmp(head, magic, 8), 0);
+  EXPECT_EQ(std::memcmp(tail, magic, 8), 0) << "the MCAP segment after the resume has no footer";
 }
 
 }  // namespace

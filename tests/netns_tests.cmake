@@ -8,6 +8,10 @@ find_package(SQLite3 REQUIRED)
 add_executable(tap_delay netns/tap_delay.cpp)
 # The test's own reader of gaze/joint_state on the servo computer (servo loop gaps).
 add_executable(js_watch netns/js_watch.cpp)
+# The machine's stalls during a chaos run (scripts/chaos.sh).
+add_executable(stall_watch netns/stall_watch.cpp)
+target_include_directories(stall_watch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(stall_watch PRIVATE Threads::Threads)
 target_link_libraries(js_watch PRIVATE gaze_dds)
 target_compile_definitions(js_watch PRIVATE GAZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_executable(netns_test netns_test.cpp)

@@ -119,6 +119,16 @@ Metrics::Metrics(const std::string& address)
                              .Name("gaze_alive_controllers")
                              .Help("Controllers that published a status in the last 0.25 s")
                              .Register(*registry_)
+                             .Add({})),
+      recording_paused_(prometheus::BuildGauge()
+                            .Name("gaze_recording_paused")
+                            .Help("1 while the recording is paused (a write failed: a full disk); samples are dropped")
+                            .Register(*registry_)
+                            .Add({})),
+      recording_dropped_(prometheus::BuildGauge()
+                             .Name("gaze_recording_samples_dropped")
+                             .Help("Samples (rows) the recording dropped while paused, since the monitor started")
+                             .Register(*registry_)
                              .Add({})) {
   pointing_error_degrees_.Set(std::nan(""));
   target0_pointing_error_degrees_.Set(std::nan(""));
@@ -214,5 +224,10 @@ void Metrics::counter_increase(const std::string& service, const std::string& to
 }
 
 void Metrics::alive_controllers(int n) { alive_controllers_.Set(n); }
+
+void Metrics::recording(bool paused, uint64_t samples_dropped) {
+  recording_paused_.Set(paused ? 1.0 : 0.0);
+  recording_dropped_.Set(static_cast<double>(samples_dropped));
+}
 
 }  // namespace gaze::monitor

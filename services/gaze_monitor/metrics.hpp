@@ -64,6 +64,8 @@ class Metrics {
   /// An increase of a cumulative QoS counter of a service's endpoint.
   void counter_increase(const std::string& service, const std::string& topic, const char* counter, uint64_t delta);
   void alive_controllers(int n);
+  /// The recording: 1 while paused (a full disk), and the samples dropped so far.
+  void recording(bool paused, uint64_t samples_dropped);
 
  private:
   struct PerController {
@@ -103,6 +105,8 @@ class Metrics {
   prometheus::Gauge& dtheta_pan_degrees_;
   prometheus::Gauge& dtheta_tilt_degrees_;
   prometheus::Gauge& alive_controllers_;
+  prometheus::Gauge& recording_paused_;
+  prometheus::Gauge& recording_dropped_;
   std::map<uint32_t, PerController> controllers_;
 };
 

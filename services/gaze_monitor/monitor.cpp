@@ -397,7 +397,15 @@ void Monitor::on_health(const gaze_msgs_ServiceHealth& h, int64_t now_ns) {
 
 void Monitor::self_health(int64_t now_ns) {
   gaze_msgs_ServiceHealth h;
-  dds::fill_health(h, "gaze_monitor", 0, "recording",
+  char state[64];
+  if (recorder_.paused()) {
+    std::snprintf(state, sizeof state, "recording PAUSED (write failed), dropped %llu",
+                  static_cast<unsigned long long>(recorder_.samples_dropped()));
+  } else {
+    std::snprintf(state, sizeof state, "recording%s", recorder_.samples_dropped() > 0 ? " (resumed)" : "");
+  }
+  metrics_.recording(recorder_.paused(), recorder_.samples_dropped());
+  dds::fill_health(h, "gaze_monitor", 0, state,
                    {&status_reader_.counters(), &apply_reader_.counters(), &truth_reader_.counters(),
                     &observation_reader_.counters(), &joint_state_reader_.counters(), &command_reader_.counters(),
                     &health_reader_.counters(), &base_motion_reader_.counters()});

@@ -328,7 +328,7 @@ void Recorder::open_segment() {
   for (const auto& [k, v] : meta_rows_) seg_->meta.text(k).text(v).execute();
   seg_->meta.text("segment_index").text(std::to_string(next_segment_index_ - 1)).execute();
   seg_->meta.text("segments_deleted").text(std::to_string(segments_deleted_)).execute();
-  commit();
+  commit_batch();
 }
 
 uint64_t Recorder::live_bytes() const {
@@ -342,7 +342,7 @@ uint64_t Recorder::disk_bytes() const {
 }
 
 void Recorder::open_mcap() {
-  if (!options_.mcap || mcap_failures_ > 0) return;
+  if (!options_.mcap) return;
   mcap_ = std::make_unique<McapRecording>(mcap_path_, options_.mcap_options);
 }
 
@@ -364,7 +364,8 @@ void Recorder::to_mcap(F&& f) {
     f(*mcap_);
   } catch (const McapError& e) {
     // Disk full or the like: SQLite goes on; the MCAP file keeps its complete chunks.
-    spdlog::error("recording: {}; no more MCAP in this run (SQLite goes on)", e.what());
+    spdlog::error("recording: {}; no more MCAP in this segment (SQLite goes on; a new MCAP segment starts with the next "
+                  "SQLite segment)", e.what());
     ++mcap_failures_;
     mcap_.reset();
   }
@@ -404,40 +405,46 @@ void Recorder::rotate_if_due(int64_t now_mono_ns) {
   const bool full = data_in_segment_ && options_.max_bytes > 0 && live >= segment_bytes;
   const bool old = data_in_segment_ && options_.max_age_s > 0 && age_s >= segment_s;
   if (full || old) {
-    seg_.reset();  // closes the file: checkpoints the WAL and removes -wal/-shm
-    char name[32];
-    std::snprintf(name, sizeof name, ".%06llu", static_cast<unsigned long long>(next_segment_index_));
-    const fs::path live_path(options_.path);
-    const fs::path closed_path =
-        live_path.parent_path() / (live_path.stem().string() + name + live_path.extension().string());
-    fs::rename(live_path, closed_path);
-    closed_.push_back({closed_path.string(), size_or_zero(closed_path.string()), segment_start_mono_ns_, "", 0});
-    if (mcap_) {
-      close_mcap();
-      const fs::path mcap_live(mcap_path_);
-      const fs::path mcap_closed = mcap_live.parent_path() / (mcap_live.stem().string() + name + ".mcap");
-      std::error_code ec;
-      fs::rename(mcap_live, mcap_closed, ec);
-      if (ec) spdlog::error("recording: cannot rename {}: {}", mcap_path_, ec.message());
-      closed_.back().mcap_path = ec ? mcap_path_ : mcap_closed.string();
-      closed_.back().mcap_bytes = size_or_zero(closed_.back().mcap_path);
-    }
-    ++next_segment_index_;
-    spdlog::info("recording: segment {} closed ({} bytes, {:.0f} s; {})", closed_path.string(), closed_.back().bytes,
-                 age_s, full ? "size" : "age");
-    // Room for a full live segment, so the total stays within max_bytes.
-    enforce_retention(now_mono_ns, segment_bytes);
-    open_segment();
-    try {
-      open_mcap();
-    } catch (const McapError& e) {
-      spdlog::error("recording: {}; no more MCAP in this run (SQLite goes on)", e.what());
-      ++mcap_failures_;
-    }
+    rotate(now_mono_ns, full ? "size" : "age");
   } else {
     const uint64_t deleted = segments_deleted_;
     enforce_retention(now_mono_ns, options_.max_bytes > 0 ? std::max(live, segment_bytes) : 0);
     if (segments_deleted_ != deleted) seg_->meta.text("segments_deleted").text(std::to_string(segments_deleted_)).execute();
+  }
+}
+
+void Recorder::rotate(int64_t now_mono_ns, const char* why) {
+  const double age_s = static_cast<double>(now_mono_ns - segment_start_mono_ns_) * 1e-9;
+  seg_.reset();  // closes the file: checkpoints the WAL and removes -wal/-shm
+  char name[32];
+  std::snprintf(name, sizeof name, ".%06llu", static_cast<unsigned long long>(next_segment_index_));
+  const fs::path live_path(options_.path);
+  const fs::path closed_path =
+      live_path.parent_path() / (live_path.stem().string() + name + live_path.extension().string());
+  fs::rename(live_path, closed_path);
+  closed_.push_back({closed_path.string(), size_or_zero(closed_path.string()), segment_start_mono_ns_, "", 0});
+  ++next_segment_index_;
+  // The live MCAP file goes with it, also one whose writer failed (its complete chunks stay readable).
+  close_mcap();
+  std::error_code ec;
+  if (!mcap_path_.empty() && fs::exists(mcap_path_, ec)) {
+    const fs::path mcap_live(mcap_path_);
+    const fs::path mcap_closed = mcap_live.parent_path() / (mcap_live.stem().string() + name + ".mcap");
+    fs::rename(mcap_live, mcap_closed, ec);
+    if (ec) spdlog::error("recording: cannot rename {}: {}", mcap_path_, ec.message());
+    closed_.back().mcap_path = ec ? mcap_path_ : mcap_closed.string();
+    closed_.back().mcap_bytes = size_or_zero(closed_.back().mcap_path);
+  }
+  spdlog::info("recording: segment {} closed ({} bytes, {:.0f} s; {})", closed_path.string(), closed_.back().bytes, age_s,
+               why);
+  // Room for a full live segment, so the total stays within max_bytes.
+  enforce_retention(now_mono_ns, options_.max_bytes / kSegmentsPerLimit);
+  open_segment();
+  try {
+    open_mcap();
+  } catch (const McapError& e) {
+    spdlog::error("recording: {}; no MCAP in this segment (SQLite goes on)", e.what());
+    ++mcap_failures_;
   }
 }
 
@@ -453,207 +460,306 @@ Recorder::~Recorder() {
 
 void Recorder::begin() {
   if (in_transaction_) return;
+  if (!seg_) open_segment();  // a segment that could not be opened (a full disk) is tried again
   seg_->db.exec("BEGIN");
   in_transaction_ = true;
   batch_start_mono_ns_ = service::monotonic_ns();
 }
 
 void Recorder::commit() {
+  guarded([&] { commit_batch(); }, false);
+}
+
+void Recorder::commit_batch() {
   if (!in_transaction_) return;
   seg_->db.exec("COMMIT");
   in_transaction_ = false;
   cycles_committed_ = cycles_written_;
+  rows_committed_ += batch_rows_;
   batch_cycles_now_ = 0;
   batch_rows_ = 0;
   rotate_if_due(service::monotonic_ns());
 }
 
 void Recorder::maybe_commit(int64_t now_mono_ns) {
-  to_mcap([&](McapRecording& m) { m.poll(now_mono_ns); });  // a chunk older than mcap_chunk_s is finished
-  if (!in_transaction_) {
-    rotate_if_due(now_mono_ns);  // the age limit also applies when nothing is written
+  if (paused_) {
+    try_resume(now_mono_ns);
     return;
   }
-  // Full batches commit in cycle(); this bounds the age of a batch when cycles stop.
-  if (static_cast<double>(now_mono_ns - batch_start_mono_ns_) * 1e-9 >= options_.max_batch_age_s) commit();
+  to_mcap([&](McapRecording& m) { m.poll(now_mono_ns); });  // a chunk older than mcap_chunk_s is finished
+  guarded([&] {
+    if (!in_transaction_) {
+      rotate_if_due(now_mono_ns);  // the age limit also applies when nothing is written
+      return;
+    }
+    // Full batches commit in cycle(); this bounds the age of a batch when cycles stop.
+    if (static_cast<double>(now_mono_ns - batch_start_mono_ns_) * 1e-9 >= options_.max_batch_age_s) commit_batch();
+  }, false);
+}
+
+template <class F>
+void Recorder::guarded(F&& f, bool a_sample) {
+  if (paused_) {
+    if (a_sample) ++samples_dropped_;
+    return;
+  }
+  try {
+    f();
+  } catch (const SqliteError& e) {
+    pause(e.what());
+    if (a_sample) ++samples_dropped_;  // the one that failed
+  } catch (const std::filesystem::filesystem_error& e) {  // a rotation's rename
+    pause(e.what());
+    if (a_sample) ++samples_dropped_;
+  }
+}
+
+void Recorder::pause(const std::string& why) {
+  // The open batch is lost (rolled back: SQLite may have done it already).
+  samples_dropped_ += batch_rows_ + static_cast<uint64_t>(batch_cycles_now_);
+  cycles_written_ = cycles_committed_;
+  if (in_transaction_ && seg_) {
+    try {
+      seg_->db.exec("ROLLBACK");
+    } catch (const SqliteError&) {
+      // already rolled back by SQLite
+    }
+  }
+  in_transaction_ = false;
+  batch_cycles_now_ = 0;
+  batch_rows_ = 0;
+  paused_ = true;
+  ++pauses_;
+  paused_since_mono_ns_ = service::monotonic_ns();
+  last_resume_try_mono_ns_ = paused_since_mono_ns_;
+  spdlog::error("recording PAUSED: {}; the open batch and every sample until it can write again are dropped and "
+                "counted (tried again every second once {} MB are free; monitor.recording_max_mb bounds a recording)",
+                why, kResumeFreeBytes / 1000000);
+}
+
+void Recorder::try_resume(int64_t now_mono_ns) {
+  if (now_mono_ns - last_resume_try_mono_ns_ < 1000000000) return;
+  last_resume_try_mono_ns_ = now_mono_ns;
+  std::error_code ec;
+  const fs::space_info room = fs::space(fs::path(options_.path).parent_path(), ec);
+  if (ec || room.available < kResumeFreeBytes) return;
+  const double paused_s = static_cast<double>(now_mono_ns - paused_since_mono_ns_) * 1e-9;
+  paused_ = false;
+  guarded([&] {
+    begin();
+    seg_->meta.text("recording_pauses").text(std::to_string(pauses_)).execute();
+    seg_->meta.text("samples_dropped").text(std::to_string(samples_dropped_)).execute();
+    commit_batch();
+  }, false);
+  if (paused_) return;  // still failing: paused again (logged)
+  spdlog::warn("recording resumed after {:.1f} s paused: {} samples dropped so far ({} pauses)", paused_s, samples_dropped_,
+               pauses_);
+  if (options_.mcap && !mcap_) {
+    // The MCAP side failed with the disk: a new MCAP segment, with the SQLite one.
+    guarded([&] { rotate(now_mono_ns, "resumed"); }, false);
+  }
 }
 
 void Recorder::meta(const std::string& key, const std::string& value) {
-  begin();
-  meta_rows_[key] = value;
-  seg_->meta.text(key).text(value).execute();
+  meta_rows_[key] = value;  // kept while paused: written into the next segment
+  guarded([&] {
+    begin();
+    seg_->meta.text(key).text(value).execute();
+  });
 }
 
 void Recorder::cycle(const CycleRow& r) {
-  begin();
-  data_in_segment_ = true;
-  const gaze_msgs_ControllerStatus& s = *r.status;
-  const gaze_msgs_ServoApply* a = r.apply;
-  const CycleLatencies l = latencies(s, a);
-  const uint32_t n = s.n_joints;
-  Statement& st = seg_->cycle;
-  st.i64(s.controller_id).i64(static_cast<int64_t>(s.cycle)).i64(r.owner ? 1 : 0).i64(a ? 1 : 0);
-  st.i64(s.status).text(bounded(s.status_text));
-  st.i64(s.cycle_time_ns).i64(s.wake_time_ns).i64(s.command_publish_time_ns).i64(r.monitor_receive_ns);
-  st.f64(l.wake_lateness_us).f64(s.compute_time_us);
-  const bool obs = s.observation_seq != 0;
-  st.i64(s.observation_is_new ? 1 : 0).i64(static_cast<int64_t>(s.observation_seq));
-  st.i64_if(obs, s.observation_capture_time_ns).i64_if(obs, s.observation_publish_time_ns);
-  st.i64_if(obs, s.observation_receive_time_ns).f64_if(obs, s.observation_age_s);
-  st.i64_if(a, a ? a->receive_time_ns : 0).i64_if(a && a->apply_time_ns > 0, a ? a->apply_time_ns : 0);
-  st.i64_if(a, a ? a->result : 0);
-  if (a) st.text(apply_result_name(a->result));
-  else st.null();
-  st.f64(l.capture_to_publish_ms).f64(l.publish_to_receive_ms).f64(l.receive_to_command_ms).f64(l.capture_to_command_ms);
-  st.f64(l.command_to_servo_receive_ms).f64(l.command_to_servo_ms);
-  for (double v : s.estimate_m) st.f64(v);
-  for (double v : s.prediction_m) st.f64(v);
-  st.f64(s.theta_rad[0]).f64(s.theta_rad[1]).f64(s.theta_f_rad[0]).f64(s.theta_f_rad[1]);
-  st.f64(s.dtheta_rad[0]).f64(s.dtheta_rad[1]).f64(s.kp_per_s[0]).f64(s.kp_per_s[1]);
-  st.f64(s.kff[0]).f64(s.kff[1]).f64(s.k0).f64(s.h0);
-  st.i64(n).i64(s.joint_state_stamp_ns);
-  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.q_rad[i]);
-  const JointStateBuffer::Sample* js = r.joint_state;
-  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(js && i < js->n_joints && i < n, js ? js->velocity_rad_s[i] : 0.0);
-  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.qd_cmd_rad_s[i]);
-  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.w[i]);
-  st.i64_if(js, js ? js->stamp_ns : 0);
-  st.f64_if(r.has_truth, r.truth.trajectory_time_s);
-  for (int i = 0; i < 3; ++i) st.f64_if(r.has_truth, r.truth.position_m[i]);
-  const bool judged = std::isfinite(r.pointing_error_rad);
-  st.f64_if(judged, r.pointing_error_rad).f64_if(judged, r.pointing_error_rad * kDeg);
-  st.i64(static_cast<int64_t>(s.observations_accepted)).i64(static_cast<int64_t>(s.observations_rejected));
-  st.i64(static_cast<int64_t>(s.joint_states_rejected));
-  st.i64(s.goal_client_id).i64(static_cast<int64_t>(s.goal_seq));
-  st.text(goal_mode_name(static_cast<uint32_t>(s.goal_mode))).text(goal_state_name(static_cast<uint32_t>(s.goal_state)));
-  st.i64(s.tracked_target_id).f64(s.goal_error_rad * kDeg).text(to_string(r.judge));
-  st.f64_if(std::isfinite(r.target0_pointing_error_rad), r.target0_pointing_error_rad * kDeg);
-  st.execute();
-  to_mcap([&](McapRecording& m) { m.status(s, r.monitor_receive_ns); });
-  ++cycles_written_;
-  if (++batch_cycles_now_ >= options_.batch_cycles) commit();
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    const gaze_msgs_ControllerStatus& s = *r.status;
+    const gaze_msgs_ServoApply* a = r.apply;
+    const CycleLatencies l = latencies(s, a);
+    const uint32_t n = s.n_joints;
+    Statement& st = seg_->cycle;
+    st.i64(s.controller_id).i64(static_cast<int64_t>(s.cycle)).i64(r.owner ? 1 : 0).i64(a ? 1 : 0);
+    st.i64(s.status).text(bounded(s.status_text));
+    st.i64(s.cycle_time_ns).i64(s.wake_time_ns).i64(s.command_publish_time_ns).i64(r.monitor_receive_ns);
+    st.f64(l.wake_lateness_us).f64(s.compute_time_us);
+    const bool obs = s.observation_seq != 0;
+    st.i64(s.observation_is_new ? 1 : 0).i64(static_cast<int64_t>(s.observation_seq));
+    st.i64_if(obs, s.observation_capture_time_ns).i64_if(obs, s.observation_publish_time_ns);
+    st.i64_if(obs, s.observation_receive_time_ns).f64_if(obs, s.observation_age_s);
+    st.i64_if(a, a ? a->receive_time_ns : 0).i64_if(a && a->apply_time_ns > 0, a ? a->apply_time_ns : 0);
+    st.i64_if(a, a ? a->result : 0);
+    if (a) st.text(apply_result_name(a->result));
+    else st.null();
+    st.f64(l.capture_to_publish_ms).f64(l.publish_to_receive_ms).f64(l.receive_to_command_ms).f64(l.capture_to_command_ms);
+    st.f64(l.command_to_servo_receive_ms).f64(l.command_to_servo_ms);
+    for (double v : s.estimate_m) st.f64(v);
+    for (double v : s.prediction_m) st.f64(v);
+    st.f64(s.theta_rad[0]).f64(s.theta_rad[1]).f64(s.theta_f_rad[0]).f64(s.theta_f_rad[1]);
+    st.f64(s.dtheta_rad[0]).f64(s.dtheta_rad[1]).f64(s.kp_per_s[0]).f64(s.kp_per_s[1]);
+    st.f64(s.kff[0]).f64(s.kff[1]).f64(s.k0).f64(s.h0);
+    st.i64(n).i64(s.joint_state_stamp_ns);
+    for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.q_rad[i]);
+    const JointStateBuffer::Sample* js = r.joint_state;
+    for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(js && i < js->n_joints && i < n, js ? js->velocity_rad_s[i] : 0.0);
+    for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.qd_cmd_rad_s[i]);
+    for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < n, s.w[i]);
+    st.i64_if(js, js ? js->stamp_ns : 0);
+    st.f64_if(r.has_truth, r.truth.trajectory_time_s);
+    for (int i = 0; i < 3; ++i) st.f64_if(r.has_truth, r.truth.position_m[i]);
+    const bool judged = std::isfinite(r.pointing_error_rad);
+    st.f64_if(judged, r.pointing_error_rad).f64_if(judged, r.pointing_error_rad * kDeg);
+    st.i64(static_cast<int64_t>(s.observations_accepted)).i64(static_cast<int64_t>(s.observations_rejected));
+    st.i64(static_cast<int64_t>(s.joint_states_rejected));
+    st.i64(s.goal_client_id).i64(static_cast<int64_t>(s.goal_seq));
+    st.text(goal_mode_name(static_cast<uint32_t>(s.goal_mode))).text(goal_state_name(static_cast<uint32_t>(s.goal_state)));
+    st.i64(s.tracked_target_id).f64(s.goal_error_rad * kDeg).text(to_string(r.judge));
+    st.f64_if(std::isfinite(r.target0_pointing_error_rad), r.target0_pointing_error_rad * kDeg);
+    st.execute();
+    to_mcap([&](McapRecording& m) { m.status(s, r.monitor_receive_ns); });
+    ++cycles_written_;
+    if (++batch_cycles_now_ >= options_.batch_cycles) commit_batch();
+  });
 }
 
 void Recorder::goal(const gaze_msgs_GazeGoal& g, int64_t monitor_receive_ns) {
-  begin();
-  data_in_segment_ = true;
-  Statement& st = seg_->goal;
-  st.i64(g.client_id).i64(static_cast<int64_t>(g.goal_seq)).i64(g.stamp_ns).i64(monitor_receive_ns);
-  st.text(goal_mode_name(static_cast<uint32_t>(g.mode))).i64(g.target_id).i64(static_cast<int64_t>(g.frame));
-  for (double v : g.point_m) st.f64(v);
-  st.f64(g.angles_rad[0]).f64(g.angles_rad[1]).i64(g.relative ? 1 : 0).i64(g.lock_mask);
-  st.execute();
-  to_mcap([&](McapRecording& m) { m.goal(g, monitor_receive_ns); });
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    Statement& st = seg_->goal;
+    st.i64(g.client_id).i64(static_cast<int64_t>(g.goal_seq)).i64(g.stamp_ns).i64(monitor_receive_ns);
+    st.text(goal_mode_name(static_cast<uint32_t>(g.mode))).i64(g.target_id).i64(static_cast<int64_t>(g.frame));
+    for (double v : g.point_m) st.f64(v);
+    st.f64(g.angles_rad[0]).f64(g.angles_rad[1]).i64(g.relative ? 1 : 0).i64(g.lock_mask);
+    st.execute();
+    ++batch_rows_;
+    to_mcap([&](McapRecording& m) { m.goal(g, monitor_receive_ns); });
+  });
 }
 
 void Recorder::gaze_event(const gaze_msgs_GazeEvent& e, int64_t monitor_receive_ns) {
-  begin();
-  data_in_segment_ = true;
-  Statement& st = seg_->gaze_event;
-  st.i64(e.stamp_ns).i64(static_cast<int64_t>(e.event_seq)).i64(e.controller_id);
-  st.text(gaze_event_type_name(static_cast<uint32_t>(e.type))).i64(e.client_id).i64(static_cast<int64_t>(e.goal_seq));
-  st.text(goal_mode_name(static_cast<uint32_t>(e.mode))).i64(e.reason).text(bounded(e.text));
-  st.f64(e.error_rad * kDeg).i64(e.target_id).i64(monitor_receive_ns);
-  st.execute();
-  to_mcap([&](McapRecording& m) { m.gaze_event(e, monitor_receive_ns); });
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    Statement& st = seg_->gaze_event;
+    st.i64(e.stamp_ns).i64(static_cast<int64_t>(e.event_seq)).i64(e.controller_id);
+    st.text(gaze_event_type_name(static_cast<uint32_t>(e.type))).i64(e.client_id).i64(static_cast<int64_t>(e.goal_seq));
+    st.text(goal_mode_name(static_cast<uint32_t>(e.mode))).i64(e.reason).text(bounded(e.text));
+    st.f64(e.error_rad * kDeg).i64(e.target_id).i64(monitor_receive_ns);
+    st.execute();
+    ++batch_rows_;
+    to_mcap([&](McapRecording& m) { m.gaze_event(e, monitor_receive_ns); });
+  });
 }
 
 void Recorder::observation(const gaze_msgs_TargetObservation& o, int64_t monitor_receive_ns) {
-  begin();
-  data_in_segment_ = true;
-  seg_->observation.i64(static_cast<int64_t>(o.seq)).i64(o.frame_id).i64(o.source).i64(o.capture_time_ns);
-  seg_->observation.i64(o.publish_time_ns).i64(monitor_receive_ns);
-  seg_->observation.f64(o.position_m[0]).f64(o.position_m[1]).f64(o.position_m[2]);
-  seg_->observation.f64(ms_between(o.capture_time_ns, o.publish_time_ns)).f64(ms_between(o.publish_time_ns, monitor_receive_ns));
-  seg_->observation.i64(o.target_id);
-  for (double c : o.covariance_m2) seg_->observation.f64(c);
-  seg_->observation.execute();
-  ++batch_rows_;
-  to_mcap([&](McapRecording& m) { m.observation(o, monitor_receive_ns); });
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    seg_->observation.i64(static_cast<int64_t>(o.seq)).i64(o.frame_id).i64(o.source).i64(o.capture_time_ns);
+    seg_->observation.i64(o.publish_time_ns).i64(monitor_receive_ns);
+    seg_->observation.f64(o.position_m[0]).f64(o.position_m[1]).f64(o.position_m[2]);
+    seg_->observation.f64(ms_between(o.capture_time_ns, o.publish_time_ns)).f64(ms_between(o.publish_time_ns, monitor_receive_ns));
+    seg_->observation.i64(o.target_id);
+    for (double c : o.covariance_m2) seg_->observation.f64(c);
+    seg_->observation.execute();
+    ++batch_rows_;
+    to_mcap([&](McapRecording& m) { m.observation(o, monitor_receive_ns); });
+  });
 }
 
 void Recorder::truth(const gaze_msgs_TargetTruth& t) {
-  begin();
-  data_in_segment_ = true;
-  seg_->truth.i64(t.stamp_ns).f64(t.trajectory_time_s).f64(t.position_m[0]).f64(t.position_m[1]).f64(t.position_m[2]);
-  seg_->truth.execute();
-  ++batch_rows_;
-  to_mcap([&](McapRecording& m) { m.truth(t, dds::now_ns()); });  // (no receive time here: when it is written)
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    seg_->truth.i64(t.stamp_ns).f64(t.trajectory_time_s).f64(t.position_m[0]).f64(t.position_m[1]).f64(t.position_m[2]);
+    seg_->truth.execute();
+    ++batch_rows_;
+    to_mcap([&](McapRecording& m) { m.truth(t, dds::now_ns()); });  // (no receive time here: when it is written)
+  });
 }
 
 void Recorder::base_motion(const gaze_msgs_BaseMotion& b, int64_t monitor_receive_ns) {
-  if (base_motions_seen_++ % static_cast<uint64_t>(options_.joint_state_every_n) != 0) return;
-  ++base_motions_written_;
-  begin();
-  data_in_segment_ = true;
-  // R_wb row-major; Z-Y-X (yaw, pitch, roll) angles of B in W.
-  const double* R = b.orientation_wb;
-  const double yaw = std::atan2(R[3], R[0]);
-  const double pitch = std::asin(std::clamp(-R[6], -1.0, 1.0));
-  const double roll = std::atan2(R[7], R[8]);
-  Statement& st = seg_->base_motion;
-  st.i64(b.stamp_ns).i64(static_cast<int64_t>(b.seq)).f64(b.trajectory_time_s);
-  st.f64(b.position_m[0]).f64(b.position_m[1]).f64(b.position_m[2]).f64(roll).f64(pitch).f64(yaw);
-  st.f64(b.angular_velocity_w_rad_s[0]).f64(b.angular_velocity_w_rad_s[1]).f64(b.angular_velocity_w_rad_s[2]);
-  st.f64(b.linear_velocity_w_m_s[0]).f64(b.linear_velocity_w_m_s[1]).f64(b.linear_velocity_w_m_s[2]).i64(monitor_receive_ns);
-  st.execute();
-  ++batch_rows_;
-  to_mcap([&](McapRecording& m) { m.base_motion(b, monitor_receive_ns); });
+  guarded([&] {
+    if (base_motions_seen_++ % static_cast<uint64_t>(options_.joint_state_every_n) != 0) return;
+    ++base_motions_written_;
+    begin();
+    data_in_segment_ = true;
+    // R_wb row-major; Z-Y-X (yaw, pitch, roll) angles of B in W.
+    const double* R = b.orientation_wb;
+    const double yaw = std::atan2(R[3], R[0]);
+    const double pitch = std::asin(std::clamp(-R[6], -1.0, 1.0));
+    const double roll = std::atan2(R[7], R[8]);
+    Statement& st = seg_->base_motion;
+    st.i64(b.stamp_ns).i64(static_cast<int64_t>(b.seq)).f64(b.trajectory_time_s);
+    st.f64(b.position_m[0]).f64(b.position_m[1]).f64(b.position_m[2]).f64(roll).f64(pitch).f64(yaw);
+    st.f64(b.angular_velocity_w_rad_s[0]).f64(b.angular_velocity_w_rad_s[1]).f64(b.angular_velocity_w_rad_s[2]);
+    st.f64(b.linear_velocity_w_m_s[0]).f64(b.linear_velocity_w_m_s[1]).f64(b.linear_velocity_w_m_s[2]).i64(monitor_receive_ns);
+    st.execute();
+    ++batch_rows_;
+    to_mcap([&](McapRecording& m) { m.base_motion(b, monitor_receive_ns); });
+  });
 }
 
 void Recorder::joint_state(const gaze_msgs_JointState& js) {
-  if (joint_states_seen_++ % static_cast<uint64_t>(options_.joint_state_every_n) != 0) return;
-  ++joint_states_written_;
-  begin();
-  data_in_segment_ = true;
-  Statement& st = seg_->joint_state;
-  st.i64(js.stamp_ns).i64(static_cast<int64_t>(js.seq)).i64(js.mode).i64(static_cast<int64_t>(js.applied_command_seq));
-  st.i64(js.applied_controller_id).i64(js.n_joints);
-  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.position_rad[i]);
-  for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.velocity_rad_s[i]);
-  st.execute();
-  ++batch_rows_;
-  to_mcap([&](McapRecording& m) { m.joint_state(js, dds::now_ns()); });  // and its ROS mirror
+  guarded([&] {
+    if (joint_states_seen_++ % static_cast<uint64_t>(options_.joint_state_every_n) != 0) return;
+    ++joint_states_written_;
+    begin();
+    data_in_segment_ = true;
+    Statement& st = seg_->joint_state;
+    st.i64(js.stamp_ns).i64(static_cast<int64_t>(js.seq)).i64(js.mode).i64(static_cast<int64_t>(js.applied_command_seq));
+    st.i64(js.applied_controller_id).i64(js.n_joints);
+    for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.position_rad[i]);
+    for (uint32_t i = 0; i < gaze_msgs_MAX_JOINTS; ++i) st.f64_if(i < js.n_joints, js.velocity_rad_s[i]);
+    st.execute();
+    ++batch_rows_;
+    to_mcap([&](McapRecording& m) { m.joint_state(js, dds::now_ns()); });  // and its ROS mirror
+  });
 }
 
 void Recorder::servo_apply(const gaze_msgs_ServoApply& a, int64_t monitor_receive_ns) {
-  begin();
-  data_in_segment_ = true;
-  seg_->apply.i64(static_cast<int64_t>(a.command_seq)).i64(a.controller_id).i64(a.command_stamp_ns).i64(a.receive_time_ns);
-  seg_->apply.i64_if(a.apply_time_ns > 0, a.apply_time_ns).i64(monitor_receive_ns).i64(a.result).text(apply_result_name(a.result));
-  seg_->apply.f64(ms_between(a.command_stamp_ns, a.receive_time_ns)).f64(ms_between(a.command_stamp_ns, a.apply_time_ns));
-  // Applied between two ticks (on its arrival): before the tick it would have waited for.
-  const bool known = a.tick_wait_ns > 0 && a.apply_time_ns > 0 && a.receive_time_ns > 0;
-  seg_->apply.f64_if(a.tick_wait_ns > 0, static_cast<double>(a.tick_wait_ns) * 1e-6)
-      .i64_if(known, a.apply_time_ns - a.receive_time_ns < a.tick_wait_ns ? 1 : 0);
-  seg_->apply.execute();
-  ++batch_rows_;
-  to_mcap([&](McapRecording& m) { m.servo_apply(a, monitor_receive_ns); });
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    seg_->apply.i64(static_cast<int64_t>(a.command_seq)).i64(a.controller_id).i64(a.command_stamp_ns).i64(a.receive_time_ns);
+    seg_->apply.i64_if(a.apply_time_ns > 0, a.apply_time_ns).i64(monitor_receive_ns).i64(a.result).text(apply_result_name(a.result));
+    seg_->apply.f64(ms_between(a.command_stamp_ns, a.receive_time_ns)).f64(ms_between(a.command_stamp_ns, a.apply_time_ns));
+    // Applied between two ticks (on its arrival): before the tick it would have waited for.
+    const bool known = a.tick_wait_ns > 0 && a.apply_time_ns > 0 && a.receive_time_ns > 0;
+    seg_->apply.f64_if(a.tick_wait_ns > 0, static_cast<double>(a.tick_wait_ns) * 1e-6)
+        .i64_if(known, a.apply_time_ns - a.receive_time_ns < a.tick_wait_ns ? 1 : 0);
+    seg_->apply.execute();
+    ++batch_rows_;
+    to_mcap([&](McapRecording& m) { m.servo_apply(a, monitor_receive_ns); });
+  });
 }
 
 void Recorder::health(int64_t snapshot_id, const gaze_msgs_ServiceHealth& h, int64_t monitor_receive_ns) {
-  begin();
-  data_in_segment_ = true;
-  for (uint32_t i = 0; i < h.n_topics && i < gaze_msgs_MAX_HEALTH_TOPICS; ++i) {
-    const gaze_msgs_TopicHealth& t = h.topics[i];
-    seg_->health.i64(snapshot_id).i64(h.stamp_ns).i64(monitor_receive_ns).text(bounded(h.service)).i64(h.instance_id);
-    seg_->health.text(bounded(h.state)).text(bounded(t.topic));
-    seg_->health.i64(static_cast<int64_t>(t.deadline_missed)).i64(static_cast<int64_t>(t.liveliness_lost));
-    seg_->health.i64(static_cast<int64_t>(t.sample_lost)).i64(static_cast<int64_t>(t.incompatible_qos));
-    seg_->health.i64(static_cast<int64_t>(t.rejected)).i64(static_cast<int64_t>(t.samples)).i64(t.alive_writers);
-    seg_->health.execute();
-    ++batch_rows_;
-  }
-  to_mcap([&](McapRecording& m) { m.health(h, monitor_receive_ns); });  // the whole sample, one message
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    for (uint32_t i = 0; i < h.n_topics && i < gaze_msgs_MAX_HEALTH_TOPICS; ++i) {
+      const gaze_msgs_TopicHealth& t = h.topics[i];
+      seg_->health.i64(snapshot_id).i64(h.stamp_ns).i64(monitor_receive_ns).text(bounded(h.service)).i64(h.instance_id);
+      seg_->health.text(bounded(h.state)).text(bounded(t.topic));
+      seg_->health.i64(static_cast<int64_t>(t.deadline_missed)).i64(static_cast<int64_t>(t.liveliness_lost));
+      seg_->health.i64(static_cast<int64_t>(t.sample_lost)).i64(static_cast<int64_t>(t.incompatible_qos));
+      seg_->health.i64(static_cast<int64_t>(t.rejected)).i64(static_cast<int64_t>(t.samples)).i64(t.alive_writers);
+      seg_->health.execute();
+      ++batch_rows_;
+    }
+    to_mcap([&](McapRecording& m) { m.health(h, monitor_receive_ns); });  // the whole sample, one message
+  });
 }
 
 void Recorder::qos_event(int64_t time_ns, const char* service, uint32_t instance_id, const char* topic,
                          const char* counter, int64_t old_value, int64_t new_value) {
-  begin();
-  data_in_segment_ = true;
-  seg_->qos_event.i64(time_ns).text(service).i64(instance_id).text(topic).text(counter);
-  seg_->qos_event.i64_if(old_value >= 0, old_value).i64(new_value).execute();
-  ++batch_rows_;
+  guarded([&] {
+    begin();
+    data_in_segment_ = true;
+    seg_->qos_event.i64(time_ns).text(service).i64(instance_id).text(topic).text(counter);
+    seg_->qos_event.i64_if(old_value >= 0, old_value).i64(new_value).execute();
+    ++batch_rows_;
+  });
 }
 
 }  // namespace gaze::monitor

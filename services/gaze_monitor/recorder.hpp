@@ -136,12 +136,29 @@ class Recorder {
   const std::string& mcap_path() const { return mcap_path_; }
   const McapRecording* mcap() const { return mcap_.get(); }
   uint64_t mcap_failures() const { return mcap_failures_; }
+  /// A write that failed (a full disk: SQLITE_FULL; any SqliteError) pauses
+  /// the recording instead of ending the monitor: the open batch is rolled
+  /// back, every sample until it can write again is dropped and counted, and
+  /// once a second, when kResumeFreeBytes are free in the folder, it resumes
+  /// (a new MCAP segment with a new SQLite segment when the MCAP side failed
+  /// too). The metrics, the web view and the health topic go on meanwhile.
+  bool paused() const { return paused_; }
+  uint64_t pauses() const { return pauses_; }
+  uint64_t samples_dropped() const { return samples_dropped_; }  ///< rows (and cycles) lost to pauses
+  static constexpr uint64_t kResumeFreeBytes = 4000000;
 
  private:
   struct Segment;
-  void begin();
+  void begin();  ///< opens the segment first if it could not be opened
+  void commit_batch();
+  /// Runs f, a write; an SqliteError (or a rotation's filesystem_error) pauses the recording. While paused: dropped, counted.
+  template <class F>
+  void guarded(F&& f, bool a_sample = true);
+  void pause(const std::string& why);
+  void try_resume(int64_t now_mono_ns);
   void open_segment();
   void rotate_if_due(int64_t now_mono_ns);
+  void rotate(int64_t now_mono_ns, const char* why);  ///< closes the live segment (and MCAP file), opens the next
   void enforce_retention(int64_t now_mono_ns, uint64_t room_bytes);
   uint64_t live_bytes() const;  ///< the live segment: SQLite file + WAL, and the MCAP file
   void open_mcap();
@@ -172,7 +189,10 @@ class Recorder {
   bool closing_ = false;          // the destructor's commit never starts a new segment
   int64_t batch_start_mono_ns_ = 0;
   int batch_cycles_now_ = 0;
-  uint64_t cycles_written_ = 0, cycles_committed_ = 0, batch_rows_ = 0;
+  uint64_t cycles_written_ = 0, cycles_committed_ = 0, batch_rows_ = 0, rows_committed_ = 0;
+  bool paused_ = false;
+  uint64_t pauses_ = 0, samples_dropped_ = 0;
+  int64_t paused_since_mono_ns_ = 0, last_resume_try_mono_ns_ = 0;
 };
 
 }  // namespace gaze::monitor

@@ -80,6 +80,13 @@ class StallProbe {
     }
     return r;
   }
+  /// The stalls above the threshold from the from-th on, as (end CLOCK_REALTIME [ns], late [ns]) (not cleared by reset()).
+  std::vector<std::pair<int64_t, int64_t>> events_since(size_t from) const {
+    std::vector<std::pair<int64_t, int64_t>> out;
+    std::lock_guard<std::mutex> lock(events_mutex_);
+    for (size_t i = from; i < n_events_; ++i) out.emplace_back(events_[i].end_rt_ns, events_[i].late_ns);
+    return out;
+  }
   double threshold_ms() const { return static_cast<double>(threshold_ns_) * 1e-6; }
   /// True when every probe thread runs at SCHED_FIFO 99 (pinned to its CPU).
   bool fifo() const { return fifo_.load() == 1; }
