@@ -233,8 +233,8 @@ def judge_fault(f, js, dbs, events, stalls, pauses):
         r["max_wake_lateness_ms"] *= 1e-3
     # Recovery: the first TRACKING cycle after the fault is over (and the service is back).
     back_ns = t1
-    for e in events:
-        if e[1] == "start" and e[2] == target and int(e[0]) >= t0:
+    for e in events:  # its restart, when this fault made it exit (not a later fault's)
+        if e[1] == "start" and e[2] == target and t0 <= int(e[0]) <= horizon:
             back_ns = max(back_ns, int(e[0]))
             break
     rec = query(dbs, "SELECT MIN(monitor_receive_time_ns) FROM cycles WHERE owner = 1 AND status_name = 'TRACKING' AND monitor_receive_time_ns > ?",

@@ -22,3 +22,11 @@ add_dependencies(netns_test vision_gateway gaze_controller servo_gateway gaze_mo
 # TIMEOUT: three tries of the longest test (a try with a stall above its cap is retried).
 gtest_discover_tests(netns_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+
+# The chaos run (issue 22; scripts/chaos.sh, tests/chaos_test.sh): every kind
+# of fault and every target at least once in 240 s. Root only (skipped
+# otherwise). RUN_SERIAL: it hogs the CPUs and judges timing.
+add_test(NAME chaos.every_fault_supervised COMMAND ${PROJECT_SOURCE_DIR}/tests/chaos_test.sh ${PROJECT_BINARY_DIR} 240)
+set_tests_properties(chaos.every_fault_supervised PROPERTIES TIMEOUT 700 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE
+  LABELS "chaos;netns")
+add_dependencies(netns_test stall_watch)
