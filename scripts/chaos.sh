@@ -181,43 +181,49 @@ draw() {  # the next card into $card
   deck=("${deck[@]:1}")
 }
 fault() {  # one fault (KIND TARGET); appends its line to faults.tsv when it is over
-  local kind=$1 target=$2 t0 param=""
+  # The parameters are drawn first (python's start-up takes 50-300 ms): t0 is
+  # the instant the fault is applied.
+  local kind=$1 target=$2 t0 param="" s=""
+  case "$kind" in
+    stop) param=$(uniform 0.2 2.0) ;;
+    loss) param=$((5 + RANDOM % 26)); s=$(uniform 5 10) ;;
+    delay) param=$((20 + RANDOM % 81)); s=$(uniform 5 10) ;;
+    clock) param=$(python3 -c "import random; random.seed($RANDOM); s=random.uniform(0.5,5); print(f'{s if random.random()<0.5 else -s:.2f}')") ;;
+    hog|disk) param=$(uniform 5 10) ;;
+  esac
   t0=$(now_ns)
   case "$kind" in
     kill9)
       kill -9 "$(cat "$out/run/$target.pid")" 2>/dev/null ;;
     stop)
-      param=$(uniform 0.2 2.0)
       local p; p=$(cat "$out/run/$target.pid")
       kill -STOP "$p" 2>/dev/null; sleep "$param"; kill -CONT "$p" 2>/dev/null ;;
     loss)
-      param=$((5 + RANDOM % 26))
-      local s; s=$(uniform 5 10)
       "$net" loss "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
       param="$param% ${s}s" ;;
     delay)
-      param=$((20 + RANDOM % 81))
-      local s; s=$(uniform 5 10)
       "$net" delay "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
       param="${param}ms ${s}s" ;;
     clock)
-      param=$(python3 -c "import random; random.seed($RANDOM); s=random.uniform(0.5,5); print(f'{s if random.random()<0.5 else -s:.2f}')")
-      python3 - "$out/run/clock-$target" "$param" <<'PY'
-import struct, sys
+      # The shift is mmap'ed by the services: it takes effect when written (t0: that instant).
+      t0=$(python3 - "$out/run/clock-$target" "$param" <<'PY'
+import struct, sys, time
 path, step = sys.argv[1], float(sys.argv[2])
 with open(path, "r+b") as f:
     old = struct.unpack("<q", f.read(8))[0]
     f.seek(0)
     f.write(struct.pack("<q", old + int(step * 1e9)))
+    f.flush()
+    print(time.time_ns())
 PY
-      ;;
+) ;;
     hog)
-      target=cpu; param=$(uniform 5 10)
+      target=cpu
       local hp=() i
       for i in $(seq "$(nproc)"); do timeout "$param" sh -c 'while :; do :; done' & hp+=($!); done
       wait "${hp[@]}" 2>/dev/null ;;
     disk)
-      target=recording; param=$(uniform 5 10)
+      target=recording
       dd if=/dev/zero of="$out/rec/fill" bs=1M count=64 >/dev/null 2>&1
       sleep "$param"; rm -f "$out/rec/fill" ;;
   esac

@@ -62,16 +62,30 @@ def load_tsv(path, header=True):
 
 
 def load_js(path):
-    js = []  # (rx_ns, stamp_ns, vmax, mode)
+    js = []  # (rx_ns, stamp_ns, vmax, mode, applied_command_seq or -1)
     if not os.path.exists(path):
         return js
     with open(path) as f:
         for line in f:
             p = line.split()
             if len(p) >= 5:
-                js.append((int(p[2]), int(p[1]), float(p[3]), int(p[4])))
+                js.append((int(p[2]), int(p[1]), float(p[3]), int(p[4]), int(p[5]) if len(p) >= 6 else -1))
     js.sort()
     return js
+
+
+def last_applied_ns(js, before_ns):
+    """The servo's own view of the last fresh command before `before_ns`: the
+    observer's first joint state carrying the last applied command seq (the
+    seq stops advancing when the commands stop). None without that column."""
+    import bisect
+    i = bisect.bisect_left(js, (before_ns,)) - 1
+    if i < 0 or js[i][4] < 0:
+        return None
+    seq = js[i][4]
+    while i > 0 and js[i - 1][4] == seq and before_ns - js[i - 1][0] < int(5e9):
+        i -= 1
+    return js[i][0]
 
 
 def load_stalls(path):
@@ -161,10 +175,29 @@ def first_after(js, t_ns, pred, until_ns):
     return None
 
 
+def fault_applied_ns(t0, t1, kind, param):
+    """The instant the fault took effect. chaos.sh before 2026-12-24 04:00 took
+    t0 before drawing the parameters (a python start-up, 50-300 ms, before
+    the kill -STOP, the nft rule or the hog): for a stop and a hog the end
+    minus the fault's duration, when that is later, is closer (kill -CONT and
+    the hog's end come right after their sleep). A loss or a delay is judged
+    from t0 (its set-up and its healing take 0.05-0.5 s each: no better
+    instant is known), so its detection reads up to that much later."""
+    try:
+        if kind not in ("stop", "hog"):
+            return t0
+        dur, margin = float(param), 0.01
+    except ValueError:
+        return t0
+    return max(t0, t1 - int((dur + margin) * 1e9))
+
+
 def judge_fault(f, js, dbs, events, stalls, pauses):
     t0, t1, kind, target = int(f[0]), int(f[1]), f[2], f[3]
     param = f[4] if len(f) > 4 else ""
     r = {"start_ns": t0, "end_ns": t1, "kind": kind, "target": target, "parameter": param}
+    t0 = fault_applied_ns(t0, t1, kind, param)
+    r["applied_ns"] = t0
     horizon = t1 + int(3e9)
     # The servo's stop, judged from the observer's joint states.
     stop_ns = first_after(js, t0, lambda s: s[3] == STOPPING, t1 + int(0.5e9))
@@ -172,9 +205,22 @@ def judge_fault(f, js, dbs, events, stalls, pauses):
         rest_ns = first_after(js, stop_ns, lambda s: s[2] < AT_REST_RADPS, horizon)
         r["stop_begins_s"] = (stop_ns - t0) * 1e-9
         r["at_rest_s"] = None if rest_ns is None else (rest_ns - t0) * 1e-9
-        # From the last fresh command (the servo stops command_max_age_s after
-        # it): for a network fault that is later than the fault's start.
-        cmds_stop_ns = min(stop_ns, max(t0, stop_ns - int(LIFESPAN_S * 1e9)))
+        # From the last fresh command: the servo's own view (the applied seq
+        # stopped advancing; js_watch's sixth column), else estimated from the
+        # stop (command_max_age_s after it), never before the fault began.
+        applied_ns = last_applied_ns(js, stop_ns)
+        r["last_command_from"] = "applied seq"
+        if applied_ns is None:
+            # The servo's apply records in the recordings (its receipt, its clock taken back to the true one).
+            rx = [true_ns("servo_gateway", x[0]) for x in
+                  query(dbs, "SELECT receive_time_ns FROM servo_applies WHERE result_name IN ('OK','CLAMPED') AND "
+                        "receive_time_ns BETWEEN ? AND ?", (stop_ns - int(20e9), stop_ns + int(20e9))) if x[0] is not None]
+            rx = [t for t in rx if t < stop_ns]
+            applied_ns = max(rx) if rx and stop_ns - max(rx) < int(1e9) else None
+            r["last_command_from"] = "servo_applies"
+        if applied_ns is None:
+            r["last_command_from"] = "stop - 45 ms"
+        cmds_stop_ns = applied_ns if applied_ns is not None else min(stop_ns, max(t0, stop_ns - int(LIFESPAN_S * 1e9)))
         r["rest_after_commands_stopped_s"] = None if rest_ns is None else (rest_ns - cmds_stop_ns) * 1e-9
         # Fresh commands again before the head came to rest (a delay near the
         # staleness bound: some commands stale, some not): the stop was cut

@@ -5,8 +5,10 @@
 // loses nothing: a gap between the servo's own stamps is the servo loop not
 // publishing, never this process. One line per sample, flushed per batch:
 //   seq stamp_ns receive_ns      (stamp: the servo's; receive: this process, CLOCK_REALTIME)
-// With GAZE_JS_WATCH_VELOCITY=1 (scripts/chaos.sh) two more columns: the
-// largest |joint velocity| of the sample [rad/s] and the servo mode (ServoMode).
+// With GAZE_JS_WATCH_VELOCITY=1 (scripts/chaos.sh) three more columns: the
+// largest |joint velocity| of the sample [rad/s], the servo mode (ServoMode)
+// and the sequence number of the command the servo last applied (its own
+// view of the last fresh command: the instant it stops advancing).
 // Until SIGTERM/SIGINT; exit 0, 2 on a usage or configuration error.
 //   js_watch OUT_FILE [CONFIG_YAML]
 #include "gaze/config.hpp"
@@ -63,7 +65,8 @@ int main(int argc, char** argv) {
         if (velocity) {
           double v = 0.0;
           for (uint32_t j = 0; j < buf[i].n_joints && j < gaze_msgs_MAX_JOINTS; ++j) v = std::max(v, std::abs(buf[i].velocity_rad_s[j]));
-          std::fprintf(out, " %.5f %d", v, static_cast<int>(buf[i].mode));
+          std::fprintf(out, " %.5f %d %llu", v, static_cast<int>(buf[i].mode),
+                       static_cast<unsigned long long>(buf[i].applied_command_seq));
         }
         std::fputc('\n', out);
       }
