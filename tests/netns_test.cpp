@@ -671,6 +671,14 @@ double cut_and_heal(NetRig& rig, const Cut& c) {
   s.bound_ms += verdict.widen_ms;
   EXPECT_TRUE(s.stopped) << c.label() << ": the head did not come to rest during the partition";
   EXPECT_LE(s.stop_ms, s.bound_ms) << c.label();
+  // Where the commands are cut, the same bound from the servo's own view of
+  // the cut (the last command it received): the partition's instant above
+  // is taken when the script returns, up to 260 ms after the cut, which hid
+  // a stop detected 100 ms late (LATE_STALE, docs/NETWORK.md).
+  if (c.commands_cut && !std::isnan(stop_after_last_ms)) {
+    EXPECT_LE(stop_after_last_ms, s.bound_ms) << c.label() << ": at rest " << stop_after_last_ms
+                                              << " ms after the last command the servo received";
+  }
   EXPECT_TRUE(s.within_limits) << c.label();
   const std::string during_span = " AND cycle_time_ns > " + std::to_string(t_fault + 300000000) + " AND cycle_time_ns < " + std::to_string(t_heal);
   const double applied_during = sdb.scalar("SELECT COUNT(*) FROM servo_applies WHERE result <= 1 AND apply_time_ns > " +

@@ -76,3 +76,13 @@ groups:
         annotations:
           summary: "no gaze controller publishes its status"
           description: "gaze_monitor has seen no controller status for more than 5 s."
+      - alert: GazeRecordingPaused
+        # A write of the recording failed (a full disk): gaze_monitor goes on (metrics, web view)
+        # but drops what it would record until there is room again (docs/RECORDING.md "A full disk").
+        expr: gaze_recording_paused == 1
+        for: 30s
+        labels:
+          severity: warning
+        annotations:
+          summary: "the recording is paused: its disk is full"
+          description: "gaze_monitor has recorded nothing for 30 s (gaze_recording_samples_dropped counts what it dropped); free space under its folder (monitor.recording_max_mb bounds a recording)."
