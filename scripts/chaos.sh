@@ -27,7 +27,7 @@
 # fault windows) and the resources (flat or growing), prints the table and
 # writes OUT/chaos.json.
 #
-#   sudo scripts/chaos.sh [--duration S] [--gap MIN:MAX] [--seed N] [--out DIR] [--bin DIR] [--kinds LIST]
+#   sudo scripts/chaos.sh [--duration S] [--gap MIN:MAX] [--seed N] [--out DIR] [--bin DIR] [--kinds LIST] [--secure]
 #
 #   --duration S   run time [s] (default 300; the issue's goal: 3600 with >= 150 faults)
 #   --gap MIN:MAX  seconds between faults (default 10:30)
@@ -35,6 +35,10 @@
 #   --out DIR      a new folder (default out/chaos-<UTC time>)
 #   --bin DIR      the executables (default build/bin)
 #   --kinds LIST   comma-separated subset of kill9,stop,loss,delay,clock,hog,disk (default all)
+#   --secure       the robot's default profile, DDS Security (deploy/cyclonedds-robot.xml):
+#                  a PKI made for the run (deploy/security/make-pki.sh OUT/pki), each service
+#                  with its identity, the observer with the monitor's (default: the plain
+#                  robot profile, GAZE_ALLOW_PLAIN_NETWORK=1)
 # Root only (namespaces, nftables, a tmpfs mount). Nothing leaves the
 # namespaces; everything started is stopped by PID, and the namespaces and
 # the tmpfs are removed at the end, on Ctrl-C and on errors.
@@ -42,7 +46,7 @@
 # timing goal missed during a machine stall above the cap), 2 bad arguments or set-up.
 set -uo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
-duration=300 gap=10:30 seed=$(date +%s) out="" bin="$repo/build/bin" kinds=kill9,stop,loss,delay,clock,hog,disk
+duration=300 gap=10:30 seed=$(date +%s) out="" bin="$repo/build/bin" kinds=kill9,stop,loss,delay,clock,hog,disk secure=0
 usage() { sed -n '2,/^set -uo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -52,6 +56,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
     --kinds) kinds=$2; shift 2 ;;
+    --secure) secure=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "chaos.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -75,10 +80,16 @@ RANDOM=$seed
 export GAZE_NETNS_ID=chaos$$ GAZE_NETNS_RUNDIR="$out/netns"
 net="$repo/tests/netns/robot-net.sh"
 domain=121
-cyclone="$repo/deploy/cyclonedds-robot.xml"
-[ -f "$repo/deploy/cyclonedds-robot-plain.xml" ] && cyclone="$repo/deploy/cyclonedds-robot-plain.xml"
-node_env=(CYCLONEDDS_URI="file://$cyclone" GAZE_NET_IFACE=gaze0 GAZE_PEER_VISION=10.77.0.11 GAZE_PEER_CONTROL=10.77.0.12
-          GAZE_PEER_SERVO=10.77.0.13 GAZE_DDS_DOMAIN=$domain GAZE_ROBOT_ID=chaos GAZE_ALLOW_PLAIN_NETWORK=1)
+node_env=(GAZE_NET_IFACE=gaze0 GAZE_PEER_VISION=10.77.0.11 GAZE_PEER_CONTROL=10.77.0.12
+          GAZE_PEER_SERVO=10.77.0.13 GAZE_DDS_DOMAIN=$domain GAZE_ROBOT_ID=chaos)
+if [ $secure = 1 ]; then
+  "$repo/deploy/security/make-pki.sh" "$out/pki" >"$out/logs/make-pki.log" 2>&1 ||
+    { echo "chaos.sh: make-pki.sh failed (see $out/logs/make-pki.log)" >&2; exit 2; }
+  node_env+=(CYCLONEDDS_URI="file://$repo/deploy/cyclonedds-robot.xml" GAZE_SECURITY_DIR="$out/pki")
+else
+  node_env+=(CYCLONEDDS_URI="file://$repo/deploy/cyclonedds-robot-plain.xml" GAZE_ALLOW_PLAIN_NETWORK=1)
+fi
+identity() { echo "GAZE_IDENTITY=$1"; }  # each process's own (used by the secure profile only)
 faults="$out/faults.tsv" events="$out/events.tsv"
 now_ns() { date +%s%N; }
 event() { echo -e "$(now_ns)\t$*" >> "$events"; }
@@ -118,7 +129,7 @@ supervise() {
     n=$((n + 1))
     local cmd=("$@")
     [ "$name" = gaze_monitor ] && cmd+=(--out "$out/rec/mon-$n")
-    ip netns exec "gaze-$GAZE_NETNS_ID-$node" env "${node_env[@]}" "${cmd[@]}" >>"$out/logs/$name.log" 2>&1 &
+    ip netns exec "gaze-$GAZE_NETNS_ID-$node" env "${node_env[@]}" "$(identity "$name")" "${cmd[@]}" >>"$out/logs/$name.log" 2>&1 &
     local pid=$!
     echo "$pid" > "$out/run/$name.pid"
     event "start\t$name\t$pid\t$n"
@@ -129,12 +140,12 @@ supervise() {
   done
 }
 shifted=(LD_PRELOAD="$shift_lib")
-echo "== chaos: ${duration} s, faults every ${gap_min}-${gap_max} s (seed $seed), kinds $kinds; out $out"
+echo "== chaos: ${duration} s, faults every ${gap_min}-${gap_max} s (seed $seed), kinds $kinds; $([ $secure = 1 ] && echo "DDS Security (robot profile)" || echo "plain robot profile"); out $out"
 supervise servo_gateway servo env "${shifted[@]}" GAZE_CLOCK_SHIFT_FILE="$out/run/clock-servo" \
   "$bin/servo_gateway" --config "$repo/config/gaze.yaml" & sup_pids+=($!)
 "$bin/stall_watch" "$out/stalls.txt" 10 >"$out/logs/stall_watch.log" 2>&1 &
 echo $! > "$out/run/stall_watch.pid"
-ip netns exec "gaze-$GAZE_NETNS_ID-servo" env "${node_env[@]}" GAZE_JS_WATCH_VELOCITY=1 \
+ip netns exec "gaze-$GAZE_NETNS_ID-servo" env "${node_env[@]}" "$(identity gaze_monitor)" GAZE_JS_WATCH_VELOCITY=1 \
   "$bin/js_watch" "$out/js_watch.txt" "$repo/config/gaze.yaml" >"$out/logs/js_watch.log" 2>&1 &
 echo $! > "$out/run/js_watch.pid"
 supervise gaze_controller control env "${shifted[@]}" GAZE_CLOCK_SHIFT_FILE="$out/run/clock-control" \
