@@ -16,6 +16,14 @@ repo=$(cd "$(dirname "$0")/.." && pwd)
 build=${1:?usage: chaos_test.sh BUILD_DIR [DURATION_S] [SEED]}
 duration=${2:-240} seed=${3:-${GAZE_CHAOS_SEED:-22}}
 [ "$(id -u)" -eq 0 ] || { echo "chaos_test: not root: skipped"; exit 77; }
+# The same preconditions as the netns tests (tests/netns_test.cpp), and a tmpfs mount.
+ip netns list >/dev/null 2>&1 || { echo "chaos_test: \`ip netns\` is not available: skipped"; exit 77; }
+command -v nft >/dev/null 2>&1 || { echo "chaos_test: nft (nftables) is not installed: skipped"; exit 77; }
+probe=$(mktemp -d)
+if ! mount -t tmpfs -o size=1m chaos-probe "$probe" 2>/dev/null; then
+  rmdir "$probe"; echo "chaos_test: cannot mount a tmpfs (no CAP_SYS_ADMIN?): skipped"; exit 77
+fi
+umount "$probe"; rmdir "$probe"
 out_base="$build/test-output/chaos-$(date -u +%Y%m%dT%H%M%SZ)"
 rc=1
 for try in 1 2; do

@@ -307,7 +307,9 @@ namespace {
 // the count is wrong.
 TEST_F(RecorderRetention, AFullDiskPausesTheRecordingWhichResumesWhenThereIsRoom) {
   if (geteuid() != 0) GTEST_SKIP() << "needs root (a tmpfs mount)";
-  ASSERT_EQ(std::system(("mount -t tmpfs -o size=6m gaze-full-disk-test " + dir_.string()).c_str()), 0);
+  if (std::system(("mount -t tmpfs -o size=6m gaze-full-disk-test " + dir_.string() + " 2>/dev/null").c_str()) != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here (no CAP_SYS_ADMIN?)";
+  }
   struct Unmount {
     fs::path d;
     ~Unmount() { std::system(("umount " + d.string() + " 2>/dev/null").c_str()); }
