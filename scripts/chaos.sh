@@ -3,7 +3,8 @@
 # namespaced robot network (tests/netns/robot-net.sh: computers vision,
 # control and servo), every service supervised as the systemd units do it
 # (restarted 1 s after it exits, whatever the reason), and every GAP seconds
-# (uniform in MIN..MAX) after the previous one ended, one random fault, drawn
+# (uniform in MIN..MAX) from the start of the previous one, and at least 5 s
+# after it ended, one random fault, drawn
 # from a shuffled deck of every kind and target (each card once before any
 # repeats: 18 cards, so a few minutes already try every one):
 #   kill9 SERVICE          kill -9 of vision_gateway, gaze_controller, servo_gateway or gaze_monitor
@@ -30,7 +31,8 @@
 #   sudo scripts/chaos.sh [--duration S] [--gap MIN:MAX] [--seed N] [--out DIR] [--bin DIR] [--kinds LIST] [--secure]
 #
 #   --duration S   run time [s] (default 300; the goal: 3600 with >= 150 faults)
-#   --gap MIN:MAX  seconds between faults (default 10:30)
+#   --gap MIN:MAX  seconds from the start of one fault to the start of the next (default 10:30),
+#                  and at least 5 s from the end of one to the start of the next
 #   --seed N       the fault sequence (default: the time)
 #   --out DIR      a new folder (default out/chaos-<UTC time>)
 #   --bin DIR      the executables (default build/bin)
@@ -242,13 +244,21 @@ PY
   echo "$(date -u +%H:%M:%S) fault: $kind $target $param"
 }
 sleep 8  # start-up: discovery, the first target, tracking
-t_end=$(( $(date +%s) + duration ))
-while [ "$(date +%s)" -lt "$t_end" ]; do
+# A fault every GAP s (uniform MIN..MAX, whole seconds) from the start of the
+# previous one, and at least 5 s after it ended (its recovery).
+ms() { echo $(( $(date +%s%N) / 1000000 )); }
+t_end=$(( $(ms) + duration * 1000 )) next=$(ms) prev_end=0
+while :; do
   g=$(( gap_min + RANDOM % (gap_max - gap_min + 1) ))
-  [ $(( $(date +%s) + g )) -ge "$t_end" ] && break
-  sleep "$g"
+  next=$(( next + g * 1000 ))
+  [ $next -lt $(( prev_end + 5000 )) ] && next=$(( prev_end + 5000 ))
+  [ $next -ge $t_end ] && break
+  wait_ms=$(( next - $(ms) ))
+  [ $wait_ms -gt 0 ] && sleep "$(printf '%d.%03d' $((wait_ms / 1000)) $((wait_ms % 1000)))"
+  next=$(ms)
   draw
   fault "${card%%:*}" "${card#*:}"
+  prev_end=$(ms)
 done
 sleep 5  # the last fault's recovery
 echo "== stopping"
