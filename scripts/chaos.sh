@@ -14,7 +14,9 @@
 #   clock NODE STEP_S      the realtime clock of the servo or control computer stepped by
 #                          STEP_S (+-0.5..5 s; tests/support/clock_shift.c under the services)
 #   hog S                  two CPU hogs (as many as CPUs) for S s (5-10)
-#   disk S                 the recording's file system (a 48 MB tmpfs) filled for S s (5-10)
+#   disk S                 the recording's file system (a tmpfs of 64 MB + 0.25 MB per second
+#                          of the run: the recordings take about 0.13 MB/s) filled to its
+#                          last byte for S s (5-10)
 # Observed independently of the services: tests/netns/stall_watch (the
 # machine's own stalls: a fault judged on a timing bound during a stall is
 # widened once by it, up to 100 ms, or INCONCLUSIVE); tests/netns/js_watch on the servo
@@ -118,7 +120,7 @@ cleanup() {
 trap 'echo "chaos.sh: interrupted"; cleanup; exit 130' INT TERM
 "$net" down >/dev/null 2>&1
 "$net" up >"$out/logs/robot-net.log" 2>&1 || { echo "chaos.sh: robot-net.sh up failed (see $out/logs/robot-net.log)" >&2; cleanup; exit 2; }
-mount -t tmpfs -o size=48m chaos-rec "$out/rec" || { echo "chaos.sh: cannot mount the recording tmpfs" >&2; cleanup; exit 2; }
+mount -t tmpfs -o size=$(( 64 + duration / 4 ))m chaos-rec "$out/rec" || { echo "chaos.sh: cannot mount the recording tmpfs" >&2; cleanup; exit 2; }
 for n in servo control; do head -c 8 /dev/zero > "$out/run/clock-$n"; done
 
 # supervise NAME NODE CMD...: runs CMD in NODE's namespace, restarted 1 s
@@ -237,7 +239,7 @@ PY
       wait "${hp[@]}" 2>/dev/null ;;
     disk)
       target=recording
-      dd if=/dev/zero of="$out/rec/fill" bs=1M count=64 >/dev/null 2>&1
+      dd if=/dev/zero of="$out/rec/fill" bs=1M >/dev/null 2>&1  # until it is full
       sleep "$param"; rm -f "$out/rec/fill" ;;
   esac
   echo -e "$t0\t$(now_ns)\t$kind\t$target\t$param" >> "$faults"

@@ -166,7 +166,7 @@ int record(const std::string& config_path, const std::string& model, const std::
   fs::create_directories(out_dir, ec);
   if (ec || !fs::is_directory(out_dir)) {
     spdlog::critical("--out {}: cannot create the output folder ({})", out_dir, ec ? ec.message() : "not a folder");
-    return 2;
+    return ec == std::errc::no_space_on_device ? 1 : 2;  // a full disk passes: started again (exit 1)
   }
   const std::string db_path = (fs::path(out_dir) / gaze::monitor::kRecordingFile).string();
   std::unique_ptr<gaze::monitor::Recorder> recorder;
@@ -190,7 +190,21 @@ int record(const std::string& config_path, const std::string& model, const std::
     for (const gaze::Joint& j : config.head->joints()) ro.mcap_options.joint_names.push_back(j.name);
     ro.mcap_options.ros_namespace = gaze::dds::effective_robot_id(config.robot_id);
     ro.mcap_options.robot_description = read_text(config.model.urdf_path);
-    recorder = std::make_unique<gaze::monitor::Recorder>(ro);
+    try {
+      recorder = std::make_unique<gaze::monitor::Recorder>(ro);
+    } catch (const std::exception& e) {
+      // A full disk is not a configuration error (exit 2: not restarted by
+      // systemd): it passes, so exit 1 and let the unit start again.
+      std::error_code space_ec;
+      const fs::space_info room = fs::space(out_dir, space_ec);
+      if (!space_ec && room.available < gaze::monitor::Recorder::kResumeFreeBytes) {
+        spdlog::critical("{}: the disk under {} is full ({} bytes free): exit 1, to be started again once there is room "
+                         "(docs/RECORDING.md \"A full disk\")",
+                         e.what(), out_dir, room.available);
+        return 1;
+      }
+      throw;
+    }
     metrics = std::make_unique<gaze::monitor::Metrics>(prometheus ? *prometheus : config.services.monitor.prometheus_address);
     if (!web_off(web_at)) {
       // The owner's cycles of the last web_history_s: one ring, allocated here.
