@@ -6,7 +6,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
+#include <vector>
+
+#include <unistd.h>
 
 
 namespace gaze {
@@ -83,6 +88,34 @@ INSTANTIATE_TEST_SUITE_P(Services, ConfigStartup,
                                            std::string(GAZE_BIN_DIR) + "/servo_gateway", std::string(GAZE_BIN_DIR) + "/gaze_monitor",
                                            std::string(GAZE_BIN_DIR) + "/gaze_sim_base"),
                          [](const auto& p) { return p.param.substr(p.param.find_last_of('/') + 1); });
+
+// A full disk under the recording at start is not a configuration error:
+// exit 1 (systemd starts the monitor again, RestartPreventExitStatus holds
+// only 2 and 6), where it was 2 and the unit stayed failed after the disk had
+// room again (found by scripts/chaos.sh: a recording tmpfs that filled up).
+// Root only (a tmpfs mount).
+TEST(MonitorStartup, AFullDiskIsExitStatus1NotAConfigurationError) {
+  if (geteuid() != 0) GTEST_SKIP() << "needs root (a tmpfs mount)";
+  const std::string dir = testing::test_dir("monitor_full_disk");
+  const std::string mnt = dir + "/full";
+  std::system(("mkdir -p '" + mnt + "'").c_str());
+  if (std::system(("mount -t tmpfs -o size=2m gaze-monitor-full '" + mnt + "' 2>/dev/null").c_str()) != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here";
+  }
+  std::system(("mkdir -p '" + mnt + "/out'; dd if=/dev/zero of='" + mnt + "/fill' bs=64k >/dev/null 2>&1").c_str());
+  testing::use_loopback_domain(57);
+  testing::ProcessGroup procs;
+  procs.start("gaze_monitor",
+              {std::string(GAZE_BIN_DIR) + "/gaze_monitor", "--config", testing::source_dir() + "/config/gaze.yaml", "--out",
+               mnt + "/out", "--prometheus", "", "--web", "off"},
+              dir + "/monitor.log");
+  const int st = procs.wait(0, 20s);
+  std::system(("umount '" + mnt + "'").c_str());
+  const std::string log = testing::ProcessGroup::read_file(dir + "/monitor.log");
+  ASSERT_NE(st, -1) << "did not exit";
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 1) << "status " << st << "\n" << log;
+  EXPECT_NE(log.find("is full"), std::string::npos) << log;
+}
 
 }  // namespace
 }  // namespace gaze
