@@ -2,6 +2,7 @@
 """Judges a chaos run (scripts/chaos.sh; docs/FAULTS.md "Chaos").
 
     scripts/chaos_report.py OUT_DIR
+    scripts/chaos_report.py OUT_DIR --markdown   (the per-kind table of OUT_DIR/chaos.json, for docs/FAULTS.md)
 
 Reads OUT_DIR/faults.tsv (what was done, when), events.tsv (every service
 start and exit, from the supervisors), js_watch.txt (every joint state the
@@ -392,7 +393,38 @@ def by_kind(results):
     return kinds
 
 
+def markdown(out):
+    """The per-card table (kind and target) of OUT/chaos.json, for docs/FAULTS.md."""
+    j = json.load(open(os.path.join(out, "chaos.json")))
+    cards = {}
+    for f in j["faults"]:
+        cards.setdefault((f["kind"], f["target"]), []).append(f)
+    med = lambda v: "-" if not v else f"{statistics.median(v):.3f} / {max(v):.3f}"
+    print("| fault | target | n | detected by (count) | detected after, median / max [s] | servo stops (run to rest) | "
+          "at rest after the last command, median / max [s] | TRACKING again, median / max [s] | never back |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (kind, target), fs in sorted(cards.items()):
+        dets = {}
+        for f in fs:
+            d = f["detected_by"] or ("harmless" if f["harmless"] else "NOT DETECTED")
+            d = d.split(" (")[0]
+            if any(d.startswith(w) for w in ("gaze_controller ", "servo_gateway ", "vision_gateway ", "gaze_monitor ")) \
+                    and "clock-step" not in d:
+                d = d.split(" ")[0] + " QoS counter"
+            dets[d] = dets.get(d, 0) + 1
+        stops = [f for f in fs if f.get("stop_begins_s") is not None]
+        rests = [f["rest_after_commands_stopped_s"] for f in stops
+                 if not f.get("resumed_before_rest") and f.get("rest_after_commands_stopped_s") is not None]
+        print(f"| {kind} | {target} | {len(fs)} | " + ", ".join(f"{d} ({n})" for d, n in sorted(dets.items(), key=lambda x: -x[1])) +
+              f" | {med([f['detected_after_s'] for f in fs if f['detected_after_s'] is not None])} | {len(stops)} ({len(rests)}) | "
+              f"{med(rests)} | {med([f['tracking_again_s'] for f in fs if f['tracking_again_s'] is not None])} | "
+              f"{sum(1 for f in fs if f['tracking_again_s'] is None)} |")
+    return 0
+
+
 def main():
+    if len(sys.argv) == 3 and sys.argv[2] == "--markdown":
+        return markdown(sys.argv[1])
     out = sys.argv[1]
     faults = load_tsv(os.path.join(out, "faults.tsv"))
     events = load_tsv(os.path.join(out, "events.tsv"), header=False)
