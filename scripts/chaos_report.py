@@ -437,21 +437,31 @@ def main():
             STEPS[f[3]].append((int(f[0]), int(float(f[4]) * 1e9)))
     results = [judge_fault(f, js, dbs, events, stalls, pauses) for f in faults]
     # A stale move: a command applied (OK, CLAMPED) longer than its lifespan
-    # (+5 ms) after it was written, both stamps taken back to the true clock.
+    # (+5 ms) after it was written, both stamps taken back to the true clock
+    # with the steps of their computers in force when they were taken: those
+    # in force at the monitor's receipt of the apply record (true clock), less
+    # 5 ms for the apply and 100 ms for the command. Mapping a stamp alone
+    # back is ambiguous for as long as a backward step lasts (a stamp taken
+    # 4 s after a -4.85 s step reads as before it: that made 191 applies of
+    # the first hour run look 4.1-4.9 s old). Only applies within 0.25 s of a
+    # step (a step between the stamp and the receipt) are not judged.
     applies = query(dbs, "SELECT command_stamp_ns, apply_time_ns, monitor_receive_time_ns FROM servo_applies "
                     "WHERE result_name IN ('OK','CLAMPED')")
-    stale_times = []
+    stale_times, ages = [], []
     for cmd, app, mon in applies:
-        if cmd is None or app is None:
+        if cmd is None or app is None or mon is None:
             continue
-        age_s = (true_ns("servo_gateway", app) - true_ns("gaze_controller", cmd)) * 1e-9
+        app_true = app - offset_ns("servo", mon - int(5e6))
+        cmd_true = cmd - offset_ns("control", mon - int(100e6))
+        age_s = (app_true - cmd_true) * 1e-9
+        ages.append(age_s)
         if age_s > LIFESPAN_S + 0.005:
             stale_times.append(mon)
-    # Around a step the stamps' clock is not the shifted clock for a while:
-    # the services' clock watches re-anchor their stamps once the step is
-    # confirmed (measured: up to 2.1 s after it). 1 s before to 3 s after.
-    near_step = [(t - int(1e9), t + int(3e9)) for node in STEPS.values() for t, _ in node]
+    near_step = [(t - int(0.25e9), t + int(0.25e9)) for node in STEPS.values() for t, _ in node]
     stale_outside_clock = [t for t in stale_times if not any(a <= t <= b for a, b in near_step)]
+    ages.sort()
+    age_stats = {"applies": len(ages), "p50_ms": round(ages[len(ages) // 2] * 1e3, 2) if ages else None,
+                 "max_ms": round(ages[-1] * 1e3, 2) if ages else None}
     n_stale = len(stale_times)
     # Fault windows for the recording: the fault, then 5 s (a restart: 1 s, and the monitor's start).
     # The monitor's own faults (and a full disk) lose what it had not committed: from a commit interval before.
@@ -489,7 +499,8 @@ def main():
               f"{fmt(r['tracking_again_s'], 12)}")
     print(f"\nfaults {len(results)}; not detected {undetected}; never back to TRACKING {never_recovered}; "
           f"head not at rest within {REST_BOUND_S * 1e3:.0f} ms after a stop {slow_rest}; "
-          f"stale commands applied {n_stale} ({len(stale_outside_clock)} outside clock-step windows)")
+          f"stale commands applied {n_stale} ({len(stale_outside_clock)} outside the 0.25 s around a clock step); "
+          f"command ages at apply: {json.dumps(age_stats)}")
     losses = monitor_kill_losses(js, dbs, faults)
     known = [x for x in losses if x is not None]
     print(f"recording: {json.dumps(gaps)}")
@@ -510,7 +521,7 @@ def main():
           (not gaps.get("checked") or gaps["missing_outside"] == 0) and loss_ok and
           all(v.get("verdict") != "growing" for v in res.values()))
     with open(os.path.join(out, "chaos.json"), "w") as f:
-        json.dump({"faults": results, "stale_applied": n_stale, "stale_outside_clock_windows": len(stale_outside_clock),
+        json.dump({"faults": results, "stale_applied": n_stale, "stale_outside_clock_windows": len(stale_outside_clock), "command_age_at_apply": age_stats,
                    "recording": gaps, "monitor_kill_uncommitted_s": losses, "recording_pauses": len(pauses),
                    "resources": res, "by_kind": kinds, "machine_stalls": len(stalls), "inconclusive": inconclusive,
                    "undetected": undetected, "never_recovered": never_recovered, "slow_rest": slow_rest, "ok": ok}, f, indent=1)
