@@ -70,7 +70,7 @@ done
   { echo "chaos.sh: --gap: MIN:MAX seconds, MIN <= MAX, got '$gap'" >&2; exit 2; }
 gap_min=${BASH_REMATCH[1]} gap_max=${BASH_REMATCH[2]}
 [ "$(id -u)" -eq 0 ] || { echo "chaos.sh: must run as root (network namespaces, nftables, tmpfs)" >&2; exit 2; }
-for exe in vision_gateway gaze_controller servo_gateway gaze_monitor js_watch stall_watch; do
+for exe in vision_gateway gaze_controller servo_gateway gaze_monitor js_watch stall_watch tap_delay; do
   [ -x "$bin/$exe" ] || { echo "chaos.sh: $bin/$exe not found: build first (scripts/build.sh)" >&2; exit 2; }
 done
 shift_lib=$(ls "$bin/../tests/libgaze_clock_shift.so" 2>/dev/null || true)
@@ -81,7 +81,9 @@ mkdir -p "$out/logs" "$out/rec" "$out/run"
 out=$(cd "$out" && pwd)
 RANDOM=$seed
 
-export GAZE_NETNS_ID=chaos$$ GAZE_NETNS_RUNDIR="$out/netns"
+# The delay forwarder of --bin (robot-net.sh looks next to itself otherwise:
+# from another checkout it found none, and every delay card did nothing).
+export GAZE_NETNS_ID=chaos$$ GAZE_NETNS_RUNDIR="$out/netns" GAZE_TAP_DELAY="$bin/tap_delay"
 net="$repo/tests/netns/robot-net.sh"
 domain=121
 node_env=(GAZE_NET_IFACE=gaze0 GAZE_PEER_VISION=10.77.0.11 GAZE_PEER_CONTROL=10.77.0.12
@@ -213,12 +215,16 @@ fault() {  # one fault (KIND TARGET); appends its line to faults.tsv when it is 
     stop)
       local p; p=$(cat "$out/run/$target.pid")
       kill -STOP "$p" 2>/dev/null; sleep "$param"; kill -CONT "$p" 2>/dev/null ;;
-    loss)
-      "$net" loss "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
-      param="$param% ${s}s" ;;
-    delay)
-      "$net" delay "$target" "$param" >/dev/null 2>&1; sleep "$s"; "$net" heal "$target" >/dev/null 2>&1
-      param="${param}ms ${s}s" ;;
+    loss|delay)
+      # A fault that could not be applied is recorded as such (chaos_report.py fails the run on it).
+      local unit=%; [ "$kind" = delay ] && unit=ms
+      if "$net" "$kind" "$target" "$param" >>"$out/logs/robot-net.log" 2>&1; then
+        sleep "$s"; "$net" heal "$target" >>"$out/logs/robot-net.log" 2>&1
+        param="$param$unit ${s}s"
+      else
+        param="NOT-APPLIED($param$unit)"
+        echo "chaos.sh: $kind $target: robot-net.sh failed (see $out/logs/robot-net.log)" >&2
+      fi ;;
     clock)
       # The shift is mmap'ed by the services: it takes effect when written (t0: that instant).
       t0=$(python3 - "$out/run/clock-$target" "$param" <<'PY'

@@ -476,6 +476,7 @@ def main():
           "tracking: TRACKING again after the fault ended)")
     t_first = int(faults[0][0]) if faults else 0
     undetected = never_recovered = slow_rest = inconclusive = 0
+    not_applied = [r for r in results if r["parameter"].startswith("NOT-APPLIED")]
     for r in results:
         det = r["detected_by"] or ("harmless" if r["harmless"] else "NOT DETECTED")
         if r["detected_by"] is None and not r["harmless"]:
@@ -517,14 +518,17 @@ def main():
     for name, v in sorted(res.items()):
         print(f"resources {name}: {json.dumps(v)}")
     loss_ok = all(x is not None and x <= COMMIT_INTERVAL_S for x in losses)
-    ok = (undetected == 0 and never_recovered == 0 and slow_rest == 0 and len(stale_outside_clock) == 0 and
+    # A harness that could not inject a fault proves nothing about it.
+    if not_applied:
+        print(f"faults NOT APPLIED (the harness failed to inject them): {len(not_applied)}")
+    ok = (not not_applied and undetected == 0 and never_recovered == 0 and slow_rest == 0 and len(stale_outside_clock) == 0 and
           (not gaps.get("checked") or gaps["missing_outside"] == 0) and loss_ok and
           all(v.get("verdict") != "growing" for v in res.values()))
     with open(os.path.join(out, "chaos.json"), "w") as f:
         json.dump({"faults": results, "stale_applied": n_stale, "stale_outside_clock_windows": len(stale_outside_clock), "command_age_at_apply": age_stats,
                    "recording": gaps, "monitor_kill_uncommitted_s": losses, "recording_pauses": len(pauses),
                    "resources": res, "by_kind": kinds, "machine_stalls": len(stalls), "inconclusive": inconclusive,
-                   "undetected": undetected, "never_recovered": never_recovered, "slow_rest": slow_rest, "ok": ok}, f, indent=1)
+                   "not_applied": len(not_applied), "undetected": undetected, "never_recovered": never_recovered, "slow_rest": slow_rest, "ok": ok}, f, indent=1)
     if ok and inconclusive:
         print(f"chaos: INCONCLUSIVE ({inconclusive} faults judged during a machine stall above the cap): run it again")
         return 3
