@@ -26,7 +26,7 @@ declare -A MUST_CATCH=(
   # The controller publishes only every 3rd tick (services/gaze_controller/main.cpp).
   [SKIP_TICKS]='^security\.SecureProfile\.SystemTracksAsThePlainOneDoes$|^System\.PaperTrajectoryEndToEndMatchesTheInProcessSimulator$'
   # Servo gateway (common/src/servo_core.cpp): staleness detected 100 ms late.
-  [LATE_STALE]='^ServoCore\.FollowsTheOwnerThenStopsInARampExactlyAtTheCommandTimeout$|^Faults\.ControllerKilledOrStalledStopsTheHeadInARamp$'
+  [LATE_STALE]='^ServoCore\.FollowsTheOwnerThenStopsInARampExactlyAtTheCommandTimeout$|^Faults\.ControllerKilledOrStalledStopsTheHeadInARamp$|^RobotNetwork\.ServoComputerPartitionStopsTheHeadThenRecovers$'
   # Hands over to a standby only after its stop timeout (a stop and a restart, as under DDS exclusive ownership).
   [NO_HANDOVER]='^ServoCore\.HotStandbyTakesOverBeforeTheStopAndThePrimaryTakesBack$|^Faults\.HotStandbyTakesOverWhenThePrimaryDies$'
   # Holds the last velocity after the commands stop.
@@ -59,7 +59,7 @@ declare -A MUST_CATCH=(
 # mutation -> the test executables to build (their services come as dependencies).
 declare -A TARGETS=(
   [SKIP_TICKS]='security_test system_test'
-  [LATE_STALE]='servo_core_test fault_test'
+  [LATE_STALE]='servo_core_test fault_test netns_test'
   [NO_HANDOVER]='servo_core_test fault_test'
   [HOLD_VELOCITY]='servo_core_test fault_test'
   [REALTIME_AGES]='servo_core_test fault_test'
