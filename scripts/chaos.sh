@@ -90,7 +90,7 @@ node_env=(GAZE_NET_IFACE=gaze0 GAZE_PEER_VISION=10.77.0.11 GAZE_PEER_CONTROL=10.
           GAZE_PEER_SERVO=10.77.0.13 GAZE_DDS_DOMAIN=$domain GAZE_ROBOT_ID=chaos)
 if [ $secure = 1 ]; then
   # The grants are per robot id (its partition): this run's.
-  GAZE_ROBOT_ID=chaos "$repo/deploy/security/make-pki.sh" "$out/pki" >"$out/logs/make-pki.log" 2>  "$repo/deploy/security/make-pki.sh" "$out/pki" >"$out/logs/make-pki.log" 2>&1 ||1 ||
+  GAZE_ROBOT_ID=chaos "$repo/deploy/security/make-pki.sh" "$out/pki" >"$out/logs/make-pki.log" 2>&1 ||
     { echo "chaos.sh: make-pki.sh failed (see $out/logs/make-pki.log)" >&2; exit 2; }
   node_env+=(CYCLONEDDS_URI="file://$repo/deploy/cyclonedds-robot.xml" GAZE_SECURITY_DIR="$out/pki")
 else
