@@ -176,29 +176,10 @@ def first_after(js, t_ns, pred, until_ns):
     return None
 
 
-def fault_applied_ns(t0, t1, kind, param):
-    """The instant the fault took effect. chaos.sh before 2026-12-24 04:00 took
-    t0 before drawing the parameters (a python start-up, 50-300 ms, before
-    the kill -STOP, the nft rule or the hog): for a stop and a hog the end
-    minus the fault's duration, when that is later, is closer (kill -CONT and
-    the hog's end come right after their sleep). A loss or a delay is judged
-    from t0 (its set-up and its healing take 0.05-0.5 s each: no better
-    instant is known), so its detection reads up to that much later."""
-    try:
-        if kind not in ("stop", "hog"):
-            return t0
-        dur, margin = float(param), 0.01
-    except ValueError:
-        return t0
-    return max(t0, t1 - int((dur + margin) * 1e9))
-
-
 def judge_fault(f, js, dbs, events, stalls, pauses):
     t0, t1, kind, target = int(f[0]), int(f[1]), f[2], f[3]
     param = f[4] if len(f) > 4 else ""
     r = {"start_ns": t0, "end_ns": t1, "kind": kind, "target": target, "parameter": param}
-    t0 = fault_applied_ns(t0, t1, kind, param)
-    r["applied_ns"] = t0
     horizon = t1 + int(3e9)
     # The servo's stop, judged from the observer's joint states.
     stop_ns = first_after(js, t0, lambda s: s[3] == STOPPING, t1 + int(0.5e9))
@@ -483,6 +464,10 @@ def main():
             undetected += 1
         if r["tracking_again_s"] is None:
             never_recovered += 1
+        if r["kind"] in ("kill9", "stop") and r["target"] == "gaze_controller" and r.get("stop_begins_s") is None:
+            # Its commands stopped for certain (no standby here): the servo must stop the head.
+            r["no_stop"] = True
+            slow_rest += 1
         if r.get("stop_begins_s") is not None and not r.get("resumed_before_rest"):
             rest, stall = r.get("rest_after_commands_stopped_s"), r.get("stall_s", 0.0)
             widen = stall if STALL_MARGIN_S < stall <= STALL_CAP_S else 0.0
@@ -499,7 +484,7 @@ def main():
               f"{'resumed' if r.get('resumed_before_rest') else fmt(r.get('rest_after_commands_stopped_s'), 8):>8} "
               f"{fmt(r['tracking_again_s'], 12)}")
     print(f"\nfaults {len(results)}; not detected {undetected}; never back to TRACKING {never_recovered}; "
-          f"head not at rest within {REST_BOUND_S * 1e3:.0f} ms after a stop {slow_rest}; "
+          f"head not at rest within {REST_BOUND_S * 1e3:.0f} ms after a stop (or a controller fault without a stop) {slow_rest}; "
           f"stale commands applied {n_stale} ({len(stale_outside_clock)} outside the 0.25 s around a clock step); "
           f"command ages at apply: {json.dumps(age_stats)}")
     losses = monitor_kill_losses(js, dbs, faults)

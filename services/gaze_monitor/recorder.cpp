@@ -475,7 +475,6 @@ void Recorder::commit_batch() {
   seg_->db.exec("COMMIT");
   in_transaction_ = false;
   cycles_committed_ = cycles_written_;
-  rows_committed_ += batch_rows_;
   batch_cycles_now_ = 0;
   batch_rows_ = 0;
   rotate_if_due(service::monotonic_ns());

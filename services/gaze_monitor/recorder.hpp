@@ -189,7 +189,7 @@ class Recorder {
   bool closing_ = false;          // the destructor's commit never starts a new segment
   int64_t batch_start_mono_ns_ = 0;
   int batch_cycles_now_ = 0;
-  uint64_t cycles_written_ = 0, cycles_committed_ = 0, batch_rows_ = 0, rows_committed_ = 0;
+  uint64_t cycles_written_ = 0, cycles_committed_ = 0, batch_rows_ = 0;
   bool paused_ = false;
   uint64_t pauses_ = 0, samples_dropped_ = 0;
   int64_t paused_since_mono_ns_ = 0, last_resume_try_mono_ns_ = 0;
