@@ -104,8 +104,12 @@ def largest_stall(stalls, a_ns, b_ns):
     return max([late for end, late in stalls if a_ns <= end <= b_ns + int(late * 1e9)], default=0.0)
 
 
+MONITOR_DISK_LINES = ("recording PAUSED", "disk LOW")
+
+
 def monitor_pauses(out, faults):
-    """The monitor's 'recording PAUSED' log lines as realtime [ns] (the log's clock: UTC, the fault's day)."""
+    """The monitor's 'recording PAUSED' and 'disk LOW' log lines: (realtime [ns] (the log's clock: UTC, the
+    fault's day), which)."""
     import datetime
     path = os.path.join(out, "logs", "gaze_monitor.log")
     times = []
@@ -114,14 +118,15 @@ def monitor_pauses(out, faults):
     day = datetime.datetime.fromtimestamp(int(faults[0][0]) * 1e-9, tz=datetime.timezone.utc).date()
     with open(path, errors="replace") as f:
         for line in f:
-            if "recording PAUSED" not in line or not line.startswith("["):
+            what = next((w for w in MONITOR_DISK_LINES if w in line), None)
+            if what is None or not line.startswith("["):
                 continue
             try:
                 t = datetime.datetime.strptime(line[1:13], "%H:%M:%S.%f").time()
             except ValueError:
                 continue
             stamp = datetime.datetime.combine(day, t, tzinfo=datetime.timezone.utc)
-            times.append(int(stamp.timestamp() * 1e9))
+            times.append((int(stamp.timestamp() * 1e9), what))
     return times
 
 
@@ -234,10 +239,11 @@ def judge_fault(f, js, dbs, events, stalls, pauses):
     for e in events:
         if e[1] == "exit" and e[2] == target and t0 <= int(e[0]) <= horizon:
             det.append((f"supervisor: {target} exited ({e[4]})", (int(e[0]) - t0) * 1e-9))
-    for t in pauses:
-        if t0 - int(1e9) <= t <= horizon:  # the log's millisecond stamp
-            det.append(("monitor: recording PAUSED", max(0.0, (t - t0) * 1e-9)))
-            break
+    for what in MONITOR_DISK_LINES:
+        for t, w in pauses:
+            if w == what and t0 - int(1e9) <= t <= horizon:  # the log's millisecond stamp
+                det.append((f"monitor: {what}", max(0.0, (t - t0) * 1e-9)))
+                break
     if kind == "clock":
         steps = query(dbs, "SELECT MIN(monitor_receive_time_ns), service FROM health WHERE monitor_receive_time_ns BETWEEN ? AND ? "
                       "AND state LIKE '%steps%' AND state NOT LIKE '%steps 0%' GROUP BY service", (t0, horizon + int(10e9)))
@@ -424,22 +430,39 @@ def main():
     # 5 ms for the apply and 100 ms for the command. Mapping a stamp alone
     # back is ambiguous for as long as a backward step lasts (a stamp taken
     # 4 s after a -4.85 s step reads as before it: that made 191 applies of
-    # the first hour run look 4.1-4.9 s old). Only applies within 0.25 s of a
-    # step (a step between the stamp and the receipt) are not judged.
+    # the first hour run look 4.1-4.9 s old). A step in the last 0.35 s before
+    # the receipt may or may not have been in force when a stamp was taken:
+    # such an apply is judged under each reading (every step of the window in
+    # force or not), and is stale only when no reading gives it an age in
+    # [-5 ms, lifespan + 5 ms]. (In the second hour run: 16 applies, each a
+    # command stamped just after a backward step of the control clock; 3.99 s
+    # old under the default reading, 0.1-0.3 ms under the other.)
     applies = query(dbs, "SELECT command_stamp_ns, apply_time_ns, monitor_receive_time_ns FROM servo_applies "
                     "WHERE result_name IN ('OK','CLAMPED')")
-    stale_times, ages = [], []
+    bound_s = LIFESPAN_S + 0.005
+    window_ns = int(0.35e9)
+
+    def readings(node, mon):
+        """The offsets the node's stamp may carry: with the steps of the last 0.35 s before mon in force or not."""
+        times = [mon - window_ns] + [t for t, _ in STEPS.get(node, []) if mon - window_ns < t <= mon]
+        return {offset_ns(node, t) for t in times}
+
+    stale_times, ages, reread = [], [], []
     for cmd, app, mon in applies:
         if cmd is None or app is None or mon is None:
             continue
         app_true = app - offset_ns("servo", mon - int(5e6))
         cmd_true = cmd - offset_ns("control", mon - int(100e6))
         age_s = (app_true - cmd_true) * 1e-9
+        if age_s > bound_s or age_s < -0.005:
+            alt = sorted(((app - so) - (cmd - co)) * 1e-9 for so in readings("servo", mon) for co in readings("control", mon))
+            plausible = [a for a in alt if -0.005 <= a <= bound_s]
+            if plausible:
+                reread.append(plausible[-1])
+                age_s = plausible[-1]
         ages.append(age_s)
-        if age_s > LIFESPAN_S + 0.005:
+        if age_s > bound_s:
             stale_times.append(mon)
-    near_step = [(t - int(0.25e9), t + int(0.25e9)) for node in STEPS.values() for t, _ in node]
-    stale_outside_clock = [t for t in stale_times if not any(a <= t <= b for a, b in near_step)]
     ages.sort()
     age_stats = {"applies": len(ages), "p50_ms": round(ages[len(ages) // 2] * 1e3, 2) if ages else None,
                  "max_ms": round(ages[-1] * 1e3, 2) if ages else None}
@@ -485,7 +508,8 @@ def main():
               f"{fmt(r['tracking_again_s'], 12)}")
     print(f"\nfaults {len(results)}; not detected {undetected}; never back to TRACKING {never_recovered}; "
           f"head not at rest within {REST_BOUND_S * 1e3:.0f} ms after a stop (or a controller fault without a stop) {slow_rest}; "
-          f"stale commands applied {n_stale} ({len(stale_outside_clock)} outside the 0.25 s around a clock step); "
+          f"stale commands applied {n_stale}; {len(reread)} applies judged under a clock step's other reading"
+          f"{' (then %.1f-%.1f ms old)' % (min(reread) * 1e3, max(reread) * 1e3) if reread else ''}; "
           f"command ages at apply: {json.dumps(age_stats)}")
     losses = monitor_kill_losses(js, dbs, faults)
     known = [x for x in losses if x is not None]
@@ -493,7 +517,8 @@ def main():
     print(f"monitor kill -9: {len(losses)}; not committed before the kill: "
           f"{'max %.2f s, median %.2f s' % (max(known), statistics.median(known)) if known else '-'} "
           f"(bound: the commit interval {COMMIT_INTERVAL_S} s)")
-    print(f"recording pauses (full disk) in the monitor's log: {len(pauses)}")
+    print(f"recording pauses (full disk) in the monitor's log: {sum(w == 'recording PAUSED' for _, w in pauses)}; "
+          f"disk LOW warnings: {sum(w == 'disk LOW' for _, w in pauses)}")
     kinds = by_kind(results)
     for name, k in sorted(kinds.items()):
         print(f"kind {name}: {json.dumps(k)}")
@@ -506,12 +531,13 @@ def main():
     # A harness that could not inject a fault proves nothing about it.
     if not_applied:
         print(f"faults NOT APPLIED (the harness failed to inject them): {len(not_applied)}")
-    ok = (not not_applied and undetected == 0 and never_recovered == 0 and slow_rest == 0 and len(stale_outside_clock) == 0 and
+    ok = (not not_applied and undetected == 0 and never_recovered == 0 and slow_rest == 0 and n_stale == 0 and
           (not gaps.get("checked") or gaps["missing_outside"] == 0) and loss_ok and
           all(v.get("verdict") != "growing" for v in res.values()))
     with open(os.path.join(out, "chaos.json"), "w") as f:
-        json.dump({"faults": results, "stale_applied": n_stale, "stale_outside_clock_windows": len(stale_outside_clock), "command_age_at_apply": age_stats,
-                   "recording": gaps, "monitor_kill_uncommitted_s": losses, "recording_pauses": len(pauses),
+        json.dump({"faults": results, "stale_applied": n_stale, "applies_reread_at_a_clock_step": len(reread), "command_age_at_apply": age_stats,
+                   "recording": gaps, "monitor_kill_uncommitted_s": losses, "recording_pauses": sum(w == "recording PAUSED" for _, w in pauses),
+                   "disk_low_warnings": sum(w == "disk LOW" for _, w in pauses),
                    "resources": res, "by_kind": kinds, "machine_stalls": len(stalls), "inconclusive": inconclusive,
                    "not_applied": len(not_applied), "undetected": undetected, "never_recovered": never_recovered, "slow_rest": slow_rest, "ok": ok}, f, indent=1)
     if ok and inconclusive:

@@ -54,6 +54,6 @@ if missing:
 j = json.load(open(f"{out}/chaos.json"))
 stops = [f for f in j["faults"] if f.get("stop_begins_s") is not None]
 print(f"chaos_test: passed: {len(rows)} faults, every one of the {len(deck)} cards; {len(stops)} servo stops; "
-      f"stale outside clock steps {j['stale_outside_clock_windows']}; recording missing outside windows "
+      f"stale applies {j['stale_applied']}; recording missing outside windows "
       f"{j['recording'].get('missing_outside')}")
 PY

@@ -7,6 +7,7 @@
 #include "gaze/dds/service.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/statvfs.h>
 #include <sqlite3.h>
 
 #include <algorithm>
@@ -305,6 +306,30 @@ namespace {
 // there, and the rows missing are exactly the ones it counted. Root only (a
 // mount); fails when a write error escapes, when it never resumes, or when
 // the count is wrong.
+TEST_F(RecorderRetention, TheFreeSpaceUnderTheRecordingIsTheFileSystemsAndLowBelowTheThreshold) {
+  // The reference: statvfs of the folder, read here.
+  struct statvfs v {};
+  ASSERT_EQ(statvfs(dir_.c_str(), &v), 0);
+  const double free_ref = static_cast<double>(v.f_bavail) * static_cast<double>(v.f_frsize);
+  for (const bool low : {false, true}) {
+    auto o = options(0);
+    o.overwrite = true;
+    // A threshold far below and far above what this disk has free.
+    o.low_free_bytes = low ? static_cast<uint64_t>(free_ref * 2 + 1e9) : static_cast<uint64_t>(free_ref * 0.5);
+    Recorder rec(o);
+    EXPECT_EQ(rec.free_bytes(), UINT64_MAX) << "known before it was looked at";
+    rec.maybe_commit(gaze::service::monotonic_ns());
+    EXPECT_NEAR(static_cast<double>(rec.free_bytes()), free_ref, 0.05 * free_ref + 50e6);
+    EXPECT_EQ(rec.low_space(), low) << rec.free_bytes() << " bytes free, threshold " << o.low_free_bytes;
+  }
+  auto never = options(0);
+  never.overwrite = true;
+  never.low_free_bytes = 0;  // 0: never low
+  Recorder rec(never);
+  rec.maybe_commit(gaze::service::monotonic_ns());
+  EXPECT_FALSE(rec.low_space());
+}
+
 TEST_F(RecorderRetention, AFullDiskPausesTheRecordingWhichResumesWhenThereIsRoom) {
   if (geteuid() != 0) GTEST_SKIP() << "needs root (a tmpfs mount)";
   if (std::system(("mount -t tmpfs -o size=6m gaze-full-disk-test " + dir_.string() + " 2>/dev/null").c_str()) != 0) {
@@ -318,6 +343,7 @@ TEST_F(RecorderRetention, AFullDiskPausesTheRecordingWhichResumesWhenThereIsRoom
   o.mcap = true;
   o.mcap_options.joint_names = {"j1", "j2", "j3", "j4", "j5", "j6"};
   o.mcap_options.writer.chunk_bytes = 16 * 1024;
+  o.low_free_bytes = 1000000;  // 1 MB of the 6 MB tmpfs
   const fs::path fill = dir_ / "fill";
   uint64_t dropped = 0, seq = 0;
   {
@@ -342,6 +368,8 @@ TEST_F(RecorderRetention, AFullDiskPausesTheRecordingWhichResumesWhenThereIsRoom
     }
     write(20000);  // ~3 MB of rows: far more than any page SQLite has left
     EXPECT_TRUE(rec.paused());
+    rec.maybe_commit(gaze::service::monotonic_ns() + 1'000'000'000);
+    EXPECT_TRUE(rec.low_space()) << "a full disk not seen as low: " << rec.free_bytes() << " bytes free";
     EXPECT_EQ(rec.pauses(), 1u);
     EXPECT_GT(rec.samples_dropped(), 10000u);
     // Still full: no resume, however often it is asked.
@@ -350,6 +378,7 @@ TEST_F(RecorderRetention, AFullDiskPausesTheRecordingWhichResumesWhenThereIsRoom
     fs::remove(fill);
     rec.maybe_commit(gaze::service::monotonic_ns() + 4'000'000'000);
     EXPECT_FALSE(rec.paused()) << "not resumed with the disk free again";
+    EXPECT_FALSE(rec.low_space()) << rec.free_bytes() << " bytes free of 6 MB";
     write(2000);
     EXPECT_FALSE(rec.paused());
     dropped = rec.samples_dropped();

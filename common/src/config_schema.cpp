@@ -985,6 +985,10 @@ Section monitor_keys() {
                      "expected 0 (no age limit) or a number in [60, 1e+08] s, got " + std::to_string(s_age));
             }
           }),
+      b.number(GAZE_KEY(recording_low_free_mb), 0.0, 1e7, "MB",
+               "free space under the recording below this: the monitor's health state says `disk LOW`, the log "
+               "warns, `gaze_recording_free_bytes` shows it (alert GazeRecordingDiskLow); 0: never. At 4 MB free "
+               "or a failed write the recording pauses (docs/RECORDING.md, \"A full disk\")"),
       b.integer(GAZE_KEY(recording_joint_state_every_n), 1, 1000,
                 "record 1 in N `gaze/joint_state` and `gaze/base_motion` samples (1: all, 200 Hz); the cycles' "
                 "joint columns are unaffected"),

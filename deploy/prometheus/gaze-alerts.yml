@@ -76,6 +76,16 @@ groups:
         annotations:
           summary: "no gaze controller publishes its status"
           description: "gaze_monitor has seen no controller status for more than 5 s."
+      - alert: GazeRecordingDiskLow
+        # Free space under the recording below monitor.recording_low_free_mb (default 64 MB, about
+        # 8 min of recording): it is still recording; at 4 MB free, or a failed write, it pauses.
+        expr: gaze_recording_disk_low == 1
+        for: 10s
+        labels:
+          severity: warning
+        annotations:
+          summary: "the disk under the recording is nearly full"
+          description: "the free space under gaze_monitor's recording is below monitor.recording_low_free_mb (gaze_recording_free_bytes shows what is left): make room, or lower monitor.recording_max_mb, before the recording pauses."
       - alert: GazeRecordingPaused
         # A write of the recording failed (a full disk): gaze_monitor goes on (metrics, web view)
         # but drops what it would record until there is room again (docs/RECORDING.md "A full disk").

@@ -183,6 +183,7 @@ int record(const std::string& config_path, const std::string& model, const std::
     ro.max_bytes = static_cast<uint64_t>(config.services.monitor.recording_max_mb * 1e6);
     ro.max_age_s = config.services.monitor.recording_max_age_s;
     ro.joint_state_every_n = config.services.monitor.recording_joint_state_every_n;
+    ro.low_free_bytes = static_cast<uint64_t>(config.services.monitor.recording_low_free_mb * 1e6);
     ro.mcap = config.services.monitor.mcap;
     ro.mcap_options.writer.chunk_bytes = static_cast<uint64_t>(config.services.monitor.mcap_chunk_bytes);
     ro.mcap_options.writer.chunk_s = config.services.monitor.mcap_chunk_s;

@@ -129,7 +129,18 @@ Metrics::Metrics(const std::string& address)
                              .Name("gaze_recording_samples_dropped")
                              .Help("Samples (rows) the recording dropped while paused, since the monitor started")
                              .Register(*registry_)
-                             .Add({})) {
+                             .Add({})),
+      recording_free_bytes_(prometheus::BuildGauge()
+                                .Name("gaze_recording_free_bytes")
+                                .Help("Free space under the recording's folder (looked at once a second), bytes")
+                                .Register(*registry_)
+                                .Add({})),
+      recording_disk_low_(prometheus::BuildGauge()
+                              .Name("gaze_recording_disk_low")
+                              .Help("1 while the free space under the recording is below monitor.recording_low_free_mb")
+                              .Register(*registry_)
+                              .Add({})) {
+  recording_free_bytes_.Set(std::nan(""));
   pointing_error_degrees_.Set(std::nan(""));
   target0_pointing_error_degrees_.Set(std::nan(""));
   goal_error_degrees_.Set(std::nan(""));
@@ -225,9 +236,11 @@ void Metrics::counter_increase(const std::string& service, const std::string& to
 
 void Metrics::alive_controllers(int n) { alive_controllers_.Set(n); }
 
-void Metrics::recording(bool paused, uint64_t samples_dropped) {
+void Metrics::recording(bool paused, uint64_t samples_dropped, uint64_t free_bytes, bool disk_low) {
+  recording_disk_low_.Set(disk_low ? 1.0 : 0.0);
   recording_paused_.Set(paused ? 1.0 : 0.0);
   recording_dropped_.Set(static_cast<double>(samples_dropped));
+  recording_free_bytes_.Set(free_bytes == UINT64_MAX ? std::nan("") : static_cast<double>(free_bytes));
 }
 
 }  // namespace gaze::monitor

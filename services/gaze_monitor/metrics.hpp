@@ -64,8 +64,10 @@ class Metrics {
   /// An increase of a cumulative QoS counter of a service's endpoint.
   void counter_increase(const std::string& service, const std::string& topic, const char* counter, uint64_t delta);
   void alive_controllers(int n);
-  /// The recording: 1 while paused (a full disk), and the samples dropped so far.
-  void recording(bool paused, uint64_t samples_dropped);
+  /// The recording: 1 while paused (a full disk), the samples dropped so far,
+  /// the free space under it [bytes] (UINT64_MAX: not known yet, NaN), and
+  /// whether that is below monitor.recording_low_free_mb.
+  void recording(bool paused, uint64_t samples_dropped, uint64_t free_bytes, bool disk_low);
 
  private:
   struct PerController {
@@ -107,6 +109,8 @@ class Metrics {
   prometheus::Gauge& alive_controllers_;
   prometheus::Gauge& recording_paused_;
   prometheus::Gauge& recording_dropped_;
+  prometheus::Gauge& recording_free_bytes_;
+  prometheus::Gauge& recording_disk_low_;
   std::map<uint32_t, PerController> controllers_;
 };
 

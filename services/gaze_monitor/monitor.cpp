@@ -401,10 +401,14 @@ void Monitor::self_health(int64_t now_ns) {
   if (recorder_.paused()) {
     std::snprintf(state, sizeof state, "recording PAUSED (write failed), dropped %llu",
                   static_cast<unsigned long long>(recorder_.samples_dropped()));
+  } else if (recorder_.low_space()) {
+    std::snprintf(state, sizeof state, "recording, disk LOW (%.1f MB free)",
+                  static_cast<double>(recorder_.free_bytes()) * 1e-6);
   } else {
     std::snprintf(state, sizeof state, "recording%s", recorder_.samples_dropped() > 0 ? " (resumed)" : "");
   }
-  metrics_.recording(recorder_.paused(), recorder_.samples_dropped());
+  metrics_.recording(recorder_.paused(), recorder_.samples_dropped(), recorder_.free_bytes(),
+                     recorder_.low_space());
   dds::fill_health(h, "gaze_monitor", 0, state,
                    {&status_reader_.counters(), &apply_reader_.counters(), &truth_reader_.counters(),
                     &observation_reader_.counters(), &joint_state_reader_.counters(), &command_reader_.counters(),

@@ -309,6 +309,7 @@ Recorder::Recorder(const Options& options) : options_(options) {
                                 std::to_string(options_.joint_state_every_n));
   }
   prepare_path(options_);
+  folder_ = fs::absolute(fs::path(options_.path)).parent_path();
   if (options_.mcap) mcap_path_ = mcap_path_of(options_.path);
   open_segment();
   open_mcap();  // throws McapError (a bad folder): start-up fails like SQLite's
@@ -480,7 +481,28 @@ void Recorder::commit_batch() {
   rotate_if_due(service::monotonic_ns());
 }
 
+void Recorder::check_room(int64_t now_mono_ns) {
+  if (free_bytes_ != UINT64_MAX && now_mono_ns - last_room_check_mono_ns_ < 1000000000) return;
+  last_room_check_mono_ns_ = now_mono_ns;
+  std::error_code ec;
+  const fs::space_info room = fs::space(folder_, ec);
+  if (ec) return;  // keeps the last figure
+  free_bytes_ = room.available;
+  const bool low = options_.low_free_bytes > 0 && free_bytes_ < options_.low_free_bytes;
+  if (low && !low_space_) {
+    spdlog::warn("recording: disk LOW, {:.1f} MB free under {} (below monitor.recording_low_free_mb = {:.0f} MB); the "
+                 "recording pauses when it is full: make room, or lower monitor.recording_max_mb",
+                 static_cast<double>(free_bytes_) * 1e-6, folder_.string(),
+                 static_cast<double>(options_.low_free_bytes) * 1e-6);
+  } else if (!low && low_space_) {
+    spdlog::info("recording: disk space back, {:.1f} MB free under {}", static_cast<double>(free_bytes_) * 1e-6,
+                 folder_.string());
+  }
+  low_space_ = low;
+}
+
 void Recorder::maybe_commit(int64_t now_mono_ns) {
+  check_room(now_mono_ns);
   if (paused_) {
     try_resume(now_mono_ns);
     return;
@@ -540,7 +562,7 @@ void Recorder::try_resume(int64_t now_mono_ns) {
   if (now_mono_ns - last_resume_try_mono_ns_ < 1000000000) return;
   last_resume_try_mono_ns_ = now_mono_ns;
   std::error_code ec;
-  const fs::space_info room = fs::space(fs::path(options_.path).parent_path(), ec);
+  const fs::space_info room = fs::space(folder_, ec);
   if (ec || room.available < kResumeFreeBytes) return;
   const double paused_s = static_cast<double>(now_mono_ns - paused_since_mono_ns_) * 1e-9;
   paused_ = false;

@@ -29,6 +29,7 @@
 #include "gaze_msgs.h"
 
 #include <cstdint>
+#include <filesystem>
 #include <limits>
 #include <map>
 #include <memory>
@@ -88,6 +89,7 @@ class Recorder {
     uint64_t max_bytes = 0;      ///< disk use of all segments [bytes]; 0: no size limit
     double max_age_s = 0;        ///< oldest data kept [s]; 0: no age limit
     int joint_state_every_n = 1; ///< record 1 in N joint states and 1 in N base motions (the first, then every Nth)
+    uint64_t low_free_bytes = 0; ///< free space under the folder below this: low_space() [bytes]; 0: never
     bool mcap = false;           ///< also write DIR/recording.mcap (the path's folder, extension .mcap)
     McapRecording::Options mcap_options;  ///< its chunking, joint names and ROS namespace
   };
@@ -146,6 +148,11 @@ class Recorder {
   uint64_t pauses() const { return pauses_; }
   uint64_t samples_dropped() const { return samples_dropped_; }  ///< rows (and cycles) lost to pauses
   static constexpr uint64_t kResumeFreeBytes = 4000000;
+  /// Free space under the recording's folder, looked at once a second (in
+  /// maybe_commit, also while paused) [bytes]; UINT64_MAX before the first look.
+  uint64_t free_bytes() const { return free_bytes_; }
+  /// free_bytes() below options.low_free_bytes: logged once when it comes, and when it goes.
+  bool low_space() const { return low_space_; }
 
  private:
   struct Segment;
@@ -156,6 +163,7 @@ class Recorder {
   void guarded(F&& f, bool a_sample = true);
   void pause(const std::string& why);
   void try_resume(int64_t now_mono_ns);
+  void check_room(int64_t now_mono_ns);  ///< free_bytes_, low_space_: once a second
   void open_segment();
   void rotate_if_due(int64_t now_mono_ns);
   void rotate(int64_t now_mono_ns, const char* why);  ///< closes the live segment (and MCAP file), opens the next
@@ -193,6 +201,10 @@ class Recorder {
   bool paused_ = false;
   uint64_t pauses_ = 0, samples_dropped_ = 0;
   int64_t paused_since_mono_ns_ = 0, last_resume_try_mono_ns_ = 0;
+  std::filesystem::path folder_;  ///< the recording's folder (fs::space)
+  uint64_t free_bytes_ = UINT64_MAX;
+  bool low_space_ = false;
+  int64_t last_room_check_mono_ns_ = 0;
 };
 
 }  // namespace gaze::monitor

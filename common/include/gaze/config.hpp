@@ -121,6 +121,7 @@ struct MonitorConfig {
   /// Retention (docs/RECORDING.md): disk use of the segments of one recording [MB, 1e6 bytes]; 0: no limit.
   double recording_max_mb = 1000.0;
   double recording_max_age_s = 0.0;    ///< oldest data kept [s]; 0: no limit
+  double recording_low_free_mb = 64.0; ///< below this much free space under the recording: health and metric say so [MB]; 0: never
   int recording_joint_state_every_n = 1;  ///< record 1 in N gaze/joint_state samples (1: all, 200 Hz)
   /// MCAP beside the SQLite recording (docs/MONITORING.md, "MCAP recordings"): DIR/recording.mcap.
   bool mcap = true;
