@@ -297,20 +297,15 @@ TEST_F(RecorderRetention, TheReportCoversTheSegmentsKept) {
 
 namespace {
 
-// A full disk under the recording (a 6 MB tmpfs filled to the last byte):
-// the recorder pauses instead of throwing (the monitor used to exit 1 and
-// restart every second until there was room, its metrics and web view gone
-// with it), drops and counts what comes meanwhile, resumes once there is
-// room, and starts a new MCAP segment (the old one keeps its complete
-// chunks). Judged on the files: every sample before and after the fault is
-// there, and the rows missing are exactly the ones it counted. Root only (a
-// mount); fails when a write error escapes, when it never resumes, or when
-// the count is wrong.
 TEST_F(RecorderRetention, TheFreeSpaceUnderTheRecordingIsTheFileSystemsAndLowBelowTheThreshold) {
-  // The reference: statvfs of the folder, read here.
-  struct statvfs v {};
-  ASSERT_EQ(statvfs(dir_.c_str(), &v), 0);
-  const double free_ref = static_cast<double>(v.f_bavail) * static_cast<double>(v.f_frsize);
+  // The reference: statvfs of the folder, read here just before and just after
+  // the recorder looks (other tests write meanwhile): within that, and 1 MB.
+  auto statvfs_free = [&] {
+    struct statvfs v {};
+    EXPECT_EQ(statvfs(dir_.c_str(), &v), 0);
+    return static_cast<double>(v.f_bavail) * static_cast<double>(v.f_frsize);
+  };
+  const double free_ref = statvfs_free();
   for (const bool low : {false, true}) {
     auto o = options(0);
     o.overwrite = true;
@@ -318,8 +313,11 @@ TEST_F(RecorderRetention, TheFreeSpaceUnderTheRecordingIsTheFileSystemsAndLowBel
     o.low_free_bytes = low ? static_cast<uint64_t>(free_ref * 2 + 1e9) : static_cast<uint64_t>(free_ref * 0.5);
     Recorder rec(o);
     EXPECT_EQ(rec.free_bytes(), UINT64_MAX) << "known before it was looked at";
+    const double before = statvfs_free();
     rec.maybe_commit(gaze::service::monotonic_ns());
-    EXPECT_NEAR(static_cast<double>(rec.free_bytes()), free_ref, 0.05 * free_ref + 50e6);
+    const double after = statvfs_free();
+    EXPECT_GE(static_cast<double>(rec.free_bytes()), std::min(before, after) - 1e6);
+    EXPECT_LE(static_cast<double>(rec.free_bytes()), std::max(before, after) + 1e6);
     EXPECT_EQ(rec.low_space(), low) << rec.free_bytes() << " bytes free, threshold " << o.low_free_bytes;
   }
   auto never = options(0);
@@ -330,6 +328,15 @@ TEST_F(RecorderRetention, TheFreeSpaceUnderTheRecordingIsTheFileSystemsAndLowBel
   EXPECT_FALSE(rec.low_space());
 }
 
+// A full disk under the recording (a 6 MB tmpfs filled to the last byte):
+// the recorder pauses instead of throwing (the monitor used to exit 1 and
+// restart every second until there was room, its metrics and web view gone
+// with it), drops and counts what comes meanwhile, resumes once there is
+// room, and starts a new MCAP segment (the old one keeps its complete
+// chunks). Judged on the files: every sample before and after the fault is
+// there, and the rows missing are exactly the ones it counted. Root only (a
+// mount); fails when a write error escapes, when it never resumes, or when
+// the count is wrong.
 TEST_F(RecorderRetention, AFullDiskPausesTheRecordingWhichResumesWhenThereIsRoom) {
   if (geteuid() != 0) GTEST_SKIP() << "needs root (a tmpfs mount)";
   if (std::system(("mount -t tmpfs -o size=6m gaze-full-disk-test " + dir_.string() + " 2>/dev/null").c_str()) != 0) {

@@ -482,11 +482,14 @@ void Recorder::commit_batch() {
 }
 
 void Recorder::check_room(int64_t now_mono_ns) {
-  if (free_bytes_ != UINT64_MAX && now_mono_ns - last_room_check_mono_ns_ < 1000000000) return;
+  if (now_mono_ns - last_room_check_mono_ns_ < 1000000000) return;
   last_room_check_mono_ns_ = now_mono_ns;
   std::error_code ec;
   const fs::space_info room = fs::space(folder_, ec);
-  if (ec) return;  // keeps the last figure
+  if (ec) {
+    free_bytes_ = UINT64_MAX;  // not known: no resume on an old figure
+    return;
+  }
   free_bytes_ = room.available;
   const bool low = options_.low_free_bytes > 0 && free_bytes_ < options_.low_free_bytes;
   if (low && !low_space_) {
@@ -561,9 +564,8 @@ void Recorder::pause(const std::string& why) {
 void Recorder::try_resume(int64_t now_mono_ns) {
   if (now_mono_ns - last_resume_try_mono_ns_ < 1000000000) return;
   last_resume_try_mono_ns_ = now_mono_ns;
-  std::error_code ec;
-  const fs::space_info room = fs::space(folder_, ec);
-  if (ec || room.available < kResumeFreeBytes) return;
+  // check_room() has just looked (maybe_commit calls it first); not known: stay paused.
+  if (free_bytes_ == UINT64_MAX || free_bytes_ < kResumeFreeBytes) return;
   const double paused_s = static_cast<double>(now_mono_ns - paused_since_mono_ns_) * 1e-9;
   paused_ = false;
   guarded([&] {

@@ -204,7 +204,7 @@ class Recorder {
   std::filesystem::path folder_;  ///< the recording's folder (fs::space)
   uint64_t free_bytes_ = UINT64_MAX;
   bool low_space_ = false;
-  int64_t last_room_check_mono_ns_ = 0;
+  int64_t last_room_check_mono_ns_ = std::numeric_limits<int64_t>::min() / 2;  // the first call looks
 };
 
 }  // namespace gaze::monitor
